@@ -1,0 +1,20 @@
+"""Pin BLAS to one thread around per-sample loops (small QR/solves run 10-40x slower
+with OpenBLAS threading on 2 cores, ``ecosystem.md`` §6)."""
+
+from __future__ import annotations
+
+import contextlib
+
+__all__ = ["single_threaded_blas"]
+
+
+@contextlib.contextmanager
+def single_threaded_blas():
+    """Context manager limiting BLAS/OpenMP pools to one thread (no-op without threadpoolctl)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover
+        yield
+        return
+    with threadpool_limits(limits=1):
+        yield
