@@ -1,0 +1,202 @@
+"""B and D (M and N of the lifted model) by the two routes of ``algorithms.md`` §2.4.
+
+Route 1 (:func:`bd_nullspace`) uses only the R-factor statistics (the orthogonal complement of
+col(Gamma) and the regression matrix H_hat that the subspace method provides); it is the route
+for EIV data (§3.3 step 6).  Route 2 (:func:`bd_output_error`) is the output-error least-squares
+estimate given (A, C), with the initial state estimated too (Delft ``dac2bd``); it is the most
+accurate route with clean inputs, and biased under input noise.
+
+Structural constraints (§1.4c): ``d_free`` marks the input columns whose feedthrough is
+estimated; the others have D = 0 (N = 0 for the AUV default; N2 = 0 for feedback features).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvsid._numba import njit
+from auvsid.kernels.qr import r_update
+
+__all__ = ["bd_nullspace", "bd_output_error", "oe_regressors"]
+
+
+def _free_mask(d_free, r: int) -> np.ndarray:
+    if d_free is None or d_free is True:
+        return np.ones(r, dtype=bool)
+    if d_free is False:
+        return np.zeros(r, dtype=bool)
+    mask = np.asarray(d_free, dtype=bool)
+    if mask.shape != (r,):
+        raise ValueError(f"d_free must have length {r}, got shape {mask.shape}")
+    return mask
+
+
+def bd_nullspace(
+    U: np.ndarray,
+    n: int,
+    H: np.ndarray,
+    gamma: np.ndarray,
+    n_outputs: int,
+    n_inputs: int,
+    d_free=True,
+):
+    """Route 1: (B, D) from the null-space equations L^T H_hat = L^T H (§2.4, seed eq. 16).
+
+    Parameters
+    ----------
+    U : ndarray, shape (l*s, l*s)
+        All left singular vectors of the subspace statistic; columns n.. span the
+        orthogonal complement L = U_n^perp of col(Gamma_s).
+    n : int
+        Order.
+    H : ndarray, shape (l*s, r*s)
+        Regression matrix of Y_f on the future inputs (ordinary: L21 L11^{-1}; PO: L31 L11^{-1};
+        EIV: R21 R11^{-1}).  It equals the block-Toeplitz H_s up to a term Gamma T.
+    gamma : ndarray, shape (l*s, n)
+        Gamma_s in the coordinates of (A, C) (the same U_n that gave A and C).
+    n_outputs, n_inputs : int
+        l and r (r = r_e for the lifted Hammerstein model).
+    d_free : bool or array of bool, shape (r,)
+        Which input columns have a free feedthrough; the others get D[:, j] = 0.
+
+    Returns
+    -------
+    B : ndarray, shape (n, r)
+    D : ndarray, shape (l, r)
+
+    Examples
+    --------
+    See ``tests/test_kernels.py::test_route1_exact`` (needs a full system to be meaningful).
+    """
+    l, r = int(n_outputs), int(n_inputs)
+    ls = U.shape[0]
+    s = ls // l
+    mask = _free_mask(d_free, r)
+    Lt = U[:, n:].T  # L^T, (ls - n) x ls
+    LH = Lt @ H  # (L^T H_hat), (ls-n) x r s
+    nb = ls - n
+    K = np.zeros((s * nb, l + n))
+    rhs = np.zeros((s * nb, r))
+    for j in range(s):
+        # (L^T H)_{:,j} = L_j D + [L_{j+1} ... L_s] Gamma_{s-j-1} B   (§2.4 Route 1)
+        K[j * nb : (j + 1) * nb, :l] = Lt[:, j * l : (j + 1) * l]
+        if j < s - 1:
+            K[j * nb : (j + 1) * nb, l:] = Lt[:, (j + 1) * l :] @ gamma[: (s - 1 - j) * l]
+        rhs[j * nb : (j + 1) * nb] = LH[:, j * r : (j + 1) * r]
+    B = np.zeros((n, r))
+    D = np.zeros((l, r))
+    if mask.any():
+        sol = np.linalg.lstsq(K, rhs[:, mask], rcond=None)[0]
+        D[:, mask] = sol[:l]
+        B[:, mask] = sol[l:]
+    if (~mask).any():
+        B[:, ~mask] = np.linalg.lstsq(K[:, l:], rhs[:, ~mask], rcond=None)[0]  # N = 0 rows dropped
+    return B, D
+
+
+@njit
+def oe_regressors(A, C, e, W, O, out):  # pragma: no cover - compiled; python twin tested
+    """Output-error regressors for one chunk (§2.4 Route 2; Delft ``dac2bd``).
+
+    For k in the chunk: ``out[k, :, :n*r] = C W(k)`` and ``out[k, :, n*r:] = C A^k``, with the
+    filter bank W(k+1) = A W(k) + kron(e(k)^T, I_n) (column j*n+i is the response to
+    E_i e_j, i.e. the regressor of B[i, j]) and O(k+1) = O(k) A.  Returns the updated (W, O).
+    """
+    c, r = e.shape
+    n = A.shape[0]
+    nr = n * r
+    for k in range(c):
+        out[k, :, :nr] = C @ W
+        out[k, :, nr:] = O
+        W = A @ W
+        for j in range(r):
+            for i in range(n):
+                W[i, j * n + i] += e[k, j]
+        O = O @ A
+    return W, O
+
+
+def bd_output_error(
+    A: np.ndarray,
+    C: np.ndarray,
+    e: np.ndarray,
+    y: np.ndarray,
+    d_free=True,
+    *,
+    estimate_x0: bool = True,
+    chunk: int = 2048,
+):
+    """Route 2: least-squares (B, D, x0) given (A, C), minimising the output error (§2.4).
+
+    y(k) = C A^k x0 + sum_{tau<k} C A^{k-1-tau} B e(tau) + D e(k), stacked over k and solved by
+    a chunked QR (memory independent of N).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    C : ndarray, shape (l, n)
+    e : ndarray, shape (N, r)
+        Inputs of the linear part (u, or the lifted e(k) of a Hammerstein model).
+    y : ndarray, shape (N, l)
+    d_free : bool or array of bool, shape (r,)
+        Columns with a free feedthrough (the others have D[:, j] = 0).
+    estimate_x0 : bool
+        Estimate x(0) jointly (else x0 = 0).
+    chunk : int
+        Samples per QR update.
+
+    Returns
+    -------
+    B : ndarray, shape (n, r)
+    D : ndarray, shape (l, r)
+    x0 : ndarray, shape (n,)
+
+    Examples
+    --------
+    >>> A = np.array([[0.5]]); C = np.array([[1.0]])
+    >>> u = np.random.default_rng(0).standard_normal((50, 1))
+    >>> x = np.zeros(51); y = np.zeros((50, 1))
+    >>> for k in range(50):
+    ...     y[k] = x[k]; x[k + 1] = 0.5 * x[k] + 2.0 * u[k, 0]
+    >>> B, D, x0 = bd_output_error(A, C, u, y, d_free=False)
+    >>> round(float(B[0, 0]), 10)
+    2.0
+    """
+    A = np.ascontiguousarray(A, dtype=float)
+    C = np.ascontiguousarray(C, dtype=float)
+    e = np.ascontiguousarray(e, dtype=float)
+    N, r = e.shape
+    n, l = A.shape[0], C.shape[0]
+    mask = _free_mask(d_free, r)
+    rf = int(mask.sum())
+    nr = n * r
+    p = nr + l * rf + (n if estimate_x0 else 0)
+    W = np.zeros((n, nr))
+    O = C.copy()
+    eye_l = np.eye(l)
+    R = None
+    for k0 in range(0, N, chunk):
+        k1 = min(N, k0 + chunk)
+        c = k1 - k0
+        buf = np.empty((c, l, nr + n))
+        W, O = oe_regressors(A, C, e[k0:k1], W, O, buf)
+        parts = [buf[:, :, :nr]]
+        if rf:
+            # D part: row (k, a) has e_free(k)[jj] at column jj*l + a (vec(D) column-major)
+            parts.append(np.einsum("kj,ab->kajb", e[k0:k1][:, mask], eye_l).reshape(c, l, rf * l))
+        if estimate_x0:
+            parts.append(buf[:, :, nr:])
+        parts.append(y[k0:k1, :, None])
+        X = np.concatenate(parts, axis=2).reshape(c * l, p + 1)
+        if not np.all(np.isfinite(X)):
+            raise FloatingPointError(
+                "output-error regressors overflowed (A is strongly unstable); use route 1"
+            )
+        R = r_update(R, X)
+    theta = np.linalg.lstsq(R[:p, :p], R[:p, p], rcond=None)[0]
+    B = theta[:nr].reshape(r, n).T  # vec(B) column-major: index j*n + i is B[i, j]
+    D = np.zeros((l, r))
+    if rf:
+        D[:, mask] = theta[nr : nr + l * rf].reshape(rf, l).T
+    x0 = theta[nr + l * rf :] if estimate_x0 else np.zeros(n)
+    return B, D, x0

@@ -1,0 +1,185 @@
+"""Test systems with every parameter written here, and where each comes from.
+
+- :func:`pbsid3` -- ``algorithms.md`` §6.1, PBSID-toolbox examples ex10-ex13 (A0, B0, C0, D0,
+  F0, G0 copied from the note, [V]).
+- :func:`pbsid4` -- ``algorithms.md`` §6.2, PBSIDopt ex01 (A, B, K, C, D = 0, closed-loop
+  F = diag(0.25, 0.25), e scaled by 0.7, [V]).
+- :func:`hammerstein65` -- ``algorithms.md`` §6.5 (ours): A = diag(0.95, 0.9), C = I, D = 0,
+  f_j = tanh(1.5 u), B1 = 0.1 I, g_j = -0.3 y|y|, B2 = 0.1 I, input in [-1, 1].
+- :func:`peers_mimo` -- ``peers.md`` §2: n = 6, m = 3, l = 6, D = 0, pole pairs of modulus
+  0.93, 0.97, 0.99 at angles 0.55, 0.20, 0.06 rad/sample, random similarity (seed 20240607),
+  2nd-order Butterworth (0.5 Nyquist) filtered Gaussian input of unit variance.
+
+Simulation helpers are plain loops (independent of the library, so they serve as oracles).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+
+def pbsid3(D_nonzero: bool = False):
+    """§6.1 3rd-order 2x2 system (A0, B0, C0, D0); D0 = 0 in the note.
+
+    ``D_nonzero=True`` adds the feedthrough D = [[0.3, 0], [0.1, -0.2]] (ours, to exercise the
+    D estimate of both B/D routes, §8.4 item 2 "Markov parameters and D").
+    """
+    A = np.array([[0.8, -0.4, 0.2], [0.0, 0.3, -0.5], [0.0, 0.0, 0.5]])
+    B = np.array([[0.0, 0.0], [0.0, -0.6], [0.5, 0.0]])
+    C = np.array([[0.5, 0.5, 0.0], [0.0, 0.0, 1.0]])
+    D = np.array([[0.3, 0.0], [0.1, -0.2]]) if D_nonzero else np.zeros((2, 2))
+    F = np.array([0.055, 0.04, 0.045])  # process-noise direction F0
+    G = np.array([0.025, 0.03])  # output-noise direction G0
+    return A, B, C, D, F, G
+
+
+def pbsid4():
+    """§6.2 PBSIDopt ex01 4th-order 2x2 innovation-form system (A, B, K, C, D = 0)."""
+    A = np.array(
+        [
+            [0.67, 0.67, 0.0, 0.0],
+            [-0.67, 0.67, 0.0, 0.0],
+            [0.0, 0.0, -0.67, -0.67],
+            [0.0, 0.0, 0.67, -0.67],
+        ]
+    )
+    B = np.array([[0.6598, -0.5256], [1.9698, 0.4845], [4.3171, -0.4879], [-2.6436, -0.3416]])
+    K = np.array([[-0.6968, -0.1474], [0.1722, 0.5646], [0.6484, -0.4660], [-0.9400, 0.1032]])
+    C = np.array([[-0.3749, 0.0751, -0.5225, 0.5830], [-0.8977, 0.7543, 0.1159, 0.0982]])
+    D = np.zeros((2, 2))
+    return A, B, C, D, K
+
+
+def peers_mimo(seed: int = 20240607):
+    """peers.md §2 synthetic MIMO system (n = 6, m = 3, l = 6, D = 0)."""
+    rng = np.random.default_rng(seed)
+    blocks = []
+    for rho, ang in [(0.93, 0.55), (0.97, 0.20), (0.99, 0.06)]:
+        c, s = rho * np.cos(ang), rho * np.sin(ang)
+        blocks.append(np.array([[c, -s], [s, c]]))
+    Am = np.zeros((6, 6))
+    for i, b in enumerate(blocks):
+        Am[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = b
+    # random well-conditioned similarity: orthogonal times diag in [0.5, 2]
+    Q, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+    T = Q @ np.diag(rng.uniform(0.5, 2.0, 6))
+    A = T @ Am @ np.linalg.inv(T)
+    B = rng.standard_normal((6, 3))
+    C = rng.standard_normal((6, 6))
+    D = np.zeros((6, 3))
+    return A, B, C, D
+
+
+def lowpass_input(rng, N: int, m: int, cutoff: float = 0.5, order: int = 2) -> np.ndarray:
+    """Butterworth low-pass filtered Gaussian noise, unit variance per channel (peers.md §2)."""
+    b, a = signal.butter(order, cutoff)
+    w = rng.standard_normal((N + 200, m))
+    u = signal.lfilter(b, a, w, axis=0)[200:]
+    return u / u.std(axis=0)
+
+
+def coloured_input(rng, N: int, m: int, pole: float = 0.7) -> np.ndarray:
+    """u0 = (1 - 0.7 q^-1)^-1 white (algorithms.md §3.5, §6.4)."""
+    w = rng.standard_normal((N + 100, m))
+    return signal.lfilter([1.0], [1.0, -pole], w, axis=0)[100:]
+
+
+def simulate_lti(A, B, C, D, u, x0=None, w=None, v=None):
+    """x(k+1) = A x + B u + w(k), y = C x + D u + v(k); w (N, n), v (N, l) optional."""
+    N = u.shape[0]
+    n = A.shape[0]
+    x = np.zeros(n) if x0 is None else np.array(x0, float)
+    y = np.empty((N, C.shape[0]))
+    for k in range(N):
+        y[k] = C @ x + D @ u[k] + (0.0 if v is None else v[k])
+        x = A @ x + B @ u[k] + (0.0 if w is None else w[k])
+    return y
+
+
+def simulate_innovation(A, B, C, D, K, u, e):
+    """Innovation form x+ = A x + B u + K e, y = C x + D u + e (§6.2)."""
+    N = u.shape[0]
+    x = np.zeros(A.shape[0])
+    y = np.empty((N, C.shape[0]))
+    for k in range(N):
+        y[k] = C @ x + D @ u[k] + e[k]
+        x = A @ x + B @ u[k] + K @ e[k]
+    return y
+
+
+def closed_loop_pbsid4(rng, N: int = 4000, noise: float = 0.7, Fgain: float = 0.25):
+    """§6.2 closed loop: u = r - F y with F = diag(0.25, 0.25), e scaled by 0.7.
+
+    Returns (u, y, r) with the reference r ~ randn.
+    """
+    A, B, C, D, K = pbsid4()
+    F = Fgain * np.eye(2)
+    r = rng.standard_normal((N, 2))
+    e = noise * rng.standard_normal((N, 2))
+    x = np.zeros(4)
+    u = np.empty((N, 2))
+    y = np.empty((N, 2))
+    for k in range(N):
+        y[k] = C @ x + e[k]  # D = 0, so y(k) does not depend on u(k)
+        u[k] = r[k] - F @ y[k]
+        x = A @ x + B @ u[k] + K @ e[k]
+    return u, y, r
+
+
+def markov(A, B, C, D, k: int = 20) -> np.ndarray:
+    """[D, CB, CAB, ..., CA^{k-2}B] stacked, shape (k, l, m)."""
+    out = [D]
+    Ak = np.eye(A.shape[0])
+    for _ in range(k - 1):
+        out.append(C @ Ak @ B)
+        Ak = A @ Ak
+    return np.array(out)
+
+
+def eig_error(est, true) -> float:
+    """Max |lambda - lambda_hat| after optimal (Hungarian) matching (algorithms.md §6.6)."""
+    from scipy.optimize import linear_sum_assignment
+
+    est = np.asarray(est)
+    true = np.asarray(true)
+    cost = np.abs(est[:, None] - true[None, :])
+    i, j = linear_sum_assignment(cost)
+    return float(cost[i, j].max())
+
+
+# ---------------------------------------------------------------- §6.5 Hammerstein (ours)
+
+HAMM_A = np.diag([0.95, 0.9])
+HAMM_B1 = 0.1 * np.eye(2)
+HAMM_B2 = 0.1 * np.eye(2)
+
+
+def hamm_f(u):
+    """f_j(u_j) = tanh(1.5 u_j), saturating actuators (§6.5)."""
+    return np.tanh(1.5 * u)
+
+
+def hamm_g(y):
+    """g_j(y_j) = -0.3 y_j |y_j|, quadratic damping (§6.5)."""
+    return -0.3 * y * np.abs(y)
+
+
+def hammerstein65(u, x0=None):
+    """Noise-free §6.5 system: x+ = A x + B1 f(u) + B2 g(y), y = x (C = I, D = 0)."""
+    N = u.shape[0]
+    x = np.zeros(2) if x0 is None else np.array(x0, float)
+    y = np.empty((N, 2))
+    for k in range(N):
+        y[k] = x
+        x = HAMM_A @ x + HAMM_B1 @ hamm_f(u[k]) + HAMM_B2 @ hamm_g(y[k])
+    return y
+
+
+def multilevel_input(rng, N: int, m: int, hold: int = 8, lo: float = -1.0, hi: float = 1.0):
+    """Coloured multi-level input in [lo, hi]: uniform levels held ``hold`` samples, then a
+    first-order smoothing (pole 0.5) -- §6.5 'coloured multi-level input in [-1, 1]'."""
+    n_lev = N // hold + 2
+    lev = rng.uniform(lo, hi, (n_lev, m))
+    u = np.repeat(lev, hold, axis=0)[:N]
+    return signal.lfilter([0.5], [1.0, -0.5], u, axis=0)
