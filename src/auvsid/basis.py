@@ -1,0 +1,709 @@
+"""Truncated trigonometric bases for the static nonlinearities of the Hammerstein model.
+
+The input nonlinearity f(u) and the feedback nonlinearity g(y) of the seed's model
+(``algorithms.md`` §1.1, seed eqs. 2-8) are expanded per channel in a truncated Fourier
+basis with the channel's own range [lo, hi] (§1.2):
+
+    x_m = (hi + lo)/2,  x_d = (hi - lo)/2,  θ_k(x) = kπ (x - x_m)/x_d,
+    φ_k(x) = [cos θ_k(x), sin θ_k(x)],  k = 1..N_h.
+
+Design choices, each from the design note:
+
+* the k = 0 (constant) terms are dropped and every column is centred over the fitting
+  data, the means are stored (§1.4a); ``seed_literal=True`` keeps the paper's literal
+  Φ with constants and no centring, the baseline that fails (§9);
+* values outside the range are clipped with a :class:`RangeWarning`, never wrapped
+  around (the basis is periodic, §1.4d);
+* ``kind="halfcos"`` gives cos(kπ (x - lo)/(hi - lo)), k = 1..2N_h (§1.4d);
+* :func:`attenuation_factors` gives ρ_k = exp(-k²π²σ²/(2 x_d²)) for Gaussian
+  measurement noise, the factor by which a consistent EIV method under-estimates each
+  coefficient (§1.4e), and :func:`deattenuate` undoes it;
+* :class:`FeedbackBasis` is the *deflated* feedback basis ζ⊥(y) = ζ(y) - T [1; y] with T
+  from least squares over the fitting data (§9), so the feedback part carries only the
+  nonlinear part of g (the linear part is absorbed into A, where it belongs).
+
+Column order: channel by channel; inside a channel ``[cos1, sin1, cos2, sin2, ...]`` for
+``"fourier"`` and ``[c1, c2, ..., c2N_h]`` for ``"halfcos"``; with ``seed_literal`` a
+constant column leads each channel.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from auvsid._validation import InputError, as_matrix, as_vector, check_finite
+
+__all__ = [
+    "ConditioningWarning",
+    "ExcitationWarning",
+    "FeedbackBasis",
+    "FourierBasis",
+    "RangeWarning",
+    "attenuation_factors",
+    "basis_from_dict",
+    "clip_to_range",
+    "deattenuate",
+    "deflation_matrix",
+    "fourier_features",
+    "lift",
+    "n_functions",
+]
+
+KINDS = ("fourier", "halfcos")
+#: Gram condition number above which :class:`ConditioningWarning` is raised (§1.4b).
+CONDITION_LIMIT = 1e10
+
+
+class RangeWarning(UserWarning):
+    """Data outside a basis range were clipped to it (``algorithms.md`` §1.4d)."""
+
+
+class ExcitationWarning(UserWarning):
+    """The data cannot excite the asked-for nonlinearity (``algorithms.md`` §1.4d, §9)."""
+
+
+class ConditioningWarning(UserWarning):
+    """The Gram matrix of the centred basis is badly conditioned (``algorithms.md`` §1.4b)."""
+
+
+# ----------------------------------------------------------------------------- kernels
+
+
+def n_functions(harmonics: int, constant: bool = False) -> int:
+    """Number of basis functions per scalar channel: q0 = 2N_h, or q = 2N_h + 1 (§0.1)."""
+    return 2 * int(harmonics) + (1 if constant else 0)
+
+
+def fourier_features(x, lo, hi, harmonics: int, kind: str = "fourier", constant: bool = False):
+    """Truncated trigonometric basis of every channel, uncentred (``algorithms.md`` §1.2).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n_samples, n_channels)
+        Values, assumed inside [lo, hi] (clip first with :func:`clip_to_range`).
+    lo, hi : ndarray, shape (n_channels,)
+        Per-channel range.
+    harmonics : int
+        N_h >= 1.
+    kind : {"fourier", "halfcos"}
+    constant : bool
+        Prepend the k = 0 column (the seed's literal Φ) to every channel.
+
+    Returns
+    -------
+    ndarray, shape (n_samples, n_channels * q)
+        q = 2 N_h (+1 with ``constant``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fourier_features(np.array([[0.0]]), np.array([-1.0]), np.array([1.0]), 1)
+    array([[1., 0.]])
+    """
+    x = np.asarray(x, dtype=float)
+    n, m = x.shape
+    q = n_functions(harmonics, constant)
+    out = np.empty((n, m * q))
+    for j in range(m):
+        c0 = j * q
+        if constant:
+            out[:, c0] = 1.0  # φ_0 = 1, seed eq. 4
+            c0 += 1
+        if kind == "fourier":
+            xm = 0.5 * (hi[j] + lo[j])
+            xd = 0.5 * (hi[j] - lo[j])
+            base = np.pi * (x[:, j] - xm) / xd  # θ_1(x) = π (x - x_m)/x_d, §1.2
+            for k in range(1, harmonics + 1):
+                out[:, c0 + 2 * (k - 1)] = np.cos(k * base)  # cos θ_k
+                out[:, c0 + 2 * (k - 1) + 1] = np.sin(k * base)  # sin θ_k
+        elif kind == "halfcos":
+            base = np.pi * (x[:, j] - lo[j]) / (hi[j] - lo[j])  # §1.4d half-cosine
+            for k in range(1, 2 * harmonics + 1):
+                out[:, c0 + k - 1] = np.cos(k * base)
+        else:
+            raise InputError(f"kind must be one of {KINDS}, got {kind!r}")
+    return out
+
+
+def fourier_derivative(x, lo, hi, harmonics: int, kind: str = "fourier"):
+    """d/dx of every column of :func:`fourier_features` (no constant), same shape."""
+    x = np.asarray(x, dtype=float)
+    n, m = x.shape
+    q = n_functions(harmonics)
+    out = np.empty((n, m * q))
+    for j in range(m):
+        c0 = j * q
+        if kind == "fourier":
+            xm = 0.5 * (hi[j] + lo[j])
+            xd = 0.5 * (hi[j] - lo[j])
+            base = np.pi * (x[:, j] - xm) / xd
+            for k in range(1, harmonics + 1):
+                w = k * np.pi / xd
+                out[:, c0 + 2 * (k - 1)] = -w * np.sin(k * base)
+                out[:, c0 + 2 * (k - 1) + 1] = w * np.cos(k * base)
+        else:
+            span = hi[j] - lo[j]
+            base = np.pi * (x[:, j] - lo[j]) / span
+            for k in range(1, 2 * harmonics + 1):
+                out[:, c0 + k - 1] = -(k * np.pi / span) * np.sin(k * base)
+    return out
+
+
+def clip_to_range(x, lo, hi, names=None, what: str = "data"):
+    """Clip every channel of ``x`` to [lo, hi]; warn with :class:`RangeWarning` if any was out.
+
+    The trigonometric basis is periodic with period hi - lo, so an out-of-range value
+    would wrap around (full forward treated like full reverse); clipping is the only
+    honest choice (``algorithms.md`` §1.4d).
+
+    Returns
+    -------
+    ndarray, shape (n_samples, n_channels)
+        A clipped copy (``x`` itself when nothing was out of range).
+    """
+    below = x < lo
+    above = x > hi
+    if not (below.any() or above.any()):
+        return x
+    frac = (below | above).mean(axis=0)
+    bad = np.flatnonzero(frac > 0)
+    labels = [names[j] if names else str(j) for j in bad]
+    detail = ", ".join(f"{lab} ({100 * frac[j]:.2g} %)" for lab, j in zip(labels, bad, strict=True))
+    warnings.warn(
+        f"{what} outside the basis range were clipped to it, channel(s) {detail}; "
+        "the basis is periodic and is never extrapolated (algorithms.md §1.4d)",
+        RangeWarning,
+        stacklevel=3,
+    )
+    return np.clip(x, lo, hi)
+
+
+def attenuation_factors(harmonics: int, lo, hi, noise_std, kind: str = "fourier",
+                        constant: bool = False):
+    """Attenuation ρ of every basis column under Gaussian measurement noise (§1.4e).
+
+    For x̃ = x + v, v ~ N(0, σ²) independent of x, E[cos θ_k(x̃) | x] = ρ_k cos θ_k(x) and
+    likewise for sin, with ρ_k = φ_v(ω_k) = exp(-ω_k² σ² / 2); ω_k = kπ/x_d for the Fourier
+    basis (so ρ_k = exp(-k²π²σ²/(2 x_d²))) and ω_k = kπ/(hi - lo) for the half-cosine one.
+    Centring does not change ρ (the mean is attenuated by the same factor).
+
+    Parameters
+    ----------
+    harmonics : int
+    lo, hi : ndarray, shape (n_channels,)
+    noise_std : float or ndarray, shape (n_channels,)
+        Standard deviation σ of the measurement noise of each channel.
+    kind : {"fourier", "halfcos"}
+    constant : bool
+        Include the k = 0 column (ρ_0 = 1).
+
+    Returns
+    -------
+    ndarray, shape (n_channels * q,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> r = attenuation_factors(1, np.array([-2.0]), np.array([2.0]), 0.3)
+    >>> bool(np.allclose(r, np.exp(-np.pi**2 * 0.09 / 8)))
+    True
+    """
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    sig = np.broadcast_to(np.asarray(noise_std, dtype=float), lo.shape)
+    if np.any(sig < 0) or not np.all(np.isfinite(sig)):
+        raise InputError(f"noise_std must be finite and >= 0, got {noise_std!r}")
+    out = []
+    for j in range(lo.shape[0]):
+        if constant:
+            out.append(1.0)
+        if kind == "fourier":
+            xd = 0.5 * (hi[j] - lo[j])
+            for k in range(1, harmonics + 1):
+                rho = np.exp(-(k**2) * np.pi**2 * sig[j] ** 2 / (2 * xd**2))  # §1.4e
+                out.extend([rho, rho])
+        else:
+            span = hi[j] - lo[j]
+            for k in range(1, 2 * harmonics + 1):
+                out.append(np.exp(-((k * np.pi / span) ** 2) * sig[j] ** 2 / 2))
+    return np.asarray(out)
+
+
+def deattenuate(coef, rho):
+    """Undo EIV attenuation: M1 = M̂1 · diag(ρ) (``algorithms.md`` §1.4e, consequence 1).
+
+    Parameters
+    ----------
+    coef : ndarray, shape (n_rows, r)
+        Estimated coefficients (columns belong to basis functions).
+    rho : ndarray, shape (r,)
+        From :func:`attenuation_factors` / ``FourierBasis.attenuation``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> deattenuate(np.ones((1, 2)), np.array([0.5, 0.25]))
+    array([[0.5 , 0.25]])
+    """
+    coef = np.asarray(coef, dtype=float)
+    rho = np.asarray(rho, dtype=float)
+    if coef.ndim != 2 or coef.shape[1] != rho.shape[0]:
+        raise InputError(f"coef must have shape (n_rows, {rho.shape[0]}), got {coef.shape}")
+    return coef * rho[None, :]
+
+
+def deflation_matrix(z, y):
+    """T of the deflated basis ζ⊥ = ζ - [1, y] T, by least squares (``algorithms.md`` §9).
+
+    Parameters
+    ----------
+    z : ndarray, shape (n_samples, r)
+        Raw feedback basis ζ(y).
+    y : ndarray, shape (n_samples, l)
+        The (clipped) outputs it was computed from.
+
+    Returns
+    -------
+    ndarray, shape (1 + l, r)
+        Rows: intercept, then one row per output.
+    """
+    reg = np.column_stack([np.ones(y.shape[0]), y])  # [1, y], §9
+    # QR-based least squares: column scaling keeps it accurate for any output units.
+    scale = np.maximum(np.abs(reg).max(axis=0), 1e-300)
+    t, *_ = np.linalg.lstsq(reg / scale, z, rcond=None)
+    return t / scale[:, None]
+
+
+def _gram_condition(z):
+    """Condition number of the Gram matrix zᵀz/N of (already centred) columns (§1.4b)."""
+    if z.shape[1] == 0:
+        return 1.0
+    s = np.linalg.svd(z / np.sqrt(z.shape[0]), compute_uv=False)
+    if s[-1] <= 0:
+        return np.inf
+    return float((s[0] / s[-1]) ** 2)
+
+
+# ----------------------------------------------------------------------------- classes
+
+
+def _check_ranges(lo, hi, n=None):
+    lo = as_vector("lo", lo, n)
+    hi = as_vector("hi", hi, lo.shape[0])
+    if np.any(hi <= lo):
+        j = int(np.flatnonzero(hi <= lo)[0])
+        raise InputError(f"range of channel {j} is empty: lo={lo[j]!r} >= hi={hi[j]!r}")
+    return lo, hi
+
+
+def _check_harmonics(harmonics):
+    if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)):
+        raise InputError(f"harmonics must be an integer >= 1, got {harmonics!r}")
+    if harmonics < 1:
+        raise InputError(f"harmonics must be >= 1, got {harmonics!r}")
+    return int(harmonics)
+
+
+def _range_from_data(x, margin):
+    if not (np.isfinite(margin) and margin >= 0):
+        raise InputError(f"margin must be finite and >= 0, got {margin!r}")
+    xmin = x.min(axis=0)
+    xmax = x.max(axis=0)
+    span = xmax - xmin
+    if np.any(span <= 0):
+        j = int(np.flatnonzero(span <= 0)[0])
+        raise InputError(
+            f"channel {j} is constant ({xmin[j]!r}): a constant signal cannot excite a "
+            "nonlinearity (algorithms.md §1.4d)"
+        )
+    return xmin - margin * span, xmax + margin * span  # margin δ on both sides, §1.4d
+
+
+class _TrigBasis:
+    """Shared core of :class:`FourierBasis` and :class:`FeedbackBasis` (thin wrapper)."""
+
+    _role = "x"
+    _kind_name = "basis"
+
+    def __init__(self, lo, hi, harmonics, kind="fourier", seed_literal=False, names=None):
+        self.lo, self.hi = _check_ranges(lo, hi)
+        self.harmonics = _check_harmonics(harmonics)
+        if kind not in KINDS:
+            raise InputError(f"kind must be one of {KINDS}, got {kind!r}")
+        self.kind = kind
+        self.seed_literal = bool(seed_literal)
+        m = self.lo.shape[0]
+        if names is None:
+            names = [f"{self._role}{j}" for j in range(m)]
+        names = [str(s) for s in names]
+        if len(names) != m:
+            raise InputError(f"names must have {m} entries, got {len(names)}")
+        self.names = names
+        self.means_ = None
+        self.gram_condition_ = None
+
+    # --- shape information
+    @property
+    def n_inputs(self) -> int:
+        """Number of scalar channels the basis takes."""
+        return int(self.lo.shape[0])
+
+    @property
+    def q(self) -> int:
+        """Functions per channel: 2N_h, or 2N_h + 1 with ``seed_literal`` (§0.1)."""
+        return n_functions(self.harmonics, self.seed_literal)
+
+    @property
+    def n_features(self) -> int:
+        """Width r of the transformed array."""
+        return self.n_inputs * self.q
+
+    @property
+    def feature_names(self) -> list[str]:
+        """One label per column, e.g. ``u0_cos1``, ``u0_sin1``."""
+        out = []
+        for name in self.names:
+            if self.seed_literal:
+                out.append(f"{name}_1")
+            if self.kind == "fourier":
+                for k in range(1, self.harmonics + 1):
+                    out += [f"{name}_cos{k}", f"{name}_sin{k}"]
+            else:
+                out += [f"{name}_hc{k}" for k in range(1, 2 * self.harmonics + 1)]
+        return out
+
+    @property
+    def is_fitted(self) -> bool:
+        return self.seed_literal or self.means_ is not None
+
+    def channel_columns(self, j: int) -> slice:
+        """Columns of channel ``j`` in the transformed array (constant included if literal)."""
+        return slice(j * self.q, (j + 1) * self.q)
+
+    # --- math
+    def _validate(self, x, name):
+        return as_matrix(name, x, self.n_inputs, allow_1d=self.n_inputs == 1)
+
+    def raw_features(self, x, *, clip=True):
+        """Uncentred, undeflated features of validated ``x`` (clipped with a warning)."""
+        if clip:
+            x = clip_to_range(x, self.lo, self.hi, self.names, what=f"{self._kind_name} values")
+        return fourier_features(x, self.lo, self.hi, self.harmonics, self.kind, self.seed_literal)
+
+    def _check_excitation(self, x):
+        """Warn when ``x`` cannot excite the asked-for basis (rank of ξ(x) < width, §1.4d)."""
+        need = n_functions(self.harmonics) + 1  # q0 functions + the constant
+        for j in range(self.n_inputs):
+            levels = np.unique(x[:, j]).shape[0]
+            if levels < need:
+                warnings.warn(
+                    f"channel {self.names[j]} takes only {levels} distinct values but "
+                    f"{self.harmonics} harmonics need at least {need}: rank of its basis is "
+                    f"at most {levels - 1} < {need - 1}, so the nonlinearity is not identifiable "
+                    "(binary/PRBS inputs excite 2 points only, algorithms.md §1.4d); use a "
+                    "multi-level input or fewer harmonics",
+                    ExcitationWarning,
+                    stacklevel=4,
+                )
+
+    def attenuation(self, noise_std):
+        """(r,) attenuation factors ρ under Gaussian noise of std ``noise_std`` (§1.4e).
+
+        ``noise_std`` is a scalar or one value per channel; de-attenuate estimated
+        coefficients with ``M1 <- M1_hat * rho`` (:func:`deattenuate`).
+        """
+        return attenuation_factors(
+            self.harmonics, self.lo, self.hi, noise_std, self.kind, self.seed_literal
+        )
+
+    # --- serialisation
+    def _base_dict(self):
+        return {
+            "type": type(self).__name__,
+            "lo": self.lo.tolist(),
+            "hi": self.hi.tolist(),
+            "harmonics": self.harmonics,
+            "kind": self.kind,
+            "seed_literal": self.seed_literal,
+            "names": list(self.names),
+            "means": None if self.means_ is None else self.means_.tolist(),
+            "gram_condition": self.gram_condition_,
+        }
+
+    @classmethod
+    def _from_base_dict(cls, d):
+        if d.get("type", cls.__name__) != cls.__name__:
+            raise InputError(f"dict describes a {d.get('type')!r}, not a {cls.__name__}")
+        try:
+            b = cls(d["lo"], d["hi"], d["harmonics"], kind=d["kind"],
+                    seed_literal=d["seed_literal"], names=d.get("names"))
+        except KeyError as exc:
+            raise InputError(f"basis description lacks the key {exc.args[0]!r}") from None
+        if d.get("means") is not None:
+            b.means_ = np.asarray(d["means"], dtype=float)
+        b.gram_condition_ = d.get("gram_condition")
+        return b
+
+    def __repr__(self):
+        lit = ", seed_literal=True" if self.seed_literal else ""
+        return (f"{type(self).__name__}(n_inputs={self.n_inputs}, harmonics={self.harmonics}, "
+                f"kind={self.kind!r}{lit})")
+
+
+class FourierBasis(_TrigBasis):
+    """Static input-nonlinearity basis ξ(u), per-channel ranges (``algorithms.md`` §1.2-1.4).
+
+    Parameters
+    ----------
+    lo, hi : array_like, shape (m,)
+        Range of every input channel; values outside are clipped with a
+        :class:`RangeWarning` (§1.4d).
+    harmonics : int
+        N_h; each channel contributes 2 N_h centred functions (k = 0 dropped, §1.4a).
+    kind : {"fourier", "halfcos"}
+        The seed's basis (default) or the half-cosine variant (§1.4d).
+    seed_literal : bool
+        Keep the paper's literal Φ: constants included, no centring (§9 baseline).
+    names : list of str, optional
+        Channel names used in feature names and messages.
+
+    Attributes
+    ----------
+    means_ : ndarray, shape (r,)
+        Centring means stored by :meth:`fit` (§1.4a).
+    gram_condition_ : float
+        Condition number of the Gram matrix of the centred features (§1.4b).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> u = np.random.default_rng(0).uniform(-1, 1, (500, 2))
+    >>> b = FourierBasis.from_data(u, harmonics=3)
+    >>> xi = b.transform(u)
+    >>> xi.shape, bool(np.allclose(xi.mean(axis=0), 0))
+    ((500, 12), True)
+    """
+
+    _role = "u"
+    _kind_name = "input"
+
+    @classmethod
+    def from_data(cls, x, harmonics, margin=0.2, kind="fourier", seed_literal=False, names=None):
+        """Range from the data, margin (fraction of the span) on each side; fitted on ``x``."""
+        x = as_matrix("x", x, allow_1d=True)
+        lo, hi = _range_from_data(x, float(margin))
+        return cls(lo, hi, harmonics, kind, seed_literal, names).fit(x)
+
+    @classmethod
+    def from_limits(cls, lo, hi, harmonics, kind="fourier", seed_literal=False, names=None):
+        """Range from the actuator limits (the preferred choice, §1.4d); call :meth:`fit` next."""
+        return cls(lo, hi, harmonics, kind, seed_literal, names)
+
+    def fit(self, x) -> FourierBasis:
+        """Store the centring mean of every basis column over ``x`` (§1.4a); returns self.
+
+        Warns (:class:`ExcitationWarning`) if a channel has too few distinct amplitudes for
+        the asked-for harmonics and (:class:`ConditioningWarning`) if the centred Gram
+        matrix is ill-conditioned.
+        """
+        x = self._validate(x, "x")
+        self._check_excitation(x)
+        z = self.raw_features(x)
+        if self.seed_literal:
+            self.means_ = np.zeros(z.shape[1])  # literal Φ: no centring (§9 baseline)
+            self.gram_condition_ = _gram_condition(z)
+            return self
+        self.means_ = z.mean(axis=0)  # §1.4a step 2
+        self.gram_condition_ = _gram_condition(z - self.means_)
+        if self.gram_condition_ > CONDITION_LIMIT:
+            warnings.warn(
+                f"Gram matrix of the centred input basis has condition number "
+                f"{self.gram_condition_:.3g} > {CONDITION_LIMIT:.0g} (algorithms.md §1.4b): "
+                "the data do not excite the basis; use fewer harmonics or richer input",
+                ConditioningWarning,
+                stacklevel=2,
+            )
+        return self
+
+    def transform(self, x):
+        """ξ(x) - means: (N, m) -> (N, r); clips outside the range with a warning (§1.4d).
+
+        Returns
+        -------
+        ndarray, shape (n_samples, n_features)
+        """
+        if not self.is_fitted:
+            raise InputError("FourierBasis is not fitted: call fit(x) first (centring, §1.4a)")
+        x = self._validate(x, "x")
+        z = self.raw_features(x)
+        if not self.seed_literal:
+            z -= self.means_
+        return z
+
+    def to_dict(self) -> dict:
+        """Plain-JSON description; ``from_dict(to_dict())`` transforms identically."""
+        return self._base_dict()
+
+    @classmethod
+    def from_dict(cls, d) -> FourierBasis:
+        return cls._from_base_dict(d)
+
+
+class FeedbackBasis(_TrigBasis):
+    """Deflated feedback basis ζ⊥(y) = ζ(clip y) - [1, clip y] T (``algorithms.md`` §9).
+
+    ``seed_literal=True`` gives the raw ζ(y) of the paper (constants, no deflation), the
+    construction that makes MOESP fail (§9). The deflation uses clipped outputs so the
+    feedback stays bounded in free run (§10.6).
+
+    Parameters
+    ----------
+    lo, hi : array_like, shape (l,)
+        Output ranges; choose them so the data cover 60-90 % of the range (§1.4b).
+    harmonics : int
+    kind : {"fourier", "halfcos"}
+    seed_literal : bool
+    names : list of str, optional
+
+    Attributes
+    ----------
+    T_ : ndarray, shape (1 + l, r)
+        Deflation matrix (intercept row first), from least squares over the fitting data.
+    means_ : ndarray, shape (r,)
+        Means of the raw columns over the fitting data (for reference; the intercept of
+        ``T_`` does the centring).
+    gram_condition_ : float
+        Condition number of the Gram matrix of ζ⊥ over the fitting data.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.random.default_rng(1).normal(size=(400, 2))
+    >>> fb = FeedbackBasis.from_data(y, harmonics=2)
+    >>> z = fb.transform(y)
+    >>> bool(np.abs(np.column_stack([np.ones(400), y]).T @ z).max() < 1e-9)
+    True
+    """
+
+    _role = "y"
+    _kind_name = "output"
+
+    def __init__(self, lo, hi, harmonics, kind="fourier", seed_literal=False, names=None):
+        super().__init__(lo, hi, harmonics, kind, seed_literal, names)
+        self.T_ = None
+
+    @property
+    def is_fitted(self) -> bool:
+        return self.seed_literal or self.T_ is not None
+
+    @classmethod
+    def from_data(cls, y, harmonics, margin=0.2, kind="fourier", seed_literal=False, names=None):
+        """Range from the data with a margin on each side, fitted (deflated) on ``y``."""
+        y = as_matrix("y", y, allow_1d=True)
+        lo, hi = _range_from_data(y, float(margin))
+        return cls(lo, hi, harmonics, kind, seed_literal, names).fit(y)
+
+    @classmethod
+    def from_limits(cls, lo, hi, harmonics, kind="fourier", seed_literal=False, names=None):
+        """Range from known output limits; call :meth:`fit` next."""
+        return cls(lo, hi, harmonics, kind, seed_literal, names)
+
+    def fit(self, y) -> FeedbackBasis:
+        """Fit the deflation T over ``y`` (§9) and store it; returns self."""
+        y = self._validate(y, "y")
+        yc = clip_to_range(y, self.lo, self.hi, self.names, what="output values")
+        z = fourier_features(yc, self.lo, self.hi, self.harmonics, self.kind, self.seed_literal)
+        self.means_ = z.mean(axis=0)
+        if self.seed_literal:
+            self.T_ = None
+            self.gram_condition_ = _gram_condition(z)
+            return self
+        self._check_excitation(yc)
+        self.T_ = deflation_matrix(z, yc)  # ζ⊥ = ζ - [1, y] T, §9
+        zp = z - self.T_[0] - yc @ self.T_[1:]
+        self.gram_condition_ = _gram_condition(zp)
+        if self.gram_condition_ > CONDITION_LIMIT:
+            warnings.warn(
+                f"Gram matrix of the deflated feedback basis has condition number "
+                f"{self.gram_condition_:.3g} > {CONDITION_LIMIT:.0g} (algorithms.md §1.4b): "
+                "the outputs occupy too small a part of the range or too few harmonics are "
+                "excited; narrow the range or use fewer harmonics",
+                ConditioningWarning,
+                stacklevel=2,
+            )
+        return self
+
+    def transform(self, y):
+        """ζ⊥(y): (N, l) -> (N, r2), clipped with a warning outside the range."""
+        if not self.is_fitted:
+            raise InputError("FeedbackBasis is not fitted: call fit(y) first (deflation, §9)")
+        y = self._validate(y, "y")
+        yc = clip_to_range(y, self.lo, self.hi, self.names, what="output values")
+        z = fourier_features(yc, self.lo, self.hi, self.harmonics, self.kind, self.seed_literal)
+        if not self.seed_literal:
+            z -= self.T_[0] + yc @ self.T_[1:]  # §9
+        return z
+
+    def to_dict(self) -> dict:
+        """Plain-JSON description including ``T``; round-trips exactly."""
+        d = self._base_dict()
+        d["T"] = None if self.T_ is None else self.T_.tolist()
+        return d
+
+    @classmethod
+    def from_dict(cls, d) -> FeedbackBasis:
+        b = cls._from_base_dict(d)
+        if d.get("T") is not None:
+            b.T_ = np.asarray(d["T"], dtype=float)
+        return b
+
+
+def basis_from_dict(d):
+    """Rebuild a :class:`FourierBasis` or :class:`FeedbackBasis` from its ``to_dict``."""
+    if d is None:
+        return None
+    kinds = {"FourierBasis": FourierBasis, "FeedbackBasis": FeedbackBasis}
+    try:
+        return kinds[d["type"]].from_dict(d)
+    except KeyError:
+        raise InputError(f"unknown basis type {d.get('type')!r}") from None
+
+
+def lift(u, y=None, input_basis=None, feedback_basis=None):
+    """Lifted regressor e = [ξ(u), ζ⊥(y)] of seed eq. 8 (``algorithms.md`` §1.3, §9).
+
+    Parameters
+    ----------
+    u : array_like, shape (n_samples, m)
+    y : array_like, shape (n_samples, l), optional
+        Needed when ``feedback_basis`` is given.
+    input_basis : FourierBasis, optional
+        None: u itself (linear model).
+    feedback_basis : FeedbackBasis, optional
+        None: no ζ part.
+
+    Returns
+    -------
+    ndarray, shape (n_samples, r_e)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> lift(np.ones((3, 2))).shape
+    (3, 2)
+    """
+    if input_basis is None:
+        xi = as_matrix("u", u, allow_1d=True)
+    else:
+        xi = input_basis.transform(u)
+    if feedback_basis is None:
+        return xi
+    if y is None:
+        raise InputError("y is required when a feedback_basis is given")
+    z = feedback_basis.transform(y)
+    if z.shape[0] != xi.shape[0]:
+        raise InputError(f"u and y must have the same number of samples, got "
+                         f"{xi.shape[0]} and {z.shape[0]}")
+    return check_finite("e", np.hstack([xi, z]))
