@@ -107,6 +107,7 @@ class HeadingAutopilot:
         self.delta_max = check_positive("delta_max", delta_max)
         self.anti_windup = anti_windup
         self.r_max = math.radians(gains.r_max_deg)
+        self.ref_wn = gains.ref_wn  # the runner raises it while following a path
         self.psi_d = 0.0
         self.r_d = 0.0
         self.a_d = 0.0
@@ -137,7 +138,7 @@ class HeadingAutopilot:
         # reference model on the unwrapped set point: no 2 pi jump when psi_ref wraps
         ref = self.psi_d + ssa(psi_ref - self.psi_d)
         self.psi_d, self.r_d, self.a_d = ref_model3_step(self.psi_d, self.r_d, self.a_d, ref,
-                                                         g.ref_wn, g.ref_zeta, self.r_max, h)
+                                                         self.ref_wn, g.ref_zeta, self.r_max, h)
         return clip(delta, -self.delta_max, self.delta_max)
 
 
@@ -208,7 +209,9 @@ class Autopilot:
     n_max : float
         Propeller limit, rpm.
     delta_max : float
-        Fin limit (rudder and stern plane), rad.
+        Rudder limit (and stern-plane limit unless ``delta_s_max`` is given), rad.
+    delta_s_max : float, optional
+        Stern-plane limit, rad.
     anti_windup : bool
         See :class:`HeadingAutopilot` and :class:`DepthAutopilot`.
     heading_law : {"ismc", "pid"}, optional
@@ -224,21 +227,27 @@ class Autopilot:
     """
 
     def __init__(self, gains: AutopilotGains | str, *, n_max: float, delta_max: float,
-                 anti_windup: bool = True, heading_law: str | None = None):
+                 delta_s_max: float | None = None, anti_windup: bool = True,
+                 heading_law: str | None = None):
         if not isinstance(gains, AutopilotGains):
             gains = load_gains(gains)
         self.gains = gains
         self.speed = SpeedAutopilot(gains.speed, n_max)
         self.heading = HeadingAutopilot(gains.heading, delta_max, anti_windup=anti_windup,
                                         law=heading_law)
-        self.depth = DepthAutopilot(gains.depth, delta_max, anti_windup=anti_windup)
+        self.depth = DepthAutopilot(gains.depth, delta_max if delta_s_max is None
+                                    else delta_s_max, anti_windup=anti_windup)
 
     @classmethod
-    def for_vehicle(cls, vehicle, **kwargs) -> Autopilot:
-        """Autopilot with the gains stored for ``vehicle.name`` and the vehicle's limits."""
+    def for_vehicle(cls, vehicle, gains: AutopilotGains | None = None, **kwargs) -> Autopilot:
+        """Autopilot with the gains stored for ``vehicle.name`` and the vehicle's limits
+        (``limits.n_max_rpm``, ``delta_r_max_rad``, ``delta_s_max_rad``)."""
         lim = vehicle.limits
-        return cls(load_gains(vehicle.name), n_max=float(lim.n_max_rpm),
-                   delta_max=float(lim.delta_max_rad), **kwargs)
+        d = float(lim.delta_max_rad)
+        return cls(load_gains(vehicle.name) if gains is None else gains,
+                   n_max=float(lim.n_max_rpm),
+                   delta_max=float(getattr(lim, "delta_r_max_rad", d)),
+                   delta_s_max=float(getattr(lim, "delta_s_max_rad", d)), **kwargs)
 
     def reset(self, psi: float = 0.0, z: float = 0.0) -> None:
         """Re-initialise reference models and integrals at heading ``psi`` and depth ``z``."""

@@ -77,13 +77,15 @@ class DepthGains:
 
 @dataclass(frozen=True)
 class GuidanceGains:
-    """Path following: law ("los", "ilos", "alos"), look-ahead, integral/adaptive gains."""
+    """Path following: law ("los", "ilos", "alos"), look-ahead, integral/adaptive gains, and
+    the heading reference-model frequency used while following a path (``ref_wn``)."""
 
     law: str
     delta: float
     kappa: float
     gamma: float
     acceptance_radius: float
+    ref_wn: float
 
 
 @dataclass(frozen=True)
@@ -179,7 +181,7 @@ def load_gains(vehicle) -> AutopilotGains:
     if parts["guidance"].law not in ("los", "ilos", "alos"):
         raise InputError(f"gains file {src}: guidance law must be 'los', 'ilos' or 'alos'")
     for sec, key in (("heading", "K_nomoto"), ("heading", "phi_b"), ("depth", "T_z"),
-                     ("guidance", "delta")):
+                     ("guidance", "delta"), ("guidance", "ref_wn")):
         if getattr(parts[sec], key) <= 0:
             raise InputError(f"gains file {src}: [{sec}] {key} must be > 0")
     return AutopilotGains(vehicle=str(raw.get("vehicle", name)), source=src, **parts)

@@ -45,6 +45,10 @@ class PathFollower:
         ILOS integral gain (K_i = kappa / Delta).
     gamma : float
         ALOS adaptation gain (rad/s per unit of normalised cross-track error).
+    beta_max : float
+        ALOS projection bound on the crab-angle estimate (rad): |beta_hat| <= beta_max, so it
+        does not wind up while the vehicle is still far from the path (Fossen 2021 §12.4.2
+        uses a projection operator for the same reason).
 
     Attributes
     ----------
@@ -56,7 +60,7 @@ class PathFollower:
     """
 
     def __init__(self, path, law: str = "ilos", delta: float = 50.0, kappa: float = 0.2,
-                 gamma: float = 6e-4):
+                 gamma: float = 6e-4, beta_max: float = 0.35):
         if law not in LAWS:
             raise InputError(f"guidance law must be one of {', '.join(LAWS)}; got {law!r}")
         self.path = path
@@ -64,6 +68,7 @@ class PathFollower:
         self.delta = check_positive("delta", delta)
         self.kappa = check_positive("kappa", kappa, allow_zero=True)
         self.gamma = check_positive("gamma", gamma, allow_zero=True)
+        self.beta_max = check_positive("beta_max", beta_max)
         self.y_int = 0.0
         self.y_e = 0.0
         self.s = 0.0
@@ -87,7 +92,8 @@ class PathFollower:
             self.y_int += h * ilos_rate(y_e, self.y_int, d, self.kappa)
         elif self.law == "alos":
             psi = alos_heading(pi_p, y_e, self.y_int, d)
-            self.y_int += h * alos_rate(y_e, d, self.gamma)
+            b = self.y_int + h * alos_rate(y_e, d, self.gamma)
+            self.y_int = min(max(b, -self.beta_max), self.beta_max)  # projection
         else:
             psi = los_heading(pi_p, y_e, d)
         return math.atan2(math.sin(psi), math.cos(psi)), z_ref

@@ -1,0 +1,60 @@
+"""Mission control: mission definitions, plan checks, operator overrides, faults, the runner.
+
+The mission-control computer of the seed's platform (§3, C2: path planning from missions,
+fault diagnosis) and the surface interface's manual intervention (C1), around the
+motion-control computer :mod:`auvsid.control` and the guidance of :mod:`auvsid.guidance`.
+
+>>> from auvsid.missions import circle, from_name
+>>> circle(center=(500, 500), radius=300, depth=10).name
+'circle'
+>>> from_name("waypoints", points=[[100, 0, 5]]).path.points.tolist()
+[[100.0, 0.0, 5.0]]
+"""
+
+from __future__ import annotations
+
+from auvsid.missions.events import (
+    ACTUATORS,
+    SENSORS,
+    ActuatorStuck,
+    Override,
+    SensorLoss,
+    abort,
+)
+from auvsid.missions.plan import (
+    MISSIONS,
+    Mission,
+    PlanCheck,
+    PlanRefused,
+    check_plan,
+    circle,
+    ensure_plan,
+    from_name,
+    lawnmower,
+    waypoints,
+)
+from auvsid.missions.runner import EXTRA_COLUMNS, FAULT_BITS, MODES, mission_metrics, run_mission
+
+__all__ = [
+    "Mission",
+    "circle",
+    "waypoints",
+    "lawnmower",
+    "from_name",
+    "MISSIONS",
+    "check_plan",
+    "ensure_plan",
+    "PlanCheck",
+    "PlanRefused",
+    "Override",
+    "abort",
+    "ActuatorStuck",
+    "SensorLoss",
+    "ACTUATORS",
+    "SENSORS",
+    "run_mission",
+    "mission_metrics",
+    "EXTRA_COLUMNS",
+    "MODES",
+    "FAULT_BITS",
+]

@@ -1,0 +1,163 @@
+"""Operator overrides (the surface interface) and injected faults (what mission control handles).
+
+The seed's platform has a surface-interface computer that "allows for manual intervention in
+case of emergency" and a mission-control computer in charge of "fault diagnosis" (seed §3,
+C1-C2). Here an operator can replace any actuator command or set point from a time on, or
+abort the mission and surface; faults are an actuator stuck at a value, or the loss of a
+sensor channel. The runner (:func:`auvsid.missions.run_mission`) applies them, detects the
+faults from the signals (not from the fault objects) and records every event in the log.
+
+>>> from auvsid.missions import Override, abort, ActuatorStuck, SensorLoss
+>>> Override(t=100.0, delta_r=0.1, until=120.0).channels()
+{'delta_r': 0.1}
+>>> abort(300.0).abort, SensorLoss("z", t=50.0).channel
+(True, 'z')
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from auvsid._validation import InputError
+
+__all__ = ["Override", "abort", "ActuatorStuck", "SensorLoss", "ACTUATORS", "SENSORS",
+           "check_events"]
+
+#: Actuator command channels, in the order of the command vector ``[n, delta_r, delta_s]``.
+ACTUATORS = ("n_rpm", "delta_r", "delta_s")
+#: Sensor channels: the pose ``eta`` then the velocities ``nu``.
+SENSORS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+
+
+def _time(name: str, t) -> float:
+    try:
+        v = float(t)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a time in seconds, got {t!r}") from None
+    if not math.isfinite(v) or v < 0:
+        raise InputError(f"{name} must be finite and >= 0 s, got {t!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Override:
+    """An operator intervention from time ``t`` (s) until ``until`` (s, default: the end).
+
+    Any of the actuator commands (``n_rpm`` rpm, ``delta_r`` rad, ``delta_s`` rad) given
+    replaces the autopilot's; a set point (``heading`` rad, ``depth`` m, ``rpm``) given
+    replaces the guidance's; ``abort=True`` aborts the mission and surfaces.
+    """
+
+    t: float
+    n_rpm: float | None = None
+    delta_r: float | None = None
+    delta_s: float | None = None
+    heading: float | None = None
+    depth: float | None = None
+    rpm: float | None = None
+    until: float | None = None
+    abort: bool = False
+
+    def __post_init__(self):
+        object.__setattr__(self, "t", _time("override t", self.t))
+        if self.until is not None:
+            u = _time("override until", self.until)
+            if u <= self.t:
+                raise InputError(f"override until={u:g} s must be after t={self.t:g} s")
+            object.__setattr__(self, "until", u)
+        for k in ("n_rpm", "delta_r", "delta_s", "heading", "depth", "rpm"):
+            v = getattr(self, k)
+            if v is not None:
+                try:
+                    f = float(v)
+                except (TypeError, ValueError):
+                    raise InputError(f"override {k} must be a number, got {v!r}") from None
+                if not math.isfinite(f):
+                    raise InputError(f"override {k} must be finite, got {v!r}")
+                object.__setattr__(self, k, f)
+        if not self.abort and not self.channels() and not self.setpoints():
+            raise InputError("override replaces nothing: give a command, a set point or abort")
+
+    def channels(self) -> dict[str, float]:
+        """The actuator commands this override replaces."""
+        return {k: getattr(self, k) for k in ACTUATORS if getattr(self, k) is not None}
+
+    def setpoints(self) -> dict[str, float]:
+        """The set points (``heading``, ``depth``, ``rpm``) this override replaces."""
+        return {k: getattr(self, k) for k in ("heading", "depth", "rpm")
+                if getattr(self, k) is not None}
+
+    def active(self, t: float) -> bool:
+        """Whether the override holds at time ``t``."""
+        return t >= self.t and (self.until is None or t < self.until)
+
+
+def abort(t: float) -> Override:
+    """The surface interface's "abort and surface" command at time ``t`` (s)."""
+    return Override(t=t, abort=True)
+
+
+@dataclass(frozen=True)
+class ActuatorStuck:
+    """Actuator ``channel`` (``"n_rpm"``, ``"delta_r"`` or ``"delta_s"``) stuck from ``t``
+    (s) at ``value`` (rpm or rad; default: the value it has at ``t``)."""
+
+    channel: str
+    t: float
+    value: float | None = None
+
+    def __post_init__(self):
+        if self.channel not in ACTUATORS:
+            raise InputError(f"actuator channel must be one of {', '.join(ACTUATORS)}; "
+                             f"got {self.channel!r}")
+        object.__setattr__(self, "t", _time("fault t", self.t))
+        if self.value is not None:
+            v = float(self.value)
+            if not math.isfinite(v):
+                raise InputError(f"stuck value must be finite, got {self.value!r}")
+            object.__setattr__(self, "value", v)
+
+
+@dataclass(frozen=True)
+class SensorLoss:
+    """Sensor ``channel`` (one of :data:`SENSORS`) lost (reads NaN) from ``t`` until
+    ``until`` (s, default: the end)."""
+
+    channel: str
+    t: float
+    until: float | None = None
+
+    def __post_init__(self):
+        if self.channel not in SENSORS:
+            raise InputError(f"sensor channel must be one of {', '.join(SENSORS)}; "
+                             f"got {self.channel!r}")
+        object.__setattr__(self, "t", _time("fault t", self.t))
+        if self.until is not None:
+            u = _time("fault until", self.until)
+            if u <= self.t:
+                raise InputError(f"sensor loss until={u:g} s must be after t={self.t:g} s")
+            object.__setattr__(self, "until", u)
+
+
+def check_events(overrides, faults, duration: float) -> tuple[tuple, tuple]:
+    """Validate overrides and faults against the run length; an event past the end is an error.
+
+    Returns them as tuples. Raises :class:`InputError` with a one-line reason.
+    """
+    ov = tuple(overrides or ())
+    fl = tuple(faults or ())
+    for o in ov:
+        if not isinstance(o, Override):
+            raise InputError(f"overrides must be Override objects, got {type(o).__name__}")
+        if o.t > duration:
+            raise InputError(f"override at t={o.t:g} s is past the end of the run "
+                             f"(duration {duration:g} s)")
+    for f in fl:
+        if not isinstance(f, ActuatorStuck | SensorLoss):
+            raise InputError(f"faults must be ActuatorStuck or SensorLoss, got "
+                             f"{type(f).__name__}")
+        if f.t > duration:
+            raise InputError(f"fault at t={f.t:g} s is past the end of the run "
+                             f"(duration {duration:g} s)")
+    return ov, fl

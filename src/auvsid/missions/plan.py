@@ -1,0 +1,385 @@
+"""Mission definitions and the plan check of the mission-control computer.
+
+A :class:`Mission` is a planned path (circle, waypoint list, lawnmower), a depth, a propeller
+or speed set point and optional guidance settings. Constructors refuse malformed plans
+(NaN, radius <= 0) at once; :func:`check_plan` refuses plans the *vehicle* cannot fly
+(depth beyond its limit, radius not larger than its turning radius, rpm or speed beyond its
+limits), each with a one-line reason (seed §3, C2: the mission-control computer plans from the
+missions the surface interface deploys).
+
+>>> from auvsid.missions import circle, check_plan
+>>> m = circle(center=(500, 500), radius=300, depth=10)
+>>> m.name, m.path.radius, m.rpm
+('circle', 300.0, 1525.0)
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from auvsid._validation import InputError
+from auvsid.control.gains import AutopilotGains, load_gains
+from auvsid.guidance.los import LAWS
+from auvsid.guidance.paths import CirclePath, WaypointPath
+
+__all__ = [
+    "Mission",
+    "PlanRefused",
+    "PlanCheck",
+    "circle",
+    "waypoints",
+    "lawnmower",
+    "from_name",
+    "MISSIONS",
+    "check_plan",
+    "ensure_plan",
+]
+
+
+class PlanRefused(InputError):
+    """A mission plan the mission-control computer refuses; the message is the reason."""
+
+
+@dataclass(frozen=True)
+class PlanCheck:
+    """Outcome of :func:`check_plan`: ``ok`` and, when refused, a one-line ``reason``."""
+
+    ok: bool
+    reason: str = ""
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+
+@dataclass
+class Mission:
+    """A planned mission.
+
+    Attributes
+    ----------
+    name : str
+        ``"circle"``, ``"waypoints"`` or ``"lawnmower"``.
+    path : CirclePath or WaypointPath
+        The planned path (a template: :meth:`new_path` gives the runner a fresh copy).
+    rpm : float or None
+        Propeller set point (rpm); ``None`` with ``speed`` set uses the speed loop.
+    speed : float or None
+        Surge-speed set point (m/s).
+    guidance : dict
+        Overrides of the vehicle's guidance gains (``law``, ``delta``, ``kappa``, ``gamma``).
+    params : dict
+        The constructor's parameters, recorded in the log.
+    """
+
+    name: str
+    path: object
+    rpm: float | None = None
+    speed: float | None = None
+    guidance: dict = field(default_factory=dict)
+    params: dict = field(default_factory=dict)
+
+    def new_path(self):
+        """A fresh copy of the path (waypoint progress and unwrapping state reset)."""
+        return copy.deepcopy(self.path)
+
+    def depths(self) -> np.ndarray:
+        """Every depth set point the plan uses (m)."""
+        if isinstance(self.path, WaypointPath):
+            return self.path.points[:, 2].copy()
+        return np.array([self.path.depth])
+
+
+def _refuse(what: str, exc: Exception) -> PlanRefused:
+    return PlanRefused(f"{what} plan refused: {exc}")
+
+
+def _num(name: str, v, what: str, *, positive: bool = False) -> float:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise PlanRefused(f"{what} plan refused: {name} must be a number, got {v!r}") from None
+    if not math.isfinite(f):
+        raise PlanRefused(f"{what} plan refused: {name} must be finite, got {f}")
+    if positive and f <= 0:
+        raise PlanRefused(f"{what} plan refused: {name} must be > 0, got {f:g}")
+    return f
+
+
+def _speed_args(what: str, rpm, speed) -> tuple[float | None, float | None]:
+    if speed is not None:
+        return (None if rpm is None else _num("rpm", rpm, what, positive=True),
+                _num("speed", speed, what, positive=True))
+    return _num("rpm", 1525.0 if rpm is None else rpm, what, positive=True), None
+
+
+def _guidance_args(what: str, guidance) -> dict:
+    g = dict(guidance or {})
+    unknown = set(g) - {"law", "delta", "kappa", "gamma", "ref_wn"}
+    if unknown:
+        raise PlanRefused(f"{what} plan refused: unknown guidance settings {sorted(unknown)}")
+    if "law" in g and g["law"] not in LAWS:
+        raise PlanRefused(f"{what} plan refused: guidance law must be one of {', '.join(LAWS)}")
+    for k in ("delta", "kappa", "gamma", "ref_wn"):
+        if k in g:
+            g[k] = _num(k, g[k], what, positive=k in ("delta", "ref_wn"))
+    return g
+
+
+def circle(center=(500.0, 500.0), radius: float = 300.0, depth: float = 10.0, *,
+           rpm: float | None = None, speed: float | None = None, direction: int = 1,
+           guidance: dict | None = None) -> Mission:
+    """Circle mission: follow a circle at constant depth (the seed's §4.4 experiment).
+
+    Parameters
+    ----------
+    center : (x, y)
+        Centre (m, NED). Seed §4.4: (500, 500).
+    radius : float
+        Radius (m), > 0. Seed §4.4: 300.
+    depth : float
+        Depth set point (m, positive down). Seed §4.4: 10.
+    rpm : float, optional
+        Propeller set point; default 1525 rpm (Fossen's cruise, vehicle.md §1) unless
+        ``speed`` is given.
+    speed : float, optional
+        Surge-speed set point (m/s) instead of a fixed rpm.
+    direction : {1, -1}
+        1: clockwise seen from above (starboard turn), -1: counter-clockwise.
+    guidance : dict, optional
+        Guidance overrides, e.g. ``{"law": "alos", "delta": 40.0}``.
+
+    Returns
+    -------
+    Mission
+
+    Examples
+    --------
+    >>> m = circle(center=(500, 500), radius=300, depth=10, rpm=1525)
+    >>> m.path.center
+    (500.0, 500.0)
+    >>> circle(radius=-1.0)
+    Traceback (most recent call last):
+    ...
+    auvsid.missions.plan.PlanRefused: circle plan refused: radius must be > 0, got -1
+    """
+    what = "circle"
+    r = _num("radius", radius, what, positive=True)
+    z = _num("depth", depth, what)
+    try:
+        c = [_num("center x", center[0], what), _num("center y", center[1], what)]
+        if len(center) != 2:
+            raise IndexError
+    except (TypeError, IndexError):
+        raise PlanRefused(f"{what} plan refused: center must be (x, y)") from None
+    if direction not in (1, -1):
+        raise PlanRefused(f"{what} plan refused: direction must be 1 or -1, got {direction!r}")
+    rpm, speed = _speed_args(what, rpm, speed)
+    path = CirclePath(c, r, depth=z, direction=direction)
+    params = dict(center=tuple(c), radius=r, depth=z, rpm=rpm, speed=speed,
+                  direction=direction)
+    return Mission(what, path, rpm, speed, _guidance_args(what, guidance), params)
+
+
+def waypoints(points, *, depth: float | None = None, acceptance_radius=10.0,
+              rpm: float | None = None, speed: float | None = None,
+              guidance: dict | None = None) -> Mission:
+    """Waypoint mission: straight legs through ``points``, each reached within its radius.
+
+    Parameters
+    ----------
+    points : array_like, shape (n_waypoints, 3) or (n_waypoints, 2)
+        ``[x y z]`` (m, NED) or ``[x y]`` with ``depth``. The first leg starts where the
+        vehicle is when the mission starts.
+    depth : float, optional
+        Depth of every waypoint when ``points`` has two columns (default 0).
+    acceptance_radius : float or array_like (n_waypoints,)
+        Circle of acceptance (m) of each waypoint.
+    rpm, speed, guidance
+        As in :func:`circle`.
+
+    Examples
+    --------
+    >>> m = waypoints([[200, 0, 5], [200, 200, 5]], acceptance_radius=8)
+    >>> m.path.points.shape, m.path.radii.tolist()
+    ((2, 3), [8.0, 8.0])
+    >>> try:
+    ...     waypoints([[0, float("nan")]])
+    ... except PlanRefused as exc:
+    ...     print(exc)
+    waypoints plan refused: waypoints contains NaN (first at index (0, 1))
+    """
+    what = "waypoints"
+    if depth is not None:
+        depth = _num("depth", depth, what)
+    try:
+        path = WaypointPath(points, acceptance_radius=acceptance_radius, depth=depth)
+    except InputError as exc:
+        raise _refuse(what, exc) from None
+    if len(path.points) < 1:
+        raise PlanRefused(f"{what} plan refused: at least one waypoint is needed")
+    rpm, speed = _speed_args(what, rpm, speed)
+    params = dict(points=path.points.tolist(), acceptance_radius=path.radii.tolist(),
+                  rpm=rpm, speed=speed)
+    return Mission(what, path, rpm, speed, _guidance_args(what, guidance), params)
+
+
+def lawnmower(origin=(0.0, 0.0), *, length: float = 300.0, spacing: float = 100.0,
+              legs: int = 4, heading: float = 0.0, depth: float = 10.0,
+              acceptance_radius: float = 10.0, rpm: float | None = None,
+              speed: float | None = None, guidance: dict | None = None) -> Mission:
+    """Lawnmower (boustrophedon) survey: ``legs`` parallel legs of ``length`` m, ``spacing``
+    m apart, the first from ``origin`` along ``heading``, each next one offset to starboard.
+
+    Parameters
+    ----------
+    origin : (x, y)
+        Start of the first leg (m, NED).
+    length, spacing : float
+        Leg length and leg spacing (m), > 0.
+    legs : int
+        Number of legs, >= 1.
+    heading : float
+        Direction of the first leg (rad, like psi).
+    depth, acceptance_radius, rpm, speed, guidance
+        As in :func:`waypoints`.
+
+    Returns
+    -------
+    Mission
+        A waypoint mission named ``"lawnmower"``; its waypoints are the ends of the legs.
+
+    Examples
+    --------
+    >>> m = lawnmower((0, 0), length=100, spacing=50, legs=2, heading=0.0, depth=5)
+    >>> m.path.points[:, :2].round(6).tolist()
+    [[0.0, 0.0], [100.0, 0.0], [100.0, 50.0], [0.0, 50.0]]
+    """
+    what = "lawnmower"
+    L = _num("length", length, what, positive=True)
+    d = _num("spacing", spacing, what, positive=True)
+    hdg = _num("heading", heading, what)
+    z = _num("depth", depth, what)
+    if int(legs) != legs or legs < 1:
+        raise PlanRefused(f"{what} plan refused: legs must be a positive integer, got {legs!r}")
+    try:
+        o = np.array([_num("origin x", origin[0], what), _num("origin y", origin[1], what)])
+    except (TypeError, IndexError):
+        raise PlanRefused(f"{what} plan refused: origin must be (x, y)") from None
+    along = np.array([math.cos(hdg), math.sin(hdg)])
+    side = np.array([-math.sin(hdg), math.cos(hdg)])  # starboard of the first leg
+    pts = []
+    for k in range(int(legs)):
+        a = o + k * d * side
+        b = a + L * along
+        pts.extend([a, b] if k % 2 == 0 else [b, a])
+    p = np.column_stack([np.array(pts), np.full(len(pts), z)])
+    m = waypoints(p, acceptance_radius=acceptance_radius, rpm=rpm, speed=speed,
+                  guidance=guidance)
+    m.name = what
+    m.params = dict(origin=tuple(o.tolist()), length=L, spacing=d, legs=int(legs),
+                    heading=hdg, depth=z, acceptance_radius=float(acceptance_radius),
+                    rpm=m.rpm, speed=m.speed)
+    return m
+
+
+#: Mission constructors by name (the CLI's ``--mission``).
+MISSIONS = {"circle": circle, "waypoints": waypoints, "lawnmower": lawnmower}
+
+
+def from_name(name: str, **params) -> Mission:
+    """Build a mission by name: ``from_name("circle", radius=300, depth=10)``.
+
+    Examples
+    --------
+    >>> from_name("lawnmower", legs=2).name
+    'lawnmower'
+    >>> try:
+    ...     from_name("spiral")
+    ... except InputError as exc:
+    ...     print(exc)
+    unknown mission 'spiral'; choose one of circle, waypoints, lawnmower
+    """
+    try:
+        ctor = MISSIONS[name]
+    except KeyError:
+        raise InputError(
+            f"unknown mission {name!r}; choose one of {', '.join(MISSIONS)}") from None
+    try:
+        return ctor(**params)
+    except TypeError as exc:
+        raise InputError(f"mission {name!r}: {exc}") from None
+
+
+def _vehicle_limits(vehicle) -> tuple[str, float, float, float]:
+    lim = vehicle.limits
+    return (str(vehicle.name), float(lim.n_max_rpm), float(lim.delta_max_rad),
+            float(lim.depth_max_m))
+
+
+def check_plan(mission: Mission, vehicle, gains: AutopilotGains | None = None) -> PlanCheck:
+    """Check a plan against a vehicle before it runs.
+
+    Refuses (``ok=False`` with a one-line reason): a depth above the surface or beyond the
+    vehicle's depth limit; a circle radius not larger than the vehicle's turning radius (its
+    gains file, ``[plan] turning_radius_m``); an rpm above the propeller limit; a speed above
+    the vehicle's top speed (``n_max / rpm_per_mps``).
+
+    Parameters
+    ----------
+    mission : Mission
+    vehicle : vehicle object
+        Anything with ``name`` and ``limits`` (``n_max_rpm``, ``delta_max_rad``,
+        ``depth_max_m``), as :func:`auvsid.sim.load_vehicle` returns.
+    gains : AutopilotGains, optional
+        Defaults to the gains stored for ``vehicle.name``.
+
+    Returns
+    -------
+    PlanCheck
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> veh = NS(name="remus100-fossen",
+    ...          limits=NS(n_max_rpm=1525.0, delta_max_rad=0.2618, depth_max_m=100.0))
+    >>> print(check_plan(circle(radius=10.0), veh).reason)
+    circle plan refused: radius 10 m is not larger than the turning radius 18.4 m of remus100-fossen
+    >>> bool(check_plan(circle(), veh))
+    True
+    """
+    name, n_max, _, z_max = _vehicle_limits(vehicle)
+    g = gains if gains is not None else load_gains(name)
+    what = mission.name
+    z = mission.depths()
+    if np.any(z < 0):
+        return PlanCheck(False, f"{what} plan refused: depth {z.min():g} m is above the surface")
+    if np.any(z > z_max):
+        return PlanCheck(False, f"{what} plan refused: depth {z.max():g} m is beyond the depth "
+                                f"limit {z_max:g} m of {name}")
+    r_turn = g.plan.turning_radius_m
+    if isinstance(mission.path, CirclePath) and mission.path.radius <= r_turn:
+        return PlanCheck(False, f"{what} plan refused: radius {mission.path.radius:g} m is not "
+                                f"larger than the turning radius {r_turn:g} m of {name}")
+    if mission.rpm is not None and mission.rpm > n_max:
+        return PlanCheck(False, f"{what} plan refused: rpm {mission.rpm:g} is beyond the "
+                                f"propeller limit {n_max:g} rpm of {name}")
+    if mission.speed is not None:
+        u_max = n_max / g.speed.rpm_per_mps
+        if mission.speed > u_max:
+            return PlanCheck(False, f"{what} plan refused: speed {mission.speed:g} m/s is beyond "
+                                    f"the top speed {u_max:.2f} m/s of {name}")
+    return PlanCheck(True)
+
+
+def ensure_plan(mission: Mission, vehicle, gains: AutopilotGains | None = None) -> None:
+    """Raise :class:`PlanRefused` with the reason when :func:`check_plan` refuses the plan."""
+    if not isinstance(mission, Mission):
+        raise InputError(f"mission must be an auvsid.missions.Mission, got "
+                         f"{type(mission).__name__}")
+    res = check_plan(mission, vehicle, gains)
+    if not res.ok:
+        raise PlanRefused(res.reason)
