@@ -165,11 +165,11 @@ def test_feedback_deflation_uses_clipped_outputs():
     np.testing.assert_array_equal(z, fb.transform(np.array([[1.0]])))
 
 
-@pytest.mark.filterwarnings("ignore::auvsid.basis.ConditioningWarning")
 def test_excitation_warning_binary_input():
     # §1.4d: binary/PRBS input excites 2 points of f only; rank ξ(u) < width
     u = np.where(np.random.default_rng(0).random((500, 1)) > 0.5, 1.0, -1.0)
-    with pytest.warns(ExcitationWarning, match="2 distinct values"):
+    with pytest.warns(ExcitationWarning, match="2 distinct values"), \
+            pytest.warns(ExcitationWarning, match="rank 1 < its width 6"):
         b = FourierBasis.from_limits([-1.5], [1.5], 3).fit(u)
     assert np.linalg.matrix_rank(b.transform(u)) == 1
     u3 = np.random.default_rng(0).integers(-3, 4, (500, 1)).astype(float)  # 7 levels
@@ -178,12 +178,22 @@ def test_excitation_warning_binary_input():
         FourierBasis.from_limits([-4.0], [4.0], 3).fit(u3)  # 7 = 2·3 + 1 levels suffice
 
 
-def test_conditioning_warning_when_outputs_fill_tiny_part_of_range():
-    # §1.4b: data in a tiny central part of the range -> ill-conditioned centred Gram
-    y = np.random.default_rng(2).uniform(-1e-3, 1e-3, (2000, 1))
+def test_conditioning_warning_when_outputs_fill_small_part_of_range():
+    # §1.4b: data in a small central part of the range -> ill-conditioned centred Gram
+    y = np.random.default_rng(2).uniform(-0.3, 0.3, (2000, 1))
     with pytest.warns(ConditioningWarning):
         fb = FeedbackBasis.from_limits([-10.0], [10.0], 3).fit(y)
     assert fb.gram_condition_ > 1e10
+    # in a tiny part the basis is numerically rank deficient: an excitation warning
+    y = np.random.default_rng(2).uniform(-1e-3, 1e-3, (2000, 1))
+    with pytest.warns(ExcitationWarning, match="rank"):
+        FeedbackBasis.from_limits([-10.0], [10.0], 3).fit(y)
+    # covering ~80 % of the range (the note's 60-90 %): well conditioned, no warning
+    y = np.random.default_rng(2).uniform(-8, 8, (2000, 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fb = FeedbackBasis.from_limits([-10.0], [10.0], 3).fit(y)
+    assert fb.gram_condition_ < 1e3
 
 
 @pytest.mark.parametrize("cls", [FourierBasis, FeedbackBasis])

@@ -410,3 +410,60 @@ def test_bad_inputs():
     with pytest.raises(InputError, match="observable"):
         HammersteinModel(np.diag([0.5, 0.4]), np.ones((2, 1)), [[1.0, 0.0]],
                          [[0.0]]).predict(np.zeros((5, 1)), np.zeros((5, 1)))
+
+
+def test_x0_least_squares_chunked_equals_dense():
+    from auvsid.model import x0_least_squares
+
+    rng = np.random.default_rng(16)
+    A = np.diag([0.999, -0.99, 0.5]) + 0.01 * rng.standard_normal((3, 3))
+    C = rng.standard_normal((2, 3))
+    resid = rng.standard_normal((5000, 2))
+    gam = np.array([C @ np.linalg.matrix_power(A, k) for k in range(5000)]).reshape(-1, 3)
+    dense = np.linalg.lstsq(gam, resid.reshape(-1), rcond=None)[0]
+    np.testing.assert_allclose(x0_least_squares(A, C, resid, chunk=333), dense, rtol=1e-9,
+                               atol=1e-12)
+
+
+def test_lifted_inputs_and_deattenuation():
+    model, _, _, rng = make_system(seed=17)
+    u = coloured_input(rng, 100, 2)
+    y = model.simulate(u)
+    e = model.lifted_inputs(u, y)
+    np.testing.assert_array_equal(
+        e, np.hstack([model.input_basis.transform(u - model.u_offset),
+                      model.feedback_basis.transform(y - model.y_offset)]))
+    with pytest.raises(InputError, match="y is required"):
+        model.lifted_inputs(u)
+    m2 = model.deattenuate_inputs(0.1)
+    rho = model.input_basis.attenuation(0.1)  # §1.4e: M1 = M̂1 diag(ρ)
+    np.testing.assert_allclose(m2.M1, model.M1 * rho, rtol=1e-15)
+    np.testing.assert_array_equal(m2.M2, model.M2)
+    assert m2.provenance["deattenuated_input_noise_std"] == [0.1, 0.1]
+
+
+def test_provenance_json_safe(tmp_path):
+    m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]],
+                         provenance={"sv": np.array([1.0, np.inf]), "n": np.int64(3),
+                                     "ratio": float("nan")})
+    assert m.provenance == {"sv": [1.0, "inf"], "n": 3, "ratio": "nan"}
+    m.save(tmp_path / "m.json")
+    assert load_model(tmp_path / "m.json").provenance == m.provenance
+
+
+def test_channel_rescaling_leaves_features_and_curves_unchanged():
+    # invariance: u' = s u with the range scaled by s gives the same ξ, hence the same model
+    rng = np.random.default_rng(18)
+    u = coloured_input(rng, 500, 2)
+    s = np.array([10.0, 0.01])
+    b1 = FourierBasis.from_limits([-1.3, -1.3], [1.3, 1.3], 3).fit(u)
+    b2 = FourierBasis.from_limits(-1.3 * s, 1.3 * s, 3).fit(u * s)
+    np.testing.assert_allclose(b2.transform(u * s), b1.transform(u), atol=1e-12)
+    model, _, _, _ = make_system(seed=18, feedback=False)
+    m2 = HammersteinModel(model.A, model.M, model.C, model.N, input_basis=b2)
+    m1 = HammersteinModel(model.A, model.M, model.C, model.N, input_basis=b1)
+    np.testing.assert_allclose(m2.simulate(u * s), m1.simulate(u), atol=1e-12)
+    c1, c2 = m1.nonlinearities(50)["inputs"], m2.nonlinearities(50)["inputs"]
+    for a, b, sj in zip(c1, c2, s, strict=True):
+        np.testing.assert_allclose(b["curve"], a["curve"], atol=1e-12)
+        np.testing.assert_allclose(b["x"], a["x"] * sj, rtol=1e-12)

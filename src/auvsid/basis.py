@@ -277,13 +277,36 @@ def deflation_matrix(z, y):
 
 
 def _gram_condition(z):
-    """Condition number of the Gram matrix zᵀz/N of (already centred) columns (§1.4b)."""
+    """Condition number of the Gram matrix zᵀz/N of (already centred) columns (§1.4b), and
+    the numerical rank of z (singular values above 1e-10 of the largest)."""
     if z.shape[1] == 0:
-        return 1.0
+        return 1.0, 0
     s = np.linalg.svd(z / np.sqrt(z.shape[0]), compute_uv=False)
+    rank = int(np.sum(s > 1e-10 * max(s[0], 1e-300)))
     if s[-1] <= 0:
-        return np.inf
-    return float((s[0] / s[-1]) ** 2)
+        return np.inf, rank
+    return float((s[0] / s[-1]) ** 2), rank
+
+
+def _warn_gram(cond, rank, width, what, stacklevel=3):
+    """ExcitationWarning when rank < width, ConditioningWarning when cond > limit (§1.4b,d)."""
+    if rank < width:
+        warnings.warn(
+            f"{what} has rank {rank} < its width {width} on the fitting data: the data cannot "
+            "excite the asked-for nonlinearity (algorithms.md §1.4d); use a richer input or "
+            "fewer harmonics",
+            ExcitationWarning,
+            stacklevel=stacklevel,
+        )
+    elif cond > CONDITION_LIMIT:
+        warnings.warn(
+            f"Gram matrix of the {what} has condition number {cond:.3g} > "
+            f"{CONDITION_LIMIT:.0g} (algorithms.md §1.4b): the data barely excite the basis "
+            "(or occupy too small a part of the range); use fewer harmonics, a narrower "
+            "range or a richer input",
+            ConditioningWarning,
+            stacklevel=stacklevel,
+        )
 
 
 # ----------------------------------------------------------------------------- classes
@@ -513,18 +536,11 @@ class FourierBasis(_TrigBasis):
         z = self.raw_features(x)
         if self.seed_literal:
             self.means_ = np.zeros(z.shape[1])  # literal Φ: no centring (§9 baseline)
-            self.gram_condition_ = _gram_condition(z)
+            self.gram_condition_, _ = _gram_condition(z)  # rank-deficient by design (§1.4a)
             return self
         self.means_ = z.mean(axis=0)  # §1.4a step 2
-        self.gram_condition_ = _gram_condition(z - self.means_)
-        if self.gram_condition_ > CONDITION_LIMIT:
-            warnings.warn(
-                f"Gram matrix of the centred input basis has condition number "
-                f"{self.gram_condition_:.3g} > {CONDITION_LIMIT:.0g} (algorithms.md §1.4b): "
-                "the data do not excite the basis; use fewer harmonics or richer input",
-                ConditioningWarning,
-                stacklevel=2,
-            )
+        self.gram_condition_, rank = _gram_condition(z - self.means_)
+        _warn_gram(self.gram_condition_, rank, z.shape[1], "centred input basis ξ(u)")
         return self
 
     def transform(self, x):
@@ -618,21 +634,13 @@ class FeedbackBasis(_TrigBasis):
         self.means_ = z.mean(axis=0)
         if self.seed_literal:
             self.T_ = None
-            self.gram_condition_ = _gram_condition(z)
+            self.gram_condition_, _ = _gram_condition(z)
             return self
         self._check_excitation(yc)
         self.T_ = deflation_matrix(z, yc)  # ζ⊥ = ζ - [1, y] T, §9
         zp = z - self.T_[0] - yc @ self.T_[1:]
-        self.gram_condition_ = _gram_condition(zp)
-        if self.gram_condition_ > CONDITION_LIMIT:
-            warnings.warn(
-                f"Gram matrix of the deflated feedback basis has condition number "
-                f"{self.gram_condition_:.3g} > {CONDITION_LIMIT:.0g} (algorithms.md §1.4b): "
-                "the outputs occupy too small a part of the range or too few harmonics are "
-                "excited; narrow the range or use fewer harmonics",
-                ConditioningWarning,
-                stacklevel=2,
-            )
+        self.gram_condition_, rank = _gram_condition(zp)
+        _warn_gram(self.gram_condition_, rank, z.shape[1], "deflated feedback basis ζ⊥(y)")
         return self
 
     def transform(self, y):

@@ -63,8 +63,8 @@ class DivergenceWarning(UserWarning):
 
 
 @njit
-def _feedback_row(y, lo, hi, harmonics, halfcos, literal, T, out, clipped):
-    """ζ⊥ of one output vector (clipped, deflated) into ``out``; counts clips (§9, §1.4d)."""
+def _feedback_row(y, lo, hi, harmonics, halfcos, literal, T, out):
+    """ζ⊥ of one output vector (clipped, deflated) into ``out`` (§9, §1.4d)."""
     l = y.shape[0]
     q = 2 * harmonics + (1 if literal else 0)
     yc = np.empty(l)
@@ -72,10 +72,8 @@ def _feedback_row(y, lo, hi, harmonics, halfcos, literal, T, out, clipped):
         v = y[j]
         if v < lo[j]:
             v = lo[j]
-            clipped[j] += 1
         elif v > hi[j]:
             v = hi[j]
-            clipped[j] += 1
         yc[j] = v
         c0 = j * q
         if literal:
@@ -143,7 +141,7 @@ def closed_loop(A, C, M2, N2, x0, drive_x, drive_y, lo, hi, harmonics, halfcos, 
     for k in range(n_samp):
         y = C @ x + drive_y[k]
         if r2 > 0:
-            _feedback_row(y, lo, hi, harmonics, halfcos, literal, T, z, clipped)
+            _feedback_row(y, lo, hi, harmonics, halfcos, literal, T, z)
             if has_n2:  # algebraic loop y = Cx + N1ξ + N2 ζ(y), §1.4c
                 ok = False
                 ylin = y.copy()
@@ -155,7 +153,7 @@ def closed_loop(A, C, M2, N2, x0, drive_x, drive_y, lo, hi, harmonics, halfcos, 
                         d = max(d, abs(ynew[j] - y[j]))
                         s = max(s, abs(ynew[j]))
                     y = ynew
-                    _feedback_row(y, lo, hi, harmonics, halfcos, literal, T, z, clipped)
+                    _feedback_row(y, lo, hi, harmonics, halfcos, literal, T, z)
                     if d <= tol * (1.0 + s):
                         ok = True
                         break
@@ -169,6 +167,10 @@ def closed_loop(A, C, M2, N2, x0, drive_x, drive_y, lo, hi, harmonics, halfcos, 
         if bad:
             stop = k
             break
+        if r2 > 0:
+            for j in range(l):
+                if y[j] < lo[j] or y[j] > hi[j]:
+                    clipped[j] += 1
         Y[k] = y
         X[k] = x
         x = A @ x + drive_x[k]
@@ -237,6 +239,47 @@ def observer_taps(A, M, C, N, w):
     return G.reshape(n, w, l).transpose(1, 0, 2), Q.reshape(n, w, r).transpose(1, 0, 2)
 
 
+def x0_least_squares(A, C, resid, chunk=2048):
+    """argmin_x0 Σ_k ‖resid(k) - C A^k x0‖² by chunked QR (bounded memory, no normal eqs).
+
+    Rows C A^k are generated chunk by chunk and folded into an n × n triangular factor
+    [R; Γ_chunk] -> QR, so memory is O(chunk·l·n) for any record length. Once ‖C A^k‖
+    falls below 1e-15 ‖C‖ the remaining rows cannot change the solution and are skipped.
+
+    Parameters
+    ----------
+    A (n, n), C (l, n), resid (N, l)
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    n = A.shape[0]
+    l = C.shape[0]
+    n_samp = resid.shape[0]
+    R = np.zeros((0, n))
+    qtb = np.zeros(0)
+    p = C.copy()
+    c_norm = max(np.linalg.norm(C), 1e-300)
+    k = 0
+    while k < n_samp:
+        m = min(chunk, n_samp - k)
+        gam = np.empty((m, l, n))
+        for i in range(m):  # rows C A^(k+i)
+            gam[i] = p
+            p = p @ A
+        if not np.all(np.isfinite(gam)):
+            raise InputError("A is too unstable to estimate x0 over this record "
+                             f"(C A^k overflows before k = {k + m})")
+        Q, R = np.linalg.qr(np.vstack([R, gam.reshape(m * l, n)]))
+        qtb = Q.T @ np.concatenate([qtb, resid[k:k + m].reshape(-1)])
+        k += m
+        if np.linalg.norm(p) < 1e-15 * c_norm:
+            break
+    sol, *_ = np.linalg.lstsq(R, qtb, rcond=None)
+    return sol
+
+
 def similarity(A, M, C, S, K=None):
     """State transform x' = S⁻¹ x: (S⁻¹AS, S⁻¹M, CS, S⁻¹K). N is unchanged."""
     Si = np.linalg.inv(S)
@@ -277,12 +320,13 @@ def _jsonable(obj, where="provenance"):
     """Convert numpy scalars/arrays in ``obj`` to plain JSON types, or raise InputError."""
     if obj is None or isinstance(obj, (bool, int, str)):
         return obj
-    if isinstance(obj, float):
-        return obj
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if np.isfinite(v) else str(v)  # JSON has no NaN/inf: "nan", "inf", "-inf"
     if isinstance(obj, np.generic):
         return obj.item()
     if isinstance(obj, np.ndarray):
-        return obj.tolist()
+        return _jsonable(obj.tolist(), where)
     if isinstance(obj, dict):
         return {str(k): _jsonable(v, where) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -485,6 +529,53 @@ class HammersteinModel:
             return ud
         return self.input_basis.transform(ud)
 
+    def lifted_inputs(self, u, y=None):
+        """The lifted e(k) = [ξ(u - u_offset); ζ⊥(y - y_offset)] from raw signals, (N, r_e).
+
+        This is the "input" of the linear part; ``y`` (measured outputs) is required when
+        the model has a feedback basis.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]]).lifted_inputs(np.ones((2, 1)))
+        array([[1.],
+               [1.]])
+        """
+        u = self._check_u(u)
+        if self.feedback_basis is not None:
+            if y is None:
+                raise InputError("y is required: the model has a feedback basis")
+            y = self._check_y(y, u.shape[0])
+        return self._lifted(u, y)
+
+    def deattenuate_inputs(self, noise_std) -> HammersteinModel:
+        """Copy with M1 <- M1 diag(ρ), N1 <- N1 diag(ρ) for input noise std σ (§1.4e).
+
+        A consistent EIV estimate converges to M1 diag(ρ)⁻¹ when the measured input carries
+        Gaussian noise of std σ; this undoes it. The deflated feedback part is left as is:
+        ζ⊥(ỹ) = ζ(ỹ) - T[1; ỹ] mixes attenuated and unattenuated terms, so no diagonal
+        factor exists for it.
+
+        Parameters
+        ----------
+        noise_std : float or array_like, shape (m,)
+            Input measurement-noise std per channel (deviation units).
+        """
+        if self.input_basis is None:
+            raise InputError("a model without input basis has no trigonometric coefficients "
+                             "to de-attenuate")
+        rho = self.input_basis.attenuation(noise_std)
+        m = HammersteinModel.from_dict(self.to_dict())
+        m.M = self.M.copy()
+        m.N = self.N.copy()
+        m.M[:, : self._r1] *= rho  # M1 = M̂1 diag(ρ), algorithms.md §1.4e
+        m.N[:, : self._r1] *= rho
+        m.provenance = {**self.provenance, "deattenuated_input_noise_std":
+                        _jsonable(np.broadcast_to(np.asarray(noise_std, float),
+                                                  (self.n_inputs,)).copy())}
+        return m
+
     def _lifted(self, u, y):
         """e(k) with the measured outputs in the feedback part; (N, r_e)."""
         xi = self._xi(u)
@@ -651,6 +742,20 @@ class HammersteinModel:
             return out + self.y_offset
         x = S[: n_samp - steps + 1]  # x̂(t) for t = 0..N-k, predicting y(t + k - 1)
         fb = self.feedback_basis
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", RangeWarning)
+            self._propagate(x, xi, out, steps, fb)
+        if any(issubclass(w.category, RangeWarning) for w in caught):
+            warnings.warn("predicted outputs left the feedback range and were clipped in the "
+                          "basis (algorithms.md §1.4d)", RangeWarning, stacklevel=2)
+        for w in caught:
+            if not issubclass(w.category, RangeWarning):
+                warnings.warn(w.message, w.category, stacklevel=2)
+        return out + self.y_offset
+
+    def _propagate(self, x, xi, out, steps, fb):
+        """Run the model ``steps`` steps from the states x (rows), own outputs in feedback."""
+        n_samp = out.shape[0]
         for j in range(steps):
             sl = slice(j, n_samp - steps + 1 + j)
             yp = x @ self.C.T + xi[sl] @ self.N1.T
@@ -664,7 +769,6 @@ class HammersteinModel:
                 if ok.any():
                     z[ok] = fb.transform(yp[ok])
                 x = x + z @ self.M2.T
-        return out + self.y_offset
 
     def _states(self, A, B, drive, x0=None):
         """States of x(k+1) = A x + B d(k) from x0 (default 0); shape (N, n)."""
@@ -706,18 +810,7 @@ class HammersteinModel:
         self._require_no_n2("estimate_x0")
         e = self._lifted(u, y)
         ye = linear_response(self.A, self.M, self.C, self.N, np.zeros(self.n_states), e)
-        resid = (y - self.y_offset) - ye
-        n_samp, l, n = u.shape[0], self.n_outputs, self.n_states
-        gam = np.empty((n_samp, l, n))  # rows C A^k
-        p = self.C.copy()
-        for k in range(n_samp):
-            gam[k] = p
-            p = p @ self.A
-            if not np.all(np.isfinite(p)):
-                raise InputError("A is too unstable to estimate x0 over this record "
-                                 f"(C A^k overflows at k = {k})")
-        sol, *_ = np.linalg.lstsq(gam.reshape(n_samp * l, n), resid.reshape(-1), rcond=None)
-        return sol
+        return x0_least_squares(self.A, self.C, (y - self.y_offset) - ye)
 
     # ------------------------------------------------------------------ curves
     def _curves(self, basis, Theta, n_grid, feedback):
