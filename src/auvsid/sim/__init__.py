@@ -1,0 +1,37 @@
+"""The REMUS 100 simulation platform (the seed paper's "model computer").
+
+One 6-DOF model structure M nu_dot + C(nu) nu + D(nu) nu + g(eta) = tau with eta_dot = J(eta) nu
+(``vehicle.md`` §1.2), two shipped parameter sets (``remus100-fossen``, ``remus100-prestero``)
+or any TOML file of the same format, first-order actuators with saturation, an ocean current,
+the seed paper's errors-in-variables noise, and logs with CSV/Parquet I/O.
+
+>>> import numpy as np
+>>> from auvsid.sim import Simulator, load_vehicle
+>>> sim = Simulator(load_vehicle("remus100-prestero"), dt=0.02, seed=0)
+>>> log = sim.run(np.tile([1500.0, 0.0, 0.0], (100, 1)))
+>>> log.u_applied.shape
+(100, 3)
+"""
+
+from __future__ import annotations
+
+from auvsid.sim.current import Current
+from auvsid.sim.log import Log
+from auvsid.sim.noise import NoiseSpec, NoiseStreams, apply_measurement_noise, make_streams
+from auvsid.sim.params import KNOWN_VEHICLES, Vehicle, VehicleLimits, load_vehicle
+from auvsid.sim.simulator import SimState, Simulator
+
+__all__ = [
+    "KNOWN_VEHICLES",
+    "Current",
+    "Log",
+    "NoiseSpec",
+    "NoiseStreams",
+    "SimState",
+    "Simulator",
+    "Vehicle",
+    "VehicleLimits",
+    "apply_measurement_noise",
+    "load_vehicle",
+    "make_streams",
+]
