@@ -10,7 +10,7 @@ missions the surface interface deploys).
 >>> from auvsid.missions import circle, check_plan
 >>> m = circle(center=(500, 500), radius=300, depth=10)
 >>> m.name, m.path.radius, m.rpm
-('circle', 300.0, 1525.0)
+('circle', 300.0, None)
 """
 
 from __future__ import annotations
@@ -66,7 +66,8 @@ class Mission:
     path : CirclePath or WaypointPath
         The planned path (a template: :meth:`new_path` gives the runner a fresh copy).
     rpm : float or None
-        Propeller set point (rpm); ``None`` with ``speed`` set uses the speed loop.
+        Propeller set point (rpm). ``None``: the speed loop when ``speed`` is set, else the
+        vehicle's cruise rpm from its gains file (1525 rpm Fossen, 1500 rpm Prestero).
     speed : float or None
         Surge-speed set point (m/s).
     guidance : dict
@@ -113,7 +114,7 @@ def _speed_args(what: str, rpm, speed) -> tuple[float | None, float | None]:
     if speed is not None:
         return (None if rpm is None else _num("rpm", rpm, what, positive=True),
                 _num("speed", speed, what, positive=True))
-    return _num("rpm", 1525.0 if rpm is None else rpm, what, positive=True), None
+    return (None if rpm is None else _num("rpm", rpm, what, positive=True)), None
 
 
 def _guidance_args(what: str, guidance) -> dict:
@@ -143,8 +144,9 @@ def circle(center=(500.0, 500.0), radius: float = 300.0, depth: float = 10.0, *,
     depth : float
         Depth set point (m, positive down). Seed §4.4: 10.
     rpm : float, optional
-        Propeller set point; default 1525 rpm (Fossen's cruise, vehicle.md §1) unless
-        ``speed`` is given.
+        Propeller set point; default the vehicle's cruise rpm from its gains file
+        (``remus100-fossen``: 1525 rpm, vehicle.md §1; ``remus100-prestero``: 1500 rpm,
+        vehicle.md §3.3) unless ``speed`` is given.
     speed : float, optional
         Surge-speed set point (m/s) instead of a fixed rpm.
     direction : {1, -1}

@@ -66,14 +66,13 @@ def _noise_std(noise, signal: str, width: int) -> np.ndarray | None:
 
 
 def _streams(sim, seed):
-    try:
-        from auvsid.sim.noise import make_streams
-    except ImportError:  # pragma: no cover - the simulator ships it
-        make_streams = None
-    if make_streams is not None:
-        return make_streams(seed)
-    rng = np.random.default_rng(seed)
-    return type("S", (), {"input": rng, "output": rng, "process": rng})()
+    """Measurement-noise streams: the simulator's own (``sim.noise_streams()``), or ones from
+    ``seed`` when given."""
+    if seed is None and hasattr(sim, "noise_streams"):
+        return sim.noise_streams()
+    from auvsid.sim.noise import make_streams
+
+    return make_streams(seed)
 
 
 def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides=(),
@@ -95,9 +94,11 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     duration : float
         Length of the run (s).
     noise : NoiseSpec, optional
-        Measurement noise, as standard deviations: input noise on the applied actuator values
-        and output noise on ``nu``; the autopilots then read ``nu_meas``. Pose (``eta``) is
-        read noise-free (the seed's platform navigates on its motion-control computer).
+        Noise as standard deviations (an SNR needs the whole run and is refused): process
+        noise is the simulator's force disturbance; input noise is added to the applied
+        actuator values (``u_meas``) and output noise to ``nu`` (``nu_meas``), which the
+        autopilots then read. The pose ``eta`` is read noise-free (the seed's platform
+        navigates on its motion-control computer).
     overrides : sequence of Override
         Operator interventions (replace commands or set points, or abort and surface). One
         whose time is past ``duration`` is an error.
@@ -121,7 +122,8 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     stop_when_done : bool
         End the log when a waypoint mission has reached its last waypoint.
     seed : int, optional
-        Seed of the measurement noise (default: the simulator's seed).
+        Seed of the measurement noise (default: the simulator's streams,
+        ``sim.noise_streams()``).
 
     Returns
     -------
@@ -172,12 +174,10 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     cruise = rpm_plan if rpm_plan is not None else g.speed.rpm
 
     # noise (std only in closed loop) and its streams
-    seed = getattr(sim, "seed", None) if seed is None else seed
     std_in = _noise_std(noise, "input", 3)
     std_out = _noise_std(noise, "output", 6)
     if noise is not None and noise.has("process"):
-        raise InputError("run_mission: process noise is not supported in closed loop; use a "
-                         "Gauss-Markov current (Simulator(current=...)) as the disturbance")
+        _noise_std(noise, "process", 6)  # refuses an SNR
     noisy = std_in is not None or std_out is not None
     if noisy:
         st = _streams(sim, seed)
@@ -196,7 +196,10 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     def event(t, kind, detail=""):
         events.append({"t": round(float(t), 6), "event": kind, "detail": detail})
 
-    state = sim.initial_state(eta0=eta0, nu0=nu0)
+    if noise is not None and noise.has("process"):  # process noise d(k) is the simulator's
+        state = sim.initial_state(eta0=eta0, nu0=nu0, noise=noise)
+    else:
+        state = sim.initial_state(eta0=eta0, nu0=nu0)
     ap.reset(psi=float(state.eta[5]), z=float(state.eta[2]))
     stuck = [None, None, None]                  # value each actuator is stuck at
     stuck_onset = [f for f in faults if isinstance(f, ActuatorStuck)]
