@@ -74,6 +74,8 @@ def test_centred_and_constant_free():
     np.testing.assert_allclose(b.lo, u.min(0) - 0.2 * span)
     np.testing.assert_allclose(b.hi, u.max(0) + 0.2 * span)
     assert b.feature_names[:4] == ["u0_cos1", "u0_sin1", "u0_cos2", "u0_sin2"]
+    np.testing.assert_array_equal(b.data_lo_, u.min(0))
+    np.testing.assert_array_equal(b.data_hi_, u.max(0))
     assert np.isfinite(b.gram_condition_) and b.gram_condition_ > 1
 
 

@@ -206,6 +206,9 @@ def test_nonlinearities_exact_reconstruction():
         assert c["sigma_ratio"] < 1e-12
         assert abs(np.linalg.norm(c["coefficients"]) - 1) < 1e-12
         assert c["direction"].shape == (3 + 2,)
+        lo_d, hi_d = c["data_range"]
+        assert lo_d == pytest.approx(ib.data_lo_[j] + model.u_offset[j])
+        assert c["x"][0] < lo_d < hi_d < c["x"][-1]
     for j, c in enumerate(cur["feedback"]):
         x = (c["x"] - model.y_offset[j])[:, None]
         phi = fourier_features(x, fb.lo[j:j + 1], fb.hi[j:j + 1], fb.harmonics)

@@ -366,6 +366,8 @@ class _TrigBasis:
         self.names = names
         self.means_ = None
         self.gram_condition_ = None
+        self.data_lo_ = None
+        self.data_hi_ = None
 
     # --- shape information
     @property
@@ -453,6 +455,8 @@ class _TrigBasis:
             "names": list(self.names),
             "means": None if self.means_ is None else self.means_.tolist(),
             "gram_condition": self.gram_condition_,
+            "data_lo": None if self.data_lo_ is None else self.data_lo_.tolist(),
+            "data_hi": None if self.data_hi_ is None else self.data_hi_.tolist(),
         }
 
     @classmethod
@@ -467,6 +471,9 @@ class _TrigBasis:
         if d.get("means") is not None:
             b.means_ = np.asarray(d["means"], dtype=float)
         b.gram_condition_ = d.get("gram_condition")
+        for key in ("data_lo", "data_hi"):
+            if d.get(key) is not None:
+                setattr(b, key + "_", np.asarray(d[key], dtype=float))
         return b
 
     def __repr__(self):
@@ -498,6 +505,8 @@ class FourierBasis(_TrigBasis):
         Centring means stored by :meth:`fit` (§1.4a).
     gram_condition_ : float
         Condition number of the Gram matrix of the centred features (§1.4b).
+    data_lo_, data_hi_ : ndarray, shape (m,)
+        Range of the fitting data (clipped to [lo, hi]); curves are trustworthy only there.
 
     Examples
     --------
@@ -534,6 +543,8 @@ class FourierBasis(_TrigBasis):
         x = self._validate(x, "x")
         self._check_excitation(x)
         z = self.raw_features(x)
+        self.data_lo_ = np.clip(x.min(axis=0), self.lo, self.hi)  # range the fit saw
+        self.data_hi_ = np.clip(x.max(axis=0), self.lo, self.hi)
         if self.seed_literal:
             self.means_ = np.zeros(z.shape[1])  # literal Φ: no centring (§9 baseline)
             self.gram_condition_, _ = _gram_condition(z)  # rank-deficient by design (§1.4a)
@@ -632,6 +643,8 @@ class FeedbackBasis(_TrigBasis):
         yc = clip_to_range(y, self.lo, self.hi, self.names, what="output values")
         z = fourier_features(yc, self.lo, self.hi, self.harmonics, self.kind, self.seed_literal)
         self.means_ = z.mean(axis=0)
+        self.data_lo_ = yc.min(axis=0)  # range the fit saw
+        self.data_hi_ = yc.max(axis=0)
         if self.seed_literal:
             self.T_ = None
             self.gram_condition_, _ = _gram_condition(z)

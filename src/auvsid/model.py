@@ -842,8 +842,12 @@ class HammersteinModel:
             direction = sign * direction
             xoff = (self.y_offset if feedback else self.u_offset)[j]
             names = self.y_names if feedback else self.u_names
+            drange = None
+            if basis.data_lo_ is not None and basis.data_hi_ is not None:
+                drange = (float(basis.data_lo_[j] + xoff), float(basis.data_hi_[j] + xoff))
             out.append({
                 "name": names[j],
+                "data_range": drange,
                 "x": grid[:, 0] + xoff,
                 "curve": phi @ k,
                 "coefficients": k,
@@ -876,6 +880,8 @@ class HammersteinModel:
         dict
             ``{"inputs": [...], "feedback": [...]}``; each entry a dict with ``name``,
             ``x`` (n_grid,) in raw units, ``curve`` (n_grid,), ``coefficients`` (q0,),
+            ``data_range`` (lo, hi) of the fitting data in raw units (or None; outside it the
+            curve is not supported by data, and the periodic basis returns to its end value),
             ``direction`` (n + l,), ``singular_values``, ``sigma_ratio``. Lists are empty
             for the parts the model does not have.
 
@@ -929,6 +935,9 @@ class HammersteinModel:
             fig = axes[0].figure
         for a, (kind, c) in zip(axes, items, strict=True):
             a.plot(c["x"], c["curve"])
+            if c["data_range"] is not None:  # shade where the fit saw no data
+                a.axvspan(c["x"][0], c["data_range"][0], color="0.85", lw=0)
+                a.axvspan(c["data_range"][1], c["x"][-1], color="0.85", lw=0)
             a.set_title(f"{kind}: {c['name']}  (σ2/σ1 = {c['sigma_ratio']:.2g})")
             a.set_xlabel(c["name"] + (f" [{self.units[c['name']]}]"
                                       if c["name"] in self.units else ""))
