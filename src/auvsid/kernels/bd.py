@@ -17,7 +17,7 @@ import numpy as np
 from auvsid._numba import njit
 from auvsid.kernels.qr import r_update
 
-__all__ = ["bd_nullspace", "bd_output_error", "oe_regressors"]
+__all__ = ["bd_nullspace", "bd_output_error", "lsim", "oe_regressors", "x0_and_offset"]
 
 
 def _free_mask(d_free, r: int) -> np.ndarray:
@@ -124,12 +124,13 @@ def bd_output_error(
     d_free=True,
     *,
     estimate_x0: bool = True,
+    offset: bool = False,
     chunk: int = 2048,
 ):
     """Route 2: least-squares (B, D, x0) given (A, C), minimising the output error (§2.4).
 
-    y(k) = C A^k x0 + sum_{tau<k} C A^{k-1-tau} B e(tau) + D e(k), stacked over k and solved by
-    a chunked QR (memory independent of N).
+    y(k) = C A^k x0 + sum_{tau<k} C A^{k-1-tau} B e(tau) + D e(k) [+ d0], stacked over k and
+    solved by a chunked QR (memory independent of N).
 
     Parameters
     ----------
@@ -142,6 +143,9 @@ def bd_output_error(
         Columns with a free feedthrough (the others have D[:, j] = 0).
     estimate_x0 : bool
         Estimate x(0) jointly (else x0 = 0).
+    offset : bool
+        Estimate a constant output offset d0 jointly (the affine part left by mean removal:
+        a constant state input c gives d0 = C (I - A)^{-1} c after a shift of x).
     chunk : int
         Samples per QR update.
 
@@ -150,6 +154,8 @@ def bd_output_error(
     B : ndarray, shape (n, r)
     D : ndarray, shape (l, r)
     x0 : ndarray, shape (n,)
+    d0 : ndarray, shape (l,)
+        Only when ``offset=True`` (a 4th return value).
 
     Examples
     --------
@@ -170,7 +176,7 @@ def bd_output_error(
     mask = _free_mask(d_free, r)
     rf = int(mask.sum())
     nr = n * r
-    p = nr + l * rf + (n if estimate_x0 else 0)
+    p = nr + l * rf + (n if estimate_x0 else 0) + (l if offset else 0)
     W = np.zeros((n, nr))
     O = C.copy()
     eye_l = np.eye(l)
@@ -186,6 +192,8 @@ def bd_output_error(
             parts.append(np.einsum("kj,ab->kajb", e[k0:k1][:, mask], eye_l).reshape(c, l, rf * l))
         if estimate_x0:
             parts.append(buf[:, :, nr:])
+        if offset:
+            parts.append(np.broadcast_to(eye_l, (c, l, l)))
         parts.append(y[k0:k1, :, None])
         X = np.concatenate(parts, axis=2).reshape(c * l, p + 1)
         if not np.all(np.isfinite(X)):
@@ -198,5 +206,53 @@ def bd_output_error(
     D = np.zeros((l, r))
     if rf:
         D[:, mask] = theta[nr : nr + l * rf].reshape(rf, l).T
-    x0 = theta[nr + l * rf :] if estimate_x0 else np.zeros(n)
+    i0 = nr + l * rf
+    x0 = theta[i0 : i0 + n] if estimate_x0 else np.zeros(n)
+    if offset:
+        return B, D, x0, theta[p - l : p].copy()
     return B, D, x0
+
+
+@njit
+def lsim(A, B, C, D, e, x0):  # pragma: no cover - compiled; python twin tested
+    """Zero-order linear response y(k) = C x(k) + D e(k), x(k+1) = A x(k) + B e(k); (N, l)."""
+    N = e.shape[0]
+    y = np.empty((N, C.shape[0]))
+    x = x0.copy()
+    for k in range(N):
+        y[k] = C @ x + D @ e[k]
+        x = A @ x + B @ e[k]
+    return y
+
+
+def x0_and_offset(A, C, resid, *, offset: bool = True, chunk: int = 2048):
+    """Least squares x0 (and constant d0) of resid(k) = C A^k x0 + d0, chunked.
+
+    Used after route 1 / PBSID, where (B, D) come without an initial state, to find the
+    constant output offset left by mean removal (see :func:`bd_output_error`).
+
+    Returns
+    -------
+    x0 : ndarray (n,), d0 : ndarray (l,) (zeros if ``offset`` is False)
+    """
+    A = np.ascontiguousarray(A, dtype=float)
+    C = np.ascontiguousarray(C, dtype=float)
+    N, l = resid.shape
+    n = A.shape[0]
+    p = n + (l if offset else 0)
+    R = None
+    O = C.copy()
+    W = np.zeros((n, 0))
+    eye_l = np.eye(l)
+    for k0 in range(0, N, chunk):
+        k1 = min(N, k0 + chunk)
+        c = k1 - k0
+        buf = np.empty((c, l, n))
+        W, O = oe_regressors(A, C, np.zeros((c, 0)), W, O, buf)
+        parts = [buf]
+        if offset:
+            parts.append(np.broadcast_to(eye_l, (c, l, l)))
+        parts.append(resid[k0:k1, :, None])
+        R = r_update(R, np.concatenate(parts, axis=2).reshape(c * l, p + 1))
+    theta = np.linalg.lstsq(R[:p, :p], R[:p, p], rcond=None)[0]
+    return theta[:n], (theta[n:] if offset else np.zeros(l))

@@ -1,7 +1,8 @@
 """Chunked R-factor compression of block-Hankel data (``algorithms.md`` §2.6, §3.3 step 2).
 
 The data matrix D (N_c rows, one per Hankel column, K columns = all stacked blocks) is never
-held in memory: chunks of its rows are formed on the fly (:func:`~auvsid.kernels.hankel.hankel_rows`)
+held in memory: chunks of its rows are formed on the fly
+(:func:`~auvsid.kernels.hankel.hankel_rows`)
 and folded into the K x K upper-triangular factor R with R^T R = D^T D, by the LAPACK QR
 of [R; D_chunk] (Delft toolbox ``Rold`` concatenation).  Memory is O(K^2 + chunk*K)
 whatever N is.  The LQ factor of the seed's row-oriented matrix [U_f; Z_p; Y_f] is L = R^T.

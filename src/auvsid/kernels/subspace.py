@@ -30,6 +30,7 @@ __all__ = [
     "pbsid_system",
     "pbsid_fit_from_r",
     "ls_from_r",
+    "canonical_correlations",
     "iv_from_r",
 ]
 
@@ -121,8 +122,9 @@ def eiv_statistics(R: np.ndarray, r: int, l: int, f: int, p: int, n_cols: int) -
     Returns
     -------
     dict with ``U`` (l f, l f), ``sv``, ``H`` (l f, r f) = R21 R11^{-1}, and
-    ``input_rank_ratio``: sigma_min/sigma_max of R11, the excitation check of §3.1 (near 0
-    when the future inputs are not predictable from the past, e.g. a white input).
+    ``input_rank_ratio``: sigma_min/sigma_max of R11, and ``input_predictability``: the
+    largest canonical correlation between E_f and Z_p -- O(N_c^{-1/2}) for a white input,
+    which the method cannot use (§3.1).
 
     Notes
     -----
@@ -145,7 +147,25 @@ def eiv_statistics(R: np.ndarray, r: int, l: int, f: int, p: int, n_cols: int) -
         ratio = float(s11[-1] / s11[0]) if s11[0] > 0 else 0.0
     else:
         H, ratio = np.zeros((lf, 0)), 1.0
-    return {"U": U, "sv": sv, "H": H, "input_rank_ratio": ratio}
+    cc = canonical_correlations(R, np.arange(rf), np.arange(rf, K - lf)) if rf else np.ones(1)
+    return {"U": U, "sv": sv, "H": H, "input_rank_ratio": ratio,
+            "input_predictability": float(cc[0])}
+
+
+def canonical_correlations(R: np.ndarray, a, b) -> np.ndarray:
+    """Canonical correlations (cosines of the principal angles) between data columns a and b.
+
+    Read from the R factor: the data columns are Q R[:, a] and Q R[:, b] with orthonormal Q,
+    so the angles are those between the column spaces of R[:, a] and R[:, b].
+
+    >>> X = np.random.default_rng(0).standard_normal((200, 3))
+    >>> R = np.linalg.qr(np.hstack([X, X[:, :1]]), mode="r")
+    >>> bool(abs(canonical_correlations(R, [0, 1, 2], [3])[0] - 1) < 1e-12)
+    True
+    """
+    qa = np.linalg.qr(R[:, a])[0]
+    qb = np.linalg.qr(R[:, b])[0]
+    return np.linalg.svd(qa.T @ qb, compute_uv=False)
 
 
 # --------------------------------------------------------------------------- PBSID

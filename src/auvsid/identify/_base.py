@@ -1,0 +1,294 @@
+"""Shared orchestration of the batch estimators: validation, lifting, scaling, model assembly.
+
+The estimators are thin (``ecosystem.md`` §3.2): the constructor stores hyperparameters only,
+``fit(u, y, dt=...)`` validates at the boundary, lifts the inputs through the bases of
+:mod:`auvsid.basis`, scales every channel (``algorithms.md`` §2.6), calls the pure kernels of
+:mod:`auvsid.kernels`, undoes the scaling and returns ``self`` with fitted attributes ending
+in ``_`` (``model_``, ``singular_values_``, ...).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import math
+import warnings
+
+import numpy as np
+
+from auvsid._validation import InputError, as_matrix
+from auvsid.kernels.extract import AC_METHODS
+
+__all__ = [
+    "compress_centred",
+    "ExcitationError",
+    "IdentificationWarning",
+    "default_horizon",
+    "stabilize",
+]
+
+
+class IdentificationWarning(UserWarning):
+    """The data or the settings make the identified model doubtful (reason in the message)."""
+
+
+class ExcitationError(InputError):
+    """The input cannot excite the asked-for model (constant, too few frequencies)."""
+
+
+def default_horizon(n_ref: int, n_outputs: int, lifted: bool = False) -> int:
+    """Default future (= past) horizon for an order of about ``n_ref`` (``algorithms.md`` §2.5).
+
+    It satisfies (s - 1) l >= n and s > n/l + 1, and otherwise grows with the order as the
+    peers' protocols do (s = 10 for n = 6 in ``peers.md`` §2): s = max(ceil(n/l) + 1,
+    min(10, 2 n)); lifted (Hammerstein) models use at most 6, since their stacked data grow
+    with the number of basis functions (§8.3 recommends short horizons for the AUV).
+
+    >>> default_horizon(6, 6), default_horizon(3, 2), default_horizon(10, 1)
+    (10, 6, 11)
+    """
+    base = math.ceil(n_ref / n_outputs) + 1
+    cap = 6 if lifted else 10
+    return int(max(base, min(cap, 2 * n_ref), 2))
+
+
+def stabilize(A: np.ndarray, radius: float = 0.999) -> np.ndarray:
+    """A with every eigenvalue outside ``radius`` reflected inside (lambda -> 1/conj(lambda),
+    capped at ``radius``); real matrices stay real (conjugate pairs are treated alike).
+
+    Used by the ``stable=True`` option of methods without a shift-invariance step (PBSID,
+    state regression); the MOESP family uses the Maciejowski LS instead
+    (:func:`auvsid.kernels.extract.ac_from_gamma`).
+
+    >>> bool(np.max(np.abs(np.linalg.eigvals(stabilize(np.diag([1.2, 0.5]))))) < 1)
+    True
+    """
+    lam, V = np.linalg.eig(A)
+    bad = np.abs(lam) >= radius
+    if not bad.any():
+        return A
+    lam2 = lam.copy()
+    mod = np.abs(lam[bad])
+    lam2[bad] = lam[bad] / mod * np.minimum(1.0 / mod, radius)
+    A2 = V @ np.diag(lam2) @ np.linalg.inv(V)
+    return np.real_if_close(A2, tol=1e6).real
+
+
+def compress_centred(blocks, n_cols, chunk):
+    """R factor of the block-Hankel data with every row centred (a leading constant column
+    projected out), and the full factor with that column first.
+
+    The subspace relations Y_f = Gamma X + H E_f hold for the centred Hankel rows even when
+    the deviation data carry a constant (the affine remainder of mean removal), so the
+    noise-free recovery stays exact.  Returns (R_centred, R_full); the column means of the
+    data are R_full[0, 1:] / R_full[0, 0].
+    """
+    from auvsid.kernels.qr import compress
+
+    N = blocks[0][0].shape[0]
+    Rf = compress([(np.ones((N, 1)), 0, 1), *blocks], n_cols, chunk=chunk)
+    return Rf[1:, 1:], Rf
+
+
+def _fingerprint(*arrays) -> str:
+    h = hashlib.sha256()
+    for a in arrays:
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()[:16]
+
+
+class BaseEstimator:
+    """get_params/set_params from the constructor signature (``ecosystem.md`` §3.2 rule 2)."""
+
+    def get_params(self, deep: bool = True) -> dict:
+        """Hyperparameters as a dict (scikit-learn convention)."""
+        sig = inspect.signature(type(self).__init__)
+        return {k: getattr(self, k) for k in sig.parameters if k != "self"}
+
+    def set_params(self, **params):
+        """Set hyperparameters; unknown names raise ``ValueError``. Returns self."""
+        valid = self.get_params()
+        for k, v in params.items():
+            if k not in valid:
+                raise ValueError(f"{type(self).__name__} has no parameter {k!r}; "
+                                 f"valid: {sorted(valid)}")
+            setattr(self, k, v)
+        return self
+
+    def __repr__(self):
+        sig = inspect.signature(type(self).__init__)
+        parts = []
+        for k, p in sig.parameters.items():
+            if k == "self":
+                continue
+            v = getattr(self, k)
+            if v is not p.default:
+                parts.append(f"{k}={v!r}")
+        return f"{type(self).__name__}({', '.join(parts)})"
+
+    def _check_fitted(self):
+        if not hasattr(self, "model_"):
+            raise InputError(f"{type(self).__name__} is not fitted: call fit(u, y) first")
+
+
+class _LiftedEstimator(BaseEstimator):
+    """Common data path: validate -> offsets -> bases -> lift -> scale (and back)."""
+
+    _lifted_default_feedthrough = False
+
+    # -- validation ---------------------------------------------------------------
+    def _validate_common(self):
+        if self.order is not None:
+            if not isinstance(self.order, (int, np.integer)) or self.order < 1:
+                raise InputError(f"order must be a positive integer or None, got {self.order!r}")
+        for name in ("harmonics", "feedback_harmonics"):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, (int, np.integer)) or v < 1):
+                raise InputError(f"{name} must be a positive integer or None, got {v!r}")
+        if self.feedback_harmonics is not None and self.harmonics is None:
+            # a feedback basis with a linear input part: allowed (e = [u, zeta(y)])
+            pass
+
+    @staticmethod
+    def _validate_data(u, y):
+        u = as_matrix("u", u, allow_1d=True)
+        y = as_matrix("y", y, allow_1d=True)
+        if u.shape[0] != y.shape[0]:
+            raise InputError(f"u and y must have the same number of samples, got "
+                             f"{u.shape[0]} and {y.shape[0]}")
+        for j in range(u.shape[1]):
+            if np.ptp(u[:, j]) == 0:
+                raise ExcitationError(
+                    f"input channel u[:, {j}] is constant: it excites nothing, so no model "
+                    "of its effect can be identified (drop the channel or use a varying input)")
+        for j in range(y.shape[1]):
+            if np.ptp(y[:, j]) == 0:
+                raise InputError(f"output channel y[:, {j}] is constant: nothing to identify")
+        return u, y
+
+    def _feedthrough_mask(self, r1: int, r2: int) -> np.ndarray:
+        """Which lifted columns have free feedthrough: N2 = 0 always (§1.4c, §9)."""
+        ft = self.feedthrough
+        if ft == "auto":
+            ft = self.harmonics is None and self.feedback_harmonics is None  # AUV default N=0
+        if not isinstance(ft, (bool, np.bool_)):
+            raise InputError(f"feedthrough must be True, False or 'auto', got {ft!r}")
+        return np.r_[np.full(r1, bool(ft)), np.zeros(r2, dtype=bool)]
+
+    # -- lifting ---------------------------------------------------------------------
+    def _prepare(self, u, y):
+        """Offsets, bases fitted on the deviations, lifted e, per-channel scaling."""
+        from auvsid.basis import FeedbackBasis, FourierBasis, lift
+
+        self._validate_common()
+        u, y = self._validate_data(u, y)
+        center = getattr(self, "center", True)
+        u_off = u.mean(axis=0) if center else np.zeros(u.shape[1])
+        y_off = y.mean(axis=0) if center else np.zeros(y.shape[1])
+        ud, yd = u - u_off, y - y_off
+        ib = fb = None
+        kind = getattr(self, "basis_kind", "fourier")
+        margin = getattr(self, "margin", 0.2)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            if self.harmonics is not None:
+                lim = getattr(self, "input_limits", None)
+                if lim is not None:
+                    lo = np.asarray(lim[0], float) - u_off
+                    hi = np.asarray(lim[1], float) - u_off
+                    ib = FourierBasis.from_limits(lo, hi, self.harmonics, kind=kind,
+                                                  seed_literal=self.seed_literal).fit(ud)
+                else:
+                    ib = FourierBasis.from_data(ud, self.harmonics, margin=margin, kind=kind,
+                                                seed_literal=self.seed_literal)
+            if self.feedback_harmonics is not None:
+                fb = FeedbackBasis.from_data(yd, self.feedback_harmonics, margin=margin,
+                                             kind=kind, seed_literal=self.seed_literal)
+            e = lift(ud, yd, ib, fb)
+        for w in caught:  # re-issue the basis warnings from the caller's frame
+            warnings.warn(w.message, w.category, stacklevel=3)
+        r2 = 0 if fb is None else fb.n_features
+        r1 = e.shape[1] - r2
+        se = e.std(axis=0)
+        if self.seed_literal and ib is not None:
+            se[se == 0] = 1.0  # the literal constants: kept (rank-deficient on purpose, §9)
+        dead = np.flatnonzero(se == 0)
+        if dead.size:
+            raise ExcitationError(f"lifted input column(s) {dead.tolist()} are constant over "
+                                  "the data: the input does not excite the basis")
+        sy = y.std(axis=0)
+        if not getattr(self, "scale", True):
+            se = np.ones_like(se)
+            sy = np.ones_like(sy)
+        ctx = {
+            "u": u, "y": y, "u_offset": u_off, "y_offset": y_off, "ud": ud, "yd": yd,
+            "input_basis": ib, "feedback_basis": fb, "r1": r1, "r2": r2,
+            "se": se, "sy": sy, "e_s": e / se, "y_s": yd / sy,
+            "d_free": self._feedthrough_mask(r1, r2),
+        }
+        return ctx
+
+    # -- assembly --------------------------------------------------------------------
+    def _make_model(self, ctx, A, Ms, Cs, Ns, Ks=None, dt=1.0, provenance=None,
+                    u_names=None, y_names=None, d0=None):
+        """Undo the scaling (e_s = e/se, y_s = y/sy) and build the HammersteinModel.
+
+        ``d0`` (scaled, (l,)) is the constant output offset of the deviation data left by mean
+        removal (an affine term; see :func:`auvsid.kernels.bd.bd_output_error`).  It is folded
+        into ``y_offset`` when the model has no feedback basis (whose argument y - y_offset
+        must stay the identification-time deviation); otherwise recorded in the provenance.
+        """
+        from auvsid.model import HammersteinModel
+
+        se, sy = ctx["se"], ctx["sy"]
+        y_offset = ctx["y_offset"].copy()
+        extra = {}
+        if d0 is not None:
+            if ctx["feedback_basis"] is None:
+                y_offset = y_offset + sy * d0
+            else:
+                extra["unabsorbed_output_offset"] = [float(v) for v in sy * d0]
+        M = Ms / se[None, :]  # x+ = A x + Ms e/se
+        C = sy[:, None] * Cs  # y = sy (Cs x + Ns e/se)
+        N = sy[:, None] * Ns / se[None, :]
+        N[:, ~ctx["d_free"]] = 0.0  # structural zeros exactly zero (N = 0 / N2 = 0, §1.4c)
+        K = None if Ks is None else Ks / sy[None, :]
+        prov = {
+            "method": type(self).__name__,
+            "params": {k: v for k, v in self.get_params().items()
+                       if isinstance(v, (int, float, str, bool, type(None)))},
+            "n_samples": int(ctx["u"].shape[0]),
+            "data_fingerprint": _fingerprint(ctx["u"], ctx["y"]),
+            "library": "auvsid " + _version(),
+        }
+        prov.update(provenance or {})
+        prov.update(extra)
+        rho = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            model = HammersteinModel(
+                A, M, C, N, dt=dt, input_basis=ctx["input_basis"],
+                feedback_basis=ctx["feedback_basis"], u_offset=ctx["u_offset"],
+                y_offset=y_offset, u_names=u_names, y_names=y_names,
+                provenance=prov, K=K,
+            )
+        for w in caught:
+            warnings.warn(f"{type(self).__name__}: {w.message}"
+                          + ("" if rho < 1 else "; refit with stable=True for a guaranteed "
+                             "stable A (algorithms.md §2.2 step 4)"),
+                          w.category, stacklevel=3)
+        return model
+
+
+def _version() -> str:
+    try:
+        from auvsid import __version__
+    except ImportError:  # pragma: no cover
+        return "unknown"
+    return __version__
+
+
+def check_ac_method(name: str) -> str:
+    if name not in AC_METHODS:
+        raise ValueError(f"unknown A-extraction method {name!r}; choose one of {AC_METHODS}")
+    return name

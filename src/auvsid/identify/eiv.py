@@ -1,0 +1,128 @@
+"""EIV-MOESP: the Chou-Verhaegen errors-in-variables subspace method (``algorithms.md`` §3).
+
+Past inputs and outputs are the instruments; the products with them are read from the same
+PO-ordered R factor as PO-MOESP (:func:`auvsid.kernels.subspace.eiv_statistics`), then
+compressed again (Delft ``dordeiv``).  B/D by the null-space route with the IV-based H_hat
+(§3.3 step 6).  Consistent with white input, output and process noise, in open or closed
+loop, provided the noise-free input is *coloured* (§3.1); a white input triggers a warning.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from auvsid._validation import InputError
+from auvsid.identify._base import IdentificationWarning
+from auvsid.identify.moesp import _SubspaceEstimator
+from auvsid.kernels.qr import DEFAULT_CHUNK
+from auvsid.kernels.subspace import eiv_statistics
+
+__all__ = ["EIVMOESP"]
+
+#: largest canonical correlation between future inputs and past instruments below which the
+#: input is called white: for a white input E_f Z_p^T -> 0, so the correlations are only
+#: O(N_c^-1/2) sampling noise (§3.1); the test is max(WHITE_TOL, 5/sqrt(N_c)).
+WHITE_TOL = 0.1
+
+
+class EIVMOESP(_SubspaceEstimator):
+    """Chou-Verhaegen EIV subspace identification with past input/output instruments (§3).
+
+    Parameters
+    ----------
+    order, horizon, past, harmonics, feedback_harmonics, seed_literal, basis_kind, margin,
+    input_limits, feedthrough, ac, stable, max_order, scale, chunk
+        As in :class:`~auvsid.identify.MOESP`.
+    bd : {"auto", "nullspace", "output_error"}
+        "auto" = null-space route with the IV-based H_hat (consistent under input noise);
+        the output-error route is biased under EIV (§2.4).
+    input_noise_std : float or array_like (m,), optional
+        Std of the input measurement noise; with an input basis, the attenuation of the
+        trigonometric regressors is undone, M1 <- M1_hat diag(rho) (§1.4e).
+
+    Attributes
+    ----------
+    model_, singular_values_, order_, order_reason_, horizon_, past_
+    input_rank_ratio_ : float
+        sigma_min/sigma_max of R11.
+    input_predictability_ : float
+        Largest canonical correlation between future inputs and past instruments, the
+        coloured-input check of §3.1 (a white input gives about N^-1/2 and a warning).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy.signal import lfilter
+    >>> rng = np.random.default_rng(0)
+    >>> u = lfilter([1.0], [1.0, -0.7], rng.standard_normal((2000, 1)), axis=0)
+    >>> x = 0.0; y = np.empty((2000, 1))
+    >>> for k in range(2000):
+    ...     y[k] = x; x = 0.8 * x + u[k, 0]
+    >>> est = EIVMOESP(order=1, horizon=4).fit(u, y)
+    >>> np.round(est.model_.eigenvalues().real, 8)
+    array([0.8])
+    """
+
+    _default_route = "nullspace"
+
+    def __init__(self, order=None, *, horizon=None, past=None, harmonics=None,
+                 feedback_harmonics=None, seed_literal=False, basis_kind="fourier", margin=0.2,
+                 input_limits=None, feedthrough="auto", bd="auto", ac="ls", stable=False,
+                 input_noise_std=None, max_order=None, scale=True, center=True,
+                 chunk=DEFAULT_CHUNK):
+        self.order = order
+        self.horizon = horizon
+        self.past = past
+        self.harmonics = harmonics
+        self.feedback_harmonics = feedback_harmonics
+        self.seed_literal = seed_literal
+        self.basis_kind = basis_kind
+        self.margin = margin
+        self.input_limits = input_limits
+        self.feedthrough = feedthrough
+        self.bd = bd
+        self.ac = ac
+        self.stable = stable
+        self.input_noise_std = input_noise_std
+        self.max_order = max_order
+        self.scale = scale
+        self.center = center
+        self.chunk = chunk
+
+    def _variant(self) -> str:
+        return "po"
+
+    def _statistics(self, R, r, l, f, p, nc):
+        st = eiv_statistics(R, r, l, f, p, nc)  # §3.3 steps 2-4
+        self.input_rank_ratio_ = st["input_rank_ratio"]
+        self.input_predictability_ = st["input_predictability"]
+        if st["input_predictability"] < max(WHITE_TOL, 5.0 / np.sqrt(max(nc, 1))):
+            warnings.warn(
+                f"EIVMOESP: the future inputs are not predictable from the past (largest "
+                f"canonical correlation {st['input_predictability']:.2g}): the input looks "
+                "white, and the Chou-Verhaegen method needs a coloured noise-free input "
+                "(algorithms.md §3.1); use MOESP(variant='po') for white inputs",
+                IdentificationWarning, stacklevel=4)
+        if p * (r + l) < r * f:
+            raise InputError(f"past horizon {p} too short for the EIV instruments: need "
+                             f"past*(r+l) >= r*horizon + order (§3.2), r={r}, l={l}")
+        return st
+
+    def _post_bd(self, ctx, B, D):
+        ib = ctx["input_basis"]
+        if self.input_noise_std is None or ib is None:
+            return B, D
+        rho = np.asarray(ib.attenuation(self.input_noise_std), float)  # §1.4e
+        r1 = ib.n_features
+        B = B.copy()
+        D = D.copy()
+        B[:, :r1] *= rho[None, :]  # M1 = M1_hat diag(rho)
+        D[:, :r1] *= rho[None, :]
+        return B, D
+
+    def _extra_provenance(self, st) -> dict:
+        return {"input_rank_ratio": float(st["input_rank_ratio"]),
+                "input_predictability": float(st["input_predictability"]),
+                "deattenuated": self.input_noise_std is not None and self.harmonics is not None}

@@ -1,0 +1,291 @@
+"""MOESP family: ordinary, PI and PO-MOESP (``algorithms.md`` §2), as a thin estimator.
+
+The math is in :mod:`auvsid.kernels`: :func:`~auvsid.kernels.qr.compress` (chunked R factor),
+:func:`~auvsid.kernels.subspace.moesp_statistics` (L22 or L32 and H_hat),
+:func:`~auvsid.kernels.extract.ac_from_gamma` and the two B/D routes of :mod:`auvsid.kernels.bd`.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from auvsid._validation import InputError
+from auvsid.identify._base import (
+    ExcitationError,
+    IdentificationWarning,
+    _LiftedEstimator,
+    check_ac_method,
+    compress_centred,
+    default_horizon,
+)
+from auvsid.kernels.bd import bd_nullspace, bd_output_error, lsim, x0_and_offset
+from auvsid.kernels.extract import ac_from_gamma
+from auvsid.kernels.order import order_from_singular_values
+from auvsid.kernels.qr import DEFAULT_CHUNK
+from auvsid.kernels.subspace import VARIANTS, moesp_blocks, moesp_statistics
+
+__all__ = ["MOESP"]
+
+BD_ROUTES = ("auto", "nullspace", "output_error")
+#: relative singular value of the future-input block below which the input is deemed
+#: not persistently exciting (sigma_min / sigma_max of R11, i.e. cond(E_f E_f^T) > 1e12)
+PE_TOL = 1e-6
+#: sigma_n / sigma_1 below which order n is above the rank the data support
+RANK_TOL = 1e-12
+
+
+class _SubspaceEstimator(_LiftedEstimator):
+    """Shared fit flow of the Gamma-based methods (MOESP family and EIV)."""
+
+    _default_route = "output_error"
+    _pe_variant = "po"
+
+    def _horizons(self, n_out: int, lifted: bool):
+        n_ref = self.order if self.order is not None else (self.max_order or 10)
+        f = self.horizon if self.horizon is not None else default_horizon(n_ref, n_out, lifted)
+        if not isinstance(f, (int, np.integer)) or f < 2:
+            raise InputError(f"horizon must be an integer >= 2, got {f!r}")
+        p = self.past if self.past is not None else f
+        if self._variant() == "ordinary":
+            p = 0
+        elif not isinstance(p, (int, np.integer)) or p < 1:
+            raise InputError(f"past must be a positive integer, got {p!r}")
+        return int(f), int(p)
+
+    def _variant(self) -> str:
+        return self.variant
+
+    def _statistics(self, R, r, l, f, p, nc):
+        return moesp_statistics(R, r, l, f, p, self.variant)
+
+    def _check_length(self, N, r, l, f, p):
+        K = r * (f + p) + l * (f + (p if self._variant() == "po" else 0))
+        n_min = K + f + p
+        if N < n_min:
+            raise InputError(
+                f"data too short for the horizons (future {f}, past {p}): the {K} stacked "
+                f"Hankel rows need at least {n_min} samples, got {N}; give more data or a "
+                "shorter horizon")
+        return K
+
+    def _check_excitation(self, R, r, f, lifted, n_label):
+        if r * f == 0:
+            return
+        s = np.linalg.svd(R[: r * f, : r * f], compute_uv=False)
+        ratio = s[-1] / s[0] if s[0] > 0 else 0.0
+        if ratio < PE_TOL:
+            rank = int(np.sum(s > s[0] * PE_TOL))
+            msg = (f"the input is not persistently exciting of order {f}: the future-input "
+                   f"Hankel block has numerical rank {rank} < {r * f} (a sum of k sinusoids "
+                   "excites at most 2k dimensions per channel; a constant none), so a model of "
+                   f"order {n_label} cannot be identified; use a richer input (multisine, "
+                   "filtered noise, multi-level) or a shorter horizon")
+            if lifted:
+                warnings.warn(msg, IdentificationWarning, stacklevel=4)
+            else:
+                raise ExcitationError(msg)
+
+    def _choose_order(self, sv, f, l):
+        n_max_h = min((f - 1) * l, sv.size - 1)
+        if self.order is not None:
+            n = int(self.order)
+            if n > n_max_h:
+                raise InputError(
+                    f"order {n} is above what horizon {f} allows with {l} output(s): need "
+                    f"(horizon-1)*l >= order and order < {sv.size} singular values, so at most "
+                    f"{n_max_h}; increase horizon")
+            if sv[n - 1] <= RANK_TOL * sv[0]:
+                k = int(np.sum(sv > RANK_TOL * sv[0]))
+                raise InputError(
+                    f"order {n} is above what the data support: sigma_{n}/sigma_1 = "
+                    f"{sv[n - 1] / sv[0]:.2g}, numerical rank {k}; use order <= {k}")
+            return n, f"order {n} given by the user"
+        n_max = n_max_h if self.max_order is None else min(int(self.max_order), n_max_h)
+        return order_from_singular_values(sv, n_max)
+
+    def fit(self, u, y, dt: float = 1.0, *, u_names=None, y_names=None):
+        """Identify the model from input ``u`` and output ``y``.
+
+        Parameters
+        ----------
+        u : array_like, shape (n_samples, m)
+        y : array_like, shape (n_samples, l)
+        dt : float
+            Sample time (s), stored in the model.
+        u_names, y_names : list of str, optional
+
+        Returns
+        -------
+        self
+        """
+        route = self.bd if self.bd != "auto" else self._default_route
+        if route not in BD_ROUTES[1:]:
+            raise ValueError(f"unknown B/D route {self.bd!r}; choose one of {BD_ROUTES}")
+        if self._variant() not in VARIANTS:
+            raise ValueError(f"unknown MOESP variant {self._variant()!r}; choose one of "
+                             f"{VARIANTS}")
+        ac = "stable" if self.stable else check_ac_method(self.ac)
+        ctx = self._prepare(u, y)
+        e, ys = ctx["e_s"], ctx["y_s"]
+        N, r = e.shape
+        l = ys.shape[1]
+        lifted = ctx["input_basis"] is not None or ctx["feedback_basis"] is not None
+        f, p = self._horizons(l, lifted)
+        self._check_length(N, r, l, f, p)
+        blocks, nc = moesp_blocks(e, ys, f, p, self._variant())
+        R, _ = compress_centred(blocks, nc, self.chunk)  # §2.6: no N-column matrix kept
+        self._check_excitation(R, r, f, lifted, self.order if self.order else "n")
+        st = self._statistics(R, r, l, f, p, nc)
+        sv = st["sv"]
+        n, reason = self._choose_order(sv, f, l)
+        U = st["U"]
+        gamma = U[:, :n]  # basis of col(Gamma_f), §2.2 step 3
+        A, C = ac_from_gamma(gamma, l, ac)  # §2.2 step 4
+        x0 = d0 = None
+        if route == "nullspace":
+            if f * (l * f - n) < l + n:
+                raise InputError(f"horizon {f} too short for the null-space B/D route at order "
+                                 f"{n}: need horizon*(l*horizon - n) >= l + n")
+            B, D = bd_nullspace(U, n, st["H"], gamma, l, r, ctx["d_free"])  # §2.4 Route 1
+        else:
+            try:
+                B, D, x0, d0 = bd_output_error(A, C, e, ys, ctx["d_free"], offset=True,
+                                               chunk=self.chunk)
+            except FloatingPointError:
+                warnings.warn("A is strongly unstable: output-error B/D overflowed, using the "
+                              "null-space route instead", IdentificationWarning, stacklevel=2)
+                B, D = bd_nullspace(U, n, st["H"], gamma, l, r, ctx["d_free"])
+                route = "nullspace"
+        B, D = self._post_bd(ctx, B, D)
+        if d0 is None and np.max(np.abs(np.linalg.eigvals(A))) < 1:
+            # constant output offset (and x0) given the model, resid = y - zero-state response
+            x0, d0 = x0_and_offset(A, C, ys - lsim(A, B, C, D, e, np.zeros(n)), chunk=self.chunk)
+        self.singular_values_ = sv
+        self.order_ = n
+        self.order_reason_ = reason
+        self.horizon_ = f
+        self.past_ = p
+        self.x0_ = x0
+        self.R_ = R
+        self.bd_route_ = route
+        prov = {
+            "variant": self._variant(), "order": n, "order_reason": reason,
+            "horizon": f, "past": p, "bd_route": route, "ac": ac,
+            "singular_values": [float(v) for v in sv[: min(sv.size, 3 * n + 5)]],
+            "harmonics": self.harmonics, "feedback_harmonics": self.feedback_harmonics,
+            "seed_literal": bool(self.seed_literal),
+        }
+        prov.update(self._extra_provenance(st))
+        self.model_ = self._make_model(ctx, A, B, C, D, dt=dt, provenance=prov,
+                                       u_names=u_names, y_names=y_names, d0=d0)
+        return self
+
+    def _post_bd(self, ctx, B, D):
+        return B, D
+
+    def _extra_provenance(self, st) -> dict:
+        return {}
+
+    def predict(self, u, y, steps: int = 1):
+        """k-step-ahead prediction with the fitted model (see ``HammersteinModel.predict``)."""
+        self._check_fitted()
+        return self.model_.predict(u, y, steps=steps)
+
+    def simulate(self, u, x0=None):
+        """Free-run simulation with the fitted model (see ``HammersteinModel.simulate``)."""
+        self._check_fitted()
+        return self.model_.simulate(u, x0=x0)
+
+
+class MOESP(_SubspaceEstimator):
+    """Ordinary, PI or PO-MOESP subspace identification (``algorithms.md`` §2.2-2.4).
+
+    Parameters
+    ----------
+    order : int, optional
+        State dimension n; None chooses it at the largest singular-value gap (§2.5), the
+        reason is stored in ``order_reason_`` and in the model's provenance.
+    horizon : int, optional
+        Future horizon f (block rows); default :func:`~auvsid.identify._base.default_horizon`.
+    past : int, optional
+        Past horizon p of the instruments (PI, PO); default ``horizon``.
+    variant : {"po", "pi", "ordinary"}
+        Instruments: past inputs and outputs (PO, default), past inputs (PI), none (ordinary).
+    harmonics : int, optional
+        N_h of the input basis xi(u) (Hammerstein); None: linear model (e = u).
+    feedback_harmonics : int, optional
+        N_h of the deflated feedback basis zeta_perp(y) (§9); None: no feedback part.
+    seed_literal : bool
+        The paper's literal bases (constants, raw zeta(y)); the baseline that fails (§9).
+    basis_kind : {"fourier", "halfcos"}
+    margin : float
+        Range margin of the bases, a fraction of the data span on each side (§1.4d).
+    input_limits : (lo, hi), optional
+        Actuator limits for the input basis range (raw units), instead of the data range.
+    feedthrough : bool or "auto"
+        Estimate D (N1).  "auto": True for a linear model, False (N = 0, the AUV default of
+        §8.3) with a basis.  N2 = 0 always (§1.4c).
+    bd : {"auto", "output_error", "nullspace"}
+        B/D route (§2.4); "auto" = output-error least squares with x0 (Route 2).
+    ac : {"ls", "tls"}
+        Shift-invariance solver for A (§2.2 step 4).
+    stable : bool
+        Guarantee a stable A by the Maciejowski LS Gamma A = [Gamma_down; 0] (dmodpo 'stable');
+        without it an unstable A is returned with a ``StabilityWarning``.
+    max_order : int, optional
+        Largest order considered when ``order`` is None (default 10).
+    scale : bool
+        Scale every channel by its standard deviation before identification (§2.6).
+    center : bool
+        Remove the means of u and y (stored as the model's offsets).  Mean removal leaves a
+        constant offset in the deviation data (the mean response to the mean input), an
+        extra unit-eigenvalue mode in exact terms; pass False for data already around an
+        equilibrium (zero-mean by design, e.g. noise-free tests from rest).
+    chunk : int
+        Hankel columns per QR update (memory bound).
+
+    Attributes
+    ----------
+    model_ : HammersteinModel
+    singular_values_ : ndarray
+    order_, order_reason_, horizon_, past_ : fitted choices
+    x0_ : ndarray or None
+        Initial state from the output-error route.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((400, 1))
+    >>> x = 0.0; y = np.empty((400, 1))
+    >>> for k in range(400):
+    ...     y[k] = x; x = 0.8 * x + u[k, 0]
+    >>> est = MOESP(order=1, horizon=4).fit(u, y)
+    >>> np.round(est.model_.eigenvalues().real, 8)
+    array([0.8])
+    """
+
+    def __init__(self, order=None, *, horizon=None, past=None, variant="po", harmonics=None,
+                 feedback_harmonics=None, seed_literal=False, basis_kind="fourier", margin=0.2,
+                 input_limits=None, feedthrough="auto", bd="auto", ac="ls", stable=False,
+                 max_order=None, scale=True, center=True, chunk=DEFAULT_CHUNK):
+        self.order = order
+        self.horizon = horizon
+        self.past = past
+        self.variant = variant
+        self.harmonics = harmonics
+        self.feedback_harmonics = feedback_harmonics
+        self.seed_literal = seed_literal
+        self.basis_kind = basis_kind
+        self.margin = margin
+        self.input_limits = input_limits
+        self.feedthrough = feedthrough
+        self.bd = bd
+        self.ac = ac
+        self.stable = stable
+        self.max_order = max_order
+        self.scale = scale
+        self.center = center
+        self.chunk = chunk

@@ -1,0 +1,149 @@
+"""Full-state least squares / instrumental-variable regression, the plain baseline (§1.4c, §9).
+
+When the state is the measured output (C = I, as for an AUV whose six body velocities are
+measured), the Hammerstein model with feedback is a nonlinear ARX model
+y(k+1) = A y(k) + M e(k) + noise, identified by one regression (``algorithms.md`` §1.4c, §9,
+§10.3 step 5).  Errors-in-variables noise biases least squares; ``instruments="lagged"`` uses
+delayed regressors as instruments (consistent for white measurement noise).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvsid._validation import InputError
+from auvsid.identify._base import _LiftedEstimator, compress_centred, stabilize
+from auvsid.kernels.qr import DEFAULT_CHUNK
+from auvsid.kernels.subspace import iv_from_r, ls_from_r
+
+__all__ = ["StateRegression"]
+
+
+class StateRegression(_LiftedEstimator):
+    """Full-state least squares (or IV) for x = y: y(k+1) = A y(k) + M e(k) (C = I, N = 0).
+
+    Parameters
+    ----------
+    order : int, optional
+        Must equal the number of outputs l when given (the state is the output).
+    harmonics, feedback_harmonics, seed_literal, basis_kind, margin, input_limits, scale,
+    center, chunk
+        As in :class:`~auvsid.identify.MOESP`.
+    instruments : {None, "lagged"}
+        None: least squares.  "lagged": extended IV with the regressors delayed by 1..``lags``
+        samples as instruments (white output and input noise leave them uncorrelated with the
+        equation error).
+    lags : int
+        Number of delayed copies of the regressors used as instruments.
+    ridge : float
+        Ridge penalty on the feature columns (not on A), relative to the number of samples
+        (``algorithms.md`` §10.3 step 5: Theta = (Phi^T Phi + ridge N W)^-1 Phi^T Y).
+    stable : bool
+        Reflect unstable eigenvalues of A inside the unit circle (then M is refitted by LS
+        with A fixed).
+
+    Attributes
+    ----------
+    model_ : HammersteinModel (C = I, N = 0)
+    coef_ : ndarray, shape (l + r_e, l)
+        Regression coefficients on the scaled data, [A^T; M^T].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((300, 1))
+    >>> y = np.zeros((300, 1))
+    >>> for k in range(299):
+    ...     y[k + 1] = 0.9 * y[k] + 0.5 * u[k]
+    >>> m = StateRegression(center=False).fit(u, y).model_
+    >>> round(float(m.A[0, 0]), 10), round(float(m.M[0, 0]), 10)
+    (0.9, 0.5)
+    """
+
+    def __init__(self, order=None, *, harmonics=None, feedback_harmonics=None,
+                 seed_literal=False, basis_kind="fourier", margin=0.2, input_limits=None,
+                 instruments=None, lags=1, ridge=0.0, stable=False, scale=True, center=True,
+                 chunk=DEFAULT_CHUNK):
+        self.order = order
+        self.harmonics = harmonics
+        self.feedback_harmonics = feedback_harmonics
+        self.seed_literal = seed_literal
+        self.basis_kind = basis_kind
+        self.margin = margin
+        self.input_limits = input_limits
+        self.instruments = instruments
+        self.lags = lags
+        self.ridge = ridge
+        self.stable = stable
+        self.scale = scale
+        self.center = center
+        self.chunk = chunk
+        self.feedthrough = False  # N = 0 by construction (state = output)
+
+    def fit(self, u, y, dt: float = 1.0, *, u_names=None, y_names=None):
+        """Regress y(k+1) on [y(k), e(k)]; returns self."""
+        if self.instruments not in (None, "lagged"):
+            raise ValueError(f"unknown instruments {self.instruments!r}; choose None or 'lagged'")
+        ctx = self._prepare(u, y)
+        e, ys = ctx["e_s"], ctx["y_s"]
+        N, r = e.shape
+        l = ys.shape[1]
+        if self.order is not None and int(self.order) != l:
+            raise InputError(f"StateRegression identifies the state x = y, so order must equal "
+                             f"the number of outputs ({l}), got {self.order}")
+        q = int(self.lags) if self.instruments == "lagged" else 0
+        if self.instruments == "lagged" and q < 1:
+            raise InputError(f"lags must be >= 1, got {self.lags!r}")
+        d = l + r
+        need = (q + 1) * d + l + q + 2
+        if N < need:
+            raise InputError(f"data too short: {d} regressors (and {q} lag(s) of instruments) "
+                             f"need at least {need} samples, got {N}")
+        # one window per row: [phi(k-q) .. phi(k-1), phi(k), y(k+1)], phi = [y, e]
+        phi = np.hstack([ys, e])
+        blocks = [(phi, 0, q + 1), (ys, q + 1, 1)]
+        R, Rf = compress_centred(blocks, N - q - 1, self.chunk)  # intercept projected out
+        means = Rf[0, 1:] / Rf[0, 0]  # column means of the regression data
+        reg = np.arange(q * d, (q + 1) * d)
+        tgt = np.arange((q + 1) * d, (q + 1) * d + l)
+        if q:
+            theta = iv_from_r(R, np.arange(q * d), reg, tgt)  # extended IV
+        else:
+            nrows = N - 1
+            w = np.r_[np.zeros(l), np.ones(r)]
+            theta = ls_from_r(R, reg, tgt, ridge=float(self.ridge) * nrows, ridge_weights=w)
+        A = theta[:l].T
+        Ms = theta[l:].T
+        if self.stable and np.max(np.abs(np.linalg.eigvals(A))) >= 1:
+            A = stabilize(A)
+            # refit M with A fixed: y(k+1) - A y(k) = M e(k)
+            G = R[:, tgt] - R[:, reg[:l]] @ A.T
+            Ms = np.linalg.lstsq(R[:, reg[l:]], G, rcond=None)[0].T
+        self.coef_ = np.vstack([A.T, Ms.T])
+        # intercept c of y(k+1) = A y(k) + M e(k) + c; the shift xbar = (I - A)^-1 c turns the
+        # affine model into a linear one with output offset xbar (folded into y_offset)
+        c = means[tgt] - A @ means[reg[:l]] - Ms @ means[reg[l:]]
+        try:
+            d0 = np.linalg.solve(np.eye(l) - A, c)
+        except np.linalg.LinAlgError:
+            d0 = None
+        sy = ctx["sy"]
+        # state x = y (raw deviation units): A' = S A S^-1, M' = S Ms, C = I (S = diag(sy))
+        A_raw = sy[:, None] * A / sy[None, :]
+        Ms_raw = sy[:, None] * Ms
+        Cs = np.diag(1.0 / sy)  # so that C = diag(sy) Cs = I in _make_model
+        prov = {"order": l, "order_reason": "state = outputs (C = I)",
+                "instruments": self.instruments, "lags": q, "ridge": float(self.ridge),
+                "harmonics": self.harmonics, "feedback_harmonics": self.feedback_harmonics,
+                "seed_literal": bool(self.seed_literal)}
+        self.order_ = l
+        self.model_ = self._make_model(ctx, A_raw, Ms_raw, Cs, np.zeros((l, r)), dt=dt,
+                                       provenance=prov, u_names=u_names, y_names=y_names,
+                                       d0=d0)
+        return self
+
+    def simulate(self, u, x0=None):
+        """Free-run simulation with the fitted model."""
+        self._check_fitted()
+        return self.model_.simulate(u, x0=x0)
