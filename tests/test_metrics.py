@@ -128,3 +128,12 @@ def test_bad_inputs():
         whiteness_test(np.zeros((10, 1)), max_lag=5)
     with pytest.raises(InputError, match="tuple"):
         markov_error(3, 4)
+
+
+@pytest.mark.parametrize("module", ["auvsid.basis", "auvsid.model", "auvsid.metrics"])
+def test_docstring_examples_run(module):
+    import doctest
+    import importlib
+
+    res = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
+    assert res.attempted > 5 and res.failed == 0

@@ -46,6 +46,7 @@ __all__ = [
     "clip_to_range",
     "deattenuate",
     "deflation_matrix",
+    "fourier_derivative",
     "fourier_features",
     "lift",
     "n_functions",
@@ -72,7 +73,13 @@ class ConditioningWarning(UserWarning):
 
 
 def n_functions(harmonics: int, constant: bool = False) -> int:
-    """Number of basis functions per scalar channel: q0 = 2N_h, or q = 2N_h + 1 (§0.1)."""
+    """Number of basis functions per scalar channel: q0 = 2N_h, or q = 2N_h + 1 (§0.1).
+
+    Examples
+    --------
+    >>> n_functions(4), n_functions(4, constant=True)
+    (8, 9)
+    """
     return 2 * int(harmonics) + (1 if constant else 0)
 
 
@@ -128,7 +135,14 @@ def fourier_features(x, lo, hi, harmonics: int, kind: str = "fourier", constant:
 
 
 def fourier_derivative(x, lo, hi, harmonics: int, kind: str = "fourier"):
-    """d/dx of every column of :func:`fourier_features` (no constant), same shape."""
+    """d/dx of every column of :func:`fourier_features` (no constant), same shape.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fourier_derivative(np.array([[0.0]]), np.array([-1.0]), np.array([1.0]), 1) / np.pi
+    array([[-0.,  1.]])
+    """
     x = np.asarray(x, dtype=float)
     n, m = x.shape
     q = n_functions(harmonics)
@@ -162,6 +176,14 @@ def clip_to_range(x, lo, hi, names=None, what: str = "data"):
     -------
     ndarray, shape (n_samples, n_channels)
         A clipped copy (``x`` itself when nothing was out of range).
+
+    Examples
+    --------
+    >>> import numpy as np, warnings
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore", RangeWarning)
+    ...     clip_to_range(np.array([[2.0]]), np.array([-1.0]), np.array([1.0]))
+    array([[1.]])
     """
     below = x < lo
     above = x > hi
@@ -268,6 +290,13 @@ def deflation_matrix(z, y):
     -------
     ndarray, shape (1 + l, r)
         Rows: intercept, then one row per output.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.linspace(-1, 1, 5)[:, None]
+    >>> deflation_matrix(2 + 3 * y, y).round(12).tolist()
+    [[2.0], [3.0]]
     """
     reg = np.column_stack([np.ones(y.shape[0]), y])  # [1, y], §9
     # QR-based least squares: column scaling keeps it accurate for any output units.
@@ -682,7 +711,14 @@ class FeedbackBasis(_TrigBasis):
 
 
 def basis_from_dict(d):
-    """Rebuild a :class:`FourierBasis` or :class:`FeedbackBasis` from its ``to_dict``."""
+    """Rebuild a :class:`FourierBasis` or :class:`FeedbackBasis` from its ``to_dict``.
+
+    Examples
+    --------
+    >>> b = FourierBasis([-1.0], [1.0], 2, seed_literal=True)
+    >>> basis_from_dict(b.to_dict()).n_features
+    5
+    """
     if d is None:
         return None
     kinds = {"FourierBasis": FourierBasis, "FeedbackBasis": FeedbackBasis}

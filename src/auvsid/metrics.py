@@ -181,7 +181,13 @@ def markov_error(sys1, sys2, k=20):
 
 
 def scale_align(s_hat, s):
-    """α* = argmin ‖α ŝ - s‖ = ŝᵀs / ŝᵀŝ (``algorithms.md`` §1.5 tests)."""
+    """α* = argmin ‖α ŝ - s‖ = ŝᵀs / ŝᵀŝ (``algorithms.md`` §1.5 tests).
+
+    Examples
+    --------
+    >>> scale_align([1.0, 2.0], [2.0, 4.0])
+    2.0
+    """
     s_hat = as_vector("s_hat", s_hat)
     s = as_vector("s", s, s_hat.shape[0])
     den = float(s_hat @ s_hat)

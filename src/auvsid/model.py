@@ -39,10 +39,14 @@ __all__ = [
     "HammersteinModel",
     "StabilityWarning",
     "closed_loop",
+    "linear_response",
     "load_model",
+    "observability",
+    "observability_index",
     "observer_taps",
     "separate_rank1",
     "similarity",
+    "x0_least_squares",
 ]
 
 #: Version of the JSON layout written by :meth:`HammersteinModel.to_dict`.
@@ -122,6 +126,17 @@ def closed_loop(A, C, M2, N2, x0, drive_x, drive_y, lo, hi, harmonics, halfcos, 
     -------
     Y : (N, l) outputs, NaN from the stop step on;  X : (N, n) states x(k)
     clipped : (l,) number of clipped output samples;  stop : int, first bad step or -1
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> e0 = np.zeros(0)
+    >>> Y, X, clipped, stop = closed_loop(
+    ...     np.array([[0.5]]), np.array([[1.0]]), np.zeros((1, 0)), np.zeros((1, 0)),
+    ...     np.zeros(1), np.ones((3, 1)), np.zeros((3, 1)), e0, e0, 1, False, True,
+    ...     np.zeros((1, 0)), np.zeros(1), np.full(1, np.inf), 1, 0.0)
+    >>> Y.ravel().tolist(), stop
+    ([0.0, 1.0, 1.5], -1)
     """
     n_samp = drive_x.shape[0]
     n = A.shape[0]
@@ -180,7 +195,15 @@ def closed_loop(A, C, M2, N2, x0, drive_x, drive_y, lo, hi, harmonics, halfcos, 
 
 
 def linear_response(A, B, C, D, x0, e):
-    """Outputs of x(k+1) = A x + B e, y = C x + D e (no feedback), shape (N, l)."""
+    """Outputs of x(k+1) = A x + B e, y = C x + D e (no feedback), shape (N, l).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> one = np.ones((1, 1))
+    >>> linear_response(0.5 * one, one, one, 0 * one, np.zeros(1), np.ones((3, 1))).ravel()
+    array([0. , 1. , 1.5])
+    """
     l = C.shape[0]
     z2 = np.zeros((l, 0))
     empty = np.zeros(0)
@@ -192,7 +215,14 @@ def linear_response(A, B, C, D, x0, e):
 
 
 def observability(A, C, w):
-    """Γ_w = [C; CA; ...; C A^{w-1}], shape (w l, n)."""
+    """Γ_w = [C; CA; ...; C A^{w-1}], shape (w l, n).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> observability(np.array([[0.5]]), np.array([[2.0]]), 3).ravel().tolist()
+    [2.0, 1.0, 0.5]
+    """
     blocks = [C]
     for _ in range(w - 1):
         blocks.append(blocks[-1] @ A)
@@ -200,7 +230,14 @@ def observability(A, C, w):
 
 
 def observability_index(A, C, tol=1e-10):
-    """Smallest w with rank Γ_w = n, or None if (A, C) is unobservable."""
+    """Smallest w with rank Γ_w = n, or None if (A, C) is unobservable.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> observability_index(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[1.0, 0.0]]))
+    2
+    """
     n = A.shape[0]
     for w in range(1, n + 1):
         g = observability(A, C, w)
@@ -220,6 +257,13 @@ def observer_taps(A, M, C, N, w):
     Returns
     -------
     G : (w, n, l), Q : (w, n, r_e)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> G, Q = observer_taps(np.eye(2) * 0.5, np.ones((2, 1)), np.eye(2), np.zeros((2, 1)), 1)
+    >>> G[0].tolist(), Q[0].ravel().tolist()
+    ([[1.0, 0.0], [0.0, 1.0]], [0.0, 0.0])
     """
     n = A.shape[0]
     l, r = N.shape
@@ -253,6 +297,13 @@ def x0_least_squares(A, C, resid, chunk=2048):
     Returns
     -------
     ndarray, shape (n,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> r = np.array([[3.0], [1.5], [0.75]])  # C A^k x0 with A = 0.5, C = 1, x0 = 3
+    >>> x0_least_squares(np.array([[0.5]]), np.array([[1.0]]), r).round(12).tolist()
+    [3.0]
     """
     n = A.shape[0]
     l = C.shape[0]
@@ -281,7 +332,16 @@ def x0_least_squares(A, C, resid, chunk=2048):
 
 
 def similarity(A, M, C, S, K=None):
-    """State transform x' = S⁻¹ x: (S⁻¹AS, S⁻¹M, CS, S⁻¹K). N is unchanged."""
+    """State transform x' = S⁻¹ x: (S⁻¹AS, S⁻¹M, CS, S⁻¹K). N is unchanged.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A2, M2, C2, _ = similarity(np.array([[0.5]]), np.array([[1.0]]), np.array([[1.0]]),
+    ...                            np.array([[2.0]]))
+    >>> A2.item(), M2.item(), C2.item()
+    (0.5, 0.5, 2.0)
+    """
     Si = np.linalg.inv(S)
     return Si @ A @ S, Si @ M, C @ S, None if K is None else Si @ K
 
@@ -292,6 +352,13 @@ def separate_rank1(theta):
     Returns
     -------
     direction : (n + l,)  σ1 a1;  shape : (q,)  b1 (unit norm);  sv : singular values
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> d, k, sv = separate_rank1(np.outer([2.0, 0.0], [0.6, 0.8]))
+    >>> bool(np.allclose(np.outer(d, k), np.outer([2.0, 0.0], [0.6, 0.8]))), float(sv[1])
+    (True, 0.0)
     """
     U, s, Vt = np.linalg.svd(theta, full_matrices=False)
     return s[0] * U[:, 0], Vt[0], s
