@@ -470,3 +470,42 @@ def test_channel_rescaling_leaves_features_and_curves_unchanged():
     for a, b, sj in zip(c1, c2, s, strict=True):
         np.testing.assert_allclose(b["curve"], a["curve"], atol=1e-12)
         np.testing.assert_allclose(b["x"], a["x"] * sj, rtol=1e-12)
+
+
+def test_jacobians_match_finite_differences():
+    model, _, _, rng = make_system(seed=19)
+    u0 = np.array([0.2, -0.3])
+    y0 = np.array([0.4, -0.2])
+    h = 1e-6
+    Ju = model.input_jacobian(u0)
+    Jy = model.feedback_jacobian(y0)
+    for j in range(2):
+        du = np.zeros(2)
+        du[j] = h
+        fd_u = (model.lifted_inputs((u0 + du)[None], y0[None])[0]
+                - model.lifted_inputs((u0 - du)[None], y0[None])[0])[: model._r1] / (2 * h)
+        np.testing.assert_allclose(Ju[:, j], fd_u, atol=1e-7)
+        fd_y = (model.lifted_inputs(u0[None], (y0 + du)[None])[0]
+                - model.lifted_inputs(u0[None], (y0 - du)[None])[0])[model._r1:] / (2 * h)
+        np.testing.assert_allclose(Jy[:, j], fd_y, atol=1e-7)
+
+
+def test_linearize_matches_small_signal_simulation():
+    # δx+ = (A + M2 J_y C) δx + (M1 J_u + M2 J_y N1 J_u) δu: compare with the nonlinear
+    # free run from the equilibrium under a small input step ε δu (error O(ε²))
+    model, _, _, rng = make_system(seed=20, d1=True)
+    u0 = np.array([0.3, -0.2])
+    x_star, y_star = model.operating_point(u0)
+    n_steps = 80
+    y_eq = model.simulate(np.tile(u0, (n_steps, 1)), x0=x_star)
+    np.testing.assert_allclose(y_eq, np.tile(y_star, (n_steps, 1)), atol=1e-11)
+    du = coloured_input(rng, n_steps, 2)
+    eps = 1e-5
+    dy = (model.simulate(u0 + eps * du, x0=x_star) - y_star) / eps
+    A, B, C, D = model.linearize(u0)
+    _, dy_lin, _ = signal.dlsim((A, B, C, D, 1.0), du)
+    assert np.abs(dy).max() > 1e-2
+    np.testing.assert_allclose(dy, dy_lin, atol=1e-4 * np.abs(dy).max())
+    ss = model.to_scipy(linearize_at=u0)
+    np.testing.assert_array_equal(ss.A, A)
+    assert ss.B.shape == (3, 2)

@@ -402,6 +402,19 @@ def _jsonable(obj, where="provenance"):
                      f"got {type(obj).__name__}")
 
 
+def _basis_jacobian(basis, x0):
+    """d basis(x)/dx at one deviation point x0 (m,), shape (r, m); 0 where clipped."""
+    q = basis.q
+    lit = 1 if basis.seed_literal else 0
+    J = np.zeros((basis.n_features, basis.n_inputs))
+    for j in range(basis.n_inputs):
+        if basis.lo[j] <= x0[j] <= basis.hi[j]:
+            d = fourier_derivative(x0[j:j + 1][None], basis.lo[j:j + 1], basis.hi[j:j + 1],
+                                   basis.harmonics, basis.kind)[0]
+            J[j * q + lit:(j + 1) * q, j] = d
+    return J
+
+
 def _sign_by_slope(k, slope_at_centre, scale):
     """+1/-1 so that the curve's slope at x_m is positive (§1.5), fallback: largest coef > 0."""
     if abs(slope_at_centre) > 1e-8 * scale:
@@ -1083,14 +1096,120 @@ class HammersteinModel:
         """Write the model as JSON (``ecosystem.md`` §2.1); read back with :func:`load_model`."""
         Path(path).write_text(json.dumps(self.to_dict(), indent=1, allow_nan=False))
 
-    def to_scipy(self):
+    def input_jacobian(self, u0):
+        """dξ/du at the raw input u0, shape (r1, m) (identity for a linear model).
+
+        Zero in a channel clipped at the range ends (the basis is held there, §1.4d).
+        """
+        u0 = as_vector("u0", u0, self.n_inputs) - self.u_offset
+        ib = self.input_basis
+        if ib is None:
+            return np.eye(self.n_inputs)
+        return _basis_jacobian(ib, u0)
+
+    def feedback_jacobian(self, y0):
+        """dζ⊥/dy at the raw output y0, shape (r2, l): blockdiag(dζ_j/dy_j) - T[1:]ᵀ (§9)."""
+        y0 = as_vector("y0", y0, self.n_outputs) - self.y_offset
+        fb = self.feedback_basis
+        if fb is None:
+            return np.zeros((0, self.n_outputs))
+        J = _basis_jacobian(fb, y0)
+        if not fb.seed_literal:
+            inside = (y0 >= fb.lo) & (y0 <= fb.hi)  # d clip(y)/dy
+            J = J - fb.T_[1:].T * inside[None, :]
+        return J
+
+    def operating_point(self, u0):
+        """Equilibrium (x*, y*) of the model for the constant raw input u0.
+
+        Solves x = A x + M1 ξ(u0) + M2 ζ⊥(C x + N1 ξ(u0)) (N2 = 0) by ``scipy.optimize.root``
+        from the equilibrium of the model without feedback; closed form without feedback.
+
+        Returns
+        -------
+        x_star : ndarray, shape (n,);  y_star : ndarray, shape (l,) raw outputs
+        """
+        from scipy import optimize
+
+        self._require_no_n2("operating_point")
+        u0 = as_vector("u0", u0, self.n_inputs)
+        xi = self._xi(u0[None])[0]
+        n = self.n_states
+        try:
+            x_lin = np.linalg.solve(np.eye(n) - self.A, self.M1 @ xi)
+        except np.linalg.LinAlgError:
+            raise InputError("I - A is singular (eigenvalue 1): no unique equilibrium") from None
+        if self.feedback_basis is None:
+            return x_lin, self.C @ x_lin + self.N1 @ xi + self.y_offset
+        fb = self.feedback_basis
+
+        def resid(x):
+            yd = self.C @ x + self.N1 @ xi
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RangeWarning)
+                z = fb.transform(yd[None])[0]
+            return self.A @ x + self.M1 @ xi + self.M2 @ z - x
+
+        sol = optimize.root(resid, x_lin, method="hybr", tol=1e-13)
+        if not sol.success or np.abs(resid(sol.x)).max() > 1e-9 * (1 + np.abs(sol.x).max()):
+            raise InputError(f"no equilibrium found for u0 = {u0.tolist()} ({sol.message})")
+        x = sol.x
+        return x, self.C @ x + self.N1 @ xi + self.y_offset
+
+    def linearize(self, u0, y0=None):
+        """Linearisation (A_l, B_l, C_l, D_l) in the physical inputs around an operating point.
+
+        With J_u = dξ/du(u0), J_y = dζ⊥/dy(y0) and N2 = 0, the small-signal model of
+        seed eq. 8 is δx+ = (A + M2 J_y C) δx + (M1 J_u + M2 J_y N1 J_u) δu,
+        δy = C δx + N1 J_u δu, with δu = u - u0, δy = y - y0, δx = x - x*.
+
+        Parameters
+        ----------
+        u0 : array_like, shape (m,)
+            Raw operating input.
+        y0 : array_like, shape (l,), optional
+            Raw operating output; default: the equilibrium for u0 (:meth:`operating_point`).
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(A_l (n, n), B_l (n, m), C_l (l, n), D_l (l, m))``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> m = HammersteinModel([[0.5]], [[2.0]], [[1.0]], [[0.0]])
+        >>> [a.item() for a in m.linearize([0.3])]
+        [0.5, 2.0, 1.0, 0.0]
+        """
+        self._require_no_n2("linearize")
+        u0 = as_vector("u0", u0, self.n_inputs)
+        if y0 is None:
+            _, y0 = self.operating_point(u0)
+        Ju = self.input_jacobian(u0)
+        Jy = self.feedback_jacobian(y0)
+        A = self.A + self.M2 @ Jy @ self.C
+        B = self.M1 @ Ju + self.M2 @ Jy @ self.N1 @ Ju
+        return A, B, self.C.copy(), self.N1 @ Ju
+
+    def to_scipy(self, linearize_at=None):
         """Linear part as ``scipy.signal.StateSpace(A, M, C, N, dt=dt)`` (inputs: e(k)).
 
         For a Hammerstein model this drops the static nonlinearities and the feedback loop
-        (the input is the lifted e(k), :attr:`lifted_names`) and warns so.
+        (the input is the lifted e(k), :attr:`lifted_names`) and warns so. With
+        ``linearize_at=u0`` it returns instead the small-signal model in the physical
+        inputs around the equilibrium for u0 (:meth:`linearize`; δu, δy deviations).
+
+        Examples
+        --------
+        >>> m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=0.1)
+        >>> m.to_scipy().dt
+        0.1
         """
         from scipy import signal
 
+        if linearize_at is not None:
+            return signal.StateSpace(*self.linearize(linearize_at), dt=self.dt)
         self._warn_linear_part("to_scipy")
         return signal.StateSpace(self.A, self.M, self.C, self.N, dt=self.dt)
 
@@ -1104,20 +1223,25 @@ class HammersteinModel:
                 stacklevel=3,
             )
 
-    def to_control(self):
+    def to_control(self, linearize_at=None):
         """Linear part as a python-control ``StateSpace`` with named signals (discrete, dt).
 
         python-control is optional (``pip install control``) and never stored in the
-        model. For a Hammerstein model the inputs are the lifted e(k) and a warning says so.
+        model. For a Hammerstein model the inputs are the lifted e(k) and a warning says so;
+        ``linearize_at=u0`` gives the small-signal model in the physical inputs instead
+        (:meth:`linearize`).
         """
         try:
             import control
         except ImportError:
             raise ImportError("to_control() needs python-control: pip install control") from None
+        states = [f"x{i}" for i in range(self.n_states)]
+        if linearize_at is not None:
+            return control.ss(*self.linearize(linearize_at), self.dt, inputs=list(self.u_names),
+                              outputs=list(self.y_names), states=states)
         self._warn_linear_part("to_control")
         return control.ss(self.A, self.M, self.C, self.N, self.dt, inputs=self.lifted_names,
-                          outputs=list(self.y_names),
-                          states=[f"x{i}" for i in range(self.n_states)])
+                          outputs=list(self.y_names), states=states)
 
     def to_mat(self, path):
         """MATLAB v5 file: A, B (= M), C, D (= N), Ts, InputName, OutputName, bases, JSON.

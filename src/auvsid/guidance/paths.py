@@ -54,6 +54,10 @@ class LinePath:
         pi_p, y_e, s = line_errors(x, y, *self.p0, *self.p1)
         return pi_p, y_e, s, self.depth
 
+    def cross_track(self, x: float, y: float) -> float:
+        """Cross-track error (m) at ``(x, y)``, without touching the path's state."""
+        return line_errors(x, y, *self.p0, *self.p1)[1]
+
     def sample(self, n: int = 200) -> np.ndarray:
         """Points ``(n, 3)`` = [x y z] on the path, for plots."""
         a = np.linspace(0.0, 1.0, n)[:, None]
@@ -93,6 +97,10 @@ class CirclePath:
         self._phi_prev = phi
         s = self.direction * (phi + self._turns - self._phi0) * self.radius
         return pi_p, y_e, s, self.depth
+
+    def cross_track(self, x: float, y: float) -> float:
+        """Cross-track error (m) at ``(x, y)``, without touching the path's state."""
+        return circle_errors(x, y, *self.center, self.radius, self.direction)[1]
 
     def sample(self, n: int = 361) -> np.ndarray:
         """Points ``(n, 3)`` = [x y z] on the circle, for plots."""
@@ -181,6 +189,18 @@ class WaypointPath:
                 x0, y0 = x1 - 1.0, y1
         pi_p, y_e, s = line_errors(x, y, x0, y0, x1, y1)
         return pi_p, y_e, s, float(self.points[k, 2])
+
+    def cross_track(self, x: float, y: float) -> float:
+        """Cross-track error (m) at ``(x, y)`` against the active leg (0 before the first
+        :meth:`errors` call), without touching the path's state."""
+        if self._leg0 is None:
+            return 0.0
+        k = self.active
+        x1, y1 = float(self.points[k, 0]), float(self.points[k, 1])
+        x0, y0 = self._leg0
+        if math.hypot(x1 - x0, y1 - y0) == 0.0:
+            return 0.0
+        return line_errors(x, y, x0, y0, x1, y1)[1]
 
     def sample(self, n: int = 0) -> np.ndarray:
         """The waypoint polyline ``(n_points, 3)`` (with the start if known), for plots."""

@@ -5,9 +5,10 @@
 lost channels replaced by dead reckoning), (2) runs the mission-control supervisor (depth
 limit, stuck-actuator detection, operator abort), (3) the guidance law and (4) the
 autopilots, then applies operator overrides and injected faults to the command. The log
-holds the simulator's columns plus the guidance references, the cross-track error, the
-controller states, the mission mode and fault flags, and ``meta["events"]`` lists every
-event with its time.
+holds the simulator's columns plus the guidance references, the cross-track error (the true
+one, ``cross_track``, and the one navigation saw, ``cross_track_nav``), the controller
+states, the mission mode and fault flags; ``meta["events"]`` lists every event with its
+time. An abort (operator, depth limit, fault) cancels the overrides issued before it.
 
 The autopilots run at ``control_dt`` (default 0.1 s, 10 Hz; Fossen's PVS runs them at the
 integration step) and hold their command between calls (zero-order hold); their
@@ -37,8 +38,8 @@ MODES = {"follow": 0, "complete": 1, "abort": 2, "surfaced": 3, "stopped": 4}
 FAULT_BITS = {"depth_limit": 1, "actuator_stuck": 2, "sensor_loss": 4, "operator_abort": 8,
               "override": 16}
 #: Extra log columns written by :func:`run_mission`, in order.
-EXTRA_COLUMNS = ("psi_ref", "z_ref", "rpm_ref", "cross_track", "along_track", "path_angle",
-                 "guidance_int", *STATE_NAMES, "mode", "fault_flags", "waypoint")
+EXTRA_COLUMNS = ("psi_ref", "z_ref", "rpm_ref", "cross_track", "cross_track_nav", "along_track",
+                 "path_angle", "guidance_int", *STATE_NAMES, "mode", "fault_flags", "waypoint")
 
 _SURFACE_Z = 0.5          # m: "surfaced" below this depth after an abort
 _STUCK_TOL = (50.0, math.radians(2.0), math.radians(2.0))  # rpm, rad, rad
@@ -212,6 +213,7 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     mode = MODES["follow"]
     flags = 0
     abort_psi = 0.0
+    abort_t = math.inf                          # an abort cancels the overrides issued before it
     psi_ref = z_ref = 0.0
     rpm_ref = cruise
     cmd = np.zeros(3)
@@ -251,7 +253,7 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
                         event(t, "sensor_loss", SENSORS[j])
                         if SENSORS[j] in ("z", "psi") and mode == MODES["follow"]:
                             mode = MODES["abort"]
-                            abort_psi = nav[5]
+                            abort_psi, abort_t = nav[5], t
                             event(t, "abort", f"lost {SENSORS[j]} sensor")
             if lost_known:
                 _dead_reckon(nav, lost_known, h)
@@ -261,7 +263,7 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
             for o in overrides:
                 if o.abort and o.active(t) and mode in (MODES["follow"], MODES["complete"]):
                     mode = MODES["abort"]
-                    abort_psi = e6[5]
+                    abort_psi, abort_t = e6[5], t
                     flags |= FAULT_BITS["operator_abort"]
                     event(t, "abort", "operator")
             if e6[2] > z_lim and not flags & FAULT_BITS["depth_limit"]:
@@ -269,7 +271,7 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
                 event(t, "depth_limit", f"z={e6[2]:.2f} m > {z_lim:g} m")
                 if mode in (MODES["follow"], MODES["complete"]):
                     mode = MODES["abort"]
-                    abort_psi = e6[5]
+                    abort_psi, abort_t = e6[5], t
                     event(t, "abort", "depth limit")
             for i in range(3):
                 # stuck: the actuator is off its command and does not move towards it (a
@@ -289,10 +291,11 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
                     if mode in (MODES["follow"], MODES["complete"], MODES["abort"]):
                         if i == 2:
                             mode = MODES["stopped"]
+                            abort_t = min(abort_t, t)
                             event(t, "stop", "stern plane stuck: propeller off")
                         elif mode != MODES["abort"]:
                             mode = MODES["abort"]
-                            abort_psi = e6[5]
+                            abort_psi, abort_t = e6[5], t
                             event(t, "abort", f"{ACTUATORS[i]} stuck")
             if mode == MODES["abort"] and e6[2] < _SURFACE_Z:
                 mode = MODES["surfaced"]
@@ -313,7 +316,7 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
                 psi_ref, z_ref, rpm_ref = e6[5], e6[2], 0.0
             sp_override = False
             for o in overrides:
-                if not o.abort and o.active(t):
+                if not o.abort and o.active(t) and not o.t < abort_t <= t:
                     sp = o.setpoints()
                     if sp:
                         sp_override = True
@@ -331,7 +334,7 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
             intended = [n_c, dr_c, ds_c]
             active = set()
             for o in overrides:
-                if not o.abort and o.active(t):
+                if not o.abort and o.active(t) and not o.t < abort_t <= t:
                     for name, v in o.channels().items():
                         intended[ACTUATORS.index(name)] = v
                         active.add(name)
@@ -352,7 +355,8 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
         ua_log[k] = ua
         nu_log[k] = nu_k
         eta_log[k] = eta_k
-        ext[k] = (psi_ref, z_ref, rpm_ref, follower.y_e, follower.s, follower.pi_p,
+        ext[k] = (psi_ref, z_ref, rpm_ref, path.cross_track(eta_k[0], eta_k[1]), follower.y_e,
+                  follower.s, follower.pi_p,
                   follower.y_int, *ap.states(), mode, flags,
                   getattr(path, "active", 0))
         state = sim.step(state, cmd)
