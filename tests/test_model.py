@@ -450,8 +450,11 @@ def test_provenance_json_safe(tmp_path):
                          provenance={"sv": np.array([1.0, np.inf]), "n": np.int64(3),
                                      "ratio": float("nan")})
     assert m.provenance == {"sv": [1.0, "inf"], "n": 3, "ratio": "nan"}
-    m.save(tmp_path / "m.json")
-    assert load_model(tmp_path / "m.json").provenance == m.provenance
+    m.provenance["selection"] = {"score": np.float64(np.nan), "orders": np.arange(2)}
+    m.save(tmp_path / "m.json")  # mutated after construction: still serialised safely
+    assert load_model(tmp_path / "m.json").provenance == {
+        "sv": [1.0, "inf"], "n": 3, "ratio": "nan", "selection": {"score": "nan",
+                                                                  "orders": [0, 1]}}
 
 
 def test_channel_rescaling_leaves_features_and_curves_unchanged():

@@ -1059,7 +1059,7 @@ class HammersteinModel:
             "u_names": list(self.u_names),
             "y_names": list(self.y_names),
             "units": dict(self.units),
-            "provenance": self.provenance,
+            "provenance": _jsonable(self.provenance),  # also safe after direct mutation
             "known_unstable": self.known_unstable,
         }
 
