@@ -20,7 +20,7 @@ app = typer.Typer(
 )
 
 # command modules, each with register(app)
-_COMMANDS: list[str] = []
+_COMMANDS = ["auvsid.cli.simulate"]
 
 for _mod in _COMMANDS:
     importlib.import_module(_mod).register(app)

@@ -1,0 +1,1 @@
+"""Figures and reports (matplotlib with the Agg backend; nothing here needs a display)."""
