@@ -180,6 +180,12 @@ def test_predict_kalman_gain_one_step():
         ref.append(yh)
         x = A @ x + B @ u[k] + K @ (y[k] - yh)
     np.testing.assert_allclose(m.predict(u, y), np.array(ref), atol=1e-12)
+    # noise-free data from the model itself (x0 = 0): every k-step prediction is exact
+    y0 = m.simulate(u)
+    for steps in (1, 4):
+        yp = m.predict(u, y0, steps=steps)
+        assert np.all(np.isnan(yp[: steps - 1]))
+        np.testing.assert_allclose(yp[steps - 1:], y0[steps - 1:], atol=1e-10)
 
 
 def test_estimate_x0_exact():
@@ -192,16 +198,23 @@ def test_estimate_x0_exact():
     np.testing.assert_allclose(lin.estimate_x0(u, lin.simulate(u, x0=x0)), x0, atol=1e-9)
 
 
-def test_nonlinearities_exact_reconstruction():
+@pytest.mark.parametrize("kind,literal", [("fourier", False), ("halfcos", False),
+                                          ("fourier", True)])
+def test_nonlinearities_exact_reconstruction(kind, literal):
     # §1.5 case A: rank-1 SVD of each block recovers the curves up to scale (1e-6 required)
-    model, w, p, _ = make_system(d1=True, seed=6)
+    model, w, p, _ = make_system(d1=True, seed=6, kind=kind, literal=literal)
+    lit = 1 if literal else 0
     cur = model.nonlinearities(n_grid=150)
     assert len(cur["inputs"]) == 2 and len(cur["feedback"]) == 2
     ib, fb = model.input_basis, model.feedback_basis
     for j, c in enumerate(cur["inputs"]):
         x = (c["x"] - model.u_offset[j])[:, None]
-        phi = fourier_features(x, ib.lo[j:j + 1], ib.hi[j:j + 1], ib.harmonics)
-        s_true = (phi - ib.means_[ib.channel_columns(j)]) @ w[j]  # centred Φ_c (§1.5)
+        phi = fourier_features(x, ib.lo[j:j + 1], ib.hi[j:j + 1], ib.harmonics, kind)
+        cols = ib.channel_columns(j)
+        s_true = (phi - ib.means_[cols][lit:]) @ w[j]  # centred Φ_c (§1.5)
+        theta = np.vstack([model.M1, model.N1])[:, cols][:, lit:]
+        np.testing.assert_allclose(np.outer(c["direction"], c["coefficients"]), theta,
+                                   atol=1e-14)
         assert curve_error(c["curve"], s_true) < 1e-10
         assert c["sigma_ratio"] < 1e-12
         assert abs(np.linalg.norm(c["coefficients"]) - 1) < 1e-12
@@ -211,7 +224,7 @@ def test_nonlinearities_exact_reconstruction():
         assert c["x"][0] < lo_d < hi_d < c["x"][-1]
     for j, c in enumerate(cur["feedback"]):
         x = (c["x"] - model.y_offset[j])[:, None]
-        phi = fourier_features(x, fb.lo[j:j + 1], fb.hi[j:j + 1], fb.harmonics)
+        phi = fourier_features(x, fb.lo[j:j + 1], fb.hi[j:j + 1], fb.harmonics, kind)
         s = phi @ p[j]
         reg = np.column_stack([np.ones(len(s)), x[:, 0]])
         s_true = s - reg @ np.linalg.lstsq(reg, s, rcond=None)[0]  # affine part removed (§9)
@@ -230,6 +243,24 @@ def test_nonlinearities_sign_and_scale_normalisation():
     np.testing.assert_allclose(c["direction"], [-3.0 * np.linalg.norm(k), 0.0], atol=1e-13)
     slope = np.gradient(c["curve"], c["x"])[100]
     assert slope > 0
+
+
+def test_nonlinearities_gain_normalisation():
+    # §1.5 alternative: ŝ(x_ref) - ŝ(x_m) = x_ref - x_m, and direction·kᵀ still equals Θ_j
+    model, _, _, _ = make_system(d1=True, seed=21)
+    x_ref = model.u_offset + np.array([0.5, -0.7])
+    cur = model.nonlinearities(x_ref=x_ref)["inputs"]
+    ib = model.input_basis
+    for j, c in enumerate(cur):
+        lo, hi = ib.lo[j:j + 1], ib.hi[j:j + 1]
+        pts = fourier_features(np.array([[x_ref[j] - model.u_offset[j]], [0.0]]), lo, hi, 3)
+        assert (pts[0] - pts[1]) @ c["coefficients"] == pytest.approx(x_ref[j]
+                                                                      - model.u_offset[j])
+        theta = np.vstack([model.M1, model.N1])[:, ib.channel_columns(j)]
+        np.testing.assert_allclose(np.outer(c["direction"], c["coefficients"]), theta,
+                                   atol=1e-14)
+    with pytest.raises(InputError, match="x_ref"):
+        model.nonlinearities(x_ref=[5.0, 0.0])
 
 
 def test_sigma_ratio_flags_wrong_structure():

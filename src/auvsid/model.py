@@ -771,7 +771,8 @@ class HammersteinModel:
         (w = :meth:`observer_window`, w = 1 when C has full column rank), where the model
         is exact on noise-free data. The measured y(t - k) enters the feedback; the next
         k - 1 steps run the model with its own predicted outputs in the feedback.
-        Without ``K``, the first w + k - 1 rows cannot be predicted and are NaN.
+        Rows with too little past data are NaN: the first w + k - 1 without ``K``, the first
+        k - 1 with it.
 
         For C = I, N = 0 and ``steps=1`` this is ŷ(t) = A y(t-1) + M e(t-1).
 
@@ -893,7 +894,7 @@ class HammersteinModel:
         return x0_least_squares(self.A, self.C, (y - self.y_offset) - ye)
 
     # ------------------------------------------------------------------ curves
-    def _curves(self, basis, Theta, n_grid, feedback):
+    def _curves(self, basis, Theta, n_grid, feedback, x_ref=None):
         out = []
         q = basis.q
         lit = 1 if basis.seed_literal else 0
@@ -921,6 +922,22 @@ class HammersteinModel:
             k = sign * k
             direction = sign * direction
             xoff = (self.y_offset if feedback else self.u_offset)[j]
+            if x_ref is not None:
+                # gain normalisation ŝ(x_ref) - ŝ(x_m) = x_ref - x_m (§1.5), direction inverse
+                xm = 0.5 * (lo[0] + hi[0])
+                xr = x_ref[j] - xoff
+                pts = fourier_features(np.array([[xr], [xm]]), lo, hi, basis.harmonics,
+                                       basis.kind)
+                ds = float((pts[0] - pts[1]) @ k)
+                if not lo[0] <= xr <= hi[0] or xr == xm:
+                    raise InputError(f"x_ref[{j}] = {x_ref[j]!r} must lie in the range of "
+                                     f"channel {j} and differ from its centre {xm + xoff!r}")
+                if abs(ds) < 1e-12 * max(np.abs(k).max(), 1e-300):
+                    raise InputError(f"the curve of channel {j} is flat between x_ref and the "
+                                     "centre: gain normalisation is undefined there")
+                gain = (xr - xm) / ds
+                k = gain * k
+                direction = direction / gain
             names = self.y_names if feedback else self.u_names
             drange = None
             if basis.data_lo_ is not None and basis.data_hi_ is not None:
@@ -937,7 +954,7 @@ class HammersteinModel:
             })
         return out
 
-    def nonlinearities(self, n_grid=200):
+    def nonlinearities(self, n_grid=200, x_ref=None):
         """Separated static curves f_j and g_j (``algorithms.md`` §1.5, case A).
 
         For every input channel j, Θ_j = [M1; N1](:, cols_j) is split by its rank-1 SVD:
@@ -954,6 +971,10 @@ class HammersteinModel:
         ----------
         n_grid : int
             Grid points over each channel's range.
+        x_ref : array_like, shape (m,), optional
+            Raw reference inputs for the gain normalisation of §1.5 instead of ‖k‖ = 1:
+            ŝ_j(x_ref) - ŝ_j(x_m) = x_ref - x_m (the direction is scaled inversely, so
+            direction·kᵀ still equals Θ_j).
 
         Returns
         -------
@@ -979,9 +1000,13 @@ class HammersteinModel:
         if isinstance(n_grid, bool) or not isinstance(n_grid, (int, np.integer)) or n_grid < 2:
             raise InputError(f"n_grid must be an integer >= 2, got {n_grid!r}")
         res = {"inputs": [], "feedback": []}
+        if x_ref is not None:
+            if self.input_basis is None:
+                raise InputError("x_ref needs an input basis (a linear model has no curves)")
+            x_ref = as_vector("x_ref", x_ref, self.n_inputs)
         if self.input_basis is not None:
             res["inputs"] = self._curves(self.input_basis, np.vstack([self.M1, self.N1]),
-                                         int(n_grid), feedback=False)
+                                         int(n_grid), feedback=False, x_ref=x_ref)
         if self.feedback_basis is not None:
             res["feedback"] = self._curves(self.feedback_basis, np.vstack([self.M2, self.N2]),
                                            int(n_grid), feedback=True)
