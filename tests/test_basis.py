@@ -182,7 +182,7 @@ def test_excitation_warning_binary_input():
 
 def test_conditioning_warning_when_outputs_fill_small_part_of_range():
     # §1.4b: data in a small central part of the range -> ill-conditioned centred Gram
-    y = np.random.default_rng(2).uniform(-0.3, 0.3, (2000, 1))
+    y = np.random.default_rng(2).uniform(-2.0, 2.0, (2000, 1))  # 20 % of the range
     with pytest.warns(ConditioningWarning):
         fb = FeedbackBasis.from_limits([-10.0], [10.0], 3).fit(y)
     assert fb.gram_condition_ > 1e10

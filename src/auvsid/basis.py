@@ -55,6 +55,8 @@ __all__ = [
 KINDS = ("fourier", "halfcos")
 #: Gram condition number above which :class:`ConditioningWarning` is raised (§1.4b).
 CONDITION_LIMIT = 1e10
+#: Gram eigenvalues below RANK_TOL * λ_max count as rank loss (:class:`ExcitationWarning`).
+RANK_TOL = 1e-13
 
 
 class RangeWarning(UserWarning):
@@ -306,15 +308,20 @@ def deflation_matrix(z, y):
 
 
 def _gram_condition(z):
-    """Condition number of the Gram matrix zᵀz/N of (already centred) columns (§1.4b), and
-    the numerical rank of z (singular values above 1e-10 of the largest)."""
+    """Condition number of the Gram matrix G = zᵀz/N of (already centred) columns (§1.4b),
+    and the numerical rank of z.
+
+    G costs N r² flops once (BLAS), far less than an SVD of z; its eigenvalues are exact to
+    about 1e-16 λ_max, so eigenvalues below ``RANK_TOL`` λ_max count as rank loss.
+    """
     if z.shape[1] == 0:
         return 1.0, 0
-    s = np.linalg.svd(z / np.sqrt(z.shape[0]), compute_uv=False)
-    rank = int(np.sum(s > 1e-10 * max(s[0], 1e-300)))
-    if s[-1] <= 0:
+    lam = np.linalg.eigvalsh(z.T @ z / z.shape[0])
+    top = max(lam[-1], 1e-300)
+    rank = int(np.sum(lam > RANK_TOL * top))
+    if lam[0] <= 0:
         return np.inf, rank
-    return float((s[0] / s[-1]) ** 2), rank
+    return float(top / lam[0]), rank
 
 
 def _warn_gram(cond, rank, width, what, stacklevel=3):
