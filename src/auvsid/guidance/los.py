@@ -56,7 +56,8 @@ class PathFollower:
         Cross-track error (m, + to starboard), along-track progress (m), path angle (rad) at
         the last call.
     y_int : float
-        ILOS integral state (m), or the ALOS crab-angle estimate beta_hat (rad).
+        ILOS integral state (m), or the ALOS crab-angle estimate beta_hat (rad); reset to 0
+        when a waypoint path switches to its next leg.
     """
 
     def __init__(self, path, law: str = "ilos", delta: float = 50.0, kappa: float = 0.2,
@@ -70,6 +71,7 @@ class PathFollower:
         self.gamma = check_positive("gamma", gamma, allow_zero=True)
         self.beta_max = check_positive("beta_max", beta_max)
         self.y_int = 0.0
+        self._leg = getattr(path, "active", 0)
         self.y_e = 0.0
         self.s = 0.0
         self.pi_p = 0.0
@@ -84,6 +86,10 @@ class PathFollower:
         upd = getattr(self.path, "update", None)
         if upd is not None:
             upd(x, y, t)
+            leg = self.path.active
+            if leg != self._leg:  # a new leg: its integral starts from zero (no carried windup)
+                self._leg = leg
+                self.y_int = 0.0
         pi_p, y_e, s, z_ref = self.path.errors(x, y)
         self.pi_p, self.y_e, self.s = pi_p, y_e, s
         d = self.delta
