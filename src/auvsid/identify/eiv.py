@@ -110,6 +110,18 @@ class EIVMOESP(_SubspaceEstimator):
                              f"past*(r+l) >= r*horizon + order (§3.2), r={r}, l={l}")
         return st
 
+    def _reference_blocks(self, reference, N, f, p):
+        from auvsid._validation import as_matrix
+
+        ref = as_matrix("reference", reference, allow_1d=True)
+        if ref.shape[0] != N:
+            raise InputError(f"reference must have {N} samples like u and y, got {ref.shape[0]}")
+        sd = ref.std(axis=0)
+        if np.any(sd == 0):
+            raise InputError("reference has a constant channel: it is no instrument")
+        ref = (ref - ref.mean(axis=0)) / sd
+        return [(ref, p, f), (ref, 0, p)]  # future and past reference instruments (dordeiv)
+
     def _post_bd(self, ctx, B, D):
         ib = ctx["input_basis"]
         if self.input_noise_std is None or ib is None:

@@ -105,7 +105,7 @@ class _SubspaceEstimator(_LiftedEstimator):
         n_max = n_max_h if self.max_order is None else min(int(self.max_order), n_max_h)
         return order_from_singular_values(sv, n_max)
 
-    def fit(self, u, y, dt: float = 1.0, *, u_names=None, y_names=None):
+    def fit(self, u, y, dt: float = 1.0, *, u_names=None, y_names=None, reference=None):
         """Identify the model from input ``u`` and output ``y``.
 
         Parameters
@@ -115,6 +115,9 @@ class _SubspaceEstimator(_LiftedEstimator):
         dt : float
             Sample time (s), stored in the model.
         u_names, y_names : list of str, optional
+        reference : array_like, shape (n_samples, q), optional
+            External excitation (closed-loop set-point) used as extra instruments, past and
+            future (EIVMOESP only, Delft ``dordeiv``, ``algorithms.md`` §3.1-3.2).
 
         Returns
         -------
@@ -135,6 +138,8 @@ class _SubspaceEstimator(_LiftedEstimator):
         f, p = self._horizons(l, lifted)
         self._check_length(N, r, l, f, p)
         blocks, nc = moesp_blocks(e, ys, f, p, self._variant())
+        if reference is not None:
+            blocks = blocks[:-1] + self._reference_blocks(reference, N, f, p) + blocks[-1:]
         R, _ = compress_centred(blocks, nc, self.chunk)  # §2.6: no N-column matrix kept
         self._check_excitation(R, r, f, lifted, self.order if self.order else "n")
         st = self._statistics(R, r, l, f, p, nc)
@@ -184,6 +189,10 @@ class _SubspaceEstimator(_LiftedEstimator):
 
     def _post_bd(self, ctx, B, D):
         return B, D
+
+    def _reference_blocks(self, reference, N, f, p):
+        raise InputError(f"{type(self).__name__} does not use a reference signal; "
+                         "EIVMOESP takes reference= as instruments")
 
     def _extra_provenance(self, st) -> dict:
         return {}

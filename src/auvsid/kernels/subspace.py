@@ -87,13 +87,15 @@ def moesp_statistics(R: np.ndarray, r: int, l: int, f: int, p: int, variant: str
     dict with
         ``U`` (l f, l f): left singular vectors (first n span col(Gamma_f));
         ``sv`` (k,): singular values;
-        ``H`` (l f, r f): regression of Y_f on E_f (§2.4 Route 1 input).
+        ``H`` (l f, r f): regression matrix of Y_f on E_f (§2.4 Route 1 input).
 
     Notes
     -----
     Ordinary: SVD of L22 (§2.2 step 3).  PI/PO: SVD of L32, since
-    Y_f Pi^perp_{E_f} Z_p^T = L32 L22^T (§2.3 step 2).  H_hat = L21 L11^{-1} (ordinary),
-    L31 L11^{-1} (PI, PO).
+    Y_f Pi^perp_{E_f} Z_p^T = L32 L22^T (§2.3 step 2).  H_hat = L21 L11^{-1} (ordinary); for
+    PI and PO the E_f block of the joint regression of Y_f on [E_f; Z_p] (the note's
+    L31 L11^{-1} less the part Z_p explains), which is far less sensitive to the error of
+    U_n^perp with coloured inputs (measured on the DaISy CD-player data).
     """
     rf, lf = r * f, l * f
     yf = slice(R.shape[0] - lf, R.shape[0])
@@ -104,7 +106,17 @@ def moesp_statistics(R: np.ndarray, r: int, l: int, f: int, p: int, variant: str
     else:
         raise ValueError(f"unknown MOESP variant {variant!r}; choose one of {VARIANTS}")
     U, sv, _ = np.linalg.svd(stat, full_matrices=True)
-    H = _regress(R[:rf, :rf], R[:rf, yf]).T if rf else np.zeros((lf, 0))  # L_y1 L11^{-1}
+    if not rf:
+        H = np.zeros((lf, 0))
+    elif variant == "ordinary":
+        H = _regress(R[:rf, :rf], R[:rf, yf]).T  # L21 L11^{-1}
+    else:
+        # E_f coefficient of the joint regression of Y_f on [E_f; Z_p]: L31 L11^{-1} minus the
+        # part explained by Z_p.  The state X_f is (nearly) a linear function of Z_p, so the
+        # Gamma T term of L31 L11^{-1}, which L^T annihilates only up to the error of U_n^perp,
+        # is left out; noise-free both are exact for route 1 (§2.4).
+        k = R.shape[0] - lf
+        H = _regress(R[:k, :k], R[:k, yf])[:rf].T
     return {"U": U, "sv": sv, "H": H}
 
 
@@ -163,8 +175,13 @@ def canonical_correlations(R: np.ndarray, a, b) -> np.ndarray:
     >>> bool(abs(canonical_correlations(R, [0, 1, 2], [3])[0] - 1) < 1e-12)
     True
     """
-    qa = np.linalg.qr(R[:, a])[0]
-    qb = np.linalg.qr(R[:, b])[0]
+    def basis(X):  # orthonormal basis of the numerical column space (rank-revealing SVD)
+        u, s, _ = np.linalg.svd(X, full_matrices=False)
+        return u[:, s > (s[0] if s.size else 0.0) * 1e-10]
+
+    qa, qb = basis(R[:, a]), basis(R[:, b])
+    if qa.shape[1] == 0 or qb.shape[1] == 0:
+        return np.zeros(1)
     return np.linalg.svd(qa.T @ qb, compute_uv=False)
 
 
