@@ -229,11 +229,17 @@ class Log:
         return cols
 
     def units(self) -> dict[str, str]:
+        """Unit of every column; extras from ``meta["extra_units"]`` (a string for all of
+        an extra's columns or a list per column), else "-"."""
         extra_units = self.meta.get("extra_units", {})
         out = {}
         for c in self.columns():
             if c.startswith("extra."):
-                out[c] = str(extra_units.get(c.split(".")[1], "-"))
+                parts = c.split(".")
+                u = extra_units.get(parts[1], "-")
+                if isinstance(u, list | tuple):
+                    u = u[int(parts[2])] if len(parts) == 3 and int(parts[2]) < len(u) else "-"
+                out[c] = str(u).replace(",", ";")
             else:
                 out[c] = UNITS[c]
         return out

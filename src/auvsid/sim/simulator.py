@@ -220,7 +220,8 @@ class Simulator:
                  "act": x_end[12:15].tolist(), "t": float(t[-1] + self.dt)}
         meta = self._meta(noise, info, batch_index, {"final_state": final})
         if extra:
-            meta["extra_units"] = {"current": "m/s,rad", "tau_process": "N,N,N,Nm,Nm,Nm"}
+            meta["extra_units"] = {"current": ["m/s", "rad"],
+                                   "tau_process": ["N", "N", "N", "N m", "N m", "N m"]}
         return Log(t, cmds, ua, nu, eta, None if u_meas is ua else u_meas,
                    None if nu_meas is nu else nu_meas, meta, extra)
 
