@@ -205,8 +205,9 @@ def test_round_trip_exact(cls, kind, literal):
     x = np.random.default_rng(7).normal(size=(300, 2))
     b = cls.from_data(x, harmonics=2, margin=0.3, kind=kind, seed_literal=literal,
                       names=["a", "b"])
-    d = json.loads(json.dumps(b.to_dict()))
+    d = json.loads(json.dumps(b.to_dict(), allow_nan=False))
     b2 = basis_from_dict(d)
+    assert b2.gram_condition_ == b.gram_condition_
     assert type(b2) is cls and b2.feature_names == b.feature_names
     np.testing.assert_array_equal(b2.transform(x), b.transform(x))
 

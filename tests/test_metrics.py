@@ -32,6 +32,12 @@ def test_fit_percent_and_vaf_hand_values():
     np.testing.assert_allclose(vaf(y, yh), [100 * (1 - 0.01 / 1.25), 75.0])
     assert vaf(y, -10 * y).tolist() == [0.0, 0.0]  # clipped at 0
     assert np.isnan(fit_percent(y, np.full_like(y, np.nan))).all()  # diverged run
+    yh2 = yh.copy()
+    yh2[0] = np.nan  # a leading row predict() cannot fill
+    np.testing.assert_allclose(fit_percent(y, yh2, nan_policy="omit"), fit_percent(y[1:], yh[1:]))
+    np.testing.assert_allclose(vaf(y, yh2, nan_policy="omit"), vaf(y[1:], yh[1:]))
+    with pytest.raises(InputError, match="nan_policy"):
+        fit_percent(y, yh, nan_policy="drop")
 
 
 def test_eigenvalue_error_hungarian_equals_brute_force():

@@ -490,7 +490,9 @@ class _TrigBasis:
             "seed_literal": self.seed_literal,
             "names": list(self.names),
             "means": None if self.means_ is None else self.means_.tolist(),
-            "gram_condition": self.gram_condition_,
+            "gram_condition": (None if self.gram_condition_ is None else
+                               self.gram_condition_ if np.isfinite(self.gram_condition_)
+                               else "inf"),  # JSON has no inf
             "data_lo": None if self.data_lo_ is None else self.data_lo_.tolist(),
             "data_hi": None if self.data_hi_ is None else self.data_hi_.tolist(),
         }
@@ -506,7 +508,8 @@ class _TrigBasis:
             raise InputError(f"basis description lacks the key {exc.args[0]!r}") from None
         if d.get("means") is not None:
             b.means_ = np.asarray(d["means"], dtype=float)
-        b.gram_condition_ = d.get("gram_condition")
+        gc = d.get("gram_condition")
+        b.gram_condition_ = None if gc is None else float(gc)
         for key in ("data_lo", "data_hi"):
             if d.get(key) is not None:
                 setattr(b, key + "_", np.asarray(d[key], dtype=float))

@@ -32,15 +32,22 @@ __all__ = [
 ]
 
 
-def _pair(y, y_hat):
+def _pair(y, y_hat, nan_policy="propagate"):
     y = as_matrix("y", y, allow_1d=True, min_rows=2)
     y_hat = as_matrix("y_hat", y_hat, allow_1d=True, finite=False)
     if y_hat.shape != y.shape:
         raise InputError(f"y and y_hat must have the same shape, got {y.shape} and {y_hat.shape}")
+    if nan_policy == "omit":
+        keep = np.all(np.isfinite(y_hat), axis=1)
+        if keep.sum() < 2:
+            raise InputError("fewer than 2 rows of y_hat are finite")
+        return y[keep], y_hat[keep]
+    if nan_policy != "propagate":
+        raise InputError(f"nan_policy must be 'propagate' or 'omit', got {nan_policy!r}")
     return y, y_hat
 
 
-def fit_percent(y, y_hat):
+def fit_percent(y, y_hat, nan_policy="propagate"):
     """NRMSE fit 100 (1 - ‖y - ŷ‖ / ‖y - ȳ‖) per output (MATLAB ``compare``, ``peers.md``).
 
     A prediction holding NaN (a diverged free run) scores NaN for that output.
@@ -48,6 +55,9 @@ def fit_percent(y, y_hat):
     Parameters
     ----------
     y, y_hat : array_like, shape (n_samples, l)
+    nan_policy : {"propagate", "omit"}
+        "omit" scores only the rows where ŷ is finite (e.g. the leading rows that
+        ``HammersteinModel.predict`` cannot predict); never use it to hide a divergence.
 
     Returns
     -------
@@ -60,7 +70,7 @@ def fit_percent(y, y_hat):
     >>> fit_percent(y, y).tolist(), fit_percent(y, np.ones((3, 1))).tolist()
     ([100.0], [0.0])
     """
-    y, y_hat = _pair(y, y_hat)
+    y, y_hat = _pair(y, y_hat, nan_policy)
     den = np.linalg.norm(y - y.mean(axis=0), axis=0)
     if np.any(den == 0):
         j = int(np.flatnonzero(den == 0)[0])
@@ -68,8 +78,10 @@ def fit_percent(y, y_hat):
     return 100.0 * (1.0 - np.linalg.norm(y - y_hat, axis=0) / den)
 
 
-def vaf(y, y_hat):
+def vaf(y, y_hat, nan_policy="propagate"):
     """Variance accounted for, max(0, 1 - var(y - ŷ)/var(y)) · 100 per output (§6.6).
+
+    ``nan_policy`` as in :func:`fit_percent`.
 
     Examples
     --------
@@ -78,7 +90,7 @@ def vaf(y, y_hat):
     >>> vaf(y, y + 5.0).tolist()
     [100.0]
     """
-    y, y_hat = _pair(y, y_hat)
+    y, y_hat = _pair(y, y_hat, nan_policy)
     v = y.var(axis=0)
     if np.any(v == 0):
         j = int(np.flatnonzero(v == 0)[0])

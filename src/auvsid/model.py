@@ -826,12 +826,12 @@ class HammersteinModel:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", RangeWarning)
             self._propagate(x, xi, out, steps, fb)
-        if any(issubclass(w.category, RangeWarning) for w in caught):
+        if any(issubclass(rec.category, RangeWarning) for rec in caught):
             warnings.warn("predicted outputs left the feedback range and were clipped in the "
                           "basis (algorithms.md §1.4d)", RangeWarning, stacklevel=2)
-        for w in caught:
-            if not issubclass(w.category, RangeWarning):
-                warnings.warn(w.message, w.category, stacklevel=2)
+        for rec in caught:
+            if not issubclass(rec.category, RangeWarning):
+                warnings.warn(rec.message, rec.category, stacklevel=2)
         return out + self.y_offset
 
     def _propagate(self, x, xi, out, steps, fb):
