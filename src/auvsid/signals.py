@@ -79,8 +79,8 @@ def sum_of_sines(t, amplitudes, periods, phases=None, offset: float = 0.0) -> np
     Examples
     --------
     >>> import numpy as np
-    >>> x = sum_of_sines(np.arange(0.0, 10.0, 0.5), [1.0], [4.0])
-    >>> float(np.round(x[2], 12))   # t = 1 s is a quarter period
+    >>> x = sum_of_sines(np.arange(0.0, 10.0, 0.5), [1.0, 0.5], [4.0, 2.0])
+    >>> float(np.round(x[2], 12))   # t = 1 s: a quarter of the first period, half the second
     1.0
     """
     t = as_vector("t", t)
