@@ -543,3 +543,32 @@ def test_linearize_matches_small_signal_simulation():
     ss = model.to_scipy(linearize_at=u0)
     np.testing.assert_array_equal(ss.A, A)
     assert ss.B.shape == (3, 2)
+
+
+def test_simulate_clipped_feedback_equals_independent_loop():
+    # outputs leaving the feedback range: the kernel clips exactly like FeedbackBasis
+    model, _, _, rng = make_system(seed=22)
+    big = HammersteinModel(model.A, model.M * np.r_[np.full(model._r1, 8.0),
+                                                    np.ones(model.M2.shape[1])],
+                           model.C, model.N, input_basis=model.input_basis,
+                           feedback_basis=model.feedback_basis)
+    u = coloured_input(rng, 300, 2)
+    with pytest.warns(RangeWarning, match="clipped"):
+        y = big.simulate(u)
+    fb = big.feedback_basis
+    assert np.mean((y - big.y_offset < fb.lo) | (y - big.y_offset > fb.hi)) > 0.05
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RangeWarning)
+        np.testing.assert_allclose(y, reference_simulation(big, u), atol=1e-11)
+
+
+def test_plot_into_given_axes():
+    from matplotlib.figure import Figure
+
+    model, _, _, _ = make_system(seed=23, feedback=False)
+    fig = Figure()
+    axes = fig.subplots(1, 2)
+    assert model.plot_nonlinearities(ax=axes) is fig
+    assert len(axes[0].lines) == 1
+    with pytest.raises(InputError, match="2 axes"):
+        model.plot_nonlinearities(ax=axes[:1])
