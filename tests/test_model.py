@@ -348,6 +348,11 @@ def test_to_control():
     assert isinstance(sys_, control.StateSpace) and sys_.dt == 0.1
     assert eigenvalue_error(sys_.poles(), model.eigenvalues()) < 1e-12
     assert sys_.input_labels[0] == "u0_cos1"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)  # the linearisation is complete: no warning
+        lin = model.to_control(linearize_at=[0.1, 0.2])
+    assert lin.input_labels == ["u0", "u1"] and lin.ninputs == 2 and lin.dt == 0.1
+    np.testing.assert_allclose(lin.B, model.linearize([0.1, 0.2])[1], rtol=1e-15)
 
 
 def test_to_control_missing_names_the_install(monkeypatch):
