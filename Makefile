@@ -7,12 +7,13 @@ STAMP  := $(VENV)/.installed
 .PHONY: install test demo bench lint clean
 
 # Idempotent: re-installs only when pyproject.toml changed since the last install.
+# Extras: fast = numba kernels, io = Parquet, interop = python-control export.
 install: $(STAMP)
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[dev,fast,io]"
+	$(PY) -m pip install --quiet -e ".[dev,fast,io,interop]"
 	@touch $(STAMP)
 
 test: install
