@@ -215,12 +215,13 @@ def rhs_nu(p, eta, nu, n_rpm, dr, ds, vc, beta_c, tau_d, nu_dot):
         r = nr[5]
         yh = 0.0
         nh = 0.0
-        for s in range(nint + 1):
-            x = x0 + s * step
+        x = x0
+        for _ in range(nint + 1):  # stations x = -L/2, -L/2 + dx, ... (PVS: xL += dx)
             vx = vr + x * r
             uh = abs(vx) * vx
             yh -= cf * uh
             nh -= cf * x * uh
+            x += step
         f[1] += yh
         f[5] += nh
 
