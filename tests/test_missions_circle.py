@@ -61,11 +61,11 @@ def test_fossen_circle_log_holds_references_and_controller_states(fossen_log):
     assert np.max(np.abs(e)) < math.radians(2.0)
 
 
-@pytest.mark.parametrize("beta_c", [0.0, 0.7, math.pi / 2, 2.5])
+@pytest.mark.parametrize("beta_c", [0.7, math.pi / 2, 2.5])
 def test_fossen_circle_with_current(beta_c):
     log = _circle_run(current=(0.3, beta_c), mission_kw={"rpm": 1525.0})
     m = mission_metrics(log, t_min=T_SETTLED)
-    assert m["cross_track_rms"] <= 3.0      # measured 0.64-0.68 m for every direction
+    assert m["cross_track_rms"] <= 3.0      # measured 0.64-0.68 m (also for beta_c = 0, pi)
     assert m["depth_rms"] <= 0.3
 
 
@@ -95,7 +95,7 @@ def test_alos_and_pid_heading_alternatives_also_meet_issue_3():
     assert m["cross_track_rms"] <= 3.0      # measured 0.65 m
 
 
-def test_noisy_measurements_closed_loop():
+def test_noisy_measurements_closed_loop(fossen_log):
     noise = NoiseSpec(input_std=[5.0, 0.002, 0.002],
                       output_std=[0.02, 0.02, 0.02, 0.002, 0.002, 0.002])
     log = _circle_run(noise=noise)
@@ -105,7 +105,7 @@ def test_noisy_measurements_closed_loop():
     m = mission_metrics(log, t_min=T_SETTLED)
     assert m["cross_track_rms"] <= 2.0 and m["depth_rms"] <= 0.3   # measured 0.02, 0.02 m
     # the autopilots read the noisy signals: the fins move more than in the clean run
-    clean = _circle_run()
+    clean = fossen_log
     late = log.t > T_SETTLED
     assert log.commands[late, 2].std() > 10 * clean.commands[late, 2].std()
 

@@ -17,35 +17,28 @@ integrators use ``control_dt`` as the step. All per-step work is plain float mat
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from auvsid._validation import InputError, check_positive
 from auvsid.control.autopilot import STATE_NAMES, Autopilot
 from auvsid.control.gains import load_gains
-from auvsid.control.kernels import clip
 from auvsid.guidance.los import PathFollower
 from auvsid.guidance.paths import WaypointPath
-from auvsid.missions.events import ACTUATORS, SENSORS, ActuatorStuck, SensorLoss, check_events
+from auvsid.missions.events import ACTUATORS, ActuatorStuck, SensorLoss, check_events
 from auvsid.missions.plan import Mission, ensure_plan
+from auvsid.missions.supervisor import (
+    FAULT_BITS,
+    MODES,
+    MissionControl,
+    Navigator,
+    StuckDetector,
+)
 
 __all__ = ["run_mission", "EXTRA_COLUMNS", "MODES", "FAULT_BITS", "mission_metrics"]
 
-#: Mission modes recorded in the ``mode`` column.
-MODES = {"follow": 0, "complete": 1, "abort": 2, "surfaced": 3, "stopped": 4}
-#: Bits of the ``fault_flags`` column.
-FAULT_BITS = {"depth_limit": 1, "actuator_stuck": 2, "sensor_loss": 4, "operator_abort": 8,
-              "override": 16}
 #: Extra log columns written by :func:`run_mission`, in order.
 EXTRA_COLUMNS = ("psi_ref", "z_ref", "rpm_ref", "cross_track", "cross_track_nav", "along_track",
                  "path_angle", "guidance_int", *STATE_NAMES, "mode", "fault_flags", "waypoint")
-
-_SURFACE_Z = 0.5          # m: "surfaced" below this depth after an abort
-_STUCK_TOL = (50.0, math.radians(2.0), math.radians(2.0))  # rpm, rad, rad
-_STUCK_TIME = 2.0         # s of persistent command/actuator mismatch before declaring it stuck
-_STUCK_RATE = 0.02        # 1/s: closing the gap slower than this (time constant > 50 s) = stuck
-
 
 def _vehicle_of(sim):
     for name in ("vehicle", "veh"):
@@ -136,13 +129,16 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
 
     Examples
     --------
-    >>> from auvsid.sim import Simulator, load_vehicle           # doctest: +SKIP
-    >>> from auvsid.missions import circle, run_mission          # doctest: +SKIP
-    >>> sim = Simulator(load_vehicle("remus100-fossen"), dt=0.02)            # doctest: +SKIP
-    >>> log = run_mission(sim, circle(center=(500, 500), radius=300, depth=10), 700.0)
-    ...                                                          # doctest: +SKIP
-    >>> mission_metrics(log, t_min=500.0)["cross_track_rms"] < 2.0          # doctest: +SKIP
-    True
+    >>> from auvsid.sim import Simulator, load_vehicle
+    >>> from auvsid.missions import waypoints
+    >>> sim = Simulator(load_vehicle("remus100-fossen"), dt=0.02)
+    >>> log = run_mission(sim, waypoints([[100, 0, 2]], acceptance_radius=5), 80.0,
+    ...                   stop_when_done=True)
+    >>> log.meta["waypoints_reached_dist"][0] <= 5, log.meta["events"][-1]["event"]
+    (True, 'complete')
+
+    The seed's circle: ``run_mission(sim, circle(), 700.0)`` then
+    ``mission_metrics(log, t_min=500.0)`` (tests/test_missions_circle.py).
     """
     veh = _vehicle_of(sim)
     g = gains if gains is not None else load_gains(veh.name)
@@ -192,33 +188,22 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     nu_log = np.empty((n_steps, 6))
     eta_log = np.empty((n_steps, 6))
     ext = np.empty((n_steps, len(EXTRA_COLUMNS)))
-    events: list[dict] = []
-
-    def event(t, kind, detail=""):
-        events.append({"t": round(float(t), 6), "event": kind, "detail": detail})
 
     if noise is not None and noise.has("process"):  # process noise d(k) is the simulator's
         state = sim.initial_state(eta0=eta0, nu0=nu0, noise=noise)
     else:
         state = sim.initial_state(eta0=eta0, nu0=nu0)
     ap.reset(psi=float(state.eta[5]), z=float(state.eta[2]))
+    mc = MissionControl(overrides)
+    navigator = Navigator([f for f in faults if isinstance(f, SensorLoss)])
+    detector = StuckDetector((n_max, *dmax), sim.applied(state))
+    stuck_faults = [(ACTUATORS.index(f.channel), f) for f in faults
+                    if isinstance(f, ActuatorStuck)]
     stuck = [None, None, None]                  # value each actuator is stuck at
-    stuck_onset = [f for f in faults if isinstance(f, ActuatorStuck)]
-    losses = [f for f in faults if isinstance(f, SensorLoss)]
-    mismatch_t = [0.0, 0.0, 0.0]
-    ua_prev = [float(v) for v in sim.applied(state)]
-    detected_stuck = [False, False, False]
-    lost_known = set()
-    nav = [0.0] * 12                            # last good / dead-reckoned measurement
-    mode = MODES["follow"]
-    flags = 0
-    abort_psi = 0.0
-    abort_t = math.inf                          # an abort cancels the overrides issued before it
     psi_ref = z_ref = 0.0
     rpm_ref = cruise
     cmd = np.zeros(3)
     intended = [0.0, 0.0, 0.0]
-    override_on = set()
     done_k = n_steps
 
     for k in range(n_steps):
@@ -226,138 +211,50 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
         eta_k = state.eta
         nu_k = state.nu
         ua = sim.applied(state)
-        # --- injected actuator faults: stuck from their onset -------------------------
-        for f in stuck_onset:
-            i = ACTUATORS.index(f.channel)
+        for i, f in stuck_faults:               # injected: stuck from the fault's onset on
             if stuck[i] is None and t >= f.t:
                 stuck[i] = float(ua[i]) if f.value is None else f.value
         if k % every == 0:
-            # --- (1) measurements ---------------------------------------------------------
-            meas = [float(v) for v in eta_k] + [float(v) for v in nu_k]
-            if noisy:
-                for j in range(6):
-                    meas[6 + j] += w_out[k, j]
-            for f in losses:
-                if t >= f.t and (f.until is None or t < f.until):
-                    meas[SENSORS.index(f.channel)] = math.nan
-            for j in range(12):
-                if math.isfinite(meas[j]):
-                    if j in lost_known:
-                        lost_known.discard(j)
-                        event(t, "sensor_restored", SENSORS[j])
-                    nav[j] = meas[j]
-                else:
-                    if j not in lost_known:
-                        lost_known.add(j)
-                        flags |= FAULT_BITS["sensor_loss"]
-                        event(t, "sensor_loss", SENSORS[j])
-                        if SENSORS[j] in ("z", "psi") and mode == MODES["follow"]:
-                            mode = MODES["abort"]
-                            abort_psi, abort_t = nav[5], t
-                            event(t, "abort", f"lost {SENSORS[j]} sensor")
-            if lost_known:
-                _dead_reckon(nav, lost_known, h)
-            e6 = nav[:6]
-            n6 = nav[6:]
-            # --- (2) supervisor -------------------------------------------------------------
-            for o in overrides:
-                if o.abort and o.active(t) and mode in (MODES["follow"], MODES["complete"]):
-                    mode = MODES["abort"]
-                    abort_psi, abort_t = e6[5], t
-                    flags |= FAULT_BITS["operator_abort"]
-                    event(t, "abort", "operator")
-            if e6[2] > z_lim and not flags & FAULT_BITS["depth_limit"]:
-                flags |= FAULT_BITS["depth_limit"]
-                event(t, "depth_limit", f"z={e6[2]:.2f} m > {z_lim:g} m")
-                if mode in (MODES["follow"], MODES["complete"]):
-                    mode = MODES["abort"]
-                    abort_psi, abort_t = e6[5], t
-                    event(t, "abort", "depth limit")
-            for i in range(3):
-                # stuck: the actuator is off its command and does not move towards it (a
-                # healthy first-order actuator closes the gap at rate gap / T, T <= 1 s)
-                lim_i = n_max if i == 0 else dmax[i - 1]
-                gap = clip(intended[i], -lim_i, lim_i) - float(ua[i])
-                progress = (float(ua[i]) - ua_prev[i]) * (1.0 if gap >= 0 else -1.0) / h
-                if abs(gap) > _STUCK_TOL[i] and progress < _STUCK_RATE * abs(gap):
-                    mismatch_t[i] += h
-                else:
-                    mismatch_t[i] = 0.0
-                ua_prev[i] = float(ua[i])
-                if mismatch_t[i] >= _STUCK_TIME and not detected_stuck[i]:
-                    detected_stuck[i] = True
-                    flags |= FAULT_BITS["actuator_stuck"]
-                    event(t, "actuator_stuck", ACTUATORS[i])
-                    if mode in (MODES["follow"], MODES["complete"], MODES["abort"]):
-                        if i == 2:
-                            mode = MODES["stopped"]
-                            abort_t = min(abort_t, t)
-                            event(t, "stop", "stern plane stuck: propeller off")
-                        elif mode != MODES["abort"]:
-                            mode = MODES["abort"]
-                            abort_psi, abort_t = e6[5], t
-                            event(t, "abort", f"{ACTUATORS[i]} stuck")
-            if mode == MODES["abort"] and e6[2] < _SURFACE_Z:
-                mode = MODES["surfaced"]
-                event(t, "surfaced")
-            # --- (3) guidance ----------------------------------------------------------------
-            if mode in (MODES["follow"], MODES["complete"]):
+            # (1) measurements, lost channels dead-reckoned
+            new_lost, restored = navigator.read(t, eta_k, nu_k, w_out[k] if noisy else None, h)
+            nav = navigator.nav
+            e6, n6 = nav[:6], nav[6:]
+            # (2) supervisor: sensors, operator abort, depth limit, stuck actuators
+            mc.supervise(t, nav, z_lim, new_lost, restored,
+                         detector.update(intended, ua, h))
+            # (3) guidance, or the abort / surfaced / stopped set points
+            if mc.flying:
                 psi_ref, z_ref = follower.step(e6[0], e6[1], h, t)
                 rpm_ref = cruise
-                if path.done and mode == MODES["follow"]:
-                    mode = MODES["complete"]
-                    event(t, "complete")
+                if path.done and mc.mode == MODES["follow"]:
+                    mc.mode = MODES["complete"]
+                    mc.event(t, "complete")
                     if stop_when_done:
                         done_k = k
                         break
-            elif mode == MODES["abort"]:
-                psi_ref, z_ref, rpm_ref = abort_psi, 0.0, cruise
+            elif mc.mode == MODES["abort"]:
+                psi_ref, z_ref, rpm_ref = mc.abort_psi, 0.0, cruise
             else:  # surfaced or stopped
                 psi_ref, z_ref, rpm_ref = e6[5], e6[2], 0.0
-            sp_override = False
-            for o in overrides:
-                if not o.abort and o.active(t) and not o.t < abort_t <= t:
-                    sp = o.setpoints()
-                    if sp:
-                        sp_override = True
-                        psi_ref = sp.get("heading", psi_ref)
-                        z_ref = sp.get("depth", z_ref)
-                        rpm_ref = sp.get("rpm", rpm_ref)
-            # --- (4) autopilots -----------------------------------------------------------
-            if mode in (MODES["follow"], MODES["complete"], MODES["abort"]) or sp_override:
-                use_u = u_plan if (mode == MODES["follow"] and not sp_override) else None
-                n_c, dr_c, ds_c = ap.step(e6, n6, psi_ref, z_ref, h,
-                                          rpm_ref=None if use_u is not None else rpm_ref,
-                                          u_ref=use_u)
+            psi_ref, z_ref, rpm_ref, sp_over = mc.setpoints(t, psi_ref, z_ref, rpm_ref)
+            # (4) autopilots, then the operator's command overrides, then the faults
+            if mc.flying or mc.mode == MODES["abort"] or sp_over:
+                use_u = u_plan if (mc.mode == MODES["follow"] and not sp_over) else None
+                intended = list(ap.step(e6, n6, psi_ref, z_ref, h,
+                                        rpm_ref=None if use_u is not None else rpm_ref,
+                                        u_ref=use_u))
             else:
-                n_c, dr_c, ds_c = 0.0, 0.0, 0.0
-            intended = [n_c, dr_c, ds_c]
-            active = set()
-            for o in overrides:
-                if not o.abort and o.active(t) and not o.t < abort_t <= t:
-                    for name, v in o.channels().items():
-                        intended[ACTUATORS.index(name)] = v
-                        active.add(name)
-            if active != override_on:
-                for name in sorted(active - override_on):
-                    event(t, "override_on", name)
-                for name in sorted(override_on - active):
-                    event(t, "override_off", name)
-                override_on = active
-            if active or sp_override:
-                flags |= FAULT_BITS["override"]
-            else:
-                flags &= ~FAULT_BITS["override"]
+                intended = [0.0, 0.0, 0.0]
+            intended = mc.commands(t, intended, sp_over)
             cmd = np.array([intended[i] if stuck[i] is None else stuck[i] for i in range(3)])
-        # --- record row k (state before the command of row k, api.md) -----------------------
+        # record row k: the state before the command of row k (api.md)
         t_log[k] = t
         cmd_log[k] = cmd
         ua_log[k] = ua
         nu_log[k] = nu_k
         eta_log[k] = eta_k
         ext[k] = (psi_ref, z_ref, rpm_ref, path.cross_track(eta_k[0], eta_k[1]), follower.y_e,
-                  follower.s, follower.pi_p,
-                  follower.y_int, *ap.states(), mode, flags,
+                  follower.s, follower.pi_p, follower.y_int, *ap.states(), mc.mode, mc.flags,
                   getattr(path, "active", 0))
         state = sim.step(state, cmd)
 
@@ -370,7 +267,7 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
         "anti_windup": anti_windup,
         "control_dt": h,
         "gains_source": g.source,
-        "events": events,
+        "events": mc.events,
         "overrides": [o.__dict__ for o in overrides],
         "faults": [{"type": type(f).__name__, **f.__dict__} for f in faults],
         "depth_limit_m": z_lim,
@@ -387,21 +284,6 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
         kw["nu_meas"] = nu_log[:n] + w_out[:n]
     return _make_log(sim, t_log[:n], cmd_log[:n], ua_log[:n], nu_log[:n], eta_log[:n], meta,
                      extra, **kw)
-
-
-def _dead_reckon(nav: list, lost: set, h: float) -> None:
-    """Propagate lost pose channels by their kinematics from the other signals.
-
-    x' = u cos psi - v sin psi, y' = u sin psi + v cos psi (level flight), z' = -u sin theta
-    + w cos theta, phi' = p, theta' = q, psi' = r (small-angle Euler rates, Fossen 2021
-    eq. 2.29); lost velocity channels hold their last good value.
-    """
-    x, y, z, phi, th, psi, u, v, w, p, q, r = nav
-    rates = (u * math.cos(psi) - v * math.sin(psi), u * math.sin(psi) + v * math.cos(psi),
-             -u * math.sin(th) + w * math.cos(th), p, q, r)
-    for j in lost:
-        if j < 6:
-            nav[j] += h * rates[j]
 
 
 def _make_log(sim, t, commands, u_applied, nu, eta, meta, extra, u_meas=None, nu_meas=None):
