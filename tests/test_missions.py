@@ -242,3 +242,34 @@ def test_figures_are_built():
     assert len(fig.axes) == 2
     with pytest.raises(InputError, match="mission Log"):
         plot_errors(object())
+
+
+# ---------------------------------------------------------------- supervisor pieces
+def test_stuck_detector_ignores_a_healthy_lag_and_flags_a_frozen_actuator():
+    from auvsid.missions.supervisor import StuckDetector
+
+    h, T = 0.1, 1.0
+    det = StuckDetector((1525.0, 0.26, 0.26), [0.0, 0.0, 0.0])
+    n = 0.0
+    for _ in range(100):                        # rpm 0 -> 1525 through a 1 s lag: healthy
+        n += h * (1525.0 - n) / T
+        assert det.update([1525.0, 0.0, 0.0], [n, 0.0, 0.0], h) == []
+    found = []
+    for k in range(40):                          # rudder frozen at 0 while 0.2 is commanded
+        found += [(k, i) for i in det.update([1525.0, 0.2, 0.0], [1525.0, 0.0, 0.0], h)]
+    assert found == [(19, 1)]                    # after 2 s (20 periods), once
+
+
+def test_navigator_dead_reckons_a_lost_channel_exactly_on_a_straight_run():
+    from auvsid.missions.supervisor import Navigator
+
+    nv = Navigator([SensorLoss("x", t=1.0, until=3.0)])
+    u, h = 2.0, 0.1
+    log = []
+    for k in range(40):
+        t = k * h
+        eta = [u * t, 0.0, 5.0, 0.0, 0.0, 0.0]
+        lost, back = nv.read(t, eta, [u, 0, 0, 0, 0, 0], None, h)
+        log.append((round(t, 6), lost, back))
+        assert nv.nav[0] == pytest.approx(u * t, abs=1e-12)   # x(t - h) + h u = x(t), not held
+    assert [e for e in log if e[1] or e[2]] == [(1.0, [0], []), (3.0, [], [0])]
