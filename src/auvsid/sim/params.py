@@ -106,7 +106,7 @@ class VehicleLimits:
                 "delta_s_max_rad": self.delta_s_max_rad, "depth_max_m": self.depth_max_m}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Vehicle:
     """A loaded, validated parameter set of the one 6-DOF model structure.
 

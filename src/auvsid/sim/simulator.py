@@ -42,7 +42,7 @@ def _actuator_force_path(p, eta, nu, ua, cur, out):
         out[k] = f
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SimState:
     """State of a closed-loop run (:meth:`Simulator.step`).
 
