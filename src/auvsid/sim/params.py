@@ -29,7 +29,9 @@ Sections of a vehicle file (all numbers SI, angles as the key says):
 ``[actuators]``     n_max_rpm, delta_r_max_deg, delta_s_max_deg, T_n_s, T_delta_r_s, T_delta_s_s
 ``[limits]``        depth_max_m
 
-Sections marked optional below may be left out; their terms are then zero.
+Required sections: vehicle, environment, rigid_body, propeller, fins, actuators. The others
+(conventions, added_mass, damping, hydrodynamics, lift_drag, cross_flow, limits) may be left
+out; their terms are then zero (rudder_sign +1, no depth limit).
 """
 
 from __future__ import annotations
