@@ -9,15 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from systems import (
-    coloured_input,
-    eig_error,
-    lowpass_input,
-    markov,
-    pbsid3,
-    pbsid4,
-    simulate_lti,
-)
 
 from auvsid._numba import python_version
 from auvsid.kernels import (
@@ -39,6 +30,15 @@ from auvsid.kernels.subspace import (
     moesp_statistics,
     pbsid_blocks,
     pbsid_fit_from_r,
+)
+from systems import (
+    coloured_input,
+    eig_error,
+    lowpass_input,
+    markov,
+    pbsid3,
+    pbsid4,
+    simulate_lti,
 )
 
 

@@ -12,12 +12,27 @@ MOESP(order=4, variant='pi')
 
 from __future__ import annotations
 
+import sys as _sys
+import types as _types
+
 from auvsid.identify._base import ExcitationError, IdentificationWarning
 from auvsid.identify.auto import METHODS, identify, register_strategy
 from auvsid.identify.eiv import EIVMOESP
 from auvsid.identify.moesp import MOESP
 from auvsid.identify.pbsid import PBSID
 from auvsid.identify.regression import StateRegression
+
+
+class _CallableModule(_types.ModuleType):
+    """``auvsid.identify`` is this sub-package *and* the function of ``api.md``: importing
+    the sub-package binds the module to the name ``auvsid.identify``, so the module forwards
+    calls to :func:`identify`."""
+
+    def __call__(self, *args, **kwargs):
+        return identify(*args, **kwargs)
+
+
+_sys.modules[__name__].__class__ = _CallableModule
 
 __all__ = [
     "EIVMOESP",

@@ -90,6 +90,22 @@ def compress_centred(blocks, n_cols, chunk):
     return Rf[1:, 1:], Rf
 
 
+def _single_thread(fit):
+    """Run ``fit`` with single-threaded BLAS (the chunk loops issue many mid-size LAPACK
+    calls, which OpenBLAS threading slows down on small shared machines, ``ecosystem.md`` §6).
+    """
+    import functools
+
+    from auvsid._threads import single_threaded_blas
+
+    @functools.wraps(fit)
+    def wrapper(*args, **kwargs):
+        with single_threaded_blas():
+            return fit(*args, **kwargs)
+
+    return wrapper
+
+
 def _fingerprint(*arrays) -> str:
     h = hashlib.sha256()
     for a in arrays:

@@ -23,8 +23,10 @@ __all__ = ["EIVMOESP"]
 
 #: largest canonical correlation between future inputs and past instruments below which the
 #: input is called white: for a white input E_f Z_p^T -> 0, so the correlations are only
-#: O(N_c^-1/2) sampling noise (§3.1); the test is max(WHITE_TOL, 5/sqrt(N_c)).
+#: sampling noise (§3.1); the test is max(WHITE_TOL, twice the null level, see _statistics).
 WHITE_TOL = 0.1
+#: sigma_min/sigma_max of R11 above which the instruments are strong enough for route 1
+STRONG_INSTRUMENTS = 0.05
 
 
 class EIVMOESP(_SubspaceEstimator):
@@ -36,8 +38,10 @@ class EIVMOESP(_SubspaceEstimator):
     input_limits, feedthrough, ac, stable, max_order, scale, chunk
         As in :class:`~auvsid.identify.MOESP`.
     bd : {"auto", "nullspace", "output_error"}
-        "auto" = null-space route with the IV-based H_hat (consistent under input noise);
-        the output-error route is biased under EIV (§2.4).
+        "nullspace": route 1 with the IV-based H_hat (§3.3 step 6; consistent under input
+        noise when the instruments are strong).  "output_error": route 2 (biased under EIV,
+        §2.4, but well-posed).  "auto": route 1 if sigma_min/sigma_max of R11 >= 0.05, else
+        route 2 (reason in the provenance; see ``_auto_route``).
     input_noise_std : float or array_like (m,), optional
         Std of the input measurement noise; with an input basis, the attenuation of the
         trigonometric regressors is undone, M1 <- M1_hat diag(rho) (§1.4e).
@@ -65,7 +69,23 @@ class EIVMOESP(_SubspaceEstimator):
     array([0.8])
     """
 
-    _default_route = "nullspace"
+    _default_route = "auto-eiv"
+
+    def _auto_route(self, st):
+        """Route 1 when the instruments are strong, else Route 2 (reason returned).
+
+        Route 1 multiplies the error of U_n^perp by Gamma X_f Z_p^T (E_f Z_p^T)^+, which
+        blows up when E_f Z_p^T is near rank-deficient (weak instruments, e.g. a first-order
+        coloured input whose future is predictable from the past in m directions only,
+        §3.5): measured on §6.4 data its Markov error plateaus at 0.2 while Route 2's is 0.06.
+        """
+        ratio = st["input_rank_ratio"]
+        if ratio >= STRONG_INSTRUMENTS:
+            return "nullspace", (f"instruments strong (sigma_min/sigma_max of R11 = {ratio:.2g}"
+                                 f" >= {STRONG_INSTRUMENTS}): null-space route (§3.3 step 6)")
+        return "output_error", (f"weak instruments (sigma_min/sigma_max of R11 = {ratio:.2g} < "
+                                f"{STRONG_INSTRUMENTS}): the null-space route is ill-posed, "
+                                "output-error route used (slightly biased under input noise)")
 
     def __init__(self, order=None, *, horizon=None, past=None, harmonics=None,
                  feedback_harmonics=None, seed_literal=False, basis_kind="fourier", margin=0.2,
@@ -98,7 +118,10 @@ class EIVMOESP(_SubspaceEstimator):
         st = eiv_statistics(R, r, l, f, p, nc)  # §3.3 steps 2-4
         self.input_rank_ratio_ = st["input_rank_ratio"]
         self.input_predictability_ = st["input_predictability"]
-        if st["input_predictability"] < max(WHITE_TOL, 5.0 / np.sqrt(max(nc, 1))):
+        # null level: the largest sample canonical correlation of independent blocks of
+        # dimensions a, b is about (sqrt(a) + sqrt(b)) / sqrt(N_c) (random-matrix edge)
+        null = (np.sqrt(r * f) + np.sqrt((r + l) * p)) / np.sqrt(max(nc, 1))
+        if st["input_predictability"] < max(WHITE_TOL, 2.0 * null):
             warnings.warn(
                 f"EIVMOESP: the future inputs are not predictable from the past (largest "
                 f"canonical correlation {st['input_predictability']:.2g}): the input looks "

@@ -16,6 +16,7 @@ from auvsid.identify._base import (
     ExcitationError,
     IdentificationWarning,
     _LiftedEstimator,
+    _single_thread,
     check_ac_method,
     compress_centred,
     default_horizon,
@@ -105,6 +106,7 @@ class _SubspaceEstimator(_LiftedEstimator):
         n_max = n_max_h if self.max_order is None else min(int(self.max_order), n_max_h)
         return order_from_singular_values(sv, n_max)
 
+    @_single_thread
     def fit(self, u, y, dt: float = 1.0, *, u_names=None, y_names=None, reference=None):
         """Identify the model from input ``u`` and output ``y``.
 
@@ -124,7 +126,7 @@ class _SubspaceEstimator(_LiftedEstimator):
         self
         """
         route = self.bd if self.bd != "auto" else self._default_route
-        if route not in BD_ROUTES[1:]:
+        if route not in BD_ROUTES[1:] and route != "auto-eiv":
             raise ValueError(f"unknown B/D route {self.bd!r}; choose one of {BD_ROUTES}")
         if self._variant() not in VARIANTS:
             raise ValueError(f"unknown MOESP variant {self._variant()!r}; choose one of "
@@ -149,6 +151,9 @@ class _SubspaceEstimator(_LiftedEstimator):
         gamma = U[:, :n]  # basis of col(Gamma_f), §2.2 step 3
         A, C = ac_from_gamma(gamma, l, ac)  # §2.2 step 4
         x0 = d0 = None
+        route_reason = "given" if self.bd != "auto" else "default of the method"
+        if route == "auto-eiv":
+            route, route_reason = self._auto_route(st)
         if route == "nullspace":
             if f * (l * f - n) < l + n:
                 raise InputError(f"horizon {f} too short for the null-space B/D route at order "
@@ -177,7 +182,8 @@ class _SubspaceEstimator(_LiftedEstimator):
         self.bd_route_ = route
         prov = {
             "variant": self._variant(), "order": n, "order_reason": reason,
-            "horizon": f, "past": p, "bd_route": route, "ac": ac,
+            "horizon": f, "past": p, "bd_route": route, "bd_route_reason": route_reason,
+            "ac": ac,
             "singular_values": [float(v) for v in sv[: min(sv.size, 3 * n + 5)]],
             "harmonics": self.harmonics, "feedback_harmonics": self.feedback_harmonics,
             "seed_literal": bool(self.seed_literal),

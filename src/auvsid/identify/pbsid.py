@@ -12,7 +12,13 @@ from __future__ import annotations
 import numpy as np
 
 from auvsid._validation import InputError
-from auvsid.identify._base import _LiftedEstimator, compress_centred, default_horizon, stabilize
+from auvsid.identify._base import (
+    _LiftedEstimator,
+    _single_thread,
+    compress_centred,
+    default_horizon,
+    stabilize,
+)
 from auvsid.kernels.bd import bd_output_error, lsim, x0_and_offset
 from auvsid.kernels.order import order_from_singular_values
 from auvsid.kernels.qr import DEFAULT_CHUNK
@@ -85,6 +91,7 @@ class PBSID(_LiftedEstimator):
         self.center = center
         self.chunk = chunk
 
+    @_single_thread
     def fit(self, u, y, dt: float = 1.0, *, u_names=None, y_names=None):
         """Identify the model from ``u`` (n_samples, m) and ``y`` (n_samples, l); returns self."""
         if self.bd not in ("auto", "regression", "output_error"):

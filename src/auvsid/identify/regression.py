@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from auvsid._validation import InputError
-from auvsid.identify._base import _LiftedEstimator, compress_centred, stabilize
+from auvsid.identify._base import _LiftedEstimator, _single_thread, compress_centred, stabilize
 from auvsid.kernels.qr import DEFAULT_CHUNK
 from auvsid.kernels.subspace import iv_from_r, ls_from_r
 
@@ -81,6 +81,7 @@ class StateRegression(_LiftedEstimator):
         self.chunk = chunk
         self.feedthrough = False  # N = 0 by construction (state = output)
 
+    @_single_thread
     def fit(self, u, y, dt: float = 1.0, *, u_names=None, y_names=None):
         """Regress y(k+1) on [y(k), e(k)]; returns self."""
         if self.instruments not in (None, "lagged"):
