@@ -273,3 +273,12 @@ def test_navigator_dead_reckons_a_lost_channel_exactly_on_a_straight_run():
         log.append((round(t, 6), lost, back))
         assert nv.nav[0] == pytest.approx(u * t, abs=1e-12)   # x(t - h) + h u = x(t), not held
     assert [e for e in log if e[1] or e[2]] == [(1.0, [0], []), (3.0, [], [0])]
+
+
+def test_speed_set_point_mission_holds_the_speed():
+    # the speed loop (feed-forward 610 rpm per m/s + PI) instead of a fixed rpm
+    log = run_mission(Simulator(FOSSEN), circle(speed=2.0), 600.0)
+    late = log.t > 500.0
+    assert np.mean(log.nu[late, 0]) == pytest.approx(2.0, abs=1e-3)   # measured 2.000003
+    assert np.all(log.commands[late, 0] < 1525.0)
+    assert mission_metrics(log, t_min=500.0)["cross_track_rms"] <= 2.0  # measured 0.014 m

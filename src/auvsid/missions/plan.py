@@ -378,7 +378,17 @@ def check_plan(mission: Mission, vehicle, gains: AutopilotGains | None = None) -
 
 
 def ensure_plan(mission: Mission, vehicle, gains: AutopilotGains | None = None) -> None:
-    """Raise :class:`PlanRefused` with the reason when :func:`check_plan` refuses the plan."""
+    """Raise :class:`PlanRefused` with the reason when :func:`check_plan` refuses the plan.
+
+    Examples
+    --------
+    >>> from auvsid.sim import load_vehicle
+    >>> try:
+    ...     ensure_plan(circle(depth=150.0), load_vehicle("remus100-fossen"))
+    ... except PlanRefused as exc:
+    ...     print(exc)
+    circle plan refused: depth 150 m is beyond the depth limit 100 m of remus100-fossen
+    """
     if not isinstance(mission, Mission):
         raise InputError(f"mission must be an auvsid.missions.Mission, got "
                          f"{type(mission).__name__}")

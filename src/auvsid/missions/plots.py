@@ -58,6 +58,16 @@ def plot_trajectory(log, *, title: str | None = None, figsize=(12.0, 5.5)):
     -------
     matplotlib.figure.Figure
         Two axes: the x-y plane (north up, east right) and a 3-D view with depth down.
+
+    Examples
+    --------
+    >>> from auvsid.sim import Simulator, load_vehicle
+    >>> from auvsid.missions import circle, run_mission
+    >>> log = run_mission(Simulator(load_vehicle("remus100-fossen")), circle(), 20.0)
+    >>> fig = plot_trajectory(log)
+    >>> fig.axes[0].get_xlabel(), fig.get_suptitle()
+    ('east y (m)', 'circle mission, remus100-fossen')
+    >>> # fig.savefig("circle.png", dpi=120)   # the seed's Fig. 10
     """
     from matplotlib.figure import Figure
 
@@ -99,6 +109,16 @@ def plot_errors(log, *, figsize=(10.0, 6.0)):
     -------
     matplotlib.figure.Figure
         Two stacked axes sharing the time axis.
+
+    Examples
+    --------
+    >>> from auvsid.sim import Simulator, load_vehicle
+    >>> from auvsid.missions import run_mission, waypoints
+    >>> log = run_mission(Simulator(load_vehicle("remus100-fossen")),
+    ...                   waypoints([[60, 0, 2]]), 40.0)
+    >>> fig = plot_errors(log)
+    >>> [ax.get_ylabel() for ax in fig.axes]
+    ['cross-track error (m)', 'depth error z - z_ref (m)']
     """
     from matplotlib.figure import Figure
 

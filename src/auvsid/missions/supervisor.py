@@ -77,10 +77,10 @@ class Navigator:
     def read(self, t: float, eta, nu, out_noise, h: float) -> tuple[list[int], list[int]]:
         """Update :attr:`nav` from the true ``eta``, ``nu`` plus ``out_noise`` (6 floats on
         ``nu`` or None); returns the channels newly lost and newly restored."""
-        meas = [float(v) for v in eta] + [float(v) for v in nu]
+        meas = list(map(float, eta)) + list(map(float, nu))
         if out_noise is not None:
-            for j in range(6):
-                meas[6 + j] += float(out_noise[j])
+            for j, w in enumerate(out_noise.tolist()):
+                meas[6 + j] += w
         for j, t0, t1 in self.losses:
             if t >= t0 and (t1 is None or t < t1):
                 meas[j] = math.nan
