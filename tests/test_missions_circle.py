@@ -124,3 +124,14 @@ def test_mission_log_round_trips_through_csv(tmp_path, fossen_log):
     assert np.allclose(back.eta, short.eta)
     assert np.allclose(back.extra["cross_track"], short.extra["cross_track"])
     assert back.meta["mission"]["radius"] == 300.0
+
+
+@pytest.mark.slow
+def test_why_the_guidance_gains_were_retuned():
+    # vehicle.md §5 item 5 suggests ILOS with Delta ~ 50 m, sigma ~ 0.2 on PVS autopilot
+    # gains (heading reference 0.1 rad/s, autopilot every step): that misses issue 3's 2 m
+    # (the gains file's comment quotes this run)
+    log = _circle_run(control_dt=0.02,
+                      mission_kw={"guidance": {"delta": 50.0, "kappa": 0.2, "ref_wn": 0.1}})
+    m = mission_metrics(log, t_min=T_SETTLED)
+    assert 2.0 < m["cross_track_rms"] < 3.5     # measured 2.68 m
