@@ -282,3 +282,16 @@ def test_speed_set_point_mission_holds_the_speed():
     assert np.mean(log.nu[late, 0]) == pytest.approx(2.0, abs=1e-3)   # measured 2.000003
     assert np.all(log.commands[late, 0] < 1525.0)
     assert mission_metrics(log, t_min=500.0)["cross_track_rms"] <= 2.0  # measured 0.014 m
+
+
+def test_noise_given_as_snr_is_scaled_on_the_clean_mission():
+    from auvsid.sim import NoiseSpec
+
+    sim = Simulator(FOSSEN)
+    log = run_mission(sim, circle(), 300.0, noise=NoiseSpec(output_snr_db=20.0))
+    clean = run_mission(sim, circle(), 300.0)       # the same mission without noise
+    snr = 10 * np.log10(clean.nu.var(axis=0) / (log.nu_meas - log.nu).var(axis=0))
+    assert np.allclose(snr, 20.0, atol=0.3)          # measured 20.02-20.12 dB
+    assert np.allclose(log.meta["noise_std"]["output"], clean.nu.std(axis=0) * 0.1)
+    with pytest.raises(InputError, match="process noise as process_std"):
+        run_mission(sim, circle(), 10.0, noise=NoiseSpec(process_snr_db=20.0))

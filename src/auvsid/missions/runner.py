@@ -49,12 +49,9 @@ def _vehicle_of(sim):
 
 
 def _noise_std(noise, signal: str, width: int) -> np.ndarray | None:
-    """Per-channel std of a noise signal for closed loop (SNR specs are refused here)."""
+    """Per-channel std of a measurement-noise signal given by std (None if absent or zero)."""
     if noise is None or not noise.has(signal):
         return None
-    if getattr(noise, f"{signal}_snr_db") is not None:
-        raise InputError(f"closed-loop runs need {signal} noise as {signal}_std: an SNR is "
-                         "relative to the clean signal of the whole run, unknown in advance")
     s = np.asarray(noise.std(signal), dtype=float)
     return s if np.any(s > 0) else None
 
@@ -88,11 +85,13 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     duration : float
         Length of the run (s).
     noise : NoiseSpec, optional
-        Noise as standard deviations (an SNR needs the whole run and is refused): process
-        noise is the simulator's force disturbance; input noise is added to the applied
-        actuator values (``u_meas``) and output noise to ``nu`` (``nu_meas``), which the
-        autopilots then read. The pose ``eta`` is read noise-free (the seed's platform
-        navigates on its motion-control computer).
+        Process noise (the simulator's force disturbance, as ``process_std``), input noise
+        added to the applied actuator values (``u_meas``) and output noise added to ``nu``
+        (``nu_meas``), which the autopilots then read. Input and output noise may be SNRs
+        (dB): they are then scaled on a first run of the same mission without measurement
+        noise (the SNR is relative to the clean signal of the whole run, ``sim/noise.py``),
+        and ``meta["noise_std"]`` records the standard deviations used. The pose ``eta`` is
+        read noise-free (the seed's platform navigates on its motion-control computer).
     overrides : sequence of Override
         Operator interventions (replace commands or set points, or abort and surface). One
         whose time is past ``duration`` is an error.
@@ -171,10 +170,28 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     cruise = rpm_plan if rpm_plan is not None else g.speed.rpm
 
     # noise (std only in closed loop) and its streams
+    if noise is not None and noise.process_snr_db is not None:
+        raise InputError("closed-loop runs need process noise as process_std: its SNR is "
+                         "relative to the actuator forces of the whole run")
+    if noise is not None and (noise.input_snr_db is not None or noise.output_snr_db is not None):
+        # an SNR is relative to the clean signal of the whole run (sim/noise.py): fly the
+        # same mission once without measurement noise and scale the noise on that run
+        from auvsid.sim.noise import NoiseSpec
+
+        pilot = run_mission(sim, mission, duration,
+                            noise=NoiseSpec(process_std=noise.process_std)
+                            if noise.has("process") else None,
+                            overrides=overrides, faults=faults, eta0=eta0, nu0=nu0,
+                            control_dt=control_dt, gains=gains, heading_law=heading_law,
+                            anti_windup=anti_windup, depth_limit=depth_limit,
+                            stop_when_done=stop_when_done, seed=seed)
+        noise = NoiseSpec(process_std=noise.process_std,
+                          input_std=noise.std("input", pilot.u_applied)
+                          if noise.has("input") else None,
+                          output_std=noise.std("output", pilot.nu)
+                          if noise.has("output") else None)
     std_in = _noise_std(noise, "input", 3)
     std_out = _noise_std(noise, "output", 6)
-    if noise is not None and noise.has("process"):
-        _noise_std(noise, "process", 6)  # refuses an SNR
     noisy = std_in is not None or std_out is not None
     if noisy:
         st = _streams(sim, seed)
@@ -272,6 +289,9 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
         "faults": [{"type": type(f).__name__, **f.__dict__} for f in faults],
         "depth_limit_m": z_lim,
     }
+    if noisy:
+        meta["noise_std"] = {"input": None if std_in is None else std_in.tolist(),
+                             "output": None if std_out is None else std_out.tolist()}
     if isinstance(path, WaypointPath):
         meta["waypoints"] = path.points.tolist()
         meta["waypoints_radius"] = path.radii.tolist()
