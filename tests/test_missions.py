@@ -72,7 +72,7 @@ def test_malformed_plans_are_refused_with_one_line(make, reason):
     (circle(rpm=1525.0), PRESTERO, "circle plan refused: rpm 1525 is beyond the propeller "
      "limit 1500 rpm of remus100-prestero"),
     (circle(speed=3.0), FOSSEN, "circle plan refused: speed 3 m/s is beyond the top speed "
-     "2.50 m/s of remus100-fossen"),
+     "2.500 m/s of remus100-fossen"),
     (waypoints([[10.0, 0.0, 5.0], [20.0, 0.0, 120.0]]), FOSSEN, "waypoints plan refused: "
      "depth 120 m is beyond the depth limit 100 m of remus100-fossen"),
 ])

@@ -373,7 +373,7 @@ def check_plan(mission: Mission, vehicle, gains: AutopilotGains | None = None) -
         u_max = n_max / g.speed.rpm_per_mps
         if mission.speed > u_max:
             return PlanCheck(False, f"{what} plan refused: speed {mission.speed:g} m/s is beyond "
-                                    f"the top speed {u_max:.2f} m/s of {name}")
+                                    f"the top speed {u_max:.3f} m/s of {name}")
     return PlanCheck(True)
 
 
