@@ -120,6 +120,12 @@ def test_event_validation():
         SensorLoss("depth", t=1.0)
     with pytest.raises(InputError, match="override t must be finite"):
         Override(t=math.nan, delta_r=0.0)
+    with pytest.raises(InputError, match="noise must be an auvsid.sim.NoiseSpec"):
+        run_mission(sim, circle(), 10.0, noise=0.1)
+    with pytest.raises(InputError, match="mission must be an auvsid.missions.Mission"):
+        run_mission(sim, "circle", 10.0)
+    with pytest.raises(InputError, match="duration must be finite and > 0"):
+        run_mission(sim, circle(), -1.0)
 
 
 # ---------------------------------------------------------------- closed loop: waypoints

@@ -169,7 +169,9 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     u_plan = mission.speed if mission.rpm is None else None
     cruise = rpm_plan if rpm_plan is not None else g.speed.rpm
 
-    # noise (std only in closed loop) and its streams
+    # noise and its streams
+    if noise is not None and not hasattr(noise, "process_snr_db"):
+        raise InputError(f"noise must be an auvsid.sim.NoiseSpec, got {type(noise).__name__}")
     if noise is not None and noise.process_snr_db is not None:
         raise InputError("closed-loop runs need process noise as process_std: its SNR is "
                          "relative to the actuator forces of the whole run")
