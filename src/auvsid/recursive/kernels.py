@@ -1,0 +1,310 @@
+"""Per-sample kernels of the recursive layer (``algorithms.md`` §4, §5), numba with a NumPy twin.
+
+Every function here is pure arithmetic on ndarrays that it updates **in place** (the state of a
+recursive estimator is a handful of arrays); nothing allocates more than O(dimension) memory.
+Each is compiled by :func:`auvsid._numba.njit` when numba is installed; the uncompiled Python
+function (:func:`auvsid._numba.python_version`) is the NumPy reference and the fallback, and
+the tests assert that both agree.
+
+- :func:`oriv_step` -- the rank-2 overdetermined (extended) IV recursion of §4.4.3, used for
+  the IV regression H_IV of the observation vector (O2, §4.2) and for the EIVPM propagator;
+- :func:`basic_iv_step` -- the exactly determined IV law (seed eq. 34 with forgetting, §4.4.2);
+- :func:`rls_step` -- exponentially weighted multi-output RLS (O1 as RLS, §4.2; RPBSID);
+- :func:`givens_append` -- the Lovera et al. (2000) Givens update of the triangular data factor
+  (O1, §4.2), which returns the projected observation vector and instrument;
+- :func:`past_step` / :func:`eivpast_step` -- PAST (Yang 1995) and its extended-IV form on the
+  rank-2 update of the cross-correlation Gram matrix (§5, cost row "EIV-PAST" of §4.10);
+- :func:`ac_from_basis` -- (A, C) by shift invariance through the n x n normal equations
+  (§4.5), the per-sample twin of :func:`auvsid.kernels.ac_from_gamma` (``"ls"``).
+
+These kernels are not in :mod:`auvsid.kernels` (which holds the batch kernels); they are
+candidates for it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvsid._numba import njit
+
+__all__ = [
+    "ac_from_basis",
+    "basic_iv_step",
+    "eivpast_step",
+    "givens_append",
+    "oriv_step",
+    "past_step",
+    "rls_step",
+    "welford_weights",
+]
+
+
+def welford_weights(w: float, lam: float):
+    """Weight bookkeeping of exponentially weighted centring.
+
+    With w(t) = lam w(t-1) + 1 and the a-priori deviation d = x(t) - m(t-1), the weighted
+    centred scatter obeys C(t) = lam C(t-1) + c d d^T with c = lam w(t-1) / w(t), and the
+    weighted mean m(t) = m(t-1) + d / w(t) (derived here, exact; it is the streaming form of
+    the centred Hankel rows of the batch estimators, ``identify._base.compress_centred``).
+
+    Returns
+    -------
+    w_new : float
+    sqrt_c : float
+        Factor for the deviation vectors fed to the rank-one kernels.
+    inv_w : float
+        1 / w_new, the gain of the mean update.
+
+    >>> welford_weights(0.0, 1.0)
+    (1.0, 0.0, 1.0)
+    """
+    w_new = lam * w + 1.0
+    return w_new, float(np.sqrt(lam * w / w_new)), 1.0 / w_new
+
+
+@njit
+def oriv_step(Theta, Minv, F, G, x, y, xi, lam):  # pragma: no cover - compiled; twin tested
+    """One step of the extended-IV recursion Theta = G F^T (F F^T)^{-1} (§4.4.3).
+
+    F(t) = lam F + x xi^T and G(t) = lam G + y xi^T; Theta and Minv = (F F^T)^{-1} follow by the
+    rank-2 Woodbury update (Friedlander / Soderstrom-Stoica overdetermined IV):
+
+        a = F xi, g = G xi, s = xi^T xi
+        Psi = [lam a, x], Phi = [lam g, y], Lambda = [[-s, 1], [1, 0]]
+        W = lam^2 Lambda + Psi^T Minv Psi,    Kg = Minv Psi W^{-1}
+        Theta += (Phi - Theta Psi) Kg^T,      Minv = (Minv - Kg Psi^T Minv) / lam^2
+
+    Parameters (all updated in place except x, y, xi, lam)
+    ----------
+    Theta : ndarray, shape (ny, nx)
+    Minv : ndarray, shape (nx, nx), symmetric; re-symmetrised every step
+    F : ndarray, shape (nx, nxi)
+    G : ndarray, shape (ny, nxi)
+    x : ndarray, shape (nx,)  -- regressor (e_f for H_IV; z_1 for the propagator)
+    y : ndarray, shape (ny,)  -- target (y_f; z_2)
+    xi : ndarray, shape (nxi,) -- instrument (the past data phi)
+    lam : float -- forgetting factor 0 < lam <= 1
+
+    Returns
+    -------
+    float
+        The determinant of the 2 x 2 matrix W (0 means the step was degenerate and skipped
+        for Theta and Minv; F and G are always updated).
+    """
+    nx = x.shape[0]
+    ny = y.shape[0]
+    a = F @ xi
+    g = G @ xi
+    s = xi @ xi
+    Psi = np.empty((nx, 2))
+    Psi[:, 0] = lam * a
+    Psi[:, 1] = x
+    Phi = np.empty((ny, 2))
+    Phi[:, 0] = lam * g
+    Phi[:, 1] = y
+    MP = Minv @ Psi  # Minv Psi, (nx, 2)
+    W = Psi.T @ MP  # Psi^T Minv Psi
+    l2 = lam * lam
+    W[0, 0] -= l2 * s  # + lam^2 Lambda
+    W[0, 1] += l2
+    W[1, 0] += l2
+    det = W[0, 0] * W[1, 1] - W[0, 1] * W[1, 0]
+    if det != 0.0 and np.isfinite(det):
+        Wi = np.empty((2, 2))
+        Wi[0, 0] = W[1, 1] / det
+        Wi[1, 1] = W[0, 0] / det
+        Wi[0, 1] = -W[0, 1] / det
+        Wi[1, 0] = -W[1, 0] / det
+        Kg = MP @ Wi  # (nx, 2)
+        Theta += (Phi - Theta @ Psi) @ Kg.T  # propagator / H_IV update
+        # Minv = (Minv - Kg Psi^T Minv) / lam^2 = (Minv - Kg MP^T) / lam^2, re-symmetrised
+        # (Lambda is indefinite, §4.4.3); one fused pass over the upper triangle
+        for i in range(nx):
+            k0 = Kg[i, 0]
+            k1 = Kg[i, 1]
+            m0 = MP[i, 0]
+            m1 = MP[i, 1]
+            for j in range(i, nx):
+                v = 0.5 * ((Minv[i, j] - k0 * MP[j, 0] - k1 * MP[j, 1])
+                           + (Minv[j, i] - Kg[j, 0] * m0 - Kg[j, 1] * m1)) / l2
+                Minv[i, j] = v
+                Minv[j, i] = v
+    nxi = xi.shape[0]
+    for i in range(nx):  # F = lam F + x xi^T
+        xv = x[i]
+        for j in range(nxi):
+            F[i, j] = lam * F[i, j] + xv * xi[j]
+    for i in range(ny):  # G = lam G + y xi^T
+        yv = y[i]
+        for j in range(nxi):
+            G[i, j] = lam * G[i, j] + yv * xi[j]
+    return det
+
+
+@njit
+def basic_iv_step(Theta, Rinv, x, y, gamma, lam):  # pragma: no cover - compiled; twin tested
+    """Exactly determined IV (seed eq. 34 with the forgetting factor restored, §4.4.2).
+
+    Rinv = [sum lam^{t-k} x gamma^T]^{-1} (n x n), Theta = [sum y gamma^T] Rinv:
+
+        k = gamma^T Rinv / (lam + gamma^T Rinv x)
+        Theta += (y - Theta x) k,      Rinv = (Rinv - Rinv x k) / lam
+
+    Theta (ny, n), Rinv (n, n) are updated in place; x (n,), y (ny,), gamma (n,).
+    Returns the denominator lam + gamma^T Rinv x.
+    """
+    gR = gamma @ Rinv
+    den = lam + gR @ x
+    if den != 0.0 and np.isfinite(den):
+        k = gR / den
+        Theta += np.outer(y - Theta @ x, k)
+        Rinv -= np.outer(Rinv @ x, k)
+        Rinv /= lam
+    return den
+
+
+@njit
+def rls_step(Theta, P, x, y, lam):  # pragma: no cover - compiled; twin tested
+    """Exponentially weighted RLS for y = Theta x (multi-output), in place.
+
+        e = y - Theta x (a priori),   k = P x / (lam + x^T P x)
+        Theta += e k^T,               P = (P - k x^T P) / lam   (re-symmetrised)
+
+    Theta (ny, nx), P (nx, nx); x (nx,), y (ny,).  Returns the a-priori error e (ny,).
+    """
+    nx = x.shape[0]
+    Px = P @ x
+    den = lam + x @ Px
+    e = y - Theta @ x
+    k = Px / den
+    Theta += np.outer(e, k)
+    P -= np.outer(k, Px)
+    P /= lam
+    for i in range(nx):
+        for j in range(i + 1, nx):
+            v = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = v
+            P[j, i] = v
+    return e
+
+
+@njit
+def givens_append(R, x, sqrt_lam, k):  # pragma: no cover - compiled; twin tested
+    """Append the data row x to the sqrt(lam)-scaled factor by k Givens rotations (O1, §4.2).
+
+    ``R`` (k, K) holds the first k rows of the upper-triangular factor of the weighted data
+    rows [u_f, z_p, y_f] (Lovera et al. 2000: the L11 / L21 / L31 columns of L = R^T).  Row i of
+    sqrt(lam) R is rotated with x to annihilate x[i], i = 0..k-1.  On return ``R`` holds the
+    updated rows and ``x[k:]`` the rotated remainder [z2_bar; z3_bar]: the observation vector
+    and instrument whose outer product updates (L32 L22^T)(t) = lam (L32 L22^T)(t-1)
+    + z3_bar z2_bar^T.  ``x`` is overwritten.  With positive diagonals the remainder is
+    alpha (data - H u_f) with alpha = (1 + u_f^T (lam R11^T R11)^{-1} u_f)^{-1/2} (§4.2, RLS form).
+    """
+    K = x.shape[0]
+    for j in range(K):
+        for i in range(k):
+            R[i, j] *= sqrt_lam
+    for i in range(k):
+        a = R[i, i]
+        b = x[i]
+        if b == 0.0:
+            continue
+        r = np.hypot(a, b)
+        c = a / r
+        s = b / r
+        for j in range(i, K):
+            rij = R[i, j]
+            xj = x[j]
+            R[i, j] = c * rij + s * xj
+            x[j] = -s * rij + c * xj
+        x[i] = 0.0
+    return x[k:]
+
+
+@njit
+def past_step(W, P, z, beta):  # pragma: no cover - compiled; twin tested
+    """PAST (Yang 1995) for the dominant n-subspace of sum beta^{t-k} z z^T (§5), in place.
+
+        h = W^T z,  g = P h / (beta + h^T P h),  P = (P - g h^T P) / beta,  W += (z - W h) g^T
+
+    W (lf, n), P (n, n); z (lf,).  Note beta is the forgetting of the squared criterion.
+    """
+    n = W.shape[1]
+    h = W.T @ z
+    Ph = P @ h
+    g = Ph / (beta + h @ Ph)
+    P -= np.outer(g, Ph)
+    P /= beta
+    for i in range(n):
+        for j in range(i + 1, n):
+            v = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = v
+            P[j, i] = v
+    W += np.outer(z - W @ h, g)
+
+
+@njit
+def eivpast_step(W, P, Rzx, z, xi, lam):  # pragma: no cover - compiled; twin tested
+    """Extended-IV PAST: PAST on the rank-2 update of C = Rzx Rzx^T (§5, §4.10 "EIV-PAST").
+
+    Rzx(t) = lam Rzx + z xi^T (lf x nxi) is the IV cross-correlation whose column space is
+    col(Gamma) (PO-MOESP: Rzx = L32 L22^T).  Its Gram matrix changes by
+    C(t) = lam^2 C + Psi M Psi^T with Psi = [lam g, z], g = Rzx(t-1) xi, M = [[0, 1], [1, s]],
+    s = xi^T xi (the same rank-2 structure as §4.4.3).  PAST's projection approximation
+    h = W^T Psi (Gustafsson 1998 names it EIV-PAST; this exact form is derived here):
+
+        H = W^T Psi (n x 2),  Kp = P H (lam^2 M^{-1} + H^T P H)^{-1},  M^{-1} = [[-s, 1], [1, 0]]
+        P = (P - Kp H^T P) / lam^2,   W += (Psi - W H) Kp^T
+
+    W (lf, n), P (n, n), Rzx (lf, nxi) updated in place; z (lf,), xi (nxi,).
+    """
+    n = W.shape[1]
+    lf = z.shape[0]
+    g = Rzx @ xi
+    s = xi @ xi
+    Psi = np.empty((lf, 2))
+    Psi[:, 0] = lam * g
+    Psi[:, 1] = z
+    H = W.T @ Psi  # (n, 2)
+    PH = P @ H
+    S = H.T @ PH
+    l2 = lam * lam
+    S[0, 0] -= l2 * s
+    S[0, 1] += l2
+    S[1, 0] += l2
+    det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+    if det != 0.0 and np.isfinite(det):
+        Si = np.empty((2, 2))
+        Si[0, 0] = S[1, 1] / det
+        Si[1, 1] = S[0, 0] / det
+        Si[0, 1] = -S[0, 1] / det
+        Si[1, 0] = -S[1, 0] / det
+        Kp = PH @ Si  # (n, 2)
+        P -= Kp @ PH.T
+        P /= l2
+        for i in range(n):
+            for j in range(i + 1, n):
+                v = 0.5 * (P[i, j] + P[j, i])
+                P[i, j] = v
+                P[j, i] = v
+        W += (Psi - W @ H) @ Kp.T
+    Rzx *= lam
+    Rzx += np.outer(z, xi)
+    return det
+
+
+@njit
+def ac_from_basis(gamma, l):  # pragma: no cover - compiled; twin tested
+    """(A, C) from a basis of col(Gamma_f): C = gamma[:l], A = LS of gamma_up A = gamma_down.
+
+    Normal-equation form of the shift invariance (§4.5, cost 2 lf n^2 + n^3), the per-sample
+    twin of ``auvsid.kernels.ac_from_gamma(gamma, l, "ls")``.
+
+    Returns A (n, n), C (l, n).
+    """
+    lf = gamma.shape[0]
+    up = gamma[: lf - l]
+    down = gamma[l:]
+    A = np.linalg.solve(up.T @ up, up.T @ down)
+    C = gamma[:l].copy()
+    return A, C
