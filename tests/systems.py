@@ -183,3 +183,51 @@ def multilevel_input(rng, N: int, m: int, hold: int = 8, lo: float = -1.0, hi: f
     lev = rng.uniform(lo, hi, (n_lev, m))
     u = np.repeat(lev, hold, axis=0)[:N]
     return signal.lfilter([0.5], [1.0, -0.5], u, axis=0)
+
+
+# ------------------- §6.5 variant with curves inside the basis span (ours, exact tests)
+
+#: input range of the in-span curves and of the identification basis (§6.5: [-1.3, 1.3])
+SPAN_U = (-1.3, 1.3)
+#: output range of the in-span feedback curves (ours; the outputs stay inside +-1.7)
+SPAN_Y = (-2.0, 2.0)
+
+
+def _trig(x, lo, hi, k):
+    th = k * np.pi * (x - (hi + lo) / 2) / ((hi - lo) / 2)  # algorithms.md §1.2
+    return np.cos(th), np.sin(th)
+
+
+def span_f(u):
+    """In-span input curves (N_h = 4 on SPAN_U): f1 = sin t1 + 0.3 cos t2 - 0.2 sin t3,
+    f2 = 0.8 sin t1 - 0.25 cos t1 + 0.1 sin t4 (t_k = k pi u / 1.3)."""
+    u = np.atleast_2d(u)
+    c1, s1 = _trig(u, *SPAN_U, 1)
+    c2, _ = _trig(u, *SPAN_U, 2)
+    _, s3 = _trig(u, *SPAN_U, 3)
+    _, s4 = _trig(u, *SPAN_U, 4)
+    return np.column_stack([
+        s1[:, 0] + 0.3 * c2[:, 0] - 0.2 * s3[:, 0],
+        0.8 * s1[:, 1] - 0.25 * c1[:, 1] + 0.1 * s4[:, 1],
+    ])
+
+
+def span_g(y):
+    """In-span feedback curves (N_h = 2 on SPAN_Y): g1 = -0.5 sin t1 + 0.2 cos t2,
+    g2 = -0.4 sin t1 - 0.1 sin t2 (t_k = k pi y / 2)."""
+    y = np.atleast_2d(y)
+    _, s1 = _trig(y, *SPAN_Y, 1)
+    c2, s2 = _trig(y, *SPAN_Y, 2)
+    return np.column_stack([-0.5 * s1[:, 0] + 0.2 * c2[:, 0], -0.4 * s1[:, 1] - 0.1 * s2[:, 1]])
+
+
+def hammerstein_span(u, feedback=True):
+    """x+ = A x + B1 span_f(u) + B2 span_g(y), y = x, with A, B1, B2 of §6.5."""
+    N = u.shape[0]
+    x = np.zeros(2)
+    y = np.empty((N, 2))
+    for k in range(N):
+        y[k] = x
+        g = span_g(x[None])[0] if feedback else np.zeros(2)
+        x = HAMM_A @ x + HAMM_B1 @ span_f(u[k][None])[0] + HAMM_B2 @ g
+    return y

@@ -74,20 +74,44 @@ def stabilize(A: np.ndarray, radius: float = 0.999) -> np.ndarray:
     return np.real_if_close(A2, tol=1e6).real
 
 
-def compress_centred(blocks, n_cols, chunk):
+def compress_centred(blocks, n_cols, chunk, centre=True):
     """R factor of the block-Hankel data with every row centred (a leading constant column
     projected out), and the full factor with that column first.
 
     The subspace relations Y_f = Gamma X + H E_f hold for the centred Hankel rows even when
     the deviation data carry a constant (the affine remainder of mean removal), so the
-    noise-free recovery stays exact.  Returns (R_centred, R_full); the column means of the
+    noise-free recovery stays exact.  ``centre=False`` (seed-literal mode) returns the plain
+    factor and None.  Returns (R_centred, R_full); the column means of the
     data are R_full[0, 1:] / R_full[0, 0].
     """
     from auvsid.kernels.qr import compress
 
+    if not centre:  # seed-literal mode: the paper's uncentred data
+        R = compress(blocks, n_cols, chunk=chunk)
+        return R, None
     N = blocks[0][0].shape[0]
     Rf = compress([(np.ones((N, 1)), 0, 1), *blocks], n_cols, chunk=chunk)
     return Rf[1:, 1:], Rf
+
+
+def shift_feedback_basis(fb, delta):
+    """The feedback basis of the argument y' = y - delta: new(y') = fb(y' + delta).
+
+    Ranges and data ranges move by -delta; the deflation intercept absorbs the shift,
+    T0' = T0 + delta T1 (zeta_perp = zeta - [1, y] T, ``algorithms.md`` §9).
+    """
+    from auvsid.basis import FeedbackBasis
+
+    d = fb.to_dict()
+    delta = np.asarray(delta, dtype=float)
+    for key in ("lo", "hi", "data_lo", "data_hi"):
+        if d.get(key) is not None:
+            d[key] = (np.asarray(d[key], float) - delta).tolist()
+    if d.get("T") is not None:
+        T = np.asarray(d["T"], float)
+        T[0] = T[0] + delta @ T[1:]
+        d["T"] = T.tolist()
+    return FeedbackBasis.from_dict(d)
 
 
 def _single_thread(fit):
@@ -198,7 +222,8 @@ class _LiftedEstimator(BaseEstimator):
 
         self._validate_common()
         u, y = self._validate_data(u, y)
-        center = getattr(self, "center", True)
+        # the paper's literal construction (§9 baseline): no mean removal either
+        center = getattr(self, "center", True) and not self.seed_literal
         u_off = u.mean(axis=0) if center else np.zeros(u.shape[1])
         y_off = y.mean(axis=0) if center else np.zeros(y.shape[1])
         ud, yd = u - u_off, y - y_off
@@ -218,8 +243,15 @@ class _LiftedEstimator(BaseEstimator):
                     ib = FourierBasis.from_data(ud, self.harmonics, margin=margin, kind=kind,
                                                 seed_literal=self.seed_literal)
             if self.feedback_harmonics is not None:
-                fb = FeedbackBasis.from_data(yd, self.feedback_harmonics, margin=margin,
-                                             kind=kind, seed_literal=self.seed_literal)
+                olim = getattr(self, "output_limits", None)
+                if olim is not None:
+                    lo = np.asarray(olim[0], float) - y_off
+                    hi = np.asarray(olim[1], float) - y_off
+                    fb = FeedbackBasis.from_limits(lo, hi, self.feedback_harmonics, kind=kind,
+                                                   seed_literal=self.seed_literal).fit(yd)
+                else:
+                    fb = FeedbackBasis.from_data(yd, self.feedback_harmonics, margin=margin,
+                                                 kind=kind, seed_literal=self.seed_literal)
             e = lift(ud, yd, ib, fb)
         for w in caught:  # re-issue the basis warnings from the caller's frame
             warnings.warn(w.message, w.category, stacklevel=3)
@@ -251,19 +283,21 @@ class _LiftedEstimator(BaseEstimator):
 
         ``d0`` (scaled, (l,)) is the constant output offset of the deviation data left by mean
         removal (an affine term; see :func:`auvsid.kernels.bd.bd_output_error`).  It is folded
-        into ``y_offset`` when the model has no feedback basis (whose argument y - y_offset
-        must stay the identification-time deviation); otherwise recorded in the provenance.
+        into ``y_offset``; a feedback basis is shifted along (:func:`shift_feedback_basis`) so
+        that it still sees the identification-time deviations.
         """
         from auvsid.model import HammersteinModel
 
         se, sy = ctx["se"], ctx["sy"]
         y_offset = ctx["y_offset"].copy()
+        fb = ctx["feedback_basis"]
         extra = {}
         if d0 is not None:
-            if ctx["feedback_basis"] is None:
-                y_offset = y_offset + sy * d0
-            else:
-                extra["unabsorbed_output_offset"] = [float(v) for v in sy * d0]
+            delta = sy * d0
+            y_offset = y_offset + delta
+            if fb is not None:  # the feedback basis must see the same deviations as before
+                fb = shift_feedback_basis(fb, delta)
+            extra["output_offset_correction"] = [float(v) for v in delta]
         M = Ms / se[None, :]  # x+ = A x + Ms e/se
         C = sy[:, None] * Cs  # y = sy (Cs x + Ns e/se)
         N = sy[:, None] * Ns / se[None, :]
@@ -284,7 +318,7 @@ class _LiftedEstimator(BaseEstimator):
             warnings.simplefilter("always")
             model = HammersteinModel(
                 A, M, C, N, dt=dt, input_basis=ctx["input_basis"],
-                feedback_basis=ctx["feedback_basis"], u_offset=ctx["u_offset"],
+                feedback_basis=fb, u_offset=ctx["u_offset"],
                 y_offset=y_offset, u_names=u_names, y_names=y_names,
                 provenance=prov, K=K,
             )

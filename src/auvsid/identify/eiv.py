@@ -35,7 +35,7 @@ class EIVMOESP(_SubspaceEstimator):
     Parameters
     ----------
     order, horizon, past, harmonics, feedback_harmonics, seed_literal, basis_kind, margin,
-    input_limits, feedthrough, ac, stable, max_order, scale, chunk
+    input_limits, output_limits, feedthrough, ac, stable, max_order, scale, chunk
         As in :class:`~auvsid.identify.MOESP`.
     bd : {"auto", "nullspace", "output_error"}
         "nullspace": route 1 with the IV-based H_hat (§3.3 step 6; consistent under input
@@ -89,7 +89,8 @@ class EIVMOESP(_SubspaceEstimator):
 
     def __init__(self, order=None, *, horizon=None, past=None, harmonics=None,
                  feedback_harmonics=None, seed_literal=False, basis_kind="fourier", margin=0.2,
-                 input_limits=None, feedthrough="auto", bd="auto", ac="ls", stable=False,
+                 input_limits=None, output_limits=None, feedthrough="auto", bd="auto", ac="ls",
+                 stable=False,
                  input_noise_std=None, max_order=None, scale=True, center=True,
                  chunk=DEFAULT_CHUNK):
         self.order = order
@@ -101,6 +102,7 @@ class EIVMOESP(_SubspaceEstimator):
         self.basis_kind = basis_kind
         self.margin = margin
         self.input_limits = input_limits
+        self.output_limits = output_limits
         self.feedthrough = feedthrough
         self.bd = bd
         self.ac = ac

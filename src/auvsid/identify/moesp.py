@@ -142,7 +142,8 @@ class _SubspaceEstimator(_LiftedEstimator):
         blocks, nc = moesp_blocks(e, ys, f, p, self._variant())
         if reference is not None:
             blocks = blocks[:-1] + self._reference_blocks(reference, N, f, p) + blocks[-1:]
-        R, _ = compress_centred(blocks, nc, self.chunk)  # §2.6: no N-column matrix kept
+        # §2.6: chunked, no N-column matrix kept; rows centred (exact with mean removal)
+        R, _ = compress_centred(blocks, nc, self.chunk, not self.seed_literal)
         self._check_excitation(R, r, f, lifted, self.order if self.order else "n")
         st = self._statistics(R, r, l, f, p, nc)
         sv = st["sv"]
@@ -239,6 +240,8 @@ class MOESP(_SubspaceEstimator):
         Range margin of the bases, a fraction of the data span on each side (§1.4d).
     input_limits : (lo, hi), optional
         Actuator limits for the input basis range (raw units), instead of the data range.
+    output_limits : (lo, hi), optional
+        Output range of the feedback basis (raw units), instead of the data range.
     feedthrough : bool or "auto"
         Estimate D (N1).  "auto": True for a linear model, False (N = 0, the AUV default of
         §8.3) with a basis.  N2 = 0 always (§1.4c).
@@ -284,7 +287,8 @@ class MOESP(_SubspaceEstimator):
 
     def __init__(self, order=None, *, horizon=None, past=None, variant="po", harmonics=None,
                  feedback_harmonics=None, seed_literal=False, basis_kind="fourier", margin=0.2,
-                 input_limits=None, feedthrough="auto", bd="auto", ac="ls", stable=False,
+                 input_limits=None, output_limits=None, feedthrough="auto", bd="auto", ac="ls",
+                 stable=False,
                  max_order=None, scale=True, center=True, chunk=DEFAULT_CHUNK):
         self.order = order
         self.horizon = horizon
@@ -296,6 +300,7 @@ class MOESP(_SubspaceEstimator):
         self.basis_kind = basis_kind
         self.margin = margin
         self.input_limits = input_limits
+        self.output_limits = output_limits
         self.feedthrough = feedthrough
         self.bd = bd
         self.ac = ac

@@ -41,8 +41,8 @@ class PBSID(_LiftedEstimator):
     past : int, optional
         Past window p of the VARX predictor; default ``horizon``.  The predictor truncation
         neglects (A - K C)^p, so p should be long enough for the predictor to decay.
-    harmonics, feedback_harmonics, seed_literal, basis_kind, margin, input_limits, feedthrough,
-    max_order, scale, center, chunk
+    harmonics, feedback_harmonics, seed_literal, basis_kind, margin, input_limits,
+    output_limits, feedthrough, max_order, scale, center, chunk
         As in :class:`~auvsid.identify.MOESP`.
     bd : {"auto", "regression", "output_error"}
         "auto"/"regression": B, D from the state regression (consistent in closed loop);
@@ -72,7 +72,7 @@ class PBSID(_LiftedEstimator):
 
     def __init__(self, order=None, *, horizon=None, past=None, harmonics=None,
                  feedback_harmonics=None, seed_literal=False, basis_kind="fourier", margin=0.2,
-                 input_limits=None, feedthrough="auto", bd="auto", stable=False,
+                 input_limits=None, output_limits=None, feedthrough="auto", bd="auto", stable=False,
                  max_order=None, scale=True, center=True, chunk=DEFAULT_CHUNK):
         self.order = order
         self.horizon = horizon
@@ -83,6 +83,7 @@ class PBSID(_LiftedEstimator):
         self.basis_kind = basis_kind
         self.margin = margin
         self.input_limits = input_limits
+        self.output_limits = output_limits
         self.feedthrough = feedthrough
         self.bd = bd
         self.stable = stable
@@ -116,7 +117,8 @@ class PBSID(_LiftedEstimator):
                              f"need at least {K + p + 1} samples, got {N}; give more data or a "
                              "shorter horizon")
         blocks, nc = pbsid_blocks(e, ys, p)
-        R, _ = compress_centred(blocks, nc, self.chunk)  # regressions with an intercept
+        # regressions with an intercept (rows centred)
+        R, _ = compress_centred(blocks, nc, self.chunk, not self.seed_literal)
         st = pbsid_statistics(R, r, l, f, p, ctx["d_free"])  # VARX + SVD of GK Z
         sv = st["sv"]
         n_max = min((f - 1) * l if f > 1 else l, sv.size - 1)

@@ -26,8 +26,8 @@ class StateRegression(_LiftedEstimator):
     ----------
     order : int, optional
         Must equal the number of outputs l when given (the state is the output).
-    harmonics, feedback_harmonics, seed_literal, basis_kind, margin, input_limits, scale,
-    center, chunk
+    harmonics, feedback_harmonics, seed_literal, basis_kind, margin, input_limits,
+    output_limits, scale, center, chunk
         As in :class:`~auvsid.identify.MOESP`.
     instruments : {None, "lagged"}
         None: least squares.  "lagged": extended IV with the regressors delayed by 1..``lags``
@@ -63,6 +63,7 @@ class StateRegression(_LiftedEstimator):
 
     def __init__(self, order=None, *, harmonics=None, feedback_harmonics=None,
                  seed_literal=False, basis_kind="fourier", margin=0.2, input_limits=None,
+                 output_limits=None,
                  instruments=None, lags=1, ridge=0.0, stable=False, scale=True, center=True,
                  chunk=DEFAULT_CHUNK):
         self.order = order
@@ -72,6 +73,7 @@ class StateRegression(_LiftedEstimator):
         self.basis_kind = basis_kind
         self.margin = margin
         self.input_limits = input_limits
+        self.output_limits = output_limits
         self.instruments = instruments
         self.lags = lags
         self.ridge = ridge

@@ -1,0 +1,149 @@
+"""Hammerstein end-to-end (``algorithms.md`` §6.5, §8.4 item 7, §9).
+
+- Noise-free: the static curves are recovered to 1e-6 (scale-aligned relative L2 error,
+  ``metrics.curve_error``) when the true curves lie in the span of the basis (our §6.5
+  variant, ``systems.span_f``/``span_g``, every coefficient written there); feedback curves
+  are compared with their affine part removed (the linear part of g is absorbed into A, §9).
+- Nonlinear feedback and 30 dB errors-in-variables noise on the §6.5 system (tanh actuators,
+  quadratic damping): free-run fit >= 90 % on fresh noise-free validation data, and the
+  seed-literal construction (raw zeta(y) with constants) doing worse on the same data (§9):
+  it loses the singular-value gap at the true order.
+- The structural constraints N = 0 (AUV default) and N2 = 0 hold exactly.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from auvsid.identify import EIVMOESP, MOESP, PBSID, StateRegression
+from auvsid.metrics import curve_error, fit_percent
+from systems import (
+    SPAN_U,
+    SPAN_Y,
+    hammerstein65,
+    hammerstein_span,
+    multilevel_input,
+    span_f,
+    span_g,
+)
+
+LIM_U = ([SPAN_U[0]] * 2, [SPAN_U[1]] * 2)
+LIM_Y = ([SPAN_Y[0]] * 2, [SPAN_Y[1]] * 2)
+
+
+def _curve_errors(model):
+    nl = model.nonlinearities(200)
+    errs = []
+    for j, c in enumerate(nl["inputs"]):
+        x = c["x"]
+        s = span_f(np.column_stack([x, x]))[:, j]
+        errs.append(curve_error(c["curve"] - c["curve"].mean(), s - s.mean()))
+    for j, c in enumerate(nl["feedback"]):
+        x = c["x"]
+        X = np.column_stack([np.ones_like(x), x])  # remove the affine part on the grid
+        s = span_g(np.column_stack([x, x]))[:, j]
+        s = s - X @ np.linalg.lstsq(X, s, rcond=None)[0]
+        sh = c["curve"] - X @ np.linalg.lstsq(X, c["curve"], rcond=None)[0]
+        errs.append(curve_error(sh, s))
+    return np.array(errs)
+
+
+@pytest.mark.parametrize("feedback", [False, True])
+@pytest.mark.parametrize("cls", [MOESP, EIVMOESP, PBSID, StateRegression])
+def test_curves_recovered_noise_free(cls, feedback):
+    u = multilevel_input(np.random.default_rng(0), 3000, 2)
+    y = hammerstein_span(u, feedback=feedback)
+    kw = {"harmonics": 4, "input_limits": LIM_U}
+    if feedback:
+        kw.update(feedback_harmonics=2, output_limits=LIM_Y)
+    if cls is not StateRegression:
+        kw["order"] = 2
+    m = cls(**kw).fit(u, y).model_
+    errs = _curve_errors(m)
+    assert errs.shape == ((4,) if feedback else (2,))
+    assert errs.max() < 1e-6  # measured 1e-15 .. 4e-11
+    assert np.all(m.N == 0)  # N = 0 (AUV default with a basis) and N2 = 0
+    # eig(A) = eig(diag(0.95, 0.9)) without feedback; with it, A absorbs B2 * (linear part
+    # of g) (§9), so compare with the free run instead
+    if not feedback:
+        assert np.allclose(np.sort(m.eigenvalues().real), [0.9, 0.95], atol=1e-9)
+    uv = multilevel_input(np.random.default_rng(1), 1000, 2)
+    yv = hammerstein_span(uv, feedback=feedback)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # clipping warnings at the range ends
+        ys = m.simulate(uv, x0=m.estimate_x0(uv, yv))
+    assert fit_percent(yv, ys).min() > 99.9
+
+
+def _eiv_feedback_data(N=10_000, snr_db=30.0, seed=0):
+    rng = np.random.default_rng(seed)
+    u = multilevel_input(rng, N, 2)
+    y = hammerstein65(u)  # §6.5: f = tanh(1.5 u), g = -0.3 y|y|, A = diag(0.95, 0.9)
+    k = 10 ** (-snr_db / 20)
+    um = u + k * u.std(axis=0) * rng.standard_normal(u.shape)  # EIV: noisy input ...
+    ym = y + k * y.std(axis=0) * rng.standard_normal(y.shape)  # ... and output, 30 dB each
+    uv = multilevel_input(np.random.default_rng(seed + 100), 3000, 2)
+    return um, ym, uv, hammerstein65(uv)
+
+
+def _free_run_fit(model, uv, yv):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ys = model.simulate(uv, x0=model.estimate_x0(uv, yv))
+    return fit_percent(yv, ys)
+
+
+def test_feedback_with_eiv_noise_fits_fresh_data():
+    um, ym, uv, yv = _eiv_feedback_data()
+    kw = {"order": 2, "harmonics": 4, "feedback_harmonics": 4}
+    for est in (EIVMOESP(**kw), MOESP(**kw), PBSID(**kw),
+                StateRegression(harmonics=4, feedback_harmonics=4, instruments="lagged")):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            m = est.fit(um, ym).model_
+        assert _free_run_fit(m, uv, yv).min() >= 90.0  # measured 98.3-99.6 %
+        assert np.all(m.N == 0)
+
+
+def test_seed_literal_construction_loses_the_order_gap():
+    # §9: with the raw zeta(y) in the future "inputs", the projection removes state
+    # information, so the singular values no longer show the order.  Measured on this data
+    # (3 seeds): sigma_3/sigma_2 = 0.005-0.01 deflated vs 0.15-0.33 literal (MOESP, EIV).
+    # The free-run fit at the *given* true order is not worse here (98-99.6 % both): the
+    # §9 measurement of 2-35 % for the literal construction was on another system.
+    um, ym, _, _ = _eiv_feedback_data()
+    kw = {"order": 2, "harmonics": 4, "feedback_harmonics": 4}
+    for cls in (MOESP, EIVMOESP):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sv_d = cls(**kw).fit(um, ym).singular_values_
+            sv_l = cls(**kw, seed_literal=True).fit(um, ym).singular_values_
+        assert sv_d[2] / sv_d[1] < 0.02
+        assert sv_l[2] / sv_l[1] > 10 * sv_d[2] / sv_d[1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        est = MOESP(harmonics=4, feedback_harmonics=4, max_order=6).fit(um, ym)
+    assert est.order_ == 2  # the deflated construction finds the order by itself
+
+
+def test_deattenuation_moves_curves_towards_the_truth():
+    # §1.4e: ξ(ũ) = diag(rho) ξ(u) + η, so an IV estimate converges to M1 diag(rho)^-1;
+    # with the noise std given, EIVMOESP multiplies M1 by rho (the curve *shape* changes,
+    # since high harmonics are attenuated more)
+    rng = np.random.default_rng(3)
+    N = 20_000
+    u = multilevel_input(rng, N, 2)
+    y = hammerstein_span(u, feedback=False)
+    sigma = 0.15
+    um = u + sigma * rng.standard_normal(u.shape)
+    ym = y + 0.01 * rng.standard_normal(y.shape)
+    kw = {"order": 2, "harmonics": 4, "input_limits": LIM_U, "bd": "nullspace", "horizon": 4}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        raw = EIVMOESP(**kw).fit(um, ym).model_
+        fixed = EIVMOESP(**kw, input_noise_std=sigma).fit(um, ym).model_
+    assert fixed.provenance["deattenuated"] is True
+    assert _curve_errors(fixed).max() < _curve_errors(raw).max()
