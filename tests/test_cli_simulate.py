@@ -83,3 +83,35 @@ def test_parse_noise_and_current():
     assert spec is not None
     assert parse_current("0.3,90") == pytest.approx((0.3, np.pi / 2))
     assert parse_current("none") is None
+
+
+def test_simulate_circle_mission(tmp_path, capsys):
+    out = tmp_path / "circle"
+    code = main(["simulate", "--mission", "circle", "--param", "center=500,500",
+                 "--param", "radius=300", "--param", "depth=10", "--param", "rpm=1525",
+                 "--duration", "700", "--out", str(out), "--json"])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    # issue 3 acceptance on the CLI path: after t = 500 s
+    assert summary["tracking_after_s"] == 500.0
+    assert summary["tracking"]["cross_track_rms"] <= 2.0
+    assert summary["tracking"]["cross_track_max"] <= 5.0
+    assert summary["tracking"]["depth_rms"] <= 0.3
+    for name in ("simulation.png", "trajectory.png", "errors.png"):
+        assert (out / name).stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--mission", "circle", "--param", "radius=-5"], "radius"),
+        (["--mission", "spiral"], "unknown mission 'spiral'"),
+        (["--mission", "circle", "--param", "radius"], "KEY=VALUE"),
+        (["--param", "radius=300"], "--param applies to --mission only"),
+    ],
+)
+def test_bad_mission_is_refused_in_one_line(tmp_path, args, needle):
+    res = run_cli("simulate", "--duration", "50", "--out", str(tmp_path / "m"), *args)
+    assert res.returncode == 2
+    err = res.stderr.strip()
+    assert needle in err and err.startswith("auvsid: error:") and "\n" not in err

@@ -69,9 +69,42 @@ def parse_current(spec: str | None):
     return speed, direction
 
 
+def parse_params(items: list[str] | None) -> dict:
+    """``--param KEY=VALUE`` items → keyword arguments of a mission constructor.
+
+    A value is a number (``radius=300``), a comma list of numbers (``center=500,500``), a
+    semicolon list of points (``points=0,0,10;200,0,10``) or a word (``heading=...``).
+    """
+    out: dict = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        key = key.strip().replace("-", "_")
+        if not sep or not key.isidentifier():
+            raise InputError(f"--param {item!r}: expected KEY=VALUE")
+        if ";" in value:
+            out[key] = [tuple(_number(v, f"--param {key}") for v in pt.split(","))
+                        for pt in value.split(";") if pt]
+        elif "," in value:
+            out[key] = tuple(_number(v, f"--param {key}") for v in value.split(","))
+        else:
+            try:
+                out[key] = float(value)
+            except ValueError:
+                out[key] = value
+            if key in ("legs", "direction") and isinstance(out[key], float):
+                out[key] = int(out[key])
+    return out
+
+
 def simulate(
     vehicle: str = typer.Option("remus100-fossen", help="Vehicle name or path to a TOML file."),
     signal: str = typer.Option("sines", help="Excitation design (see --list-signals)."),
+    mission: str = typer.Option(
+        None, help="Closed-loop mission instead of an excitation: circle, waypoints, lawnmower."
+    ),
+    param: list[str] = typer.Option(
+        None, "--param", help="Mission parameter KEY=VALUE (repeatable), e.g. radius=300."
+    ),
     duration: float = typer.Option(600.0, help="Duration in s."),
     dt: float = typer.Option(0.02, help="Integration step in s."),
     noise: str = typer.Option(
@@ -87,7 +120,11 @@ def simulate(
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
     list_signals: bool = typer.Option(False, help="List the excitation designs and exit."),
 ) -> None:
-    """Simulate the REMUS 100 under an excitation design; write the log and a figure."""
+    """Simulate the REMUS 100 under an excitation design or a closed-loop mission.
+
+    Writes the log (CSV or Parquet) and figures to --out; with --mission also the
+    trajectory with the planned path and the tracking errors.
+    """
     from auvsid import signals
 
     if list_signals:
@@ -102,9 +139,19 @@ def simulate(
 
     veh = load_vehicle(vehicle)
     sim = Simulator(veh, dt=dt, current=parse_current(current), seed=seed, integrator=integrator)
-    cmd = signals.design_commands(signal, duration, dt, seed=seed, vehicle=veh)
-    log = sim.run(cmd, noise=parse_noise(noise))
-    log.meta["signal"] = signal
+    if mission is None:
+        if param:
+            raise InputError("--param applies to --mission only")
+        cmd = signals.design_commands(signal, duration, dt, seed=seed, vehicle=veh)
+        log = sim.run(cmd, noise=parse_noise(noise))
+        log.meta["signal"] = signal
+        what = signal
+    else:
+        from auvsid.missions import from_name
+
+        plan = from_name(mission, **parse_params(param))
+        log = sim.run_mission(plan, duration, noise=parse_noise(noise))
+        what = f"{mission} mission"
     out = prepare_out_dir(out, force)
     written = log.decimate(decimate) if decimate > 1 else log
     log_path = out / f"log.{fmt}"
@@ -114,22 +161,42 @@ def simulate(
         written.to_parquet(log_path)
     from auvsid.report.figures import plot_log
 
-    fig = plot_log(log, title=f"{veh.name}: {signal}, {duration:g} s, noise {noise}")
+    fig = plot_log(log, title=f"{veh.name}: {what}, {duration:g} s, noise {noise}")
     fig_path = out / "simulation.png"
     fig.savefig(fig_path, dpi=110)
+    figures = [str(fig_path)]
     summary = {
         "vehicle": veh.name,
-        "signal": signal,
+        "signal": None if mission else signal,
+        "mission": mission,
         "samples": len(written),
         "dt": dt * decimate,
         "log": str(log_path),
-        "figure": str(fig_path),
+        "figures": figures,
         "final_speed_m_s": float(log.nu[-1, 0]),
     }
+    if mission is not None:
+        from auvsid.missions import mission_metrics
+        from auvsid.missions.plots import plot_errors, plot_trajectory
+
+        for name, plot in (("trajectory", plot_trajectory), ("errors", plot_errors)):
+            path = out / f"{name}.png"
+            plot(log).savefig(path, dpi=110)
+            figures.append(str(path))
+        # settled part: t > 500 s as in issue 3, or the last 30 % of a shorter run
+        t_settle = 500.0 if duration >= 600.0 else 0.7 * duration
+        summary["tracking_after_s"] = t_settle
+        summary["tracking"] = mission_metrics(log, t_min=t_settle)
+        summary["events"] = log.meta.get("events", [])
     if json_out:
         emit_json(summary)
     else:
-        typer.echo(f"wrote {log_path} ({len(written)} rows) and {fig_path}")
+        typer.echo(f"wrote {log_path} ({len(written)} rows) and {', '.join(figures)}")
+        if mission is not None:
+            m = summary["tracking"]
+            typer.echo(f"after t = {summary['tracking_after_s']:g} s: cross-track RMS "
+                       f"{m['cross_track_rms']:.3f} m (max {m['cross_track_max']:.3f} m), "
+                       f"depth RMS {m['depth_rms']:.3f} m")
 
 
 def register(app: typer.Typer) -> None:
