@@ -147,3 +147,23 @@ def test_deattenuation_moves_curves_towards_the_truth():
         fixed = EIVMOESP(**kw, input_noise_std=sigma).fit(um, ym).model_
     assert fixed.provenance["deattenuated"] is True
     assert _curve_errors(fixed).max() < _curve_errors(raw).max()
+
+
+def test_channel_rescaling_leaves_curves_unchanged():
+    # §8.4 item 3: u -> a u, y -> b y (with the ranges scaled alike) gives the same curves on
+    # the scaled grid, up to the scale ambiguity of §1.5 (removed by curve_error's alignment)
+    u = multilevel_input(np.random.default_rng(4), 2000, 2)
+    y = hammerstein_span(u, feedback=True)
+    a, b = np.array([3.0, 0.2]), np.array([10.0, 0.5])
+    kw = {"order": 2, "harmonics": 4, "feedback_harmonics": 2}
+    m0 = MOESP(**kw, input_limits=LIM_U, output_limits=LIM_Y).fit(u, y).model_
+    lim_u = (np.array(LIM_U[0]) * a, np.array(LIM_U[1]) * a)
+    lim_y = (np.array(LIM_Y[0]) * b, np.array(LIM_Y[1]) * b)
+    m1 = MOESP(**kw, input_limits=lim_u, output_limits=lim_y).fit(u * a, y * b).model_
+    assert np.allclose(np.sort(m0.eigenvalues().real), np.sort(m1.eigenvalues().real),
+                       atol=1e-10)
+    n0, n1 = m0.nonlinearities(100), m1.nonlinearities(100)
+    for part, scale in (("inputs", a), ("feedback", b)):
+        for j, (c0, c1) in enumerate(zip(n0[part], n1[part], strict=True)):
+            assert np.allclose(c1["x"], c0["x"] * scale[j])
+            assert curve_error(c1["curve"], c0["curve"]) < 1e-8
