@@ -11,7 +11,9 @@ variance; every method gets n = 6 and s = 10 (past = future).  Noise settings:
 
 Fit = free-run fit % on fresh noise-free validation data (2000 samples, from rest: x0 = 0 of
 the true system, i.e. the model's equilibrium for u = 0, since its x = 0 is the rest at the
-input offset), mean over outputs; eig err = max |lambda - lambda_hat| after optimal
+input offset), mean over outputs; D = 0 is imposed in every method (the true D is 0, and
+SIPPY's default
+``SS_D_required=False`` imposes it too); eig err = max |lambda - lambda_hat| after optimal
 matching.  Timing: wall time,
 median of 3 (one run when a run takes > 40 s), single-threaded BLAS.  SIPPY's MOESP
 (``sippy_unipi.system_identification(y, u, "MOESP", SS_fixed_order=6, SS_f=10, SS_p=10)``)
@@ -87,7 +89,7 @@ def ours(cls, **kw):
     def run(u, y):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            m = cls(order=6, horizon=10, **kw).fit(u, y).model_
+            m = cls(order=6, horizon=10, feedthrough=False, **kw).fit(u, y).model_
         # the true system starts at rest (x = 0 with u = 0); the model's x = 0 is its rest at
         # u_offset, so start it from its equilibrium for u = 0: x = (I - A)^-1 M (0 - u_offset)
         x_rest = np.linalg.solve(np.eye(m.n_states) - m.A, m.M @ (-m.u_offset))

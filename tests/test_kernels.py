@@ -22,7 +22,7 @@ from auvsid.kernels import (
     order_from_singular_values,
     r_update,
 )
-from auvsid.kernels.bd import lsim, oe_regressors, x0_and_offset
+from auvsid.kernels.bd import lsim, oe_regressors, oe_rows, x0_and_offset
 from auvsid.kernels.subspace import (
     canonical_correlations,
     eiv_statistics,
@@ -214,3 +214,26 @@ def test_canonical_correlations_detect_white_inputs():
         R = compress(blocks, nc)
         cc = canonical_correlations(R, np.arange(3), np.arange(3, 9))
         assert lo <= cc[0] <= hi
+
+
+def test_oe_rows_numba_equals_python_and_solvers_agree():
+    rng = np.random.default_rng(10)
+    A = np.array([[0.5, 0.2], [0.0, 0.3]])
+    C = rng.standard_normal((3, 2))
+    e = rng.standard_normal((30, 2))
+    y = rng.standard_normal((30, 3))
+    free = np.array([1], dtype=np.int64)
+    p = 4 + 3 + 2 + 3
+    o1 = np.empty((90, p + 1))
+    o2 = np.empty((90, p + 1))
+    oe_rows(A, C, e, free, y, np.zeros((2, 4)), C.copy(), o1, True, True)
+    python_version(oe_rows)(A, C, e, free, y, np.zeros((2, 4)), C.copy(), o2, True, True)
+    assert np.allclose(o1, o2, atol=1e-13)
+    # Gram (fast) and QR (reference) routes of the output-error LS give the same solution
+    A3, B3, C3, D3, *_ = pbsid3(D_nonzero=True)
+    u = coloured_input(rng, 500, 2)
+    y3 = lsim(A3, B3, C3, D3, u, np.array([0.3, 0.0, -0.2])) + 0.01 * rng.standard_normal(
+        (500, 2))
+    sols = [bd_output_error(A3, C3, u, y3, offset=True, solver=s) for s in ("qr", "normal")]
+    for a, b in zip(*sols, strict=True):
+        assert np.allclose(a, b, atol=1e-9)

@@ -17,7 +17,11 @@ import numpy as np
 from auvsid._numba import njit
 from auvsid.kernels.qr import r_update
 
-__all__ = ["bd_nullspace", "bd_output_error", "lsim", "oe_regressors", "x0_and_offset"]
+#: scaled-Gram condition number up to which route 2 solves the normal equations
+GRAM_COND = 1e8
+
+__all__ = ["bd_nullspace", "bd_output_error", "lsim", "oe_regressors", "oe_rows",
+           "x0_and_offset"]
 
 
 def _free_mask(d_free, r: int) -> np.ndarray:
@@ -116,6 +120,48 @@ def oe_regressors(A, C, e, W, O, out):  # pragma: no cover - compiled; python tw
     return W, O
 
 
+@njit
+def oe_rows(A, C, e, free, y, W, O, out, with_x0, with_offset):  # pragma: no cover - compiled
+    """Complete output-error regression rows of one chunk, written into ``out``.
+
+    Row k*l + a of ``out`` (shape (c*l, p+1)) is [C W(k) | D part | C A^k | offset | y_a(k)]
+    with the layout of :func:`bd_output_error`; ``free`` lists the input columns with a free
+    feedthrough.  Returns the updated (W, O).  Same recursion as :func:`oe_regressors`.
+    """
+    c, r = e.shape
+    n = A.shape[0]
+    l = C.shape[0]
+    nr = n * r
+    rf = free.shape[0]
+    for k in range(c):
+        CW = C @ W
+        for a in range(l):
+            row = k * l + a
+            col = 0
+            for j in range(nr):
+                out[row, col] = CW[a, j]
+                col += 1
+            for jj in range(rf):  # vec(D_free) column-major: index jj*l + b, b == a
+                for b in range(l):
+                    out[row, col] = e[k, free[jj]] if b == a else 0.0
+                    col += 1
+            if with_x0:
+                for j in range(n):
+                    out[row, col] = O[a, j]
+                    col += 1
+            if with_offset:
+                for b in range(l):
+                    out[row, col] = 1.0 if b == a else 0.0
+                    col += 1
+            out[row, col] = y[k, a]
+        W = A @ W
+        for j in range(r):
+            for i in range(n):
+                W[i, j * n + i] += e[k, j]
+        O = O @ A
+    return W, O
+
+
 def bd_output_error(
     A: np.ndarray,
     C: np.ndarray,
@@ -126,6 +172,7 @@ def bd_output_error(
     estimate_x0: bool = True,
     offset: bool = False,
     chunk: int = 2048,
+    solver: str = "auto",
 ):
     """Route 2: least-squares (B, D, x0) given (A, C), minimising the output error (§2.4).
 
@@ -147,7 +194,13 @@ def bd_output_error(
         Estimate a constant output offset d0 jointly (the affine part left by mean removal:
         a constant state input c gives d0 = C (I - A)^{-1} c after a shift of x).
     chunk : int
-        Samples per QR update.
+        Samples per update.
+    solver : {"auto", "qr", "normal"}
+        "qr": chunked QR of the regressors (N*l rows).  "normal": their Gram matrix,
+        column-scaled (about 4x fewer flops; loses accuracy as cond(Phi)^2).  "auto": the Gram
+        when its scaled condition number is at most ``GRAM_COND`` (1e8, so the solution keeps
+        about 8 digits even in the worst case),
+        else a second pass by QR.
 
     Returns
     -------
@@ -177,31 +230,41 @@ def bd_output_error(
     rf = int(mask.sum())
     nr = n * r
     p = nr + l * rf + (n if estimate_x0 else 0) + (l if offset else 0)
-    W = np.zeros((n, nr))
-    O = C.copy()
-    eye_l = np.eye(l)
-    R = None
-    for k0 in range(0, N, chunk):
-        k1 = min(N, k0 + chunk)
-        c = k1 - k0
-        buf = np.empty((c, l, nr + n))
-        W, O = oe_regressors(A, C, e[k0:k1], W, O, buf)
-        parts = [buf[:, :, :nr]]
-        if rf:
-            # D part: row (k, a) has e_free(k)[jj] at column jj*l + a (vec(D) column-major)
-            parts.append(np.einsum("kj,ab->kajb", e[k0:k1][:, mask], eye_l).reshape(c, l, rf * l))
-        if estimate_x0:
-            parts.append(buf[:, :, nr:])
-        if offset:
-            parts.append(np.broadcast_to(eye_l, (c, l, l)))
-        parts.append(y[k0:k1, :, None])
-        X = np.concatenate(parts, axis=2).reshape(c * l, p + 1)
-        if not np.all(np.isfinite(X)):
-            raise FloatingPointError(
-                "output-error regressors overflowed (A is strongly unstable); use route 1"
-            )
-        R = r_update(R, X)
-    theta = np.linalg.lstsq(R[:p, :p], R[:p, p], rcond=None)[0]
+    free = np.flatnonzero(mask).astype(np.int64)
+    y = np.ascontiguousarray(y, dtype=float)
+
+    def chunks():
+        """Regressor rows [C W(k), kron(e_free(k)^T, I), C A^k, I | y(k)], chunk by chunk."""
+        W = np.zeros((n, nr))
+        O = C.copy()
+        buf = np.empty((chunk * l, p + 1))
+        for k0 in range(0, N, chunk):
+            k1 = min(N, k0 + chunk)
+            X = buf[: (k1 - k0) * l]
+            W, O = oe_rows(A, C, e[k0:k1], free, y[k0:k1], W, O, X, estimate_x0, offset)
+            if not (np.isfinite(W).all() and np.isfinite(O).all()):
+                raise FloatingPointError(
+                    "output-error regressors overflowed (A is strongly unstable); use route 1"
+                )
+            yield X
+
+    theta = None
+    if solver in ("auto", "normal"):
+        # fast path: Gram of the (column-scaled) regressors, accepted only when it is well
+        # conditioned (cond <= GRAM_COND, i.e. cond(Phi) <= 1e4); else the QR path below
+        G = np.zeros((p + 1, p + 1))
+        for X in chunks():
+            G += np.dot(X.T, X)
+        dg = np.sqrt(np.maximum(np.diag(G)[:p], np.finfo(float).tiny))
+        Gs = G[:p, :p] / dg[:, None] / dg[None, :]
+        ev = np.linalg.eigvalsh(Gs)
+        if solver == "normal" or (ev[0] > 0 and ev[-1] / ev[0] <= GRAM_COND):
+            theta = np.linalg.solve(Gs, G[:p, p] / dg) / dg
+    if theta is None:
+        R = None
+        for X in chunks():
+            R = r_update(R, X)
+        theta = np.linalg.lstsq(R[:p, :p], R[:p, p], rcond=None)[0]
     B = theta[:nr].reshape(r, n).T  # vec(B) column-major: index j*n + i is B[i, j]
     D = np.zeros((l, r))
     if rf:

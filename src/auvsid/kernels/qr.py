@@ -2,7 +2,7 @@
 
 The data matrix D (N_c rows, one per Hankel column, K columns = all stacked blocks) is never
 held in memory: chunks of its rows are formed on the fly
-(:func:`~auvsid.kernels.hankel.hankel_rows`)
+(the rows of :func:`~auvsid.kernels.hankel.hankel_rows`, written block row by block row)
 and folded into the K x K upper-triangular factor R with R^T R = D^T D, by the LAPACK QR
 of [R; D_chunk] (Delft toolbox ``Rold`` concatenation).  Memory is O(K^2 + chunk*K)
 whatever N is.  The LQ factor of the seed's row-oriented matrix [U_f; Z_p; Y_f] is L = R^T.
@@ -15,11 +15,23 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.linalg import lapack
 
-from auvsid.kernels.hankel import hankel_rows
-
 __all__ = ["compress", "r_update", "DEFAULT_CHUNK"]
 
 DEFAULT_CHUNK = 2048
+
+
+#: block size of LAPACK dgeqrt (compact-WY Householder QR); on the benchmark shapes
+#: (2048 + 181) x 181 it is 1.9x faster than dgeqrf single-threaded (bench/batch.py)
+QR_BLOCK = 32
+
+
+def _qr_r(S: np.ndarray):
+    """In-place Householder QR of the Fortran array S; R is in its upper triangle."""
+    nb = max(1, min(QR_BLOCK, S.shape[0], S.shape[1]))
+    qr, _t, info = lapack.dgeqrt(nb, S, overwrite_a=1)
+    if info != 0:  # pragma: no cover - LAPACK argument error
+        raise RuntimeError(f"dgeqrt failed with info={info}")
+    return qr, info
 
 
 def r_update(R: np.ndarray | None, X: np.ndarray) -> np.ndarray:
@@ -45,10 +57,7 @@ def r_update(R: np.ndarray | None, X: np.ndarray) -> np.ndarray:
     K = X.shape[1]
     S = X if R is None else np.vstack([R, X])
     S = np.asfortranarray(S)
-    # LAPACK dgeqrf, R only (scipy.linalg.qr(mode="r") without its copies)
-    qr, _tau, _work, info = lapack.dgeqrf(S, lwork=max(1, 64 * K), overwrite_a=1)
-    if info != 0:  # pragma: no cover - LAPACK argument error
-        raise RuntimeError(f"dgeqrf failed with info={info}")
+    qr, info = _qr_r(S)
     out = np.zeros((K, K))
     k = min(K, S.shape[0])
     out[:k] = np.triu(qr[:k])
@@ -86,12 +95,29 @@ def compress(
     >>> R.shape
     (4, 4)
     """
-    R = None
+    K = sum(x.shape[1] * rows for x, _, rows in blocks)
+    if n_cols <= 0:
+        return np.zeros((K, K))
+    c_max = min(chunk, n_cols)
+    # one Fortran buffer [R; D_chunk] reused for every LAPACK call (no per-chunk copies)
+    buf = np.zeros((K + c_max, K), order="F")
+    have_r = False
     for t0 in range(0, n_cols, chunk):
         t1 = min(n_cols, t0 + chunk)
-        X = np.hstack([hankel_rows(x, start, rows, t0, t1) for x, start, rows in blocks])
-        R = r_update(R, X)
-    if R is None:
-        K = sum(x.shape[1] * rows for x, _, rows in blocks)
-        R = np.zeros((K, K))
-    return R
+        c = t1 - t0
+        top = K if have_r else 0
+        col = 0
+        for x, start, rows in blocks:  # Hankel rows written in place, block row by block row
+            d = x.shape[1]
+            for i in range(rows):
+                buf[top : top + c, col : col + d] = x[t0 + start + i : t1 + start + i]
+                col += d
+        m = top + c
+        view = buf[:m] if m == buf.shape[0] else np.asfortranarray(buf[:m])
+        qr, info = _qr_r(view)
+        k = min(K, m)
+        R = np.triu(qr[:k])
+        buf[:K] = 0.0
+        buf[:k] = R
+        have_r = True
+    return np.array(buf[:K])
