@@ -1,0 +1,155 @@
+"""Simulated REMUS 100 identification records of ``algorithms.md`` §10 (tests and benchmark).
+
+Open-loop random-phase multisines on rpm (1100 ± 250), rudder and stern plane, with a weak
+pitch/depth hold added to the stern-plane command (so the vehicle pitches far without
+leaving its depth band), simulated with :class:`auvsid.sim.Simulator` (``remus100-fossen``,
+dt = 0.02 s) from rest and decimated to 10 Hz.  Errors-in-variables noise is white Gaussian
+on the logged commands and outputs at a given SNR (dB, per channel, relative to the clean
+signal's std).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from auvsid._validation import InputError, check_positive
+
+__all__ = ["AUVRecord", "add_eiv_noise", "remus_record"]
+
+_DEG = np.pi / 180.0
+
+
+@dataclass(frozen=True)
+class AUVRecord:
+    """One identification record.
+
+    Attributes
+    ----------
+    u, y : ndarray, shape (n, 3) / (n, 6)
+        Measured commands [n_cmd, δr_cmd, δs_cmd] and body velocities [u v w p q r].
+    u_clean, y_clean : ndarray
+        The same without measurement noise.
+    eta : ndarray, shape (n, 6)
+        True pose [x y z φ θ ψ] (for checks of the attitude reconstruction).
+    dt : float
+    meta : dict
+        Seed, design and noise level.
+    """
+
+    u: np.ndarray
+    y: np.ndarray
+    u_clean: np.ndarray
+    y_clean: np.ndarray
+    eta: np.ndarray
+    dt: float
+    meta: dict
+
+    def split(self, frac=0.6):
+        """Index of the identification/validation split (first ``frac`` identify)."""
+        return int(frac * self.u.shape[0])
+
+
+def remus_record(seed=0, duration=1500.0, snr_db=None, vehicle="remus100-fossen", dt_sim=0.02,
+                 decimate=5, rudder_deg=10.0, stern_deg=25.0, k_theta=0.3, k_depth=0.02,
+                 depth=10.0, rudder_band=(0.005, 0.05), stern_band=(0.005, 0.15),
+                 change_at=None, vehicle_after=None):
+    """Simulate one §10-style REMUS record (open-loop multisines, weak pitch/depth hold).
+
+    Parameters
+    ----------
+    seed : int
+        Seeds the multisine phases and the measurement noise (``numpy.random.default_rng``).
+    duration : float
+        Record length (s).
+    snr_db : float, optional
+        Errors-in-variables SNR (dB) on every command and output channel; None: clean.
+    vehicle : str
+        Vehicle name or TOML path for :func:`auvsid.sim.load_vehicle`.
+    dt_sim, decimate : float, int
+        Simulation step and decimation (10 Hz by default).
+    rudder_deg, stern_deg : float
+        Peak multisine amplitudes (degrees) of the rudder and stern-plane commands.
+    k_theta, k_depth, depth : float
+        Weak hold on the stern plane: δs = ms(t) + k_θ (θ − θ_ref),
+        θ_ref = clip(k_z (z − depth), ±0.5 rad) (+δs pitches nose down, api.md).
+    rudder_band, stern_band : (float, float)
+        Multisine bands (Hz).
+    change_at : float, optional
+        Time (s) at which the vehicle is replaced by ``vehicle_after`` (a parameter step,
+        e.g. a fin's efficiency halved); the state carries over.
+    vehicle_after : str or Vehicle, optional
+
+    Returns
+    -------
+    AUVRecord
+
+    Examples
+    --------
+    >>> rec = remus_record(seed=0, duration=60.0)
+    >>> rec.u.shape, rec.y.shape, rec.dt
+    ((600, 3), (600, 6), 0.1)
+    """
+    from auvsid.signals import multisine
+    from auvsid.sim import Simulator, load_vehicle
+
+    duration = check_positive("duration", duration)
+    if isinstance(decimate, bool) or not isinstance(decimate, (int, np.integer)) or decimate < 1:
+        raise InputError(f"decimate must be a positive integer, got {decimate!r}")
+    veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
+    sim = Simulator(veh, dt=dt_sim, seed=seed)
+    n = int(round(duration / dt_sim))
+    rng = np.random.default_rng(seed)
+    rpm = multisine(n, dt_sim, 250.0, band=(0.002, 0.05), rng=rng, offset=1100.0)
+    dr = multisine(n, dt_sim, rudder_deg * _DEG, band=rudder_band, rng=rng)
+    ds = multisine(n, dt_sim, stern_deg * _DEG, band=stern_band, rng=rng)
+    sim2, k_change = None, n
+    if change_at is not None:
+        if vehicle_after is None:
+            raise InputError("change_at needs vehicle_after")
+        after = load_vehicle(vehicle_after) if isinstance(vehicle_after, str) else vehicle_after
+        sim2 = Simulator(after, dt=dt_sim, seed=seed)
+        k_change = int(round(check_positive("change_at", change_at) / dt_sim))
+    cmds, nu, eta = _run_hold(sim, rpm, dr, ds, k_theta, k_depth, depth, sim2, k_change)
+    u, y, e = cmds[::decimate], nu[::decimate], eta[::decimate]
+    meta = {"seed": int(seed), "duration": duration, "snr_db": snr_db, "vehicle": veh.name,
+            "dt_sim": dt_sim, "decimate": int(decimate), "rudder_deg": rudder_deg,
+            "stern_deg": stern_deg, "k_theta": k_theta, "k_depth": k_depth,
+            "change_at": change_at}
+    rec = AUVRecord(u, y, u, y, e, dt_sim * decimate, meta)
+    return rec if snr_db is None else add_eiv_noise(rec, snr_db, seed)
+
+
+def add_eiv_noise(rec, snr_db, seed=0):
+    """The record with white Gaussian errors-in-variables noise on commands and outputs.
+
+    Per channel std = std(clean) 10^(−SNR/20) (the :mod:`auvsid.sim.noise` convention); the
+    noise comes from ``numpy.random.default_rng([seed, 20])``.
+
+    >>> import numpy as np
+    >>> rec = AUVRecord(*(np.ones((4, k)) * np.arange(4)[:, None] for k in (3, 6, 3, 6, 6)),
+    ...                 0.1, {})
+    >>> add_eiv_noise(rec, 20.0).meta["snr_db"]
+    20.0
+    """
+    snr = float(snr_db)
+    nrng = np.random.default_rng([int(seed), 20])
+    u, y = rec.u_clean, rec.y_clean
+    um = u + nrng.standard_normal(u.shape) * u.std(axis=0) * 10 ** (-snr / 20)
+    ym = y + nrng.standard_normal(y.shape) * y.std(axis=0) * 10 ** (-snr / 20)
+    return AUVRecord(um, ym, u, y, rec.eta, rec.dt, {**rec.meta, "snr_db": snr})
+
+
+def _run_hold(sim, rpm, dr, ds, k_theta, k_depth, depth, sim2=None, k_change=None):
+    n = rpm.shape[0]
+    cmds, nu, eta = np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 6))
+    s = sim.initial_state()
+    for k in range(n):
+        e = s.eta
+        nu[k], eta[k] = s.nu, e
+        th_ref = min(max(k_depth * (e[2] - depth), -0.5), 0.5)
+        c = np.array([rpm[k], dr[k], ds[k] + k_theta * (e[4] - th_ref)])
+        cmds[k] = c
+        s = (sim2 if sim2 is not None and k >= k_change else sim).step(s, c)
+    return cmds, nu, eta

@@ -1,0 +1,286 @@
+"""Ridge least squares and simulated-output IV for the lifted AUV model (§10.3 steps 5-6).
+
+Regression on the scaled outputs ys = y/std(y) (std only, so rest stays 0):
+
+    Φ(k) = [ys(k), ξ(k), ζ(k), 1],   target ys(k+1),   Θ = (ΦᵀΦ + λN W)⁻¹ ΦᵀY       (step 5)
+
+with W = diag(0 on ys, 1 on the features, 0 on the intercept).  The SIV step (step 6)
+replaces Φ by instruments Z(k) = [ŷs(k), ξ(k), ζ̂(k), 1] built from the step-5 model's free
+run over the identification window: Θ_IV = (ZᵀΦ + λN W)⁻¹ ZᵀY, kept only when validation
+accepts it (score ≥ LS score − 0.5 with ``siv="gated"``, §10.4 step 3).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+
+from auvsid._validation import InputError, as_matrix, check_positive
+from auvsid.auv.attitude import euler_attitude
+from auvsid.auv.lifting import AUVLifting, LiftingSpec, command_lags
+from auvsid.auv.model import AUVLiftedModel
+from auvsid.identify._base import BaseEstimator, _fingerprint
+
+__all__ = [
+    "AUVLifted",
+    "SIV_TOLERANCE",
+    "VALIDATION_SPLIT",
+    "fit_lifted",
+    "free_run_score",
+    "regressor_matrix",
+    "ridge_weights",
+    "solve_regression",
+]
+
+#: SIV kept when its validation score >= the LS score minus this (§10.4 step 3)
+SIV_TOLERANCE = 0.5
+#: estimation fraction of the validation split inside the identification window (§10.4 step 1)
+VALIDATION_SPLIT = 0.75
+#: per-output fit clamp of the validation score (§10.4 step 1)
+FIT_CLAMP = -100.0
+
+
+def regressor_matrix(ys, X, Z):
+    """Φ = [ys, ξ, ζ, 1], shape (N, 6 + n_xi + n_zeta + 1) (§10.3 step 5).
+
+    >>> regressor_matrix(np.zeros((2, 6)), np.ones((2, 3)), np.ones((2, 1))).shape
+    (2, 11)
+    """
+    return np.hstack([ys, X, Z, np.ones((ys.shape[0], 1))])
+
+
+def ridge_weights(n_y, n_feat):
+    """W = diag(0 on the outputs, 1 on the features, 0 on the intercept) (§10.3 step 5).
+
+    >>> ridge_weights(2, 3).tolist()
+    [0.0, 0.0, 1.0, 1.0, 1.0, 0.0]
+    """
+    return np.r_[np.zeros(n_y), np.ones(n_feat), 0.0]
+
+
+def solve_regression(Phi, Yt, penalty, Zinst=None):
+    """Θ = (ZᵀΦ + diag(penalty))⁻¹ ZᵀY with Z = Φ by default (LS), shape (d, l).
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (N, d)
+    Yt : ndarray, shape (N, l)
+        Targets (rows aligned with Phi).
+    penalty : ndarray, shape (d,)
+        Ridge diagonal λN W.
+    Zinst : ndarray, shape (N, d), optional
+        Instruments (SIV step 6).
+
+    Examples
+    --------
+    >>> Phi = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    >>> solve_regression(Phi, Phi @ [[2.0], [3.0]], np.zeros(2)).ravel().round(12).tolist()
+    [2.0, 3.0]
+    """
+    Z = Phi if Zinst is None else Zinst
+    G = Z.T @ Phi + np.diag(penalty)  # ZᵀΦ + λN W
+    rhs = Z.T @ Yt
+    try:
+        return np.linalg.solve(G, rhs)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(G, rhs, rcond=None)[0]
+
+
+def _validate(u, y, dt):
+    u = as_matrix("u", u, 3, min_rows=20)
+    y = as_matrix("y", y, 6, min_rows=20)
+    if u.shape[0] != y.shape[0]:
+        raise InputError(f"u and y must have the same number of samples, got {u.shape[0]} and "
+                         f"{y.shape[0]}")
+    return u, y, check_positive("dt", dt)
+
+
+def _assemble(Theta, sy, spec, lifting, dt, prov, u_names, y_names):
+    """Undo the output scaling: y = sy ⊙ ys, so A = S A_s S⁻¹, M = S M_s, b = S b_s."""
+    A_s = Theta[:6].T
+    M_s = Theta[6:-1].T
+    b_s = Theta[-1]
+    A = sy[:, None] * A_s / sy[None, :]
+    M = sy[:, None] * M_s
+    b = sy * b_s
+    return AUVLiftedModel(A, M, b, lifting, dt, u_names=u_names, y_names=y_names,
+                          provenance=prov)
+
+
+def fit_lifted(u, y, dt, spec=None, siv=None, u_names=None, y_names=None):
+    """Fit the lifted model of §10.3 (steps 1-6) on one identification window.
+
+    Parameters
+    ----------
+    u : array_like, shape (n_samples, 3)
+        Commands [n_cmd, δr_cmd, δs_cmd]; the record starts at rest.
+    y : array_like, shape (n_samples, 6)
+        Body velocities [u v w p q r], rates in rad/s.
+    dt : float
+    spec : LiftingSpec, optional
+        Default :class:`LiftingSpec()` (the §10.4 defaults).
+    siv : bool, optional
+        Apply the SIV step (ungated); default ``spec.siv is True``.  The gate of
+        ``siv="gated"`` is applied by :class:`AUVLifted`.
+
+    Returns
+    -------
+    AUVLiftedModel
+        ``provenance`` holds the options, the ridge, whether SIV was applied and timings.
+
+    Examples
+    --------
+    >>> from auvsid.auv import remus_record
+    >>> rec = remus_record(seed=0, duration=300.0)   # doctest: +SKIP
+    >>> fit_lifted(rec.u, rec.y, rec.dt).spec.hu     # doctest: +SKIP
+    4
+    """
+    spec = LiftingSpec() if spec is None else spec
+    if not isinstance(spec, LiftingSpec):
+        raise InputError(f"spec must be a LiftingSpec, got {type(spec).__name__}")
+    u, y, dt = _validate(u, y, dt)
+    siv = (spec.siv is True) if siv is None else bool(siv)
+    t0 = time.perf_counter()
+    ut = command_lags(u, dt, spec.lags)  # step 1
+    att = euler_attitude(y[:, 3:6], dt, spec.roll_leak,
+                         midpoint=spec.kinematics == "midpoint")  # step 2
+    lifting = AUVLifting(spec).fit(ut, y, att)  # steps 3-4
+    X, Z = lifting.features(ut, y, att)
+    sy = y.std(axis=0)
+    if np.any(sy == 0):
+        raise InputError(f"output(s) {np.flatnonzero(sy == 0).tolist()} are constant: nothing "
+                         "to identify")
+    ys = y / sy  # scale only, rest stays 0 (step 5)
+    Phi = regressor_matrix(ys[:-1], X[:-1], Z[:-1])
+    Yt = ys[1:]
+    n_rows = Phi.shape[0]
+    if n_rows <= Phi.shape[1]:
+        raise InputError(f"data too short: {Phi.shape[1]} regressors need more than "
+                         f"{Phi.shape[1]} samples, got {y.shape[0]}")
+    penalty = spec.ridge * n_rows * ridge_weights(6, spec.n_xi + spec.n_zeta)
+    Theta = solve_regression(Phi, Yt, penalty)
+    t_ls = time.perf_counter() - t0
+    prov = {"method": "AUVLifted", "options": spec.to_dict(), "label": spec.label(),
+            "n_samples": int(y.shape[0]), "data_fingerprint": _fingerprint(u, y),
+            "n_parameters": int(Theta.size), "estimator": "ridge LS (§10.3 step 5)",
+            "siv_applied": False, "fit_seconds": round(t_ls, 3)}
+    model = _assemble(Theta, sy, spec, lifting, dt, prov, u_names, y_names)
+    if not siv:
+        return model
+    # step 6: instruments from the step-5 model's free run over the same window
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        yh = model.simulate(u, x0=y[0])
+    if not np.all(np.isfinite(yh)):
+        model.provenance["siv_applied"] = False
+        model.provenance["siv_reason"] = "the LS model's free run diverged: no instruments"
+        return model
+    atth = euler_attitude(yh[:, 3:6], dt, spec.roll_leak,
+                          midpoint=spec.kinematics == "midpoint")
+    _, Zh = lifting.features(ut, yh, atth)
+    Zinst = regressor_matrix(yh[:-1] / sy, X[:-1], Zh[:-1])
+    Theta_iv = solve_regression(Phi, Yt, penalty, Zinst)
+    prov = {**prov, "estimator": "simulated-output IV (§10.3 step 6)", "siv_applied": True,
+            "fit_seconds": round(time.perf_counter() - t0, 3)}
+    return _assemble(Theta_iv, sy, spec, lifting, dt, prov, u_names, y_names)
+
+
+def free_run_score(model, u, y, n_est, clamp=FIT_CLAMP):
+    """Mean free-run fit % over samples n_est.. of a run from rest (§10.4 step 1).
+
+    Each output's fit is clamped at ``clamp``; a diverged run scores −inf.
+    Returns (score, per-output fits or None).
+    """
+    from auvsid.metrics import fit_percent
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ys = model.simulate(u)
+    tail = ys[n_est:]
+    if not np.all(np.isfinite(tail)):
+        return -np.inf, None
+    fits = fit_percent(y[n_est:], tail)
+    return float(np.mean(np.maximum(fits, clamp))), fits
+
+
+def check_validation_window(y, n_est, what="validation window", min_ratio=0.05):
+    """Warn when an output has almost no variance in y[n_est:] (fit % is meaningless there).
+
+    Returns the list of offending output indices.
+    """
+    from auvsid.identify._base import IdentificationWarning
+
+    y = np.asarray(y, float)
+    s_val = y[n_est:].std(axis=0)
+    s_all = y[:n_est].std(axis=0)
+    bad = [int(j) for j in np.flatnonzero(s_val < min_ratio * np.maximum(s_all, 1e-300))]
+    if bad:
+        warnings.warn(f"the {what} (samples {n_est}..{y.shape[0] - 1}) has almost no variance "
+                      f"in output(s) {bad} (std < {min_ratio:g} x the estimation part): fit % "
+                      "is meaningless there (e.g. a steady circle); score an excited window",
+                      IdentificationWarning, stacklevel=3)
+    return bad
+
+
+class AUVLifted(BaseEstimator):
+    """Estimator of the §10 lifted AUV model (scikit-learn conventions).
+
+    Parameters
+    ----------
+    hu, hy, hs, margin, lags, attitude, sched, deflate, roll_leak, ridge, siv
+        The options of :class:`~auvsid.auv.lifting.LiftingSpec`.  With ``siv="gated"``
+        the SIV step is tried on the first 75 % of the data and kept only if its free-run
+        score on the last 25 % is ≥ the LS score − 0.5 (§10.4 step 3); the chosen
+        estimator is then refitted on the whole record.
+
+    Attributes
+    ----------
+    model_ : AUVLiftedModel
+    siv_scores_ : dict or None
+        The validation scores of the gate (``ls``, ``siv``).
+
+    Examples
+    --------
+    >>> from auvsid.auv import AUVLifted, remus_record
+    >>> rec = remus_record(seed=0, duration=300.0)             # doctest: +SKIP
+    >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_   # doctest: +SKIP
+    >>> m.simulate(rec.u).shape                                 # doctest: +SKIP
+    (3000, 6)
+    """
+
+    def __init__(self, hu=4, hy=2, hs=3, margin=0.1, lags=(1.0, 0.1, 0.1), attitude=True,
+                 sched=True, deflate=True, roll_leak=None, ridge=1e-3, siv="gated"):
+        self.hu, self.hy, self.hs, self.margin = hu, hy, hs, margin
+        self.lags, self.attitude, self.sched, self.deflate = lags, attitude, sched, deflate
+        self.roll_leak, self.ridge, self.siv = roll_leak, ridge, siv
+
+    def spec(self) -> LiftingSpec:
+        """The options as a validated :class:`LiftingSpec`."""
+        return LiftingSpec(**self.get_params())
+
+    def fit(self, u, y, dt=0.1, *, u_names=None, y_names=None):
+        """Fit on commands u (N, 3) and body velocities y (N, 6); returns self."""
+        spec = self.spec()
+        u, y, dt = _validate(u, y, dt)
+        self.siv_scores_ = None
+        siv = spec.siv
+        if siv == "gated":
+            n_est = int(VALIDATION_SPLIT * u.shape[0])
+            check_validation_window(y, n_est, "SIV gate's validation window")
+            ls = fit_lifted(u[:n_est], y[:n_est], dt, spec, siv=False)
+            iv = fit_lifted(u[:n_est], y[:n_est], dt, spec, siv=True)
+            s_ls, _ = free_run_score(ls, u, y, n_est)
+            s_iv, _ = free_run_score(iv, u, y, n_est) if iv.provenance["siv_applied"] else (
+                -np.inf, None)
+            siv = bool(s_iv >= s_ls - SIV_TOLERANCE)  # §10.4 step 3
+            self.siv_scores_ = {"ls": s_ls, "siv": s_iv, "kept": siv}
+        self.model_ = fit_lifted(u, y, dt, spec, siv=bool(siv), u_names=u_names,
+                                 y_names=y_names)
+        if self.siv_scores_ is not None:
+            self.model_.provenance["siv_gate"] = {
+                k: (round(v, 3) if isinstance(v, float) and np.isfinite(v) else
+                    (None if isinstance(v, float) else v))
+                for k, v in self.siv_scores_.items()}
+        return self

@@ -1,0 +1,506 @@
+"""The lifted regressors of the AUV-aware model (``algorithms.md`` §10.3 steps 1, 3 and 4).
+
+Three physics-based ingredients on top of the seed's Hammerstein-with-feedback lifting:
+
+* **command lags** (step 1): the known first-order actuator lags applied to the commands
+  before any nonlinearity, ũ_j(k) = a_j ũ_j(k−1) + (1 − a_j) u_j(k−1), a_j = exp(−dt/T_j);
+* **u²-scheduled fin basis** (step 4.2): ū(k)² · [δ̃r, δ̃s, trig(δ̃r), trig(δ̃s)], fin forces
+  scale with the square of the speed;
+* **attitude restoring terms** (step 4.4): [φ̂, θ̂, sin θ̂, cos θ̂, cos θ̂ sin φ̂] from the
+  Euler-kinematics reconstruction of :mod:`auvsid.auv.attitude`.
+
+Feature layout.  ξ(k) = [ũ(k) (3, linear, not clipped), trig(ũ_j; Hu) j = 1..3] (3 + 6 Hu);
+ζ(k) = [part 1 deflated: trig(y_i; Hy) i = 1..6 (12 Hy), sched block (2 + 4 Hs)] then the
+attitude block (5).  trig(x; H) = [cos kπs, sin kπs]_{k=1..H},
+s = (clip(x) − (hi + lo)/2)/((hi − lo)/2) (step 4).  Deflation (§9, step 4.3):
+F⊥ = F − [1, clip(y)] T with T fitted by least squares on the identification window.  Every
+ξ and ζ column is standardised with the identification-window mean and std (step 4.5).
+
+The row kernels (:func:`xi_row`, :func:`zeta_row`) are pure and numba-compiled; the batch
+feature matrices, the model's free run and the recursive estimators all call them, so the
+features are the same function in identification, simulation and online use.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+
+from auvsid._numba import njit
+from auvsid._validation import InputError, as_matrix, check_positive
+
+__all__ = [
+    "DEFAULT_LAGS",
+    "AUVLifting",
+    "LiftingSpec",
+    "command_lags",
+    "data_ranges",
+    "lag_coefficients",
+    "xi_row",
+    "zeta_row",
+]
+
+#: actuator time constants (rpm, rudder, stern plane) in s, the REMUS values (§10.3 step 1)
+DEFAULT_LAGS = (1.0, 0.1, 0.1)
+#: number of attitude-block columns (§10.3 step 4.4)
+N_ATT = 5
+#: input channels: [n_cmd, δr_cmd, δs_cmd]; outputs [u v w p q r] (§10.3)
+N_IN = 3
+N_OUT = 6
+
+
+@dataclass(frozen=True)
+class LiftingSpec:
+    """Options of the lifted AUV model (``algorithms.md`` §10.3, defaults of §10.4).
+
+    Parameters
+    ----------
+    hu : int
+        Input-basis harmonics Hu (ξ has 3 + 6 Hu columns).
+    hy : int
+        Output-feedback harmonics Hy (0: no output trig block).
+    hs : int
+        Harmonics of the u²-scheduled fin block Hs.
+    margin : float
+        Range margin m: lo = min − m (max − min), hi = max + m (max − min) (step 3).
+    lags : tuple of 3 (float or None) or None
+        Actuator time constants (s) for [rpm, δr, δs]; None entries (or ``lags=None``): no lag.
+    attitude : bool
+        Include the attitude restoring block (step 4.4).
+    sched : bool
+        Include the u²-scheduled fin block (step 4.2).
+    deflate : bool
+        Deflate the output-feedback block on [1, clip(y)] (§9, step 4.3).
+    roll_leak : float or None
+        Roll-integration leak time constant τ_φ (s), noise mode (step 2).
+    ridge : float
+        Ridge weight λ of step 5 (penalty λ N on the feature columns).
+    siv : {"gated", True, False}
+        Simulated-output IV refinement (step 6): always, never, or kept only when
+        validation accepts it (score ≥ LS score − 0.5, §10.4 step 3).
+
+    Examples
+    --------
+    >>> LiftingSpec().n_xi, LiftingSpec().n_zeta
+    (27, 43)
+    """
+
+    hu: int = 4
+    hy: int = 2
+    hs: int = 3
+    margin: float = 0.1
+    lags: tuple | None = DEFAULT_LAGS
+    attitude: bool = True
+    sched: bool = True
+    deflate: bool = True
+    roll_leak: float | None = None
+    coupling: bool = False
+    kinematics: str = "midpoint"
+    ridge: float = 1e-3
+    siv: object = "gated"
+    extra: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self):
+        for name, lo in (("hu", 0), ("hy", 0), ("hs", 1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+                raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
+            object.__setattr__(self, name, int(v))
+        m = float(self.margin)
+        if not (m >= 0 and np.isfinite(m)):
+            raise InputError(f"margin must be a finite number >= 0, got {self.margin!r}")
+        object.__setattr__(self, "margin", m)
+        if self.lags is not None:
+            lags = tuple(self.lags)
+            if len(lags) != N_IN:
+                raise InputError(f"lags must give 3 time constants (rpm, rudder, stern), got "
+                                 f"{self.lags!r}")
+            lags = tuple(None if t is None or t == 0 else check_positive("lag", t)
+                         for t in lags)
+            object.__setattr__(self, "lags", lags)
+        if self.roll_leak is not None:
+            object.__setattr__(self, "roll_leak", check_positive("roll_leak", self.roll_leak))
+        r = float(self.ridge)
+        if not (r >= 0 and np.isfinite(r)):
+            raise InputError(f"ridge must be a finite number >= 0, got {self.ridge!r}")
+        object.__setattr__(self, "ridge", r)
+        if self.kinematics not in ("midpoint", "euler"):
+            raise InputError(f"kinematics must be 'midpoint' or 'euler', got {self.kinematics!r}")
+        if self.siv not in ("gated", True, False):
+            raise InputError(f"siv must be 'gated', True or False, got {self.siv!r}")
+        for name in ("attitude", "sched", "deflate", "coupling"):
+            object.__setattr__(self, name, bool(getattr(self, name)))
+
+    @property
+    def n_xi(self) -> int:
+        """Columns of ξ: 3 linear + 6 Hu trigonometric."""
+        return N_IN + 2 * N_IN * self.hu
+
+    @property
+    def n_part1(self) -> int:
+        """Columns of the deflated part of ζ: 12 Hy output trig + (2 + 4 Hs) scheduled."""
+        return (2 * N_OUT * self.hy + ((2 + 4 * self.hs) if self.sched else 0)
+                + (N_OUT - 1 if self.coupling else 0))
+
+    @property
+    def n_zeta(self) -> int:
+        """Columns of ζ: the deflated part plus the attitude block."""
+        return self.n_part1 + (N_ATT if self.attitude else 0)
+
+    def replace(self, **changes) -> LiftingSpec:
+        """A copy with some options changed (validated again)."""
+        d = self.to_dict()
+        d.update(changes)
+        return LiftingSpec.from_dict(d)
+
+    def to_dict(self) -> dict:
+        """Plain-JSON options (every option recorded, api.md "the model file records")."""
+        d = asdict(self)
+        d.pop("extra")
+        d["lags"] = None if self.lags is None else list(self.lags)
+        return d
+
+    @classmethod
+    def from_dict(cls, d) -> LiftingSpec:
+        """Inverse of :meth:`to_dict`; unknown keys raise ``InputError``."""
+        if not isinstance(d, dict):
+            raise InputError(f"a LiftingSpec description must be a dict, got {type(d).__name__}")
+        names = {f.name for f in fields(cls)} - {"extra"}
+        bad = set(d) - names
+        if bad:
+            raise InputError(f"unknown lifting option(s) {sorted(bad)}; valid: {sorted(names)}")
+        d = dict(d)
+        if d.get("lags") is not None:
+            d["lags"] = tuple(d["lags"])
+        return cls(**d)
+
+    def label(self) -> str:
+        """Short human-readable summary, e.g. for provenance and tables."""
+        lag = "none" if self.lags is None else "/".join("-" if t is None else f"{t:g}"
+                                                         for t in self.lags)
+        return (f"Hu={self.hu} Hy={self.hy} Hs={self.hs if self.sched else '-'} lags={lag} "
+                f"att={'phys' if self.attitude else 'none'} sched={'u2' if self.sched else 'none'}"
+                f" leak={self.roll_leak or 'none'} ridge={self.ridge:g}")
+
+
+# ---------------------------------------------------------------------- step 1: lags
+def lag_coefficients(dt: float, lags) -> np.ndarray:
+    """Per-channel a_j = exp(−dt/T_j), shape (3,); NaN marks a channel without lag
+    (ũ_j(k) = u_j(k)).
+
+    >>> lag_coefficients(0.1, (1.0, None, 0.1)).round(6).tolist()
+    [0.904837, nan, 0.367879]
+    """
+    a = np.full(N_IN, np.nan)
+    if lags is None:
+        return a
+    for j, T in enumerate(lags):
+        if T is not None:
+            a[j] = math.exp(-dt / T)  # a_j = exp(−dt/T_j), §10.3 step 1
+    return a
+
+
+@njit
+def _lags_series(u, a, out):
+    n, m = u.shape
+    for j in range(m):
+        if np.isnan(a[j]):
+            for k in range(n):
+                out[k, j] = u[k, j]  # no lag on this channel
+        else:
+            s = 0.0  # ũ_j(0) = 0 (the record starts at rest)
+            for k in range(n):
+                out[k, j] = s
+                s = a[j] * s + (1.0 - a[j]) * u[k, j]  # ũ(k+1) = a ũ(k) + (1 − a) u(k)
+
+
+def command_lags(u, dt, lags=DEFAULT_LAGS):
+    """Commands passed through the known first-order actuator lags (§10.3 step 1).
+
+    ũ_j(0) = 0, ũ_j(k) = a_j ũ_j(k−1) + (1 − a_j) u_j(k−1), a_j = exp(−dt/T_j); a channel
+    with T_j None is passed through unchanged.
+
+    Parameters
+    ----------
+    u : array_like, shape (n_samples, 3)
+        Commands [n_cmd, δr_cmd, δs_cmd].
+    dt : float
+    lags : tuple of 3 (float or None) or None
+
+    Returns
+    -------
+    ndarray, shape (n_samples, 3)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> command_lags(np.ones((3, 3)), 0.1, (0.1, None, None))[:, 0].round(6).tolist()
+    [0.0, 0.632121, 0.864665]
+    """
+    u = as_matrix("u", u, N_IN)
+    dt = check_positive("dt", dt)
+    out = np.empty_like(u)
+    _lags_series(np.ascontiguousarray(u), lag_coefficients(dt, lags), out)
+    return out
+
+
+# ---------------------------------------------------------------------- step 3: ranges
+def data_ranges(x, margin):
+    """Per-column range with margin: lo = min − m·span, hi = max + m·span (§10.3 step 3).
+
+    >>> data_ranges(np.array([[0.0], [2.0]]), 0.1)
+    (array([-0.2]), array([2.2]))
+    """
+    lo, hi = np.min(x, axis=0), np.max(x, axis=0)
+    span = hi - lo
+    return lo - margin * span, hi + margin * span
+
+
+# ---------------------------------------------------------------------- step 4: row kernels
+@njit
+def _trig_into(x, lo, hi, H, out, j0):
+    """trig(x; H) = [cos kπs, sin kπs]_{k=1..H}, s = (clip(x) − mid)/half (§10.3 step 4)."""
+    if x < lo:
+        x = lo
+    elif x > hi:
+        x = hi
+    s = (x - 0.5 * (hi + lo)) / (0.5 * (hi - lo))
+    for k in range(1, H + 1):
+        out[j0 + 2 * (k - 1)] = math.cos(k * math.pi * s)
+        out[j0 + 2 * (k - 1) + 1] = math.sin(k * math.pi * s)
+    return j0 + 2 * H
+
+
+@njit
+def xi_row(ut, lo, hi, hu, xm, xs, out):
+    """Standardised input block ξ(k) = [ũ, trig(ũ_j; Hu)] (§10.3 step 4.1, 4.5).
+
+    ``lo``/``hi`` are the 11 ranges [ũ (3), y (6), φ̂, θ̂]; ``xm``/``xs`` the column stats.
+    """
+    for j in range(3):
+        out[j] = ut[j]  # linear columns, not clipped (step 3 note)
+    c = 3
+    for j in range(3):
+        c = _trig_into(ut[j], lo[j], hi[j], hu, out, c)
+    for i in range(c):
+        out[i] = (out[i] - xm[i]) / xs[i]
+
+
+@njit
+def zeta_row(y, phi, theta, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, out):
+    """Standardised feedback block ζ(k) = [F⊥(y, ũ), attitude] (§10.3 steps 4.2-4.5).
+
+    Parameters (all arrays float64): ``y`` (6,) outputs, ``phi``/``theta`` the reconstructed
+    attitude, ``ut`` (3,) lagged commands, ``lo``/``hi`` (11,) ranges, ``T`` (7, n1)
+    deflation (zeros: none), ``zm``/``zs`` column stats, ``out`` (n_zeta,).
+    """
+    c = 0
+    for i in range(6):
+        c = _trig_into(y[i], lo[3 + i], hi[3 + i], hy, out, c)
+    if sched:
+        ub = min(max(y[0], lo[3]), hi[3])  # ū: the clipped surge output
+        u2 = ub * ub  # fin forces scale with u² (§10.0 ingredient 1)
+        out[c] = u2 * ut[1]  # δ̃ linear columns, not clipped (step 3 note)
+        out[c + 1] = u2 * ut[2]
+        c0 = c + 2
+        c = _trig_into(ut[1], lo[1], hi[1], hs, out, c0)
+        c = _trig_into(ut[2], lo[2], hi[2], hs, out, c)
+        for i in range(c0, c):
+            out[i] *= u2
+    if coup:  # speed-scheduled velocity terms ū·[v w p q r] (lift/damping ∝ U·ν)
+        ub = min(max(y[0], lo[3]), hi[3])
+        for i in range(1, 6):
+            out[c] = ub * min(max(y[i], lo[3 + i]), hi[3 + i])
+            c += 1
+    n1 = c
+    if T.shape[0] == 7:  # F⊥ = F − [1, clip(y)] T (§9, step 4.3)
+        yc = np.empty(6)
+        for i in range(6):
+            yc[i] = min(max(y[i], lo[3 + i]), hi[3 + i])
+        for j in range(n1):
+            s = T[0, j]
+            for i in range(6):
+                s += yc[i] * T[1 + i, j]
+            out[j] -= s
+    if att:
+        ph = min(max(phi, lo[9]), hi[9])  # clipped angles (step 4.4)
+        th = min(max(theta, lo[10]), hi[10])
+        out[c] = ph
+        out[c + 1] = th
+        out[c + 2] = math.sin(th)
+        out[c + 3] = math.cos(th)
+        out[c + 4] = math.cos(th) * math.sin(ph)  # roll restoring ∝ cos θ sin φ
+        c += 5
+    for i in range(c):
+        out[i] = (out[i] - zm[i]) / zs[i]
+
+
+@njit
+def _features(ut, y, att_path, lo, hi, hu, hy, hs, sched, att, coup, T, xm, xs, zm, zs, X, Z):
+    n = ut.shape[0]
+    for k in range(n):
+        xi_row(ut[k], lo, hi, hu, xm, xs, X[k])
+        zeta_row(y[k], att_path[k, 0], att_path[k, 1], ut[k], lo, hi, hy, hs, sched, att, coup,
+                 T, zm, zs, Z[k])
+
+
+class AUVLifting:
+    """The fitted lifting: ranges, deflation and standardisation of §10.3 steps 3-4.
+
+    Parameters
+    ----------
+    spec : LiftingSpec
+
+    Attributes (after :meth:`fit`)
+    ------------------------------
+    lo_, hi_ : ndarray, shape (11,)
+        Ranges of [ũ (3), y (6), φ̂, θ̂] with margin.
+    T_ : ndarray, shape (7, n_part1) or (0, n_part1)
+        Deflation of the output-feedback block (empty when ``spec.deflate`` is False).
+    xm_, xs_ : ndarray, shape (n_xi,)
+    zm_, zs_ : ndarray, shape (n_zeta,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> ut, y, att = rng.normal(size=(200, 3)), rng.normal(size=(200, 6)), rng.normal(size=(200, 2))
+    >>> lift = AUVLifting(LiftingSpec()).fit(ut, y, att)
+    >>> X, Z = lift.features(ut, y, att)
+    >>> X.shape, Z.shape, bool(np.allclose(Z.mean(axis=0), 0) and np.allclose(X.std(axis=0), 1))
+    ((200, 27), (200, 43), True)
+    """
+
+    def __init__(self, spec: LiftingSpec):
+        if not isinstance(spec, LiftingSpec):
+            raise InputError(f"spec must be a LiftingSpec, got {type(spec).__name__}")
+        self.spec = spec
+        self.lo_ = self.hi_ = self.T_ = None
+        self.xm_ = self.xs_ = self.zm_ = self.zs_ = None
+
+    @property
+    def is_fitted(self) -> bool:
+        return self.lo_ is not None
+
+    def _check(self, ut, y, att):
+        ut = as_matrix("lagged commands", ut, N_IN)
+        y = as_matrix("y", y, N_OUT)
+        att = as_matrix("attitude", att, 2)
+        if not ut.shape[0] == y.shape[0] == att.shape[0]:
+            raise InputError(f"commands, outputs and attitude must have the same number of "
+                             f"samples, got {ut.shape[0]}, {y.shape[0]}, {att.shape[0]}")
+        return ut, y, att
+
+    def fit(self, ut, y, att):
+        """Ranges, deflation T and column statistics from the identification window.
+
+        Parameters
+        ----------
+        ut : array_like, shape (n_samples, 3)
+            Lagged commands ũ.
+        y : array_like, shape (n_samples, 6)
+        att : array_like, shape (n_samples, 2)
+            Reconstructed [φ̂, θ̂].
+        """
+        ut, y, att = self._check(ut, y, att)
+        sp = self.spec
+        lo, hi = data_ranges(np.hstack([ut, y, att]), sp.margin)
+        names = ["ũ_rpm", "ũ_δr", "ũ_δs", "u", "v", "w", "p", "q", "r", "φ̂", "θ̂"]
+        used = list(range(9)) + ([9, 10] if sp.attitude else [])
+        flat = [names[j] for j in used if not hi[j] > lo[j]]
+        if flat:
+            raise InputError(f"channel(s) {flat} are constant over the identification window: "
+                             "their range (and basis) is undefined")
+        if not sp.attitude:  # unused ranges: any valid interval
+            lo[9:], hi[9:] = -1.0, 1.0
+        self.lo_, self.hi_ = lo, hi
+        n1 = sp.n_part1
+        # part-1 columns without deflation and without standardisation
+        self.T_ = np.zeros((0, n1))
+        self.xm_, self.xs_ = np.zeros(sp.n_xi), np.ones(sp.n_xi)
+        self.zm_, self.zs_ = np.zeros(sp.n_zeta), np.ones(sp.n_zeta)
+        X, Z = self.features(ut, y, att)
+        if sp.deflate and n1:
+            yc = np.clip(y, lo[3:9], hi[3:9])  # deflation on the clipped outputs (§10.6)
+            R = np.hstack([np.ones((y.shape[0], 1)), yc])
+            self.T_ = np.linalg.lstsq(R, Z[:, :n1], rcond=None)[0]  # F⊥ = F − [1, clip y] T
+            Z[:, :n1] -= R @ self.T_
+        xs, zs = X.std(axis=0), Z.std(axis=0)
+        dead = [f"ξ{j}" for j in np.flatnonzero(~(xs > 1e-12 * (1 + np.abs(X).max(axis=0))))]
+        dead += [f"ζ{j}" for j in np.flatnonzero(~(zs > 1e-12 * (1 + np.abs(Z).max(axis=0))))]
+        if dead:
+            raise InputError(f"lifted column(s) {dead} are constant over the identification "
+                             "window: the data do not excite the lifted model")
+        self.xm_, self.xs_ = X.mean(axis=0), xs  # standardisation (step 4.5)
+        self.zm_, self.zs_ = Z.mean(axis=0), zs
+        return self
+
+    def kernel_args(self):
+        """The arrays and flags the numba row kernels take, in their order."""
+        if not self.is_fitted:
+            raise InputError("the lifting is not fitted (call fit first)")
+        sp = self.spec
+        return (self.lo_, self.hi_, sp.hu, sp.hy, sp.hs, sp.sched, sp.attitude, sp.coupling,
+                self.T_,
+                self.xm_, self.xs_, self.zm_, self.zs_)
+
+    def features(self, ut, y, att):
+        """ξ (n_samples, n_xi) and ζ (n_samples, n_zeta) of §10.3 step 4 for given signals."""
+        ut, y, att = self._check(ut, y, att)
+        if self.lo_ is None:
+            raise InputError("the lifting is not fitted (call fit first)")
+        sp = self.spec
+        n = ut.shape[0]
+        X, Z = np.empty((n, sp.n_xi)), np.empty((n, sp.n_zeta))
+        T = self.T_ if self.T_.shape[0] == 7 else np.zeros((0, sp.n_part1))
+        _features(np.ascontiguousarray(ut), np.ascontiguousarray(y), np.ascontiguousarray(att),
+                  self.lo_, self.hi_, sp.hu, sp.hy, sp.hs, sp.sched, sp.attitude, sp.coupling,
+                  np.ascontiguousarray(T), self.xm_, self.xs_, self.zm_, self.zs_, X, Z)
+        return X, Z
+
+    def feature_names(self) -> tuple[list[str], list[str]]:
+        """Names of the ξ and ζ columns."""
+        sp = self.spec
+        uc, yc = ["rpm", "dr", "ds"], ["u", "v", "w", "p", "q", "r"]
+
+        def trig(name, H):
+            return [f"{name}_{f}{k}" for k in range(1, H + 1) for f in ("cos", "sin")]
+
+        xi = [f"{c}~" for c in uc] + [n for c in uc for n in trig(c + "~", sp.hu)]
+        zeta = [n for c in yc for n in trig(c, sp.hy)]
+        if sp.sched:
+            zeta += ["u2*dr~", "u2*ds~"] + ["u2*" + n for c in ("dr~", "ds~")
+                                            for n in trig(c, sp.hs)]
+        if sp.coupling:
+            zeta += [f"u*{c}" for c in yc[1:]]
+        if sp.attitude:
+            zeta += ["phi", "theta", "sin(theta)", "cos(theta)", "cos(theta)sin(phi)"]
+        return xi, zeta
+
+    def to_dict(self) -> dict:
+        """Plain-JSON state (spec and every fitted array)."""
+        out = {"spec": self.spec.to_dict()}
+        for k in ("lo_", "hi_", "T_", "xm_", "xs_", "zm_", "zs_"):
+            v = getattr(self, k)
+            out[k] = None if v is None else np.asarray(v).tolist()
+        return out
+
+    @classmethod
+    def from_dict(cls, d) -> AUVLifting:
+        """Inverse of :meth:`to_dict`."""
+        try:
+            obj = cls(LiftingSpec.from_dict(d["spec"]))
+            if d.get("lo_") is not None:
+                sp = obj.spec
+                obj.lo_ = np.asarray(d["lo_"], float).reshape(11)
+                obj.hi_ = np.asarray(d["hi_"], float).reshape(11)
+                obj.T_ = np.asarray(d["T_"], float).reshape(-1, sp.n_part1)
+                obj.xm_ = np.asarray(d["xm_"], float).reshape(sp.n_xi)
+                obj.xs_ = np.asarray(d["xs_"], float).reshape(sp.n_xi)
+                obj.zm_ = np.asarray(d["zm_"], float).reshape(sp.n_zeta)
+                obj.zs_ = np.asarray(d["zs_"], float).reshape(sp.n_zeta)
+        except (KeyError, ValueError, TypeError) as exc:
+            raise InputError(f"invalid lifting description ({exc})") from None
+        return obj

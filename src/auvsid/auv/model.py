@@ -1,0 +1,579 @@
+"""``AUVLiftedModel``: the §10 lifted AUV model as a :class:`~auvsid.model.HammersteinModel`.
+
+Structurally it is the seed's Hammerstein model with nonlinear feedback (seed eq. 8) with
+N = 0 and C = I on the six body velocities (``algorithms.md`` §10.3 step 7):
+
+    y(k+1) = A y(k) + Mx ξ(ũ(k)) + Mf ζ(y(k), ũ(k), φ̂(k), θ̂(k)) + b,
+
+with the known command lags ũ (3 states), the kinematic attitude (φ̂, θ̂) integrated from the
+model's own rates (2 states), and the feedback nonlinearity extended to g(y, ũ, φ, θ).
+``M = [Mx Mf]`` splits after ``n_xi`` columns (M1 = Mx, M2 = Mf).  State coordinates are the
+raw outputs (no offsets; the record starts at rest, so rest is y = 0).
+
+The free run (:func:`free_run`) is one numba kernel calling the same row kernels as the
+identification (:mod:`auvsid.auv.lifting`, :mod:`auvsid.auv.attitude`).
+
+Loading: ``HammersteinModel.from_dict`` does not dispatch on ``type`` yet; use
+:func:`model_from_dict` / :func:`load_model` of this module (they read both model types), or
+register the dispatch in :mod:`auvsid.model` (see :func:`model_types`).
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from auvsid._numba import njit
+from auvsid._validation import InputError, as_matrix, as_vector, check_positive
+from auvsid.auv.attitude import SUBSTEPS, attitude_step, euler_attitude, leak_factor
+from auvsid.auv.lifting import AUVLifting, command_lags, xi_row, zeta_row
+from auvsid.model import (
+    DIVERGENCE_FACTOR,
+    SCHEMA_VERSION,
+    DivergenceWarning,
+    HammersteinModel,
+    StabilityWarning,
+    _jsonable,
+    separate_rank1,
+)
+
+__all__ = [
+    "AUVLiftedModel",
+    "free_run",
+    "load_model",
+    "model_from_dict",
+    "model_types",
+    "register_model_type",
+]
+
+#: JSON ``type`` -> class, for :func:`model_from_dict` (the dispatch hook of this module)
+_MODEL_TYPES: dict[str, type] = {}
+
+
+def register_model_type(name: str, cls: type) -> type:
+    """Register a ``HammersteinModel`` subclass under its JSON ``type`` name; returns cls."""
+    if not (isinstance(cls, type) and issubclass(cls, HammersteinModel)):
+        raise InputError(f"{cls!r} is not a HammersteinModel subclass")
+    _MODEL_TYPES[str(name)] = cls
+    return cls
+
+
+def model_types() -> dict[str, type]:
+    """The registered model types (``type`` field -> class), including ``HammersteinModel``."""
+    return {"HammersteinModel": HammersteinModel, **_MODEL_TYPES}
+
+
+def model_from_dict(d) -> HammersteinModel:
+    """Rebuild any registered model type from its :meth:`to_dict` description.
+
+    >>> import numpy as np
+    >>> m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]])
+    >>> type(model_from_dict(m.to_dict())).__name__
+    'HammersteinModel'
+    """
+    if not isinstance(d, dict) or "type" not in d:
+        raise InputError("not a model description (missing type)")
+    cls = model_types().get(d["type"])
+    if cls is None:
+        raise InputError(f"unknown model type {d['type']!r}; known: {sorted(model_types())}")
+    return cls.from_dict(d)
+
+
+def load_model(path) -> HammersteinModel:
+    """Read a model file written by ``save`` (any registered type).
+
+    >>> import os, tempfile, numpy as np
+    >>> p = os.path.join(tempfile.mkdtemp(), "m.json")
+    >>> HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]]).save(p)
+    >>> load_model(p).A.tolist()
+    [[0.5]]
+    """
+    p = Path(path)
+    try:
+        d = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise InputError(f"no model file at {p}") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{p} is not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    return model_from_dict(d)
+
+
+# ---------------------------------------------------------------------- kernels
+@njit
+def free_run(A, Mf, drive, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, dt, substeps, leak,
+             midpoint, x0, att0, centre, limit, Y, ATT):
+    """Free run of §10.3 step 7; returns the first diverged sample (−1: none).
+
+    x(k+1) = A x(k) + drive(k) + Mf ζ(k), drive = Mx ξ + b precomputed (ξ does not depend
+    on the output); (φ̂, θ̂) advanced from the simulated rates of samples k−1 and k (step 7.2);
+    ζ(k) from the clipped simulated output (step 7.3).  Divergence guard: a non-finite
+    output or |y − centre| > limit stops the run, the remaining rows are NaN.
+    """
+    n = drive.shape[0]
+    l = A.shape[0]
+    nz = Mf.shape[1]
+    x = x0.copy()
+    phi, theta = att0[0], att0[1]
+    z = np.empty(nz)
+    for k in range(n):
+        bad = False
+        for i in range(l):
+            if not np.isfinite(x[i]) or abs(x[i] - centre[i]) > limit[i]:
+                bad = True
+        if bad:
+            for kk in range(k, n):
+                for i in range(l):
+                    Y[kk, i] = np.nan
+                ATT[kk, 0] = np.nan
+                ATT[kk, 1] = np.nan
+            return k
+        if k > 0:  # step 7.2: kinematics on the model's own rates
+            phi, theta = attitude_step(phi, theta, Y[k - 1, 3], Y[k - 1, 4], Y[k - 1, 5],
+                                       x[3], x[4], x[5], dt, substeps, leak, midpoint)
+            phi = min(max(phi, lo[9]), hi[9])  # attitude state held in its range (step 3)
+            theta = min(max(theta, lo[10]), hi[10])
+        for i in range(l):
+            Y[k, i] = x[i]
+        ATT[k, 0] = phi
+        ATT[k, 1] = theta
+        zeta_row(x, phi, theta, ut[k], lo, hi, hy, hs, sched, att, coup, T, zm, zs, z)
+        xn = drive[k].copy()
+        for i in range(l):
+            for j in range(l):
+                xn[i] += A[i, j] * x[j]
+            for j in range(nz):
+                xn[i] += Mf[i, j] * z[j]
+        x = xn
+    return -1
+
+
+@njit
+def _predict_steps(A, Mf, drive, ut, Ymeas, ATTmeas, lo, hi, hy, hs, sched, att, coup, T,
+                   zm, zs, dt, substeps, leak, midpoint, steps, out):
+    """k-step prediction: from the measured y(t−k) and attitude, run the model k steps."""
+    n = drive.shape[0]
+    l = A.shape[0]
+    nz = Mf.shape[1]
+    z = np.empty(nz)
+    for t0 in range(n - steps):
+        x = Ymeas[t0].copy()
+        phi, theta = ATTmeas[t0, 0], ATTmeas[t0, 1]
+        prev = x.copy()
+        ok = True
+        for j in range(steps):
+            k = t0 + j
+            if j > 0:
+                phi, theta = attitude_step(phi, theta, prev[3], prev[4], prev[5], x[3], x[4],
+                                           x[5], dt, substeps, leak, midpoint)
+                phi = min(max(phi, lo[9]), hi[9])
+                theta = min(max(theta, lo[10]), hi[10])
+            for i in range(l):
+                if not np.isfinite(x[i]):
+                    ok = False
+            if not ok:
+                break
+            zeta_row(x, phi, theta, ut[k], lo, hi, hy, hs, sched, att, coup, T, zm, zs, z)
+            xn = drive[k].copy()
+            for i in range(l):
+                for jj in range(l):
+                    xn[i] += A[i, jj] * x[jj]
+                for jj in range(nz):
+                    xn[i] += Mf[i, jj] * z[jj]
+            prev = x
+            x = xn
+        for i in range(l):
+            out[t0 + steps, i] = x[i] if ok else np.nan
+
+
+@njit
+def _xi_series(ut, lo, hi, hu, xm, xs, X):
+    for k in range(ut.shape[0]):
+        xi_row(ut[k], lo, hi, hu, xm, xs, X[k])
+
+
+# ---------------------------------------------------------------------- the model
+class AUVLiftedModel(HammersteinModel):
+    """The AUV-aware lifted Hammerstein model of ``algorithms.md`` §10.3.
+
+    Parameters
+    ----------
+    A : array_like, shape (6, 6)
+        Linear part on the raw outputs (C = I).
+    M : array_like, shape (6, n_xi + n_zeta)
+        ``[Mx Mf]`` on the standardised features ξ and ζ.
+    b : array_like, shape (6,)
+        Intercept of the regression (rest at the origin is y = 0 only approximately).
+    lifting : AUVLifting
+        The fitted lifting (ranges, deflation, standardisation, options).
+    dt : float
+        Sample time (s); the command lags and the kinematics use it.
+    u_names, y_names : list of str, optional
+        Default ``["n_cmd", "delta_r", "delta_s"]`` and ``["u", "v", "w", "p", "q", "r"]``.
+    units, provenance : dict, optional
+
+    Notes
+    -----
+    ``A`` may have |λ| slightly above 1 while the free run is stable: the bounded u²·trig
+    features carry the surge damping (§10.6).  Stability is therefore judged on the free run
+    (the divergence guard), and the model is flagged ``known_unstable`` when ρ(A) ≥ 1.
+
+    Examples
+    --------
+    >>> from auvsid.auv import AUVLifted, remus_record
+    >>> rec = remus_record(seed=0, duration=300.0)           # doctest: +SKIP
+    >>> m = AUVLifted().fit(rec.u, rec.y, dt=rec.dt).model_   # doctest: +SKIP
+    >>> m.simulate(rec.u).shape                               # doctest: +SKIP
+    (3000, 6)
+    """
+
+    def __init__(self, A, M, b, lifting, dt, u_names=None, y_names=None, units=None,
+                 provenance=None):
+        if not isinstance(lifting, AUVLifting) or not lifting.is_fitted:
+            raise InputError("lifting must be a fitted AUVLifting")
+        sp = lifting.spec
+        r_e = sp.n_xi + sp.n_zeta
+        A = np.asarray(A, dtype=float)
+        if A.shape != (6, 6):
+            raise InputError(f"A must have shape (6, 6), got {A.shape}")
+        M = np.asarray(M, dtype=float)
+        if M.shape != (6, r_e):
+            raise InputError(f"M must have shape (6, {r_e}), got {M.shape}")
+        rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", StabilityWarning)
+            super().__init__(A, M, np.eye(6), np.zeros((6, r_e)), dt=dt, y_names=(
+                y_names or ["u", "v", "w", "p", "q", "r"]), units=units,
+                provenance=provenance, known_unstable=rho >= 1.0)
+        self.b = as_vector("b", b, 6)
+        self.lifting = lifting
+        self._r1 = sp.n_xi
+        self.u_offset = np.zeros(3)
+        self.u_names = list(u_names or ["n_cmd", "delta_r", "delta_s"])
+        if len(self.u_names) != 3:
+            raise InputError(f"u_names must have 3 entries, got {len(self.u_names)}")
+        self.units = dict(units or {"u": "m/s", "v": "m/s", "w": "m/s", "p": "rad/s",
+                                    "q": "rad/s", "r": "rad/s", "delta_r": "rad",
+                                    "delta_s": "rad"})
+
+    # ------------------------------------------------------------------ structure
+    @property
+    def spec(self):
+        """The :class:`~auvsid.auv.lifting.LiftingSpec` (every option of the model)."""
+        return self.lifting.spec
+
+    @property
+    def is_linear(self) -> bool:
+        return False
+
+    @property
+    def has_feedback(self) -> bool:
+        return True
+
+    @property
+    def lifted_names(self) -> list[str]:
+        xi, zeta = self.lifting.feature_names()
+        return xi + zeta
+
+    # ------------------------------------------------------------------ signals
+    def lagged_commands(self, u):
+        """ũ: the commands through the model's actuator lags (§10.3 step 1), (N, 3)."""
+        return command_lags(self._check_u(u), self.dt, self.spec.lags)
+
+    def attitude(self, y):
+        """(φ̂, θ̂) reconstructed from the rates of y (§10.3 step 2), (N, 2)."""
+        y = as_matrix("y", y, 6)
+        return euler_attitude(y[:, 3:6], self.dt, self.spec.roll_leak,
+                              midpoint=self._midpoint)
+
+    @property
+    def _midpoint(self) -> bool:
+        return self.spec.kinematics == "midpoint"
+
+    def _drive(self, ut):
+        lo, hi, hu = self.lifting.lo_, self.lifting.hi_, self.spec.hu
+        X = np.empty((ut.shape[0], self.spec.n_xi))
+        _xi_series(np.ascontiguousarray(ut), lo, hi, hu, self.lifting.xm_, self.lifting.xs_, X)
+        return X @ self.M1.T + self.b
+
+    def _zargs(self):
+        L, sp = self.lifting, self.spec
+        T = L.T_ if L.T_.shape[0] == 7 else np.zeros((0, sp.n_part1))
+        return (L.lo_, L.hi_, sp.hy, sp.hs, sp.sched, sp.attitude, sp.coupling,
+                np.ascontiguousarray(T),
+                L.zm_, L.zs_)
+
+    def lifted_inputs(self, u, y=None):
+        """e(k) = [ξ(ũ(k)); ζ(y(k), ũ(k), φ̂(k), θ̂(k))] from measured signals, (N, r_e).
+
+        The attitude is reconstructed from the measured rates.
+
+        Examples
+        --------
+        >>> m.lifted_inputs(u, y).shape   # doctest: +SKIP
+        (N, 70)
+        """
+        u = self._check_u(u)
+        if y is None:
+            raise InputError("y is required: the model has a feedback basis")
+        y = self._check_y(y, u.shape[0])
+        X, Z = self.lifting.features(self.lagged_commands(u), y, self.attitude(y))
+        return np.hstack([X, Z])
+
+    def simulate(self, u, x0=None, *, return_states=False, divergence_limit=None,
+                 attitude0=None):
+        """Free run from rest (§10.3 step 7), the attitude integrated from the model's rates.
+
+        Parameters
+        ----------
+        u : array_like, shape (n_samples, 3)
+            Commands [n_cmd, δr_cmd, δs_cmd] (the lags start at 0, the record at rest).
+        x0 : array_like, shape (6,), optional
+            Initial outputs (default 0, rest).
+        return_states : bool
+            Also return the states (N, 11): [y (6), ũ (3), φ̂, θ̂].
+        divergence_limit : float or array_like (6,), optional
+            Guard |y − centre| > limit (default 5 (hi − lo) of each output's range).
+        attitude0 : array_like, shape (2,), optional
+            Initial (φ̂, θ̂), default 0.
+
+        Returns
+        -------
+        ndarray, shape (n_samples, 6)
+            NaN from the first diverged sample on (with a :class:`DivergenceWarning`).
+
+        Examples
+        --------
+        >>> y_sim = m.simulate(u_val)   # doctest: +SKIP
+        """
+        u = self._check_u(u)
+        x0 = np.zeros(6) if x0 is None else as_vector("x0", x0, 6)
+        a0 = np.zeros(2) if attitude0 is None else as_vector("attitude0", attitude0, 2)
+        ut = command_lags(u, self.dt, self.spec.lags)
+        L = self.lifting
+        centre = 0.5 * (L.lo_[3:9] + L.hi_[3:9])
+        limit = DIVERGENCE_FACTOR * (L.hi_[3:9] - L.lo_[3:9])  # §10.3 step 7 guard
+        if divergence_limit is not None:
+            limit = np.broadcast_to(np.asarray(divergence_limit, dtype=float), (6,)).copy()
+            if np.any(~(limit > 0)):
+                raise InputError(f"divergence_limit must be > 0, got {divergence_limit!r}")
+        n = u.shape[0]
+        Y, ATT = np.empty((n, 6)), np.empty((n, 2))
+        stop = free_run(self.A, np.ascontiguousarray(self.M2), self._drive(ut),
+                        np.ascontiguousarray(ut), *self._zargs(), self.dt, SUBSTEPS,
+                        leak_factor(self.dt, self.spec.roll_leak), self._midpoint, x0, a0,
+                        centre, limit,
+                        Y, ATT)
+        if stop >= 0:
+            warnings.warn(f"free run diverged at sample {stop} of {n} (output non-finite or "
+                          "beyond 5x its range); samples from there on are NaN",
+                          DivergenceWarning, stacklevel=2)
+        if return_states:
+            return Y, np.hstack([Y, ut, ATT])
+        return Y
+
+    def predict(self, u, y, steps=1):
+        """k-step-ahead prediction ŷ(t | t − k) from the measured y(t − k) and attitude.
+
+        Row t holds ŷ(t | t − steps); the first ``steps`` rows are NaN.  For steps = 1 this
+        is the regression's one-step prediction A y + Mx ξ + Mf ζ + b.
+
+        Examples
+        --------
+        >>> m.predict(u, y, steps=10).shape   # doctest: +SKIP
+        (N, 6)
+        """
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+            raise InputError(f"steps must be an integer >= 1, got {steps!r}")
+        u = self._check_u(u)
+        y = self._check_y(y, u.shape[0])
+        ut = command_lags(u, self.dt, self.spec.lags)
+        att = self.attitude(y)
+        out = np.full((u.shape[0], 6), np.nan)
+        _predict_steps(self.A, np.ascontiguousarray(self.M2), self._drive(ut),
+                       np.ascontiguousarray(ut), np.ascontiguousarray(y), att, *self._zargs(),
+                       self.dt, SUBSTEPS, leak_factor(self.dt, self.spec.roll_leak),
+                       self._midpoint, int(steps), out)
+        return out
+
+    def estimate_x0(self, u, y):
+        """The state is the measured output: x0 = y(0) (C = I), shape (6,)."""
+        u = self._check_u(u)
+        return self._check_y(y, u.shape[0])[0].copy()
+
+    # ------------------------------------------------------------------ curves
+    def nonlinearities(self, n_grid=200, x_ref=None):
+        """Static curves of the lifted model, separated by rank-1 SVD (§1.5 case A).
+
+        ``inputs``: f_j(ũ_j) = Mx[:, cols_j] [ũ_j, trig(ũ_j)] (standardised columns);
+        ``feedback``: the deflated trig curve of each output (its affine part is in A);
+        ``scheduled``: the fin curves u_ref² f(δ̃) at the mean surge speed u_ref of the
+        identification range; ``attitude``: the restoring response to θ (φ = 0) and to φ
+        (θ = 0).  Each entry has ``name``, ``x``, ``curve`` (scalar shape, unit-norm
+        coefficients), ``response`` (n_grid, 6) (the full contribution to y(k+1)),
+        ``direction``, ``singular_values``, ``sigma_ratio`` and ``data_range``.
+
+        Examples
+        --------
+        >>> sorted(m.nonlinearities(50))   # doctest: +SKIP
+        ['attitude', 'feedback', 'inputs', 'scheduled']
+        """
+        if isinstance(n_grid, bool) or not isinstance(n_grid, (int, np.integer)) or n_grid < 2:
+            raise InputError(f"n_grid must be an integer >= 2, got {n_grid!r}")
+        if x_ref is not None:
+            raise InputError("x_ref gain normalisation is not defined for AUVLiftedModel")
+        L, sp = self.lifting, self.spec
+        lo, hi = L.lo_, L.hi_
+        res = {"inputs": [], "feedback": [], "scheduled": [], "attitude": []}
+
+        def entry(name, grid, Phi, W, drange):
+            resp = Phi @ W.T
+            direction, k, sv = separate_rank1(W)
+            shape = Phi @ k
+            return {"name": name, "x": grid, "curve": shape, "response": resp,
+                    "coefficients": k, "direction": direction, "singular_values": sv,
+                    "sigma_ratio": float(sv[1] / sv[0]) if sv.size > 1 and sv[0] > 0 else 0.0,
+                    "data_range": drange}
+
+        def dr(j):
+            w = hi[j] - lo[j]
+            m = sp.margin / (1 + 2 * sp.margin)
+            return (float(lo[j] + m * w), float(hi[j] - m * w))
+
+        base_u = 0.5 * (lo[:3] + hi[:3])
+        base_y = np.zeros(6)
+        uref = 0.5 * (lo[3] + hi[3])
+        for j in range(3):  # inputs: the ξ columns of channel j, others held at mid-range
+            grid = np.linspace(lo[j], hi[j], n_grid)
+            ut = np.tile(base_u, (n_grid, 1))
+            ut[:, j] = grid
+            X, Z = L.features(ut, np.tile(base_y, (n_grid, 1)), np.zeros((n_grid, 2)))
+            cols = [j] + list(range(3 + 2 * sp.hu * j, 3 + 2 * sp.hu * (j + 1)))
+            res["inputs"].append(entry(self.u_names[j], grid, X[:, cols],
+                                       self.M1[:, cols], dr(j)))
+        for i in range(6) if sp.hy else []:
+            grid = np.linspace(lo[3 + i], hi[3 + i], n_grid)
+            y = np.tile(base_y, (n_grid, 1))
+            y[:, i] = grid
+            ut = np.tile(base_u, (n_grid, 1))
+            _, Z = L.features(ut, y, np.zeros((n_grid, 2)))
+            cols = list(range(2 * sp.hy * i, 2 * sp.hy * (i + 1)))
+            res["feedback"].append(entry(self.y_names[i], grid, Z[:, cols], self.M2[:, cols],
+                                         dr(3 + i)))
+        if sp.sched:
+            c0 = 12 * sp.hy
+            for j, name in ((1, self.u_names[1]), (2, self.u_names[2])):
+                grid = np.linspace(lo[j], hi[j], n_grid)
+                ut = np.tile(base_u, (n_grid, 1))
+                ut[:, j] = grid
+                y = np.tile(base_y, (n_grid, 1))
+                y[:, 0] = uref
+                _, Z = L.features(ut, y, np.zeros((n_grid, 2)))
+                k0 = c0 + 2 + 2 * sp.hs * (j - 1)
+                cols = [c0 + j - 1] + list(range(k0, k0 + 2 * sp.hs))
+                res["scheduled"].append(entry(f"u_ref^2*{name} (u_ref={uref:.3g})", grid,
+                                              Z[:, cols], self.M2[:, cols], dr(j)))
+        if sp.attitude:
+            a0 = sp.n_part1
+            cols = list(range(a0, a0 + 5))
+            for j, name in ((1, "theta"), (0, "phi")):
+                grid = np.linspace(lo[9 + j], hi[9 + j], n_grid)
+                att = np.zeros((n_grid, 2))
+                att[:, j] = grid
+                _, Z = L.features(np.tile(base_u, (n_grid, 1)), np.tile(base_y, (n_grid, 1)),
+                                  att)
+                res["attitude"].append(entry(name, grid, Z[:, cols], self.M2[:, cols],
+                                             dr(9 + j)))
+        return res
+
+    # ------------------------------------------------------------------ unsupported
+    def _unsupported(self, what):
+        raise InputError(f"{what} is not defined for AUVLiftedModel (state = outputs, "
+                         "attitude and lag states inside the feedback); use simulate/predict")
+
+    def similarity_transform(self, S):
+        self._unsupported("similarity_transform")
+
+    def deattenuate_inputs(self, noise_std):
+        self._unsupported("deattenuate_inputs")
+
+    def linearize(self, u0, y0=None):
+        self._unsupported("linearize")
+
+    def operating_point(self, u0):
+        self._unsupported("operating_point")
+
+    def input_jacobian(self, u0):
+        self._unsupported("input_jacobian")
+
+    def feedback_jacobian(self, y0):
+        self._unsupported("feedback_jacobian")
+
+    def to_scipy(self, linearize_at=None):
+        self._unsupported("to_scipy")
+
+    def to_control(self, linearize_at=None):
+        self._unsupported("to_control")
+
+    def to_mat(self, path):
+        self._unsupported("to_mat")
+
+    def plot_nonlinearities(self, ax=None, n_grid=200):
+        """Plot every curve of :meth:`nonlinearities` (response per output; Agg-safe)."""
+        from matplotlib.figure import Figure
+
+        cur = self.nonlinearities(n_grid)
+        items = [(k, c) for k in ("inputs", "scheduled", "attitude", "feedback") for c in cur[k]]
+        fig = Figure(figsize=(3.0 * min(len(items), 5), 2.6 * -(-len(items) // 5)),
+                     layout="constrained")
+        axes = fig.subplots(-(-len(items) // 5), min(len(items), 5), squeeze=False).ravel()
+        for a, (kind, c) in zip(axes, items, strict=False):
+            a.plot(c["x"], c["response"])
+            a.set_title(f"{kind}: {c['name']}", fontsize=8)
+            a.grid(True, alpha=0.3)
+        return fig
+
+    # ------------------------------------------------------------------ serialisation
+    def to_dict(self) -> dict:
+        """Plain-JSON description (``type: AUVLiftedModel``) recording every option."""
+        from auvsid import __version__
+
+        return {
+            "schema_version": SCHEMA_VERSION,
+            "type": "AUVLiftedModel",
+            "library_version": __version__,
+            "dt": self.dt,
+            "A": self.A.tolist(),
+            "M": self.M.tolist(),
+            "b": self.b.tolist(),
+            "lifting": self.lifting.to_dict(),
+            "u_names": list(self.u_names),
+            "y_names": list(self.y_names),
+            "units": dict(self.units),
+            "provenance": _jsonable(self.provenance),
+        }
+
+    @classmethod
+    def from_dict(cls, d) -> AUVLiftedModel:
+        """Inverse of :meth:`to_dict`."""
+        if not isinstance(d, dict) or d.get("type") != "AUVLiftedModel":
+            raise InputError("not an AUVLiftedModel description (type)")
+        ver = d.get("schema_version")
+        if not isinstance(ver, int) or ver < 1 or ver > SCHEMA_VERSION:
+            raise InputError(f"unsupported schema_version {ver!r} (this library reads "
+                             f"1..{SCHEMA_VERSION})")
+        try:
+            return cls(d["A"], d["M"], d["b"], AUVLifting.from_dict(d["lifting"]),
+                       check_positive("dt", d["dt"]), u_names=d.get("u_names"),
+                       y_names=d.get("y_names"), units=d.get("units"),
+                       provenance=d.get("provenance"))
+        except KeyError as exc:
+            raise InputError(f"model description lacks the key {exc.args[0]!r}") from None
+
+    def __repr__(self):
+        return (f"AUVLiftedModel({self.spec.label()}, r_e={self.n_lifted}, dt={self.dt:g})")
+
+
+register_model_type("AUVLiftedModel", AUVLiftedModel)

@@ -1,0 +1,350 @@
+"""Recursive (online) forms of the lifted AUV regression: RLS and IV-RLS with forgetting.
+
+The lifted regression of ``algorithms.md`` §10.3 step 5, ys(k+1) = Θᵀ φ(k) with
+φ(k) = [ys(k), ξ(k), ζ(k), 1], is linear in Θ once the lifting (ranges, deflation,
+standardisation) is fixed on an initialisation window (kept fixed online, §1.4(a)).  Per
+sample (O(d²), d = dim φ):
+
+    g = P z / (λ + φᵀ P z),   Θ ← Θ + g (ys(k+1) − Θᵀ φ)ᵀ,   P ← (P − g φᵀ P) / λ
+
+with z = φ (RLS) or z = the simulated-output instrument [ŷs, ξ, ζ̂, 1] of the SIV step
+(IV-RLS; ŷ is the free run of the initial batch model, advanced alongside).  At λ = 1 this
+is exactly the batch solution Θ = (ZᵀΦ + R)⁻¹ ZᵀY with the initial window's ridge R, since
+P⁻¹ accumulates z φᵀ (Sherman-Morrison).  Memory is bounded: the estimator keeps Θ, P and the
+lag, attitude and instrument states only.
+
+The per-sample kernel :func:`rls_step` is numba-compiled; its Python version is the NumPy
+reference (tests compare the two).  The loop runs with BLAS pinned to one thread.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from auvsid._numba import njit
+from auvsid._threads import single_threaded_blas
+from auvsid._validation import InputError, as_matrix, as_vector, check_positive
+from auvsid.auv.attitude import SUBSTEPS, attitude_step, euler_attitude, leak_factor
+from auvsid.auv.fit import _assemble, regressor_matrix, ridge_weights, solve_regression
+from auvsid.auv.lifting import (
+    AUVLifting,
+    LiftingSpec,
+    command_lags,
+    lag_coefficients,
+    xi_row,
+    zeta_row,
+)
+from auvsid.auv.model import AUVLiftedModel
+from auvsid.identify._base import BaseEstimator
+
+__all__ = ["LiftedRLS", "rls_step"]
+
+
+@njit
+def rls_step(theta, P, phi, z, y, lam):
+    """One (IV-)RLS step in place; returns the a-priori error e = y − Θᵀφ, shape (l,).
+
+    theta (d, l), P (d, d), phi (d,), z (d,) instrument (z = phi for RLS), y (l,) target,
+    lam forgetting factor.  g = P z/(λ + φᵀ P z); Θ += g eᵀ; P = (P − g (φᵀ P))/λ.
+    """
+    d, l = theta.shape
+    Pz = P @ z
+    den = lam + phi @ Pz
+    g = Pz / den
+    e = y - phi @ theta  # a-priori error (l,)
+    for i in range(d):
+        for j in range(l):
+            theta[i, j] += g[i] * e[j]
+    phiP = phi @ P
+    for i in range(d):
+        for j in range(d):
+            P[i, j] = (P[i, j] - g[i] * phiP[j]) / lam
+    return e
+
+
+@njit
+def _regressor_row(ys, ut, y, phi_, theta_, lo, hi, hu, hy, hs, sched, att, coup, T, xm, xs,
+                   zm, zs, nx, out):
+    """φ = [ys, ξ(ũ), ζ(y, φ̂, θ̂, ũ), 1] into ``out`` (d,)."""
+    for i in range(6):
+        out[i] = ys[i]
+    xi_row(ut, lo, hi, hu, xm, xs, out[6:6 + nx])
+    zeta_row(y, phi_, theta_, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs,
+             out[6 + nx:out.shape[0] - 1])
+    out[out.shape[0] - 1] = 1.0
+
+
+class LiftedRLS(BaseEstimator):
+    """Online RLS / IV-RLS with forgetting on the lifted AUV regression (§10.3 step 5).
+
+    Parameters
+    ----------
+    spec : LiftingSpec, optional
+        Lifting options (default §10.4 defaults); ignored when ``model`` is given.
+    model : AUVLiftedModel, optional
+        Take the lifting (ranges, deflation, standardisation) from this model; otherwise it
+        is fitted on the initialisation window.
+    forgetting : float
+        λ in (0, 1]; the memory is about 1/(1 − λ) samples.
+    instruments : {None, "simulated"}
+        None: RLS.  "simulated": IV-RLS with the simulated-output instruments of the SIV step,
+        ŷ from the free run of the initial batch model.
+    ridge : float, optional
+        Ridge λ_r of the initial batch solution, R = λ_r N0 W (default ``spec.ridge``).
+
+    Attributes
+    ----------
+    theta_ : ndarray, shape (d, 6)
+        Current coefficients on the scaled regression ([Aᵀ; Mᵀ; bᵀ] of the scaled problem).
+    P_ : ndarray, shape (d, d)
+    n_samples_ : int
+        Samples seen (initialisation included).
+    last_error_ : ndarray, shape (6,)
+        A-priori one-step prediction error y(k) − ŷ(k | k − 1) of the last update (raw units;
+        the residual a fault detector monitors).
+    model_ : AUVLiftedModel
+        The current model (built on demand).
+
+    Examples
+    --------
+    >>> from auvsid.auv import remus_record
+    >>> rec = remus_record(seed=0, duration=600.0)                  # doctest: +SKIP
+    >>> rls = LiftedRLS(forgetting=0.999).initialize(rec.u[:3000], rec.y[:3000], dt=0.1)
+    ...                                                             # doctest: +SKIP
+    >>> rls.update_block(rec.u[3000:], rec.y[3000:])                # doctest: +SKIP
+    >>> rls.model_.simulate(rec.u).shape                            # doctest: +SKIP
+    (6000, 6)
+    """
+
+    def __init__(self, spec=None, model=None, forgetting=1.0, instruments=None, ridge=None):
+        self.spec = spec
+        self.model = model
+        self.forgetting = forgetting
+        self.instruments = instruments
+        self.ridge = ridge
+
+    # ------------------------------------------------------------------ set-up
+    def _check_params(self):
+        lam = float(self.forgetting)
+        if not 0 < lam <= 1:
+            raise InputError(f"forgetting must be in (0, 1], got {self.forgetting!r}")
+        if self.instruments not in (None, "simulated"):
+            raise InputError(f"instruments must be None or 'simulated', got {self.instruments!r}")
+        if self.model is not None and not isinstance(self.model, AUVLiftedModel):
+            raise InputError("model must be an AUVLiftedModel")
+        if self.spec is not None and not isinstance(self.spec, LiftingSpec):
+            raise InputError("spec must be a LiftingSpec")
+        return lam
+
+    def initialize(self, u0, y0, dt=0.1):
+        """Batch solution on a first window (the record starts at rest); returns self.
+
+        Parameters
+        ----------
+        u0 : array_like, shape (n0, 3)
+        y0 : array_like, shape (n0, 6)
+        dt : float
+        """
+        lam = self._check_params()
+        u0 = as_matrix("u0", u0, 3, min_rows=20)
+        y0 = as_matrix("y0", y0, 6, min_rows=20)
+        if u0.shape[0] != y0.shape[0]:
+            raise InputError(f"u0 and y0 must have the same number of samples, got "
+                             f"{u0.shape[0]} and {y0.shape[0]}")
+        dt = check_positive("dt", dt)
+        if self.model is not None:
+            lifting, dt = self.model.lifting, self.model.dt
+        else:
+            lifting = None
+        spec = lifting.spec if lifting is not None else (self.spec or LiftingSpec())
+        mid = spec.kinematics == "midpoint"
+        ut = command_lags(u0, dt, spec.lags)
+        att = euler_attitude(y0[:, 3:6], dt, spec.roll_leak, midpoint=mid)
+        if lifting is None:
+            lifting = AUVLifting(spec).fit(ut, y0, att)
+        sy = y0.std(axis=0)
+        if np.any(sy == 0):
+            raise InputError("an output is constant over the initialisation window")
+        X, Z = lifting.features(ut, y0, att)
+        Phi = regressor_matrix(y0[:-1] / sy, X[:-1], Z[:-1])
+        Yt = y0[1:] / sy
+        d = Phi.shape[1]
+        if Phi.shape[0] <= d:
+            raise InputError(f"the initialisation window needs more than {d + 1} samples, got "
+                             f"{y0.shape[0]}")
+        ridge = spec.ridge if self.ridge is None else float(self.ridge)
+        self.R_ = ridge * Phi.shape[0] * ridge_weights(6, spec.n_xi + spec.n_zeta)
+        Zi = Phi
+        self._aux = None
+        if self.instruments == "simulated":
+            aux = _assemble(solve_regression(Phi, Yt, self.R_), sy, spec, lifting, dt, {},
+                            None, None)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                yh, st = aux.simulate(u0, x0=y0[0], return_states=True)
+            if not np.all(np.isfinite(yh)):
+                raise InputError("the initial batch model's free run diverges on the "
+                                 "initialisation window: no simulated instruments")
+            _, Zh = lifting.features(ut, yh, st[:, 9:11])
+            Zi = regressor_matrix(yh[:-1] / sy, X[:-1], Zh[:-1])
+            # continue the instrument model's free run from sample n0 - 1
+            self._aux = {"model": aux, "y": yh[-1].copy(), "att": st[-1, 9:11].copy()}
+        G = Zi.T @ Phi + np.diag(self.R_)
+        self.P_ = np.linalg.inv(G)  # P = (ZᵀΦ + R)⁻¹
+        self.theta_ = self.P_ @ (Zi.T @ Yt)
+        self.lifting_, self.sy_, self.dt_, self.lambda_ = lifting, sy, dt, lam
+        self._a = lag_coefficients(dt, spec.lags)
+        self._leak = leak_factor(dt, spec.roll_leak)
+        self._mid = mid
+        # states to continue at sample n0: lag filter, attitude, last regressor row
+        n0 = u0.shape[0]
+        self._lag = command_lags(np.vstack([u0, u0[-1:]]), dt, spec.lags)[n0].copy()
+        self._lag[np.isnan(self._a)] = 0.0
+        self._y_prev = y0[-1].copy()
+        self._att = att[-1].copy()
+        self._phi = regressor_matrix(y0[-1:] / sy, X[-1:], Z[-1:])[0]  # φ(n0 − 1)
+        self._z = self._phi.copy() if self._aux is None else regressor_matrix(
+            self._aux["y"][None] / sy, X[-1:], lifting.features(
+                ut[-1:], self._aux["y"][None], self._aux["att"][None])[1])[0]
+        self._ut_last = ut[-1].copy()
+        self._init = {"theta": self.theta_.copy(), "P": self.P_.copy(), "lag": self._lag.copy(),
+                      "y": self._y_prev.copy(), "att": self._att.copy(),
+                      "phi": self._phi.copy(), "z": self._z.copy(),
+                      "aux": None if self._aux is None else {k: (v.copy() if isinstance(
+                          v, np.ndarray) else v) for k, v in self._aux.items()}}
+        self.n_samples_ = n0
+        self.n_init_ = n0
+        return self
+
+    def _check_init(self):
+        if not hasattr(self, "theta_"):
+            raise InputError("LiftedRLS is not initialised: call initialize(u0, y0, dt) first")
+
+    # ------------------------------------------------------------------ per sample
+    def _row(self, y, att, ut):
+        L, sp = self.lifting_, self.lifting_.spec
+        out = np.empty(self.theta_.shape[0])
+        T = L.T_ if L.T_.shape[0] == 7 else np.zeros((0, sp.n_part1))
+        _regressor_row(y / self.sy_, ut, y, att[0], att[1], L.lo_, L.hi_, sp.hu, sp.hy, sp.hs,
+                       sp.sched, sp.attitude, sp.coupling, np.ascontiguousarray(T), L.xm_, L.xs_,
+                       L.zm_, L.zs_, sp.n_xi, out)
+        return out
+
+    def _step(self, u_k, y_k):
+        # ũ(k): lagged channels from the filter state, unlagged ones are the command itself
+        nolag = np.isnan(self._a)
+        ut = np.where(nolag, u_k, self._lag)
+        yp = self._y_prev
+        ph, th = attitude_step(self._att[0], self._att[1], yp[3], yp[4], yp[5], y_k[3], y_k[4],
+                               y_k[5], self.dt_, SUBSTEPS, self._leak, self._mid)
+        att = np.array([ph, th])
+        phi = self._row(y_k, att, ut)
+        # the stored row φ(k−1) gets its target ys(k) now
+        e = rls_step(self.theta_, self.P_, self._phi, self._z, y_k / self.sy_, self.lambda_)
+        self.last_error_ = e * self.sy_  # a-priori one-step error, raw units
+        if self._aux is not None:
+            aux = self._aux
+            m = aux["model"]
+            # advance the instrument model: ŷ(k) = A ŷ(k−1) + Mx ξ(k−1) + Mf ζ̂(k−1) + b
+            row = self._z
+            nx = self.lifting_.spec.n_xi
+            yh = m.A @ aux["y"] + m.M[:, :nx] @ row[6:6 + nx] + m.M[:, nx:] @ row[6 + nx:-1] + m.b
+            yc = np.clip(yh, self.lifting_.lo_[3:9] - 5 * (self.lifting_.hi_[3:9] -
+                                                          self.lifting_.lo_[3:9]),
+                         self.lifting_.hi_[3:9] + 5 * (self.lifting_.hi_[3:9] -
+                                                       self.lifting_.lo_[3:9]))
+            a_ph, a_th = attitude_step(aux["att"][0], aux["att"][1], aux["y"][3], aux["y"][4],
+                                       aux["y"][5], yc[3], yc[4], yc[5], self.dt_, SUBSTEPS,
+                                       self._leak, self._mid)
+            lo, hi = self.lifting_.lo_, self.lifting_.hi_
+            aux["att"] = np.array([min(max(a_ph, lo[9]), hi[9]), min(max(a_th, lo[10]), hi[10])])
+            aux["y"] = yc
+            z = self._row(yc, aux["att"], ut)
+            z[:6] = yc / self.sy_
+        else:
+            z = phi
+        self._phi, self._z = phi, z
+        a = np.where(nolag, 0.0, self._a)
+        self._lag = np.where(nolag, 0.0, a * self._lag + (1 - a) * u_k)  # ũ(k+1), step 1
+        self._y_prev = y_k.copy()
+        self._att = att
+        self.n_samples_ += 1
+
+    def update(self, u_k, y_k):
+        """Take one sample: commands u_k (3,) and outputs y_k (6,); returns self.
+
+        A sample with NaN or inf is rejected with ``InputError`` and the state is unchanged.
+        """
+        self._check_init()
+        u_k = as_vector("u_k", u_k, 3)
+        y_k = as_vector("y_k", y_k, 6)
+        with single_threaded_blas():
+            self._step(u_k, y_k)
+        return self
+
+    def update_block(self, U, Y):
+        """Take a block of samples; identical to a loop of :meth:`update`; returns self.
+
+        The block is validated first: with a NaN anywhere nothing is applied.
+        """
+        self._check_init()
+        U = as_matrix("U", U, 3, min_rows=0)
+        Y = as_matrix("Y", Y, 6, min_rows=0)
+        if U.shape[0] != Y.shape[0]:
+            raise InputError(f"U and Y must have the same number of samples, got {U.shape[0]} "
+                             f"and {Y.shape[0]}")
+        with single_threaded_blas():
+            for k in range(U.shape[0]):
+                self._step(U[k], Y[k])
+        return self
+
+    def partial_fit(self, U, Y):
+        """Alias of :meth:`update_block` (scikit-learn convention); returns self."""
+        return self.update_block(U, Y)
+
+    def reset(self):
+        """Back to the state right after :meth:`initialize`; returns self."""
+        self._check_init()
+        s = self._init
+        self.theta_, self.P_ = s["theta"].copy(), s["P"].copy()
+        self._lag, self._y_prev, self._att = s["lag"].copy(), s["y"].copy(), s["att"].copy()
+        self._phi, self._z = s["phi"].copy(), s["z"].copy()
+        if s["aux"] is not None:
+            self._aux = {k: (v.copy() if isinstance(v, np.ndarray) else v)
+                         for k, v in s["aux"].items()}
+        self.n_samples_ = self.n_init_
+        return self
+
+    @property
+    def model_(self) -> AUVLiftedModel:
+        """The current coefficients as an :class:`AUVLiftedModel`."""
+        self._check_init()
+        sp = self.lifting_.spec
+        return _assemble(self.theta_, self.sy_, sp, self.lifting_, self.dt_,
+                         {"method": "LiftedRLS", "forgetting": self.lambda_,
+                          "instruments": self.instruments, "n_samples": self.n_samples_,
+                          "options": sp.to_dict()}, None, None)
+
+    def fin_gain(self, channel=1, output=5, u_ref=None):
+        """Sensitivity ∂y_out(k+1)/∂ũ_channel at rest fins and surge ``u_ref`` (current Θ).
+
+        A scalar measure of a fin's effectiveness for tracking (rudder → r by default);
+        central difference of the one-step map in the raw units of the model.
+        """
+        self._check_init()
+        L = self.lifting_
+        u_ref = 0.5 * (L.lo_[3] + L.hi_[3]) if u_ref is None else float(u_ref)
+        ut0 = 0.5 * (L.lo_[:3] + L.hi_[:3])
+        ut0[1:] = 0.0
+        y0 = np.zeros(6)
+        y0[0] = u_ref
+        h = 1e-4 * (L.hi_[channel] - L.lo_[channel])
+        vals = []
+        for s in (-1.0, 1.0):
+            ut = ut0.copy()
+            ut[channel] += s * h
+            phi = self._row(y0, np.zeros(2), ut)
+            vals.append(self.sy_[output] * (phi @ self.theta_[:, output]))
+        return (vals[1] - vals[0]) / (2 * h)

@@ -1,0 +1,231 @@
+"""Automatic selection of the lifted AUV model inside ``identify`` (``algorithms.md`` §10.4).
+
+:func:`auv_strategy` is registered with :func:`auvsid.identify.auto.register_strategy`.  It
+runs when ``identify(u, y, dt)`` is asked to choose (``method=None``):
+
+1. **Structural checks** (:func:`check_auv_structure`): six outputs that look like body
+   velocities [u v w p q r] with the rates in rad/s, surge first, three inputs with the control
+   surfaces (rudder, stern plane) in columns 1 and 2.  Outputs that are not six velocities, or
+   inputs not [rpm, δr, δs]: the strategy declines with an
+   :class:`~auvsid.identify.IdentificationWarning` saying why, and ``identify`` falls back to the
+   subspace search.  Rates (or fins) that look like degrees raise ``InputError``: a unit mistake
+   is never silently "identified" by another method.
+2. **Split**: estimate on the first 75 %, free run from rest over the whole window, score the
+   last 25 % (mean fit of the 6 outputs, each clamped at −100; divergence −inf).
+3. **Greedy search**, one option at a time (ridge, roll leak, rpm lag, Hu, Hy, Hs), a change
+   kept only if it gains more than 1 point; at most 2 passes.
+4. **SIV gate**: SIV kept if its score ≥ the LS score − 0.5.
+5. **Refit** of the chosen configuration on the whole window.
+
+``model.provenance["selection"]`` lists every candidate with its score and the reasons.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+
+from auvsid._validation import InputError, as_matrix
+from auvsid.auv.fit import (
+    SIV_TOLERANCE,
+    VALIDATION_SPLIT,
+    check_validation_window,
+    fit_lifted,
+    free_run_score,
+)
+from auvsid.auv.lifting import LiftingSpec
+from auvsid.identify._base import IdentificationWarning
+
+__all__ = ["ACCEPT_MARGIN", "SEARCH_GRID", "auv_strategy", "check_auv_structure", "select_auv"]
+
+#: a change is accepted only with a gain of more than this many points (§10.4 step 2)
+ACCEPT_MARGIN = 1.0
+#: maximum number of passes over the grid (§10.4 step 2)
+MAX_PASSES = 2
+#: option -> candidate values, in the search order of §10.4 step 2
+SEARCH_GRID = (
+    ("ridge", (1e-4, 1e-3, 1e-2)),
+    ("roll_leak", (None, 5.0)),
+    ("lags", (None, (0.5, 0.1, 0.1), (1.0, 0.1, 0.1), (2.0, 0.1, 0.1))),
+    ("hu", (3, 4)),
+    ("hy", (1, 2)),
+    ("hs", (2, 3)),
+)
+#: largest plausible body rate in rad/s: larger values look like deg/s (one turn per ~2 s)
+MAX_RATE = 3.0
+#: largest plausible fin command in rad (90°): larger values look like degrees
+MAX_FIN = np.pi / 2
+
+
+def check_auv_structure(u, y):
+    """Check that (u, y) look like AUV commands and body velocities (§10.4 prerequisites).
+
+    Returns None when they do, or a one-line reason when they do not (the strategy then
+    declines).  Raises ``InputError`` for data that are AUV-shaped but in the wrong unit.
+
+    Parameters
+    ----------
+    u : ndarray, shape (n_samples, m)
+    y : ndarray, shape (n_samples, l)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> check_auv_structure(np.zeros((10, 2)), np.zeros((10, 6)))
+    'the inputs are not the three commands [n_rpm, delta_r, delta_s] (got 2 columns)'
+    """
+    if y.shape[1] != 6:
+        return (f"the outputs are not the six body velocities [u v w p q r] (got {y.shape[1]} "
+                "columns)")
+    if u.shape[1] != 3:
+        return (f"the inputs are not the three commands [n_rpm, delta_r, delta_s] (got "
+                f"{u.shape[1]} columns)")
+    rates = np.abs(y[:, 3:6])
+    peak = float(np.percentile(rates, 99.5))
+    if peak > MAX_RATE:
+        raise InputError(f"the rates p, q, r (outputs 3-5) reach {peak:.3g} (99.5th percentile):"
+                         f" they look like deg/s, the AUV model needs rad/s (np.radians(y[:, 3:6]))"
+                         "; pass method=... to identify them as they are")
+    surge = y[:, 0]
+    if not (np.median(surge) > 0.05 and np.mean(np.abs(surge)) > 2.0 * max(
+            np.mean(np.abs(y[:, 1])), np.mean(np.abs(y[:, 2])))):
+        return ("output 0 does not look like the surge speed (positive and dominant over v, w), "
+                "which the u² scheduling needs")
+    fins = np.abs(u[:, 1:3])
+    if np.max(fins) > MAX_FIN:
+        raise InputError(f"the fin commands (inputs 1, 2) reach {np.max(fins):.3g}: they look "
+                         "like degrees, the AUV model needs rad; pass method=... to use them as "
+                         "they are")
+    if np.median(np.abs(u[:, 0])) < 10.0 * max(np.max(fins), 1e-12):
+        return ("input 0 does not look like a propeller command dominating the control-surface "
+                "angles of inputs 1 and 2")
+    return None
+
+
+def _split_score(spec, u, y, dt, n_est, siv=False):
+    t0 = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            m = fit_lifted(u[:n_est], y[:n_est], dt, spec, siv=siv)
+            if siv and not m.provenance["siv_applied"]:
+                return -np.inf, time.perf_counter() - t0
+            score, _ = free_run_score(m, u, y, n_est)
+    except (InputError, np.linalg.LinAlgError, FloatingPointError):
+        score = -np.inf
+    return score, time.perf_counter() - t0
+
+
+def _value_label(v):
+    if isinstance(v, tuple):
+        return "/".join("-" if t is None else f"{t:g}" for t in v)
+    return "none" if v is None else f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names=None,
+               y_names=None):
+    """The §10.4 automatic selection: greedy search, SIV gate, refit.
+
+    Parameters
+    ----------
+    u : array_like, shape (n_samples, 3)
+    y : array_like, shape (n_samples, 6)
+    dt : float
+    base : LiftingSpec, optional
+        Starting configuration (default: the §10.4 defaults).
+    grid : sequence of (option, candidates)
+    passes : int
+
+    Returns
+    -------
+    AUVLiftedModel
+        Refitted on the whole window; ``provenance["selection"]`` records the search.
+
+    Examples
+    --------
+    >>> from auvsid.auv import remus_record
+    >>> rec = remus_record(seed=0)                      # doctest: +SKIP
+    >>> m = select_auv(rec.u, rec.y, rec.dt)            # doctest: +SKIP
+    >>> m.provenance["selection"]["chosen"]["hu"]       # doctest: +SKIP
+    4
+    """
+    u = as_matrix("u", u, 3, min_rows=100)
+    y = as_matrix("y", y, 6, min_rows=100)
+    t_start = time.perf_counter()
+    spec = (base or LiftingSpec()).replace(siv=False)
+    n_est = int(VALIDATION_SPLIT * u.shape[0])
+    flat = check_validation_window(y, n_est, "selection's validation window")
+    table = []
+    best, t = _split_score(spec, u, y, dt, n_est)
+    table.append({"change": "default", "options": spec.label(), "score": _r(best),
+                  "seconds": round(t, 2)})
+    reasons = [f"default {spec.label()}: {best:.2f} %"]
+    for pas in range(passes):
+        changed = False
+        for name, values in grid:
+            for v in values:
+                cur = getattr(spec, name)
+                if v == cur:
+                    continue
+                cand = spec.replace(**{name: v})
+                s, t = _split_score(cand, u, y, dt, n_est)
+                keep = bool(s > best + ACCEPT_MARGIN)  # §10.4 step 2 threshold
+                table.append({"pass": pas + 1, "change": f"{name}={_value_label(v)}",
+                              "score": _r(s), "kept": keep, "seconds": round(t, 2)})
+                if keep:
+                    reasons.append(f"{name} {_value_label(cur)} -> {_value_label(v)}: "
+                                   f"{s:.2f} % > {best:.2f} % + {ACCEPT_MARGIN}")
+                    spec, best, changed = cand, s, True
+        if not changed:
+            break
+    s_iv, t = _split_score(spec, u, y, dt, n_est, siv=True)
+    use_siv = bool(np.isfinite(s_iv) and s_iv >= best - SIV_TOLERANCE)  # §10.4 step 3
+    table.append({"change": "siv", "score": _r(s_iv), "kept": use_siv, "seconds": round(t, 2)})
+    reasons.append(f"SIV {'kept' if use_siv else 'rejected'}: {s_iv:.2f} % vs LS {best:.2f} % "
+                   f"(gate: >= LS - {SIV_TOLERANCE})")
+    final = spec.replace(siv=use_siv)
+    model = fit_lifted(u, y, dt, final, siv=use_siv, u_names=u_names, y_names=y_names)
+    model.provenance["selection"] = {
+        "searched": True, "strategy": "auv-lifted (algorithms.md §10.4)",
+        "chosen": final.to_dict(), "label": final.label(),
+        "validation_score": _r(s_iv if use_siv else best), "split": VALIDATION_SPLIT,
+        "accept_margin": ACCEPT_MARGIN, "siv": use_siv, "reason": "; ".join(reasons),
+        "candidates": table, "flat_validation_outputs": flat,
+        "seconds": round(time.perf_counter() - t_start, 2),
+    }
+    return model
+
+
+def _r(s):
+    return round(float(s), 3) if np.isfinite(s) else None
+
+
+def auv_strategy(u, y, dt, method=None, order=None, harmonics="auto", feedback_harmonics="auto",
+                 **options):
+    """``identify`` strategy: the §10.4 selection when (u, y) are AUV commands and velocities.
+
+    Declines (returns None) when the caller named a method, or when the structural checks
+    fail (with an :class:`IdentificationWarning` naming the reason, so the fallback to the
+    subspace methods is never silent).
+    """
+    if method is not None:
+        return None
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    reason = check_auv_structure(u, y)
+    if reason is not None:
+        warnings.warn(f"AUV lifted model not used: {reason}; falling back to the generic "
+                      "subspace/regression search (algorithms.md §10.4)", IdentificationWarning,
+                      stacklevel=3)
+        return None
+    return select_auv(u, y, dt, u_names=options.get("u_names"), y_names=options.get("y_names"))
+
+
+def register() -> None:
+    """Register :func:`auv_strategy` with ``identify`` (idempotent)."""
+    from auvsid.identify import auto
+
+    if auv_strategy not in auto._STRATEGIES:
+        auto.register_strategy(auv_strategy)

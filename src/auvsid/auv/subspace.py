@@ -1,0 +1,247 @@
+"""The lifted AUV regressors for the seed's subspace and EIV methods (issue 10, item 3).
+
+The subspace estimators of :mod:`auvsid.identify` take an input matrix; feeding them the
+lifted regressors e(k) = [ξ(ũ(k)); ζ(y(k), ũ(k), φ̂(k), θ̂(k))] of §10.3 (computed from the
+measured outputs and the attitude reconstructed from the measured rates) as a *linear* input
+(``harmonics=None``, no feedthrough) gives the seed's methods exactly the features of the
+lifted regression, so the methods can be compared on equal features.  The identified linear
+model x(k+1) = A x + B (e − ē), y = C x + ȳ is then run free with the feedback closed through
+its own outputs (:func:`closed_loop_free_run`): ũ from the commands, (φ̂, θ̂) from the
+simulated rates, ζ from the simulated outputs, as in §10.3 step 7.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from auvsid._numba import njit
+from auvsid._validation import InputError, as_matrix, as_vector, check_positive
+from auvsid.auv.attitude import SUBSTEPS, attitude_step, euler_attitude, leak_factor
+from auvsid.auv.lifting import AUVLifting, LiftingSpec, command_lags, zeta_row
+from auvsid.identify._base import BaseEstimator
+from auvsid.model import DIVERGENCE_FACTOR, DivergenceWarning
+
+__all__ = ["LiftedSubspace", "closed_loop_free_run", "lifted_regressors"]
+
+
+def lifted_regressors(u, y, dt, spec=None, lifting=None):
+    """e(k) = [ξ; ζ] of §10.3 step 4 from measured commands and body velocities.
+
+    Parameters
+    ----------
+    u : array_like, shape (n_samples, 3)
+    y : array_like, shape (n_samples, 6)
+    dt : float
+    spec : LiftingSpec, optional
+        Options (default §10.4 defaults) when ``lifting`` is not given.
+    lifting : AUVLifting, optional
+        A fitted lifting to reuse (e.g. from an identification window).
+
+    Returns
+    -------
+    E : ndarray, shape (n_samples, n_xi + n_zeta)
+    lifting : AUVLifting
+        Fitted on these data when not given.
+
+    Examples
+    --------
+    >>> from auvsid.auv import remus_record
+    >>> rec = remus_record(seed=0, duration=100.0)
+    >>> E, lift = lifted_regressors(rec.u, rec.y, rec.dt)
+    >>> E.shape
+    (1000, 70)
+    """
+    u = as_matrix("u", u, 3)
+    y = as_matrix("y", y, 6)
+    if u.shape[0] != y.shape[0]:
+        raise InputError(f"u and y must have the same number of samples, got {u.shape[0]} and "
+                         f"{y.shape[0]}")
+    dt = check_positive("dt", dt)
+    if lifting is None:
+        spec = LiftingSpec() if spec is None else spec
+    else:
+        spec = lifting.spec
+    ut = command_lags(u, dt, spec.lags)
+    att = euler_attitude(y[:, 3:6], dt, spec.roll_leak, midpoint=spec.kinematics == "midpoint")
+    if lifting is None:
+        lifting = AUVLifting(spec).fit(ut, y, att)
+    X, Z = lifting.features(ut, y, att)
+    return np.hstack([X, Z]), lifting
+
+
+@njit
+def _closed_loop(A, B, C, y_off, e_off, X, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, dt,
+                 substeps, leak, midpoint, x0, centre, limit, Y):
+    n = X.shape[0]
+    nx = X.shape[1]
+    nz = zm.shape[0]
+    ns = A.shape[0]
+    l = C.shape[0]
+    x = x0.copy()
+    z = np.empty(nz)
+    yk = np.empty(l)
+    yprev = np.empty(l)
+    phi, theta = 0.0, 0.0
+    for k in range(n):
+        for i in range(l):
+            s = y_off[i]
+            for j in range(ns):
+                s += C[i, j] * x[j]
+            yk[i] = s
+        bad = False
+        for i in range(l):
+            if not np.isfinite(yk[i]) or abs(yk[i] - centre[i]) > limit[i]:
+                bad = True
+        if bad:
+            for kk in range(k, n):
+                for i in range(l):
+                    Y[kk, i] = np.nan
+            return k
+        if k > 0:
+            phi, theta = attitude_step(phi, theta, yprev[3], yprev[4], yprev[5], yk[3], yk[4],
+                                       yk[5], dt, substeps, leak, midpoint)
+            phi = min(max(phi, lo[9]), hi[9])
+            theta = min(max(theta, lo[10]), hi[10])
+        for i in range(l):
+            Y[k, i] = yk[i]
+            yprev[i] = yk[i]
+        zeta_row(yk, phi, theta, ut[k], lo, hi, hy, hs, sched, att, coup, T, zm, zs, z)
+        xn = np.zeros(ns)
+        for i in range(ns):
+            s = 0.0
+            for j in range(ns):
+                s += A[i, j] * x[j]
+            for j in range(nx):
+                s += B[i, j] * (X[k, j] - e_off[j])
+            for j in range(nz):
+                s += B[i, nx + j] * (z[j] - e_off[nx + j])
+            xn[i] = s
+        x = xn
+    return -1
+
+
+def closed_loop_free_run(model, lifting, u, dt, x0=None):
+    """Free run of a linear model identified on the lifted regressors, feedback closed.
+
+    Parameters
+    ----------
+    model : HammersteinModel
+        Linear (no bases) with inputs e = [ξ; ζ] (n_xi + n_zeta) and N = 0.
+    lifting : AUVLifting
+    u : array_like, shape (n_samples, 3)
+        Commands.
+    dt : float
+    x0 : array_like, shape (n,), optional
+
+    Returns
+    -------
+    ndarray, shape (n_samples, 6)
+        NaN from the first diverged sample on (:class:`DivergenceWarning`).
+    """
+    u = as_matrix("u", u, 3)
+    sp = lifting.spec
+    if not model.is_linear or model.n_inputs != sp.n_xi + sp.n_zeta:
+        raise InputError(f"model must be linear in the {sp.n_xi + sp.n_zeta} lifted regressors")
+    if np.any(model.N != 0):
+        raise InputError("the lifted subspace model needs N = 0 (fit with feedthrough=False): "
+                         "ζ(y(k)) in the output equation would be an algebraic loop")
+    x0 = np.zeros(model.n_states) if x0 is None else as_vector("x0", x0, model.n_states)
+    ut = command_lags(u, dt, sp.lags)
+    n = u.shape[0]
+    X = np.empty((n, sp.n_xi))
+    Xz, _ = lifting.features(ut, np.zeros((n, 6)), np.zeros((n, 2)))
+    X[:] = Xz
+    L = lifting
+    T = L.T_ if L.T_.shape[0] == 7 else np.zeros((0, sp.n_part1))
+    centre = 0.5 * (L.lo_[3:9] + L.hi_[3:9])
+    limit = DIVERGENCE_FACTOR * (L.hi_[3:9] - L.lo_[3:9])
+    Y = np.empty((n, 6))
+    stop = _closed_loop(model.A, np.ascontiguousarray(model.M), model.C, model.y_offset,
+                        model.u_offset, X, ut, L.lo_, L.hi_, sp.hy, sp.hs, sp.sched, sp.attitude,
+                        sp.coupling, np.ascontiguousarray(T), L.zm_, L.zs_, dt, SUBSTEPS,
+                        leak_factor(dt, sp.roll_leak), sp.kinematics == "midpoint", x0,
+                        centre, limit, Y)
+    if stop >= 0:
+        warnings.warn(f"free run diverged at sample {stop} of {n}; samples from there on are "
+                      "NaN", DivergenceWarning, stacklevel=2)
+    return Y
+
+
+class LiftedSubspace(BaseEstimator):
+    """A seed subspace/EIV method on the lifted AUV regressors (equal features, item 3).
+
+    Parameters
+    ----------
+    method : {"moesp", "pi-moesp", "po-moesp", "eiv", "pbsid"}
+    order : int
+    spec : LiftingSpec, optional
+    horizon : int
+        Future (= past) horizon; short by default, since the lifted input has 70 channels
+        and a multisine excites a limited rank (the Hankel block has 70·horizon rows).
+    **params
+        Further estimator parameters (``past``, ``stable``, ...);
+        ``harmonics``/``feedback_harmonics`` are None and ``feedthrough`` False by design.
+
+    Attributes
+    ----------
+    model_ : HammersteinModel
+        Linear in the lifted regressors.
+    lifting_ : AUVLifting
+    x0_ : ndarray, shape (n,)
+        Least-squares initial state on the identification data (for a free run from the
+        start of the record).
+
+    Examples
+    --------
+    >>> from auvsid.auv import remus_record
+    >>> rec = remus_record(seed=0, duration=300.0)                      # doctest: +SKIP
+    >>> est = LiftedSubspace("po-moesp", order=8).fit(rec.u, rec.y, rec.dt)  # doctest: +SKIP
+    >>> est.simulate(rec.u).shape                                       # doctest: +SKIP
+    (3000, 6)
+    """
+
+    def __init__(self, method="eiv", order=8, spec=None, horizon=3, **params):
+        self.method = method
+        self.horizon = horizon
+        self.order = order
+        self.spec = spec
+        self.params = params
+
+    def get_params(self, deep=True):
+        return {"method": self.method, "order": self.order, "spec": self.spec,
+                "horizon": self.horizon, **self.params}
+
+    def fit(self, u, y, dt=0.1):
+        """Lift with measured outputs, fit the subspace method on (e, y); returns self."""
+        from auvsid.identify.auto import make_estimator
+
+        E, lifting = lifted_regressors(u, y, dt, spec=self.spec)
+        bad = {"harmonics", "feedback_harmonics", "feedthrough"} & set(self.params)
+        if bad:
+            raise InputError(f"LiftedSubspace fixes {sorted(bad)} (linear in the lifted "
+                             "regressors, no feedthrough)")
+        est = make_estimator(self.method, order=self.order, harmonics=None,
+                             feedback_harmonics=None, feedthrough=False, horizon=self.horizon,
+                             **self.params)
+        y = as_matrix("y", y, 6)
+        est.fit(E, y, dt=dt)
+        self.estimator_ = est
+        self.model_ = est.model_
+        self.lifting_ = lifting
+        self.dt_ = float(dt)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self.x0_ = self.model_.estimate_x0(E, y)
+        except (InputError, np.linalg.LinAlgError):
+            self.x0_ = None  # e.g. A too unstable for the LS x0: run from the zero state
+        return self
+
+    def simulate(self, u, x0="fitted"):
+        """Closed-loop free run (N, 6); ``x0="fitted"`` uses :attr:`x0_`, None the zero state."""
+        if not hasattr(self, "model_"):
+            raise InputError("LiftedSubspace is not fitted: call fit(u, y, dt) first")
+        x = self.x0_ if isinstance(x0, str) and x0 == "fitted" else x0
+        return closed_loop_free_run(self.model_, self.lifting_, u, self.dt_, x)
