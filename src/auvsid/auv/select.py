@@ -63,7 +63,11 @@ def check_auv_structure(u, y):
     """Check that (u, y) look like AUV commands and body velocities (§10.4 prerequisites).
 
     Returns None when they do, or a one-line reason when they do not (the strategy then
-    declines).  Raises ``InputError`` for data that are AUV-shaped but in the wrong unit.
+    declines): six outputs, three inputs, output 0 positive and dominant over v and w (surge),
+    input 0 dominating inputs 1-2 (propeller vs. control surfaces).  Data that pass these but
+    are in the wrong unit raise ``InputError``: rates whose 99.5th percentile exceeds 3 rad/s
+    (deg/s), fin commands beyond 90° (degrees).  Small rates in deg/s (below 3°/s) cannot be
+    told from rad/s.
 
     Parameters
     ----------
@@ -82,25 +86,25 @@ def check_auv_structure(u, y):
     if u.shape[1] != 3:
         return (f"the inputs are not the three commands [n_rpm, delta_r, delta_s] (got "
                 f"{u.shape[1]} columns)")
-    rates = np.abs(y[:, 3:6])
-    peak = float(np.percentile(rates, 99.5))
-    if peak > MAX_RATE:
-        raise InputError(f"the rates p, q, r (outputs 3-5) reach {peak:.3g} (99.5th percentile):"
-                         f" they look like deg/s, the AUV model needs rad/s (np.radians(y[:, 3:6]))"
-                         "; pass method=... to identify them as they are")
     surge = y[:, 0]
     if not (np.median(surge) > 0.05 and np.mean(np.abs(surge)) > 2.0 * max(
             np.mean(np.abs(y[:, 1])), np.mean(np.abs(y[:, 2])))):
         return ("output 0 does not look like the surge speed (positive and dominant over v, w), "
                 "which the u² scheduling needs")
     fins = np.abs(u[:, 1:3])
+    if np.median(np.abs(u[:, 0])) < 10.0 * max(np.max(fins), 1e-12):
+        return ("input 0 does not look like a propeller command dominating the control-surface "
+                "angles of inputs 1 and 2")
+    rates = np.abs(y[:, 3:6])
+    peak = float(np.percentile(rates, 99.5))
+    if peak > MAX_RATE:
+        raise InputError(f"the rates p, q, r (outputs 3-5) reach {peak:.3g} (99.5th percentile):"
+                         f" they look like deg/s, the AUV model needs rad/s (np.radians(y[:, 3:6]))"
+                         "; pass method=... to identify them as they are")
     if np.max(fins) > MAX_FIN:
         raise InputError(f"the fin commands (inputs 1, 2) reach {np.max(fins):.3g}: they look "
                          "like degrees, the AUV model needs rad; pass method=... to use them as "
                          "they are")
-    if np.median(np.abs(u[:, 0])) < 10.0 * max(np.max(fins), 1e-12):
-        return ("input 0 does not look like a propeller command dominating the control-surface "
-                "angles of inputs 1 and 2")
     return None
 
 

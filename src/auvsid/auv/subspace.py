@@ -21,7 +21,7 @@ from auvsid._validation import InputError, as_matrix, as_vector, check_positive
 from auvsid.auv.attitude import SUBSTEPS, attitude_step, euler_attitude, leak_factor
 from auvsid.auv.lifting import AUVLifting, LiftingSpec, command_lags, zeta_row
 from auvsid.identify._base import BaseEstimator
-from auvsid.model import DIVERGENCE_FACTOR, DivergenceWarning
+from auvsid.model import DIVERGENCE_FACTOR, DivergenceWarning, HammersteinModel
 
 __all__ = ["LiftedSubspace", "closed_loop_free_run", "lifted_regressors"]
 
@@ -189,6 +189,8 @@ class LiftedSubspace(BaseEstimator):
     model_ : HammersteinModel
         Linear in the lifted regressors.
     lifting_ : AUVLifting
+    projection_ : ndarray, shape (r_e, r)
+        The principal directions of the regressors the method was given (σ > rank_tol σ1).
     x0_ : ndarray, shape (n,)
         Least-squares initial state on the identification data (for a free run from the
         start of the record).
@@ -202,16 +204,17 @@ class LiftedSubspace(BaseEstimator):
     (3000, 6)
     """
 
-    def __init__(self, method="eiv", order=8, spec=None, horizon=3, **params):
+    def __init__(self, method="eiv", order=8, spec=None, horizon=3, rank_tol=1e-3, **params):
         self.method = method
         self.horizon = horizon
+        self.rank_tol = rank_tol
         self.order = order
         self.spec = spec
         self.params = params
 
     def get_params(self, deep=True):
         return {"method": self.method, "order": self.order, "spec": self.spec,
-                "horizon": self.horizon, **self.params}
+                "horizon": self.horizon, "rank_tol": self.rank_tol, **self.params}
 
     def fit(self, u, y, dt=0.1):
         """Lift with measured outputs, fit the subspace method on (e, y); returns self."""
@@ -226,9 +229,21 @@ class LiftedSubspace(BaseEstimator):
                              feedback_harmonics=None, feedthrough=False, horizon=self.horizon,
                              **self.params)
         y = as_matrix("y", y, 6)
-        est.fit(E, y, dt=dt)
+        # principal directions of the (standardised) regressors: near-collinear lifted columns
+        # (e.g. φ and cos θ sin φ at small roll) would make the input Hankel block rank
+        # deficient; the method sees E V_r, and the model is mapped back to e (M V_rᵀ)
+        _, sv, Vt = np.linalg.svd(E - E.mean(axis=0), full_matrices=False)
+        keep = sv > float(self.rank_tol) * sv[0]
+        V = Vt[keep].T  # (r_e, r)
+        est.fit(E @ V, y, dt=dt)
+        lin = est.model_
         self.estimator_ = est
-        self.model_ = est.model_
+        self.projection_ = V
+        self.model_ = HammersteinModel(lin.A, lin.M @ V.T, lin.C, lin.N @ V.T, dt=lin.dt,
+                                       u_offset=V @ lin.u_offset, y_offset=lin.y_offset,
+                                       provenance={**lin.provenance, "lifted_rank": int(
+                                           keep.sum()), "lifting": lifting.spec.to_dict()},
+                                       known_unstable=True)
         self.lifting_ = lifting
         self.dt_ = float(dt)
         try:
