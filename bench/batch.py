@@ -103,7 +103,7 @@ def sippy_moesp(u, y):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sys_id = system_identification(y.T, u.T, "MOESP", SS_fixed_order=6, SS_f=10, SS_p=10)
-    A, B, C, D = (np.asarray(getattr(sys_id, k), float) for k in "ABCD")
+    A, B, C, D = (np.ascontiguousarray(getattr(sys_id, k), dtype=float) for k in "ABCD")
     return A, lambda uv: lsim(A, B, C, D, np.ascontiguousarray(uv), np.zeros(A.shape[0]))
 
 

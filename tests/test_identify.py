@@ -182,8 +182,14 @@ def test_unexcited_inputs_are_refused():
     u = np.sin(0.3 * k)[:, None]  # a single sinusoid excites 2 dimensions only
     A = np.array([[0.5, 0.3], [0.0, 0.7]])
     ys = simulate_lti(A, np.array([[1.0], [1.0]]), np.array([[1.0, 0.0]]), np.zeros((1, 1)), u)
-    with pytest.raises(ExcitationError, match=r"numerical rank 2 < 4.*single|sinusoids"):
+    with pytest.raises(ExcitationError, match=r"numerical rank 2 < 4.*sinusoids"):
         MOESP(order=2, horizon=4).fit(u, ys)
+    # two sinusoids: the future block (f = 4) has full rank 4, but [E_f; E_p] (6 rows) only 4
+    u2 = (np.sin(0.3 * k) + np.sin(1.1 * k))[:, None]
+    A3 = np.diag([0.5, 0.7, -0.4])
+    y2 = simulate_lti(A3, np.ones((3, 1)), np.ones((1, 3)), np.zeros((1, 1)), u2)
+    with pytest.raises(ExcitationError, match=r"rank 4 < 6.*too few frequencies"):
+        MOESP(order=3, horizon=4, past=2).fit(u2, y2)
 
 
 def test_order_above_what_horizon_or_data_allow():

@@ -71,22 +71,39 @@ class _SubspaceEstimator(_LiftedEstimator):
                 "shorter horizon")
         return K
 
-    def _check_excitation(self, R, r, f, lifted, n_label):
+    def _check_excitation(self, R, r, f, p, lifted, order):
+        """Persistent excitation (``algorithms.md`` §2.2 step 2: rank [X; E_f] = n + r f).
+
+        The input rows [E_f; E_p] lead the R factor, so their numerical rank is read from its
+        leading block.  Needed: E_f of full rank r f (the projection), and [E_f; E_p] of rank
+        at least r f + n (or full), else the order-n state is not excited: a sum of k
+        sinusoids gives rank 2k per channel, a constant none.
+        """
         if r * f == 0:
             return
-        s = np.linalg.svd(R[: r * f, : r * f], compute_uv=False)
-        ratio = s[-1] / s[0] if s[0] > 0 else 0.0
-        if ratio < PE_TOL:
-            rank = int(np.sum(s > s[0] * PE_TOL))
-            msg = (f"the input is not persistently exciting of order {f}: the future-input "
-                   f"Hankel block has numerical rank {rank} < {r * f} (a sum of k sinusoids "
-                   "excites at most 2k dimensions per channel; a constant none), so a model of "
-                   f"order {n_label} cannot be identified; use a richer input (multisine, "
-                   "filtered noise, multi-level) or a shorter horizon")
-            if lifted:
-                warnings.warn(msg, IdentificationWarning, stacklevel=4)
-            else:
-                raise ExcitationError(msg)
+        k = r * (f + (p if self._variant() != "ordinary" else 0))
+        s_all = np.linalg.svd(R[:k, :k], compute_uv=False)
+        s_f = np.linalg.svd(R[: r * f, : r * f], compute_uv=False)
+        tol = PE_TOL * max(s_all[0], 1e-300)
+        rank_f = int(np.sum(s_f > tol))
+        rank_all = int(np.sum(s_all > tol))
+        n = int(order) if order is not None else 1
+        need = min(k, r * f + n)
+        if rank_f >= r * f and rank_all >= need:
+            return
+        what = (f"the future-input Hankel block has numerical rank {rank_f} < {r * f}"
+                if rank_f < r * f else
+                f"the input Hankel rows [E_f; E_p] have numerical rank {rank_all} < {need} "
+                f"(= inputs*horizon + order)")
+        msg = (f"the input is not persistently exciting enough: {what}; a sum of k sinusoids "
+               "excites at most 2k dimensions per channel (too few frequencies), a constant "
+               f"none, so a model of order {order if order is not None else 'n'} with horizon "
+               f"{f} cannot be identified; use a richer input (multisine, filtered noise, "
+               "multi-level), a lower order or a shorter horizon")
+        if lifted:
+            warnings.warn(msg, IdentificationWarning, stacklevel=4)
+        else:
+            raise ExcitationError(msg)
 
     def _choose_order(self, sv, f, l):
         n_max_h = min((f - 1) * l, sv.size - 1)
@@ -144,7 +161,7 @@ class _SubspaceEstimator(_LiftedEstimator):
             blocks = blocks[:-1] + self._reference_blocks(reference, N, f, p) + blocks[-1:]
         # §2.6: chunked, no N-column matrix kept; rows centred (exact with mean removal)
         R, _ = compress_centred(blocks, nc, self.chunk, not self.seed_literal)
-        self._check_excitation(R, r, f, lifted, self.order if self.order else "n")
+        self._check_excitation(R, r, f, p, lifted, self.order)
         st = self._statistics(R, r, l, f, p, nc)
         sv = st["sv"]
         n, reason = self._choose_order(sv, f, l)
