@@ -24,6 +24,15 @@ __all__ = ["bd_nullspace", "bd_output_error", "lsim", "oe_regressors", "oe_rows"
            "x0_and_offset"]
 
 
+def _flush(O: np.ndarray) -> np.ndarray:
+    """Zero C A^k once it is below 1e-200: the decaying x0 regressors would otherwise pass
+    through subnormal numbers, which make every later flop ~100x slower (measured: route 2 at
+    N = 1e6 took 34 s instead of 3 s)."""
+    if np.abs(O).max() < 1e-200:
+        return np.zeros_like(O)
+    return O
+
+
 def _free_mask(d_free, r: int) -> np.ndarray:
     if d_free is None or d_free is True:
         return np.ones(r, dtype=bool)
@@ -242,6 +251,7 @@ def bd_output_error(
             k1 = min(N, k0 + chunk)
             X = buf[: (k1 - k0) * l]
             W, O = oe_rows(A, C, e[k0:k1], free, y[k0:k1], W, O, X, estimate_x0, offset)
+            O = _flush(O)
             if not (np.isfinite(W).all() and np.isfinite(O).all()):
                 raise FloatingPointError(
                     "output-error regressors overflowed (A is strongly unstable); use route 1"
@@ -312,6 +322,7 @@ def x0_and_offset(A, C, resid, *, offset: bool = True, chunk: int = 2048):
         c = k1 - k0
         buf = np.empty((c, l, n))
         W, O = oe_regressors(A, C, np.zeros((c, 0)), W, O, buf)
+        O = _flush(O)
         parts = [buf]
         if offset:
             parts.append(np.broadcast_to(eye_l, (c, l, l)))
