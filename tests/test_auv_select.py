@@ -71,8 +71,9 @@ def test_structural_fallback_is_announced():
     for k in range(399):
         y[k + 1] = 0.8 * y[k] + [0.5 * u[k, 0], -0.2 * u[k, 0]]
     with pytest.warns(IdentificationWarning, match="not the six body velocities.*falling back"):
-        m = identify(u, y, dt=0.1, harmonics=None, feedback_harmonics=None)
+        m = identify(u, y, dt=0.1)
     assert type(m) is HammersteinModel
+    assert m.provenance["selection"]["searched"] is True
 
 
 def test_rates_in_degrees_are_an_error(rec):
@@ -92,9 +93,14 @@ def test_structure_checks(rec):
     assert "propeller" in check_auv_structure(rec.u[:, [1, 0, 2]], rec.y)
 
 
-def test_named_method_bypasses_the_strategy(rec):
+def test_named_method_or_seed_bases_bypass_the_strategy(rec):
     m = identify(rec.u[:3000], rec.y[:3000], method="regression", order=None, harmonics=None,
                  feedback_harmonics=None, dt=rec.dt)
+    assert type(m) is HammersteinModel
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = identify(rec.u[:3000], rec.y[:3000], harmonics=2, feedback_harmonics=None,
+                     dt=rec.dt, method="regression")
     assert type(m) is HammersteinModel
 
 

@@ -133,9 +133,10 @@ def fit_lifted(u, y, dt, spec=None, siv=None, u_names=None, y_names=None):
     Examples
     --------
     >>> from auvsid.auv import remus_record
-    >>> rec = remus_record(seed=0, duration=300.0)   # doctest: +SKIP
-    >>> fit_lifted(rec.u, rec.y, rec.dt).spec.hu     # doctest: +SKIP
-    4
+    >>> rec = remus_record(seed=0, duration=120.0)
+    >>> m = fit_lifted(rec.u, rec.y, rec.dt)
+    >>> m.spec.hu, m.n_lifted, m.provenance["siv_applied"]
+    (4, 70, False)
     """
     spec = LiftingSpec() if spec is None else spec
     if not isinstance(spec, LiftingSpec):
@@ -244,10 +245,10 @@ class AUVLifted(BaseEstimator):
     Examples
     --------
     >>> from auvsid.auv import AUVLifted, remus_record
-    >>> rec = remus_record(seed=0, duration=300.0)             # doctest: +SKIP
-    >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_   # doctest: +SKIP
-    >>> m.simulate(rec.u).shape                                 # doctest: +SKIP
-    (3000, 6)
+    >>> rec = remus_record(seed=0, duration=120.0)
+    >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
+    >>> m.simulate(rec.u).shape
+    (1200, 6)
     """
 
     def __init__(self, hu=4, hy=2, hs=3, margin=0.1, lags=(1.0, 0.1, 0.1), attitude=True,

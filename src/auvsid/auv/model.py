@@ -223,10 +223,10 @@ class AUVLiftedModel(HammersteinModel):
     Examples
     --------
     >>> from auvsid.auv import AUVLifted, remus_record
-    >>> rec = remus_record(seed=0, duration=300.0)           # doctest: +SKIP
-    >>> m = AUVLifted().fit(rec.u, rec.y, dt=rec.dt).model_   # doctest: +SKIP
-    >>> m.simulate(rec.u).shape                               # doctest: +SKIP
-    (3000, 6)
+    >>> rec = remus_record(seed=0, duration=120.0)
+    >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
+    >>> m.simulate(rec.u).shape, m.M1.shape, m.M2.shape
+    ((1200, 6), (6, 27), (6, 43))
     """
 
     def __init__(self, A, M, b, lifting, dt, u_names=None, y_names=None, units=None,
@@ -312,8 +312,11 @@ class AUVLiftedModel(HammersteinModel):
 
         Examples
         --------
-        >>> m.lifted_inputs(u, y).shape   # doctest: +SKIP
-        (N, 70)
+        >>> from auvsid.auv import AUVLifted, remus_record
+        >>> rec = remus_record(seed=0, duration=120.0)
+        >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
+        >>> m.lifted_inputs(rec.u, rec.y).shape
+        (1200, 70)
         """
         u = self._check_u(u)
         if y is None:
@@ -346,7 +349,12 @@ class AUVLiftedModel(HammersteinModel):
 
         Examples
         --------
-        >>> y_sim = m.simulate(u_val)   # doctest: +SKIP
+        >>> from auvsid.auv import AUVLifted, remus_record
+        >>> rec = remus_record(seed=0, duration=120.0)
+        >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
+        >>> y_sim = m.simulate(rec.u)
+        >>> y_sim[0].tolist()   # from rest
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         """
         u = self._check_u(u)
         x0 = np.zeros(6) if x0 is None else as_vector("x0", x0, 6)
@@ -382,8 +390,12 @@ class AUVLiftedModel(HammersteinModel):
 
         Examples
         --------
-        >>> m.predict(u, y, steps=10).shape   # doctest: +SKIP
-        (N, 6)
+        >>> from auvsid.auv import AUVLifted, remus_record
+        >>> rec = remus_record(seed=0, duration=120.0)
+        >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
+        >>> y10 = m.predict(rec.u, rec.y, steps=10)
+        >>> bool(np.isnan(y10[:10]).all() and np.isfinite(y10[10:]).all())
+        True
         """
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
             raise InputError(f"steps must be an integer >= 1, got {steps!r}")
@@ -417,7 +429,10 @@ class AUVLiftedModel(HammersteinModel):
 
         Examples
         --------
-        >>> sorted(m.nonlinearities(50))   # doctest: +SKIP
+        >>> from auvsid.auv import AUVLifted, remus_record
+        >>> rec = remus_record(seed=0, duration=120.0)
+        >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
+        >>> sorted(m.nonlinearities(50))
         ['attitude', 'feedback', 'inputs', 'scheduled']
         """
         if isinstance(n_grid, bool) or not isinstance(n_grid, (int, np.integer)) or n_grid < 2:

@@ -110,12 +110,11 @@ class LiftedRLS(BaseEstimator):
     Examples
     --------
     >>> from auvsid.auv import remus_record
-    >>> rec = remus_record(seed=0, duration=600.0)                  # doctest: +SKIP
-    >>> rls = LiftedRLS(forgetting=0.999).initialize(rec.u[:3000], rec.y[:3000], dt=0.1)
-    ...                                                             # doctest: +SKIP
-    >>> rls.update_block(rec.u[3000:], rec.y[3000:])                # doctest: +SKIP
-    >>> rls.model_.simulate(rec.u).shape                            # doctest: +SKIP
-    (6000, 6)
+    >>> rec = remus_record(seed=0, duration=150.0)
+    >>> rls = LiftedRLS(forgetting=0.999).initialize(rec.u[:1200], rec.y[:1200], dt=0.1)
+    >>> rls = rls.update_block(rec.u[1200:], rec.y[1200:])
+    >>> rls.n_samples_, rls.theta_.shape, rls.model_.simulate(rec.u).shape
+    (1500, (77, 6), (1500, 6))
     """
 
     def __init__(self, spec=None, model=None, forgetting=1.0, instruments=None, ridge=None):

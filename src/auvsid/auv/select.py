@@ -150,10 +150,10 @@ def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names
     Examples
     --------
     >>> from auvsid.auv import remus_record
-    >>> rec = remus_record(seed=0)                      # doctest: +SKIP
-    >>> m = select_auv(rec.u, rec.y, rec.dt)            # doctest: +SKIP
-    >>> m.provenance["selection"]["chosen"]["hu"]       # doctest: +SKIP
-    4
+    >>> rec = remus_record(seed=0, duration=300.0)
+    >>> m = select_auv(rec.u, rec.y, rec.dt, grid=(("hy", (1, 2)),))
+    >>> [c["change"] for c in m.provenance["selection"]["candidates"]]
+    ['default', 'hy=1', 'siv']
     """
     u = as_matrix("u", u, 3, min_rows=100)
     y = as_matrix("y", y, 6, min_rows=100)
@@ -166,6 +166,7 @@ def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names
     table.append({"change": "default", "options": spec.label(), "score": _r(best),
                   "seconds": round(t, 2)})
     reasons = [f"default {spec.label()}: {best:.2f} %"]
+    seen = {spec}  # configurations already scored (LiftingSpec is hashable)
     for pas in range(passes):
         changed = False
         for name, values in grid:
@@ -174,6 +175,9 @@ def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names
                 if v == cur:
                     continue
                 cand = spec.replace(**{name: v})
+                if cand in seen:
+                    continue
+                seen.add(cand)
                 s, t = _split_score(cand, u, y, dt, n_est)
                 keep = bool(s > best + ACCEPT_MARGIN)  # §10.4 step 2 threshold
                 table.append({"pass": pas + 1, "change": f"{name}={_value_label(v)}",
@@ -210,11 +214,12 @@ def auv_strategy(u, y, dt, method=None, order=None, harmonics="auto", feedback_h
                  **options):
     """``identify`` strategy: the §10.4 selection when (u, y) are AUV commands and velocities.
 
-    Declines (returns None) when the caller named a method, or when the structural checks
-    fail (with an :class:`IdentificationWarning` naming the reason, so the fallback to the
-    subspace methods is never silent).
+    Declines (returns None) when the caller named a method or fixed the seed model's bases
+    (``harmonics``/``feedback_harmonics`` other than "auto": the generic search then honours
+    them), or when the structural checks fail (with an :class:`IdentificationWarning` naming
+    the reason, so the fallback to the subspace methods is never silent).
     """
-    if method is not None:
+    if method is not None or harmonics != "auto" or feedback_harmonics != "auto":
         return None
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)

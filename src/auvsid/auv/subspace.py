@@ -197,11 +197,15 @@ class LiftedSubspace(BaseEstimator):
 
     Examples
     --------
+    >>> import warnings
     >>> from auvsid.auv import remus_record
-    >>> rec = remus_record(seed=0, duration=300.0)                      # doctest: +SKIP
-    >>> est = LiftedSubspace("po-moesp", order=8).fit(rec.u, rec.y, rec.dt)  # doctest: +SKIP
-    >>> est.simulate(rec.u).shape                                       # doctest: +SKIP
-    (3000, 6)
+    >>> rec = remus_record(seed=0, duration=300.0)
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     est = LiftedSubspace("eiv", order=6, horizon=2, stable=True).fit(rec.u, rec.y, 0.1)
+    ...     y_sim = est.simulate(rec.u)
+    >>> est.model_.n_inputs, y_sim.shape
+    (70, (3000, 6))
     """
 
     def __init__(self, method="eiv", order=8, spec=None, horizon=3, rank_tol=1e-3, **params):
