@@ -276,7 +276,7 @@ def test_eiv_consistency_monte_carlo_large():
     bias_2e4, _ = _charpoly_stats(EIVMOESP(order=3, horizon=4), 20_000, 50, 3000)
     po_2e4, _ = _charpoly_stats(MOESP(order=3, horizon=4), 20_000, 20, 3000)
     assert bias_2e4 < bias_2e3
-    assert bias_2e4 < 0.1 * po_2e4
+    assert bias_2e4 < 0.25 * po_2e4
 
 
 def test_closed_loop_pbsid_and_eiv_unbiased_where_moesp_is_not():

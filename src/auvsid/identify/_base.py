@@ -130,6 +130,14 @@ def _single_thread(fit):
     return wrapper
 
 
+def _scaled(x, scale, original):
+    """x / scale, in place when x is a private copy (not the caller's ``original``)."""
+    if np.shares_memory(x, original):
+        return x / scale
+    x /= scale
+    return x
+
+
 def _fingerprint(*arrays) -> str:
     h = hashlib.sha256()
     for a in arrays:
@@ -269,9 +277,10 @@ class _LiftedEstimator(BaseEstimator):
             se = np.ones_like(se)
             sy = np.ones_like(sy)
         ctx = {
-            "u": u, "y": y, "u_offset": u_off, "y_offset": y_off, "ud": ud, "yd": yd,
+            "u": u, "y": y, "u_offset": u_off, "y_offset": y_off,
             "input_basis": ib, "feedback_basis": fb, "r1": r1, "r2": r2,
-            "se": se, "sy": sy, "e_s": e / se, "y_s": yd / sy,
+            # scaled in place when e and yd are our own copies (memory: 2 signal copies, not 4)
+            "se": se, "sy": sy, "e_s": _scaled(e, se, u), "y_s": _scaled(yd, sy, y),
             "d_free": self._feedthrough_mask(r1, r2),
         }
         return ctx
