@@ -1,0 +1,409 @@
+"""The shared contract of the recursive estimators (``api.md`` "Recursive identification",
+``ecosystem.md`` §3.2, river / MATLAB / filterpy conventions).
+
+- The constructor stores hyperparameters only; ``get_params`` / ``set_params`` / :func:`clone`
+  come from the signature; learned state ends in ``_``.
+- ``initialize(u0, y0)`` fixes everything the data path needs (offsets, bases with their
+  ranges and deflation, channel scaling: all frozen at initialisation, ``algorithms.md``
+  §1.4a) and warm-starts the recursive statistics by batch identification on the window.
+- ``update(u_k, y_k)`` folds in one sample in O(1) memory; ``update_block(U, Y)`` gives the
+  same result as a loop of ``update`` (one lift of the block, BLAS pinned to one thread).
+- ``reset()`` returns to the state right after ``initialize``.
+- ``model_`` is the current :class:`~auvsid.model.HammersteinModel` (re-extracted lazily and
+  cached until the next update); ``eigenvalues_`` the current eig(A).
+- History only through a callback: ``update(..., callback=rec)`` calls ``rec(estimator)``
+  after the sample; :class:`Recorder` is a bounded-or-not history kept *outside* the estimator
+  (filterpy's ``Saver``).
+
+Subclasses implement ``_init_state(ctx)`` (warm start from the scaled, lifted window) and
+``_step(e_win, y_win)`` (one Hankel column: the last ``_window`` lifted samples).
+"""
+
+from __future__ import annotations
+
+import copy
+import warnings
+
+import numpy as np
+
+from auvsid._threads import single_threaded_blas
+from auvsid._validation import InputError, as_matrix
+from auvsid.identify._base import _fingerprint, _LiftedEstimator
+from auvsid.recursive import kernels as K
+
+__all__ = ["RecursiveEstimator", "Recorder", "clone"]
+
+
+def clone(estimator, **params):
+    """A new, uninitialised estimator with the same hyperparameters (``params`` override).
+
+    >>> from auvsid.recursive import PMEIV
+    >>> clone(PMEIV(order=3, forgetting=0.99), order=4)
+    PMEIV(order=4, forgetting=0.99)
+    """
+    p = estimator.get_params()
+    p.update(params)
+    return type(estimator)(**p)
+
+
+class Recorder:
+    """History kept outside a recursive estimator: call it as ``update(..., callback=rec)``.
+
+    Every ``every`` samples it appends ``(n_samples_seen_, eigenvalues_)``; with ``what`` it
+    also stores named attributes (e.g. ``("A_", "C_")``).  ``maxlen`` bounds the memory.
+
+    Examples
+    --------
+    >>> rec = Recorder(every=10, maxlen=100)
+    >>> rec.samples, rec.eigenvalues
+    ([], [])
+    """
+
+    def __init__(self, every: int = 1, what=(), maxlen: int | None = None):
+        if int(every) < 1:
+            raise InputError(f"every must be a positive integer, got {every!r}")
+        self.every = int(every)
+        self.what = tuple(what)
+        self.maxlen = maxlen
+        self.samples: list[int] = []
+        self.eigenvalues: list[np.ndarray] = []
+        self.values: dict[str, list] = {k: [] for k in self.what}
+
+    def __call__(self, est) -> None:
+        if est.n_samples_seen_ % self.every:
+            return
+        self.samples.append(int(est.n_samples_seen_))
+        self.eigenvalues.append(est.eigenvalues_)
+        for k in self.what:
+            self.values[k].append(np.array(getattr(est, k), copy=True))
+        if self.maxlen is not None and len(self.samples) > self.maxlen:
+            del self.samples[0], self.eigenvalues[0]
+            for k in self.what:
+                del self.values[k][0]
+
+    def as_arrays(self):
+        """(samples (k,), eigenvalues (k, n)) as arrays (eigenvalues sorted by real part)."""
+        ev = [np.sort_complex(e) for e in self.eigenvalues]
+        return np.asarray(self.samples), np.asarray(ev)
+
+
+class RecursiveEstimator(_LiftedEstimator):
+    """Base class: validation, lifting with the frozen bases, shift registers, contract.
+
+    Not used directly; see :class:`~auvsid.recursive.PMEIV`,
+    :class:`~auvsid.recursive.RecursivePOMOESP`, :class:`~auvsid.recursive.RPBSID`.
+    """
+
+    #: method label of the models
+    _label = "recursive"
+
+    # ---------------------------------------------------------------- validation
+    def _validate_hyper(self):
+        self._validate_common()
+        lam = self.forgetting
+        if not isinstance(lam, (int, float, np.floating)) or not (0.0 < float(lam) <= 1.0):
+            raise InputError(f"forgetting must be a number in (0, 1], got {lam!r}")
+        for name in ("horizon", "past"):
+            v = getattr(self, name, None)
+            if v is not None and (not isinstance(v, (int, np.integer)) or v < 1):
+                raise InputError(f"{name} must be a positive integer, got {v!r}")
+        be = getattr(self, "bd_every", 1)
+        if not isinstance(be, (int, np.integer)) or be < 1:
+            raise InputError(f"bd_every must be a positive integer, got {be!r}")
+
+    def _require_init(self, what: str):
+        if not getattr(self, "initialized_", False):
+            raise InputError(f"{type(self).__name__} is not initialized: call "
+                             f"initialize(u0, y0) on a first window before {what}")
+
+    # ---------------------------------------------------------------- lifting
+    def _lift(self, u, y):
+        """Scaled lifted inputs e_s (k, r) and outputs y_s (k, l) with the frozen transforms.
+
+        Row-wise kernels (:func:`~auvsid.recursive.kernels.trig_features`) give the same
+        values as :func:`auvsid.basis.lift` (to an ulp) and the same bits for one row as for a
+        block, so ``update_block`` equals a loop of ``update``.
+        """
+        from auvsid.basis import clip_to_range
+
+        t = self._tf
+        ud = u - t["u_offset"]
+        yd = y - t["y_offset"]
+        parts = []
+        ib, fb = t["input_basis"], t["feedback_basis"]
+        if ib is None:
+            parts.append(ud)
+        else:
+            x = clip_to_range(ud, ib.lo, ib.hi, ib.names, what="input values")
+            z = K.trig_features(np.ascontiguousarray(x), ib.lo, ib.hi, ib.harmonics,
+                                ib.kind == "halfcos", ib.seed_literal,
+                                np.empty((x.shape[0], ib.n_features)))
+            if not ib.seed_literal:
+                z -= ib.means_  # centring, §1.4a
+            parts.append(z)
+        if fb is not None:
+            yc = np.ascontiguousarray(clip_to_range(yd, fb.lo, fb.hi, fb.names,
+                                                    what="output values"))
+            z = K.trig_features(yc, fb.lo, fb.hi, fb.harmonics, fb.kind == "halfcos",
+                                fb.seed_literal, np.empty((yc.shape[0], fb.n_features)))
+            if not fb.seed_literal:
+                K.deflate_rows(z, yc, fb.T_)  # zeta_perp = zeta - [1, y] T, §9
+            parts.append(z)
+        e = parts[0] if len(parts) == 1 else np.hstack(parts)
+        return e / t["se"], yd / t["sy"]
+
+    def _check_sample(self, u, y, block: bool):
+        m, l = self._tf["m"], self._tf["l"]
+        if block:
+            u = as_matrix("U", u, m, allow_1d=m == 1)
+            y = as_matrix("Y", y, l, allow_1d=l == 1)
+            if u.shape[0] != y.shape[0]:
+                raise InputError(f"U and Y must have the same number of samples, got "
+                                 f"{u.shape[0]} and {y.shape[0]}")
+        else:
+            u = np.asarray(u, dtype=float)
+            y = np.asarray(y, dtype=float)
+            if u.ndim == 0:
+                u = u.reshape(1)
+            if y.ndim == 0:
+                y = y.reshape(1)
+            if u.shape != (m,):
+                raise InputError(f"u_k must have shape ({m},) (one sample of the {m} inputs), "
+                                 f"got {u.shape}")
+            if y.shape != (l,):
+                raise InputError(f"y_k must have shape ({l},) (one sample of the {l} outputs), "
+                                 f"got {y.shape}")
+            u, y = u[None, :], y[None, :]
+        for name, a in (("u", u), ("y", y)):
+            if not np.all(np.isfinite(a)):
+                bad = np.argwhere(~np.isfinite(a))[0]
+                raise InputError(f"{name} contains NaN or inf (sample {int(bad[0])}, channel "
+                                 f"{int(bad[1])}); the sample was rejected and the estimator "
+                                 "is unchanged")
+        return u, y
+
+    # ---------------------------------------------------------------- public API
+    def initialize(self, u0, y0, dt: float = 1.0, *, u_names=None, y_names=None):
+        """Warm start on a first window by batch identification (``algorithms.md`` §4.7).
+
+        Parameters
+        ----------
+        u0 : array_like, shape (n0, m)
+        y0 : array_like, shape (n0, l)
+        dt : float
+            Sample time (s), stored in the models.
+        u_names, y_names : list of str, optional
+
+        Returns
+        -------
+        self
+        """
+        self._validate_hyper()
+        if not isinstance(dt, (int, float, np.floating)) or not dt > 0:
+            raise InputError(f"dt must be a positive number, got {dt!r}")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ctx = self._prepare(u0, y0)
+        for w in caught:
+            warnings.warn(w.message, w.category, stacklevel=2)
+        u, y = ctx["u"], ctx["y"]
+        self._tf = {
+            "u_offset": ctx["u_offset"], "y_offset": ctx["y_offset"],
+            "input_basis": ctx["input_basis"], "feedback_basis": ctx["feedback_basis"],
+            "se": ctx["se"], "sy": ctx["sy"], "d_free": ctx["d_free"],
+            "r1": ctx["r1"], "r2": ctx["r2"], "m": u.shape[1], "l": y.shape[1],
+            "dt": float(dt), "u_names": u_names, "y_names": y_names,
+            "fingerprint": _fingerprint(u, y), "n0": int(u.shape[0]),
+        }
+        # the window lifted by the same row-wise kernels as the stream (bit-consistent)
+        ctx["e_s"], ctx["y_s"] = self._lift(u, y)
+        self._st = {}
+        self._init_state(ctx)
+        W = self._window
+        r = ctx["e_s"].shape[1]
+        # shift registers: the last W-1 lifted samples, so the next sample closes a column
+        self._st["buf_e"] = np.zeros((W, r))
+        self._st["buf_y"] = np.zeros((W, y.shape[1]))
+        self._st["buf_e"][1:] = ctx["e_s"][-(W - 1):] if W > 1 else 0.0
+        self._st["buf_y"][1:] = ctx["y_s"][-(W - 1):] if W > 1 else 0.0
+        self.n_samples_seen_ = int(u.shape[0])
+        self.model_version_ = 0
+        self.initialized_ = True
+        self._since_bd = 0
+        self._cache = {}
+        self._refresh_bd()
+        self._snapshot = copy.deepcopy((self._st, self.n_samples_seen_, self._bd))
+        return self
+
+    def update(self, u_k, y_k, callback=None):
+        """Fold in one sample (u_k, y_k); O(1) memory, returns None (hot path).
+
+        Parameters
+        ----------
+        u_k : array_like, shape (m,)
+        y_k : array_like, shape (l,)
+        callback : callable, optional
+            Called as ``callback(self)`` after the update (e.g. a :class:`Recorder`).
+
+        Raises
+        ------
+        InputError
+            Before :meth:`initialize`, on a wrong shape, or on NaN/inf (state unchanged).
+        """
+        self._require_init("update()")
+        u, y = self._check_sample(u_k, y_k, block=False)
+        e, ys = self._lift(u, y)
+        self._advance(e[0], ys[0])
+        if callback is not None:
+            callback(self)
+
+    def update_block(self, U, Y, callback=None):
+        """Fold in a block of samples; identical to a loop of :meth:`update`.
+
+        Parameters
+        ----------
+        U : array_like, shape (k, m)
+        Y : array_like, shape (k, l)
+        callback : callable, optional
+            Called after every sample, as in :meth:`update`.
+
+        Returns
+        -------
+        self
+        """
+        self._require_init("update_block()")
+        U, Y = self._check_sample(U, Y, block=True)
+        E, Ys = self._lift(U, Y)
+        with single_threaded_blas():  # ecosystem.md §6: small BLAS calls, one thread
+            for k in range(E.shape[0]):
+                self._advance(E[k], Ys[k])
+                if callback is not None:
+                    callback(self)
+        return self
+
+    def partial_fit(self, U, Y):
+        """scikit-learn alias of :meth:`update_block`; returns self."""
+        return self.update_block(U, Y)
+
+    def reset(self):
+        """Back to the state right after :meth:`initialize` (MATLAB ``reset``); returns self."""
+        self._require_init("reset()")
+        st, n, bd = copy.deepcopy(self._snapshot)
+        self._st, self.n_samples_seen_, self._bd = st, n, bd
+        self._since_bd = 0
+        self._cache = {}
+        self.model_version_ = 0
+        return self
+
+    # ---------------------------------------------------------------- core loop
+    def _advance(self, e, y):
+        st = self._st
+        be, by = st["buf_e"], st["buf_y"]
+        be[:-1] = be[1:]  # shift register (W x r), O(W r)
+        be[-1] = e
+        by[:-1] = by[1:]
+        by[-1] = y
+        self._step(be, by)
+        self.n_samples_seen_ += 1
+        self.model_version_ += 1
+        self._cache = {}
+        self._since_bd += 1
+        if self._since_bd >= self.bd_every:
+            self._refresh_bd()
+
+    def _refresh_bd(self):
+        self._bd = self._compute_bd()
+        self._bd_at = self.n_samples_seen_
+        self._since_bd = 0
+
+    # ---------------------------------------------------------------- fitted values
+    @property
+    def A_(self):
+        """Current A (n, n) in the estimator's state coordinates (scaled lifted data)."""
+        self._require_init("reading A_")
+        return self._ac()[0]
+
+    @property
+    def C_(self):
+        """Current C (l, n) (scaled outputs)."""
+        self._require_init("reading C_")
+        return self._ac()[1]
+
+    @property
+    def eigenvalues_(self):
+        """Current eigenvalues of A, shape (n,), complex, sorted by decreasing modulus."""
+        self._require_init("reading eigenvalues_")
+        if "eig" not in self._cache:
+            ev = np.linalg.eigvals(self._ac()[0])
+            self._cache["eig"] = ev[np.argsort(-np.abs(ev), kind="stable")]
+        return self._cache["eig"]
+
+    @property
+    def model_(self):
+        """Current :class:`~auvsid.model.HammersteinModel` (cached until the next update)."""
+        self._require_init("reading model_")
+        if "model" in self._cache:
+            return self._cache["model"]
+        if self._bd_at != self.n_samples_seen_ and self._bd_stale():
+            self._refresh_bd()
+        A, C = self._ac()
+        Ms, Ns, Ks = self._bd
+        t = self._tf
+        ctx = {"se": t["se"], "sy": t["sy"], "y_offset": t["y_offset"],
+               "u_offset": t["u_offset"], "d_free": t["d_free"],
+               "input_basis": t["input_basis"], "feedback_basis": t["feedback_basis"],
+               "u": np.zeros((0, t["m"])), "y": np.zeros((0, t["l"]))}
+        Ms, Ns = self._post_bd(Ms, Ns)
+        prov = {"n_samples": int(self.n_samples_seen_), "n_init": t["n0"],
+                "data_fingerprint": t["fingerprint"], "recursive": True,
+                "forgetting": float(self.forgetting), "order": int(A.shape[0]),
+                "bd_refreshed_at": int(self._bd_at)}
+        prov.update(self._provenance())
+        self._cache["model"] = self._make_model(
+            ctx, A, Ms, C, Ns, Ks=Ks, dt=t["dt"], provenance=prov,
+            u_names=t["u_names"], y_names=t["y_names"])
+        return self._cache["model"]
+
+    def _bd_stale(self) -> bool:
+        """Whether the cached M/N are invalid for the current coordinates (basis moved)."""
+        return False
+
+    def _post_bd(self, Ms, Ns):
+        """De-attenuation M1 <- M1_hat diag(rho) when the input noise is given (§1.4e)."""
+        ib = self._tf["input_basis"]
+        std = getattr(self, "input_noise_std", None)
+        if std is None or ib is None:
+            return Ms, Ns
+        rho = np.asarray(ib.attenuation(std), float)  # rho_k per column (scale-free)
+        r1 = ib.n_features
+        Ms, Ns = Ms.copy(), Ns.copy()
+        Ms[:, :r1] *= rho[None, :]
+        Ns[:, :r1] *= rho[None, :]
+        return Ms, Ns
+
+    def _provenance(self) -> dict:
+        return {}
+
+    # ---------------------------------------------------------------- to implement
+    _window = 1
+
+    def _init_state(self, ctx):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _step(self, e_win, y_win):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _ac(self):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _compute_bd(self):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+def weighted_columns(X: np.ndarray, lam: float):
+    """Weights lam^{N-1-k} of the rows of X and the weighted mean (exponential window)."""
+    N = X.shape[0]
+    w = lam ** np.arange(N - 1, -1, -1.0)
+    W = float(w.sum())
+    mean = (w @ X) / W
+    return w, W, mean

@@ -1,0 +1,201 @@
+"""Recursive PO-MOESP, Lovera-style: Givens update of the data factor + (EIV-)PAST tracking.
+
+The baseline "to beat" of ``algorithms.md`` §5 (Lovera, Gustafsson & Verhaegen 2000):
+
+1. the first r f rows of the triangular factor of the exponentially weighted, centred data
+   rows [e_f, z_p, y_f] are updated by Givens rotations (O1, §4.2,
+   :func:`~auvsid.recursive.kernels.givens_append`); the rotated remainder gives the
+   observation vector z3_bar and the projected instrument z2_bar with
+   (L32 L22^T)(t) = lam (L32 L22^T)(t-1) + z3_bar z2_bar^T;
+2. the column space of Gamma_f is tracked by EIV-PAST on (z3_bar, z2_bar) (``tracker="eiv-past"``,
+   PO instruments, :func:`~auvsid.recursive.kernels.eivpast_step`) or by plain PAST on z3_bar
+   (``tracker="past"``, ordinary-MOESP level: white isotropic noise only);
+3. (A, C) from the PAST basis by shift invariance every sample; (B, D) by the null-space route
+   with H = L31 L11^{-1} read from the factor, on demand (the PAST basis is not fixed, so
+   M and N are re-extracted whenever the model is read).
+
+Not consistent under input noise (the LS H is biased, §4.2 O1): that is what PM-EIV is for.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from auvsid._validation import InputError
+from auvsid.kernels.bd import bd_nullspace
+from auvsid.kernels.hankel import hankel_rows, n_columns
+from auvsid.recursive import kernels as K
+from auvsid.recursive._base import RecursiveEstimator, weighted_columns
+
+__all__ = ["RecursivePOMOESP", "TRACKERS"]
+
+TRACKERS = ("eiv-past", "past")
+
+
+class RecursivePOMOESP(RecursiveEstimator):
+    """Recursive PO-MOESP with Givens data-factor update and PAST (``algorithms.md`` §4.2, §5).
+
+    Parameters
+    ----------
+    order : int, optional
+        State dimension n (None: the batch PO-MOESP warm start chooses it).
+    horizon : int
+        Future horizon f.
+    past : int, optional
+        Past horizon p of the PO instruments z_p = [e_p; y_p] (default ``horizon``).
+    forgetting : float
+        lambda in (0, 1]; PAST uses lambda^2 for the squared criterion of EIV-PAST and
+        lambda for plain PAST.
+    tracker : {"eiv-past", "past"}
+        Subspace tracker (§5).
+    harmonics, feedback_harmonics, seed_literal, basis_kind, margin, input_limits,
+    feedthrough, scale, center, bd_every
+        As in :class:`~auvsid.recursive.PMEIV`.
+
+    Attributes
+    ----------
+    model_, eigenvalues_, A_, C_, order_, horizon_, past_, initial_model_,
+    n_samples_seen_, model_version_
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((1500, 1))
+    >>> y = np.empty((1500, 1)); x = 0.0
+    >>> for k in range(1500):
+    ...     y[k] = x; x = 0.8 * x + u[k, 0]
+    >>> rec = RecursivePOMOESP(order=1, horizon=3, forgetting=0.99).initialize(u[:300], y[:300])
+    >>> _ = rec.update_block(u[300:], y[300:])
+    >>> np.round(rec.eigenvalues_.real, 6)
+    array([0.8])
+    """
+
+    _label = "RecursivePOMOESP"
+
+    def __init__(self, order=None, *, horizon=3, past=None, forgetting=0.999, tracker="eiv-past",
+                 harmonics=None, feedback_harmonics=None, bd_every=50, seed_literal=False,
+                 basis_kind="fourier", margin=0.2, input_limits=None, feedthrough="auto",
+                 scale=True, center=True):
+        self.order = order
+        self.horizon = horizon
+        self.past = past
+        self.forgetting = forgetting
+        self.tracker = tracker
+        self.harmonics = harmonics
+        self.feedback_harmonics = feedback_harmonics
+        self.bd_every = bd_every
+        self.seed_literal = seed_literal
+        self.basis_kind = basis_kind
+        self.margin = margin
+        self.input_limits = input_limits
+        self.feedthrough = feedthrough
+        self.scale = scale
+        self.center = center
+
+    def _validate_hyper(self):
+        super()._validate_hyper()
+        if self.tracker not in TRACKERS:
+            raise InputError(f"tracker must be one of {TRACKERS}, got {self.tracker!r}")
+        if self.horizon is None or self.horizon < 2:
+            raise InputError(f"horizon must be an integer >= 2, got {self.horizon!r}")
+
+    @property
+    def _window(self):
+        return self.horizon_ + self.past_
+
+    def _init_state(self, ctx):
+        from auvsid.identify import MOESP
+
+        f = int(self.horizon)
+        p = int(self.past if self.past is not None else f)
+        self.horizon_, self.past_ = f, p
+        e, y = ctx["e_s"], ctx["y_s"]
+        N, r = e.shape
+        l = y.shape[1]
+        lam = float(self.forgetting)
+        nc = n_columns(N, p, f)
+        rf, lf, nz = r * f, l * f, (r + l) * p
+        if nc < 2 * (rf + nz + lf):
+            raise InputError(f"initial window too short: {N} samples give {nc} Hankel columns, "
+                             f"need at least {2 * (rf + nz + lf)} (algorithms.md §4.7)")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            batch = MOESP(self.order, horizon=f, past=p, variant="po", harmonics=self.harmonics,
+                          feedback_harmonics=self.feedback_harmonics,
+                          seed_literal=self.seed_literal, basis_kind=self.basis_kind,
+                          margin=self.margin, input_limits=self.input_limits,
+                          feedthrough=self.feedthrough, scale=self.scale, center=self.center,
+                          bd="nullspace").fit(ctx["u"], ctx["y"], dt=self._tf["dt"])
+        for w in caught:
+            warnings.warn(w.message, w.category, stacklevel=4)
+        self.initial_model_ = batch.model_
+        n = int(batch.order_)
+        self.order_ = n
+        if f * (lf - n) < l + n:
+            raise InputError(f"horizon {f} too short for the null-space B/D route at order {n}")
+        # weighted, centred data rows [e_f, z_p, y_f] of the window (O1 order, §4.2)
+        X = np.hstack([hankel_rows(e, p, f, 0, nc), hankel_rows(e, 0, p, 0, nc),
+                       hankel_rows(y, 0, p, 0, nc), hankel_rows(y, p, f, 0, nc)])
+        w, W, mean = weighted_columns(X, lam)
+        R = np.linalg.qr((X - mean) * np.sqrt(w)[:, None], mode="r")
+        R *= np.where(np.diag(R) < 0, -1.0, 1.0)[:, None]  # positive diagonal (Givens sign)
+        Rzx = R[rf : rf + nz, rf + nz :].T @ R[rf : rf + nz, rf : rf + nz]  # L32 L22^T
+        if np.linalg.svd(R[:rf, :rf], compute_uv=False)[-1] <= 1e-12 * abs(R[0, 0]):
+            raise InputError("the future-input block is singular on the initial window: the "
+                             "input is not persistently exciting (richer or longer data)")
+        st = self._st
+        st.update(R=R[:rf].copy(), w=W, mean=mean, rf=rf, nz=nz)
+        if self.tracker == "eiv-past":
+            U, sv, _ = np.linalg.svd(Rzx, full_matrices=False)
+            st["Rzx"] = Rzx
+        else:
+            L22 = R[rf:, rf + nz :].T  # ordinary statistic: Sum z3 z3^T = [L32 L33][L32 L33]^T
+            U, sv, _ = np.linalg.svd(L22, full_matrices=False)
+        st["Wb"] = U[:, :n].copy()  # PAST basis W (lf x n)
+        st["P"] = np.diag(1.0 / np.maximum(sv[:n] ** 2, 1e-300))  # (W^T C W)^-1
+        st["A"], st["C"] = K.ac_from_basis(st["Wb"], l)
+
+    def _step(self, be, by):
+        st = self._st
+        p = self.past_
+        lam = float(self.forgetting)
+        x = np.concatenate((be[p:].ravel(), be[:p].ravel(), by[:p].ravel(), by[p:].ravel()))
+        w_new, sc, iw = K.welford_weights(st["w"], lam)
+        d = x - st["mean"]
+        st["mean"] += iw * d
+        st["w"] = w_new
+        d *= sc
+        rf, nz = st["rf"], st["nz"]
+        rem = K.givens_append(st["R"], d, np.sqrt(lam), rf)  # O1 Givens, §4.2
+        z2, z3 = rem[:nz].copy(), rem[nz:].copy()
+        if self.tracker == "eiv-past":
+            K.eivpast_step(st["Wb"], st["P"], st["Rzx"], z3, z2, lam)  # §5 EIV-PAST
+        else:
+            K.past_step(st["Wb"], st["P"], z3, lam)  # §5 PAST (Yang 1995)
+        st["A"], st["C"] = K.ac_from_basis(st["Wb"], self._tf["l"])  # §4.5
+
+    def _ac(self):
+        return self._st["A"], self._st["C"]
+
+    def _bd_stale(self):
+        return True  # the PAST basis moves: re-extract M, N in the current coordinates
+
+    def _compute_bd(self):
+        st = self._st
+        gamma = st["Wb"]
+        n = gamma.shape[1]
+        rf = st["rf"]
+        R = st["R"]
+        H = np.linalg.solve(R[:, :rf], R[:, rf + st["nz"] :]).T  # L31 L11^{-1}, §2.4
+        Q = np.linalg.qr(gamma, mode="complete")[0]
+        B, D = bd_nullspace(Q, n, H, gamma, self._tf["l"], rf // self.horizon_,
+                            self._tf["d_free"])
+        return B, D, None
+
+    def _provenance(self):
+        return {"method": "RecursivePOMOESP", "tracker": self.tracker,
+                "horizon": self.horizon_, "past": self.past_,
+                "harmonics": self.harmonics, "feedback_harmonics": self.feedback_harmonics}
