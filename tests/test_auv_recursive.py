@@ -13,9 +13,9 @@ from auvsid._numba import python_version
 from auvsid._validation import InputError
 from auvsid.auv import remus_record
 from auvsid.auv.attitude import euler_attitude
-from auvsid.auv.fit import _assemble, regressor_matrix, solve_regression
-from auvsid.auv.lifting import command_lags
-from auvsid.auv.recursive import LiftedRLS, rls_step
+from auvsid.auv.fit import _assemble, fit_lifted, regressor_matrix, solve_regression
+from auvsid.auv.lifting import LiftingSpec, command_lags
+from auvsid.auv.recursive import FinEffectivenessRLS, LiftedRLS, rls_step, vector_rls_step
 
 N0 = 2000  # initialisation window (200 s at 10 Hz)
 
@@ -152,3 +152,44 @@ def test_tracks_halved_rudder_within_60_s(half_rudder_record):
     assert rms(err[:, 5], 50, 60) < 0.2 * rms(e_frozen, 50, 60)
     assert rms(err[:, 5], 60, 120) < 0.2 * rms(e_frozen, 60, 120)
     assert rms(err[:, 5], 50, 60) < 2 * pre
+
+
+def test_fin_effectiveness_tracks_halved_rudder(half_rudder_record):
+    # the rudder's lift coefficient is halved at 600 s: α_rudder 1 -> 0.5 (vehicle.md §1.2,
+    # Y_r ∝ C_L_delta_r), α_stern stays 1
+    rec = half_rudder_record
+    kc = 6000
+    m = fit_lifted(rec.u[:kc], rec.y[:kc], rec.dt, LiftingSpec(), siv=False)
+    fe = FinEffectivenessRLS(m, forgetting=0.99)
+    hist = {}
+    for k0 in range(0, rec.u.shape[0], 100):
+        fe.update_block(rec.u[k0:k0 + 100], rec.y[k0:k0 + 100])
+        hist[k0 + 100] = fe.effectiveness_.copy()
+    assert abs(hist[kc][0] - 1.0) < 0.1 and abs(hist[kc][1] - 1.0) < 0.05  # before
+    a60 = hist[kc + 600]  # 60 s of data after the change
+    assert 0.35 < a60[0] < 0.65, a60
+    assert abs(a60[1] - 1.0) < 0.05
+    assert all(abs(hist[k][1] - 1.0) < 0.1 for k in hist if k > 1000)
+
+
+def test_fin_effectiveness_block_equals_loop_and_kernel(rec):
+    m = fit_lifted(rec.u[:N0], rec.y[:N0], rec.dt, LiftingSpec(), siv=False)
+    a = FinEffectivenessRLS(m, forgetting=0.98).update_block(rec.u[:300], rec.y[:300])
+    b = FinEffectivenessRLS(m, forgetting=0.98)
+    for k in range(300):
+        b.update(rec.u[k], rec.y[k])
+    assert np.array_equal(a.effectiveness_, b.effectiveness_) and np.array_equal(a.P_, b.P_)
+    rng = np.random.default_rng(2)
+    py = python_version(vector_rls_step)
+    a1, P1 = np.ones(2), np.eye(2)
+    a2, P2 = a1.copy(), P1.copy()
+    for _ in range(30):
+        H, z = rng.standard_normal((6, 2)), rng.standard_normal(6)
+        e1 = vector_rls_step(a1, P1, H, z, 0.95)
+        e2 = py(a2, P2, H, z, 0.95)
+        assert np.allclose(e1, e2, rtol=0, atol=1e-12)
+    assert np.allclose(a1, a2, rtol=0, atol=1e-12) and np.allclose(P1, P2, rtol=0, atol=1e-12)
+    y = rec.y[5].copy()
+    y[0] = np.nan
+    with pytest.raises(InputError):
+        a.update(rec.u[5], y)

@@ -13,7 +13,9 @@ from auvsid.auv.data import AUVRecord, remus_record
 from auvsid.auv.fit import AUVLifted, fit_lifted, free_run_score
 from auvsid.auv.lifting import AUVLifting, LiftingSpec, command_lags
 from auvsid.auv.model import AUVLiftedModel, load_model, model_from_dict, register_model_type
+from auvsid.auv.recursive import FinEffectivenessRLS, LiftedRLS
 from auvsid.auv.select import auv_strategy, check_auv_structure, register, select_auv
+from auvsid.auv.subspace import LiftedSubspace, lifted_regressors
 
 register()  # the §10.4 strategy of identify(u, y, dt)
 
@@ -22,12 +24,16 @@ __all__ = [
     "AUVLiftedModel",
     "AUVLifting",
     "AUVRecord",
+    "FinEffectivenessRLS",
+    "LiftedRLS",
+    "LiftedSubspace",
     "LiftingSpec",
     "auv_strategy",
     "check_auv_structure",
     "command_lags",
     "euler_attitude",
     "fit_lifted",
+    "lifted_regressors",
     "free_run_score",
     "load_model",
     "model_from_dict",

@@ -39,7 +39,7 @@ from auvsid.auv.lifting import (
 from auvsid.auv.model import AUVLiftedModel
 from auvsid.identify._base import BaseEstimator
 
-__all__ = ["LiftedRLS", "rls_step"]
+__all__ = ["FinEffectivenessRLS", "LiftedRLS", "rls_step", "vector_rls_step"]
 
 
 @njit
@@ -347,3 +347,155 @@ class LiftedRLS(BaseEstimator):
             phi = self._row(y0, np.zeros(2), ut)
             vals.append(self.sy_[output] * (phi @ self.theta_[:, output]))
         return (vals[1] - vals[0]) / (2 * h)
+
+
+@njit
+def vector_rls_step(a, P, H, z, lam):
+    """Vector-measurement RLS step in place: z = H a + e, H (l, p), a (p,), P (p, p).
+
+    K = P Hᵀ (λI + H P Hᵀ)⁻¹, a ← a + K (z − H a), P ← (P − K H P)/λ; returns z − H a
+    (a priori).
+    """
+    l = H.shape[0]
+    PHt = P @ H.T
+    S = H @ PHt
+    for i in range(l):
+        S[i, i] += lam
+    K = np.linalg.solve(S, PHt.T).T  # (p, l); S symmetric
+    e = z - H @ a
+    a += K @ e
+    P[:, :] = (P - K @ (H @ P)) / lam
+    return e
+
+
+class FinEffectivenessRLS(BaseEstimator):
+    """Online effectiveness of the control surfaces relative to an identified lifted model.
+
+    With the fin contributions c_j(k) = M [e(k) − e(k)|δ̃_j=0] of the model (the part of the
+    one-step prediction that comes from fin j, its ξ and u²-scheduled columns), the measured
+    outputs obey y(k+1) ≈ ŷ(k+1) + Σ_j (α_j − 1) c_j(k) when fin j delivers α_j times its
+    identified force.  The scalars α_j are tracked by vector RLS with forgetting (all six
+    outputs, weighted by 1/(hi − lo) of their ranges): α_j = 1 is the identified vehicle,
+    α_j = 0.5 a fin whose lift is halved.  Per sample O(l³ + p²), bounded memory; the lag
+    and attitude states run as in the model's one-step predictor.
+
+    Parameters
+    ----------
+    model : AUVLiftedModel
+    forgetting : float
+        λ in (0, 1].
+    channels : tuple of int
+        Input channels tracked (1: rudder, 2: stern plane).
+    p0 : float
+        Initial covariance of α (per channel).
+
+    Attributes
+    ----------
+    effectiveness_ : ndarray, shape (len(channels),)
+    last_error_ : ndarray, shape (6,)
+        A-priori one-step error with the current α (raw units).
+
+    Examples
+    --------
+    >>> from auvsid.auv import AUVLifted, remus_record
+    >>> rec = remus_record(seed=0, duration=120.0)
+    >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
+    >>> fe = FinEffectivenessRLS(m, forgetting=0.99).update_block(rec.u, rec.y)
+    >>> bool(abs(fe.effectiveness_[0] - 1.0) < 0.2)
+    True
+    """
+
+    def __init__(self, model, forgetting=0.99, channels=(1, 2), p0=1.0):
+        self.model = model
+        self.forgetting = forgetting
+        self.channels = channels
+        self.p0 = p0
+        self.reset()
+
+    def reset(self):
+        """Back to α = 1 and the vehicle at rest (lags and attitude at 0); returns self."""
+        if not isinstance(self.model, AUVLiftedModel):
+            raise InputError("model must be an AUVLiftedModel")
+        lam = float(self.forgetting)
+        if not 0 < lam <= 1:
+            raise InputError(f"forgetting must be in (0, 1], got {self.forgetting!r}")
+        ch = tuple(int(c) for c in self.channels)
+        if not ch or any(c not in (1, 2) for c in ch) or len(set(ch)) != len(ch):
+            raise InputError(f"channels must be distinct control surfaces among (1, 2), got "
+                             f"{self.channels!r}")
+        self._ch, self._lam = ch, lam
+        m = self.model
+        L = m.lifting
+        self._w = 1.0 / (L.hi_[3:9] - L.lo_[3:9])
+        self._a = lag_coefficients(m.dt, m.spec.lags)
+        self._leak = leak_factor(m.dt, m.spec.roll_leak)
+        self._mid = m.spec.kinematics == "midpoint"
+        self.effectiveness_ = np.ones(len(ch))
+        self.P_ = np.eye(len(ch)) * check_positive("p0", self.p0)
+        self._lag = np.zeros(3)
+        self._att = np.zeros(2)
+        self._y_prev = None
+        self._pending = None  # (prediction of y(k+1), contributions (6, p)) from sample k
+        self.last_error_ = np.zeros(6)
+        self.n_samples_ = 0
+        return self
+
+    def _e(self, y, att, ut):
+        m = self.model
+        L, sp = m.lifting, m.spec
+        e = np.empty(sp.n_xi + sp.n_zeta)
+        T = L.T_ if L.T_.shape[0] == 7 else np.zeros((0, sp.n_part1))
+        xi_row(ut, L.lo_, L.hi_, sp.hu, L.xm_, L.xs_, e[:sp.n_xi])
+        zeta_row(y, att[0], att[1], ut, L.lo_, L.hi_, sp.hy, sp.hs, sp.sched, sp.attitude,
+                 sp.coupling, np.ascontiguousarray(T), L.zm_, L.zs_, e[sp.n_xi:])
+        return e
+
+    def _step(self, u_k, y_k):
+        m = self.model
+        nolag = np.isnan(self._a)
+        ut = np.where(nolag, u_k, self._lag)
+        if self._y_prev is not None:
+            yp = self._y_prev
+            ph, th = attitude_step(self._att[0], self._att[1], yp[3], yp[4], yp[5], y_k[3],
+                                   y_k[4], y_k[5], m.dt, SUBSTEPS, self._leak, self._mid)
+            self._att = np.array([ph, th])
+        if self._pending is not None:
+            pred, Cc = self._pending
+            alpha = self.effectiveness_
+            # y(k) − ŷ(k) + Σ c_j = Σ α_j c_j + error (weighted outputs)
+            z = self._w * (y_k - pred + Cc.sum(axis=1))
+            H = self._w[:, None] * Cc
+            e = vector_rls_step(alpha, self.P_, np.ascontiguousarray(H), z, self._lam)
+            self.last_error_ = e / self._w
+        e = self._e(y_k, self._att, ut)
+        pred = m.A @ y_k + m.M @ e + m.b  # one-step prediction of y(k+1), α = 1
+        Cc = np.empty((6, len(self._ch)))
+        for i, j in enumerate(self._ch):
+            u0 = ut.copy()
+            u0[j] = 0.0
+            Cc[:, i] = m.M @ (e - self._e(y_k, self._att, u0))  # fin j's contribution
+        self._pending = (pred, Cc)
+        a = np.where(nolag, 0.0, self._a)
+        self._lag = np.where(nolag, 0.0, a * self._lag + (1 - a) * u_k)
+        self._y_prev = y_k.copy()
+        self.n_samples_ += 1
+
+    def update(self, u_k, y_k):
+        """Take one sample (u_k (3,), y_k (6,)); NaN is rejected, state unchanged; self."""
+        u_k = as_vector("u_k", u_k, 3)
+        y_k = as_vector("y_k", y_k, 6)
+        with single_threaded_blas():
+            self._step(u_k, y_k)
+        return self
+
+    def update_block(self, U, Y):
+        """A block of samples, identical to a loop of :meth:`update` (validated first)."""
+        U = as_matrix("U", U, 3, min_rows=0)
+        Y = as_matrix("Y", Y, 6, min_rows=0)
+        if U.shape[0] != Y.shape[0]:
+            raise InputError(f"U and Y must have the same number of samples, got {U.shape[0]} "
+                             f"and {Y.shape[0]}")
+        with single_threaded_blas():
+            for k in range(U.shape[0]):
+                self._step(U[k], Y[k])
+        return self
