@@ -19,7 +19,8 @@ median of 3 (one run when a run takes > 40 s), single-threaded BLAS.  SIPPY's MO
 (``sippy_unipi.system_identification(y, u, "MOESP", SS_fixed_order=6, SS_f=10, SS_p=10)``)
 runs side by side when ``sippy_unipi`` is importable (``pip install sippy-unipi`` in the bench
 environment only; it is not a dependency).  Memory: peak RSS of a subprocess that fits
-PO-MOESP on N = 1e6 samples, minus the RSS of the same process after loading the data.
+PO-MOESP on N = 1e6 samples, with its RSS and peak before the fit (interpreter, libraries,
+numba kernels and data) for reference.
 
 Run: ``.venv/bin/python bench/batch.py [--quick] [--no-memory]``; prints a table and writes
 ``bench/results/batch.json``.
@@ -134,13 +135,16 @@ MEMORY_SCRIPT = textwrap.dedent("""
     def rss_mb():  # current resident set size from /proc (Linux)
         with open("/proc/self/statm") as f:
             return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    MOESP(order=6, horizon=10).fit(u[:5000], y[:5000])  # loads/compiles the numba kernels
     base = rss_mb()
+    peak0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     import time
     t0 = time.perf_counter()
     m = MOESP(order=6, horizon=10).fit(u, y).model_
     t = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps({{"N": N, "peak_rss_mb": peak, "rss_after_data_mb": base,
+                      "peak_before_fit_mb": peak0,
                       "data_mb": (u.nbytes + y.nbytes) / 2**20, "fit_s": t}}))
 """)
 
@@ -213,8 +217,8 @@ def main(argv=None):
                   f"eig err {v['eig_err_ours']:.1e} vs {v['eig_err_sippy']:.1e}")
     if mem:
         print(f"\nmemory, PO-MOESP at N = {mem['N']:.0e}: peak RSS {mem['peak_rss_mb']:.0f} MB "
-              f"(data {mem['data_mb']:.0f} MB, process after loading {mem['rss_after_data_mb']:.0f}"
-              f" MB), fit {mem['fit_s']:.1f} s")
+              f"(data {mem['data_mb']:.0f} MB; before the fit: RSS {mem['rss_after_data_mb']:.0f}"
+              f" MB, peak {mem['peak_before_fit_mb']:.0f} MB), fit {mem['fit_s']:.1f} s")
     out = {
         "machine": {"python": platform.python_version(), "numpy": np.__version__,
                     "cpu_count": os.cpu_count(), "platform": platform.platform(),
