@@ -245,3 +245,36 @@ def test_flat_validation_window_warns(records):
     assert bad == [0, 1, 2, 3, 4, 5]
     with pytest.warns(IdentificationWarning, match="almost no variance"):
         AUVLifted(siv="gated").fit(rec.u[:4000], y, dt=rec.dt)
+
+
+def test_numpy_fallback_equals_numba(clean_models, records, tmp_path):
+    # every kernel (lags, attitude, features, free run, k-step prediction) run as plain
+    # Python (AUVSID_DISABLE_NUMBA=1, in a subprocess) equals the compiled run to 1e-12
+    import json
+    import os
+    import subprocess
+    import sys
+
+    m, rec = clean_models[2], records[2]
+    n = 1500
+    m.save(tmp_path / "m.json")
+    np.save(tmp_path / "uy.npy", np.hstack([rec.u[:n], rec.y[:n]]))
+    code = (
+        "import numpy as np, sys; from auvsid.auv import load_model, fit_lifted, LiftingSpec\n"
+        "d = np.load(sys.argv[1] + '/uy.npy'); u, y = d[:, :3], d[:, 3:]\n"
+        "m = load_model(sys.argv[1] + '/m.json')\n"
+        "f = fit_lifted(u, y, 0.1, LiftingSpec(), siv=True)\n"
+        "np.save(sys.argv[1] + '/out.npy', np.hstack([m.simulate(u), m.predict(u, y, 3),"
+        " f.simulate(u)]))\n"
+        "from auvsid._numba import HAVE_NUMBA; print(HAVE_NUMBA)\n")
+    env = {**os.environ, "AUVSID_DISABLE_NUMBA": "1"}
+    res = subprocess.run([sys.executable, "-c", code, str(tmp_path)], env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip() == "False"
+    out = np.load(tmp_path / "out.npy")
+    u, y = rec.u[:n], rec.y[:n]
+    f = fit_lifted(u, y, 0.1, LiftingSpec(), siv=True)
+    ref = np.hstack([m.simulate(u), m.predict(u, y, 3), f.simulate(u)])
+    assert np.allclose(out, ref, rtol=0, atol=1e-12, equal_nan=True)
+    assert json.loads((tmp_path / "m.json").read_text())["type"] == "AUVLiftedModel"
