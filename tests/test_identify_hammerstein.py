@@ -167,3 +167,43 @@ def test_channel_rescaling_leaves_curves_unchanged():
         for j, (c0, c1) in enumerate(zip(n0[part], n1[part], strict=True)):
             assert np.allclose(c1["x"], c0["x"] * scale[j])
             assert curve_error(c1["curve"], c0["curve"]) < 1e-8
+
+
+def test_identify_without_options_chooses_a_hammerstein_model():
+    # identify(u, y, dt) alone: method, order and harmonics by validation on the held-back
+    # 25 % (measured: EIV, order 3, harmonics 3, feedback 2; 99 % on fresh data, about 2 s)
+    import auvsid
+
+    um, ym, uv, yv = _eiv_feedback_data(N=6000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = auvsid.identify(um, ym, dt=0.1)
+    sel = m.provenance["selection"]
+    assert sel["harmonics"] is not None and "harmonics" in sel["reason"]
+    assert m.input_basis is not None and m.dt == 0.1
+    assert _free_run_fit(m, uv, yv).min() >= 90.0
+
+
+def test_registered_strategy_is_tried_first_and_may_decline():
+    from auvsid.identify import auto
+
+    calls = []
+
+    def declining(u, y, dt, **options):
+        calls.append(options["method"])
+        return None
+
+    def accepting(u, y, dt, **options):
+        return StateRegression().fit(u, y, dt=dt).model_
+
+    um, ym, _, _ = _eiv_feedback_data(N=2000)
+    saved = list(auto._STRATEGIES)
+    try:
+        auto.register_strategy(declining)
+        m = auto.identify(um, ym, dt=0.1, harmonics=None, feedback_harmonics=None)
+        assert calls == [None] and m.provenance["selection"]["searched"]
+        auto.register_strategy(accepting)
+        m2 = auto.identify(um, ym, dt=0.1)
+        assert m2.provenance["method"] == "StateRegression"
+    finally:
+        auto._STRATEGIES[:] = saved
