@@ -24,7 +24,7 @@ features are the same function in identification, simulation and online use.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
@@ -75,6 +75,16 @@ class LiftingSpec:
         Deflate the output-feedback block on [1, clip(y)] (§9, step 4.3).
     roll_leak : float or None
         Roll-integration leak time constant τ_φ (s), noise mode (step 2).
+    coupling : bool
+        Add the speed-scheduled velocity terms ū·[v w p q r] to the deflated block (hull lift
+        and damping ∝ U·ν).  Off by default (§10.4: no generic Coriolis products by default).
+    kinematics : {"midpoint", "euler"}
+        Sub-step rule of the attitude reconstruction: the explicit midpoint rule (default) or
+        the literal forward Euler of §10.3 step 2.  Measured on the records of
+        :func:`auvsid.auv.remus_record`: forward Euler drifts by up to 0.005 rad in roll (as
+        large as the roll signal itself when the vehicle barely rolls) and its free run
+        diverged on one of three seeds; the midpoint rule is 20-40x more accurate
+        (``bench/auv_lifting.py``).
     ridge : float
         Ridge weight λ of step 5 (penalty λ N on the feature columns).
     siv : {"gated", True, False}
@@ -85,6 +95,8 @@ class LiftingSpec:
     --------
     >>> LiftingSpec().n_xi, LiftingSpec().n_zeta
     (27, 43)
+    >>> LiftingSpec.from_dict(LiftingSpec(hu=3).to_dict()) == LiftingSpec(hu=3)
+    True
     """
 
     hu: int = 4
@@ -100,7 +112,6 @@ class LiftingSpec:
     kinematics: str = "midpoint"
     ridge: float = 1e-3
     siv: object = "gated"
-    extra: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
         for name, lo in (("hu", 0), ("hy", 0), ("hs", 1)):
@@ -158,7 +169,6 @@ class LiftingSpec:
     def to_dict(self) -> dict:
         """Plain-JSON options (every option recorded, api.md "the model file records")."""
         d = asdict(self)
-        d.pop("extra")
         d["lags"] = None if self.lags is None else list(self.lags)
         return d
 
@@ -167,7 +177,7 @@ class LiftingSpec:
         """Inverse of :meth:`to_dict`; unknown keys raise ``InputError``."""
         if not isinstance(d, dict):
             raise InputError(f"a LiftingSpec description must be a dict, got {type(d).__name__}")
-        names = {f.name for f in fields(cls)} - {"extra"}
+        names = {f.name for f in fields(cls)}
         bad = set(d) - names
         if bad:
             raise InputError(f"unknown lifting option(s) {sorted(bad)}; valid: {sorted(names)}")

@@ -108,9 +108,12 @@ def free_run(A, Mf, drive, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, dt, 
     """Free run of §10.3 step 7; returns the first diverged sample (−1: none).
 
     x(k+1) = A x(k) + drive(k) + Mf ζ(k), drive = Mx ξ + b precomputed (ξ does not depend
-    on the output); (φ̂, θ̂) advanced from the simulated rates of samples k−1 and k (step 7.2);
-    ζ(k) from the clipped simulated output (step 7.3).  Divergence guard: a non-finite
-    output or |y − centre| > limit stops the run, the remaining rows are NaN.
+    on the output); (φ̂, θ̂) advanced from the simulated rates of samples k−1 and k (step 7.2)
+    and held inside their identification ranges (step 3 applied to the attitude state: a
+    roll integral that drifts past its range no longer feels the clipped restoring term and
+    would run away, measured); ζ(k) from the clipped simulated output (step 7.3).
+    Divergence guard: a non-finite output or |y − centre| > limit stops the run, the
+    remaining rows are NaN.
     """
     n = drive.shape[0]
     l = A.shape[0]
