@@ -89,21 +89,28 @@ def test_case1_design_within_remus_limits_and_rich():
     cmd = signals.case1_commands(600.0, 0.02)
     assert cmd.shape == (30000, 3)
     assert 0 < cmd[:, 0].min() and cmd[:, 0].max() < 1525
-    assert np.abs(cmd[:, 1:]).max() < 13.6 * DEG  # inside Prestero's tighter fin limit
+    assert np.abs(cmd[:, 1]).max() < 13.6 * DEG  # rudder inside Prestero's tighter fin limit
+    assert np.abs(cmd[:, 2]).max() > 15 * DEG  # the stern sum exceeds the limit on purpose
+    limits = {"n_rpm": (-1525, 1525), "delta_r": (-15 * DEG, 15 * DEG),
+              "delta_s": (-15 * DEG, 15 * DEG)}
+    clipped = signals.case1_commands(600.0, 0.02, vehicle=limits)
+    assert np.abs(clipped[:, 2]).max() == pytest.approx(15 * DEG)
     for j in range(3):  # several amplitudes: every channel passes the excitation check
-        assert signals.check_excitation(cmd[:, j])
+        assert signals.check_excitation(clipped[:, j])
     with pytest.warns(signals.ExcitationWarning, match="one sinusoid per actuator"):
         signals.case1_commands(600.0, 0.02, literal=True)
 
 
 @pytest.mark.parametrize("name", sorted(set(signals.SIGNALS) - {"prbs", "sines-literal"}))
 def test_every_design_is_reproducible_and_in_limits(name):
-    a = signals.design_commands(name, 300.0, 0.1, seed=4)
-    b = signals.design_commands(name, 300.0, 0.1, seed=4)
+    prestero = {"n_rpm": (-1500, 1500), "delta_r": (-13.6 * DEG, 13.6 * DEG),
+                "delta_s": (-13.6 * DEG, 13.6 * DEG)}
+    a = signals.design_commands(name, 300.0, 0.1, seed=4, vehicle=prestero)
+    b = signals.design_commands(name, 300.0, 0.1, seed=4, vehicle=prestero)
     np.testing.assert_array_equal(a, b)
     assert a.shape == (3000, 3)
     assert np.all(np.isfinite(a))
-    assert np.abs(a[:, 0]).max() <= 1525 and np.abs(a[:, 1:]).max() <= 13.6 * DEG
+    assert np.abs(a[:, 0]).max() <= 1500 and np.abs(a[:, 1:]).max() <= 13.6 * DEG + 1e-15
 
 
 @pytest.mark.parametrize(

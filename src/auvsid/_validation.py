@@ -9,11 +9,23 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["InputError", "as_matrix", "as_vector", "check_finite", "check_positive"]
+__all__ = [
+    "ExcitationWarning",
+    "InputError",
+    "as_matrix",
+    "as_vector",
+    "check_finite",
+    "check_positive",
+]
 
 
 class InputError(ValueError):
     """Bad user input: wrong shape, NaN/inf, unit, range or missing value."""
+
+
+class ExcitationWarning(UserWarning):
+    """The data or the signal cannot excite what is asked of them (``algorithms.md`` §1.4d,
+    §9): binary levels, a single amplitude or frequency, too low a rank."""
 
 
 def check_finite(name: str, x: np.ndarray) -> np.ndarray:

@@ -33,7 +33,13 @@ import warnings
 
 import numpy as np
 
-from auvsid._validation import InputError, as_matrix, as_vector, check_finite
+from auvsid._validation import (
+    ExcitationWarning,
+    InputError,
+    as_matrix,
+    as_vector,
+    check_finite,
+)
 
 __all__ = [
     "ConditioningWarning",
@@ -61,10 +67,6 @@ RANK_TOL = 1e-13
 
 class RangeWarning(UserWarning):
     """Data outside a basis range were clipped to it (``algorithms.md`` §1.4d)."""
-
-
-class ExcitationWarning(UserWarning):
-    """The data cannot excite the asked-for nonlinearity (``algorithms.md`` §1.4d, §9)."""
 
 
 class ConditioningWarning(UserWarning):

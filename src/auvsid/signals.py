@@ -27,7 +27,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from auvsid._validation import InputError, as_vector, check_positive
+from auvsid._validation import ExcitationWarning, InputError, as_vector, check_positive
 
 __all__ = [
     "ExcitationWarning",
@@ -45,10 +45,6 @@ __all__ = [
 ]
 
 CHANNELS = ("n_rpm", "delta_r", "delta_s")
-
-
-class ExcitationWarning(UserWarning):
-    """The signal cannot excite what an identification experiment asks of it."""
 
 
 def _n_samples(n_samples) -> int:
@@ -370,11 +366,19 @@ def case1_design(literal: bool = False) -> dict[str, dict]:
     """The Case 1/2 input design of the reproduction (seed §4.2: "sinusoid curves with
     different amplitudes and periods").
 
-    The seed states no numbers. auvsid's design puts several sinusoids on each actuator,
-    with incommensurate periods so that the sum visits many amplitudes, all well inside
-    the REMUS 100 limits (1525 rpm, ±13.6°/±15° fins). ``literal=True`` gives one sinusoid
-    per actuator, the paper's most literal reading, which excites one frequency and one
-    amplitude per channel (reported as such).
+    The seed states no numbers. auvsid's design puts three sinusoids on each actuator, with
+    incommensurate periods (9–151 s) so that each sum visits many amplitudes:
+
+    - propeller 1150 rpm ± (150, 90, 50) rpm, periods 151, 47, 19 s;
+    - rudder ± (7, 4, 2)°, periods 83, 29, 11 s (peak 13°, inside both REMUS limits);
+    - stern plane ± (12, 7, 5)°, periods 67, 23, 9 s: the sum reaches 24° and is clipped
+      to the actuator limit (15°; 13.6° for Prestero's vehicle) at its peaks, so that the
+      vehicle pitches through about ±40° as in the realistic runs of ``algorithms.md`` §10
+      (with ±(7–9)° on the stern plane pitch is too weakly excited for a model of q: we
+      measured 78–87 % free-run fit on q, against 99 % with this design).
+
+    ``literal=True`` gives one sinusoid per actuator, the paper's most literal reading,
+    which excites one frequency and one amplitude per channel (reported as such).
 
     Returns
     -------
@@ -384,22 +388,25 @@ def case1_design(literal: bool = False) -> dict[str, dict]:
     deg = np.pi / 180.0
     if literal:
         return {
-            "n_rpm": {"offset": 1200.0, "amplitudes": [200.0], "periods": [120.0]},
-            "delta_r": {"offset": 0.0, "amplitudes": [8 * deg], "periods": [60.0]},
-            "delta_s": {"offset": 0.0, "amplitudes": [3 * deg], "periods": [45.0]},
+            "n_rpm": {"offset": 1150.0, "amplitudes": [200.0], "periods": [151.0]},
+            "delta_r": {"offset": 0.0, "amplitudes": [8 * deg], "periods": [83.0]},
+            "delta_s": {"offset": 0.0, "amplitudes": [12 * deg], "periods": [67.0]},
         }
     return {
         "n_rpm": {"offset": 1150.0, "amplitudes": [150.0, 90.0, 50.0],
                   "periods": [151.0, 47.0, 19.0]},
-        "delta_r": {"offset": 0.0, "amplitudes": [5 * deg, 3 * deg, 2 * deg],
+        "delta_r": {"offset": 0.0, "amplitudes": [7 * deg, 4 * deg, 2 * deg],
                     "periods": [83.0, 29.0, 11.0]},
-        "delta_s": {"offset": 0.0, "amplitudes": [2 * deg, 1.2 * deg, 0.8 * deg],
+        "delta_s": {"offset": 0.0, "amplitudes": [12 * deg, 7 * deg, 5 * deg],
                     "periods": [67.0, 23.0, 9.0]},
     }
 
 
 def case1_commands(duration: float, dt: float, literal: bool = False, vehicle=None) -> np.ndarray:
     """Commands ``(n_samples, 3)`` of :func:`case1_design` sampled at ``dt`` for ``duration`` s.
+
+    With a ``vehicle`` the channels are clipped to its actuator limits (the design's stern
+    plane sum exceeds them at its peaks on purpose, see :func:`case1_design`).
 
     Examples
     --------
@@ -419,7 +426,7 @@ def case1_commands(duration: float, dt: float, literal: bool = False, vehicle=No
     if literal:
         warnings.warn("the seed-literal Case 1 design has one sinusoid per actuator: it excites "
                       "one frequency and amplitude per channel", ExcitationWarning, stacklevel=2)
-    return commands(*cols, vehicle=vehicle)
+    return commands(*cols, vehicle=vehicle, clip=True)
 
 
 def _multisine_design(n, dt, rng, vehicle):
