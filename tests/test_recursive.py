@@ -23,6 +23,7 @@ from auvsid.identify import EIVMOESP
 from auvsid.identify._base import compress_centred
 from auvsid.kernels import ac_from_gamma, bd_nullspace, eiv_statistics
 from auvsid.kernels.subspace import moesp_blocks
+from auvsid.metrics import fit_percent
 from auvsid.recursive import PMEIV, RPBSID, Recorder, RecursivePOMOESP
 from systems import coloured_input, hammerstein65, markov, multilevel_input, pbsid3, simulate_lti
 
@@ -131,6 +132,52 @@ def test_noise_free_baselines_exact():
     assert np.max(np.abs(np.sort(rec.eigenvalues_.real) - TRUE_EIG)) < 1e-8
 
 
+def test_output_error_route_noise_free_exact():
+    """bd="output_error" (§4.6 (ii)) on noise-free data: exact Markov parameters and D."""
+    A, B, C, _, _, _ = pbsid3()
+    D = pbsid3(D_nonzero=True)[3]
+    rng = np.random.default_rng(12)
+    u = coloured_input(rng, 1500, 2)
+    y = simulate_lti(A, B, C, D, u)
+    rec = PMEIV(order=3, horizon=3, past=5, forgetting=0.995, bd="output_error",
+                center=False).initialize(u[:400], y[:400])
+    rec.update_block(u[400:], y[400:])
+    m = rec.model_
+    assert np.max(np.abs(markov(m.A, m.M, m.C, m.N) - markov(A, B, C, D))) < 1e-8
+
+
+def _hammerstein_eiv(N, seed, snr_db=30.0):
+    """§6.5 system (tests/systems.py::hammerstein65) with EIV noise at snr_db on u and y."""
+    rng = np.random.default_rng(seed)
+    u = multilevel_input(rng, N, 2)
+    y = hammerstein65(u)
+    k = 10 ** (-snr_db / 20)
+    return (u + k * u.std(axis=0) * rng.standard_normal(u.shape),
+            y + k * y.std(axis=0) * rng.standard_normal(y.shape))
+
+
+def test_hammerstein_end_to_end_recursive_approaches_batch():
+    """Hammerstein with nonlinear feedback, EIV 30 dB (§6.5): the recursive PM-EIV at lambda = 1
+    (initialised on the first half, updated through the second) has a free-run fit on fresh
+    data close to the batch EIV model of the whole window (measured 97.5 % vs 99.1 %; the
+    null-space M/N route diverges in both, so the output-error route is used, §4.6)."""
+    um, ym = _hammerstein_eiv(12000, 0)
+    uv = multilevel_input(np.random.default_rng(100), 3000, 2)
+    yv = hammerstein65(uv)
+    kw = dict(order=2, horizon=3, past=3, harmonics=4, feedback_harmonics=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        bat = EIVMOESP(**kw).fit(um, ym).model_
+        rec = PMEIV(forgetting=1.0, bd="output_error", **kw).initialize(um[:6000], ym[:6000])
+        rec.update_block(um[6000:], ym[6000:])
+        fits = []
+        for m in (bat, rec.model_):
+            fits.append(fit_percent(yv, m.simulate(uv, x0=m.estimate_x0(uv, yv))))
+    assert fits[0].min() > 90.0
+    assert fits[1].min() > 90.0
+    assert np.mean(fits[0]) - np.mean(fits[1]) < 4.0  # the gap
+
+
 # ------------------------------------------------------------------ block == loop, numba
 
 
@@ -138,6 +185,7 @@ def test_noise_free_baselines_exact():
     lambda: PMEIV(order=3, horizon=3, past=5, forgetting=0.98, bd_every=7, refactor_every=50),
     lambda: PMEIV(order=3, horizon=3, past=5, forgetting=0.98, observation="po",
                   propagator="basic_iv"),
+    lambda: PMEIV(order=3, horizon=3, past=5, forgetting=0.98, bd="output_error", stable=True),
     lambda: RecursivePOMOESP(order=3, horizon=3, past=5, forgetting=0.98),
     lambda: RecursivePOMOESP(order=3, horizon=3, past=5, forgetting=0.98, tracker="past"),
     lambda: RPBSID(order=3, horizon=3, past=5, forgetting=0.98),
@@ -237,7 +285,9 @@ def ltv_benchmark(kind: str, seed: int, coloured=False, input_noise=0.0):
 
 def track(est, u, y, eig, n0=300):
     """Mean |eigenvalue error| (Hungarian matching, §6.6) after every sample."""
-    est.initialize(u[:n0], y[:n0])
+    with warnings.catch_warnings():  # the warm start's white-input warning on ex10 (§3.1)
+        warnings.simplefilter("ignore")
+        est.initialize(u[:n0], y[:n0])
     err = np.full(u.shape[0], np.nan)
 
     def cb(e):

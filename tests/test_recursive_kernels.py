@@ -199,3 +199,21 @@ def test_numba_equals_numpy_all_kernels():
         assert np.allclose(u, v, rtol=1e-10, atol=1e-10)
     gam = rng.standard_normal((9, 3))
     assert np.allclose(K.ac_from_basis(gam, 3)[0], python_version(K.ac_from_basis)(gam, 3)[0])
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
+def test_oe_step_numba_equals_numpy():
+    rng = np.random.default_rng(9)
+    n, l, r = 3, 2, 2
+    A = np.diag([0.5, 0.8, 0.3])
+    C = rng.standard_normal((l, n))
+    mask = np.array([True, False])
+    p = n * r + l * 1 + l
+    s1 = [np.zeros(p), np.eye(p) * 10, np.zeros((n, n * r))]
+    s2 = [a.copy() for a in s1]
+    for _ in range(40):
+        e, y = rng.standard_normal(r), rng.standard_normal(l)
+        K.oe_step(*s1, A, C, e, y, mask, 0.99)
+        python_version(K.oe_step)(*s2, A, C, e, y, mask, 0.99)
+    for a, b in zip(s1, s2, strict=True):
+        assert np.allclose(a, b, rtol=1e-10, atol=1e-10)

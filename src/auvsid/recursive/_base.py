@@ -361,7 +361,7 @@ class RecursiveEstimator(_LiftedEstimator):
         prov.update(self._provenance())
         self._cache["model"] = self._make_model(
             ctx, A, Ms, C, Ns, Ks=Ks, dt=t["dt"], provenance=prov,
-            u_names=t["u_names"], y_names=t["y_names"])
+            u_names=t["u_names"], y_names=t["y_names"], d0=self._offset())
         return self._cache["model"]
 
     def _bd_stale(self) -> bool:
@@ -383,6 +383,10 @@ class RecursiveEstimator(_LiftedEstimator):
 
     def _provenance(self) -> dict:
         return {}
+
+    def _offset(self):
+        """Constant output offset d0 (scaled) of the deviation data, if estimated."""
+        return None
 
     # ---------------------------------------------------------------- to implement
     _window = 1

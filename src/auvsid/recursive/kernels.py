@@ -353,3 +353,67 @@ def deflate_rows(z, yc, T):  # pragma: no cover - compiled; python twin tested
                 acc += yc[i, a] * T[1 + a, c]
             z[i, c] -= acc
     return z
+
+
+@njit
+def oe_step(theta, P, W, A, C, e, y, dmask, lam):  # pragma: no cover - compiled; twin tested
+    """Recursive output-error (B, D, d0) given the current (A, C) (§4.6 (ii), Lovera-style).
+
+    y(k) = C W(k) vec(B) + (e_free(k)^T kron I_l) vec(D) + d0 + noise, with the filter bank
+    W(k+1) = A W(k) + kron(e(k)^T, I_n) (column j n + i is the response to E_i e_j, as in
+    :func:`auvsid.kernels.bd.oe_regressors`).  The l output rows are folded in by rank-one RLS
+    steps (forgetting applied once per sample), then W advances with the current A.
+
+    theta (n r + l r_free + l,), P (same, square), W (n, n r) are updated in place; dmask (r,)
+    marks the inputs with a free feedthrough.  Cost ~ 3 l dim(theta)^2 flops: cheap at the
+    linear size, ~2.5e6 at the Hammerstein AUV size (§4.10 "B/D full output-error RLS").
+    Returns False (and restarts W, leaving theta and P unchanged) when an unstable A has made
+    the filter bank overflow.
+    """
+    n = A.shape[0]
+    l = C.shape[0]
+    r = e.shape[0]
+    nr = n * r
+    p = theta.shape[0]
+    if not np.all(np.isfinite(W)) or np.max(np.abs(W)) > 1e100:
+        W[:, :] = 0.0  # unstable A blew the filter bank up: restart it, skip this sample
+        for j in range(r):
+            for i in range(n):
+                W[i, j * n + i] = e[j]
+        return False
+    CW = C @ W
+    nd = 0
+    for j in range(r):
+        if dmask[j]:
+            nd += 1
+    phi = np.zeros(p)
+    for a in range(l):
+        phi[:] = 0.0
+        phi[:nr] = CW[a]
+        jj = 0
+        for j in range(r):
+            if dmask[j]:
+                phi[nr + jj * l + a] = e[j]  # vec(D) column-major
+                jj += 1
+        phi[nr + nd * l + a] = 1.0  # constant output offset d0
+        la = lam if a == 0 else 1.0
+        Pphi = P @ phi
+        den = la + phi @ Pphi
+        err = y[a] - phi @ theta
+        k = Pphi / den
+        theta += k * err
+        for i in range(p):
+            ki = k[i]
+            for j in range(p):
+                P[i, j] = (P[i, j] - ki * Pphi[j]) / la
+    for i in range(p):
+        for j in range(i + 1, p):
+            v = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = v
+            P[j, i] = v
+    Wn = A @ W
+    for j in range(r):
+        for i in range(n):
+            Wn[i, j * n + i] += e[j]
+    W[:, :] = Wn
+    return True

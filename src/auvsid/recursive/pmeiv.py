@@ -40,6 +40,7 @@ __all__ = ["PMEIV", "OBSERVATIONS", "PROPAGATORS", "select_rows", "gamma_from_pr
 
 OBSERVATIONS = ("iv", "po")
 PROPAGATORS = ("eivpm", "basic_iv", "correlation")
+BD_ROUTES = ("nullspace", "output_error")
 
 
 def select_rows(U_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -98,11 +99,20 @@ class PMEIV(RecursiveEstimator):
         n instruments W^T phi with W fixed at initialisation), or the exact SVD of the IV
         statistic mapped to the fixed coordinates (O3, the reference: equals batch EIV at
         forgetting 1).
+    bd : {"nullspace", "output_error"}
+        M/N route: the null-space equations with H (§4.6 (i), consistent under EIV, but
+        ill-posed with weak instruments, e.g. Hammerstein bases under input noise), or the
+        recursive output-error regression given the current (A, C) (§4.6 (ii), every sample,
+        ~3 l (n r_e)^2 flops, slightly biased under input noise), with a constant output offset.
     bd_every : int
         Refresh (M, N) by the null-space route every this many samples (§4.6 (i), §8.3: 50).
     refactor_every : int
         Recompute the inverse correlation matrices from the stored products every this many
         samples (periodic refactorisation, §4.4.3); 0 disables it.
+    stable : bool
+        Guarantee a stable A every sample: Maciejowski's LS Gamma A = [Gamma_down; 0] on an
+        orthonormal basis Q of the current Gamma (§2.2 step 4, ``dmodpo`` 'stable'), mapped to
+        the fixed coordinates by the similarity Gamma = Q R_q.
     input_noise_std : float or array_like (m,), optional
         Input-noise std: de-attenuate the input-basis columns of M and N (§1.4e).
     seed_literal, basis_kind, margin, input_limits, feedthrough, scale, center
@@ -140,8 +150,9 @@ class PMEIV(RecursiveEstimator):
     _label = "PMEIV"
 
     def __init__(self, order=None, *, horizon=3, past=None, forgetting=0.999, harmonics=None,
-                 feedback_harmonics=None, observation="iv", propagator="eivpm", bd_every=50,
-                 refactor_every=500, input_noise_std=None, seed_literal=False,
+                 feedback_harmonics=None, observation="iv", propagator="eivpm", bd="nullspace",
+                 bd_every=50,
+                 refactor_every=500, stable=False, input_noise_std=None, seed_literal=False,
                  basis_kind="fourier", margin=0.2, input_limits=None, feedthrough="auto",
                  scale=True, center=True):
         self.order = order
@@ -152,8 +163,10 @@ class PMEIV(RecursiveEstimator):
         self.feedback_harmonics = feedback_harmonics
         self.observation = observation
         self.propagator = propagator
+        self.bd = bd
         self.bd_every = bd_every
         self.refactor_every = refactor_every
+        self.stable = stable
         self.input_noise_std = input_noise_std
         self.seed_literal = seed_literal
         self.basis_kind = basis_kind
@@ -169,6 +182,8 @@ class PMEIV(RecursiveEstimator):
         if self.observation not in OBSERVATIONS:
             raise InputError(f"observation must be one of {OBSERVATIONS}, got "
                              f"{self.observation!r}")
+        if self.bd not in BD_ROUTES:
+            raise InputError(f"bd must be one of {BD_ROUTES}, got {self.bd!r}")
         if self.propagator not in PROPAGATORS:
             raise InputError(f"propagator must be one of {PROPAGATORS}, got {self.propagator!r}")
         if self.horizon is None or self.horizon < 2:
@@ -275,8 +290,10 @@ class PMEIV(RecursiveEstimator):
             Gx = (Zc[:, comp] * w[:, None]).T @ gam
             st.update(Wc=Wc, Rinv=np.linalg.inv(Fx), Prop=Gx @ np.linalg.inv(Fx))
         st["gamma"] = self._gamma()
-        st["A"], st["C"] = K.ac_from_basis(st["gamma"], l)
+        st["A"], st["C"] = self._ac_now(st["gamma"])
         st["t_refactor"] = 0
+        if self.bd == "output_error":
+            self._init_oe(e, y, lam)
 
     # ------------------------------------------------------------------ per sample
     def _step(self, be, by):
@@ -314,7 +331,56 @@ class PMEIV(RecursiveEstimator):
         if self.refactor_every and st["t_refactor"] >= self.refactor_every:
             self._refactor()
         st["gamma"] = self._gamma()
-        st["A"], st["C"] = K.ac_from_basis(st["gamma"], self._tf["l"])  # §4.9 step 5
+        st["A"], st["C"] = self._ac_now(st["gamma"])  # §4.9 step 5
+        if self.bd == "output_error":  # §4.6 (ii), sample t = newest of the window
+            K.oe_step(st["theta"], st["Poe"], st["Woe"], st["A"], st["C"], be[-1], by[-1],
+                      self._tf["d_free"], lam)
+
+    def _init_oe(self, e, y, lam):
+        """Output-error normal equations over the window with the initial (A, C) (§2.4 Route 2,
+        Delft ``dac2bd``), exponentially weighted; x0 is not estimated (its transient decays)."""
+        from auvsid.kernels.bd import oe_regressors
+
+        st = self._st
+        A, C = st["A"], st["C"]
+        n, l = A.shape[0], C.shape[0]
+        N, r = e.shape
+        mask = self._tf["d_free"]
+        nd = int(mask.sum())
+        nr = n * r
+        p = nr + l * nd + l
+        W = np.zeros((n, nr))
+        O = C.copy()
+        G = np.zeros((p, p))
+        b = np.zeros(p)
+        eye = np.eye(l)
+        for k0 in range(0, N, 1024):
+            k1 = min(N, k0 + 1024)
+            c = k1 - k0
+            buf = np.empty((c, l, nr + n))
+            W, O = oe_regressors(A, C, np.ascontiguousarray(e[k0:k1]), W, O, buf)
+            parts = [buf[:, :, :nr]]
+            if nd:
+                parts.append(np.einsum("kj,ab->kajb", e[k0:k1][:, mask], eye).reshape(c, l,
+                                                                                     nd * l))
+            parts.append(np.broadcast_to(eye, (c, l, l)))
+            Phi = np.concatenate(parts, axis=2)
+            sw = np.sqrt(lam ** (N - 1 - np.arange(k0, k1, dtype=float)))
+            Phi = (Phi * sw[:, None, None]).reshape(c * l, p)
+            G += Phi.T @ Phi
+            b += Phi.T @ (y[k0:k1] * sw[:, None]).ravel()
+        G += 1e-10 * np.trace(G) / p * np.eye(p)
+        st["Poe"] = _inv_spd(G, "output-error normal matrix")
+        st["theta"] = st["Poe"] @ b
+        st["Woe"] = np.ascontiguousarray(W)
+
+    def _ac_now(self, gamma):
+        l = self._tf["l"]
+        if not self.stable:
+            return K.ac_from_basis(gamma, l)  # §4.5, normal equations
+        Q, Rq = np.linalg.qr(gamma)  # Gamma = Q R_q, Q orthonormal
+        Aq = Q[:-l].T @ Q[l:]  # argmin ||Q A - [Q_down; 0]|| = Q_up^T Q_down (dmodpo 'stable')
+        return np.linalg.solve(Rq, Aq @ Rq), gamma[:l].copy()  # A = R_q^-1 A_Q R_q
 
     def _refactor(self):
         """Periodic refactorisation: inverses recomputed from the stored products (§4.4.3)."""
@@ -350,6 +416,17 @@ class PMEIV(RecursiveEstimator):
 
     def _compute_bd(self):
         st = self._st
+        if self.bd == "output_error":
+            n, l = st["A"].shape[0], st["C"].shape[0]
+            mask = self._tf["d_free"]
+            r = mask.shape[0]
+            th = st["theta"]
+            B = th[: n * r].reshape(r, n).T.copy()  # vec(B): index j n + i is B[i, j]
+            D = np.zeros((l, r))
+            nd = int(mask.sum())
+            if nd:
+                D[:, mask] = th[n * r : n * r + l * nd].reshape(nd, l).T
+            return B, D, None
         gamma = st["gamma"]
         n = gamma.shape[1]
         Q = np.linalg.qr(gamma, mode="complete")[0]  # L = Gamma^perp, §4.6 (i)
@@ -357,6 +434,11 @@ class PMEIV(RecursiveEstimator):
         B, D = bd_nullspace(Q, n, H, gamma, self._tf["l"], H.shape[1] // self.horizon_,
                             self._tf["d_free"])  # §2.4 Route 1
         return B, D, None
+
+    def _offset(self):
+        if self.bd == "output_error":
+            return self._st["theta"][-self._tf["l"]:].copy()
+        return None
 
     @property
     def singular_values_(self):
@@ -372,11 +454,27 @@ class PMEIV(RecursiveEstimator):
 
 
 def _inv_spd(G: np.ndarray, what: str) -> np.ndarray:
-    """Inverse of a symmetric positive definite matrix by Cholesky, with a clear error."""
+    """Inverse of a symmetric positive definite matrix by Cholesky, with a clear error.
+
+    If G is not numerically positive definite (weak instruments: the high harmonics of a
+    Hammerstein basis under EIV noise, §1.4e), a ridge 1e-10 trace(G)/d is added with a warning
+    (the delta-regularised start of §4.7 step 6, whose effect decays with the forgetting).
+    """
+    G = 0.5 * (G + G.T)
     try:
-        L = np.linalg.cholesky(0.5 * (G + G.T))
+        L = np.linalg.cholesky(G)
     except np.linalg.LinAlgError:
-        raise InputError(f"{what} is singular on the initial window: the data do not excite "
-                         "the model (richer or longer initial data, shorter horizon)") from None
+        d = G.shape[0]
+        ridge = 1e-10 * max(float(np.trace(G)), 1e-300) / d
+        try:
+            L = np.linalg.cholesky(G + ridge * np.eye(d))
+        except np.linalg.LinAlgError:
+            raise InputError(f"{what} is singular on the initial window: the data do not "
+                             "excite the model (richer or longer initial data, shorter "
+                             "horizon)") from None
+        warnings.warn(f"PMEIV: {what} is numerically singular (weak instruments); a ridge "
+                      f"{ridge:.3g} was added (algorithms.md §4.7 step 6, §1.4e: fewer "
+                      "harmonics or longer memory strengthen the instruments)",
+                      IdentificationWarning, stacklevel=4)
     Li = np.linalg.inv(L)
     return Li.T @ Li
