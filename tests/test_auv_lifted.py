@@ -234,6 +234,10 @@ def test_bad_shapes_and_nan_are_input_errors(records):
         fit_lifted(rec.u, y, rec.dt)
     with pytest.raises(InputError, match="hu"):
         LiftingSpec(hu=-1)
+    yd = rec.y.copy()
+    yd[:, 3:6] = np.degrees(yd[:, 3:6])  # rates in deg/s: never a silently wrong attitude
+    with pytest.raises(InputError, match="deg/s"):
+        AUVLifted().fit(rec.u, yd, dt=rec.dt)
 
 
 def test_flat_validation_window_warns(records):

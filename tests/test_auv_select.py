@@ -135,3 +135,21 @@ def test_subspace_method_on_lifted_regressors_runs(rec):
     assert est.model_.is_stable and ys.shape == rec.y.shape
     assert not np.any(est.model_.N)
     assert issubclass(_M, HammersteinModel)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 5])
+@pytest.mark.parametrize("snr", [None, 20.0])
+def test_automatic_selection_on_more_seeds(seed, snr):
+    # the issue-10 targets with identify(u, y, dt) (§10.4 automatic mode) on the other seeds
+    # (bench/auv_lifting.py, six seeds: worst clean u/q/r 97.7/98.4/92.2, 20 dB 85.8/90.5/81.5)
+    r = remus_record(seed=seed)
+    if snr is not None:
+        r = add_eiv_noise(r, snr, seed=seed)
+    ne = r.split()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = identify(r.u[:ne], r.y[:ne], dt=r.dt)
+    fits = fit_percent(r.y_clean[ne:], m.simulate(r.u)[ne:])
+    lo = (95.0, 90.0, 88.0) if snr is None else (85.0, 80.0, 75.0)
+    assert fits[0] >= lo[0] and fits[4] >= lo[1] and fits[5] >= lo[2], fits

@@ -26,6 +26,7 @@ from auvsid.identify._base import BaseEstimator, _fingerprint
 __all__ = [
     "AUVLifted",
     "SIV_TOLERANCE",
+    "check_units",
     "VALIDATION_SPLIT",
     "fit_lifted",
     "free_run_score",
@@ -88,12 +89,41 @@ def solve_regression(Phi, Yt, penalty, Zinst=None):
         return np.linalg.lstsq(G, rhs, rcond=None)[0]
 
 
+#: largest plausible body rate in rad/s: larger values look like deg/s (one turn per ~2 s)
+MAX_RATE = 3.0
+#: largest plausible fin command in rad (90°): larger values look like degrees
+MAX_FIN = np.pi / 2
+
+
+def check_units(u, y):
+    """Raise ``InputError`` when the rates look like deg/s or the fin commands like degrees.
+
+    Rates whose 99.5th percentile of |p|, |q|, |r| exceeds 3 rad/s, or fin commands beyond
+    90°, cannot be an AUV's in rad; small rates in deg/s (below 3°/s) cannot be told apart.
+
+    >>> import numpy as np
+    >>> check_units(np.zeros((5, 3)), np.full((5, 6), 0.1)) is None
+    True
+    """
+    peak = float(np.percentile(np.abs(y[:, 3:6]), 99.5))
+    if peak > MAX_RATE:
+        raise InputError(f"the rates p, q, r (outputs 3-5) reach {peak:.3g} (99.5th percentile):"
+                         f" they look like deg/s, the AUV model needs rad/s (np.radians(y[:, 3:6]))"
+                         "; pass method=... to identify them as they are")
+    fins = float(np.max(np.abs(u[:, 1:3])))
+    if fins > MAX_FIN:
+        raise InputError(f"the fin commands (inputs 1, 2) reach {fins:.3g}: they look like "
+                         "degrees, the AUV model needs rad; pass method=... to use them as they "
+                         "are")
+
+
 def _validate(u, y, dt):
     u = as_matrix("u", u, 3, min_rows=20)
     y = as_matrix("y", y, 6, min_rows=20)
     if u.shape[0] != y.shape[0]:
         raise InputError(f"u and y must have the same number of samples, got {u.shape[0]} and "
                          f"{y.shape[0]}")
+    check_units(u, y)
     return u, y, check_positive("dt", dt)
 
 

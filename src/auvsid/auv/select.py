@@ -31,6 +31,7 @@ from auvsid._validation import InputError, as_matrix
 from auvsid.auv.fit import (
     SIV_TOLERANCE,
     VALIDATION_SPLIT,
+    check_units,
     check_validation_window,
     fit_lifted,
     free_run_score,
@@ -53,10 +54,6 @@ SEARCH_GRID = (
     ("hy", (1, 2)),
     ("hs", (2, 3)),
 )
-#: largest plausible body rate in rad/s: larger values look like deg/s (one turn per ~2 s)
-MAX_RATE = 3.0
-#: largest plausible fin command in rad (90°): larger values look like degrees
-MAX_FIN = np.pi / 2
 
 
 def check_auv_structure(u, y):
@@ -95,16 +92,7 @@ def check_auv_structure(u, y):
     if np.median(np.abs(u[:, 0])) < 10.0 * max(np.max(fins), 1e-12):
         return ("input 0 does not look like a propeller command dominating the control-surface "
                 "angles of inputs 1 and 2")
-    rates = np.abs(y[:, 3:6])
-    peak = float(np.percentile(rates, 99.5))
-    if peak > MAX_RATE:
-        raise InputError(f"the rates p, q, r (outputs 3-5) reach {peak:.3g} (99.5th percentile):"
-                         f" they look like deg/s, the AUV model needs rad/s (np.radians(y[:, 3:6]))"
-                         "; pass method=... to identify them as they are")
-    if np.max(fins) > MAX_FIN:
-        raise InputError(f"the fin commands (inputs 1, 2) reach {np.max(fins):.3g}: they look "
-                         "like degrees, the AUV model needs rad; pass method=... to use them as "
-                         "they are")
+    check_units(u, y)  # AUV-shaped data in the wrong unit: an error, not a fallback
     return None
 
 
