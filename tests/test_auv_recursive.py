@@ -41,7 +41,7 @@ def test_rls_at_forgetting_one_equals_batch(rec):
     *_, Phi, Yt = _batch_rows(r, rec.u, rec.y)
     theta = solve_regression(Phi, Yt, r.R_)
     assert np.max(np.abs(r.theta_ - theta)) < 1e-8 * max(1.0, np.abs(theta).max())
-    assert r.n_samples_ == rec.u.shape[0]
+    assert r.n_samples_seen_ == rec.u.shape[0]
 
 
 def test_ivrls_at_forgetting_one_equals_batch_iv(rec):
@@ -84,9 +84,15 @@ def test_update_block_equals_loop_and_reset(rec):
     a = LiftedRLS(forgetting=0.995).initialize(rec.u[:N0], rec.y[:N0], dt=rec.dt)
     b = LiftedRLS(forgetting=0.995).initialize(rec.u[:N0], rec.y[:N0], dt=rec.dt)
     a.update_block(rec.u[N0:N0 + 300], rec.y[N0:N0 + 300])
+    seen = []
     for k in range(N0, N0 + 300):
-        b.update(rec.u[k], rec.y[k])
+        assert b.update(rec.u[k], rec.y[k], callback=lambda r: seen.append(r.n_samples_seen_)) \
+            is None
+    assert seen == list(range(N0 + 1, N0 + 301))
     assert np.array_equal(a.theta_, b.theta_) and np.array_equal(a.P_, b.P_)
+    # eig of the scaled A equal those of the raw model's A = S A_s S⁻¹
+    ev = np.linalg.eigvals(a.model_.A)
+    assert np.allclose(np.sort_complex(a.eigenvalues_), np.sort_complex(ev), atol=1e-10)
     assert np.array_equal(a.last_error_, b.last_error_)
     # bounded memory: the state does not grow with the number of samples
     size = sum(v.nbytes for v in vars(a).values() if isinstance(v, np.ndarray))
@@ -94,14 +100,14 @@ def test_update_block_equals_loop_and_reset(rec):
     assert sum(v.nbytes for v in vars(a).values() if isinstance(v, np.ndarray)) == size
     a.reset()
     c = LiftedRLS(forgetting=0.995).initialize(rec.u[:N0], rec.y[:N0], dt=rec.dt)
-    assert np.array_equal(a.theta_, c.theta_) and a.n_samples_ == N0
+    assert np.array_equal(a.theta_, c.theta_) and a.n_samples_seen_ == N0
     a.update_block(rec.u[N0:N0 + 300], rec.y[N0:N0 + 300])
     assert np.array_equal(a.theta_, b.theta_)
 
 
 def test_nan_sample_rejected_state_unchanged(rec):
     r = LiftedRLS(forgetting=0.99).initialize(rec.u[:N0], rec.y[:N0], dt=rec.dt)
-    th, P, n = r.theta_.copy(), r.P_.copy(), r.n_samples_
+    th, P, n = r.theta_.copy(), r.P_.copy(), r.n_samples_seen_
     y = rec.y[N0].copy()
     y[4] = np.nan
     with pytest.raises(InputError, match="NaN|finite"):
@@ -110,7 +116,7 @@ def test_nan_sample_rejected_state_unchanged(rec):
     Y[3, 0] = np.inf
     with pytest.raises(InputError):
         r.update_block(rec.u[N0:N0 + 5], Y)
-    assert np.array_equal(r.theta_, th) and np.array_equal(r.P_, P) and r.n_samples_ == n
+    assert np.array_equal(r.theta_, th) and np.array_equal(r.P_, P) and r.n_samples_seen_ == n
     with pytest.raises(InputError, match="forgetting"):
         LiftedRLS(forgetting=1.5).initialize(rec.u[:N0], rec.y[:N0], dt=rec.dt)
     with pytest.raises(InputError, match="not initialised"):

@@ -99,7 +99,7 @@ class LiftedRLS(BaseEstimator):
     theta_ : ndarray, shape (d, 6)
         Current coefficients on the scaled regression ([Aᵀ; Mᵀ; bᵀ] of the scaled problem).
     P_ : ndarray, shape (d, d)
-    n_samples_ : int
+    n_samples_seen_ : int
         Samples seen (initialisation included).
     last_error_ : ndarray, shape (6,)
         A-priori one-step prediction error y(k) − ŷ(k | k − 1) of the last update (raw units;
@@ -113,7 +113,7 @@ class LiftedRLS(BaseEstimator):
     >>> rec = remus_record(seed=0, duration=150.0)
     >>> rls = LiftedRLS(forgetting=0.999).initialize(rec.u[:1200], rec.y[:1200], dt=0.1)
     >>> rls = rls.update_block(rec.u[1200:], rec.y[1200:])
-    >>> rls.n_samples_, rls.theta_.shape, rls.model_.simulate(rec.u).shape
+    >>> rls.n_samples_seen_, rls.theta_.shape, rls.model_.simulate(rec.u).shape
     (1500, (77, 6), (1500, 6))
     """
 
@@ -213,7 +213,7 @@ class LiftedRLS(BaseEstimator):
                       "phi": self._phi.copy(), "z": self._z.copy(),
                       "aux": None if self._aux is None else {k: (v.copy() if isinstance(
                           v, np.ndarray) else v) for k, v in self._aux.items()}}
-        self.n_samples_ = n0
+        self.n_samples_seen_ = n0
         self.n_init_ = n0
         return self
 
@@ -269,21 +269,25 @@ class LiftedRLS(BaseEstimator):
         self._lag = np.where(nolag, 0.0, a * self._lag + (1 - a) * u_k)  # ũ(k+1), step 1
         self._y_prev = y_k.copy()
         self._att = att
-        self.n_samples_ += 1
+        self.n_samples_seen_ += 1
 
-    def update(self, u_k, y_k):
-        """Take one sample: commands u_k (3,) and outputs y_k (6,); returns self.
+    def update(self, u_k, y_k, callback=None):
+        """Take one sample: commands u_k (3,) and outputs y_k (6,); returns None (hot path).
 
         A sample with NaN or inf is rejected with ``InputError`` and the state is unchanged.
+        ``callback(self)`` runs after the update (e.g. a :class:`auvsid.recursive.Recorder`).
+        BLAS is not pinned here (entering ``threadpoolctl`` costs more than the update): wrap
+        a loop of ``update`` in :func:`auvsid._threads.single_threaded_blas`, or use
+        :meth:`update_block` (the recursive contract of :mod:`auvsid.recursive`).
         """
         self._check_init()
         u_k = as_vector("u_k", u_k, 3)
         y_k = as_vector("y_k", y_k, 6)
-        with single_threaded_blas():
-            self._step(u_k, y_k)
-        return self
+        self._step(u_k, y_k)
+        if callback is not None:
+            callback(self)
 
-    def update_block(self, U, Y):
+    def update_block(self, U, Y, callback=None):
         """Take a block of samples; identical to a loop of :meth:`update`; returns self.
 
         The block is validated first: with a NaN anywhere nothing is applied.
@@ -297,7 +301,17 @@ class LiftedRLS(BaseEstimator):
         with single_threaded_blas():
             for k in range(U.shape[0]):
                 self._step(U[k], Y[k])
+                if callback is not None:
+                    callback(self)
         return self
+
+    @property
+    def eigenvalues_(self):
+        """Eigenvalues of the current A (6,), by decreasing modulus."""
+        self._check_init()
+        A = self.theta_[:6].T
+        ev = np.linalg.eigvals(A)  # similarity-invariant: the scaling diag(sy) drops out
+        return ev[np.argsort(-np.abs(ev), kind="stable")]
 
     def partial_fit(self, U, Y):
         """Alias of :meth:`update_block` (scikit-learn convention); returns self."""
@@ -313,7 +327,7 @@ class LiftedRLS(BaseEstimator):
         if s["aux"] is not None:
             self._aux = {k: (v.copy() if isinstance(v, np.ndarray) else v)
                          for k, v in s["aux"].items()}
-        self.n_samples_ = self.n_init_
+        self.n_samples_seen_ = self.n_init_
         return self
 
     @property
@@ -323,7 +337,7 @@ class LiftedRLS(BaseEstimator):
         sp = self.lifting_.spec
         return _assemble(self.theta_, self.sy_, sp, self.lifting_, self.dt_,
                          {"method": "LiftedRLS", "forgetting": self.lambda_,
-                          "instruments": self.instruments, "n_samples": self.n_samples_,
+                          "instruments": self.instruments, "n_samples": self.n_samples_seen_,
                           "options": sp.to_dict()}, None, None)
 
     def fin_gain(self, channel=1, output=5, u_ref=None):
@@ -437,7 +451,7 @@ class FinEffectivenessRLS(BaseEstimator):
         self._y_prev = None
         self._pending = None  # (prediction of y(k+1), contributions (6, p)) from sample k
         self.last_error_ = np.zeros(6)
-        self.n_samples_ = 0
+        self.n_samples_seen_ = 0
         return self
 
     def _e(self, y, att, ut):
@@ -478,17 +492,18 @@ class FinEffectivenessRLS(BaseEstimator):
         a = np.where(nolag, 0.0, self._a)
         self._lag = np.where(nolag, 0.0, a * self._lag + (1 - a) * u_k)
         self._y_prev = y_k.copy()
-        self.n_samples_ += 1
+        self.n_samples_seen_ += 1
 
-    def update(self, u_k, y_k):
-        """Take one sample (u_k (3,), y_k (6,)); NaN is rejected, state unchanged; self."""
+    def update(self, u_k, y_k, callback=None):
+        """Take one sample (u_k (3,), y_k (6,)); returns None.  NaN or inf is rejected with
+        ``InputError``, the state unchanged; ``callback(self)`` runs after the update."""
         u_k = as_vector("u_k", u_k, 3)
         y_k = as_vector("y_k", y_k, 6)
-        with single_threaded_blas():
-            self._step(u_k, y_k)
-        return self
+        self._step(u_k, y_k)
+        if callback is not None:
+            callback(self)
 
-    def update_block(self, U, Y):
+    def update_block(self, U, Y, callback=None):
         """A block of samples, identical to a loop of :meth:`update` (validated first)."""
         U = as_matrix("U", U, 3, min_rows=0)
         Y = as_matrix("Y", Y, 6, min_rows=0)
@@ -498,4 +513,10 @@ class FinEffectivenessRLS(BaseEstimator):
         with single_threaded_blas():
             for k in range(U.shape[0]):
                 self._step(U[k], Y[k])
+                if callback is not None:
+                    callback(self)
         return self
+
+    def partial_fit(self, U, Y):
+        """Alias of :meth:`update_block` (scikit-learn convention); returns self."""
+        return self.update_block(U, Y)
