@@ -19,12 +19,11 @@ $(STAMP): pyproject.toml
 test: install
 	$(PY) -m pytest -q -m "not slow"
 
-# For now the main job is a simulation of the paper's Case 1 inputs (seed §4.2) with EIV
-# noise; the reproduction of the three experiments replaces it.
+# The main job: the seed paper's three experiments on the built-in simulator, quick
+# version (same protocols, shorter records), with metrics.json and a self-contained report.
 demo: install
-	$(VENV)/bin/auvsid simulate --vehicle remus100-fossen --signal sines --duration 600 \
-		--noise 30dB --seed 0 --out runs/demo --force
-	@echo "demo outputs: runs/demo/log.csv and runs/demo/simulation.png" 
+	$(VENV)/bin/auvsid reproduce --quick --out runs/demo --force
+	@echo "open runs/demo/report.html in a browser"
 
 bench: install
 	@for f in bench/*.py; do echo "== $$f"; $(PY) $$f || exit 1; done

@@ -20,7 +20,7 @@ app = typer.Typer(
 )
 
 # command modules, each with register(app)
-_COMMANDS = ["auvsid.cli.simulate"]
+_COMMANDS = ["auvsid.cli.simulate", "auvsid.cli.reproduce"]
 
 for _mod in _COMMANDS:
     importlib.import_module(_mod).register(app)

@@ -1,0 +1,138 @@
+"""Identification records for the reproduction of the seed's experiments.
+
+Open-loop records (Cases 1 and 2) are made in two stages:
+
+1. **Design.** The Case 1 sums of sinusoids drive the vehicle while a weak pitch/depth hold
+   is added to the stern-plane command (δs = s(t) + k_θ (θ − θ_ref), θ_ref = clip(k_z (z −
+   z_ref), ±0.5 rad); +δs pitches nose down, ``api.md``), as in the realistic runs of
+   ``algorithms.md`` §10: the vehicle pitches far (±40°) without leaving its depth band. The
+   resulting command sequence, clipped to the actuator limits, is *the* input design.
+2. **Experiment.** That fixed command sequence is replayed open loop through
+   :meth:`auvsid.sim.Simulator.run` with the errors-in-variables noise of the case (the
+   simulator's :class:`~auvsid.sim.NoiseSpec`), so the identification data are a genuine
+   open-loop experiment with measured inputs and outputs, and the noise-free signals are
+   kept beside them.
+
+The records are decimated to 10 Hz (the rate of the §10 measurements).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from auvsid import signals
+from auvsid._validation import InputError, check_positive
+
+__all__ = ["Record", "hold_design", "open_loop_record"]
+
+
+@dataclass(frozen=True)
+class Record:
+    """One experiment: measured and clean signals at the identification rate.
+
+    Attributes
+    ----------
+    t : (N,) time, s
+    u, y : (N, 3), (N, 6)
+        Measured commands [n_rpm, δr, δs] and body velocities [u v w p q r].
+    u_clean, y_clean : (N, 3), (N, 6)
+        The same without measurement noise.
+    eta : (N, 6)
+        True pose.
+    dt : float
+    meta : dict
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    u_clean: np.ndarray
+    y_clean: np.ndarray
+    eta: np.ndarray
+    dt: float
+    meta: dict = field(default_factory=dict)
+
+    def split(self, frac: float) -> int:
+        """Index of the first validation sample when the first ``frac`` identifies."""
+        return int(round(frac * self.t.size))
+
+
+def hold_design(sim, commands, k_theta: float = 0.3, k_depth: float = 0.02,
+                depth: float = 10.0) -> np.ndarray:
+    """Commands ``(N, 3)`` with a weak pitch/depth hold added to the stern plane.
+
+    Runs ``sim`` closed loop on ``commands`` (N, 3), adding
+    ``k_theta (θ − clip(k_depth (z − depth), ±0.5))`` to the stern-plane channel, and
+    returns the commands actually sent, clipped to the vehicle's limits.
+    """
+    commands = np.asarray(commands, dtype=float)
+    lim = sim.vehicle.limits
+    ds_max = float(lim.delta_s_max_rad)
+    out = commands.copy()
+    state = sim.initial_state()
+    for k in range(commands.shape[0]):
+        theta, z = state.eta[4], state.eta[2]
+        theta_ref = min(max(k_depth * (z - depth), -0.5), 0.5)
+        ds = commands[k, 2] + k_theta * (theta - theta_ref)
+        out[k, 2] = min(max(ds, -ds_max), ds_max)
+        state = sim.step(state, out[k])
+    return out
+
+
+def open_loop_record(vehicle="remus100-fossen", duration: float = 1500.0, *,
+                     design=None, noise=None, seed: int = 0, dt_sim: float = 0.02,
+                     decimate: int = 5) -> Record:
+    """Simulate one open-loop identification record of the reproduction.
+
+    Parameters
+    ----------
+    vehicle : str or Vehicle
+    duration : float
+        Record length, s.
+    design : dict, optional
+        Sums-of-sinusoids design ``{channel: {offset, amplitudes, periods}}``
+        (default :func:`auvsid.signals.case1_design`).
+    noise : NoiseSpec, optional
+        Errors-in-variables noise of the experiment (None: noise-free).
+    seed : int
+        Seed of the simulator's noise streams.
+    dt_sim : float
+        Integration step, s.
+    decimate : int
+        Keep every k-th sample (10 Hz by default).
+
+    Returns
+    -------
+    Record
+
+    Examples
+    --------
+    >>> rec = open_loop_record(duration=60.0)
+    >>> rec.u.shape, rec.y.shape, rec.dt
+    ((600, 3), (600, 6), 0.1)
+    """
+    from auvsid.sim import Simulator, load_vehicle
+
+    duration = check_positive("duration", duration)
+    if int(decimate) != decimate or decimate < 1:
+        raise InputError(f"decimate must be a positive integer, got {decimate!r}")
+    veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
+    design = signals.case1_design() if design is None else design
+    n = int(round(duration / dt_sim))
+    t = np.arange(n) * dt_sim
+    cols = [signals.sum_of_sines(t, design[c]["amplitudes"], design[c]["periods"],
+                                 offset=design[c]["offset"]) for c in signals.CHANNELS]
+    # the hold acts on the raw sum; hold_design clips the result to the actuator limits
+    base = signals.commands(*cols)
+    cmd = signals.commands(*hold_design(Simulator(veh, dt=dt_sim, seed=seed), base).T,
+                           vehicle=veh, clip=True)
+    log = Simulator(veh, dt=dt_sim, seed=seed).run(cmd, noise=noise).decimate(int(decimate))
+    meta = {"vehicle": veh.name, "duration": duration, "dt_sim": dt_sim, "seed": seed,
+            "design": design, "noise": log.meta.get("noise"),
+            "hold": {"k_theta": 0.3, "k_depth": 0.02, "depth": 10.0}}
+    # the measured input is the command with the input-measurement noise v(k) of the log
+    # (u_meas - u_applied) added: the models take commands, and v is white and independent
+    u_meas = log.commands + (log.u_meas - log.u_applied)
+    return Record(log.t, u_meas, log.nu_meas, log.commands, log.nu, log.eta, log.dt, meta)

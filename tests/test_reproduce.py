@@ -1,0 +1,67 @@
+"""The reproduction on shortened cases: metrics structure, sensible bounds, a complete report."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+
+import pytest
+
+from auvsid.experiments import run_case1, run_case2, run_case3
+from auvsid.experiments.reproduce import write_outputs
+
+
+@pytest.fixture(scope="module")
+def reproduction(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro")
+    cases = [run_case1(600.0, seed=1), run_case2(600.0, seed=1), run_case3(450.0, seed=1)]
+    metrics = write_outputs(out, cases, {"quick": True, "seed": 1}, 0.0)
+    return out, metrics
+
+
+def test_metrics_structure_and_bounds(reproduction):
+    out, metrics = reproduction
+    on_disk = json.loads((out / "metrics.json").read_text())
+    assert on_disk["case1"]["fit_percent"] == metrics["case1"]["fit_percent"]
+    for case in ("case1", "case2"):
+        for variant in (on_disk[case], on_disk[case]["literal"]):
+            assert set(variant["fit_percent"]) == {"u", "q", "r"}
+        fit = on_disk[case]["fit_percent"]
+        # the headline AUV-aware model must be a usable model even on a short record
+        assert all(v is not None and 50.0 < v <= 100.0 for v in fit.values()), fit
+        assert "validation_segment" in on_disk[case]
+    tr = on_disk["case3"]["trajectory_error_m"]
+    assert set(tr) >= {"mean_after_calibration", "final"}
+    assert 0.0 <= tr["mean_after_calibration"] < 100.0 and tr["final"] >= 0.0
+    assert set(on_disk["case3"]["literal"]["trajectory_error_m"]) >= {"mean_after_calibration",
+                                                                      "final"}
+    assert set(on_disk["targets_met"]) == {"case1", "case2", "case3"}
+    # the closed loop followed the circle while the data were taken
+    assert on_disk["case3"]["tracking"]["cross_track_rms"] < 2.0
+
+
+def test_report_has_every_figure_and_table(reproduction):
+    out, _ = reproduction
+    html = (out / "report.html").read_text()
+    figures = set(re.findall(r'<figure class="figure" id="([^"]+)">', html))
+    tables = set(re.findall(r'<table class="metrics" id="([^"]+)">', html))
+    assert {"case1-predictions", "case1-literal-design", "case2-predictions", "case2-over-time",
+            "case3-trajectory", "case3-distance", "case3-velocities"} <= figures
+    assert {"headline-table", "case1-table", "case2-table", "case3-table"} <= tables
+    # self-contained: every figure is inline SVG, nothing is fetched
+    assert html.count("<svg") >= len(figures)
+    assert not re.search(r'(src|href)="(https?:)?//', html)
+    for fid in figures:
+        assert (out / "figures" / f"{fid}.svg").exists() and (out / "figures" / f"{fid}.png").exists()
+    assert "Resolved configuration" in html and "Library versions" in html
+
+
+def test_cli_refuses_to_overwrite(tmp_path):
+    (tmp_path / "old.txt").write_text("keep")
+    res = subprocess.run([sys.executable, "-c", "import sys; from auvsid.cli import main; "
+                          "sys.exit(main())", "reproduce", "--quick", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "--force" in res.stderr
+    assert (tmp_path / "old.txt").read_text() == "keep"
