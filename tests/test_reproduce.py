@@ -54,7 +54,8 @@ def test_report_has_every_figure_and_table(reproduction):
     assert html.count("<svg") >= len(figures)
     assert not re.search(r'(src|href)="(https?:)?//', html)
     for fid in figures:
-        assert (out / "figures" / f"{fid}.svg").exists() and (out / "figures" / f"{fid}.png").exists()
+        for ext in ("svg", "png"):
+            assert (out / "figures" / f"{fid}.{ext}").exists()
     assert "Resolved configuration" in html and "Library versions" in html
 
 
