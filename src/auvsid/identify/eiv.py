@@ -123,7 +123,9 @@ class EIVMOESP(_SubspaceEstimator):
         # null level: the largest sample canonical correlation of independent blocks of
         # dimensions a, b is about (sqrt(a) + sqrt(b)) / sqrt(N_c) (random-matrix edge)
         null = (np.sqrt(r * f) + np.sqrt((r + l) * p)) / np.sqrt(max(nc, 1))
-        if st["input_predictability"] < max(WHITE_TOL, 2.0 * null):
+        # the check has power only while the null level is well below 1: with many lifted
+        # input channels and few samples every correlation is near 1 and proves nothing
+        if 2.0 * null < 0.9 and st["input_predictability"] < max(WHITE_TOL, 2.0 * null):
             warnings.warn(
                 f"EIVMOESP: the future inputs are not predictable from the past (largest "
                 f"canonical correlation {st['input_predictability']:.2g}): the input looks "
