@@ -13,7 +13,7 @@ All share the contract of :class:`~auvsid.recursive._base.RecursiveEstimator`: `
 
 >>> from auvsid.recursive import PMEIV
 >>> PMEIV(order=6, horizon=3, past=3, forgetting=0.999, harmonics=4, feedback_harmonics=4)
-PMEIV(order=6, harmonics=4, feedback_harmonics=4)
+PMEIV(order=6, past=3, forgetting=0.999, harmonics=4, feedback_harmonics=4)
 """
 
 from __future__ import annotations

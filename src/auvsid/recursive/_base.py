@@ -161,8 +161,11 @@ class RecursiveEstimator(_LiftedEstimator):
                 raise InputError(f"U and Y must have the same number of samples, got "
                                  f"{u.shape[0]} and {y.shape[0]}")
         else:
-            u = np.asarray(u, dtype=float)
-            y = np.asarray(y, dtype=float)
+            try:
+                u = np.asarray(u, dtype=float)
+                y = np.asarray(y, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError("u_k and y_k must be numeric vectors (one sample each)") from None
             if u.ndim == 0:
                 u = u.reshape(1)
             if y.ndim == 0:
@@ -249,6 +252,12 @@ class RecursiveEstimator(_LiftedEstimator):
         ------
         InputError
             Before :meth:`initialize`, on a wrong shape, or on NaN/inf (state unchanged).
+
+        Notes
+        -----
+        BLAS is not pinned here (entering ``threadpoolctl`` costs ~0.1 ms, more than an
+        update at the linear size): wrap a loop of ``update`` in
+        :func:`auvsid._threads.single_threaded_blas`, or use :meth:`update_block`.
         """
         self._require_init("update()")
         u, y = self._check_sample(u_k, y_k, block=False)
