@@ -226,14 +226,15 @@ def part_hammerstein(quick):
                 "batch EIVMOESP bd=nullspace": EIVMOESP(bd="nullspace", **kw).fit(
                     u, y, dt=dt).model_,
             }
-            for bd in ("output_error", "nullspace"):
-                rec = PMEIV(forgetting=1.0, bd=bd, **kw)
+            for bd, prop in (("output_error", "eivpm"), ("output_error", "correlation"),
+                             ("nullspace", "eivpm")):
+                rec = PMEIV(forgetting=1.0, bd=bd, propagator=prop, **kw)
                 rec.initialize(u[: ntr // 2], y[: ntr // 2], dt=dt)
                 rec.update_block(u[ntr // 2 :], y[ntr // 2 :])
                 try:
-                    rows[f"PMEIV lambda=1 bd={bd}"] = rec.model_
+                    rows[f"PMEIV lambda=1 {prop} bd={bd}"] = rec.model_
                 except Exception as exc:  # report, do not hide
-                    res[f"PMEIV lambda=1 bd={bd} error"] = f"{type(exc).__name__}: {exc}"
+                    res[f"PMEIV lambda=1 {prop} bd={bd} error"] = f"{type(exc).__name__}: {exc}"
             for name, m in rows.items():
                 f = _fit(m, uv, yvm, yvc)
                 res[name] = {"fit": f, "fit_mean": None if f is None else float(np.mean(f)),
@@ -272,13 +273,19 @@ def main():
         for k, v in res.items():
             if isinstance(v, dict) and "fit_mean" in v:
                 fm = v["fit_mean"]
-                print(f"    {k:32s} {'diverged' if fm is None else f'{fm:7.1f}'}   "
+                print(f"    {k:40s} {'diverged' if fm is None else f'{fm:7.1f}'}   "
                       f"max|eig| {v['max_abs_eig']:.4f}")
     out = {"machine": platform.platform(), "python": platform.python_version(),
            "numba": HAVE_NUMBA, "quick": args.quick, "seconds": time.time() - t0,
            "cost": cost, "tracking": trk, "hammerstein": ham}
     path = ROOT / "bench" / "results" / "recursive.json"
     path.parent.mkdir(parents=True, exist_ok=True)
+    if len(parts) < 3 and path.exists():  # a partial run updates only its own parts
+        old = json.loads(path.read_text())
+        for key, name in (("cost", "cost"), ("tracking", "tracking"),
+                          ("hammerstein", "hammerstein")):
+            if name not in parts:
+                out[key] = old.get(key, out[key])
     path.write_text(json.dumps(out, indent=1))
     print(f"\nwrote {path} ({time.time() - t0:.0f} s)")
 
