@@ -25,6 +25,11 @@ _LAZY = {
     # models
     "HammersteinModel": "auvsid.model",
     "load_model": "auvsid.model",
+    # the AUV-aware lifted model (algorithms.md §10)
+    "AUVLiftedModel": "auvsid.auv",
+    "AUVLifted": "auvsid.auv",
+    "LiftedRLS": "auvsid.auv.recursive",
+    "FinEffectivenessRLS": "auvsid.auv.recursive",
     # recursive
     "PMEIV": "auvsid.recursive",
     "RecursivePOMOESP": "auvsid.recursive",
@@ -44,7 +49,10 @@ def __getattr__(name: str):
         module = _LAZY[name]
     except KeyError:
         raise AttributeError(f"module 'auvsid' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(module), name)
+    mod = importlib.import_module(module)
+    # ``auvsid.identify`` is both the sub-package and the function: the package module is
+    # itself callable, so it is returned as is and ``import auvsid.identify.auto`` still works
+    value = mod if module == f"auvsid.{name}" else getattr(mod, name)
     globals()[name] = value
     return value
 

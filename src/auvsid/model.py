@@ -35,6 +35,9 @@ from auvsid.basis import (
 
 __all__ = [
     "SCHEMA_VERSION",
+    "model_from_dict",
+    "model_types",
+    "register_model_type",
     "DivergenceWarning",
     "HammersteinModel",
     "StabilityWarning",
@@ -1318,6 +1321,48 @@ class HammersteinModel:
                 f"l={self.n_outputs}, r_e={self.n_lifted}, dt={self.dt:g})")
 
 
+#: JSON ``type`` -> class of every registered model type (see :func:`register_model_type`)
+_MODEL_TYPES: dict[str, type] = {}
+#: types whose module registers them on import (so a file loads without importing it first)
+_LAZY_TYPES = {"AUVLiftedModel": "auvsid.auv.model"}
+
+
+def register_model_type(name: str, cls: type) -> type:
+    """Register a :class:`HammersteinModel` subclass under its JSON ``type``; returns ``cls``.
+
+    :func:`load_model` and :func:`model_from_dict` then restore files of that type.
+    """
+    if not (isinstance(cls, type) and issubclass(cls, HammersteinModel)):
+        raise InputError(f"{cls!r} is not a HammersteinModel subclass")
+    _MODEL_TYPES[str(name)] = cls
+    return cls
+
+
+def model_types() -> dict[str, type]:
+    """The registered model types (``type`` field -> class), ``HammersteinModel`` included."""
+    return {"HammersteinModel": HammersteinModel, **_MODEL_TYPES}
+
+
+def model_from_dict(d) -> HammersteinModel:
+    """Rebuild any registered model type from its ``to_dict`` description.
+
+    >>> m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]])
+    >>> type(model_from_dict(m.to_dict())).__name__
+    'HammersteinModel'
+    """
+    if not isinstance(d, dict) or "type" not in d:
+        raise InputError("not a model description (missing type)")
+    kind = d["type"]
+    if kind not in model_types() and kind in _LAZY_TYPES:
+        import importlib
+
+        importlib.import_module(_LAZY_TYPES[kind])
+    cls = model_types().get(kind)
+    if cls is None:
+        raise InputError(f"unknown model type {kind!r}; known: {sorted(model_types())}")
+    return cls.from_dict(d)
+
+
 def load_model(path) -> HammersteinModel:
     """Read a model written by :meth:`HammersteinModel.save`.
 
@@ -1336,5 +1381,5 @@ def load_model(path) -> HammersteinModel:
         raise InputError(f"no model file at {p}") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"{p} is not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    return HammersteinModel.from_dict(d)
+    return model_from_dict(d)
 

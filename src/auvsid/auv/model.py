@@ -20,9 +20,7 @@ register the dispatch in :mod:`auvsid.model` (see :func:`model_types`).
 
 from __future__ import annotations
 
-import json
 import warnings
-from pathlib import Path
 
 import numpy as np
 
@@ -37,6 +35,10 @@ from auvsid.model import (
     HammersteinModel,
     StabilityWarning,
     _jsonable,
+    load_model,
+    model_from_dict,
+    model_types,
+    register_model_type,
     separate_rank1,
 )
 
@@ -48,58 +50,6 @@ __all__ = [
     "model_types",
     "register_model_type",
 ]
-
-#: JSON ``type`` -> class, for :func:`model_from_dict` (the dispatch hook of this module)
-_MODEL_TYPES: dict[str, type] = {}
-
-
-def register_model_type(name: str, cls: type) -> type:
-    """Register a ``HammersteinModel`` subclass under its JSON ``type`` name; returns cls."""
-    if not (isinstance(cls, type) and issubclass(cls, HammersteinModel)):
-        raise InputError(f"{cls!r} is not a HammersteinModel subclass")
-    _MODEL_TYPES[str(name)] = cls
-    return cls
-
-
-def model_types() -> dict[str, type]:
-    """The registered model types (``type`` field -> class), including ``HammersteinModel``."""
-    return {"HammersteinModel": HammersteinModel, **_MODEL_TYPES}
-
-
-def model_from_dict(d) -> HammersteinModel:
-    """Rebuild any registered model type from its :meth:`to_dict` description.
-
-    >>> import numpy as np
-    >>> m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]])
-    >>> type(model_from_dict(m.to_dict())).__name__
-    'HammersteinModel'
-    """
-    if not isinstance(d, dict) or "type" not in d:
-        raise InputError("not a model description (missing type)")
-    cls = model_types().get(d["type"])
-    if cls is None:
-        raise InputError(f"unknown model type {d['type']!r}; known: {sorted(model_types())}")
-    return cls.from_dict(d)
-
-
-def load_model(path) -> HammersteinModel:
-    """Read a model file written by ``save`` (any registered type).
-
-    >>> import os, tempfile, numpy as np
-    >>> p = os.path.join(tempfile.mkdtemp(), "m.json")
-    >>> HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]]).save(p)
-    >>> load_model(p).A.tolist()
-    [[0.5]]
-    """
-    p = Path(path)
-    try:
-        d = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise InputError(f"no model file at {p}") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{p} is not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    return model_from_dict(d)
-
 
 # ---------------------------------------------------------------------- kernels
 @njit

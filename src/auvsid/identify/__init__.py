@@ -45,3 +45,7 @@ __all__ = [
     "identify",
     "register_strategy",
 ]
+
+# the AUV-aware strategy of identify() (algorithms.md §10.4) registers itself on import; a
+# plain import (not from-import) keeps the auvsid.auv <-> auvsid.identify cycle harmless
+import auvsid.auv  # noqa: E402,F401
