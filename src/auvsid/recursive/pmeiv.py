@@ -121,7 +121,8 @@ class PMEIV(RecursiveEstimator):
     Attributes
     ----------
     model_ : HammersteinModel
-        Current model (A, C from this sample; M, N from the null-space route, §4.6).
+        Current model: A, C from this sample; M, N as of the last null-space refresh (every
+        ``bd_every`` samples, §4.6 (i)) or, with ``bd="output_error"``, from this sample.
     eigenvalues_ : ndarray (n,)
     A_, C_ : current matrices in the fixed state coordinates
     order_, horizon_, past_ : int
@@ -434,6 +435,9 @@ class PMEIV(RecursiveEstimator):
         B, D = bd_nullspace(Q, n, H, gamma, self._tf["l"], H.shape[1] // self.horizon_,
                             self._tf["d_free"])  # §2.4 Route 1
         return B, D, None
+
+    def _bd_stale(self):
+        return self.bd == "output_error"  # theta moves every sample
 
     def _offset(self):
         if self.bd == "output_error":
