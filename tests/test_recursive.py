@@ -178,6 +178,24 @@ def test_hammerstein_end_to_end_recursive_approaches_batch():
     assert np.mean(fits[0]) - np.mean(fits[1]) < 4.0  # the gap
 
 
+def test_deattenuation_scales_input_basis_columns():
+    """input_noise_std given: M1 <- M1_hat diag(rho), rho_k = exp(-k^2 pi^2 sigma^2/(2 x_d^2))
+    (§1.4e); the feedback columns are untouched."""
+    um, ym = _hammerstein_eiv(6000, 1)
+    kw = dict(order=2, horizon=3, past=3, forgetting=0.999, harmonics=2, feedback_harmonics=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = PMEIV(**kw).initialize(um[:4000], ym[:4000]).update_block(um[4000:], ym[4000:])
+        b = PMEIV(input_noise_std=0.05, **kw).initialize(um[:4000], ym[:4000])
+        b.update_block(um[4000:], ym[4000:])
+    ib = a.model_.input_basis
+    rho = ib.attenuation(0.05)
+    r1 = ib.n_features
+    assert np.allclose(b.model_.M[:, :r1], a.model_.M[:, :r1] * rho[None, :], rtol=1e-12)
+    assert np.array_equal(b.model_.M[:, r1:], a.model_.M[:, r1:])
+    assert np.all(rho < 1) and b.model_.provenance["n_samples"] == 6000
+
+
 # ------------------------------------------------------------------ block == loop, numba
 
 
