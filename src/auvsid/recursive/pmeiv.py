@@ -255,9 +255,14 @@ class PMEIV(RecursiveEstimator):
             Se = (De * w[:, None]).T @ Dp  # S_e phi (rf x nxi), §4.2 O2
             Sy = (Dy * w[:, None]).T @ Dp
             G = Se @ Se.T
-            H = np.linalg.solve(G, Se @ Sy.T).T  # H_IV = S_y S_e^T (S_e S_e^T)^-1
-            st.update(H=H, MinvH=_inv_spd(G, "S_e phi S_e phi^T (future inputs vs the past "
-                                          "instruments: is the input coloured?)"), Se=Se, Sy=Sy)
+            what = ("S_e phi S_e phi^T (future inputs vs the past instruments: is the input "
+                    "coloured?)")
+            if self.seed_literal:  # algorithms.md §1.4a: the literal bases repeat a constant
+                what += (" -- with seed_literal=True every basis keeps its constant term, so "
+                         "the lifted input has identical constant rows (algorithms.md §1.4a)")
+            MinvH = _inv_spd(G, what)  # clear error instead of numpy's 'Singular matrix'
+            H = (MinvH @ (Se @ Sy.T)).T  # H_IV = S_y S_e^T (S_e S_e^T)^-1
+            st.update(H=H, MinvH=MinvH, Se=Se, Sy=Sy)
             Zs = Sy - H @ Se  # R22 Q2 (x N_c), §3.3 step 4
             Xi = Dp  # instrument columns
             Zc = Dy - De @ H.T  # window observation vectors (a posteriori)
