@@ -207,3 +207,21 @@ def test_registered_strategy_is_tried_first_and_may_decline():
         assert m2.provenance["method"] == "StateRegression"
     finally:
         auto._STRATEGIES[:] = saved
+
+
+def test_seed_literal_construction_fits_worse_when_the_order_is_chosen():
+    # §9 on the same data as above: with the order chosen from the singular values (the
+    # default, order=None), the literal construction's lost gap makes the EIV method pick
+    # the wrong order, and its free run on fresh data falls apart.  Measured: deflated
+    # order 2, fit 98.4 / 99.5 %; literal order 1, fit 8.7 / 41.4 %.
+    um, ym, uv, yv = _eiv_feedback_data()
+    fits = {}
+    for literal in (False, True):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            est = EIVMOESP(harmonics=4, feedback_harmonics=4, max_order=6,
+                           seed_literal=literal).fit(um, ym)
+            fits[literal] = (est.order_, _free_run_fit(est.model_, uv, yv))
+    assert fits[False][0] == 2 and fits[False][1].min() >= 95.0
+    assert fits[True][0] != 2
+    assert fits[True][1].max() < fits[False][1].min() - 40.0
