@@ -321,11 +321,12 @@ TRACKERS = {
     "RecursivePOMOESP": lambda: RecursivePOMOESP(order=3, horizon=3, past=5, forgetting=0.98),
     "RPBSID": lambda: RPBSID(order=3, horizon=3, past=5, forgetting=0.98),
 }
-# §8.4 item 6 thresholds; RPBSID measured 0.03-0.08 on ex10 (5 seeds), it does not reach 0.01
-# with lambda = 0.98 and p = 5 (truncation bias ||(A - KC)^p|| with the weak noise of ex10),
-# so its bound is the measured worst case with margin -- reported, not hidden.
-EX10_BOUND = {"PMEIV": 0.01, "PMEIV-po": 0.01, "RecursivePOMOESP": 0.01, "RPBSID": 0.12}
-EX11_BOUND = {"PMEIV": 0.05, "PMEIV-po": 0.05, "RecursivePOMOESP": 0.05, "RPBSID": 0.3}
+# §8.4 item 6 thresholds, the same for every method.  RPBSID measured (5 seeds ex10, 3 ex11):
+# ex10 settled 0.0013-0.0024, ex11 worst on the drift 0.036-0.037 (rpbsid.py module notes: the
+# i-step predictor rows, rpbsid.m weight = 1, and the intercepts; before them 0.038 mean,
+# worst seed 0.080, and 0.12).
+EX10_BOUND = {"PMEIV": 0.01, "PMEIV-po": 0.01, "RecursivePOMOESP": 0.01, "RPBSID": 0.01}
+EX11_BOUND = {"PMEIV": 0.05, "PMEIV-po": 0.05, "RecursivePOMOESP": 0.05, "RPBSID": 0.05}
 
 
 @pytest.mark.parametrize("name", list(TRACKERS))
@@ -344,6 +345,31 @@ def test_tracking_ex11_drift(name):
     start = 665 + int(3 / (1 - 0.98))  # 3/(1 - lambda) samples after the drift starts
     assert np.nanmax(err[start:2065]) < EX11_BOUND[name]
     assert np.nanmean(err[2065 + 150 :]) < EX10_BOUND[name] * 1.5
+
+
+def test_rpbsid_predictor_rows_are_gamma_of_a():
+    """rpbsid.m weight = 1 (rpbsid.py note 2): on noise-free data the i-step predictor rows give
+    Gamma_f(A) x(k) exactly, whichever exact VARX predictor least squares picked; the plain
+    Gamma_f K_p rows give coordinates of Abar = A - K C, here off by 24 %."""
+    from auvsid.kernels.hankel import hankel_rows
+    from auvsid.recursive.rpbsid import gk_rows
+
+    A, B, C, _, _, _ = pbsid3()
+    rng = np.random.default_rng(13)
+    N, p, f, l, q = 600, 5, 3, 2, 4
+    u = rng.standard_normal((N, 2))
+    x = np.zeros((N + 1, 3))
+    y = np.empty((N, 2))
+    for k in range(N):
+        y[k] = C @ x[k]
+        x[k + 1] = A @ x[k] + B @ u[k]
+    Zp = hankel_rows(np.hstack([u, y]), 0, p, 0, N - p)  # z_p(k), k = p..N-1
+    th = np.linalg.lstsq(Zp, y[p:], rcond=None)[0].T  # minimum-norm exact predictor
+    ref = x[p:N] @ np.vstack([C, C @ A, C @ A @ A]).T
+    scale = np.max(np.abs(ref))
+    rows = np.arange(l * f)
+    assert np.max(np.abs(Zp @ gk_rows(th, rows, l, q, p).T - ref)) < 1e-10 * scale
+    assert np.max(np.abs(Zp @ gk_rows(th, rows, l, q, p, weighted=False).T - ref)) > 0.05 * scale
 
 
 def test_tracking_eiv_variant():

@@ -1,17 +1,40 @@
 """Recursive predictor-based subspace identification (RPBSID; ``algorithms.md`` §5, §7 item 1).
 
-Houtzager, van Wingerden & Verhaegen (``rpbsid.m`` of the PBSID toolbox, VARX option):
+Houtzager, van Wingerden & Verhaegen (``rpbsid.m`` of the PBSID toolbox, VARX option with
+``weight = 1``, the setting of the toolbox's LTV examples ex10-ex13, §6.1):
 
 1. exponentially weighted RLS on the VARX one-step predictor
-   y(k) = Theta z_p(k) + D e(k) + eps(k), z_p(k) = [z(k-p); ...; z(k-1)], z = [e; y]
-   (feedthrough only where allowed: N2 = 0 for feedback features, §1.4c);
-2. the product Gamma_f K_p assembled from the predictor Markov parameters (the same block
-   pattern as :func:`auvsid.kernels.subspace.pbsid_statistics`), and the state
-   x_hat(k) = S (Gamma_f K_p) z_p(k) with a **fixed** row selection S chosen once at
-   initialisation (pivoted QR of the initial Gamma estimate, §4.3), so the state coordinates
-   do not rotate (x_hat = Gamma_1 x);
-3. RLS for [C D] (y(k) on x_hat(k), e(k)) and for [A B K] (x_hat(k+1) on x_hat(k), e(k) and the
-   innovation estimate eps(k) = y(k) - C x_hat(k) - D e(k)).
+   y(k) = Theta z_p(k) + D e(k) + c + eps(k), z_p(k) = [z(k-p); ...; z(k-1)], z = [e; y]
+   (feedthrough only where allowed: N2 = 0 for feedback features, §1.4c).  The intercept c
+   (and those of step 3) makes every regression the exponentially weighted *centred* one,
+   the streaming form of the batch PBSID's centred regressions (``compress_centred``); the
+   channel means frozen at initialisation are only an estimate (§1.4a);
+2. the future-output predictor rows O_f z_p(k) (:func:`gk_rows`, ``weight = 1``): block i is
+   the i-step prediction of y(k+i) from the past with the future inputs set to zero, obtained
+   by feeding the predicted outputs back through the VARX, O_f ~ Gamma_f(A) K_p.  The state
+   x_hat(k) = S O_f z_p(k) takes a **fixed** row selection S chosen once at initialisation
+   (pivoted QR of the initial estimate, §4.3), so x_hat = S Gamma_f(A) x;
+3. RLS for [C D c1] (y(k) on x_hat(k), e(k), 1) and for [A B K b] (x_hat(k+1) on x_hat(k),
+   e(k), the innovation estimate eps(k) = y(k) - C x_hat(k) - D e(k) - c1, and 1); x_hat(k) and
+   x_hat(k+1) are formed with the same, current Theta.
+
+Why the weighting and the intercepts (measured on ex10/ex11 of §6.1, lambda = 0.98, n = 3, p =
+5, f = 3, the metric of §8.4 item 6: ex10 mean |eigenvalue error| on [1100, 1500], seeds 0-4;
+ex11 worst on the drift after 3/(1 - lambda), seeds 0-2). The plain Gamma_f K_p rows C Abar^i
+[...] (``weighted=False``) put the state in coordinates S Gamma_f(Abar), Abar = A - K C. On
+nearly noise-free data the VARX predictor, hence K and Abar, is barely determined: past outputs
+are almost a linear function of the past inputs and three state directions (the VARX normal
+matrix has 7 eigenvalues below 1e-3 of the largest, condition ~6e6), so with lambda = 0.98 every
+x_hat pair comes in other coordinates and the [A B K] RLS mixes them: ex10 0.038 (worst seed
+0.080), ex11 0.05-0.12. Batch PBSID (all states from one Theta) on the last 100 samples of ex10
+gives 0.003-0.007 (seeds 0-2) with p = 5 (p = 8 or 12 no better), so neither the past window nor
+the conditioning as such was the point, the moving coordinates were. The i-step predictions do
+not depend on which exact predictor the VARX picked (noise free they are C A^i x(k)), so with
+``weighted=True`` the coordinates are those of the true A: ex10 0.006 (worst 0.012), ex11
+0.056-0.066. The rest came from the initial-window means (off by up to 0.085 after 300 samples):
+a VARX without an intercept has to explain the leftover constant with the same weak directions.
+With the intercepts: ex10 0.0013-0.0024, ex11 0.036-0.037 (intercepts alone, plain rows: ex10
+0.043).
 
 Consistent in open and closed loop with clean inputs as p grows (bias ~ ||(A - K C)^p||); not
 EIV-consistent.
@@ -32,36 +55,55 @@ from auvsid.recursive.pmeiv import select_rows
 __all__ = ["RPBSID", "gk_rows"]
 
 
-def gk_rows(theta_past: np.ndarray, rows: np.ndarray, l: int, q: int, p: int) -> np.ndarray:
-    """Selected rows of Gamma_f K_p from the VARX coefficients (PBSID, ``rpbsid.m``).
+def gk_rows(theta_past: np.ndarray, rows: np.ndarray, l: int, q: int, p: int,
+            weighted: bool = True) -> np.ndarray:
+    """Selected rows of the future-output predictor O_f from the VARX coefficients (``rpbsid.m``).
 
-    Row block i of Gamma_f K_p is C Abar^i [Abar^{p-1} Bt, ..., Bt] with powers >= p dropped,
-    i.e. block (i, j) = Theta_{j-i} for j >= i (Theta_b = C Abar^{p-1-b} Bt, the VARX block of
-    z(k-p+b)).
+    Theta_b (l x q) is the VARX block of z(k-p+b), b = 0..p-1; the outputs sit in the last l
+    columns of every block (z = [e; y]).  Row block i of the result, applied to z_p(k), is
+
+    - ``weighted=True`` (the toolbox's ``weight = 1``): the i-step prediction of y(k+i) with
+      the future inputs set to zero, O_i = [0_{l x iq}, Theta_0 .. Theta_{p-1-i}]
+      + sum_{j<i} Theta_{p-i+j}[:, y] O_j (the predicted outputs fed back through the VARX);
+      on noise-free data O_i z_p(k) = C A^i x(k) whichever exact predictor the VARX is;
+    - ``weighted=False`` (``weight = 0``): C Abar^i [Abar^{p-1} Bt, ..., Bt] with powers >= p
+      dropped, i.e. block (i, j) = Theta_{j-i} for j >= i, as the batch
+      :func:`auvsid.kernels.subspace.pbsid_statistics` (Abar = A - K C: coordinates that move
+      with the barely determined K, see the module notes).
 
     Parameters
     ----------
     theta_past : ndarray, shape (l, q p)
     rows : ndarray of int
-        Rows of Gamma_f K_p wanted (row i*l + a is output a of block i).
+        Rows wanted (row i*l + a is output a of block i); only blocks up to max(rows) are built.
     l, q, p : int
         Outputs, width of z = [e; y], past horizon.
+    weighted : bool
 
     Returns
     -------
     ndarray, shape (len(rows), q p)
 
-    >>> th = np.arange(4.0).reshape(1, 4)   # l = 1, q = 2, p = 2
-    >>> gk_rows(th, np.array([0, 1]), 1, 2, 2)
+    >>> th = np.arange(4.0).reshape(1, 4)   # l = 1, q = 2 (e and y), p = 2
+    >>> gk_rows(th, np.array([0, 1]), 1, 2, 2, weighted=False)
     array([[0., 1., 2., 3.],
            [0., 0., 0., 1.]])
+    >>> gk_rows(th, np.array([0, 1]), 1, 2, 2)   # block 1 += Theta_1[:, y] * block 0
+    array([[ 0.,  1.,  2.,  3.],
+           [ 0.,  3.,  6., 10.]])
     """
-    out = np.zeros((rows.shape[0], q * p))
-    for k, row in enumerate(rows):
-        i, a = divmod(int(row), l)
-        if i < p:
-            out[k, i * q :] = theta_past[a, : (p - i) * q]
-    return out
+    rows = np.asarray(rows, dtype=int)
+    nb = int(rows.max()) // l + 1 if rows.size else 0
+    O = np.zeros((nb * l, q * p))
+    r = q - l
+    for i in range(min(nb, p)):
+        blk = O[i * l : (i + 1) * l]
+        blk[:, i * q :] = theta_past[:, : (p - i) * q]
+        if weighted:
+            for j in range(i):  # y(k+j) of the window is not measured yet: its prediction
+                b = (p - i + j) * q + r
+                blk += theta_past[:, b : b + l] @ O[j * l : (j + 1) * l]
+    return O[rows]
 
 
 class RPBSID(RecursiveEstimator):
@@ -72,7 +114,7 @@ class RPBSID(RecursiveEstimator):
     order : int, optional
         State dimension n (None: the batch PBSID warm start chooses it).
     horizon : int
-        Future horizon f of Gamma_f K_p (f <= p).
+        Future horizon f of the predictor rows O_f (f <= p).
     past : int, optional
         Past window p of the VARX predictor (default ``horizon + 2``, the toolbox's p = n + 2
         habit for small systems).
@@ -155,8 +197,12 @@ class RPBSID(RecursiveEstimator):
         q = r + l
         lam = float(self.forgetting)
         mask = ctx["d_free"]
+        rf = int(mask.sum())
+        # intercepts (centred regressions, module note 1) unless the seed-literal bases carry
+        # their own constant columns (they would be collinear with it, §1.4a), as in batch PBSID
+        c = 0 if self.seed_literal else 1
         nw = N - p  # windows k = p..N-1
-        dim = q * p + int(mask.sum())
+        dim = q * p + rf + c
         if nw < 3 * dim:
             raise InputError(f"initial window too short: {N} samples give {nw} VARX equations, "
                              f"need at least {3 * dim} (algorithms.md §4.7)")
@@ -177,52 +223,55 @@ class RPBSID(RecursiveEstimator):
         Zp = hankel_rows(z, 0, p, 0, nw + 1)  # z_p(k) for k = p..N (last one: next sample)
         wts = lam ** np.arange(nw - 1, -1, -1.0)
         sw = np.sqrt(wts)[:, None]
-        Phi = np.hstack([Zp[:nw], e[p:][:, mask]])  # VARX regressor [z_p(k); e_free(k)]
+        one = np.ones((nw, c))
+        # exponentially weighted LS on the window = the state the RLS would reach (§4.7)
+        Phi = np.hstack([Zp[:nw], e[p:][:, mask], one])  # VARX regressor [z_p; e_free; 1]
         G = (Phi * sw).T @ (Phi * sw)
         G += float(self.regularization) * np.trace(G) / dim * np.eye(dim)  # ireg
         P = np.linalg.inv(G)
         Th = ((y[p:] * sw).T @ (Phi * sw)) @ P  # (l, dim)
-        # initial Gamma (rows of Gamma_f K_p Z_p) and the fixed selection (§4.3)
+        # initial predictor rows O_f z_p (centred) and the fixed selection (§4.3)
         GK = gk_rows(Th[:, : q * p], np.arange(l * f), l, q, p)
-        U = np.linalg.svd(GK @ Zp[:nw].T, full_matrices=False)[0]
+        Zc = Zp[:nw] - (wts @ Zp[:nw]) / wts.sum() if c else Zp[:nw]
+        U = np.linalg.svd(GK @ (Zc * sw).T, full_matrices=False)[0]
         sel, _ = select_rows(U[:, :n])
         self.selection_ = sel
         S = gk_rows(Th[:, : q * p], sel, l, q, p)
-        X = Zp @ S.T  # x_hat(k) for k = p..N
+        X = Zp @ S.T  # x_hat(k) for k = p..N, all with the same Theta
         ek = e[p:]
-        R1 = np.hstack([X[:nw], ek[:, mask]])  # [C D] regressor
+        R1 = np.hstack([X[:nw], ek[:, mask], one])  # [C D c1] regressor
         G1 = (R1 * sw).T @ (R1 * sw)
         G1 += 1e-12 * np.trace(G1) / G1.shape[0] * np.eye(G1.shape[0])
         P1 = np.linalg.inv(G1)
         T1 = ((y[p:] * sw).T @ (R1 * sw)) @ P1
         eps = y[p:] - R1 @ T1.T
-        R2 = np.hstack([X[:nw], ek, eps])  # [A B K] regressor
+        R2 = np.hstack([X[:nw], ek, eps, one])  # [A B K b] regressor
         G2 = (R2 * sw).T @ (R2 * sw)
         G2 += 1e-12 * np.trace(G2) / G2.shape[0] * np.eye(G2.shape[0])
         P2 = np.linalg.inv(G2)
         T2 = ((X[1:] * sw).T @ (R2 * sw)) @ P2
         self._st.update(Th=Th, P=P, T1=T1, P1=P1, T2=T2, P2=P2, sel=sel, mask=mask,
-                        q=q, n=n)
+                        q=q, n=n, one=np.ones(c))
 
     def _step(self, be, by):
         st = self._st
         p = self.past_
         lam = float(self.forgetting)
-        q, mask = st["q"], st["mask"]
+        q, mask, one = st["q"], st["mask"], st["one"]
         l = by.shape[1]
         zw = np.hstack((be, by))  # (p+1, q): z(k-p) .. z(k)
         zp = zw[:p].ravel()
         zp1 = zw[1:].ravel()
         ek = be[p]
         yk = by[p]
-        K.rls_step(st["Th"], st["P"], np.concatenate((zp, ek[mask])), yk, lam)  # VARX RLS
-        S = gk_rows(st["Th"][:, : q * p], st["sel"], l, q, p)  # fixed selection of Gamma K
+        K.rls_step(st["Th"], st["P"], np.concatenate((zp, ek[mask], one)), yk, lam)  # VARX
+        S = gk_rows(st["Th"][:, : q * p], st["sel"], l, q, p)  # fixed selection of O_f
         x0 = S @ zp  # x_hat(k)
-        x1 = S @ zp1  # x_hat(k+1)
-        r1 = np.concatenate((x0, ek[mask]))
-        K.rls_step(st["T1"], st["P1"], r1, yk, lam)  # [C D]
-        eps = yk - st["T1"] @ r1  # innovation estimate
-        K.rls_step(st["T2"], st["P2"], np.concatenate((x0, ek, eps)), x1, lam)  # [A B K]
+        x1 = S @ zp1  # x_hat(k+1), same Theta (module note 3)
+        r1 = np.concatenate((x0, ek[mask], one))
+        K.rls_step(st["T1"], st["P1"], r1, yk, lam)  # [C D c1]
+        eps = yk - st["T1"] @ r1  # innovation estimate (a posteriori)
+        K.rls_step(st["T2"], st["P2"], np.concatenate((x0, ek, eps, one)), x1, lam)  # [A B K b]
 
     def _ac(self):
         st = self._st
@@ -233,18 +282,38 @@ class RPBSID(RecursiveEstimator):
         st = self._st
         n, mask = st["n"], st["mask"]
         r = mask.shape[0]
+        l = st["T1"].shape[0]
+        rf = int(mask.sum())
         B = st["T2"][:, n : n + r].copy()
-        D = np.zeros((st["T1"].shape[0], r))
-        D[:, mask] = st["T1"][:, n:]
-        Kg = st["T2"][:, n + r :].copy()
+        D = np.zeros((l, r))
+        D[:, mask] = st["T1"][:, n : n + rf]
+        Kg = st["T2"][:, n + r : n + r + l].copy()
         return B, D, Kg
+
+    def _offset(self):
+        """Output offset d0 = c1 + C (I - A)^{-1} b of the intercepts (scaled, module note 1).
+
+        x = x' + (I - A)^{-1} b turns x+ = A x + B e + K eps + b, y = C x + D e + c1 into the
+        offset-free model in x' with y = C x' + D e + d0.  None without intercepts or when
+        I - A is (nearly) singular (a pole at 1: no steady state to fold the offset into).
+        """
+        st = self._st
+        if st["one"].size == 0:
+            return None
+        A, C = self._ac()
+        n = st["n"]
+        IA = np.eye(n) - A
+        if np.linalg.cond(IA) > 1e8:
+            return None
+        return st["T1"][:, -1] + C @ np.linalg.solve(IA, st["T2"][:, -1])
 
     @property
     def K_(self):
         """Current innovation gain K (n, l), scaled coordinates."""
         self._require_init("reading K_")
-        n, r = self._st["n"], self._st["mask"].shape[0]
-        return self._st["T2"][:, n + r :].copy()
+        st = self._st
+        n, r, l = st["n"], st["mask"].shape[0], st["T1"].shape[0]
+        return st["T2"][:, n + r : n + r + l].copy()
 
     def _provenance(self):
         return {"method": "RPBSID", "horizon": self.horizon_, "past": self.past_,
