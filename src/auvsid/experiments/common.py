@@ -102,7 +102,8 @@ def evaluate(key: str, label: str, fit: Callable, u_val, y_true, n_id: int) -> M
     if not np.all(np.isfinite(tail)):
         first = int(np.argmax(~np.all(np.isfinite(y_sim), axis=1)))
         res.ok = False
-        res.reason = f"free run diverged at sample {first} (t = {first} steps from rest)"
+        res.reason = (f"the free run from rest diverged at sample {first} (the identified "
+                      "model's closed feedback loop is unstable on these inputs)")
         res.fit_percent = {c: None for c in SCORED}
         return res
     f = fit_percent(np.asarray(y_true)[n_id:], tail)
