@@ -23,7 +23,7 @@ from auvsid.experiments.common import (
 )
 from auvsid.experiments.data import open_loop_record
 
-__all__ = ["run_case1", "batch_methods"]
+__all__ = ["run_case1", "batch_methods", "singular_values"]
 
 ID_FRACTION = 0.6
 
@@ -51,12 +51,15 @@ def batch_methods(harmonics: int, order: int = 6, horizon: int = 10) -> list[tup
     ]
 
 
-class _Fitted:
+class Fitted:
     """Adapter: an estimator's model simulated from rest on the commands."""
 
     def __init__(self, est):
         self.est = est
-        self.model_ = getattr(est, "model_", est)
+
+    @property
+    def model_(self):
+        return getattr(self.est, "model_", self.est)
 
     def simulate(self, u):
         return self.model_.simulate(u)
@@ -97,7 +100,7 @@ def run_case1(duration: float = 1500.0, seed: int = 0, harmonics: int = 4,
             say(f"case 1 ({dname} design): {label}")
             results[dname][key] = evaluate(
                 key, label,
-                lambda fit=fit, rec=rec, n_id=n_id: _Fitted(fit(rec.u[:n_id], rec.y[:n_id],
+                lambda fit=fit, rec=rec, n_id=n_id: Fitted(fit(rec.u[:n_id], rec.y[:n_id],
                                                                 rec.dt)),
                 rec.u, rec.y_clean, n_id)
     main = results["rich"]
@@ -124,9 +127,7 @@ def run_case1(duration: float = 1500.0, seed: int = 0, harmonics: int = 4,
                                   "Case 1, seed-literal design: one sinusoid per actuator"),
                  "The paper's most literal reading of the Case 1 inputs (one sinusoid per "
                  "actuator): each channel is excited at one frequency and amplitude."))
-    sv = {r.label: (r.estimator.est.singular_values_[:30], r.model.n_states)
-          for r in main.values()
-          if r.estimator is not None and hasattr(r.estimator.est, "singular_values_")}
+    sv = singular_values(main.values())
     if sv:
         figs.append(("case1-singular-values",
                      plot_singular_values(sv, "Case 1: singular values behind the order"),
@@ -155,6 +156,17 @@ def run_case1(duration: float = 1500.0, seed: int = 0, harmonics: int = 4,
                       {"duration_s": duration, "seed": seed, "harmonics": harmonics,
                        "vehicle": vehicle, "identification_fraction": ID_FRACTION,
                        "design": signals.case1_design(False)})
+
+
+def singular_values(results) -> dict:
+    """{label: (singular values, order)} of the subspace methods among ``results``."""
+    out = {}
+    for r in results:
+        est = getattr(r.estimator, "est", None)
+        sv = getattr(est, "singular_values_", None)
+        if sv is not None and r.model is not None:
+            out[r.label] = (np.asarray(sv)[:30], r.model.n_states)
+    return out
 
 
 def _segment(rec) -> str:

@@ -17,6 +17,7 @@ import warnings
 import numpy as np
 from matplotlib.figure import Figure
 
+from auvsid.experiments.case1 import Fitted, singular_values
 from auvsid.experiments.common import (
     SCORED,
     CaseResult,
@@ -24,6 +25,7 @@ from auvsid.experiments.common import (
     evaluate,
     plot_curves,
     plot_predictions,
+    plot_singular_values,
 )
 from auvsid.experiments.data import open_loop_record
 
@@ -95,18 +97,6 @@ class _Snapshots:
         self.eigs.append(eig)
 
 
-class _RecursiveFit:
-    def __init__(self, est):
-        self.est = est
-
-    @property
-    def model_(self):
-        return self.est.model_
-
-    def simulate(self, u):
-        return self.est.model_.simulate(u)
-
-
 def run_case2(duration: float = 1500.0, seed: int = 0, harmonics: int = 6,
               vehicle: str = "remus100-fossen", snapshot_every: int = 300,
               progress=None) -> CaseResult:
@@ -134,7 +124,7 @@ def run_case2(duration: float = 1500.0, seed: int = 0, harmonics: int = 6,
                     k1 = min(k + snapshot_every, n_id)
                     est.update_block(rec.u[k:k1], rec.y[k:k1])
                     snap.record(est, k1)
-            return _RecursiveFit(est)
+            return Fitted(est)
 
         results[key] = evaluate(key, label, fit, rec.u, rec.y_clean, n_id)
         snaps[key] = snap
@@ -160,6 +150,11 @@ def run_case2(duration: float = 1500.0, seed: int = 0, harmonics: int = 6,
          "Case 2: validation fit and eigenvalue moduli of each recursive model as the "
          "recursion runs (snapshots)."),
     ]
+    sv = singular_values(results.values())
+    if sv:
+        figs.append(("case2-singular-values",
+                     plot_singular_values(sv, "Case 2: singular values behind the order"),
+                     "Normalised singular values of the PM-EIV variants (current estimate)."))
     for key in ("auv", "seed_corrected"):
         curve = plot_curves(results[key].model, f"Case 2: separated static curves ({key})")
         if curve is not None:

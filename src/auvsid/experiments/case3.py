@@ -18,8 +18,14 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from auvsid.experiments.case1 import batch_methods
-from auvsid.experiments.common import CaseResult, evaluate, plot_predictions
+from auvsid.experiments.case1 import Fitted, batch_methods, singular_values
+from auvsid.experiments.common import (
+    CaseResult,
+    evaluate,
+    plot_curves,
+    plot_predictions,
+    plot_singular_values,
+)
 
 __all__ = ["run_case3", "T_CAL"]
 
@@ -27,14 +33,6 @@ T_CAL = 350.0
 CENTER = (500.0, 500.0)
 RADIUS = 300.0
 DEPTH = 10.0
-
-
-class _Fitted:
-    def __init__(self, est):
-        self.model_ = getattr(est, "model_", est)
-
-    def simulate(self, u):
-        return self.model_.simulate(u)
 
 
 def circle_record(duration: float, seed: int, noise=None, vehicle: str = "remus100-fossen",
@@ -74,7 +72,7 @@ def run_case3(duration: float = 700.0, seed: int = 0, harmonics: int = 4,
     for key, label, fit in batch_methods(harmonics):
         say(f"case 3: {label}")
         res = evaluate(key, label,
-                       lambda fit=fit: _Fitted(fit(u[:n_id], y[:n_id], dt)), u, y_clean, n_id)
+                       lambda fit=fit: Fitted(fit(u[:n_id], y[:n_id], dt)), u, y_clean, n_id)
         results[key] = res
         if res.y_sim is not None:
             pred = calibrated_dead_reckoning(res.y_sim, eta, dt, t, T_CAL)
@@ -114,6 +112,15 @@ def run_case3(duration: float = 700.0, seed: int = 0, harmonics: int = 4,
                           "Case 3: closed-loop circle, model free run"),
          "Case 3: the identified models' velocities in free run on the measured commands."),
     ]
+    sv = singular_values(results.values())
+    if sv:
+        figs.append(("case3-singular-values",
+                     plot_singular_values(sv, "Case 3: singular values behind the order"),
+                     "Normalised singular values of the MOESP variants on the closed-loop data."))
+    curve = plot_curves(results["auv"].model, "Case 3: separated static curves (auv)")
+    if curve is not None:
+        figs.append(("case3-curves-auv", curve, "Separated static nonlinearities of the "
+                     "AUV-aware model identified from the closed-loop data."))
     rows = [{"method": r.label, "mean after cal. m": r.trajectory["mean_after_calibration"],
              "final m": r.trajectory["final"],
              "max after cal. m": r.trajectory["max_after_calibration"],
