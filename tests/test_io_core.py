@@ -1,0 +1,254 @@
+"""auvsid.io core: registry, resampling kernels, gaps, NaN, units, time checks, meta
+(issue 7; ``ecosystem.md`` §1.3: ZOH for commands, interpolation for measurements, gaps split or
+refused, never bridged)."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import auvsid.io as aio
+from auvsid._validation import InputError
+from auvsid.io import core
+
+
+def write_csv(path: Path, cols: dict, comments=()) -> Path:
+    names = list(cols)
+    data = np.column_stack([np.asarray(cols[c], dtype=float) for c in names])
+    with path.open("w") as fh:
+        for c in comments:
+            fh.write(f"# {c}\n")
+        fh.write(",".join(names) + "\n")
+        np.savetxt(fh, data, fmt="%.17g", delimiter=",")
+    return path
+
+
+@pytest.fixture
+def uniform(tmp_path):
+    rng = np.random.default_rng(1)
+    t = np.arange(200) * 0.1
+    cols = {"t": t, "a": rng.normal(size=200), "b": rng.normal(size=200),
+            "c": rng.normal(size=200)}
+    return write_csv(tmp_path / "log.csv", cols), cols
+
+
+# ---------------------------------------------------------------- kernels
+def test_zoh_holds_last_sample_and_linear_interpolates():
+    ts = np.array([0.0, 1.0, 3.0])
+    x = np.array([10.0, 20.0, 40.0])
+    grid = np.array([0.0, 0.5, 1.0, 2.0, 2.999, 3.0])
+    np.testing.assert_array_equal(core.resample_zoh(ts, x, grid), [10, 10, 20, 20, 20, 40])
+    np.testing.assert_allclose(core.resample_linear(ts, x, grid),
+                               [10, 15, 20, 30, 39.99, 40], rtol=0, atol=1e-12)
+
+
+def test_zoh_is_robust_to_rounding_of_the_grid():
+    ts = np.arange(10) * 0.1
+    grid = ts - 1e-15  # a grid one ulp before the samples still picks them
+    np.testing.assert_array_equal(core.resample_zoh(ts, np.arange(10.0), grid), np.arange(10))
+
+
+def test_find_gaps_and_nan_runs():
+    t = np.array([0.0, 0.1, 0.2, 1.2, 1.3])
+    np.testing.assert_array_equal(core.find_gaps(t, 0.5), [[0.2, 1.2]])
+    runs = core.nan_runs(np.array([1, np.nan, np.nan, 2, np.nan]))
+    np.testing.assert_array_equal(runs, [[1, 3], [4, 5]])
+
+
+def test_parse_index():
+    assert core.parse_index("nu[:,0]") == ("nu", (0,))
+    assert core.parse_index("g/v[1, 2]") == ("g/v", (1, 2))
+    assert core.parse_index("/cmd:data[1]") == ("/cmd:data", (1,))
+    with pytest.raises(InputError, match="integers"):
+        core.parse_index("u[a]")
+
+
+def test_convert_units():
+    assert core.convert_units([180.0], "deg")[0][0] == pytest.approx(math.pi)
+    assert core.convert_units([90.0], "deg/s")[1] == "rad/s"
+    assert core.convert_units([2.0], "rps")[0][0] == 120.0
+    with pytest.raises(InputError, match="unknown unit 'furlong'"):
+        core.convert_units([1.0], "furlong")
+
+
+# ---------------------------------------------------------------- read_log on CSV
+def test_uniform_csv_reads_back_exactly(uniform):
+    path, cols = uniform
+    d = aio.read_log(path, inputs=["a"], outputs=["b", "c"])
+    np.testing.assert_array_equal(d.t, cols["t"])
+    np.testing.assert_array_equal(d.u[:, 0], cols["a"])
+    np.testing.assert_array_equal(d.y, np.column_stack([cols["b"], cols["c"]]))
+    assert d.dt == pytest.approx(0.1, abs=1e-15)
+    assert d.u_names == ["a"] and d.y_names == ["b", "c"]
+    assert d.meta["source"] == str(path) and d.meta["format"] == "csv"
+    assert d.meta["resampling"]["a"].startswith("none")
+    assert d.meta["dt_source"] == "median interval of the outputs"
+
+
+def test_resampling_zoh_inputs_linear_outputs(tmp_path):
+    # irregular timestamps: the grid is t0 + k dt and the methods are the recorded ones
+    t = np.array([0.0, 0.1, 0.25, 0.3, 0.4, 0.5, 0.6])
+    a = np.arange(7.0)
+    b = 2.0 * t + 1.0  # linear: interpolation is exact
+    path = write_csv(tmp_path / "irr.csv", {"t": t, "a": a, "b": b})
+    d = aio.read_log(path, ["a"], ["b"], dt=0.1)
+    np.testing.assert_allclose(d.t, np.arange(7) * 0.1, atol=1e-12)
+    np.testing.assert_array_equal(d.u[:, 0], [0, 1, 1, 3, 4, 5, 6])
+    np.testing.assert_allclose(d.y[:, 0], 2.0 * d.t + 1.0, atol=1e-12)
+    assert d.meta["resampling"] == {"a": "zero-order hold", "b": "linear interpolation"}
+    assert d.meta["dt_source"] == "given"
+
+
+def test_gap_refused_split_and_segments(tmp_path):
+    t = np.concatenate([np.arange(50) * 0.1, 10.0 + np.arange(80) * 0.1])
+    x = np.sin(t)
+    path = write_csv(tmp_path / "gap.csv", {"t": t, "a": x, "b": x})
+    with pytest.raises(InputError) as e:
+        aio.read_log(path, ["a"], ["b"])
+    msg = str(e.value)
+    assert "\n" not in msg and str(path) in msg and "gap" in msg and "4.9..10" in msg
+    d = aio.read_log(path, ["a"], ["b"], gaps="split")
+    assert len(d) == 80 and d.t[0] == 10.0  # the longest segment
+    assert d.meta["segments"] == [[0.0, 4.9], [10.0, pytest.approx(17.9)]]
+    assert d.meta["gaps"][0][:2] == [pytest.approx(4.9), 10.0]
+    segs = aio.read_segments(path, ["a"], ["b"])
+    assert [len(s) for s in segs] == [50, 80]
+    np.testing.assert_array_equal(segs[0].y[:, 0], x[:50])  # nothing bridged
+
+
+def test_nan_burst_refused_with_time_or_dropped(tmp_path):
+    t = np.arange(100) * 0.1
+    b = np.cos(t)
+    b[40:43] = np.nan
+    path = write_csv(tmp_path / "nan.csv", {"t": t, "a": t, "b": b})
+    with pytest.raises(InputError, match=r"NaN burst in channel 'b': 3 sample\(s\) at t=4..4.2"):
+        aio.read_log(path, ["a"], ["b"])
+    d = aio.read_log(path, ["a"], ["b"], nan="drop")
+    assert d.meta["nan_dropped"]["b"] == [[4.0, pytest.approx(4.2), 3]]
+    assert np.all(np.isfinite(d.y))
+    # a burst longer than max_gap after dropping becomes a gap: refused, not bridged
+    with pytest.raises(InputError, match="gap"):
+        aio.read_log(path, ["a"], ["b"], nan="drop", max_gap=0.25)
+
+
+def test_non_monotonic_time(tmp_path):
+    t = np.arange(20) * 0.1
+    t[10] = 0.5
+    path = write_csv(tmp_path / "back.csv", {"t": t, "a": t, "b": t})
+    with pytest.raises(InputError, match="non-monotonic time.*goes back at sample 10"):
+        aio.read_log(path, ["a"], ["b"])
+    t = np.arange(20) * 0.1
+    t[5] = t[4]
+    path = write_csv(tmp_path / "rep.csv", {"t": t, "a": t, "b": t})
+    with pytest.raises(InputError, match="repeats"):
+        aio.read_log(path, ["a"], ["b"])
+
+
+def test_units_convert_declared_mismatch_and_heuristic(tmp_path):
+    t = np.arange(100) * 0.1
+    deg = 20.0 * np.sin(t)
+    path = write_csv(tmp_path / "deg.csv", {"t": t, "delta_r_cmd": deg, "r": 30.0 * np.cos(t)})
+    with pytest.warns(UserWarning, match="looks like deg/s"):
+        d = aio.read_log(path, ["delta_r_cmd"], ["r"], units={"delta_r_cmd": "deg"})
+    np.testing.assert_allclose(d.u[:, 0], np.deg2rad(deg), rtol=1e-15)
+    assert d.units == {"delta_r_cmd": "rad", "r": "rad/s"}
+    assert d.meta["unit_conversions"]["delta_r_cmd"]["from"] == "deg"
+    assert d.meta["unit_source"]["r"] == "assumed from the name"
+    d = aio.read_log(path, ["delta_r_cmd"], ["r"], units={"delta_r_cmd": "deg", "r": "deg/s"})
+    np.testing.assert_allclose(d.y[:, 0], np.deg2rad(30.0 * np.cos(t)), rtol=1e-15)
+    # a unit that contradicts the file's declaration
+    declared = write_csv(tmp_path / "decl.csv", {"t": t, "a": t, "b": t},
+                         comments=["auvsid log 1", "units: s,rad,rad"])
+    with pytest.raises(InputError, match="unit mismatch for 'a': the file says 'rad'"):
+        aio.read_log(declared, ["a"], ["b"], units={"a": "deg"})
+    with pytest.raises(InputError, match="units= names channels not read"):
+        aio.read_log(declared, ["a"], ["b"], units={"zz": "deg"})
+
+
+def test_empty_time_range_and_t_range(uniform):
+    path, cols = uniform
+    d = aio.read_log(path, ["a"], ["b"], t_range=(5.0, 10.0))
+    assert d.t[0] == 5.0 and d.t[-1] == pytest.approx(10.0) and len(d) == 51
+    np.testing.assert_array_equal(d.u[:, 0], cols["a"][50:101])
+    with pytest.raises(InputError, match=r"empty time range \(30.0, 40.0\)"):
+        aio.read_log(path, ["a"], ["b"], t_range=(30.0, 40.0))
+
+
+def test_missing_column_lists_what_exists(uniform):
+    path, _ = uniform
+    with pytest.raises(InputError) as e:
+        aio.read_log(path, ["zz"], ["b"])
+    assert str(e.value) == f"{path}: no column 'zz' (available: t, a, b, c)"
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        aio.read_log(path.with_name("nope.csv"), ["a"], ["b"])
+
+
+def test_iodata_helpers(uniform):
+    path, cols = uniform
+    d = aio.read_log(path, ["a"], ["b"])
+    head, tail = d.split(0.6)
+    assert len(head) == 120 and len(tail) == 80
+    np.testing.assert_array_equal(np.concatenate([head.y, tail.y]), d.y)
+    s = d.slice(1.0, 2.0)
+    assert len(s) == 11 and s.meta["history"] == [{"slice": [1.0, 2.0]}]
+    assert d.to_dict()["u"][3] == [cols["a"][3]]
+    with pytest.raises(InputError, match="empty"):
+        d.slice(100.0, 200.0)
+
+
+def test_register_reader_plugin_and_lazy_modules(tmp_path):
+    calls = []
+
+    def read(path, selectors, time):
+        calls.append((path.name, list(selectors), time))
+        t = np.array([0.0, 0.5, 1.0, 1.5, 2.0])
+        return {s: (t, t * (i + 1)) for i, s in enumerate(selectors)}
+
+    def inspect(path):
+        return {"format": "fake", "channels": {"x": core.channel_summary(np.arange(5) * 0.5)}}
+
+    aio.register_reader("fake", lambda p: p.suffix == ".fake", read, inspect)
+    try:
+        p = tmp_path / "a.fake"
+        p.write_text("")
+        d = aio.read_log(p, ["x"], ["y"], time="clock")
+        assert calls == [("a.fake", ["x", "y"], "clock")]
+        np.testing.assert_array_equal(d.y[:, 0], [0, 1, 2, 3, 4])
+        assert d.meta["format"] == "fake"
+        info = aio.inspect_log(p)
+        assert info["channels"]["x"]["rate_hz"] == 2.0 and info["path"] == str(p)
+    finally:
+        core._READERS.pop("fake")
+    # the bag/ulog readers are known by suffix only: importing auvsid.io imports neither
+    table = {fmt: mod for fmt, mod, _s, _e in core._LAZY}
+    assert table["rosbag1"] == "auvsid.io.rosbag" and table["ulog"] == "auvsid.io.ulog"
+
+
+def test_import_does_not_load_optional_backends():
+    import subprocess
+
+    code = ("import sys, auvsid.io; bad = [m for m in ('rosbags', 'pyulog', 'h5py', 'pyarrow')"
+            " if m in sys.modules]; print(bad)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_reader_crash_becomes_one_line_error(tmp_path):
+    def read(path, selectors, time):
+        raise KeyError("deep\ninside")
+
+    aio.register_reader("boom", lambda p: p.suffix == ".boom", read, lambda p: {})
+    try:
+        p = tmp_path / "x.boom"
+        p.write_text("")
+        with pytest.raises(InputError) as e:
+            aio.read_log(p, ["a"], ["b"])
+        assert "\n" not in str(e.value) and str(p) in str(e.value)
+        assert "corrupted or unreadable boom file" in str(e.value)
+    finally:
+        core._READERS.pop("boom")
