@@ -24,6 +24,8 @@ from rosbags.rosbag2 import StoragePlugin  # noqa: E402
 from rosbags.rosbag2 import Writer as Writer2  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
+import auvsid  # noqa: E402
+from auvsid import io  # noqa: E402
 from auvsid.io import rosbag, ulog  # noqa: E402
 
 T0_NS = 1_700_000_000_000_000_000  # bag start, ns since the epoch
@@ -37,10 +39,11 @@ def _typestore(kind: str):
     return get_typestore(Stores.ROS1_NOETIC if kind == "ros1" else Stores.LATEST)
 
 
-def write_bag(path: Path, kind: str, nu: np.ndarray, cmd: np.ndarray, stamp_offset_ns: int = 0):
+def write_bag(path: Path, kind: str, nu: np.ndarray, cmd: np.ndarray, stamp_offset_ns: int = 0,
+              t0_ns: int = T0_NS, cmd_lag_ns: int = 1000):
     """Write ``nu`` (n, 6) as TwistStamped on /nu and ``cmd`` (n, 3) as Float64MultiArray on
-    /cmd, sample k at record time T0 + k DT (+ 1 µs for /cmd) and header stamp shifted by
-    ``stamp_offset_ns``. Returns the record times in ns of both topics."""
+    /cmd, sample k at record time t0 + k DT (+ ``cmd_lag_ns`` for /cmd) and header stamp
+    shifted by ``stamp_offset_ns``. Returns the record times in ns of both topics."""
     ts = _typestore(kind)
     ty = ts.types
     twist_stamped, header = ty["geometry_msgs/msg/TwistStamped"], ty["std_msgs/msg/Header"]
@@ -52,8 +55,8 @@ def write_bag(path: Path, kind: str, nu: np.ndarray, cmd: np.ndarray, stamp_offs
     else:
         plugin = StoragePlugin.SQLITE3 if kind == "sqlite3" else StoragePlugin.MCAP
         writer, ser = Writer2(path, version=9, storage_plugin=plugin), ts.serialize_cdr
-    t_nu = T0_NS + DT_NS * np.arange(len(nu), dtype=np.int64)
-    t_cmd = t_nu + 1000
+    t_nu = t0_ns + DT_NS * np.arange(len(nu), dtype=np.int64)
+    t_cmd = t_nu + cmd_lag_ns
     with writer:
         c_nu = writer.add_connection("/nu", twist_stamped.__msgtype__, typestore=ts)
         c_cmd = writer.add_connection("/cmd", f64.__msgtype__, typestore=ts)
@@ -279,3 +282,99 @@ def test_ulog_garbled_is_one_line_error(tmp_path):
     with pytest.raises(InputError, match="corrupted ULog") as e:
         ulog.read(path, ["actuator_outputs:output[2]"])
     assert "\n" not in str(e.value)
+
+
+# --------------------------------------------------------------------------- through read_log
+
+
+@pytest.mark.parametrize("kind", ["ros1", "sqlite3", "mcap"])
+def test_read_log_bag_on_its_own_grid(tmp_path, kind):
+    # both topics at the same record times 1 s + k 0.1 s: the grid is those times, so the
+    # outputs (linear interpolation) and inputs (zero-order hold) come back unchanged
+    rng = np.random.default_rng(11)
+    nu, cmd = rng.normal(size=(30, 6)), rng.normal(size=(30, 3))
+    path = _bag_path(tmp_path, kind)
+    t_nu, _ = write_bag(path, kind, nu, cmd, t0_ns=10**9, cmd_lag_ns=0)
+    d = io.read_log(path, inputs=CMD_SEL, outputs=NU_SEL, dt=0.1)
+    assert d.meta["format"] == ("rosbag1" if kind == "ros1" else "rosbag2")
+    assert d.u_names == CMD_SEL and d.y_names == NU_SEL and d.dt == 0.1
+    assert d.u.shape == (30, 3) and d.y.shape == (30, 6)
+    np.testing.assert_allclose(d.t, t_nu * 1e-9, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(d.y, nu, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(d.u, cmd)
+
+
+def test_read_log_ulog_against_numpy_resampling(tmp_path):
+    path = tmp_path / "flight.ulg"
+    ref = _tiny_ulog(path)
+    d = io.read_log(path, inputs=["actuator_outputs:output[1]"],
+                    outputs=["vehicle_angular_velocity:xyz[0]"], dt=0.02)
+    assert d.meta["format"] == "ulog"
+    t_in, t_out = ref["t_us"] * 1e-6, (ref["t_us"] + 7) * 1e-6
+    # independent route: np.interp for the output, last-sample-at-or-before for the input
+    np.testing.assert_allclose(d.y[:, 0], np.interp(d.t, t_out, ref["gyro"][:, 0]), atol=1e-12)
+    k = np.searchsorted(t_in, d.t + 1e-12, side="right") - 1
+    np.testing.assert_array_equal(d.u[:, 0], ref["out"][k, 1])
+    assert d.t[0] >= t_out[0] and d.t[-1] <= t_out[-1] + 1e-12
+
+
+def test_identify_from_a_remus_bag(tmp_path):
+    from auvsid.experiments.data import open_loop_record
+
+    # 10 Hz, u (n_rpm, δr, δs), y (u..r). 400 s: on the 200 s record identify's defaults
+    # (stable=True too) give a model whose free run diverges, a finding of the identifier.
+    rec = open_loop_record("remus100-fossen", 400.0)
+    path = _bag_path(tmp_path, "mcap")
+    write_bag(path, "mcap", rec.y, rec.u, t0_ns=10**9, cmd_lag_ns=0)
+    d = io.read_log(path, inputs=CMD_SEL, outputs=NU_SEL)
+    assert d.dt == pytest.approx(rec.dt, rel=1e-9)  # median interval of the outputs
+    np.testing.assert_array_equal(d.u, rec.u)
+    np.testing.assert_allclose(d.y, rec.y, rtol=0, atol=1e-9)
+    model = auvsid.identify(d.u, d.y, dt=d.dt)
+    y_sim = np.asarray(model.simulate(d.u))
+    assert y_sim.shape == d.y.shape and np.all(np.isfinite(y_sim))
+    # free-run fit on the noise-free record: measured 95.6-99.7 % per output
+    fit = 100 * (1 - np.linalg.norm(y_sim - d.y, axis=0)
+                 / np.linalg.norm(d.y - d.y.mean(axis=0), axis=0))
+    assert np.all(fit > 90.0), fit
+
+
+def test_read_log_bag_errors_are_one_line(tmp_path):
+    path = _bag_path(tmp_path, "ros1")
+    write_bag(path, "ros1", np.zeros((5, 6)), np.zeros((5, 3)))
+    with pytest.raises(InputError, match=r"no topic '/rpm'.*has /cmd, /nu") as e:
+        io.read_log(path, inputs=["/rpm:data[0]"], outputs=NU_SEL[:1])
+    assert str(path) in str(e.value) and "\n" not in str(e.value)
+    path.write_bytes(path.read_bytes()[:700])
+    with pytest.raises(InputError, match="corrupted or truncated") as e:
+        io.read_log(path, inputs=CMD_SEL, outputs=NU_SEL)
+    assert "\n" not in str(e.value)
+    with pytest.raises(FileNotFoundError):
+        io.read_log(tmp_path / "none.bag", inputs=CMD_SEL, outputs=NU_SEL)
+
+
+def test_inspect_log_through_the_core(tmp_path):
+    path = _bag_path(tmp_path, "sqlite3")
+    write_bag(path, "sqlite3", np.zeros((11, 6)), np.zeros((11, 3)), t0_ns=10**9)
+    info = io.inspect_log(path)
+    c = info["channels"]["/cmd:data[1]"]
+    assert c["n"] == 11 and c["rate_hz"] == pytest.approx(10.0)
+    assert c["t0"] == pytest.approx(1.000001) and c["t1"] == pytest.approx(2.000001)
+    ul = tmp_path / "flight.ulg"
+    _tiny_ulog(ul)
+    assert io.inspect_log(ul)["channels"]["actuator_outputs:output[3]"]["n"] == 8
+
+
+def test_missing_backend_names_the_extra(tmp_path, monkeypatch):
+    import sys
+
+    path = _bag_path(tmp_path, "ros1")
+    write_bag(path, "ros1", np.zeros((3, 6)), np.zeros((3, 3)))
+    ul = tmp_path / "flight.ulg"
+    _tiny_ulog(ul)
+    monkeypatch.setitem(sys.modules, "rosbags.highlevel", None)  # import now raises
+    monkeypatch.setitem(sys.modules, "pyulog", None)
+    with pytest.raises(ImportError, match=r"pip install 'auvsid\[ros\]'"):
+        rosbag.read(path, CMD_SEL)
+    with pytest.raises(ImportError, match=r"pip install 'auvsid\[px4\]'"):
+        ulog.read(ul, ["actuator_outputs:output[0]"])

@@ -389,3 +389,18 @@ def _format_name(path: Path) -> str:
     if any(p.glob("*.mcap")):
         return "ros2-mcap"
     return "ros2-sqlite3"
+
+
+def _register() -> None:
+    from auvsid.io.core import register_reader
+
+    register_reader("rosbag1", lambda p: Path(p).suffix == ".bag", read, inspect)
+    register_reader(
+        "rosbag2",
+        lambda p: Path(p).suffix in (".db3", ".mcap") or (Path(p) / "metadata.yaml").is_file(),
+        read,
+        inspect,
+    )
+
+
+_register()

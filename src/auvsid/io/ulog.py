@@ -204,3 +204,12 @@ def inspect(path: str | Path) -> dict:
             }
     dropouts = [(d.timestamp * 1e-6, d.duration * 1e-3) for d in log.dropouts]  # µs, ms -> s
     return {"format": "ulog", "channels": channels, "dropouts": dropouts}
+
+
+def _register() -> None:
+    from auvsid.io.core import register_reader
+
+    register_reader("ulog", is_ulog, read, inspect)
+
+
+_register()
