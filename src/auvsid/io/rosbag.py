@@ -238,11 +238,19 @@ class _Bag:
             out.setdefault(con.topic, []).append(con)
         return out
 
-    def messages(self, connections: list[Any]) -> Iterator[tuple[Any, int, Any]]:
-        """Yield ``(connection, record time ns, decoded message)``."""
+    def messages(
+        self, connections: list[Any], decode: str = "all"
+    ) -> Iterator[tuple[Any, int, Any]]:
+        """Yield ``(connection, record time ns, message)``; ``decode="first"`` decodes only the
+        first message (the rest yield ``None``), enough for :func:`inspect`."""
         try:
+            first = True
             for con, t_ns, raw in self._reader.messages(connections=connections):
-                yield con, t_ns, self._reader.deserialize(raw, con.msgtype)
+                if decode == "all" or first:
+                    yield con, t_ns, self._reader.deserialize(raw, con.msgtype)
+                    first = False
+                else:
+                    yield con, t_ns, None
         except InputError:
             raise
         except Exception as err:
@@ -360,7 +368,7 @@ def inspect(path: str | Path) -> dict:
             times: list[int] = []
             first = None
             counts: dict[int, int] = {}
-            for con, t_ns, msg in bag.messages(cons):
+            for con, t_ns, msg in bag.messages(cons, decode="first"):
                 counts[id(con)] = counts.get(id(con), 0) + 1
                 times.append(t_ns)
                 if first is None:

@@ -194,7 +194,7 @@ def inspect(path: str | Path) -> dict:
         span = float(t[-1] - t[0])
         rate = (t.size - 1) / span if span > 0 else 0.0  # mean rate, (n - 1) / span
         for field in ds.data:
-            if field == "timestamp":
+            if field == "timestamp" or field.startswith("_padding"):  # PX4 alignment bytes
                 continue
             channels[f"{_label(name, inst)}:{field}"] = {
                 "n": int(t.size),
