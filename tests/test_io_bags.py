@@ -40,7 +40,7 @@ def _typestore(kind: str):
 
 
 def write_bag(path: Path, kind: str, nu: np.ndarray, cmd: np.ndarray, stamp_offset_ns: int = 0,
-              t0_ns: int = T0_NS, cmd_lag_ns: int = 1000):
+              t0_ns: int = T0_NS, cmd_lag_ns: int = 1000, version: int = 9):
     """Write ``nu`` (n, 6) as TwistStamped on /nu and ``cmd`` (n, 3) as Float64MultiArray on
     /cmd, sample k at record time t0 + k DT (+ ``cmd_lag_ns`` for /cmd) and header stamp
     shifted by ``stamp_offset_ns``. Returns the record times in ns of both topics."""
@@ -54,7 +54,7 @@ def write_bag(path: Path, kind: str, nu: np.ndarray, cmd: np.ndarray, stamp_offs
         writer, ser = Writer1(path), ts.serialize_ros1
     else:
         plugin = StoragePlugin.SQLITE3 if kind == "sqlite3" else StoragePlugin.MCAP
-        writer, ser = Writer2(path, version=9, storage_plugin=plugin), ts.serialize_cdr
+        writer, ser = Writer2(path, version=version, storage_plugin=plugin), ts.serialize_cdr
     t_nu = t0_ns + DT_NS * np.arange(len(nu), dtype=np.int64)
     t_cmd = t_nu + cmd_lag_ns
     with writer:
@@ -158,6 +158,47 @@ def test_bag_damaged_file_is_one_line_error(tmp_path, kind, damage):
     msg = str(e.value)
     assert "\n" not in msg and str(path) in msg
     assert "corrupted or truncated ROS bag" in msg
+
+
+def _drop_definitions(bag_dir: Path) -> None:
+    """Empty the message_definitions table, as in a pre-Iron (Humble) .db3 bag."""
+    import sqlite3
+
+    con = sqlite3.connect(next(bag_dir.glob("*.db3")))
+    con.execute("delete from message_definitions")
+    con.commit()
+    con.close()
+
+
+def test_db3_without_definitions_uses_the_typestore(tmp_path):
+    # ecosystem.md §1.1: pre-Iron .db3 bags carry no message definitions; standard types
+    # decode through rosbags' ROS 2 typestore, custom ones are a one-line error
+    from rosbags.typesys import get_types_from_msg
+
+    rng = np.random.default_rng(3)
+    nu, cmd = rng.normal(size=(6, 6)), rng.normal(size=(6, 3))
+    path = _bag_path(tmp_path, "sqlite3")
+    write_bag(path, "sqlite3", nu, cmd, version=8)
+    _drop_definitions(path)
+    ch = rosbag.read(path, ["/cmd:data[2]", "/nu:twist.angular.y"])
+    np.testing.assert_array_equal(ch["/cmd:data[2]"][1], cmd[:, 2])
+    np.testing.assert_array_equal(ch["/nu:twist.angular.y"][1], nu[:, 4])
+
+    ts = get_typestore(Stores.LATEST)
+    ts.register(get_types_from_msg("float64 rpm\nfloat64 rudder\n", "remus_msgs/msg/Cmd"))
+    cmd_t = ts.types["remus_msgs/msg/Cmd"]
+    custom = tmp_path / "custom"
+    with Writer2(custom, version=9, storage_plugin=StoragePlugin.SQLITE3) as w:
+        c = w.add_connection("/c", cmd_t.__msgtype__, typestore=ts)
+        for k in range(3):
+            w.write(c, 10**9 + k * DT_NS, ts.serialize_cdr(cmd_t(rpm=float(k), rudder=0.5),
+                                                           cmd_t.__msgtype__))
+    np.testing.assert_array_equal(rosbag.read(custom, ["/c:rpm"])["/c:rpm"][1], [0.0, 1.0, 2.0])
+    _drop_definitions(custom)
+    with pytest.raises(InputError, match=r"'remus_msgs/msg/Cmd' of topic '/c' has no "
+                                         r"definition") as e:
+        rosbag.read(custom, ["/c:rpm"])
+    assert "\n" not in str(e.value)
 
 
 def test_bag_not_a_bag(tmp_path):

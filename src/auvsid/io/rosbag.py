@@ -238,6 +238,16 @@ class _Bag:
             out.setdefault(con.topic, []).append(con)
         return out
 
+    def _decode(self, con: Any, raw: bytes) -> Any:
+        try:
+            return self._reader.deserialize(raw, con.msgtype)
+        except KeyError:
+            raise InputError(
+                f"{self.name}: message type {con.msgtype!r} of topic {con.topic!r} has no "
+                "definition in the bag (pre-Iron ROS 2 bags carry none) nor in rosbags' ROS 2 "
+                "typestore; re-record with MCAP or convert the bag with its .msg files"
+            ) from None
+
     def messages(
         self, connections: list[Any], decode: str = "all"
     ) -> Iterator[tuple[Any, int, Any]]:
@@ -247,7 +257,7 @@ class _Bag:
             first = True
             for con, t_ns, raw in self._reader.messages(connections=connections):
                 if decode == "all" or first:
-                    yield con, t_ns, self._reader.deserialize(raw, con.msgtype)
+                    yield con, t_ns, self._decode(con, raw)
                     first = False
                 else:
                     yield con, t_ns, None
