@@ -350,7 +350,7 @@ def _call_reader(reader: Reader, path: Path, selectors: list[str], time):
 def _prepare(path, channels: dict, selectors, units, nan: str):
     """Check, clean and convert each raw channel; returns {sel: (t, x)}, units, notes."""
     out, unit_out, notes = {}, {}, {"unit_conversions": {}, "unit_source": {},
-                                    "nan_dropped": {}, "unit_warnings": {}}
+                                    "nan_dropped": {}, "unit_warnings": {}, "time_offset": 0.0}
     units = dict(units or {})
     unknown = set(units) - set(selectors)
     if unknown:
@@ -360,6 +360,8 @@ def _prepare(path, channels: dict, selectors, units, nan: str):
             raise InputError(f"{path}: reader returned no channel {sel!r}")
         ch = channels[sel]
         info = ch[2] if len(ch) > 2 and ch[2] else {}
+        if info.get("time_offset"):  # e.g. the alog LOGSTART epoch: t + offset is absolute
+            notes["time_offset"] = float(info["time_offset"])
         t = np.asarray(ch[0], dtype=float).ravel()
         try:
             x = np.asarray(ch[1], dtype=float)
@@ -549,7 +551,7 @@ def _segments(path, inputs, outputs, time, dt, format, units, gaps, max_gap, t_r
     prepared, units_out, notes = _prepare(path, raw, selectors, units, nan)
     dt, segs, info = _spans(path, prepared, outputs, dt, max_gap, gaps, t_range)
     base = {"source": str(path), "format": reader.name, "inputs": inputs, "outputs": outputs,
-            "time": time, "units": dict(units or {}), **notes, **info, "time_offset": 0.0,
+            "time": time, "units": dict(units or {}), **notes, **info,
             "t_range": None if t_range is None else list(t_range),
             "n_raw": {s: int(prepared[s][0].size) for s in selectors},
             "segments": [[a, b] for a, b in segs]}
