@@ -252,3 +252,40 @@ def test_reader_crash_becomes_one_line_error(tmp_path):
         assert "corrupted or unreadable boom file" in str(e.value)
     finally:
         core._READERS.pop("boom")
+
+
+def _zoh_loop(ts, x, grid):
+    out = np.empty(grid.size)
+    for i, g in enumerate(grid):  # last sample at or before g, by a plain scan
+        k = 0
+        while k + 1 < ts.size and ts[k + 1] <= g:
+            k += 1
+        out[i] = x[k]
+    return out
+
+
+def _linear_loop(ts, x, grid):
+    out = np.empty(grid.size)
+    for i, g in enumerate(grid):
+        k = min(int(np.searchsorted(ts, g, side="right")) - 1, ts.size - 2)
+        out[i] = x[k] + (g - ts[k]) * (x[k + 1] - x[k]) / (ts[k + 1] - ts[k])
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_resampling_kernels_equal_plain_loops(seed):
+    rng = np.random.default_rng(seed)
+    ts = np.cumsum(rng.uniform(0.01, 0.3, size=80))
+    x = rng.normal(size=80)
+    grid = ts[0] + 0.07 * np.arange(int((ts[-1] - ts[0]) / 0.07))
+    np.testing.assert_array_equal(core.resample_zoh(ts, x, grid), _zoh_loop(ts, x, grid))
+    np.testing.assert_allclose(core.resample_linear(ts, x, grid), _linear_loop(ts, x, grid),
+                               rtol=0, atol=1e-12)
+
+
+def test_channels_with_different_spans_use_the_common_span(tmp_path):
+    t = np.arange(100) * 0.1
+    a = np.arange(100.0)
+    path = write_csv(tmp_path / "x.csv", {"t": t, "a": a, "b": np.where(t < 2.0, np.nan, t)})
+    d = aio.read_log(path, ["a"], ["b"], nan="drop", t_range=(None, None))
+    assert d.t[0] == pytest.approx(2.0) and d.u[0, 0] == 20.0

@@ -300,3 +300,19 @@ def test_example_log_shipped_with_the_package():
     assert not d.meta["unit_warnings"]
     # a moving vehicle: surge around 1.5 m/s, commands in rpm
     assert 1.0 < np.median(d.y[:, 0]) < 2.5 and 500 < np.median(d.u[:, 0]) < 2000
+
+
+def test_example_log_end_to_end_identification():
+    # issue 7 "Done means": identified with the library's defaults on the first 60 %, simulated
+    # free-run from rest over the whole record, >= 80 % fit on u, q and r over the last 40 %
+    # (measured 92.9 / 93.2 / 91.8 % on the shipped log, seed 7)
+    import auvsid
+    from auvsid.metrics import fit_percent
+
+    d = aio.read_log(aio.example_log_path(), ["n_cmd", "delta_r_cmd", "delta_s_cmd"],
+                     ["u", "v", "w", "p", "q", "r"])
+    head, _tail = d.split(0.6)
+    n = len(head)
+    model = auvsid.identify(head.u, head.y, dt=d.dt)
+    fit = fit_percent(d.y[n:], model.simulate(d.u)[n:])
+    assert fit[0] >= 80.0 and fit[4] >= 80.0 and fit[5] >= 80.0, fit
