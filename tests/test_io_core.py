@@ -289,3 +289,27 @@ def test_channels_with_different_spans_use_the_common_span(tmp_path):
     path = write_csv(tmp_path / "x.csv", {"t": t, "a": a, "b": np.where(t < 2.0, np.nan, t)})
     d = aio.read_log(path, ["a"], ["b"], nan="drop", t_range=(None, None))
     assert d.t[0] == pytest.approx(2.0) and d.u[0, 0] == 20.0
+
+
+def test_unit_of_the_wrong_kind_is_a_mismatch(tmp_path):
+    t = np.arange(30) * 0.1
+    path = write_csv(tmp_path / "q.csv", {"t": t, "n_cmd": 1000 + t, "q": 0.01 * t})
+    with pytest.raises(InputError) as e:
+        aio.read_log(path, ["n_cmd"], ["q"], units={"q": "deg"})
+    assert str(e.value) == f"{path}: unit mismatch for 'q': 'deg' is a unit of rad, the " \
+        "channel is in rad/s"
+    d = aio.read_log(path, ["n_cmd"], ["q"], units={"n_cmd": "rps"})
+    np.testing.assert_allclose(d.u[:, 0], 60.0 * (1000 + t), rtol=1e-15)
+
+
+def test_meta_and_inspect_are_json_serialisable(tmp_path):
+    import json
+
+    t = np.concatenate([np.arange(30) * 0.1, 5.0 + np.arange(30) * 0.1])
+    path = write_csv(tmp_path / "g.csv", {"t": t, "a": t, "b": t})
+    d = aio.read_log(path, ["a"], ["b"], gaps="split", t_range=(0.0, None))
+    back = json.loads(json.dumps(d.to_dict()))
+    assert back["meta"]["segments"] == [[0.0, pytest.approx(2.9)], [5.0, pytest.approx(7.9)]]
+    info = json.loads(json.dumps(aio.inspect_log(path)))
+    assert info["channels"]["a"]["gaps"] == [[pytest.approx(2.9), 5.0]]
+    assert info["channels"]["a"]["n"] == 60 and info["format"] == "csv"

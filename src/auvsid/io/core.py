@@ -406,10 +406,16 @@ def _prepare(path, channels: dict, selectors, units, nan: str):
             if dk in _UNITS and gk != dk:
                 raise InputError(f"{path}: unit mismatch for {sel!r}: the file says "
                                  f"{declared!r}, units= says {given!r}")
+        base = sel.split(":")[-1].split("/")[-1]
+        if given is not None and base in _BY_NAME and _norm_unit(given) in _UNITS:
+            want = _UNITS[_BY_NAME[base]][0]
+            got = _UNITS[_norm_unit(given)][0]
+            if got != want:  # e.g. q given in deg: a rate needs deg/s (vehicle.md §1 units)
+                raise InputError(f"{path}: unit mismatch for {sel!r}: {given!r} is a unit of "
+                                 f"{got or 'nothing'}, the channel is in {want}")
         unit, source = (given, "units=") if given is not None else (
             (declared, "file") if declared is not None else (None, None))
         if unit is None:
-            base = sel.split(":")[-1].split("/")[-1]
             if base in _BY_NAME:
                 unit, source = _BY_NAME[base], "assumed from the name"
         if unit is not None:
