@@ -313,3 +313,13 @@ def test_meta_and_inspect_are_json_serialisable(tmp_path):
     info = json.loads(json.dumps(aio.inspect_log(path)))
     assert info["channels"]["a"]["gaps"] == [[pytest.approx(2.9), 5.0]]
     assert info["channels"]["a"]["n"] == 60 and info["format"] == "csv"
+
+
+def test_iodata_validates_shapes():
+    t = np.arange(4) * 0.1
+    with pytest.raises(InputError, match=r"u must have shape \(4, n_channels\), got \(3, 1\)"):
+        aio.IOData(t, np.zeros((3, 1)), np.zeros((4, 1)), 0.1, ["a"], ["b"])
+    with pytest.raises(InputError, match="y has 1 columns but 2 names"):
+        aio.IOData(t, np.zeros((4, 1)), np.zeros((4, 1)), 0.1, ["a"], ["b", "c"])
+    with pytest.raises(InputError, match="dt must be positive"):
+        aio.IOData(t, np.zeros((4, 1)), np.zeros((4, 1)), 0.0, ["a"], ["b"])

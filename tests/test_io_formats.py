@@ -316,3 +316,40 @@ def test_example_log_end_to_end_identification():
     model = auvsid.identify(head.u, head.y, dt=d.dt)
     fit = fit_percent(d.y[n:], model.simulate(d.u)[n:])
     assert fit[0] >= 80.0 and fit[4] >= 80.0 and fit[5] >= 80.0, fit
+
+
+def test_other_simulator_style_log_degrees_jitter_parquet_end_to_end(tmp_path):
+    # the same record as another simulator might write it: Parquet, its own column names, fins
+    # in degrees and rates in deg/s, timestamps jittered by +-10 ms (so the core resamples:
+    # ZOH for the commands, interpolation for the velocities); the fit bound of issue 7 holds
+    # (measured 94.0 / 92.9 / 92.4 % on u, q, r)
+    pa = pytest.importorskip("pyarrow")
+    pq = pytest.importorskip("pyarrow.parquet")
+    import auvsid
+    from auvsid.metrics import fit_percent
+
+    d = aio.read_log(aio.example_log_path(), ["n_cmd", "delta_r_cmd", "delta_s_cmd"],
+                     ["u", "v", "w", "p", "q", "r"])
+    rng = np.random.default_rng(3)
+    cols = {"time_s": d.t + rng.uniform(-0.01, 0.01, d.t.size), "rpm": d.u[:, 0],
+            "rudder_deg": np.rad2deg(d.u[:, 1]), "stern_deg": np.rad2deg(d.u[:, 2])}
+    cols.update({f"vel_{c}": d.y[:, j] for j, c in enumerate("uvw")})
+    cols.update({f"rate_{c}_dps": np.rad2deg(d.y[:, 3 + j]) for j, c in enumerate("pqr")})
+    path = tmp_path / "other.parquet"
+    pq.write_table(pa.table(cols), path)
+    units = {"rudder_deg": "deg", "stern_deg": "deg",
+             **{f"rate_{c}_dps": "deg/s" for c in "pqr"}}
+    outputs = [f"vel_{c}" for c in "uvw"] + [f"rate_{c}_dps" for c in "pqr"]
+    with pytest.warns(UserWarning, match="looks like deg/s"):  # the heuristic, without units=
+        aio.read_log(path, ["rpm"], ["rate_q_dps"], time="time_s",
+                     units={"rate_q_dps": "rad/s"})
+    e = aio.read_log(path, ["rpm", "rudder_deg", "stern_deg"], outputs, time="time_s",
+                     units=units)
+    assert e.meta["resampling"]["rpm"] == "zero-order hold"
+    assert e.meta["resampling"]["rate_q_dps"] == "linear interpolation"
+    assert e.dt == pytest.approx(0.1, abs=1e-4) and e.units["rate_q_dps"] == "rad/s"
+    head, _ = e.split(0.6)
+    n = len(head)
+    model = auvsid.identify(head.u, head.y, dt=e.dt)
+    fit = fit_percent(e.y[n:], model.simulate(e.u)[n:])
+    assert fit[0] >= 80.0 and fit[4] >= 80.0 and fit[5] >= 80.0, fit

@@ -52,6 +52,22 @@ class IOData:
     units: dict = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        t = np.asarray(self.t, dtype=float)
+        if t.ndim != 1:
+            raise InputError(f"IOData: t must be 1-D, got shape {t.shape}")
+        n = t.shape[0]
+        for name, a, names in (("u", self.u, self.u_names), ("y", self.y, self.y_names)):
+            a = np.asarray(a, dtype=float)
+            if a.ndim != 2 or a.shape[0] != n:
+                raise InputError(f"IOData: {name} must have shape ({n}, n_channels), got "
+                                 f"{a.shape}")
+            if a.shape[1] != len(names):
+                raise InputError(f"IOData: {name} has {a.shape[1]} columns but "
+                                 f"{len(names)} names")
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise InputError(f"IOData: dt must be positive, got {self.dt}")
+
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
