@@ -323,3 +323,22 @@ def test_iodata_validates_shapes():
         aio.IOData(t, np.zeros((4, 1)), np.zeros((4, 1)), 0.1, ["a"], ["b", "c"])
     with pytest.raises(InputError, match="dt must be positive"):
         aio.IOData(t, np.zeros((4, 1)), np.zeros((4, 1)), 0.0, ["a"], ["b"])
+
+
+def test_missing_backend_names_the_extra(tmp_path, monkeypatch):
+    # a lazy module whose backend is absent: ImportError naming the extra to install
+    monkeypatch.setattr(core, "_LAZY", [("ghost", "auvsid.io._no_such_module", (".ghost",),
+                                         "ros")])
+    p = tmp_path / "x.ghost"
+    p.write_text("")
+    with pytest.raises(ImportError) as e:
+        aio.read_log(p, ["a"], ["b"])
+    assert "needs rosbags: pip install 'auvsid[ros]'" in str(e.value) and str(p) in str(e.value)
+    # pyarrow absent: the Parquet reader says which extra
+    from auvsid.io import tabular
+
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    q = tmp_path / "x.parquet"
+    q.write_bytes(b"PAR1")
+    with pytest.raises(ImportError, match=r"pip install 'auvsid\[io\]'"):
+        tabular.read_parquet(q, ["a"], None)
