@@ -34,7 +34,7 @@ _tables = st.recursive(st.dictionaries(_keys, _values, max_size=4),
                        max_leaves=12)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=300, deadline=None)
 @given(_tables)
 def test_toml_writer_reads_back_equal(data):
     assert tomllib.loads(dumps_toml(data)) == data
@@ -53,6 +53,8 @@ def test_toml_writer_special_values_and_none(tmp_path):
     assert back["a"]["s"] == data["a"]["s"]
     assert back["a"]["nested"] == {"deep": [1, 2.5, "three", True]}
     assert back["key with space"] == 1
+    # a key that a line-anchored pattern would take for bare (regression: '0\n')
+    assert tomllib.loads(dumps_toml({"0\n": False, "a.b": 1})) == {"0\n": False, "a.b": 1}
     assert math.isnan(tomllib.loads(dumps_toml({"n": math.nan}))["n"])
 
 

@@ -28,7 +28,7 @@ from auvsid._validation import InputError
 __all__ = ["atomic_out_dir", "dumps_toml", "load_config", "parse_list", "resolve",
            "write_toml"]
 
-_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 
 # --------------------------------------------------------------------------- reading
@@ -146,7 +146,7 @@ def resolve(defaults: Mapping, file_cfg: Mapping, flags: Mapping) -> dict:
 def _key(k) -> str:
     if not isinstance(k, str):
         raise TypeError(f"TOML keys are strings, got {k!r}")
-    return k if _BARE_KEY.match(k) else _string(k)
+    return k if _BARE_KEY.fullmatch(k) else _string(k)
 
 
 _ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n",

@@ -1,0 +1,152 @@
+"""``auvsid identify LOG``: batch identification on the first part of a log, scored on the rest.
+
+A thin call into :func:`auvsid.identify` (the library's defaults unless ``--method`` /
+``--order`` are given) on the first ``--train`` fraction; the model then runs free from rest
+over the whole record and is scored on the held-out part.  Writes ``model.json``,
+``metrics.json``, ``report.html`` and ``config.resolved.toml`` atomically.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import typer
+
+from auvsid._validation import InputError
+from auvsid.cli._common import emit_json
+from auvsid.cli.config import (
+    DATA_DEFAULTS,
+    atomic_out_dir,
+    check_out_dir,
+    data_flags,
+    load_config,
+    read_data,
+    resolve,
+    write_toml,
+)
+from auvsid.cli.validate import fits, free_run, jsonable, plot_outputs, write_json
+
+DEFAULTS = {
+    "data": dict(DATA_DEFAULTS),
+    "identify": {"method": None, "order": None, "horizon": None, "train": 0.6},
+    "output": {"out": None, "force": False},
+}
+
+
+def identify(
+    log: Path = typer.Argument(None, metavar="LOG", help="Log file (or [data] log)."),
+    inputs: str = typer.Option(None, help="Input channels, comma separated."),
+    outputs: str = typer.Option(None, help="Output channels, comma separated."),
+    time: str = typer.Option(None, help="Time column/field."),
+    dt: float = typer.Option(None, help="Resampling step, s (default: median interval)."),
+    fmt: str = typer.Option(None, "--format", help="Reader (default: from the file)."),
+    units: str = typer.Option(None, help="Unit conversions CHANNEL=UNIT,..."),
+    gaps: str = typer.Option(None, help="refuse | split (use the longest segment)."),
+    max_gap: float = typer.Option(None, help="Largest allowed gap, s (default 5 dt)."),
+    t_range: str = typer.Option(None, help="T0,T1: use only this time range, s."),
+    method: str = typer.Option(None, help="Estimator (default: chosen by validation)."),
+    order: int = typer.Option(None, help="Model order (default: chosen by validation)."),
+    horizon: int = typer.Option(None, help="Subspace horizon (default per method)."),
+    train: float = typer.Option(None, help="Fraction used for estimation (default 0.6)."),
+    config: Path = typer.Option(None, help="TOML configuration file."),
+    out: Path = typer.Option(None, help="Output directory."),
+    force: bool = typer.Option(None, "--force", help="Overwrite a non-empty output directory."),
+    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
+) -> None:
+    """Identify a model from a log: estimate on the first --train fraction, free-run from rest
+    over the whole record, score the held-out part; write model.json, metrics.json,
+    report.html and config.resolved.toml to --out."""
+    import auvsid
+
+    flags = {"data": data_flags(log, inputs, outputs, time, dt, fmt, units, gaps, max_gap,
+                                t_range),
+             "identify": {"method": method, "order": order, "horizon": horizon,
+                          "train": train},
+             "output": {"out": None if out is None else str(out), "force": force}}
+    cfg = resolve(DEFAULTS, load_config(config), flags)
+    idc = cfg["identify"]
+    frac = float(idc["train"])
+    if not 0.0 < frac <= 1.0:
+        raise InputError(f"--train must be in (0, 1], got {frac}")
+    if idc["method"] is not None and idc["method"] not in auvsid.identify.METHODS:
+        raise InputError(f"--method {idc['method']!r}: valid methods are "
+                         f"{', '.join(sorted(auvsid.identify.METHODS))}")
+    if cfg["output"]["out"] is None:
+        raise InputError("no output directory: pass --out DIR or set [output] out")
+    out_dir = check_out_dir(Path(cfg["output"]["out"]), cfg["output"]["force"])
+    data = read_data(cfg["data"])
+    n = len(data.t)
+    n_train = int(round(frac * n))
+    if n_train < 20:
+        raise InputError(f"--train {frac} leaves {n_train} estimation samples of {n}; "
+                         "need at least 20")
+    kwargs = {k: idc[k] for k in ("method", "order", "horizon") if idc[k] is not None}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = auvsid.identify(data.u[:n_train], data.y[:n_train], dt=data.dt, **kwargs)
+    if len(getattr(model, "y_names", [])) == len(data.y_names):
+        model.y_names = list(data.y_names)
+    if len(getattr(model, "u_names", [])) == len(data.u_names):
+        model.u_names = list(data.u_names)
+    y_sim, notes = free_run(model, data.u)
+    notes = [str(w.message) for w in caught] + notes
+    prov = model.provenance or {}
+    sel = prov.get("selection", {}) or {}
+    metrics = {
+        "log": cfg["data"]["log"], "n_samples": n, "dt": data.dt, "n_train": n_train,
+        "t_split": float(data.t[n_train]) if n_train < n else None,
+        "inputs": data.u_names, "outputs": data.y_names,
+        "model": {"type": type(model).__name__, "method": prov.get("method"),
+                  "label": prov.get("label"), "order": getattr(model, "n_states", None),
+                  "reason": sel.get("reason")},
+        "free_run_from_rest": {
+            "train_fit_percent": fits(data.y[:n_train], y_sim[:n_train], data.y_names),
+            "test_fit_percent": (fits(data.y[n_train:], y_sim[n_train:], data.y_names)
+                                 if n - n_train >= 2 else None)},
+        "warnings": notes,
+    }
+    from auvsid.report.html import Report
+
+    with atomic_out_dir(out_dir, bool(cfg["output"]["force"])) as tmp:
+        model.save(tmp / "model.json")
+        fig = plot_outputs(data.t, data.y, {"free run": y_sim}, data.y_names,
+                           "free run from rest (dashed: end of the estimation part)",
+                           t_split=metrics["t_split"])
+        fig.savefig(tmp / "free_run.png", dpi=100)
+        rep = Report(f"auvsid identify: {Path(cfg['data']['log']).name}")
+        rep.heading("Data")
+        rep.paragraph(f"{n} samples at dt = {data.dt:g} s (t = {float(data.t[0]):g} … "
+                      f"{float(data.t[-1]):g} s); inputs {', '.join(data.u_names)}; outputs "
+                      f"{', '.join(data.y_names)}; estimation on the first {n_train} samples "
+                      f"({frac:g}), scored on the rest.")
+        rep.heading("Model")
+        rep.paragraph(f"{type(model).__name__}, method {prov.get('method')}: "
+                      f"{prov.get('label') or ''}")
+        if sel.get("reason"):
+            rep.paragraph(f"Why: {sel['reason']}")
+        rep.heading("Free run from rest")
+        fr = metrics["free_run_from_rest"]
+        rep.table([{"output": nm, "fit % (estimation part)": fr["train_fit_percent"][nm],
+                    "fit % (held-out part)": (fr["test_fit_percent"] or {}).get(nm)}
+                   for nm in data.y_names], caption="NRMSE fit %")
+        for note in notes:
+            rep.paragraph(note, note=True)
+        rep.figure(fig, caption="measured outputs and the free run from rest")
+        rep.config(cfg)
+        rep.write(tmp / "report.html")
+        write_json(tmp / "metrics.json", metrics)
+        write_toml(tmp / "config.resolved.toml", cfg, header="auvsid identify")
+    if json_out:
+        emit_json({"out": str(out_dir), **jsonable(metrics)})
+    else:
+        test = metrics["free_run_from_rest"]["test_fit_percent"] or {}
+        typer.echo(f"{type(model).__name__} ({prov.get('method')}); held-out free-run fit %: "
+                   + ", ".join(f"{k} {'—' if v is None else f'{v:.1f}'}"
+                               for k, v in test.items()))
+        typer.echo(f"wrote {out_dir}/model.json, metrics.json, report.html, "
+                   "config.resolved.toml")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("identify")(identify)

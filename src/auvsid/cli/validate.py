@@ -1,0 +1,307 @@
+"""``auvsid validate MODEL LOG``: free-run and k-step fit, residual tests, plots, a report.
+
+Thin calls into :meth:`model.simulate`, :meth:`model.predict` and :mod:`auvsid.metrics`
+(``fit_percent``, ``whiteness_test``, ``cross_correlation_test``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from auvsid._validation import InputError
+from auvsid.cli._common import emit_json
+from auvsid.cli.config import (
+    DATA_DEFAULTS,
+    atomic_out_dir,
+    check_out_dir,
+    data_flags,
+    load_config,
+    read_data,
+    resolve,
+    write_toml,
+)
+
+DEFAULTS = {
+    "data": dict(DATA_DEFAULTS),
+    "validate": {"steps": [1, 10], "max_lag": 25, "alpha": 0.05, "score_from": 0.0},
+    "output": {"out": None, "force": False},
+}
+
+
+# --------------------------------------------------------------------------- helpers
+def jsonable(x):
+    """Plain JSON types: arrays to lists, non-finite floats to None (JSON has no NaN)."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer, int)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+def write_json(path: Path, data) -> Path:
+    """Write ``jsonable(data)`` as indented JSON."""
+    path.write_text(json.dumps(jsonable(data), indent=2) + "\n", encoding="utf-8")
+    return path
+
+
+def fits(y, y_hat, names) -> dict:
+    """Fit % per output (``metrics.fit_percent``), None where the output is constant or the
+    prediction is not finite (a diverged free run).
+
+    Parameters
+    ----------
+    y, y_hat : ndarray, shape (n, l)
+    names : list of str, length l
+    """
+    from auvsid.metrics import fit_percent
+
+    out = {}
+    for j, name in enumerate(names):
+        yj, hj = y[:, j:j + 1], y_hat[:, j:j + 1]
+        ok = np.isfinite(hj[:, 0])
+        if not ok.all() or np.ptp(yj) == 0:  # NRMSE undefined: constant y or NaN prediction
+            out[name] = None
+            continue
+        out[name] = float(fit_percent(yj, hj)[0])
+    return out
+
+
+def plot_outputs(t, y, curves: dict, names, title: str, t_split: float | None = None):
+    """Measured outputs and model curves, one panel per output (matplotlib Figure)."""
+    from matplotlib.figure import Figure
+
+    n = len(names)
+    fig = Figure(figsize=(9.0, 1.6 * n + 0.8), layout="constrained")
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    for j, ax in enumerate(axes):
+        ax.plot(t, y[:, j], color="0.55", lw=0.8, label="measured")
+        for label, yh in curves.items():
+            ax.plot(t, yh[:, j], lw=0.9, label=label)
+        if t_split is not None:
+            ax.axvline(t_split, color="k", ls="--", lw=0.8)
+        ax.set_ylabel(names[j])
+    axes[0].legend(loc="upper right", fontsize=8, ncols=len(curves) + 1)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    return fig
+
+
+def plot_correlations(white: dict, cross: dict, y_names, u_names):
+    """Residual autocorrelations and input-residual cross-correlations with their bands."""
+    from matplotlib.figure import Figure
+
+    acf, ccf = white["acf"], cross["ccf"]
+    lags = np.arange(acf.shape[1])
+    fig = Figure(figsize=(9.0, 3.6), layout="constrained")
+    a1, a2 = fig.subplots(1, 2)
+    for j, name in enumerate(y_names):
+        a1.plot(lags[1:], acf[j, 1:], marker=".", lw=0.8, label=name)
+    a1.axhspan(-white["bound"], white["bound"], color="0.85")
+    a1.set_title("residual autocorrelation")
+    a1.set_xlabel("lag")
+    a1.legend(fontsize=7, ncols=2)
+    for i, yn in enumerate(y_names):
+        for j, un in enumerate(u_names):
+            a2.plot(lags, ccf[i, j], lw=0.6, label=f"{yn}/{un}" if len(y_names) < 4 else None)
+    a2.axhspan(-cross["bound"], cross["bound"], color="0.85")
+    a2.set_title("input-residual cross-correlation")
+    a2.set_xlabel("lag")
+    return fig
+
+
+def free_run(model, u):
+    """``model.simulate(u)`` from rest, with any divergence warning kept as text."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        y_sim = np.asarray(model.simulate(u), dtype=float)
+    notes = [str(w.message) for w in caught]
+    return y_sim, notes
+
+
+def check_names(model, data) -> None:
+    """The log's channels must have the model's shape."""
+    m, l_ = data.u.shape[1], data.y.shape[1]
+    mu = getattr(model, "n_inputs", None) or len(getattr(model, "u_names", []) or []) or m
+    ly = getattr(model, "n_outputs", None) or len(getattr(model, "y_names", []) or []) or l_
+    if (mu, ly) != (m, l_):
+        raise InputError(f"the model has {mu} inputs and {ly} outputs but the log selection "
+                         f"has {m} inputs and {l_} outputs")
+
+
+def validation_metrics(model, data, steps, max_lag, alpha, i0: int) -> tuple[dict, dict]:
+    """Free-run and k-step fits, residual whiteness and cross-correlation on rows ``i0:``.
+
+    Returns
+    -------
+    metrics : dict
+    curves : dict label -> ndarray (N, l)
+    """
+    from auvsid.metrics import cross_correlation_test, whiteness_test
+
+    u, y = data.u, data.y
+    y_sim, notes = free_run(model, u)
+    curves = {"free run": y_sim}
+    res: dict = {"free_run": {"fit_percent": fits(y[i0:], y_sim[i0:], data.y_names)},
+                 "k_step": {}, "warnings": notes}
+    for k in steps:
+        y_k = np.asarray(model.predict(u, y, steps=int(k)), dtype=float)
+        rows = slice(max(i0, int(k)), None)  # the first k rows cannot be predicted
+        res["k_step"][str(k)] = {"fit_percent": fits(y[rows], y_k[rows], data.y_names)}
+        curves[f"{k}-step"] = y_k
+    # residual tests on the one-step prediction error (ε(t) = y(t) − ŷ(t | t − 1))
+    y1 = np.asarray(model.predict(u, y, steps=1), dtype=float)
+    rows = slice(max(i0, 1), None)
+    eps, uu = y[rows] - y1[rows], u[rows]
+    finite = np.isfinite(eps).all(axis=1)
+    eps, uu = eps[finite], uu[finite]
+    eps = eps - eps.mean(axis=0)
+    lag = min(int(max_lag), max(1, eps.shape[0] // 2 - 1))
+    white = whiteness_test(eps, max_lag=lag, alpha=alpha)
+    cross = cross_correlation_test(uu - uu.mean(axis=0), eps, max_lag=lag, alpha=alpha)
+    res["residuals"] = {
+        "max_lag": lag, "alpha": alpha,
+        "whiteness": {n: {"q": white["q"][j], "p_value": white["p_value"][j],
+                          "white": bool(white["white"][j])}
+                      for j, n in enumerate(data.y_names)},
+        "cross_correlation": {yn: {un: {"p_value": cross["p_value"][i, j],
+                                        "independent": bool(cross["independent"][i, j])}
+                                   for j, un in enumerate(data.u_names)}
+                              for i, yn in enumerate(data.y_names)},
+    }
+    return res, curves, (white, cross)
+
+
+def fit_rows(metrics: dict, names) -> list[dict]:
+    """Report table rows: output, free-run fit and each k-step fit."""
+    rows = []
+    for n in names:
+        row = {"output": n, "free run fit %": metrics["free_run"]["fit_percent"][n]}
+        for k, v in metrics["k_step"].items():
+            row[f"{k}-step fit %"] = v["fit_percent"][n]
+        if "residuals" in metrics:
+            w = metrics["residuals"]["whiteness"][n]
+            row["whiteness p"] = w["p_value"]
+        rows.append(row)
+    return rows
+
+
+# --------------------------------------------------------------------------- command
+def validate(
+    model_path: Path = typer.Argument(..., metavar="MODEL", help="model.json from identify."),
+    log: Path = typer.Argument(None, metavar="LOG", help="Log file (or [data] log)."),
+    inputs: str = typer.Option(None, help="Input channels, comma separated (model order)."),
+    outputs: str = typer.Option(None, help="Output channels, comma separated (model order)."),
+    time: str = typer.Option(None, help="Time column/field."),
+    dt: float = typer.Option(None, help="Resampling step, s (default: median interval)."),
+    fmt: str = typer.Option(None, "--format", help="Reader (default: from the file)."),
+    units: str = typer.Option(None, help="Unit conversions CHANNEL=UNIT,..."),
+    gaps: str = typer.Option(None, help="refuse | split (use the longest segment)."),
+    max_gap: float = typer.Option(None, help="Largest allowed gap, s (default 5 dt)."),
+    t_range: str = typer.Option(None, help="T0,T1: use only this time range, s."),
+    steps: str = typer.Option(None, help="k-step horizons, comma separated (default 1,10)."),
+    max_lag: int = typer.Option(None, help="Largest lag of the residual tests (default 25)."),
+    score_from: float = typer.Option(
+        None, help="Score fits from this fraction of the record on (default 0: all of it); "
+                   "the free run always starts at rest at the first sample."),
+    config: Path = typer.Option(None, help="TOML configuration file."),
+    out: Path = typer.Option(None, help="Output directory."),
+    force: bool = typer.Option(None, "--force", help="Overwrite a non-empty output directory."),
+    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
+) -> None:
+    """Validate a model on a log: free-run and k-step fit per output, residual whiteness and
+    input-residual cross-correlation tests, plots, metrics.json and report.html."""
+    from auvsid import load_model
+
+    flags = {"data": data_flags(log, inputs, outputs, time, dt, fmt, units, gaps, max_gap,
+                                t_range),
+             "validate": {"steps": _steps(steps), "max_lag": max_lag,
+                          "score_from": score_from},
+             "output": {"out": None if out is None else str(out), "force": force}}
+    cfg = resolve(DEFAULTS, load_config(config), flags)
+    v = cfg["validate"]
+    v["steps"] = _steps(v["steps"])
+    if not 0.0 <= float(v["score_from"]) < 1.0:
+        raise InputError(f"--score-from must be in [0, 1), got {v['score_from']}")
+    if cfg["output"]["out"] is None:
+        raise InputError("no output directory: pass --out DIR or set [output] out")
+    out_dir = check_out_dir(Path(cfg["output"]["out"]), cfg["output"]["force"])
+    if not Path(model_path).is_file():
+        raise FileNotFoundError(f"{model_path}: no such model file")
+    model = load_model(model_path)
+    cfg["validate"]["model"] = str(model_path)
+    data = read_data(cfg["data"])
+    check_names(model, data)
+    i0 = int(round(float(v["score_from"]) * len(data.t)))
+    metrics, curves, tests = validation_metrics(model, data, v["steps"], v["max_lag"],
+                                                v["alpha"], i0)
+    metrics.update(model=str(model_path), log=cfg["data"]["log"], n_samples=len(data.t),
+                   dt=data.dt, scored_from_sample=i0, scored_from_t=float(data.t[i0]),
+                   inputs=data.u_names, outputs=data.y_names)
+    from auvsid.report.html import Report
+
+    with atomic_out_dir(out_dir, bool(cfg["output"]["force"])) as tmp:
+        fig = plot_outputs(data.t, data.y, curves, data.y_names,
+                           "free run from rest and k-step predictions",
+                           t_split=float(data.t[i0]) if i0 else None)
+        fig.savefig(tmp / "fit.png", dpi=100)
+        fig2 = plot_correlations(*tests, data.y_names, data.u_names)
+        fig2.savefig(tmp / "residuals.png", dpi=100)
+        rep = Report(f"auvsid validate: {Path(model_path).name} on {Path(data_log(cfg)).name}")
+        rep.paragraph(f"{len(data.t)} samples at dt = {data.dt:g} s; inputs "
+                      f"{', '.join(data.u_names)}; outputs {', '.join(data.y_names)}; "
+                      f"scored from t = {float(data.t[i0]):g} s.")
+        rep.table(fit_rows(metrics, data.y_names), caption="fit % per output")
+        for note in metrics["warnings"]:
+            rep.paragraph(note, note=True)
+        rep.figure(fig, caption="measured outputs, free run from rest and k-step predictions")
+        rep.figure(fig2, caption="one-step residual tests (shaded: the 95 % band)")
+        rep.config(cfg)
+        rep.write(tmp / "report.html")
+        write_json(tmp / "metrics.json", metrics)
+        write_toml(tmp / "config.resolved.toml", cfg, header="auvsid validate")
+    summary = {"out": str(out_dir), **jsonable(metrics)}
+    if json_out:
+        emit_json(summary)
+    else:
+        free = metrics["free_run"]["fit_percent"]
+        typer.echo("free-run fit %: " + ", ".join(
+            f"{n} {'—' if f is None else f'{f:.1f}'}" for n, f in free.items()))
+        typer.echo(f"wrote {out_dir}/metrics.json, report.html")
+
+
+def data_log(cfg: dict) -> str:
+    return str(cfg["data"]["log"])
+
+
+def _steps(spec):
+    if spec is None:
+        return None
+    parts = spec.split(",") if isinstance(spec, str) else list(spec)
+    try:
+        ks = [int(p) for p in parts]
+    except (TypeError, ValueError):
+        raise InputError(f"--steps {spec!r}: expected positive integers, e.g. 1,10") from None
+    if not ks or any(k < 1 for k in ks):
+        raise InputError(f"--steps {spec!r}: expected positive integers, e.g. 1,10")
+    return ks
+
+
+def register(app: typer.Typer) -> None:
+    app.command("validate")(validate)
