@@ -342,3 +342,35 @@ def test_missing_backend_names_the_extra(tmp_path, monkeypatch):
     q.write_bytes(b"PAR1")
     with pytest.raises(ImportError, match=r"pip install 'auvsid\[io\]'"):
         tabular.read_parquet(q, ["a"], None)
+
+
+def test_slow_channel_is_held_not_a_gap_but_its_dropout_is(tmp_path):
+    # commands at 2 Hz, measurements at 10 Hz: the default limit is 5 of each channel's own
+    # intervals (2.5 s for the command), so the command is held; a 4 s dropout is refused
+    tc = np.arange(0.0, 20.01, 0.5)
+    ty = np.arange(0.0, 20.01, 0.1)
+    from auvsid.io import register_reader
+
+    def make(drop):
+        keep = ~((tc > 8.0) & (tc < 12.0)) if drop else np.ones(tc.size, bool)
+
+        def read(path, selectors, time):
+            return {"cmd": (tc[keep], np.arange(tc.size, dtype=float)[keep]),
+                    "meas": (ty, np.sin(ty))}
+        return read
+
+    p = tmp_path / "x.rate"
+    p.write_text("")
+    try:
+        register_reader("rate", lambda q: q.suffix == ".rate", make(False), lambda q: {})
+        d = aio.read_log(p, ["cmd"], ["meas"])
+        assert d.dt == pytest.approx(0.1) and len(d) == 201
+        np.testing.assert_array_equal(d.u[:6, 0], [0, 0, 0, 0, 0, 1])  # held between posts
+        assert d.meta["max_gap"] == {"cmd": pytest.approx(2.5), "meas": pytest.approx(0.5)}
+        register_reader("rate", lambda q: q.suffix == ".rate", make(True), lambda q: {})
+        with pytest.raises(InputError, match=r"gap of 4 s in channel 'cmd' at t=8..12 s"):
+            aio.read_log(p, ["cmd"], ["meas"])
+        segs = aio.read_segments(p, ["cmd"], ["meas"])
+        assert [(s.t[0], round(s.t[-1], 6)) for s in segs] == [(0.0, 8.0), (12.0, 20.0)]
+    finally:
+        core._READERS.pop("rate")

@@ -3,7 +3,8 @@
 Every reader returns raw channels ``{selector: (t, values)}`` with their own timestamps
 (optionally ``(t, values, info)`` with ``info = {"unit": str}``); this module then, for every
 format (``ecosystem.md`` §1.3): checks that time increases, refuses NaN bursts with their time,
-converts units, finds gaps (an interval > ``max_gap``, default 5·dt) and splits or refuses
+converts units, finds gaps (an interval > ``max_gap``, default 5·dt, or 5 times a slower
+channel's own median interval) and splits or refuses
 there, never bridging silently, and resamples onto one uniform grid (zero-order hold for inputs,
 linear interpolation for outputs). Everything done is recorded in ``IOData.meta``.
 """
@@ -450,9 +451,15 @@ def _spans(path, prepared, outputs, dt, max_gap, gaps, t_range):
         if not (math.isfinite(dt) and dt > 0):
             raise InputError(f"{path}: dt must be positive, got {dt}")
         dt_source = "given"
-    max_gap = 5.0 * dt if max_gap is None else float(max_gap)
-    if not max_gap > 0:
-        raise InputError(f"{path}: max_gap must be positive, got {max_gap}")
+    if max_gap is None:  # 5·dt, or 5 median intervals of a channel logged slower than dt
+        limits = {s: 5.0 * max(dt, float(np.median(np.diff(c[0]))))
+                  for s, c in prepared.items()}
+        limit_source = "5 x max(dt, the channel's median interval)"
+    else:
+        if not float(max_gap) > 0:
+            raise InputError(f"{path}: max_gap must be positive, got {max_gap}")
+        limits = dict.fromkeys(prepared, float(max_gap))
+        limit_source = "given"
     lo = max(float(c[0][0]) for c in prepared.values())
     hi = min(float(c[0][-1]) for c in prepared.values())
     if hi <= lo:
@@ -467,14 +474,14 @@ def _spans(path, prepared, outputs, dt, max_gap, gaps, t_range):
         lo, hi = max(lo, r0), min(hi, r1)
     found = []
     for sel, (t, _x) in prepared.items():
-        for a, b in find_gaps(t, max_gap):
+        for a, b in find_gaps(t, limits[sel]):
             if b > lo and a < hi:
                 found.append((float(a), float(b), sel))
     found.sort()
     if found and gaps == "refuse":
         a, b, sel = found[0]
         raise InputError(f"{path}: gap of {b - a:.6g} s in channel {sel!r} at t={a:.6g}..{b:.6g}"
-                         f" s (> max_gap {max_gap:.6g} s; {len(found)} gap(s) in all); pass "
+                         f" s (> max_gap {limits[sel]:.6g} s; {len(found)} gap(s) in all); pass "
                          f"gaps='split' or read_segments() to split there")
     merged: list[list] = []
     for a, b, sel in found:  # union of the gap intervals
@@ -491,7 +498,8 @@ def _spans(path, prepared, outputs, dt, max_gap, gaps, t_range):
     segs = [(a, b) for a, b in segs if b - a >= dt]
     if not segs:
         raise InputError(f"{path}: no gap-free segment of at least one dt ({dt:g} s)")
-    info = {"dt": dt, "dt_source": dt_source, "max_gap": max_gap, "span": [lo, hi],
+    info = {"dt": dt, "dt_source": dt_source, "max_gap": limits,
+            "max_gap_source": limit_source, "span": [lo, hi],
             "gaps": [[a, b, s] for a, b, s in merged]}
     return dt, segs, info
 
@@ -591,7 +599,10 @@ def read_log(path, inputs, outputs, time=None, dt=None, *, format=None, units=No
         returns the longest segment and lists all in ``meta["segments"]`` (see
         :func:`read_segments` for every segment).
     max_gap : float, optional
-        Default ``5 * dt``.
+        Longest interval between two samples of a channel that is not a gap, s. Default
+        ``5 * max(dt, median interval of the channel)``: 5·dt, and 5 of its own intervals for
+        a channel logged slower than the grid (commands at 2 Hz on a 10 Hz grid are held, not
+        refused). The limits used are in ``meta["max_gap"]``.
     t_range : (float, float), optional
         Keep ``t0 <= t <= t1`` (None for an open end).
     nan : {"refuse", "drop"}
