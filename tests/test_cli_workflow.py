@@ -54,6 +54,11 @@ def run(argv, capsys):
     return rc, cap.out, cap.err
 
 
+def fit_all(model, rec, n):
+    """Free-run fit % of every output over the first n samples, by the library directly."""
+    return auvsid.metrics.fit_percent(rec.y[:n], model.simulate(rec.u[:n]))
+
+
 def siblings(path):
     """Everything next to ``path`` whose name starts with it or with its hidden temp prefix."""
     return sorted(p.name for p in path.parent.iterdir()
@@ -141,6 +146,16 @@ def test_config_file_flags_override_and_resolved_config_reruns(short_log, tmp_pa
     ma, mb = (auvsid.load_model(tmp_path / d / "model.json") for d in "ab")
     np.testing.assert_array_equal(ma.A, mb.A)
     np.testing.assert_array_equal(ma.M, mb.M)
+    # validate takes the channels from the model when --inputs/--outputs are not given
+    rc, out, err = run(["validate", tmp_path / "a" / "model.json", log, "--steps", "5",
+                        "--out", tmp_path / "v", "--json"], capsys)
+    assert rc == 0, err
+    val = json.loads(out)
+    assert val["inputs"] == ["n_cmd", "delta_r_cmd", "delta_s_cmd"]
+    assert val["outputs"] == list("uvwpqr")
+    assert val["free_run"]["fit_percent"]["u"] == pytest.approx(
+        fit_all(auvsid.load_model(tmp_path / "a" / "model.json"), rec, n)[0], abs=0.05)
+    assert set(val["k_step"]) == {"5"}
     # a typo in the file is an error, not silently ignored
     bad = tmp_path / "bad.toml"
     bad.write_text("[identify]\ntrian = 0.5\n")
@@ -152,10 +167,15 @@ def test_config_file_flags_override_and_resolved_config_reruns(short_log, tmp_pa
 def test_track_lifted_rls_snapshots_and_csv(short_log, tmp_path, capsys):
     log, rec = short_log
     out_dir = tmp_path / "tr"
-    rc, out, err = run(["track", log, *IO, "--init", "0.2", "--snapshot-every", "600",
-                        "--out", out_dir, "--json"], capsys)
+    cfg = tmp_path / "track.toml"
+    cfg.write_text('[recursive]\nmethod = "lifted-rls"\ninit = 0.5\nsnapshot_every = 600\n')
+    rc, out, err = run(["track", log, *IO, "--config", cfg, "--init", "0.2", "--out", out_dir,
+                        "--json"], capsys)
     assert rc == 0, err
     s = json.loads(out)
+    resolved = tomllib.loads((out_dir / "config.resolved.toml").read_text())
+    assert resolved["recursive"] == {"method": "lifted-rls", "init": 0.2,  # flag over file
+                                     "snapshot_every": 600}  # forgetting, order: defaults
     n = len(rec.t)
     assert s["method"] == "lifted-rls" and s["n_init"] == 600 and n == 3000
     assert s["snapshots"] == [f"snapshots/model_{k}.json" for k in (1200, 1800, 2400, 3000)]

@@ -145,13 +145,14 @@ def check_names(model, data) -> None:
                          f"has {m} inputs and {l_} outputs")
 
 
-def validation_metrics(model, data, steps, max_lag, alpha, i0: int) -> tuple[dict, dict]:
+def validation_metrics(model, data, steps, max_lag, alpha, i0: int) -> tuple[dict, dict, tuple]:
     """Free-run and k-step fits, residual whiteness and cross-correlation on rows ``i0:``.
 
     Returns
     -------
     metrics : dict
     curves : dict label -> ndarray (N, l)
+    tests : (whiteness, cross-correlation) results of :mod:`auvsid.metrics`
     """
     from auvsid.metrics import cross_correlation_test, whiteness_test
 
@@ -206,8 +207,10 @@ def fit_rows(metrics: dict, names) -> list[dict]:
 def validate(
     model_path: Path = typer.Argument(..., metavar="MODEL", help="model.json from identify."),
     log: Path = typer.Argument(None, metavar="LOG", help="Log file (or [data] log)."),
-    inputs: str = typer.Option(None, help="Input channels, comma separated (model order)."),
-    outputs: str = typer.Option(None, help="Output channels, comma separated (model order)."),
+    inputs: str = typer.Option(
+        None, help="Input channels, comma separated (default: the model's input names)."),
+    outputs: str = typer.Option(
+        None, help="Output channels, comma separated (default: the model's output names)."),
     time: str = typer.Option(None, help="Time column/field."),
     dt: float = typer.Option(None, help="Resampling step, s (default: median interval)."),
     fmt: str = typer.Option(None, "--format", help="Reader (default: from the file)."),
@@ -245,7 +248,10 @@ def validate(
     if not Path(model_path).is_file():
         raise FileNotFoundError(f"{model_path}: no such model file")
     model = load_model(model_path)
-    cfg["validate"]["model"] = str(model_path)
+    cfg["validate"]["model"] = str(Path(model_path).resolve())
+    for key, attr in (("inputs", "u_names"), ("outputs", "y_names")):
+        if cfg["data"][key] is None:  # default: the channels the model was identified from
+            cfg["data"][key] = list(getattr(model, attr, []) or []) or None
     data = read_data(cfg["data"])
     check_names(model, data)
     i0 = int(round(float(v["score_from"]) * len(data.t)))
