@@ -298,3 +298,31 @@ def test_never_overwrites_without_force(short_log, tmp_path, capsys):
 def test_help(command, capsys):
     rc, out, _ = run([command, "--help"], capsys)
     assert rc == 0 and "--json" in out
+
+
+@pytest.mark.parametrize("damage", ["non-monotonic", "nan-burst", "empty-range", "truncated"])
+def test_damaged_logs_one_line_error_naming_the_file(damage, short_log, tmp_path, capsys):
+    """The reader's errors (IO-CORE) reach the user as one line naming the file; nothing is
+    written (issue 7, "Bad input")."""
+    src, _ = short_log
+    lines = src.read_text().splitlines()
+    log = tmp_path / f"{damage}.csv"
+    extra = []
+    if damage == "non-monotonic":
+        lines[100], lines[101] = lines[101], lines[100]
+    elif damage == "nan-burst":
+        for i in range(200, 206):
+            cells = lines[i].split(",")
+            cells[COLUMNS.index("q")] = "nan"
+            lines[i] = ",".join(cells)
+    elif damage == "empty-range":
+        extra = ["--t-range", "1000,2000"]
+    else:
+        lines[-1] = lines[-1][:7]  # a row cut in the middle
+    log.write_text("\n".join(lines) + "\n")
+    out_dir = tmp_path / "out"
+    rc, out, err = run(["identify", log, *IO, *extra, "--out", out_dir], capsys)
+    assert rc == 2 and out == ""
+    assert err.startswith("auvsid: error: ") and err.count("\n") == 1, err
+    assert log.name in err, err
+    assert siblings(out_dir) == []
