@@ -86,7 +86,7 @@ def test_uniform_csv_reads_back_exactly(uniform):
     assert d.u_names == ["a"] and d.y_names == ["b", "c"]
     assert d.meta["source"] == str(path) and d.meta["format"] == "csv"
     assert d.meta["resampling"]["a"].startswith("none")
-    assert d.meta["dt_source"] == "median interval of the outputs"
+    assert d.meta["dt_source"] == "mean interval of the evenly logged outputs"
 
 
 def test_resampling_zoh_inputs_linear_outputs(tmp_path):

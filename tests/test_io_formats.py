@@ -353,3 +353,18 @@ def test_other_simulator_style_log_degrees_jitter_parquet_end_to_end(tmp_path):
     model = auvsid.identify(head.u, head.y, dt=e.dt)
     fit = fit_percent(e.y[n:], model.simulate(e.u)[n:])
     assert fit[0] >= 80.0 and fit[4] >= 80.0 and fit[5] >= 80.0, fit
+
+
+def test_parquet_timestamp_time_column(tmp_path):
+    pa = pytest.importorskip("pyarrow")
+    pq = pytest.importorskip("pyarrow.parquet")
+    ns = (1_765_674_000_000_000_000 + np.arange(N) * 100_000_000).astype("int64")
+    table = pa.table({"time": pa.array(ns, type=pa.timestamp("ns")), "a": U[:, 0],
+                      "b": Y[:, 0]})
+    path = tmp_path / "ts.parquet"
+    pq.write_table(table, path)
+    d = aio.read_log(path, ["a"], ["b"])
+    np.testing.assert_allclose(d.t - d.t[0], T, atol=1e-6)  # float64 epoch seconds
+    assert d.meta["resampling"]["a"].startswith("none")  # on the grid despite the rounding
+    np.testing.assert_array_equal(d.u[:, 0], U[:, 0])
+    assert d.t[0] == 1_765_674_000.0 and d.dt == pytest.approx(0.1, abs=1e-6)

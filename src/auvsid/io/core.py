@@ -446,6 +446,10 @@ def _spans(path, prepared, outputs, dt, max_gap, gaps, t_range):
         diffs = np.concatenate([np.diff(prepared[s][0]) for s in (outputs or list(prepared))])
         dt = float(np.median(diffs))  # median interval of the outputs
         dt_source = "median interval of the outputs"
+        if np.max(np.abs(diffs - dt)) < 1e-3 * dt:  # evenly logged: the mean interval is
+            ts = [prepared[s][0] for s in (outputs or list(prepared))]  # free of the rounding
+            dt = float(np.mean([(t[-1] - t[0]) / (t.size - 1) for t in ts]))  # of epoch times
+            dt_source = "mean interval of the evenly logged outputs"
     else:
         dt = float(dt)
         if not (math.isfinite(dt) and dt > 0):
@@ -504,11 +508,14 @@ def _spans(path, prepared, outputs, dt, max_gap, gaps, t_range):
     return dt, segs, info
 
 
+_GRID_TOL = 1e-4  # samples within 1e-4 dt of the grid are on it (rounding of float epoch stamps)
+
+
 def _grid(prepared, a: float, b: float, dt: float) -> tuple[np.ndarray, bool]:
     """Uniform grid on [a, b]; the channels' own timestamps when they all lie on it."""
     n = int(math.floor((b - a) / dt + 1e-9)) + 1
     grid = a + dt * np.arange(n)
-    tol = 1e-6 * dt
+    tol = _GRID_TOL * dt
     for t, _x in prepared.values():
         i = np.searchsorted(t, a - tol)
         seg = t[i:i + n]
@@ -526,7 +533,7 @@ def _build(path, prepared, inputs, outputs, dt, a, b, units_out, base_meta) -> I
     for sel in inputs + outputs:
         ts, xs = prepared[sel]
         if on_grid:
-            i = int(np.searchsorted(ts, t[0] - 1e-6 * dt))
+            i = int(np.searchsorted(ts, t[0] - _GRID_TOL * dt))
             col = xs[i:i + t.size].copy()
             method[sel] = "none (samples on the grid)"
         elif sel in inputs:

@@ -165,6 +165,21 @@ def _parquet_schema_units(schema) -> dict:
     return out
 
 
+_ARROW_UNIT = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+
+
+def _arrow_seconds(col) -> np.ndarray:
+    """A time column as float seconds: numbers as they are, Arrow timestamps and durations
+    (pandas ``datetime64``) by their unit."""
+    import pyarrow as pa
+
+    typ = col.type
+    if pa.types.is_timestamp(typ) or pa.types.is_duration(typ):
+        ints = col.cast(pa.int64()).to_numpy(zero_copy_only=False)
+        return np.asarray(ints, dtype=float) * _ARROW_UNIT[typ.unit]
+    return np.asarray(col.to_numpy(zero_copy_only=False), dtype=float)
+
+
 def read_parquet(path, selectors, time=None) -> dict:
     """Columns of a Parquet file (units from the field metadata ``unit``)."""
     path = Path(path)
@@ -177,7 +192,7 @@ def read_parquet(path, selectors, time=None) -> dict:
             raise _missing(path, "column", sel, names)
     table = pq.read_table(path, columns=list(dict.fromkeys([tn, *selectors])))
     units = _parquet_schema_units(schema)
-    t = np.asarray(table.column(tn).to_numpy(zero_copy_only=False), dtype=float)
+    t = _arrow_seconds(table.column(tn))
     return {s: (t, np.asarray(table.column(s).to_numpy(zero_copy_only=False), dtype=float),
                 {"unit": units.get(s)}) for s in selectors}
 
@@ -188,8 +203,7 @@ def inspect_parquet(path) -> dict:
     table = pq.read_table(path)
     names = list(table.schema.names)
     tn = next((c for c in _TIME_NAMES if c in names), None)
-    t = (np.asarray(table.column(tn).to_numpy(zero_copy_only=False), dtype=float) if tn
-         else np.arange(table.num_rows, dtype=float))
+    t = _arrow_seconds(table.column(tn)) if tn else np.arange(table.num_rows, dtype=float)
     units = _parquet_schema_units(table.schema)
     chans = {}
     for n in names:
