@@ -88,12 +88,15 @@ def plot_outputs(t, y, curves: dict, names, title: str, t_split: float | None = 
     from matplotlib.figure import Figure
 
     n = len(names)
+    stride = max(1, len(t) // 2000)  # display only: keeps the inlined SVG small
+    if stride > 1:
+        title = f"{title} (every {stride}th sample plotted)"
     fig = Figure(figsize=(9.0, 1.6 * n + 0.8), layout="constrained")
     axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
     for j, ax in enumerate(axes):
-        ax.plot(t, y[:, j], color="0.55", lw=0.8, label="measured")
+        ax.plot(t[::stride], y[::stride, j], color="0.55", lw=0.8, label="measured")
         for label, yh in curves.items():
-            ax.plot(t, yh[:, j], lw=0.9, label=label)
+            ax.plot(t[::stride], yh[::stride, j], lw=0.9, label=label)
         if t_split is not None:
             ax.axvline(t_split, color="k", ls="--", lw=0.8)
         ax.set_ylabel(names[j])
