@@ -374,3 +374,12 @@ def test_slow_channel_is_held_not_a_gap_but_its_dropout_is(tmp_path):
         assert [(s.t[0], round(s.t[-1], 6)) for s in segs] == [(0.0, 8.0), (12.0, 20.0)]
     finally:
         core._READERS.pop("rate")
+
+
+def test_infinite_value_is_refused(tmp_path):
+    t = np.arange(20) * 0.1
+    b = t.copy()
+    b[7] = np.inf
+    path = write_csv(tmp_path / "inf.csv", {"t": t, "a": t, "b": b})
+    with pytest.raises(InputError, match=r"channel 'b' is infinite at t=0.7 s"):
+        aio.read_log(path, ["a"], ["b"])

@@ -284,7 +284,13 @@ def _degree_heuristic(values: np.ndarray, unit: str) -> str | None:
 
 # ---------------------------------------------------------------------------- kernels
 def find_gaps(t: np.ndarray, max_gap: float) -> np.ndarray:
-    """Intervals ``[t_k, t_{k+1}]`` longer than ``max_gap``, shape ``(n_gaps, 2)``."""
+    """Intervals ``[t_k, t_{k+1}]`` longer than ``max_gap``, shape ``(n_gaps, 2)``.
+
+    Examples
+    --------
+    >>> find_gaps([0.0, 0.1, 0.2, 1.2], 0.5).tolist()
+    [[0.2, 1.2]]
+    """
     t = np.asarray(t, dtype=float)
     d = np.diff(t)
     k = np.flatnonzero(d > max_gap)
@@ -300,20 +306,39 @@ def nan_runs(values: np.ndarray) -> np.ndarray:
 
 def resample_zoh(t_src: np.ndarray, x: np.ndarray, t_grid: np.ndarray) -> np.ndarray:
     """Zero-order hold: ``x(t) = x_k`` for ``t_k <= t < t_{k+1}`` (a command holds until the
-    next one). Grid points before ``t_src[0]`` are an error of the caller."""
+    next one). Grid points before ``t_src[0]`` are an error of the caller.
+
+    Examples
+    --------
+    >>> resample_zoh(np.array([0.0, 1.0]), np.array([5.0, 7.0]), np.array([0.0, 0.5, 1.0]))
+    array([5., 5., 7.])
+    """
     tol = 1e-9 * max(1.0, float(np.max(np.abs(t_grid)))) if t_grid.size else 0.0
     k = np.searchsorted(t_src, t_grid + tol, side="right") - 1  # last sample at or before t
     return np.asarray(x, dtype=float)[np.clip(k, 0, len(t_src) - 1)]
 
 
 def resample_linear(t_src: np.ndarray, x: np.ndarray, t_grid: np.ndarray) -> np.ndarray:
-    """Linear interpolation ``x(t) = x_k + (t - t_k)(x_{k+1} - x_k)/(t_{k+1} - t_k)``."""
+    """Linear interpolation ``x(t) = x_k + (t - t_k)(x_{k+1} - x_k)/(t_{k+1} - t_k)``.
+
+    Examples
+    --------
+    >>> resample_linear(np.array([0.0, 1.0]), np.array([5.0, 7.0]), np.array([0.25]))
+    array([5.5])
+    """
     return np.interp(t_grid, t_src, np.asarray(x, dtype=float))
 
 
 def channel_summary(t: np.ndarray, gap_factor: float = 5.0) -> dict:
     """``{"n", "t0", "t1", "rate_hz", "gaps"}`` of one channel's timestamps, the gaps being the
-    intervals over ``gap_factor`` times the median interval (what ``auvsid inspect`` shows)."""
+    intervals over ``gap_factor`` times the median interval (what ``auvsid inspect`` shows).
+
+    Examples
+    --------
+    >>> s = channel_summary([0.0, 0.1, 0.2, 0.3, 2.0])
+    >>> s["n"], round(s["rate_hz"], 6), s["gaps"]
+    (5, 10.0, [[0.3, 2.0]])
+    """
     t = np.asarray(t, dtype=float)
     n = int(t.size)
     if n == 0:
@@ -383,6 +408,9 @@ def _prepare(path, channels: dict, selectors, units, nan: str):
             what = "repeats" if d[k] == 0 else "goes back"
             raise InputError(f"{path}: non-monotonic time in channel {sel!r}: time {what} at "
                              f"sample {k + 1} ({t[k]:.6g} s -> {t[k + 1]:.6g} s)")
+        if np.any(np.isinf(x)):
+            k = int(np.flatnonzero(np.isinf(x))[0])
+            raise InputError(f"{path}: channel {sel!r} is infinite at t={t[k]:.6g} s")
         runs = nan_runs(x)
         if runs.size:
             if nan == "refuse":

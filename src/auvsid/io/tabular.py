@@ -106,7 +106,15 @@ def _csv_units(names, header) -> dict:
 
 def read_csv(path, selectors, time=None) -> dict:
     """Columns of a CSV file as channels ``{column: (t, values, {"unit"})}``. Units come from
-    an auvsid ``# units: ...`` header line when present."""
+    an auvsid ``# units: ...`` header line when present.
+
+    Examples
+    --------
+    >>> from auvsid.io import example_log_path
+    >>> t, q, info = read_csv(example_log_path(), ["q"])["q"]
+    >>> t.shape, info["unit"]
+    ((6000,), 'rad/s')
+    """
     path = Path(path)
     names, data, header = _parse_csv(path)
     tn = _time_name(path, names, time)
