@@ -75,10 +75,8 @@ def test_end_to_end_identify_validate_csv(long_log, tmp_path, capsys):
     ident = tmp_path / "id"
     assert sorted(p.name for p in ident.iterdir()) == [
         "config.resolved.toml", "free_run.png", "metrics.json", "model.json", "report.html"]
-    # the reader's grid may drop the last row (median interval 0.1 + 2e-14 s from the CSV's
-    # 10-digit times; reported to IO-CORE), never more
-    n = summary["n_samples"]
-    assert n in (len(rec.t), len(rec.t) - 1) and summary["n_train"] == round(0.6 * n)
+    n = summary["n_samples"]  # every row of the log is on the 10 Hz grid: none dropped
+    assert n == len(rec.t) and summary["n_train"] == round(0.6 * n)
     assert summary["model"]["type"] == "AUVLiftedModel"  # identify's AUV strategy chose it
     assert summary["model"]["reason"]  # the provenance's reason is reported
     html = (ident / "report.html").read_text()
