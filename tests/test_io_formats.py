@@ -368,3 +368,21 @@ def test_parquet_timestamp_time_column(tmp_path):
     assert d.meta["resampling"]["a"].startswith("none")  # on the grid despite the rounding
     np.testing.assert_array_equal(d.u[:, 0], U[:, 0])
     assert d.t[0] == 1_765_674_000.0 and d.dt == pytest.approx(0.1, abs=1e-6)
+
+
+def test_example_log_is_what_the_script_makes(tmp_path):
+    # provenance of the shipped file: scripts/make_example_log.py regenerates it (9 digits)
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "scripts" / "make_example_log.py"
+    spec = importlib.util.spec_from_file_location("make_example_log", script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    made = mod.make(tmp_path / "ex.csv")
+    a = np.loadtxt(made, delimiter=",", comments="#", skiprows=4)
+    b = np.loadtxt(aio.example_log_path(), delimiter=",", comments="#", skiprows=4)
+    assert a.shape == b.shape == (6000, 10)
+    np.testing.assert_allclose(a, b, rtol=1e-7, atol=1e-10)
+    assert made.read_text().splitlines()[:4] == \
+        aio.example_log_path().read_text().splitlines()[:4]
