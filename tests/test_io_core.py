@@ -383,3 +383,16 @@ def test_infinite_value_is_refused(tmp_path):
     path = write_csv(tmp_path / "inf.csv", {"t": t, "a": t, "b": b})
     with pytest.raises(InputError, match=r"channel 'b' is infinite at t=0.7 s"):
         aio.read_log(path, ["a"], ["b"])
+
+
+@pytest.mark.parametrize(("col", "values", "text"), [
+    ("delta_r_cmd", 5.0, "beyond any fin's travel"),
+    ("n_cmd", 25.0, "looks like rps"),
+    ("psi", 90.0, "looks like degrees"),
+])
+def test_unit_heuristics_warn(tmp_path, col, values, text):
+    t = np.arange(30) * 0.1
+    path = write_csv(tmp_path / "h.csv", {"t": t, col: values * np.sin(t), "u": 1.5 + 0 * t})
+    with pytest.warns(UserWarning, match=text):
+        d = aio.read_log(path, [col], ["u"])
+    assert text in d.meta["unit_warnings"][col]

@@ -14,7 +14,7 @@ from auvsid._validation import InputError
 N = 60
 T = np.arange(N) * 0.1
 RNG = np.random.default_rng(7)
-U = RNG.normal(size=(N, 2))
+U = RNG.normal(size=(N, 2)) * [50.0, 0.2] + [1200.0, 0.0]  # rpm and rad, as a REMUS logs
 Y = RNG.normal(size=(N, 3))
 
 

@@ -269,14 +269,18 @@ def convert_units(values: np.ndarray, unit: str) -> tuple[np.ndarray, str, float
     return np.asarray(values, dtype=float) * factor, canon, factor
 
 
-def _degree_heuristic(values: np.ndarray, unit: str) -> str | None:
-    """A warning text when values in rad or rad/s look like degrees."""
+def _degree_heuristic(values: np.ndarray, unit: str, name: str = "") -> str | None:
+    """A warning text when values in rad or rad/s look like degrees (or rpm like rps)."""
     finite = values[np.isfinite(values)]
     if finite.size == 0:
         return None
     peak = float(np.max(np.abs(finite)))
     if unit == "rad" and peak > 2.0 * math.pi + 1e-9:
         return f"peaks at {peak:.3g} rad (> 2π): looks like degrees"
+    if unit == "rad" and "delta" in name and peak > 1.0:  # beyond a fin's travel (~0.4 rad)
+        return f"peaks at {peak:.3g} rad, beyond any fin's travel: looks like degrees"
+    if unit == "rpm" and 1.0 < peak < 100.0:  # REMUS 100 runs at ~1500 rpm (vehicle.md)
+        return f"peaks at {peak:.3g} rpm: looks like rps or rad/s"
     if unit == "rad/s" and peak > 6.0:  # 6 rad/s = 344 deg/s: beyond an AUV's rates
         return f"peaks at {peak:.3g} rad/s: looks like deg/s"
     return None
@@ -454,7 +458,7 @@ def _prepare(path, channels: dict, selectors, units, nan: str):
                 raise InputError(f"{path}: channel {sel!r}: {exc}") from None
             if factor != 1.0:
                 notes["unit_conversions"][sel] = {"from": unit, "to": canon, "factor": factor}
-            warn = _degree_heuristic(x, canon)
+            warn = _degree_heuristic(x, canon, base)
             if warn:
                 notes["unit_warnings"][sel] = warn
                 warnings.warn(f"{path}: channel {sel!r} ({source}: {unit}) {warn}; pass "
