@@ -396,3 +396,14 @@ def test_unit_heuristics_warn(tmp_path, col, values, text):
     with pytest.warns(UserWarning, match=text):
         d = aio.read_log(path, [col], ["u"])
     assert text in d.meta["unit_warnings"][col]
+
+
+def test_time_column_unit(tmp_path):
+    t_ms = np.arange(40) * 100.0
+    path = write_csv(tmp_path / "ms.csv", {"t": t_ms, "a": t_ms, "b": t_ms})
+    d = aio.read_log(path, ["a"], ["b"], units={"t": "ms"})
+    np.testing.assert_allclose(d.t, np.arange(40) * 0.1, rtol=1e-15)
+    assert d.dt == pytest.approx(0.1) and d.meta["time_unit"] == "ms"
+    np.testing.assert_array_equal(d.u[:, 0], t_ms)
+    with pytest.raises(InputError, match="time unit 'deg' is not a unit of time"):
+        aio.read_log(path, ["a"], ["b"], units={"t": "deg"})

@@ -377,11 +377,26 @@ def _call_reader(reader: Reader, path: Path, selectors: list[str], time):
                          f"({type(exc).__name__}: {msg})") from None
 
 
-def _prepare(path, channels: dict, selectors, units, nan: str):
+_TIME_KEYS = ("t", "time", "timestamp")
+
+
+def _prepare(path, channels: dict, selectors, units, nan: str, time=None):
     """Check, clean and convert each raw channel; returns {sel: (t, x)}, units, notes."""
     out, unit_out, notes = {}, {}, {"unit_conversions": {}, "unit_source": {},
-                                    "nan_dropped": {}, "unit_warnings": {}, "time_offset": 0.0}
+                                    "nan_dropped": {}, "unit_warnings": {}, "time_offset": 0.0,
+                                    "time_unit": "s"}
     units = dict(units or {})
+    t_factor = 1.0
+    for key in ([time] if time is not None else []) + list(_TIME_KEYS):
+        if key in units and key not in selectors:  # units={"t": "ms"}: the time column's unit
+            t_unit = units.pop(key)
+            canon = _UNITS.get(_norm_unit(t_unit), ("?", 1.0))
+            if canon[0] != "s":
+                raise InputError(f"{path}: time unit {t_unit!r} is not a unit of time "
+                                 f"(s, ms, us, ns)")
+            t_factor = canon[1]
+            notes["time_unit"] = t_unit
+            break
     unknown = set(units) - set(selectors)
     if unknown:
         raise InputError(f"{path}: units= names channels not read: {sorted(unknown)}")
@@ -392,7 +407,7 @@ def _prepare(path, channels: dict, selectors, units, nan: str):
         info = ch[2] if len(ch) > 2 and ch[2] else {}
         if info.get("time_offset"):  # e.g. the alog LOGSTART epoch: t + offset is absolute
             notes["time_offset"] = float(info["time_offset"])
-        t = np.asarray(ch[0], dtype=float).ravel()
+        t = np.asarray(ch[0], dtype=float).ravel() * t_factor
         try:
             x = np.asarray(ch[1], dtype=float)
         except (TypeError, ValueError):
@@ -601,7 +616,7 @@ def _segments(path, inputs, outputs, time, dt, format, units, gaps, max_gap, t_r
     reader = find_reader(path, format)
     selectors = inputs + outputs
     raw = _call_reader(reader, path, selectors, time)
-    prepared, units_out, notes = _prepare(path, raw, selectors, units, nan)
+    prepared, units_out, notes = _prepare(path, raw, selectors, units, nan, time)
     dt, segs, info = _spans(path, prepared, outputs, dt, max_gap, gaps, t_range)
     base = {"source": str(path), "format": reader.name, "inputs": inputs, "outputs": outputs,
             "time": time, "units": dict(units or {}), **notes, **info,
@@ -632,7 +647,8 @@ def read_log(path, inputs, outputs, time=None, dt=None, *, format=None, units=No
         Reader name (default: from the suffix).
     units : dict, optional
         Units as logged, e.g. ``{"delta_r_cmd": "deg"}``: converted to rad, rad/s, rpm, m/s.
-        A unit differing from one the file declares is an error.
+        A unit differing from one the file declares is an error. The key of the time column
+        (``time``, or ``"t"``) gives the time unit, e.g. ``{"t": "ms"}``.
     gaps : {"refuse", "split"}
         A gap longer than ``max_gap`` is an error, or splits the record: ``read_log`` then
         returns the longest segment and lists all in ``meta["segments"]`` (see
