@@ -407,3 +407,42 @@ def test_time_column_unit(tmp_path):
     np.testing.assert_array_equal(d.u[:, 0], t_ms)
     with pytest.raises(InputError, match="time unit 'deg' is not a unit of time"):
         aio.read_log(path, ["a"], ["b"], units={"t": "deg"})
+
+
+def test_segments_split_exactly_at_random_dropouts(tmp_path):
+    # property: samples on a 0.1 s grid with random dropouts longer than max_gap come back as
+    # one segment per gap-free run, each with exactly the samples of that run (nothing bridged)
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    log = tmp_path / "x.prop"
+    log.write_text("")
+
+    @settings(max_examples=25, deadline=None)
+    @given(st.lists(st.tuples(st.integers(3, 30), st.integers(6, 20)), min_size=1, max_size=4))
+    def run(blocks):
+        k, keep_idx, runs = 0, [], []
+        for length, hole in blocks:
+            runs.append(np.arange(k, k + length))
+            keep_idx.extend(range(k, k + length))
+            k += length + hole
+        runs.append(np.arange(k, k + 5))
+        keep_idx.extend(range(k, k + 5))
+        idx = np.asarray(keep_idx)
+        t = idx * 0.1
+        x = np.sin(idx * 0.37)
+
+        def read(path, selectors, time):
+            return {s: (t, x) for s in selectors}
+
+        aio.register_reader("prop", lambda p: p.suffix == ".prop", read, lambda p: {})
+        try:
+            segs = aio.read_segments(log, ["a"], ["b"], dt=0.1)
+        finally:
+            core._READERS.pop("prop")
+        assert len(segs) == len(runs)
+        for seg, r in zip(segs, runs, strict=True):
+            np.testing.assert_array_equal(seg.y[:, 0], np.sin(r * 0.37))
+            np.testing.assert_array_equal(seg.u[:, 0], np.sin(r * 0.37))
+
+    run()
