@@ -117,6 +117,7 @@ def test_gap_refused_split_and_segments(tmp_path):
     assert d.meta["gaps"][0][:2] == [pytest.approx(4.9), 10.0]
     segs = aio.read_segments(path, ["a"], ["b"])
     assert [len(s) for s in segs] == [50, 80]
+    assert segs[0].meta["dropped_short_runs"] == []
     np.testing.assert_array_equal(segs[0].y[:, 0], x[:50])  # nothing bridged
 
 
@@ -446,3 +447,10 @@ def test_segments_split_exactly_at_random_dropouts(tmp_path):
             np.testing.assert_array_equal(seg.u[:, 0], np.sin(r * 0.37))
 
     run()
+
+
+def test_a_lone_sample_between_gaps_is_listed_not_hidden(tmp_path):
+    t = np.concatenate([np.arange(30) * 0.1, [5.0], 8.0 + np.arange(30) * 0.1])
+    path = write_csv(tmp_path / "lone.csv", {"t": t, "a": t, "b": t})
+    segs = aio.read_segments(path, ["a"], ["b"])
+    assert len(segs) == 2 and segs[0].meta["dropped_short_runs"] == [[5.0, 5.0]]

@@ -546,12 +546,13 @@ def _spans(path, prepared, outputs, dt, max_gap, gaps, t_range):
         segs.append((start, min(a, hi)))
         start = max(b, lo)
     segs.append((start, hi))
+    short = [[a, b] for a, b in segs if b - a < dt]  # runs shorter than one step: listed
     segs = [(a, b) for a, b in segs if b - a >= dt]
     if not segs:
         raise InputError(f"{path}: no gap-free segment of at least one dt ({dt:g} s)")
     info = {"dt": dt, "dt_source": dt_source, "max_gap": limits,
             "max_gap_source": limit_source, "span": [lo, hi],
-            "gaps": [[a, b, s] for a, b, s in merged]}
+            "gaps": [[a, b, s] for a, b, s in merged], "dropped_short_runs": short}
     return dt, segs, info
 
 
@@ -661,7 +662,9 @@ def read_log(path, inputs, outputs, time=None, dt=None, *, format=None, units=No
     t_range : (float, float), optional
         Keep ``t0 <= t <= t1`` (None for an open end).
     nan : {"refuse", "drop"}
-        NaN values are an error naming their time, or are dropped (then gaps apply).
+        NaN values are an error naming their time, or are dropped: the grid then holds
+        (inputs) or interpolates (outputs) across a drop shorter than ``max_gap`` and splits or
+        refuses at a longer one, the drops listed in ``meta["nan_dropped"]``.
 
     Returns
     -------
