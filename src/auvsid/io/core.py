@@ -536,7 +536,7 @@ def _spans(path, prepared, outputs, dt, max_gap, gaps, t_range):
                          f"gaps='split' or read_segments() to split there")
     merged: list[list] = []
     for a, b, sel in found:  # union of the gap intervals
-        if merged and a <= merged[-1][1]:
+        if merged and a < merged[-1][1]:
             merged[-1][1] = max(merged[-1][1], b)
             merged[-1][2].append(sel)
         else:
