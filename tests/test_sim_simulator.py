@@ -221,3 +221,22 @@ def test_public_names():
         assert hasattr(S, name)
     veh = load_vehicle("remus100-fossen")
     assert isinstance(veh, S.Vehicle)
+
+
+def test_leaving_the_water_is_flagged_not_hidden():
+    """No free-surface model: a run that climbs above z = -1 m warns and records it."""
+    import warnings
+
+    from auvsid.sim import SurfaceWarning
+
+    sim = Simulator(load_vehicle("remus100-prestero"), dt=0.02)  # 7 N buoyant, pitch-unstable
+    with pytest.warns(SurfaceWarning, match="above the surface"):
+        log = sim.run(np.tile([1200.0, 0.0, 0.0], (20000, 1)))
+    assert log.meta["surfaced"]["z_min"] < -1.0
+    assert log.eta[:, 2].min() == pytest.approx(log.meta["surfaced"]["z_min"])
+    # a run that stays submerged is silent and has no such entry
+    sim = Simulator(load_vehicle("remus100-fossen"), dt=0.02)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SurfaceWarning)
+        log = sim.run(np.tile([1000.0, 0.0, 0.0], (5000, 1)), eta0=[0, 0, 20, 0, 0, 0])
+    assert "surfaced" not in log.meta

@@ -112,6 +112,7 @@ def simulate(
     ),
     current: str = typer.Option("none", help="Ocean current SPEED[,DIRECTION_DEG] (towards)."),
     integrator: str = typer.Option("rk4", help="rk4 or euler (Fossen's exact step)."),
+    start_depth: float = typer.Option(0.0, help="Initial depth z in m (positive down)."),
     decimate: int = typer.Option(1, help="Keep every k-th sample in the written log."),
     fmt: str = typer.Option("csv", "--format", help="Log format: csv or parquet."),
     seed: int = typer.Option(0, help="Seed of the excitation and noise."),
@@ -135,6 +136,8 @@ def simulate(
         raise InputError(f"--format must be csv or parquet, got {fmt!r}")
     if decimate < 1:
         raise InputError(f"--decimate must be >= 1, got {decimate}")
+    if not math.isfinite(start_depth):
+        raise InputError(f"--start-depth must be a finite depth in m, got {start_depth}")
     from auvsid.sim import Simulator, load_vehicle
 
     veh = load_vehicle(vehicle)
@@ -143,14 +146,15 @@ def simulate(
         if param:
             raise InputError("--param applies to --mission only")
         cmd = signals.design_commands(signal, duration, dt, seed=seed, vehicle=veh)
-        log = sim.run(cmd, noise=parse_noise(noise))
+        log = sim.run(cmd, noise=parse_noise(noise), eta0=[0.0, 0.0, start_depth, 0, 0, 0])
         log.meta["signal"] = signal
         what = signal
     else:
         from auvsid.missions import from_name
 
         plan = from_name(mission, **parse_params(param))
-        log = sim.run_mission(plan, duration, noise=parse_noise(noise))
+        log = sim.run_mission(plan, duration, noise=parse_noise(noise),
+                              eta0=[0.0, 0.0, start_depth, 0, 0, 0])
         what = f"{mission} mission"
     out = prepare_out_dir(out, force)
     written = log.decimate(decimate) if decimate > 1 else log

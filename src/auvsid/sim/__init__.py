@@ -19,7 +19,7 @@ from auvsid.sim.current import Current
 from auvsid.sim.log import Log
 from auvsid.sim.noise import NoiseSpec, NoiseStreams, apply_measurement_noise, make_streams
 from auvsid.sim.params import KNOWN_VEHICLES, Vehicle, VehicleLimits, load_vehicle
-from auvsid.sim.simulator import SimState, Simulator
+from auvsid.sim.simulator import SimState, Simulator, SurfaceWarning
 
 __all__ = [
     "KNOWN_VEHICLES",
@@ -29,6 +29,7 @@ __all__ = [
     "NoiseStreams",
     "SimState",
     "Simulator",
+    "SurfaceWarning",
     "Vehicle",
     "VehicleLimits",
     "apply_measurement_noise",

@@ -8,6 +8,7 @@ function per run when numba is installed, the same functions run as plain Python
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,7 +24,7 @@ from auvsid.sim.log import Log
 from auvsid.sim.noise import NoiseSpec, NoiseStreams, apply_measurement_noise, make_streams
 from auvsid.sim.params import Vehicle, load_vehicle
 
-__all__ = ["SimState", "Simulator"]
+__all__ = ["SURFACE_TOLERANCE_M", "SimState", "Simulator", "SurfaceWarning", "surface_check"]
 
 _INTEGRATORS = {"rk4": RK4, "euler": EULER}
 
@@ -73,6 +74,32 @@ class SimState:
     def x(self) -> np.ndarray:
         """The full state [eta, nu, act] (15,)."""
         return np.concatenate([self.eta, self.nu, self.act])
+
+
+#: how far above the surface (m, z < 0 in NED) a run may go before it is flagged
+SURFACE_TOLERANCE_M = 1.0
+
+
+class SurfaceWarning(UserWarning):
+    """The vehicle left the water: the model has no free surface (no wave-making, no loss
+    of buoyancy or added mass above z = 0), so that part of the run is not physical."""
+
+
+def surface_check(t, eta) -> dict | None:
+    """Flag a run whose depth z goes above the surface by more than SURFACE_TOLERANCE_M.
+
+    Returns ``{"t_first", "z_min"}`` (and warns :class:`SurfaceWarning`) or None.
+    """
+    z = np.asarray(eta)[:, 2]
+    above = np.flatnonzero(z < -SURFACE_TOLERANCE_M)
+    if above.size == 0:
+        return None
+    info = {"t_first": float(np.asarray(t)[above[0]]), "z_min": float(z.min())}
+    warnings.warn(f"the vehicle rose {-info['z_min']:.1f} m above the surface (first at "
+                  f"t = {info['t_first']:.1f} s): the model has no free surface, so the run is "
+                  "not physical from there on; hold the depth or start deeper",
+                  SurfaceWarning, stacklevel=4)
+    return info
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
@@ -209,6 +236,7 @@ class Simulator:
 
     def _log(self, t, cmds, ua, nu, eta, cur, taud, noise, streams, x_end, batch_index=None):
         u_meas, nu_meas, info = apply_measurement_noise(noise, ua, nu, streams)
+        surfaced = surface_check(t, eta)
         if noise is not None and noise.has("process"):
             info["process_std_used"] = taud.std(axis=0).tolist() if len(t) > 1 else []
         extra = {}
@@ -219,6 +247,8 @@ class Simulator:
         final = {"eta": x_end[0:6].tolist(), "nu": x_end[6:12].tolist(),
                  "act": x_end[12:15].tolist(), "t": float(t[-1] + self.dt)}
         meta = self._meta(noise, info, batch_index, {"final_state": final})
+        if surfaced is not None:
+            meta["surfaced"] = surfaced
         if extra:
             meta["extra_units"] = {"current": ["m/s", "rad"],
                                    "tau_process": ["N", "N", "N", "N m", "N m", "N m"]}
