@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auvsid._validation import InputError, check_positive
+from auvsid.control.kernels import weak_pitch_depth_hold
 
 __all__ = ["AUVRecord", "add_eiv_noise", "remus_record"]
 
@@ -148,8 +149,8 @@ def _run_hold(sim, rpm, dr, ds, k_theta, k_depth, depth, sim2=None, k_change=Non
     for k in range(n):
         e = s.eta
         nu[k], eta[k] = s.nu, e
-        th_ref = min(max(k_depth * (e[2] - depth), -0.5), 0.5)
-        c = np.array([rpm[k], dr[k], ds[k] + k_theta * (e[4] - th_ref)])
+        c = np.array([rpm[k], dr[k],
+                      ds[k] + weak_pitch_depth_hold(e[4], e[2], k_theta, k_depth, depth)])
         cmds[k] = c
         s = (sim2 if sim2 is not None and k >= k_change else sim).step(s, c)
     return cmds, nu, eta

@@ -180,15 +180,14 @@ def simulate(
         "final_speed_m_s": float(log.nu[-1, 0]),
     }
     if mission is not None:
-        from auvsid.missions import mission_metrics
+        from auvsid.missions import mission_metrics, settled_after
         from auvsid.missions.plots import plot_errors, plot_trajectory
 
         for name, plot in (("trajectory", plot_trajectory), ("errors", plot_errors)):
             path = out / f"{name}.png"
             plot(log).savefig(path, dpi=110)
             figures.append(str(path))
-        # settled part: t > 500 s as in issue 3, or the last 30 % of a shorter run
-        t_settle = 500.0 if duration >= 600.0 else 0.7 * duration
+        t_settle = settled_after(duration)
         summary["tracking_after_s"] = t_settle
         summary["tracking"] = mission_metrics(log, t_min=t_settle)
         summary["events"] = log.meta.get("events", [])

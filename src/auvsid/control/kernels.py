@@ -25,6 +25,7 @@ __all__ = [
     "depth_successive",
     "speed_pi",
     "aw_integrate",
+    "weak_pitch_depth_hold",
 ]
 
 _TWO_PI = 2.0 * math.pi
@@ -168,3 +169,18 @@ def speed_pi(u: float, u_ref: float, u_int: float, rpm_per_mps: float, Kp: float
     1525 rpm, vehicle.md §1 and Allen et al. 2000).
     """
     return rpm_per_mps * u_ref + Kp * (u_ref - u) + Ki * u_int
+
+
+def weak_pitch_depth_hold(theta: float, z: float, k_theta: float, k_depth: float,
+                          depth: float) -> float:
+    """Stern-plane term of the weak pitch/depth hold used while exciting the vehicle
+    (``algorithms.md`` §10): k_θ (θ − θ_ref), θ_ref = clip(k_z (z − depth), ±0.5 rad).
+
+    +δs pitches nose down (``api.md``), so a nose-up θ > θ_ref gives +δs. Added to an
+    excitation signal, it keeps the vehicle in its depth band while it pitches far.
+
+    >>> weak_pitch_depth_hold(0.1, 10.0, 0.3, 0.02, 10.0)
+    0.03
+    """
+    theta_ref = clip(k_depth * (z - depth), -0.5, 0.5)
+    return k_theta * (theta - theta_ref)

@@ -31,8 +31,7 @@ ID_FRACTION = 0.6
 def batch_methods(harmonics: int, order: int = 6, horizon: int = 10) -> list[tuple]:
     """(key, label, fit(u, y, dt)) of the compared batch methods (module docstring of
     :mod:`auvsid.experiments.common`)."""
-    import auvsid.auv  # noqa: F401  (registers the §10.4 AUV strategy of identify)
-    from auvsid.identify import MOESP, identify
+    from auvsid.identify import MOESP, identify  # identify includes the §10.4 AUV strategy
 
     def moesp(literal):
         def fit(u, y, dt):
@@ -185,6 +184,3 @@ def _row(r) -> dict:
 def _table(results: dict) -> list[dict]:
     return [{"method": r.label, **_row(r)} for r in results.values()]
 
-
-def _finite(x) -> float:
-    return float(x) if x is not None and np.isfinite(x) else float("nan")

@@ -146,9 +146,9 @@ def run_case3(duration: float = 700.0, seed: int = 0, harmonics: int = 4,
 
 
 def _tracking(log) -> dict:
-    from auvsid.missions import mission_metrics
+    from auvsid.missions import mission_metrics, settled_after
 
-    t_min = min(500.0, 0.7 * float(log.t[-1]))
+    t_min = settled_after(float(log.t[-1]) + float(log.dt))
     return {"after_s": t_min, **{k: round(v, 3) if isinstance(v, float) else v
                                  for k, v in mission_metrics(log, t_min=t_min).items()}}
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from auvsid import signals
 from auvsid._validation import InputError, check_positive
+from auvsid.control.kernels import weak_pitch_depth_hold
 
 __all__ = ["Record", "hold_design", "open_loop_record"]
 
@@ -73,9 +74,8 @@ def hold_design(sim, commands, k_theta: float = 0.3, k_depth: float = 0.02,
     out = commands.copy()
     state = sim.initial_state()
     for k in range(commands.shape[0]):
-        theta, z = state.eta[4], state.eta[2]
-        theta_ref = min(max(k_depth * (z - depth), -0.5), 0.5)
-        ds = commands[k, 2] + k_theta * (theta - theta_ref)
+        ds = commands[k, 2] + weak_pitch_depth_hold(state.eta[4], state.eta[2], k_theta,
+                                                    k_depth, depth)
         out[k, 2] = min(max(ds, -ds_max), ds_max)
         state = sim.step(state, out[k])
     return out

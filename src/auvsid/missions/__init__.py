@@ -33,7 +33,14 @@ from auvsid.missions.plan import (
     lawnmower,
     waypoints,
 )
-from auvsid.missions.runner import EXTRA_COLUMNS, FAULT_BITS, MODES, mission_metrics, run_mission
+from auvsid.missions.runner import (
+    EXTRA_COLUMNS,
+    FAULT_BITS,
+    MODES,
+    mission_metrics,
+    run_mission,
+    settled_after,
+)
 
 __all__ = [
     "Mission",
@@ -54,6 +61,7 @@ __all__ = [
     "SENSORS",
     "run_mission",
     "mission_metrics",
+    "settled_after",
     "EXTRA_COLUMNS",
     "MODES",
     "FAULT_BITS",

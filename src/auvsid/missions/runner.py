@@ -34,7 +34,8 @@ from auvsid.missions.supervisor import (
     StuckDetector,
 )
 
-__all__ = ["run_mission", "EXTRA_COLUMNS", "MODES", "FAULT_BITS", "mission_metrics"]
+__all__ = ["run_mission", "EXTRA_COLUMNS", "MODES", "FAULT_BITS", "mission_metrics",
+           "settled_after"]
 
 #: Extra log columns written by :func:`run_mission`, in order.
 EXTRA_COLUMNS = ("psi_ref", "z_ref", "rpm_ref", "cross_track", "cross_track_nav", "along_track",
@@ -313,6 +314,16 @@ def _make_log(sim, t, commands, u_applied, nu, eta, meta, extra, u_meas=None, nu
 
     return Log.from_arrays(t=t, commands=commands, u_applied=u_applied, nu=nu, eta=eta,
                            u_meas=u_meas, nu_meas=nu_meas, meta=meta, extra=extra)
+
+
+def settled_after(duration: float) -> float:
+    """Start (s) of the settled part of a mission of ``duration`` s: t > 500 s as issue 3
+    defines it for the circle, or the last 30 % of a run shorter than 600 s.
+
+    >>> settled_after(700.0), settled_after(450.0)
+    (500.0, 315.0)
+    """
+    return 500.0 if duration >= 600.0 else 0.7 * float(duration)
 
 
 def mission_metrics(log, t_min: float = 0.0) -> dict:
