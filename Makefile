@@ -8,13 +8,14 @@ STAMP  := $(VENV)/.installed
 
 # Idempotent: re-installs only when pyproject.toml changed since the last install.
 # Extras: fast = numba kernels, io = Parquet, interop = python-control export,
-# ros / px4 / hdf5 = log readers (ROS 1/2 bags, PX4 ULog, HDF5).
+# ros / px4 / hdf5 = log readers (ROS 1/2 bags, PX4 ULog, HDF5), parallel = dask,
+# platform = the browser platform server.
 install: $(STAMP)
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[dev,fast,io,interop,ros,px4,hdf5]"
+	$(PY) -m pip install --quiet -e ".[dev,fast,io,interop,ros,px4,hdf5,parallel,platform]"
 	@touch $(STAMP)
 
 test: install
