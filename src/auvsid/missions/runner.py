@@ -39,7 +39,8 @@ __all__ = ["run_mission", "EXTRA_COLUMNS", "MODES", "FAULT_BITS", "mission_metri
 
 #: Extra log columns written by :func:`run_mission`, in order.
 EXTRA_COLUMNS = ("psi_ref", "z_ref", "rpm_ref", "cross_track", "cross_track_nav", "along_track",
-                 "path_angle", "guidance_int", *STATE_NAMES, "mode", "fault_flags", "waypoint")
+                 "path_angle", "guidance_int", *STATE_NAMES, "mode", "fault_flags", "waypoint",
+                 "n_intended", "delta_r_intended", "delta_s_intended")
 
 def _vehicle_of(sim):
     for name in ("vehicle", "veh"):
@@ -71,7 +72,7 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
                 faults=(), eta0=None, nu0=None, control_dt: float = 0.1, gains=None,
                 heading_law: str | None = None, anti_windup: bool = True,
                 depth_limit: float | None = None, stop_when_done: bool = False,
-                seed=None):
+                seed=None, monitor_actuators: bool = True):
     """Fly ``mission`` in closed loop on ``sim`` for ``duration`` seconds.
 
     Parameters
@@ -118,6 +119,11 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     seed : int, optional
         Seed of the measurement noise (default: the simulator's streams,
         ``sim.noise_streams()``).
+    monitor_actuators : bool
+        Compare each actuator's position with its command and abort on a stuck one (default).
+        ``False`` models a vehicle without actuator position feedback, where a stuck fin
+        must be found from the motion (``auvsid.missions.diagnosis``); the log's
+        ``*_intended`` columns keep what the autopilots asked for.
 
     Returns
     -------
@@ -187,7 +193,8 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
                             overrides=overrides, faults=faults, eta0=eta0, nu0=nu0,
                             control_dt=control_dt, gains=gains, heading_law=heading_law,
                             anti_windup=anti_windup, depth_limit=depth_limit,
-                            stop_when_done=stop_when_done, seed=seed)
+                            stop_when_done=stop_when_done, seed=seed,
+                            monitor_actuators=monitor_actuators)
         noise = NoiseSpec(process_std=noise.process_std,
                           input_std=noise.std("input", pilot.u_applied)
                           if noise.has("input") else None,
@@ -241,7 +248,7 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
             e6, n6 = nav[:6], nav[6:]
             # (2) supervisor: sensors, operator abort, depth limit, stuck actuators
             mc.supervise(t, nav, z_lim, new_lost, restored,
-                         detector.update(intended, ua, h))
+                         detector.update(intended, ua, h) if monitor_actuators else ())
             # (3) guidance, or the abort / surfaced / stopped set points
             if mc.flying:
                 psi_ref, z_ref = follower.step(e6[0], e6[1], h, t)
@@ -275,7 +282,7 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
         eta_log[k] = eta_k
         ext[k] = (psi_ref, z_ref, rpm_ref, path.cross_track(eta_k[0], eta_k[1]), follower.y_e,
                   follower.s, follower.pi_p, follower.y_int, *ap.states(), mc.mode, mc.flags,
-                  getattr(path, "active", 0))
+                  getattr(path, "active", 0), *intended)
         state = sim.step(state, cmd)
 
     n = done_k
