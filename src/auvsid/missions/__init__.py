@@ -3,6 +3,8 @@
 The mission-control computer of the seed's platform (§3, C2: path planning from missions,
 fault diagnosis) and the surface interface's manual intervention (C1), around the
 motion-control computer :mod:`auvsid.control` and the guidance of :mod:`auvsid.guidance`.
+:class:`MissionSession` runs a mission step by step for a live platform; :func:`run_mission`
+runs one to the end.
 
 >>> from auvsid.missions import circle, from_name
 >>> circle(center=(500, 500), radius=300, depth=10).name
@@ -18,7 +20,9 @@ from auvsid.missions.events import (
     SENSORS,
     ActuatorStuck,
     Override,
+    SensorFrozen,
     SensorLoss,
+    ThrustLoss,
     abort,
 )
 from auvsid.missions.plan import (
@@ -41,6 +45,7 @@ from auvsid.missions.runner import (
     run_mission,
     settled_after,
 )
+from auvsid.missions.session import ON_ALARM, MissionSession
 
 __all__ = [
     "Mission",
@@ -57,9 +62,13 @@ __all__ = [
     "abort",
     "ActuatorStuck",
     "SensorLoss",
+    "ThrustLoss",
+    "SensorFrozen",
     "ACTUATORS",
     "SENSORS",
     "run_mission",
+    "MissionSession",
+    "ON_ALARM",
     "mission_metrics",
     "settled_after",
     "EXTRA_COLUMNS",

@@ -4,8 +4,10 @@ The seed's platform has a surface-interface computer that "allows for manual int
 case of emergency" and a mission-control computer in charge of "fault diagnosis" (seed §3,
 C1-C2). Here an operator can replace any actuator command or set point from a time on, or
 abort the mission and surface; faults are an actuator stuck at a value, or the loss of a
-sensor channel. The runner (:func:`auvsid.missions.run_mission`) applies them, detects the
-faults from the signals (not from the fault objects) and records every event in the log.
+sensor channel, a loss of propeller thrust, or a frozen sensor channel. The runner
+(:func:`auvsid.missions.run_mission`, :class:`auvsid.missions.MissionSession`) applies them,
+detects the faults from the signals (not from the fault objects) and records every event in
+the log.
 
 >>> from auvsid.missions import Override, abort, ActuatorStuck, SensorLoss
 >>> Override(t=100.0, delta_r=0.1, until=120.0).channels()
@@ -21,8 +23,8 @@ from dataclasses import dataclass
 
 from auvsid._validation import InputError
 
-__all__ = ["Override", "abort", "ActuatorStuck", "SensorLoss", "ACTUATORS", "SENSORS",
-           "check_events"]
+__all__ = ["Override", "abort", "ActuatorStuck", "SensorLoss", "ThrustLoss", "SensorFrozen",
+           "FAULT_TYPES", "ACTUATORS", "SENSORS", "check_events"]
 
 #: Actuator command channels, in the order of the command vector ``[n, delta_r, delta_s]``.
 ACTUATORS = ("n_rpm", "delta_r", "delta_s")
@@ -140,6 +142,61 @@ class SensorLoss:
             object.__setattr__(self, "until", u)
 
 
+@dataclass(frozen=True)
+class ThrustLoss:
+    """The propeller delivers ``1 - fraction`` of its thrust from ``t`` (s) on.
+
+    Thrust (and the propeller's roll torque) grow as n|n| (``vehicle.md`` §1.2), so the
+    loss is modelled as the effective rpm scaled by sqrt(1 - fraction): the shaft turns as
+    commanded (what an rpm sensor reads), the forces use the scaled rpm. ``0 < fraction < 1``.
+
+    >>> round(ThrustLoss(t=10.0, fraction=0.36).rpm_scale, 3)
+    0.8
+    """
+
+    t: float
+    fraction: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "t", _time("fault t", self.t))
+        try:
+            f = float(self.fraction)
+        except (TypeError, ValueError):
+            raise InputError(f"thrust loss fraction must be a number, got "
+                             f"{self.fraction!r}") from None
+        if not 0.0 < f < 1.0:
+            raise InputError(f"thrust loss fraction must be in (0, 1), got {self.fraction!r}")
+        object.__setattr__(self, "fraction", f)
+
+    @property
+    def rpm_scale(self) -> float:
+        """Effective-rpm factor sqrt(1 - fraction) (thrust ~ n|n|)."""
+        return math.sqrt(1.0 - self.fraction)
+
+
+@dataclass(frozen=True)
+class SensorFrozen:
+    """Sensor ``channel`` (one of :data:`SENSORS`) frozen from ``t`` (s): it repeats the
+    value it read at ``t`` (noise included, then no more noise: exact repeats).
+
+    >>> SensorFrozen("r", t=5.0).channel
+    'r'
+    """
+
+    channel: str
+    t: float
+
+    def __post_init__(self):
+        if self.channel not in SENSORS:
+            raise InputError(f"sensor channel must be one of {', '.join(SENSORS)}; "
+                             f"got {self.channel!r}")
+        object.__setattr__(self, "t", _time("fault t", self.t))
+
+
+#: The injectable fault types.
+FAULT_TYPES = (ActuatorStuck, SensorLoss, ThrustLoss, SensorFrozen)
+
+
 def check_events(overrides, faults, duration: float) -> tuple[tuple, tuple]:
     """Validate overrides and faults against the run length; an event past the end is an error.
 
@@ -154,9 +211,9 @@ def check_events(overrides, faults, duration: float) -> tuple[tuple, tuple]:
             raise InputError(f"override at t={o.t:g} s is past the end of the run "
                              f"(duration {duration:g} s)")
     for f in fl:
-        if not isinstance(f, ActuatorStuck | SensorLoss):
-            raise InputError(f"faults must be ActuatorStuck or SensorLoss, got "
-                             f"{type(f).__name__}")
+        if not isinstance(f, FAULT_TYPES):
+            raise InputError(f"faults must be ActuatorStuck, SensorLoss, ThrustLoss or "
+                             f"SensorFrozen, got {type(f).__name__}")
         if f.t > duration:
             raise InputError(f"fault at t={f.t:g} s is past the end of the run "
                              f"(duration {duration:g} s)")

@@ -20,52 +20,14 @@ from __future__ import annotations
 import numpy as np
 
 from auvsid._validation import InputError, check_positive
-from auvsid.control.autopilot import STATE_NAMES, Autopilot
 from auvsid.control.gains import load_gains
-from auvsid.guidance.los import PathFollower
-from auvsid.guidance.paths import WaypointPath
-from auvsid.missions.events import ACTUATORS, ActuatorStuck, SensorLoss, check_events
+from auvsid.missions.events import check_events
 from auvsid.missions.plan import Mission, ensure_plan
-from auvsid.missions.supervisor import (
-    FAULT_BITS,
-    MODES,
-    MissionControl,
-    Navigator,
-    StuckDetector,
-)
+from auvsid.missions.session import EXTRA_COLUMNS
+from auvsid.missions.supervisor import FAULT_BITS, MODES
 
 __all__ = ["run_mission", "EXTRA_COLUMNS", "MODES", "FAULT_BITS", "mission_metrics",
            "settled_after"]
-
-#: Extra log columns written by :func:`run_mission`, in order.
-EXTRA_COLUMNS = ("psi_ref", "z_ref", "rpm_ref", "cross_track", "cross_track_nav", "along_track",
-                 "path_angle", "guidance_int", *STATE_NAMES, "mode", "fault_flags", "waypoint",
-                 "n_intended", "delta_r_intended", "delta_s_intended")
-
-def _vehicle_of(sim):
-    for name in ("vehicle", "veh"):
-        v = getattr(sim, name, None)
-        if v is not None:
-            return v
-    raise InputError("sim must be an auvsid.sim.Simulator (it has no vehicle)")
-
-
-def _noise_std(noise, signal: str, width: int) -> np.ndarray | None:
-    """Per-channel std of a measurement-noise signal given by std (None if absent or zero)."""
-    if noise is None or not noise.has(signal):
-        return None
-    s = np.asarray(noise.std(signal), dtype=float)
-    return s if np.any(s > 0) else None
-
-
-def _streams(sim, seed):
-    """Measurement-noise streams: the simulator's own (``sim.noise_streams()``), or ones from
-    ``seed`` when given."""
-    if seed is None and hasattr(sim, "noise_streams"):
-        return sim.noise_streams()
-    from auvsid.sim.noise import make_streams
-
-    return make_streams(seed)
 
 
 def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides=(),
@@ -97,11 +59,13 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     overrides : sequence of Override
         Operator interventions (replace commands or set points, or abort and surface). One
         whose time is past ``duration`` is an error.
-    faults : sequence of ActuatorStuck or SensorLoss
+    faults : sequence of ActuatorStuck, SensorLoss, ThrustLoss or SensorFrozen
         Injected faults. Mission control detects them from the signals and reacts: a stuck
         actuator (command and actuator disagree for 2 s) aborts the mission (propeller off if
         the stern plane is stuck); a lost sensor reads NaN and is replaced by dead reckoning
-        (a lost depth or heading channel also aborts).
+        (a lost depth or heading channel also aborts). A thrust loss and a frozen sensor are
+        only found by model-based diagnosis (:class:`~auvsid.missions.MissionSession` with a
+        ``detector``).
     eta0, nu0 : sequence of 6, optional
         Initial pose and velocities (default: at rest at the origin).
     control_dt : float
@@ -128,7 +92,8 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     Returns
     -------
     Log
-        The simulator's log (``t``, ``commands``, ``u_applied``, ``nu``, ``eta``, and
+        The log of a :class:`~auvsid.missions.MissionSession` advanced by ``duration``: the
+        simulator's log (``t``, ``commands``, ``u_applied``, ``nu``, ``eta``, and
         ``u_meas``/``nu_meas`` with noise) with the extra columns :data:`EXTRA_COLUMNS`
         and ``meta`` keys ``mission``, ``guidance``, ``control_dt``, ``events``,
         ``waypoints_reached_t``/``waypoints_reached_dist`` (waypoint missions).
@@ -146,6 +111,8 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     The seed's circle: ``run_mission(sim, circle(), 700.0)`` then
     ``mission_metrics(log, t_min=500.0)`` (tests/test_missions_circle.py).
     """
+    from auvsid.missions.session import MissionSession, _vehicle_of
+
     veh = _vehicle_of(sim)
     g = gains if gains is not None else load_gains(veh.name)
     ensure_plan(mission, veh, g)
@@ -153,30 +120,9 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
     overrides, faults = check_events(overrides, faults, duration)
     control_dt = check_positive("control_dt", control_dt)
     dt = float(sim.dt)
-    every = max(1, int(round(control_dt / dt)))
-    h = every * dt
     n_steps = int(round(duration / dt))
     if n_steps < 1:
         raise InputError(f"duration {duration:g} s is shorter than one step dt={dt:g} s")
-    lim = veh.limits
-    n_max = float(lim.n_max_rpm)
-    dmax = (float(getattr(lim, "delta_r_max_rad", lim.delta_max_rad)),
-            float(getattr(lim, "delta_s_max_rad", lim.delta_max_rad)))
-    z_lim = float(lim.depth_max_m) if depth_limit is None else check_positive(
-        "depth_limit", depth_limit)
-
-    ap = Autopilot.for_vehicle(veh, gains=g, anti_windup=anti_windup, heading_law=heading_law)
-    gd = {"law": g.guidance.law, "delta": g.guidance.delta, "kappa": g.guidance.kappa,
-          "gamma": g.guidance.gamma, "ref_wn": g.guidance.ref_wn, **mission.guidance}
-    path = mission.new_path()
-    follower = PathFollower(path, law=gd["law"], delta=gd["delta"], kappa=gd["kappa"],
-                            gamma=gd["gamma"])
-    ap.heading.ref_wn = gd["ref_wn"]
-    rpm_plan = mission.rpm
-    u_plan = mission.speed if mission.rpm is None else None
-    cruise = rpm_plan if rpm_plan is not None else g.speed.rpm
-
-    # noise and its streams
     if noise is not None and not hasattr(noise, "process_snr_db"):
         raise InputError(f"noise must be an auvsid.sim.NoiseSpec, got {type(noise).__name__}")
     if noise is not None and noise.process_snr_db is not None:
@@ -200,127 +146,14 @@ def run_mission(sim, mission: Mission, duration: float, *, noise=None, overrides
                           if noise.has("input") else None,
                           output_std=noise.std("output", pilot.nu)
                           if noise.has("output") else None)
-    std_in = _noise_std(noise, "input", 3)
-    std_out = _noise_std(noise, "output", 6)
-    noisy = std_in is not None or std_out is not None
-    if noisy:
-        st = _streams(sim, seed)
-        w_in = st.input.standard_normal((n_steps, 3)) * (0.0 if std_in is None else std_in)
-        w_out = st.output.standard_normal((n_steps, 6)) * (0.0 if std_out is None else std_out)
-
-    # preallocated log (layout.md; vehicle.md §1.5 item 6)
-    t_log = np.empty(n_steps)
-    cmd_log = np.empty((n_steps, 3))
-    ua_log = np.empty((n_steps, 3))
-    nu_log = np.empty((n_steps, 6))
-    eta_log = np.empty((n_steps, 6))
-    ext = np.empty((n_steps, len(EXTRA_COLUMNS)))
-
-    if noise is not None and noise.has("process"):  # process noise d(k) is the simulator's
-        state = sim.initial_state(eta0=eta0, nu0=nu0, noise=noise)
-    else:
-        state = sim.initial_state(eta0=eta0, nu0=nu0)
-    ap.reset(psi=float(state.eta[5]), z=float(state.eta[2]))
-    mc = MissionControl(overrides)
-    navigator = Navigator([f for f in faults if isinstance(f, SensorLoss)])
-    detector = StuckDetector((n_max, *dmax), sim.applied(state))
-    stuck_faults = [(ACTUATORS.index(f.channel), f) for f in faults
-                    if isinstance(f, ActuatorStuck)]
-    stuck = [None, None, None]                  # value each actuator is stuck at
-    psi_ref = z_ref = 0.0
-    rpm_ref = cruise
-    cmd = np.zeros(3)
-    intended = [0.0, 0.0, 0.0]
-    done_k = n_steps
-
-    for k in range(n_steps):
-        t = k * dt
-        eta_k = state.eta
-        nu_k = state.nu
-        ua = sim.applied(state)
-        for i, f in stuck_faults:               # injected: stuck from the fault's onset on
-            if stuck[i] is None and t >= f.t:
-                stuck[i] = float(ua[i]) if f.value is None else f.value
-        if k % every == 0:
-            # (1) measurements, lost channels dead-reckoned
-            new_lost, restored = navigator.read(t, eta_k, nu_k, w_out[k] if noisy else None, h)
-            nav = navigator.nav
-            e6, n6 = nav[:6], nav[6:]
-            # (2) supervisor: sensors, operator abort, depth limit, stuck actuators
-            mc.supervise(t, nav, z_lim, new_lost, restored,
-                         detector.update(intended, ua, h) if monitor_actuators else ())
-            # (3) guidance, or the abort / surfaced / stopped set points
-            if mc.flying:
-                psi_ref, z_ref = follower.step(e6[0], e6[1], h, t)
-                rpm_ref = cruise
-                if path.done and mc.mode == MODES["follow"]:
-                    mc.mode = MODES["complete"]
-                    mc.event(t, "complete")
-                    if stop_when_done:
-                        done_k = k
-                        break
-            elif mc.mode == MODES["abort"]:
-                psi_ref, z_ref, rpm_ref = mc.abort_psi, 0.0, cruise
-            else:  # surfaced or stopped
-                psi_ref, z_ref, rpm_ref = e6[5], e6[2], 0.0
-            psi_ref, z_ref, rpm_ref, sp_over = mc.setpoints(t, psi_ref, z_ref, rpm_ref)
-            # (4) autopilots, then the operator's command overrides, then the faults
-            if mc.flying or mc.mode == MODES["abort"] or sp_over:
-                use_u = u_plan if (mc.mode == MODES["follow"] and not sp_over) else None
-                intended = list(ap.step(e6, n6, psi_ref, z_ref, h,
-                                        rpm_ref=None if use_u is not None else rpm_ref,
-                                        u_ref=use_u))
-            else:
-                intended = [0.0, 0.0, 0.0]
-            intended = mc.commands(t, intended, sp_over)
-            cmd = np.array([intended[i] if stuck[i] is None else stuck[i] for i in range(3)])
-        # record row k: the state before the command of row k (api.md)
-        t_log[k] = t
-        cmd_log[k] = cmd
-        ua_log[k] = ua
-        nu_log[k] = nu_k
-        eta_log[k] = eta_k
-        ext[k] = (psi_ref, z_ref, rpm_ref, path.cross_track(eta_k[0], eta_k[1]), follower.y_e,
-                  follower.s, follower.pi_p, follower.y_int, *ap.states(), mc.mode, mc.flags,
-                  getattr(path, "active", 0), *intended)
-        state = sim.step(state, cmd)
-
-    n = done_k
-    meta = {
-        "vehicle": veh.name,
-        "mission": {"name": mission.name, **mission.params},
-        "guidance": gd,
-        "heading_law": ap.heading.law,
-        "anti_windup": anti_windup,
-        "control_dt": h,
-        "gains_source": g.source,
-        "events": mc.events,
-        "overrides": [o.__dict__ for o in overrides],
-        "faults": [{"type": type(f).__name__, **f.__dict__} for f in faults],
-        "depth_limit_m": z_lim,
-    }
-    if noisy:
-        meta["noise_std"] = {"input": None if std_in is None else std_in.tolist(),
-                             "output": None if std_out is None else std_out.tolist()}
-    if isinstance(path, WaypointPath):
-        meta["waypoints"] = path.points.tolist()
-        meta["waypoints_radius"] = path.radii.tolist()
-        meta["waypoints_reached_t"] = path.reached_t.tolist()
-        meta["waypoints_reached_dist"] = path.reached_dist.tolist()
-    extra = {name: ext[:n, j].copy() for j, name in enumerate(EXTRA_COLUMNS)}
-    kw = {}
-    if noisy:
-        kw["u_meas"] = ua_log[:n] + w_in[:n]
-        kw["nu_meas"] = nu_log[:n] + w_out[:n]
-    return _make_log(sim, t_log[:n], cmd_log[:n], ua_log[:n], nu_log[:n], eta_log[:n], meta,
-                     extra, **kw)
-
-
-def _make_log(sim, t, commands, u_applied, nu, eta, meta, extra, u_meas=None, nu_meas=None):
-    from auvsid.sim import Log
-
-    return Log.from_arrays(t=t, commands=commands, u_applied=u_applied, nu=nu, eta=eta,
-                           u_meas=u_meas, nu_meas=nu_meas, meta=meta, extra=extra)
+    session = MissionSession(sim, mission, noise=noise, overrides=overrides, faults=faults,
+                             eta0=eta0, nu0=nu0, control_dt=control_dt, gains=g,
+                             heading_law=heading_law, anti_windup=anti_windup,
+                             depth_limit=depth_limit, seed=seed,
+                             monitor_actuators=monitor_actuators, capacity=n_steps,
+                             stop_when_done=stop_when_done)
+    session.advance(n_steps * dt)
+    return session.log()
 
 
 def settled_after(duration: float) -> float:

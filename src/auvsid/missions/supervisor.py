@@ -25,14 +25,16 @@ import math
 from auvsid.control.kernels import clip
 from auvsid.missions.events import ACTUATORS, SENSORS
 
-__all__ = ["MODES", "FAULT_BITS", "Navigator", "StuckDetector", "MissionControl",
+__all__ = ["MODES", "MODE_NAMES", "FAULT_BITS", "Navigator", "StuckDetector", "MissionControl",
            "dead_reckon"]
 
 #: Mission modes recorded in the ``mode`` column.
-MODES = {"follow": 0, "complete": 1, "abort": 2, "surfaced": 3, "stopped": 4}
+MODES = {"follow": 0, "complete": 1, "abort": 2, "surfaced": 3, "stopped": 4, "hold": 5}
+#: Mode names by code (the inverse of :data:`MODES`).
+MODE_NAMES = {v: k for k, v in MODES.items()}
 #: Bits of the ``fault_flags`` column.
 FAULT_BITS = {"depth_limit": 1, "actuator_stuck": 2, "sensor_loss": 4, "operator_abort": 8,
-              "override": 16}
+              "override": 16, "diagnosis": 32}
 
 SURFACE_Z = 0.5           # m: "surfaced" above this depth after an abort
 STUCK_TOL = (50.0, math.radians(2.0), math.radians(2.0))  # rpm, rad, rad
@@ -74,13 +76,22 @@ class Navigator:
         self.nav = [0.0] * 12
         self.lost: set[int] = set()
 
-    def read(self, t: float, eta, nu, out_noise, h: float) -> tuple[list[int], list[int]]:
+    def add_loss(self, loss) -> None:
+        """Add a :class:`SensorLoss` injected during the run."""
+        self.losses.append((SENSORS.index(loss.channel), loss.t, loss.until))
+
+    def read(self, t: float, eta, nu, out_noise, h: float, frozen=None
+             ) -> tuple[list[int], list[int]]:
         """Update :attr:`nav` from the true ``eta``, ``nu`` plus ``out_noise`` (6 floats on
-        ``nu`` or None); returns the channels newly lost and newly restored."""
+        ``nu`` or None), frozen channels (``{index: value}``) replaced by their value;
+        returns the channels newly lost and newly restored."""
         meas = list(map(float, eta)) + list(map(float, nu))
         if out_noise is not None:
             for j, w in enumerate(out_noise.tolist()):
                 meas[6 + j] += w
+        if frozen:
+            for j, v in frozen.items():
+                meas[j] = v
         for j, t0, t1 in self.losses:
             if t >= t0 and (t1 is None or t < t1):
                 meas[j] = math.nan
@@ -149,6 +160,8 @@ class MissionControl:
         self.events: list[dict] = []
         self.abort_psi = 0.0
         self.abort_t = math.inf     # an abort cancels the overrides issued before it
+        self.hold_psi = self.hold_z = 0.0
+        self._before_hold = MODES["follow"]
         self._on: set[str] = set()
 
     def event(self, t: float, kind: str, detail: str = "") -> None:
@@ -160,14 +173,33 @@ class MissionControl:
         """Following the path or holding after completing it."""
         return self.mode in (MODES["follow"], MODES["complete"])
 
-    def abort(self, t: float, psi: float, why: str, flag: str | None = None) -> None:
-        """Abort and surface on heading ``psi``, unless already aborting or stopped."""
+    @property
+    def active(self) -> bool:
+        """Flying or holding: a mode an abort can end."""
+        return self.flying or self.mode == MODES["hold"]
+
+    def abort(self, t: float, psi: float, why: str, flag: str | None = None,
+              kind: str = "abort") -> None:
+        """Abort and surface on heading ``psi``, unless already aborting or stopped (event
+        ``kind``: ``"abort"``, or ``"surface"`` for the operator's surface command)."""
         if flag is not None:
             self.flags |= FAULT_BITS[flag]
-        if self.flying:
+        if self.active:
             self.mode = MODES["abort"]
             self.abort_psi, self.abort_t = psi, min(self.abort_t, t)
-            self.event(t, "abort", why)
+            self.event(t, kind, why)
+
+    def hold(self, t: float, psi: float, z: float) -> None:
+        """Stop path following and hold heading ``psi`` and depth ``z``."""
+        self._before_hold = self.mode
+        self.mode = MODES["hold"]
+        self.hold_psi, self.hold_z = float(psi), float(z)
+        self.event(t, "hold", f"psi={psi:.4f} rad, z={z:.2f} m")
+
+    def resume(self, t: float) -> None:
+        """Back to the mode before :meth:`hold` (path following)."""
+        self.mode = self._before_hold
+        self.event(t, "resume")
 
     def stop(self, t: float, why: str) -> None:
         """Propeller off and fins neutral (the stern plane is lost: no depth control)."""
@@ -188,7 +220,7 @@ class MissionControl:
             if SENSORS[j] in CRITICAL:
                 self.abort(t, nav[5], f"lost {SENSORS[j]} sensor")
         for o in self.overrides:
-            if o.abort and o.active(t) and self.flying:
+            if o.abort and o.active(t) and self.active:
                 self.abort(t, nav[5], "operator", flag="operator_abort")
         if nav[2] > z_limit and not self.flags & FAULT_BITS["depth_limit"]:
             self.flags |= FAULT_BITS["depth_limit"]

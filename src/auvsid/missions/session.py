@@ -1,0 +1,641 @@
+"""A step-wise mission: the closed loop of :func:`run_mission` as an object a live platform
+advances a little at a time, with the operator acting between steps.
+
+:class:`MissionSession` holds the simulator state, the autopilots, the guidance, the mission
+control state machines and the growing log. Every sim step (``sim.dt``) it records one row;
+every control period (``control_dt``) it (1) reads the measured signals (noisy when the
+session has measurement noise; lost channels dead-reckoned, frozen channels repeating),
+(2) runs the supervisor (depth limit, stuck actuators, operator abort, and the fault
+detector's alarms when one is attached), (3) the guidance law or the hold / abort / surfaced
+set points and (4) the autopilots, then applies the operator's overrides and the injected
+faults to the command. ``run_mission`` is a session advanced once: ``advance`` in pieces
+gives the identical log (the measurement noise is drawn row by row from the same streams).
+
+Operator actions (:meth:`~MissionSession.override`, ``hold``, ``resume``, ``abort``,
+``surface``, ``inject``) take effect from :attr:`~MissionSession.t`, the time of the next
+row, i.e. at the next control period; each appends an event and returns it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from auvsid._validation import InputError, check_positive
+from auvsid.control.autopilot import STATE_NAMES, Autopilot
+from auvsid.control.gains import load_gains
+from auvsid.guidance.los import PathFollower
+from auvsid.guidance.paths import WaypointPath
+from auvsid.missions.events import (
+    ACTUATORS,
+    FAULT_TYPES,
+    SENSORS,
+    ActuatorStuck,
+    Override,
+    SensorFrozen,
+    SensorLoss,
+    ThrustLoss,
+    check_events,
+)
+from auvsid.missions.plan import Mission, ensure_plan
+from auvsid.missions.supervisor import (
+    FAULT_BITS,
+    MODE_NAMES,
+    MODES,
+    MissionControl,
+    Navigator,
+    StuckDetector,
+)
+
+__all__ = ["MissionSession", "EXTRA_COLUMNS", "ON_ALARM"]
+
+#: Extra log columns written by the session, in order.
+EXTRA_COLUMNS = ("psi_ref", "z_ref", "rpm_ref", "cross_track", "cross_track_nav", "along_track",
+                 "path_angle", "guidance_int", *STATE_NAMES, "mode", "fault_flags", "waypoint",
+                 "n_intended", "delta_r_intended", "delta_s_intended")
+
+#: Mission-control reactions to a fault detector's alarm.
+ON_ALARM = ("alarm", "abort", "surface")
+
+_ROWS = ("commands", "intended", "u_applied", "u_meas", "nu", "nu_meas", "eta")
+_WIDTH = {"commands": 3, "intended": 3, "u_applied": 3, "u_meas": 3, "nu": 6, "nu_meas": 6,
+          "eta": 6}
+_I_INT = EXTRA_COLUMNS.index("n_intended")
+
+
+def _vehicle_of(sim):
+    for name in ("vehicle", "veh"):
+        v = getattr(sim, name, None)
+        if v is not None:
+            return v
+    raise InputError("sim must be an auvsid.sim.Simulator (it has no vehicle)")
+
+
+def _noise_std(noise, signal: str) -> np.ndarray | None:
+    """Per-channel std of a measurement-noise signal given by std (None if absent or zero)."""
+    if noise is None or not noise.has(signal):
+        return None
+    s = np.asarray(noise.std(signal), dtype=float)
+    return s if np.any(s > 0) else None
+
+
+def _streams(sim, seed):
+    """Measurement-noise streams: the simulator's own (``sim.noise_streams()``), or ones from
+    ``seed`` when given."""
+    if seed is None and hasattr(sim, "noise_streams"):
+        return sim.noise_streams()
+    from auvsid.sim.noise import make_streams
+
+    return make_streams(seed)
+
+
+def _fault_dict(f) -> dict:
+    return {"type": type(f).__name__, **f.__dict__}
+
+
+def _resample_polyline(p: np.ndarray, n: int) -> np.ndarray:
+    """``n`` points evenly spaced by arc length along the polyline ``p`` (m, 3)."""
+    if len(p) == 1:
+        return np.repeat(p, n, axis=0)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    si = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(si, s, p[:, j]) for j in range(3)])
+
+
+class MissionSession:
+    """Fly ``mission`` on ``sim`` step by step, with live operator actions and faults.
+
+    Parameters
+    ----------
+    sim : auvsid.sim.Simulator
+    mission : Mission
+        Checked first (:func:`check_plan`); a refused plan raises :class:`PlanRefused`.
+    noise : NoiseSpec, optional
+        Process noise (``process_std``) and measurement noise by std (``input_std``,
+        ``output_std``; SNRs need the whole run: use :func:`run_mission`).
+    overrides, faults : sequences of Override, and of ActuatorStuck, SensorLoss, ThrustLoss
+        or SensorFrozen
+        Scheduled operator interventions and faults (as in :func:`run_mission`).
+    eta0, nu0, control_dt, gains, heading_law, anti_windup, depth_limit, seed,
+    monitor_actuators
+        As in :func:`run_mission`.
+    capacity : int, optional
+        Preallocated log rows (the buffers double when full).
+    stop_when_done : bool
+        Stop adding rows once a waypoint mission has reached its last waypoint.
+    detector : FaultDetector, optional
+        Model-based fault diagnosis (:class:`auvsid.missions.diagnosis.FaultDetector`), fed
+        the intended commands and the measured velocities every control period.
+    on_alarm : {"alarm", "abort", "surface"}
+        Mission control's reaction to the detector's first alarm: record an ``alarm`` event
+        only, or also abort (surface on the abort heading) or surface.
+
+    Attributes
+    ----------
+    t : float
+        Time of the next row (s).
+    mode : str
+        ``"follow"``, ``"complete"``, ``"abort"``, ``"surfaced"``, ``"stopped"``, ``"hold"``.
+    events : list of dict
+        ``{"t", "event", "detail"}``: mission control's events and the operator's actions.
+
+    Examples
+    --------
+    >>> from auvsid.sim import Simulator, load_vehicle
+    >>> from auvsid.missions import circle
+    >>> s = MissionSession(Simulator(load_vehicle("remus100-fossen")), circle())
+    >>> s.advance(20.0), s.t
+    (1000, 20.0)
+    >>> s.override(delta_r=0.1, duration=5.0)["event"]
+    'override'
+    >>> _ = s.advance(6.0); r = s.rows(1000)
+    >>> bool((r["commands"][(r["t"] >= 20.0) & (r["t"] < 25.0), 1] == 0.1).all())
+    True
+    >>> s.surface()["event"], s.mode
+    ('surface', 'abort')
+    """
+
+    def __init__(self, sim, mission: Mission, *, noise=None, overrides=(), faults=(),
+                 eta0=None, nu0=None, control_dt: float = 0.1, gains=None,
+                 heading_law: str | None = None, anti_windup: bool = True,
+                 depth_limit: float | None = None, seed=None, monitor_actuators: bool = True,
+                 capacity: int | None = None, stop_when_done: bool = False, detector=None,
+                 on_alarm: str = "alarm"):
+        veh = _vehicle_of(sim)
+        g = gains if gains is not None else load_gains(veh.name)
+        ensure_plan(mission, veh, g)
+        overrides, faults = check_events(overrides, faults, math.inf)
+        control_dt = check_positive("control_dt", control_dt)
+        if noise is not None and not hasattr(noise, "process_snr_db"):
+            raise InputError(f"noise must be an auvsid.sim.NoiseSpec, got "
+                             f"{type(noise).__name__}")
+        if noise is not None and noise.process_snr_db is not None:
+            raise InputError("closed-loop runs need process noise as process_std: its SNR is "
+                             "relative to the actuator forces of the whole run")
+        if noise is not None and (noise.input_snr_db is not None
+                                  or noise.output_snr_db is not None):
+            raise InputError("a mission session needs measurement noise by std (an SNR is "
+                             "relative to the whole run: use run_mission)")
+        if on_alarm not in ON_ALARM:
+            raise InputError(f"on_alarm must be one of {', '.join(ON_ALARM)}, got {on_alarm!r}")
+        if detector is not None and not callable(getattr(detector, "update", None)):
+            raise InputError(f"detector must be a FaultDetector, got {type(detector).__name__}")
+        if capacity is not None:
+            if isinstance(capacity, bool) or not isinstance(capacity, int | np.integer) \
+                    or capacity < 1:
+                raise InputError(f"capacity must be a positive integer, got {capacity!r}")
+        self.sim, self.vehicle, self.mission = sim, veh, mission
+        self.dt = dt = float(sim.dt)
+        self._every = max(1, int(round(control_dt / dt)))
+        self._h = self._every * dt
+        lim = veh.limits
+        self._limits = (float(lim.n_max_rpm),
+                        float(getattr(lim, "delta_r_max_rad", lim.delta_max_rad)),
+                        float(getattr(lim, "delta_s_max_rad", lim.delta_max_rad)))
+        self._z_lim = float(lim.depth_max_m) if depth_limit is None else check_positive(
+            "depth_limit", depth_limit)
+        self._monitor = bool(monitor_actuators)
+        self._stop_when_done = bool(stop_when_done)
+        self._anti_windup = anti_windup
+        self._g = g
+        self.ap = Autopilot.for_vehicle(veh, gains=g, anti_windup=anti_windup,
+                                        heading_law=heading_law)
+        self.guidance = {"law": g.guidance.law, "delta": g.guidance.delta,
+                         "kappa": g.guidance.kappa, "gamma": g.guidance.gamma,
+                         "ref_wn": g.guidance.ref_wn, **mission.guidance}
+        gd = self.guidance
+        self.path = mission.new_path()
+        self.follower = PathFollower(self.path, law=gd["law"], delta=gd["delta"],
+                                     kappa=gd["kappa"], gamma=gd["gamma"])
+        self.ap.heading.ref_wn = gd["ref_wn"]
+        self._u_plan = mission.speed if mission.rpm is None else None
+        self._cruise = mission.rpm if mission.rpm is not None else g.speed.rpm
+
+        # measurement noise, drawn row by row from its streams (chunks concatenate exactly)
+        self._noise = noise
+        self._std_in = _noise_std(noise, "input")
+        self._std_out = _noise_std(noise, "output")
+        self.noisy = self._std_in is not None or self._std_out is not None
+        self._st = _streams(sim, seed) if self.noisy else None
+
+        if noise is not None and noise.has("process"):  # process noise d(k) is the simulator's
+            self.state = sim.initial_state(eta0=eta0, nu0=nu0, noise=noise)
+        else:
+            self.state = sim.initial_state(eta0=eta0, nu0=nu0)
+        self.ap.reset(psi=float(self.state.eta[5]), z=float(self.state.eta[2]))
+        self.mc = MissionControl(overrides)
+        self._overrides = list(overrides)
+        self._faults: list = []
+        self.navigator = Navigator(())
+        self.stuck_detector = StuckDetector(self._limits, sim.applied(self.state))
+        self._stuck_faults: list = []
+        self._stuck = [None, None, None]          # value each actuator is stuck at
+        self._thrust: list = []                   # ThrustLoss faults
+        self._rpm_scale = 1.0                     # effective/shaft rpm, sqrt(1 - fraction)
+        self._frozen_faults: list = []            # (sensor index, onset t)
+        self._frozen: dict[int, float] = {}       # sensor index -> the value it repeats
+        for f in faults:
+            self._add_fault(f)
+        self.detector = detector
+        self.on_alarm = on_alarm
+        self.alarms: list = []
+        self._psi_ref = self._z_ref = 0.0
+        self._rpm_ref = self._cruise
+        self._cmd = np.zeros(3)
+        self._intended = [0.0, 0.0, 0.0]
+        self._k = 0
+        self._finished = False
+        self._cap = 0
+        self._buf: dict[str, np.ndarray] = {}
+        self._grow(int(capacity) if capacity is not None else 1024)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def t(self) -> float:
+        """Simulation time of the next row (s)."""
+        return self._k * self.dt
+
+    @property
+    def mode(self) -> str:
+        """The mission mode's name."""
+        return MODE_NAMES[self.mc.mode]
+
+    @property
+    def events(self) -> list[dict]:
+        """Every event so far (mission control's and the operator's)."""
+        return self.mc.events
+
+    @property
+    def finished(self) -> bool:
+        """True once ``stop_when_done`` ended the session (``advance`` adds no rows)."""
+        return self._finished
+
+    def n_rows(self) -> int:
+        """Rows recorded so far."""
+        return self._k
+
+    def _grow(self, need: int) -> None:
+        cap = max(need, 2 * self._cap, 16)
+        new = {"t": np.empty(cap), "ext": np.empty((cap, len(EXTRA_COLUMNS)))}
+        for name in _ROWS:
+            new[name] = np.empty((cap, _WIDTH[name]))
+        for name, a in self._buf.items():
+            new[name][:self._k] = a[:self._k]
+        self._buf, self._cap = new, cap
+
+    # ------------------------------------------------------------------ faults
+    def _add_fault(self, f) -> None:
+        if isinstance(f, ActuatorStuck):
+            self._stuck_faults.append((ACTUATORS.index(f.channel), f))
+        elif isinstance(f, SensorLoss):
+            self.navigator.add_loss(f)
+        elif isinstance(f, ThrustLoss):
+            self._thrust.append(f)
+        elif isinstance(f, SensorFrozen):
+            self._frozen_faults.append((SENSORS.index(f.channel), f.t))
+        self._faults.append(f)
+
+    def _set_rpm_scale(self, scale: float) -> None:
+        """Thrust loss onset: the effective rpm (the simulator's propeller lag state) is
+        scaled, so forces see sqrt(1 - fraction) of the shaft rpm from now on."""
+        st = self.state
+        act = np.array(st.act, dtype=float)
+        act[0] *= scale / self._rpm_scale             # n_eff = scale * n_shaft
+        act.setflags(write=False)
+        self.state = dataclasses.replace(st, act=act)
+        self._rpm_scale = scale
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self, seconds: float) -> int:
+        """Advance by ``seconds`` (rounded to whole sim steps); returns the rows added.
+
+        Examples
+        --------
+        >>> from auvsid.sim import Simulator
+        >>> from auvsid.missions import circle
+        >>> s = MissionSession(Simulator("remus100-fossen"), circle())
+        >>> s.advance(1.0), s.advance(0.5), s.n_rows()
+        (50, 25, 75)
+        """
+        try:
+            sec = float(seconds)
+        except (TypeError, ValueError):
+            raise InputError(f"advance needs seconds, got {seconds!r}") from None
+        if not math.isfinite(sec) or sec < 0:
+            raise InputError(f"advance seconds must be finite and >= 0, got {seconds!r}")
+        n = int(round(sec / self.dt))
+        if n == 0 or self._finished:
+            return 0
+        if self._k + n > self._cap:
+            self._grow(self._k + n)
+        if self.noisy:
+            w_in = self._st.input.standard_normal((n, 3)) * (
+                0.0 if self._std_in is None else self._std_in)
+            w_out = self._st.output.standard_normal((n, 6)) * (
+                0.0 if self._std_out is None else self._std_out)
+        else:
+            w_in = w_out = None
+        return self._run(n, w_in, w_out)
+
+    def _run(self, n: int, w_in, w_out) -> int:
+        # locals for the per-step loop (plain float math, as in the runner before)
+        sim, dt, every, h = self.sim, self.dt, self._every, self._h
+        mc, navigator, follower, path, ap = (self.mc, self.navigator, self.follower, self.path,
+                                             self.ap)
+        detector = self.stuck_detector
+        fault_det = self.detector
+        b = self._buf
+        t_log, cmd_log, int_log, ua_log, um_log, nu_log, nm_log, eta_log, ext = (
+            b["t"], b["commands"], b["intended"], b["u_applied"], b["u_meas"], b["nu"],
+            b["nu_meas"], b["eta"], b["ext"])
+        noisy = self.noisy
+        stuck, stuck_faults = self._stuck, self._stuck_faults
+        frozen, frozen_faults, thrust = self._frozen, self._frozen_faults, self._thrust
+        z_lim, monitor = self._z_lim, self._monitor
+        u_plan, cruise = self._u_plan, self._cruise
+        psi_ref, z_ref, rpm_ref = self._psi_ref, self._z_ref, self._rpm_ref
+        cmd, intended = self._cmd, self._intended
+        n_max = self._limits[0]
+        follow, complete, abort, hold = (MODES["follow"], MODES["complete"], MODES["abort"],
+                                         MODES["hold"])
+        k0 = self._k
+        added = 0
+        for i in range(n):
+            k = k0 + i
+            t = k * dt
+            for f in thrust:                      # injected: thrust lost from its onset on
+                if t >= f.t and f.rpm_scale < self._rpm_scale:
+                    self._set_rpm_scale(f.rpm_scale)
+            state = self.state
+            eta_k = state.eta
+            nu_k = state.nu
+            ua = sim.applied(state)
+            if self._rpm_scale != 1.0:            # the shaft turns as commanded
+                ua[0] = min(ua[0] / self._rpm_scale, n_max)
+            for j, f in stuck_faults:             # injected: stuck from the fault's onset on
+                if stuck[j] is None and t >= f.t:
+                    stuck[j] = float(ua[j]) if f.value is None else f.value
+            out_k = w_out[i] if noisy else None
+            for j, t0 in frozen_faults:           # injected: the channel repeats its reading
+                if j not in frozen and t >= t0:
+                    v = float(eta_k[j]) if j < 6 else float(nu_k[j - 6])
+                    if j >= 6 and out_k is not None:
+                        v += float(out_k[j - 6])
+                    frozen[j] = v
+            if k % every == 0:
+                # (1) measurements, lost channels dead-reckoned, frozen ones repeating
+                new_lost, restored = navigator.read(t, eta_k, nu_k, out_k, h, frozen)
+                nav = navigator.nav
+                e6, n6 = nav[:6], nav[6:]
+                # (2) supervisor: sensors, operator abort, depth limit, stuck actuators
+                mc.supervise(t, nav, z_lim, new_lost, restored,
+                             detector.update(intended, ua, h) if monitor else ())
+                if fault_det is not None:         # model-based diagnosis: intended vs motion
+                    self._diagnose(t, intended, n6, nav)
+                # (3) guidance, or the hold / abort / surfaced / stopped set points
+                if mc.flying:
+                    psi_ref, z_ref = follower.step(e6[0], e6[1], h, t)
+                    rpm_ref = cruise
+                    if path.done and mc.mode == follow:
+                        mc.mode = complete
+                        mc.event(t, "complete")
+                        if self._stop_when_done:
+                            self._finished = True
+                            break
+                elif mc.mode == hold:
+                    psi_ref, z_ref, rpm_ref = mc.hold_psi, mc.hold_z, cruise
+                elif mc.mode == abort:
+                    psi_ref, z_ref, rpm_ref = mc.abort_psi, 0.0, cruise
+                else:  # surfaced or stopped
+                    psi_ref, z_ref, rpm_ref = e6[5], e6[2], 0.0
+                psi_ref, z_ref, rpm_ref, sp_over = mc.setpoints(t, psi_ref, z_ref, rpm_ref)
+                # (4) autopilots, then the operator's command overrides, then the faults
+                if mc.flying or mc.mode == abort or mc.mode == hold or sp_over:
+                    use_u = u_plan if (mc.mode in (follow, hold) and not sp_over) else None
+                    intended = list(ap.step(e6, n6, psi_ref, z_ref, h,
+                                            rpm_ref=None if use_u is not None else rpm_ref,
+                                            u_ref=use_u))
+                else:
+                    intended = [0.0, 0.0, 0.0]
+                intended = mc.commands(t, intended, sp_over)
+                cmd = np.array([intended[j] if stuck[j] is None else stuck[j]
+                                for j in range(3)])
+            # record row k: the state before the command of row k (api.md)
+            t_log[k] = t
+            cmd_log[k] = cmd
+            int_log[k] = intended
+            ua_log[k] = ua
+            nu_log[k] = nu_k
+            eta_log[k] = eta_k
+            ext[k] = (psi_ref, z_ref, rpm_ref, path.cross_track(eta_k[0], eta_k[1]),
+                      follower.y_e, follower.s, follower.pi_p, follower.y_int, *ap.states(),
+                      mc.mode, mc.flags, getattr(path, "active", 0), *intended)
+            if noisy:
+                um_log[k] = ua + w_in[i]
+                nm_log[k] = nu_k + w_out[i]
+            else:
+                um_log[k] = ua
+                nm_log[k] = nu_k
+            for j, v in frozen.items():
+                if j >= 6:
+                    nm_log[k, j - 6] = v
+            if self._rpm_scale != 1.0:
+                cmd_sim = cmd.copy()
+                cmd_sim[0] *= self._rpm_scale     # the lag state carries the effective rpm
+                self.state = sim.step(state, cmd_sim)
+            else:
+                self.state = sim.step(state, cmd)
+            added += 1
+        self._k = k0 + added
+        self._psi_ref, self._z_ref, self._rpm_ref = psi_ref, z_ref, rpm_ref
+        self._cmd, self._intended = cmd, intended
+        return added
+
+    def _diagnose(self, t: float, intended, n6, nav) -> None:
+        """Feed the fault detector and react to its new alarms as ``on_alarm`` says."""
+        new = self.detector.update(t, np.array(intended, dtype=float),
+                                   np.array(n6, dtype=float))
+        mc = self.mc
+        for a in new:
+            self.alarms.append(a)
+            mc.flags |= FAULT_BITS["diagnosis"]
+            mc.event(t, "alarm", f"{a.kind}" + (f" {a.channel}" if a.channel else ""))
+            if self.on_alarm == "abort":
+                mc.abort(t, nav[5], f"alarm: {a.kind}")
+            elif self.on_alarm == "surface":
+                mc.abort(t, nav[5], f"alarm: {a.kind}", kind="surface")
+
+    # ------------------------------------------------------------------ reading
+    def rows(self, start: int = 0, stop: int | None = None) -> dict[str, np.ndarray]:
+        """The recorded columns of rows ``start:stop`` (copies).
+
+        Returns ``t`` (k,), ``commands``, ``intended``, ``u_applied``, ``u_meas`` (k, 3),
+        ``nu``, ``nu_meas``, ``eta`` (k, 6) and each of :data:`EXTRA_COLUMNS` (k,).
+        ``u_meas``/``nu_meas`` equal ``u_applied``/``nu`` without measurement noise (a frozen
+        channel still repeats in ``nu_meas``).
+        """
+        n = self._k
+        for name, v in (("start", start), ("stop", stop)):
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int | np.integer)):
+                raise InputError(f"rows {name} must be an integer, got {v!r}")
+        stop = n if stop is None else int(stop)
+        start = int(start)
+        if not 0 <= start <= n or not start <= stop <= n:
+            raise InputError(f"rows {start}:{stop} are outside the {n} rows recorded")
+        b = self._buf
+        out = {"t": b["t"][start:stop].copy()}
+        for name in _ROWS:
+            out[name] = b[name][start:stop].copy()
+        for j, name in enumerate(EXTRA_COLUMNS):
+            out[name] = b["ext"][start:stop, j].copy()
+        return out
+
+    def plan_path(self, n: int = 200) -> np.ndarray:
+        """``(n, 3)`` points x, y, z (m) along the planned path (waypoint legs from the start
+        once known), for display."""
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 2:
+            raise InputError(f"plan_path n must be an integer >= 2, got {n!r}")
+        if isinstance(self.path, WaypointPath):
+            p = self.path.sample()
+            if self.path.start is None:
+                p = np.vstack([[*self.state.eta[:2], p[0, 2]], p])
+            return _resample_polyline(np.asarray(p, dtype=float), int(n))
+        return self.path.sample(int(n))
+
+    def meta(self) -> dict:
+        """The log's ``meta`` so far."""
+        ap = self.ap
+        meta = {
+            "vehicle": self.vehicle.name,
+            "mission": {"name": self.mission.name, **self.mission.params},
+            "guidance": self.guidance,
+            "heading_law": ap.heading.law,
+            "anti_windup": self._anti_windup,
+            "control_dt": self._h,
+            "gains_source": self._g.source,
+            "events": self.mc.events,
+            "overrides": [o.__dict__ for o in self._overrides],
+            "faults": [_fault_dict(f) for f in self._faults],
+            "depth_limit_m": self._z_lim,
+        }
+        if self.noisy:
+            meta["noise_std"] = {
+                "input": None if self._std_in is None else self._std_in.tolist(),
+                "output": None if self._std_out is None else self._std_out.tolist()}
+        if isinstance(self.path, WaypointPath):
+            p = self.path
+            meta["waypoints"] = p.points.tolist()
+            meta["waypoints_radius"] = p.radii.tolist()
+            meta["waypoints_reached_t"] = p.reached_t.tolist()
+            meta["waypoints_reached_dist"] = p.reached_dist.tolist()
+        if self.alarms:
+            meta["alarms"] = [a.as_dict() for a in self.alarms]
+        return meta
+
+    def log(self):
+        """The :class:`~auvsid.sim.Log` of the rows so far (what :func:`run_mission` returns).
+
+        ``u_meas``/``nu_meas`` are in the log when the session has measurement noise or a
+        frozen sensor."""
+        from auvsid.sim import Log
+
+        n = self._k
+        if n == 0:
+            raise InputError("the session has no rows yet: advance it first")
+        b = self._buf
+        extra = {name: b["ext"][:n, j].copy() for j, name in enumerate(EXTRA_COLUMNS)}
+        kw = {}
+        if self.noisy or self._frozen_faults:
+            kw["u_meas"] = b["u_meas"][:n].copy()
+            kw["nu_meas"] = b["nu_meas"][:n].copy()
+        return Log.from_arrays(t=b["t"][:n].copy(), commands=b["commands"][:n].copy(),
+                               u_applied=b["u_applied"][:n].copy(), nu=b["nu"][:n].copy(),
+                               eta=b["eta"][:n].copy(), meta=self.meta(), extra=extra, **kw)
+
+    # ------------------------------------------------------------------ operator actions
+    def _nav_now(self) -> list:
+        """The last navigation reading, or the state before the first control period."""
+        if self._k == 0:
+            return list(map(float, self.state.eta)) + list(map(float, self.state.nu))
+        return self.navigator.nav
+
+    def override(self, *, n_rpm=None, delta_r=None, delta_s=None, heading=None, depth=None,
+                 rpm=None, duration=None) -> dict:
+        """Replace actuator commands (``n_rpm`` rpm, ``delta_r``/``delta_s`` rad) or set points
+        (``heading`` rad, ``depth`` m, ``rpm``) from now, for ``duration`` s (default: until
+        cleared)."""
+        until = None
+        if duration is not None:
+            until = self.t + check_positive("override duration", duration)
+        o = Override(t=self.t, n_rpm=n_rpm, delta_r=delta_r, delta_s=delta_s,
+                     heading=heading, depth=depth, rpm=rpm, until=until)
+        self.mc.overrides = (*self.mc.overrides, o)
+        self._overrides.append(o)
+        what = ", ".join(f"{k}={v:g}" for k, v in {**o.channels(), **o.setpoints()}.items())
+        self.mc.event(self.t, "override", what + ("" if duration is None
+                                                 else f" for {float(duration):g} s"))
+        return self.mc.events[-1]
+
+    def clear_overrides(self) -> dict:
+        """End every command and set-point override now (scheduled aborts stay)."""
+        t = self.t
+        kept = []
+        for o in self.mc.overrides:
+            if o.abort or (o.until is not None and o.until <= t):
+                kept.append(o)
+            elif o.t < t:
+                kept.append(dataclasses.replace(o, until=t))
+        n_ended = sum(1 for o in self.mc.overrides if not o.abort and o.active(t))
+        self.mc.overrides = tuple(kept)
+        self.mc.event(t, "clear_overrides", f"{n_ended} in force")
+        return self.mc.events[-1]
+
+    def hold(self) -> dict:
+        """Stop path following and hold the present heading and depth (autopilots on)."""
+        if not self.mc.flying:
+            raise InputError(f"cannot hold: the mission is {self.mode}")
+        nav = self._nav_now()
+        self.mc.hold(self.t, nav[5], nav[2])
+        return self.mc.events[-1]
+
+    def resume(self) -> dict:
+        """Back to path following after :meth:`hold`."""
+        if self.mc.mode != MODES["hold"]:
+            raise InputError(f"cannot resume: the mission is {self.mode}, not hold")
+        self.mc.resume(self.t)
+        return self.mc.events[-1]
+
+    def _end(self, why: str, kind: str) -> dict:
+        if not self.mc.active:
+            raise InputError(f"cannot {kind}: the mission is already {self.mode}")
+        self.mc.abort(self.t, self._nav_now()[5], str(why), flag="operator_abort", kind=kind)
+        return self.mc.events[-1]
+
+    def abort(self, why: str = "operator") -> dict:
+        """Abort the mission and surface (heading held, propeller at cruise, then stop)."""
+        return self._end(why, "abort")
+
+    def surface(self) -> dict:
+        """Rise to the surface now (as :meth:`abort`, event ``"surface"``), then stop."""
+        return self._end("operator", "surface")
+
+    def inject(self, fault) -> dict:
+        """Inject ``fault`` (ActuatorStuck, ThrustLoss, SensorFrozen or SensorLoss); a fault
+        time at or before :attr:`t` means from now."""
+        if not isinstance(fault, FAULT_TYPES):
+            raise InputError(f"inject needs an ActuatorStuck, SensorLoss, ThrustLoss or "
+                             f"SensorFrozen, got {type(fault).__name__}")
+        if fault.t < self.t:
+            if isinstance(fault, SensorLoss) and fault.until is not None \
+                    and fault.until <= self.t:
+                raise InputError(f"sensor loss until={fault.until:g} s is already past "
+                                 f"(t={self.t:g} s)")
+            fault = dataclasses.replace(fault, t=self.t)
+        self._add_fault(fault)
+        d = _fault_dict(fault)
+        detail = d.pop("type") + " " + ", ".join(f"{k}={v}" for k, v in d.items() if k != "t"
+                                                 and v is not None)
+        self.mc.event(self.t, "inject", detail + f" at t={fault.t:g} s")
+        return self.mc.events[-1]
