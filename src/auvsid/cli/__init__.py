@@ -21,7 +21,8 @@ app = typer.Typer(
 
 # command modules, each with register(app)
 _COMMANDS = ["auvsid.cli.simulate", "auvsid.cli.reproduce", "auvsid.cli.inspect",
-             "auvsid.cli.identify", "auvsid.cli.validate", "auvsid.cli.track"]
+             "auvsid.cli.identify", "auvsid.cli.validate", "auvsid.cli.track",
+             "auvsid.cli.montecarlo"]
 
 for _mod in _COMMANDS:
     importlib.import_module(_mod).register(app)

@@ -25,7 +25,9 @@ def fail(message: str, code: int = 2) -> None:
 def run_app(app: typer.Typer, argv: list[str]) -> int:
     """Run the typer app, turning user errors into a one-line message and exit code 2."""
     try:
-        app(args=argv, standalone_mode=False)
+        rv = app(args=argv, standalone_mode=False)
+        if isinstance(rv, int) and not isinstance(rv, bool):
+            return rv  # click returns a typer.Exit's code in non-standalone mode
     except typer.Exit as exc:
         return int(exc.exit_code or 0)
     except SystemExit as exc:  # click usage errors in non-standalone mode

@@ -1,0 +1,171 @@
+"""``auvsid montecarlo CONFIG`` and ``auvsid identify-many LOG...``: studies and fleets on Dask.
+
+``montecarlo`` runs a study TOML (:mod:`auvsid.parallel.study`) with per-run seeds, streaming
+one Parquet row per run into ``--out`` as runs complete; rerunning with the same ``--out``
+resumes (done runs skipped, failed ones retried).  Writes ``results.parquet``,
+``summary.json`` and ``summary.png`` (bias and spread vs N per method).  A run that still
+fails after its retries is recorded with its error; the command then exits with status 1
+and says how many failed (everything else is written).
+
+``identify-many`` identifies each log on a worker (the ``identify`` recipe: estimate on the
+first ``--train`` fraction, score the free run on the rest) and writes ``OUT/<name>/model.json``
+and ``summary.json`` from the worker, plus ``OUT/fleet.json``; exit status 1 if a log failed.
+
+``--scheduler synchronous | local | tcp://host:8786`` (default: ``$DASK_SCHEDULER_ADDRESS``,
+else ``local`` when ``dask.distributed`` is installed, else ``synchronous``).
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+import typer
+
+from auvsid._validation import InputError
+from auvsid.cli._common import emit_json, fail
+from auvsid.cli.config import (
+    DATA_DEFAULTS,
+    data_flags,
+    load_config,
+    parse_list,
+    parse_range,
+    parse_units,
+    resolve,
+)
+
+
+def _show_progress(json_out: bool) -> bool:
+    return not json_out and sys.stderr.isatty()
+
+
+def montecarlo(
+    config: Path = typer.Argument(..., metavar="CONFIG", help="Study TOML file."),
+    runs: int = typer.Option(None, help="Runs per cell M (default: [study] runs)."),
+    scheduler: str = typer.Option(None, help="synchronous | local | tcp://host:port."),
+    workers: int = typer.Option(None, help="Workers of a local cluster (default: CPUs)."),
+    retries: int = typer.Option(None, help="Extra attempts of a failing run (default 2)."),
+    seed: int = typer.Option(None, help="Root seed (default: [study] seed)."),
+    out: Path = typer.Option(None, help="Output directory (default: mc-<study name>)."),
+    force: bool = typer.Option(False, "--force", help="Discard what --out holds; start over."),
+    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
+) -> None:
+    """Run a Monte Carlo study: simulate, identify and score every run; resumable."""
+    from dataclasses import replace
+
+    from auvsid.parallel import load_study, run_study
+
+    study = load_study(config)
+    if seed is not None:
+        study = replace(study, seed=seed)
+        study.__post_init__()
+    study = study.with_runs(runs)
+    out_dir = Path(out) if out is not None else Path(f"mc-{study.name}")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"--out {out_dir} exists and is not a directory")
+    if force and out_dir.exists():
+        shutil.rmtree(out_dir)
+    res = run_study(study, out_dir, scheduler=scheduler, n_workers=workers, retries=retries,
+                    progress=_show_progress(json_out))
+    if json_out:
+        emit_json({"out": str(out_dir), "study": study.name, **res})
+    else:
+        typer.echo(f"{study.name}: {res['n_ok']} of {res['n_runs']} runs ok "
+                   f"({res['skipped']} already done, {res['executed']} run now on "
+                   f"{res.get('scheduler', '-')})")
+        typer.echo(f"wrote {out_dir}/results.parquet, summary.json"
+                   + (", summary.png" if "figure" in res else ""))
+    if res["n_failed"]:
+        fail(f"{res['n_failed']} of {res['n_runs']} runs failed after their retries; their "
+             f"errors are in {out_dir}/results.parquet (status 'failed'); rerun to retry them",
+             code=1)
+
+
+FLEET_DEFAULTS = {
+    "data": dict(DATA_DEFAULTS),
+    "identify": {"method": None, "order": None, "horizon": None, "train": 0.6},
+    "compute": {"scheduler": None, "n_workers": None, "retries": 1},
+    "output": {"out": None, "force": False},
+}
+
+
+def identify_many(
+    logs: list[Path] = typer.Argument(None, metavar="LOG...", help="Log files."),
+    inputs: str = typer.Option(None, help="Input channels, comma separated."),
+    outputs: str = typer.Option(None, help="Output channels, comma separated."),
+    time: str = typer.Option(None, help="Time column/field."),
+    dt: float = typer.Option(None, help="Resampling step, s (default: median interval)."),
+    fmt: str = typer.Option(None, "--format", help="Reader (default: from the file)."),
+    units: str = typer.Option(None, help="Unit conversions CHANNEL=UNIT,..."),
+    gaps: str = typer.Option(None, help="refuse | split (use the longest segment)."),
+    max_gap: float = typer.Option(None, help="Largest allowed gap, s (default 5 dt)."),
+    t_range: str = typer.Option(None, help="T0,T1: use only this time range, s."),
+    method: str = typer.Option(None, help="Estimator (default: chosen by validation)."),
+    order: int = typer.Option(None, help="Model order (default: chosen by validation)."),
+    horizon: int = typer.Option(None, help="Subspace horizon (default per method)."),
+    train: float = typer.Option(None, help="Fraction used for estimation (default 0.6)."),
+    scheduler: str = typer.Option(None, help="synchronous | local | tcp://host:port."),
+    workers: int = typer.Option(None, help="Workers of a local cluster (default: CPUs)."),
+    retries: int = typer.Option(None, help="Extra attempts of a failing log (default 1)."),
+    config: Path = typer.Option(None, help="TOML configuration file."),
+    out: Path = typer.Option(None, help="Output directory."),
+    force: bool = typer.Option(None, "--force", help="Redo logs whose outputs exist."),
+    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
+) -> None:
+    """Identify many logs in parallel: OUT/<log name>/model.json and summary.json each."""
+    import auvsid
+    from auvsid.parallel import identify_many as run_fleet
+
+    flags = {"data": data_flags(None, inputs, outputs, time, dt, fmt, units, gaps, max_gap,
+                                t_range),
+             "identify": {"method": method, "order": order, "horizon": horizon, "train": train},
+             "compute": {"scheduler": scheduler, "n_workers": workers, "retries": retries},
+             "output": {"out": None if out is None else str(out), "force": force}}
+    cfg = resolve(FLEET_DEFAULTS, load_config(config), flags)
+    data, idc, comp = cfg["data"], cfg["identify"], cfg["compute"]
+    paths = list(logs or []) or ([Path(data["log"])] if data.get("log") else [])
+    if not paths:
+        raise InputError("no logs given: pass LOG... or set [data] log in --config")
+    for key in ("inputs", "outputs"):
+        data[key] = parse_list(data.get(key), key)
+        if not data[key]:
+            raise InputError(f"no {key} given: pass --{key} or set [data] {key} in --config")
+    if not 0.0 < float(idc["train"]) <= 1.0:
+        raise InputError(f"--train must be in (0, 1], got {idc['train']}")
+    if idc["method"] is not None and idc["method"] not in auvsid.identify.METHODS:
+        raise InputError(f"--method {idc['method']!r}: valid methods are "
+                         f"{', '.join(sorted(auvsid.identify.METHODS))}")
+    if data.get("gaps") not in ("refuse", "split"):
+        raise InputError(f"--gaps must be 'refuse' or 'split', got {data.get('gaps')!r}")
+    if cfg["output"]["out"] is None:
+        raise InputError("no output directory: pass --out DIR or set [output] out")
+    out_dir = Path(cfg["output"]["out"])
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"--out {out_dir} exists and is not a directory")
+    opts = {"time": data.get("time"), "dt": data.get("dt"), "format": data.get("format"),
+            "units": parse_units(data.get("units")), "gaps": data["gaps"],
+            "max_gap": data.get("max_gap"),
+            "t_range": parse_range(data.get("t_range"), "[data] t_range"), **idc}
+    res = run_fleet(paths, out_dir, data["inputs"], data["outputs"],
+                    scheduler=comp["scheduler"], n_workers=comp["n_workers"],
+                    retries=int(comp["retries"]), force=bool(cfg["output"]["force"]),
+                    progress=_show_progress(json_out), **opts)
+    if json_out:
+        emit_json({"out": str(out_dir), **res})
+    else:
+        for e in res["logs"]:
+            fits = (e.get("summary") or {}).get("test_fit_percent") or {}
+            txt = ", ".join(f"{k} {'—' if v is None else f'{v:.1f}'}" for k, v in fits.items())
+            typer.echo(f"{e['name']}: {e['status']}"
+                       + (f" (held-out fit % {txt})" if txt else "")
+                       + (f": {e['error']}" if e["error"] else ""))
+        typer.echo(f"wrote {out_dir}/<log>/model.json, summary.json and {out_dir}/fleet.json")
+    if res["n_failed"]:
+        fail(f"{res['n_failed']} of {len(res['logs'])} logs failed; errors in "
+             f"{out_dir}/fleet.json", code=1)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("montecarlo")(montecarlo)
+    app.command("identify-many")(identify_many)
