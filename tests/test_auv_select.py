@@ -153,3 +153,53 @@ def test_automatic_selection_on_more_seeds(seed, snr):
     fits = fit_percent(r.y_clean[ne:], m.simulate(r.u)[ne:])
     lo = (95.0, 90.0, 88.0) if snr is None else (85.0, 80.0, 75.0)
     assert fits[0] >= lo[0] and fits[4] >= lo[1] and fits[5] >= lo[2], fits
+
+
+# ---------------------------------------------------------------- never a diverging model
+def _short(rec, seconds=300.0):
+    n = int(seconds / rec.dt)
+    return rec.u[:n], rec.y[:n]
+
+
+def test_every_candidate_diverging_falls_back_with_a_warning(rec, monkeypatch):
+    """When no candidate of the search has a finite free run, the strategy declines with a
+    warning that names the reason and identify's generic search answers: the returned model
+    simulates to finite values (a NaN model is never returned)."""
+    import auvsid.auv.select as sel
+
+    monkeypatch.setattr(sel, "free_run_score", lambda *a, **k: (-np.inf, None))
+    u, y = _short(rec)
+    with pytest.raises(sel.NoUsableCandidate, match="every candidate's free run diverged"):
+        sel.select_auv(u, y, rec.dt, grid=(("hy", (1,)),))
+    with pytest.warns(IdentificationWarning, match="AUV lifted model not used: every candidate"):
+        m = identify(u, y, dt=rec.dt)
+    assert not isinstance(m, AUVLiftedModel)
+    assert np.all(np.isfinite(m.simulate(u)))
+
+
+def test_diverging_whole_window_refit_keeps_the_validated_split_fit(rec, monkeypatch):
+    """If the refit on the whole window diverges in free run, the fit on the first
+    VALIDATION_SPLIT that the search validated is returned, and provenance says so."""
+    import auvsid.auv.select as sel
+
+    u, y = _short(rec)
+    n_est = int(sel.VALIDATION_SPLIT * u.shape[0])
+    real = sel.free_run_score
+    calls = []
+
+    def score(model, uu, yy, n0, *a, **k):  # the whole-window check (n0 = 0) fails once
+        calls.append(n0)
+        if n0 == 0 and calls.count(0) == 1:
+            return -np.inf, None
+        return real(model, uu, yy, n0, *a, **k)
+
+    monkeypatch.setattr(sel, "free_run_score", score)
+    with pytest.warns(IdentificationWarning, match="diverged in free run"):
+        m = sel.select_auv(u, y, rec.dt, grid=(("hy", (1,)),))
+    assert m.provenance["selection"]["fitted_on"].startswith(f"first {sel.VALIDATION_SPLIT:g} ")
+    split = sel.fit_lifted(u[:n_est], y[:n_est], rec.dt, m.spec, siv=m.provenance["siv_applied"])
+    np.testing.assert_array_equal(m.simulate(u), split.simulate(u))
+    # without the failure the whole window is used
+    monkeypatch.setattr(sel, "free_run_score", real)
+    assert sel.select_auv(u, y, rec.dt, grid=(("hy", (1,)),)).provenance["selection"][
+        "fitted_on"] == "whole window"

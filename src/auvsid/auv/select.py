@@ -39,7 +39,8 @@ from auvsid.auv.fit import (
 from auvsid.auv.lifting import LiftingSpec
 from auvsid.identify._base import IdentificationWarning
 
-__all__ = ["ACCEPT_MARGIN", "SEARCH_GRID", "auv_strategy", "check_auv_structure", "select_auv"]
+__all__ = ["ACCEPT_MARGIN", "SEARCH_GRID", "NoUsableCandidate", "auv_strategy",
+           "check_auv_structure", "select_auv"]
 
 #: a change is accepted only with a gain of more than this many points (§10.4 step 2)
 ACCEPT_MARGIN = 1.0
@@ -54,6 +55,10 @@ SEARCH_GRID = (
     ("hy", (1, 2)),
     ("hs", (2, 3)),
 )
+
+
+class NoUsableCandidate(InputError):
+    """Raised by :func:`select_auv` when no candidate of the search has a finite free run."""
 
 
 def check_auv_structure(u, y):
@@ -133,7 +138,15 @@ def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names
     Returns
     -------
     AUVLiftedModel
-        Refitted on the whole window; ``provenance["selection"]`` records the search.
+        Refitted on the whole window; ``provenance["selection"]`` records the search. If
+        that refit diverges in free run, the validated fit on the first
+        ``VALIDATION_SPLIT`` is returned instead (``selection["fitted_on"]`` says which).
+
+    Raises
+    ------
+    NoUsableCandidate
+        When every candidate's free run diverges (``auv_strategy`` then falls back to the
+        generic search with a warning): a model whose simulation is NaN is never returned.
 
     Examples
     --------
@@ -181,15 +194,33 @@ def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names
     table.append({"change": "siv", "score": _r(s_iv), "kept": use_siv, "seconds": round(t, 2)})
     reasons.append(f"SIV {'kept' if use_siv else 'rejected'}: {s_iv:.2f} % vs LS {best:.2f} % "
                    f"(gate: >= LS - {SIV_TOLERANCE})")
+    if not np.isfinite(best) and not np.isfinite(s_iv):
+        # every candidate diverged in free run: no lifted model to return (never a NaN model)
+        raise NoUsableCandidate("every candidate's free run diverged on the selection's "
+                                "validation window")
     final = spec.replace(siv=use_siv)
     model = fit_lifted(u, y, dt, final, siv=use_siv, u_names=u_names, y_names=y_names)
+    whole, _ = free_run_score(model, u, y, 0)
+    refit = "whole window"
+    if not np.isfinite(whole):
+        # the refit on the whole window diverges where the validated split fit did not:
+        # keep the model that was validated (fitted on the first VALIDATION_SPLIT)
+        model = fit_lifted(u[:n_est], y[:n_est], dt, final, siv=use_siv, u_names=u_names,
+                           y_names=y_names)
+        refit = f"first {VALIDATION_SPLIT:g} of the window (the whole-window refit diverged)"
+        reasons.append(f"refit on the whole window diverged in free run; kept the fit on the "
+                       f"first {VALIDATION_SPLIT:g}, which validated")
+        warnings.warn("auvsid.identify: the AUV model refitted on the whole window diverged in "
+                      "free run; returning the validated fit on the first "
+                      f"{100 * VALIDATION_SPLIT:.0f} % instead", IdentificationWarning,
+                      stacklevel=3)
     model.provenance["selection"] = {
         "searched": True, "strategy": "auv-lifted (algorithms.md §10.4)",
         "chosen": final.to_dict(), "label": final.label(),
         "validation_score": _r(s_iv if use_siv else best), "split": VALIDATION_SPLIT,
         "accept_margin": ACCEPT_MARGIN, "siv": use_siv, "reason": "; ".join(reasons),
         "candidates": table, "flat_validation_outputs": flat,
-        "seconds": round(time.perf_counter() - t_start, 2),
+        "seconds": round(time.perf_counter() - t_start, 2), "fitted_on": refit,
     }
     return model
 
@@ -217,7 +248,14 @@ def auv_strategy(u, y, dt, method=None, order=None, harmonics="auto", feedback_h
                       "subspace/regression search (algorithms.md §10.4)", IdentificationWarning,
                       stacklevel=3)
         return None
-    return select_auv(u, y, dt, u_names=options.get("u_names"), y_names=options.get("y_names"))
+    try:
+        return select_auv(u, y, dt, u_names=options.get("u_names"),
+                          y_names=options.get("y_names"))
+    except NoUsableCandidate as exc:
+        warnings.warn(f"AUV lifted model not used: {exc}; falling back to the generic "
+                      "subspace/regression search (algorithms.md §10.4)", IdentificationWarning,
+                      stacklevel=3)
+        return None
 
 
 def register() -> None:
