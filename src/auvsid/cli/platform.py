@@ -1,0 +1,68 @@
+"""``auvsid platform serve``: the seed's platform as a running system in the browser.
+
+Runs the model computer with motion and mission control (a mission session with fault
+diagnosis) and the online identifier (recursive PM-EIV on the measured signals), in real
+time or ``--speed-up`` times faster, and serves the page on ``http://HOST:PORT``
+(``auvsid.platform.app``). ``--processes`` runs each component in its own process.
+"""
+
+from __future__ import annotations
+
+import typer
+
+from auvsid._validation import InputError
+from auvsid.cli._common import emit_json
+
+ALARM_REACTIONS = ("alarm", "abort", "surface")
+
+
+def serve(
+    vehicle: str = typer.Option("remus100-fossen", help="Vehicle name or path to a TOML file."),
+    speed_up: float = typer.Option(1.0, help="Simulation seconds per wall-clock second."),
+    port: int = typer.Option(8000, help="TCP port of the page."),
+    host: str = typer.Option("127.0.0.1", help="Interface to listen on (default: local only)."),
+    seed: int = typer.Option(0, help="Seed of the process and measurement noise."),
+    on_alarm: str = typer.Option("alarm", help="Mission control's reaction to a fault alarm: "
+                                               "alarm, abort or surface."),
+    processes: bool = typer.Option(False, "--processes",
+                                   help="Run each component in its own process."),
+    dry_run: bool = typer.Option(False, "--dry-run",
+                                 help="Build the platform and the app, print the settings as "
+                                      "JSON, do not serve."),
+) -> None:
+    """Serve the platform page: deploy missions, watch, override, inject faults."""
+    if on_alarm not in ALARM_REACTIONS:
+        raise InputError(f"--on-alarm must be one of {', '.join(ALARM_REACTIONS)}, "
+                         f"got {on_alarm!r}")
+    if not 0 < port < 65536:
+        raise InputError(f"--port must be in 1-65535, got {port}")
+    try:
+        import uvicorn
+
+        from auvsid.platform.app import create_app
+        from auvsid.platform.runtime import Platform
+    except ImportError as exc:
+        raise InputError(f"auvsid platform serve needs the platform extra ({exc.name} "
+                         "missing): pip install 'auvsid[platform]'") from None
+    # bad settings raise InputError: one line on stderr, exit 2 (auvsid.cli._common.run_app)
+    pf = Platform(vehicle=vehicle, speed_up=speed_up, seed=seed, on_alarm=on_alarm,
+                  processes=processes)
+    try:
+        app = create_app(pf)
+        if dry_run:
+            emit_json({"vehicle": pf.vehicle, "speed_up": pf.speed_up, "host": host,
+                       "port": port, "processes": pf.processes, "on_alarm": on_alarm,
+                       "limits": pf.limits})
+            return
+        typer.echo(f"auvsid platform: http://{host}:{port}/  (vehicle {pf.vehicle}, "
+                   f"{pf.speed_up:g}x real time; Ctrl-C to stop)", err=True)
+        uvicorn.run(app, host=host, port=port, log_level="warning")
+    finally:
+        pf.close()
+
+
+def register(app: typer.Typer) -> None:
+    sub = typer.Typer(help="The platform: model computer, control, identifier, web page.",
+                      no_args_is_help=True)
+    sub.command("serve")(serve)
+    app.add_typer(sub, name="platform")

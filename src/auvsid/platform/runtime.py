@@ -1,0 +1,452 @@
+"""The platform runtime: the clock, the surface interface's state, command validation.
+
+:class:`Platform` owns the bus (:mod:`auvsid.platform.messages`) with the components
+(:mod:`auvsid.platform.components`) and is the surface interface: it validates every
+operator command (:func:`validate_command`: ranges from the vehicle's limits, angles in
+degrees on the API, radians inside), logs every action with its simulation and wall time,
+publishes it, and keeps everything the components publish (telemetry, events, identifier
+reports) in :class:`SurfaceState`, from which every browser tab, new or reconnected, gets the
+whole history. :meth:`Platform.advance` is the manual clock (tests); :meth:`Platform.run_clock`
+is the real-time one (an asyncio task: every ``tick_s`` of wall time it advances the
+simulation by ``tick_s * speed_up``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import datetime as _dt
+import math
+import tempfile
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from auvsid._validation import InputError
+from auvsid.platform.messages import make_bus, message
+
+__all__ = ["Platform", "PlatformError", "SurfaceState", "validate_command", "COMMANDS",
+           "FAULTS", "ACTIVE_MODES"]
+
+#: Operator commands and their arguments (units on the API).
+COMMANDS = {
+    "deploy": {"mission": "circle | waypoints | lawnmower", "params": "dict",
+               "duration": "s (default 3600)"},
+    "override": {"delta_r": "deg", "delta_s": "deg", "n_rpm": "rpm", "heading": "deg",
+                 "depth": "m", "rpm": "rpm", "duration": "s"},
+    "clear_overrides": {}, "hold": {}, "resume": {}, "abort": {}, "surface": {},
+    "inject": {"fault": "stuck_fin | thrust_loss | sensor_frozen", "channel": "str",
+               "value": "deg (stuck_fin; default: where it is)", "fraction": "0-1 (thrust)"},
+    "speed": {"speed_up": "x real time, (0, 1000]"},
+}
+FAULTS = ("stuck_fin", "thrust_loss", "sensor_frozen")
+#: Modes in which a mission is still flying (a new deploy is refused).
+ACTIVE_MODES = ("follow", "hold", "abort")
+MAX_SPEED_UP = 1000.0
+_SENSORS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+
+
+class PlatformError(RuntimeError):
+    """A component failed on a valid command (a bug): the server answers 500 and goes on."""
+
+
+def _number(cmd: str, key: str, v, lo: float, hi: float, unit: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InputError(f"{cmd}: {key} must be a number ({unit}), got {v!r}")
+    f = float(v)
+    if not math.isfinite(f):
+        raise InputError(f"{cmd}: {key} must be finite, got {v!r}")
+    if not lo <= f <= hi:
+        raise InputError(f"{cmd}: {key}={f:g} {unit} is out of range [{lo:g}, {hi:g}]")
+    return f
+
+
+def validate_command(body, limits: dict) -> dict:
+    """Check an operator command and convert it to the components' units (rad, rpm, m, s).
+
+    Parameters
+    ----------
+    body : dict
+        ``{"command": name, ...arguments}`` (:data:`COMMANDS`; angles in degrees).
+    limits : dict
+        ``n_max_rpm``, ``delta_r_max_rad``, ``delta_s_max_rad``, ``depth_max_m``
+        (``Vehicle.limits.as_dict()``).
+
+    Returns
+    -------
+    dict
+        The command with its arguments in SI units (angles in rad).
+
+    Raises
+    ------
+    InputError
+        Not a dict, unknown command or argument, wrong type, NaN, out of range.
+
+    Examples
+    --------
+    >>> lim = {"n_max_rpm": 1525.0, "delta_r_max_rad": 0.2618, "delta_s_max_rad": 0.2618,
+    ...        "depth_max_m": 100.0}
+    >>> round(validate_command({"command": "override", "delta_r": 10}, lim)["delta_r"], 4)
+    0.1745
+    >>> validate_command({"command": "override", "delta_r": 90}, lim)
+    Traceback (most recent call last):
+    ...
+    auvsid._validation.InputError: override: delta_r=90 deg is out of range [-15, 15]
+    """
+    if not isinstance(body, dict):
+        raise InputError("a command is a JSON object {\"command\": name, ...}")
+    name = body.get("command")
+    if not isinstance(name, str) or name not in COMMANDS:
+        raise InputError(f"unknown command {name!r}; commands are {', '.join(COMMANDS)}")
+    extra = set(body) - {"command"} - set(COMMANDS[name])
+    if extra:
+        allowed = ", ".join(COMMANDS[name]) or "none"
+        raise InputError(f"{name}: unknown argument(s) {', '.join(sorted(map(str, extra)))}; "
+                         f"arguments are {allowed}")
+    out = {"command": name}
+    nmax = float(limits["n_max_rpm"])
+    dr = math.degrees(float(limits["delta_r_max_rad"]))
+    ds = math.degrees(float(limits["delta_s_max_rad"]))
+    if name == "deploy":
+        mission = body.get("mission")
+        if mission not in ("circle", "waypoints", "lawnmower"):
+            raise InputError(f"deploy: mission must be circle, waypoints or lawnmower, "
+                             f"got {mission!r}")
+        params = body.get("params", {})
+        if not isinstance(params, dict):
+            raise InputError("deploy: params must be an object")
+        _check_params(params)
+        out.update(mission=mission, params=params,
+                   duration=_number(name, "duration", body.get("duration", 3600.0), 1.0,
+                                    86400.0, "s"))
+    elif name == "override":
+        ranges = {"delta_r": (-dr, dr, "deg"), "delta_s": (-ds, ds, "deg"),
+                  "n_rpm": (-nmax, nmax, "rpm"), "heading": (-360.0, 360.0, "deg"),
+                  "depth": (0.0, float(limits["depth_max_m"]), "m"),
+                  "rpm": (-nmax, nmax, "rpm"), "duration": (1e-3, 86400.0, "s")}
+        given = {k: v for k, v in body.items() if k != "command"}
+        if not (set(given) - {"duration"}):
+            raise InputError("override: give at least one of delta_r, delta_s, n_rpm, "
+                             "heading, depth, rpm")
+        for k, v in given.items():
+            lo, hi, unit = ranges[k]
+            f = _number(name, k, v, lo, hi, unit)
+            out[k] = math.radians(f) if unit == "deg" else f
+    elif name == "inject":
+        fault = body.get("fault")
+        if fault not in FAULTS:
+            raise InputError(f"inject: fault must be one of {', '.join(FAULTS)}, got {fault!r}")
+        out["fault"] = fault
+        if fault == "stuck_fin":
+            ch = body.get("channel", "delta_r")
+            if ch not in ("delta_r", "delta_s"):
+                raise InputError(f"inject: a stuck fin is delta_r or delta_s, got {ch!r}")
+            out["channel"] = ch
+            if body.get("value") is not None:
+                lim = dr if ch == "delta_r" else ds
+                out["value"] = math.radians(_number(name, "value", body["value"], -lim, lim,
+                                                    "deg"))
+        elif fault == "thrust_loss":
+            out["fraction"] = _number(name, "fraction", body.get("fraction"), 0.0, 1.0, "")
+        else:
+            ch = body.get("channel")
+            if ch not in _SENSORS:
+                raise InputError(f"inject: sensor channel must be one of {', '.join(_SENSORS)}"
+                                 f", got {ch!r}")
+            out["channel"] = ch
+    elif name == "speed":
+        out["speed_up"] = _number(name, "speed_up", body.get("speed_up"), 1e-3, MAX_SPEED_UP,
+                                  "x")
+    return out
+
+
+def _check_params(params: dict, where: str = "deploy: params") -> None:
+    for k, v in params.items():
+        if isinstance(v, dict):
+            _check_params(v, f"{where}.{k}")
+        elif isinstance(v, list):
+            for x in np.asarray(v, dtype=object).ravel():
+                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                    raise InputError(f"{where}.{k} must hold finite numbers, got {x!r}")
+        elif isinstance(v, float) and not math.isfinite(v):
+            raise InputError(f"{where}.{k} must be finite, got {v!r}")
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")
+
+
+class SurfaceState:
+    """What the surface interface knows: every message the components published.
+
+    Lists only grow (a tab that reconnects asks for everything after its cursors). Telemetry
+    is kept at the page rate (every ``page_every``-th row of the 10 Hz stream), as columns.
+
+    Examples
+    --------
+    >>> st = SurfaceState()
+    >>> st.ingest([message("event", 1.0, {"event": "hold", "detail": ""})])
+    >>> st.events[0]["event"], st.version
+    ('hold', 1)
+    """
+
+    def __init__(self, page_every: int = 5):
+        self.page_every = int(page_every)
+        self.epoch = 0            # missions deployed
+        self.mission: dict = {}
+        self.plan: list = []
+        self.rows: dict[str, list] = {}
+        self.n_rows = 0
+        self.events: list[dict] = []
+        self.identifier: list[dict] = []
+        self.actions: list[dict] = []
+        self.t = 0.0
+        self.mode = "idle"
+        self.version = 0
+        self._k = 0               # telemetry rows seen (10 Hz) in this mission
+
+    def ingest(self, delivered: list) -> None:
+        """Record the published messages (commands and ticks themselves are skipped)."""
+        for m in delivered:
+            topic, p = m["topic"], m["payload"]
+            if topic == "telemetry":
+                self._telemetry(p)
+                self.t = float(m["t"])
+                self.mode = p.get("state", self.mode)
+            elif topic == "event":
+                if p.get("event") == "deploy":
+                    self._new_mission(p)
+                self.events.append({"t": float(m["t"]), **p} if p.get("event") != "deploy"
+                                   else {"t": float(m["t"]), "event": "deploy",
+                                         "detail": p.get("detail", "")})
+            elif topic == "identifier":
+                self.identifier.append({"t": float(m["t"]), **p})
+            else:
+                continue
+            self.version += 1
+
+    def _new_mission(self, p: dict) -> None:
+        self.epoch += 1
+        self.mission = {k: p[k] for k in ("mission", "params", "diagnosis", "on_alarm")
+                        if k in p}
+        self.plan = p.get("plan", [])
+        self.rows = {}
+        self.n_rows = 0
+        self.identifier = []
+        self.mode = "follow"
+        self.t = 0.0
+        self._k = 0
+
+    def _telemetry(self, p: dict) -> None:
+        n = len(p["t"])
+        keep = [i for i in range(n) if (self._k + i) % self.page_every == 0]
+        self._k += n
+        if not keep:
+            return
+        cols = {"t": [p["t"][i] for i in keep]}
+        for name, src, j, scale in _PAGE_COLUMNS:
+            cols[name] = [_r(p[src][i][j] * scale) for i in keep]
+        cols["psi_ref"] = [_r(math.degrees(p["psi_ref"][i])) for i in keep]
+        cols["z_ref"] = [_r(p["z_ref"][i]) for i in keep]
+        cols["mode"] = [p["mode"][i] for i in keep]
+        for k, v in cols.items():
+            self.rows.setdefault(k, []).extend(v)
+        self.n_rows += len(keep)
+
+    def since(self, cursor: dict | None = None) -> dict:
+        """Everything after ``cursor`` (``{"epoch", "rows", "events", "identifier",
+        "actions"}``); a cursor of another mission (epoch) gets the whole mission."""
+        c = cursor or {}
+        same = c.get("epoch") == self.epoch
+        r0 = int(c.get("rows", 0)) if same else 0
+        i0 = int(c.get("identifier", 0)) if same else 0
+        e0, a0 = int(c.get("events", 0)), int(c.get("actions", 0))
+        out = {"type": "update", "epoch": self.epoch, "t": self.t, "mode": self.mode,
+               "reset": not same, "rows": {k: v[r0:] for k, v in self.rows.items()},
+               "events": self.events[e0:], "identifier": self.identifier[i0:],
+               "actions": self.actions[a0:],
+               "cursor": {"epoch": self.epoch, "rows": self.n_rows,
+                          "events": len(self.events), "identifier": len(self.identifier),
+                          "actions": len(self.actions)}}
+        if not same:
+            out["mission"] = self.mission
+            out["plan"] = self.plan
+        return out
+
+
+def _r(x: float) -> float:
+    return round(float(x), 6)
+
+
+#: Page columns: (name, telemetry column, index, scale); angles in degrees, z down.
+_PAGE_COLUMNS = (("x", "eta", 0, 1.0), ("y", "eta", 1, 1.0), ("z", "eta", 2, 1.0),
+                 ("psi", "eta", 5, 180.0 / math.pi), ("u", "nu", 0, 1.0), ("v", "nu", 1, 1.0),
+                 ("w", "nu", 2, 1.0), ("p", "nu", 3, 180.0 / math.pi),
+                 ("q", "nu", 4, 180.0 / math.pi), ("r", "nu", 5, 180.0 / math.pi),
+                 ("n_rpm", "commands", 0, 1.0), ("delta_r", "commands", 1, 180.0 / math.pi),
+                 ("delta_s", "commands", 2, 180.0 / math.pi))
+
+
+class Platform:
+    """The running platform: components on a bus, the clock, the surface interface.
+
+    Parameters
+    ----------
+    vehicle : str
+        Vehicle name.
+    speed_up : float
+        Simulation seconds per wall-clock second of :meth:`run_clock`.
+    seed : int
+        Seed of the process and measurement noise.
+    on_alarm : {"alarm", "abort", "surface"}
+        Mission control's reaction to a fault alarm.
+    processes : bool
+        One process per component (:class:`~auvsid.platform.messages.ProcessBus`).
+    diagnosis : bool
+        Run the fault detector in mission control.
+    tick_s : float
+        Wall-clock period of the real-time clock (s).
+    learn_s : float
+        The identifier's first (batch) window (s).
+
+    Examples
+    --------
+    >>> pf = Platform(diagnosis=False)
+    >>> pf.command({"command": "deploy", "mission": "circle"})["event"]
+    'deploy'
+    >>> pf.advance(2.0)
+    >>> pf.state.n_rows, pf.state.mode
+    (4, 'follow')
+    >>> pf.close()
+    """
+
+    def __init__(self, vehicle: str = "remus100-fossen", speed_up: float = 1.0, seed: int = 0,
+                 on_alarm: str = "alarm", processes: bool = False, diagnosis: bool = True,
+                 tick_s: float = 0.1, learn_s: float = 60.0):
+        from auvsid.platform.components import component_specs
+        from auvsid.sim import load_vehicle
+
+        veh = load_vehicle(vehicle)
+        self.vehicle = veh.name
+        self.limits = veh.limits.as_dict()
+        self.speed_up = validate_command({"command": "speed", "speed_up": speed_up},
+                                         self.limits)["speed_up"]
+        self.tick_s = float(tick_s)
+        self.processes = bool(processes)
+        self.bus = make_bus(component_specs(vehicle, seed, on_alarm, diagnosis, learn_s),
+                            processes=processes)
+        self.state = SurfaceState()
+        self.duration = 0.0
+        self.clock_error: str | None = None   # set when a tick failed: the clock stops
+        self.lock = threading.Lock()
+        self._tmp = tempfile.TemporaryDirectory(prefix="auvsid-platform-")
+
+    # ----------------------------------------------------------------- actions
+    def _action(self, body, ok: bool, detail: str = "") -> dict:
+        a = {"t": self.state.t, "wall": _now(), "action": str(
+            body.get("command") if isinstance(body, dict) else "?"), "ok": ok,
+             "detail": detail}
+        self.state.actions.append(a)
+        self.state.version += 1
+        return a
+
+    def command(self, body) -> dict:
+        """Validate and carry out one operator command; return its event (or the change).
+
+        Raises :class:`InputError` (one line) for a refused command; the refusal is logged
+        in the action log too.
+        """
+        with self.lock:
+            try:
+                cmd = validate_command(body, self.limits)
+                return self._apply(cmd, body)
+            except InputError as exc:
+                self._action(body, False, "refused: " + " ".join(str(exc).split()))
+                raise
+            except Exception as exc:  # a component's bug: report it, keep serving
+                msg = f"internal error: {type(exc).__name__}: {' '.join(str(exc).split())}"
+                self._action(body, False, msg)
+                raise PlatformError(msg) from exc
+
+    def _apply(self, cmd: dict, body: dict) -> dict:
+        name = cmd["command"]
+        detail = ", ".join(f"{k}={v}" for k, v in body.items() if k != "command")
+        if name == "speed":
+            self.speed_up = cmd["speed_up"]
+            self._action(body, True, detail)
+            return {"event": "speed", "speed_up": self.speed_up}
+        if name == "deploy":
+            if self.state.mode in ACTIVE_MODES:
+                raise InputError(f"deploy: a mission is flying (mode {self.state.mode}); "
+                                 "abort or surface it first")
+            pay = {"mission": cmd["mission"], "params": cmd["params"]}
+            delivered = self._publish(message("deploy", 0.0, pay))
+            self.duration = cmd["duration"]
+            self.clock_error = None
+        else:
+            if self.state.epoch == 0:
+                raise InputError(f"{name}: no mission deployed")
+            delivered = self._publish(message("command", self.state.t, cmd))
+        self._action(body, True, detail)
+        evs = [{"t": m["t"], **m["payload"]} for m in delivered if m["topic"] == "event"]
+        return evs[-1] if evs else {"t": self.state.t, "event": name}
+
+    def _publish(self, msg: dict) -> list:
+        delivered = self.bus.publish(msg)
+        self.state.ingest(delivered)
+        errors = [m["payload"]["message"] for m in delivered if m["topic"] == "error"]
+        if errors:
+            raise InputError(errors[0])
+        return delivered
+
+    # ----------------------------------------------------------------- clock
+    @property
+    def running(self) -> bool:
+        """A mission is deployed and its time is below its duration."""
+        return self.state.epoch > 0 and self.state.t < self.duration - 1e-9
+
+    def advance(self, seconds: float) -> None:
+        """Advance the simulation by ``seconds`` (the manual clock), to at most the end of
+        the mission's duration."""
+        with self.lock:
+            if not self.running:
+                return
+            s = min(float(seconds), self.duration - self.state.t)
+            if s > 0:
+                self._publish(message("tick", self.state.t, {"seconds": s}))
+
+    async def run_clock(self) -> None:
+        """Real-time clock: every ``tick_s`` of wall time advance ``tick_s * speed_up``."""
+        loop = asyncio.get_running_loop()
+        last = loop.time()
+        while True:
+            await asyncio.sleep(self.tick_s)
+            now = loop.time()
+            wall, last = min(now - last, 1.0), now
+            if self.running and self.clock_error is None:
+                try:
+                    await asyncio.to_thread(self.advance, wall * self.speed_up)
+                except Exception as exc:  # a component's bug: stop the clock, keep serving
+                    self.clock_error = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+                    self.state.events.append({"t": self.state.t, "event": "clock_stopped",
+                                              "detail": self.clock_error})
+                    self.state.version += 1
+
+    # ----------------------------------------------------------------- log
+    def log_file(self, fmt: str = "csv") -> Path:
+        """Write the session log (the mission log with ``meta["events"]`` and the
+        platform's action log in ``meta["platform_actions"]``) and return its path."""
+        if fmt not in ("csv", "parquet"):
+            raise InputError(f"log format must be csv or parquet, got {fmt!r}")
+        with self.lock:
+            if self.state.epoch == 0:
+                raise InputError("no mission deployed: there is no log yet")
+            path = Path(self._tmp.name) / f"session.{fmt}"
+            self._publish(message("log_request", self.state.t, {
+                "path": str(path), "format": fmt, "actions": self.state.actions}))
+            return path
+
+    def close(self) -> None:
+        """Stop the components (and their processes)."""
+        self.bus.close()
+        self._tmp.cleanup()

@@ -1,0 +1,191 @@
+// auvsid platform page: one websocket for the state, POST /api/command for the operator.
+"use strict";
+const $ = (id) => document.getElementById(id);
+const DEFAULT_PARAMS = {
+  circle: {center: [500, 500], radius: 300, depth: 10},
+  waypoints: {points: [[200, 0, 5], [200, 200, 10], [0, 200, 10]], acceptance_radius: 10},
+  lawnmower: {origin: [0, 0], length: 300, spacing: 100, legs: 4, depth: 10},
+};
+const LAYOUT = (title, extra) => Object.assign({
+  title: {text: title, font: {size: 13}}, margin: {l: 50, r: 50, t: 30, b: 45},
+  legend: {orientation: "h", y: -0.15},
+}, extra || {});
+const CONFIG = {displaylogo: false, responsive: true};
+const SERIES = {  // plot div -> traces of page columns
+  "plot-vel": [["u", "u (m/s)"], ["v", "v (m/s)"], ["w", "w (m/s)"]],
+  "plot-rates": [["p", "p (deg/s)"], ["q", "q (deg/s)"], ["r", "r (deg/s)"]],
+  "plot-depth": [["z", "z (m)"], ["z_ref", "z_ref (m)"]],
+  "plot-heading": [["psi", "ψ (deg)"], ["psi_ref", "ψ_ref (deg)"]],
+  "plot-act": [["delta_r", "δr (deg)"], ["delta_s", "δs (deg)"], ["n_rpm", "n (rpm)"]],
+};
+const TITLES = {"plot-vel": "velocities (t in s)", "plot-rates": "angular rates (t in s)",
+  "plot-depth": "depth (t in s)", "plot-heading": "heading (t in s)",
+  "plot-act": "actuator commands (t in s)"};
+const FIT_NAMES = ["u", "v", "w", "p", "q", "r"];
+let cursor = null;
+
+function resetPlots(plan) {
+  const px = plan.map((p) => p[0]), py = plan.map((p) => p[1]), pz = plan.map((p) => -p[2]);
+  Plotly.react("plot3d", [
+    {type: "scatter3d", mode: "lines", name: "planned path", x: px, y: py, z: pz,
+     line: {color: "#999", width: 3, dash: "dash"}},
+    {type: "scatter3d", mode: "lines", name: "trajectory", x: [], y: [], z: [],
+     line: {color: "#d62728", width: 5}},
+  ], {title: {text: "3D view (x north, y east, up = -depth)", font: {size: 13}},
+      margin: {l: 0, r: 0, t: 30, b: 0}, uirevision: "keep",
+      scene: {xaxis: {title: {text: "x (m)"}}, yaxis: {title: {text: "y (m)"}},
+              zaxis: {title: {text: "-z (m)"}}, aspectmode: "manual",
+              aspectratio: {x: 1, y: 1, z: 0.35}}}, CONFIG);
+  for (const [div, cols] of Object.entries(SERIES)) {
+    const traces = cols.map(([c, name]) => ({x: [], y: [], name: name, mode: "lines",
+      yaxis: c === "n_rpm" ? "y2" : "y"}));
+    const extra = div === "plot-act" ? {yaxis2: {overlaying: "y", side: "right",
+      title: {text: "rpm"}}} : (div === "plot-depth" ? {yaxis: {autorange: "reversed"}} : {});
+    Plotly.react(div, traces, LAYOUT(TITLES[div], extra), CONFIG);
+  }
+  Plotly.react("plot-fit", FIT_NAMES.map((n) => ({x: [], y: [], name: n, mode: "lines"})),
+    LAYOUT("online model: 1 s-ahead fit (%) on the last 60 s (t in s)",
+           {yaxis: {range: [-50, 100]}}), CONFIG);
+  const th = [...Array(101).keys()].map((k) => 2 * Math.PI * k / 100);
+  Plotly.react("plot-eig", [
+    {x: th.map(Math.cos), y: th.map(Math.sin), mode: "lines", name: "unit circle",
+     line: {color: "#bbb"}},
+    {x: [], y: [], mode: "markers", name: "eig(A) now", marker: {size: 9, color: "#1f77b4"}},
+    {x: [], y: [], mode: "markers", name: "history", marker: {size: 3, color: "#aec7e8"}},
+  ], LAYOUT("online model: eigenvalues", {xaxis: {title: {text: "Re"}, range: [-1.1, 1.1]},
+    yaxis: {title: {text: "Im"}, scaleanchor: "x", range: [-1.1, 1.1]}}), CONFIG);
+}
+
+function addRows(rows) {
+  if (!rows.t || rows.t.length === 0) return;
+  Plotly.extendTraces("plot3d", {x: [rows.x], y: [rows.y], z: [rows.z.map((v) => -v)]}, [1]);
+  for (const [div, cols] of Object.entries(SERIES)) {
+    Plotly.extendTraces(div, {x: cols.map(() => rows.t), y: cols.map(([c]) => rows[c])},
+      cols.map((_, i) => i));
+  }
+}
+
+function addIdentifier(reports) {
+  const ok = reports.filter((r) => r.status === "tracking");
+  for (const r of reports) if (r.status === "failed") say("identifier: " + r.detail);
+  if (ok.length === 0) return;
+  Plotly.extendTraces("plot-fit", {x: FIT_NAMES.map(() => ok.map((r) => r.t)),
+    y: FIT_NAMES.map((_, j) => ok.map((r) => r.fit[j]))}, FIT_NAMES.map((_, j) => j));
+  const last = ok[ok.length - 1];
+  Plotly.restyle("plot-eig", {x: [last.eig_re], y: [last.eig_im]}, [1]);
+  Plotly.extendTraces("plot-eig", {x: [ok.flatMap((r) => r.eig_re)],
+    y: [ok.flatMap((r) => r.eig_im)]}, [2], 600);
+}
+
+function addLines(table, items, fmt) {
+  const body = $(table).querySelector("tbody");
+  for (const it of items) {
+    const tr = document.createElement("tr");
+    for (const v of fmt(it)) { const td = document.createElement("td"); td.textContent = v;
+      tr.appendChild(td); }
+    body.appendChild(tr);
+  }
+  if (items.length) body.scrollTop = body.scrollHeight;
+}
+
+function onUpdate(u) {
+  if (u.reset) {
+    resetPlots(u.plan || []);
+    if (u.mission && u.mission.mission) $("mission").value = u.mission.mission;
+  }
+  if (cursor === null) {  // a (re)connected tab gets the whole history
+    $("action-log").querySelector("tbody").innerHTML = "";
+    $("event-log").querySelector("tbody").innerHTML = "";
+  }
+  addRows(u.rows);
+  addIdentifier(u.identifier);
+  addLines("event-log", u.events,
+    (e) => [e.t.toFixed(1), e.event, e.detail || ""]);
+  addLines("action-log", u.actions, (a) => [a.t.toFixed(1), a.action + (a.ok ? "" : " ✗"),
+    a.detail]);
+  cursor = u.cursor;
+  $("sim-t").textContent = u.t.toFixed(1);
+  $("mode").textContent = u.mode;
+  $("speed").textContent = u.speed_up;
+  $("vehicle").textContent = u.vehicle;
+}
+
+// Updates are merged and drawn at most every REDRAW_MS (more when drawing is slow), so a
+// slow machine (software WebGL) never falls behind the server: the page stays responsive.
+const REDRAW_MS = 400;
+let queue = [];
+
+function merge(list) {
+  let start = 0;
+  list.forEach((u, i) => { if (u.reset) start = i; });
+  const out = Object.assign({}, list[start]);
+  out.rows = {}; out.events = []; out.identifier = []; out.actions = [];
+  for (const u of list.slice(start)) {
+    for (const [k, v] of Object.entries(u.rows)) (out.rows[k] = out.rows[k] || []).push(...v);
+    out.events.push(...u.events); out.identifier.push(...u.identifier);
+    out.actions.push(...u.actions);
+    Object.assign(out, {t: u.t, mode: u.mode, speed_up: u.speed_up, cursor: u.cursor});
+  }
+  return out;
+}
+
+function drawLoop() {
+  const t0 = performance.now();
+  if (queue.length) { const list = queue; queue = []; onUpdate(merge(list)); }
+  const took = performance.now() - t0;
+  setTimeout(drawLoop, Math.max(REDRAW_MS, 2 * took));
+}
+
+function connect() {
+  const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") +
+                           location.host + "/ws");
+  ws.onopen = () => { $("conn").textContent = "live"; $("conn").className = "good";
+    cursor = null; queue = []; };
+  ws.onmessage = (ev) => queue.push(JSON.parse(ev.data));
+  ws.onclose = () => { $("conn").textContent = "disconnected"; $("conn").className = "bad";
+    setTimeout(connect, 1000); };
+}
+
+function say(text) { $("message").textContent = text; }
+
+async function send(body) {
+  const r = await fetch("/api/command", {method: "POST",
+    headers: {"Content-Type": "application/json"}, body: JSON.stringify(body)});
+  const j = await r.json();
+  say(r.ok ? "" : j.error);
+  return j;
+}
+
+function num(id) { return Number($(id).value); }
+
+function wire() {
+  $("mission").onchange = () => {
+    $("params").value = JSON.stringify(DEFAULT_PARAMS[$("mission").value]); };
+  $("params").value = JSON.stringify(DEFAULT_PARAMS.circle);
+  $("deploy").onclick = () => {
+    let params;
+    try { params = JSON.parse($("params").value || "{}"); }
+    catch (e) { say("parameters are not JSON: " + e.message); return; }
+    send({command: "deploy", mission: $("mission").value, params: params,
+          duration: num("duration")});
+  };
+  $("override-rudder").onclick = () => send({command: "override", delta_r: num("rudder-value")});
+  $("override-stern").onclick = () => send({command: "override", delta_s: num("stern-value")});
+  $("override-rpm").onclick = () => send({command: "override", n_rpm: num("rpm-value")});
+  for (const c of ["clear", "hold", "resume", "abort", "surface"]) {
+    $(c).onclick = () => send({command: c === "clear" ? "clear_overrides" : c});
+  }
+  $("inject").onclick = () => {
+    const f = $("fault").value, body = {command: "inject", fault: f};
+    if (f !== "thrust_loss") body.channel = $("fault-channel").value;
+    if (f === "stuck_fin") body.value = num("fault-value");
+    if (f === "thrust_loss") body.fraction = num("fault-value");
+    send(body);
+  };
+  $("set-speed").onclick = () => send({command: "speed", speed_up: num("speed-value")});
+}
+
+resetPlots([]);
+wire();
+connect();
+drawLoop();

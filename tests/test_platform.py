@@ -1,0 +1,247 @@
+"""The platform without a server: messages, the bus, the runtime with a manual clock.
+
+The runtime's telemetry must be exactly the mission runner's rows for the same seed and the
+same operator action, and the one-process and one-process-per-component layouts must
+deliver identical messages (the two routes)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from auvsid._validation import InputError
+from auvsid.platform.components import (
+    TELEMETRY_COLUMNS,
+    Identifier,
+    component_specs,
+    platform_noise,
+)
+from auvsid.platform.messages import LocalBus, check_message, make_bus, message
+from auvsid.platform.runtime import Platform, validate_command
+
+LIMITS = {"n_max_rpm": 1525.0, "delta_r_max_rad": math.radians(15.0),
+          "delta_s_max_rad": math.radians(15.0), "depth_max_m": 100.0}
+
+
+# ------------------------------------------------------------------ messages
+@pytest.mark.parametrize("bad, why", [
+    ([1], "exactly the keys"),
+    ({"topic": "tick", "t": 0.0}, "exactly the keys"),
+    ({"topic": "warp", "t": 0.0, "payload": {}}, "unknown topic 'warp'"),
+    ({"topic": "tick", "t": float("nan"), "payload": {}}, "finite number"),
+    ({"topic": "tick", "t": True, "payload": {}}, "finite number"),
+    ({"topic": "tick", "t": 0.0, "payload": [1]}, "payload must be a dict"),
+    ({"topic": "tick", "t": 0.0, "payload": {"x": [1.0, float("inf")]}}, "payload.x[1]"),
+    ({"topic": "tick", "t": 0.0, "payload": {"x": object()}}, "not JSON-serialisable"),
+])
+def test_check_message_refuses(bad, why):
+    with pytest.raises(InputError, match=None) as exc:
+        check_message(bad)
+    assert why in str(exc.value)
+    assert "\n" not in str(exc.value)
+
+
+class _Chain:
+    """tick -> event(n + 1); event with n < 3 -> event(n + 1): checks breadth-first order."""
+
+    topics = ("tick", "event")
+
+    def __init__(self, name):
+        self.name = name
+
+    def handle(self, msg):
+        n = msg["payload"]["n"]
+        if msg["topic"] == "event" and n >= 3:
+            return []
+        return [message("event", msg["t"], {"n": n + 1, "by": self.name})]
+
+
+def test_local_bus_delivers_breadth_first_in_subscription_order():
+    bus = LocalBus([_Chain("a"), _Chain("b")])
+    got = [(m["topic"], m["payload"]["n"], m["payload"].get("by"))
+           for m in bus.publish(message("tick", 0.0, {"n": 0}))]
+    assert got[:3] == [("tick", 0, None), ("event", 1, "a"), ("event", 1, "b")]
+    # each event of n < 3 is answered by both: 1 + 2 + 4 + 8 messages
+    assert len(got) == 15
+    assert [n for _, n, _ in got] == [0] + [1] * 2 + [2] * 4 + [3] * 8
+
+
+def test_bus_refuses_a_bad_reply():
+    class Bad:
+        topics = ("tick",)
+
+        def handle(self, msg):
+            return [{"topic": "tick", "t": float("nan"), "payload": {}}]
+
+    with pytest.raises(InputError, match="finite"):
+        LocalBus([Bad()]).publish(message("tick", 0.0))
+
+
+# ------------------------------------------------------------------ validation
+@pytest.mark.parametrize("body, why", [
+    ("override", "JSON object"),
+    ({"command": "warp"}, "unknown command 'warp'"),
+    ({"command": "override", "delta_r": 90}, "delta_r=90 deg is out of range [-15, 15]"),
+    ({"command": "override", "delta_r": float("nan")}, "must be finite"),
+    ({"command": "override", "delta_r": "10"}, "must be a number"),
+    ({"command": "override", "delta_r": True}, "must be a number"),
+    ({"command": "override", "n_rpm": 2000}, "n_rpm=2000 rpm is out of range"),
+    ({"command": "override", "depth": -1}, "depth=-1 m is out of range"),
+    ({"command": "override"}, "give at least one"),
+    ({"command": "override", "rudder": 5}, "unknown argument(s) rudder"),
+    ({"command": "deploy", "mission": "spiral"}, "mission must be circle"),
+    ({"command": "deploy", "mission": "circle", "params": {"radius": float("nan")}},
+     "params.radius must be finite"),
+    ({"command": "inject", "fault": "fire"}, "fault must be one of"),
+    ({"command": "inject", "fault": "stuck_fin", "channel": "n_rpm"}, "a stuck fin is"),
+    ({"command": "inject", "fault": "thrust_loss", "fraction": 1.5}, "out of range [0, 1]"),
+    ({"command": "inject", "fault": "sensor_frozen", "channel": "depth"}, "sensor channel"),
+    ({"command": "speed", "speed_up": 0}, "out of range"),
+])
+def test_validate_command_refuses(body, why):
+    with pytest.raises(InputError) as exc:
+        validate_command(body, LIMITS)
+    assert why in str(exc.value)
+    assert "\n" not in str(exc.value)
+
+
+def test_validate_command_converts_degrees():
+    c = validate_command({"command": "override", "delta_r": 10, "delta_s": -5.0,
+                          "duration": 20}, LIMITS)
+    assert c == {"command": "override", "delta_r": math.radians(10.0),
+                 "delta_s": math.radians(-5.0), "duration": 20.0}
+    c = validate_command({"command": "inject", "fault": "stuck_fin", "channel": "delta_s",
+                          "value": 8}, LIMITS)
+    assert c["value"] == pytest.approx(math.radians(8.0), abs=0)
+
+
+# ------------------------------------------------------------------ the runtime
+def _telemetry(delivered):
+    msgs = [m["payload"] for m in delivered if m["topic"] == "telemetry"]
+    return {c: np.concatenate([np.asarray(p[c], dtype=float).reshape(len(p["t"]), -1)
+                               for p in msgs]) for c in TELEMETRY_COLUMNS}
+
+
+def test_runtime_telemetry_equals_run_mission():
+    """Manual clock, 10 ticks of 3 s, a rudder override at t = 12 s through the API: the
+    telemetry is run_mission's log at the control rate, bit for bit."""
+    from auvsid.missions import Override, circle, run_mission
+    from auvsid.sim import Simulator
+
+    bus = make_bus(component_specs(seed=3, diagnosis=False, learn_s=1e9))
+    got = bus.publish(message("deploy", 0.0, {"mission": "circle", "params": {}}))
+    for k in range(10):
+        if k == 4:
+            got += bus.publish(message("command", 12.0, {"command": "override",
+                                                         "delta_r": math.radians(6.0)}))
+        got += bus.publish(message("tick", 3.0 * k, {"seconds": 3.0}))
+    tel = _telemetry(got)
+    veh = bus.components[0].vehicle
+    log = run_mission(Simulator(veh, dt=0.02, seed=3), circle(), 30.0, noise=platform_noise(),
+                      seed=3, overrides=[Override(t=12.0, delta_r=math.radians(6.0))])
+    assert tel["t"].shape == (300, 1)
+    np.testing.assert_array_equal(tel["t"][:, 0], log.t[::5])
+    np.testing.assert_array_equal(tel["eta"], log.eta[::5])
+    np.testing.assert_array_equal(tel["nu_meas"], log.nu_meas[::5])
+    np.testing.assert_array_equal(tel["u_meas"], log.u_meas[::5])
+    np.testing.assert_array_equal(tel["commands"], log.commands[::5])
+    np.testing.assert_array_equal(tel["mode"][:, 0], log.extra["mode"][::5])
+    # the override holds the rudder command at 6 deg from t = 12 s
+    assert np.all(tel["commands"][tel["t"][:, 0] >= 12.0, 1] == math.radians(6.0))
+    assert np.any(tel["commands"][tel["t"][:, 0] < 12.0, 1] != math.radians(6.0))
+
+
+def test_one_process_and_process_per_component_give_identical_messages():
+    """The two routes: LocalBus and ProcessBus, same deploy, ticks, override, fault."""
+    def fly(processes):
+        bus = make_bus(component_specs(seed=5, diagnosis=False, learn_s=20.0),
+                       processes=processes)
+        try:
+            out = bus.publish(message("deploy", 0.0, {"mission": "circle",
+                                                      "params": {"radius": 200.0}}))
+            for k in range(8):
+                if k == 5:
+                    out += bus.publish(message("command", 25.0, {
+                        "command": "override", "delta_s": math.radians(-4.0)}))
+                out += bus.publish(message("tick", 5.0 * k, {"seconds": 5.0}))
+            return out
+        finally:
+            bus.close()
+
+    one, many = fly(False), fly(True)
+    assert [m["topic"] for m in one] == [m["topic"] for m in many]
+    assert one == many
+    ident = [m["payload"] for m in one if m["topic"] == "identifier"]
+    # learnt on the first 200 samples (t = 0-19.9 s), then a report every 1 s: 19.9 ... 39.9 s
+    assert len(ident) == 21
+    assert [p["n_samples"] for p in ident] == list(range(200, 401, 10))
+    assert all(p["status"] == "tracking" and len(p["eig_re"]) == 6 for p in ident)
+    assert all(p["spectral_radius"] < 1.0 for p in ident)   # stable=True
+
+
+def test_platform_state_actions_and_refusals():
+    pf = Platform(diagnosis=False, learn_s=30.0)
+    try:
+        with pytest.raises(InputError, match="no mission deployed"):
+            pf.command({"command": "hold"})
+        pf.command({"command": "deploy", "mission": "circle", "duration": 40})
+        with pytest.raises(InputError, match="a mission is flying"):
+            pf.command({"command": "deploy", "mission": "circle"})
+        pf.advance(10.0)
+        ev = pf.command({"command": "override", "delta_r": 5})
+        assert ev["t"] == pytest.approx(10.0)
+        with pytest.raises(InputError, match="out of range"):
+            pf.command({"command": "override", "delta_r": 90})
+        pf.advance(10.0)
+        pf.command({"command": "abort"})
+        pf.advance(100.0)                       # stops at the duration, 40 s
+        st = pf.state
+        assert st.t == pytest.approx(40.0)         # the time of the next row
+        assert st.mode in ("abort", "surfaced", "stopped")
+        assert [a["action"] for a in st.actions] == ["hold", "deploy", "deploy", "override",
+                                                     "override", "abort"]
+        assert [a["ok"] for a in st.actions] == [False, True, False, True, False, True]
+        assert st.actions[4]["detail"].startswith("refused: override: delta_r=90 deg")
+        # page rows (2 Hz) carry the override in degrees
+        t = np.asarray(st.rows["t"])
+        dr = np.asarray(st.rows["delta_r"])
+        assert len(t) == 80
+        assert np.all(dr[(t >= 10.0) & (t < 20.0)] == pytest.approx(5.0, abs=1e-12))
+        # the identifier learnt 30 s (300 samples), then reported every 1 s: 29.9 ... 39.9 s
+        assert len(st.identifier) == 11
+        assert st.identifier[-1]["n_samples"] == 400
+        # a new tab gets everything; a cursor at the end gets nothing new
+        full = st.since(None)
+        assert full["reset"] and len(full["rows"]["t"]) == 80
+        again = st.since(full["cursor"])
+        assert not again["reset"] and again["rows"]["t"] == [] and again["events"] == []
+    finally:
+        pf.close()
+
+
+def test_identifier_reports_a_learnable_model():
+    """Identifier alone on a known linear system u (3) -> y (6) at 10 Hz: fit near 100 %."""
+    rng = np.random.default_rng(0)
+    n = 1500
+    u = np.cumsum(rng.standard_normal((n, 3)), axis=0) * 0.1  # a coloured input
+    a = np.diag([0.9, 0.8, 0.7, 0.95, 0.85, 0.6])
+    b = rng.standard_normal((6, 3)) * 0.1
+    y = np.zeros((n, 6))
+    for k in range(1, n):
+        y[k] = a @ y[k - 1] + b @ u[k - 1]               # y(k) = A y(k-1) + B u(k-1)
+    ident = Identifier(learn_s=40.0, window_s=40.0, report_s=50.0, stable=False)
+    out = []
+    for k0 in range(0, n, 100):
+        sl = slice(k0, k0 + 100)
+        out += ident.handle(message("telemetry", 0.1 * k0, {
+            "t": (0.1 * np.arange(k0, k0 + 100)).tolist(), "u_meas": u[sl].tolist(),
+            "nu_meas": y[sl].tolist()}))
+    fits = np.array([p["payload"]["fit"] for p in out])
+    assert fits.shape == (3, 6)
+    # measured: 88, 87, 99, 98, 93, 84 % (the recursion at forgetting 0.999 is not exact)
+    assert np.all(fits[-1] > 80.0)
+    ev = np.sort(np.array(out[-1]["payload"]["eig_re"]))
+    np.testing.assert_allclose(ev, np.sort(np.diag(a)), atol=0.03)
+    assert np.all(np.abs(out[-1]["payload"]["eig_im"]) < 0.02)
