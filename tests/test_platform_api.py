@@ -174,3 +174,55 @@ def test_logs_download_and_parse_back_with_the_actions(served, tmp_path):
     assert [a["action"] for a in meta["platform_actions"]] == ["deploy", "override", "abort"]
     np.testing.assert_array_equal(table.column("t").to_numpy(), log.t)
     assert client.get("/api/log.xlsx").status_code == 400
+
+
+def test_injected_frozen_sensor_raises_an_alarm_and_mission_control_surfaces():
+    """Fault detection in mission control: a yaw-rate sensor frozen from the API after the
+    detector's 120 s learning; with on_alarm="surface" the vehicle surfaces."""
+    pytest.importorskip("auvsid.missions.diagnosis")
+    pf = Platform(diagnosis=True, on_alarm="surface", learn_s=60.0)
+    try:
+        with TestClient(create_app(pf, clock=False)) as client:
+            _post(client, {"command": "deploy", "mission": "circle"})
+            for _ in range(13):
+                pf.advance(10.0)
+            st = client.get("/api/state").json()
+            assert st["diagnosis"][-1]["learning"] is False
+            assert st["diagnosis"][-1]["alarms"] == 0
+            r = _post(client, {"command": "inject", "fault": "sensor_frozen", "channel": "r"})
+            assert r.status_code == 200, r.text
+            assert r.json()["result"]["event"] == "inject"
+            pf.advance(5.0)
+            st = client.get("/api/state").json()
+        ev = [(e["event"], e["detail"]) for e in st["events"] if e["t"] >= 130.0]
+        assert ev[0] == ("inject", "SensorFrozen channel=r at t=130 s")
+        alarm = next(e for e in st["events"] if e["event"] == "alarm")
+        assert alarm["detail"] == "sensor_frozen r"
+        assert 130.0 < alarm["t"] < 132.0            # 10 exact repeats at 10 Hz
+        assert ("surface", "alarm: sensor_frozen") in ev
+        assert st["mode"] == "abort"                   # rising to the surface
+        assert st["diagnosis"][-1]["alarms"] >= 1
+    finally:
+        pf.close()
+
+
+def test_hold_resume_surface_from_the_api(served):
+    pf, client = served
+    _post(client, {"command": "deploy", "mission": "lawnmower", "params": {"legs": 2}})
+    pf.advance(5.0)
+    assert _post(client, {"command": "hold"}).json()["result"]["event"] == "hold"
+    pf.advance(5.0)
+    assert client.get("/api/state").json()["mode"] == "hold"
+    r = _post(client, {"command": "hold"})
+    assert r.status_code == 400 and "cannot hold" in r.json()["error"]
+    assert _post(client, {"command": "resume"}).status_code == 200
+    pf.advance(5.0)
+    assert client.get("/api/state").json()["mode"] == "follow"
+    assert _post(client, {"command": "surface"}).json()["result"]["event"] == "surface"
+    pf.advance(5.0)
+    st = client.get("/api/state").json()
+    assert st["mode"] == "abort"
+    r = _post(client, {"command": "abort"})
+    assert r.status_code == 400 and "already" in r.json()["error"]
+    assert [(a["action"], a["ok"]) for a in st["actions"]] == [
+        ("deploy", True), ("hold", True), ("hold", False), ("resume", True), ("surface", True)]

@@ -27,7 +27,7 @@ from auvsid._validation import InputError
 from auvsid.platform.messages import message
 
 __all__ = ["VehicleComputer", "Identifier", "TELEMETRY_COLUMNS", "platform_noise",
-           "trailing_fit", "sorted_eigenvalues", "component_specs"]
+           "trailing_fit", "sorted_eigenvalues", "component_specs", "diagnosis_summary"]
 
 #: Columns of a telemetry payload (each a list, one value per row at the control rate).
 TELEMETRY_COLUMNS = ("t", "eta", "nu", "commands", "u_meas", "nu_meas", "mode", "psi_ref",
@@ -226,6 +226,8 @@ class VehicleComputer:
             for c in TELEMETRY_COLUMNS:  # exact floats: JSON round-trips a float's repr
                 pay[c] = np.asarray(r[c], dtype=float)[idx].tolist()
             pay["state"] = s.mode
+            if self.detector is not None:
+                pay["diagnosis"] = diagnosis_summary(self.detector.status)
             out.append(message("telemetry", float(s.t), pay))
         self._row = n
         for ev in s.events[self._event:]:
@@ -253,7 +255,7 @@ class VehicleComputer:
     def _write_log(self, p: dict) -> list:
         log = self.session.log()
         log.meta["platform_actions"] = p.get("actions", [])
-        if self.detector is not None and hasattr(self.detector, "status"):
+        if self.detector is not None:
             log.meta["diagnosis"] = _jsonable(self.detector.status)
         path = p.get("path") or tempfile.mkstemp(suffix="." + p["format"])[1]
         if p["format"] == "parquet":
@@ -261,6 +263,21 @@ class VehicleComputer:
         else:
             log.to_csv(path)
         return [message("log_ready", self._t(), {"path": str(path), "rows": len(log.t)})]
+
+
+def diagnosis_summary(status: dict) -> dict:
+    """The part of ``FaultDetector.status`` the page plots: learning, the CUSUM statistic
+    per output with its threshold, frozen channels, the number of alarms (JSON-safe).
+
+    >>> diagnosis_summary({"learning": False, "statistics": [1.0, float("nan")],
+    ...                    "threshold": 50.0, "frozen": [], "alarms": [{}]})
+    {'learning': False, 'statistics': [1.0, None], 'threshold': 50.0, 'frozen': [], 'alarms': 1}
+    """
+    return {"learning": bool(status.get("learning", False)),
+            "statistics": _jsonable(list(status.get("statistics", []))),
+            "threshold": _jsonable(status.get("threshold")),
+            "frozen": _jsonable(list(status.get("frozen", []))),
+            "alarms": len(status.get("alarms", []))}
 
 
 def _fault(args: dict, t: float):

@@ -199,6 +199,7 @@ class SurfaceState:
         self.n_rows = 0
         self.events: list[dict] = []
         self.identifier: list[dict] = []
+        self.diagnosis: list[dict] = []   # fault detector summaries, one per second
         self.actions: list[dict] = []
         self.t = 0.0
         self.mode = "idle"
@@ -212,6 +213,10 @@ class SurfaceState:
             if topic == "telemetry":
                 self._telemetry(p)
                 self.t = float(m["t"])
+                d = p.get("diagnosis")
+                if d is not None and (not self.diagnosis
+                                      or self.t >= self.diagnosis[-1]["t"] + 1.0):
+                    self.diagnosis.append({"t": self.t, **d})
                 self.mode = p.get("state", self.mode)
             elif topic == "event":
                 if p.get("event") == "deploy":
@@ -233,6 +238,7 @@ class SurfaceState:
         self.rows = {}
         self.n_rows = 0
         self.identifier = []
+        self.diagnosis = []
         self.mode = "follow"
         self.t = 0.0
         self._k = 0
@@ -255,19 +261,21 @@ class SurfaceState:
 
     def since(self, cursor: dict | None = None) -> dict:
         """Everything after ``cursor`` (``{"epoch", "rows", "events", "identifier",
-        "actions"}``); a cursor of another mission (epoch) gets the whole mission."""
+        "diagnosis", "actions"}``); a cursor of another mission (epoch) gets the whole
+        mission."""
         c = cursor or {}
         same = c.get("epoch") == self.epoch
         r0 = int(c.get("rows", 0)) if same else 0
         i0 = int(c.get("identifier", 0)) if same else 0
+        d0 = int(c.get("diagnosis", 0)) if same else 0
         e0, a0 = int(c.get("events", 0)), int(c.get("actions", 0))
         out = {"type": "update", "epoch": self.epoch, "t": self.t, "mode": self.mode,
                "reset": not same, "rows": {k: v[r0:] for k, v in self.rows.items()},
                "events": self.events[e0:], "identifier": self.identifier[i0:],
-               "actions": self.actions[a0:],
+               "diagnosis": self.diagnosis[d0:], "actions": self.actions[a0:],
                "cursor": {"epoch": self.epoch, "rows": self.n_rows,
                           "events": len(self.events), "identifier": len(self.identifier),
-                          "actions": len(self.actions)}}
+                          "diagnosis": len(self.diagnosis), "actions": len(self.actions)}}
         if not same:
             out["mission"] = self.mission
             out["plan"] = self.plan

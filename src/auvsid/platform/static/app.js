@@ -54,6 +54,24 @@ function resetPlots(plan) {
     {x: [], y: [], mode: "markers", name: "history", marker: {size: 3, color: "#aec7e8"}},
   ], LAYOUT("online model: eigenvalues", {xaxis: {title: {text: "Re"}, range: [-1.1, 1.1]},
     yaxis: {title: {text: "Im"}, scaleanchor: "x", range: [-1.1, 1.1]}}), CONFIG);
+  Plotly.react("plot-diag", FIT_NAMES.map((n) => ({x: [], y: [], name: n, mode: "lines"}))
+    .concat([{x: [], y: [], name: "threshold", mode: "lines",
+              line: {color: "#b3261e", dash: "dot"}}]),
+    LAYOUT("fault diagnosis: residual CUSUM per output (t in s)",
+           {yaxis: {type: "log", title: {text: "statistic"}}}), CONFIG);
+  $("alarm").textContent = "";
+}
+
+function addDiagnosis(items) {
+  if (!items || items.length === 0) return;
+  const pos = (v) => (v === null || v <= 0 ? 1e-3 : v);  // log axis
+  Plotly.extendTraces("plot-diag", {x: FIT_NAMES.map(() => items.map((d) => d.t))
+      .concat([items.map((d) => d.t)]),
+    y: FIT_NAMES.map((_, j) => items.map((d) => pos(d.statistics[j])))
+      .concat([items.map((d) => d.threshold)])}, [0, 1, 2, 3, 4, 5, 6]);
+  const last = items[items.length - 1];
+  $("diag-state").textContent = last.learning ? "learning" :
+    (last.alarms ? last.alarms + " alarm(s)" : "monitoring");
 }
 
 function addRows(rows) {
@@ -99,6 +117,9 @@ function onUpdate(u) {
   }
   addRows(u.rows);
   addIdentifier(u.identifier);
+  addDiagnosis(u.diagnosis);
+  for (const e of u.events) if (e.event === "alarm") $("alarm").textContent =
+    "ALARM t=" + e.t.toFixed(1) + " s: " + e.detail;
   addLines("event-log", u.events,
     (e) => [e.t.toFixed(1), e.event, e.detail || ""]);
   addLines("action-log", u.actions, (a) => [a.t.toFixed(1), a.action + (a.ok ? "" : " ✗"),
@@ -119,10 +140,11 @@ function merge(list) {
   let start = 0;
   list.forEach((u, i) => { if (u.reset) start = i; });
   const out = Object.assign({}, list[start]);
-  out.rows = {}; out.events = []; out.identifier = []; out.actions = [];
+  out.rows = {}; out.events = []; out.identifier = []; out.actions = []; out.diagnosis = [];
   for (const u of list.slice(start)) {
     for (const [k, v] of Object.entries(u.rows)) (out.rows[k] = out.rows[k] || []).push(...v);
     out.events.push(...u.events); out.identifier.push(...u.identifier);
+    out.diagnosis.push(...(u.diagnosis || []));
     out.actions.push(...u.actions);
     Object.assign(out, {t: u.t, mode: u.mode, speed_up: u.speed_up, cursor: u.cursor});
   }
