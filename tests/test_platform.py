@@ -245,3 +245,75 @@ def test_identifier_reports_a_learnable_model():
     ev = np.sort(np.array(out[-1]["payload"]["eig_re"]))
     np.testing.assert_allclose(ev, np.sort(np.diag(a)), atol=0.03)
     assert np.all(np.abs(out[-1]["payload"]["eig_im"]) < 0.02)
+
+
+# ------------------------------------------------------------------ the command
+def test_cli_dry_run_and_refusals(capsys):
+    import json
+
+    from auvsid.cli import main
+
+    assert main(["platform", "serve", "--dry-run", "--speed-up", "20", "--port", "8123"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["speed_up"] == 20.0 and out["port"] == 8123 and out["host"] == "127.0.0.1"
+    assert out["limits"]["n_max_rpm"] == 1525.0
+    for argv, why in [(["--on-alarm", "panic"], "--on-alarm must be one of"),
+                      (["--speed-up", "0"], "speed_up=0"),
+                      (["--port", "70000"], "--port must be in"),
+                      (["--vehicle", "submarine-x"], "submarine-x")]:
+        assert main(["platform", "serve", "--dry-run", *argv]) == 2
+        err = capsys.readouterr().err
+        assert why in err and err.count("\n") == 1
+
+
+def test_cli_serves_with_one_process_per_component(tmp_path):
+    """`auvsid platform serve --processes` in a subprocess: deploy over HTTP, the clock runs
+    (50x), the state fills, a bad command is refused, SIGINT stops it."""
+    import json
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+    import urllib.error
+    import urllib.request
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    code = "import sys; from auvsid.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.Popen([sys.executable, "-c", code, "platform", "serve", "--port",
+                             str(port), "--speed-up", "50", "--processes"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    base = f"http://127.0.0.1:{port}"
+
+    def call(path, body=None):
+        req = urllib.request.Request(base + path, data=None if body is None else
+                                     json.dumps(body).encode(),
+                                     headers={"Content-Type": "application/json"})
+        with urllib.request.urlopen(req, timeout=5) as r:
+            return json.loads(r.read())
+
+    try:
+        deadline = time.time() + 30
+        while True:
+            try:
+                call("/api/state")
+                break
+            except (urllib.error.URLError, ConnectionError):
+                assert proc.poll() is None and time.time() < deadline, proc.stderr.read()
+                time.sleep(0.2)
+        assert call("/api/command", {"command": "deploy", "mission": "circle"})["ok"]
+        time.sleep(2.0)
+        with pytest.raises(urllib.error.HTTPError) as exc:
+            call("/api/command", {"command": "override", "delta_s": 45})
+        assert exc.value.code == 400
+        st = call("/api/state")
+        assert st["t"] > 20.0 and len(st["rows"]["t"]) > 40 and st["mode"] == "follow"
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
