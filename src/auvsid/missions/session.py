@@ -238,6 +238,9 @@ class MissionSession:
         self._frozen: dict[int, float] = {}       # sensor index -> the value it repeats
         for f in faults:
             self._add_fault(f)
+        if detector is not None and abs(float(getattr(detector, "dt", self._h)) - self._h) > 1e-9:
+            raise InputError(f"the detector's dt={detector.dt:g} s must be the control period "
+                             f"{self._h:g} s")
         self.detector = detector
         self.on_alarm = on_alarm
         self.alarms: list = []
@@ -392,8 +395,6 @@ class MissionSession:
                 # (2) supervisor: sensors, operator abort, depth limit, stuck actuators
                 mc.supervise(t, nav, z_lim, new_lost, restored,
                              detector.update(intended, ua, h) if monitor else ())
-                if fault_det is not None:         # model-based diagnosis: intended vs motion
-                    self._diagnose(t, intended, n6, nav)
                 # (3) guidance, or the hold / abort / surfaced / stopped set points
                 if mc.flying:
                     psi_ref, z_ref = follower.step(e6[0], e6[1], h, t)
@@ -422,6 +423,8 @@ class MissionSession:
                 intended = mc.commands(t, intended, sp_over)
                 cmd = np.array([intended[j] if stuck[j] is None else stuck[j]
                                 for j in range(3)])
+                if fault_det is not None:  # diagnosis: this period's intended vs motion
+                    self._diagnose(t, intended, n6, nav)
             # record row k: the state before the command of row k (api.md)
             t_log[k] = t
             cmd_log[k] = cmd

@@ -1,0 +1,133 @@
+"""Model-based fault diagnosis (issue 9): a stuck fin injected at a random time is detected
+within 30 s in at least 9 of 10 seeded runs, with no false alarm in 10 fault-free runs of the
+same length; thrust loss and a frozen sensor are found too; mission control reacts.
+
+Study (``auvsid.missions.diagnosis.fault_trial``): the circle mission on remus100-fossen,
+400 s, RK4 at 0.05 s, autopilots at 10 Hz, measurement noise STUDY_NOISE (0.02 m/s on u, v, w;
+0.002 rad/s on p, q, r; 5 rpm / 0.002 rad on the actuators), actuator position monitoring
+off; learning 120 s. Faults from default_rng(2026): onset ~ U(150, 360) s, stuck angle
+±U(3°, 10°), rudder and stern plane alternating. Delays and the fuller table:
+``bench/diagnosis.py`` -> bench/results/diagnosis.json.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from auvsid._validation import InputError
+from auvsid.missions import (
+    MissionSession,
+    SensorFrozen,
+    ThrustLoss,
+    circle,
+    run_mission,
+)
+from auvsid.missions.diagnosis import (
+    STUDY_NOISE,
+    FaultDetector,
+    detect_log,
+    draw_stuck_fin,
+    fault_trial,
+)
+from auvsid.missions.events import ActuatorStuck
+from auvsid.sim import NoiseSpec, Simulator, load_vehicle
+
+FOSSEN = load_vehicle("remus100-fossen")
+
+
+def test_stuck_fin_is_detected_within_30_s_in_9_of_10_runs():
+    rng = np.random.default_rng(2026)
+    rows = []
+    for i in range(10):
+        f = draw_stuck_fin(rng, "delta_r" if i % 2 == 0 else "delta_s")
+        r = fault_trial(i, f)
+        rows.append((f.channel, r))
+    delays = [r["delay"] for _, r in rows]
+    print("stuck-fin detection delays (s):", delays)
+    detected = [d is not None and d <= 30.0 for d in delays]
+    assert sum(detected) >= 9                                   # measured 10 of 10
+    assert max(d for d in delays if d is not None) < 5.0        # measured 0.43-0.92 s
+    assert all(r["false"] == 0 for _, r in rows)                # nothing before the onset
+    right = [r["first"] is not None and r["first"]["kind"] == "fin_stuck"
+             and r["first"]["channel"] == ch for ch, r in rows]
+    assert sum(right) >= 9                                      # measured 10 of 10 (which fin)
+
+
+def test_no_false_alarm_in_10_fault_free_runs():
+    alarms = [fault_trial(100 + i)["alarms"] for i in range(10)]
+    assert alarms == [[]] * 10
+
+
+def test_thrust_loss_and_frozen_sensor_are_detected_and_classified():
+    r = fault_trial(20, ThrustLoss(t=300.0, fraction=0.4))
+    assert r["false"] == 0 and r["first"]["kind"] == "thrust_loss"
+    assert r["delay"] < 5.0                                     # measured 0.6-0.7 s
+    r = fault_trial(30, SensorFrozen("r", t=250.0))
+    assert r["false"] == 0
+    assert (r["first"]["kind"], r["first"]["channel"]) == ("sensor_frozen", "r")
+    assert r["delay"] == pytest.approx(0.9, abs=0.11)           # 10 exact repeats at 10 Hz
+
+
+def test_session_with_a_detector_surfaces_on_the_alarm_and_matches_detect_log():
+    kw = {"learn_s": 60.0, "init_s": 30.0}
+    det = FaultDetector(FOSSEN, **kw)
+    s = MissionSession(Simulator(FOSSEN, dt=0.05), circle(), noise=NoiseSpec(**STUDY_NOISE),
+                       seed=4, monitor_actuators=False, detector=det, on_alarm="surface")
+    s.advance(100.0)
+    assert det.status["learning"] is False and s.alarms == []
+    s.inject(ActuatorStuck("delta_r", t=0.0, value=np.radians(6.0)))
+    s.advance(60.0)
+    ev = [e for e in s.events if e["event"] in ("alarm", "surface")]
+    assert [e["event"] for e in ev] == ["alarm", "surface"]
+    assert ev[0]["detail"] == "fin_stuck delta_r" and 100.0 < ev[0]["t"] < 105.0
+    assert s.mode in ("abort", "surfaced")
+    log = s.log()
+    assert log.meta["alarms"] == [a.as_dict() for a in s.alarms]
+    # the same alarms offline from the log (same pairing of intended command and motion)
+    assert [a.as_dict() for a in detect_log(log, **kw)] == log.meta["alarms"]
+    json.dumps(det.status)                                      # JSON-safe
+
+
+def test_update_block_equals_a_loop_of_update_and_status():
+    log = run_mission(Simulator(FOSSEN, dt=0.05), circle(), 80.0,
+                      noise=NoiseSpec(**STUDY_NOISE), seed=2, monitor_actuators=False)
+    ex = log.extra
+    U = np.column_stack([ex["n_intended"], ex["delta_r_intended"], ex["delta_s_intended"]])
+    rows = slice(0, None, 2)
+    t, U, NU = log.t[rows], U[rows], log.nu_meas[rows]
+    a = FaultDetector(learn_s=40.0, init_s=20.0)
+    b = FaultDetector(learn_s=40.0, init_s=20.0)
+    a.update_block(t, U, NU)
+    for k in range(t.shape[0]):
+        b.update(t[k], U[k], NU[k])
+    sa, sb = a.status, b.status
+    assert sa == sb and sa["learning"] is False and sa["n_samples"] == 800
+    # one-step errors of the order of the measurement noise (measured 1.05-2.1 x its std)
+    ratio = np.array(sa["residual_std"]) / np.array(STUDY_NOISE["output_std"])
+    assert np.all((ratio > 0.9) & (ratio < 2.5))
+    assert sa["threshold"] == 50.0 and set(sa["drift"]) == {"delta_r->r", "delta_s->q"}
+
+
+@pytest.mark.parametrize("make, msg", [
+    (lambda: FaultDetector(alpha=1.0), "unknown FaultDetector tuning 'alpha'"),
+    (lambda: FaultDetector(learn_s=50.0, init_s=60.0), "init_s=60 s must be shorter"),
+    (lambda: FaultDetector(frozen_n=1), "frozen_n must be an integer >= 2"),
+    (lambda: FaultDetector(init_s=5.0), "needs at least 100"),
+    (lambda: FaultDetector(vehicle=3.0), "vehicle must be an auvsid.sim.Vehicle"),
+    (lambda: MissionSession(Simulator(FOSSEN), circle(), detector=FaultDetector(dt=0.2)),
+     r"the detector's dt=0.2 s must be the control period 0.1 s"),
+    (lambda: FaultDetector().update_block(np.zeros(3), np.zeros((3, 3)), np.zeros((2, 6))),
+     "same number of samples"),
+])
+def test_bad_arguments_raise_one_line(make, msg):
+    with pytest.raises(InputError, match=msg):
+        make()
+
+
+def test_detect_log_needs_a_mission_log():
+    log = Simulator(FOSSEN).run(np.tile([1500.0, 0.0, 0.0], (100, 1)))
+    with pytest.raises(InputError, match="needs a mission log with the \\*_intended columns"):
+        detect_log(log)
