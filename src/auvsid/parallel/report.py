@@ -120,6 +120,7 @@ def plot_summary(summary: dict, title: str = ""):
     2
     """
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
@@ -158,13 +159,16 @@ def plot_summary(summary: dict, title: str = ""):
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.grid(True, which="both", alpha=0.3)
+            ticks = sorted(set(ns_all))
+            ax.set_xticks(ticks, [f"{n:,}".replace(",", " ") for n in ticks])
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         top.set_title(f"input noise σ_u = {su:g}")
         bot.set_xlabel("N (samples)")
         if j == 0:
             top.set_ylabel("eigenvalue: max |bias|, max std")
             bot.set_ylabel("fit %: 100 − mean, std")
-    axes[0, -1].legend(fontsize=7, loc="best")
-    axes[1, -1].legend(fontsize=7, loc="best")
+    axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    axes[1, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     if title:
         fig.suptitle(title)
     fig.tight_layout()

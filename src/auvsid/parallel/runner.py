@@ -178,7 +178,7 @@ def run_study(study: Study, out, scheduler: str | None = None, n_workers: int | 
         import matplotlib.pyplot as plt
 
         fig = plot_summary(summary, f"{study.name}: M = {study.runs} runs per cell")
-        fig.savefig(out / ".summary.png.tmp.png", dpi=110)
+        fig.savefig(out / ".summary.png.tmp.png", dpi=110, bbox_inches="tight")
         plt.close(fig)
         os.replace(out / ".summary.png.tmp.png", out / "summary.png")
         paths["figure"] = str(out / "summary.png")
