@@ -34,9 +34,10 @@ TELEMETRY_COLUMNS = ("t", "eta", "nu", "commands", "u_meas", "nu_meas", "mode", 
                      "z_ref", "cross_track")
 
 #: Measurement noise of the platform's sensors (std): [n rpm, delta_r rad, delta_s rad] and
-#: [u v w m/s, p q r rad/s].
+#: [u v w m/s, p q r rad/s]. The depth autopilot feeds w back: 0.005 m/s on w made the stern
+#: command chatter with a 2.5 deg std on the circle, 0.001 m/s gives 0.5 deg.
 INPUT_STD = (5.0, 0.002, 0.002)
-OUTPUT_STD = (0.005, 0.005, 0.005, 0.0005, 0.0005, 0.0005)
+OUTPUT_STD = (0.002, 0.002, 0.001, 0.0002, 0.0002, 0.0002)
 
 
 def platform_noise():
@@ -44,7 +45,7 @@ def platform_noise():
     on the velocities (a :class:`auvsid.sim.NoiseSpec`).
 
     >>> platform_noise().output_std.tolist()
-    [0.005, 0.005, 0.005, 0.0005, 0.0005, 0.0005]
+    [0.002, 0.002, 0.001, 0.0002, 0.0002, 0.0002]
     """
     from auvsid.sim import NoiseSpec
 

@@ -252,7 +252,10 @@ class SurfaceState:
         cols = {"t": [p["t"][i] for i in keep]}
         for name, src, j, scale in _PAGE_COLUMNS:
             cols[name] = [_r(p[src][i][j] * scale) for i in keep]
-        cols["psi_ref"] = [_r(math.degrees(p["psi_ref"][i])) for i in keep]
+        # the heading reference next to the (unwrapped) heading: psi + wrap(psi_ref - psi)
+        cols["psi_ref"] = [_r(math.degrees(p["eta"][i][5] + _wrap(p["psi_ref"][i]
+                                                                 - p["eta"][i][5])))
+                           for i in keep]
         cols["z_ref"] = [_r(p["z_ref"][i]) for i in keep]
         cols["mode"] = [p["mode"][i] for i in keep]
         for k, v in cols.items():
@@ -280,6 +283,11 @@ class SurfaceState:
             out["mission"] = self.mission
             out["plan"] = self.plan
         return out
+
+
+def _wrap(a: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _r(x: float) -> float:
