@@ -10,46 +10,21 @@ signal's std).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from auvsid._validation import InputError, check_positive
 from auvsid.control.kernels import weak_pitch_depth_hold
+from auvsid.sim.noise import NoiseSpec
+from auvsid.sim.record import Record
 
 __all__ = ["AUVRecord", "add_eiv_noise", "remus_record"]
 
 _DEG = np.pi / 180.0
 
 
-@dataclass(frozen=True)
-class AUVRecord:
-    """One identification record.
-
-    Attributes
-    ----------
-    u, y : ndarray, shape (n, 3) / (n, 6)
-        Measured commands [n_cmd, δr_cmd, δs_cmd] and body velocities [u v w p q r].
-    u_clean, y_clean : ndarray
-        The same without measurement noise.
-    eta : ndarray, shape (n, 6)
-        True pose [x y z φ θ ψ] (for checks of the attitude reconstruction).
-    dt : float
-    meta : dict
-        Seed, design and noise level.
-    """
-
-    u: np.ndarray
-    y: np.ndarray
-    u_clean: np.ndarray
-    y_clean: np.ndarray
-    eta: np.ndarray
-    dt: float
-    meta: dict
-
-    def split(self, frac=0.6):
-        """Index of the identification/validation split (first ``frac`` identify)."""
-        return int(frac * self.u.shape[0])
+#: The §10 records are :class:`auvsid.sim.Record` objects (one container for every
+#: simulated experiment); the old name is kept.
+AUVRecord = Record
 
 
 def remus_record(seed=0, duration=1500.0, snr_db=None, vehicle="remus100-fossen", dt_sim=0.02,
@@ -84,7 +59,7 @@ def remus_record(seed=0, duration=1500.0, snr_db=None, vehicle="remus100-fossen"
 
     Returns
     -------
-    AUVRecord
+    Record
 
     Examples
     --------
@@ -118,28 +93,31 @@ def remus_record(seed=0, duration=1500.0, snr_db=None, vehicle="remus100-fossen"
             "dt_sim": dt_sim, "decimate": int(decimate), "rudder_deg": rudder_deg,
             "stern_deg": stern_deg, "k_theta": k_theta, "k_depth": k_depth,
             "change_at": change_at}
-    rec = AUVRecord(u, y, u, y, e, dt_sim * decimate, meta)
+    rec = Record(np.arange(u.shape[0]) * dt_sim * decimate, u, y, u, y, e, dt_sim * decimate,
+                 meta)
     return rec if snr_db is None else add_eiv_noise(rec, snr_db, seed)
 
 
 def add_eiv_noise(rec, snr_db, seed=0):
     """The record with white Gaussian errors-in-variables noise on commands and outputs.
 
-    Per channel std = std(clean) 10^(−SNR/20) (the :mod:`auvsid.sim.noise` convention); the
-    noise comes from ``numpy.random.default_rng([seed, 20])``.
+    Per channel std = std(clean) 10^(−SNR/20), by :meth:`auvsid.sim.NoiseSpec.std` (the
+    simulator's SNR rule); the noise comes from ``numpy.random.default_rng([seed, 20])``,
+    first the commands', then the outputs'.
 
     >>> import numpy as np
-    >>> rec = AUVRecord(*(np.ones((4, k)) * np.arange(4)[:, None] for k in (3, 6, 3, 6, 6)),
-    ...                 0.1, {})
+    >>> rec = Record(np.arange(4) * 0.1, *(np.ones((4, k)) * np.arange(4)[:, None]
+    ...                                     for k in (3, 6, 3, 6, 6)), 0.1, {})
     >>> add_eiv_noise(rec, 20.0).meta["snr_db"]
     20.0
     """
     snr = float(snr_db)
     nrng = np.random.default_rng([int(seed), 20])
+    spec = NoiseSpec(input_snr_db=snr, output_snr_db=snr)
     u, y = rec.u_clean, rec.y_clean
-    um = u + nrng.standard_normal(u.shape) * u.std(axis=0) * 10 ** (-snr / 20)
-    ym = y + nrng.standard_normal(y.shape) * y.std(axis=0) * 10 ** (-snr / 20)
-    return AUVRecord(um, ym, u, y, rec.eta, rec.dt, {**rec.meta, "snr_db": snr})
+    um = u + spec.sample(nrng, u.shape[0], "input", u)
+    ym = y + spec.sample(nrng, y.shape[0], "output", y)
+    return Record(rec.t, um, ym, u, y, rec.eta, rec.dt, {**rec.meta, "snr_db": snr})
 
 
 def _run_hold(sim, rpm, dr, ds, k_theta, k_depth, depth, sim2=None, k_change=None):

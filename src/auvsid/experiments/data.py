@@ -18,46 +18,14 @@ The records are decimated to 10 Hz (the rate of the §10 measurements).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from auvsid import signals
 from auvsid._validation import InputError, check_positive
 from auvsid.control.kernels import weak_pitch_depth_hold
+from auvsid.sim.record import Record
 
 __all__ = ["Record", "hold_design", "open_loop_record"]
-
-
-@dataclass(frozen=True)
-class Record:
-    """One experiment: measured and clean signals at the identification rate.
-
-    Attributes
-    ----------
-    t : (N,) time, s
-    u, y : (N, 3), (N, 6)
-        Measured commands [n_rpm, δr, δs] and body velocities [u v w p q r].
-    u_clean, y_clean : (N, 3), (N, 6)
-        The same without measurement noise.
-    eta : (N, 6)
-        True pose.
-    dt : float
-    meta : dict
-    """
-
-    t: np.ndarray
-    u: np.ndarray
-    y: np.ndarray
-    u_clean: np.ndarray
-    y_clean: np.ndarray
-    eta: np.ndarray
-    dt: float
-    meta: dict = field(default_factory=dict)
-
-    def split(self, frac: float) -> int:
-        """Index of the first validation sample when the first ``frac`` identifies."""
-        return int(round(frac * self.t.size))
 
 
 def hold_design(sim, commands, k_theta: float = 0.3, k_depth: float = 0.02,

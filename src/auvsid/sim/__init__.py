@@ -19,6 +19,7 @@ from auvsid.sim.current import Current
 from auvsid.sim.log import Log
 from auvsid.sim.noise import NoiseSpec, NoiseStreams, apply_measurement_noise, make_streams
 from auvsid.sim.params import KNOWN_VEHICLES, Vehicle, VehicleLimits, load_vehicle
+from auvsid.sim.record import Record
 from auvsid.sim.simulator import SimState, Simulator, SurfaceWarning
 
 __all__ = [
@@ -27,6 +28,7 @@ __all__ = [
     "Log",
     "NoiseSpec",
     "NoiseStreams",
+    "Record",
     "SimState",
     "Simulator",
     "SurfaceWarning",
