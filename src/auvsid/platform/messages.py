@@ -147,7 +147,12 @@ class LocalBus:
 
 
 def _serve(factory, args, conn) -> None:
-    """Child process: build the component, then answer each message with its replies."""
+    """Child process: build the component, then answer each message with its replies.
+
+    Ctrl-C is the parent's to handle (it stops the children with a ``stop`` message)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         comp = factory(*args)
     except Exception as exc:  # pragma: no cover - reported to the parent
