@@ -217,6 +217,15 @@ def test_platform_state_actions_and_refusals():
         assert full["reset"] and len(full["rows"]["t"]) == 80
         again = st.since(full["cursor"])
         assert not again["reset"] and again["rows"]["t"] == [] and again["events"] == []
+        # the duration is over: a new mission may be deployed; a tab of the old one resets
+        pf.command({"command": "deploy", "mission": "waypoints",
+                    "params": {"points": [[100.0, 0.0, 5.0]]}, "duration": 10})
+        pf.advance(20.0)
+        new = st.since(full["cursor"])
+        assert new["reset"] and new["epoch"] == 2 and new["mission"]["mission"] == "waypoints"
+        assert len(new["rows"]["t"]) == 20 and new["rows"]["t"][0] == 0.0
+        assert [e["event"] for e in new["events"]][0] == "deploy"
+        assert len(st.actions) == 7
     finally:
         pf.close()
 

@@ -40,7 +40,7 @@ COMMANDS = {
     "speed": {"speed_up": "x real time, (0, 1000]"},
 }
 FAULTS = ("stuck_fin", "thrust_loss", "sensor_frozen")
-#: Modes in which a mission is still flying (a new deploy is refused).
+#: Modes in which a mission is still flying (a new deploy is refused until its duration ends).
 ACTIVE_MODES = ("follow", "hold", "abort")
 MAX_SPEED_UP = 1000.0
 _SENSORS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
@@ -392,7 +392,7 @@ class Platform:
             self._action(body, True, detail)
             return {"event": "speed", "speed_up": self.speed_up}
         if name == "deploy":
-            if self.state.mode in ACTIVE_MODES:
+            if self.running and self.state.mode in ACTIVE_MODES:
                 raise InputError(f"deploy: a mission is flying (mode {self.state.mode}); "
                                  "abort or surface it first")
             pay = {"mission": cmd["mission"], "params": cmd["params"]}
