@@ -3,8 +3,10 @@
 Starts the server (uvicorn, in a thread, 20x real time) on a free port; the page deploys the
 circle mission, the 3D view and the live plots fill and grow, the operator overrides the
 rudder (the action log and the rudder command trace show it), aborts (the mode shows it) and
-downloads the session log, which parses back with the override in it. Skips with a message
-where no Chromium is installed (``.ci/run`` installs it)."""
+downloads the session log, which parses back with the override in it. A second run (50x,
+fault diagnosis on, on_alarm="surface") injects a frozen sensor from the page and sees the
+alarm and mission control surfacing. Skips with a message where no Chromium is installed
+(``.ci/run`` installs it)."""
 
 from __future__ import annotations
 
@@ -35,15 +37,14 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture()
-def server():
+def _serve(**kw):
     pytest.importorskip("uvicorn")
     import uvicorn
 
     from auvsid.platform.app import create_app
     from auvsid.platform.runtime import Platform
 
-    pf = Platform(speed_up=20.0, seed=0, diagnosis=False, learn_s=40.0)
+    pf = Platform(**kw)
     port = _free_port()
     srv = uvicorn.Server(uvicorn.Config(create_app(pf), host="127.0.0.1", port=port,
                                         log_level="warning"))
@@ -54,10 +55,30 @@ def server():
         if time.time() > deadline or not th.is_alive():
             raise AssertionError("uvicorn did not start")
         time.sleep(0.05)
-    yield pf, f"http://127.0.0.1:{port}"
+    return pf, srv, th, f"http://127.0.0.1:{port}"
+
+
+@pytest.fixture()
+def server():
+    pf, srv, th, url = _serve(speed_up=20.0, seed=0, diagnosis=False, learn_s=40.0)
+    yield pf, url
     srv.should_exit = True
     th.join(timeout=10)
     pf.close()
+
+
+@pytest.fixture()
+def diagnosing_server():
+    pytest.importorskip("auvsid.missions.diagnosis")
+    pf, srv, th, url = _serve(speed_up=50.0, seed=1, diagnosis=True, on_alarm="surface")
+    yield pf, url
+    srv.should_exit = True
+    th.join(timeout=10)
+    pf.close()
+
+
+def _launch(p, exe):
+    return p.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
 
 
 def _count(page, div, trace=0):
@@ -70,7 +91,7 @@ def test_browser_deploy_watch_override_abort_download(server, tmp_path):
     pf, url = server
     t_start = time.time()
     with sync_api.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
+        browser = _launch(p, exe)
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 1100},
                                     accept_downloads=True)
@@ -134,3 +155,43 @@ def test_browser_deploy_watch_override_abort_download(server, tmp_path):
     held = (log.t >= over["t"] + 0.1) & (log.t < abort_t)
     assert held.sum() > 0
     assert np.all(log.commands[held, 1] == pytest.approx(np.radians(6.5), abs=1e-12))
+
+
+def test_browser_inject_fault_alarm_and_surface(diagnosing_server):
+    """Fault injection from the page: after the detector has learnt (120 s), a frozen yaw-rate
+    sensor; the detector raises the alarm, the banner shows it, mission control surfaces."""
+    exe = _chromium()
+    sync_api = pytest.importorskip("playwright.sync_api")
+    pf, url = diagnosing_server
+    t_start = time.time()
+    with sync_api.sync_playwright() as p:
+        browser = _launch(p, exe)
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 1100})
+            page.goto(url + "/")
+            page.wait_for_function("document.getElementById('conn').textContent === 'live'",
+                                   timeout=15000)
+            page.click("#deploy")
+            page.wait_for_function(
+                "document.getElementById('diag-state').textContent === 'monitoring'",
+                timeout=30000)
+            page.select_option("#fault", "sensor_frozen")
+            page.fill("#fault-channel", "r")
+            page.click("#inject")
+            page.wait_for_function(
+                "document.getElementById('alarm').textContent.includes('sensor_frozen r')",
+                timeout=15000)
+            page.wait_for_function(
+                "document.querySelector('#event-log tbody').textContent.includes("
+                "'alarm: sensor_frozen')", timeout=10000)
+            assert page.text_content("#mode") in ("abort", "surfaced", "stopped")
+            n_diag = _count(page, "plot-diag")
+            assert n_diag > 10
+        finally:
+            browser.close()
+    assert time.time() - t_start < 60
+    ev = [(e["event"], e["detail"]) for e in pf.state.events]
+    assert ("alarm", "sensor_frozen r") in ev and ("surface", "alarm: sensor_frozen") in ev
+    inject_t = next(e["t"] for e in pf.state.events if e["event"] == "inject")
+    alarm_t = next(e["t"] for e in pf.state.events if e["event"] == "alarm")
+    assert inject_t >= 120.0 and 0.0 < alarm_t - inject_t < 2.0
