@@ -108,6 +108,30 @@ def test_one_run_scores_the_known_system():
     assert 80 < row["fit_percent"] < 100
 
 
+def test_vehicle_study_runs_and_summarizes_the_fit(tmp_path):
+    st = Study(name="veh", seed=4, runs=1, system="remus100-fossen", methods=("po-moesp",),
+               n_samples=(600,), input_snr_db=(40.0, 20.0), order=6, horizon=10)
+    assert st.is_vehicle and st.tasks()[1]["run_id"] == "po-moesp/N600/snr20/r0000"
+    res = run_study(st, tmp_path, scheduler="synchronous")
+    assert (res["n_ok"], res["n_failed"]) == (2, 0) and "figure" in res
+    rows = pq.read_table(tmp_path / "results.parquet").to_pylist()
+    assert all(r["eig_real"] is None and r["input_std"] is None for r in rows)
+    assert sorted({r["input_snr_db"] for r in rows}) == [20.0, 40.0]
+    cells = {c["input_snr_db"]: c for c in json.loads((tmp_path / "summary.json")
+                                                       .read_text())["cells"]}
+    assert "eig_bias_max" not in cells[40.0]
+    # 60 s of data, 6th-order PO-MOESP, free run on 300 s noise-free (u, q, r): measured
+    # 47.8 and 48.1 % (one minute of data limits it more than the noise does)
+    assert 40 < cells[40.0]["fit_mean"] < 60 and 40 < cells[20.0]["fit_mean"] < 60
+    with pytest.raises(InputError, match="needs its input SNRs"):
+        Study(name="v", seed=1, runs=1, system="remus100-fossen")
+    with pytest.raises(InputError, match="neither a system"):
+        Study(name="v", seed=1, runs=1, system="remus200")
+    with pytest.raises(InputError, match="'auto' is not a method"):
+        Study(name="v", seed=1, runs=1, methods=("auto",))
+    assert load_study(example_path("remus_snr")).n_cells == 18
+
+
 # ------------------------------------------------------------------ store
 def test_store_is_append_only_and_dedups(tmp_path):
     st = ResultStore(tmp_path, flush_every=2)

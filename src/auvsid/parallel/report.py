@@ -1,7 +1,7 @@
 """Summary of a Monte Carlo study: bias and spread of the eigenvalues and of the fit vs N.
 
-Per cell (method, σ_u, N) over its M_ok successful runs, with λ̂_(i) the estimates sorted by
-real part and λ_(i) the true ones:
+Per cell (method, noise level σ_u or input SNR, N) over its M_ok successful runs, with
+λ̂_(i) the estimates sorted by real part and λ_(i) the true ones:
 
 * eigenvalue bias  b_i = mean_r Re λ̂_(i) - Re λ_(i);  ``eig_bias_max`` = max_i |b_i|;
 * eigenvalue spread s_i = std_r Re λ̂_(i) (ddof 1);  ``eig_std_max`` = max_i s_i;
@@ -10,7 +10,8 @@ real part and λ_(i) the true ones:
 
 The figure plots, log-log against N, the eigenvalue bias (solid) and spread (dashed) per
 method, and the fit deficit and spread, one column per σ_u, with an N^-1/2 reference line
-(the rate of a consistent estimator's spread).
+(the rate of a consistent estimator's spread).  A vehicle study has no true eigenvalues: its
+summary and figure have the fit only.
 """
 
 from __future__ import annotations
@@ -19,13 +20,25 @@ import math
 
 import numpy as np
 
-__all__ = ["plot_summary", "summarize"]
+__all__ = ["level", "plot_summary", "summarize"]
+
+
+def level(row) -> tuple[str, float]:
+    """The noise axis of a row or cell: ("input_std", σ_u) or ("input_snr_db", dB)."""
+    if row.get("input_std") is not None:
+        return "input_std", row["input_std"]
+    return "input_snr_db", row.get("input_snr_db")
+
+
+def _label(kind: str, value) -> str:
+    return f"input noise σ_u = {value:g}" if kind == "input_std" else \
+        f"input SNR {value:g} dB"
 
 
 def _cells(rows):
     cells: dict = {}
     for r in rows:
-        cells.setdefault((r["method"], r["input_std"], r["n_samples"]), []).append(r)
+        cells.setdefault((r["method"], level(r), r["n_samples"]), []).append(r)
     return cells
 
 
@@ -57,24 +70,26 @@ def summarize(rows, true_eigs=None) -> dict:
     """
     cells = []
     n_ok = n_failed = 0
-    for (meth, su, n), rs in sorted(_cells(rows).items(),
-                                    key=lambda kv: (kv[0][1], kv[0][0], kv[0][2])):
+    for (meth, (kind, su), n), rs in sorted(_cells(rows).items(),
+                                            key=lambda kv: (kv[0][1], kv[0][0], kv[0][2])):
         ok = [r for r in rs if r["status"] == "ok"]
         n_ok += len(ok)
         n_failed += len(rs) - len(ok)
-        cell = {"method": meth, "input_std": su, "n_samples": n, "runs_ok": len(ok),
-                "runs_failed": len(rs) - len(ok)}
-        if ok:
+        cell = {"method": meth, "input_std": None, "input_snr_db": None, kind: su,
+                "n_samples": n, "runs_ok": len(ok), "runs_failed": len(rs) - len(ok)}
+        if ok and all(r.get("eig_bias") is not None for r in ok):
             bias = np.array([r["eig_bias"] for r in ok], dtype=float)
             b = bias.mean(axis=0)  # b_i = mean_r Re λ̂_(i) - Re λ_(i)
             s = bias.std(axis=0, ddof=1) if len(ok) > 1 else np.full(b.shape, np.nan)
-            fit = np.array([r["fit_percent"] for r in ok], dtype=float)
-            fit = fit[np.isfinite(fit)]
             cell.update(
                 eig_mean=np.array([r["eig_real"] for r in ok], float).mean(axis=0).tolist(),
                 eig_bias=b.tolist(), eig_std=s.tolist(),
                 eig_bias_max=float(np.abs(b).max()), eig_std_max=float(np.max(s)),
-                eig_err_max_mean=float(np.mean([r["eig_err_max"] for r in ok])),
+                eig_err_max_mean=float(np.mean([r["eig_err_max"] for r in ok])))
+        if ok:
+            fit = np.array([r["fit_percent"] for r in ok], dtype=float)
+            fit = fit[np.isfinite(fit)]
+            cell.update(
                 fit_mean=float(fit.mean()) if fit.size else math.nan,
                 fit_std=float(fit.std(ddof=1)) if fit.size > 1 else math.nan,
                 fit_deficit=float(100.0 - fit.mean()) if fit.size else math.nan,
@@ -126,49 +141,53 @@ def plot_summary(summary: dict, title: str = ""):
     import matplotlib.pyplot as plt
 
     cells = [c for c in summary["cells"] if c.get("runs_ok")]
-    sigmas = sorted({c["input_std"] for c in cells}) or [0.0]
+    levels = sorted({level(c) for c in cells}, key=lambda kv: kv[1]) or [("input_std", 0.0)]
     methods = list(dict.fromkeys(c["method"] for c in cells))
-    fig, axes = plt.subplots(2, len(sigmas), figsize=(4.2 * len(sigmas), 6.4), squeeze=False,
+    eig = any("eig_bias_max" in c for c in cells)  # a vehicle study has no eigenvalue rows
+    fig, axes = plt.subplots(2 if eig else 1, len(levels),
+                             figsize=(4.2 * len(levels), 6.4 if eig else 3.4), squeeze=False,
                              sharex=True)
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for j, su in enumerate(sigmas):
-        top, bot = axes[0, j], axes[1, j]
+    for j, lev in enumerate(levels):
+        top, bot = (axes[0, j], axes[1, j]) if eig else (None, axes[0, j])
         ns_all = []
         for k, meth in enumerate(methods):
-            cs = sorted((c for c in cells if c["method"] == meth and c["input_std"] == su),
+            cs = sorted((c for c in cells if c["method"] == meth and level(c) == lev),
                         key=lambda c: c["n_samples"])
             if not cs:
                 continue
             ns = [c["n_samples"] for c in cs]
             ns_all += ns
             col = colours[k % len(colours)]
-            top.plot(ns, [c["eig_bias_max"] for c in cs], "o-", color=col,
-                     label=f"{meth} bias")
-            top.plot(ns, [c["eig_std_max"] for c in cs], "s--", color=col, mfc="none",
-                     label=f"{meth} std")
+            if eig:
+                top.plot(ns, [c.get("eig_bias_max", np.nan) for c in cs], "o-", color=col,
+                         label=f"{meth} bias")
+                top.plot(ns, [c.get("eig_std_max", np.nan) for c in cs], "s--", color=col,
+                         mfc="none", label=f"{meth} std")
             bot.plot(ns, [c["fit_deficit"] for c in cs], "o-", color=col,
                      label=f"{meth} 100 − mean fit")
             bot.plot(ns, [c["fit_std"] for c in cs], "s--", color=col, mfc="none",
                      label=f"{meth} std fit")
-        if ns_all:
+        if ns_all and eig:
             n0 = min(ns_all)
-            stds = [c["eig_std_max"] for c in cells if c["input_std"] == su
+            stds = [c["eig_std_max"] for c in cells if level(c) == lev
                     and c["n_samples"] == n0 and np.isfinite(c.get("eig_std_max", np.nan))]
             _ref_line(top, set(ns_all), float(np.median(stds)) if stds else np.nan)
-        for ax in (top, bot):
+        for ax in (top, bot) if eig else (bot,):
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.grid(True, which="both", alpha=0.3)
             ticks = sorted(set(ns_all))
             ax.set_xticks(ticks, [f"{n:,}".replace(",", " ") for n in ticks])
             ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        top.set_title(f"input noise σ_u = {su:g}")
+        axes[0, j].set_title(_label(*lev))
         bot.set_xlabel("N (samples)")
         if j == 0:
-            top.set_ylabel("eigenvalue: max |bias|, max std")
+            if eig:
+                top.set_ylabel("eigenvalue: max |bias|, max std")
             bot.set_ylabel("fit %: 100 − mean, std")
-    axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    axes[1, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    for row in axes:
+        row[-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     if title:
         fig.suptitle(title)
     fig.tight_layout()

@@ -29,7 +29,7 @@ def task_function(study: Study) -> Callable:
     """The task run by the workers for ``study``'s system (looked up at call time)."""
     from auvsid.parallel import systems
 
-    return systems.run_lti
+    return systems.run_vehicle if study.is_vehicle else systems.run_lti
 
 
 def _write_json(path: Path, data) -> None:
@@ -53,7 +53,7 @@ def _check_dir(out: Path, study: Study) -> None:
 
 def _row(task: dict, outcome) -> dict:
     row = {k: task[k] for k in ("run_index", "run_id", "method", "n_samples", "input_std",
-                                "replicate", "seed")}
+                                "input_snr_db", "replicate", "seed")}
     row["spawn_key"] = ",".join(str(k) for k in task["spawn_key"])
     row["attempts"] = outcome.attempts
     if outcome.error is None:
@@ -166,10 +166,10 @@ def run_study(study: Study, out, scheduler: str | None = None, n_workers: int | 
                     break
     results = store.consolidate()
     rows = store.table().to_pylist()
-    A = SYSTEMS[study.system]()[0]
     import numpy as np
 
-    summary = summarize(rows, np.linalg.eigvals(A))
+    true = None if study.is_vehicle else np.linalg.eigvals(SYSTEMS[study.system]()[0])
+    summary = summarize(rows, true)
     summary.update(study=study.name, fingerprint=study.fingerprint(), runs_per_cell=study.runs,
                    n_planned=len(tasks))
     _write_json(out / "summary.json", summary)

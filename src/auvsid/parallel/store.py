@@ -22,7 +22,8 @@ _PART = re.compile(r"part-(\d{6,})\.parquet")
 #: column name -> pyarrow type name ("list" = list of float64)
 COLUMNS = {
     "run_index": "int64", "run_id": "string", "method": "string", "n_samples": "int64",
-    "input_std": "float64", "replicate": "int64", "seed": "int64", "spawn_key": "string",
+    "input_std": "float64", "input_snr_db": "float64", "replicate": "int64", "seed": "int64",
+    "spawn_key": "string",
     "status": "string", "error": "string", "attempts": "int64",
     "eig_real": "list", "eig_imag": "list", "eig_bias": "list",
     "eig_err_max": "float64", "eig_err_mean": "float64", "fit_percent": "float64",

@@ -16,6 +16,7 @@ TOML layout (every table optional except ``[study]``; defaults are §6.4's)::
     [system]    name = "lti-6.1", order = 3, horizon = 4
     [excitation] kind = "coloured", pole = 0.7
     [noise]     process_std = 0.05, input_std = [0.1, 0.3, 0.5], output_std = 0.2
+                (a vehicle: input_snr_db = [40, 30, 20], output_snr_db = 30)
     [data]      n_samples = [2000, 6000, 20000, 60000]
     [methods]   names = ["moesp", "po-moesp", "eiv"]
     [compute]   scheduler, n_workers, retries
@@ -41,7 +42,8 @@ _SCHEMA = {
     "study": {"name": str, "seed": int, "runs": int},
     "system": {"name": str, "order": int, "horizon": int},
     "excitation": {"kind": str, "pole": float},
-    "noise": {"process_std": float, "input_std": list, "output_std": float},
+    "noise": {"process_std": float, "input_std": list, "output_std": float,
+              "input_snr_db": list, "output_snr_db": float},
     "data": {"n_samples": list},
     "methods": {"names": list},
     "compute": {"scheduler": str, "n_workers": int, "retries": int},
@@ -66,8 +68,14 @@ class Study:
     input_std : tuple of float
         Input-noise levels σ_u.
     output_std, process_std : float
+    input_snr_db : tuple of float
+        A vehicle study's noise levels: input-measurement SNRs, dB (replace σ_u).
+    output_snr_db : float
+        A vehicle study's output-measurement SNR, dB.
     system : str
-        Key of :data:`auvsid.parallel.systems.SYSTEMS`.
+        Key of :data:`auvsid.parallel.systems.SYSTEMS`, or a vehicle name of
+        :func:`auvsid.sim.load_vehicle` (a vehicle study, see
+        :func:`auvsid.parallel.systems.run_vehicle`).
     order, horizon : int
         Model order and subspace horizon s = f = p.
     pole : float
@@ -98,10 +106,12 @@ class Study:
     order: int = 3
     horizon: int = 4
     pole: float = 0.7
+    input_snr_db: tuple = ()
+    output_snr_db: float = 30.0
     compute: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self):
-        from auvsid.parallel.systems import METHODS, SYSTEMS
+        from auvsid.parallel.systems import METHODS, SYSTEMS, VEHICLE_METHODS
 
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) \
                 or not 0 <= self.seed < 2**63:
@@ -111,24 +121,41 @@ class Study:
             raise InputError(f"[study] runs must be an integer in [1, {_MAX_RUNS}), got "
                              f"{self.runs!r}")
         if self.system not in SYSTEMS:
-            raise InputError(f"[system] name {self.system!r}: known systems are "
-                             f"{', '.join(sorted(SYSTEMS))}")
+            from auvsid.sim import load_vehicle
+
+            try:
+                load_vehicle(self.system)
+            except (InputError, FileNotFoundError, KeyError, ValueError):
+                raise InputError(f"[system] name {self.system!r}: neither a system "
+                                 f"({', '.join(sorted(SYSTEMS))}) nor a vehicle") from None
+            if not self.input_snr_db:
+                raise InputError("[noise] input_snr_db: a vehicle study needs its input "
+                                 "SNRs (dB), e.g. [40, 30, 20]")
+        elif self.input_snr_db:
+            raise InputError(f"[noise] input_snr_db is for vehicle studies; {self.system} "
+                             "takes input_std")
+        known = METHODS if not self.is_vehicle else VEHICLE_METHODS
         if not self.methods:
             raise InputError("[methods] names is empty")
         for m in self.methods:
-            if m not in METHODS:
+            if m not in known:
                 raise InputError(f"[methods] {m!r} is not a method; known: "
-                                 f"{', '.join(sorted(METHODS))}")
+                                 f"{', '.join(sorted(known))}")
         if len(set(self.methods)) != len(self.methods):
             raise InputError("[methods] names lists a method twice")
         for n in self.n_samples:
             if not isinstance(n, int) or isinstance(n, bool) or n < 100:
                 raise InputError(f"[data] n_samples must be integers >= 100, got {n!r}")
-        for what, vals in (("n_samples", self.n_samples), ("input_std", self.input_std)):
+        for what, vals in (("n_samples", self.n_samples), ("input_std", self.input_std)) + (
+                (("input_snr_db", self.input_snr_db),) if self.is_vehicle else ()):
             if not vals:
                 raise InputError(f"[{_table(what)}] {what} is empty")
             if len(set(vals)) != len(vals):
                 raise InputError(f"[{_table(what)}] {what} lists a value twice")
+        for what, v in [("input_snr_db", s) for s in self.input_snr_db] + [
+                ("output_snr_db", self.output_snr_db)]:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise InputError(f"[noise] {what} must be a finite number of dB, got {v!r}")
         for what, v in [("input_std", s) for s in self.input_std] + [
                 ("output_std", self.output_std), ("process_std", self.process_std)]:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
@@ -142,9 +169,21 @@ class Study:
 
     # ------------------------------------------------------------------ derived
     @property
+    def is_vehicle(self) -> bool:
+        """True for a vehicle study (noise levels are input SNRs)."""
+        from auvsid.parallel.systems import SYSTEMS
+
+        return self.system not in SYSTEMS
+
+    @property
+    def noise_levels(self) -> tuple:
+        """The noise axis: σ_u, or a vehicle study's input SNRs (dB)."""
+        return self.input_snr_db if self.is_vehicle else self.input_std
+
+    @property
     def n_cells(self) -> int:
-        """Number of cells σ_u × N × method."""
-        return len(self.input_std) * len(self.n_samples) * len(self.methods)
+        """Number of cells noise level × N × method."""
+        return len(self.noise_levels) * len(self.n_samples) * len(self.methods)
 
     def fingerprint(self) -> str:
         """sha256 of everything that defines the runs except M (so ``--runs`` may grow)."""
@@ -172,19 +211,22 @@ class Study:
             fixed parameters of the system.  Plain data: safe to pickle to any worker.
         """
         out = []
-        for i_s, su in enumerate(self.input_std):
+        veh = self.is_vehicle
+        for i_s, su in enumerate(self.noise_levels):
             for i_n, n in enumerate(self.n_samples):
-                for meth in self.methods:
+                for i_m, meth in enumerate(self.methods):
                     for r in range(self.runs):
-                        i_m = self.methods.index(meth)
+                        level = {"input_snr_db": float(su), "input_std": None} if veh else \
+                            {"input_std": float(su), "input_snr_db": None}
                         out.append({
                             # rank by the key, not by M, so that a larger --runs resumes
                             "run_index": ((i_s * len(self.n_samples) + i_n) * len(self.methods)
                                           + i_m) * _MAX_RUNS + r,
-                            "run_id": f"{meth}/N{n}/su{su:g}/r{r:04d}",
-                            "method": meth, "n_samples": int(n), "input_std": float(su),
+                            "run_id": f"{meth}/N{n}/{'snr' if veh else 'su'}{su:g}/r{r:04d}",
+                            "method": meth, "n_samples": int(n), **level,
                             "replicate": r, "seed": self.seed, "spawn_key": (i_s, i_n, r),
                             "output_std": float(self.output_std),
+                            "output_snr_db": float(self.output_snr_db),
                             "process_std": float(self.process_std), "pole": float(self.pole),
                             "order": self.order, "horizon": self.horizon,
                             "system": self.system,
@@ -252,11 +294,10 @@ def study_from_dict(cfg: dict, source: str = "study") -> Study:
     for key in ("name", "seed", "runs"):
         if key not in kw:
             raise InputError(f"{source}: [study] {key} is missing")
-    if isinstance(kw.get("input_std"), (int, float)):
-        kw["input_std"] = (float(kw["input_std"]),)
-    if "input_std" in kw:
-        kw["input_std"] = tuple(float(v) if isinstance(v, int) and not isinstance(v, bool)
-                                else v for v in kw["input_std"])
+    for key in ("input_std", "input_snr_db"):
+        if key in kw:
+            kw[key] = tuple(float(v) if isinstance(v, int) and not isinstance(v, bool)
+                            else v for v in kw[key])
     return Study(**kw, compute=compute)
 
 

@@ -16,6 +16,14 @@ spawn key, never as a generator), identifies (u, y) with one method and scores:
 * the fit % (:func:`metrics.fit_percent`, mean over outputs) of Â, B̂, Ĉ, D̂ run free
   from rest on a fresh noise-free validation input against the true noise-free response.
 
+A vehicle study (``[system] name`` a vehicle of :func:`auvsid.sim.load_vehicle`, e.g.
+``"remus100-fossen"``) runs :func:`run_vehicle` instead: the open-loop Case 1/2 record of
+:func:`auvsid.experiments.data.open_loop_record` (N samples at 10 Hz) with the Case 2
+process noise and white measurement noise at the cell's input SNR (and the study's output
+SNR), identified with one method (``"auto"``: :func:`auvsid.identify`'s own selection,
+which picks the AUV-aware lifted model), scored by the free-run fit % on u, q and r of a
+noise-free record (the eigenvalue columns stay empty: a vehicle has no true eigenvalues).
+
 BLAS is pinned to one thread inside the task, so the floats do not depend on the scheduler.
 """
 
@@ -33,7 +41,8 @@ from auvsid._numba import njit
 from auvsid._threads import single_threaded_blas
 from auvsid._validation import InputError
 
-__all__ = ["METHODS", "SYSTEMS", "lti61", "run_lti", "simulate_lti", "coloured_input"]
+__all__ = ["METHODS", "SYSTEMS", "VEHICLE_METHODS", "coloured_input", "lti61", "run_lti",
+           "run_vehicle", "simulate_lti"]
 
 #: Monte Carlo method name -> (auvsid.identify method, fixed estimator arguments)
 METHODS = {
@@ -43,6 +52,15 @@ METHODS = {
     "eiv": "eiv",            # EIV-MOESP (consistent, §3)
     "pbsid": "pbsid",
 }
+
+#: methods of a vehicle study: the linear ones and "auto" (identify's selection)
+VEHICLE_METHODS = {**METHODS, "auto": None}
+#: outputs scored in a vehicle study (the issue 7 criterion: surge, pitch and yaw rate)
+VEHICLE_SCORED = ("u", "q", "r")
+#: Case 2 process noise of a vehicle study (``experiments.case2.default_noise``)
+VEHICLE_PROCESS_STD = (0.2, 0.2, 0.2, 0.002, 0.02, 0.02)
+#: duration (s) of the noise-free validation record of a vehicle study
+VEHICLE_VALIDATION_S = 300.0
 
 #: length of the noise-free validation input on which the fit % is scored
 VALIDATION_SAMPLES = 2000
@@ -216,3 +234,72 @@ def run_lti(task: dict) -> dict:
         "wall_s": time.perf_counter() - t0,
         "worker": f"{socket.gethostname()}:{os.getpid()}",
     }
+
+
+_VALIDATION: dict = {}
+
+
+def _vehicle_validation(vehicle: str):
+    """Noise-free validation record of ``vehicle`` (made once per process)."""
+    if vehicle not in _VALIDATION:
+        from auvsid.experiments.data import open_loop_record
+
+        _VALIDATION[vehicle] = open_loop_record(vehicle, VEHICLE_VALIDATION_S, noise=None)
+    return _VALIDATION[vehicle]
+
+
+def run_vehicle(task: dict) -> dict:
+    """Simulate, identify and score one run of a vehicle study; one result row.
+
+    Parameters
+    ----------
+    task : dict
+        From :meth:`auvsid.parallel.Study.tasks` with ``system`` a vehicle name,
+        ``input_snr_db``, ``output_snr_db``, ``n_samples`` (10 Hz samples), ``method``,
+        ``order``, ``horizon``, ``seed``, ``spawn_key``.
+
+    Returns
+    -------
+    dict
+        ``fit_percent`` (mean free-run fit % of u, q, r on the validation record),
+        ``wall_s``, ``worker``; the eigenvalue columns are None.
+
+    Examples
+    --------
+    >>> task = dict(run_id="po-moesp/N600/snr30/r0", seed=1, spawn_key=(0, 0, 0),
+    ...             method="po-moesp", n_samples=600, input_snr_db=30.0, output_snr_db=30.0,
+    ...             order=6, horizon=10, system="remus100-fossen")
+    >>> row = run_vehicle(task)
+    >>> row["eig_real"] is None, bool(row["fit_percent"] > 20)
+    (True, True)
+    """
+    t0 = time.perf_counter()
+    import auvsid
+    from auvsid import metrics
+    from auvsid.experiments.data import open_loop_record
+    from auvsid.sim import NoiseSpec
+
+    ss = np.random.SeedSequence(task["seed"], spawn_key=tuple(task["spawn_key"]))
+    sim_seed = int(ss.generate_state(1, dtype=np.uint32)[0])  # the simulator takes an int
+    noise = NoiseSpec(process_std=list(VEHICLE_PROCESS_STD),
+                      input_snr_db=float(task["input_snr_db"]),
+                      output_snr_db=float(task["output_snr_db"]))
+    with single_threaded_blas():
+        rec = open_loop_record(task["system"], 0.1 * int(task["n_samples"]), noise=noise,
+                               seed=sim_seed)
+        kw = {}
+        if VEHICLE_METHODS[task["method"]] is not None:
+            kw = dict(method=VEHICLE_METHODS[task["method"]], order=int(task["order"]),
+                      horizon=int(task["horizon"]))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = auvsid.identify(rec.u, rec.y, dt=rec.dt, **kw)
+            val = _vehicle_validation(task["system"])
+            y_hat = np.asarray(model.simulate(val.u), dtype=float)
+        cols = [["u", "v", "w", "p", "q", "r"].index(c) for c in VEHICLE_SCORED]
+        y_val, y_hat = val.y[:, cols], y_hat[:, cols]
+        fit = (float(np.mean(metrics.fit_percent(y_val, y_hat)))
+               if np.all(np.isfinite(y_hat)) else float("nan"))
+    return {"eig_real": None, "eig_imag": None, "eig_bias": None, "eig_err_max": None,
+            "eig_err_mean": None, "fit_percent": fit, "wall_s": time.perf_counter() - t0,
+            "worker": f"{socket.gethostname()}:{os.getpid()}"}
