@@ -226,3 +226,51 @@ def test_hold_resume_surface_from_the_api(served):
     assert r.status_code == 400 and "already" in r.json()["error"]
     assert [(a["action"], a["ok"]) for a in st["actions"]] == [
         ("deploy", True), ("hold", True), ("hold", False), ("resume", True), ("surface", True)]
+
+
+def test_a_component_bug_answers_500_and_the_server_goes_on(served, monkeypatch):
+    pf, client = served
+    _post(client, {"command": "deploy", "mission": "circle"})
+    pf.advance(2.0)
+    session = pf.bus.components[0].session
+
+    def broken():
+        raise ZeroDivisionError("hold\nbroke")
+
+    monkeypatch.setattr(session, "hold", broken)
+    r = _post(client, {"command": "hold"})
+    assert r.status_code == 500
+    assert r.json()["error"] == "internal error: ZeroDivisionError: hold broke"
+    assert client.get("/api/state").status_code == 200
+    assert _post(client, {"command": "override", "delta_r": 3}).status_code == 200
+    assert [(a["action"], a["ok"]) for a in pf.state.actions] == [
+        ("deploy", True), ("hold", False), ("override", True)]
+
+
+def test_the_real_time_clock_advances_and_stops_on_a_component_bug(monkeypatch):
+    import asyncio
+
+    pf = Platform(diagnosis=False, speed_up=100.0, tick_s=0.05)
+    try:
+        pf.command({"command": "deploy", "mission": "circle"})
+
+        async def run(seconds):
+            task = asyncio.create_task(pf.run_clock())
+            await asyncio.sleep(seconds)
+            task.cancel()
+
+        asyncio.run(run(0.6))
+        t1 = pf.state.t
+        assert 10.0 < t1 < 61.0                     # 100x for 0.6 s of wall time, at most
+        session = pf.bus.components[0].session
+
+        def broken(seconds):
+            raise RuntimeError("model computer down")
+
+        monkeypatch.setattr(session, "advance", broken)
+        asyncio.run(run(0.4))
+        assert pf.clock_error == "RuntimeError: model computer down"
+        assert pf.state.events[-1]["event"] == "clock_stopped"
+        assert pf.state.t == t1
+    finally:
+        pf.close()
