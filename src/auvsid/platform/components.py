@@ -341,7 +341,12 @@ class Identifier:
     PM-EIV is configured as in Case 2 (``horizon=3, past=3``, ``bd="output_error"``) with
     forgetting 0.999 (memory 100 s), linear
     (no Hammerstein bases): a mission's closed-loop record excites the vehicle far less than
-    the Case 1 design, and the fit on the page says how well the model does on it.
+    the Case 1 design, and the fit on the page says how well the model does on it. On the
+    circle (seed 0) the median fits per output (u v w p q r) were -636, 49, 4, -30, 30, 73 %
+    during the turn-in (150-300 s) and -395, -109, 8, -17, 60, -368 % on the settled circle
+    (500-700 s): there the velocities are constant up to the sensor noise, so a small offset
+    of the prediction outweighs the signal's spread (the surge u above all); the fit means
+    something while the vehicle manoeuvres (turns, overrides).
 
     Examples
     --------
