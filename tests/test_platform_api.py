@@ -274,3 +274,21 @@ def test_the_real_time_clock_advances_and_stops_on_a_component_bug(monkeypatch):
         assert pf.state.t == t1
     finally:
         pf.close()
+
+
+@pytest.mark.parametrize("mission, params, why", [
+    ("circle", {"radius": 5}, "not larger than the turning radius 18.4 m"),
+    ("circle", {"center": "abc"}, "center x must be a number"),
+    ("circle", {"depth": 1000}, "beyond the depth limit 100 m"),
+    ("circle", {"bogus": 1}, "unexpected keyword argument 'bogus'"),
+    ("lawnmower", {"legs": 2.5}, "legs must be a positive integer"),
+    ("waypoints", {}, "missing 1 required positional argument: 'points'"),
+])
+def test_a_refused_plan_is_a_400_and_the_next_deploy_flies(served, mission, params, why):
+    pf, client = served
+    r = _post(client, {"command": "deploy", "mission": mission, "params": params})
+    assert r.status_code == 400 and why in r.json()["error"]
+    assert client.get("/api/state").json()["epoch"] == 0
+    assert _post(client, {"command": "deploy", "mission": "circle"}).status_code == 200
+    pf.advance(1.0)
+    assert client.get("/api/state").json()["mode"] == "follow"

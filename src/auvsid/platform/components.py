@@ -177,7 +177,8 @@ class VehicleComputer:
             if topic == "log_request":
                 return self._write_log(p)
         except InputError as exc:
-            return self._publish() + [message("error", self._t(), {
+            done = self._publish() if self.session is not None else []
+            return done + [message("error", self._t(), {
                 "message": " ".join(str(exc).split()), "request": topic})]
         return []
 
@@ -190,8 +191,10 @@ class VehicleComputer:
 
         try:
             mission = from_name(p["mission"], **p.get("params", {}))
-        except TypeError as exc:  # an unknown parameter name
-            raise InputError(f"deploy {p['mission']}: {exc}") from None
+        except InputError:
+            raise
+        except (TypeError, ValueError) as exc:  # an unknown parameter, a value of a wrong kind
+            raise InputError(f"deploy {p['mission']}: {type(exc).__name__}: {exc}") from None
         sim = Simulator(self.vehicle, dt=self.dt, seed=self.seed)
         kw = {}
         self.detector = None
