@@ -16,7 +16,10 @@ Speed-up = synchronous / cluster (start-up excluded; with start-up as well).  Wi
 ``--repeat K`` the two run back to back K times on the same warm cluster, so each pair sees
 similar outside load; the median and best pair are reported.  ``busy_fraction`` is the
 share of the cluster's wall time the workers spent inside runs (dispatch overhead shows as
-less than 1); ``mean_run_s_on_workers`` above ``mean_run_s`` means the cores were contended.
+less than 1); ``mean_run_s_on_workers`` above ``mean_run_s`` means the cores were contended,
+and ``cpu_share_*`` (CPU time / wall time inside the runs, 1 on a free core) says by how
+much.  ``speedup_free_cores`` = synchronous CPU time / the busiest worker's CPU time is the
+ratio the same runs would give with a core per process: a projection, not a measurement.
 The results of both are checked to be bit-identical (wall time and worker columns excluded).
 
 Run: ``.venv/bin/python bench/montecarlo.py [--quick] [--repeat K]``; prints a table and writes
@@ -88,9 +91,13 @@ def main() -> None:
             res = run_study(st, tmp / f"cluster{k}", scheduler=cluster.scheduler_address,
                             figure=False)
             t_cluster = time.perf_counter() - t0
-            w_s = pq.read_table(tmp / f"sync{k}" / "results.parquet").column("wall_s")
-            w_c = pq.read_table(tmp / f"cluster{k}" / "results.parquet").column("wall_s")
-            w_s, w_c = w_s.to_pylist(), w_c.to_pylist()
+            ts = pq.read_table(tmp / f"sync{k}" / "results.parquet").to_pylist()
+            tc = pq.read_table(tmp / f"cluster{k}" / "results.parquet").to_pylist()
+            w_s, w_c = [r["wall_s"] for r in ts], [r["wall_s"] for r in tc]
+            cpu_w: dict = {}
+            for r in tc:
+                cpu_w[r["worker"]] = cpu_w.get(r["worker"], 0.0) + r["cpu_s"]
+            cpu_sync = sum(r["cpu_s"] for r in ts)
             pairs.append({
                 "synchronous_s": t_sync, "cluster_s": t_cluster, "speedup": t_sync / t_cluster,
                 "mean_run_s": sum(w_s) / len(w_s),
@@ -98,6 +105,11 @@ def main() -> None:
                 "mean_run_s_on_workers": sum(w_c) / len(w_c),
                 # share of the cluster's wall time the 2 workers spent inside runs
                 "busy_fraction": sum(w_c) / (res["n_workers"] * t_cluster),
+                # CPU time / wall time inside the runs: 1 on a free core, less when shared
+                "cpu_share_sync": cpu_sync / sum(w_s),
+                "cpu_share_workers": sum(cpu_w.values()) / sum(w_c),
+                # the ratio if every process had its core: sync CPU / busiest worker's CPU
+                "speedup_free_cores": cpu_sync / max(cpu_w.values()),
                 "bit_identical": table(tmp / f"sync{k}").equals(table(tmp / f"cluster{k}")),
                 "loadavg_before": load,
             })
@@ -119,12 +131,14 @@ def main() -> None:
     }
     print(f"cluster start-up (2 workers, imports, kernel): {t_start:.1f} s")
     print(f"{'pair':>4} {'load':>5} {'mean run s':>11} {'on workers':>11} {'sync s':>8} "
-          f"{'2 workers s':>12} {'speed-up':>9} {'busy':>6} {'identical':>10}")
+          f"{'2 workers s':>12} {'speed-up':>9} {'busy':>6} {'cpu sync':>9} {'cpu wkr':>8} "
+          f"{'free-core':>10} {'identical':>10}")
     for k, p in enumerate(pairs):
         print(f"{k:>4} {p['loadavg_before']:>5.1f} {p['mean_run_s']:>11.2f} "
               f"{p['mean_run_s_on_workers']:>11.2f} {p['synchronous_s']:>8.1f} "
               f"{p['cluster_s']:>12.1f} {p['speedup']:>9.2f} {p['busy_fraction']:>6.2f} "
-              f"{str(p['bit_identical']):>10}")
+              f"{p['cpu_share_sync']:>9.2f} {p['cpu_share_workers']:>8.2f} "
+              f"{p['speedup_free_cores']:>10.2f} {str(p['bit_identical']):>10}")
     print(f"speed-up median {out['speedup_median']:.2f}, best {out['speedup_best']:.2f} "
           f"({out['speedup_best_with_startup']:.2f} with start-up)")
     if not args.quick:

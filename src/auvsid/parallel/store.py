@@ -27,10 +27,10 @@ COLUMNS = {
     "status": "string", "error": "string", "attempts": "int64",
     "eig_real": "list", "eig_imag": "list", "eig_bias": "list",
     "eig_err_max": "float64", "eig_err_mean": "float64", "fit_percent": "float64",
-    "wall_s": "float64", "worker": "string",
+    "wall_s": "float64", "cpu_s": "float64", "worker": "string",
 }
 #: columns that depend on where and when a run ran (left out when comparing schedulers)
-VOLATILE = ("wall_s", "worker")
+VOLATILE = ("wall_s", "cpu_s", "worker")
 
 
 def _pa():

@@ -171,14 +171,14 @@ def run_lti(task: dict) -> dict:
     task : dict
         From :meth:`auvsid.parallel.Study.tasks`: ``run_id``, ``seed`` (root entropy),
         ``spawn_key`` (tuple), ``method``, ``n_samples``, ``input_std``, ``output_std``,
-        ``process_std``, ``pole``, ``order``, ``horizon``, ``system``; optional ``fail``
-        (a message: raise instead of running, for testing failure handling).
+        ``process_std``, ``pole``, ``order``, ``horizon``, ``system``.
 
     Returns
     -------
     dict
         The metrics of the row (``eig_real``, ``eig_imag``, ``eig_bias``, ``eig_err_max``,
-        ``eig_err_mean``, ``fit_percent``) and ``wall_s``, ``worker``.
+        ``eig_err_mean``, ``fit_percent``) and ``wall_s``, ``cpu_s`` (process CPU time),
+        ``worker``.
 
     Examples
     --------
@@ -189,9 +189,7 @@ def run_lti(task: dict) -> dict:
     >>> len(row["eig_real"]), bool(row["eig_err_max"] < 0.5), bool(row["fit_percent"] > 50)
     (3, True, True)
     """
-    t0 = time.perf_counter()
-    if task.get("fail"):
-        raise RuntimeError(str(task["fail"]))
+    t0, c0 = time.perf_counter(), time.process_time()
     import auvsid
     from auvsid import metrics
 
@@ -232,6 +230,7 @@ def run_lti(task: dict) -> dict:
         "eig_err_mean": metrics.eigenvalue_error(lam, true, "mean"),
         "fit_percent": fit,
         "wall_s": time.perf_counter() - t0,
+        "cpu_s": time.process_time() - c0,  # below wall_s when the core was shared
         "worker": f"{socket.gethostname()}:{os.getpid()}",
     }
 
@@ -273,7 +272,7 @@ def run_vehicle(task: dict) -> dict:
     >>> row["eig_real"] is None, bool(row["fit_percent"] > 20)
     (True, True)
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     import auvsid
     from auvsid import metrics
     from auvsid.experiments.data import open_loop_record
@@ -302,4 +301,5 @@ def run_vehicle(task: dict) -> dict:
                if np.all(np.isfinite(y_hat)) else float("nan"))
     return {"eig_real": None, "eig_imag": None, "eig_bias": None, "eig_err_max": None,
             "eig_err_mean": None, "fit_percent": fit, "wall_s": time.perf_counter() - t0,
+            "cpu_s": time.process_time() - c0,
             "worker": f"{socket.gethostname()}:{os.getpid()}"}
