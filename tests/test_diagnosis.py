@@ -20,9 +20,11 @@ import pytest
 from auvsid._validation import InputError
 from auvsid.missions import (
     MissionSession,
+    Override,
     SensorFrozen,
     ThrustLoss,
     circle,
+    lawnmower,
     run_mission,
 )
 from auvsid.missions.diagnosis import (
@@ -69,6 +71,23 @@ def test_thrust_loss_and_frozen_sensor_are_detected_and_classified():
     assert r["false"] == 0
     assert (r["first"]["kind"], r["first"]["channel"]) == ("sensor_frozen", "r")
     assert r["delay"] == pytest.approx(0.9, abs=0.11)           # 10 exact repeats at 10 Hz
+
+
+def test_planned_turns_and_operator_overrides_raise_no_alarm():
+    # the model learned straight flight on the first leg (120 s); the lawnmower's turns, a
+    # rudder override and a depth change by the operator are planned, not faults: they and
+    # 60 s after them are not tested (without that, the first turn alarmed at 156 s)
+    nz = NoiseSpec(**STUDY_NOISE)
+    log = run_mission(Simulator(FOSSEN, dt=0.05),
+                      lawnmower((0, 0), length=400, spacing=80, legs=3, depth=10), 600.0,
+                      noise=nz, seed=0, monitor_actuators=False)
+    assert detect_log(log) == []
+    assert len(detect_log(log, tail_s=1.0)) == 1              # the first turn, untested
+    log = run_mission(Simulator(FOSSEN, dt=0.05), circle(), 450.0, noise=nz, seed=1,
+                      monitor_actuators=False,
+                      overrides=[Override(t=300.0, delta_r=0.12, until=330.0),
+                                 Override(t=400.0, depth=15.0)])
+    assert detect_log(log) == []
 
 
 def test_session_with_a_detector_surfaces_on_the_alarm_and_matches_detect_log():

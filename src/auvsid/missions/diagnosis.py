@@ -30,6 +30,13 @@ measured velocities ``nu_meas``, at the control rate (10 Hz). It
    :meth:`LiftedRLS.fin_gain`) relative to their value at the end of learning, every
    ``drift_every_s`` seconds (reported in :attr:`FaultDetector.status`; the alarms use the
    residuals: on a steady circle the rudder barely moves and its gain is poorly excited).
+6. does not **test** during planned changes of regime, when mission control's context is
+   given (:func:`planned_change`: a new waypoint, a depth set point change, an operator
+   override, hold/abort modes) and ``tail_s`` (60 s) after them: the model knows only the
+   regimes it learned (without this, a lawnmower's first turn after a straight learning
+   leg raised an alarm at 156 s). A fault in such a stretch is found when it ends
+   (``bench/diagnosis.py``: lawnmower stuck fins within 0.5-0.6 s on the long legs,
+   29-61 s when the fault came in a turn).
 
 Why LiftedRLS: its a-priori errors on the noisy closed-loop circle have the noise's std
 (ratio 0.95-1.06 to the learning period's, mean within 0.3 σ, measured on a 450 s run) while a
@@ -51,13 +58,15 @@ import numpy as np
 
 from auvsid._validation import InputError, as_matrix, as_vector, check_positive
 
-__all__ = ["Alarm", "FaultDetector", "detect_log", "fault_trial", "draw_stuck_fin", "ALARM_KINDS",
-           "OUTPUTS", "STUDY_NOISE"]
+__all__ = ["Alarm", "FaultDetector", "detect_log", "planned_change", "CONTEXT", "fault_trial",
+           "draw_stuck_fin", "ALARM_KINDS", "OUTPUTS", "STUDY_NOISE"]
 
 #: The outputs monitored, in the order of ``nu``.
 OUTPUTS = ("u", "v", "w", "p", "q", "r")
 #: The kinds of alarm.
 ALARM_KINDS = ("fin_stuck", "thrust_loss", "sensor_frozen", "anomaly")
+#: Mission-control context of a sample (log columns) that marks planned changes of regime.
+CONTEXT = ("waypoint", "z_ref", "mode", "fault_flags")
 #: Output groups and what a fault in each means (kind, channel).
 GROUPS = {"surge": ((0,), ("thrust_loss", "n_rpm")),
           "lateral": ((1, 3, 5), ("fin_stuck", "delta_r")),
@@ -65,7 +74,7 @@ GROUPS = {"surge": ((0,), ("thrust_loss", "n_rpm")),
 
 _DEFAULTS = {"init_s": 60.0, "forgetting": 0.9995, "kappa": 3.0, "gate": 4.0, "h_min": 50.0,
              "h_factor": 2.0, "dominance": 1.5, "confirm_s": 2.0, "frozen_n": 10,
-             "drift_every_s": 10.0}
+             "drift_every_s": 10.0, "z_rate": 0.05, "tail_s": 60.0}
 
 
 @dataclass(frozen=True)
@@ -133,6 +142,33 @@ def classify(stat: np.ndarray, h: float, dominance: float) -> tuple[str, str | N
     return "anomaly", None, f"no dominant output group ({detail})"
 
 
+def planned_change(prev, ctx, h: float, z_rate: float) -> bool:
+    """Whether mission control changes the regime on purpose at this sample.
+
+    ``ctx`` = (waypoint, z_ref, mode, fault_flags), ``prev`` = (waypoint, z_ref) of the
+    sample before (or None): a new waypoint (a planned turn), the depth set point moving
+    faster than ``z_rate`` (m/s), an operator override (``FAULT_BITS["override"]``) or a
+    mode other than follow/complete. Only the plan and the operator count: the heading
+    reference of the guidance is not used, since a fault that pushes the vehicle off the
+    path turns it too.
+
+    >>> planned_change((0, 10.0), (1, 10.0, 0, 0), 0.1, 0.05)       # next waypoint
+    True
+    >>> planned_change((0, 10.0), (0, 10.001, 1, 0), 0.1, 0.05)
+    False
+    """
+    from auvsid.missions.supervisor import FAULT_BITS, MODES
+
+    wp, z, mode, flags = ctx
+    if int(mode) not in (MODES["follow"], MODES["complete"]):
+        return True
+    if int(flags) & FAULT_BITS["override"]:
+        return True
+    if prev is None:
+        return False
+    return wp != prev[0] or abs(z - prev[1]) / h > z_rate
+
+
 class FaultDetector:
     """Online fault detection from the intended commands and the measured velocities.
 
@@ -182,7 +218,7 @@ class FaultDetector:
         self.dt = check_positive("dt", dt)
         self.learn_s = check_positive("learn_s", learn_s)
         for name in ("init_s", "kappa", "gate", "h_min", "h_factor", "dominance", "confirm_s",
-                     "drift_every_s"):
+                     "drift_every_s", "z_rate", "tail_s"):
             tu[name] = check_positive(name, tu[name])
         lam = float(tu["forgetting"])
         if not 0 < lam <= 1:
@@ -223,6 +259,9 @@ class FaultDetector:
         self.drift: dict = {}
         self._next_drift = math.inf
         self.n_gated = 0
+        self.n_excused = 0
+        self._ctx_prev = None                     # (psi_ref, z_ref) of the previous sample
+        self._excused_until = -math.inf
         self._crossed = math.nan                  # time the CUSUM first crossed h
         self.diagnosis = None                     # the residual alarm (one per run)
 
@@ -246,30 +285,57 @@ class FaultDetector:
         """True during the learning period."""
         return self._n < self.n_learn
 
-    def update(self, t: float, u_cmd, nu_meas) -> list[Alarm]:
+    def update(self, t: float, u_cmd, nu_meas, context=None) -> list[Alarm]:
         """Take one sample: the intended commands ``u_cmd`` (3,) [rpm, rad, rad] and the
-        measured velocities ``nu_meas`` (6,); returns the new alarms."""
+        measured velocities ``nu_meas`` (6,); returns the new alarms.
+
+        ``context`` (optional): mission control's ``{"waypoint", "z_ref", "mode",
+        "fault_flags"}`` of the sample. A planned change of regime — a new waypoint (a turn),
+        the depth set point moving faster than ``z_rate`` (m/s), an operator override, a
+        mode other than follow/complete — and ``tail_s`` seconds after it are not tested
+        (the model only knows the regimes it has learned; the CUSUM holds its value), see
+        :func:`planned_change`.
+        """
         u = as_vector("u_cmd", u_cmd, 3)
         y = as_vector("nu_meas", nu_meas, 6)
         try:
             t = float(t)
         except (TypeError, ValueError):
             raise InputError(f"t must be a time in seconds, got {t!r}") from None
-        return self._step(t, u, y)
+        return self._step(t, u, y, context)
 
-    def update_block(self, t, U, NU) -> list[Alarm]:
-        """Take samples ``t`` (k,), ``U`` (k, 3), ``NU`` (k, 6); equals a loop of
-        :meth:`update`; returns the new alarms."""
+    def update_block(self, t, U, NU, context=None) -> list[Alarm]:
+        """Take samples ``t`` (k,), ``U`` (k, 3), ``NU`` (k, 6) (and ``context``, a dict of
+        (k,) arrays); equals a loop of :meth:`update`; returns the new alarms."""
         t = as_vector("t", t)
         U = as_matrix("U", U, 3, min_rows=0)
         NU = as_matrix("NU", NU, 6, min_rows=0)
         if not U.shape[0] == NU.shape[0] == t.shape[0]:
             raise InputError(f"t, U and NU must have the same number of samples, got "
                              f"{t.shape[0]}, {U.shape[0]} and {NU.shape[0]}")
+        cols = None
+        if context is not None:
+            cols = {k: np.asarray(context[k], dtype=float) for k in CONTEXT}
+            if any(c.shape != t.shape for c in cols.values()):
+                raise InputError("context columns must have one value per sample")
         new = []
         for k in range(t.shape[0]):
-            new += self._step(float(t[k]), U[k], NU[k])
+            ctx = None if cols is None else {c: float(v[k]) for c, v in cols.items()}
+            new += self._step(float(t[k]), U[k], NU[k], ctx)
         return new
+
+    def _excused(self, t: float, ctx) -> bool:
+        if ctx is None:
+            return False
+        try:
+            c = tuple(float(ctx[k]) for k in CONTEXT)
+        except (KeyError, TypeError, ValueError):
+            raise InputError(f"context must give {', '.join(CONTEXT)} as numbers") from None
+        prev, self._ctx_prev = self._ctx_prev, c[:2]
+        tu = self.tuning
+        if planned_change(prev, c, self.dt, tu["z_rate"]):
+            self._excused_until = t + tu["tail_s"]
+        return t <= self._excused_until
 
     def _repeats(self, y: np.ndarray) -> None:
         if self._y_last is not None:
@@ -277,10 +343,11 @@ class FaultDetector:
             self._run = np.where(same, self._run + 1, 0)
         self._y_last = y.copy()
 
-    def _step(self, t: float, u: np.ndarray, y: np.ndarray) -> list[Alarm]:
+    def _step(self, t: float, u: np.ndarray, y: np.ndarray, ctx=None) -> list[Alarm]:
         from auvsid.auv.recursive import LiftedRLS
 
         self._t = t
+        excused = self._excused(t, ctx)
         self._repeats(y)
         n = self._n
         self._n += 1
@@ -315,7 +382,10 @@ class FaultDetector:
         if monitoring and np.max(np.abs(z)) > self.tuning["gate"]:
             rls.theta_, rls.P_ = theta, P          # abnormal sample: the model does not learn it
             self.n_gated += 1
-        cusum_step(self.gp, self.gm, z, self.tuning["kappa"])
+        if excused:                                # a planned change: not tested
+            self.n_excused += 1
+        else:
+            cusum_step(self.gp, self.gm, z, self.tuning["kappa"])
         stat = np.maximum(self.gp, self.gm)
         if self.diagnosis is None and np.max(stat) > self.h:
             if math.isnan(self._crossed):
@@ -397,6 +467,7 @@ class FaultDetector:
             "frozen": [OUTPUTS[j] for j in sorted(self._frozen)],
             "alarms": [a.as_dict() for a in self.alarms],
             "n_gated": int(self.n_gated),
+            "n_excused": int(self.n_excused),
             "seed": self.seed,
         }
 
@@ -405,7 +476,8 @@ def detect_log(log, **kw) -> list[Alarm]:
     """Run a :class:`FaultDetector` over a mission log (offline).
 
     Uses the control-rate rows (every ``meta["control_dt"]``) of the ``*_intended`` columns
-    and ``nu_meas`` (``nu`` when the log has no measurement noise); ``kw`` go to
+    and ``nu_meas`` (``nu`` when the log has no measurement noise), with the mission-control
+    context (:data:`CONTEXT` columns) as a :class:`MissionSession` feeds it; ``kw`` go to
     :class:`FaultDetector` (``dt`` is the log's control period).
 
     Examples
@@ -431,7 +503,9 @@ def detect_log(log, **kw) -> list[Alarm]:
     if "vehicle" not in kw and "vehicle" in log.meta:
         kw["vehicle"] = log.meta["vehicle"]
     det = FaultDetector(**kw)
-    return det.update_block(t[rows], U, np.asarray(nu, dtype=float)[rows])
+    ctx = {k: np.asarray(ex[k], dtype=float)[rows] for k in CONTEXT} if all(
+        k in ex for k in CONTEXT) else None
+    return det.update_block(t[rows], U, np.asarray(nu, dtype=float)[rows], ctx)
 
 
 #: Measurement noise of the diagnosis study (std): DVL-like 0.02 m/s on u, v, w and

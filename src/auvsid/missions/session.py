@@ -129,8 +129,9 @@ class MissionSession:
         Model-based fault diagnosis (:class:`auvsid.missions.diagnosis.FaultDetector`), fed
         the intended commands and the measured velocities every control period.
     on_alarm : {"alarm", "abort", "surface"}
-        Mission control's reaction to the detector's first alarm: record an ``alarm`` event
-        only, or also abort (surface on the abort heading) or surface.
+        Mission control's reaction to the detector's alarms: record an ``alarm`` event
+        only, or also abort (surface on the abort heading) or surface, from the next
+        control period on.
 
     Attributes
     ----------
@@ -244,6 +245,7 @@ class MissionSession:
         self.detector = detector
         self.on_alarm = on_alarm
         self.alarms: list = []
+        self._react: list = []
         self._psi_ref = self._z_ref = 0.0
         self._rpm_ref = self._cruise
         self._cmd = np.zeros(3)
@@ -395,6 +397,8 @@ class MissionSession:
                 # (2) supervisor: sensors, operator abort, depth limit, stuck actuators
                 mc.supervise(t, nav, z_lim, new_lost, restored,
                              detector.update(intended, ua, h) if monitor else ())
+                if self._react:
+                    self._reaction(t, nav)
                 # (3) guidance, or the hold / abort / surfaced / stopped set points
                 if mc.flying:
                     psi_ref, z_ref = follower.step(e6[0], e6[1], h, t)
@@ -424,7 +428,9 @@ class MissionSession:
                 cmd = np.array([intended[j] if stuck[j] is None else stuck[j]
                                 for j in range(3)])
                 if fault_det is not None:  # diagnosis: this period's intended vs motion
-                    self._diagnose(t, intended, n6, nav)
+                    self._diagnose(t, intended, n6, {
+                        "waypoint": getattr(path, "active", 0), "z_ref": z_ref,
+                        "mode": mc.mode, "fault_flags": mc.flags})
             # record row k: the state before the command of row k (api.md)
             t_log[k] = t
             cmd_log[k] = cmd
@@ -456,19 +462,26 @@ class MissionSession:
         self._cmd, self._intended = cmd, intended
         return added
 
-    def _diagnose(self, t: float, intended, n6, nav) -> None:
-        """Feed the fault detector and react to its new alarms as ``on_alarm`` says."""
+    def _diagnose(self, t: float, intended, n6, context) -> None:
+        """Feed the fault detector (with mission control's context: planned turns, depth
+        changes, overrides and modes are not tested) and react to its new alarms as
+        ``on_alarm`` says."""
         new = self.detector.update(t, np.array(intended, dtype=float),
-                                   np.array(n6, dtype=float))
+                                   np.array(n6, dtype=float), context)
         mc = self.mc
         for a in new:
             self.alarms.append(a)
             mc.flags |= FAULT_BITS["diagnosis"]
             mc.event(t, "alarm", f"{a.kind}" + (f" {a.channel}" if a.channel else ""))
-            if self.on_alarm == "abort":
-                mc.abort(t, nav[5], f"alarm: {a.kind}")
-            elif self.on_alarm == "surface":
-                mc.abort(t, nav[5], f"alarm: {a.kind}", kind="surface")
+            if self.on_alarm != "alarm":
+                self._react.append(a)            # acted on at the next control period
+
+    def _reaction(self, t: float, nav) -> None:
+        """Abort or surface for the alarms of the last control period (``on_alarm``)."""
+        for a in self._react:
+            self.mc.abort(t, nav[5], f"alarm: {a.kind}",
+                          kind="surface" if self.on_alarm == "surface" else "abort")
+        self._react = []
 
     # ------------------------------------------------------------------ reading
     def rows(self, start: int = 0, stop: int | None = None) -> dict[str, np.ndarray]:
