@@ -70,7 +70,7 @@ def server():
 @pytest.fixture()
 def diagnosing_server():
     pytest.importorskip("auvsid.missions.diagnosis")
-    pf, srv, th, url = _serve(speed_up=50.0, seed=1, diagnosis=True, on_alarm="surface")
+    pf, srv, th, url = _serve(speed_up=50.0, seed=0, diagnosis=True, on_alarm="surface")
     yield pf, url
     srv.should_exit = True
     th.join(timeout=10)

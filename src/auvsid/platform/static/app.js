@@ -126,6 +126,7 @@ function onUpdate(u) {
     a.detail]);
   cursor = u.cursor;
   $("sim-t").textContent = u.t.toFixed(1);
+  $("duration-of").textContent = u.duration ? u.duration.toFixed(0) : "-";
   $("mode").textContent = u.mode;
   $("speed").textContent = u.speed_up;
   $("vehicle").textContent = u.vehicle;
@@ -146,7 +147,8 @@ function merge(list) {
     out.events.push(...u.events); out.identifier.push(...u.identifier);
     out.diagnosis.push(...(u.diagnosis || []));
     out.actions.push(...u.actions);
-    Object.assign(out, {t: u.t, mode: u.mode, speed_up: u.speed_up, cursor: u.cursor});
+    Object.assign(out, {t: u.t, mode: u.mode, speed_up: u.speed_up, cursor: u.cursor,
+                        duration: u.duration});
   }
   return out;
 }
