@@ -171,7 +171,10 @@ class DaskExecutor:
                     yield Outcome(task, result, None, attempt)
                     continue
             else:
-                err = error_text(fut.exception())
+                try:
+                    err = error_text(fut.exception())
+                except Exception as exc:  # cancelled (e.g. the scheduler restarted)
+                    err = error_text(exc)
             fut.release()
             if attempt < max_attempts:
                 ac.add(submit(task, attempt + 1))
