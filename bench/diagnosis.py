@@ -12,7 +12,10 @@ Rows:
   plane alternating, noise seeds 0..n-1; ``healthy``: fault-free runs, noise seeds 100..;
 - ``stuck_small``: the same draws with ±U(0.5°, 3°) (below the acceptance distribution: where
   detection stops being certain);
-- ``thrust``: ThrustLoss 40 %, 20 %, 10 % at a drawn onset; ``frozen``: SensorFrozen on u, w, r.
+- ``thrust``: ThrustLoss 40 %, 20 %, 10 % at a drawn onset; ``frozen``: SensorFrozen on u, w, r;
+- ``mow_healthy`` / ``mow_stuck``: a lawnmower (4 legs of 400 m, 80 m apart, 10 m; 900 / 800 s)
+  without and with a stuck fin (onset U(200, 700) s, default_rng(5)): turns are planned
+  changes of regime, not tested for 60 s after each new waypoint.
 
 Run: ``.venv/bin/python bench/diagnosis.py [--seeds 10]``; prints the table and writes
 ``bench/results/diagnosis.json``.
@@ -28,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from auvsid.missions import SensorFrozen, ThrustLoss
+from auvsid.missions import SensorFrozen, ThrustLoss, lawnmower
 from auvsid.missions.diagnosis import STUDY_NOISE, draw_stuck_fin, fault_trial
 
 OUT = Path(__file__).parent / "results" / "diagnosis.json"
@@ -77,6 +80,16 @@ def main(argv=None):
             f = SensorFrozen(ch, t=float(rng.uniform(150.0, 360.0)))
             r = fault_trial(400 + i, f)
             rows.append(_row("frozen", f"{ch} frozen", 400 + i, f, r, ("sensor_frozen", ch)))
+    mow = lawnmower((0.0, 0.0), length=400.0, spacing=80.0, legs=4, depth=10.0)
+    for i in range(3):
+        r = fault_trial(500 + i, mission=mow, duration=900.0)
+        rows.append(_row("mow_healthy", "none", 500 + i, None, r, None))
+    rng = np.random.default_rng(5)
+    for i in range(6):
+        f = draw_stuck_fin(rng, "delta_r" if i % 2 == 0 else "delta_s", window=(200.0, 700.0))
+        r = fault_trial(i, f, mission=mow, duration=800.0)
+        rows.append(_row("mow_stuck", f"{f.channel} {np.degrees(f.value):+.1f} deg", i, f, r,
+                         ("fin_stuck", f.channel)))
 
     print(f"{'study':12s} {'fault':18s} {'seed':>4s} {'onset':>7s} {'delay':>7s} "
           f"{'kind / channel':28s} {'ok':>3s} {'false':>5s}")
@@ -88,7 +101,7 @@ def main(argv=None):
         print(f"{r['study']:12s} {r['fault']:18s} {r['seed']:4d} {o:>7s} {d:>7s} {kc:28s} "
               f"{ok:>3s} {r['false_alarms']:5d}")
     summary = {}
-    for study in ("stuck", "stuck_small", "thrust", "frozen"):
+    for study in ("stuck", "stuck_small", "thrust", "frozen", "mow_stuck"):
         sel = [r for r in rows if r["study"] == study]
         d = [r["delay_s"] for r in sel if r["delay_s"] is not None]
         summary[study] = {"n": len(sel),
@@ -98,9 +111,9 @@ def main(argv=None):
                           "delay_median_s": float(np.median(d)) if d else None,
                           "delay_max_s": max(d) if d else None,
                           "false_alarms": sum(r["false_alarms"] for r in sel)}
-    summary["healthy"] = {"n": args.seeds,
-                          "false_alarms": sum(r["n_alarms"] for r in rows
-                                              if r["study"] == "healthy")}
+    for study in ("healthy", "mow_healthy"):
+        sel = [r for r in rows if r["study"] == study]
+        summary[study] = {"n": len(sel), "false_alarms": sum(r["n_alarms"] for r in sel)}
     print(json.dumps(summary, indent=1))
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps({

@@ -536,8 +536,9 @@ def draw_stuck_fin(rng, channel: str, window=(150.0, 360.0), angle_deg=(3.0, 10.
 
 
 def fault_trial(seed: int, fault=None, *, duration: float = 400.0, vehicle="remus100-fossen",
-                noise=None, sim_dt: float = 0.05, **kw) -> dict:
-    """One diagnosis trial: the circle mission (:func:`auvsid.missions.circle`) with
+                noise=None, sim_dt: float = 0.05, mission=None, **kw) -> dict:
+    """One diagnosis trial: the circle mission (:func:`auvsid.missions.circle`, or
+    ``mission``) with
     measurement noise (default :data:`STUDY_NOISE`, noise seed ``seed``), actuator position
     monitoring off, ``fault`` injected (or none), simulated with RK4 at ``sim_dt`` (0.05 s:
     the autopilots' 0.1 s period is two steps), then :func:`detect_log` (``kw``).
@@ -558,7 +559,8 @@ def fault_trial(seed: int, fault=None, *, duration: float = 400.0, vehicle="remu
 
     veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
     nz = NoiseSpec(**(STUDY_NOISE if noise is None else noise))
-    log = run_mission(Simulator(veh, dt=sim_dt), circle(), duration, noise=nz, seed=seed,
+    plan = circle() if mission is None else mission
+    log = run_mission(Simulator(veh, dt=sim_dt), plan, duration, noise=nz, seed=seed,
                       faults=() if fault is None else [fault], monitor_actuators=False)
     alarms = [a.as_dict() for a in detect_log(log, **kw)]
     onset = None if fault is None else float(fault.t)
