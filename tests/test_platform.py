@@ -313,12 +313,15 @@ def test_cli_serves_with_one_process_per_component(tmp_path):
                 assert proc.poll() is None and time.time() < deadline, proc.stderr.read()
                 time.sleep(0.2)
         assert call("/api/command", {"command": "deploy", "mission": "circle"})["ok"]
-        time.sleep(2.0)
         with pytest.raises(urllib.error.HTTPError) as exc:
             call("/api/command", {"command": "override", "delta_s": 45})
         assert exc.value.code == 400
-        st = call("/api/state")
-        assert st["t"] > 20.0 and len(st["rows"]["t"]) > 40 and st["mode"] == "follow"
+        deadline = time.time() + 30                 # 50x: 20 s of mission in 0.4 s unloaded
+        while (st := call("/api/state"))["t"] <= 20.0:
+            assert time.time() < deadline, st["t"]
+            time.sleep(0.2)
+        assert len(st["rows"]["t"]) > 40 and st["mode"] == "follow"
+        assert [a["ok"] for a in st["actions"]] == [True, False]
     finally:
         proc.send_signal(signal.SIGINT)
         try:

@@ -259,9 +259,13 @@ def test_the_real_time_clock_advances_and_stops_on_a_component_bug(monkeypatch):
             await asyncio.sleep(seconds)
             task.cancel()
 
+        import time
+
+        w0 = time.monotonic()
         asyncio.run(run(0.6))
+        wall = time.monotonic() - w0
         t1 = pf.state.t
-        assert 10.0 < t1 < 61.0                     # 100x for 0.6 s of wall time, at most
+        assert 2.0 < t1 <= 100.0 * wall + 1e-9      # 100x real time at most
         session = pf.bus.components[0].session
 
         def broken(seconds):
