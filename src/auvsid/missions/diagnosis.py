@@ -28,8 +28,11 @@ measured velocities ``nu_meas``, at the control rate (10 Hz). It
    repeated during learning (noisy data never repeat), is a frozen sensor;
 5. tracks **parameter drift**: the model's fin sensitivities (rudder → r, stern plane → q,
    :meth:`LiftedRLS.fin_gain`) relative to their value at the end of learning, every
-   ``drift_every_s`` seconds (reported in :attr:`FaultDetector.status`; the alarms use the
-   residuals: on a steady circle the rudder barely moves and its gain is poorly excited).
+   ``drift_every_s`` seconds, reported in :attr:`FaultDetector.status` only: on the noisy
+   circle these gains are not determined by the data (the fins move by noise only; measured
+   after 400 s fault-free: rudder ratio -0.15, stern plane 2.9, as far off as with a stuck
+   fin), so the alarms use the residuals. (:class:`FinEffectivenessRLS` on the same data
+   swung between -0.3 and 2.8 for the rudder: same reason.)
 6. does not **test** during planned changes of regime, when mission control's context is
    given (:func:`planned_change`: a new waypoint, a depth set point change, an operator
    override, hold/abort modes) and ``tail_s`` (60 s) after them: the model knows only the
@@ -468,7 +471,8 @@ class FaultDetector:
             "alarms": [a.as_dict() for a in self.alarms],
             "n_gated": int(self.n_gated),
             "n_excused": int(self.n_excused),
-            "seed": self.seed,
+            "seed": self.seed if self.seed is None or isinstance(self.seed, int | str)
+            else str(self.seed),
         }
 
 
