@@ -357,3 +357,24 @@ def test_identify_many_refuses_bad_input(fleet_logs, tmp_path):
         identify_many([fleet_logs[0], fleet_logs[0]], tmp_path, ["n_cmd"], ["u"])
     with pytest.raises(FileNotFoundError, match="no such log file"):
         identify_many([tmp_path / "nope.csv"], tmp_path, ["n_cmd"], ["u"])
+
+
+@pytest.mark.slow
+def test_shipped_eiv_consistency_study_meets_section_6_4(tmp_path):
+    # the shipped §6.4 study at M = 20 and σ_u = 0.5 (240 runs, 18 s): ordinary and
+    # PO-MOESP bias constant in N, EIV bias small, spreads shrink.  Measured at M = 50
+    # (README figure): moesp bias 0.24; PO 0.131 -> 0.133, std 0.047 -> 0.013; EIV bias
+    # <= 0.023, std 0.132 -> 0.042 from N = 2e3 to 6e4.
+    from dataclasses import replace
+
+    st = replace(load_study(example_path("eiv_consistency")), input_std=(0.5,), runs=20)
+    res = run_study(st, tmp_path, scheduler="synchronous", figure=False)
+    assert res["n_ok"] == 240
+    c = {(x["method"], x["n_samples"]): x
+         for x in json.loads((tmp_path / "summary.json").read_text())["cells"]}
+    assert all(c[("moesp", n)]["eig_bias_max"] > 0.2 for n in st.n_samples)
+    po = [c[("po-moesp", n)]["eig_bias_max"] for n in st.n_samples]
+    assert min(po) > 0.1 and max(po) - min(po) < 0.03
+    assert c[("eiv", 60000)]["eig_bias_max"] < 0.25 * c[("po-moesp", 60000)]["eig_bias_max"]
+    assert c[("eiv", 60000)]["eig_std_max"] < 0.5 * c[("eiv", 2000)]["eig_std_max"]
+    assert c[("po-moesp", 60000)]["eig_std_max"] < 0.5 * c[("po-moesp", 2000)]["eig_std_max"]

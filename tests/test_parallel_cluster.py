@@ -4,7 +4,8 @@
   cluster (Parquet tables sorted by run id, wall time and worker excluded);
 * a worker process killed in the middle of a study: the study completes and every run
   appears exactly once, all "ok", with the same numbers as the synchronous run;
-* identify-many on the cluster writes each log's outputs from the worker.
+* identify-many on the cluster (found through ``$DASK_SCHEDULER_ADDRESS``) writes each
+  log's outputs from the worker.
 """
 
 from __future__ import annotations
@@ -94,7 +95,7 @@ def test_killed_worker_study_completes_each_run_once(sync_result, cluster, tmp_p
         client.close()
 
 
-def test_identify_many_on_the_cluster(cluster, tmp_path):
+def test_identify_many_on_the_cluster(cluster, tmp_path, monkeypatch):
     from auvsid.io import example_log_path
 
     logs = []
@@ -105,8 +106,9 @@ def test_identify_many_on_the_cluster(cluster, tmp_path):
         p.write_text("\n".join(text[: 1200 + 300 * k]) + "\n")
         logs.append(p)
     chans = (["n_cmd", "delta_r_cmd", "delta_s_cmd"], ["u", "q", "r"])
-    res = identify_many(logs, tmp_path / "dask", *chans, scheduler=cluster.scheduler_address,
-                        method="po-moesp", order=4)
+    # no --scheduler: the address comes from $DASK_SCHEDULER_ADDRESS, as on a real cluster
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", cluster.scheduler_address)
+    res = identify_many(logs, tmp_path / "dask", *chans, method="po-moesp", order=4)
     ref = identify_many(logs, tmp_path / "sync", *chans, scheduler="synchronous",
                         method="po-moesp", order=4)
     assert res["n_ok"] == 3
