@@ -54,6 +54,9 @@ function resetPlots(plan) {
     {x: [], y: [], mode: "markers", name: "history", marker: {size: 3, color: "#aec7e8"}},
   ], LAYOUT("online model: eigenvalues", {xaxis: {title: {text: "Re"}, range: [-1.1, 1.1]},
     yaxis: {title: {text: "Im"}, scaleanchor: "x", range: [-1.1, 1.1]}}), CONFIG);
+  Plotly.react("plot-eigt", FIT_NAMES.map((_, i) => ({x: [], y: [], name: "|λ" + (i + 1) + "|",
+    mode: "lines"})), LAYOUT("online model: eigenvalue moduli over time (t in s)",
+    {yaxis: {range: [0, 1.2]}}), CONFIG);
   Plotly.react("plot-diag", FIT_NAMES.map((n) => ({x: [], y: [], name: n, mode: "lines"}))
     .concat([{x: [], y: [], name: "threshold", mode: "lines",
               line: {color: "#b3261e", dash: "dot"}}]),
@@ -89,6 +92,10 @@ function addIdentifier(reports) {
   if (ok.length === 0) return;
   Plotly.extendTraces("plot-fit", {x: FIT_NAMES.map(() => ok.map((r) => r.t)),
     y: FIT_NAMES.map((_, j) => ok.map((r) => r.fit[j]))}, FIT_NAMES.map((_, j) => j));
+  const nEig = Math.min(6, ok[0].eig_re.length);
+  const idx = [...Array(nEig).keys()];
+  Plotly.extendTraces("plot-eigt", {x: idx.map(() => ok.map((r) => r.t)),
+    y: idx.map((i) => ok.map((r) => Math.hypot(r.eig_re[i], r.eig_im[i])))}, idx);
   const last = ok[ok.length - 1];
   Plotly.restyle("plot-eig", {x: [last.eig_re], y: [last.eig_im]}, [1]);
   Plotly.extendTraces("plot-eig", {x: [ok.flatMap((r) => r.eig_re)],
