@@ -336,7 +336,7 @@ class Identifier:
     stable : bool
         PM-EIV's guaranteed-stable A (Maciejowski's LS on Gamma): on by default, because a
         mission's closed-loop record excites the vehicle weakly and the unconstrained A
-        drifts unstable on it (measured on the circle: spectral radius 1.20 after 200 s);
+        drifts unstable on it (measured on the circle, seed 0: spectral radius 2.14 at 700 s);
         the projection biases the eigenvalues towards the origin.
 
     Notes
