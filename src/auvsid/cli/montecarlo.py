@@ -42,24 +42,25 @@ def _show_progress(json_out: bool) -> bool:
 
 def montecarlo(
     config: Path = typer.Argument(..., metavar="CONFIG", help="Study TOML file."),
-    runs: int = typer.Option(None, help="Runs per cell M (default: [study] runs)."),
+    runs: int = typer.Option(None, help="Runs per cell M (default: the study's runs)."),
     scheduler: str = typer.Option(None, help="synchronous | local | tcp://host:port."),
     workers: int = typer.Option(None, help="Workers of a local cluster (default: CPUs)."),
     retries: int = typer.Option(None, help="Extra attempts of a failing run (default 2)."),
-    seed: int = typer.Option(None, help="Root seed (default: [study] seed)."),
+    seed: int = typer.Option(None, help="Root seed (default: the study's seed)."),
     out: Path = typer.Option(None, help="Output directory (default: mc-<study name>)."),
     force: bool = typer.Option(False, "--force", help="Discard what --out holds; start over."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
 ) -> None:
-    """Run a Monte Carlo study: simulate, identify and score every run; resumable."""
+    """Run a Monte Carlo study: simulate, identify and score every run, streaming rows into
+    --out/results.parquet; rerun into the same --out to resume. Exit status 1 if runs failed
+    after their retries (recorded with their errors)."""
     from dataclasses import replace
 
     from auvsid.parallel import load_study, run_study
 
     study = load_study(config)
     if seed is not None:
-        study = replace(study, seed=seed)
-        study.__post_init__()
+        study = replace(study, seed=seed)  # validated again by the dataclass
     study = study.with_runs(runs)
     out_dir = Path(out) if out is not None else Path(f"mc-{study.name}")
     if out_dir.exists() and not out_dir.is_dir():
