@@ -186,6 +186,38 @@ def test_resume_skips_done_runs_and_never_duplicates(tmp_path):
         run_study(small_study(seed=99), tmp_path, scheduler="synchronous")
 
 
+def test_killed_command_resumes_from_its_parts(tmp_path):
+    # the CLI process is SIGKILLed once its first part is on disk; a rerun completes the
+    # study with every run once, skipping those written before the kill
+    import signal
+    import subprocess
+    import time
+
+    out = tmp_path / "mc"
+    code = "import sys; from auvsid.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = ["montecarlo", str(example_path("quick")), "--scheduler", "synchronous",
+            "--runs", "12", "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-c", code, *argv], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        t0 = time.monotonic()
+        while not (out.exists() and list((out / "runs").glob("part-*.parquet"))):
+            assert proc.poll() is None, "the study ended before a part was written"
+            assert time.monotonic() - t0 < 30
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    done = ResultStore(out).done()
+    assert 0 < len(done) < 48
+    assert not (out / "results.parquet").exists()  # killed before the end
+    res = run_study(load_study(example_path("quick")).with_runs(12), out,
+                    scheduler="synchronous", figure=False)
+    assert res["skipped"] == len(done) and res["executed"] == 48 - len(done)
+    ids = pq.read_table(out / "results.parquet").column("run_id").to_pylist()
+    assert len(ids) == len(set(ids)) == 48
+
+
 def test_failing_run_is_retried_then_recorded_then_rerun(tmp_path):
     st = small_study(runs=2)
     bad = st.tasks()[1]["run_id"]
