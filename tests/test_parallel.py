@@ -181,6 +181,10 @@ def test_resume_skips_done_runs_and_never_duplicates(tmp_path):
     third = run_study(st.with_runs(4), tmp_path, scheduler="synchronous",
                       task_fn=counting(mc_systems.run_lti, calls), figure=False)
     assert third["executed"] == 4 and all(c.endswith("r0003") for c in calls)
+    # a smaller M summarises only its runs (results.parquet keeps all 16)
+    fourth = run_study(st.with_runs(2), tmp_path, scheduler="synchronous", figure=False)
+    assert (fourth["executed"], fourth["n_ok"], fourth["n_runs"]) == (0, 8, 8)
+    assert pq.read_table(tmp_path / "results.parquet").num_rows == 16
     # a different study is refused in the same directory
     with pytest.raises(InputError, match="holds another study"):
         run_study(small_study(seed=99), tmp_path, scheduler="synchronous")
@@ -216,6 +220,19 @@ def test_killed_command_resumes_from_its_parts(tmp_path):
     assert res["skipped"] == len(done) and res["executed"] == 48 - len(done)
     ids = pq.read_table(out / "results.parquet").column("run_id").to_pylist()
     assert len(ids) == len(set(ids)) == 48
+
+
+def test_interrupted_study_keeps_its_buffered_results(tmp_path):
+    seen = []
+
+    def interrupt(ex, row):
+        seen.append(row["run_id"])
+        if len(seen) == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_study(small_study(), tmp_path, scheduler="synchronous", on_result=interrupt)
+    assert ResultStore(tmp_path).done() == set(seen)  # fewer than flush_every, yet on disk
 
 
 def test_failing_run_is_retried_then_recorded_then_rerun(tmp_path):

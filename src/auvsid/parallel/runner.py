@@ -152,20 +152,24 @@ def run_study(study: Study, out, scheduler: str | None = None, n_workers: int | 
         with open_executor(sched, n_workers) as ex, _progress(progress, len(todo)) as bar:
             info = {"scheduler": ex.address or ex.kind, "n_workers": ex.n_workers}
             job = bar.add_task("runs", total=len(todo), failed=0) if bar else None
-            for outcome in ex.map_unordered(fn, todo, max_attempts=retries + 1):
-                row = _row(outcome.task, outcome)
-                store.append(row)
-                executed += 1
-                ok += row["status"] == "ok"
-                failed += row["status"] != "ok"
-                if bar is not None:
-                    bar.update(job, advance=1, failed=failed)
-                if on_result is not None:
-                    on_result(ex, row)
-                if max_results is not None and executed >= max_results:
-                    break
+            try:
+                for outcome in ex.map_unordered(fn, todo, max_attempts=retries + 1):
+                    row = _row(outcome.task, outcome)
+                    store.append(row)
+                    executed += 1
+                    ok += row["status"] == "ok"
+                    failed += row["status"] != "ok"
+                    if bar is not None:
+                        bar.update(job, advance=1, failed=failed)
+                    if on_result is not None:
+                        on_result(ex, row)
+                    if max_results is not None and executed >= max_results:
+                        break
+            finally:
+                store.flush()  # an interrupted study keeps every result it got
     results = store.consolidate()
-    rows = store.table().to_pylist()
+    planned = {t["run_id"] for t in tasks}  # a smaller --runs summarises only its runs
+    rows = [r for r in store.table().to_pylist() if r["run_id"] in planned]
     import numpy as np
 
     true = None if study.is_vehicle else np.linalg.eigvals(SYSTEMS[study.system]()[0])
