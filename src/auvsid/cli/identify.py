@@ -25,6 +25,25 @@ from auvsid.cli.config import (
     resolve,
     write_toml,
 )
+from auvsid.cli.options import (
+    Config,
+    Dt,
+    Format,
+    Gaps,
+    Horizon,
+    Inputs,
+    JsonOut,
+    LogArg,
+    MaxGap,
+    Method,
+    Order,
+    Out,
+    Outputs,
+    Time,
+    Train,
+    TRange,
+    Units,
+)
 from auvsid.cli.validate import fits, free_run, jsonable, plot_outputs, write_json
 
 DEFAULTS = {
@@ -35,24 +54,24 @@ DEFAULTS = {
 
 
 def identify(
-    log: Path = typer.Argument(None, metavar="LOG", help="Log file (or [data] log)."),
-    inputs: str = typer.Option(None, help="Input channels, comma separated."),
-    outputs: str = typer.Option(None, help="Output channels, comma separated."),
-    time: str = typer.Option(None, help="Time column/field."),
-    dt: float = typer.Option(None, help="Resampling step, s (default: median interval)."),
-    fmt: str = typer.Option(None, "--format", help="Reader (default: from the file)."),
-    units: str = typer.Option(None, help="Unit conversions CHANNEL=UNIT,..."),
-    gaps: str = typer.Option(None, help="refuse | split (use the longest segment)."),
-    max_gap: float = typer.Option(None, help="Largest allowed gap, s (default 5 dt)."),
-    t_range: str = typer.Option(None, help="T0,T1: use only this time range, s."),
-    method: str = typer.Option(None, help="Estimator (default: chosen by validation)."),
-    order: int = typer.Option(None, help="Model order (default: chosen by validation)."),
-    horizon: int = typer.Option(None, help="Subspace horizon (default per method)."),
-    train: float = typer.Option(None, help="Fraction used for estimation (default 0.6)."),
-    config: Path = typer.Option(None, help="TOML configuration file."),
-    out: Path = typer.Option(None, help="Output directory."),
+    log: LogArg = None,
+    inputs: Inputs = None,
+    outputs: Outputs = None,
+    time: Time = None,
+    dt: Dt = None,
+    fmt: Format = None,
+    units: Units = None,
+    gaps: Gaps = None,
+    max_gap: MaxGap = None,
+    t_range: TRange = None,
+    method: Method = None,
+    order: Order = None,
+    horizon: Horizon = None,
+    train: Train = None,
+    config: Config = None,
+    out: Out = None,
     force: bool = typer.Option(None, "--force", help="Overwrite a non-empty output directory."),
-    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
+    json_out: JsonOut = False,
 ) -> None:
     """Identify a model from a log: estimate on the first --train fraction, free-run from rest
     over the whole record, score the held-out part; write model.json, metrics.json,

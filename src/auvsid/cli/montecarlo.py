@@ -34,6 +34,24 @@ from auvsid.cli.config import (
     parse_units,
     resolve,
 )
+from auvsid.cli.options import (
+    Config,
+    Dt,
+    Format,
+    Gaps,
+    Horizon,
+    Inputs,
+    JsonOut,
+    MaxGap,
+    Method,
+    Order,
+    Out,
+    Outputs,
+    Time,
+    Train,
+    TRange,
+    Units,
+)
 
 
 def _show_progress(json_out: bool) -> bool:
@@ -49,7 +67,7 @@ def montecarlo(
     seed: int = typer.Option(None, help="Root seed (default: the study's seed)."),
     out: Path = typer.Option(None, help="Output directory (default: mc-<study name>)."),
     force: bool = typer.Option(False, "--force", help="Discard what --out holds; start over."),
-    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
+    json_out: JsonOut = False,
 ) -> None:
     """Run a Monte Carlo study: simulate, identify and score every run, streaming rows into
     --out/results.parquet; rerun into the same --out to resume. Exit status 1 if runs failed
@@ -93,26 +111,26 @@ FLEET_DEFAULTS = {
 
 def identify_many(
     logs: list[Path] = typer.Argument(None, metavar="LOG...", help="Log files."),
-    inputs: str = typer.Option(None, help="Input channels, comma separated."),
-    outputs: str = typer.Option(None, help="Output channels, comma separated."),
-    time: str = typer.Option(None, help="Time column/field."),
-    dt: float = typer.Option(None, help="Resampling step, s (default: median interval)."),
-    fmt: str = typer.Option(None, "--format", help="Reader (default: from the file)."),
-    units: str = typer.Option(None, help="Unit conversions CHANNEL=UNIT,..."),
-    gaps: str = typer.Option(None, help="refuse | split (use the longest segment)."),
-    max_gap: float = typer.Option(None, help="Largest allowed gap, s (default 5 dt)."),
-    t_range: str = typer.Option(None, help="T0,T1: use only this time range, s."),
-    method: str = typer.Option(None, help="Estimator (default: chosen by validation)."),
-    order: int = typer.Option(None, help="Model order (default: chosen by validation)."),
-    horizon: int = typer.Option(None, help="Subspace horizon (default per method)."),
-    train: float = typer.Option(None, help="Fraction used for estimation (default 0.6)."),
+    inputs: Inputs = None,
+    outputs: Outputs = None,
+    time: Time = None,
+    dt: Dt = None,
+    fmt: Format = None,
+    units: Units = None,
+    gaps: Gaps = None,
+    max_gap: MaxGap = None,
+    t_range: TRange = None,
+    method: Method = None,
+    order: Order = None,
+    horizon: Horizon = None,
+    train: Train = None,
     scheduler: str = typer.Option(None, help="synchronous | local | tcp://host:port."),
     workers: int = typer.Option(None, help="Workers of a local cluster (default: CPUs)."),
     retries: int = typer.Option(None, help="Extra attempts of a failing log (default 1)."),
-    config: Path = typer.Option(None, help="TOML configuration file."),
-    out: Path = typer.Option(None, help="Output directory."),
+    config: Config = None,
+    out: Out = None,
     force: bool = typer.Option(None, "--force", help="Redo logs whose outputs exist."),
-    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
+    json_out: JsonOut = False,
 ) -> None:
     """Identify many logs in parallel: OUT/<log name>/model.json and summary.json each."""
     import auvsid

@@ -30,6 +30,21 @@ from auvsid.cli.config import (
     resolve,
     write_toml,
 )
+from auvsid.cli.options import (
+    Config,
+    Dt,
+    Format,
+    Gaps,
+    Inputs,
+    JsonOut,
+    LogArg,
+    MaxGap,
+    Out,
+    Outputs,
+    Time,
+    TRange,
+    Units,
+)
 from auvsid.cli.validate import fits, free_run, jsonable, write_json
 
 METHODS = ("pmeiv", "lifted-rls")
@@ -73,16 +88,16 @@ def checkpoints(n0: int, n: int, every: int) -> list[int]:
 
 
 def track(
-    log: Path = typer.Argument(None, metavar="LOG", help="Log file (or [data] log)."),
-    inputs: str = typer.Option(None, help="Input channels, comma separated."),
-    outputs: str = typer.Option(None, help="Output channels, comma separated."),
-    time: str = typer.Option(None, help="Time column/field."),
-    dt: float = typer.Option(None, help="Resampling step, s (default: median interval)."),
-    fmt: str = typer.Option(None, "--format", help="Reader (default: from the file)."),
-    units: str = typer.Option(None, help="Unit conversions CHANNEL=UNIT,..."),
-    gaps: str = typer.Option(None, help="refuse | split (use the longest segment)."),
-    max_gap: float = typer.Option(None, help="Largest allowed gap, s (default 5 dt)."),
-    t_range: str = typer.Option(None, help="T0,T1: use only this time range, s."),
+    log: LogArg = None,
+    inputs: Inputs = None,
+    outputs: Outputs = None,
+    time: Time = None,
+    dt: Dt = None,
+    fmt: Format = None,
+    units: Units = None,
+    gaps: Gaps = None,
+    max_gap: MaxGap = None,
+    t_range: TRange = None,
     method: str = typer.Option(
         None, help="pmeiv | lifted-rls (default: lifted-rls on 3-input/6-output AUV data)."),
     forgetting: float = typer.Option(None, help="Forgetting factor in (0, 1]."),
@@ -92,10 +107,10 @@ def track(
     snapshot_every: int = typer.Option(
         None, help="Record and snapshot every K samples (default: 20 checkpoints)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
-    config: Path = typer.Option(None, help="TOML configuration file."),
-    out: Path = typer.Option(None, help="Output directory."),
+    config: Config = None,
+    out: Out = None,
     force: bool = typer.Option(None, "--force", help="Overwrite a non-empty output directory."),
-    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
+    json_out: JsonOut = False,
 ) -> None:
     """Track a model recursively over a log: eigenvalues and fit over time (track.csv,
     track.png), snapshots/model_<k>.json every K samples, the final model.json and

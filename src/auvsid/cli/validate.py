@@ -26,6 +26,19 @@ from auvsid.cli.config import (
     resolve,
     write_toml,
 )
+from auvsid.cli.options import (
+    Config,
+    Dt,
+    Format,
+    Gaps,
+    JsonOut,
+    LogArg,
+    MaxGap,
+    Out,
+    Time,
+    TRange,
+    Units,
+)
 
 DEFAULTS = {
     "data": dict(DATA_DEFAULTS),
@@ -209,27 +222,27 @@ def fit_rows(metrics: dict, names) -> list[dict]:
 # --------------------------------------------------------------------------- command
 def validate(
     model_path: Path = typer.Argument(..., metavar="MODEL", help="model.json from identify."),
-    log: Path = typer.Argument(None, metavar="LOG", help="Log file (or [data] log)."),
+    log: LogArg = None,
     inputs: str = typer.Option(
         None, help="Input channels, comma separated (default: the model's input names)."),
     outputs: str = typer.Option(
         None, help="Output channels, comma separated (default: the model's output names)."),
-    time: str = typer.Option(None, help="Time column/field."),
-    dt: float = typer.Option(None, help="Resampling step, s (default: median interval)."),
-    fmt: str = typer.Option(None, "--format", help="Reader (default: from the file)."),
-    units: str = typer.Option(None, help="Unit conversions CHANNEL=UNIT,..."),
-    gaps: str = typer.Option(None, help="refuse | split (use the longest segment)."),
-    max_gap: float = typer.Option(None, help="Largest allowed gap, s (default 5 dt)."),
-    t_range: str = typer.Option(None, help="T0,T1: use only this time range, s."),
+    time: Time = None,
+    dt: Dt = None,
+    fmt: Format = None,
+    units: Units = None,
+    gaps: Gaps = None,
+    max_gap: MaxGap = None,
+    t_range: TRange = None,
     steps: str = typer.Option(None, help="k-step horizons, comma separated (default 1,10)."),
     max_lag: int = typer.Option(None, help="Largest lag of the residual tests (default 25)."),
     score_from: float = typer.Option(
         None, help="Score fits from this fraction of the record on (default 0: all of it); "
                    "the free run always starts at rest at the first sample."),
-    config: Path = typer.Option(None, help="TOML configuration file."),
-    out: Path = typer.Option(None, help="Output directory."),
+    config: Config = None,
+    out: Out = None,
     force: bool = typer.Option(None, "--force", help="Overwrite a non-empty output directory."),
-    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
+    json_out: JsonOut = False,
 ) -> None:
     """Validate a model on a log: free-run and k-step fit per output, residual whiteness and
     input-residual cross-correlation tests, plots, metrics.json and report.html."""
