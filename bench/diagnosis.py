@@ -13,6 +13,9 @@ Rows:
 - ``stuck_small``: the same draws with ±U(0.5°, 3°) (below the acceptance distribution: where
   detection stops being certain);
 - ``thrust``: ThrustLoss 40 %, 20 %, 10 % at a drawn onset; ``frozen``: SensorFrozen on u, w, r;
+- ``pf_stuck`` / ``pf_healthy`` / ``pf_thrust``: the same at the platform's sensor noise
+  (``auvsid.platform.components.platform_noise``, 10x quieter), fault-free runs of 450 s
+  (through the circle's turn-in at ~200 s);
 - ``mow_healthy`` / ``mow_stuck``: a lawnmower (4 legs of 400 m, 80 m apart, 10 m; 900 / 800 s)
   without and with a stuck fin (onset U(200, 700) s, default_rng(5)): turns are planned
   changes of regime, not tested for 60 s after each new waypoint.
@@ -91,6 +94,27 @@ def main(argv=None):
         rows.append(_row("mow_stuck", f"{f.channel} {np.degrees(f.value):+.1f} deg", i, f, r,
                          ("fin_stuck", f.channel)))
 
+    # the platform's sensors (auvsid.platform.components.platform_noise, 10x quieter)
+    from auvsid.platform.components import INPUT_STD, OUTPUT_STD
+
+    pnz = {"input_std": INPUT_STD, "output_std": OUTPUT_STD}
+    rng = np.random.default_rng(2026)
+    for i in range(args.seeds):
+        f = draw_stuck_fin(rng, "delta_r" if i % 2 == 0 else "delta_s")
+        r = fault_trial(i, f, noise=pnz)
+        rows.append(_row("pf_stuck", f"{f.channel} {np.degrees(f.value):+.1f} deg", i, f, r,
+                         ("fin_stuck", f.channel)))
+    for i in range(args.seeds):
+        r = fault_trial(600 + i, noise=pnz, duration=450.0)
+        rows.append(_row("pf_healthy", "none", 600 + i, None, r, None))
+    rng = np.random.default_rng(2029)
+    for frac in (0.4, 0.2, 0.1):
+        for i in range(3):
+            f = ThrustLoss(t=float(rng.uniform(150.0, 360.0)), fraction=frac)
+            r = fault_trial(700 + i, f, noise=pnz)
+            rows.append(_row("pf_thrust", f"thrust -{frac:.0%}", 700 + i, f, r,
+                             ("thrust_loss", "n_rpm")))
+
     print(f"{'study':12s} {'fault':18s} {'seed':>4s} {'onset':>7s} {'delay':>7s} "
           f"{'kind / channel':28s} {'ok':>3s} {'false':>5s}")
     for r in rows:
@@ -101,7 +125,8 @@ def main(argv=None):
         print(f"{r['study']:12s} {r['fault']:18s} {r['seed']:4d} {o:>7s} {d:>7s} {kc:28s} "
               f"{ok:>3s} {r['false_alarms']:5d}")
     summary = {}
-    for study in ("stuck", "stuck_small", "thrust", "frozen", "mow_stuck"):
+    for study in ("stuck", "stuck_small", "thrust", "frozen", "mow_stuck", "pf_stuck",
+                  "pf_thrust"):
         sel = [r for r in rows if r["study"] == study]
         d = [r["delay_s"] for r in sel if r["delay_s"] is not None]
         summary[study] = {"n": len(sel),
@@ -111,7 +136,7 @@ def main(argv=None):
                           "delay_median_s": float(np.median(d)) if d else None,
                           "delay_max_s": max(d) if d else None,
                           "false_alarms": sum(r["false_alarms"] for r in sel)}
-    for study in ("healthy", "mow_healthy"):
+    for study in ("healthy", "mow_healthy", "pf_healthy"):
         sel = [r for r in rows if r["study"] == study]
         summary[study] = {"n": len(sel), "false_alarms": sum(r["n_alarms"] for r in sel)}
     print(json.dumps(summary, indent=1))

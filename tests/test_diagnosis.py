@@ -51,7 +51,7 @@ def test_stuck_fin_is_detected_within_30_s_in_9_of_10_runs():
     print("stuck-fin detection delays (s):", delays)
     detected = [d is not None and d <= 30.0 for d in delays]
     assert sum(detected) >= 9                                   # measured 10 of 10
-    assert max(d for d in delays if d is not None) < 5.0        # measured 0.43-0.92 s
+    assert max(d for d in delays if d is not None) < 6.0        # measured 3.4-3.9 s
     assert all(r["false"] == 0 for _, r in rows)                # nothing before the onset
     right = [r["first"] is not None and r["first"]["kind"] == "fin_stuck"
              and r["first"]["channel"] == ch for ch, r in rows]
@@ -63,10 +63,40 @@ def test_no_false_alarm_in_10_fault_free_runs():
     assert alarms == [[]] * 10
 
 
+# The platform's sensors (auvsid.platform.components.platform_noise) are 10x quieter than
+# STUDY_NOISE, so the model's own errors matter more there. With ranges taken from the
+# learning window as they are, the circle's turn-in (rudder and yaw rate of the other sign
+# than during learning, ~200 s) raised a false stuck-rudder alarm in 5 of 6 seeds; the
+# detector's lifting now has ranges symmetric about zero (LiftingSpec(symmetric=True)).
+PLATFORM_NOISE = {"input_std": (5.0, 0.002, 0.002),
+                  "output_std": (0.002, 0.002, 0.001, 0.0002, 0.0002, 0.0002)}
+
+
+def test_platform_noise_level_no_false_alarm_through_the_turn_in_and_faults_classified():
+    from auvsid.platform.components import INPUT_STD, OUTPUT_STD
+
+    assert (INPUT_STD, OUTPUT_STD) == (PLATFORM_NOISE["input_std"],
+                                       PLATFORM_NOISE["output_std"])
+    alarms = [fault_trial(200 + i, noise=PLATFORM_NOISE, duration=450.0)["alarms"]
+              for i in range(10)]
+    assert alarms == [[]] * 10
+    rng = np.random.default_rng(2026)
+    for i in range(4):
+        ch = "delta_r" if i % 2 == 0 else "delta_s"
+        r = fault_trial(i, draw_stuck_fin(rng, ch), noise=PLATFORM_NOISE)
+        assert r["false"] == 0 and r["delay"] < 6.0                 # measured 3.2-3.3 s
+        assert (r["first"]["kind"], r["first"]["channel"]) == ("fin_stuck", ch)
+    # a thrust loss first rolls the vehicle (propeller torque): classified on the evidence
+    # 3 s after the crossing it is a thrust loss, not a stuck rudder
+    for i, frac in enumerate((0.4, 0.2)):
+        r = fault_trial(i, ThrustLoss(t=250.0, fraction=frac), noise=PLATFORM_NOISE)
+        assert r["false"] == 0 and r["first"]["kind"] == "thrust_loss", r["first"]
+
+
 def test_thrust_loss_and_frozen_sensor_are_detected_and_classified():
     r = fault_trial(20, ThrustLoss(t=300.0, fraction=0.4))
     assert r["false"] == 0 and r["first"]["kind"] == "thrust_loss"
-    assert r["delay"] < 5.0                                     # measured 0.6-0.7 s
+    assert r["delay"] < 6.0                                     # measured 3.3 s
     r = fault_trial(30, SensorFrozen("r", t=250.0))
     assert r["false"] == 0
     assert (r["first"]["kind"], r["first"]["channel"]) == ("sensor_frozen", "r")

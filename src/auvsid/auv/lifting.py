@@ -90,6 +90,12 @@ class LiftingSpec:
     siv : {"gated", True, False}
         Simulated-output IV refinement (step 6): always, never, or kept only when
         validation accepts it (score ≥ LS score − 0.5, §10.4 step 3).
+    symmetric : bool
+        Make the ranges of the fins, v, w, p, q, r and the attitude symmetric about zero
+        (lo = −hi = −max(|lo|, |hi|) after the margin): a turn or dive the other way stays
+        inside the bases. For models learned online on a short window (the fault detector,
+        ``auvsid.missions.diagnosis``): a circle entered turning one way leaves a window
+        whose rudder and yaw-rate ranges hold one sign only. Off by default (§10.4).
 
     Examples
     --------
@@ -112,6 +118,7 @@ class LiftingSpec:
     kinematics: str = "midpoint"
     ridge: float = 1e-3
     siv: object = "gated"
+    symmetric: bool = False
 
     def __post_init__(self):
         for name, lo in (("hu", 0), ("hy", 0), ("hs", 1)):
@@ -141,7 +148,7 @@ class LiftingSpec:
             raise InputError(f"kinematics must be 'midpoint' or 'euler', got {self.kinematics!r}")
         if self.siv not in ("gated", True, False):
             raise InputError(f"siv must be 'gated', True or False, got {self.siv!r}")
-        for name in ("attitude", "sched", "deflate", "coupling"):
+        for name in ("attitude", "sched", "deflate", "coupling", "symmetric"):
             object.__setattr__(self, name, bool(getattr(self, name)))
 
     @property
@@ -417,6 +424,10 @@ class AUVLifting:
         ut, y, att = self._check(ut, y, att)
         sp = self.spec
         lo, hi = data_ranges(np.hstack([ut, y, att]), sp.margin)
+        if sp.symmetric:  # fins, v, w, p, q, r, φ̂, θ̂ (not rpm and surge u)
+            sym = [1, 2, 4, 5, 6, 7, 8, 9, 10]
+            a = np.maximum(np.abs(lo[sym]), np.abs(hi[sym]))
+            lo[sym], hi[sym] = -a, a
         names = ["ũ_rpm", "ũ_δr", "ũ_δs", "u", "v", "w", "p", "q", "r", "φ̂", "θ̂"]
         used = list(range(9)) + ([9, 10] if sp.attitude else [])
         flat = [names[j] for j in used if not hi[j] > lo[j]]

@@ -17,11 +17,16 @@ measured velocities ``nu_meas``, at the control rate (10 Hz). It
 3. **tests** each output with a two-sided CUSUM, g⁺ = max(0, g⁺ + z − κ),
    g⁻ = max(0, g⁻ − z − κ); the threshold is h = max(h_min, h_factor · the largest CUSUM
    value over the learning period), so it comes from the learning residuals;
-4. **classifies** the first crossing by which outputs carry the evidence (the CUSUM values
-   relative to h): the lateral group v, p, r → fin stuck ``delta_r``; the vertical group
-   w, q → fin stuck ``delta_s``; surge u → thrust loss; no group ``dominance`` times the next
-   for ``confirm_s`` → ``anomaly``. The first residual alarm is the diagnosis (later residual
-   evidence is the closed loop's reaction to the fault and only shows in :attr:`status`).
+4. **classifies** ``confirm_s`` (3 s) after the first crossing, by which outputs carry the
+   evidence then (the CUSUM values relative to h): the lateral group v, p, r → fin stuck
+   ``delta_r``; the vertical group w, q → fin stuck ``delta_s``; surge u → thrust loss; no
+   group ``dominance`` times the next → ``anomaly``. Waiting matters for a thrust loss: the
+   propeller torque drops at once and rolls the vehicle (p, r cross first), the surge
+   evidence takes a few seconds (classified at the crossing, every thrust loss at the
+   platform's noise level was called a stuck rudder; after 1 s, 0 of 3; after 2 s, 2 of 3;
+   after 3 s, 3 of 3 at both noise levels, ``bench/diagnosis.py``). The first residual
+   alarm is the diagnosis (later residual evidence is the closed loop's reaction to the
+   fault and only shows in :attr:`status`).
    While monitoring, a sample with any |z_j| > ``gate`` does not update the model (it is
    restored), so a fault is not learned away while its evidence accumulates.
    A channel that repeats its value exactly ``frozen_n`` times in a row, while it never
@@ -76,7 +81,7 @@ GROUPS = {"surge": ((0,), ("thrust_loss", "n_rpm")),
           "vertical": ((2, 4), ("fin_stuck", "delta_s"))}
 
 _DEFAULTS = {"init_s": 60.0, "forgetting": 0.9995, "kappa": 3.0, "gate": 4.0, "h_min": 50.0,
-             "h_factor": 2.0, "dominance": 1.5, "confirm_s": 2.0, "frozen_n": 10,
+             "h_factor": 2.0, "dominance": 1.5, "confirm_s": 3.0, "frozen_n": 10,
              "drift_every_s": 10.0, "z_rate": 0.05, "tail_s": 60.0}
 
 
@@ -190,7 +195,8 @@ class FaultDetector:
         ``init_s`` (60: batch initialisation window, s), ``forgetting`` (0.9995),
         ``kappa`` (3.0: CUSUM drift, in σ), ``gate`` (4.0 σ: no adaptation beyond),
         ``h_min`` (50), ``h_factor`` (2.0), ``dominance`` (1.5: classification margin),
-        ``confirm_s`` (2 s), ``frozen_n`` (10 exact repeats), ``drift_every_s`` (10 s).
+        ``confirm_s`` (3 s: the evidence gathered after the first crossing before the
+        alarm is classified and raised), ``frozen_n`` (10 exact repeats), ``drift_every_s`` (10 s).
 
     Attributes
     ----------
@@ -361,7 +367,9 @@ class FaultDetector:
             if n + 1 == self.n_init:
                 from auvsid.auv.lifting import LiftingSpec
 
-                spec = LiftingSpec() if self.lags is None else LiftingSpec(lags=self.lags)
+                # symmetric ranges: the learning window may hold turns of one sign only
+                spec = LiftingSpec(symmetric=True) if self.lags is None else LiftingSpec(
+                    lags=self.lags, symmetric=True)
                 self.rls = LiftedRLS(spec=spec, forgetting=self.tuning["forgetting"])
                 self.rls.initialize(np.array(self._U), np.array(self._Y), dt=self.dt)
                 self._U, self._Y = [], []
@@ -394,8 +402,8 @@ class FaultDetector:
             if math.isnan(self._crossed):
                 self._crossed = t
             kind, channel, detail = classify(stat, self.h, self.tuning["dominance"])
-            # an undecided classification waits up to confirm_s for the evidence to settle
-            if kind != "anomaly" or t - self._crossed >= self.tuning["confirm_s"] - 1e-9:
+            # classify (and raise) confirm_s after the first crossing, on the evidence then
+            if t - self._crossed >= self.tuning["confirm_s"] - 1e-9:
                 new += self._raise(t, kind, channel, float(np.max(stat)), detail)
                 self.diagnosis = new[-1]
         if t >= self._next_drift:
