@@ -180,3 +180,14 @@ def test_detect_log_needs_a_mission_log():
     log = Simulator(FOSSEN).run(np.tile([1500.0, 0.0, 0.0], (100, 1)))
     with pytest.raises(InputError, match="needs a mission log with the \\*_intended columns"):
         detect_log(log)
+
+
+def test_noise_free_log_raises_no_alarm_and_sigma_floor_is_checked():
+    # on a noise-free simulated log the residual std is the model's own tiny error: without
+    # the sensor-resolution floor the circle's approach raised a stuck-rudder alarm at 142.8 s
+    log = run_mission(Simulator(FOSSEN, dt=0.05), circle(), 450.0)
+    assert detect_log(log) == []
+    zero = (0.0,) * 6
+    assert [a.kind for a in detect_log(log, sigma_floor=zero)] == ["fin_stuck"]
+    with pytest.raises(InputError, match="sigma_floor must give 6 finite values"):
+        FaultDetector(FOSSEN, sigma_floor=(1e-3, 1e-3))

@@ -13,7 +13,8 @@ measured velocities ``nu_meas``, at the control rate (10 Hz). It
    own actuator lags (``vehicle.time_constants``) are the lifting's command lags;
 2. **normalises** the a-priori one-step prediction errors e(k) = y(k) − ŷ(k | k − 1) by
    their mean and std over the learning period after initialisation (out-of-sample errors:
-   each is computed before the sample updates the model), z_j = (e_j − μ_j) / σ_j;
+   each is computed before the sample updates the model), z_j = (e_j − μ_j) / σ_j, with σ_j
+   no smaller than the sensor resolution ``sigma_floor``;
 3. **tests** each output with a two-sided CUSUM, g⁺ = max(0, g⁺ + z − κ),
    g⁻ = max(0, g⁻ − z − κ); the threshold is h = max(h_min, h_factor · the largest CUSUM
    value over the learning period), so it comes from the learning residuals;
@@ -82,7 +83,8 @@ GROUPS = {"surge": ((0,), ("thrust_loss", "n_rpm")),
 
 _DEFAULTS = {"init_s": 60.0, "forgetting": 0.9995, "kappa": 3.0, "gate": 4.0, "h_min": 50.0,
              "h_factor": 2.0, "dominance": 1.5, "confirm_s": 3.0, "frozen_n": 10,
-             "drift_every_s": 10.0, "z_rate": 0.05, "tail_s": 60.0}
+             "drift_every_s": 10.0, "z_rate": 0.05, "tail_s": 60.0,
+             "sigma_floor": (1e-3, 1e-3, 1e-3, 1e-4, 1e-4, 1e-4)}
 
 
 @dataclass(frozen=True)
@@ -196,7 +198,11 @@ class FaultDetector:
         ``kappa`` (3.0: CUSUM drift, in σ), ``gate`` (4.0 σ: no adaptation beyond),
         ``h_min`` (50), ``h_factor`` (2.0), ``dominance`` (1.5: classification margin),
         ``confirm_s`` (3 s: the evidence gathered after the first crossing before the
-        alarm is classified and raised), ``frozen_n`` (10 exact repeats), ``drift_every_s`` (10 s).
+        alarm is classified and raised), ``frozen_n`` (10 exact repeats), ``drift_every_s``
+        (10 s), ``sigma_floor`` ((1e-3, 1e-3, 1e-3) m/s, (1e-4, 1e-4, 1e-4) rad/s: the
+        smallest residual std, about a DVL's and a fibre-optic gyro's resolution; without it
+        a noise-free simulated log normalises by the model's own tiny errors and the circle's
+        approach raised a false stuck-rudder alarm).
 
     Attributes
     ----------
@@ -243,6 +249,11 @@ class FaultDetector:
         if self.n_init < 100:
             raise InputError(f"init_s={tu['init_s']:g} s gives {self.n_init} samples; the "
                              f"lifted model needs at least 100")
+        floor = np.asarray(tu["sigma_floor"], dtype=float)
+        if floor.shape != (6,) or not np.all(np.isfinite(floor)) or np.any(floor < 0):
+            raise InputError(f"sigma_floor must give 6 finite values >= 0 (m/s for u, v, w; "
+                             f"rad/s for p, q, r), got {tu['sigma_floor']!r}")
+        self.sigma_floor = floor
         self.tuning = tu
         self.seed = seed
         self.vehicle = vehicle
@@ -416,6 +427,9 @@ class FaultDetector:
         self._errs = []
         self.mu = E.mean(axis=0)
         sd = E.std(axis=0)
+        # σ_j ≥ the sensor resolution: on (nearly) noise-free data the residual std is the
+        # model's own error only, and any new regime would look like a fault
+        sd = np.maximum(sd, self.sigma_floor)
         self.sigma = np.where(sd > 0, sd, 1.0)
         Z = (E - self.mu) / self.sigma
         gp, gm, peak = np.zeros(6), np.zeros(6), 0.0
