@@ -188,7 +188,11 @@ def _plot_over_time(snaps, results, dt) -> Figure:
             continue
         tt = np.asarray(s.times) * dt
         fits = np.asarray(s.fits, dtype=float)
-        ax_f.plot(tt, np.clip(np.nanmean(fits, axis=1), -50, 100), "o-", ms=3, color=f"C{i}",
+        # mean fit of each snapshot; a snapshot whose free run diverged (all NaN) is a gap
+        ok = np.isfinite(fits)
+        mean = np.where(ok.any(axis=1), np.where(ok, fits, 0.0).sum(axis=1)
+                        / np.maximum(ok.sum(axis=1), 1), np.nan)
+        ax_f.plot(tt, np.clip(mean, -50, 100), "o-", ms=3, color=f"C{i}",
                   label=results[key].label)
         for t_k, eig in zip(tt, s.eigs, strict=True):
             if eig.size:
