@@ -65,7 +65,7 @@ def montecarlo(
     workers: int = typer.Option(None, help="Workers of a local cluster (default: CPUs)."),
     retries: int = typer.Option(None, help="Extra attempts of a failing run (default 2)."),
     seed: int = typer.Option(None, help="Root seed (default: the study's seed)."),
-    out: Path = typer.Option(None, help="Output directory (default: mc-<study name>)."),
+    out: Path = typer.Option(None, help="Output directory (default: mc-NAME of the study)."),
     force: bool = typer.Option(False, "--force", help="Discard what --out holds; start over."),
     json_out: JsonOut = False,
 ) -> None:
@@ -132,7 +132,7 @@ def identify_many(
     force: bool = typer.Option(None, "--force", help="Redo logs whose outputs exist."),
     json_out: JsonOut = False,
 ) -> None:
-    """Identify many logs in parallel: OUT/<log name>/model.json and summary.json each."""
+    """Identify many logs in parallel: OUT/LOGNAME/model.json and summary.json each."""
     import auvsid
     from auvsid.parallel import identify_many as run_fleet
 

@@ -113,7 +113,7 @@ def track(
     json_out: JsonOut = False,
 ) -> None:
     """Track a model recursively over a log: eigenvalues and fit over time (track.csv,
-    track.png), snapshots/model_<k>.json every K samples, the final model.json and
+    track.png), snapshots/model_K.json every K samples, the final model.json and
     metrics.json."""
     flags = {"data": data_flags(log, inputs, outputs, time, dt, fmt, units, gaps, max_gap,
                                 t_range),
