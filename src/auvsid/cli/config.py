@@ -237,14 +237,22 @@ def write_toml(path, data: Mapping, header: str | None = None) -> Path:
 
 
 # --------------------------------------------------------------------------- run directory
-def check_out_dir(out: Path, force: bool) -> Path:
-    """Refuse ``out`` if it is a file, or a non-empty directory without ``force``."""
+def check_out_dir(out: Path, force: bool, resume: bool = False) -> Path:
+    """Refuse ``out`` if it is a file, or a non-empty directory without ``force`` (unless
+    ``resume``: a command that reruns into its own output directory)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise FileExistsError(f"--out {out} exists and is not a directory")
-    if out.exists() and any(out.iterdir()) and not force:
+    if not resume and out.exists() and any(out.iterdir()) and not force:
         raise FileExistsError(f"--out {out} is not empty; pass --force to overwrite")
     return out
+
+
+def output_dir(cfg: Mapping, resume: bool = False) -> Path:
+    """The checked output directory of a resolved configuration's ``[output]`` table."""
+    if cfg["output"]["out"] is None:
+        raise InputError("no output directory: pass --out DIR or set [output] out")
+    return check_out_dir(Path(cfg["output"]["out"]), cfg["output"]["force"], resume)
 
 
 @contextlib.contextmanager
@@ -342,6 +350,20 @@ def data_flags(log, inputs, outputs, time, dt, fmt, units, gaps, max_gap, t_rang
             "t_range": parse_range(t_range)}
 
 
+def check_data(data: dict) -> dict:
+    """Check and normalise a resolved ``[data]`` table in place (channel lists, units, time
+    range, gap policy); returns it. :func:`read_data` and ``identify-many`` use it."""
+    for key in ("inputs", "outputs"):
+        data[key] = parse_list(data.get(key), key)
+        if not data[key]:
+            raise InputError(f"no {key} given: pass --{key} or set [data] {key} in --config")
+    data["units"] = parse_units(data.get("units"))
+    data["t_range"] = parse_range(data.get("t_range"), "[data] t_range")
+    if data.get("gaps") not in ("refuse", "split"):
+        raise InputError(f"--gaps must be 'refuse' or 'split', got {data.get('gaps')!r}")
+    return data
+
+
 def read_data(data: dict):
     """Read the log of a resolved ``[data]`` table with :func:`auvsid.io.read_log`.
 
@@ -356,14 +378,7 @@ def read_data(data: dict):
 
     if data.get("log") is None:
         raise InputError("no log given: pass LOG or set [data] log in --config")
-    for key in ("inputs", "outputs"):
-        data[key] = parse_list(data.get(key), key)
-        if not data[key]:
-            raise InputError(f"no {key} given: pass --{key} or set [data] {key} in --config")
-    data["units"] = parse_units(data.get("units"))
-    data["t_range"] = parse_range(data.get("t_range"), "[data] t_range")
-    if data.get("gaps") not in ("refuse", "split"):
-        raise InputError(f"--gaps must be 'refuse' or 'split', got {data.get('gaps')!r}")
+    check_data(data)
     path = Path(data["log"])
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such log file")

@@ -18,9 +18,9 @@ from auvsid.cli._common import emit_json
 from auvsid.cli.config import (
     DATA_DEFAULTS,
     atomic_out_dir,
-    check_out_dir,
     data_flags,
     load_config,
+    output_dir,
     read_data,
     resolve,
     write_toml,
@@ -51,6 +51,19 @@ DEFAULTS = {
     "identify": {"method": None, "order": None, "horizon": None, "train": 0.6},
     "output": {"out": None, "force": False},
 }
+
+
+def check_identify(idc: dict) -> dict:
+    """Check a resolved ``[identify]`` table (``--train`` fraction, ``--method`` name);
+    returns it. Shared by ``identify`` and ``identify-many``."""
+    from auvsid.identify import METHODS
+
+    if not 0.0 < float(idc["train"]) <= 1.0:
+        raise InputError(f"--train must be in (0, 1], got {float(idc['train'])}")
+    if idc["method"] is not None and idc["method"] not in METHODS:
+        raise InputError(f"--method {idc['method']!r}: valid methods are "
+                         f"{', '.join(sorted(METHODS))}")
+    return idc
 
 
 def identify(
@@ -84,16 +97,9 @@ def identify(
                           "train": train},
              "output": {"out": None if out is None else str(out), "force": force}}
     cfg = resolve(DEFAULTS, load_config(config), flags)
-    idc = cfg["identify"]
+    idc = check_identify(cfg["identify"])
     frac = float(idc["train"])
-    if not 0.0 < frac <= 1.0:
-        raise InputError(f"--train must be in (0, 1], got {frac}")
-    if idc["method"] is not None and idc["method"] not in auvsid.identify.METHODS:
-        raise InputError(f"--method {idc['method']!r}: valid methods are "
-                         f"{', '.join(sorted(auvsid.identify.METHODS))}")
-    if cfg["output"]["out"] is None:
-        raise InputError("no output directory: pass --out DIR or set [output] out")
-    out_dir = check_out_dir(Path(cfg["output"]["out"]), cfg["output"]["force"])
+    out_dir = output_dir(cfg)
     data = read_data(cfg["data"])
     n = len(data.t)
     n_train = int(round(frac * n))

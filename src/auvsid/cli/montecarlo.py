@@ -27,13 +27,13 @@ from auvsid._validation import InputError
 from auvsid.cli._common import emit_json, fail
 from auvsid.cli.config import (
     DATA_DEFAULTS,
+    check_data,
     data_flags,
     load_config,
-    parse_list,
-    parse_range,
-    parse_units,
+    output_dir,
     resolve,
 )
+from auvsid.cli.identify import check_identify
 from auvsid.cli.options import (
     Config,
     Dt,
@@ -133,7 +133,6 @@ def identify_many(
     json_out: JsonOut = False,
 ) -> None:
     """Identify many logs in parallel: OUT/LOGNAME/model.json and summary.json each."""
-    import auvsid
     from auvsid.parallel import identify_many as run_fleet
 
     flags = {"data": data_flags(None, inputs, outputs, time, dt, fmt, units, gaps, max_gap,
@@ -146,26 +145,12 @@ def identify_many(
     paths = list(logs or []) or ([Path(data["log"])] if data.get("log") else [])
     if not paths:
         raise InputError("no logs given: pass LOG... or set [data] log in --config")
-    for key in ("inputs", "outputs"):
-        data[key] = parse_list(data.get(key), key)
-        if not data[key]:
-            raise InputError(f"no {key} given: pass --{key} or set [data] {key} in --config")
-    if not 0.0 < float(idc["train"]) <= 1.0:
-        raise InputError(f"--train must be in (0, 1], got {idc['train']}")
-    if idc["method"] is not None and idc["method"] not in auvsid.identify.METHODS:
-        raise InputError(f"--method {idc['method']!r}: valid methods are "
-                         f"{', '.join(sorted(auvsid.identify.METHODS))}")
-    if data.get("gaps") not in ("refuse", "split"):
-        raise InputError(f"--gaps must be 'refuse' or 'split', got {data.get('gaps')!r}")
-    if cfg["output"]["out"] is None:
-        raise InputError("no output directory: pass --out DIR or set [output] out")
-    out_dir = Path(cfg["output"]["out"])
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"--out {out_dir} exists and is not a directory")
+    check_data(data)
+    check_identify(idc)
+    out_dir = output_dir(cfg, resume=True)  # a rerun skips (or, with --force, redoes) logs
     opts = {"time": data.get("time"), "dt": data.get("dt"), "format": data.get("format"),
-            "units": parse_units(data.get("units")), "gaps": data["gaps"],
-            "max_gap": data.get("max_gap"),
-            "t_range": parse_range(data.get("t_range"), "[data] t_range"), **idc}
+            "units": data["units"], "gaps": data["gaps"], "max_gap": data.get("max_gap"),
+            "t_range": data["t_range"], **idc}
     res = run_fleet(paths, out_dir, data["inputs"], data["outputs"],
                     scheduler=comp["scheduler"], n_workers=comp["n_workers"],
                     retries=int(comp["retries"]), force=bool(cfg["output"]["force"]),

@@ -23,9 +23,9 @@ from auvsid.cli._common import emit_json
 from auvsid.cli.config import (
     DATA_DEFAULTS,
     atomic_out_dir,
-    check_out_dir,
     data_flags,
     load_config,
+    output_dir,
     read_data,
     resolve,
     write_toml,
@@ -130,9 +130,7 @@ def track(
         raise InputError(f"--init must be in (0, 1), got {frac}")
     if rc["snapshot_every"] is not None and int(rc["snapshot_every"]) < 1:
         raise InputError(f"--snapshot-every must be >= 1, got {rc['snapshot_every']}")
-    if cfg["output"]["out"] is None:
-        raise InputError("no output directory: pass --out DIR or set [output] out")
-    out_dir = check_out_dir(Path(cfg["output"]["out"]), cfg["output"]["force"])
+    out_dir = output_dir(cfg)
     data = read_data(cfg["data"])
     u, y, n = data.u, data.y, len(data.t)
     auv_shaped = u.shape[1] == 3 and y.shape[1] == 6

@@ -19,9 +19,9 @@ from auvsid.cli._common import emit_json
 from auvsid.cli.config import (
     DATA_DEFAULTS,
     atomic_out_dir,
-    check_out_dir,
     data_flags,
     load_config,
+    output_dir,
     read_data,
     resolve,
     write_toml,
@@ -258,9 +258,7 @@ def validate(
     v["steps"] = _steps(v["steps"])
     if not 0.0 <= float(v["score_from"]) < 1.0:
         raise InputError(f"--score-from must be in [0, 1), got {v['score_from']}")
-    if cfg["output"]["out"] is None:
-        raise InputError("no output directory: pass --out DIR or set [output] out")
-    out_dir = check_out_dir(Path(cfg["output"]["out"]), cfg["output"]["force"])
+    out_dir = output_dir(cfg)
     if not Path(model_path).is_file():
         raise FileNotFoundError(f"{model_path}: no such model file")
     model = load_model(model_path)
