@@ -107,6 +107,8 @@ class RecursiveEstimator(_LiftedEstimator):
             v = getattr(self, name, None)
             if v is not None and (not isinstance(v, (int, np.integer)) or v < 1):
                 raise InputError(f"{name} must be a positive integer, got {v!r}")
+        if self.horizon is None or self.horizon < 2:  # every recursive subspace method
+            raise InputError(f"horizon must be an integer >= 2, got {self.horizon!r}")
         be = getattr(self, "bd_every", 1)
         if not isinstance(be, (int, np.integer)) or be < 1:
             raise InputError(f"bd_every must be a positive integer, got {be!r}")
@@ -398,7 +400,10 @@ class RecursiveEstimator(_LiftedEstimator):
         return None
 
     # ---------------------------------------------------------------- to implement
-    _window = 1
+    @property
+    def _window(self):
+        """Samples per Hankel column: future + past horizons (RPBSID: past + 1)."""
+        return self.horizon_ + self.past_
 
     def _init_state(self, ctx):  # pragma: no cover - abstract
         raise NotImplementedError

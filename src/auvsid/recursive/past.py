@@ -99,12 +99,6 @@ class RecursivePOMOESP(RecursiveEstimator):
         super()._validate_hyper()
         if self.tracker not in TRACKERS:
             raise InputError(f"tracker must be one of {TRACKERS}, got {self.tracker!r}")
-        if self.horizon is None or self.horizon < 2:
-            raise InputError(f"horizon must be an integer >= 2, got {self.horizon!r}")
-
-    @property
-    def _window(self):
-        return self.horizon_ + self.past_
 
     def _init_state(self, ctx):
         from auvsid.identify import MOESP

@@ -187,15 +187,9 @@ class PMEIV(RecursiveEstimator):
             raise InputError(f"bd must be one of {BD_ROUTES}, got {self.bd!r}")
         if self.propagator not in PROPAGATORS:
             raise InputError(f"propagator must be one of {PROPAGATORS}, got {self.propagator!r}")
-        if self.horizon is None or self.horizon < 2:
-            raise InputError(f"horizon must be an integer >= 2, got {self.horizon!r}")
         re = self.refactor_every
         if not isinstance(re, (int, np.integer)) or re < 0:
             raise InputError(f"refactor_every must be a non-negative integer, got {re!r}")
-
-    @property
-    def _window(self):
-        return self.horizon_ + self.past_
 
     def _batch(self):
         from auvsid.identify import EIVMOESP, MOESP

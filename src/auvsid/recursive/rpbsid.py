@@ -172,8 +172,6 @@ class RPBSID(RecursiveEstimator):
 
     def _validate_hyper(self):
         super()._validate_hyper()
-        if self.horizon is None or self.horizon < 2:
-            raise InputError(f"horizon must be an integer >= 2, got {self.horizon!r}")
         p = self.past if self.past is not None else self.horizon + 2
         if p < self.horizon:
             raise InputError(f"past ({p}) must be >= horizon ({self.horizon}) for PBSID")
