@@ -42,7 +42,7 @@ from auvsid.control.gains import load_gains
 from auvsid.control.kernels import weak_pitch_depth_hold
 from auvsid.metrics import fit_percent
 from auvsid.sim import NoiseSpec, Simulator, SurfaceWarning, load_vehicle
-from test_sim_pvs import PVSRemus, _Rzyx, _Tzyx
+from test_sim_pvs import PVSRemus, pvs_step
 
 COLUMNS = ["t", "n_cmd", "delta_r_cmd", "delta_s_cmd", "u", "v", "w", "p", "q", "r"]
 IO = ["--inputs", "n_cmd,delta_r_cmd,delta_s_cmd", "--outputs", "u,v,w,p,q,r", "--time", "t"]
@@ -60,21 +60,12 @@ def write_csv(path, t, u, y):
                comments="", fmt="%.10g")
 
 
-def case1_base(n):
-    """The reproduction's Case 1 sums of sinusoids (signals.case1_design), (n, 3)."""
-    t = np.arange(n) * H
-    d = signals.case1_design()
-    return np.column_stack([signals.sum_of_sines(t, d[c]["amplitudes"], d[c]["periods"],
-                                                        offset=d[c]["offset"])
-                            for c in signals.CHANNELS])
-
-
 def pvs_log(duration, seed):
     """A PVS-simulator record: Case 1 commands with the weak pitch/depth hold of
     ``auvsid.control.kernels.weak_pitch_depth_hold`` closed on PVS's own state, PVS's
     amplitude limits (15 deg, 1525 rpm), logged at 10 Hz with 30 dB EIV noise."""
-    n = int(round(duration / H))
-    base = case1_base(n)
+    base = signals.case1_commands(duration, H)  # the reproduction's Case 1 sums of sinusoids
+    n = base.shape[0]
     veh = PVSRemus()
     lim = math.radians(15.0)
     eta, nu, ua = np.zeros(6), np.zeros(6), np.zeros(3)
@@ -85,10 +76,7 @@ def pvs_log(duration, seed):
         c = np.array([min(max(c[0], 0.0), 1525.0), min(max(c[1], -lim), lim),
                       min(max(c[2], -lim), lim)])
         cmds[k], nus[k] = c, nu
-        nu_new, ua = veh.dynamics(eta, nu, ua, [c[1], c[2], c[0]], H)  # PVS order [dr, ds, n]
-        eta = np.concatenate([eta[0:3] + H * _Rzyx(*eta[3:6]) @ nu_new[0:3],
-                              eta[3:6] + H * _Tzyx(*eta[3:5]) @ nu_new[3:6]])
-        nu = nu_new
+        eta, nu, ua = pvs_step(veh, eta, nu, ua, c, H)
     rng = np.random.default_rng(seed)
     u, y = cmds[::DECIMATE], nus[::DECIMATE]
     return np.arange(len(u)) * H * DECIMATE, eiv(rng, u), eiv(rng, y), u, y

@@ -147,15 +147,20 @@ class PVSRemus:
         return nu, np.array([delta_r, delta_s, n])
 
 
+def pvs_step(veh, eta, nu, ua, c, h):
+    """One PVS step with auvsid's command order c = [n, dr, ds]: (eta, nu, ua) at k + 1."""
+    nu_new, ua = veh.dynamics(eta, nu, ua, [c[1], c[2], c[0]], h)  # PVS order [dr, ds, n]
+    eta = np.concatenate([eta[0:3] + h * _Rzyx(*eta[3:6]) @ nu_new[0:3],
+                          eta[3:6] + h * _Tzyx(*eta[3:5]) @ nu_new[3:6]])
+    return eta, nu_new, ua
+
+
 def _pvs_run(veh, cmds, h):
     eta, nu, ua = np.zeros(6), np.zeros(6), np.zeros(3)
     out = np.empty((len(cmds), 12))
     for k, c in enumerate(cmds):
         out[k, :6], out[k, 6:] = eta, nu
-        nu_new, ua = veh.dynamics(eta, nu, ua, [c[1], c[2], c[0]], h)  # PVS order [dr, ds, n]
-        eta = np.concatenate([eta[0:3] + h * _Rzyx(*eta[3:6]) @ nu_new[0:3],
-                              eta[3:6] + h * _Tzyx(*eta[3:5]) @ nu_new[3:6]])
-        nu = nu_new
+        eta, nu, ua = pvs_step(veh, eta, nu, ua, c, h)
     return out
 
 
