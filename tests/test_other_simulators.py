@@ -50,9 +50,11 @@ SNR_DB = 30.0
 H, DECIMATE = 0.02, 5  # 50 Hz simulation, 10 Hz log
 
 
-def eiv(rng, x):
-    """White measurement noise at SNR_DB per channel (std ratio 10^(-SNR/20))."""
-    return x + rng.standard_normal(x.shape) * x.std(axis=0) * 10.0 ** (-SNR_DB / 20.0)
+def eiv(rng, u, y):
+    """Measured (u, y): white noise at SNR_DB per channel by the simulator's SNR rule."""
+    spec = NoiseSpec(input_snr_db=SNR_DB, output_snr_db=SNR_DB)
+    return (u + spec.sample(rng, u.shape[0], "input", u),
+            y + spec.sample(rng, y.shape[0], "output", y))
 
 
 def write_csv(path, t, u, y):
@@ -79,7 +81,7 @@ def pvs_log(duration, seed):
         eta, nu, ua = pvs_step(veh, eta, nu, ua, c, H)
     rng = np.random.default_rng(seed)
     u, y = cmds[::DECIMATE], nus[::DECIMATE]
-    return np.arange(len(u)) * H * DECIMATE, eiv(rng, u), eiv(rng, y), u, y
+    return np.arange(len(u)) * H * DECIMATE, *eiv(rng, u, y), u, y
 
 
 def autopilot_log(vehicle, duration, seed, dither_deg=3.0):
@@ -124,7 +126,7 @@ def autopilot_log(vehicle, duration, seed, dither_deg=3.0):
         cmds[k] = c
         s = sim.step(s, c)
     u, y = cmds[::DECIMATE], nus[::DECIMATE]
-    return np.arange(len(u)) * H * DECIMATE, eiv(rng, u), eiv(rng, y), u, eta0, sim
+    return np.arange(len(u)) * H * DECIMATE, *eiv(rng, u, y), u, eta0, sim
 
 
 def replay_fit(sim, u_meas, y_meas, eta0, i0):
