@@ -1,0 +1,71 @@
+"""The simulator reproduces the previous release's logs bit for bit.
+
+The reference logs in ``tests/fixtures/logs/`` were written by the release before the
+physics kernels, the vehicle loader and the mission loop were split into named steps
+(``tests/fixtures/logs/make_reference_logs.py`` says how). Each case is rerun here and every
+column compared with ``np.array_equal``: both vehicles, RK4 and Euler, with and without
+current, process and errors-in-variables noise, a batch run, a circle and a lawnmower
+mission with operator overrides and faults, a live session, and the identification records
+of the experiments; once with the compiled kernels and once with the NumPy fallback.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+FIXTURES = Path(__file__).resolve().parent / "fixtures" / "logs"
+sys.path.insert(0, str(FIXTURES))
+import make_reference_logs as ref  # noqa: E402
+
+sys.path.remove(str(FIXTURES))
+
+CASES = sorted(ref.CASES)
+#: the cases rerun with the NumPy fallback (the §10 record needs 500 s of simulation)
+FALLBACK_CASES = [c for c in CASES if c != "record_remus"]
+
+
+def _compare(name: str, got: dict[str, np.ndarray]) -> list[str]:
+    want = np.load(FIXTURES / f"{name}.npz")
+    bad = []
+    if sorted(got) != sorted(want.files):
+        bad.append(f"{name}: columns {sorted(got)} != {sorted(want.files)}")
+    for c in want.files:
+        if c == "__meta__":
+            if json.loads(str(got[c])) != json.loads(str(want[c])):
+                bad.append(f"{name}: meta differs")
+        elif c in got and not np.array_equal(got[c], want[c]):
+            diff = np.nanmax(np.abs(np.asarray(got[c]) - want[c])) if got[c].shape == \
+                want[c].shape else "shape"
+            bad.append(f"{name}.{c}: differs (max |diff| {diff})")
+    return bad
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_log_is_bit_identical_to_previous_release(name):
+    got = ref.log_arrays(ref.CASES[name](), ref.KEEP_ROWS.get(name))
+    assert _compare(name, got) == []
+
+
+def test_numpy_fallback_is_bit_identical_to_previous_release():
+    code = (
+        "import sys, json\n"
+        f"sys.path.insert(0, {str(Path(__file__).resolve().parent)!r})\n"
+        "import test_sim_bitidentical as t, auvsid._numba as n\n"
+        "assert not n.HAVE_NUMBA\n"
+        "bad = []\n"
+        f"for name in {FALLBACK_CASES!r}:\n"
+        "    bad += t._compare(name, t.ref.log_arrays(t.ref.CASES[name]()))\n"
+        "print(json.dumps(bad))\n"
+    )
+    env = {**os.environ, "AUVSID_DISABLE_NUMBA": "1"}
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, timeout=900, check=False)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert json.loads(res.stdout.strip().splitlines()[-1]) == []
