@@ -140,7 +140,7 @@ def test_estimator_conventions():
     assert est.fit(u, y) is est and hasattr(est, "model_")
     with pytest.raises(ValueError, match="valid methods"):
         identify(u, y, method="n4sid", order=3)
-    with pytest.raises(ValueError, match="unknown MOESP variant"):
+    with pytest.raises(ValueError, match="variant='xx' is not allowed; variant must be one of"):
         MOESP(order=3, variant="xx").fit(u, y)
 
 

@@ -16,8 +16,17 @@ import warnings
 
 import numpy as np
 
+from auvsid._params import (
+    Integral,
+    Interval,
+    Real,
+    SequenceOf,
+    StrOptions,
+    check_param,
+    validate_params,
+)
 from auvsid._validation import InputError, as_matrix
-from auvsid.kernels.extract import AC_METHODS
+from auvsid.basis import KINDS
 
 __all__ = [
     "compress_centred",
@@ -26,6 +35,17 @@ __all__ = [
     "default_horizon",
     "stabilize",
 ]
+
+
+#: actuator or output limits (lo, hi), each a number or one value per channel (raw units)
+LIMITS = SequenceOf(["array-like"], length=2)
+#: the sample time argument of ``fit`` and ``initialize``
+DT = [Interval(Real, 0, None, closed="neither")]
+
+
+def check_dt(dt, owner: str) -> float:
+    """``dt`` as a float if it is a finite number > 0 (not a string, not a bool), else raise."""
+    return float(check_param("dt", dt, DT, owner))
 
 
 class IdentificationWarning(UserWarning):
@@ -184,18 +204,27 @@ class _LiftedEstimator(BaseEstimator):
 
     _lifted_default_feedthrough = False
 
+    #: the parameters every lifted estimator shares (see :mod:`auvsid._params`); a
+    #: subclass declares its own dict, starting from this one
+    _parameter_constraints: dict = {
+        "order": [Interval(Integral, 1, None), None],
+        "harmonics": [Interval(Integral, 1, None), None],
+        "feedback_harmonics": [Interval(Integral, 1, None), None],
+        "seed_literal": ["boolean"],
+        "basis_kind": [StrOptions(KINDS)],
+        "margin": [Interval(Real, 0, None)],
+        "input_limits": [LIMITS, None],
+        "output_limits": [LIMITS, None],
+        "feedthrough": ["boolean", StrOptions({"auto"})],
+        "scale": ["boolean"],
+        "center": ["boolean"],
+        "chunk": [Interval(Integral, 1, None)],
+    }
+
     # -- validation ---------------------------------------------------------------
     def _validate_common(self):
-        if self.order is not None:
-            if not isinstance(self.order, (int, np.integer)) or self.order < 1:
-                raise InputError(f"order must be a positive integer or None, got {self.order!r}")
-        for name in ("harmonics", "feedback_harmonics"):
-            v = getattr(self, name)
-            if v is not None and (not isinstance(v, (int, np.integer)) or v < 1):
-                raise InputError(f"{name} must be a positive integer or None, got {v!r}")
-        if self.feedback_harmonics is not None and self.harmonics is None:
-            # a feedback basis with a linear input part: allowed (e = [u, zeta(y)])
-            pass
+        """Check the declared hyperparameters (:func:`auvsid._params.validate_params`)."""
+        validate_params(self)
 
     @staticmethod
     def _validate_data(u, y):
@@ -219,8 +248,6 @@ class _LiftedEstimator(BaseEstimator):
         ft = self.feedthrough
         if ft == "auto":
             ft = self.harmonics is None and self.feedback_harmonics is None  # AUV default N=0
-        if not isinstance(ft, (bool, np.bool_)):
-            raise InputError(f"feedthrough must be True, False or 'auto', got {ft!r}")
         return np.r_[np.full(r1, bool(ft)), np.zeros(r2, dtype=bool)]
 
     # -- lifting ---------------------------------------------------------------------
@@ -345,9 +372,3 @@ def _version() -> str:
     except ImportError:  # pragma: no cover
         return "unknown"
     return __version__
-
-
-def check_ac_method(name: str) -> str:
-    if name not in AC_METHODS:
-        raise ValueError(f"unknown A-extraction method {name!r}; choose one of {AC_METHODS}")
-    return name

@@ -13,6 +13,7 @@ import warnings
 
 import numpy as np
 
+from auvsid._params import ArrayLike, Interval, Real
 from auvsid._validation import InputError
 from auvsid.identify._base import IdentificationWarning
 from auvsid.identify.moesp import _SubspaceEstimator
@@ -70,6 +71,11 @@ class EIVMOESP(_SubspaceEstimator):
     """
 
     _default_route = "auto-eiv"
+
+    _parameter_constraints: dict = {
+        **_SubspaceEstimator._parameter_constraints,
+        "input_noise_std": [Interval(Real, 0, None), ArrayLike(nonnegative=True, ndim=1), None],
+    }
 
     def _auto_route(self, st):
         """Route 1 when the instruments are strong, else Route 2 (reason returned).

@@ -11,18 +11,19 @@ import warnings
 
 import numpy as np
 
+from auvsid._params import Integral, Interval, StrOptions
 from auvsid._validation import InputError
 from auvsid.identify._base import (
     ExcitationError,
     IdentificationWarning,
     _LiftedEstimator,
     _single_thread,
-    check_ac_method,
+    check_dt,
     compress_centred,
     default_horizon,
 )
 from auvsid.kernels.bd import bd_nullspace, bd_output_error, lsim, x0_and_offset
-from auvsid.kernels.extract import ac_from_gamma
+from auvsid.kernels.extract import AC_METHODS, ac_from_gamma
 from auvsid.kernels.order import order_from_singular_values
 from auvsid.kernels.qr import DEFAULT_CHUNK
 from auvsid.kernels.subspace import VARIANTS, moesp_blocks, moesp_statistics
@@ -43,16 +44,22 @@ class _SubspaceEstimator(_LiftedEstimator):
     _default_route = "output_error"
     _pe_variant = "po"
 
+    _parameter_constraints: dict = {
+        **_LiftedEstimator._parameter_constraints,
+        "horizon": [Interval(Integral, 2, None), None],
+        "past": [Interval(Integral, 1, None), None],
+        "bd": [StrOptions(BD_ROUTES)],
+        "ac": [StrOptions(AC_METHODS)],
+        "stable": ["boolean"],
+        "max_order": [Interval(Integral, 1, None), None],
+    }
+
     def _horizons(self, n_out: int, lifted: bool):
         n_ref = self.order if self.order is not None else (self.max_order or 10)
         f = self.horizon if self.horizon is not None else default_horizon(n_ref, n_out, lifted)
-        if not isinstance(f, (int, np.integer)) or f < 2:
-            raise InputError(f"horizon must be an integer >= 2, got {f!r}")
         p = self.past if self.past is not None else f
         if self._variant() == "ordinary":
             p = 0
-        elif not isinstance(p, (int, np.integer)) or p < 1:
-            raise InputError(f"past must be a positive integer, got {p!r}")
         return int(f), int(p)
 
     def _variant(self) -> str:
@@ -142,13 +149,10 @@ class _SubspaceEstimator(_LiftedEstimator):
         -------
         self
         """
+        self._validate_common()
+        dt = check_dt(dt, f"{type(self).__name__}.fit")
         route = self.bd if self.bd != "auto" else self._default_route
-        if route not in BD_ROUTES[1:] and route != "auto-eiv":
-            raise ValueError(f"unknown B/D route {self.bd!r}; choose one of {BD_ROUTES}")
-        if self._variant() not in VARIANTS:
-            raise ValueError(f"unknown MOESP variant {self._variant()!r}; choose one of "
-                             f"{VARIANTS}")
-        ac = "stable" if self.stable else check_ac_method(self.ac)
+        ac = "stable" if self.stable else self.ac
         ctx = self._prepare(u, y)
         e, ys = ctx["e_s"], ctx["y_s"]
         N, r = e.shape
@@ -301,6 +305,11 @@ class MOESP(_SubspaceEstimator):
     >>> np.round(est.model_.eigenvalues().real, 8)
     array([0.8])
     """
+
+    _parameter_constraints: dict = {
+        **_SubspaceEstimator._parameter_constraints,
+        "variant": [StrOptions(VARIANTS)],
+    }
 
     def __init__(self, order=None, *, horizon=None, past=None, variant="po", harmonics=None,
                  feedback_harmonics=None, seed_literal=False, basis_kind="fourier", margin=0.2,

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from auvsid._params import Integral, Interval, StrOptions
 from auvsid._validation import InputError
 from auvsid.identify._base import (
     _LiftedEstimator,
     _single_thread,
+    check_dt,
     compress_centred,
     default_horizon,
     stabilize,
@@ -27,6 +29,7 @@ from auvsid.kernels.subspace import pbsid_blocks, pbsid_statistics, pbsid_system
 __all__ = ["PBSID"]
 
 RANK_TOL = 1e-12
+BD_ROUTES = ("auto", "regression", "output_error")
 
 
 class PBSID(_LiftedEstimator):
@@ -70,6 +73,15 @@ class PBSID(_LiftedEstimator):
     array([0.8])
     """
 
+    _parameter_constraints: dict = {
+        **_LiftedEstimator._parameter_constraints,
+        "horizon": [Interval(Integral, 2, None), None],
+        "past": [Interval(Integral, 1, None), None],
+        "bd": [StrOptions(BD_ROUTES)],
+        "stable": ["boolean"],
+        "max_order": [Interval(Integral, 1, None), None],
+    }
+
     def __init__(self, order=None, *, horizon=None, past=None, harmonics=None,
                  feedback_harmonics=None, seed_literal=False, basis_kind="fourier", margin=0.2,
                  input_limits=None, output_limits=None, feedthrough="auto", bd="auto", stable=False,
@@ -95,9 +107,7 @@ class PBSID(_LiftedEstimator):
     @_single_thread
     def fit(self, u, y, dt: float = 1.0, *, u_names=None, y_names=None):
         """Identify the model from ``u`` (n_samples, m) and ``y`` (n_samples, l); returns self."""
-        if self.bd not in ("auto", "regression", "output_error"):
-            raise ValueError(f"unknown B/D route {self.bd!r}; choose one of "
-                             "('auto', 'regression', 'output_error')")
+        dt = check_dt(dt, "PBSID.fit")
         ctx = self._prepare(u, y)
         e, ys = ctx["e_s"], ctx["y_s"]
         N, r = e.shape
@@ -106,9 +116,6 @@ class PBSID(_LiftedEstimator):
         n_ref = self.order if self.order is not None else (self.max_order or 10)
         f = self.horizon if self.horizon is not None else default_horizon(n_ref, l, lifted)
         p = self.past if self.past is not None else f
-        if not isinstance(f, (int, np.integer)) or f < 2 or not isinstance(p, (int, np.integer)):
-            raise InputError(f"horizon must be an integer >= 2 and past an integer, got "
-                             f"{self.horizon!r}, {self.past!r}")
         if p < f:
             raise InputError(f"past ({p}) must be >= horizon ({f}) for PBSID")
         K = (r + l) * (p + 1)

@@ -11,8 +11,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from auvsid._params import Integral, Interval, Real, StrOptions
 from auvsid._validation import InputError
-from auvsid.identify._base import _LiftedEstimator, _single_thread, compress_centred, stabilize
+from auvsid.identify._base import (
+    _LiftedEstimator,
+    _single_thread,
+    check_dt,
+    compress_centred,
+    stabilize,
+)
 from auvsid.kernels.qr import DEFAULT_CHUNK
 from auvsid.kernels.subspace import iv_from_r, ls_from_r
 
@@ -61,6 +68,14 @@ class StateRegression(_LiftedEstimator):
     (0.9, 0.5)
     """
 
+    _parameter_constraints: dict = {
+        **_LiftedEstimator._parameter_constraints,
+        "instruments": [StrOptions({"lagged"}), None],
+        "lags": [Interval(Integral, 1, None)],
+        "ridge": [Interval(Real, 0, None)],
+        "stable": ["boolean"],
+    }
+
     def __init__(self, order=None, *, harmonics=None, feedback_harmonics=None,
                  seed_literal=False, basis_kind="fourier", margin=0.2, input_limits=None,
                  output_limits=None,
@@ -86,8 +101,7 @@ class StateRegression(_LiftedEstimator):
     @_single_thread
     def fit(self, u, y, dt: float = 1.0, *, u_names=None, y_names=None):
         """Regress y(k+1) on [y(k), e(k)]; returns self."""
-        if self.instruments not in (None, "lagged"):
-            raise ValueError(f"unknown instruments {self.instruments!r}; choose None or 'lagged'")
+        dt = check_dt(dt, "StateRegression.fit")
         ctx = self._prepare(u, y)
         e, ys = ctx["e_s"], ctx["y_s"]
         N, r = e.shape
@@ -96,8 +110,6 @@ class StateRegression(_LiftedEstimator):
             raise InputError(f"StateRegression identifies the state x = y, so order must equal "
                              f"the number of outputs ({l}), got {self.order}")
         q = int(self.lags) if self.instruments == "lagged" else 0
-        if self.instruments == "lagged" and q < 1:
-            raise InputError(f"lags must be >= 1, got {self.lags!r}")
         d = l + r
         need = (q + 1) * d + l + q + 2
         if N < need:
