@@ -1,27 +1,36 @@
-"""The 6-DOF right-hand side M nu_dot + C(nu) nu + D(nu) nu + g(eta) = tau, as pure kernels.
+"""The 6-DOF right-hand side M nu_dot + C(nu_r) nu_r + D(nu_r) nu_r + g(eta) = tau, as kernels.
 
-One model structure serves every parameter set (``vehicle.md`` §1.2 and §3.2). A loaded
-vehicle is flattened into one float vector ``p`` (layout below); every term is present in
-the structure and a parameter set switches a term off by leaving its coefficients at zero:
+One model structure serves every parameter set (Fossen 2021, *Handbook of Marine Craft
+Hydrodynamics and Motion Control*, 2nd ed., in the relative velocity nu_r = nu - nu_c; the
+REMUS 100 of its §8.4.2; ``docs/theory/vehicle-models.md``). A loaded vehicle is one float
+vector ``p`` whose entries are named in :data:`auvsid.sim.layout.FIELDS` (``p[Ix.W]``, ...);
+every term is present in the structure and a parameter set switches a term off by leaving
+its coefficients at zero. The generalized force is the sum of named terms, each a small
+kernel that adds its part to one accumulator ``f`` (6,), in this order (the order is part
+of the numbers: floating-point sums are not associative):
 
-- rigid body: ``M_RB`` (6x6) and its Coriolis ``C_RB(nu_r) nu_r`` in Kirchhoff form (m2c);
-- added mass: ``M_A`` (6x6, off-diagonals allowed) and ``C_A(nu_r) nu_r`` in Kirchhoff form
-  with a 0/1 mask of the kept entries (Fossen zeroes eight of them, §1.2; Prestero gives its
-  added-mass cross terms as coefficients instead and masks all of ``C_A``);
-- linear damping ``D_ii exp(-k_i U_r)`` (Fossen's time-constant damping with the surge/sway
-  fade-out, §1.2, §1.6.1);
-- quadratic hydrodynamic coefficients ``F_ab nu_a nu_b`` and ``F_a|a| nu_a |nu_a|`` on the
-  relative velocities (Prestero's §4.8 force sums, ``vehicle.md`` §3.2);
-- hull lift and drag of a low aspect-ratio wing (Beard & McLain, PVS ``forceLiftDrag``);
-- strip-theory cross-flow drag (PVS ``crossFlowDrag``);
-- restoring forces g(eta) (Fossen 2021 eq. 4.6, PVS ``gvect``);
-- propeller thrust/torque ``c0 n|n| + cJ V_a |n|`` in rev/s (linear Wageningen fit, §1.2 and
-  §1.6.5; Prestero's n|n|-scaled 1500-rpm values are the case cJ = 0);
-- fin forces ``F_delta q delta`` and drag ``X_deltadelta q delta^2`` with the dynamic-pressure
-  speed ``q = u_r^2 + k v_r^2`` (rudder) or ``u_r^2 + k w_r^2`` (stern planes).
+- :func:`propeller_force` -- thrust and torque ``c0 n|n| + cJ V_a |n|`` in rev/s (a linear
+  fit of the Wageningen B-series K_T(J), K_Q(J) curves, as in Fossen's ``remus100.py`` of the
+  Python Vehicle Simulator, PVS; Prestero's 1500-rpm values scaled with n|n| are the case
+  cJ = 0, Prestero 2001, MIT thesis, §4.6);
+- :func:`fin_forces` -- fin forces ``F_delta q delta`` and drag ``X_deltadelta q delta^2``,
+  with the dynamic-pressure speed ``q = u_r^2 + k v_r^2`` (rudder) or ``u_r^2 + k w_r^2``
+  (stern planes);
+- :func:`coriolis_centripetal` -- rigid body ``C_RB(nu_r) nu_r`` and added mass
+  ``C_A(nu_r) nu_r`` in Kirchhoff form (Fossen 2021 eqs. 3.46 and 6.43, PVS ``m2c``), the
+  latter with a 0/1 mask of the kept entries (Fossen zeroes eight of them; Prestero gives
+  the added-mass cross terms as coefficients instead and masks all of ``C_A``);
+- :func:`linear_damping` -- ``D_ii exp(-k_i U_r)`` (Fossen's time-constant damping whose
+  surge and sway parts fade out with speed, PVS ``remus100.py``);
+- :func:`quadratic_hydrodynamics` -- ``F_ab nu_a nu_b`` and ``F_a|a| nu_a |nu_a|`` on the
+  relative velocities (Prestero 2001, §4.8 force sums);
+- :func:`hull_lift_drag` -- lift and drag of the hull as a low aspect-ratio wing (Beard and
+  McLain 2012, *Small Unmanned Aircraft*; PVS ``forceLiftDrag``);
+- :func:`cross_flow_drag` -- strip-theory cross-flow drag (PVS ``crossFlowDrag``);
+- :func:`restoring_forces` -- g(eta) (Fossen 2021 eq. 4.6; PVS ``gvect``).
 
-Sign conventions are the platform's (``api.md``): +delta_r gives +r, +delta_s gives a
-nose-down moment; parameter sets with other native signs are converted by the loader.
+Sign conventions are the platform's: +delta_r gives +r, +delta_s gives a nose-down moment;
+parameter sets with other native signs are converted by the loader (:mod:`auvsid.sim.params`).
 """
 
 from __future__ import annotations
@@ -32,23 +41,54 @@ import numpy as np
 
 from auvsid._numba import njit
 from auvsid.sim.actuators import actuator_rates, applied_values
-from auvsid.sim.layout import OFF, PAIRS
+from auvsid.sim.layout import PAIRS, Ix
 
-__all__ = ["deriv", "forces_actuator", "kinematics", "rhs_nu"]
+__all__ = [
+    "coriolis_centripetal", "cross_flow_drag", "current_in_body", "deriv", "fin_forces",
+    "forces_actuator", "hull_lift_drag", "kinematics", "linear_damping", "propeller_force",
+    "quadratic_hydrodynamics", "restoring_forces", "rhs_nu",
+]
 
-_MRB = OFF["MRB"]
-_MA = OFF["MA"]
-_MINV = OFF["MINV"]
-_CAM = OFF["CAMASK"]
-_DL = OFF["DLIN"]
-_DF = OFF["DFADE"]
-_QP = OFF["QP"]
-_QA = OFF["QA"]
-_LD = OFF["LD"]
-_CF = OFF["CF"]
-_RS = OFF["RS"]
-_PR = OFF["PR"]
-_FN = OFF["FN"]
+
+# --------------------------------------------------------------------------- actuator forces
+
+
+@njit
+def propeller_force(p, n_rpm, U, f):
+    """Add the propeller's surge thrust and roll torque to ``f`` (6,).
+
+    ``n_rpm`` is the applied (saturated) propeller speed and ``U`` the over-ground speed of
+    the advance speed V_a = (1 - w) U. Thrust and torque are ``c0 n|n| + cJ V_a |n|`` with
+    n in rev/s; in reverse (n <= 0) only the bollard terms ``c0 n|n|`` act.
+    """
+    n = n_rpm / 60.0
+    va = p[Ix.PROP_WAKE_FACTOR] * U
+    if n > 0.0:
+        thrust = p[Ix.PROP_CT0] * abs(n) * n + p[Ix.PROP_CTJ] * va * abs(n)
+        torque = p[Ix.PROP_CQ0] * abs(n) * n + p[Ix.PROP_CQJ] * va * abs(n)
+    else:
+        thrust = p[Ix.PROP_CT0] * abs(n) * n
+        torque = p[Ix.PROP_CQ0] * abs(n) * n
+    f[0] += p[Ix.PROP_THRUST_FACTOR] * thrust  # (1 - t) X_p
+    f[3] += p[Ix.PROP_TORQUE_SCALE] * torque  # K_p, scaled (PVS: 1/10)
+
+
+@njit
+def fin_forces(p, dr, ds, ur, vr, wr, f):
+    """Add the rudder's and stern planes' forces, moments and drag to ``f`` (6,).
+
+    Y = Y_dr q_r delta_r, N = N_dr q_r delta_r, Z = Z_ds q_s delta_s, M = M_ds q_s delta_s
+    and X = X_drdr q_r delta_r^2 + X_dsds q_s delta_s^2, with q_r = u_r^2 + k_rv v_r^2 and
+    q_s = u_r^2 + k_sw w_r^2 (Fossen's fin speeds U_rh^2, U_rv^2 with k = 1; Prestero's
+    u_r^2 with k = 0). ``dr, ds`` are the applied (saturated) angles.
+    """
+    qr = ur * ur + p[Ix.FIN_K_RV] * vr * vr
+    qs = ur * ur + p[Ix.FIN_K_SW] * wr * wr
+    f[0] += p[Ix.FIN_X_DRDR] * qr * dr * dr + p[Ix.FIN_X_DSDS] * qs * ds * ds
+    f[1] += p[Ix.FIN_Y_DR] * qr * dr
+    f[5] += p[Ix.FIN_N_DR] * qr * dr
+    f[2] += p[Ix.FIN_Z_DS] * qs * ds
+    f[4] += p[Ix.FIN_M_DS] * qs * ds
 
 
 @njit
@@ -56,27 +96,13 @@ def forces_actuator(p, n_rpm, dr, ds, ur, vr, wr, U, out):
     """Add propeller and fin generalized forces to ``out`` (6,), all signs in platform convention.
 
     ``n_rpm, dr, ds`` are the applied (saturated) actuator values; ``ur, vr, wr`` relative
-    velocities; ``U`` the over-ground speed used for the propeller advance (vehicle.md §1.6.1).
+    velocities; ``U`` the over-ground speed used for the propeller advance.
     """
-    # propeller, vehicle.md §1.2 "Propeller" and §1.6.5: n in rev/s, V_a = (1 - w) U
-    n = n_rpm / 60.0
-    va = p[_PR + 6] * U
-    if n > 0.0:
-        thrust = p[_PR + 0] * abs(n) * n + p[_PR + 1] * va * abs(n)
-        torque = p[_PR + 2] * abs(n) * n + p[_PR + 3] * va * abs(n)
-    else:  # reverse branch: K_T0, K_Q0 only (§1.6.5)
-        thrust = p[_PR + 0] * abs(n) * n
-        torque = p[_PR + 2] * abs(n) * n
-    out[0] += p[_PR + 4] * thrust  # (1 - t) X_p
-    out[3] += p[_PR + 5] * torque  # K_p scaled (PVS: 1/10)
-    # fins, vehicle.md §1.2 "Fins": Y = Y_d q_r delta_r, X drag = X_dd q delta^2
-    qr = ur * ur + p[_FN + 6] * vr * vr  # U_rh^2 (Fossen) or u_r^2 (Prestero)
-    qs = ur * ur + p[_FN + 7] * wr * wr  # U_rv^2 (Fossen) or u_r^2 (Prestero)
-    out[0] += p[_FN + 0] * qr * dr * dr + p[_FN + 3] * qs * ds * ds
-    out[1] += p[_FN + 1] * qr * dr
-    out[5] += p[_FN + 2] * qr * dr
-    out[2] += p[_FN + 4] * qs * ds
-    out[4] += p[_FN + 5] * qs * ds
+    propeller_force(p, n_rpm, U, out)
+    fin_forces(p, dr, ds, ur, vr, wr, out)
+
+
+# --------------------------------------------------------------------------- hydrodynamics
 
 
 @njit
@@ -84,8 +110,8 @@ def _m2c_times(p, off, nr, use_mask, out):
     """Subtract C(nu_r) nu_r of the Kirchhoff form m2c(M, nu_r) from ``out``.
 
     m2c(M, nu) = [[0, -S(a)], [-S(a), -S(b)]] with a = M11 nu1 + M12 nu2, b = M21 nu1 + M22 nu2
-    (vehicle.md §1.6 item 3; Fossen 2021 eq. 3.46 / 6.43). With ``use_mask`` each entry
-    C[i, j] is multiplied by the stored 0/1 mask (Fossen's zeroed C_A entries, §1.2).
+    (Fossen 2021 eqs. 3.46 and 6.43; PVS ``m2c``), M the 6x6 matrix at ``p[off:off + 36]``.
+    With ``use_mask`` each entry C[i, j] is multiplied by the stored 0/1 mask ``CA_MASK``.
     """
     a0 = 0.0
     a1 = 0.0
@@ -110,7 +136,7 @@ def _m2c_times(p, off, nr, use_mask, out):
         out[4] -= (-a2 * nr[0] + a0 * nr[2]) + (-b2 * nr[3] + b0 * nr[5])
         out[5] -= (a1 * nr[0] - a0 * nr[1]) + (b1 * nr[3] - b0 * nr[4])
         return
-    m = _CAM
+    m = Ix.CA_MASK
     # rows 0..2: C[i, 3+j] = -S(a)[i, j]
     out[0] -= p[m + 4] * a2 * nr[4] - p[m + 5] * a1 * nr[5]
     out[1] -= -p[m + 9] * a2 * nr[3] + p[m + 11] * a0 * nr[5]
@@ -125,80 +151,66 @@ def _m2c_times(p, off, nr, use_mask, out):
 
 
 @njit
-def rhs_nu(p, eta, nu, n_rpm, dr, ds, vc, beta_c, tau_d, nu_dot):
-    """Kinetics: write nu_dot (6,) for the applied actuator values (vehicle.md §1.2, §1.6).
+def coriolis_centripetal(p, nr, f):
+    """Subtract C_RB(nu_r) nu_r + C_A(nu_r) nu_r from ``f`` (6,), in that order.
 
-    nu_dot = nu_c_dot + M^-1 [tau_act + tau_hydro(nu_r) - C_RB(nu_r) nu_r - C_A(nu_r) nu_r
-                               - D(U_r) nu_r - g(eta) + tau_d]
-
-    Parameters
-    ----------
-    p : ndarray (NP,)
-        Flat parameter vector of a loaded vehicle.
-    eta, nu : ndarray (6,)
-        Pose [x y z phi theta psi] and body velocity [u v w p q r] (over ground).
-    n_rpm, dr, ds : float
-        Applied (saturated) propeller speed (rpm), rudder and stern-plane angles (rad).
-    vc, beta_c : float
-        Current speed (m/s) and direction towards which it flows (rad), §1.6.2.
-    tau_d : ndarray (6,)
-        Process-noise generalized force (N, N m), held over the step.
-    nu_dot : ndarray (6,)
-        Output.
+    Both in Kirchhoff form (Fossen 2021 eqs. 3.46 and 6.43) on the relative velocity; the
+    added-mass one keeps the entries of ``CA_MASK`` (Fossen zeroes eight of them).
     """
-    psi = eta[5]
-    # current in body axes, vehicle.md §1.1 / §1.6.2 (horizontal only)
-    uc = vc * math.cos(beta_c - psi)
-    vcb = vc * math.sin(beta_c - psi)
-    nr = np.empty(6)
-    nr[0] = nu[0] - uc
-    nr[1] = nu[1] - vcb
-    for i in range(2, 6):
-        nr[i] = nu[i]
-    ur = nr[0]
-    vr = nr[1]
-    wr = nr[2]
-    Ur = math.sqrt(ur * ur + vr * vr + wr * wr)  # §1.6.1: 3-D relative speed
-    U = math.sqrt(nu[0] * nu[0] + nu[1] * nu[1] + nu[2] * nu[2])  # over ground (propeller)
+    _m2c_times(p, Ix.MRB, nr, False, f)
+    _m2c_times(p, Ix.MA, nr, True, f)
 
-    f = np.zeros(6)
+
+@njit
+def linear_damping(p, nr, Ur, f):
+    """Subtract D(U_r) nu_r with D = diag(D_ii exp(-k_i U_r)) from ``f`` (6,).
+
+    Fossen's REMUS 100 damping: D_ii from time constants, with the surge and sway parts
+    fading out as the quadratic drag takes over (k_i > 0); U_r is the 3-D relative speed.
+    """
     for i in range(6):
-        f[i] = tau_d[i]  # process noise d(k) as a generalized force (noise.py)
-    forces_actuator(p, n_rpm, dr, ds, ur, vr, wr, U, f)
-
-    # rigid-body and added-mass Coriolis, §1.2 and §1.6.3
-    _m2c_times(p, _MRB, nr, False, f)
-    _m2c_times(p, _MA, nr, True, f)
-
-    # linear damping D = diag(D_ii exp(-k_i U_r)), §1.2 "Damping"
-    for i in range(6):
-        d = p[_DL + i]
+        d = p[Ix.D_LIN + i]
         if d != 0.0:
-            k = p[_DF + i]
+            k = p[Ix.D_FADE + i]
             if k != 0.0:
                 d = d * math.exp(-k * Ur)
             f[i] -= d * nr[i]
 
-    # quadratic coefficient terms (Prestero §4.8 sums; vehicle.md §3.2)
+
+@njit
+def quadratic_hydrodynamics(p, nr, f):
+    """Add the coefficient sums F_ab nu_a nu_b + F_a|a| nu_a |nu_a| to ``f`` (6,).
+
+    One sum per degree of freedom over the 21 velocity pairs (``PAIRS``) and the six
+    ``nu_a |nu_a|`` terms of the relative velocity (Prestero 2001, §4.8).
+    """
     for i in range(6):
         acc = 0.0
         for idx in range(21):
-            c = p[_QP + i * 21 + idx]
+            c = p[Ix.Q_PAIR + i * 21 + idx]
             if c != 0.0:
                 j, k = PAIRS[idx]
                 acc += c * nr[j] * nr[k]
         for j in range(6):
-            c = p[_QA + i * 6 + j]
+            c = p[Ix.Q_ABS + i * 6 + j]
             if c != 0.0:
                 acc += c * nr[j] * abs(nr[j])
         f[i] += acc
 
-    # hull lift and drag (PVS forceLiftDrag), §1.2 and §1.6.1
-    hs = p[_LD + 0]
+
+@njit
+def hull_lift_drag(p, ur, wr, Ur, f):
+    """Add the hull's lift and drag in the x-z plane to ``f`` (6,).
+
+    Angle of attack alpha = atan2(w_r, u_r), C_L = C_L_alpha alpha,
+    C_D = C_D0 + C_L^2 / (pi e AR); F = (1/2) rho S U_r^2 C, rotated from the flow to the
+    body axes (Beard and McLain 2012; PVS ``forceLiftDrag``).
+    """
+    hs = p[Ix.LIFT_HALF_RHO_S]
     if hs != 0.0:
         alpha = math.atan2(wr, ur)
-        cl = p[_LD + 2] * alpha
-        cd = p[_LD + 1] + p[_LD + 3] * cl * cl
+        cl = p[Ix.LIFT_CL_ALPHA] * alpha
+        cd = p[Ix.LIFT_CD0] + p[Ix.LIFT_K_INDUCED] * cl * cl
         fd = hs * Ur * Ur * cd
         fl = hs * Ur * Ur * cl
         ca = math.cos(alpha)
@@ -206,17 +218,23 @@ def rhs_nu(p, eta, nu, n_rpm, dr, ds, vc, beta_c, tau_d, nu_dot):
         f[0] += -ca * fd + sa * fl
         f[2] += -sa * fd - ca * fl
 
-    # strip-theory cross-flow drag (PVS crossFlowDrag), §1.2
-    cf = p[_CF + 3]
+
+@njit
+def cross_flow_drag(p, vr, r, f):
+    """Add the strip-theory cross-flow drag in sway and yaw to ``f`` (6,).
+
+    Y_h = -sum_x c (v_r + x r)|v_r + x r|, N_h = -sum_x c x (v_r + x r)|v_r + x r| over the
+    n + 1 stations x = -L/2, -L/2 + dx, ... (strip theory, PVS ``crossFlowDrag``).
+    """
+    cf = p[Ix.CF_COEF]
     if cf != 0.0:
-        x0 = p[_CF + 0]
-        step = p[_CF + 1]
-        nint = int(p[_CF + 2])
-        r = nr[5]
+        x0 = p[Ix.CF_X0]
+        step = p[Ix.CF_DX]
+        nint = int(p[Ix.CF_N])
         yh = 0.0
         nh = 0.0
         x = x0
-        for _ in range(nint + 1):  # stations x = -L/2, -L/2 + dx, ... (PVS: xL += dx)
+        for _ in range(nint + 1):  # PVS: xL += dx
             vx = vr + x * r
             uh = abs(vx) * vx
             yh -= cf * uh
@@ -225,16 +243,22 @@ def rhs_nu(p, eta, nu, n_rpm, dr, ds, vc, beta_c, tau_d, nu_dot):
         f[1] += yh
         f[5] += nh
 
-    # restoring forces g(eta), Fossen 2021 eq. 4.6 (PVS gvect), §1.2
-    W = p[_RS + 0]
-    B = p[_RS + 1]
-    sth = math.sin(eta[4])
-    cth = math.cos(eta[4])
-    sph = math.sin(eta[3])
-    cph = math.cos(eta[3])
-    xw = p[_RS + 2] * W - p[_RS + 5] * B
-    yw = p[_RS + 3] * W - p[_RS + 6] * B
-    zw = p[_RS + 4] * W - p[_RS + 7] * B
+
+@njit
+def restoring_forces(p, phi, theta, f):
+    """Subtract the restoring forces g(eta) of weight and buoyancy from ``f`` (6,).
+
+    Fossen 2021 eq. 4.6 (PVS ``gvect``) for the roll and pitch angles ``phi``, ``theta``.
+    """
+    W = p[Ix.W]
+    B = p[Ix.B]
+    sth = math.sin(theta)
+    cth = math.cos(theta)
+    sph = math.sin(phi)
+    cph = math.cos(phi)
+    xw = p[Ix.X_G] * W - p[Ix.X_B] * B
+    yw = p[Ix.Y_G] * W - p[Ix.Y_B] * B
+    zw = p[Ix.Z_G] * W - p[Ix.Z_B] * B
     f[0] -= (W - B) * sth
     f[1] -= -(W - B) * cth * sph
     f[2] -= -(W - B) * cth * cph
@@ -242,11 +266,71 @@ def rhs_nu(p, eta, nu, n_rpm, dr, ds, vc, beta_c, tau_d, nu_dot):
     f[4] -= zw * sth + xw * cth * cph
     f[5] -= -xw * cth * sph - yw * sth
 
-    # nu_dot = nu_c_dot + M^-1 f, nu_c_dot = [r v_c, -r u_c, 0, 0, 0, 0] (§1.1)
+
+# --------------------------------------------------------------------------- kinetics
+
+
+@njit
+def current_in_body(vc, beta_c, psi):
+    """The horizontal current (speed ``vc`` towards ``beta_c``) in body axes: (u_c, v_c)."""
+    return vc * math.cos(beta_c - psi), vc * math.sin(beta_c - psi)
+
+
+@njit
+def rhs_nu(p, eta, nu, n_rpm, dr, ds, vc, beta_c, tau_d, nu_dot):
+    """Kinetics: write nu_dot (6,) for the applied actuator values.
+
+    nu_dot = nu_c_dot + M^-1 [tau_d + tau_prop + tau_fins - C_RB(nu_r) nu_r - C_A(nu_r) nu_r
+                               - D(U_r) nu_r + tau_quad + tau_lift + tau_crossflow - g(eta)]
+
+    (on the relative velocity nu_r = nu - nu_c of an irrotational horizontal current; the
+    terms are the kernels of this module, added in this order).
+
+    Parameters
+    ----------
+    p : ndarray (NP,)
+        Flat parameter vector of a loaded vehicle (:data:`auvsid.sim.layout.FIELDS`).
+    eta, nu : ndarray (6,)
+        Pose [x y z phi theta psi] and body velocity [u v w p q r] (over ground).
+    n_rpm, dr, ds : float
+        Applied (saturated) propeller speed (rpm), rudder and stern-plane angles (rad).
+    vc, beta_c : float
+        Current speed (m/s) and direction towards which it flows (rad).
+    tau_d : ndarray (6,)
+        Process-noise generalized force (N, N m), held over the step.
+    nu_dot : ndarray (6,)
+        Output.
+    """
+    uc, vcb = current_in_body(vc, beta_c, eta[5])
+    nr = np.empty(6)
+    nr[0] = nu[0] - uc
+    nr[1] = nu[1] - vcb
+    for i in range(2, 6):
+        nr[i] = nu[i]
+    ur = nr[0]
+    vr = nr[1]
+    wr = nr[2]
+    Ur = math.sqrt(ur * ur + vr * vr + wr * wr)  # 3-D relative speed
+    U = math.sqrt(nu[0] * nu[0] + nu[1] * nu[1] + nu[2] * nu[2])  # over ground (propeller)
+
+    f = np.zeros(6)
+    for i in range(6):
+        f[i] = tau_d[i]  # process noise d(k) as a generalized force (noise.py)
+    propeller_force(p, n_rpm, U, f)
+    fin_forces(p, dr, ds, ur, vr, wr, f)
+    coriolis_centripetal(p, nr, f)
+    linear_damping(p, nr, Ur, f)
+    quadratic_hydrodynamics(p, nr, f)
+    hull_lift_drag(p, ur, wr, Ur, f)
+    cross_flow_drag(p, vr, nr[5], f)
+    restoring_forces(p, eta[3], eta[4], f)
+
+    # nu_dot = nu_c_dot + M^-1 f with nu_c_dot = [r v_c, -r u_c, 0, 0, 0, 0] (the current is
+    # constant in the NED frame, so it turns in body axes)
     for i in range(6):
         acc = 0.0
         for j in range(6):
-            acc += p[_MINV + i * 6 + j] * f[j]
+            acc += p[Ix.MINV + i * 6 + j] * f[j]
         nu_dot[i] = acc
     nu_dot[0] += nu[5] * vcb
     nu_dot[1] -= nu[5] * uc
@@ -283,7 +367,7 @@ def deriv(p, x, cmd, vc, beta_c, tau_d, xdot):
 
     ``act`` holds the actuator states in command order [n, delta_r, delta_s]; the forces use
     their saturated values and the lags are first order, act_dot = (cmd - act) / T
-    (vehicle.md §1.2 "Actuators" and §1.6.4).
+    (:mod:`auvsid.sim.actuators`).
     """
     n_app, dr_app, ds_app = applied_values(p, x)
     rhs_nu(p, x[0:6], x[6:12], n_app, dr_app, ds_app, vc, beta_c, tau_d, xdot[6:12])
