@@ -111,25 +111,27 @@ def write_outputs(out: Path, cases: list, config: dict, elapsed: float) -> dict:
 
     rep = Report("auvsid — reproduction of Yan et al. (2014), §4")
     rep.paragraph(
-        "The three identification experiments of the seed paper (Yan, Wang, Wang and Shen, "
-        "Recursive subspace identification of AUV dynamic model under general noise "
-        "assumption, 2014, §4) reproduced on auvsid's REMUS 100 simulator, with the numbers "
-        "the paper shows only as figures. Each case compares the paper's construction as "
-        "printed (seed-literal), the paper's structure with the corrections of the design "
-        "notes (algorithms.md §1.4, §4, §9), and auvsid's AUV-aware lifted model (§10), "
-        "which is the headline method.")
+        "The three identification experiments of the seed paper (Zheping Yan, Di Wu, Jiajia "
+        "Zhou and Lichao Hao, \"Recursive subspace identification of AUV dynamic model under "
+        "general noise assumption\", Mathematical Problems in Engineering, vol. 2014, "
+        "Article ID 547539, 2014, §4) reproduced on auvsid's REMUS 100 simulator, with the "
+        "numbers the paper shows only as figures. Each case compares the paper's construction as "
+        "printed (seed-literal), the paper's structure with auvsid's corrections "
+        "(docs/theory/hammerstein.md and docs/theory/recursive.md), and auvsid's AUV-aware "
+        "lifted model (docs/theory/auv-model.md), which is the headline method.")
     rep.paragraph(
-        "Why the seed's structure fails on an AUV (algorithms.md §10, measured again here): "
+        "Why the seed's structure fails on an AUV (docs/theory/experiments.md, measured again "
+        "here): "
         "the separable Hammerstein form f(u) + g(y) cannot represent the vehicle — fin forces "
         "scale with the square of the surge speed, the restoring moments act through the "
         "unmeasured attitude, and the propeller lags its command — so its identified models "
         "either fit poorly or run away in free run, corrected or not. The seed-literal "
         "construction adds its own failure: constant terms repeated in every basis make the "
-        "data matrices rank deficient (§1.4a), and ζ(y) containing the output itself removes "
-        "the state information MOESP reads (§9). The AUV-aware model keeps the seed's idea "
-        "(a linear system driven by static nonlinear features) with three physical "
-        "ingredients: known actuator lags, attitude reconstructed from the rates, and "
-        "u²-scheduled fin features.")
+        "data matrices rank deficient, and ζ(y) containing the output itself removes "
+        "the state information MOESP reads (docs/theory/hammerstein.md). The AUV-aware model "
+        "keeps the seed's idea (a linear system driven by static nonlinear features) with "
+        "three physical ingredients: known actuator lags, attitude reconstructed from the "
+        "rates, and u²-scheduled fin features.")
     rows = []
     for case in cases:
         ok, text = verdicts[case.name]
