@@ -2,9 +2,10 @@
 
 A vehicle file describes one parameter set in its source's native terms; this module checks
 every key (a missing or unknown coefficient is an :class:`~auvsid._validation.InputError`
-naming it), converts native sign conventions to the platform's (``api.md``), translates each
-native parametrization into the generic terms of the one model structure of
-:mod:`auvsid.sim.dynamics`, and flattens them into the kernel's parameter vector.
+naming it), converts native sign conventions to the platform's
+(``docs/theory/vehicle-models.md``), translates each native parametrization into the generic
+terms of the one model structure of :mod:`auvsid.sim.dynamics`, and flattens them into the
+kernel's parameter vector (its entries named in :data:`auvsid.sim.layout.FIELDS`).
 
 Sections of a vehicle file (all numbers SI, angles as the key says):
 
@@ -47,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from auvsid._validation import InputError
-from auvsid.sim.layout import DOF_NAMES, NP, OFF, PAIRS, VEL_NAMES, empty_params
+from auvsid.sim.layout import DOF_NAMES, NP, OFF, PAIRS, VEL_NAMES, Ix, empty_params
 
 __all__ = ["KNOWN_VEHICLES", "Vehicle", "VehicleLimits", "load_vehicle"]
 
@@ -87,7 +88,7 @@ _DOT_RE = re.compile(r"^([XYZKMN])_([uvwpqr])dot$")
 
 @dataclass(frozen=True)
 class VehicleLimits:
-    """Operating limits of a vehicle (``api.md``): rpm, per-fin angle (rad), depth (m)."""
+    """Operating limits of a vehicle: rpm, per-fin angle (rad), depth (m)."""
 
     n_max_rpm: float
     delta_r_max_rad: float
@@ -159,8 +160,9 @@ def load_vehicle(name_or_path: str | Path) -> Vehicle:
     Parameters
     ----------
     name_or_path : str or path
-        ``"remus100-fossen"`` (Fossen's PVS REMUS 100, ``vehicle.md`` §1.3),
-        ``"remus100-prestero"`` (Prestero 2001 adjusted coefficients, §3.2), or the path of
+        ``"remus100-fossen"`` (Fossen's REMUS 100 of the Python Vehicle Simulator, Fossen
+        2021 §8.4.2), ``"remus100-prestero"`` (Prestero 2001, MIT thesis, adjusted
+        coefficients; ``docs/theory/vehicle-models.md``), or the path of
         a TOML file in the same format (module docstring).
 
     Returns
@@ -260,7 +262,14 @@ def _section(data: dict, sec: str) -> dict:
 # --------------------------------------------------------------------------- builder
 
 
-def _build(data: dict[str, Any], path: str) -> Vehicle:
+def _put(p: np.ndarray, first: Ix, values) -> None:
+    """Write ``values`` into consecutive entries of ``p`` from the named entry ``first``."""
+    values = np.ravel(np.asarray(values, dtype=float))
+    p[first : first + values.size] = values
+
+
+def _check_sections(data: dict) -> None:
+    """Every section known, every required one present, every key of the fixed ones known."""
     for sec in data:
         if sec not in _REQUIRED_SECTIONS and sec not in _OPTIONAL_SECTIONS:
             raise InputError(f"vehicle file: unknown section '[{sec}]'")
@@ -271,25 +280,24 @@ def _build(data: dict[str, Any], path: str) -> Vehicle:
         if sec in data:
             _check_keys(sec, _section(data, sec), req, opt)
 
-    p = empty_params()
-    terms: dict[str, float] = {}
 
-    vd = data["vehicle"]
-    name = _str("vehicle", vd, "name")
-    env = data["environment"]
-    rho = _num("environment", env, "rho", positive=True)
-    g = _num("environment", env, "g", positive=True)
+def _rudder_sign(data: dict) -> float:
+    """The source's rudder sign: +1, or -1 when its +delta_r turns to port (converted here to
+    the platform's +delta_r -> +r)."""
+    if "conventions" not in data:
+        return 1.0
+    rsign = _num("conventions", data["conventions"], "rudder_sign")
+    if rsign not in (1.0, -1.0):
+        raise InputError(f"vehicle file: 'conventions.rudder_sign' must be +1 or -1, got {rsign}")
+    return rsign
 
-    # native sign convention of the rudder (api.md: +delta_r gives +r)
-    rsign = 1.0
-    if "conventions" in data:
-        rsign = _num("conventions", data["conventions"], "rudder_sign")
-        if rsign not in (1.0, -1.0):
-            raise InputError(
-                f"vehicle file: 'conventions.rudder_sign' must be +1 or -1, got {rsign}")
 
-    # rigid body: M_RB = H^T M_CG H (Fossen 2021 eq. 3.42; vehicle.md §1.2) or given at CO
-    rb = data["rigid_body"]
+def _rigid_body(rb: dict, p: np.ndarray) -> tuple[np.ndarray, float, float, float]:
+    """M_RB about the body origin CO and the restoring entries (W, B, r_g, r_b).
+
+    M_RB = H^T M_CG H (Fossen 2021 eq. 3.42), i.e. the parallel-axis theorem for an inertia
+    given about the CG, or the inertia as given about the CO. Returns (M_RB, m, W, B).
+    """
     m = _num("rigid_body", rb, "mass", positive=True)
     W = _num("rigid_body", rb, "weight", positive=True)
     B = _num("rigid_body", rb, "buoyancy", positive=True)
@@ -305,13 +313,20 @@ def _build(data: dict[str, Any], path: str) -> Vehicle:
     else:
         Ico = np.diag(inertia)
     MRB = np.block([[m * np.eye(3), -m * S], [m * S, Ico]])
-    p[OFF["RS"] : OFF["RS"] + 8] = [W, B, *rg, *rbv]
+    _put(p, Ix.W, [W, B, *rg, *rbv])
+    return MRB, m, W, B
 
-    # added mass (vehicle.md §1.2 Lamb spheroid; Prestero eq. 6.9 with M_A = -derivatives)
+
+def _added_mass(am: dict | None) -> tuple[np.ndarray, np.ndarray]:
+    """M_A (symmetrised) and the 0/1 mask of the kept C_A(nu_r) entries.
+
+    M_A is the diagonal (Lamb's spheroid added masses, Fossen's set) plus minus each
+    derivative ``F_adot`` (Prestero 2001 eq. 6.9: M_A = -derivatives), symmetrised before
+    its Kirchhoff Coriolis matrix is formed.
+    """
     MA = np.zeros((6, 6))
     mask = np.zeros((6, 6))
-    if "added_mass" in data:
-        am = data["added_mass"]
+    if am is not None:
         for key in am:
             if key in ("diagonal", "coriolis", "coriolis_zero"):
                 continue
@@ -338,73 +353,88 @@ def _build(data: dict[str, Any], path: str) -> Vehicle:
         elif "coriolis_zero" in am:
             raise InputError(
                 "vehicle file: 'added_mass.coriolis_zero' needs coriolis = 'kirchhoff'")
-    MA = 0.5 * (MA + MA.T)  # symmetrised before m2c (vehicle.md §1.6 item 3)
+    return 0.5 * (MA + MA.T), mask
+
+
+def _mass_matrices(p: np.ndarray, MRB: np.ndarray, MA: np.ndarray, mask: np.ndarray) -> None:
+    """Write M_RB, M_A, M^-1 and the C_A mask; M = M_RB + M_A must be positive definite."""
     M = MRB + MA
     if np.any(np.linalg.eigvalsh(0.5 * (M + M.T)) <= 0):
         raise InputError("vehicle file: the mass matrix M_RB + M_A is not positive definite")
-    p[OFF["MRB"] : OFF["MRB"] + 36] = MRB.ravel()
-    p[OFF["MA"] : OFF["MA"] + 36] = MA.ravel()
-    p[OFF["MINV"] : OFF["MINV"] + 36] = np.linalg.inv(M).ravel()
-    p[OFF["CAMASK"] : OFF["CAMASK"] + 36] = mask.ravel()
+    _put(p, Ix.MRB, MRB)
+    _put(p, Ix.MA, MA)
+    _put(p, Ix.MINV, np.linalg.inv(M))
+    _put(p, Ix.CA_MASK, mask)
 
-    # linear damping D_ii e^{-k_i U_r} (vehicle.md §1.2 "Damping")
-    if "damping" in data:
-        dm = data["damping"]
-        p[OFF["DLIN"] : OFF["DLIN"] + 6] = _vec("damping", dm, "linear", 6)
-        if "speed_fade" in dm:
-            p[OFF["DFADE"] : OFF["DFADE"] + 6] = _vec("damping", dm, "speed_fade", 6)
 
-    # quadratic hydrodynamic coefficients (Prestero §4.8; vehicle.md §3.2)
-    if "hydrodynamics" in data:
-        hd = data["hydrodynamics"]
-        for key in hd:
-            mt = _HYDRO_RE.match(key)
-            if not mt or (mt.group(3) is not None and mt.group(3) != mt.group(2)):
-                raise InputError(
-                    f"vehicle file: unknown key 'hydrodynamics.{key}' (expected e.g. 'Y_uv' "
-                    "or 'Y_v|v|')")
-            val = _num("hydrodynamics", hd, key)
-            i = DOF_NAMES.index(mt.group(1))
-            a = VEL_NAMES.index(mt.group(2))
-            if mt.group(3) is not None:
-                p[OFF["QA"] + 6 * i + a] += val
-            else:
-                b = VEL_NAMES.index(mt.group(4))
-                idx = PAIRS.index((min(a, b), max(a, b)))
-                p[OFF["QP"] + 21 * i + idx] += val
-            terms[key] = val
+def _linear_damping(dm: dict, p: np.ndarray) -> None:
+    """D_ii and the speed fade-out k_i of D_ii exp(-k_i U_r)."""
+    _put(p, Ix.D_LIN, _vec("damping", dm, "linear", 6))
+    if "speed_fade" in dm:
+        _put(p, Ix.D_FADE, _vec("damping", dm, "speed_fade", 6))
 
-    # hull lift and drag, Beard & McLain (PVS forceLiftDrag; vehicle.md §1.2)
-    if "lift_drag" in data:
-        ld = data["lift_drag"]
-        _str("lift_drag", ld, "model", ("beard_mclain",))
-        Lh = _num("lift_drag", ld, "length", positive=True)
-        Dh = _num("lift_drag", ld, "diameter", positive=True)
-        Sp = _num("lift_drag", ld, "planform_factor", positive=True) * Lh * Dh  # S = 0.7 L D
-        ar = Dh**2 / Sp  # AR = b^2 / S with span b = D
-        cd0 = _num("lift_drag", ld, "C_d", nonneg=True) * math.pi * (Dh / 2) ** 2 / Sp
-        cla = math.pi * ar / (1.0 + math.sqrt(1.0 + (ar / 2.0) ** 2))
-        kind = 1.0 / (math.pi * _num("lift_drag", ld, "oswald", positive=True) * ar)
-        p[OFF["LD"] : OFF["LD"] + 4] = [0.5 * rho * Sp, cd0, cla, kind]
-        terms.update(lift_drag_half_rho_S=0.5 * rho * Sp, lift_drag_CD0=cd0,
-                     lift_drag_CL_alpha=cla)
 
-    # strip-theory cross-flow drag (PVS crossFlowDrag; vehicle.md §1.2)
-    if "cross_flow" in data:
-        cf = data["cross_flow"]
-        _str("cross_flow", cf, "model", ("strips",))
-        Lc = _num("cross_flow", cf, "length", positive=True)
-        nint = cf["n_intervals"]
-        if not isinstance(nint, int) or isinstance(nint, bool) or nint < 1:
-            raise InputError(f"vehicle file: 'cross_flow.n_intervals' must be an integer >= 1, "
-                             f"got {nint!r}")
-        dx = Lc / nint
-        coef = (0.5 * rho * _num("cross_flow", cf, "draft", positive=True)
-                * _num("cross_flow", cf, "C_d2D", nonneg=True) * dx)
-        p[OFF["CF"] : OFF["CF"] + 4] = [-Lc / 2.0, dx, float(nint), coef]
+def _hydrodynamic_coefficients(hd: dict, p: np.ndarray, terms: dict) -> None:
+    """The coefficients ``F_ab`` (of nu_a nu_b) and ``F_a|a|`` (of nu_a |nu_a|) by name,
+    Prestero's (2001, §4.8) notation: ``Y_uv``, ``N_r|r|``, ..."""
+    for key in hd:
+        mt = _HYDRO_RE.match(key)
+        if not mt or (mt.group(3) is not None and mt.group(3) != mt.group(2)):
+            raise InputError(
+                f"vehicle file: unknown key 'hydrodynamics.{key}' (expected e.g. 'Y_uv' "
+                "or 'Y_v|v|')")
+        val = _num("hydrodynamics", hd, key)
+        i = DOF_NAMES.index(mt.group(1))
+        a = VEL_NAMES.index(mt.group(2))
+        if mt.group(3) is not None:
+            p[Ix.Q_ABS + 6 * i + a] += val
+        else:
+            b = VEL_NAMES.index(mt.group(4))
+            idx = PAIRS.index((min(a, b), max(a, b)))
+            p[Ix.Q_PAIR + 21 * i + idx] += val
+        terms[key] = val
 
-    # propeller (vehicle.md §1.2 "Propeller", §1.6.5; Prestero §4.6 scaled with n|n|)
-    pr = data["propeller"]
+
+def _hull_lift_drag(ld: dict, rho: float, p: np.ndarray, terms: dict) -> None:
+    """The hull as a low aspect-ratio wing (Beard and McLain 2012; PVS ``forceLiftDrag``):
+    planform S = k L D, AR = D^2 / S, C_L_alpha = pi AR / (1 + sqrt(1 + (AR/2)^2))."""
+    _str("lift_drag", ld, "model", ("beard_mclain",))
+    Lh = _num("lift_drag", ld, "length", positive=True)
+    Dh = _num("lift_drag", ld, "diameter", positive=True)
+    Sp = _num("lift_drag", ld, "planform_factor", positive=True) * Lh * Dh  # S = 0.7 L D
+    ar = Dh**2 / Sp  # AR = b^2 / S with span b = D
+    cd0 = _num("lift_drag", ld, "C_d", nonneg=True) * math.pi * (Dh / 2) ** 2 / Sp
+    cla = math.pi * ar / (1.0 + math.sqrt(1.0 + (ar / 2.0) ** 2))
+    kind = 1.0 / (math.pi * _num("lift_drag", ld, "oswald", positive=True) * ar)
+    _put(p, Ix.LIFT_HALF_RHO_S, [0.5 * rho * Sp, cd0, cla, kind])
+    terms.update(lift_drag_half_rho_S=0.5 * rho * Sp, lift_drag_CD0=cd0,
+                 lift_drag_CL_alpha=cla)
+
+
+def _cross_flow(cf: dict, rho: float, p: np.ndarray) -> None:
+    """Strip-theory cross-flow drag (PVS ``crossFlowDrag``): n_intervals strips of the
+    length L, each with (1/2) rho T C_d2D dx."""
+    _str("cross_flow", cf, "model", ("strips",))
+    Lc = _num("cross_flow", cf, "length", positive=True)
+    nint = cf["n_intervals"]
+    if not isinstance(nint, int) or isinstance(nint, bool) or nint < 1:
+        raise InputError(f"vehicle file: 'cross_flow.n_intervals' must be an integer >= 1, "
+                         f"got {nint!r}")
+    dx = Lc / nint
+    coef = (0.5 * rho * _num("cross_flow", cf, "draft", positive=True)
+            * _num("cross_flow", cf, "C_d2D", nonneg=True) * dx)
+    _put(p, Ix.CF_X0, [-Lc / 2.0, dx, float(nint), coef])
+
+
+def _propeller(pr: dict, rho: float, p: np.ndarray, terms: dict) -> None:
+    """Thrust and torque coefficients of c0 n|n| + cJ V_a |n| (n in rev/s).
+
+    ``wageningen_linear``: K_T(J), K_Q(J) linear from K_T0 at J = 0 to K_Tmax at J_max
+    (Fossen's REMUS 100 propeller, PVS ``remus100.py``), so
+    X_p = rho D^4 (K_T0 |n| n + (K_Tmax - K_T0) / J_max (V_a / D) |n|).
+    ``nn_scaled``: a thrust and torque measured at n_ref, scaled with n|n| / n_ref^2
+    (Prestero 2001, §4.6).
+    """
     if "model" not in pr:
         raise InputError("vehicle file: missing coefficient 'propeller.model'")
     pmodel = _str("propeller", pr, "model", tuple(_PROP_KEYS))
@@ -414,7 +444,6 @@ def _build(data: dict[str, Any], path: str) -> Vehicle:
         jmax = _num("propeller", pr, "J_max", positive=True)
         kt0, ktm = _num("propeller", pr, "K_T0"), _num("propeller", pr, "K_Tmax")
         kq0, kqm = _num("propeller", pr, "K_Q0"), _num("propeller", pr, "K_Qmax")
-        # X_p = rho D^4 (K_T0 |n| n + (K_Tmax - K_T0)/J_max (V_a / D) |n|), n in rev/s
         prop = [rho * Dp**4 * kt0, rho * Dp**4 * (ktm - kt0) / jmax / Dp,
                 rho * Dp**5 * kq0, rho * Dp**5 * (kqm - kq0) / jmax / Dp,
                 1.0 - _num("propeller", pr, "thrust_deduction"),
@@ -422,14 +451,20 @@ def _build(data: dict[str, Any], path: str) -> Vehicle:
                 1.0 - _num("propeller", pr, "wake_fraction")]
     else:
         nref = _num("propeller", pr, "n_ref_rpm", positive=True) / 60.0
-        # thrust = X_prop n|n| / n_ref^2, torque = K_prop n|n| / n_ref^2 (rev/s)
         prop = [_num("propeller", pr, "thrust_N") / nref**2, 0.0,
                 _num("propeller", pr, "torque_Nm") / nref**2, 0.0, 1.0, 1.0, 1.0]
-    p[OFF["PR"] : OFF["PR"] + 7] = prop
+    _put(p, Ix.PROP_CT0, prop)
     terms.update(prop_cT0=prop[0], prop_cTJ=prop[1], prop_cQ0=prop[2], prop_cQJ=prop[3])
 
-    # fins (vehicle.md §1.2 "Fins"; Prestero's Y_uudr ... with the rudder sign converted)
-    fn = data["fins"]
+
+def _fins(fn: dict, rho: float, rsign: float, p: np.ndarray, terms: dict) -> None:
+    """Fin force, moment and drag coefficients in the platform's signs.
+
+    ``lift_coefficient``: Y = -(1/2) rho A C_L delta q, moments through the fins' x
+    positions and a drag X = -(1/2) rho A C_L delta^2 q (Fossen's REMUS 100);
+    ``derivatives``: Prestero's (2001) Y_uudr, N_uudr, Z_uuds, M_uuds, with the rudder
+    sign converted.
+    """
     if "model" not in fn:
         raise InputError("vehicle file: missing coefficient 'fins.model'")
     fmodel = _str("fins", fn, "model", tuple(_FIN_KEYS))
@@ -439,25 +474,56 @@ def _build(data: dict[str, Any], path: str) -> Vehicle:
             "fins", fn, "C_L_delta_r")
         zd = -0.5 * rho * _num("fins", fn, "stern_area", positive=True) * _num(
             "fins", fn, "C_L_delta_s")
-        # tau = [X_r + X_s, Y_r, Z_s, ., -x_s Z_s, x_r Y_r]; drag X = -(1/2) rho U^2 A C_L delta^2
+        # tau = [X_r + X_s, Y_r, Z_s, ., -x_s Z_s, x_r Y_r]
         fins = [yd, rsign * yd, rsign * _num("fins", fn, "x_rudder") * yd,
                 zd, zd, -_num("fins", fn, "x_stern") * zd, 1.0, 1.0]
     else:
         fins = [0.0, rsign * _num("fins", fn, "Y_uudr"), rsign * _num("fins", fn, "N_uudr"),
                 0.0, _num("fins", fn, "Z_uuds"), _num("fins", fn, "M_uuds"), 0.0, 0.0]
-    p[OFF["FN"] : OFF["FN"] + 8] = fins
+    _put(p, Ix.FIN_X_DRDR, fins)
     terms.update(X_drdr=fins[0], Y_dr=fins[1], N_dr=fins[2], X_dsds=fins[3], Z_ds=fins[4],
                  M_ds=fins[5])
 
-    # actuators (vehicle.md §1.2 "Actuators")
-    ac = data["actuators"]
-    tn = _num("actuators", ac, "T_n_s", positive=True)
-    tr = _num("actuators", ac, "T_delta_r_s", positive=True)
-    ts = _num("actuators", ac, "T_delta_s_s", positive=True)
-    nmax = _num("actuators", ac, "n_max_rpm", positive=True)
-    drmax = math.radians(_num("actuators", ac, "delta_r_max_deg", positive=True))
-    dsmax = math.radians(_num("actuators", ac, "delta_s_max_deg", positive=True))
-    p[OFF["AC"] : OFF["AC"] + 6] = [tn, tr, ts, nmax, drmax, dsmax]
+
+def _actuators(ac: dict, p: np.ndarray) -> tuple[float, ...]:
+    """Lag time constants and limits: (T_n, T_dr, T_ds, n_max, dr_max, ds_max), angles in rad."""
+    values = (_num("actuators", ac, "T_n_s", positive=True),
+              _num("actuators", ac, "T_delta_r_s", positive=True),
+              _num("actuators", ac, "T_delta_s_s", positive=True),
+              _num("actuators", ac, "n_max_rpm", positive=True),
+              math.radians(_num("actuators", ac, "delta_r_max_deg", positive=True)),
+              math.radians(_num("actuators", ac, "delta_s_max_deg", positive=True)))
+    _put(p, Ix.T_N, values)
+    return values
+
+
+def _build(data: dict[str, Any], path: str) -> Vehicle:
+    """Check a parsed vehicle file and translate it, term by term, into a :class:`Vehicle`."""
+    _check_sections(data)
+    p = empty_params()
+    terms: dict[str, float] = {}
+
+    vd = data["vehicle"]
+    name = _str("vehicle", vd, "name")
+    env = data["environment"]
+    rho = _num("environment", env, "rho", positive=True)
+    g = _num("environment", env, "g", positive=True)
+    rsign = _rudder_sign(data)
+
+    MRB, m, W, B = _rigid_body(data["rigid_body"], p)
+    MA, mask = _added_mass(data.get("added_mass"))
+    _mass_matrices(p, MRB, MA, mask)
+    if "damping" in data:
+        _linear_damping(data["damping"], p)
+    if "hydrodynamics" in data:
+        _hydrodynamic_coefficients(data["hydrodynamics"], p, terms)
+    if "lift_drag" in data:
+        _hull_lift_drag(data["lift_drag"], rho, p, terms)
+    if "cross_flow" in data:
+        _cross_flow(data["cross_flow"], rho, p)
+    _propeller(data["propeller"], rho, p, terms)
+    _fins(data["fins"], rho, rsign, p, terms)
+    tn, tr, ts, nmax, drmax, dsmax = _actuators(data["actuators"], p)
     depth_max = math.inf
     if "limits" in data:
         depth_max = _num("limits", data["limits"], "depth_max_m", positive=True)
