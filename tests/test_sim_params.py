@@ -20,8 +20,9 @@ def _block(veh, name, n):
     return np.asarray(veh.params[OFF[name] : OFF[name] + n])
 
 
-def test_fossen_derived_numbers_follow_the_formulas_of_vehicle_md_1_2():
-    # recompute every derived value of the Fossen file from PVS's primary values (vehicle.md §1.2)
+def test_fossen_derived_numbers_follow_pvs_formulas():
+    # recompute every derived value of the Fossen file from PVS's primary values by the formulas
+    # of PVS's remus100.py (docs/theory/vehicle-models.md, "Fossen's parameter set")
     veh = load_vehicle("remus100-fossen")
     rho, g, L, D = 1026.0, 9.81, 1.6, 0.19
     a, b = L / 2, D / 2
@@ -34,7 +35,7 @@ def test_fossen_derived_numbers_follow_the_formulas_of_vehicle_md_1_2():
     kp = e**4 * (be - al) / ((2 - e**2) * (2 * e**2 - (2 - e**2) * (be - al)))
     MA = np.diag([m * k1, m * k2, m * k2, 0.3 * Ix, kp * Iy, kp * Iy])
     np.testing.assert_allclose(veh.matrix("MA"), MA, rtol=1e-14, atol=0)
-    # §1.3 table values (printed to 4-5 significant digits)
+    # the values PVS's remus100 class computes (printed to 4-5 significant digits)
     np.testing.assert_allclose(np.diag(veh.matrix("MRB")),
                                [31.029, 31.029, 31.029, 0.1244, 4.0402, 4.0278], rtol=5e-4)
     np.testing.assert_allclose(veh.matrix("MRB")[0, 4], 0.6206, rtol=1e-4)
@@ -43,32 +44,32 @@ def test_fossen_derived_numbers_follow_the_formulas_of_vehicle_md_1_2():
     np.testing.assert_allclose(np.diag(M), [31.868, 60.467, 60.467, 0.15803, 7.4664, 7.4540],
                                rtol=5e-4)
     np.testing.assert_allclose(veh.matrix("MINV") @ M, np.eye(6), atol=1e-12)
-    # damping from the time constants, damping ratios and restoring frequencies (§1.2, §1.6.3)
+    # damping from the time constants, damping ratios and restoring frequencies (PVS, M_ii of the total M)
     Md = np.diag(M)
     W = m * g
     w4, w5 = math.sqrt(W * 0.02 / Md[3]), math.sqrt(W * 0.02 / Md[4])
     Dd = [Md[0] / 20, Md[1] / 20, Md[2] / 20, 2 * 0.3 * w4 * Md[3], 2 * 0.8 * w5 * Md[4],
           Md[5] / 1]
     np.testing.assert_allclose(_block(veh, "DLIN", 6), Dd, rtol=1e-14)
-    np.testing.assert_allclose([w4, w5], [6.2067, 0.90299], rtol=5e-5)  # §1.3
+    np.testing.assert_allclose([w4, w5], [6.2067, 0.90299], rtol=5e-5)  # PVS
     np.testing.assert_allclose(_block(veh, "RS", 2), [W, W], rtol=1e-14)
-    # hull lift/drag numbers of §1.3
+    # hull lift/drag numbers computed by PVS
     hs, cd0, cla, _ = _block(veh, "LD", 4)
     np.testing.assert_allclose([hs / (0.5 * rho), cd0, cla], [0.2128, 0.055960, 0.26600],
                                rtol=5e-5)
-    # the quadratic axial drag at alpha = 0 is -6.11 u^2 N (§1.2)
+    # the quadratic axial drag at alpha = 0 is -6.11 u^2 N (PVS forceLiftDrag)
     np.testing.assert_allclose(hs * cd0, 6.11, rtol=1e-3)
-    # fins in Prestero's notation (§1.2): Y_uudr -3.41, N_uudr +2.73, Z_uuds -4.78, M_uuds -3.82
+    # fins in Prestero's notation (PVS values converted): Y_uudr -3.41, N_uudr +2.73, Z_uuds -4.78, M_uuds -3.82
     fins = _block(veh, "FN", 8)
     np.testing.assert_allclose(fins[[1, 2, 4, 5]], [-3.41, 2.73, -4.78, -3.82], atol=6e-3)
-    # cross flow is equivalent to Y_vv ~ -196 kg/m (§1.2): sum over 21 strips of 1/2 rho T Cd dx
+    # cross flow is equivalent to Y_vv ~ -196 kg/m (PVS crossFlowDrag): sum over 21 strips of 1/2 rho T Cd dx
     x0, step, nint, coef = _block(veh, "CF", 4)
     assert (x0, step, nint) == (-0.8, 0.08, 20.0)
     np.testing.assert_allclose(21 * coef, 196.0, rtol=5e-3)
 
 
 def test_prestero_rudder_sign_is_converted_and_stern_sign_kept():
-    # vehicle.md §1.1: Prestero's +delta_r gives -r; auvsid's gives +r (api.md)
+    # Prestero's +delta_r gives -r; auvsid's gives +r (docs/conventions.md)
     veh = load_vehicle("remus100-prestero")
     fins = _block(veh, "FN", 8)
     assert fins[1] == -9.64 and fins[2] == 6.15  # Y_dr, N_dr after conversion
@@ -105,7 +106,9 @@ def test_every_number_in_the_shipped_files_has_a_comment_or_a_cited_block():
     # under a comment block (the provenance rule of issue 2)
     for path in VEH_DIR.glob("*.toml"):
         lines = path.read_text(encoding="utf-8").splitlines()
-        assert "vehicle.md" in "\n".join(lines[:20])
+        head = "\n".join(lines[:30])
+        assert "docs/theory/vehicle-models.md" in head
+        assert "PVS" in head or "Prestero" in head  # the primary source is named
         prev_comment = False
         for line in lines:
             s = line.strip()
