@@ -32,7 +32,8 @@ D15 = math.radians(15.0)
 
 # ---------------------------------------------------------------- reference transcriptions
 # Independent transcriptions of PVS `depthHeadingAutopilot` / `integralSMC` / `refModel3`
-# in the order of vehicle.md §1.6 items 8-9, with Fossen's own sign (PVS sends -delta_s).
+# in the order of Fossen's depthHeadingAutopilot (docs/theory/control.md), with Fossen's
+# own sign (PVS sends -delta_s).
 def _pvs_ref_model3(x_d, v_d, a_d, r, wn, zeta, v_max, h):
     a_d_dot = wn**3 * (r - x_d) - (2 * zeta + 1) * wn**2 * v_d - (2 * zeta + 1) * wn * a_d
     x_d = x_d + h * v_d
@@ -79,7 +80,7 @@ def test_kernels_basic():
 
 
 def test_reference_model_first_steps_and_steady_state():
-    # from rest: step 1 moves only a_d (x_d, v_d use the old values), vehicle.md §1.6.9
+    # from rest: step 1 moves only a_d (x_d, v_d use the old values), as in PVS
     x, v, a = ref_model3_step(0.0, 0.0, 0.0, 1.0, 0.1, 1.0, 1.0, 0.02)
     assert (x, v) == (0.0, 0.0) and a == pytest.approx(0.02 * 0.1**3)
     x, v, a = ref_model3_step(x, v, a, 1.0, 0.1, 1.0, 1.0, 0.02)
@@ -124,7 +125,8 @@ def test_depth_equals_fossen_call_by_call_with_platform_sign():
 
 
 def test_depth_sign_convention():
-    # platform: +delta_s gives a nose-down moment (api.md). Too shallow (z < z_ref) and level:
+    # platform: +delta_s gives a nose-down moment (docs/conventions.md).
+    # Too shallow (z < z_ref) and level:
     # the controller must pitch nose-down, i.e. command delta_s > 0 once z_d has moved.
     dp = DepthAutopilot(G.depth, delta_max=D15)
     dp.reset(0.0)
@@ -206,7 +208,7 @@ def test_speed_autopilot():
 def test_gains_per_vehicle():
     assert available_gains() == ["remus100-fossen", "remus100-prestero"]
     f, p = load_gains("remus100-fossen"), load_gains("remus100-prestero")
-    # vehicle.md §1.4 (PVS) numbers
+    # PVS depthHeadingAutopilot numbers
     assert (f.heading.K_nomoto, f.heading.lam, f.heading.K_d, f.heading.K_sigma,
             f.heading.phi_b) == (0.25, 0.1, 0.5, 0.05, 0.1)
     assert (f.depth.Kp_z, f.depth.T_z, f.depth.Kp_theta, f.depth.Kd_theta,

@@ -2,14 +2,14 @@
 
 Thin stateful wrappers around :mod:`auvsid.control.kernels`. Every ``step`` is plain float
 math (no NumPy allocation) so that a 35 000-step closed-loop run stays cheap. The call order
-inside each step is Fossen's (``vehicle.md`` §1.6 items 8-9): compute the command from the
-current references and the integrals *before* the call, then update the integrals (with
-anti-windup, see :func:`~auvsid.control.kernels.aw_integrate`), then advance the reference
-models. With ``anti_windup=False`` and ``theta_max = inf`` the heading and depth autopilots
-reproduce PVS's ``depthHeadingAutopilot`` call by call.
+inside each step is Fossen's (PVS ``depthHeadingAutopilot``, ``docs/theory/control.md``):
+compute the command from the current references and the integrals *before* the call, then
+update the integrals (with anti-windup, see :func:`~auvsid.control.kernels.aw_integrate`),
+then advance the reference models. With ``anti_windup=False`` and ``theta_max = inf`` the
+heading and depth autopilots reproduce PVS's ``depthHeadingAutopilot`` call by call.
 
-Sign conventions are the platform's (``api.md``): +delta_r turns to starboard (r > 0),
-+delta_s gives a nose-down moment (theta decreasing); z is positive down.
+Sign conventions are the platform's (``docs/conventions.md``): +delta_r turns to starboard
+(r > 0), +delta_s gives a nose-down moment (theta decreasing); z is positive down.
 """
 
 from __future__ import annotations
@@ -130,7 +130,7 @@ class HeadingAutopilot:
                                 g.K_nomoto, g.T_nomoto, g.Kp, g.Ki, g.Kd)
             self.sigma = 0.0
         e = ssa(psi - self.psi_d)
-        # integral update after the command (vehicle.md §1.6.9); d(delta)/d(int) < 0
+        # integral update after the command (Fossen's order); d(delta)/d(int) < 0
         if self.anti_windup:
             self.e_int = aw_integrate(self.e_int, h, e, delta, self.delta_max, -1.0)
         else:
@@ -178,7 +178,7 @@ class DepthAutopilot:
         self.z_d, self.z_int, self.theta_int, self.theta_d = z, 0.0, 0.0, 0.0
 
     def step(self, z: float, theta: float, w: float, q: float, z_ref: float, h: float) -> float:
-        """One call: stern-plane command (rad, clipped), order of vehicle.md §1.6.8."""
+        """One call: stern-plane command (rad, clipped), in Fossen's order of operations."""
         g = self.g
         self.z_d = lowpass_step(self.z_d, z_ref, g.ref_wn, h)  # (1) set-point filter
         ds, th_d = depth_successive(z, theta, w, q, self.z_d, self.z_int, self.theta_int,  # (2-3)

@@ -1,8 +1,8 @@
 """Pure scalar kernels of the autopilots (plain float math, no arrays, no state).
 
 Each function implements one update of Fossen's REMUS autopilots exactly in the per-call order
-of ``vehicle.md`` §1.6 items 8-9 (Fossen 2021, §16.3 and eq. 16.479; PVS
-``depthHeadingAutopilot``), plus the anti-windup rule the platform adds on top. They take and
+of Fossen's code (Fossen 2021, §16.3 and eq. 16.479; PVS ``depthHeadingAutopilot``;
+``docs/theory/control.md``), plus the anti-windup rule the platform adds on top. They take and
 return floats so that the closed-loop runner pays no NumPy allocation per step.
 
 >>> from auvsid.control.kernels import ssa
@@ -32,12 +32,12 @@ _TWO_PI = 2.0 * math.pi
 
 
 def ssa(x: float) -> float:
-    """Smallest signed angle, ``((x + pi) mod 2 pi) - pi`` in ``[-pi, pi)`` (vehicle.md §1.6.9)."""
+    """Smallest signed angle, ``((x + pi) mod 2 pi) - pi`` in ``[-pi, pi)`` (PVS ``ssa``)."""
     return (x + math.pi) % _TWO_PI - math.pi
 
 
 def sat_unit(x: float) -> float:
-    """``sat(x) = x`` for ``|x| <= 1``, else ``sign(x)`` (vehicle.md §1.6.9)."""
+    """``sat(x) = x`` for ``|x| <= 1``, else ``sign(x)`` (PVS ``sat``)."""
     if x > 1.0:
         return 1.0
     if x < -1.0:
@@ -69,9 +69,9 @@ def ref_model3_step(x_d: float, v_d: float, a_d: float, ref: float, wn: float, z
                     v_max: float, h: float) -> tuple[float, float, float]:
     """Advance Fossen's third-order reference model by one explicit Euler step.
 
-    jerk = wn^3 (ref - x_d) - (2 zeta + 1) wn^2 v_d - (2 zeta + 1) wn a_d  (vehicle.md §1.4);
+    jerk = wn^3 (ref - x_d) - (2 zeta + 1) wn^2 v_d - (2 zeta + 1) wn a_d  (docs/theory/control.md);
     x_d += h v_d; v_d += h a_d; a_d += h jerk (old values on the right); then
-    ``|v_d| <= v_max`` (vehicle.md §1.6.9; Fossen 2021 eq. 12.13, PVS ``refModel3``).
+    ``|v_d| <= v_max`` (Fossen 2021 eq. 12.13, PVS ``refModel3``).
 
     Returns
     -------
@@ -90,7 +90,7 @@ def ref_model3_step(x_d: float, v_d: float, a_d: float, ref: float, wn: float, z
 
 
 def lowpass_step(x_d: float, ref: float, wn: float, h: float) -> float:
-    """Set-point low-pass ``x_d <- e^{-h wn} x_d + (1 - e^{-h wn}) ref`` (vehicle.md §1.4)."""
+    """Set-point low-pass ``x_d <- e^{-h wn} x_d + (1 - e^{-h wn}) ref`` (PVS)."""
     a = math.exp(-h * wn)
     return a * x_d + (1.0 - a) * ref
 
@@ -98,15 +98,17 @@ def lowpass_step(x_d: float, ref: float, wn: float, h: float) -> float:
 def ismc_heading(psi: float, r: float, psi_d: float, r_d: float, a_d: float, e_int: float,
                  K: float, T: float, lam: float, K_d: float, K_sigma: float,
                  phi_b: float) -> tuple[float, float]:
-    """Integral sliding-mode heading law (Fossen 2021 eq. 16.479; vehicle.md §1.4).
+    """Integral sliding-mode heading law (Fossen 2021 eq. 16.479; docs/theory/control.md).
 
     e = ssa(psi - psi_d);  sigma = (r - r_d) + 2 lam e + lam^2 int(e)
     v_r = r_d - 2 lam e - lam^2 int(e);  dv_r = a_d - 2 lam (r - r_d) - lam^2 e
     delta_r = (T dv_r + v_r - K_d sigma - K_sigma sat(sigma / phi_b)) / K
 
-    ``e_int`` is the integral *before* this call (§1.6.9); the caller updates it afterwards.
+    ``e_int`` is the integral *before* this call (Fossen's order); the caller updates it
+    afterwards.
     Fossen's PVS code writes ``v_r = r_d - 2 lam e - lam^2 int(e)`` with e = ssa(psi - psi_d)
-    and the *measured* sign convention +delta_r -> +r, which is the platform's (api.md).
+    and the *measured* sign convention +delta_r -> +r, which is the platform's
+    (docs/conventions.md).
 
     Returns
     -------
@@ -138,7 +140,8 @@ def pid_heading(psi: float, r: float, psi_d: float, r_d: float, a_d: float, e_in
 def depth_successive(z: float, theta: float, w: float, q: float, z_d: float, z_int: float,
                      theta_int: float, Kp_z: float, T_z: float, Kp_th: float, Kd_th: float,
                      Ki_th: float, K_w: float, theta_max: float) -> tuple[float, float]:
-    """Successive-loop depth law (vehicle.md §1.4 and §1.6.8), in the platform's fin sign.
+    """Successive-loop depth law (Fossen 2021 §16.3; docs/theory/control.md), in the
+    platform's fin sign.
 
     Outer:  theta_d = Kp_z ((z - z_d) + int(z - z_d) / T_z), limited to ``|theta_d| <= theta_max``
     (``theta_max = inf`` reproduces Fossen, who does not saturate it).
@@ -166,7 +169,7 @@ def speed_pi(u: float, u_ref: float, u_int: float, rpm_per_mps: float, Kp: float
     n = rpm_per_mps u_ref + Kp (u_ref - u) + Ki int(u_ref - u)   [rpm]
 
     The feed-forward is the calibrated steady speed-to-rpm ratio (Fossen set: 2.5 m/s at
-    1525 rpm, vehicle.md §1 and Allen et al. 2000).
+    1525 rpm, Allen, Vorus & Prestero 2000).
     """
     return rpm_per_mps * u_ref + Kp * (u_ref - u) + Ki * u_int
 
@@ -174,9 +177,9 @@ def speed_pi(u: float, u_ref: float, u_int: float, rpm_per_mps: float, Kp: float
 def weak_pitch_depth_hold(theta: float, z: float, k_theta: float, k_depth: float,
                           depth: float) -> float:
     """Stern-plane term of the weak pitch/depth hold used while exciting the vehicle
-    (``algorithms.md`` §10): k_θ (θ − θ_ref), θ_ref = clip(k_z (z − depth), ±0.5 rad).
+    (``docs/theory/control.md``): k_θ (θ − θ_ref), θ_ref = clip(k_z (z − depth), ±0.5 rad).
 
-    +δs pitches nose down (``api.md``), so a nose-up θ > θ_ref gives +δs. Added to an
+    +δs pitches nose down (``docs/conventions.md``), so a nose-up θ > θ_ref gives +δs. Added to an
     excitation signal, it keeps the vehicle in its depth band while it pitches far.
 
     >>> weak_pitch_depth_hold(0.1, 10.0, 0.3, 0.02, 10.0)
