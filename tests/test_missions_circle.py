@@ -82,7 +82,7 @@ def test_prestero_runs_the_same_mission():
 
 
 def test_plain_los_leaves_an_offset_the_integral_removes():
-    # vehicle.md §5 item 5: plain LOS leaves a steady offset on a circle; ILOS removes it
+    # plain LOS leaves a steady offset on a circle (Fossen 2021, §12.4); ILOS removes it
     m = mission_metrics(_circle_run(mission_kw={"guidance": {"law": "los"}}), T_SETTLED)
     assert m["cross_track_rms"] > 3.0       # measured 3.29 m (Delta = 30 m)
     assert m["cross_track_max"] - m["cross_track_rms"] < 0.01   # a constant offset
@@ -110,9 +110,9 @@ def test_noisy_measurements_closed_loop(fossen_log):
     assert log.commands[late, 2].std() > 10 * clean.commands[late, 2].std()
 
 
-def test_simulator_delegates_and_runs_are_reproducible(fossen_log):
+def test_runs_are_reproducible(fossen_log):
     sim = Simulator(load_vehicle("remus100-fossen"), dt=0.02, seed=0)
-    log = sim.run_mission(circle(center=(500, 500), radius=300, depth=10, rpm=1525.0), T_RUN)
+    log = run_mission(sim, circle(center=(500, 500), radius=300, depth=10, rpm=1525.0), T_RUN)
     assert np.array_equal(log.eta, fossen_log.eta)
     assert np.array_equal(log.extra["cross_track"], fossen_log.extra["cross_track"])
 
@@ -128,7 +128,7 @@ def test_mission_log_round_trips_through_csv(tmp_path, fossen_log):
 
 @pytest.mark.slow
 def test_why_the_guidance_gains_were_retuned():
-    # vehicle.md §5 item 5 suggests ILOS with Delta ~ 50 m, sigma ~ 0.2 on PVS autopilot
+    # ILOS with Delta ~ 50 m, sigma ~ 0.2 on PVS autopilot
     # gains (heading reference 0.1 rad/s, autopilot every step): that misses issue 3's 2 m
     # (the gains file's comment quotes this run)
     log = _circle_run(control_dt=0.02,

@@ -1,12 +1,12 @@
-"""Published field anchors of Prestero's REMUS 100 (vehicle.md §3.3) for remus100-prestero.
+"""Published field anchors of Prestero's REMUS 100 (Prestero 2001) for remus100-prestero.
 
-Prestero's REMUS is pitch-unstable open loop (§3.3, thesis §10.2.3), so, as in the field,
+Prestero's REMUS is pitch-unstable open loop (thesis §10.2.3), so, as in the field,
 every run starts from trimmed closed-loop flight. The loop here is a plain test-local
 depth/pitch hold (and, for the straight run, heading hold) driving the closed-loop stepping
 API; its gains were chosen for a well-damped trim, not fitted to the anchors:
 
     theta_d = clip(K_z (z - z_d), +-20 deg)
-    delta_s = K_theta (theta - theta_d) + K_q q       (+delta_s: nose down, api.md)
+    delta_s = K_theta (theta - theta_d) + K_q q       (+delta_s: nose down, docs/conventions.md)
     delta_r = -K_psi (psi - psi_d) - K_r r            (+delta_r: +r)
 """
 
@@ -20,7 +20,7 @@ import pytest
 from auvsid.sim import Simulator, load_vehicle
 
 DT = 0.02
-RPM = 1500.0  # propeller held at 1500 rpm in all field runs (vehicle.md §3.3)
+RPM = 1500.0  # propeller held at 1500 rpm in all field runs (Prestero 2001, §4.6.1)
 GAINS = {"K_z": 0.5, "K_theta": 5.0, "K_q": 2.0, "K_psi": 1.0, "K_r": 2.0}
 
 
@@ -64,7 +64,7 @@ def test_trim_is_steady(trimmed):
 
 def test_steady_surge_at_1500_rpm(trimmed):
     _, _, rows = trimmed
-    # Prestero §4.6.1: 1.51 m/s at 1500 rpm at sea, +-5 % (vehicle.md §3.3)
+    # Prestero §4.6.1: 1.51 m/s at 1500 rpm at sea, +-5 %
     assert rows[-1, 7] == pytest.approx(1.51, rel=0.05)
 
 
@@ -79,7 +79,7 @@ def test_roll_offset_from_propeller_torque(trimmed):
 def test_yaw_rate_for_a_4_degree_rudder_step_with_depth_held(trimmed):
     sim, state, _ = trimmed
     # Prestero Figs 7-7, 8-1..8-5: 10 s at 0, +4 deg for 25 s, -4 deg for 30 s -> ~10 deg/s;
-    # within 30 % of 10 deg/s in both directions, with the signs of api.md
+    # within 30 % of 10 deg/s in both directions, with the signs of docs/conventions.md
     def rudder(t):
         return 0.0 if t < 10 else (math.radians(4) if t < 35 else -math.radians(4))
 
@@ -117,7 +117,7 @@ def in_box(dtheta, dz, theta_range, dz_range):
 
 def test_stern_plane_pulses_reach_the_published_responses(trimmed):
     # Field runs were 2-s fin steps from closed-loop flight, arrested afterwards by REMUS's
-    # own autopilot (vehicle.md §3.3, Figs 7-8, 7-9, 8-10, 8-15), which we do not have. The
+    # own autopilot (Prestero 2001, Figs 7-8, 7-9, 8-10, 8-15), which we do not have. The
     # test therefore holds the fins at trim after the pulse and asks that, within 3 s of the
     # pulse's end, the motion passes through the published response:
     # pitching down, +8 deg for 2 s: dive 0.4-0.6 m with a pitch change of 18-30 deg;
@@ -131,11 +131,11 @@ def test_stern_plane_pulses_reach_the_published_responses(trimmed):
 
 
 def test_fossen_is_much_less_responsive_than_prestero():
-    # vehicle.md §3.3: PVS is about 5x less responsive in pitch (3.3 deg against about 20 deg
+    # PVS is about 5x less responsive in pitch (3.3 deg against about 20 deg
     # for a 4 deg, 2 s pulse at ~1.5 m/s): the pitch change at the end of the pulse
     sim = Simulator(load_vehicle("remus100-fossen"), dt=DT)
     n = int(60 / DT)
-    cmd = np.tile([900.0, 0.0, 0.0], (n, 1))  # ~1.5 m/s needs about 900 rpm in PVS (§3.3)
+    cmd = np.tile([900.0, 0.0, 0.0], (n, 1))  # ~1.5 m/s needs about 900 rpm in PVS
     k0 = int(40 / DT)
     cmd[k0 : k0 + 100, 2] = -math.radians(4)
     log = sim.run(cmd)

@@ -27,32 +27,32 @@ def _const(cmd, seconds, dt=DT):
 @pytest.mark.parametrize("integrator", ["rk4", "euler"])
 def test_fossen_full_rpm_anchor_and_startup_transient(fossen, integrator):
     log = Simulator(fossen, dt=DT, integrator=integrator).run(_const([1525, 0, 0], 200))
-    # Allen, Vorus & Prestero (2000): 2.5 m/s at 1525 rpm (vehicle.md §3.3), +-5 %
+    # Allen, Vorus & Prestero (2000): 2.5 m/s at 1525 rpm, +-5 %
     assert log.nu[-1, 0] == pytest.approx(2.5, rel=0.05)
-    # PVS start-up transient (vehicle.md §1.5 item 1): pitch dip to -4.1 deg, 0.59 m sinking
+    # PVS start-up transient (PVS issue #17): pitch dip to -4.1 deg, 0.59 m sinking
     assert math.degrees(log.eta[:, 4].min()) == pytest.approx(-4.1, abs=0.05)
     assert log.eta[-1, 2] == pytest.approx(0.59, abs=0.01)
-    # positive K_p rolls the vehicle to +1.0 deg at 1525 rpm (vehicle.md §1.2 "Propeller")
+    # positive K_p rolls the vehicle to +1.0 deg at 1525 rpm (PVS remus100.py)
     assert math.degrees(log.eta[-1, 3]) == pytest.approx(1.0, abs=0.05)
-    # the propeller starts at 0 rpm and lags with T_n = 1 s (§1.6 item 7)
+    # the propeller starts at 0 rpm and lags with T_n = 1 s (as PVS)
     assert log.u_applied[0, 0] == 0.0 and log.commands[0, 0] == 1525.0
     assert log.u_applied[50, 0] == pytest.approx(1525 * (1 - math.exp(-1.0)), rel=0.02)
 
 
 def test_fossen_turning_circle_and_stern_pulse(fossen):
     sim = Simulator(fossen, dt=DT)
-    # 15 deg turning diameter 37 m = 23 L (vehicle.md §1.5 item 4)
+    # 15 deg turning diameter 37 m = 23 L (PVS remus100)
     log = sim.run(_const([1525, math.radians(15), 0], 300))
     xy = log.eta[7500:, :2]
     assert np.ptp(xy[:, 0]) == pytest.approx(37.0, rel=0.01)
     assert np.ptp(xy[:, 1]) == pytest.approx(37.0, rel=0.01)
-    assert log.nu[-1, 5] > 0  # +delta_r turns to starboard (api.md)
-    # a 5 deg, 10 s stern-plane pulse at 2.5 m/s gives theta = -21 deg (vehicle.md §1.5 item 5)
+    assert log.nu[-1, 5] > 0  # +delta_r turns to starboard (docs/conventions.md)
+    # a 5 deg, 10 s stern-plane pulse at 2.5 m/s gives theta = -21 deg (PVS remus100)
     cmd = _const([1525, 0, 0], 300)
     cmd[10000:10500, 2] = math.radians(5)
     log = sim.run(cmd)
     assert math.degrees(log.eta[10000:, 4].min()) == pytest.approx(-21.0, abs=0.2)
-    assert log.nu[10100, 4] < 0  # +delta_s: nose down (api.md)
+    assert log.nu[10100, 4] < 0  # +delta_s: nose down (docs/conventions.md)
 
 
 def test_thrust_off_the_vehicle_comes_to_rest(fossen):
@@ -60,7 +60,7 @@ def test_thrust_off_the_vehicle_comes_to_rest(fossen):
     log = Simulator(fossen, dt=DT).run(_const([0, 0, 0], 400), nu0=nu0, eta0=[0, 0, 5, 0.2, 0.1, 1])
     speed = np.linalg.norm(log.nu, axis=1)
     assert speed[-1] < 1e-5 * speed[0]
-    # and it settles level (restoring moment z_g W, vehicle.md §1.2)
+    # and it settles level (restoring moment z_g W, Fossen 2021 eq. 4.6)
     assert np.abs(log.eta[-1, 3:5]).max() < 1e-5
 
 
@@ -143,7 +143,7 @@ def test_convergence_order_when_dt_is_halved(fossen_smooth, integrator, order):
         assert r == pytest.approx(2.0**order, rel=0.15), (errs, ratios)
 
 
-def test_saturation_rule_of_vehicle_md_1_6_4(fossen):
+def test_saturation_rule_of_pvs(fossen):
     # 20 deg commanded: the applied value stays at 15 deg, the stored state one step beyond
     for integrator in ("euler", "rk4"):
         sim = Simulator(fossen, dt=DT, integrator=integrator)
@@ -152,7 +152,7 @@ def test_saturation_rule_of_vehicle_md_1_6_4(fossen):
             s = sim.step(s, [0.0, math.radians(20.0), 0.0])
             assert sim.applied(s)[1] == pytest.approx(math.radians(15.0), abs=1e-15)
         if integrator == "euler":
-            # delta_{k+1} = 15 + h/T (20 - 15) = 16 deg (vehicle.md §1.2 "Actuators")
+            # delta_{k+1} = 15 + h/T (20 - 15) = 16 deg (docs/theory/vehicle-models.md, "Actuators")
             assert math.degrees(s.act[1]) == pytest.approx(16.0, abs=1e-12)
         else:
             # exact lag over one step from the clipped state: 15 + 5 (1 - e^{-h/T})
@@ -163,7 +163,7 @@ def test_saturation_rule_of_vehicle_md_1_6_4(fossen):
 
 
 def test_vehicle_at_rest_in_the_water_drifts_with_the_current(fossen):
-    # current 0.5 m/s towards east (beta_c = pi/2, vehicle.md §1.6 item 2); at psi = 0 the
+    # current 0.5 m/s towards east (beta_c = pi/2, docs/theory/vehicle-models.md); at psi = 0 the
     # body-frame current is [u_c, v_c] = [0, 0.5]; with nu = nu_c the relative flow is zero
     sim = Simulator(fossen, dt=DT, current=(0.5, math.pi / 2))
     log = sim.run(_const([0, 0, 0], 100), nu0=[0, 0.5, 0, 0, 0, 0])

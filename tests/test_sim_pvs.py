@@ -1,6 +1,6 @@
 """Two independent routes: auvsid's generic kernel + the Fossen TOML against a direct
-transcription of PVS's ``remus100.dynamics`` and ``attitudeEuler`` (vehicle.md §1.2, §1.6;
-PVS commit c717e073), built here from PVS's primary constants only."""
+transcription of PVS's ``remus100.dynamics`` and ``attitudeEuler`` (PVS commit
+c717e073; docs/theory/vehicle-models.md), built here from PVS's primary constants only."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def _Tzyx(phi, th):
 
 
 class PVSRemus:
-    """PVS's remus100 class, transcribed (vehicle.md §1.2-1.3 and §1.6)."""
+    """PVS's remus100 class, transcribed (vehicles/remus100.py, lib/gnc.py)."""
 
     def __init__(self, V_c=0.0, beta_c=0.0):
         a, b = L / 2, DIAM / 2

@@ -3,7 +3,7 @@
 :class:`PathFollower` turns the vehicle's horizontal position into a heading set point for
 the heading autopilot, on any path of :mod:`auvsid.guidance.paths`. The integral (ILOS) or
 adaptive (ALOS) state removes the steady cross-track offset that plain LOS leaves on a
-circle and under a current (``vehicle.md`` §5 item 5: 14-38 m with plain LOS).
+circle and under a current (Fossen 2021, §12.4; ``docs/theory/control.md``).
 
 >>> from auvsid.guidance import CirclePath, PathFollower
 >>> f = PathFollower(CirclePath((500.0, 500.0), 300.0, depth=10.0), law="ilos", delta=50.0)

@@ -146,9 +146,9 @@ class SensorLoss:
 class ThrustLoss:
     """The propeller delivers ``1 - fraction`` of its thrust from ``t`` (s) on.
 
-    Thrust (and the propeller's roll torque) grow as n|n| (``vehicle.md`` §1.2), so the
-    loss is modelled as the effective rpm scaled by sqrt(1 - fraction): the shaft turns as
-    commanded (what an rpm sensor reads), the forces use the scaled rpm. ``0 < fraction < 1``.
+    Thrust (and the propeller's roll torque) grow as n|n|
+    (``docs/theory/vehicle-models.md``), so the loss is modelled as the effective rpm scaled
+    by sqrt(1 - fraction): the shaft turns as commanded (what an rpm sensor reads), the forces use the scaled rpm. ``0 < fraction < 1``.
 
     >>> round(ThrustLoss(t=10.0, fraction=0.36).rpm_scale, 3)
     0.8

@@ -28,6 +28,7 @@ from auvsid.guidance.paths import CirclePath, WaypointPath
 
 __all__ = [
     "Mission",
+    "Excitation",
     "PlanRefused",
     "PlanCheck",
     "circle",
@@ -55,6 +56,100 @@ class PlanCheck:
         return self.ok
 
 
+@dataclass(frozen=True)
+class Excitation:
+    """Commanded excitation: a small multisine added to the rudder and stern-plane commands
+    while the vehicle follows its path, so that an online identifier sees the fins' dynamics
+    on an otherwise settled mission.
+
+    Each fin gets ``n_freqs`` sinusoids at multiples of 1/``period_s`` spread over
+    ``band_hz``, equal amplitudes and random phases drawn from ``seed`` (one draw per fin),
+    scaled so that the peak over one period is ``amplitude_deg``.
+
+    Parameters
+    ----------
+    amplitude_deg : float
+        Peak added to each fin command (deg), in (0, 10].
+    band_hz : (f_lo, f_hi)
+        Frequency band (Hz), 0 < f_lo < f_hi <= 1.
+    n_freqs : int
+        Sinusoids per fin, >= 2.
+    period_s : float
+        Period of the multisine (s); its frequencies are multiples of 1/period_s.
+    seed : int
+        Seed of the phases.
+
+    Examples
+    --------
+    >>> x = Excitation(amplitude_deg=2.0)
+    >>> t = np.arange(0.0, x.period_s, 0.05)
+    >>> d = np.degrees(np.array([x.value(tk) for tk in t]))
+    >>> d.shape, np.round(np.abs(d).max(axis=0), 9).tolist()
+    ((6000, 2), [2.0, 2.0])
+    """
+
+    amplitude_deg: float = 2.0
+    band_hz: tuple = (0.02, 0.2)
+    n_freqs: int = 6
+    period_s: float = 300.0
+    seed: int = 0
+
+    def __post_init__(self):
+        what = "excitation"
+        a = _num("amplitude_deg", self.amplitude_deg, what, positive=True)
+        if a > 10.0:
+            raise PlanRefused(f"{what} plan refused: amplitude_deg must be <= 10, got {a:g}")
+        try:
+            lo, hi = (_num("band_hz", b, what, positive=True) for b in self.band_hz)
+        except (TypeError, ValueError):
+            raise PlanRefused(f"{what} plan refused: band_hz must be (f_lo, f_hi) in Hz") from None
+        if not lo < hi <= 1.0:
+            raise PlanRefused(f"{what} plan refused: band_hz must satisfy 0 < f_lo < f_hi <= 1 "
+                              f"Hz, got ({lo:g}, {hi:g})")
+        T = _num("period_s", self.period_s, what, positive=True)
+        nf = self.n_freqs
+        if isinstance(nf, bool) or int(nf) != nf or nf < 2:
+            raise PlanRefused(f"{what} plan refused: n_freqs must be an integer >= 2, got {nf!r}")
+        k = np.unique(np.round(np.linspace(max(1.0, lo * T), hi * T, int(nf))).astype(int))
+        if k.size < 2:
+            raise PlanRefused(f"{what} plan refused: period_s={T:g} s leaves fewer than two "
+                              f"frequencies in band ({lo:g}, {hi:g}) Hz")
+        rng = np.random.default_rng(int(self.seed))
+        phases = rng.uniform(0.0, 2.0 * np.pi, size=(2, k.size))
+        t = np.arange(0.0, T, 0.05)
+        # peak of each fin's sum over one period, (2,)
+        peak = np.abs(np.sin(2 * np.pi * t[:, None, None] * k[None, None, :] / T
+                             + phases[None]).sum(axis=2)).max(axis=0)
+        object.__setattr__(self, "amplitude_deg", a)
+        object.__setattr__(self, "band_hz", (lo, hi))
+        object.__setattr__(self, "period_s", T)
+        object.__setattr__(self, "_w", 2 * np.pi * k / T)
+        object.__setattr__(self, "_phases", phases)
+        object.__setattr__(self, "_gain", math.radians(a) / peak)
+
+    def value(self, t: float) -> tuple[float, float]:
+        """The (rudder, stern-plane) excitation at time ``t`` (rad)."""
+        s = np.sin(self._w * float(t) + self._phases).sum(axis=1) * self._gain  # (2,)
+        return float(s[0]), float(s[1])
+
+    def to_dict(self) -> dict:
+        """The parameters (JSON-safe)."""
+        return {"amplitude_deg": self.amplitude_deg, "band_hz": list(self.band_hz),
+                "n_freqs": int(self.n_freqs), "period_s": self.period_s, "seed": int(self.seed)}
+
+
+def _excitation_arg(excitation) -> Excitation | None:
+    if excitation is None or isinstance(excitation, Excitation):
+        return excitation
+    if not isinstance(excitation, dict):
+        raise PlanRefused("excitation plan refused: excitation must be a dict such as "
+                          "{'amplitude_deg': 2}")
+    unknown = set(excitation) - {"amplitude_deg", "band_hz", "n_freqs", "period_s", "seed"}
+    if unknown:
+        raise PlanRefused(f"excitation plan refused: unknown settings {sorted(unknown)}")
+    return Excitation(**excitation)
+
+
 @dataclass
 class Mission:
     """A planned mission.
@@ -74,6 +169,8 @@ class Mission:
         Overrides of the vehicle's guidance gains (``law``, ``delta``, ``kappa``, ``gamma``).
     params : dict
         The constructor's parameters, recorded in the log.
+    excitation : Excitation or None
+        Commanded excitation added to the fin commands while following the path.
     """
 
     name: str
@@ -82,6 +179,7 @@ class Mission:
     speed: float | None = None
     guidance: dict = field(default_factory=dict)
     params: dict = field(default_factory=dict)
+    excitation: Excitation | None = None
 
     def new_path(self):
         """A fresh copy of the path (waypoint progress and unwrapping state reset)."""
@@ -132,7 +230,7 @@ def _guidance_args(what: str, guidance) -> dict:
 
 def circle(center=(500.0, 500.0), radius: float = 300.0, depth: float = 10.0, *,
            rpm: float | None = None, speed: float | None = None, direction: int = 1,
-           guidance: dict | None = None) -> Mission:
+           guidance: dict | None = None, excitation=None) -> Mission:
     """Circle mission: follow a circle at constant depth (the seed's §4.4 experiment).
 
     Parameters
@@ -145,14 +243,17 @@ def circle(center=(500.0, 500.0), radius: float = 300.0, depth: float = 10.0, *,
         Depth set point (m, positive down). Seed §4.4: 10.
     rpm : float, optional
         Propeller set point; default the vehicle's cruise rpm from its gains file
-        (``remus100-fossen``: 1525 rpm, vehicle.md §1; ``remus100-prestero``: 1500 rpm,
-        vehicle.md §3.3) unless ``speed`` is given.
+        (``remus100-fossen``: 1525 rpm, Allen et al. 2000; ``remus100-prestero``: 1500 rpm,
+        Prestero 2001) unless ``speed`` is given.
     speed : float, optional
         Surge-speed set point (m/s) instead of a fixed rpm.
     direction : {1, -1}
         1: clockwise seen from above (starboard turn), -1: counter-clockwise.
     guidance : dict, optional
         Guidance overrides, e.g. ``{"law": "alos", "delta": 40.0}``.
+    excitation : dict or Excitation, optional
+        Commanded multisine on rudder and stern plane while following the circle, e.g.
+        ``{"amplitude_deg": 2}`` (:class:`Excitation`).
 
     Returns
     -------
@@ -183,7 +284,10 @@ def circle(center=(500.0, 500.0), radius: float = 300.0, depth: float = 10.0, *,
     path = CirclePath(c, r, depth=z, direction=direction)
     params = dict(center=tuple(c), radius=r, depth=z, rpm=rpm, speed=speed,
                   direction=direction)
-    return Mission(what, path, rpm, speed, _guidance_args(what, guidance), params)
+    exc = _excitation_arg(excitation)
+    if exc is not None:
+        params["excitation"] = exc.to_dict()
+    return Mission(what, path, rpm, speed, _guidance_args(what, guidance), params, exc)
 
 
 def waypoints(points, *, depth: float | None = None, acceptance_radius=10.0,

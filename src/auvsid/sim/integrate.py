@@ -2,14 +2,15 @@
 
 The full state is x = [eta (6), nu (6), act (3)]. Each step holds the command, the current
 and the process-noise force constant (zero-order hold) and starts by clipping the stored
-actuator state to its limits (``vehicle.md`` §1.6 item 4). Two steppers:
+actuator state to its limits (the saturation rule of ``docs/theory/vehicle-models.md``,
+"Actuators"). Two steppers:
 
 - ``RK4`` (default): classical 4th-order Runge-Kutta on all 15 states;
-- ``EULER``: Fossen's own PVS step (§1.6 item 6): nu and act by forward Euler, then eta by
+- ``EULER``: Fossen's own PVS step: nu and act by forward Euler, then eta by
   Euler with R, T from the attitude at the start of the step and nu from its end.
 
 :func:`simulate` runs a whole command sequence inside one compiled function and logs into
-preallocated arrays; row k is the state *before* command k (§1.6 item 7).
+preallocated arrays; row k is the state *before* command k (as PVS logs).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ def _rk4(p, x, cmd, vc, bc, td, h, k1, k2, k3, k4, xt):
 
 @njit
 def _euler(p, x, cmd, vc, bc, td, h, k1, xt):
-    """Fossen's PVS step (vehicle.md §1.6 item 6), x in place (x already saturated)."""
+    """Fossen's PVS step (docs/theory/vehicle-models.md), x in place (x already saturated)."""
     deriv(p, x, cmd, vc, bc, td, k1)  # nu_dot(eta_k, nu_k, sat(act_k)) and act rates
     for i in range(6, 15):
         x[i] += h * k1[i]  # nu_{k+1}, act_{k+1} = sat(act_k) + h (cmd - sat(act_k)) / T

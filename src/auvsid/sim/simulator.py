@@ -122,7 +122,7 @@ class Simulator:
         Seed of every random stream (process, input, output noise and a random current).
         Each run draws afresh from ``SeedSequence(seed)``, so equal calls give equal logs.
     integrator : {"rk4", "euler"}
-        Classical RK4 (default) or Fossen's PVS Euler step (``vehicle.md`` §1.6 item 6).
+        Classical RK4 (default) or Fossen's PVS Euler step (``docs/theory/vehicle-models.md``).
 
     Examples
     --------
@@ -419,9 +419,3 @@ class Simulator:
     def applied(self, state: SimState) -> np.ndarray:
         """Saturated actuator values (3,) [n, delta_r, delta_s] the forces of the next step use."""
         return np.array(applied_values(self.vehicle.params, state.x))
-
-    def run_mission(self, mission, duration, **kw):
-        """Run a closed-loop mission (``auvsid.missions.runner.run_mission``)."""
-        from auvsid.missions.runner import run_mission
-
-        return run_mission(self, mission, duration, **kw)
