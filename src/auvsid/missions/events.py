@@ -148,7 +148,8 @@ class ThrustLoss:
 
     Thrust (and the propeller's roll torque) grow as n|n|
     (``docs/theory/vehicle-models.md``), so the loss is modelled as the effective rpm scaled
-    by sqrt(1 - fraction): the shaft turns as commanded (what an rpm sensor reads), the forces use the scaled rpm. ``0 < fraction < 1``.
+    by sqrt(1 - fraction): the shaft turns as commanded (what an rpm sensor reads), the forces
+    use the scaled rpm. ``0 < fraction < 1``.
 
     >>> round(ThrustLoss(t=10.0, fraction=0.36).rpm_scale, 3)
     0.8

@@ -3,7 +3,8 @@
 The current is horizontal, with speed V_c (m/s) and direction beta_c (rad), the direction
 *towards which* it flows, measured like psi (``docs/theory/vehicle-models.md``,
 "Conventions"). It is held constant over each integration step. The Gauss-Markov model
-(Fossen 2021 §10.3; UUV Simulator) is the exact discretisation of dx/dt = -(x - mean)/tau + white noise:
+(Fossen 2021 §10.3; UUV Simulator) is the exact discretisation of
+dx/dt = -(x - mean)/tau + white noise:
 
     x_{k+1} = mean + phi (x_k - mean) + sigma sqrt(1 - phi^2) xi_k,   phi = exp(-dt / tau)
 
