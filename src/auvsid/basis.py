@@ -1,25 +1,25 @@
 """Truncated trigonometric bases for the static nonlinearities of the Hammerstein model.
 
 The input nonlinearity f(u) and the feedback nonlinearity g(y) of the seed's model
-(``algorithms.md`` §1.1, seed eqs. 2-8) are expanded per channel in a truncated Fourier
-basis with the channel's own range [lo, hi] (§1.2):
+(seed eqs. 2-8) are expanded per channel in a truncated Fourier basis with the channel's own
+range [lo, hi] (theory and references: ``docs/theory/hammerstein.md``):
 
     x_m = (hi + lo)/2,  x_d = (hi - lo)/2,  θ_k(x) = kπ (x - x_m)/x_d,
     φ_k(x) = [cos θ_k(x), sin θ_k(x)],  k = 1..N_h.
 
-Design choices, each from the design note:
+Design choices (each explained in ``docs/theory/hammerstein.md``):
 
 * the k = 0 (constant) terms are dropped and every column is centred over the fitting
-  data, the means are stored (§1.4a); ``seed_literal=True`` keeps the paper's literal
-  Φ with constants and no centring, the baseline that fails (§9);
+  data, the means are stored; ``seed_literal=True`` keeps the paper's literal
+  Φ with constants and no centring, the baseline that fails;
 * values outside the range are clipped with a :class:`RangeWarning`, never wrapped
-  around (the basis is periodic, §1.4d);
-* ``kind="halfcos"`` gives cos(kπ (x - lo)/(hi - lo)), k = 1..2N_h (§1.4d);
+  around (the basis is periodic);
+* ``kind="halfcos"`` gives cos(kπ (x - lo)/(hi - lo)), k = 1..2N_h;
 * :func:`attenuation_factors` gives ρ_k = exp(-k²π²σ²/(2 x_d²)) for Gaussian
   measurement noise, the factor by which a consistent EIV method under-estimates each
-  coefficient (§1.4e), and :func:`deattenuate` undoes it;
+  coefficient, and :func:`deattenuate` undoes it;
 * :class:`FeedbackBasis` is the *deflated* feedback basis ζ⊥(y) = ζ(y) - T [1; y] with T
-  from least squares over the fitting data (§9), so the feedback part carries only the
+  from least squares over the fitting data, so the feedback part carries only the
   nonlinear part of g (the linear part is absorbed into A, where it belongs).
 
 Column order: channel by channel; inside a channel ``[cos1, sin1, cos2, sin2, ...]`` for
@@ -59,25 +59,25 @@ __all__ = [
 ]
 
 KINDS = ("fourier", "halfcos")
-#: Gram condition number above which :class:`ConditioningWarning` is raised (§1.4b).
+#: Gram condition number above which :class:`ConditioningWarning` is raised.
 CONDITION_LIMIT = 1e10
 #: Gram eigenvalues below RANK_TOL * λ_max count as rank loss (:class:`ExcitationWarning`).
 RANK_TOL = 1e-13
 
 
 class RangeWarning(UserWarning):
-    """Data outside a basis range were clipped to it (``algorithms.md`` §1.4d)."""
+    """Data outside a basis range were clipped to it (``docs/theory/hammerstein.md``)."""
 
 
 class ConditioningWarning(UserWarning):
-    """The Gram matrix of the centred basis is badly conditioned (``algorithms.md`` §1.4b)."""
+    """The Gram matrix of the centred basis is badly conditioned (docs/theory/hammerstein.md)."""
 
 
 # ----------------------------------------------------------------------------- kernels
 
 
 def n_functions(harmonics: int, constant: bool = False) -> int:
-    """Number of basis functions per scalar channel: q0 = 2N_h, or q = 2N_h + 1 (§0.1).
+    """Number of basis functions per scalar channel: q0 = 2N_h, or q = 2N_h + 1.
 
     Examples
     --------
@@ -88,7 +88,7 @@ def n_functions(harmonics: int, constant: bool = False) -> int:
 
 
 def fourier_features(x, lo, hi, harmonics: int, kind: str = "fourier", constant: bool = False):
-    """Truncated trigonometric basis of every channel, uncentred (``algorithms.md`` §1.2).
+    """Truncated trigonometric basis of every channel, uncentred (``docs/theory/hammerstein.md``).
 
     Parameters
     ----------
@@ -125,12 +125,12 @@ def fourier_features(x, lo, hi, harmonics: int, kind: str = "fourier", constant:
         if kind == "fourier":
             xm = 0.5 * (hi[j] + lo[j])
             xd = 0.5 * (hi[j] - lo[j])
-            base = np.pi * (x[:, j] - xm) / xd  # θ_1(x) = π (x - x_m)/x_d, §1.2
+            base = np.pi * (x[:, j] - xm) / xd  # θ_1(x) = π (x - x_m)/x_d
             for k in range(1, harmonics + 1):
                 out[:, c0 + 2 * (k - 1)] = np.cos(k * base)  # cos θ_k
                 out[:, c0 + 2 * (k - 1) + 1] = np.sin(k * base)  # sin θ_k
         elif kind == "halfcos":
-            base = np.pi * (x[:, j] - lo[j]) / (hi[j] - lo[j])  # §1.4d half-cosine
+            base = np.pi * (x[:, j] - lo[j]) / (hi[j] - lo[j])  # half-cosine
             for k in range(1, 2 * harmonics + 1):
                 out[:, c0 + k - 1] = np.cos(k * base)
         else:
@@ -174,7 +174,7 @@ def clip_to_range(x, lo, hi, names=None, what: str = "data"):
 
     The trigonometric basis is periodic with period hi - lo, so an out-of-range value
     would wrap around (full forward treated like full reverse); clipping is the only
-    honest choice (``algorithms.md`` §1.4d).
+    honest choice (``docs/theory/hammerstein.md``).
 
     Returns
     -------
@@ -199,7 +199,7 @@ def clip_to_range(x, lo, hi, names=None, what: str = "data"):
     detail = ", ".join(f"{lab} ({100 * frac[j]:.2g} %)" for lab, j in zip(labels, bad, strict=True))
     warnings.warn(
         f"{what} outside the basis range were clipped to it, channel(s) {detail}; "
-        "the basis is periodic and is never extrapolated (algorithms.md §1.4d)",
+        "the basis is periodic and is never extrapolated (docs/theory/hammerstein.md)",
         RangeWarning,
         stacklevel=3,
     )
@@ -208,7 +208,7 @@ def clip_to_range(x, lo, hi, names=None, what: str = "data"):
 
 def attenuation_factors(harmonics: int, lo, hi, noise_std, kind: str = "fourier",
                         constant: bool = False):
-    """Attenuation ρ of every basis column under Gaussian measurement noise (§1.4e).
+    """Attenuation ρ of every basis column under Gaussian measurement noise.
 
     For x̃ = x + v, v ~ N(0, σ²) independent of x, E[cos θ_k(x̃) | x] = ρ_k cos θ_k(x) and
     likewise for sin, with ρ_k = φ_v(ω_k) = exp(-ω_k² σ² / 2); ω_k = kπ/x_d for the Fourier
@@ -248,7 +248,7 @@ def attenuation_factors(harmonics: int, lo, hi, noise_std, kind: str = "fourier"
         if kind == "fourier":
             xd = 0.5 * (hi[j] - lo[j])
             for k in range(1, harmonics + 1):
-                rho = np.exp(-(k**2) * np.pi**2 * sig[j] ** 2 / (2 * xd**2))  # §1.4e
+                rho = np.exp(-(k**2) * np.pi**2 * sig[j] ** 2 / (2 * xd**2))
                 out.extend([rho, rho])
         else:
             span = hi[j] - lo[j]
@@ -258,7 +258,7 @@ def attenuation_factors(harmonics: int, lo, hi, noise_std, kind: str = "fourier"
 
 
 def deattenuate(coef, rho):
-    """Undo EIV attenuation: M1 = M̂1 · diag(ρ) (``algorithms.md`` §1.4e, consequence 1).
+    """Undo EIV attenuation: M1 = M̂1 · diag(ρ) (``docs/theory/hammerstein.md``).
 
     Parameters
     ----------
@@ -281,7 +281,7 @@ def deattenuate(coef, rho):
 
 
 def deflation_matrix(z, y):
-    """T of the deflated basis ζ⊥ = ζ - [1, y] T, by least squares (``algorithms.md`` §9).
+    """T of the deflated basis ζ⊥ = ζ - [1, y] T, by least squares (``docs/theory/hammerstein.md``).
 
     Parameters
     ----------
@@ -302,7 +302,7 @@ def deflation_matrix(z, y):
     >>> deflation_matrix(2 + 3 * y, y).round(12).tolist()
     [[2.0], [3.0]]
     """
-    reg = np.column_stack([np.ones(y.shape[0]), y])  # [1, y], §9
+    reg = np.column_stack([np.ones(y.shape[0]), y])  # [1, y]
     # QR-based least squares: column scaling keeps it accurate for any output units.
     scale = np.maximum(np.abs(reg).max(axis=0), 1e-300)
     t, *_ = np.linalg.lstsq(reg / scale, z, rcond=None)
@@ -310,7 +310,7 @@ def deflation_matrix(z, y):
 
 
 def _gram_condition(z):
-    """Condition number of the Gram matrix G = zᵀz/N of (already centred) columns (§1.4b),
+    """Condition number of the Gram matrix G = zᵀz/N of (already centred) columns,
     and the numerical rank of z.
 
     G costs N r² flops once (BLAS), far less than an SVD of z; its eigenvalues are exact to
@@ -327,11 +327,11 @@ def _gram_condition(z):
 
 
 def _warn_gram(cond, rank, width, what, stacklevel=3):
-    """ExcitationWarning when rank < width, ConditioningWarning when cond > limit (§1.4b,d)."""
+    """ExcitationWarning when rank < width, ConditioningWarning when cond > limit."""
     if rank < width:
         warnings.warn(
             f"{what} has rank {rank} < its width {width} on the fitting data: the data cannot "
-            "excite the asked-for nonlinearity (algorithms.md §1.4d); use a richer input or "
+            "excite the asked-for nonlinearity (docs/theory/hammerstein.md); use a richer input or "
             "fewer harmonics",
             ExcitationWarning,
             stacklevel=stacklevel,
@@ -339,7 +339,7 @@ def _warn_gram(cond, rank, width, what, stacklevel=3):
     elif cond > CONDITION_LIMIT:
         warnings.warn(
             f"Gram matrix of the {what} has condition number {cond:.3g} > "
-            f"{CONDITION_LIMIT:.0g} (algorithms.md §1.4b): the data barely excite the basis "
+            f"{CONDITION_LIMIT:.0g} (docs/theory/hammerstein.md): the data barely excite the basis "
             "(or occupy too small a part of the range); use fewer harmonics, a narrower "
             "range or a richer input",
             ConditioningWarning,
@@ -377,9 +377,9 @@ def _range_from_data(x, margin):
         j = int(np.flatnonzero(span <= 0)[0])
         raise InputError(
             f"channel {j} is constant ({xmin[j]!r}): a constant signal cannot excite a "
-            "nonlinearity (algorithms.md §1.4d)"
+            "nonlinearity (docs/theory/hammerstein.md)"
         )
-    return xmin - margin * span, xmax + margin * span  # margin δ on both sides, §1.4d
+    return xmin - margin * span, xmax + margin * span  # margin δ on both sides
 
 
 class _TrigBasis:
@@ -415,7 +415,7 @@ class _TrigBasis:
 
     @property
     def q(self) -> int:
-        """Functions per channel: 2N_h, or 2N_h + 1 with ``seed_literal`` (§0.1)."""
+        """Functions per channel: 2N_h, or 2N_h + 1 with ``seed_literal``."""
         return n_functions(self.harmonics, self.seed_literal)
 
     @property
@@ -456,7 +456,7 @@ class _TrigBasis:
         return fourier_features(x, self.lo, self.hi, self.harmonics, self.kind, self.seed_literal)
 
     def _check_excitation(self, x):
-        """Warn when ``x`` cannot excite the asked-for basis (rank of ξ(x) < width, §1.4d)."""
+        """Warn when ``x`` cannot excite the asked-for basis (rank of ξ(x) < width)."""
         need = n_functions(self.harmonics) + 1  # q0 functions + the constant
         for j in range(self.n_inputs):
             levels = np.unique(x[:, j]).shape[0]
@@ -465,14 +465,14 @@ class _TrigBasis:
                     f"channel {self.names[j]} takes only {levels} distinct values but "
                     f"{self.harmonics} harmonics need at least {need}: rank of its basis is "
                     f"at most {levels - 1} < {need - 1}, so the nonlinearity is not identifiable "
-                    "(binary/PRBS inputs excite 2 points only, algorithms.md §1.4d); use a "
+                    "(binary/PRBS inputs excite 2 points only, docs/theory/hammerstein.md); use a "
                     "multi-level input or fewer harmonics",
                     ExcitationWarning,
                     stacklevel=4,
                 )
 
     def attenuation(self, noise_std):
-        """(r,) attenuation factors ρ under Gaussian noise of std ``noise_std`` (§1.4e).
+        """(r,) attenuation factors ρ under Gaussian noise of std ``noise_std``.
 
         ``noise_std`` is a scalar or one value per channel; de-attenuate estimated
         coefficients with ``M1 <- M1_hat * rho`` (:func:`deattenuate`).
@@ -524,28 +524,28 @@ class _TrigBasis:
 
 
 class FourierBasis(_TrigBasis):
-    """Static input-nonlinearity basis ξ(u), per-channel ranges (``algorithms.md`` §1.2-1.4).
+    """Static input-nonlinearity basis ξ(u), per-channel ranges (``docs/theory/hammerstein.md``).
 
     Parameters
     ----------
     lo, hi : array_like, shape (m,)
         Range of every input channel; values outside are clipped with a
-        :class:`RangeWarning` (§1.4d).
+        :class:`RangeWarning`.
     harmonics : int
-        N_h; each channel contributes 2 N_h centred functions (k = 0 dropped, §1.4a).
+        N_h; each channel contributes 2 N_h centred functions (k = 0 dropped).
     kind : {"fourier", "halfcos"}
-        The seed's basis (default) or the half-cosine variant (§1.4d).
+        The seed's basis (default) or the half-cosine variant.
     seed_literal : bool
-        Keep the paper's literal Φ: constants included, no centring (§9 baseline).
+        Keep the paper's literal Φ: constants included, no centring (the seed-literal baseline).
     names : list of str, optional
         Channel names used in feature names and messages.
 
     Attributes
     ----------
     means_ : ndarray, shape (r,)
-        Centring means stored by :meth:`fit` (§1.4a).
+        Centring means stored by :meth:`fit`.
     gram_condition_ : float
-        Condition number of the Gram matrix of the centred features (§1.4b).
+        Condition number of the Gram matrix of the centred features.
     data_lo_, data_hi_ : ndarray, shape (m,)
         Range of the fitting data (clipped to [lo, hi]); curves are trustworthy only there.
 
@@ -571,11 +571,11 @@ class FourierBasis(_TrigBasis):
 
     @classmethod
     def from_limits(cls, lo, hi, harmonics, kind="fourier", seed_literal=False, names=None):
-        """Range from the actuator limits (the preferred choice, §1.4d); call :meth:`fit` next."""
+        """Range from the actuator limits (the preferred choice); call :meth:`fit` next."""
         return cls(lo, hi, harmonics, kind, seed_literal, names)
 
     def fit(self, x) -> FourierBasis:
-        """Store the centring mean of every basis column over ``x`` (§1.4a); returns self.
+        """Store the centring mean of every basis column over ``x``; returns self.
 
         Warns (:class:`ExcitationWarning`) if a channel has too few distinct amplitudes for
         the asked-for harmonics and (:class:`ConditioningWarning`) if the centred Gram
@@ -587,23 +587,23 @@ class FourierBasis(_TrigBasis):
         self.data_lo_ = np.clip(x.min(axis=0), self.lo, self.hi)  # range the fit saw
         self.data_hi_ = np.clip(x.max(axis=0), self.lo, self.hi)
         if self.seed_literal:
-            self.means_ = np.zeros(z.shape[1])  # literal Φ: no centring (§9 baseline)
-            self.gram_condition_, _ = _gram_condition(z)  # rank-deficient by design (§1.4a)
+            self.means_ = np.zeros(z.shape[1])  # literal Φ: no centring (the seed-literal baseline)
+            self.gram_condition_, _ = _gram_condition(z)  # rank-deficient by design
             return self
-        self.means_ = z.mean(axis=0)  # §1.4a step 2
+        self.means_ = z.mean(axis=0)
         self.gram_condition_, rank = _gram_condition(z - self.means_)
         _warn_gram(self.gram_condition_, rank, z.shape[1], "centred input basis ξ(u)")
         return self
 
     def transform(self, x):
-        """ξ(x) - means: (N, m) -> (N, r); clips outside the range with a warning (§1.4d).
+        """ξ(x) - means: (N, m) -> (N, r); clips outside the range with a warning.
 
         Returns
         -------
         ndarray, shape (n_samples, n_features)
         """
         if not self.is_fitted:
-            raise InputError("FourierBasis is not fitted: call fit(x) first (centring, §1.4a)")
+            raise InputError("FourierBasis is not fitted: call fit(x) first (centring)")
         x = self._validate(x, "x")
         z = self.raw_features(x)
         if not self.seed_literal:
@@ -620,16 +620,16 @@ class FourierBasis(_TrigBasis):
 
 
 class FeedbackBasis(_TrigBasis):
-    """Deflated feedback basis ζ⊥(y) = ζ(clip y) - [1, clip y] T (``algorithms.md`` §9).
+    """Deflated feedback basis ζ⊥(y) = ζ(clip y) - [1, clip y] T (``docs/theory/hammerstein.md``).
 
     ``seed_literal=True`` gives the raw ζ(y) of the paper (constants, no deflation), the
-    construction that makes MOESP fail (§9). The deflation uses clipped outputs so the
-    feedback stays bounded in free run (§10.6).
+    construction that makes MOESP fail. The deflation uses clipped outputs so the
+    feedback stays bounded in free run.
 
     Parameters
     ----------
     lo, hi : array_like, shape (l,)
-        Output ranges; choose them so the data cover 60-90 % of the range (§1.4b).
+        Output ranges; choose them so the data cover 60-90 % of the range.
     harmonics : int
     kind : {"fourier", "halfcos"}
     seed_literal : bool
@@ -679,7 +679,7 @@ class FeedbackBasis(_TrigBasis):
         return cls(lo, hi, harmonics, kind, seed_literal, names)
 
     def fit(self, y) -> FeedbackBasis:
-        """Fit the deflation T over ``y`` (§9) and store it; returns self."""
+        """Fit the deflation T over ``y`` and store it; returns self."""
         y = self._validate(y, "y")
         yc = clip_to_range(y, self.lo, self.hi, self.names, what="output values")
         z = fourier_features(yc, self.lo, self.hi, self.harmonics, self.kind, self.seed_literal)
@@ -691,7 +691,7 @@ class FeedbackBasis(_TrigBasis):
             self.gram_condition_, _ = _gram_condition(z)
             return self
         self._check_excitation(yc)
-        self.T_ = deflation_matrix(z, yc)  # ζ⊥ = ζ - [1, y] T, §9
+        self.T_ = deflation_matrix(z, yc)  # ζ⊥ = ζ - [1, y] T
         zp = z - self.T_[0] - yc @ self.T_[1:]
         self.gram_condition_, rank = _gram_condition(zp)
         _warn_gram(self.gram_condition_, rank, z.shape[1], "deflated feedback basis ζ⊥(y)")
@@ -700,12 +700,12 @@ class FeedbackBasis(_TrigBasis):
     def transform(self, y):
         """ζ⊥(y): (N, l) -> (N, r2), clipped with a warning outside the range."""
         if not self.is_fitted:
-            raise InputError("FeedbackBasis is not fitted: call fit(y) first (deflation, §9)")
+            raise InputError("FeedbackBasis is not fitted: call fit(y) first (deflation)")
         y = self._validate(y, "y")
         yc = clip_to_range(y, self.lo, self.hi, self.names, what="output values")
         z = fourier_features(yc, self.lo, self.hi, self.harmonics, self.kind, self.seed_literal)
         if not self.seed_literal:
-            z -= self.T_[0] + yc @ self.T_[1:]  # §9
+            z -= self.T_[0] + yc @ self.T_[1:]
         return z
 
     def to_dict(self) -> dict:
@@ -741,7 +741,7 @@ def basis_from_dict(d):
 
 
 def lift(u, y=None, input_basis=None, feedback_basis=None):
-    """Lifted regressor e = [ξ(u), ζ⊥(y)] of seed eq. 8 (``algorithms.md`` §1.3, §9).
+    """Lifted regressor e = [ξ(u), ζ⊥(y)] of seed eq. 8.
 
     Parameters
     ----------
