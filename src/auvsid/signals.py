@@ -7,7 +7,7 @@ vehicle's actuator limits. Random generators take an explicit ``rng``
 (:func:`numpy.random.default_rng`) and never touch global random state.
 
 A Hammerstein model needs inputs that visit many amplitudes of each actuator
-(``algorithms.md`` §1.4d): binary signals (PRBS) excite only two points of a static
+(``docs/theory/hammerstein.md``): binary signals (PRBS) excite only two points of a static
 nonlinearity and a single sinusoid spends most of its time at its extremes. The
 generators that cannot excite a static nonlinearity raise an :class:`ExcitationWarning`
 that says why; :func:`check_excitation` runs the same test on any signal.
@@ -90,7 +90,7 @@ def sum_of_sines(t, amplitudes, periods, phases=None, offset: float = 0.0) -> np
         warnings.warn(
             "a single sinusoid spends most of its time near its extremes (arcsine density) "
             "and excites one frequency only: it cannot identify a static nonlinearity well "
-            "(algorithms.md §1.4d, §9); use several amplitudes and periods",
+            "(docs/theory/hammerstein.md); use several amplitudes and periods",
             ExcitationWarning,
             stacklevel=2,
         )
@@ -269,7 +269,7 @@ def prbs(
 def check_excitation(x, name: str = "signal", min_levels: int = 5, stacklevel: int = 2) -> bool:
     """Warn when ``x`` cannot excite a static nonlinearity; return True if it can.
 
-    The test (``algorithms.md`` §1.4d): a Hammerstein basis with N_h harmonics needs
+    The test (``docs/theory/hammerstein.md``): a Hammerstein basis with N_h harmonics needs
     the input to visit many distinct amplitudes. A signal that takes fewer than
     ``min_levels`` distinct values (binary, constant) excites at most that many points
     of f(u); a signal whose values pile up at two extremes (a single amplitude) leaves
@@ -285,7 +285,8 @@ def check_excitation(x, name: str = "signal", min_levels: int = 5, stacklevel: i
     if distinct < min_levels:
         warnings.warn(
             f"{name} takes only {distinct} distinct levels: a static nonlinearity is excited "
-            f"at {distinct} points only and cannot be identified (algorithms.md §1.4d); use a "
+            f"at {distinct} points only and cannot be identified "
+            "(docs/theory/hammerstein.md); use a "
             "multi-level or multisine design",
             ExcitationWarning,
             stacklevel=stacklevel,
@@ -373,9 +374,9 @@ def case1_design(literal: bool = False) -> dict[str, dict]:
     - rudder ± (7, 4, 2)°, periods 83, 29, 11 s (peak 13°, inside both REMUS limits);
     - stern plane ± (12, 7, 5)°, periods 67, 23, 9 s: the sum reaches 24° and is clipped
       to the actuator limit (15°; 13.6° for Prestero's vehicle) at its peaks, so that the
-      vehicle pitches through about ±40° as in the realistic runs of ``algorithms.md`` §10
-      (with ±(7–9)° on the stern plane pitch is too weakly excited for a model of q: we
-      measured 78–87 % free-run fit on q, against 99 % with this design).
+      vehicle pitches through about ±40° as in the realistic runs of
+      ``docs/theory/auv-model.md`` (with ±(7–9)° on the stern plane, pitch is too weakly
+      excited for a good free-run model of q).
 
     ``literal=True`` gives one sinusoid per actuator, the paper's most literal reading,
     which excites one frequency and one amplitude per channel (reported as such).
