@@ -31,7 +31,7 @@ ID_FRACTION = 0.6
 def batch_methods(harmonics: int, order: int = 6, horizon: int = 10) -> list[tuple]:
     """(key, label, fit(u, y, dt)) of the compared batch methods (module docstring of
     :mod:`auvsid.experiments.common`)."""
-    from auvsid.identify import MOESP, identify  # identify includes the §10.4 AUV strategy
+    from auvsid.identify import MOESP, identify  # identify includes the AUV strategy
 
     def moesp(literal):
         def fit(u, y, dt):
@@ -46,7 +46,7 @@ def batch_methods(harmonics: int, order: int = 6, horizon: int = 10) -> list[tup
         ("literal", f"seed-literal O-MOESP, {harmonics} harmonics", moesp(True)),
         ("seed_corrected", f"O-MOESP, deflated feedback basis, {harmonics} harmonics",
          moesp(False)),
-        ("auv", "auvsid default: AUV-aware lifted model (§10)", default),
+        ("auv", "auvsid default: AUV-aware lifted model", default),
     ]
 
 
@@ -137,7 +137,8 @@ def run_case1(duration: float = 1500.0, seed: int = 0, harmonics: int = 4,
         if curve is not None:
             figs.append((f"case1-curves-{key}", curve,
                          f"Separated static nonlinearities of the {main[key].label} model "
-                         "(algorithms.md §1.5); shaded: outside the identification data."))
+                         "(rank-1 separation, docs/theory/hammerstein.md); shaded: outside "
+                         "the identification data."))
     rows = _table(main) + [{"method": f"[single-sine design] {r.label}", **_row(r)}
                            for r in results["literal"].values()]
     notes = [

@@ -5,9 +5,9 @@ Every case compares the same kinds of method on the same record:
 - ``literal`` — the seed's construction as printed (raw trigonometric bases with their
   constant terms, ζ(y) containing the output itself, ``seed_literal=True``);
 - ``seed_corrected`` — the seed's Hammerstein structure with the corrections of
-  ``algorithms.md`` §1.4 and §9 (constants removed, deflated feedback basis, N2 = 0);
+  ``docs/theory/hammerstein.md`` (constants removed, deflated feedback basis, N2 = 0);
 - ``auv`` — auvsid's default for AUV body-velocity data, the AUV-aware lifted model of
-  ``algorithms.md`` §10 chosen by ``auvsid.identify(u, y, dt)``: the headline method.
+  ``docs/theory/auv-model.md`` chosen by ``auvsid.identify(u, y, dt)``: the headline method.
 
 A method that fails (an error, or a free run that diverges) is reported as such with its
 reason; it never stops the reproduction.

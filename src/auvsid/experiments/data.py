@@ -4,16 +4,17 @@ Open-loop records (Cases 1 and 2) are made in two stages:
 
 1. **Design.** The Case 1 sums of sinusoids drive the vehicle while a weak pitch/depth hold
    is added to the stern-plane command (δs = s(t) + k_θ (θ − θ_ref), θ_ref = clip(k_z (z −
-   z_ref), ±0.5 rad); +δs pitches nose down, ``api.md``), as in the realistic runs of
-   ``algorithms.md`` §10: the vehicle pitches far (±40°) without leaving its depth band. The
-   resulting command sequence, clipped to the actuator limits, is *the* input design.
+   z_ref), ±0.5 rad); +δs pitches nose down, ``docs/conventions.md``), as in the realistic
+   runs of ``docs/theory/auv-model.md``: the vehicle pitches far (±40°) without leaving its
+   depth band. The resulting command sequence, clipped to the actuator limits, is *the*
+   input design.
 2. **Experiment.** That fixed command sequence is replayed open loop through
    :meth:`auvsid.sim.Simulator.run` with the errors-in-variables noise of the case (the
    simulator's :class:`~auvsid.sim.NoiseSpec`), so the identification data are a genuine
    open-loop experiment with measured inputs and outputs, and the noise-free signals are
    kept beside them.
 
-The records are decimated to 10 Hz (the rate of the §10 measurements).
+The records are decimated to 10 Hz (the rate of the REMUS protocol of ``docs/benchmarks.md``).
 """
 
 from __future__ import annotations
