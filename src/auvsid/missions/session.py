@@ -345,122 +345,161 @@ class MissionSession:
         return self._run(n, w_in, w_out)
 
     def _run(self, n: int, w_in, w_out) -> int:
-        # locals for the per-step loop (plain float math, as in the runner before)
-        sim, dt, every, h = self.sim, self.dt, self._every, self._h
-        mc, navigator, follower, path, ap = (self.mc, self.navigator, self.follower, self.path,
-                                             self.ap)
-        detector = self.stuck_detector
-        fault_det = self.detector
-        b = self._buf
-        t_log, cmd_log, int_log, ua_log, um_log, nu_log, nm_log, eta_log, ext = (
-            b["t"], b["commands"], b["intended"], b["u_applied"], b["u_meas"], b["nu"],
-            b["nu_meas"], b["eta"], b["ext"])
-        noisy = self.noisy
-        stuck, stuck_faults = self._stuck, self._stuck_faults
-        frozen, frozen_faults, thrust = self._frozen, self._frozen_faults, self._thrust
-        z_lim, monitor = self._z_lim, self._monitor
-        u_plan, cruise = self._u_plan, self._cruise
-        psi_ref, z_ref, rpm_ref = self._psi_ref, self._z_ref, self._rpm_ref
-        cmd, intended = self._cmd, self._intended
-        n_max = self._limits[0]
-        follow, complete, abort, hold = (MODES["follow"], MODES["complete"], MODES["abort"],
-                                         MODES["hold"])
+        """Run ``n`` sim steps with the measurement noise rows ``w_in`` (n, 3), ``w_out``
+        (n, 6) (None without noise); returns the rows added (fewer when the mission ends)."""
+        noisy, dt, every = self.noisy, self.dt, self._every
         k0 = self._k
         added = 0
         for i in range(n):
             k = k0 + i
             t = k * dt
-            for f in thrust:                      # injected: thrust lost from its onset on
-                if t >= f.t and f.rpm_scale < self._rpm_scale:
-                    self._set_rpm_scale(f.rpm_scale)
-            state = self.state
-            eta_k = state.eta
-            nu_k = state.nu
-            ua = sim.applied(state)
-            if self._rpm_scale != 1.0:            # the shaft turns as commanded
-                ua[0] = min(ua[0] / self._rpm_scale, n_max)
-            for j, f in stuck_faults:             # injected: stuck from the fault's onset on
-                if stuck[j] is None and t >= f.t:
-                    stuck[j] = float(ua[j]) if f.value is None else f.value
             out_k = w_out[i] if noisy else None
-            for j, t0 in frozen_faults:           # injected: the channel repeats its reading
-                if j not in frozen and t >= t0:
-                    v = float(eta_k[j]) if j < 6 else float(nu_k[j - 6])
-                    if j >= 6 and out_k is not None:
-                        v += float(out_k[j - 6])
-                    frozen[j] = v
-            if k % every == 0:
-                # (1) measurements, lost channels dead-reckoned, frozen ones repeating
-                new_lost, restored = navigator.read(t, eta_k, nu_k, out_k, h, frozen)
-                nav = navigator.nav
-                e6, n6 = nav[:6], nav[6:]
-                # (2) supervisor: sensors, operator abort, depth limit, stuck actuators
-                mc.supervise(t, nav, z_lim, new_lost, restored,
-                             detector.update(intended, ua, h) if monitor else ())
-                if self._react:
-                    self._reaction(t, nav)
-                # (3) guidance, or the hold / abort / surfaced / stopped set points
-                if mc.flying:
-                    psi_ref, z_ref = follower.step(e6[0], e6[1], h, t)
-                    rpm_ref = cruise
-                    if path.done and mc.mode == follow:
-                        mc.mode = complete
-                        mc.event(t, "complete")
-                        if self._stop_when_done:
-                            self._finished = True
-                            break
-                elif mc.mode == hold:
-                    psi_ref, z_ref, rpm_ref = mc.hold_psi, mc.hold_z, cruise
-                elif mc.mode == abort:
-                    psi_ref, z_ref, rpm_ref = mc.abort_psi, 0.0, cruise
-                else:  # surfaced or stopped
-                    psi_ref, z_ref, rpm_ref = e6[5], e6[2], 0.0
-                psi_ref, z_ref, rpm_ref, sp_over = mc.setpoints(t, psi_ref, z_ref, rpm_ref)
-                # (4) autopilots, then the operator's command overrides, then the faults
-                if mc.flying or mc.mode == abort or mc.mode == hold or sp_over:
-                    use_u = u_plan if (mc.mode in (follow, hold) and not sp_over) else None
-                    intended = list(ap.step(e6, n6, psi_ref, z_ref, h,
-                                            rpm_ref=None if use_u is not None else rpm_ref,
-                                            u_ref=use_u))
-                else:
-                    intended = [0.0, 0.0, 0.0]
-                intended = mc.commands(t, intended, sp_over)
-                cmd = np.array([intended[j] if stuck[j] is None else stuck[j]
-                                for j in range(3)])
-                if fault_det is not None:  # diagnosis: this period's intended vs motion
-                    self._diagnose(t, intended, n6, {
-                        "waypoint": getattr(path, "active", 0), "z_ref": z_ref,
-                        "mode": mc.mode, "fault_flags": mc.flags})
-            # record row k: the state before the command of row k (api.md)
-            t_log[k] = t
-            cmd_log[k] = cmd
-            int_log[k] = intended
-            ua_log[k] = ua
-            nu_log[k] = nu_k
-            eta_log[k] = eta_k
-            ext[k] = (psi_ref, z_ref, rpm_ref, path.cross_track(eta_k[0], eta_k[1]),
-                      follower.y_e, follower.s, follower.pi_p, follower.y_int, *ap.states(),
-                      mc.mode, mc.flags, getattr(path, "active", 0), *intended)
-            if noisy:
-                um_log[k] = ua + w_in[i]
-                nm_log[k] = nu_k + w_out[i]
-            else:
-                um_log[k] = ua
-                nm_log[k] = nu_k
-            for j, v in frozen.items():
-                if j >= 6:
-                    nm_log[k, j - 6] = v
-            if self._rpm_scale != 1.0:
-                cmd_sim = cmd.copy()
-                cmd_sim[0] *= self._rpm_scale     # the lag state carries the effective rpm
-                self.state = sim.step(state, cmd_sim)
-            else:
-                self.state = sim.step(state, cmd)
+            state, ua = self._actuators_with_faults(t, out_k)
+            if k % every == 0 and not self._control_period(t, state, ua, out_k):
+                break                                 # the mission is done (stop_when_done)
+            self._record_row(k, t, state, ua, w_in[i] if noisy else None, out_k)
+            self._step_simulator(state)
             added += 1
         self._k = k0 + added
-        self._psi_ref, self._z_ref, self._rpm_ref = psi_ref, z_ref, rpm_ref
-        self._cmd, self._intended = cmd, intended
         return added
+
+    def _actuators_with_faults(self, t: float, out_k):
+        """The state of this step and its applied actuator values, with the injected faults
+        that begin now: a thrust loss (the effective rpm is scaled), a stuck actuator (it
+        keeps its present value, or the fault's), a frozen sensor (it repeats this reading,
+        measurement noise included)."""
+        for f in self._thrust:                    # thrust lost from its onset on
+            if t >= f.t and f.rpm_scale < self._rpm_scale:
+                self._set_rpm_scale(f.rpm_scale)
+        state = self.state
+        ua = self.sim.applied(state)
+        if self._rpm_scale != 1.0:                # the shaft turns as commanded
+            ua[0] = min(ua[0] / self._rpm_scale, self._limits[0])
+        stuck = self._stuck
+        for j, f in self._stuck_faults:           # stuck from the fault's onset on
+            if stuck[j] is None and t >= f.t:
+                stuck[j] = float(ua[j]) if f.value is None else f.value
+        frozen = self._frozen
+        for j, t0 in self._frozen_faults:         # the channel repeats its reading
+            if j not in frozen and t >= t0:
+                v = float(state.eta[j]) if j < 6 else float(state.nu[j - 6])
+                if j >= 6 and out_k is not None:
+                    v += float(out_k[j - 6])
+                frozen[j] = v
+        return state, ua
+
+    def _control_period(self, t: float, state, ua, out_k) -> bool:
+        """One control period: navigation, supervision, set points, autopilots, overrides.
+
+        Updates the set points (``_psi_ref``, ``_z_ref``, ``_rpm_ref``), the intended command
+        and the command sent (``_intended``, ``_cmd``). Returns False when the mission has
+        just completed and the session stops there (``stop_when_done``).
+        """
+        mc, h = self.mc, self._h
+        # (1) measurements, lost channels dead-reckoned, frozen ones repeating
+        nav, new_lost, restored = self._navigate(t, state, out_k)
+        e6, n6 = nav[:6], nav[6:]
+        # (2) supervisor: sensors, operator abort, depth limit, stuck actuators
+        mc.supervise(t, nav, self._z_lim, new_lost, restored,
+                     self.stuck_detector.update(self._intended, ua, h) if self._monitor
+                     else ())
+        if self._react:
+            self._reaction(t, nav)
+        # (3) guidance, or the hold / abort / surfaced / stopped set points
+        if not self._set_points(t, e6):
+            return False
+        psi_ref, z_ref, rpm_ref, sp_over = mc.setpoints(t, self._psi_ref, self._z_ref,
+                                                        self._rpm_ref)
+        self._psi_ref, self._z_ref, self._rpm_ref = psi_ref, z_ref, rpm_ref
+        # (4) autopilots, then the operator's command overrides, then the faults
+        intended = mc.commands(t, self._autopilots(e6, n6, sp_over), sp_over)
+        stuck = self._stuck
+        self._intended = intended
+        self._cmd = np.array([intended[j] if stuck[j] is None else stuck[j] for j in range(3)])
+        if self.detector is not None:  # diagnosis: this period's intended vs motion
+            self._diagnose(t, intended, n6, {
+                "waypoint": getattr(self.path, "active", 0), "z_ref": z_ref,
+                "mode": mc.mode, "fault_flags": mc.flags})
+        return True
+
+    def _navigate(self, t: float, state, out_k):
+        """The navigation reading [eta (6), nu (6)] of this control period and the sensors
+        lost and restored since the last one."""
+        new_lost, restored = self.navigator.read(t, state.eta, state.nu, out_k, self._h,
+                                                 self._frozen)
+        return self.navigator.nav, new_lost, restored
+
+    def _set_points(self, t: float, e6) -> bool:
+        """Heading, depth and rpm set points of the mission mode: the guidance law while
+        flying (and the ``complete`` event at the path's end), the held ones in ``hold``,
+        the abort heading at the surface in ``abort``, the present pose and rpm 0 once
+        surfaced or stopped. Returns False when the session stops at completion."""
+        mc = self.mc
+        if mc.flying:
+            self._psi_ref, self._z_ref = self.follower.step(e6[0], e6[1], self._h, t)
+            self._rpm_ref = self._cruise
+            if self.path.done and mc.mode == MODES["follow"]:
+                mc.mode = MODES["complete"]
+                mc.event(t, "complete")
+                if self._stop_when_done:
+                    self._finished = True
+                    return False
+        elif mc.mode == MODES["hold"]:
+            self._psi_ref, self._z_ref, self._rpm_ref = mc.hold_psi, mc.hold_z, self._cruise
+        elif mc.mode == MODES["abort"]:
+            self._psi_ref, self._z_ref, self._rpm_ref = mc.abort_psi, 0.0, self._cruise
+        else:  # surfaced or stopped
+            self._psi_ref, self._z_ref, self._rpm_ref = e6[5], e6[2], 0.0
+        return True
+
+    def _autopilots(self, e6, n6, sp_over: bool) -> list:
+        """The autopilots' command [n, delta_r, delta_s] for the set points (zero once
+        surfaced or stopped, unless the operator overrides a set point); the planned speed
+        is tracked while following or holding without a set-point override."""
+        mc = self.mc
+        follow, hold, abort = MODES["follow"], MODES["hold"], MODES["abort"]
+        if not (mc.flying or mc.mode == abort or mc.mode == hold or sp_over):
+            return [0.0, 0.0, 0.0]
+        use_u = self._u_plan if (mc.mode in (follow, hold) and not sp_over) else None
+        return list(self.ap.step(e6, n6, self._psi_ref, self._z_ref, self._h,
+                                 rpm_ref=None if use_u is not None else self._rpm_ref,
+                                 u_ref=use_u))
+
+    def _record_row(self, k: int, t: float, state, ua, in_k, out_k) -> None:
+        """Row k of the log: the state before the command of row k, the command, the applied
+        and measured values, and the guidance, controller and mission-control columns."""
+        b = self._buf
+        eta_k, nu_k = state.eta, state.nu
+        cmd, intended, follower = self._cmd, self._intended, self.follower
+        b["t"][k] = t
+        b["commands"][k] = cmd
+        b["intended"][k] = intended
+        b["u_applied"][k] = ua
+        b["nu"][k] = nu_k
+        b["eta"][k] = eta_k
+        b["ext"][k] = (self._psi_ref, self._z_ref, self._rpm_ref,
+                       self.path.cross_track(eta_k[0], eta_k[1]), follower.y_e, follower.s,
+                       follower.pi_p, follower.y_int, *self.ap.states(), self.mc.mode,
+                       self.mc.flags, getattr(self.path, "active", 0), *intended)
+        um_log, nm_log = b["u_meas"], b["nu_meas"]
+        if in_k is not None:
+            um_log[k] = ua + in_k
+            nm_log[k] = nu_k + out_k
+        else:
+            um_log[k] = ua
+            nm_log[k] = nu_k
+        for j, v in self._frozen.items():
+            if j >= 6:
+                nm_log[k, j - 6] = v
+
+    def _step_simulator(self, state) -> None:
+        """Advance the simulator by one step on the command (the actuator lag state carries
+        the effective rpm under a thrust loss)."""
+        cmd = self._cmd
+        if self._rpm_scale != 1.0:
+            cmd = cmd.copy()
+            cmd[0] *= self._rpm_scale
+        self.state = self.sim.step(state, cmd)
 
     def _diagnose(self, t: float, intended, n6, context) -> None:
         """Feed the fault detector (with mission control's context: planned turns, depth
