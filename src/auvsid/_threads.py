@@ -1,5 +1,5 @@
-"""Pin BLAS to one thread around per-sample loops (small QR/solves run 10-40x slower
-with OpenBLAS threading on 2 cores, ``ecosystem.md`` §6)."""
+"""Pin BLAS to one thread around per-sample loops (small QR factorisations and solves run
+much slower with a multi-threaded OpenBLAS, ``docs/conventions.md``)."""
 
 from __future__ import annotations
 

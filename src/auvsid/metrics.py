@@ -1,7 +1,7 @@
-"""Validation metrics, with the same definitions everywhere (``algorithms.md`` §6.6).
+"""Validation metrics, with the same definitions everywhere (``docs/benchmarks.md``).
 
 * :func:`fit_percent` — NRMSE fit 100 (1 - ‖y - ŷ‖/‖y - ȳ‖) per output, as MATLAB
-  ``compare`` and ``peers.md`` §3;
+  ``compare``;
 * :func:`vaf` — max(0, 1 - var(y - ŷ)/var(y)) · 100 per output (PBSID ``vaf``);
 * :func:`eigenvalue_error` — optimal (Hungarian) matching, then max or mean |Δλ|;
 * :func:`markov_parameters`, :func:`markov_error` — max_k ‖Ĉ Â^k B̂ - C A^k B‖ and the D error;
@@ -79,7 +79,7 @@ def fit_percent(y, y_hat, nan_policy="propagate"):
 
 
 def vaf(y, y_hat, nan_policy="propagate"):
-    """Variance accounted for, max(0, 1 - var(y - ŷ)/var(y)) · 100 per output (§6.6).
+    """Variance accounted for, max(0, 1 - var(y - ŷ)/var(y)) · 100 per output.
 
     ``nan_policy`` as in :func:`fit_percent`.
 
@@ -99,7 +99,7 @@ def vaf(y, y_hat, nan_policy="propagate"):
 
 
 def eigenvalue_error(est, true, reduce="max"):
-    """Optimal-assignment eigenvalue error (Hungarian algorithm, ``algorithms.md`` §6.6).
+    """Optimal-assignment eigenvalue error (Hungarian algorithm, Kuhn 1955).
 
     Parameters
     ----------
@@ -174,7 +174,7 @@ def _abcd(sys):
 
 
 def markov_error(sys1, sys2, k=20):
-    """max_{i<k} ‖H1_i - H2_i‖₂ over the Markov parameters (index 0 is the D error, §6.6).
+    """max_{i<k} ‖H1_i - H2_i‖₂ over the Markov parameters (index 0 is the D error).
 
     Invariant under similarity transforms. Systems: HammersteinModel, StateSpace or
     (A, B, C, D).
@@ -193,7 +193,8 @@ def markov_error(sys1, sys2, k=20):
 
 
 def scale_align(s_hat, s):
-    """α* = argmin ‖α ŝ - s‖ = ŝᵀs / ŝᵀŝ (``algorithms.md`` §1.5 tests).
+    """α* = argmin ‖α ŝ - s‖ = ŝᵀs / ŝᵀŝ (the curve comparison of
+    ``docs/theory/hammerstein.md``).
 
     Examples
     --------
@@ -207,7 +208,7 @@ def scale_align(s_hat, s):
 
 
 def curve_error(s_hat, s):
-    """Scale-aligned relative L2 curve error ‖α* ŝ - s‖ / ‖s‖ (§6.6, nonlinearity error).
+    """Scale-aligned relative L2 curve error ‖α* ŝ - s‖ / ‖s‖ (nonlinearity error).
 
     Examples
     --------

@@ -5,7 +5,7 @@ yields one :class:`Outcome` per task *as the tasks complete* (``distributed.as_c
 
 * ``"synchronous"`` runs the tasks in this process, in order (no Dask needed);
 * ``"local"`` starts ``LocalCluster(n_workers, threads_per_worker=1, processes=True,
-  dashboard_address=None)`` (``ecosystem.md`` §5) and closes it at the end;
+  dashboard_address=None)`` (``docs/conventions.md``) and closes it at the end;
 * ``"tcp://host:8786"`` (any ``scheme://`` address) connects to a running scheduler;
 * ``None`` means ``$DASK_SCHEDULER_ADDRESS`` if set, else ``"local"`` when
   ``dask.distributed`` is installed, else ``"synchronous"``.

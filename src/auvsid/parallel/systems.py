@@ -1,6 +1,6 @@
-"""The simulate-identify-score task of one Monte Carlo run (``algorithms.md`` §6.4).
+"""The simulate-identify-score task of one Monte Carlo run (``docs/benchmarks.md``).
 
-The system is the §6.1 3rd-order 2x2 system (PBSID-toolbox ex10-ex13: A0, B0, C0, D0 = 0)
+The system is the 3rd-order 2x2 system of the PBSID toolbox (ex10-ex13: A0, B0, C0, D0 = 0)
 driven by the coloured input u0 = (1 - 0.7 q^-1)^-1 white, with process noise on the state
 and errors-in-variables measurement noise on inputs and outputs:
 
@@ -46,10 +46,10 @@ __all__ = ["METHODS", "SYSTEMS", "VEHICLE_METHODS", "coloured_input", "lti61", "
 
 #: Monte Carlo method name -> (auvsid.identify method, fixed estimator arguments)
 METHODS = {
-    "moesp": "moesp",        # ordinary MOESP (biased under EIV noise, §3.5)
-    "po-moesp": "po-moesp",  # PO-MOESP (bias plateaus, §3.5)
+    "moesp": "moesp",        # ordinary MOESP (biased under EIV noise)
+    "po-moesp": "po-moesp",  # PO-MOESP (bias plateaus)
     "pi-moesp": "pi-moesp",
-    "eiv": "eiv",            # EIV-MOESP (consistent, §3)
+    "eiv": "eiv",            # EIV-MOESP (consistent, Chou & Verhaegen 1997)
     "pbsid": "pbsid",
 }
 
@@ -69,7 +69,7 @@ _WARMUP = 100
 
 
 def lti61():
-    """The §6.1 system (A0, B0, C0, D0 = 0) of ``algorithms.md`` (PBSID ex10-ex13, [V]).
+    """The PBSID-toolbox 3rd-order system (A0, B0, C0, D0 = 0; ex10-ex13, ``docs/benchmarks.md``).
 
     Returns
     -------
@@ -96,7 +96,7 @@ SYSTEMS = {"lti-6.1": lti61}
 
 
 def coloured_input(rng, n_samples: int, m: int, pole: float = 0.7) -> np.ndarray:
-    """u0 = (1 - pole q^-1)^-1 white, shape (n_samples, m) (``algorithms.md`` §3.5, §6.4).
+    """u0 = (1 - pole q^-1)^-1 white, shape (n_samples, m) (``docs/benchmarks.md``).
 
     Examples
     --------
@@ -164,7 +164,7 @@ def _sorted_eigs(lam: np.ndarray) -> np.ndarray:
 
 
 def run_lti(task: dict) -> dict:
-    """Simulate, identify and score one run of a §6.4-type study; one result row.
+    """Simulate, identify and score one run of an EIV consistency study; one result row.
 
     Parameters
     ----------
