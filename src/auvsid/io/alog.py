@@ -1,4 +1,4 @@
-"""MOOS-IvP ``.alog`` reader, a small parser of our own (``ecosystem.md`` §1.3).
+"""MOOS-IvP ``.alog`` reader, a small parser of our own (``docs/io.md``).
 
 An alog is text: ``%%`` header lines (``%% LOGSTART <epoch s>``), then one posting a line,
 ``TIME VARIABLE SOURCE VALUE`` with TIME in seconds since LOGSTART and VALUE a number or a

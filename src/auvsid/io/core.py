@@ -2,7 +2,7 @@
 
 Every reader returns raw channels ``{selector: (t, values)}`` with their own timestamps
 (optionally ``(t, values, info)`` with ``info = {"unit": str}``); this module then, for every
-format (``ecosystem.md`` §1.3): checks that time increases, refuses NaN bursts with their time,
+format (``docs/io.md``): checks that time increases, refuses NaN bursts with their time,
 converts units, finds gaps (an interval > ``max_gap``, default 5·dt, or 5 times a slower
 channel's own median interval) and splits or refuses
 there, never bridging silently, and resamples onto one uniform grid (zero-order hold for inputs,
@@ -221,7 +221,7 @@ def select_columns(path, selector: str, name: str, arr: np.ndarray,
 
 
 # ---------------------------------------------------------------------------- units
-# canonical unit and factor to it (vehicle.md §1: rpm, rad, m/s, rad/s)
+# canonical unit and factor to it (docs/conventions.md: rpm, rad, m/s, rad/s)
 _UNITS: dict[str, tuple[str, float]] = {
     "rad": ("rad", 1.0), "radian": ("rad", 1.0), "radians": ("rad", 1.0),
     "deg": ("rad", math.pi / 180.0), "degree": ("rad", math.pi / 180.0),
@@ -239,7 +239,7 @@ _ALIASES = {"degree/s": "deg/s", "deg s-1": "deg/s", "rad s-1": "rad/s", "m s-1"
             "degrees/s": "deg/s", "radians/s": "rad/s", "revolutions per minute": "rpm",
             "sec": "s", "second": "s", "seconds": "s"}
 # unit assumed from the channel's name when neither the file nor units= say (REMUS naming,
-# vehicle.md §1); the assumption is recorded in meta and checked by the degree heuristic.
+# docs/conventions.md); the assumption is recorded in meta and checked by the degree heuristic.
 _BY_NAME = {"u": "m/s", "v": "m/s", "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s",
             "phi": "rad", "theta": "rad", "psi": "rad", "n": "rpm", "n_cmd": "rpm",
             "cmd_n": "rpm", "delta_r": "rad", "delta_s": "rad", "delta_r_cmd": "rad",
@@ -279,7 +279,7 @@ def _degree_heuristic(values: np.ndarray, unit: str, name: str = "") -> str | No
         return f"peaks at {peak:.3g} rad (> 2π): looks like degrees"
     if unit == "rad" and "delta" in name and peak > 1.0:  # beyond a fin's travel (~0.4 rad)
         return f"peaks at {peak:.3g} rad, beyond any fin's travel: looks like degrees"
-    if unit == "rpm" and 1.0 < peak < 100.0:  # REMUS 100 runs at ~1500 rpm (vehicle.md)
+    if unit == "rpm" and 1.0 < peak < 100.0:  # REMUS 100 runs at ~1500 rpm (Prestero 2001)
         return f"peaks at {peak:.3g} rpm: looks like rps or rad/s"
     if unit == "rad/s" and peak > 6.0:  # 6 rad/s = 344 deg/s: beyond an AUV's rates
         return f"peaks at {peak:.3g} rad/s: looks like deg/s"
@@ -458,7 +458,7 @@ def _prepare(path, channels: dict, selectors, units, nan: str, time=None):
         if given is not None and base in _BY_NAME and _norm_unit(given) in _UNITS:
             want = _UNITS[_BY_NAME[base]][0]
             got = _UNITS[_norm_unit(given)][0]
-            if got != want:  # e.g. q given in deg: a rate needs deg/s (vehicle.md §1 units)
+            if got != want:  # e.g. q given in deg: a rate needs deg/s
                 raise InputError(f"{path}: unit mismatch for {sel!r}: {given!r} is a unit of "
                                  f"{got or 'nothing'}, the channel is in {want}")
         unit, source = (given, "units=") if given is not None else (

@@ -1,4 +1,4 @@
-"""NetCDF and HDF5 readers (``ecosystem.md`` §1.3): NetCDF3 through ``scipy.io.netcdf_file``;
+"""NetCDF and HDF5 readers (``docs/io.md``): NetCDF3 through ``scipy.io.netcdf_file``;
 HDF5 and NetCDF4 (an HDF5 file) through h5py (the ``hdf5`` extra, imported lazily).
 
 Selectors: a variable ``"u"``, a column ``"nu[:,0]"`` / ``"nu[0]"`` (axis 0 is time), an HDF5

@@ -1,6 +1,6 @@
 """ROS 1 ``.bag`` and ROS 2 bag (sqlite3 ``.db3`` / ``.mcap``) reader, through ``rosbags``.
 
-``ecosystem.md`` §1.2–1.3: one ``rosbags.highlevel.AnyReader`` code path reads ROS 1 bags
+``docs/io.md``: one ``rosbags.highlevel.AnyReader`` code path reads ROS 1 bags
 (message definitions embedded) and rosbag2 directories (``metadata.yaml`` plus ``.db3`` or
 ``.mcap`` files); bags without embedded definitions fall back to the ROS 2 ``LATEST``
 typestore. ``rosbags`` is imported lazily; without it every entry point raises

@@ -1,5 +1,5 @@
 """Tabular readers: CSV with a header (plain, or the auvsid ``Log`` CSV with ``#`` lines),
-Parquet (pyarrow, the ``io`` extra) and NumPy ``.npz`` (``ecosystem.md`` §1.3)."""
+Parquet (pyarrow, the ``io`` extra) and NumPy ``.npz`` (``docs/io.md``)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""PX4 ULog (``.ulg``) reader, through ``pyulog`` (``ecosystem.md`` §1.1–1.3).
+"""PX4 ULog (``.ulg``) reader, through ``pyulog`` (``docs/io.md``).
 
 uORB topics become structured arrays with a ``timestamp`` field in microseconds. Selectors
 are ``"topic:field"``: ``"vehicle_angular_velocity:xyz[2]"``, ``"actuator_outputs:output[2]"``
