@@ -1,10 +1,10 @@
-# The two commands a new user runs: `make demo` and `make test`.
+# The two commands a new user runs: `make demo` and `make test` (the fast suite).
 PYTHON ?= python3.11
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test demo bench lint clean
+.PHONY: install test test-all demo bench lint clean
 
 # Idempotent: re-installs only when pyproject.toml changed since the last install.
 # Extras: fast = numba kernels, io = Parquet, interop = python-control export,
@@ -18,8 +18,15 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[dev,fast,io,interop,ros,px4,hdf5,parallel,platform]"
 	@touch $(STAMP)
 
+# The fast suite: every test except those marked slow (long Monte Carlo and long-run
+# studies), which `make test-all` adds.  Both include the import-layer contracts
+# (tests/test_layers.py, import-linter).
 test: install
 	$(PY) -m pytest -q -m "not slow"
+
+# Every test, the slow ones included (tens of minutes on two cores).
+test-all: install
+	$(PY) -m pytest -q
 
 # The main job: the seed paper's three experiments on the built-in simulator, quick
 # version (same protocols, shorter records), with metrics.json and a self-contained report.

@@ -1,7 +1,8 @@
 """Ablation of the §10 lifted AUV model on simulated REMUS records (``algorithms.md`` §10).
 
-Records: :func:`auvsid.auv.remus_record` (remus100-fossen, multisine rpm 1100 ± 250, rudder
-±10°, stern ±25° with a weak pitch/depth hold, 1500 s at 10 Hz, from rest), seeds 0..n-1,
+Records: :func:`auvsid.experiments.records.remus_record` (remus100-fossen, multisine rpm
+1100 ± 250, rudder ±10°, stern ±25° with a weak pitch/depth hold, 1500 s at 10 Hz, from
+rest), seeds 0..n-1,
 clean and (``--noise``) with 20 dB EIV noise on commands and outputs.  Protocol (issue 10):
 identify on the first 60 %, free run from rest over the whole record, fit % of the last
 40 % against the noise-free outputs.
@@ -30,9 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from auvsid.auv import LiftingSpec, fit_lifted, remus_record, select_auv
-from auvsid.auv.data import add_eiv_noise
+from auvsid.auv import LiftingSpec, fit_lifted, select_auv
 from auvsid.auv.subspace import LiftedSubspace
+from auvsid.experiments.records import add_eiv_noise, remus_record
 from auvsid.identify import identify
 from auvsid.metrics import fit_percent
 

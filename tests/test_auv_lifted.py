@@ -1,6 +1,7 @@
 """The §10 lifted AUV model: acceptance numbers on simulated REMUS data, exactness, bad input.
 
-Records: ``auvsid.auv.remus_record`` (remus100-fossen, multisines rpm 1100 ± 250, rudder ±10°,
+Records: ``auvsid.experiments.records.remus_record`` (remus100-fossen, multisines rpm
+1100 ± 250, rudder ±10°,
 stern ±25° with a weak pitch/depth hold, 1500 s at 10 Hz, from rest); identify on the first
 60 %, free run from rest over the whole record, score the last 40 % (issue 10 "Done means").
 """
@@ -23,10 +24,9 @@ from auvsid.auv import (
     fit_lifted,
     load_model,
     model_from_dict,
-    remus_record,
 )
 from auvsid.auv.attitude import attitude_step
-from auvsid.auv.data import add_eiv_noise
+from auvsid.experiments.records import add_eiv_noise, remus_record
 from auvsid.auv.fit import check_validation_window, regressor_matrix, solve_regression
 from auvsid.identify import IdentificationWarning
 from auvsid.metrics import fit_percent

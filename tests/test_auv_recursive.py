@@ -11,11 +11,11 @@ import pytest
 import auvsid.sim
 from auvsid._numba import python_version
 from auvsid._validation import InputError
-from auvsid.auv import remus_record
 from auvsid.auv.attitude import euler_attitude
 from auvsid.auv.fit import _assemble, fit_lifted, regressor_matrix, solve_regression
 from auvsid.auv.lifting import LiftingSpec, command_lags
 from auvsid.auv.recursive import FinEffectivenessRLS, LiftedRLS, rls_step, vector_rls_step
+from auvsid.experiments.records import remus_record
 
 N0 = 2000  # initialisation window (200 s at 10 Hz)
 

@@ -8,12 +8,11 @@ import warnings
 import numpy as np
 import pytest
 
-import auvsid.auv  # noqa: F401  (registers the §10.4 strategy)
 from auvsid._validation import InputError
-from auvsid.auv import AUVLiftedModel, check_auv_structure, remus_record
-from auvsid.auv.data import add_eiv_noise
+from auvsid.auv import AUVLiftedModel, check_auv_structure
 from auvsid.auv.model import AUVLiftedModel as _M
 from auvsid.auv.subspace import LiftedSubspace, closed_loop_free_run, lifted_regressors
+from auvsid.experiments.records import add_eiv_noise, remus_record
 from auvsid.identify import IdentificationWarning, identify
 from auvsid.metrics import fit_percent
 from auvsid.model import HammersteinModel

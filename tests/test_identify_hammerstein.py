@@ -197,7 +197,7 @@ def test_registered_strategy_is_tried_first_and_may_decline():
         return StateRegression().fit(u, y, dt=dt).model_
 
     um, ym, _, _ = _eiv_feedback_data(N=2000)
-    saved = list(auto._STRATEGIES)
+    saved = list(auto.STRATEGIES)
     try:
         auto.register_strategy(declining)
         m = auto.identify(um, ym, dt=0.1, harmonics=None, feedback_harmonics=None)
@@ -206,7 +206,7 @@ def test_registered_strategy_is_tried_first_and_may_decline():
         m2 = auto.identify(um, ym, dt=0.1)
         assert m2.provenance["method"] == "StateRegression"
     finally:
-        auto._STRATEGIES[:] = saved
+        auto.STRATEGIES[:] = saved
 
 
 def test_seed_literal_construction_fits_worse_when_the_order_is_chosen():

@@ -132,21 +132,6 @@ def test_log_metadata_and_times():
     assert log.u_meas is log.u_applied and log.nu_meas is log.nu and not log.noisy
 
 
-def test_run_mission_delegates_to_the_missions_runner(monkeypatch):
-    import auvsid.missions.runner as runner
-
-    seen = {}
-
-    def fake(sim, mission, duration, **kw):
-        seen.update(sim=sim, mission=mission, duration=duration, kw=kw)
-        return "log"
-
-    monkeypatch.setattr(runner, "run_mission", fake)
-    sim = Simulator("remus100-fossen")
-    assert sim.run_mission("m", 12.0, dt_control=0.1) == "log"
-    assert seen == {"sim": sim, "mission": "m", "duration": 12.0, "kw": {"dt_control": 0.1}}
-
-
 # ----------------------------------------------------------------------- bad input
 
 

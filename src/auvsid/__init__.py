@@ -1,11 +1,14 @@
 """auvsid: identification of AUV dynamics from data, and the REMUS 100 simulation platform.
 
-The top level exposes only public names, imported lazily so that ``import auvsid`` stays
-fast and a missing optional dependency only matters when its feature is used.
+The top level exposes only public names and the sub-packages, imported lazily on first
+access so that ``import auvsid`` stays fast and a missing optional dependency only matters
+when its feature is used.
 
 >>> import auvsid
 >>> auvsid.__version__
 '0.1.0'
+>>> auvsid.io.read_log.__module__
+'auvsid.io.core'
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ _LAZY = {
     # models
     "HammersteinModel": "auvsid.model",
     "load_model": "auvsid.model",
-    # the AUV-aware lifted model (algorithms.md §10)
+    # the AUV-aware lifted model
     "AUVLiftedModel": "auvsid.auv",
     "AUVLifted": "auvsid.auv",
     "LiftedRLS": "auvsid.auv.recursive",
@@ -41,10 +44,21 @@ _LAZY = {
     "Log": "auvsid.sim",
 }
 
+#: sub-packages and modules reachable as attributes (``auvsid.io.read_log(...)``) without an
+#: explicit ``import auvsid.io``; each is imported on first access
+_SUBMODULES = (
+    "auv", "basis", "cli", "control", "experiments", "guidance", "identify", "io", "kernels",
+    "metrics", "missions", "model", "navigation", "parallel", "platform", "recursive", "report",
+    "signals", "sim",
+)
+
 __all__ = ["__version__", *_LAZY]
 
 
 def __getattr__(name: str):
+    if name in _SUBMODULES:
+        # import_module binds the sub-module as an attribute of this package
+        return importlib.import_module(f"auvsid.{name}")
     try:
         module = _LAZY[name]
     except KeyError:
@@ -58,4 +72,4 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    return sorted(__all__)
+    return sorted({*__all__, *_SUBMODULES})

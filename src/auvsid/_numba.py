@@ -3,31 +3,112 @@
 Every compiled kernel is also plain NumPy/Python code, so the same function object runs
 uncompiled as the reference (tests compare the two through :func:`python_version`).
 Set ``AUVSID_DISABLE_NUMBA=1`` to force the fallback everywhere.
+
+numba itself is imported on the first call of a compiled kernel, not when a module that
+defines one is imported: ``import numba`` costs more than the rest of ``import
+auvsid.identify`` together.  :func:`njit` returns a small proxy; its first call imports numba,
+compiles the function (``numba.njit(cache=True)``), and binds the compiled dispatcher in
+place of every proxy the function's code names as a global (so a compiled kernel calling
+another compiled kernel sees a numba dispatcher, as numba needs), and in its own module.
 """
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 import os
+import threading
 
 __all__ = ["HAVE_NUMBA", "njit", "python_version"]
 
-HAVE_NUMBA = False
-if os.environ.get("AUVSID_DISABLE_NUMBA", "") not in ("1", "true", "yes"):
-    try:  # pragma: no cover - depends on the environment
-        import numba as _numba
+_DISABLED = os.environ.get("AUVSID_DISABLE_NUMBA", "") in ("1", "true", "yes")
+#: whether kernels are compiled: numba is installed and not disabled (found without
+#: importing it)
+HAVE_NUMBA = not _DISABLED and importlib.util.find_spec("numba") is not None
 
-        HAVE_NUMBA = True
-    except ImportError:  # pragma: no cover
-        _numba = None
+_LOCK = threading.RLock()
+
+
+def _code_names(code) -> set[str]:
+    """Global names a code object (and the code objects nested in it) refers to."""
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if hasattr(const, "co_names"):
+            names |= _code_names(const)
+    return names
+
+
+class _LazyJit:
+    """A function compiled by numba on its first call (see the module docstring)."""
+
+    def __init__(self, fn, options):
+        functools.update_wrapper(self, fn)
+        self.py_func = fn
+        self._options = options
+        self._dispatcher = None
+
+    def _compile(self):
+        with _LOCK:
+            if self._dispatcher is not None:
+                return self._dispatcher
+            fn = self.py_func
+            glb = fn.__globals__
+            # kernels this one calls must be numba dispatchers before numba types this one
+            for name in _code_names(fn.__code__):
+                obj = glb.get(name)
+                if isinstance(obj, _LazyJit):
+                    glb[name] = obj._compile()
+            import numba
+
+            self._dispatcher = numba.njit(**self._options)(fn)
+            if glb.get(fn.__name__) is self:
+                glb[fn.__name__] = self._dispatcher
+            return self._dispatcher
+
+    def __call__(self, *args, **kwargs):
+        return (self._dispatcher or self._compile())(*args, **kwargs)
+
+    def __getattr__(self, name):
+        # dispatcher attributes (signatures, inspect_types, ...) compile on demand
+        if name.startswith("__") or name in ("_dispatcher", "_options", "py_func"):
+            raise AttributeError(name)
+        return getattr(self._dispatcher or self._compile(), name)
+
+    def __get__(self, obj, objtype=None):
+        # like a plain function stored on a class: bound when read from an instance
+        return self if obj is None else functools.partial(self, obj)
+
+    def __reduce__(self):
+        return (_resolve, (self.py_func.__module__, self.py_func.__qualname__))
+
+    def __repr__(self):
+        state = "compiled" if self._dispatcher is not None else "not yet compiled"
+        return f"<numba kernel {self.py_func.__module__}.{self.py_func.__qualname__} ({state})>"
+
+
+def _resolve(module: str, qualname: str):
+    obj = importlib.import_module(module)
+    for part in qualname.split("."):
+        obj = getattr(obj, part)
+    return obj
 
 
 def njit(*args, **kwargs):
-    """``numba.njit(cache=True, ...)`` when numba is available, identity otherwise."""
+    """``numba.njit(cache=True, ...)`` when numba is available, identity otherwise.
+
+    numba is imported, and the kernel compiled, on the kernel's first call.
+
+    >>> @njit(cache=False)          # a function without a source file cannot be cached
+    ... def twice(x):
+    ...     return 2 * x
+    >>> twice(3), python_version(twice)(3)
+    (6, 6)
+    """
     kwargs.setdefault("cache", True)
 
     def wrap(fn):
         if HAVE_NUMBA:
-            return _numba.njit(**kwargs)(fn)
+            return _LazyJit(fn, kwargs)
         return fn
 
     if args and callable(args[0]):

@@ -1,5 +1,11 @@
-"""The AUV-aware lifted model (``algorithms.md`` §10): command lags, attitude reconstruction,
-u²-scheduled fin basis, ridge LS with SIV refinement, free run with divergence guard.
+"""The AUV-aware lifted model: command lags, attitude reconstruction, u²-scheduled fin basis,
+ridge LS with SIV refinement, free run with divergence guard.
+
+This package identifies models from data; it imports neither the simulator nor the
+autopilots.  Simulated records for it are made by :mod:`auvsid.experiments.records`.  Its
+automatic selection (:func:`auv_strategy`) is one of the strategies that
+:func:`auvsid.identify` lists in :data:`auvsid.identify.auto.STRATEGIES`; importing this
+package registers nothing.
 
 >>> from auvsid.auv import LiftingSpec
 >>> LiftingSpec().label()
@@ -8,22 +14,21 @@ u²-scheduled fin basis, ridge LS with SIV refinement, free run with divergence 
 
 from __future__ import annotations
 
+import importlib as _importlib
+import warnings as _warnings
+
 from auvsid.auv.attitude import euler_attitude
-from auvsid.auv.data import AUVRecord, remus_record
 from auvsid.auv.fit import AUVLifted, fit_lifted, free_run_score
 from auvsid.auv.lifting import AUVLifting, LiftingSpec, command_lags
 from auvsid.auv.model import AUVLiftedModel, load_model, model_from_dict, register_model_type
 from auvsid.auv.recursive import FinEffectivenessRLS, LiftedRLS
-from auvsid.auv.select import auv_strategy, check_auv_structure, register, select_auv
+from auvsid.auv.select import auv_strategy, check_auv_structure, select_auv
 from auvsid.auv.subspace import LiftedSubspace, lifted_regressors
-
-register()  # the §10.4 strategy of identify(u, y, dt)
 
 __all__ = [
     "AUVLifted",
     "AUVLiftedModel",
     "AUVLifting",
-    "AUVRecord",
     "FinEffectivenessRLS",
     "LiftedRLS",
     "LiftedSubspace",
@@ -38,6 +43,18 @@ __all__ = [
     "load_model",
     "model_from_dict",
     "register_model_type",
-    "remus_record",
     "select_auv",
 ]
+
+# Names that moved to ``auvsid.experiments.records`` (they run the simulator); still
+# reachable here, with a DeprecationWarning, for code written against 0.1.0.
+_MOVED = {"remus_record": "auvsid.experiments.records",
+          "add_eiv_noise": "auvsid.experiments.records"}
+
+
+def __getattr__(name: str):
+    if name in _MOVED:
+        _warnings.warn(f"auvsid.auv.{name} moved to {_MOVED[name]}.{name}", DeprecationWarning,
+                       stacklevel=2)
+        return getattr(_importlib.import_module(_MOVED[name]), name)
+    raise AttributeError(f"module 'auvsid.auv' has no attribute {name!r}")

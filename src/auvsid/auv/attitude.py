@@ -1,4 +1,6 @@
-"""Attitude (φ, θ) reconstructed from the measured body rates (``algorithms.md`` §10.3 step 2).
+"""Attitude (φ, θ) reconstructed from the measured body rates.
+
+Step 2 of the AUV-aware model (``docs/theory/auv-model.md``).
 
 The restoring moments of an AUV act through roll φ and pitch θ, which the body-velocity
 outputs y = [u v w p q r] do not contain.  They follow from the rates by the Euler
@@ -23,9 +25,9 @@ from auvsid._validation import InputError, as_matrix, check_positive
 
 __all__ = ["SUBSTEPS", "attitude_step", "euler_attitude", "leak_factor"]
 
-#: forward-Euler sub-steps per sample (§10.3 step 2)
+#: forward-Euler sub-steps per sample (step 2)
 SUBSTEPS = 5
-#: clamp of |cos θ| in tan θ (§10.3 step 2)
+#: clamp of |cos θ| in tan θ (step 2)
 COS_MIN = 1e-3
 
 
@@ -34,7 +36,7 @@ def _kin(phi, theta, p, q, r):
     """Euler kinematics: (φ̇, θ̇) = (p + (q sin φ + r cos φ) tan θ, q cos φ − r sin φ)."""
     s, c = math.sin(phi), math.cos(phi)
     ct = math.cos(theta)
-    if abs(ct) < COS_MIN:  # clamp |cos θ| >= 1e-3 (§10.3 step 2)
+    if abs(ct) < COS_MIN:  # clamp |cos θ| >= 1e-3 (step 2)
         ct = COS_MIN if ct >= 0 else -COS_MIN
     return p + (q * s + r * c) * math.sin(theta) / ct, q * c - r * s
 
@@ -44,7 +46,7 @@ def attitude_step(phi, theta, p0, q0, r0, p1, q1, r1, dt, substeps, leak, midpoi
     """Advance (φ, θ) over one sample from the rates at k (p0, q0, r0) to k+1 (p1, q1, r1).
 
     ``substeps`` equal sub-steps with the rates interpolated linearly in time; forward Euler
-    at the sub-step midpoint rates (``midpoint=False``, the literal §10.3 step 2) or the
+    at the sub-step midpoint rates (``midpoint=False``, the literal step 2) or the
     explicit midpoint rule (``midpoint=True``, second order).  ``leak`` is the per-sample
     factor exp(−dt/τ_φ) applied to φ after the step (1: none).  Returns the new (φ, θ).
     """
@@ -93,7 +95,7 @@ def leak_factor(dt: float, tau: float | None) -> float:
 
 def euler_attitude(rates, dt, roll_leak=None, substeps=SUBSTEPS, phi0=0.0, theta0=0.0,
                    midpoint=True):
-    """Roll and pitch reconstructed from body rates by the Euler kinematics (§10.3 step 2).
+    """Roll and pitch reconstructed from body rates by the Euler kinematics (step 2).
 
     Parameters
     ----------

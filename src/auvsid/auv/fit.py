@@ -162,7 +162,7 @@ def fit_lifted(u, y, dt, spec=None, siv=None, u_names=None, y_names=None):
 
     Examples
     --------
-    >>> from auvsid.auv import remus_record
+    >>> from auvsid.experiments.records import remus_record
     >>> rec = remus_record(seed=0, duration=120.0)
     >>> m = fit_lifted(rec.u, rec.y, rec.dt)
     >>> m.spec.hu, m.n_lifted, m.provenance["siv_applied"]
@@ -274,7 +274,8 @@ class AUVLifted(BaseEstimator):
 
     Examples
     --------
-    >>> from auvsid.auv import AUVLifted, remus_record
+    >>> from auvsid.auv import AUVLifted
+    >>> from auvsid.experiments.records import remus_record
     >>> rec = remus_record(seed=0, duration=120.0)
     >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
     >>> m.simulate(rec.u).shape

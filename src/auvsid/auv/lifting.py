@@ -1,4 +1,4 @@
-"""The lifted regressors of the AUV-aware model (``algorithms.md`` §10.3 steps 1, 3 and 4).
+"""The lifted regressors of the AUV-aware model (steps 1, 3 and 4 of ``docs/theory/auv-model.md``).
 
 Three physics-based ingredients on top of the seed's Hammerstein-with-feedback lifting:
 
@@ -12,9 +12,10 @@ Three physics-based ingredients on top of the seed's Hammerstein-with-feedback l
 Feature layout.  ξ(k) = [ũ(k) (3, linear, not clipped), trig(ũ_j; Hu) j = 1..3] (3 + 6 Hu);
 ζ(k) = [part 1 deflated: trig(y_i; Hy) i = 1..6 (12 Hy), sched block (2 + 4 Hs)] then the
 attitude block (5).  trig(x; H) = [cos kπs, sin kπs]_{k=1..H},
-s = (clip(x) − (hi + lo)/2)/((hi − lo)/2) (step 4).  Deflation (§9, step 4.3):
-F⊥ = F − [1, clip(y)] T with T fitted by least squares on the identification window.  Every
-ξ and ζ column is standardised with the identification-window mean and std (step 4.5).
+s = (clip(x) − (hi + lo)/2)/((hi − lo)/2) (step 4).  Deflation (step 4.3; the deflated basis
+of ``docs/theory/hammerstein.md``): F⊥ = F − [1, clip(y)] T with T fitted by least squares
+on the identification window.  Every ξ and ζ column is standardised with the
+identification-window mean and std (step 4.5).
 
 The row kernels (:func:`xi_row`, :func:`zeta_row`) are pure and numba-compiled; the batch
 feature matrices, the model's free run and the recursive estimators all call them, so the
@@ -42,18 +43,19 @@ __all__ = [
     "zeta_row",
 ]
 
-#: actuator time constants (rpm, rudder, stern plane) in s, the REMUS values (§10.3 step 1)
+#: actuator time constants (rpm, rudder, stern plane) in s, the REMUS values (step 1)
 DEFAULT_LAGS = (1.0, 0.1, 0.1)
-#: number of attitude-block columns (§10.3 step 4.4)
+#: number of attitude-block columns (step 4.4)
 N_ATT = 5
-#: input channels: [n_cmd, δr_cmd, δs_cmd]; outputs [u v w p q r] (§10.3)
+#: input channels: [n_cmd, δr_cmd, δs_cmd]; outputs [u v w p q r]
 N_IN = 3
 N_OUT = 6
 
 
 @dataclass(frozen=True)
 class LiftingSpec:
-    """Options of the lifted AUV model (``algorithms.md`` §10.3, defaults of §10.4).
+    """Options of the lifted AUV model (``docs/theory/auv-model.md``; the search over them:
+    ``docs/theory/selection.md``).
 
     Parameters
     ----------
@@ -72,30 +74,29 @@ class LiftingSpec:
     sched : bool
         Include the u²-scheduled fin block (step 4.2).
     deflate : bool
-        Deflate the output-feedback block on [1, clip(y)] (§9, step 4.3).
+        Deflate the output-feedback block on [1, clip(y)] (step 4.3).
     roll_leak : float or None
         Roll-integration leak time constant τ_φ (s), noise mode (step 2).
     coupling : bool
         Add the speed-scheduled velocity terms ū·[v w p q r] to the deflated block (hull lift
-        and damping ∝ U·ν).  Off by default (§10.4: no generic Coriolis products by default).
+        and damping ∝ U·ν).  Off by default (no generic Coriolis products by default).
     kinematics : {"midpoint", "euler"}
         Sub-step rule of the attitude reconstruction: the explicit midpoint rule (default) or
-        the literal forward Euler of §10.3 step 2.  Measured on the records of
-        :func:`auvsid.auv.remus_record`: forward Euler drifts by up to 0.005 rad in roll (as
-        large as the roll signal itself when the vehicle barely rolls) and its free run
-        diverged on one of three seeds; the midpoint rule is 20-40x more accurate
-        (``bench/auv_lifting.py``).
+        the literal forward Euler of step 2.  Forward Euler drifts in roll by as much as the
+        roll signal itself when the vehicle barely rolls, and its free run can diverge; the
+        midpoint rule is much more accurate (the ablation ``bench/auv_lifting.py``, results in
+        ``bench/results/auv_lifting.json``).
     ridge : float
         Ridge weight λ of step 5 (penalty λ N on the feature columns).
     siv : {"gated", True, False}
         Simulated-output IV refinement (step 6): always, never, or kept only when
-        validation accepts it (score ≥ LS score − 0.5, §10.4 step 3).
+        validation accepts it (score ≥ LS score − 0.5, ``docs/theory/selection.md``).
     symmetric : bool
         Make the ranges of the fins, v, w, p, q, r and the attitude symmetric about zero
         (lo = −hi = −max(|lo|, |hi|) after the margin): a turn or dive the other way stays
         inside the bases. For models learned online on a short window (the fault detector,
         ``auvsid.missions.diagnosis``): a circle entered turning one way leaves a window
-        whose rudder and yaw-rate ranges hold one sign only. Off by default (§10.4).
+        whose rudder and yaw-rate ranges hold one sign only. Off by default.
 
     Examples
     --------
@@ -174,7 +175,7 @@ class LiftingSpec:
         return LiftingSpec.from_dict(d)
 
     def to_dict(self) -> dict:
-        """Plain-JSON options (every option recorded, api.md "the model file records")."""
+        """Plain-JSON options (every option recorded in the model file)."""
         d = asdict(self)
         d["lags"] = None if self.lags is None else list(self.lags)
         return d
@@ -215,7 +216,7 @@ def lag_coefficients(dt: float, lags) -> np.ndarray:
         return a
     for j, T in enumerate(lags):
         if T is not None:
-            a[j] = math.exp(-dt / T)  # a_j = exp(−dt/T_j), §10.3 step 1
+            a[j] = math.exp(-dt / T)  # a_j = exp(−dt/T_j), step 1
     return a
 
 
@@ -234,7 +235,7 @@ def _lags_series(u, a, out):
 
 
 def command_lags(u, dt, lags=DEFAULT_LAGS):
-    """Commands passed through the known first-order actuator lags (§10.3 step 1).
+    """Commands passed through the known first-order actuator lags (step 1).
 
     ũ_j(0) = 0, ũ_j(k) = a_j ũ_j(k−1) + (1 − a_j) u_j(k−1), a_j = exp(−dt/T_j); a channel
     with T_j None is passed through unchanged.
@@ -265,7 +266,7 @@ def command_lags(u, dt, lags=DEFAULT_LAGS):
 
 # ---------------------------------------------------------------------- step 3: ranges
 def data_ranges(x, margin):
-    """Per-column range with margin: lo = min − m·span, hi = max + m·span (§10.3 step 3).
+    """Per-column range with margin: lo = min − m·span, hi = max + m·span (step 3).
 
     >>> data_ranges(np.array([[0.0], [2.0]]), 0.1)
     (array([-0.2]), array([2.2]))
@@ -278,7 +279,7 @@ def data_ranges(x, margin):
 # ---------------------------------------------------------------------- step 4: row kernels
 @njit
 def _trig_into(x, lo, hi, H, out, j0):
-    """trig(x; H) = [cos kπs, sin kπs]_{k=1..H}, s = (clip(x) − mid)/half (§10.3 step 4)."""
+    """trig(x; H) = [cos kπs, sin kπs]_{k=1..H}, s = (clip(x) − mid)/half (step 4)."""
     if x < lo:
         x = lo
     elif x > hi:
@@ -292,7 +293,7 @@ def _trig_into(x, lo, hi, H, out, j0):
 
 @njit
 def xi_row(ut, lo, hi, hu, xm, xs, out):
-    """Standardised input block ξ(k) = [ũ, trig(ũ_j; Hu)] (§10.3 step 4.1, 4.5).
+    """Standardised input block ξ(k) = [ũ, trig(ũ_j; Hu)] (steps 4.1, 4.5).
 
     ``lo``/``hi`` are the 11 ranges [ũ (3), y (6), φ̂, θ̂]; ``xm``/``xs`` the column stats.
     """
@@ -307,7 +308,7 @@ def xi_row(ut, lo, hi, hu, xm, xs, out):
 
 @njit
 def zeta_row(y, phi, theta, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, out):
-    """Standardised feedback block ζ(k) = [F⊥(y, ũ), attitude] (§10.3 steps 4.2-4.5).
+    """Standardised feedback block ζ(k) = [F⊥(y, ũ), attitude] (steps 4.2-4.5).
 
     Parameters (all arrays float64): ``y`` (6,) outputs, ``phi``/``theta`` the reconstructed
     attitude, ``ut`` (3,) lagged commands, ``lo``/``hi`` (11,) ranges, ``T`` (7, n1)
@@ -318,7 +319,7 @@ def zeta_row(y, phi, theta, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, out
         c = _trig_into(y[i], lo[3 + i], hi[3 + i], hy, out, c)
     if sched:
         ub = min(max(y[0], lo[3]), hi[3])  # ū: the clipped surge output
-        u2 = ub * ub  # fin forces scale with u² (§10.0 ingredient 1)
+        u2 = ub * ub  # fin forces scale with u²
         out[c] = u2 * ut[1]  # δ̃ linear columns, not clipped (step 3 note)
         out[c + 1] = u2 * ut[2]
         c0 = c + 2
@@ -332,7 +333,7 @@ def zeta_row(y, phi, theta, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, out
             out[c] = ub * min(max(y[i], lo[3 + i]), hi[3 + i])
             c += 1
     n1 = c
-    if T.shape[0] == 7:  # F⊥ = F − [1, clip(y)] T (§9, step 4.3)
+    if T.shape[0] == 7:  # F⊥ = F − [1, clip(y)] T (step 4.3)
         yc = np.empty(6)
         for i in range(6):
             yc[i] = min(max(y[i], lo[3 + i]), hi[3 + i])
@@ -364,7 +365,7 @@ def _features(ut, y, att_path, lo, hi, hu, hy, hs, sched, att, coup, T, xm, xs, 
 
 
 class AUVLifting:
-    """The fitted lifting: ranges, deflation and standardisation of §10.3 steps 3-4.
+    """The fitted lifting: ranges, deflation and standardisation of steps 3-4.
 
     Parameters
     ----------
@@ -444,7 +445,7 @@ class AUVLifting:
         self.zm_, self.zs_ = np.zeros(sp.n_zeta), np.ones(sp.n_zeta)
         X, Z = self.features(ut, y, att)
         if sp.deflate and n1:
-            yc = np.clip(y, lo[3:9], hi[3:9])  # deflation on the clipped outputs (§10.6)
+            yc = np.clip(y, lo[3:9], hi[3:9])  # deflation on the clipped outputs
             R = np.hstack([np.ones((y.shape[0], 1)), yc])
             self.T_ = np.linalg.lstsq(R, Z[:, :n1], rcond=None)[0]  # F⊥ = F − [1, clip y] T
             Z[:, :n1] -= R @ self.T_
@@ -468,7 +469,7 @@ class AUVLifting:
                 self.xm_, self.xs_, self.zm_, self.zs_)
 
     def features(self, ut, y, att):
-        """ξ (n_samples, n_xi) and ζ (n_samples, n_zeta) of §10.3 step 4 for given signals."""
+        """ξ (n_samples, n_xi) and ζ (n_samples, n_zeta) of step 4 for given signals."""
         ut, y, att = self._check(ut, y, att)
         if self.lo_ is None:
             raise InputError("the lifting is not fitted (call fit first)")

@@ -109,7 +109,7 @@ class LiftedRLS(BaseEstimator):
 
     Examples
     --------
-    >>> from auvsid.auv import remus_record
+    >>> from auvsid.experiments.records import remus_record
     >>> rec = remus_record(seed=0, duration=150.0)
     >>> rls = LiftedRLS(forgetting=0.999).initialize(rec.u[:1200], rec.y[:1200], dt=0.1)
     >>> rls = rls.update_block(rec.u[1200:], rec.y[1200:])
@@ -411,7 +411,8 @@ class FinEffectivenessRLS(BaseEstimator):
 
     Examples
     --------
-    >>> from auvsid.auv import AUVLifted, remus_record
+    >>> from auvsid.auv import AUVLifted
+    >>> from auvsid.experiments.records import remus_record
     >>> rec = remus_record(seed=0, duration=120.0)
     >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
     >>> fe = FinEffectivenessRLS(m, forgetting=0.99).update_block(rec.u, rec.y)

@@ -1,7 +1,8 @@
-"""Automatic selection of the lifted AUV model inside ``identify`` (``algorithms.md`` §10.4).
+"""Automatic selection of the lifted AUV model inside ``identify``.
 
-:func:`auv_strategy` is registered with :func:`auvsid.identify.auto.register_strategy`.  It
-runs when ``identify(u, y, dt)`` is asked to choose (``method=None``):
+:func:`auv_strategy` is listed in :data:`auvsid.identify.auto.STRATEGIES`.  It runs when
+``identify(u, y, dt)`` is left to choose everything (see :func:`auv_strategy` for the
+options that make it decline):
 
 1. **Structural checks** (:func:`check_auv_structure`): six outputs that look like body
    velocities [u v w p q r] with the rates in rad/s, surge first, three inputs with the control
@@ -40,13 +41,13 @@ from auvsid.auv.lifting import LiftingSpec
 from auvsid.identify._base import IdentificationWarning
 
 __all__ = ["ACCEPT_MARGIN", "SEARCH_GRID", "NoUsableCandidate", "auv_strategy",
-           "check_auv_structure", "select_auv"]
+           "check_auv_structure", "select_auv", "subspace_options_given"]
 
-#: a change is accepted only with a gain of more than this many points (§10.4 step 2)
+#: a change is accepted only with a gain of more than this many points (step 3 above)
 ACCEPT_MARGIN = 1.0
-#: maximum number of passes over the grid (§10.4 step 2)
+#: maximum number of passes over the grid
 MAX_PASSES = 2
-#: option -> candidate values, in the search order of §10.4 step 2
+#: option -> candidate values, in the search order of step 3 above
 SEARCH_GRID = (
     ("ridge", (1e-4, 1e-3, 1e-2)),
     ("roll_leak", (None, 5.0)),
@@ -62,7 +63,7 @@ class NoUsableCandidate(InputError):
 
 
 def check_auv_structure(u, y):
-    """Check that (u, y) look like AUV commands and body velocities (§10.4 prerequisites).
+    """Check that (u, y) look like AUV commands and body velocities (step 1 above).
 
     Returns None when they do, or a one-line reason when they do not (the strategy then
     declines): six outputs, three inputs, output 0 positive and dominant over v and w (surge),
@@ -123,7 +124,7 @@ def _value_label(v):
 
 def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names=None,
                y_names=None):
-    """The §10.4 automatic selection: greedy search, SIV gate, refit.
+    """The automatic selection of the lifted AUV model: greedy search, SIV gate, refit.
 
     Parameters
     ----------
@@ -131,7 +132,7 @@ def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names
     y : array_like, shape (n_samples, 6)
     dt : float
     base : LiftingSpec, optional
-        Starting configuration (default: the §10.4 defaults).
+        Starting configuration (default: :class:`LiftingSpec`'s defaults).
     grid : sequence of (option, candidates)
     passes : int
 
@@ -150,7 +151,7 @@ def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names
 
     Examples
     --------
-    >>> from auvsid.auv import remus_record
+    >>> from auvsid.experiments.records import remus_record
     >>> rec = remus_record(seed=0, duration=300.0)
     >>> m = select_auv(rec.u, rec.y, rec.dt, grid=(("hy", (1, 2)),))
     >>> [c["change"] for c in m.provenance["selection"]["candidates"]]
@@ -180,7 +181,7 @@ def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names
                     continue
                 seen.add(cand)
                 s, t = _split_score(cand, u, y, dt, n_est)
-                keep = bool(s > best + ACCEPT_MARGIN)  # §10.4 step 2 threshold
+                keep = bool(s > best + ACCEPT_MARGIN)  # step 3 threshold
                 table.append({"pass": pas + 1, "change": f"{name}={_value_label(v)}",
                               "score": _r(s), "kept": keep, "seconds": round(t, 2)})
                 if keep:
@@ -190,7 +191,7 @@ def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names
         if not changed:
             break
     s_iv, t = _split_score(spec, u, y, dt, n_est, siv=True)
-    use_siv = bool(np.isfinite(s_iv) and s_iv >= best - SIV_TOLERANCE)  # §10.4 step 3
+    use_siv = bool(np.isfinite(s_iv) and s_iv >= best - SIV_TOLERANCE)  # step 4
     table.append({"change": "siv", "score": _r(s_iv), "kept": use_siv, "seconds": round(t, 2)})
     reasons.append(f"SIV {'kept' if use_siv else 'rejected'}: {s_iv:.2f} % vs LS {best:.2f} % "
                    f"(gate: >= LS - {SIV_TOLERANCE})")
@@ -215,7 +216,7 @@ def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names
                       f"{100 * VALIDATION_SPLIT:.0f} % instead", IdentificationWarning,
                       stacklevel=3)
     model.provenance["selection"] = {
-        "searched": True, "strategy": "auv-lifted (algorithms.md §10.4)",
+        "searched": True, "strategy": "auv-lifted",
         "chosen": final.to_dict(), "label": final.label(),
         "validation_score": _r(s_iv if use_siv else best), "split": VALIDATION_SPLIT,
         "accept_margin": ACCEPT_MARGIN, "siv": use_siv, "reason": "; ".join(reasons),
@@ -229,38 +230,59 @@ def _r(s):
     return round(float(s), 3) if np.isfinite(s) else None
 
 
+#: the options of ``identify`` and their values when left free; a different value given asks
+#: for the subspace family, which the lifted AUV model is not (it has no state order,
+#: horizon, seed-model harmonics, literal bases or stability constraint)
+FREE_OPTIONS = {"method": None, "order": None, "horizon": None, "harmonics": "auto",
+                "feedback_harmonics": "auto", "seed_literal": False, "stable": False}
+#: options the lifted AUV model takes (channel names for the model)
+AUV_OPTIONS = ("u_names", "y_names")
+
+
+def subspace_options_given(options: dict) -> list[str]:
+    """The options of an ``identify`` call that the lifted AUV model cannot honour.
+
+    >>> subspace_options_given({"order": 4, "horizon": None, "stable": False, "past": 3})
+    ['order', 'past']
+    """
+    given = []
+    for name, value in options.items():
+        if name in AUV_OPTIONS:
+            continue
+        if name in FREE_OPTIONS:
+            free = FREE_OPTIONS[name]
+            if value is free or (type(value) is type(free) and value == free):
+                continue
+        given.append(name)
+    return sorted(given)
+
+
 def auv_strategy(u, y, dt, method=None, order=None, harmonics="auto", feedback_harmonics="auto",
                  **options):
-    """``identify`` strategy: the §10.4 selection when (u, y) are AUV commands and velocities.
+    """``identify`` strategy: the automatic AUV selection when (u, y) are AUV commands and
+    body velocities and nothing else was asked for.
 
-    Declines (returns None) when the caller named a method or fixed the seed model's bases
-    (``harmonics``/``feedback_harmonics`` other than "auto": the generic search then honours
-    them), or when the structural checks fail (with an :class:`IdentificationWarning` naming
-    the reason, so the fallback to the subspace methods is never silent).
+    Declines (returns None) when the call gives an option the lifted AUV model cannot honour
+    (:func:`subspace_options_given`: ``method``, ``order``, ``horizon``, ``harmonics``,
+    ``feedback_harmonics``, ``seed_literal=True``, ``stable=True`` or an estimator option);
+    ``identify``'s generic search then honours them.  Declines with an
+    :class:`IdentificationWarning` naming the reason when the structural checks fail or every
+    candidate diverges, so the fallback to the subspace methods is never silent.
     """
-    if method is not None or harmonics != "auto" or feedback_harmonics != "auto":
+    if subspace_options_given({"method": method, "order": order, "harmonics": harmonics,
+                               "feedback_harmonics": feedback_harmonics, **options}):
         return None
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
     reason = check_auv_structure(u, y)
     if reason is not None:
         warnings.warn(f"AUV lifted model not used: {reason}; falling back to the generic "
-                      "subspace/regression search (algorithms.md §10.4)", IdentificationWarning,
-                      stacklevel=3)
+                      "subspace/regression search", IdentificationWarning, stacklevel=3)
         return None
     try:
         return select_auv(u, y, dt, u_names=options.get("u_names"),
                           y_names=options.get("y_names"))
     except NoUsableCandidate as exc:
         warnings.warn(f"AUV lifted model not used: {exc}; falling back to the generic "
-                      "subspace/regression search (algorithms.md §10.4)", IdentificationWarning,
-                      stacklevel=3)
+                      "subspace/regression search", IdentificationWarning, stacklevel=3)
         return None
-
-
-def register() -> None:
-    """Register :func:`auv_strategy` with ``identify`` (idempotent)."""
-    from auvsid.identify import auto
-
-    if auv_strategy not in auto._STRATEGIES:
-        auto.register_strategy(auv_strategy)

@@ -47,7 +47,7 @@ def lifted_regressors(u, y, dt, spec=None, lifting=None):
 
     Examples
     --------
-    >>> from auvsid.auv import remus_record
+    >>> from auvsid.experiments.records import remus_record
     >>> rec = remus_record(seed=0, duration=100.0)
     >>> E, lift = lifted_regressors(rec.u, rec.y, rec.dt)
     >>> E.shape
@@ -198,7 +198,7 @@ class LiftedSubspace(BaseEstimator):
     Examples
     --------
     >>> import warnings
-    >>> from auvsid.auv import remus_record
+    >>> from auvsid.experiments.records import remus_record
     >>> rec = remus_record(seed=0, duration=300.0)
     >>> with warnings.catch_warnings():
     ...     warnings.simplefilter("ignore")

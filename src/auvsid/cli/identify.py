@@ -161,7 +161,13 @@ def identify(
         rep.config(cfg)
         rep.write(tmp / "report.html")
         write_json(tmp / "metrics.json", metrics)
-        write_toml(tmp / "config.resolved.toml", cfg, header="auvsid identify")
+        # [chosen]: what identify() used, the automatic choices included; a rerun with this
+        # file does not read it back (it searches again), so fix a value in [identify]
+        from auvsid.identify.auto import selection_summary
+
+        write_toml(tmp / "config.resolved.toml", {**cfg, "chosen": selection_summary(model)},
+                   header="auvsid identify\n[chosen] records what was used; it is not read "
+                          "back (set [identify] keys to fix a choice)")
     if json_out:
         emit_json({"out": str(out_dir), **jsonable(metrics)})
     else:

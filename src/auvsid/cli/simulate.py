@@ -150,11 +150,11 @@ def simulate(
         log.meta["signal"] = signal
         what = signal
     else:
-        from auvsid.missions import from_name
+        from auvsid.missions import from_name, run_mission
 
         plan = from_name(mission, **parse_params(param))
-        log = sim.run_mission(plan, duration, noise=parse_noise(noise),
-                              eta0=[0.0, 0.0, start_depth, 0, 0, 0])
+        log = run_mission(sim, plan, duration, noise=parse_noise(noise),
+                          eta0=[0.0, 0.0, start_depth, 0, 0, 0])
         what = f"{mission} mission"
     out = prepare_out_dir(out, force)
     written = log.decimate(decimate) if decimate > 1 else log

@@ -38,12 +38,12 @@ DEPTH = 10.0
 def circle_record(duration: float, seed: int, noise=None, vehicle: str = "remus100-fossen",
                   decimate: int = 5):
     """Run the circle mission; returns (t, u_meas, y_meas, y_clean, eta, dt, log)."""
-    from auvsid.missions import circle
+    from auvsid.missions import circle, run_mission
     from auvsid.sim import Simulator, load_vehicle
 
     sim = Simulator(load_vehicle(vehicle), dt=0.02, seed=seed)
-    log = sim.run_mission(circle(center=CENTER, radius=RADIUS, depth=DEPTH), duration,
-                          noise=noise).decimate(decimate)
+    log = run_mission(sim, circle(center=CENTER, radius=RADIUS, depth=DEPTH), duration,
+                      noise=noise).decimate(decimate)
     u_meas = log.commands + (log.u_meas - log.u_applied)  # command + v(k), as in Cases 1-2
     return log.t, u_meas, log.nu_meas, log.nu, log.eta, log.dt, log
 

@@ -1,4 +1,8 @@
-"""Simulated REMUS 100 identification records of ``algorithms.md`` §10 (tests and benchmark).
+"""Simulated REMUS 100 records for the AUV-aware lifted model (tests, benchmarks, examples).
+
+This generator runs the simulator and an autopilot kernel, so it lives above
+:mod:`auvsid.sim` and :mod:`auvsid.control` (in ``auvsid.experiments``), never in
+:mod:`auvsid.auv`, which identifies models from data and imports no simulator.
 
 Open-loop random-phase multisines on rpm (1100 ± 250), rudder and stern plane, with a weak
 pitch/depth hold added to the stern-plane command (so the vehicle pitches far without
@@ -17,21 +21,16 @@ from auvsid.control.kernels import weak_pitch_depth_hold
 from auvsid.sim.noise import NoiseSpec
 from auvsid.sim.record import Record
 
-__all__ = ["AUVRecord", "add_eiv_noise", "remus_record"]
+__all__ = ["add_eiv_noise", "remus_record"]
 
 _DEG = np.pi / 180.0
-
-
-#: The §10 records are :class:`auvsid.sim.Record` objects (one container for every
-#: simulated experiment); the old name is kept.
-AUVRecord = Record
 
 
 def remus_record(seed=0, duration=1500.0, snr_db=None, vehicle="remus100-fossen", dt_sim=0.02,
                  decimate=5, rudder_deg=10.0, stern_deg=25.0, k_theta=0.3, k_depth=0.02,
                  depth=10.0, rudder_band=(0.005, 0.05), stern_band=(0.005, 0.15),
                  change_at=None, vehicle_after=None):
-    """Simulate one §10-style REMUS record (open-loop multisines, weak pitch/depth hold).
+    """Simulate one REMUS record (open-loop multisines, weak pitch/depth hold).
 
     Parameters
     ----------
@@ -49,7 +48,7 @@ def remus_record(seed=0, duration=1500.0, snr_db=None, vehicle="remus100-fossen"
         Peak multisine amplitudes (degrees) of the rudder and stern-plane commands.
     k_theta, k_depth, depth : float
         Weak hold on the stern plane: δs = ms(t) + k_θ (θ − θ_ref),
-        θ_ref = clip(k_z (z − depth), ±0.5 rad) (+δs pitches nose down, api.md).
+        θ_ref = clip(k_z (z − depth), ±0.5 rad) (+δs pitches nose down).
     rudder_band, stern_band : (float, float)
         Multisine bands (Hz).
     change_at : float, optional

@@ -1,9 +1,11 @@
 """Batch identification: MOESP (ordinary, PI, PO), EIV-MOESP, PBSID, state regression.
 
-Thin estimator classes with scikit-learn conventions (``ecosystem.md`` §3) over the pure
-kernels of :mod:`auvsid.kernels`, and the functional :func:`identify` (``api.md``).  Every
-estimator returns a :class:`auvsid.model.HammersteinModel` in ``model_``; a linear model is
-the same class with no basis.
+Thin estimator classes with scikit-learn conventions over the pure kernels of
+:mod:`auvsid.kernels`, and the functional :func:`identify`.  Every estimator returns a
+:class:`auvsid.model.HammersteinModel` in ``model_``; a linear model is the same class with no
+basis.  Strategies for structured data (the AUV-aware model) are listed by name in
+:data:`auvsid.identify.auto.STRATEGIES` and imported only when :func:`identify` runs, so this
+package imports neither :mod:`auvsid.auv` nor the simulator.
 
 >>> from auvsid.identify import MOESP
 >>> MOESP(order=4, variant="pi")
@@ -16,7 +18,7 @@ import sys as _sys
 import types as _types
 
 from auvsid.identify._base import ExcitationError, IdentificationWarning
-from auvsid.identify.auto import METHODS, identify, register_strategy
+from auvsid.identify.auto import METHODS, STRATEGIES, identify, register_strategy
 from auvsid.identify.eiv import EIVMOESP
 from auvsid.identify.moesp import MOESP
 from auvsid.identify.pbsid import PBSID
@@ -24,9 +26,9 @@ from auvsid.identify.regression import StateRegression
 
 
 class _CallableModule(_types.ModuleType):
-    """``auvsid.identify`` is this sub-package *and* the function of ``api.md``: importing
-    the sub-package binds the module to the name ``auvsid.identify``, so the module forwards
-    calls to :func:`identify`."""
+    """``auvsid.identify`` is this sub-package *and* the function ``auvsid.identify(u, y)``:
+    importing the sub-package binds the module to the name ``auvsid.identify``, so the module
+    forwards calls to :func:`identify`."""
 
     def __call__(self, *args, **kwargs):
         return identify(*args, **kwargs)
@@ -38,6 +40,7 @@ __all__ = [
     "EIVMOESP",
     "METHODS",
     "MOESP",
+    "STRATEGIES",
     "PBSID",
     "ExcitationError",
     "IdentificationWarning",
@@ -45,7 +48,3 @@ __all__ = [
     "identify",
     "register_strategy",
 ]
-
-# the AUV-aware strategy of identify() (algorithms.md §10.4) registers itself on import; a
-# plain import (not from-import) keeps the auvsid.auv <-> auvsid.identify cycle harmless
-import auvsid.auv  # noqa: E402,F401

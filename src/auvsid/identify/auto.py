@@ -2,19 +2,22 @@
 
 With every option given it builds the named estimator and fits it.  With options left out
 (``method=None``, ``order=None``, ``harmonics="auto"``) it chooses them by validation on a
-held-back part of the data, in the spirit of ``algorithms.md`` §10.4 (split 75/25 inside the
-record, free-run score of the held-back part, a change accepted only if it gains more than one
-point, refit on the whole record), and records the choice and the reason in
-``model.provenance["selection"]``.
+held-back part of the data (split 75/25 inside the record, free-run score of the held-back
+part, a change accepted only if it gains more than one point, refit on the whole record), and
+records the choice and the reason in ``model.provenance["selection"]``.
 
-AUV-aware strategies (the §10 recipe: command lags, attitude reconstruction, scheduled fin
-terms) plug in through :func:`register_strategy`: a strategy is tried first and may decline
-(return None) when the data do not have the structure it needs; the generic selection then
-runs.  No strategy is registered by this module.
+Strategies for structured data (the AUV-aware lifted model of :mod:`auvsid.auv`) are listed
+by name in :data:`STRATEGIES`, the one registry of this package, and imported only when
+``identify`` runs: ``import auvsid.identify`` imports no strategy, and no strategy registers
+itself by being imported.  A strategy is tried before the generic search and declines
+(returns None) when the data lack the structure it needs or when the caller gave an option
+it cannot honour; the generic search then runs and honours every option given.
 """
 
 from __future__ import annotations
 
+import importlib
+import inspect
 import warnings
 from collections.abc import Callable
 
@@ -26,7 +29,8 @@ from auvsid.identify.moesp import MOESP
 from auvsid.identify.pbsid import PBSID
 from auvsid.identify.regression import StateRegression
 
-__all__ = ["METHODS", "identify", "make_estimator", "register_strategy", "validation_score"]
+__all__ = ["METHODS", "STRATEGIES", "identify", "make_estimator", "register_strategy",
+           "resolve_strategies", "selection_summary", "validation_score"]
 
 #: method name -> (estimator class, fixed constructor arguments)
 METHODS = {
@@ -38,28 +42,60 @@ METHODS = {
     "regression": (StateRegression, {}),
 }
 
-#: methods tried by the automatic selection (ordinary MOESP and PI are dominated by PO, §2.3)
+#: methods tried by the automatic selection (ordinary MOESP and PI are dominated by PO-MOESP
+#: under coloured noise: Verhaegen 1994)
 AUTO_METHODS = ("po-moesp", "eiv", "pbsid", "regression")
 #: harmonics tried by the automatic selection (None = linear), and feedback harmonics
 AUTO_HARMONICS = (None, 2, 3)
 AUTO_FEEDBACK = (None, 2)
-#: a candidate must beat the incumbent by this many fit points to be accepted (§10.4 step 2)
+#: a candidate must beat the incumbent by this many fit points to be accepted
 ACCEPT_MARGIN = 1.0
-#: fraction of the record used for estimation during selection (§10.4 step 1)
+#: fraction of the record used for estimation during selection
 SPLIT = 0.75
 
-_STRATEGIES: list[Callable] = []
+#: Strategies ``identify`` tries, in this order, before the generic search: callables or
+#: ``"module:function"`` names, the latter imported when ``identify`` first needs them.
+#: The AUV-aware selection (:func:`auvsid.auv.select.auv_strategy`) is the package's own.
+STRATEGIES: list[str | Callable] = ["auvsid.auv.select:auv_strategy"]
 
 
-def register_strategy(fn: Callable) -> Callable:
-    """Register an identification strategy tried by ``identify`` before the generic search.
+def register_strategy(fn: str | Callable) -> str | Callable:
+    """Add an identification strategy to :data:`STRATEGIES` (idempotent).
 
-    ``fn(u, y, dt, **options)`` returns a fitted ``HammersteinModel`` or None to decline
-    (e.g. the §10.4 AUV recipe declines unless the outputs are the six body velocities).
-    Usable as a decorator; returns ``fn``.
+    ``fn(u, y, dt, *, method, order, harmonics, feedback_harmonics, seed_literal, stable,
+    **options)`` returns a fitted model, or None to decline: when the data do not have the
+    structure it needs, or when an option was given that it cannot honour (``identify``
+    then runs the generic search, which honours them).  ``fn`` may be a callable or a
+    ``"module:function"`` name.  Usable as a decorator; returns ``fn``.
     """
-    _STRATEGIES.append(fn)
+    if not (callable(fn) or (isinstance(fn, str) and fn.count(":") == 1)):
+        raise TypeError(f"a strategy is a callable or a 'module:function' name, got {fn!r}")
+    if fn not in STRATEGIES:
+        STRATEGIES.append(fn)
     return fn
+
+
+def resolve_strategies() -> list[Callable]:
+    """The callables of :data:`STRATEGIES`, importing the ones given by name.
+
+    >>> [f.__name__ for f in resolve_strategies()][:1]
+    ['auv_strategy']
+    """
+    out = []
+    for entry in STRATEGIES:
+        if isinstance(entry, str):
+            module, _, name = entry.partition(":")
+            try:
+                entry = getattr(importlib.import_module(module), name)
+            except (ImportError, AttributeError) as exc:
+                raise ImportError(f"identify strategy {entry!r} cannot be loaded: {exc}") from exc
+        out.append(entry)
+    return out
+
+
+def _parameters(method: str) -> set[str]:
+    cls, _ = METHODS[method]
+    return set(inspect.signature(cls.__init__).parameters) - {"self"}
 
 
 def make_estimator(method: str, **params):
@@ -72,9 +108,7 @@ def make_estimator(method: str, **params):
         cls, fixed = METHODS[method]
     except KeyError:
         raise ValueError(f"unknown method {method!r}; valid methods: {sorted(METHODS)}") from None
-    import inspect
-
-    valid = set(inspect.signature(cls.__init__).parameters) - {"self"}
+    valid = _parameters(method)
     kw = {k: v for k, v in {**fixed, **params}.items() if k in valid}
     bad = set(params) - valid
     if bad:
@@ -83,7 +117,7 @@ def make_estimator(method: str, **params):
 
 
 def validation_score(model, u, y, n_est: int) -> float:
-    """Mean free-run fit % on samples n_est.. (clamped at -100 per output, §10.4 step 1).
+    """Mean free-run fit % on samples n_est.. (clamped at -100 per output).
 
     The initial state is the least-squares x0 over the estimation part only; the model runs
     free over the whole record and only the held-back tail is scored.  A diverged or
@@ -125,33 +159,46 @@ def identify(u, y, method=None, order=None, horizon=None, harmonics="auto",
     u : array_like, shape (n_samples, m)
     y : array_like, shape (n_samples, l)
     method : {"moesp", "pi-moesp", "po-moesp", "eiv", "pbsid", "regression"}, optional
-        None: chosen by validation among PO-MOESP, EIV, PBSID and state regression.
+        None: chosen by validation among PO-MOESP, EIV, PBSID and state regression (those
+        that take every option given), after the strategies of :data:`STRATEGIES`.
     order : int, optional
         None: for each method, orders around the singular-value gap (and 1..max_order for
         small problems) are compared by validation.
     horizon : int, optional
         Future (= past) horizon; default per method
-        (:func:`~auvsid.identify._base.default_horizon`).
+        (:func:`~auvsid.identify._base.default_horizon`).  State regression has no horizon,
+        so a horizon leaves it out of the search (and ``method="regression"`` refuses it).
     harmonics : int, None or "auto"
         Input-basis harmonics; None = linear model; "auto" (the default when ``method`` or
         ``order`` is also left to the search) tries None, 2, 3.  With ``method`` and ``order``
         given, "auto" means None (linear), so a fully specified call does no search.
     feedback_harmonics : int, None or "auto"
-        Deflated feedback-basis harmonics (§9); "auto" tries None and 2 once the input part is
-        chosen, and keeps the feedback only if validation accepts it (§10.4).
+        Deflated feedback-basis harmonics; "auto" tries None and 2 once the input part is
+        chosen, and keeps the feedback only if validation accepts it.
     dt : float
         Sample time (s).
     seed_literal : bool
-        The paper's literal bases (for comparison, §9).
+        The paper's literal bases (for comparison with the deflated ones).
     stable : bool
         Guarantee a stable A (see each estimator).
     **options
-        Further estimator parameters (``past``, ``bd``, ``feedthrough``, ``max_order``, ...).
+        Further estimator parameters (``past``, ``bd``, ``feedthrough``, ``max_order``, ...);
+        an option that the named method does not take is refused (``ValueError``).
 
     Returns
     -------
-    HammersteinModel
+    HammersteinModel or AUVLiftedModel
         ``model.provenance["selection"]`` records what was chosen and why.
+
+    Notes
+    -----
+    Every option given is honoured or refused, never dropped.  On AUV data (three commands,
+    six body velocities) with everything left free, the AUV-aware lifted model is searched
+    (:func:`auvsid.auv.select.auv_strategy`).  That model has no state order, horizon,
+    Fourier harmonics of the seed's bases, literal construction or stability constraint: a
+    call that gives any of ``method``, ``order``, ``horizon``, ``harmonics``,
+    ``feedback_harmonics``, ``seed_literal=True``, ``stable=True`` or an estimator option asks
+    for the subspace family, and the generic search runs with those options.
 
     Examples
     --------
@@ -164,6 +211,8 @@ def identify(u, y, method=None, order=None, horizon=None, harmonics="auto",
     >>> m = identify(u, y, method="po-moesp", order=1, horizon=4)
     >>> np.round(m.eigenvalues().real, 6)
     array([0.8])
+    >>> m.provenance["selection"]["options"]["horizon"]
+    4
     """
     if method is not None and method not in METHODS:
         raise ValueError(f"unknown method {method!r}; valid methods: {sorted(METHODS)}")
@@ -176,20 +225,65 @@ def identify(u, y, method=None, order=None, horizon=None, harmonics="auto",
     base.update(seed_literal=seed_literal, stable=stable)
     if horizon is not None:
         base["horizon"] = horizon
+    if method is not None:
+        bad = sorted(set(base) - _parameters(method))
+        if bad:
+            raise ValueError(f"method {method!r} does not take {', '.join(bad)}")
     search = method is None or order is None
     if not search:
         h = None if harmonics == "auto" else harmonics
         fh = None if feedback_harmonics == "auto" else feedback_harmonics
         est = make_estimator(method, order=order, harmonics=h, feedback_harmonics=fh, **base)
         model = est.fit(u, y, dt=dt).model_
-        model.provenance["selection"] = {"searched": False, "reason": "all options given"}
+        model.provenance["selection"] = {"searched": False, "reason": "all options given",
+                                         "method": method, "order": int(est.order_),
+                                         "harmonics": h, "feedback_harmonics": fh,
+                                         "options": _used_options(est, base)}
         return model
-    for strat in _STRATEGIES:
+    for strat in resolve_strategies():
         model = strat(u, y, dt, method=method, order=order, harmonics=harmonics,
                       feedback_harmonics=feedback_harmonics, **base)
         if model is not None:
             return model
     return _search(u, y, dt, method, order, harmonics, feedback_harmonics, base)
+
+
+def _used_options(est, base: dict) -> dict:
+    """The options given to the estimator, with the horizon it used (given or default)."""
+    used = {k: v for k, v in base.items()}
+    if hasattr(est, "horizon_"):
+        used["horizon"] = int(est.horizon_)
+    return used
+
+
+def selection_summary(model) -> dict:
+    """What ``identify`` used for ``model``: a flat table of plain values (for reports and
+    the CLI's ``config.resolved.toml``), from ``model.provenance["selection"]``.
+
+    Keys: ``model`` (class name), ``searched``, ``method``, ``order`` (state dimension),
+    ``horizon``, ``harmonics``, ``feedback_harmonics``, ``seed_literal``, ``stable`` for the
+    subspace family; ``model``, ``searched``, ``strategy``, ``label`` (the chosen lifting) for
+    the AUV-aware model.  A value not set is None.
+
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((400, 1)); y = np.zeros((400, 1))
+    >>> for k in range(399):
+    ...     y[k + 1] = 0.5 * y[k] + u[k]
+    >>> s = selection_summary(identify(u, y, method="po-moesp", order=1, horizon=3))
+    >>> s["method"], s["order"], s["horizon"], s["searched"]
+    ('po-moesp', 1, 3, False)
+    """
+    sel = (getattr(model, "provenance", None) or {}).get("selection", {}) or {}
+    out = {"model": type(model).__name__, "searched": bool(sel.get("searched", False))}
+    if "strategy" in sel:
+        out.update(strategy=sel["strategy"], label=sel.get("label"))
+        return out
+    opts = sel.get("options", {}) or {}
+    out.update(method=sel.get("method"), order=sel.get("order"), horizon=opts.get("horizon"),
+               harmonics=sel.get("harmonics"), feedback_harmonics=sel.get("feedback_harmonics"),
+               seed_literal=opts.get("seed_literal"), stable=opts.get("stable"))
+    return out
 
 
 def _orders_for(method, params, u, y, dt, order):
@@ -233,6 +327,16 @@ def _search(u, y, dt, method, order, harmonics, feedback_harmonics, base):
     methods = [method] if method is not None else list(AUTO_METHODS)
     if y.shape[1] > 12 and method is None:
         methods.remove("regression")
+    skipped = []
+    if method is None:
+        # a method that cannot take an option given is not a candidate (never a silent drop)
+        for meth in list(methods):
+            bad = sorted(set(base) - _parameters(meth))
+            if bad:
+                methods.remove(meth)
+                skipped.append(f"{meth} left out: it does not take {', '.join(bad)}")
+        if not methods:
+            raise ValueError(f"no method takes every option given ({', '.join(sorted(base))})")
     h_list = [harmonics] if harmonics != "auto" else [None]
     best = (-np.inf, None, None)
     # stage 1: method and order with the input part fixed (linear unless given)
@@ -247,9 +351,10 @@ def _search(u, y, dt, method, order, harmonics, feedback_harmonics, base):
     if best[1] is None:
         raise InputError("no method produced a usable (stable, finite) model on these data; "
                          "check the excitation of the input and the data length")
-    reasons = [f"stage 1: {best[1]} order {best[2].get('order')} scored {best[0]:.2f} % "
-               f"(mean free-run fit on the last {100 - int(100 * SPLIT)} %)"]
-    # stage 2: input harmonics, accepted only with a gain > ACCEPT_MARGIN (§10.4)
+    reasons = skipped + [f"stage 1: {best[1]} order {best[2].get('order')} scored "
+                         f"{best[0]:.2f} % (mean free-run fit on the last "
+                         f"{100 - int(100 * SPLIT)} %)"]
+    # stage 2: input harmonics, accepted only with a gain > ACCEPT_MARGIN
     if harmonics == "auto":
         for h in AUTO_HARMONICS[1:]:
             p = {**best[2], "harmonics": h}
@@ -274,5 +379,6 @@ def _search(u, y, dt, method, order, harmonics, feedback_harmonics, base):
         "harmonics": params.get("harmonics"), "feedback_harmonics":
         params.get("feedback_harmonics"), "validation_score": round(float(score), 3),
         "split": SPLIT, "reason": "; ".join(reasons), "candidates": table,
+        "options": _used_options(est, base),
     }
     return model

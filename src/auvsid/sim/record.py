@@ -1,55 +1,68 @@
-"""``Record``: one simulated identification experiment at the identification rate.
+"""Simulated identification records as :class:`auvsid.io.IOData`.
 
-The one container the simulated experiments return (the reproduction's
-:func:`auvsid.experiments.data.open_loop_record` and the §10 records of
-:func:`auvsid.auv.remus_record`): the measured signals the identification sees beside the
-noise-free ones and the true pose, for checks.
+A simulated experiment (the reproduction's :func:`auvsid.experiments.data.open_loop_record`
+and the records of :func:`auvsid.experiments.records.remus_record`) gives the measured
+signals the identification sees, beside the noise-free ones and the true pose for checks.
+:func:`simulated_record` packs them into the one data container: ``u`` the measured commands
+[n, delta_r, delta_s], ``y`` the measured body velocities [u v w p q r], and
+``extra["u_clean"]``, ``extra["y_clean"]``, ``extra["eta"]`` (``rec.u_clean``, ...).
 
 >>> import numpy as np
->>> rec = Record(np.arange(10) * 0.1, np.zeros((10, 3)), np.zeros((10, 6)),
-...              np.zeros((10, 3)), np.zeros((10, 6)), np.zeros((10, 6)), 0.1)
->>> rec.split(), rec.split(0.75)
-(6, 8)
+>>> rec = simulated_record(np.arange(10) * 0.1, np.zeros((10, 3)), np.zeros((10, 6)),
+...                        np.zeros((10, 3)), np.zeros((10, 6)), np.zeros((10, 6)), 0.1)
+>>> rec.split_index(0.6), rec.u_names, rec.eta.shape
+(6, ['cmd_n', 'cmd_delta_r', 'cmd_delta_s'], (10, 6))
+
+``Record`` is the deprecated former name (with the same positional arguments).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import warnings
 
-import numpy as np
+from auvsid.io.iodata import IOData
 
-__all__ = ["Record"]
+__all__ = ["INPUT_NAMES", "OUTPUT_NAMES", "Record", "simulated_record"]
+
+#: input channels of a simulated record: the commands (rpm, rad, rad)
+INPUT_NAMES = ("cmd_n", "cmd_delta_r", "cmd_delta_s")
+#: output channels: the body velocities (m/s, rad/s)
+OUTPUT_NAMES = ("u", "v", "w", "p", "q", "r")
+_UNITS = dict(zip((*INPUT_NAMES, *OUTPUT_NAMES),
+                  ("rpm", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s"),
+                  strict=True))
 
 
-@dataclass(frozen=True)
-class Record:
-    """One experiment: measured and clean signals at the identification rate.
+def simulated_record(t, u, y, u_clean, y_clean, eta, dt, meta=None) -> IOData:
+    """One simulated experiment as an :class:`~auvsid.io.IOData`.
 
-    Attributes
+    Parameters
     ----------
-    t : ndarray, shape (n_samples,)
+    t : array_like, shape (N,)
         Time (s).
-    u, y : ndarray, shape (n_samples, 3) and (n_samples, 6)
-        Measured commands [n_rpm, δr, δs] and body velocities [u v w p q r].
-    u_clean, y_clean : ndarray, shape (n_samples, 3) and (n_samples, 6)
+    u, y : array_like, shape (N, 3) and (N, 6)
+        Measured commands [n_rpm, delta_r, delta_s] and body velocities [u v w p q r].
+    u_clean, y_clean : array_like, shape (N, 3) and (N, 6)
         The same without measurement noise.
-    eta : ndarray, shape (n_samples, 6)
-        True pose [x y z φ θ ψ].
+    eta : array_like, shape (N, 6)
+        True pose [x y z phi theta psi].
     dt : float
         Sample time (s).
-    meta : dict
+    meta : dict, optional
         Vehicle, seed, design and noise of the experiment.
+
+    Returns
+    -------
+    IOData
     """
+    return IOData(t, u, y, dt, list(INPUT_NAMES), list(OUTPUT_NAMES), dict(_UNITS),
+                  {} if meta is None else meta,
+                  {"u_clean": u_clean, "y_clean": y_clean, "eta": eta})
 
-    t: np.ndarray
-    u: np.ndarray
-    y: np.ndarray
-    u_clean: np.ndarray
-    y_clean: np.ndarray
-    eta: np.ndarray
-    dt: float
-    meta: dict = field(default_factory=dict)
 
-    def split(self, frac: float = 0.6) -> int:
-        """Index of the first validation sample when the first ``frac`` identifies."""
-        return int(round(frac * self.t.size))
+def Record(t, u, y, u_clean, y_clean, eta, dt, meta=None) -> IOData:  # noqa: N802
+    """Deprecated: :func:`simulated_record` (the records are :class:`auvsid.io.IOData`)."""
+    warnings.warn("auvsid.sim.Record is deprecated: simulated records are auvsid.io.IOData "
+                  "(auvsid.sim.record.simulated_record builds one)", DeprecationWarning,
+                  stacklevel=2)
+    return simulated_record(t, u, y, u_clean, y_clean, eta, dt, meta)
