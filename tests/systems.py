@@ -1,14 +1,15 @@
 """Test systems with every parameter written here, and where each comes from.
 
-- :func:`pbsid3` -- ``algorithms.md`` §6.1, PBSID-toolbox examples ex10-ex13 (A0, B0, C0, D0,
-  F0, G0 copied from the note, [V]).
-- :func:`pbsid4` -- ``algorithms.md`` §6.2, PBSIDopt ex01 (A, B, K, C, D = 0, closed-loop
-  F = diag(0.25, 0.25), e scaled by 0.7, [V]).
-- :func:`hammerstein65` -- ``algorithms.md`` §6.5 (ours): A = diag(0.95, 0.9), C = I, D = 0,
+- :func:`pbsid3` -- PBSID-toolbox examples ex10-ex13 (A0, B0, C0, D0, F0, G0 of the toolbox's
+  examples; ``docs/benchmarks.md``).
+- :func:`pbsid4` -- PBSIDopt ex01 (A, B, K, C, D = 0, closed-loop
+  F = diag(0.25, 0.25), e scaled by 0.7).
+- :func:`hammerstein65` -- auvsid's own: A = diag(0.95, 0.9), C = I, D = 0,
   f_j = tanh(1.5 u), B1 = 0.1 I, g_j = -0.3 y|y|, B2 = 0.1 I, input in [-1, 1].
-- :func:`peers_mimo` -- ``peers.md`` §2: n = 6, m = 3, l = 6, D = 0, pole pairs of modulus
-  0.93, 0.97, 0.99 at angles 0.55, 0.20, 0.06 rad/sample, random similarity (seed 20240607),
-  2nd-order Butterworth (0.5 Nyquist) filtered Gaussian input of unit variance.
+- :func:`peers_mimo` -- the synthetic MIMO benchmark of ``docs/benchmarks.md``: n = 6, m = 3,
+  l = 6, D = 0, pole pairs of modulus 0.93, 0.97, 0.99 at angles 0.55, 0.20, 0.06 rad/sample,
+  random similarity (seed 20240607), 2nd-order Butterworth (0.5 Nyquist) filtered Gaussian
+  input of unit variance.
 
 Simulation helpers are plain loops (independent of the library, so they serve as oracles).
 """
@@ -52,7 +53,7 @@ def pbsid4():
 
 
 def peers_mimo(seed: int = 20240607):
-    """peers.md §2 synthetic MIMO system (n = 6, m = 3, l = 6, D = 0)."""
+    """The synthetic MIMO benchmark system (n = 6, m = 3, l = 6, D = 0)."""
     rng = np.random.default_rng(seed)
     blocks = []
     for rho, ang in [(0.93, 0.55), (0.97, 0.20), (0.99, 0.06)]:
@@ -72,7 +73,7 @@ def peers_mimo(seed: int = 20240607):
 
 
 def lowpass_input(rng, N: int, m: int, cutoff: float = 0.5, order: int = 2) -> np.ndarray:
-    """Butterworth low-pass filtered Gaussian noise, unit variance per channel (peers.md §2)."""
+    """Butterworth low-pass filtered Gaussian noise, unit variance per channel."""
     b, a = signal.butter(order, cutoff)
     w = rng.standard_normal((N + 200, m))
     u = signal.lfilter(b, a, w, axis=0)[200:]
@@ -80,7 +81,7 @@ def lowpass_input(rng, N: int, m: int, cutoff: float = 0.5, order: int = 2) -> n
 
 
 def coloured_input(rng, N: int, m: int, pole: float = 0.7) -> np.ndarray:
-    """u0 = (1 - 0.7 q^-1)^-1 white (algorithms.md §3.5, §6.4)."""
+    """u0 = (1 - 0.7 q^-1)^-1 white (the EIV consistency study of docs/benchmarks.md)."""
     w = rng.standard_normal((N + 100, m))
     return signal.lfilter([1.0], [1.0, -pole], w, axis=0)[100:]
 
@@ -138,7 +139,7 @@ def markov(A, B, C, D, k: int = 20) -> np.ndarray:
 
 
 def eig_error(est, true) -> float:
-    """Max |lambda - lambda_hat| after optimal (Hungarian) matching (algorithms.md §6.6)."""
+    """Max |lambda - lambda_hat| after optimal (Hungarian) matching (Kuhn 1955)."""
     from scipy.optimize import linear_sum_assignment
 
     est = np.asarray(est)
@@ -194,7 +195,7 @@ SPAN_Y = (-2.0, 2.0)
 
 
 def _trig(x, lo, hi, k):
-    th = k * np.pi * (x - (hi + lo) / 2) / ((hi - lo) / 2)  # algorithms.md §1.2
+    th = k * np.pi * (x - (hi + lo) / 2) / ((hi - lo) / 2)  # docs/theory/hammerstein.md
     return np.cos(th), np.sin(th)
 
 

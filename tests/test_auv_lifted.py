@@ -60,8 +60,8 @@ def _scores(model, rec, u=None):
 # ---------------------------------------------------------------------- acceptance numbers
 @pytest.mark.parametrize("seed", SEEDS)
 def test_clean_free_run_fit_meets_issue_10(records, clean_models, seed):
-    # issue 10: clean data >= 95 / 90 / 88 % on u / q / r (algorithms.md §10.0 reports
-    # 97.5 / 92.3 / 89.3 as the mean of six runs); measured here 96-99 / 98 / 92
+    # issue 10: clean data >= 95 / 90 / 88 % on u / q / r (the targets of issue 10; the
+    # measured values are in bench/results/auv_lifting.json)
     fits = _scores(clean_models[seed], records[seed])
     assert fits[0] >= 95.0 and fits[4] >= 90.0 and fits[5] >= 88.0, fits
     assert np.all(fits >= 85.0), fits  # v, w, p well above the seed structure too

@@ -125,7 +125,7 @@ def test_nan_sample_rejected_state_unchanged(rec):
 
 @pytest.fixture(scope="module")
 def half_rudder_record(tmp_path_factory):
-    """The rudder's lift coefficient halved at t = 600 s (vehicle.md §1.3 C_L_delta_r 0.5)."""
+    """The rudder's lift coefficient halved at t = 600 s (C_L_delta_r 0.5 of remus100-fossen)."""
     src = next((Path(auvsid.sim.__file__).parent / "vehicles").glob("*fossen*.toml"))
     txt = src.read_text()
     assert "C_L_delta_r = 0.5\n" in txt
@@ -161,8 +161,8 @@ def test_tracks_halved_rudder_within_60_s(half_rudder_record):
 
 
 def test_fin_effectiveness_tracks_halved_rudder(half_rudder_record):
-    # the rudder's lift coefficient is halved at 600 s: α_rudder 1 -> 0.5 (vehicle.md §1.2,
-    # Y_r ∝ C_L_delta_r), α_stern stays 1
+    # the rudder's lift coefficient is halved at 600 s: α_rudder 1 -> 0.5
+    # (docs/theory/vehicle-models.md, Y_r ∝ C_L_delta_r), α_stern stays 1
     rec = half_rudder_record
     kc = 6000
     m = fit_lifted(rec.u[:kc], rec.y[:kc], rec.dt, LiftingSpec(), siv=False)

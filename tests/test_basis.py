@@ -25,7 +25,7 @@ from auvsid.basis import (
 
 
 def test_fourier_features_closed_form():
-    # algorithms.md §1.2: θ_k = kπ(x - x_m)/x_d; at x_m cos = 1, sin = 0; at lo cos = (-1)^k
+    # docs/theory/hammerstein.md: θ_k = kπ(x - x_m)/x_d; at x_m cos = 1, sin = 0; at lo cos = (-1)^k
     lo, hi = np.array([-1.0, 0.0]), np.array([3.0, 2.0])
     x = np.array([[1.0, 1.0], [-1.0, 0.0], [2.0, 1.5]])
     z = fourier_features(x, lo, hi, 3)

@@ -1,5 +1,5 @@
 """TOML configuration of the CLI: the writer reads back equal, defaults <- file <- flags,
-atomic run directories (``ecosystem.md`` §4.2)."""
+atomic run directories (``docs/conventions.md``)."""
 
 from __future__ import annotations
 

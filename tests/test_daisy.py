@@ -1,5 +1,5 @@
 """Measured data: DaISy CD-player arm and flexible robot arm under the protocol of
-``peers.md`` §3 -- first 2/3 to identify, last 1/3 to validate, means of the estimation part
+``docs/benchmarks.md`` -- first 2/3 to identify, last 1/3 to validate, means of the estimation part
 removed (the model offsets), horizon s = 20, validation fit (NRMSE %, mean over outputs) from
 the least-squares initial state (MATLAB ``compare``).  Targets: at least the best peer numbers
 there, 71.1 % (CD player, SIPPY MOESP n = 2) and 97.5 % (robot arm, SIPPY N4SID/CVA/PARSIM-K
@@ -42,7 +42,7 @@ def _load(name):
 
 
 def _validation_fit(model, u_val, y_val):
-    x0 = model.estimate_x0(u_val, y_val)  # least-squares initial state (peers.md §3)
+    x0 = model.estimate_x0(u_val, y_val)  # least-squares initial state (MATLAB compare)
     return float(np.mean(fit_percent(y_val, model.simulate(u_val, x0=x0))))
 
 

@@ -1,8 +1,8 @@
 """Estimators MOESP / EIVMOESP / PBSID / StateRegression and the functional ``identify``.
 
 Reference values and provenance:
-- exact recovery on the noise-free systems of ``algorithms.md`` §6.1 and §6.2 (tolerances of
-  §8.4 item 2: eigenvalues and Markov parameters within 1e-8);
+- exact recovery on the noise-free systems of ``docs/benchmarks.md`` (eigenvalues and Markov
+  parameters within 1e-8);
 - invariance under similarity and channel scaling (§8.4 item 3);
 - EIV consistency Monte Carlo (§6.4; reference numbers in §3.5: at N = 2e4 PO-MOESP's poles
   are biased by ~0.13, EIV's by ~0.03);

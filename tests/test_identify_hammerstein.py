@@ -1,4 +1,4 @@
-"""Hammerstein end-to-end (``algorithms.md`` §6.5, §8.4 item 7, §9).
+"""Hammerstein end-to-end (``docs/benchmarks.md``, ``docs/theory/hammerstein.md``).
 
 - Noise-free: the static curves are recovered to 1e-6 (scale-aligned relative L2 error,
   ``metrics.curve_error``) when the true curves lie in the span of the basis (our §6.5

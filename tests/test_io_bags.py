@@ -1,4 +1,4 @@
-"""ROS 1 / ROS 2 (sqlite3, MCAP) bag and PX4 ULog readers (issue 7, ``ecosystem.md`` §1.2–1.3).
+"""ROS 1 / ROS 2 (sqlite3, MCAP) bag and PX4 ULog readers (issue 7, ``docs/io.md``).
 
 Every fixture is written at test time: the bags with rosbags' own writers, the ULog with a
 small writer of the ULog binary format below (header, flag bits, format, add-logged and data
@@ -171,7 +171,7 @@ def _drop_definitions(bag_dir: Path) -> None:
 
 
 def test_db3_without_definitions_uses_the_typestore(tmp_path):
-    # ecosystem.md §1.1: pre-Iron .db3 bags carry no message definitions; standard types
+    # docs/io.md: pre-Iron .db3 bags carry no message definitions; standard types
     # decode through rosbags' ROS 2 typestore, custom ones are a one-line error
     from rosbags.typesys import get_types_from_msg
 

@@ -1,5 +1,5 @@
 """auvsid.io core: registry, resampling kernels, gaps, NaN, units, time checks, meta
-(issue 7; ``ecosystem.md`` §1.3: ZOH for commands, interpolation for measurements, gaps split or
+(issue 7; ``docs/io.md``: ZOH for commands, interpolation for measurements, gaps split or
 refused, never bridged)."""
 
 from __future__ import annotations

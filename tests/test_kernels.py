@@ -1,8 +1,8 @@
 """Kernels: block-Hankel rows, chunked R compression, extraction, B/D routes, order selection.
 
-Reference values: exact recovery on the noise-free systems of ``algorithms.md`` §6.1 (with a
-feedthrough added) and §6.2; tolerances from §8.4 item 2 (eigenvalues and Markov parameters
-within 1e-8, sigma_{n+1}/sigma_n < 1e-10).
+Reference values: exact recovery on the noise-free systems of ``docs/benchmarks.md`` (the
+PBSID-toolbox 3rd-order system with a feedthrough added, and the PBSIDopt 4th-order system);
+eigenvalues and Markov parameters within 1e-8, sigma_{n+1}/sigma_n < 1e-10.
 """
 
 from __future__ import annotations

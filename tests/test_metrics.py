@@ -1,4 +1,4 @@
-"""Tests of auvsid.metrics (definitions of algorithms.md §6.6, peers.md §3)."""
+"""Tests of auvsid.metrics (definitions of docs/benchmarks.md)."""
 
 from __future__ import annotations
 

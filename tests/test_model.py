@@ -1,4 +1,4 @@
-"""Tests of auvsid.model.HammersteinModel (seed eq. 8, algorithms.md §1.3-1.5, §9)."""
+"""Tests of auvsid.model.HammersteinModel (seed eq. 8, docs/theory/hammerstein.md)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from auvsid.model import (
 
 
 def coloured_input(rng, n, m, a=0.8, scale=0.45):
-    """Low-pass multi-level-ish input in about [-1, 1] (algorithms.md §6.5)."""
+    """Low-pass multi-level-ish input in about [-1, 1] (docs/benchmarks.md)."""
     w = rng.standard_normal((n, m))
     u = signal.lfilter([1 - a], [1, -a], w, axis=0) / np.sqrt((1 - a) / (1 + a))
     return np.clip(scale * u, -1, 1)

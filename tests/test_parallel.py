@@ -47,7 +47,8 @@ def run_cli(argv, capsys):
 # ------------------------------------------------------------------ study and seeds
 def test_example_studies_validate():
     st = load_study(example_path("eiv_consistency"))
-    # algorithms.md §6.4: N in {2e3, 6e3, 2e4, 6e4}, sigma_v in {0.1, 0.3, 0.5}, M >= 50
+    # docs/benchmarks.md (EIV consistency study): N in {2e3, 6e3, 2e4, 6e4},
+    # sigma_v in {0.1, 0.3, 0.5}, M >= 50
     assert st.n_samples == (2000, 6000, 20000, 60000)
     assert st.input_std == (0.1, 0.3, 0.5)
     assert (st.output_std, st.process_std, st.order, st.horizon, st.pole) == (0.2, 0.05, 3,

@@ -1,4 +1,4 @@
-"""Recursive identification (issue 5): PM-EIV (algorithms.md §4.9) and its baselines.
+"""Recursive identification (issue 5): PM-EIV (docs/theory/recursive.md) and its baselines.
 
 Provenance of the reference values:
 - forgetting 1 == batch EIV on the same data: §4.2 O3 ("at lambda = 1 this variant reproduces
@@ -268,7 +268,7 @@ def test_numba_equals_numpy_whole_estimator(tmp_path):
 
 
 def ltv_benchmark(kind: str, seed: int, coloured=False, input_noise=0.0):
-    """PBSID toolbox ex10 (abrupt) / ex11 (slow drift), algorithms.md §6.1 [V].
+    """PBSID toolbox ex10 (abrupt) / ex11 (slow drift), docs/benchmarks.md.
 
     u = randn(2, T); scalar noise drivers 0.1 randn through F0 (state) and G0 (output); the
     first 200 samples have the noise x 0.001.  ex10: T = 1500, A(3,3) 0.5 -> 0.65 at sample

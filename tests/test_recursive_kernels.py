@@ -1,8 +1,8 @@
 """Per-sample kernels of auvsid.recursive: recursion == batch weighted solution, numba == NumPy.
 
-References: algorithms.md §4.4.2 (basic IV), §4.4.3 (extended IV), §4.2 O1 (Givens and its RLS
-form), §5 (PAST), §8.4 item 4 ("RLS, BasicIV and ORIV at lambda = 1 and lambda < 1 equal the
-batch weighted solutions to 1e-10, measured 1e-15").
+References: docs/theory/recursive.md (basic IV, extended IV, the Givens data-factor update and
+its RLS form, PAST); RLS, BasicIV and ORIV at lambda = 1 and lambda < 1 equal the batch
+weighted solutions to 1e-10.
 """
 
 from __future__ import annotations

@@ -44,7 +44,8 @@ def test_fossen_derived_numbers_follow_pvs_formulas():
     np.testing.assert_allclose(np.diag(M), [31.868, 60.467, 60.467, 0.15803, 7.4664, 7.4540],
                                rtol=5e-4)
     np.testing.assert_allclose(veh.matrix("MINV") @ M, np.eye(6), atol=1e-12)
-    # damping from the time constants, damping ratios and restoring frequencies (PVS, M_ii of the total M)
+    # damping from the time constants, damping ratios and restoring frequencies (PVS, M_ii of
+    # the total M)
     Md = np.diag(M)
     W = m * g
     w4, w5 = math.sqrt(W * 0.02 / Md[3]), math.sqrt(W * 0.02 / Md[4])
@@ -59,10 +60,12 @@ def test_fossen_derived_numbers_follow_pvs_formulas():
                                rtol=5e-5)
     # the quadratic axial drag at alpha = 0 is -6.11 u^2 N (PVS forceLiftDrag)
     np.testing.assert_allclose(hs * cd0, 6.11, rtol=1e-3)
-    # fins in Prestero's notation (PVS values converted): Y_uudr -3.41, N_uudr +2.73, Z_uuds -4.78, M_uuds -3.82
+    # fins in Prestero's notation (PVS values converted):
+    # Y_uudr -3.41, N_uudr +2.73, Z_uuds -4.78, M_uuds -3.82
     fins = _block(veh, "FN", 8)
     np.testing.assert_allclose(fins[[1, 2, 4, 5]], [-3.41, 2.73, -4.78, -3.82], atol=6e-3)
-    # cross flow is equivalent to Y_vv ~ -196 kg/m (PVS crossFlowDrag): sum over 21 strips of 1/2 rho T Cd dx
+    # cross flow is equivalent to Y_vv ~ -196 kg/m (PVS crossFlowDrag):
+    # sum over 21 strips of 1/2 rho T Cd dx
     x0, step, nint, coef = _block(veh, "CF", 4)
     assert (x0, step, nint) == (-0.8, 0.08, 20.0)
     np.testing.assert_allclose(21 * coef, 196.0, rtol=5e-3)

@@ -1,6 +1,14 @@
-"""River-style contract checks over every recursive estimator (``ecosystem.md`` §7.3: river's
-``check_learn_one``, ``check_learn_many_matches_learn_one``, ``check_bounded_memory_growth``,
-``check_pickling``, ``check_clone_is_idempotent``, ``check_get_params_matches_signature``)."""
+"""River-style contract checks over every recursive estimator (river's ``check_learn_one``,
+``check_learn_many_matches_learn_one``, ``check_bounded_memory_growth``, ``check_pickling``,
+``check_clone_is_idempotent``, ``check_get_params_matches_signature``).
+
+The registry-wide part runs over :data:`auvsid.recursive.ESTIMATORS` (every recursive
+estimator of the package, ``LiftedRLS`` and ``FinEffectivenessRLS`` included): update_block
+equals a loop of update, a bad sample is rejected with the state unchanged, the state does
+not grow with the samples, reset returns to the start.  Forgetting 1 equals batch is held per
+estimator by ``tests/test_recursive.py::test_forgetting_one_equals_batch_eiv`` (PM-EIV),
+``tests/test_recursive_kernels.py`` (every kernel) and
+``tests/test_auv_recursive.py::test_rls_at_forgetting_one_equals_batch`` (LiftedRLS)."""
 
 from __future__ import annotations
 
@@ -86,7 +94,7 @@ def test_get_params_matches_signature(name):
     assert list(est.get_params()) == names
     for k, p in sig.parameters.items():
         if k != "self" and p.kind is not p.KEYWORD_ONLY:
-            assert k == "order"  # keyword-only after the first (ecosystem.md §3.2 rule 2)
+            assert k == "order"  # keyword-only after the first (docs/conventions.md)
     est.set_params(forgetting=0.97)
     assert est.forgetting == 0.97
     with pytest.raises(ValueError, match="no parameter"):
