@@ -1,4 +1,4 @@
-"""Ablation of the §10 lifted AUV model on simulated REMUS records (``algorithms.md`` §10).
+"""Ablation of the AUV-aware lifted model on simulated REMUS records (``docs/theory/auv-model.md``).
 
 Records: :func:`auvsid.experiments.records.remus_record` (remus100-fossen, multisine rpm
 1100 ± 250, rudder ±10°, stern ±25° with a weak pitch/depth hold, 1500 s at 10 Hz, from
@@ -7,12 +7,12 @@ clean and (``--noise``) with 20 dB EIV noise on commands and outputs.  Protocol 
 identify on the first 60 %, free run from rest over the whole record, fit % of the last
 40 % against the noise-free outputs.
 
-Rows: the full recipe (§10.4 defaults, gated SIV; noise mode ridge 1e-2 on noisy data), the
-automatic selection of ``identify(u, y, dt)`` (§10.4), each ingredient removed in turn (SIV,
-u²-scheduled fins, attitude, rpm lag, all lags, deflation, the midpoint kinematics replaced by
-the literal forward Euler of §10.3 step 2), and the seed's plain separable structure beside
+Rows: the full recipe (``LiftingSpec()`` defaults, gated SIV; noise mode ridge 1e-2 on noisy
+data), the automatic selection of ``identify(u, y, dt)`` (``docs/theory/selection.md``), each
+ingredient removed in turn (SIV, u²-scheduled fins, attitude, rpm lag, all lags, deflation, the midpoint kinematics replaced by
+the literal forward Euler of step 2), and the seed's plain separable structure beside
 it: full-state LS with the paper's features (Hu = 4, deflated Hy = 2 on y only) and the
-§10.4 fallback (EIV-MOESP, pure Hammerstein Hu = 2, stable A, n = 8), plus EIV-MOESP on the
+subspace fallback (EIV-MOESP, pure Hammerstein Hu = 2, stable A, n = 8), plus EIV-MOESP on the
 lifted regressors (item 3, equal features).  A diverged free run is shown as ``div`` and
 scored -100 in the means.
 
@@ -42,7 +42,7 @@ NAMES = ["u", "v", "w", "p", "q", "r"]
 
 
 def _ablations(noisy):
-    ridge = 1e-2 if noisy else 1e-3  # noise mode (§10.4)
+    ridge = 1e-2 if noisy else 1e-3  # noise mode
     base = LiftingSpec(ridge=ridge)
     rows = [
         ("full recipe (LS + gated SIV)", "gated", base),
@@ -82,7 +82,7 @@ def _fit_row(kind, spec_or_none, siv, rec, ne):
 
 
 def _gated(spec, u, y, dt):
-    """AUVLifted with every option of ``spec`` and the SIV gate (§10.4 step 3)."""
+    """AUVLifted with every option of ``spec`` and the SIV gate (``docs/theory/selection.md``)."""
     from auvsid.auv.fit import VALIDATION_SPLIT, free_run_score
 
     n_est = int(VALIDATION_SPLIT * u.shape[0])

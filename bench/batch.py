@@ -1,4 +1,6 @@
-"""Batch subspace identification: time and eigenvalue error against SIPPY (``peers.md`` §2).
+"""Batch subspace identification: time and eigenvalue error against SIPPY.
+
+Protocol: the synthetic MIMO benchmark of ``docs/benchmarks.md``.
 
 System (``tests/systems.py::peers_mimo``): n = 6, m = 3, l = 6, D = 0, pole pairs of modulus
 0.93, 0.97, 0.99; input: 2nd-order Butterworth (0.5 Nyquist) filtered Gaussian noise of unit
@@ -30,7 +32,7 @@ from __future__ import annotations
 
 import os
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # single-threaded BLAS, as peers.md §2
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # single-threaded BLAS (docs/benchmarks.md)
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
@@ -224,7 +226,8 @@ def main(argv=None):
                     "cpu_count": os.cpu_count(), "platform": platform.platform(),
                     "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS")},
         "sippy_available": have_sippy, "rows": rows, "summary": summary, "memory": mem,
-        "protocol": "peers.md §2: n=6, m=3, l=6, s=10, true order given, median of 3 runs",
+        "protocol": "docs/benchmarks.md synthetic MIMO: n=6, m=3, l=6, s=10, true order given, "
+                    "median of 3 runs",
     }
     path = HERE / "results" / "batch.json"
     path.parent.mkdir(exist_ok=True)
