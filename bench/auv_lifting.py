@@ -13,8 +13,8 @@ ingredient removed in turn (SIV, u²-scheduled fins, attitude, rpm lag, all lags
 the midpoint kinematics replaced by the literal forward Euler of step 2), and the seed's plain
 separable structure beside it: full-state LS with the paper's features (Hu = 4, deflated
 Hy = 2 on y only) and the subspace fallback (EIV-MOESP, pure Hammerstein Hu = 2, stable A,
-n = 8), plus EIV-MOESP on the lifted regressors (item 3, equal features).  A diverged free run is shown as ``div`` and
-scored -100 in the means.
+n = 8), plus EIV-MOESP on the lifted regressors (item 3, equal features).  A diverged free
+run is shown as ``div`` and scored -100 in the means.
 
 Run: ``.venv/bin/python bench/auv_lifting.py [--seeds 3] [--noise] [--quick]``; prints a table
 and writes ``bench/results/auv_lifting.json``.
