@@ -26,8 +26,8 @@ from auvsid.auv import (
     model_from_dict,
 )
 from auvsid.auv.attitude import attitude_step
-from auvsid.experiments.records import add_eiv_noise, remus_record
 from auvsid.auv.fit import check_validation_window, regressor_matrix, solve_regression
+from auvsid.experiments.records import add_eiv_noise, remus_record
 from auvsid.identify import IdentificationWarning
 from auvsid.metrics import fit_percent
 from auvsid.model import DivergenceWarning
@@ -46,13 +46,13 @@ def clean_models(records):
     """The default recipe (§10.4 defaults, gated SIV) on each clean record's first 60 %."""
     out = {}
     for s, rec in records.items():
-        ne = rec.split()
+        ne = rec.split_index(0.6)
         out[s] = AUVLifted().fit(rec.u[:ne], rec.y[:ne], dt=rec.dt).model_
     return out
 
 
 def _scores(model, rec, u=None):
-    ne = rec.split()
+    ne = rec.split_index(0.6)
     ys = model.simulate(rec.u if u is None else u)
     return fit_percent(rec.y_clean[ne:], ys[ne:])
 
@@ -74,7 +74,7 @@ def test_noisy_free_run_fit_meets_issue_10(records, seed):
     # (§10.4 "expose the ridge as noise mode"); the SIV gate rejects SIV on noisy data (§10.3
     # step 6.4).  Scored against the noise-free outputs, simulated from the measured commands.
     rec = add_eiv_noise(records[seed], 20.0, seed=seed)
-    ne = rec.split()
+    ne = rec.split_index(0.6)
     est = AUVLifted(ridge=1e-2).fit(rec.u[:ne], rec.y[:ne], dt=rec.dt)
     fits = _scores(est.model_, rec)
     assert fits[0] >= 85.0 and fits[4] >= 80.0 and fits[5] >= 75.0, fits
@@ -155,7 +155,7 @@ def test_one_step_prediction_is_the_regression(clean_models, records):
     assert np.allclose(yp[1:], direct, atol=1e-12)
     y5 = m.predict(rec.u, rec.y, steps=5)
     assert np.all(np.isnan(y5[:5])) and np.all(np.isfinite(y5[5:]))
-    ne = rec.split()
+    ne = rec.split_index(0.6)
     f1 = fit_percent(rec.y[ne:], yp[ne:])
     f5 = fit_percent(rec.y[ne:], y5[ne:])
     assert np.all(f1 >= f5 - 1e-9) and f5[4] > 95.0
@@ -164,7 +164,7 @@ def test_one_step_prediction_is_the_regression(clean_models, records):
 def test_ablation_each_ingredient_matters(records):
     # §10.0: without the u²-scheduled fins, the attitude or the rpm lag, q (or u) collapses
     rec = records[0]
-    ne = rec.split()
+    ne = rec.split_index(0.6)
     full = _scores(fit_lifted(rec.u[:ne], rec.y[:ne], rec.dt, LiftingSpec(siv=False)), rec)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -203,15 +203,23 @@ def test_nonlinearities_report_every_block(clean_models):
         assert 0 <= c["sigma_ratio"] <= 1
 
 
-def test_is_a_hammerstein_model(clean_models):
-    from auvsid.model import HammersteinModel
+def test_is_a_sibling_of_the_hammerstein_model(clean_models):
+    from auvsid.model import HammersteinModel, LiftedLinearPart, Model
 
     m = clean_models[0]
-    assert isinstance(m, HammersteinModel)
+    assert isinstance(m, Model) and isinstance(m, LiftedLinearPart)
+    assert not isinstance(m, HammersteinModel)
     assert m.M1.shape == (6, m.spec.n_xi) and m.M2.shape == (6, m.spec.n_zeta)
     assert np.array_equal(m.C, np.eye(6)) and not np.any(m.N)
-    with pytest.raises(InputError, match="not defined for AUVLiftedModel"):
-        m.to_scipy()
+    for name in ("linearize", "operating_point", "similarity_transform",
+                 "deattenuate_inputs"):  # no meaning for a state = outputs model
+        assert not hasattr(m, name)
+    with pytest.warns(UserWarning, match="linear part only"):
+        ss = m.to_scipy()
+    np.testing.assert_array_equal(ss.A, m.A)
+    assert ss.B.shape == (6, m.n_lifted)
+    with pytest.raises(InputError, match="has no linearisation"):
+        m.to_scipy(linearize_at=[0.5, 0.0, 0.0])
 
 
 def test_divergence_guard_returns_nan(clean_models, records):

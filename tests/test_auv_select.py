@@ -25,14 +25,14 @@ def rec():
 
 @pytest.fixture(scope="module")
 def auto_clean(rec):
-    ne = rec.split()
+    ne = rec.split_index(0.6)
     return identify(rec.u[:ne], rec.y[:ne], dt=rec.dt)
 
 
 def test_identify_chooses_the_auv_model_and_meets_the_targets(rec, auto_clean):
     m = auto_clean
     assert isinstance(m, AUVLiftedModel)
-    ne = rec.split()
+    ne = rec.split_index(0.6)
     fits = fit_percent(rec.y[ne:], m.simulate(rec.u)[ne:])
     assert fits[0] >= 95.0 and fits[4] >= 90.0 and fits[5] >= 88.0, fits  # issue 10
 
@@ -54,7 +54,7 @@ def test_selection_provenance_lists_every_candidate(auto_clean):
 
 def test_noisy_data_selects_noise_mode_and_meets_targets(rec):
     noisy = add_eiv_noise(rec, 20.0, seed=4)
-    ne = noisy.split()
+    ne = noisy.split_index(0.6)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         m = identify(noisy.u[:ne], noisy.y[:ne], dt=noisy.dt)
@@ -124,7 +124,7 @@ def test_closed_loop_free_run_equals_the_lifted_model(auto_clean, rec):
 
 
 def test_subspace_method_on_lifted_regressors_runs(rec):
-    ne = rec.split()
+    ne = rec.split_index(0.6)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         est = LiftedSubspace("eiv", order=6, horizon=2, stable=True).fit(
@@ -133,7 +133,7 @@ def test_subspace_method_on_lifted_regressors_runs(rec):
     assert est.model_.n_inputs == est.lifting_.spec.n_xi + est.lifting_.spec.n_zeta
     assert est.model_.is_stable and ys.shape == rec.y.shape
     assert not np.any(est.model_.N)
-    assert issubclass(_M, HammersteinModel)
+    assert not issubclass(_M, HammersteinModel)  # siblings over one protocol
 
 
 @pytest.mark.slow
@@ -145,7 +145,7 @@ def test_automatic_selection_on_more_seeds(seed, snr):
     r = remus_record(seed=seed)
     if snr is not None:
         r = add_eiv_noise(r, snr, seed=seed)
-    ne = r.split()
+    ne = r.split_index(0.6)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         m = identify(r.u[:ne], r.y[:ne], dt=r.dt)

@@ -136,7 +136,8 @@ def test_bad_inputs():
         markov_error(3, 4)
 
 
-@pytest.mark.parametrize("module", ["auvsid.basis", "auvsid.model", "auvsid.metrics"])
+@pytest.mark.parametrize("module", ["auvsid.basis", "auvsid.model.hammerstein",
+                                    "auvsid.model.simulation", "auvsid.metrics"])
 def test_docstring_examples_run(module):
     import doctest
     import importlib

@@ -293,7 +293,8 @@ def test_save_load_round_trip(tmp_path):
         p = tmp_path / "m.json"
         model.save(p)
         d = json.loads(p.read_text())
-        assert d["schema_version"] == 1 and d["type"] == "HammersteinModel"
+        assert d["format_version"] == 2 and d["type"] == "HammersteinModel"
+        assert "schema_version" not in d
         m2 = load_model(p)
         assert m2.to_dict() == model.to_dict()
         u = coloured_input(rng, 300, 2)
@@ -304,9 +305,15 @@ def test_load_rejects_bad_files(tmp_path):
     model, _, _, _ = make_system(feedback=False)
     d = model.to_dict()
     p = tmp_path / "m.json"
-    p.write_text(json.dumps({**d, "schema_version": 99}))
-    with pytest.raises(InputError, match="schema_version"):
+    p.write_text(json.dumps({**d, "format_version": 99}))
+    with pytest.raises(InputError, match="format_version 99"):
         load_model(p)
+    legacy = {k: v for k, v in d.items() if k != "format_version"}
+    p.write_text(json.dumps({**legacy, "schema_version": 99}))  # release 0.1.0 layout
+    with pytest.raises(InputError, match="schema_version 99"):
+        load_model(p)
+    p.write_text(json.dumps({**legacy, "schema_version": 1}))
+    assert load_model(p).to_dict() == d
     p.write_text("{not json")
     with pytest.raises(InputError, match="not valid JSON"):
         load_model(p)

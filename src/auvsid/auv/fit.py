@@ -1,4 +1,6 @@
-"""Ridge least squares and simulated-output IV for the lifted AUV model (§10.3 steps 5-6).
+"""Ridge least squares and simulated-output IV for the lifted AUV model.
+
+Steps 5 and 6 of ``docs/theory/auv-model.md``.
 
 Regression on the scaled outputs ys = y/std(y) (std only, so rest stays 0):
 
@@ -7,7 +9,7 @@ Regression on the scaled outputs ys = y/std(y) (std only, so rest stays 0):
 with W = diag(0 on ys, 1 on the features, 0 on the intercept).  The SIV step (step 6)
 replaces Φ by instruments Z(k) = [ŷs(k), ξ(k), ζ̂(k), 1] built from the step-5 model's free
 run over the identification window: Θ_IV = (ZᵀΦ + λN W)⁻¹ ZᵀY, kept only when validation
-accepts it (score ≥ LS score − 0.5 with ``siv="gated"``, §10.4 step 3).
+accepts it (score ≥ LS score − 0.5 with ``siv="gated"``, ``docs/theory/selection.md``).
 """
 
 from __future__ import annotations
@@ -35,16 +37,16 @@ __all__ = [
     "solve_regression",
 ]
 
-#: SIV kept when its validation score >= the LS score minus this (§10.4 step 3)
+#: SIV kept when its validation score >= the LS score minus this (the SIV gate)
 SIV_TOLERANCE = 0.5
-#: estimation fraction of the validation split inside the identification window (§10.4 step 1)
+#: estimation fraction of the validation split inside the identification window
 VALIDATION_SPLIT = 0.75
-#: per-output fit clamp of the validation score (§10.4 step 1)
+#: per-output fit clamp of the validation score
 FIT_CLAMP = -100.0
 
 
 def regressor_matrix(ys, X, Z):
-    """Φ = [ys, ξ, ζ, 1], shape (N, 6 + n_xi + n_zeta + 1) (§10.3 step 5).
+    """Φ = [ys, ξ, ζ, 1], shape (N, 6 + n_xi + n_zeta + 1) (step 5).
 
     >>> regressor_matrix(np.zeros((2, 6)), np.ones((2, 3)), np.ones((2, 1))).shape
     (2, 11)
@@ -53,7 +55,7 @@ def regressor_matrix(ys, X, Z):
 
 
 def ridge_weights(n_y, n_feat):
-    """W = diag(0 on the outputs, 1 on the features, 0 on the intercept) (§10.3 step 5).
+    """W = diag(0 on the outputs, 1 on the features, 0 on the intercept) (step 5).
 
     >>> ridge_weights(2, 3).tolist()
     [0.0, 0.0, 1.0, 1.0, 1.0, 0.0]
@@ -140,7 +142,7 @@ def _assemble(Theta, sy, spec, lifting, dt, prov, u_names, y_names):
 
 
 def fit_lifted(u, y, dt, spec=None, siv=None, u_names=None, y_names=None):
-    """Fit the lifted model of §10.3 (steps 1-6) on one identification window.
+    """Fit the lifted model (steps 1-6 of ``docs/theory/auv-model.md``) on one window.
 
     Parameters
     ----------
@@ -150,7 +152,7 @@ def fit_lifted(u, y, dt, spec=None, siv=None, u_names=None, y_names=None):
         Body velocities [u v w p q r], rates in rad/s.
     dt : float
     spec : LiftingSpec, optional
-        Default :class:`LiftingSpec()` (the §10.4 defaults).
+        Default :class:`LiftingSpec()`.
     siv : bool, optional
         Apply the SIV step (ungated); default ``spec.siv is True``.  The gate of
         ``siv="gated"`` is applied by :class:`AUVLifted`.
@@ -195,7 +197,7 @@ def fit_lifted(u, y, dt, spec=None, siv=None, u_names=None, y_names=None):
     t_ls = time.perf_counter() - t0
     prov = {"method": "AUVLifted", "options": spec.to_dict(), "label": spec.label(),
             "n_samples": int(y.shape[0]), "data_fingerprint": _fingerprint(u, y),
-            "n_parameters": int(Theta.size), "estimator": "ridge LS (§10.3 step 5)",
+            "n_parameters": int(Theta.size), "estimator": "ridge LS (step 5)",
             "siv_applied": False, "fit_seconds": round(t_ls, 3)}
     model = _assemble(Theta, sy, spec, lifting, dt, prov, u_names, y_names)
     if not siv:
@@ -213,13 +215,13 @@ def fit_lifted(u, y, dt, spec=None, siv=None, u_names=None, y_names=None):
     _, Zh = lifting.features(ut, yh, atth)
     Zinst = regressor_matrix(yh[:-1] / sy, X[:-1], Zh[:-1])
     Theta_iv = solve_regression(Phi, Yt, penalty, Zinst)
-    prov = {**prov, "estimator": "simulated-output IV (§10.3 step 6)", "siv_applied": True,
+    prov = {**prov, "estimator": "simulated-output IV (step 6)", "siv_applied": True,
             "fit_seconds": round(time.perf_counter() - t0, 3)}
     return _assemble(Theta_iv, sy, spec, lifting, dt, prov, u_names, y_names)
 
 
 def free_run_score(model, u, y, n_est, clamp=FIT_CLAMP):
-    """Mean free-run fit % over samples n_est.. of a run from rest (§10.4 step 1).
+    """Mean free-run fit % over samples n_est.. of a run from rest (``docs/theory/selection.md``).
 
     Each output's fit is clamped at ``clamp``; a diverged run scores −inf.
     Returns (score, per-output fits or None).
@@ -256,14 +258,14 @@ def check_validation_window(y, n_est, what="validation window", min_ratio=0.05):
 
 
 class AUVLifted(BaseEstimator):
-    """Estimator of the §10 lifted AUV model (scikit-learn conventions).
+    """Estimator of the AUV-aware lifted model (scikit-learn conventions).
 
     Parameters
     ----------
     hu, hy, hs, margin, lags, attitude, sched, deflate, roll_leak, ridge, siv
         The options of :class:`~auvsid.auv.lifting.LiftingSpec`.  With ``siv="gated"``
         the SIV step is tried on the first 75 % of the data and kept only if its free-run
-        score on the last 25 % is ≥ the LS score − 0.5 (§10.4 step 3); the chosen
+        score on the last 25 % is ≥ the LS score − 0.5 (the SIV gate); the chosen
         estimator is then refitted on the whole record.
 
     Attributes
@@ -306,7 +308,7 @@ class AUVLifted(BaseEstimator):
             s_ls, _ = free_run_score(ls, u, y, n_est)
             s_iv, _ = free_run_score(iv, u, y, n_est) if iv.provenance["siv_applied"] else (
                 -np.inf, None)
-            siv = bool(s_iv >= s_ls - SIV_TOLERANCE)  # §10.4 step 3
+            siv = bool(s_iv >= s_ls - SIV_TOLERANCE)  # the SIV gate
             self.siv_scores_ = {"ls": s_ls, "siv": s_iv, "kept": siv}
         self.model_ = fit_lifted(u, y, dt, spec, siv=bool(siv), u_names=u_names,
                                  y_names=y_names)

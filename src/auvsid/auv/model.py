@@ -1,7 +1,7 @@
-"""``AUVLiftedModel``: the §10 lifted AUV model as a :class:`~auvsid.model.HammersteinModel`.
+"""``AUVLiftedModel``: the AUV-aware lifted model, a sibling of the Hammerstein model.
 
-Structurally it is the seed's Hammerstein model with nonlinear feedback (seed eq. 8) with
-N = 0 and C = I on the six body velocities (``algorithms.md`` §10.3 step 7):
+Structurally it is the Hammerstein model with nonlinear feedback (Yan et al. 2014, eq. 8)
+with N = 0 and C = I on the six body velocities (docs/theory/auv-model.md):
 
     y(k+1) = A y(k) + Mx ξ(ũ(k)) + Mf ζ(y(k), ũ(k), φ̂(k), θ̂(k)) + b,
 
@@ -10,37 +10,31 @@ model's own rates (2 states), and the feedback nonlinearity extended to g(y, ũ,
 ``M = [Mx Mf]`` splits after ``n_xi`` columns (M1 = Mx, M2 = Mf).  State coordinates are the
 raw outputs (no offsets; the record starts at rest, so rest is y = 0).
 
-The free run (:func:`free_run`) is one numba kernel calling the same row kernels as the
-identification (:mod:`auvsid.auv.lifting`, :mod:`auvsid.auv.attitude`).
-
-Loading: ``HammersteinModel.from_dict`` does not dispatch on ``type`` yet; use
-:func:`model_from_dict` / :func:`load_model` of this module (they read both model types), or
-register the dispatch in :mod:`auvsid.model` (see :func:`model_types`).
+Both models implement the protocol :class:`auvsid.model.Model` and share the linear-part
+helpers of :class:`auvsid.model.LiftedLinearPart` (eigenvalues, exports, files); neither
+subclasses the other. The free run (:func:`free_run`) is one numba kernel calling the same
+row kernels as the identification (:mod:`auvsid.auv.lifting`, :mod:`auvsid.auv.attitude`).
+:func:`auvsid.model.load_model` reads both model types.
 """
 
 from __future__ import annotations
-
-import warnings
 
 import numpy as np
 
 from auvsid._numba import njit
 from auvsid._validation import InputError, as_matrix, as_vector, check_positive
 from auvsid.auv.attitude import SUBSTEPS, attitude_step, euler_attitude, leak_factor
-from auvsid.auv.lifting import AUVLifting, command_lags, xi_row, zeta_row
-from auvsid.model import (
-    DIVERGENCE_FACTOR,
-    SCHEMA_VERSION,
-    DivergenceWarning,
-    HammersteinModel,
-    StabilityWarning,
-    _jsonable,
+from auvsid.auv.lifting import AUVLifting, command_lags, lag_coefficients, xi_row, zeta_row
+from auvsid.model.base import DIVERGENCE_FACTOR, LiftedLinearPart, as_array, json_safe
+from auvsid.model.io import (
+    check_header,
+    header,
     load_model,
     model_from_dict,
     model_types,
     register_model_type,
-    separate_rank1,
 )
+from auvsid.model.simulation import separate_rank1
 
 __all__ = [
     "AUVLiftedModel",
@@ -55,13 +49,13 @@ __all__ = [
 @njit
 def free_run(A, Mf, drive, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, dt, substeps, leak,
              midpoint, x0, att0, centre, limit, Y, ATT):
-    """Free run of §10.3 step 7; returns the first diverged sample (−1: none).
+    """Free run of the lifted model; returns the first diverged sample (−1: none).
 
     x(k+1) = A x(k) + drive(k) + Mf ζ(k), drive = Mx ξ + b precomputed (ξ does not depend
-    on the output); (φ̂, θ̂) advanced from the simulated rates of samples k−1 and k (step 7.2)
-    and held inside their identification ranges (step 3 applied to the attitude state: a
-    roll integral that drifts past its range no longer feels the clipped restoring term and
-    would run away, measured); ζ(k) from the clipped simulated output (step 7.3).
+    on the output); (φ̂, θ̂) advanced from the simulated rates of samples k−1 and k and
+    held inside their identification ranges (a roll integral that drifts past its range no
+    longer feels the clipped restoring term and would run away); ζ(k) from the clipped
+    simulated output (docs/theory/auv-model.md).
     Divergence guard: a non-finite output or |y − centre| > limit stops the run, the
     remaining rows are NaN.
     """
@@ -83,10 +77,10 @@ def free_run(A, Mf, drive, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, dt, 
                 ATT[kk, 0] = np.nan
                 ATT[kk, 1] = np.nan
             return k
-        if k > 0:  # step 7.2: kinematics on the model's own rates
+        if k > 0:  # kinematics on the model's own rates
             phi, theta = attitude_step(phi, theta, Y[k - 1, 3], Y[k - 1, 4], Y[k - 1, 5],
                                        x[3], x[4], x[5], dt, substeps, leak, midpoint)
-            phi = min(max(phi, lo[9]), hi[9])  # attitude state held in its range (step 3)
+            phi = min(max(phi, lo[9]), hi[9])  # attitude state held in its range
             theta = min(max(theta, lo[10]), hi[10])
         for i in range(l):
             Y[k, i] = x[i]
@@ -148,8 +142,8 @@ def _xi_series(ut, lo, hi, hu, xm, xs, X):
 
 
 # ---------------------------------------------------------------------- the model
-class AUVLiftedModel(HammersteinModel):
-    """The AUV-aware lifted Hammerstein model of ``algorithms.md`` §10.3.
+class AUVLiftedModel(LiftedLinearPart):
+    """The AUV-aware lifted Hammerstein model (docs/theory/auv-model.md).
 
     Parameters
     ----------
@@ -170,7 +164,7 @@ class AUVLiftedModel(HammersteinModel):
     Notes
     -----
     ``A`` may have |λ| slightly above 1 while the free run is stable: the bounded u²·trig
-    features carry the surge damping (§10.6).  Stability is therefore judged on the free run
+    features carry the surge damping.  Stability is therefore judged on the free run
     (the divergence guard), and the model is flagged ``known_unstable`` when ρ(A) ≥ 1.
 
     Examples
@@ -188,28 +182,29 @@ class AUVLiftedModel(HammersteinModel):
             raise InputError("lifting must be a fitted AUVLifting")
         sp = lifting.spec
         r_e = sp.n_xi + sp.n_zeta
-        A = np.asarray(A, dtype=float)
-        if A.shape != (6, 6):
-            raise InputError(f"A must have shape (6, 6), got {A.shape}")
-        M = np.asarray(M, dtype=float)
-        if M.shape != (6, r_e):
-            raise InputError(f"M must have shape (6, {r_e}), got {M.shape}")
-        rho = float(np.max(np.abs(np.linalg.eigvals(A))))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", StabilityWarning)
-            super().__init__(A, M, np.eye(6), np.zeros((6, r_e)), dt=dt, y_names=(
-                y_names or ["u", "v", "w", "p", "q", "r"]), units=units,
-                provenance=provenance, known_unstable=rho >= 1.0)
+        A = as_array("A", A, (6, 6))
+        M = as_array("M", M, (6, r_e))
+        if not np.all(np.isfinite(A)) or not np.all(np.isfinite(M)):
+            raise InputError("A and M must be finite")
+        self.A, self.M = A, M
+        self.C, self.N = np.eye(6), np.zeros((6, r_e))
+        self.K = None
+        self.dt = check_positive("dt", dt)
         self.b = as_vector("b", b, 6)
         self.lifting = lifting
         self._r1 = sp.n_xi
         self.u_offset = np.zeros(3)
-        self.u_names = list(u_names or ["n_cmd", "delta_r", "delta_s"])
-        if len(self.u_names) != 3:
-            raise InputError(f"u_names must have 3 entries, got {len(self.u_names)}")
+        self.y_offset = np.zeros(6)
+        self.u_names = [str(v) for v in (u_names or ["n_cmd", "delta_r", "delta_s"])]
+        self.y_names = [str(v) for v in (y_names or ["u", "v", "w", "p", "q", "r"])]
+        if len(self.u_names) != 3 or len(self.y_names) != 6:
+            raise InputError(f"u_names/y_names must have 3/6 entries, got "
+                             f"{len(self.u_names)}/{len(self.y_names)}")
         self.units = dict(units or {"u": "m/s", "v": "m/s", "w": "m/s", "p": "rad/s",
                                     "q": "rad/s", "r": "rad/s", "delta_r": "rad",
                                     "delta_s": "rad"})
+        self.provenance = json_safe(dict(provenance or {}))
+        self.known_unstable = self.spectral_radius >= 1.0  # judged on the free run instead
 
     # ------------------------------------------------------------------ structure
     @property
@@ -232,11 +227,11 @@ class AUVLiftedModel(HammersteinModel):
 
     # ------------------------------------------------------------------ signals
     def lagged_commands(self, u):
-        """ũ: the commands through the model's actuator lags (§10.3 step 1), (N, 3)."""
+        """ũ: the commands through the model's actuator lags (docs/theory/auv-model.md), (N, 3)."""
         return command_lags(self._check_u(u), self.dt, self.spec.lags)
 
     def attitude(self, y):
-        """(φ̂, θ̂) reconstructed from the rates of y (§10.3 step 2), (N, 2)."""
+        """(φ̂, θ̂) reconstructed from the rates of y by the Euler kinematics, (N, 2)."""
         y = as_matrix("y", y, 6)
         return euler_attitude(y[:, 3:6], self.dt, self.spec.roll_leak,
                               midpoint=self._midpoint)
@@ -280,7 +275,7 @@ class AUVLiftedModel(HammersteinModel):
 
     def simulate(self, u, x0=None, *, return_states=False, divergence_limit=None,
                  attitude0=None):
-        """Free run from rest (§10.3 step 7), the attitude integrated from the model's rates.
+        """Free run from rest, the attitude integrated from the model's rates.
 
         Parameters
         ----------
@@ -309,31 +304,63 @@ class AUVLiftedModel(HammersteinModel):
         >>> y_sim[0].tolist()   # from rest
         [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         """
-        u = self._check_u(u)
-        x0 = np.zeros(6) if x0 is None else as_vector("x0", x0, 6)
+        from auvsid.model.simulation import simulate
+
+        r = simulate(self, u, x0, divergence_limit=divergence_limit, attitude0=attitude0,
+                     _stacklevel=3)
+        return (r.y, r.x) if return_states else r.y
+
+    def _free_run(self, u, x0, limit, attitude0=None):
+        """Protocol hook of :func:`auvsid.simulate`: (Y, states (N, 11), None, stop)."""
+        x0 = np.zeros(6) if x0 is None else x0
         a0 = np.zeros(2) if attitude0 is None else as_vector("attitude0", attitude0, 2)
         ut = command_lags(u, self.dt, self.spec.lags)
         L = self.lifting
         centre = 0.5 * (L.lo_[3:9] + L.hi_[3:9])
-        limit = DIVERGENCE_FACTOR * (L.hi_[3:9] - L.lo_[3:9])  # §10.3 step 7 guard
-        if divergence_limit is not None:
-            limit = np.broadcast_to(np.asarray(divergence_limit, dtype=float), (6,)).copy()
-            if np.any(~(limit > 0)):
-                raise InputError(f"divergence_limit must be > 0, got {divergence_limit!r}")
+        if limit is None:
+            limit = DIVERGENCE_FACTOR * (L.hi_[3:9] - L.lo_[3:9])
         n = u.shape[0]
         Y, ATT = np.empty((n, 6)), np.empty((n, 2))
         stop = free_run(self.A, np.ascontiguousarray(self.M2), self._drive(ut),
                         np.ascontiguousarray(ut), *self._zargs(), self.dt, SUBSTEPS,
                         leak_factor(self.dt, self.spec.roll_leak), self._midpoint, x0, a0,
-                        centre, limit,
-                        Y, ATT)
-        if stop >= 0:
-            warnings.warn(f"free run diverged at sample {stop} of {n} (output non-finite or "
-                          "beyond 5x its range); samples from there on are NaN",
-                          DivergenceWarning, stacklevel=2)
-        if return_states:
-            return Y, np.hstack([Y, ut, ATT])
-        return Y
+                        centre, limit, Y, ATT)
+        return Y, np.hstack([Y, ut, ATT]), None, stop
+
+    def step(self, x, u):
+        """One step of the model: state x = [y (6), ũ (3), φ̂, θ̂] (11,), raw command u (3,).
+
+        Returns ``(x_next, y)``; a loop of steps from x = 0 reproduces :meth:`simulate`
+        (its returned states) to rounding.
+
+        Examples
+        --------
+        >>> from auvsid.auv import AUVLifted, remus_record
+        >>> rec = remus_record(seed=0, duration=120.0)
+        >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
+        >>> x1, y0 = m.step(np.zeros(11), rec.u[0])
+        >>> x1.shape, y0.tolist()
+        ((11,), [0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        """
+        x = as_vector("x", x, 11)
+        u = as_vector("u", u, 3)
+        a = lag_coefficients(self.dt, self.spec.lags)
+        free = np.isnan(a)
+        ut = np.where(free, u, x[6:9])  # a channel without lag passes u(k) through
+        L = self.lifting
+        y = x[:6].copy()
+        xi = np.empty(self.spec.n_xi)
+        xi_row(ut, L.lo_, L.hi_, self.spec.hu, L.xm_, L.xs_, xi)
+        z = np.empty(self.spec.n_zeta)
+        zeta_row(y, x[9], x[10], ut, *self._zargs(), z)
+        y_next = self.A @ y + self.M1 @ xi + self.b + self.M2 @ z
+        ut_next = np.where(free, u, a * x[6:9] + (1.0 - a) * u)  # ũ(k+1) = a ũ + (1 − a) u
+        phi, theta = attitude_step(x[9], x[10], y[3], y[4], y[5], y_next[3], y_next[4],
+                                   y_next[5], self.dt, SUBSTEPS,
+                                   leak_factor(self.dt, self.spec.roll_leak), self._midpoint)
+        phi = min(max(phi, L.lo_[9]), L.hi_[9])  # attitude state held in its range
+        theta = min(max(theta, L.lo_[10]), L.hi_[10])
+        return np.concatenate([y_next, ut_next, [phi, theta]]), y
 
     def predict(self, u, y, steps=1):
         """k-step-ahead prediction ŷ(t | t − k) from the measured y(t − k) and attitude.
@@ -350,10 +377,12 @@ class AUVLiftedModel(HammersteinModel):
         >>> bool(np.isnan(y10[:10]).all() and np.isfinite(y10[10:]).all())
         True
         """
-        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-            raise InputError(f"steps must be an integer >= 1, got {steps!r}")
-        u = self._check_u(u)
-        y = self._check_y(y, u.shape[0])
+        from auvsid.model.simulation import predict
+
+        return predict(self, u, y, steps, _stacklevel=3)
+
+    def _predict(self, u, y, steps):
+        """Protocol hook of :func:`auvsid.model.predict` (validated raw arrays)."""
         ut = command_lags(u, self.dt, self.spec.lags)
         att = self.attitude(y)
         out = np.full((u.shape[0], 6), np.nan)
@@ -365,12 +394,16 @@ class AUVLiftedModel(HammersteinModel):
 
     def estimate_x0(self, u, y):
         """The state is the measured output: x0 = y(0) (C = I), shape (6,)."""
-        u = self._check_u(u)
-        return self._check_y(y, u.shape[0])[0].copy()
+        from auvsid.model.simulation import estimate_x0
+
+        return estimate_x0(self, u, y)
+
+    def _estimate_x0(self, u, y):
+        return y[0].copy()
 
     # ------------------------------------------------------------------ curves
     def nonlinearities(self, n_grid=200, x_ref=None):
-        """Static curves of the lifted model, separated by rank-1 SVD (§1.5 case A).
+        """Static curves of the lifted model, separated by rank-1 SVD (Bai 1998).
 
         ``inputs``: f_j(ũ_j) = Mx[:, cols_j] [ũ_j, trig(ũ_j)] (standardised columns);
         ``feedback``: the deflated trig curve of each output (its affine part is in A);
@@ -456,62 +489,11 @@ class AUVLiftedModel(HammersteinModel):
                                              dr(9 + j)))
         return res
 
-    # ------------------------------------------------------------------ unsupported
-    def _unsupported(self, what):
-        raise InputError(f"{what} is not defined for AUVLiftedModel (state = outputs, "
-                         "attitude and lag states inside the feedback); use simulate/predict")
-
-    def similarity_transform(self, S):
-        self._unsupported("similarity_transform")
-
-    def deattenuate_inputs(self, noise_std):
-        self._unsupported("deattenuate_inputs")
-
-    def linearize(self, u0, y0=None):
-        self._unsupported("linearize")
-
-    def operating_point(self, u0):
-        self._unsupported("operating_point")
-
-    def input_jacobian(self, u0):
-        self._unsupported("input_jacobian")
-
-    def feedback_jacobian(self, y0):
-        self._unsupported("feedback_jacobian")
-
-    def to_scipy(self, linearize_at=None):
-        self._unsupported("to_scipy")
-
-    def to_control(self, linearize_at=None):
-        self._unsupported("to_control")
-
-    def to_mat(self, path):
-        self._unsupported("to_mat")
-
-    def plot_nonlinearities(self, ax=None, n_grid=200):
-        """Plot every curve of :meth:`nonlinearities` (response per output; Agg-safe)."""
-        from matplotlib.figure import Figure
-
-        cur = self.nonlinearities(n_grid)
-        items = [(k, c) for k in ("inputs", "scheduled", "attitude", "feedback") for c in cur[k]]
-        fig = Figure(figsize=(3.0 * min(len(items), 5), 2.6 * -(-len(items) // 5)),
-                     layout="constrained")
-        axes = fig.subplots(-(-len(items) // 5), min(len(items), 5), squeeze=False).ravel()
-        for a, (kind, c) in zip(axes, items, strict=False):
-            a.plot(c["x"], c["response"])
-            a.set_title(f"{kind}: {c['name']}", fontsize=8)
-            a.grid(True, alpha=0.3)
-        return fig
-
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict:
         """Plain-JSON description (``type: AUVLiftedModel``) recording every option."""
-        from auvsid import __version__
-
         return {
-            "schema_version": SCHEMA_VERSION,
-            "type": "AUVLiftedModel",
-            "library_version": __version__,
+            **header("AUVLiftedModel"),
             "dt": self.dt,
             "A": self.A.tolist(),
             "M": self.M.tolist(),
@@ -520,18 +502,13 @@ class AUVLiftedModel(HammersteinModel):
             "u_names": list(self.u_names),
             "y_names": list(self.y_names),
             "units": dict(self.units),
-            "provenance": _jsonable(self.provenance),
+            "provenance": json_safe(self.provenance),
         }
 
     @classmethod
     def from_dict(cls, d) -> AUVLiftedModel:
-        """Inverse of :meth:`to_dict`."""
-        if not isinstance(d, dict) or d.get("type") != "AUVLiftedModel":
-            raise InputError("not an AUVLiftedModel description (type)")
-        ver = d.get("schema_version")
-        if not isinstance(ver, int) or ver < 1 or ver > SCHEMA_VERSION:
-            raise InputError(f"unsupported schema_version {ver!r} (this library reads "
-                             f"1..{SCHEMA_VERSION})")
+        """Inverse of :meth:`to_dict`; reads every format version (:mod:`auvsid.model.io`)."""
+        d = check_header(d, "AUVLiftedModel")
         try:
             return cls(d["A"], d["M"], d["b"], AUVLifting.from_dict(d["lifting"]),
                        check_positive("dt", d["dt"]), u_names=d.get("u_names"),

@@ -1,13 +1,14 @@
 """The lifted AUV regressors for the seed's subspace and EIV methods (issue 10, item 3).
 
 The subspace estimators of :mod:`auvsid.identify` take an input matrix; feeding them the
-lifted regressors e(k) = [ξ(ũ(k)); ζ(y(k), ũ(k), φ̂(k), θ̂(k))] of §10.3 (computed from the
+lifted regressors e(k) = [ξ(ũ(k)); ζ(y(k), ũ(k), φ̂(k), θ̂(k))] of ``docs/theory/auv-model.md``
+(computed from the
 measured outputs and the attitude reconstructed from the measured rates) as a *linear* input
 (``harmonics=None``, no feedthrough) gives the seed's methods exactly the features of the
 lifted regression, so the methods can be compared on equal features.  The identified linear
 model x(k+1) = A x + B (e − ē), y = C x + ȳ is then run free with the feedback closed through
 its own outputs (:func:`closed_loop_free_run`): ũ from the commands, (φ̂, θ̂) from the
-simulated rates, ζ from the simulated outputs, as in §10.3 step 7.
+simulated rates, ζ from the simulated outputs, as in step 7.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ __all__ = ["LiftedSubspace", "closed_loop_free_run", "lifted_regressors"]
 
 
 def lifted_regressors(u, y, dt, spec=None, lifting=None):
-    """e(k) = [ξ; ζ] of §10.3 step 4 from measured commands and body velocities.
+    """e(k) = [ξ; ζ] of step 4 from measured commands and body velocities.
 
     Parameters
     ----------
@@ -35,7 +36,7 @@ def lifted_regressors(u, y, dt, spec=None, lifting=None):
     y : array_like, shape (n_samples, 6)
     dt : float
     spec : LiftingSpec, optional
-        Options (default §10.4 defaults) when ``lifting`` is not given.
+        Options (default ``LiftingSpec()``) when ``lifting`` is not given.
     lifting : AUVLifting, optional
         A fitted lifting to reuse (e.g. from an identification window).
 

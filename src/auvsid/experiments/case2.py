@@ -60,11 +60,11 @@ def recursive_methods(harmonics: int, order: int = 6) -> list[tuple]:
     return [
         ("literal", f"seed-literal PM-EIV (eq. 34 IV law, literal basis), {harmonics} harmonics",
          pmeiv(True)),
-        ("seed_corrected", f"PM-EIV corrected (§4.9), deflated feedback basis, {harmonics} "
+        ("seed_corrected", f"PM-EIV corrected, deflated feedback basis, {harmonics} "
                            "harmonics", pmeiv(False)),
         # plain RLS: the simulated-output IV variant is fragile when its instrument model is
         # fitted on the short initial window (measured: it diverged on this record)
-        ("auv", "auvsid recursive AUV-aware lifted model (RLS, §10)",
+        ("auv", "auvsid recursive AUV-aware lifted model (RLS)",
          lambda: LiftedRLS(forgetting=1.0, instruments=None)),
     ]
 

@@ -1,29 +1,28 @@
-"""The identified model: a Hammerstein system with nonlinear feedback (seed eq. 8).
+"""The Hammerstein model with nonlinear feedback (Yan et al. 2014, eq. 8).
 
     x(k+1) = A x(k) + M e(k),   y(k) = C x(k) + N e(k),   e(k) = [ξ(u(k)); ζ⊥(y(k))]
 
-(``algorithms.md`` §1.3, §9). ``M = [M1 M2]`` and ``N = [N1 N2]`` split after the
+(docs/theory/hammerstein.md). ``M = [M1 M2]`` and ``N = [N1 N2]`` split after the
 ``input_basis.n_features`` columns; the last ``feedback_basis.n_features`` columns belong to
-the feedback basis. A linear model is the same class with no bases (e = u).
+the deflated feedback basis. A linear model is the same class with no bases (e = u).
 
-Signals are raw at the boundary: ``simulate``/``predict``/``estimate_x0`` subtract
+Signals are raw at the boundary: simulation, prediction and ``estimate_x0`` subtract
 ``u_offset`` from u and ``y_offset`` from y, work in these deviation coordinates (the bases'
 ranges are in deviation units too) and add ``y_offset`` back to the outputs.
 
-The math is in small pure functions (:func:`closed_loop`, :func:`observer_taps`,
-:func:`separate_rank1`, :func:`similarity`); the class validates, orchestrates and stores.
+The class validates, orchestrates and stores; the math is in kernels
+(:mod:`auvsid.kernels.freerun`, :mod:`auvsid.kernels.basis`) and in the free functions of
+:mod:`auvsid.model.simulation`; JSON, exports and plots live in :mod:`auvsid.model.io`,
+:mod:`auvsid.model.interop` and :mod:`auvsid.model.plots`.
 """
 
 from __future__ import annotations
 
-import json
 import warnings
-from pathlib import Path
 
 import numpy as np
 
-from auvsid._numba import njit
-from auvsid._validation import InputError, as_matrix, as_vector, check_positive
+from auvsid._validation import InputError, as_vector, check_positive
 from auvsid.basis import (
     FeedbackBasis,
     FourierBasis,
@@ -32,377 +31,31 @@ from auvsid.basis import (
     fourier_derivative,
     fourier_features,
 )
+from auvsid.kernels.basis import FeedbackArgs, deattenuate
+from auvsid.kernels.freerun import Guard, hammerstein_free_run, linear_states
+from auvsid.model.base import (
+    DIVERGENCE_FACTOR,
+    LiftedLinearPart,
+    StabilityWarning,
+    as_array,
+    json_safe,
+)
+from auvsid.model.io import check_header, header
+from auvsid.model.simulation import (
+    estimate_x0,
+    linear_response,
+    observability_index,
+    observer_taps,
+    predict,
+    separate_rank1,
+    similarity,
+    x0_least_squares,
+)
 
-__all__ = [
-    "SCHEMA_VERSION",
-    "model_from_dict",
-    "model_types",
-    "register_model_type",
-    "DivergenceWarning",
-    "HammersteinModel",
-    "StabilityWarning",
-    "closed_loop",
-    "linear_response",
-    "load_model",
-    "observability",
-    "observability_index",
-    "observer_taps",
-    "separate_rank1",
-    "similarity",
-    "x0_least_squares",
-]
-
-#: Version of the JSON layout written by :meth:`HammersteinModel.to_dict`.
-SCHEMA_VERSION = 1
-#: Free-run divergence guard: |y - centre| > DIVERGENCE_FACTOR * (hi - lo) stops (§10.3 step 7).
-DIVERGENCE_FACTOR = 5.0
-
-
-class StabilityWarning(UserWarning):
-    """The model's A has an eigenvalue on or outside the unit circle."""
-
-
-class DivergenceWarning(UserWarning):
-    """A free run left the model's domain and was stopped (``algorithms.md`` §10.3 step 7)."""
-
-
-# ----------------------------------------------------------------------------- kernels
-
-
-@njit
-def _feedback_row(y, lo, hi, harmonics, halfcos, literal, T, out):
-    """ζ⊥ of one output vector (clipped, deflated) into ``out`` (§9, §1.4d)."""
-    l = y.shape[0]
-    q = 2 * harmonics + (1 if literal else 0)
-    yc = np.empty(l)
-    for j in range(l):
-        v = y[j]
-        if v < lo[j]:
-            v = lo[j]
-        elif v > hi[j]:
-            v = hi[j]
-        yc[j] = v
-        c0 = j * q
-        if literal:
-            out[c0] = 1.0
-            c0 += 1
-        if halfcos:
-            base = np.pi * (v - lo[j]) / (hi[j] - lo[j])
-            for k in range(1, 2 * harmonics + 1):
-                out[c0 + k - 1] = np.cos(k * base)
-        else:
-            xm = 0.5 * (hi[j] + lo[j])
-            xd = 0.5 * (hi[j] - lo[j])
-            base = np.pi * (v - xm) / xd  # θ_1, algorithms.md §1.2
-            for k in range(1, harmonics + 1):
-                out[c0 + 2 * (k - 1)] = np.cos(k * base)
-                out[c0 + 2 * (k - 1) + 1] = np.sin(k * base)
-    if not literal:
-        r = out.shape[0]
-        for c in range(r):  # ζ⊥ = ζ - T0 - yᵀ T1, algorithms.md §9
-            acc = T[0, c]
-            for j in range(l):
-                acc += yc[j] * T[j + 1, c]
-            out[c] -= acc
-
-
-@njit
-def closed_loop(A, C, M2, N2, x0, drive_x, drive_y, lo, hi, harmonics, halfcos, literal, T,
-                centre, limit, max_iter, tol):
-    """Free run of seed eq. 8 with the feedback loop closed by the model's own output.
-
-    x(k+1) = A x(k) + drive_x(k) + M2 ζ⊥(y(k)),  y(k) = C x(k) + drive_y(k) + N2 ζ⊥(y(k)),
-    where drive_x = ξ(u) M1ᵀ and drive_y = ξ(u) N1ᵀ are precomputed. With N2 = 0 (the
-    default structure, §1.4c) there is no algebraic loop; otherwise y(k) is found by
-    fixed-point iteration (a contraction when ‖N2‖ Lip(ζ) < 1, §1.4c).
-
-    Parameters
-    ----------
-    A (n, n), C (l, n), M2 (n, r2), N2 (l, r2), x0 (n,)
-    drive_x : (N, n);  drive_y : (N, l)
-    lo, hi : (l,) feedback ranges;  harmonics : int;  halfcos, literal : bool
-    T : (1 + l, r2) deflation matrix (ignored when ``literal``)
-    centre, limit : (l,) divergence guard |y - centre| > limit (§10.3 step 7)
-    max_iter, tol : fixed-point iteration controls (used only when N2 != 0)
-
-    Returns
-    -------
-    Y : (N, l) outputs, NaN from the stop step on;  X : (N, n) states x(k)
-    clipped : (l,) number of clipped output samples;  stop : int, first bad step or -1
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> e0 = np.zeros(0)
-    >>> Y, X, clipped, stop = closed_loop(
-    ...     np.array([[0.5]]), np.array([[1.0]]), np.zeros((1, 0)), np.zeros((1, 0)),
-    ...     np.zeros(1), np.ones((3, 1)), np.zeros((3, 1)), e0, e0, 1, False, True,
-    ...     np.zeros((1, 0)), np.zeros(1), np.full(1, np.inf), 1, 0.0)
-    >>> Y.ravel().tolist(), stop
-    ([0.0, 1.0, 1.5], -1)
-    """
-    n_samp = drive_x.shape[0]
-    n = A.shape[0]
-    l = C.shape[0]
-    r2 = M2.shape[1]
-    has_n2 = False
-    for i in range(N2.shape[0]):
-        for c in range(N2.shape[1]):
-            if N2[i, c] != 0.0:
-                has_n2 = True
-    Y = np.full((n_samp, l), np.nan)
-    X = np.full((n_samp, n), np.nan)
-    clipped = np.zeros(l, dtype=np.int64)
-    z = np.zeros(r2)
-    x = x0.copy()
-    stop = -1
-    for k in range(n_samp):
-        y = C @ x + drive_y[k]
-        if r2 > 0:
-            _feedback_row(y, lo, hi, harmonics, halfcos, literal, T, z)
-            if has_n2:  # algebraic loop y = Cx + N1ξ + N2 ζ(y), §1.4c
-                ok = False
-                ylin = y.copy()
-                for _ in range(max_iter):
-                    ynew = ylin + N2 @ z
-                    d = 0.0
-                    s = 0.0
-                    for j in range(l):
-                        d = max(d, abs(ynew[j] - y[j]))
-                        s = max(s, abs(ynew[j]))
-                    y = ynew
-                    _feedback_row(y, lo, hi, harmonics, halfcos, literal, T, z)
-                    if d <= tol * (1.0 + s):
-                        ok = True
-                        break
-                if not ok:
-                    stop = k
-                    break
-        bad = False
-        for j in range(l):
-            if not np.isfinite(y[j]) or abs(y[j] - centre[j]) > limit[j]:
-                bad = True
-        if bad:
-            stop = k
-            break
-        if r2 > 0:
-            for j in range(l):
-                if y[j] < lo[j] or y[j] > hi[j]:
-                    clipped[j] += 1
-        Y[k] = y
-        X[k] = x
-        x = A @ x + drive_x[k]
-        if r2 > 0:
-            x = x + M2 @ z
-    return Y, X, clipped, stop
-
-
-def linear_response(A, B, C, D, x0, e):
-    """Outputs of x(k+1) = A x + B e, y = C x + D e (no feedback), shape (N, l).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> one = np.ones((1, 1))
-    >>> linear_response(0.5 * one, one, one, 0 * one, np.zeros(1), np.ones((3, 1))).ravel()
-    array([0. , 1. , 1.5])
-    """
-    l = C.shape[0]
-    z2 = np.zeros((l, 0))
-    empty = np.zeros(0)
-    Y, _, _, _ = closed_loop(
-        A, C, np.zeros((A.shape[0], 0)), z2, x0, e @ B.T, e @ D.T, empty, empty, 1,
-        False, True, np.zeros((1, 0)), np.zeros(l), np.full(l, np.inf), 1, 0.0,
-    )
-    return Y
-
-
-def observability(A, C, w):
-    """Γ_w = [C; CA; ...; C A^{w-1}], shape (w l, n).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> observability(np.array([[0.5]]), np.array([[2.0]]), 3).ravel().tolist()
-    [2.0, 1.0, 0.5]
-    """
-    blocks = [C]
-    for _ in range(w - 1):
-        blocks.append(blocks[-1] @ A)
-    return np.vstack(blocks)
-
-
-def observability_index(A, C, tol=1e-10):
-    """Smallest w with rank Γ_w = n, or None if (A, C) is unobservable.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> observability_index(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[1.0, 0.0]]))
-    2
-    """
-    n = A.shape[0]
-    for w in range(1, n + 1):
-        g = observability(A, C, w)
-        s = np.linalg.svd(g, compute_uv=False)
-        if s.size >= n and s[n - 1] > tol * max(s[0], 1e-300):
-            return w
-    return None
-
-
-def observer_taps(A, M, C, N, w):
-    """Window state reconstruction x(t) = Σ_i G_i y(t-w+1+i) + Q_i e(t-w+1+i).
-
-    From Y_w = Γ_w x(s) + H_w E_w (s = t - w + 1, H_w block lower-triangular Toeplitz with
-    blocks N, CM, CAM, ...) and x(t) = A^{w-1} x(s) + R E_w, R = [A^{w-2}M ... M 0]:
-    G = A^{w-1} Γ_w⁺ and Q = R - G H_w. Exact on noise-free data when rank Γ_w = n.
-
-    Returns
-    -------
-    G : (w, n, l), Q : (w, n, r_e)
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> G, Q = observer_taps(np.eye(2) * 0.5, np.ones((2, 1)), np.eye(2), np.zeros((2, 1)), 1)
-    >>> G[0].tolist(), Q[0].ravel().tolist()
-    ([[1.0, 0.0], [0.0, 1.0]], [0.0, 0.0])
-    """
-    n = A.shape[0]
-    l, r = N.shape
-    gam = observability(A, C, w)
-    H = np.zeros((w * l, w * r))
-    markov = [N] + [gam[i * l:(i + 1) * l] @ M for i in range(w - 1)]  # N, CM, CAM, ...
-    for i in range(w):
-        for j in range(i + 1):
-            H[i * l:(i + 1) * l, j * r:(j + 1) * r] = markov[i - j]
-    R = np.zeros((n, w * r))
-    p = np.eye(n)
-    for j in range(w - 2, -1, -1):  # block j multiplies e(s + j): A^{w-2-j} M
-        R[:, j * r:(j + 1) * r] = p @ M
-        p = p @ A
-    G = np.linalg.matrix_power(A, w - 1) @ np.linalg.pinv(gam)
-    Q = R - G @ H
-    return G.reshape(n, w, l).transpose(1, 0, 2), Q.reshape(n, w, r).transpose(1, 0, 2)
-
-
-def x0_least_squares(A, C, resid, chunk=2048):
-    """argmin_x0 Σ_k ‖resid(k) - C A^k x0‖² by chunked QR (bounded memory, no normal eqs).
-
-    Rows C A^k are generated chunk by chunk and folded into an n × n triangular factor
-    [R; Γ_chunk] -> QR, so memory is O(chunk·l·n) for any record length. Once ‖C A^k‖
-    falls below 1e-15 ‖C‖ the remaining rows cannot change the solution and are skipped.
-
-    Parameters
-    ----------
-    A (n, n), C (l, n), resid (N, l)
-
-    Returns
-    -------
-    ndarray, shape (n,)
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> r = np.array([[3.0], [1.5], [0.75]])  # C A^k x0 with A = 0.5, C = 1, x0 = 3
-    >>> x0_least_squares(np.array([[0.5]]), np.array([[1.0]]), r).round(12).tolist()
-    [3.0]
-    """
-    n = A.shape[0]
-    l = C.shape[0]
-    n_samp = resid.shape[0]
-    R = np.zeros((0, n))
-    qtb = np.zeros(0)
-    p = C.copy()
-    c_norm = max(np.linalg.norm(C), 1e-300)
-    k = 0
-    while k < n_samp:
-        m = min(chunk, n_samp - k)
-        gam = np.empty((m, l, n))
-        for i in range(m):  # rows C A^(k+i)
-            gam[i] = p
-            p = p @ A
-        if not np.all(np.isfinite(gam)):
-            raise InputError("A is too unstable to estimate x0 over this record "
-                             f"(C A^k overflows before k = {k + m})")
-        Q, R = np.linalg.qr(np.vstack([R, gam.reshape(m * l, n)]))
-        qtb = Q.T @ np.concatenate([qtb, resid[k:k + m].reshape(-1)])
-        k += m
-        if np.linalg.norm(p) < 1e-15 * c_norm:
-            break
-    sol, *_ = np.linalg.lstsq(R, qtb, rcond=None)
-    return sol
-
-
-def similarity(A, M, C, S, K=None):
-    """State transform x' = S⁻¹ x: (S⁻¹AS, S⁻¹M, CS, S⁻¹K). N is unchanged.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> A2, M2, C2, _ = similarity(np.array([[0.5]]), np.array([[1.0]]), np.array([[1.0]]),
-    ...                            np.array([[2.0]]))
-    >>> A2.item(), M2.item(), C2.item()
-    (0.5, 0.5, 2.0)
-    """
-    Si = np.linalg.inv(S)
-    return Si @ A @ S, Si @ M, C @ S, None if K is None else Si @ K
-
-
-def separate_rank1(theta):
-    """Rank-1 separation of one block Θ_j = [M1; N1](:, cols_j) (``algorithms.md`` §1.5 A).
-
-    Returns
-    -------
-    direction : (n + l,)  σ1 a1;  shape : (q,)  b1 (unit norm);  sv : singular values
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> d, k, sv = separate_rank1(np.outer([2.0, 0.0], [0.6, 0.8]))
-    >>> bool(np.allclose(np.outer(d, k), np.outer([2.0, 0.0], [0.6, 0.8]))), float(sv[1])
-    (True, 0.0)
-    """
-    U, s, Vt = np.linalg.svd(theta, full_matrices=False)
-    return s[0] * U[:, 0], Vt[0], s
+__all__ = ["HammersteinModel"]
 
 
 # ----------------------------------------------------------------------------- helpers
-
-
-def _array(name, x, shape):
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a numeric array ({exc})") from None
-    if a.ndim == 1 and len(shape) == 2 and shape[1] == 1:
-        a = a[:, None]
-    if a.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, a.shape,
-                                                                              strict=True)):
-        want = "(" + ", ".join("?" if s is None else str(s) for s in shape) + ")"
-        raise InputError(f"{name} must have shape {want}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise InputError(f"{name} contains NaN or inf")
-    return a
-
-
-def _jsonable(obj, where="provenance"):
-    """Convert numpy scalars/arrays in ``obj`` to plain JSON types, or raise InputError."""
-    if obj is None or isinstance(obj, (bool, int, str)):
-        return obj
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if np.isfinite(v) else str(v)  # JSON has no NaN/inf: "nan", "inf", "-inf"
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist(), where)
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v, where) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v, where) for v in obj]
-    raise InputError(f"{where} must hold only JSON types (numbers, strings, lists, dicts), "
-                     f"got {type(obj).__name__}")
 
 
 def _basis_jacobian(basis, x0):
@@ -428,7 +81,10 @@ def _sign_by_slope(k, slope_at_centre, scale):
 # ----------------------------------------------------------------------------- the model
 
 
-class HammersteinModel:
+# ----------------------------------------------------------------------------- the model
+
+
+class HammersteinModel(LiftedLinearPart):
     """Hammerstein model with nonlinear feedback, seed eq. 8 (``algorithms.md`` §1.3, §9).
 
     Parameters
@@ -470,14 +126,14 @@ class HammersteinModel:
     def __init__(self, A, M, C, N, dt=1.0, input_basis=None, feedback_basis=None,
                  u_offset=None, y_offset=None, u_names=None, y_names=None, units=None,
                  provenance=None, K=None, known_unstable=False):
-        A = _array("A", A, (None, None))
+        A = as_array("A", A, (None, None))
         n = A.shape[0]
         if A.shape != (n, n):
             raise InputError(f"A must be square, got shape {A.shape}")
-        M = _array("M", M, (n, None))
-        C = _array("C", C, (None, n))
+        M = as_array("M", M, (n, None))
+        C = as_array("C", C, (None, n))
         l = C.shape[0]
-        N = _array("N", N, (l, M.shape[1]))
+        N = as_array("N", N, (l, M.shape[1]))
         r_e = M.shape[1]
         if input_basis is not None and not isinstance(input_basis, FourierBasis):
             raise InputError(f"input_basis must be a FourierBasis, got {type(input_basis)}")
@@ -504,7 +160,7 @@ class HammersteinModel:
                 raise InputError(f"M has {r_e} columns, the feedback basis alone needs {r2}")
             m = r1
         self.A, self.M, self.C, self.N = A, M, C, N
-        self.K = None if K is None else _array("K", K, (n, l))
+        self.K = None if K is None else as_array("K", K, (n, l))
         self.dt = check_positive("dt", dt)
         self.input_basis = input_basis
         self.feedback_basis = feedback_basis
@@ -518,7 +174,7 @@ class HammersteinModel:
             raise InputError(f"u_names/y_names must have {m}/{l} entries, got "
                              f"{len(self.u_names)}/{len(self.y_names)}")
         self.units = dict(units or {})
-        self.provenance = _jsonable(dict(provenance or {}))
+        self.provenance = json_safe(dict(provenance or {}))
         self.known_unstable = bool(known_unstable)
         self._r1 = r1
         if not self.is_stable and not self.known_unstable:
@@ -529,24 +185,7 @@ class HammersteinModel:
                 stacklevel=2,
             )
 
-    # ------------------------------------------------------------------ shape info
-    @property
-    def n_states(self) -> int:
-        return self.A.shape[0]
-
-    @property
-    def n_inputs(self) -> int:
-        return self.u_offset.shape[0]
-
-    @property
-    def n_outputs(self) -> int:
-        return self.C.shape[0]
-
-    @property
-    def n_lifted(self) -> int:
-        """r_e = dim e(k)."""
-        return self.M.shape[1]
-
+    # ------------------------------------------------------------------ structure
     @property
     def is_linear(self) -> bool:
         return self.input_basis is None and self.feedback_basis is None
@@ -554,22 +193,6 @@ class HammersteinModel:
     @property
     def has_feedback(self) -> bool:
         return self.feedback_basis is not None
-
-    @property
-    def M1(self):
-        return self.M[:, : self._r1]
-
-    @property
-    def M2(self):
-        return self.M[:, self._r1:]
-
-    @property
-    def N1(self):
-        return self.N[:, : self._r1]
-
-    @property
-    def N2(self):
-        return self.N[:, self._r1:]
 
     @property
     def lifted_names(self) -> list[str]:
@@ -580,31 +203,7 @@ class HammersteinModel:
             names = names + self.feedback_basis.feature_names
         return names
 
-    def eigenvalues(self):
-        """Eigenvalues of A, shape (n,), sorted by decreasing modulus."""
-        ev = np.linalg.eigvals(self.A)
-        return ev[np.argsort(-np.abs(ev), kind="stable")]
-
-    @property
-    def spectral_radius(self) -> float:
-        return float(np.max(np.abs(np.linalg.eigvals(self.A)))) if self.n_states else 0.0
-
-    @property
-    def is_stable(self) -> bool:
-        """All eigenvalues of A strictly inside the unit circle."""
-        return self.spectral_radius < 1.0
-
     # ------------------------------------------------------------------ signals
-    def _check_u(self, u):
-        return as_matrix("u", u, self.n_inputs, allow_1d=self.n_inputs == 1)
-
-    def _check_y(self, y, n_rows):
-        y = as_matrix("y", y, self.n_outputs, allow_1d=self.n_outputs == 1)
-        if y.shape[0] != n_rows:
-            raise InputError(f"u and y must have the same number of samples, got {n_rows} "
-                             f"and {y.shape[0]}")
-        return y
-
     def _xi(self, u):
         """ξ(u - u_offset), or u - u_offset for a linear model; (N, r1)."""
         ud = u - self.u_offset
@@ -650,12 +249,10 @@ class HammersteinModel:
                              "to de-attenuate")
         rho = self.input_basis.attenuation(noise_std)
         m = HammersteinModel.from_dict(self.to_dict())
-        m.M = self.M.copy()
-        m.N = self.N.copy()
-        m.M[:, : self._r1] *= rho  # M1 = M̂1 diag(ρ), algorithms.md §1.4e
-        m.N[:, : self._r1] *= rho
+        m.M = deattenuate(self.M, rho)  # M1 = M̂1 diag(ρ)
+        m.N = deattenuate(self.N, rho)
         m.provenance = {**self.provenance, "deattenuated_input_noise_std":
-                        _jsonable(np.broadcast_to(np.asarray(noise_std, float),
+                        json_safe(np.broadcast_to(np.asarray(noise_std, float),
                                                   (self.n_inputs,)).copy())}
         return m
 
@@ -666,91 +263,74 @@ class HammersteinModel:
             return xi
         return np.hstack([xi, self.feedback_basis.transform(y - self.y_offset)])
 
-    def _fb_args(self):
+    def _fb_args(self) -> FeedbackArgs:
+        """The feedback basis as the kernels' :class:`~auvsid.kernels.basis.FeedbackArgs`."""
         fb = self.feedback_basis
         l = self.n_outputs
         if fb is None:
-            return (np.zeros(l), np.ones(l), 1, False, True, np.zeros((1, 0)))
+            return FeedbackArgs(np.zeros(l), np.ones(l), 1, False, True, np.zeros((1, 0)))
         T = fb.T_ if fb.T_ is not None else np.zeros((1 + l, fb.n_features))
-        return (fb.lo, fb.hi, fb.harmonics, fb.kind == "halfcos", fb.seed_literal, T)
+        return FeedbackArgs(fb.lo, fb.hi, fb.harmonics, fb.kind == "halfcos", fb.seed_literal,
+                            np.ascontiguousarray(T))
 
     def _x0(self, x0):
         if x0 is None:
             return np.zeros(self.n_states)
         return as_vector("x0", x0, self.n_states)
 
-    def simulate(self, u, x0=None, *, return_states=False, divergence_limit=None):
-        """Free run (N, l) with the feedback loop closed by the model's own output.
+    def _guard(self, limit):
+        l = self.n_outputs
+        fb = self.feedback_basis
+        if fb is not None:
+            centre, default = 0.5 * (fb.lo + fb.hi), DIVERGENCE_FACTOR * (fb.hi - fb.lo)
+        else:
+            centre, default = np.zeros(l), np.full(l, np.inf)
+        return Guard(centre, default if limit is None else limit, 200, 1e-13)
 
-        Divergence guard (``algorithms.md`` §10.3 step 7): the run stops at the first step
-        where an output is not finite or leaves ``|y - centre| > limit`` (default
-        5 (hi - lo) of the feedback range; no finite limit for a model without feedback).
-        The rows from that step on are NaN and a :class:`DivergenceWarning` names the step,
-        so a diverged run can never pass for a fit. Outputs clipped to the feedback range
-        give one :class:`RangeWarning`.
+    def _drives(self, u):
+        xi = self._xi(u)
+        return xi @ self.M1.T, xi @ self.N1.T
+
+    def _free_run(self, u, x0, limit):
+        """Protocol hook of :func:`auvsid.simulate`: (Y raw, X, clipped, stop)."""
+        x0 = self._x0(x0)
+        drive_x, drive_y = self._drives(u)
+        Y, X, clipped, stop, _ = hammerstein_free_run(
+            self.A, self.C, np.ascontiguousarray(self.M2), np.ascontiguousarray(self.N2), x0,
+            drive_x, drive_y, self._fb_args(), self._guard(limit))
+        return Y + self.y_offset, X, clipped, stop
+
+    def step(self, x, u):
+        """One step of the model from state x with raw input u: ``(x_next, y)``.
+
+        With N2 != 0 the output solves the algebraic loop as in :func:`auvsid.simulate`.
 
         Parameters
         ----------
-        u : array_like, shape (n_samples, m)
-            Raw inputs.
-        x0 : array_like, shape (n,), optional
-            Initial state (default 0: the model's rest at the offsets).
-        return_states : bool
-            Also return the states x(k), shape (n_samples, n).
-        divergence_limit : float or array_like, shape (l,), optional
-            Override the guard (deviation units).
+        x : array_like, shape (n,)
+        u : array_like, shape (m,)
 
         Returns
         -------
-        ndarray, shape (n_samples, l)
-            Raw outputs (``y_offset`` added); with ``return_states``, ``(y, x)``.
+        x_next : ndarray, shape (n,);  y : ndarray, shape (l,) raw output
 
         Examples
         --------
-        >>> import numpy as np
-        >>> m = HammersteinModel([[0.9]], [[0.1]], [[1.0]], [[0.0]])
-        >>> float(m.simulate(np.ones((200, 1)))[-1, 0].round(6))
-        1.0
+        >>> m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]])
+        >>> [a.tolist() for a in m.step([2.0], [1.0])]
+        [[2.0], [2.0]]
         """
-        u = self._check_u(u)
-        x0 = self._x0(x0)
-        xi = self._xi(u)
-        lo, hi, harm, halfcos, literal, T = self._fb_args()
-        l = self.n_outputs
-        if self.feedback_basis is not None:
-            centre = 0.5 * (lo + hi)
-            limit = DIVERGENCE_FACTOR * (hi - lo)
-        else:
-            centre = np.zeros(l)
-            limit = np.full(l, np.inf)
-        if divergence_limit is not None:
-            limit = np.broadcast_to(np.asarray(divergence_limit, dtype=float), (l,)).copy()
-            if np.any(~(limit > 0)):
-                raise InputError(f"divergence_limit must be > 0, got {divergence_limit!r}")
-        Y, X, clipped, stop = closed_loop(
-            self.A, self.C, np.ascontiguousarray(self.M2), np.ascontiguousarray(self.N2), x0,
-            xi @ self.M1.T, xi @ self.N1.T, lo, hi, harm, halfcos, literal,
-            np.ascontiguousarray(T), centre, limit, 200, 1e-13,
-        )
+        x = self._x0(x)
+        u = as_vector("u", u, self.n_inputs)[None]
+        drive_x, drive_y = self._drives(u)
+        Y, _, _, stop, x_next = hammerstein_free_run(
+            self.A, self.C, np.ascontiguousarray(self.M2), np.ascontiguousarray(self.N2), x,
+            drive_x, drive_y, self._fb_args(),
+            self._guard(np.full(self.n_outputs, np.inf)))
         if stop >= 0:
-            warnings.warn(
-                f"free run diverged at sample {stop} of {u.shape[0]} (output non-finite, "
-                "beyond the divergence limit, or no fixed point of the algebraic loop); "
-                "samples from there on are NaN",
-                DivergenceWarning,
-                stacklevel=2,
-            )
-        if clipped.any():
-            frac = clipped / max(u.shape[0], 1)
-            warnings.warn(
-                "simulated outputs left the feedback range and were clipped in the basis: "
-                + ", ".join(f"{self.y_names[j]} ({100 * frac[j]:.2g} %)"
-                            for j in np.flatnonzero(clipped)),
-                RangeWarning,
-                stacklevel=2,
-            )
-        Y = Y + self.y_offset
-        return (Y, X) if return_states else Y
+            raise InputError("no output for this state: non-finite or no fixed point of the "
+                             "algebraic loop")
+        return x_next, Y[0] + self.y_offset
 
     def _require_no_n2(self, what):
         if np.any(self.N2 != 0):
@@ -797,11 +377,10 @@ class HammersteinModel:
         >>> m.predict(np.ones((3, 1)), np.array([[0.0], [2.0], [0.0]])).ravel().tolist()
         [nan, 1.0, 2.0]
         """
-        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-            raise InputError(f"steps must be an integer >= 1, got {steps!r}")
-        steps = int(steps)
-        u = self._check_u(u)
-        y = self._check_y(y, u.shape[0])
+        return predict(self, u, y, steps, _stacklevel=3)
+
+    def _predict(self, u, y, steps):
+        """Protocol hook of :func:`auvsid.model.predict` (validated raw arrays)."""
         self._require_no_n2("predict")
         n_samp, n, l = u.shape[0], self.n_states, self.n_outputs
         xi = self._xi(u)
@@ -811,7 +390,7 @@ class HammersteinModel:
         if self.K is not None:
             Ak = self.A - self.K @ self.C
             Bk = np.hstack([self.M - self.K @ self.N, self.K])
-            S = self._states(Ak, Bk, np.hstack([e, yd]))
+            S = linear_states(Ak, Bk, np.hstack([e, yd]))
         else:
             w = self.observer_window()
             G, Q = observer_taps(self.A, self.M, self.C, self.N, w)
@@ -825,16 +404,7 @@ class HammersteinModel:
         if steps > n_samp:
             return out + self.y_offset
         x = S[: n_samp - steps + 1]  # x̂(t) for t = 0..N-k, predicting y(t + k - 1)
-        fb = self.feedback_basis
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", RangeWarning)
-            self._propagate(x, xi, out, steps, fb)
-        if any(issubclass(rec.category, RangeWarning) for rec in caught):
-            warnings.warn("predicted outputs left the feedback range and were clipped in the "
-                          "basis (algorithms.md §1.4d)", RangeWarning, stacklevel=2)
-        for rec in caught:
-            if not issubclass(rec.category, RangeWarning):
-                warnings.warn(rec.message, rec.category, stacklevel=2)
+        self._propagate(x, xi, out, steps, self.feedback_basis)
         return out + self.y_offset
 
     def _propagate(self, x, xi, out, steps, fb):
@@ -853,17 +423,6 @@ class HammersteinModel:
                 if ok.any():
                     z[ok] = fb.transform(yp[ok])
                 x = x + z @ self.M2.T
-
-    def _states(self, A, B, drive, x0=None):
-        """States of x(k+1) = A x + B d(k) from x0 (default 0); shape (N, n)."""
-        n = A.shape[0]
-        x0 = np.zeros(n) if x0 is None else x0
-        _, X, _, _ = closed_loop(
-            A, np.zeros((0, n)), np.zeros((n, 0)), np.zeros((0, 0)), x0, drive @ B.T,
-            np.zeros((drive.shape[0], 0)), np.zeros(0), np.zeros(0), 1, False, True,
-            np.zeros((1, 0)), np.zeros(0), np.zeros(0), 1, 0.0,
-        )
-        return X
 
     def estimate_x0(self, u, y):
         """Least-squares initial state (DaISy protocol, ``peers.md`` §3; MATLAB ``compare``).
@@ -889,8 +448,10 @@ class HammersteinModel:
         >>> bool(np.allclose(m.estimate_x0(u, m.simulate(u, x0=[3.0])), [3.0]))
         True
         """
-        u = self._check_u(u)
-        y = self._check_y(y, u.shape[0])
+        return estimate_x0(self, u, y)
+
+    def _estimate_x0(self, u, y):
+        """Protocol hook of :func:`auvsid.model.estimate_x0` (validated raw arrays)."""
         self._require_no_n2("estimate_x0")
         e = self._lifted(u, y)
         ye = linear_response(self.A, self.M, self.C, self.N, np.zeros(self.n_states), e)
@@ -1015,47 +576,10 @@ class HammersteinModel:
                                            int(n_grid), feedback=True)
         return res
 
-    def plot_nonlinearities(self, ax=None, n_grid=200):
-        """Plot the separated curves of :meth:`nonlinearities` (Agg-safe, no pyplot).
-
-        Parameters
-        ----------
-        ax : sequence of matplotlib Axes, optional
-            One per curve (inputs first); a new Figure is made when omitted.
-
-        Returns
-        -------
-        matplotlib.figure.Figure
-        """
-        from matplotlib.figure import Figure
-
-        cur = self.nonlinearities(n_grid)
-        items = [("f", c) for c in cur["inputs"]] + [("g", c) for c in cur["feedback"]]
-        if not items:
-            raise InputError("a linear model has no nonlinearities to plot")
-        if ax is None:
-            fig = Figure(figsize=(3.2 * len(items), 2.8), layout="constrained")
-            axes = fig.subplots(1, len(items), squeeze=False)[0]
-        else:
-            axes = np.atleast_1d(ax)
-            if len(axes) != len(items):
-                raise InputError(f"ax must hold {len(items)} axes, got {len(axes)}")
-            fig = axes[0].figure
-        for a, (kind, c) in zip(axes, items, strict=True):
-            a.plot(c["x"], c["curve"])
-            if c["data_range"] is not None:  # shade where the fit saw no data
-                a.axvspan(c["x"][0], c["data_range"][0], color="0.85", lw=0)
-                a.axvspan(c["data_range"][1], c["x"][-1], color="0.85", lw=0)
-            a.set_title(f"{kind}: {c['name']}  (σ2/σ1 = {c['sigma_ratio']:.2g})")
-            a.set_xlabel(c["name"] + (f" [{self.units[c['name']]}]"
-                                      if c["name"] in self.units else ""))
-            a.grid(True, alpha=0.3)
-        return fig
-
     # ------------------------------------------------------------------ transforms
     def similarity_transform(self, S) -> HammersteinModel:
         """The same input-output model in state coordinates x' = S⁻¹ x."""
-        S = _array("S", S, (self.n_states, self.n_states))
+        S = as_array("S", S, (self.n_states, self.n_states))
         if np.linalg.cond(S) > 1e12:
             raise InputError("S must be invertible (condition number > 1e12)")
         A, M, C, K = similarity(self.A, self.M, self.C, S, self.K)
@@ -1066,13 +590,9 @@ class HammersteinModel:
 
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict:
-        """Plain-JSON description with ``schema_version``; round-trips exactly."""
-        from auvsid import __version__
-
+        """Plain-JSON description led by ``format_version``; round-trips exactly."""
         return {
-            "schema_version": SCHEMA_VERSION,
-            "type": "HammersteinModel",
-            "library_version": __version__,
+            **header("HammersteinModel"),
             "dt": self.dt,
             "A": self.A.tolist(),
             "M": self.M.tolist(),
@@ -1087,19 +607,14 @@ class HammersteinModel:
             "u_names": list(self.u_names),
             "y_names": list(self.y_names),
             "units": dict(self.units),
-            "provenance": _jsonable(self.provenance),  # also safe after direct mutation
+            "provenance": json_safe(self.provenance),  # also safe after direct mutation
             "known_unstable": self.known_unstable,
         }
 
     @classmethod
     def from_dict(cls, d) -> HammersteinModel:
-        """Inverse of :meth:`to_dict`; rejects unknown schema versions."""
-        if not isinstance(d, dict) or d.get("type") != "HammersteinModel":
-            raise InputError("not a HammersteinModel description (missing type)")
-        ver = d.get("schema_version")
-        if not isinstance(ver, int) or ver < 1 or ver > SCHEMA_VERSION:
-            raise InputError(f"unsupported schema_version {ver!r} (this library reads "
-                             f"1..{SCHEMA_VERSION})")
+        """Inverse of :meth:`to_dict`; reads every format version (:mod:`auvsid.model.io`)."""
+        d = check_header(d, "HammersteinModel")
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", StabilityWarning)
@@ -1119,10 +634,6 @@ class HammersteinModel:
             warnings.warn(f"loaded model is unstable (spectral radius "
                           f"{m.spectral_radius:.6g})", StabilityWarning, stacklevel=2)
         return m
-
-    def save(self, path):
-        """Write the model as JSON (``ecosystem.md`` §2.1); read back with :func:`load_model`."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1, allow_nan=False))
 
     def input_jacobian(self, u0):
         """dξ/du at the raw input u0, shape (r1, m) (identity for a linear model).
@@ -1220,166 +731,8 @@ class HammersteinModel:
         B = self.M1 @ Ju + self.M2 @ Jy @ self.N1 @ Ju
         return A, B, self.C.copy(), self.N1 @ Ju
 
-    def to_scipy(self, linearize_at=None):
-        """Linear part as ``scipy.signal.StateSpace(A, M, C, N, dt=dt)`` (inputs: e(k)).
-
-        For a Hammerstein model this drops the static nonlinearities and the feedback loop
-        (the input is the lifted e(k), :attr:`lifted_names`) and warns so. With
-        ``linearize_at=u0`` it returns instead the small-signal model in the physical
-        inputs around the equilibrium for u0 (:meth:`linearize`; δu, δy deviations).
-
-        Examples
-        --------
-        >>> m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=0.1)
-        >>> m.to_scipy().dt
-        0.1
-        """
-        from scipy import signal
-
-        if linearize_at is not None:
-            return signal.StateSpace(*self.linearize(linearize_at), dt=self.dt)
-        self._warn_linear_part("to_scipy")
-        return signal.StateSpace(self.A, self.M, self.C, self.N, dt=self.dt)
-
-    def _warn_linear_part(self, what):
-        if not self.is_linear:
-            warnings.warn(
-                f"{what}: exporting the linear part only; its inputs are the lifted signals "
-                "e(k) = [ξ(u); ζ⊥(y)] (names in lifted_names), the static nonlinearities and "
-                "the feedback loop are not part of the exported system",
-                UserWarning,
-                stacklevel=3,
-            )
-
-    def to_control(self, linearize_at=None):
-        """Linear part as a python-control ``StateSpace`` with named signals (discrete, dt).
-
-        python-control is optional (``pip install control``) and never stored in the
-        model. For a Hammerstein model the inputs are the lifted e(k) and a warning says so;
-        ``linearize_at=u0`` gives the small-signal model in the physical inputs instead
-        (:meth:`linearize`).
-        """
-        try:
-            import control
-        except ImportError:
-            raise ImportError("to_control() needs python-control: pip install control") from None
-        states = [f"x{i}" for i in range(self.n_states)]
-        if linearize_at is not None:
-            return control.ss(*self.linearize(linearize_at), self.dt, inputs=list(self.u_names),
-                              outputs=list(self.y_names), states=states)
-        self._warn_linear_part("to_control")
-        return control.ss(self.A, self.M, self.C, self.N, self.dt, inputs=self.lifted_names,
-                          outputs=list(self.y_names), states=states)
-
-    def to_mat(self, path):
-        """MATLAB v5 file: A, B (= M), C, D (= N), Ts, InputName, OutputName, bases, JSON.
-
-        Names follow MATLAB ``idss`` (``ss(A, B, C, D, Ts)``); the exact model is also
-        stored as the JSON string ``model_json``.
-        """
-        from scipy.io import savemat
-
-        def clean(v):
-            if v is None:
-                return np.zeros((0, 0))
-            if isinstance(v, dict):
-                return {k: clean(x) for k, x in v.items()}
-            if isinstance(v, list) and v and all(isinstance(s, str) for s in v):
-                return np.array(v, dtype=object)
-            if isinstance(v, bool):
-                return int(v)
-            return v
-
-        data = {
-            "A": self.A, "B": self.M, "C": self.C, "D": self.N, "Ts": self.dt,
-            "InputName": np.array(self.lifted_names, dtype=object),
-            "OutputName": np.array(self.y_names, dtype=object),
-            "StateName": np.array([f"x{i}" for i in range(self.n_states)], dtype=object),
-            "u_offset": self.u_offset, "y_offset": self.y_offset,
-            "u_names": np.array(self.u_names, dtype=object),
-            "schema_version": SCHEMA_VERSION,
-            "model_json": json.dumps(self.to_dict(), allow_nan=False),
-        }
-        if self.input_basis is not None:
-            data["input_basis"] = clean(self.input_basis.to_dict())
-        if self.feedback_basis is not None:
-            data["feedback_basis"] = clean(self.feedback_basis.to_dict())
-        if self.K is not None:
-            data["K"] = self.K
-        savemat(str(path), data, do_compression=True)
-
-    def markov_parameters(self, k=20):
-        """[N, CM, CAM, ..., C A^{k-2} M], shape (k, l, r_e) (see ``metrics.markov_parameters``)."""
-        from auvsid.metrics import markov_parameters
-
-        return markov_parameters(self.A, self.M, self.C, self.N, k)
-
     def __repr__(self):
         kind = "linear" if self.is_linear else "Hammerstein" + (
             " with feedback" if self.has_feedback else "")
         return (f"HammersteinModel({kind}, n={self.n_states}, m={self.n_inputs}, "
                 f"l={self.n_outputs}, r_e={self.n_lifted}, dt={self.dt:g})")
-
-
-#: JSON ``type`` -> class of every registered model type (see :func:`register_model_type`)
-_MODEL_TYPES: dict[str, type] = {}
-#: types whose module registers them on import (so a file loads without importing it first)
-_LAZY_TYPES = {"AUVLiftedModel": "auvsid.auv.model"}
-
-
-def register_model_type(name: str, cls: type) -> type:
-    """Register a :class:`HammersteinModel` subclass under its JSON ``type``; returns ``cls``.
-
-    :func:`load_model` and :func:`model_from_dict` then restore files of that type.
-    """
-    if not (isinstance(cls, type) and issubclass(cls, HammersteinModel)):
-        raise InputError(f"{cls!r} is not a HammersteinModel subclass")
-    _MODEL_TYPES[str(name)] = cls
-    return cls
-
-
-def model_types() -> dict[str, type]:
-    """The registered model types (``type`` field -> class), ``HammersteinModel`` included."""
-    return {"HammersteinModel": HammersteinModel, **_MODEL_TYPES}
-
-
-def model_from_dict(d) -> HammersteinModel:
-    """Rebuild any registered model type from its ``to_dict`` description.
-
-    >>> m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]])
-    >>> type(model_from_dict(m.to_dict())).__name__
-    'HammersteinModel'
-    """
-    if not isinstance(d, dict) or "type" not in d:
-        raise InputError("not a model description (missing type)")
-    kind = d["type"]
-    if kind not in model_types() and kind in _LAZY_TYPES:
-        import importlib
-
-        importlib.import_module(_LAZY_TYPES[kind])
-    cls = model_types().get(kind)
-    if cls is None:
-        raise InputError(f"unknown model type {kind!r}; known: {sorted(model_types())}")
-    return cls.from_dict(d)
-
-
-def load_model(path) -> HammersteinModel:
-    """Read a model written by :meth:`HammersteinModel.save`.
-
-    Examples
-    --------
-    >>> import tempfile, os, numpy as np
-    >>> m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]])
-    >>> p = os.path.join(tempfile.mkdtemp(), "m.json"); m.save(p)
-    >>> load_model(p).A.tolist()
-    [[0.5]]
-    """
-    p = Path(path)
-    try:
-        d = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise InputError(f"no model file at {p}") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{p} is not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    return model_from_dict(d)
-

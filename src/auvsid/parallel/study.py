@@ -10,7 +10,8 @@ cell.  Every run carries its own seed: the :class:`numpy.random.SeedSequence` of
   is not blurred by independent noise;
 * a larger ``--runs`` keeps the seeds of the runs already done (a rerun resumes).
 
-TOML layout (every table optional except ``[study]``; defaults are §6.4's)::
+TOML layout (every table optional except ``[study]``; defaults are those of the EIV
+consistency study of ``docs/benchmarks.md``)::
 
     [study]     name, seed, runs
     [system]    name = "lti-6.1", order = 3, horizon = 4

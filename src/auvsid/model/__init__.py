@@ -1,0 +1,83 @@
+"""Identified models: one protocol, sibling model classes, free functions, files, exports.
+
+- :class:`Model` -- the protocol every model implements (dt, names, sizes, ``step``,
+  ``simulate``, ``predict``, ``estimate_x0``, ``to_dict``);
+- :class:`HammersteinModel` -- the Hammerstein model with nonlinear feedback (Yan et al.
+  2014, eq. 8; docs/theory/hammerstein.md); its sibling, the AUV-aware lifted model, is
+  :class:`auvsid.auv.model.AUVLiftedModel` (docs/theory/auv-model.md);
+- :func:`simulate` (returns a :class:`Response` with t, u, y, x, after python-control's
+  ``forced_response``), :func:`predict`, :func:`estimate_x0` -- free functions over the
+  protocol, which the methods of the same names wrap;
+- :func:`load_model`, :func:`model_from_dict`, :func:`register_model_type`,
+  :func:`model_types` -- versioned JSON (:data:`FORMAT_VERSION`; every file of release
+  0.1.0 loads), in :mod:`auvsid.model.io`;
+- exports in :mod:`auvsid.model.interop`, figures in :mod:`auvsid.model.plots`.
+"""
+
+from __future__ import annotations
+
+from auvsid.model.base import (
+    DIVERGENCE_FACTOR,
+    DivergenceWarning,
+    LiftedLinearPart,
+    Model,
+    Response,
+    StabilityWarning,
+)
+from auvsid.model.hammerstein import HammersteinModel
+from auvsid.model.interop import to_control, to_mat, to_scipy
+from auvsid.model.io import (
+    FORMAT_VERSION,
+    SCHEMA_VERSION,
+    load_model,
+    model_from_dict,
+    model_types,
+    register_model_type,
+    save_model,
+)
+from auvsid.model.plots import plot_nonlinearities
+from auvsid.model.simulation import (
+    closed_loop,
+    estimate_x0,
+    linear_response,
+    observability,
+    observability_index,
+    observer_taps,
+    predict,
+    separate_rank1,
+    similarity,
+    simulate,
+    x0_least_squares,
+)
+
+__all__ = [
+    "DIVERGENCE_FACTOR",
+    "FORMAT_VERSION",
+    "SCHEMA_VERSION",
+    "DivergenceWarning",
+    "HammersteinModel",
+    "LiftedLinearPart",
+    "Model",
+    "Response",
+    "StabilityWarning",
+    "closed_loop",
+    "estimate_x0",
+    "linear_response",
+    "load_model",
+    "model_from_dict",
+    "model_types",
+    "observability",
+    "observability_index",
+    "observer_taps",
+    "plot_nonlinearities",
+    "predict",
+    "register_model_type",
+    "save_model",
+    "separate_rank1",
+    "similarity",
+    "simulate",
+    "to_control",
+    "to_mat",
+    "to_scipy",
+    "x0_least_squares",
+]
