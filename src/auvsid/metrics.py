@@ -48,7 +48,7 @@ def _pair(y, y_hat, nan_policy="propagate"):
 
 
 def fit_percent(y, y_hat, nan_policy="propagate"):
-    """NRMSE fit 100 (1 - ‖y - ŷ‖ / ‖y - ȳ‖) per output (MATLAB ``compare``, ``peers.md``).
+    """NRMSE fit 100 (1 - ‖y - ŷ‖ / ‖y - ȳ‖) per output (as MATLAB's ``compare``).
 
     A prediction holding NaN (a diverged free run) scores NaN for that output.
 
