@@ -1,7 +1,8 @@
 """Motion control: propeller-speed, heading (integral SMC or PID) and depth autopilots.
 
 The motion-control computer of the platform (seed §3, C3). Gains are stored per vehicle
-parameter set in ``auvsid/control/gains/<name>.toml`` (``vehicle.md`` §1.4 for Fossen's).
+parameter set in ``auvsid/control/gains/<name>.toml`` (Fossen's for
+remus100-fossen; ``docs/theory/control.md``).
 
 >>> from auvsid.control import Autopilot
 >>> ap = Autopilot("remus100-fossen", n_max=1525.0, delta_max=0.2618)

@@ -1,5 +1,5 @@
-"""Logs in: read sea-trial and simulator logs onto a uniform grid (issue 7, ``api.md``
-"Data in", ``ecosystem.md`` §1).
+"""Logs in: read sea-trial and simulator logs onto a uniform grid (issue 7,
+``docs/io.md``).
 
 Public names: :class:`IOData`, :func:`read_log`, :func:`read_segments`, :func:`inspect_log`,
 :func:`register_reader`, :func:`example_log_path`. Format modules are imported lazily when a

@@ -1,4 +1,4 @@
-"""Monte Carlo studies and many-log identification on Dask (``ecosystem.md`` §5).
+"""Monte Carlo studies and many-log identification on Dask (``docs/conventions.md``).
 
 * :class:`Study` / :func:`load_study` -- a TOML study (system, excitation, noise levels,
   data lengths, methods, M runs per cell) and its runs with per-run seeds;
