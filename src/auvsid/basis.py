@@ -40,6 +40,8 @@ from auvsid._validation import (
     as_vector,
     check_finite,
 )
+from auvsid.kernels import basis as _k
+from auvsid.kernels.basis import n_functions
 
 __all__ = [
     "ConditioningWarning",
@@ -76,17 +78,6 @@ class ConditioningWarning(UserWarning):
 # ----------------------------------------------------------------------------- kernels
 
 
-def n_functions(harmonics: int, constant: bool = False) -> int:
-    """Number of basis functions per scalar channel: q0 = 2N_h, or q = 2N_h + 1.
-
-    Examples
-    --------
-    >>> n_functions(4), n_functions(4, constant=True)
-    (8, 9)
-    """
-    return 2 * int(harmonics) + (1 if constant else 0)
-
-
 def fourier_features(x, lo, hi, harmonics: int, kind: str = "fourier", constant: bool = False):
     """Truncated trigonometric basis of every channel, uncentred (``docs/theory/hammerstein.md``).
 
@@ -113,29 +104,13 @@ def fourier_features(x, lo, hi, harmonics: int, kind: str = "fourier", constant:
     >>> fourier_features(np.array([[0.0]]), np.array([-1.0]), np.array([1.0]), 1)
     array([[1., 0.]])
     """
-    x = np.asarray(x, dtype=float)
+    if kind not in KINDS:
+        raise InputError(f"kind must be one of {KINDS}, got {kind!r}")
+    x = np.ascontiguousarray(x, dtype=float)
     n, m = x.shape
-    q = n_functions(harmonics, constant)
-    out = np.empty((n, m * q))
-    for j in range(m):
-        c0 = j * q
-        if constant:
-            out[:, c0] = 1.0  # φ_0 = 1, seed eq. 4
-            c0 += 1
-        if kind == "fourier":
-            xm = 0.5 * (hi[j] + lo[j])
-            xd = 0.5 * (hi[j] - lo[j])
-            base = np.pi * (x[:, j] - xm) / xd  # θ_1(x) = π (x - x_m)/x_d
-            for k in range(1, harmonics + 1):
-                out[:, c0 + 2 * (k - 1)] = np.cos(k * base)  # cos θ_k
-                out[:, c0 + 2 * (k - 1) + 1] = np.sin(k * base)  # sin θ_k
-        elif kind == "halfcos":
-            base = np.pi * (x[:, j] - lo[j]) / (hi[j] - lo[j])  # half-cosine
-            for k in range(1, 2 * harmonics + 1):
-                out[:, c0 + k - 1] = np.cos(k * base)
-        else:
-            raise InputError(f"kind must be one of {KINDS}, got {kind!r}")
-    return out
+    out = np.empty((n, m * n_functions(harmonics, constant)))
+    return _k.trig_rows(x, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float),
+                        int(harmonics), kind == "halfcos", bool(constant), out)
 
 
 def fourier_derivative(x, lo, hi, harmonics: int, kind: str = "fourier"):
@@ -277,7 +252,7 @@ def deattenuate(coef, rho):
     rho = np.asarray(rho, dtype=float)
     if coef.ndim != 2 or coef.shape[1] != rho.shape[0]:
         raise InputError(f"coef must have shape (n_rows, {rho.shape[0]}), got {coef.shape}")
-    return coef * rho[None, :]
+    return _k.deattenuate(coef, rho)
 
 
 def deflation_matrix(z, y):
@@ -692,7 +667,7 @@ class FeedbackBasis(_TrigBasis):
             return self
         self._check_excitation(yc)
         self.T_ = deflation_matrix(z, yc)  # ζ⊥ = ζ - [1, y] T
-        zp = z - self.T_[0] - yc @ self.T_[1:]
+        zp = _k.deflate_rows(z.copy(), np.ascontiguousarray(yc), self.T_)
         self.gram_condition_, rank = _gram_condition(zp)
         _warn_gram(self.gram_condition_, rank, z.shape[1], "deflated feedback basis ζ⊥(y)")
         return self
@@ -705,7 +680,7 @@ class FeedbackBasis(_TrigBasis):
         yc = clip_to_range(y, self.lo, self.hi, self.names, what="output values")
         z = fourier_features(yc, self.lo, self.hi, self.harmonics, self.kind, self.seed_literal)
         if not self.seed_literal:
-            z -= self.T_[0] + yc @ self.T_[1:]
+            _k.deflate_rows(z, np.ascontiguousarray(yc), self.T_)  # ζ⊥ = ζ - [1, y] T
         return z
 
     def to_dict(self) -> dict:
