@@ -1,6 +1,6 @@
 """Recursive identification: per-sample cost, tracking and the Hammerstein end-to-end gap.
 
-Three parts (issue 5, ``algorithms.md`` §4.9-4.10, §6.1, §8.4 item 6):
+Four parts:
 
 1. **Cost per update** at the linear AUV size (m = 3, l = 6, n = 6, f = p = 3; system
    ``tests/systems.py::peers_mimo``, low-pass input) and at the Hammerstein AUV size (REMUS 100
@@ -8,14 +8,16 @@ Three parts (issue 5, ``algorithms.md`` §4.9-4.10, §6.1, §8.4 item 6):
    feedback basis with the same harmonics), for PM-EIV and both baselines, with ``update_block``
    (BLAS pinned to one thread) and with a Python loop of ``update``.  Compared with a batch EIV
    re-fit over a sliding window of the same effective memory 1/(1 - lambda) (what a recursion
-   replaces), and with the leading-term flop counts of §4.10.
-2. **Tracking** on the PBSID benchmarks ex10 (abrupt) and ex11 (slow drift) of §6.1 with
-   lambda = 0.98, n = 3, p = 5, f = 3 (mean |eigenvalue error| after Hungarian matching, §6.6),
-   3 seeds; plus the EIV variant (coloured input, input-noise std 0.1) of the §4.9 table.
+   replaces), and with the leading-term flop counts of ``docs/theory/recursive.md``.
+2. **Tracking** on the PBSID toolbox benchmarks ex10 (abrupt) and ex11 (slow drift) with
+   lambda = 0.98, n = 3, p = 5, f = 3 (mean |eigenvalue error| after Hungarian matching),
+   3 seeds; plus an EIV variant (coloured input, input-noise std 0.1).
 3. **Hammerstein end-to-end** on simulated REMUS data with EIV noise (30 dB): free-run fit % on
    fresh validation data of the batch EIV model on a training window and of the recursive
    PM-EIV (lambda = 1) that was initialised on the first part of the same window and updated
    through the rest.
+4. **Ratio** of the cost per update of the square-root / QR forms to the previous release's
+   covariance forms at the 4-harmonic Hammerstein AUV size, both trees in the same run.
 
 Run: ``.venv/bin/python bench/recursive.py [--quick]``; prints tables and writes
 ``bench/results/recursive.json``.
@@ -46,7 +48,7 @@ from test_recursive import ltv_benchmark, track  # noqa: E402
 
 
 def flops_pmeiv(r, l, n, f, p, observation="iv"):
-    """Leading-term flops per PM-EIV update (§4.10): H_IV by ORIV + z + EIVPM + (A, C)."""
+    """Leading-term flops per PM-EIV update: H_IV by ORIV + z + EIVPM + (A, C)."""
     rf, lf, nxi = r * f, l * f, (r + l) * p
     oriv = 4 * (rf + lf) * nxi + 8 * rf**2 + 4 * lf * rf
     if observation == "po":
@@ -122,7 +124,7 @@ def part_cost(quick):
     for nh in (4, 6):
         r = (3 + 6) * 2 * nh
         nxi = (r + 6) * 3
-        lam = 1 - 1 / (10 * nxi)  # memory 10 dim(phi), §4.7
+        lam = 1 - 1 / (10 * nxi)  # memory 10 dim(phi)
         win = int(round(1 / (1 - lam)))
         n0 = min(6000, u.shape[0] - 3000)
         kw = dict(order=6, horizon=3, past=3, forgetting=lam, harmonics=nh,
@@ -243,11 +245,74 @@ def part_hammerstein(quick):
     return out
 
 
+_RATIO_CODE = r"""
+import sys, time, warnings, json
+import numpy as np
+from auvsid._threads import single_threaded_blas
+from auvsid.recursive import PMEIV, RPBSID, RecursivePOMOESP
+d = np.load(sys.argv[1]); u, y = d["u"], d["y"]
+n0, nb = int(sys.argv[2]), int(sys.argv[3])
+lam = 1 - 1 / (10 * ((72 + 6) * 3))
+kw = dict(order=6, horizon=3, past=3, forgetting=lam, harmonics=4, feedback_harmonics=4)
+out = {}
+warnings.simplefilter("ignore")
+for name, cls in (("PMEIV (iv, eivpm)", PMEIV), ("RecursivePOMOESP", RecursivePOMOESP),
+                  ("RPBSID", RPBSID)):
+    est = cls(**kw).initialize(u[:n0], y[:n0])
+    est.update_block(u[n0:n0 + 20], y[n0:n0 + 20])
+    best = np.inf
+    for rep in range(2):
+        k0 = n0 + 20 + rep * nb
+        t = time.perf_counter()
+        est.update_block(u[k0:k0 + nb], y[k0:k0 + nb])
+        best = min(best, (time.perf_counter() - t) / nb)
+    out[name] = best * 1e6
+print(json.dumps(out))
+"""
+
+
+def part_ratio(quick):
+    """Cost of the square-root / QR forms against the previous release, in one run.
+
+    The same REMUS record (4 harmonics, the Hammerstein AUV size) is fed to the estimators of
+    this tree and of the previous release (``/work/prev`` or ``$AUVSID_PREV_SRC``), each in
+    its own interpreter; the ratio is us/update now over us/update before (best of 2 blocks).
+    """
+    import os
+    import subprocess
+    import tempfile
+
+    prev = Path(os.environ.get("AUVSID_PREV_SRC", "/work/prev/src"))
+    if not (prev / "auvsid").is_dir():
+        return {"skipped": f"no previous release at {prev}"}
+    u, y, _, _ = remus(0, 1200.0 if quick else 1500.0)
+    n0 = min(6000, u.shape[0] - 3000)
+    nb = 500 if quick else 1200
+    res = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "d.npz"
+        np.savez(f, u=u, y=y)
+        now = Path(os.environ.get("AUVSID_NOW_SRC", ROOT / "src"))
+        for label, src in (("now", now), ("previous", prev)):
+            env = dict(os.environ, PYTHONPATH=str(src))
+            r = subprocess.run([sys.executable, "-c", _RATIO_CODE, str(f), str(n0), str(nb)],
+                               env=env, capture_output=True, text=True, check=True)
+            res[label] = json.loads(r.stdout.strip().splitlines()[-1])
+    rows = []
+    for name, us in res["now"].items():
+        before = res["previous"].get(name)
+        rows.append({"method": name, "us_update_now": us, "us_update_previous": before,
+                     "ratio_now_over_previous": None if before is None else us / before,
+                     "updates_per_s_now": 1e6 / us})
+    return {"size": "Hammerstein AUV N_h=4 (r_e=72, dim phi=234)", "previous_src": str(prev),
+            "rows": rows}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs (CI smoke)")
-    ap.add_argument("--parts", default="cost,tracking,hammerstein",
-                    help="comma-separated subset of cost,tracking,hammerstein")
+    ap.add_argument("--parts", default="cost,tracking,hammerstein,ratio",
+                    help="comma-separated subset of cost,tracking,hammerstein,ratio")
     args = ap.parse_args()
     t0 = time.time()
     parts = args.parts.split(",")
@@ -275,15 +340,22 @@ def main():
                 fm = v["fit_mean"]
                 print(f"    {k:40s} {'diverged' if fm is None else f'{fm:7.1f}'}   "
                       f"max|eig| {v['max_abs_eig']:.4f}")
+    ratio = part_ratio(args.quick) if "ratio" in parts else {}
+    if ratio.get("rows"):
+        print("\n== stable (square-root / QR) forms against the previous release, same run ==")
+        for r in ratio["rows"]:
+            print(f"{r['method']:22s} now {r['us_update_now']:8.1f} us  previous "
+                  f"{r['us_update_previous']:8.1f} us  ratio {r['ratio_now_over_previous']:.2f}"
+                  f"  ({r['updates_per_s_now']:.0f} updates/s)")
     out = {"machine": platform.platform(), "python": platform.python_version(),
            "numba": HAVE_NUMBA, "quick": args.quick, "seconds": time.time() - t0,
-           "cost": cost, "tracking": trk, "hammerstein": ham}
+           "cost": cost, "tracking": trk, "hammerstein": ham, "ratio": ratio}
     path = ROOT / "bench" / "results" / "recursive.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    if len(parts) < 3 and path.exists():  # a partial run updates only its own parts
+    if len(parts) < 4 and path.exists():  # a partial run updates only its own parts
         old = json.loads(path.read_text())
         for key, name in (("cost", "cost"), ("tracking", "tracking"),
-                          ("hammerstein", "hammerstein")):
+                          ("hammerstein", "hammerstein"), ("ratio", "ratio")):
             if name not in parts:
                 out[key] = old.get(key, out[key])
     path.write_text(json.dumps(out, indent=1))

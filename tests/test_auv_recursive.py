@@ -14,7 +14,8 @@ from auvsid._validation import InputError
 from auvsid.auv.attitude import euler_attitude
 from auvsid.auv.fit import _assemble, fit_lifted, regressor_matrix, solve_regression
 from auvsid.auv.lifting import LiftingSpec, command_lags
-from auvsid.auv.recursive import FinEffectivenessRLS, LiftedRLS, rls_step, vector_rls_step
+from auvsid.auv.recursive import FinEffectivenessRLS, LiftedRLS, vector_rls_step
+from auvsid.recursive.kernels import iv_rls_step
 from auvsid.experiments.records import remus_record
 
 N0 = 2000  # initialisation window (200 s at 10 Hz)
@@ -68,13 +69,13 @@ def test_rls_kernel_numba_equals_numpy():
     A = rng.standard_normal((d, d))
     P0 = np.linalg.inv(A @ A.T + d * np.eye(d))
     th0 = rng.standard_normal((d, l))
-    py = python_version(rls_step)
+    py = python_version(iv_rls_step)
     for lam in (1.0, 0.97):
         th1, P1, th2, P2 = th0.copy(), P0.copy(), th0.copy(), P0.copy()
         for _ in range(50):
             phi, z, y = rng.standard_normal(d), rng.standard_normal(d), rng.standard_normal(l)
-            e1 = rls_step(th1, P1, phi, z, y, lam)
-            e2 = py(th2, P2, phi, z, y, lam)
+            e1 = iv_rls_step(th1.T, P1, phi, z, y, lam)
+            e2 = py(th2.T, P2, phi, z, y, lam)
             assert np.allclose(e1, e2, rtol=0, atol=1e-12)
         assert np.allclose(th1, th2, rtol=0, atol=1e-12)
         assert np.allclose(P1, P2, rtol=0, atol=1e-12 * np.abs(P2).max())
@@ -186,15 +187,19 @@ def test_fin_effectiveness_block_equals_loop_and_kernel(rec):
         b.update(rec.u[k], rec.y[k])
     assert np.array_equal(a.effectiveness_, b.effectiveness_) and np.array_equal(a.P_, b.P_)
     rng = np.random.default_rng(2)
-    py = python_version(vector_rls_step)
-    a1, P1 = np.ones(2), np.eye(2)
-    a2, P2 = a1.copy(), P1.copy()
+    # sequential square-root rows == the vector RLS update K = P H^T (lam I + H P H^T)^-1
+    a1, S1 = np.ones(2), np.eye(2)
+    a2, P2 = a1.copy(), np.eye(2)
     for _ in range(30):
         H, z = rng.standard_normal((6, 2)), rng.standard_normal(6)
-        e1 = vector_rls_step(a1, P1, H, z, 0.95)
-        e2 = py(a2, P2, H, z, 0.95)
-        assert np.allclose(e1, e2, rtol=0, atol=1e-12)
-    assert np.allclose(a1, a2, rtol=0, atol=1e-12) and np.allclose(P1, P2, rtol=0, atol=1e-12)
+        e1 = vector_rls_step(a1, S1, H, z, 0.95)
+        Kg = P2 @ H.T @ np.linalg.inv(0.95 * np.eye(6) + H @ P2 @ H.T)
+        e2 = z - H @ a2
+        a2 = a2 + Kg @ e2
+        P2 = (P2 - Kg @ H @ P2) / 0.95
+        assert np.allclose(e1, e2, rtol=0, atol=1e-10)
+    assert np.allclose(a1, a2, rtol=0, atol=1e-10)
+    assert np.allclose(S1 @ S1.T, P2, rtol=0, atol=1e-10)
     y = rec.y[5].copy()
     y[0] = np.nan
     with pytest.raises(InputError):

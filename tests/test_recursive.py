@@ -413,9 +413,11 @@ def test_long_run_no_divergence(n):
     with tracemalloc in tests/contract (river's bounded-memory check)."""
     rec, growth = _long_run(n)
     st = rec._st
-    for name in ("MinvH", "MinvP"):
-        np.linalg.cholesky(st[name])  # still positive definite
-        assert np.allclose(st[name], st[name].T)
+    M = st.obs.MinvH
+    np.linalg.cholesky(M)  # still positive definite
+    assert np.allclose(M, M.T)
+    F = st.prop.F  # the propagator's products: solved exactly every sample
+    assert np.max(np.abs(st.prop.Prop - st.prop.G @ F.T @ np.linalg.inv(F @ F.T))) < 1e-8
     assert np.all(np.isfinite(rec.A_))
     assert np.max(np.abs(np.sort(rec.eigenvalues_.real) - TRUE_EIG)) < 0.1
     assert growth <= 64  # bytes of the pickled state (counters may widen): flat memory

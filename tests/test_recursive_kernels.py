@@ -72,13 +72,54 @@ def test_rls_equals_batch_ls(lam):
     N0, N, nx, ny = 10, 200, 4, 3
     X, Y, _ = _data(rng, N, nx, ny, nx)
     w = _weights(N0, lam)
-    P = np.linalg.inv((X[:N0] * w[:, None]).T @ X[:N0])
-    Theta = ((Y[:N0] * w[:, None]).T @ X[:N0]) @ P
+    G = (X[:N0] * w[:, None]).T @ X[:N0]
+    S = K.sqrt_factor(G)
+    Theta = ((Y[:N0] * w[:, None]).T @ X[:N0]) @ np.linalg.inv(G)
     for k in range(N0, N):
-        K.rls_step(Theta, P, X[k], Y[k], lam)
+        K.rls_step(Theta, S, X[k], Y[k], lam)
     w = _weights(N, lam)
     Tb = np.linalg.lstsq(X * np.sqrt(w)[:, None], Y * np.sqrt(w)[:, None], rcond=None)[0].T
     assert np.max(np.abs(Theta - Tb)) < 1e-10
+    # the square-root factor stays lower triangular and S S^T is the batch inverse
+    assert np.array_equal(S, np.tril(S)) and np.all(np.diag(S) > 0)
+    Pb = np.linalg.inv((X * w[:, None]).T @ X)
+    assert np.max(np.abs(S @ S.T - Pb)) < 1e-10 * np.max(np.abs(Pb))
+
+
+def test_propagator_solve_and_reorthonormalize():
+    rng = np.random.default_rng(21)
+    F, G = rng.standard_normal((4, 30)), rng.standard_normal((8, 30))
+    ref = G @ F.T @ np.linalg.inv(F @ F.T)  # extended-IV propagator criterion
+    for fn in (K.propagator_solve, python_version(K.propagator_solve)):
+        assert np.max(np.abs(fn(F, G) - ref)) < 1e-12 * np.max(np.abs(ref))
+    W = rng.standard_normal((12, 4))
+    P = np.linalg.inv(W.T @ W)
+    A0 = np.linalg.eigvals(K.ac_from_basis(W, 3)[0])
+    K.reorthonormalize(W, P)
+    assert np.max(np.abs(W.T @ W - np.eye(4))) < 1e-14
+    assert np.max(np.abs(P - np.eye(4))) < 1e-12  # (W^T W)^-1 -> I in the new basis
+    A1 = np.linalg.eigvals(K.ac_from_basis(W, 3)[0])
+    assert np.max(np.abs(np.sort_complex(A0) - np.sort_complex(A1))) < 1e-12
+
+
+def test_rls_step_insensitive_to_rounding_where_covariance_form_drifts():
+    """lambda = 1, 2e4 steps of a badly scaled regressor: S S^T stays symmetric positive
+    definite with the batch inverse to 1e-8, whatever the rounding."""
+    rng = np.random.default_rng(22)
+    n, N = 6, 20000
+    X = rng.standard_normal((N, n)) * np.logspace(0, 4, n)
+    Y = X @ rng.standard_normal((n, 2))
+    G = X[:50].T @ X[:50]
+    S = K.sqrt_factor(G)
+    Theta = np.linalg.solve(G, X[:50].T @ Y[:50]).T
+    for k in range(50, N):
+        K.rls_step(Theta, S, X[k], Y[k], 1.0)
+    P = S @ S.T
+    Pb = np.linalg.inv(X.T @ X)
+    assert np.all(np.linalg.eigvalsh(P) > 0)
+    assert np.max(np.abs(P - Pb)) < 1e-8 * np.max(np.abs(Pb))
+    Tb = np.linalg.lstsq(X, Y, rcond=None)[0].T
+    assert np.max(np.abs(Theta - Tb)) < 1e-8 * np.max(np.abs(Tb))
 
 
 def test_givens_append_is_r_factor_and_rls_residual():
@@ -178,7 +219,7 @@ def test_numba_equals_numpy_all_kernels():
     st2 = [s.copy() for s in st1]
     st3 = [W1.copy(), np.eye(2)]
     st4 = [W1.copy(), np.eye(2)]
-    T1, P1 = rng.standard_normal((2, 3)), np.eye(3)
+    T1, P1 = rng.standard_normal((2, 3)), np.tril(np.ones((3, 3))) + np.eye(3)
     T2, P2 = T1.copy(), P1.copy()
     V1, Q1 = rng.standard_normal((2, 3)), np.eye(3) + 0.1
     V2, Q2 = V1.copy(), Q1.copy()

@@ -22,6 +22,10 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import importlib  # noqa: E402
+
+from auvsid._validation import InputError  # noqa: E402
+from auvsid.recursive import ESTIMATORS as REGISTRY  # noqa: E402
 from auvsid.recursive import PMEIV, RPBSID, RecursivePOMOESP, clone  # noqa: E402
 from systems import coloured_input, pbsid3, simulate_lti  # noqa: E402
 
@@ -126,3 +130,110 @@ def test_model_cached_until_next_update(name, data):
     est.update(u[400], y[400])
     assert est.model_ is not m1 and est.model_version_ == 1
     assert est.model_.provenance["n_samples"] == 401
+
+
+# ------------------------------------------------------------------ every registered estimator
+
+
+def _cls(entry):
+    mod, name = entry.split(":")
+    return getattr(importlib.import_module(mod), name)
+
+
+@pytest.fixture(scope="module")
+def auv_data():
+    from auvsid.auv import AUVLifted
+    from auvsid.experiments.records import remus_record
+
+    rec = remus_record(seed=2, duration=260.0)
+    m = AUVLifted(siv=False).fit(rec.u[:2000], rec.y[:2000], dt=rec.dt).model_
+    return rec, m
+
+
+def _started(name, data, auv_data):
+    """(estimator after its warm start, U, Y of the stream) for a registry entry."""
+    if name in ("PMEIV", "RecursivePOMOESP", "RPBSID"):
+        u, y = data
+        kw = dict(order=3, horizon=3, past=5, forgetting=0.98)
+        return _cls(f"auvsid.recursive:{name}")(**kw).initialize(u[:400], y[:400]), \
+            u[400:900], y[400:900]
+    rec, m = auv_data
+    if name == "LiftedRLS":
+        from auvsid.auv import LiftedRLS
+
+        est = LiftedRLS(forgetting=0.995).initialize(rec.u[:2000], rec.y[:2000], dt=rec.dt)
+        return est, rec.u[2000:2400], rec.y[2000:2400]
+    from auvsid.auv import FinEffectivenessRLS
+
+    est = FinEffectivenessRLS(m, forgetting=0.99).update_block(rec.u[:2000], rec.y[:2000])
+    return est, rec.u[2000:2400], rec.y[2000:2400]
+
+
+def _state(est):
+    d = {k: v for k, v in vars(est).items() if isinstance(v, np.ndarray)}
+    for k in ("theta_", "effectiveness_"):
+        if hasattr(est, k):
+            d[k] = getattr(est, k)
+    if hasattr(est, "_st") and est._st is not None:
+        d["_st"] = pickle.dumps(est._st)
+    return d
+
+
+def _equal(a, b):
+    return set(a) == set(b) and all(
+        (a[k] == b[k]) if isinstance(a[k], bytes) else np.array_equal(a[k], b[k]) for k in a)
+
+
+NAMES = [e.split(":")[1] for e in REGISTRY]
+
+
+def test_registry_lists_every_recursive_estimator():
+    import auvsid.recursive as R
+
+    assert {"PMEIV", "RecursivePOMOESP", "RPBSID", "LiftedRLS", "FinEffectivenessRLS"} <= set(
+        NAMES)
+    for entry in REGISTRY:
+        cls = _cls(entry)
+        for meth in ("update", "update_block", "partial_fit", "reset"):
+            assert callable(getattr(cls, meth)), (entry, meth)
+    assert all(getattr(R, n) is _cls(f"auvsid.recursive:{n}") for n in NAMES[:3])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_update_block_equals_loop_every_estimator(name, data, auv_data):
+    a, U, Y = _started(name, data, auv_data)
+    b, _, _ = _started(name, data, auv_data)
+    a.update_block(U, Y)
+    seen = []
+    for k in range(U.shape[0]):
+        assert b.update(U[k], Y[k], callback=lambda e: seen.append(e.n_samples_seen_)) is None
+    assert len(seen) == U.shape[0] and seen == sorted(seen)
+    assert a.n_samples_seen_ == b.n_samples_seen_
+    assert _equal(_state(a), _state(b))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_bad_sample_rejected_state_unchanged_every_estimator(name, data, auv_data):
+    est, U, Y = _started(name, data, auv_data)
+    est.update_block(U[:50], Y[:50])
+    before, n = _state(est), est.n_samples_seen_
+    bad = Y[50].copy()
+    bad[0] = np.nan
+    with pytest.raises(InputError):
+        est.update(U[50], bad)
+    Yb = Y[50:60].copy()
+    Yb[4, -1] = np.inf
+    with pytest.raises(InputError):
+        est.update_block(U[50:60], Yb)
+    with pytest.raises(InputError):
+        est.update(U[50, :-1], Y[50])
+    assert est.n_samples_seen_ == n and _equal(_state(est), before)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_state_does_not_grow_every_estimator(name, data, auv_data):
+    est, U, Y = _started(name, data, auv_data)
+    est.update_block(U[:100], Y[:100])
+    size = len(pickle.dumps(est))
+    est.update_block(U[100:], Y[100:])
+    assert len(pickle.dumps(est)) - size <= 64  # counters may widen: O(1) memory

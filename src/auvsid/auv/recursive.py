@@ -1,20 +1,18 @@
 """Recursive (online) forms of the lifted AUV regression: RLS and IV-RLS with forgetting.
 
-The lifted regression of ``algorithms.md`` §10.3 step 5, ys(k+1) = Θᵀ φ(k) with
-φ(k) = [ys(k), ξ(k), ζ(k), 1], is linear in Θ once the lifting (ranges, deflation,
-standardisation) is fixed on an initialisation window (kept fixed online, §1.4(a)).  Per
-sample (O(d²), d = dim φ):
-
-    g = P z / (λ + φᵀ P z),   Θ ← Θ + g (ys(k+1) − Θᵀ φ)ᵀ,   P ← (P − g φᵀ P) / λ
-
-with z = φ (RLS) or z = the simulated-output instrument [ŷs, ξ, ζ̂, 1] of the SIV step
-(IV-RLS; ŷ is the free run of the initial batch model, advanced alongside).  At λ = 1 this
-is exactly the batch solution Θ = (ZᵀΦ + R)⁻¹ ZᵀY with the initial window's ridge R, since
-P⁻¹ accumulates z φᵀ (Sherman-Morrison).  Memory is bounded: the estimator keeps Θ, P and the
-lag, attitude and instrument states only.
-
-The per-sample kernel :func:`rls_step` is numba-compiled; its Python version is the NumPy
-reference (tests compare the two).  The loop runs with BLAS pinned to one thread.
+The lifted regression of the AUV-aware model (``docs/theory/recursive.md``),
+ys(k+1) = Θᵀ φ(k) with φ(k) = [ys(k), ξ(k), ζ(k), 1], is linear in Θ once the lifting (ranges,
+deflation, standardisation) is fixed on an initialisation window (kept fixed online).  Per
+sample (O(d²), d = dim φ), with the one RLS kernel of the package,
+:func:`auvsid.recursive.kernels.rls_step`: the square-root (inverse QR) form, which carries
+the Cholesky factor S of P = S Sᵀ = (Σ λ^{k-j} φ φᵀ + R)⁻¹ and keeps P symmetric positive
+definite under any rounding (Sayed 2003).  With the simulated-output instruments of the SIV
+step (``instruments="simulated"``; ŷ is the free run of the initial batch model, advanced
+alongside) P = (Σ z φᵀ + R)⁻¹ is not symmetric and the covariance-form IV-RLS
+(:func:`~auvsid.recursive.kernels.iv_rls_step`) is used.  At λ = 1 both are exactly the batch
+solution Θ = (ZᵀΦ + R)⁻¹ ZᵀY with the initial window's ridge R.  Memory is bounded: the
+estimator keeps Θ, S (or P) and the lag, attitude and instrument states only.  The loop runs
+with BLAS pinned to one thread.
 """
 
 from __future__ import annotations
@@ -24,6 +22,15 @@ import warnings
 import numpy as np
 
 from auvsid._numba import njit
+from auvsid._params import (
+    Integral,
+    Interval,
+    Options,
+    Real,
+    SequenceOf,
+    StrOptions,
+    validate_params,
+)
 from auvsid._threads import single_threaded_blas
 from auvsid._validation import InputError, as_matrix, as_vector, check_positive
 from auvsid.auv.attitude import SUBSTEPS, attitude_step, euler_attitude, leak_factor
@@ -38,30 +45,9 @@ from auvsid.auv.lifting import (
 )
 from auvsid.auv.model import AUVLiftedModel
 from auvsid.identify._base import BaseEstimator
+from auvsid.recursive.kernels import iv_rls_step, rls_step, sqrt_factor
 
-__all__ = ["FinEffectivenessRLS", "LiftedRLS", "rls_step", "vector_rls_step"]
-
-
-@njit
-def rls_step(theta, P, phi, z, y, lam):
-    """One (IV-)RLS step in place; returns the a-priori error e = y − Θᵀφ, shape (l,).
-
-    theta (d, l), P (d, d), phi (d,), z (d,) instrument (z = phi for RLS), y (l,) target,
-    lam forgetting factor.  g = P z/(λ + φᵀ P z); Θ += g eᵀ; P = (P − g (φᵀ P))/λ.
-    """
-    d, l = theta.shape
-    Pz = P @ z
-    den = lam + phi @ Pz
-    g = Pz / den
-    e = y - phi @ theta  # a-priori error (l,)
-    for i in range(d):
-        for j in range(l):
-            theta[i, j] += g[i] * e[j]
-    phiP = phi @ P
-    for i in range(d):
-        for j in range(d):
-            P[i, j] = (P[i, j] - g[i] * phiP[j]) / lam
-    return e
+__all__ = ["FinEffectivenessRLS", "LiftedRLS"]
 
 
 @njit
@@ -77,12 +63,12 @@ def _regressor_row(ys, ut, y, phi_, theta_, lo, hi, hu, hy, hs, sched, att, coup
 
 
 class LiftedRLS(BaseEstimator):
-    """Online RLS / IV-RLS with forgetting on the lifted AUV regression (§10.3 step 5).
+    """Online RLS / IV-RLS with forgetting on the lifted AUV regression.
 
     Parameters
     ----------
     spec : LiftingSpec, optional
-        Lifting options (default §10.4 defaults); ignored when ``model`` is given.
+        Lifting options (default ``LiftingSpec()``); ignored when ``model`` is given.
     model : AUVLiftedModel, optional
         Take the lifting (ranges, deflation, standardisation) from this model; otherwise it
         is fitted on the initialisation window.
@@ -117,6 +103,14 @@ class LiftedRLS(BaseEstimator):
     (1500, (77, 6), (1500, 6))
     """
 
+    _parameter_constraints: dict = {
+        "spec": [LiftingSpec, None],
+        "model": [AUVLiftedModel, None],
+        "forgetting": [Interval(Real, 0, 1, closed="right")],
+        "instruments": [StrOptions({"simulated"}), None],
+        "ridge": [Interval(Real, 0, None), None],
+    }
+
     def __init__(self, spec=None, model=None, forgetting=1.0, instruments=None, ridge=None):
         self.spec = spec
         self.model = model
@@ -126,16 +120,8 @@ class LiftedRLS(BaseEstimator):
 
     # ------------------------------------------------------------------ set-up
     def _check_params(self):
-        lam = float(self.forgetting)
-        if not 0 < lam <= 1:
-            raise InputError(f"forgetting must be in (0, 1], got {self.forgetting!r}")
-        if self.instruments not in (None, "simulated"):
-            raise InputError(f"instruments must be None or 'simulated', got {self.instruments!r}")
-        if self.model is not None and not isinstance(self.model, AUVLiftedModel):
-            raise InputError("model must be an AUVLiftedModel")
-        if self.spec is not None and not isinstance(self.spec, LiftingSpec):
-            raise InputError("spec must be a LiftingSpec")
-        return lam
+        validate_params(self)  # the declared constraints
+        return float(self.forgetting)
 
     def initialize(self, u0, y0, dt=0.1):
         """Batch solution on a first window (the record starts at rest); returns self.
@@ -191,8 +177,11 @@ class LiftedRLS(BaseEstimator):
             # continue the instrument model's free run from sample n0 - 1
             self._aux = {"model": aux, "y": yh[-1].copy(), "att": st[-1, 9:11].copy()}
         G = Zi.T @ Phi + np.diag(self.R_)
-        self.P_ = np.linalg.inv(G)  # P = (ZᵀΦ + R)⁻¹
-        self.theta_ = self.P_ @ (Zi.T @ Yt)
+        self.theta_ = np.linalg.solve(G, Zi.T @ Yt)
+        if self._aux is None:  # square-root RLS: S Sᵀ = P = (ΦᵀΦ + R)⁻¹, never formed
+            self._S, self._P = sqrt_factor(G), None
+        else:  # IV-RLS: P = (ZᵀΦ + R)⁻¹ is not symmetric (covariance form)
+            self._S, self._P = None, np.linalg.inv(G)
         self.lifting_, self.sy_, self.dt_, self.lambda_ = lifting, sy, dt, lam
         self._a = lag_coefficients(dt, spec.lags)
         self._leak = leak_factor(dt, spec.roll_leak)
@@ -208,7 +197,9 @@ class LiftedRLS(BaseEstimator):
             self._aux["y"][None] / sy, X[-1:], lifting.features(
                 ut[-1:], self._aux["y"][None], self._aux["att"][None])[1])[0]
         self._ut_last = ut[-1].copy()
-        self._init = {"theta": self.theta_.copy(), "P": self.P_.copy(), "lag": self._lag.copy(),
+        self._init = {"theta": self.theta_.copy(),
+                      "S": None if self._S is None else self._S.copy(),
+                      "P": None if self._P is None else self._P.copy(), "lag": self._lag.copy(),
                       "y": self._y_prev.copy(), "att": self._att.copy(),
                       "phi": self._phi.copy(), "z": self._z.copy(),
                       "aux": None if self._aux is None else {k: (v.copy() if isinstance(
@@ -241,7 +232,11 @@ class LiftedRLS(BaseEstimator):
         att = np.array([ph, th])
         phi = self._row(y_k, att, ut)
         # the stored row φ(k−1) gets its target ys(k) now
-        e = rls_step(self.theta_, self.P_, self._phi, self._z, y_k / self.sy_, self.lambda_)
+        if self._S is not None:  # one kernel for every RLS of the package
+            e = rls_step(self.theta_.T, self._S, self._phi, y_k / self.sy_, self.lambda_)
+        else:
+            e = iv_rls_step(self.theta_.T, self._P, self._phi, self._z, y_k / self.sy_,
+                            self.lambda_)
         self.last_error_ = e * self.sy_  # a-priori one-step error, raw units
         if self._aux is not None:
             aux = self._aux
@@ -306,6 +301,22 @@ class LiftedRLS(BaseEstimator):
         return self
 
     @property
+    def P_(self):
+        """Current inverse correlation P, shape (d, d): S Sᵀ of the square-root RLS (a new
+        array), or the IV-RLS covariance.  Setting it (e.g. to restore a saved state)
+        re-factors it."""
+        self._check_init()
+        return self._S @ self._S.T if self._S is not None else self._P
+
+    @P_.setter
+    def P_(self, P):
+        P = np.asarray(P, dtype=float)
+        if self._S is not None:
+            self._S = np.linalg.cholesky(0.5 * (P + P.T))
+        else:
+            self._P = P.copy()
+
+    @property
     def eigenvalues_(self):
         """Eigenvalues of the current A (6,), by decreasing modulus."""
         self._check_init()
@@ -321,7 +332,9 @@ class LiftedRLS(BaseEstimator):
         """Back to the state right after :meth:`initialize`; returns self."""
         self._check_init()
         s = self._init
-        self.theta_, self.P_ = s["theta"].copy(), s["P"].copy()
+        self.theta_ = s["theta"].copy()
+        self._S = None if s["S"] is None else s["S"].copy()
+        self._P = None if s["P"] is None else s["P"].copy()
         self._lag, self._y_prev, self._att = s["lag"].copy(), s["y"].copy(), s["att"].copy()
         self._phi, self._z = s["phi"].copy(), s["z"].copy()
         if s["aux"] is not None:
@@ -363,22 +376,18 @@ class LiftedRLS(BaseEstimator):
         return (vals[1] - vals[0]) / (2 * h)
 
 
-@njit
-def vector_rls_step(a, P, H, z, lam):
-    """Vector-measurement RLS step in place: z = H a + e, H (l, p), a (p,), P (p, p).
+def vector_rls_step(a, S, H, z, lam):
+    """Vector-measurement RLS z = H a + e (H (l, p)) as l scalar square-root RLS steps.
 
-    K = P Hᵀ (λI + H P Hᵀ)⁻¹, a ← a + K (z − H a), P ← (P − K H P)/λ; returns z − H a
-    (a priori).
+    Uncorrelated, equally weighted measurement rows may be processed one at a time (Kailath,
+    Sayed & Hassibi 2000, *Linear Estimation*, §9.2); the forgetting is applied once, at the
+    first row.  ``a`` (p,) and the factor ``S`` (p, p) of P are updated in place; returns the
+    a-priori error z - H a (l,).
     """
-    l = H.shape[0]
-    PHt = P @ H.T
-    S = H @ PHt
-    for i in range(l):
-        S[i, i] += lam
-    K = np.linalg.solve(S, PHt.T).T  # (p, l); S symmetric
     e = z - H @ a
-    a += K @ e
-    P[:, :] = (P - K @ (H @ P)) / lam
+    A = a[None, :]
+    for i in range(H.shape[0]):
+        rls_step(A, S, H[i], z[i:i + 1], lam if i == 0 else 1.0)
     return e
 
 
@@ -420,6 +429,13 @@ class FinEffectivenessRLS(BaseEstimator):
     True
     """
 
+    _parameter_constraints: dict = {
+        "model": [AUVLiftedModel],
+        "forgetting": [Interval(Real, 0, 1, closed="right")],
+        "channels": [SequenceOf([Options(Integral, {1, 2})], unique=True)],
+        "p0": [Interval(Real, 0, None, closed="neither")],
+    }
+
     def __init__(self, model, forgetting=0.99, channels=(1, 2), p0=1.0):
         self.model = model
         self.forgetting = forgetting
@@ -429,15 +445,9 @@ class FinEffectivenessRLS(BaseEstimator):
 
     def reset(self):
         """Back to α = 1 and the vehicle at rest (lags and attitude at 0); returns self."""
-        if not isinstance(self.model, AUVLiftedModel):
-            raise InputError("model must be an AUVLiftedModel")
-        lam = float(self.forgetting)
-        if not 0 < lam <= 1:
-            raise InputError(f"forgetting must be in (0, 1], got {self.forgetting!r}")
+        validate_params(self)  # the declared constraints
         ch = tuple(int(c) for c in self.channels)
-        if not ch or any(c not in (1, 2) for c in ch) or len(set(ch)) != len(ch):
-            raise InputError(f"channels must be distinct control surfaces among (1, 2), got "
-                             f"{self.channels!r}")
+        lam = float(self.forgetting)
         self._ch, self._lam = ch, lam
         m = self.model
         L = m.lifting
@@ -446,7 +456,7 @@ class FinEffectivenessRLS(BaseEstimator):
         self._leak = leak_factor(m.dt, m.spec.roll_leak)
         self._mid = m.spec.kinematics == "midpoint"
         self.effectiveness_ = np.ones(len(ch))
-        self.P_ = np.eye(len(ch)) * check_positive("p0", self.p0)
+        self._S = np.eye(len(ch)) * np.sqrt(float(self.p0))  # P = S Sᵀ
         self._lag = np.zeros(3)
         self._att = np.zeros(2)
         self._y_prev = None
@@ -454,6 +464,11 @@ class FinEffectivenessRLS(BaseEstimator):
         self.last_error_ = np.zeros(6)
         self.n_samples_seen_ = 0
         return self
+
+    @property
+    def P_(self):
+        """Current covariance of α, S Sᵀ of the square-root RLS, shape (p, p)."""
+        return self._S @ self._S.T
 
     def _e(self, y, att, ut):
         m = self.model
@@ -480,7 +495,7 @@ class FinEffectivenessRLS(BaseEstimator):
             # y(k) − ŷ(k) + Σ c_j = Σ α_j c_j + error (weighted outputs)
             z = self._w * (y_k - pred + Cc.sum(axis=1))
             H = self._w[:, None] * Cc
-            e = vector_rls_step(alpha, self.P_, np.ascontiguousarray(H), z, self._lam)
+            e = vector_rls_step(alpha, self._S, np.ascontiguousarray(H), z, self._lam)
             self.last_error_ = e / self._w
         e = self._e(y_k, self._att, ut)
         pred = m.A @ y_k + m.M @ e + m.b  # one-step prediction of y(k+1), α = 1

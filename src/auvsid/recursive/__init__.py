@@ -1,26 +1,42 @@
-"""Recursive identification: the corrected PM-EIV and its baselines (``algorithms.md`` §4, §5).
+"""Recursive identification: the corrected PM-EIV and its baselines.
 
-- :class:`PMEIV` -- recursive errors-in-variables propagator method (§4.9), the implementable
-  form of the seed's recursion;
+- :class:`PMEIV` -- recursive errors-in-variables propagator method, the implementable form
+  of the seed's recursion (Yan, Wu, Zhou & Hao 2014; Mercere, Lecoeuche & Lovera 2004);
 - :class:`RecursivePOMOESP` -- Lovera-style recursive PO-MOESP: Givens update of the data
-  factor and (EIV-)PAST subspace tracking (§4.2 O1, §5);
-- :class:`RPBSID` -- recursive predictor-based subspace identification (VARX RLS with a fixed
-  state selection, Houtzager et al., §5).
+  factor and (EIV-)PAST subspace tracking (Lovera, Gustafsson & Verhaegen 2000);
+- :class:`RPBSID` -- recursive predictor-based subspace identification (square-root VARX RLS
+  with a fixed state selection, Houtzager, van Wingerden & Verhaegen 2009).
 
-All share the contract of :class:`~auvsid.recursive._base.RecursiveEstimator`: ``initialize``,
-``update``, ``update_block`` (identical to a loop of ``update``), ``reset``, ``model_``,
-``eigenvalues_``; history only through a callback such as :class:`Recorder`.
-
->>> from auvsid.recursive import PMEIV
->>> PMEIV(order=6, horizon=3, past=3, forgetting=0.999, harmonics=4, feedback_harmonics=4)
-PMEIV(order=6, past=3, forgetting=0.999, harmonics=4, feedback_harmonics=4)
+All share the contract of :class:`~auvsid.recursive._base.RecursiveContract`:
+``initialize``, ``update``, ``update_block`` (identical to a loop of ``update``), ``reset``,
+``model_``, ``eigenvalues_``; history only through a callback such as :class:`Recorder`;
+optional :class:`ChangeDetection` (residual CUSUM with restart).  :data:`ESTIMATORS` lists
+every recursive estimator of the package (the AUV-aware :class:`auvsid.auv.LiftedRLS` and
+:class:`auvsid.auv.FinEffectivenessRLS` included) by import path; the forms and why they are
+numerically sound: ``docs/theory/recursive.md``.
 """
 
 from __future__ import annotations
 
-from auvsid.recursive._base import Recorder, RecursiveEstimator, clone
+from auvsid.recursive._base import (
+    ChangeDetection,
+    Recorder,
+    RecursiveContract,
+    RecursiveEstimator,
+    clone,
+)
 from auvsid.recursive.past import RecursivePOMOESP
 from auvsid.recursive.pmeiv import PMEIV
 from auvsid.recursive.rpbsid import RPBSID
 
-__all__ = ["PMEIV", "RPBSID", "Recorder", "RecursiveEstimator", "RecursivePOMOESP", "clone"]
+#: every recursive estimator of the package, "module:Class" (the contract suite runs over it)
+ESTIMATORS = (
+    "auvsid.recursive.pmeiv:PMEIV",
+    "auvsid.recursive.past:RecursivePOMOESP",
+    "auvsid.recursive.rpbsid:RPBSID",
+    "auvsid.auv.recursive:LiftedRLS",
+    "auvsid.auv.recursive:FinEffectivenessRLS",
+)
+
+__all__ = ["ESTIMATORS", "ChangeDetection", "PMEIV", "RPBSID", "Recorder", "RecursiveContract",
+           "RecursiveEstimator", "RecursivePOMOESP", "clone"]

@@ -1,24 +1,29 @@
-"""Per-sample kernels of the recursive layer (``algorithms.md`` §4, §5), numba with a NumPy twin.
+"""Per-sample kernels of the recursive layer, numba-compiled with a NumPy twin.
 
 Every function here is pure arithmetic on ndarrays that it updates **in place** (the state of a
 recursive estimator is a handful of arrays); nothing allocates more than O(dimension) memory.
 Each is compiled by :func:`auvsid._numba.njit` when numba is installed; the uncompiled Python
 function (:func:`auvsid._numba.python_version`) is the NumPy reference and the fallback, and
-the tests assert that both agree.
+the tests assert that both agree.  The forms and why each is numerically sound are set out in
+``docs/theory/recursive.md``.
 
-- :func:`oriv_step` -- the rank-2 overdetermined (extended) IV recursion of §4.4.3, used for
-  the IV regression H_IV of the observation vector (O2, §4.2) and for the EIVPM propagator;
-- :func:`basic_iv_step` -- the exactly determined IV law (seed eq. 34 with forgetting, §4.4.2);
-- :func:`rls_step` -- exponentially weighted multi-output RLS (O1 as RLS, §4.2; RPBSID);
-- :func:`givens_append` -- the Lovera et al. (2000) Givens update of the triangular data factor
-  (O1, §4.2), which returns the projected observation vector and instrument;
-- :func:`past_step` / :func:`eivpast_step` -- PAST (Yang 1995) and its extended-IV form on the
-  rank-2 update of the cross-correlation Gram matrix (§5, cost row "EIV-PAST" of §4.10);
-- :func:`ac_from_basis` -- (A, C) by shift invariance through the n x n normal equations
-  (§4.5), the per-sample twin of :func:`auvsid.kernels.ac_from_gamma` (``"ls"``).
-
-These kernels are not in :mod:`auvsid.kernels` (which holds the batch kernels); they are
-candidates for it.
+- :func:`rls_step` -- the one RLS of the package: square-root (inverse QR) exponentially
+  weighted multi-output RLS (Sayed 2003), used by RPBSID, the PO observation vector of PM-EIV,
+  :class:`auvsid.auv.LiftedRLS` and :class:`auvsid.auv.FinEffectivenessRLS`;
+- :func:`iv_rls_step` -- instrumental-variable RLS (covariance form: its P is not symmetric);
+- :func:`oriv_step` -- the rank-2 overdetermined (extended) IV recursion (Friedlander 1984;
+  Soderstrom & Stoica 1989) for the IV regression H_IV of the PM-EIV observation vector, with
+  periodic exact refactorisation by the estimator;
+- :func:`rank1_update` / :func:`propagator_solve` -- the exponentially weighted IV products
+  of the extended-IV propagator criterion (Mercere, Lecoeuche & Lovera 2004) and its exact
+  QR solution every sample;
+- :func:`basic_iv_step` -- the exactly determined IV law (seed eq. 34 with forgetting);
+- :func:`givens_append` -- the Lovera, Gustafsson & Verhaegen (2000) Givens update of the
+  triangular data factor, which returns the projected observation vector and instrument;
+- :func:`past_step` / :func:`eivpast_step` -- PAST (Yang 1995) and its extended-IV form
+  (Gustafsson 1998), with :func:`reorthonormalize` for the periodic re-orthonormalisation;
+- :func:`ac_from_basis` -- (A, C) by shift invariance through a QR least-squares solve, the
+  per-sample twin of :func:`auvsid.kernels.ac_from_gamma` (``"ls"``).
 """
 
 from __future__ import annotations
@@ -32,9 +37,14 @@ __all__ = [
     "basic_iv_step",
     "eivpast_step",
     "givens_append",
+    "iv_rls_step",
     "oriv_step",
     "past_step",
+    "propagator_solve",
+    "rank1_update",
+    "reorthonormalize",
     "rls_step",
+    "sqrt_factor",
     "welford_weights",
 ]
 
@@ -64,7 +74,10 @@ def welford_weights(w: float, lam: float):
 
 @njit
 def oriv_step(Theta, Minv, F, G, x, y, xi, lam):  # pragma: no cover - compiled; twin tested
-    """One step of the extended-IV recursion Theta = G F^T (F F^T)^{-1} (§4.4.3).
+    """One step of the extended-IV recursion Theta = G F^T (F F^T)^{-1}.
+
+    Friedlander (1984), *The overdetermined recursive instrumental variable method*, IEEE TAC
+    29(4); Soderstrom & Stoica (1989), *System Identification*, §9.3.
 
     F(t) = lam F + x xi^T and G(t) = lam G + y xi^T; Theta and Minv = (F F^T)^{-1} follow by the
     rank-2 Woodbury update (Friedlander / Soderstrom-Stoica overdetermined IV):
@@ -118,7 +131,7 @@ def oriv_step(Theta, Minv, F, G, x, y, xi, lam):  # pragma: no cover - compiled;
         Kg = MP @ Wi  # (nx, 2)
         Theta += (Phi - Theta @ Psi) @ Kg.T  # propagator / H_IV update
         # Minv = (Minv - Kg Psi^T Minv) / lam^2 = (Minv - Kg MP^T) / lam^2, re-symmetrised
-        # (Lambda is indefinite, §4.4.3); one fused pass over the upper triangle
+        # (Lambda is indefinite); one fused pass over the upper triangle
         for i in range(nx):
             k0 = Kg[i, 0]
             k1 = Kg[i, 1]
@@ -143,7 +156,7 @@ def oriv_step(Theta, Minv, F, G, x, y, xi, lam):  # pragma: no cover - compiled;
 
 @njit
 def basic_iv_step(Theta, Rinv, x, y, gamma, lam):  # pragma: no cover - compiled; twin tested
-    """Exactly determined IV (seed eq. 34 with the forgetting factor restored, §4.4.2).
+    """Exactly determined IV (seed eq. 34 with the forgetting factor restored).
 
     Rinv = [sum lam^{t-k} x gamma^T]^{-1} (n x n), Theta = [sum y gamma^T] Rinv:
 
@@ -164,33 +177,183 @@ def basic_iv_step(Theta, Rinv, x, y, gamma, lam):  # pragma: no cover - compiled
 
 
 @njit
-def rls_step(Theta, P, x, y, lam):  # pragma: no cover - compiled; twin tested
-    """Exponentially weighted RLS for y = Theta x (multi-output), in place.
+def rls_step(Theta, S, x, y, lam):  # pragma: no cover - compiled; twin tested
+    """Square-root (inverse QR) exponentially weighted RLS for y = Theta x, in place.
 
-        e = y - Theta x (a priori),   k = P x / (lam + x^T P x)
-        Theta += e k^T,               P = (P - k x^T P) / lam   (re-symmetrised)
+    The inverse correlation P = (sum lam^{t-k} x x^T + R0)^{-1} is carried only through its
+    lower-triangular Cholesky factor S (P = S S^T), never formed.  One orthogonal
+    transformation of the pre-array (Sayed 2003, "inverse QR algorithm"; Alexander & Ghirnikar
+    1993; Haykin, *Adaptive Filter Theory*, ch. 15)::
 
-    Theta (ny, nx), P (nx, nx); x (nx,), y (ny,).  Returns the a-priori error e (ny,).
+        [ 1   x^T S / sqrt(lam) ]  Theta_G  =  [ gamma^{-1/2}        0     ]
+        [ 0   S / sqrt(lam)     ]              [ k gamma^{-1/2}   S(t)    ]
+
+    with Theta_G a product of n Givens rotations (columns n-1 .. 0, so S(t) stays lower
+    triangular with a positive diagonal), gamma^{-1} = 1 + x^T P x / lam and the gain
+    k = P x / (lam + x^T P x).  Then e = y - Theta x (a priori) and Theta += e k^T.
+
+    Why this form: P(t) = S S^T is symmetric and positive semidefinite by construction for
+    every rounding (the covariance form P = (P - k x^T P)/lam loses both over long runs at
+    lam = 1 or with poor excitation), and every rotation has |c|, |s| <= 1, so the recursion
+    is backward stable (Sayed 2003, ch. 13; Verhaegen 1989 for the error propagation of the
+    covariance form).  Cost about 3 n^2 + 2 n ny flops (covariance form: 3 n^2 + 2 n ny).
+    At lam = 1 it is the batch LS solution with the initial ridge R0 (Sherman-Morrison).
+
+    Parameters
+    ----------
+    Theta : ndarray, shape (ny, nx)
+        Coefficients, updated in place (any memory layout; a transposed view works).
+    S : ndarray, shape (nx, nx)
+        Lower-triangular factor of P, updated in place.
+    x : ndarray, shape (nx,)
+        Regressor.
+    y : ndarray, shape (ny,)
+        Target.
+    lam : float
+        Forgetting factor in (0, 1].
+
+    Returns
+    -------
+    ndarray, shape (ny,)
+        The a-priori error e = y - Theta(t-1) x.
     """
-    nx = x.shape[0]
-    Px = P @ x
-    den = lam + x @ Px
+    n = x.shape[0]
+    ny = y.shape[0]
     e = y - Theta @ x
-    k = Px / den
-    Theta += np.outer(e, k)
-    P -= np.outer(k, Px)
-    P /= lam
-    for i in range(nx):
-        for j in range(i + 1, nx):
-            v = 0.5 * (P[i, j] + P[j, i])
-            P[i, j] = v
-            P[j, i] = v
+    isl = 1.0 / np.sqrt(lam)
+    a = np.empty(n)
+    for j in range(n):  # a = S^T x / sqrt(lam); S lower triangular
+        acc = 0.0
+        for i in range(j, n):
+            acc += S[i, j] * x[i]
+        a[j] = acc * isl
+    for i in range(n):
+        for j in range(i + 1):
+            S[i, j] *= isl
+    g = np.zeros(n)
+    r0 = 1.0
+    for j in range(n - 1, -1, -1):  # rotate column j of the pre-array into column 0
+        aj = a[j]
+        if aj == 0.0:
+            continue
+        r = np.hypot(r0, aj)
+        c = r0 / r
+        s = aj / r
+        r0 = r
+        for i in range(j, n):
+            gi = g[i]
+            sij = S[i, j]
+            g[i] = c * gi + s * sij
+            S[i, j] = c * sij - s * gi
+    for i in range(n):
+        ki = g[i] / r0  # k = (k gamma^{-1/2}) / gamma^{-1/2}
+        for q in range(ny):
+            Theta[q, i] += e[q] * ki
     return e
 
 
 @njit
+def iv_rls_step(Theta, P, x, z, y, lam):  # pragma: no cover - compiled; twin tested
+    """Instrumental-variable RLS for y = Theta x with instrument z, in place (covariance form).
+
+        e = y - Theta x (a priori),   k = P z / (lam + x^T P z)
+        Theta += e k^T,               P = (P - k x^T P) / lam
+
+    P = (sum lam^{t-k} z x^T + R0)^{-1} is not symmetric, so no Cholesky square-root form
+    exists for it (Soderstrom & Stoica 1983, *Instrumental Variable Methods*, ch. 8; Ljung &
+    Soderstrom 1983, ch. 3): the covariance form is kept and the instruments must stay
+    correlated with the regressors (it is exact at lam = 1, the batch IV solution with R0).
+
+    Theta (ny, nx) (any layout), P (nx, nx); x, z (nx,), y (ny,).  Returns e (ny,).
+    """
+    n = x.shape[0]
+    ny = y.shape[0]
+    Pz = P @ z
+    den = lam + x @ Pz
+    k = Pz / den
+    e = y - Theta @ x
+    for i in range(n):
+        for q in range(ny):
+            Theta[q, i] += e[q] * k[i]
+    xP = x @ P
+    for i in range(n):
+        for j in range(n):
+            P[i, j] = (P[i, j] - k[i] * xP[j]) / lam
+    return e
+
+
+def sqrt_factor(G: np.ndarray) -> np.ndarray:
+    """Lower-triangular S with S S^T = G^{-1} for a symmetric positive definite G.
+
+    The initial state of :func:`rls_step` from the (regularised) normal matrix of a warm-start
+    window: G = L L^T (Cholesky), G^{-1} = L^{-T} L^{-1}; S = chol(G^{-1}) re-symmetrised.
+
+    >>> S = sqrt_factor(np.array([[4.0, 0.0], [0.0, 1.0]]))
+    >>> np.round(S @ S.T, 12).tolist()
+    [[0.25, 0.0], [0.0, 1.0]]
+    """
+    G = 0.5 * (G + G.T)
+    L = np.linalg.cholesky(G)
+    Li = np.linalg.inv(L)
+    P = Li.T @ Li
+    return np.linalg.cholesky(0.5 * (P + P.T))
+
+
+@njit
+def rank1_update(F, x, xi, lam):  # pragma: no cover - compiled; twin tested
+    """F = lam F + x xi^T in place (an exponentially weighted IV product)."""
+    nx = x.shape[0]
+    nxi = xi.shape[0]
+    for i in range(nx):
+        xv = x[i]
+        for j in range(nxi):
+            F[i, j] = lam * F[i, j] + xv * xi[j]
+
+
+@njit
+def propagator_solve(F, G):  # pragma: no cover - compiled; twin tested
+    """Extended-IV propagator Prop^T = G F^T (F F^T)^{-1} by Householder QR of F^T.
+
+    F^T = Q R (nxi x n, thin) gives F F^T = R^T R and G F^T = G Q R, hence
+    Prop^T = (G Q) R^{-T}: the exact minimiser of ||G - Prop^T F||_F (Mercere, Lecoeuche &
+    Lovera 2004, extended-IV propagator criterion) from the stored products, every sample.
+    No inverse is propagated, so nothing drifts, and the conditioning is kappa(F), not
+    kappa(F)^2 of the normal equations.  Cost about 2 nxi n^2 + 2 (lf - n) nxi n flops.
+
+    F (n, nxi), G (lf - n, nxi); returns Prop^T (lf - n, n).
+    """
+    Q, R = np.linalg.qr(np.ascontiguousarray(F.T))
+    GQ = G @ np.ascontiguousarray(Q)
+    return np.linalg.solve(R, GQ.T).T  # GQ R^{-T} = (R^{-1} (GQ)^T)^T
+
+
+@njit
+def reorthonormalize(W, P):  # pragma: no cover - compiled; twin tested
+    """Re-orthonormalise a PAST basis W = Q R in place: W <- Q, P <- R P R^T.
+
+    The tracked subspace and the eigenvalues of A (a similarity) are unchanged; the
+    criterion's inverse correlation of h = W^T z transforms as P' = R P R^T.  Cost
+    2 lf n^2 + 2 n^3 flops (Yang 1995 notes PAST's W is only asymptotically orthonormal).
+    """
+    Q, R = np.linalg.qr(W)
+    n = W.shape[1]
+    for j in range(n):  # positive diagonal: the basis keeps its orientation
+        if R[j, j] < 0.0:
+            for i in range(Q.shape[0]):
+                Q[i, j] = -Q[i, j]
+            for i in range(n):
+                R[j, i] = -R[j, i]
+    W[:, :] = Q
+    Pn = R @ P @ R.T
+    P[:, :] = 0.5 * (Pn + Pn.T)
+
+
+@njit
 def givens_append(R, x, sqrt_lam, k):  # pragma: no cover - compiled; twin tested
-    """Append the data row x to the sqrt(lam)-scaled factor by k Givens rotations (O1, §4.2).
+    """Append the data row x to the sqrt(lam)-scaled factor by k Givens rotations.
+
+    Lovera, Gustafsson & Verhaegen (2000), Automatica 36(11), the RQ update of recursive
+    PO-MOESP.
 
     ``R`` (k, K) holds the first k rows of the upper-triangular factor of the weighted data
     rows [u_f, z_p, y_f] (Lovera et al. 2000: the L11 / L21 / L31 columns of L = R^T).  Row i of
@@ -198,7 +361,7 @@ def givens_append(R, x, sqrt_lam, k):  # pragma: no cover - compiled; twin teste
     updated rows and ``x[k:]`` the rotated remainder [z2_bar; z3_bar]: the observation vector
     and instrument whose outer product updates (L32 L22^T)(t) = lam (L32 L22^T)(t-1)
     + z3_bar z2_bar^T.  ``x`` is overwritten.  With positive diagonals the remainder is
-    alpha (data - H u_f) with alpha = (1 + u_f^T (lam R11^T R11)^{-1} u_f)^{-1/2} (§4.2, RLS form).
+    alpha (data - H u_f) with alpha = (1 + u_f^T (lam R11^T R11)^{-1} u_f)^{-1/2} (its RLS form).
     """
     K = x.shape[0]
     for j in range(K):
@@ -223,7 +386,7 @@ def givens_append(R, x, sqrt_lam, k):  # pragma: no cover - compiled; twin teste
 
 @njit
 def past_step(W, P, z, beta):  # pragma: no cover - compiled; twin tested
-    """PAST (Yang 1995) for the dominant n-subspace of sum beta^{t-k} z z^T (§5), in place.
+    """PAST (Yang 1995) for the dominant n-subspace of sum beta^{t-k} z z^T, in place.
 
         h = W^T z,  g = P h / (beta + h^T P h),  P = (P - g h^T P) / beta,  W += (z - W h) g^T
 
@@ -245,12 +408,12 @@ def past_step(W, P, z, beta):  # pragma: no cover - compiled; twin tested
 
 @njit
 def eivpast_step(W, P, Rzx, z, xi, lam):  # pragma: no cover - compiled; twin tested
-    """Extended-IV PAST: PAST on the rank-2 update of C = Rzx Rzx^T (§5, §4.10 "EIV-PAST").
+    """Extended-IV PAST: PAST on the rank-2 update of C = Rzx Rzx^T (Gustafsson 1998).
 
     Rzx(t) = lam Rzx + z xi^T (lf x nxi) is the IV cross-correlation whose column space is
     col(Gamma) (PO-MOESP: Rzx = L32 L22^T).  Its Gram matrix changes by
     C(t) = lam^2 C + Psi M Psi^T with Psi = [lam g, z], g = Rzx(t-1) xi, M = [[0, 1], [1, s]],
-    s = xi^T xi (the same rank-2 structure as §4.4.3).  PAST's projection approximation
+    s = xi^T xi (the same rank-2 structure as :func:`oriv_step`).  PAST's projection approximation
     h = W^T Psi (Gustafsson 1998 names it EIV-PAST; this exact form is derived here):
 
         H = W^T Psi (n x 2),  Kp = P H (lam^2 M^{-1} + H^T P H)^{-1},  M^{-1} = [[-s, 1], [1, 0]]
@@ -297,22 +460,25 @@ def eivpast_step(W, P, Rzx, z, xi, lam):  # pragma: no cover - compiled; twin te
 def ac_from_basis(gamma, l):  # pragma: no cover - compiled; twin tested
     """(A, C) from a basis of col(Gamma_f): C = gamma[:l], A = LS of gamma_up A = gamma_down.
 
-    Normal-equation form of the shift invariance (§4.5, cost 2 lf n^2 + n^3), the per-sample
-    twin of ``auvsid.kernels.ac_from_gamma(gamma, l, "ls")``.
+    Shift invariance (Verhaegen & Verdult 2007, §9.2.4.3) solved by Householder QR of
+    gamma_up (conditioning kappa(gamma_up), not its square as the normal equations would
+    give); cost about 2 lf n^2 flops.  The per-sample twin of
+    ``auvsid.kernels.ac_from_gamma(gamma, l, "ls")``.
 
     Returns A (n, n), C (l, n).
     """
     lf = gamma.shape[0]
-    up = gamma[: lf - l]
-    down = gamma[l:]
-    A = np.linalg.solve(up.T @ up, up.T @ down)
+    up = np.ascontiguousarray(gamma[: lf - l])
+    down = np.ascontiguousarray(gamma[l:])
+    Q, R = np.linalg.qr(up)
+    A = np.linalg.solve(R, np.ascontiguousarray(Q.T) @ down)
     C = gamma[:l].copy()
     return A, C
 
 
 @njit
 def trig_features(x, lo, hi, harmonics, halfcos, constant, out):  # pragma: no cover - compiled
-    """Row-wise trigonometric basis (``algorithms.md`` §1.2, §1.4d) into ``out`` (k, m q).
+    """Row-wise trigonometric basis (the trigonometric basis of :mod:`auvsid.basis`) into ``out`` (k, m q).
 
     The same functions as :func:`auvsid.basis.fourier_features` (x already clipped), computed
     with scalar loops so that one row and a block of rows give bit-identical values (the
@@ -330,12 +496,12 @@ def trig_features(x, lo, hi, harmonics, halfcos, constant, out):  # pragma: no c
             if not halfcos:
                 xm = 0.5 * (hi[j] + lo[j])
                 xd = 0.5 * (hi[j] - lo[j])
-                base = np.pi * (x[i, j] - xm) / xd  # theta_1 = pi (x - x_m)/x_d, §1.2
+                base = np.pi * (x[i, j] - xm) / xd  # theta_1 = pi (x - x_m)/x_d
                 for h in range(1, harmonics + 1):
                     out[i, c0 + 2 * (h - 1)] = np.cos(h * base)
                     out[i, c0 + 2 * (h - 1) + 1] = np.sin(h * base)
             else:
-                base = np.pi * (x[i, j] - lo[j]) / (hi[j] - lo[j])  # half-cosine, §1.4d
+                base = np.pi * (x[i, j] - lo[j]) / (hi[j] - lo[j])  # half-cosine basis
                 for h in range(1, 2 * harmonics + 1):
                     out[i, c0 + h - 1] = np.cos(h * base)
     return out
@@ -343,7 +509,7 @@ def trig_features(x, lo, hi, harmonics, halfcos, constant, out):  # pragma: no c
 
 @njit
 def deflate_rows(z, yc, T):  # pragma: no cover - compiled; python twin tested
-    """zeta_perp = zeta - [1, y] T row by row (``algorithms.md`` §9), in place on ``z``."""
+    """zeta_perp = zeta - [1, y] T row by row (deflated feedback basis), in place on ``z``."""
     k, r = z.shape
     l = yc.shape[1]
     for i in range(k):
@@ -357,7 +523,9 @@ def deflate_rows(z, yc, T):  # pragma: no cover - compiled; python twin tested
 
 @njit
 def oe_step(theta, P, W, A, C, e, y, dmask, lam):  # pragma: no cover - compiled; twin tested
-    """Recursive output-error (B, D, d0) given the current (A, C) (§4.6 (ii), Lovera-style).
+    """Recursive output-error (B, D, d0) given the current (A, C) (Lovera et al. 2000).
+
+    Output-error regression of Verhaegen & Verdult (2007), §9.2.4.4, made recursive.
 
     y(k) = C W(k) vec(B) + (e_free(k)^T kron I_l) vec(D) + d0 + noise, with the filter bank
     W(k+1) = A W(k) + kron(e(k)^T, I_n) (column j n + i is the response to E_i e_j, as in
@@ -366,7 +534,7 @@ def oe_step(theta, P, W, A, C, e, y, dmask, lam):  # pragma: no cover - compiled
 
     theta (n r + l r_free + l,), P (same, square), W (n, n r) are updated in place; dmask (r,)
     marks the inputs with a free feedthrough.  Cost ~ 3 l dim(theta)^2 flops: cheap at the
-    linear size, ~2.5e6 at the Hammerstein AUV size (§4.10 "B/D full output-error RLS").
+    linear size, ~2.5e6 at the Hammerstein AUV size.
     Returns False (and restarts W, leaving theta and P unchanged) when an unstable A has made
     the filter bank overflow.
     """

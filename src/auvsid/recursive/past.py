@@ -23,15 +23,22 @@ import warnings
 
 import numpy as np
 
+from auvsid._params import StrOptions
 from auvsid._validation import InputError
 from auvsid.kernels.bd import bd_nullspace
 from auvsid.kernels.hankel import hankel_rows, n_columns
 from auvsid.recursive import kernels as K
 from auvsid.recursive._base import RecursiveEstimator, weighted_columns
 
-__all__ = ["RecursivePOMOESP", "TRACKERS"]
+__all__ = ["RecursivePOMOESP", "TRACKERS", "REORTH_EVERY"]
 
 TRACKERS = ("eiv-past", "past")
+
+#: period (samples) of the re-orthonormalisation of the PAST basis W = Q R -> Q, P -> R P R^T
+#: (:func:`~auvsid.recursive.kernels.reorthonormalize`, 2 lf n^2 + 2 n^3 flops each time):
+#: PAST's W is orthonormal only asymptotically (Yang 1995), and with forgetting < 1 and poor
+#: excitation it drifts; the eigenvalues of A are unchanged by it (a similarity)
+REORTH_EVERY = 1000
 
 
 class RecursivePOMOESP(RecursiveEstimator):
@@ -54,6 +61,10 @@ class RecursivePOMOESP(RecursiveEstimator):
     feedthrough, scale, center, bd_every
         As in :class:`~auvsid.recursive.PMEIV`.
 
+    change_detection : ChangeDetection, optional
+        Residual CUSUM with restart from a batch fit on the samples after an alarm
+        (:class:`~auvsid.recursive.ChangeDetection`); None (default) is plain forgetting.
+
     Attributes
     ----------
     model_, eigenvalues_, A_, C_, order_, horizon_, past_, initial_model_,
@@ -74,11 +85,15 @@ class RecursivePOMOESP(RecursiveEstimator):
     """
 
     _label = "RecursivePOMOESP"
+    _parameter_constraints: dict = {
+        **RecursiveEstimator._parameter_constraints,
+        "tracker": [StrOptions(TRACKERS)],
+    }
 
     def __init__(self, order=None, *, horizon=3, past=None, forgetting=0.999, tracker="eiv-past",
                  harmonics=None, feedback_harmonics=None, bd_every=50, seed_literal=False,
                  basis_kind="fourier", margin=0.2, input_limits=None, feedthrough="auto",
-                 scale=True, center=True):
+                 scale=True, center=True, change_detection=None):
         self.order = order
         self.horizon = horizon
         self.past = past
@@ -94,11 +109,7 @@ class RecursivePOMOESP(RecursiveEstimator):
         self.feedthrough = feedthrough
         self.scale = scale
         self.center = center
-
-    def _validate_hyper(self):
-        super()._validate_hyper()
-        if self.tracker not in TRACKERS:
-            raise InputError(f"tracker must be one of {TRACKERS}, got {self.tracker!r}")
+        self.change_detection = change_detection
 
     def _init_state(self, ctx):
         from auvsid.identify import MOESP
@@ -140,8 +151,7 @@ class RecursivePOMOESP(RecursiveEstimator):
         if np.linalg.svd(R[:rf, :rf], compute_uv=False)[-1] <= 1e-12 * abs(R[0, 0]):
             raise InputError("the future-input block is singular on the initial window: the "
                              "input is not persistently exciting (richer or longer data)")
-        st = self._st
-        st.update(R=R[:rf].copy(), w=W, mean=mean, rf=rf, nz=nz)
+        self._st = st = {"R": R[:rf].copy(), "w": W, "mean": mean, "rf": rf, "nz": nz, "t": 0}
         if self.tracker == "eiv-past":
             U, sv, _ = np.linalg.svd(Rzx, full_matrices=False)
             st["Rzx"] = Rzx
@@ -150,6 +160,8 @@ class RecursivePOMOESP(RecursiveEstimator):
             U, sv, _ = np.linalg.svd(L22, full_matrices=False)
         st["Wb"] = U[:, :n].copy()  # PAST basis W (lf x n)
         st["P"] = np.diag(1.0 / np.maximum(sv[:n] ** 2, 1e-300))  # (W^T C W)^-1
+        K.reorthonormalize(st["Wb"], st["P"])  # the same basis (it is orthonormal): the
+        # periodic step's form from the start (and compiled here, not in the stream)
         st["A"], st["C"] = K.ac_from_basis(st["Wb"], l)
 
     def _step(self, be, by):
@@ -168,8 +180,15 @@ class RecursivePOMOESP(RecursiveEstimator):
         if self.tracker == "eiv-past":
             K.eivpast_step(st["Wb"], st["P"], st["Rzx"], z3, z2, lam)  # §5 EIV-PAST
         else:
-            K.past_step(st["Wb"], st["P"], z3, lam)  # §5 PAST (Yang 1995)
-        st["A"], st["C"] = K.ac_from_basis(st["Wb"], self._tf["l"])  # §4.5
+            K.past_step(st["Wb"], st["P"], z3, lam)  # PAST (Yang 1995)
+        st["t"] += 1
+        if st["t"] >= REORTH_EVERY:  # periodic re-orthonormalisation of the PAST basis
+            st["t"] = 0
+            K.reorthonormalize(st["Wb"], st["P"])
+        if self._detecting:  # the part of z3_bar outside the tracked subspace
+            Wb = st["Wb"]
+            self._last_residual = z3 - Wb @ np.linalg.lstsq(Wb, z3, rcond=None)[0]
+        st["A"], st["C"] = K.ac_from_basis(st["Wb"], self._tf["l"])  # shift invariance
 
     def _ac(self):
         return self._st["A"], self._st["C"]

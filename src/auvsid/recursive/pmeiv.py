@@ -1,34 +1,43 @@
-"""PM-EIV, corrected: recursive errors-in-variables propagator identification (``algorithms.md``
-§4.9), the implementable form of the seed's recursion (seed eqs. 23-34, errata §4.8).
+"""PM-EIV, corrected: recursive errors-in-variables propagator identification.
 
-Per sample (§4.9 steps 1-6), on the lifted, centred, scaled data of the frozen bases:
+The implementable form of the seed's recursion (Yan, Wu, Zhou & Hao 2014, eqs. 23-34; the
+corrections are set out in ``docs/theory/recursive.md``).  Per sample, on the lifted, centred,
+scaled data of the bases frozen at initialisation:
 
 1. shift registers give the Hankel column tau = t - f - p + 1: future e_f, y_f and the past
-   instrument phi = [e_p; y_p] (§0.2, §3.2);
+   instrument phi = [e_p; y_p] (Chou & Verhaegen 1997);
 2. observation vector z = y_f - H(t-1) e_f (a priori, seed eq. 23/28) with H the extended-IV
-   regression of y_f on e_f with instrument phi (O2, §4.2), updated by the rank-2 recursion of
-   §4.4.3; or, with ``observation="po"``, the LS regression (O1 as RLS) and the projected
-   instrument (the "PO-type" variant of the §4.9 tracking table, for clean white inputs);
-3. the propagator Prop^T (Gamma_2 = Prop^T Gamma_1) in fixed state coordinates (row selection
-   by pivoted QR at initialisation, §4.3), by the extended-IV propagator recursion (EIVPM,
-   §4.4.3, default), the exactly determined IV law of seed eq. 34 with forgetting restored
-   (§4.4.2, ``propagator="basic_iv"``), or the exact SVD of the correlation statistic
-   (O3, ``propagator="correlation"``: at forgetting 1 it equals batch EIV exactly);
-4. Gamma = Pi^T [I; Prop^T] -> (A, C) every sample (§4.5);
-5. (M, N) by the null-space route with H every ``bd_every`` samples (§4.6 (i), §2.4 Route 1).
+   regression of y_f on e_f with instrument phi (:class:`IVObservation`); or, with
+   ``observation="po"``, the square-root RLS regression on e_f and the projected instrument
+   (:class:`POObservation`, the PO-MOESP type of Lovera, Gustafsson & Verhaegen 2000);
+3. the propagator Prop^T (Gamma_2 = Prop^T Gamma_1, Mercere, Lecoeuche & Lovera 2004) in fixed
+   state coordinates (row selection by pivoted QR at initialisation):
+   :class:`EIVPMPropagator` (default) solves the extended-IV criterion exactly every sample by
+   Householder QR of the stored products; :class:`BasicIVPropagator` is the exactly determined
+   IV law of seed eq. 34 with forgetting; :class:`CorrelationPropagator` takes the exact SVD of
+   the IV statistic (at forgetting 1 it equals batch EIV);
+4. Gamma = Pi^T [I; Prop^T] -> (A, C) every sample (shift invariance, QR least squares);
+5. (M, N) by the null-space route with H every ``bd_every`` samples, or recursively by
+   output-error RLS (``bd="output_error"``).
 
-Centring is the exponentially weighted mean of every Hankel row (Welford form, exact: at
-forgetting 1 it is the batch's centred Hankel rows), so the a-priori deviations fed to the
-rank-one kernels keep "recursion at forgetting 1 = batch" a property of the code.
+Numerics.  The only propagated inverse is that of H's extended-IV recursion (rank-2 update with
+an indefinite middle matrix, for which no Cholesky square-root form exists without hyperbolic
+rotations, Sayed 2003 ch. 13): it is re-computed exactly from the stored products by
+Householder QR every ``refactor_every`` samples (default 500; cost of one refactorisation
+about 2 nxi (r f)^2 flops, i.e. ~4 (r f)^2 nxi / 500 per sample amortised).  The propagator has
+no propagated inverse at all.  Centring is the exponentially weighted mean of every Hankel
+row (Welford form, exact: at forgetting 1 it is the batch's centred Hankel rows).
 """
 
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import qr as scipy_qr
 
+from auvsid._params import ArrayLike, Integral, Interval, Real, StrOptions
 from auvsid._validation import InputError
 from auvsid.identify._base import IdentificationWarning
 from auvsid.kernels.bd import bd_nullspace
@@ -36,7 +45,9 @@ from auvsid.kernels.hankel import hankel_rows, n_columns
 from auvsid.recursive import kernels as K
 from auvsid.recursive._base import RecursiveEstimator, weighted_columns
 
-__all__ = ["PMEIV", "OBSERVATIONS", "PROPAGATORS", "select_rows", "gamma_from_propagator"]
+__all__ = ["PMEIV", "OBSERVATIONS", "PROPAGATORS", "BD_ROUTES", "select_rows",
+           "gamma_from_propagator", "PMEIVState", "IVObservation", "POObservation",
+           "EIVPMPropagator", "BasicIVPropagator", "CorrelationPropagator", "OutputErrorBD"]
 
 OBSERVATIONS = ("iv", "po")
 PROPAGATORS = ("eivpm", "basic_iv", "correlation")
@@ -44,10 +55,10 @@ BD_ROUTES = ("nullspace", "output_error")
 
 
 def select_rows(U_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Row selection of the propagator partition by QR with column pivoting of U_n^T (§4.3).
+    """Row selection of the propagator partition by QR with column pivoting of U_n^T.
 
     Returns (sel, comp): the n selected rows (sorted; Gamma_1 = Gamma[sel] invertible and well
-    conditioned) and the other lf - n rows.
+    conditioned, Mercere et al. 2004) and the other lf - n rows.
 
     >>> sel, comp = select_rows(np.eye(4)[:, :2])
     >>> sel.tolist(), comp.tolist()
@@ -61,7 +72,7 @@ def select_rows(U_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def gamma_from_propagator(prop_t: np.ndarray, sel: np.ndarray, comp: np.ndarray) -> np.ndarray:
-    """Gamma = Pi^T [I_n; Prop^T] in the fixed coordinates x_s = Gamma_1 x (§4.3, §4.5).
+    """Gamma = Pi^T [I_n; Prop^T] in the fixed coordinates x_s = Gamma_1 x.
 
     >>> gamma_from_propagator(np.array([[2.0]]), np.array([0]), np.array([1]))
     array([[1.],
@@ -74,60 +85,242 @@ def gamma_from_propagator(prop_t: np.ndarray, sel: np.ndarray, comp: np.ndarray)
     return g
 
 
+# ---------------------------------------------------------------------------- state objects
+
+
+@dataclass
+class Centring:
+    """Exponentially weighted means of the Hankel rows (Welford form) and the weight sum."""
+
+    w: float
+    m_e: np.ndarray
+    m_y: np.ndarray
+    m_p: np.ndarray
+
+    def deviations(self, ef, yf, phi, lam):
+        """Update the means with one column; return the scaled a-priori deviations."""
+        w_new, sc, iw = K.welford_weights(self.w, lam)
+        de, dy, dp = ef - self.m_e, yf - self.m_y, phi - self.m_p
+        self.m_e += iw * de
+        self.m_y += iw * dy
+        self.m_p += iw * dp
+        self.w = w_new
+        return de * sc, dy * sc, dp * sc
+
+
+@dataclass
+class IVObservation:
+    """O2: z = y_f - H_IV e_f, H_IV = S_y S_e^T (S_e S_e^T)^{-1} by the extended-IV recursion.
+
+    ``Se`` (rf, nxi), ``Sy`` (lf, nxi): the IV products; ``H`` (lf, rf); ``MinvH`` (rf, rf) =
+    (S_e S_e^T)^{-1}, refactored exactly by :meth:`refactor`.
+    """
+
+    H: np.ndarray
+    MinvH: np.ndarray
+    Se: np.ndarray
+    Sy: np.ndarray
+
+    def step(self, de, dy, dp, lam):
+        z = dy - self.H @ de  # seed eq. 23/28 with H(t-1): a priori
+        K.oriv_step(self.H, self.MinvH, self.Se, self.Sy, de, dy, dp, lam)
+        return z, dp
+
+    def refactor(self):
+        """Exact H and (S_e S_e^T)^{-1} from the products, by Householder QR of S_e^T."""
+        Q, R = np.linalg.qr(self.Se.T)  # S_e^T = Q R: S_e S_e^T = R^T R
+        if np.min(np.abs(np.diag(R))) <= 1e-13 * np.max(np.abs(np.diag(R))):
+            return  # rank-deficient products: keep the recursion's values
+        Ri = np.linalg.solve(R, np.eye(R.shape[0]))
+        self.MinvH = Ri @ Ri.T
+        self.H = (self.Sy @ Q) @ Ri.T  # S_y S_e^T (S_e S_e^T)^{-1} = (S_y Q) R^{-T}
+
+    def statistic(self):
+        return self.Sy - self.H @ self.Se  # R22 Q2 (Chou & Verhaegen 1997)
+
+    def h_for_bd(self, lf):
+        return self.H
+
+
+@dataclass
+class POObservation:
+    """O1 as square-root RLS: the LS regression of [y_f; phi] on e_f (Theta (lf+nxi, rf),
+    S the Cholesky factor of its inverse correlation) and the PO statistic Rzx = L32 L22^T."""
+
+    Th: np.ndarray
+    S: np.ndarray
+    Rzx: np.ndarray
+    lf: int
+
+    def step(self, de, dy, dp, lam):
+        res = K.rls_step(self.Th, self.S, de, np.concatenate((dy, dp)), lam)
+        z, xi = res[: self.lf], res[self.lf :]
+        K.rank1_update(self.Rzx, z, xi, lam)
+        return z, xi
+
+    def refactor(self):
+        return None  # nothing propagated as an inverse
+
+    def statistic(self):
+        return self.Rzx
+
+    def h_for_bd(self, lf):
+        return self.Th[:lf]
+
+
+@dataclass
+class EIVPMPropagator:
+    """Extended-IV propagator: F = sum z_1 xi^T, G = sum z_2 xi^T and Prop^T = G F^T (F F^T)^-1
+    solved exactly every sample (:func:`~auvsid.recursive.kernels.propagator_solve`)."""
+
+    F: np.ndarray
+    G: np.ndarray
+    Prop: np.ndarray
+
+    def step(self, z1, z2, xi, lam):
+        K.rank1_update(self.F, z1, xi, lam)
+        K.rank1_update(self.G, z2, xi, lam)
+        self.Prop = K.propagator_solve(self.F, self.G)
+
+    def gamma(self, est):
+        st = est._st
+        return gamma_from_propagator(self.Prop, st.sel, st.comp)
+
+    def refactor(self):
+        return None
+
+
+@dataclass
+class BasicIVPropagator:
+    """Exactly determined IV propagator (seed eq. 34 with forgetting), n instruments W^T phi."""
+
+    Wc: np.ndarray
+    Rinv: np.ndarray
+    Prop: np.ndarray
+    Fx: np.ndarray
+    Gx: np.ndarray
+
+    def step(self, z1, z2, xi, lam):
+        gam = self.Wc.T @ xi
+        K.basic_iv_step(self.Prop, self.Rinv, z1, z2, gam, lam)
+        K.rank1_update(self.Fx, z1, gam, lam)
+        K.rank1_update(self.Gx, z2, gam, lam)
+
+    def gamma(self, est):
+        st = est._st
+        return gamma_from_propagator(self.Prop, st.sel, st.comp)
+
+    def refactor(self):
+        """Exact Rinv = (sum z_1 gamma^T)^{-1} and Prop^T from the stored products (LU)."""
+        try:
+            self.Rinv = np.linalg.inv(self.Fx)
+        except np.linalg.LinAlgError:
+            return
+        self.Prop = self.Gx @ self.Rinv
+
+
+@dataclass
+class CorrelationPropagator:
+    """O3: the exact SVD of the IV statistic every sample, mapped to the fixed coordinates."""
+
+    def step(self, z1, z2, xi, lam):
+        return None
+
+    def gamma(self, est):
+        st = est._st
+        U = np.linalg.svd(st.obs.statistic(), full_matrices=False)[0][:, : est.order_]
+        return U @ np.linalg.inv(U[st.sel])  # Gamma <- Gamma (S_sel Gamma)^-1
+
+    def refactor(self):
+        return None
+
+
+@dataclass
+class OutputErrorBD:
+    """Recursive output-error (B, D, d0) given the current (A, C): theta, its covariance and
+    the filter bank W (:func:`~auvsid.recursive.kernels.oe_step`)."""
+
+    theta: np.ndarray
+    P: np.ndarray
+    W: np.ndarray
+
+
+@dataclass
+class PMEIVState:
+    """Everything PM-EIV carries from one sample to the next (O(1) in the samples)."""
+
+    centring: Centring
+    obs: IVObservation | POObservation
+    prop: EIVPMPropagator | BasicIVPropagator | CorrelationPropagator
+    sel: np.ndarray
+    comp: np.ndarray
+    gamma: np.ndarray | None = None
+    A: np.ndarray | None = None
+    C: np.ndarray | None = None
+    t_refactor: int = 0
+    oe: OutputErrorBD | None = None
+
+
 class PMEIV(RecursiveEstimator):
-    """Recursive PM-EIV (``algorithms.md`` §4.9): EIV subspace identification sample by sample.
+    """Recursive PM-EIV: errors-in-variables subspace identification sample by sample.
 
     Parameters
     ----------
     order : int, optional
-        State dimension n; None takes the order the batch warm start chooses (§2.5).
+        State dimension n; None takes the order the batch warm start chooses.
     horizon : int
         Future horizon f (block rows of the observation vector, lf = l f).
     past : int, optional
         Past horizon p of the instruments phi = [e_p; y_p] (default ``horizon``); needs
-        p (r + l) >= r f + n (§3.2).
+        p (r + l) >= r f + n (Chou & Verhaegen 1997).
     forgetting : float
         Forgetting factor lambda in (0, 1]; memory 1/(1 - lambda) must be several times the
-        instrument dimension (§4.7).
+        instrument dimension.
     harmonics, feedback_harmonics : int, optional
-        Hammerstein bases (input basis, deflated feedback basis, §1, §9), fixed at initialisation.
+        Hammerstein bases (input basis, deflated feedback basis), fixed at initialisation.
     observation : {"iv", "po"}
         "iv": O2, IV-based observation vector (consistent under input noise, needs a coloured
         input); "po": O1 as RLS with the projected instrument (clean, possibly white inputs).
     propagator : {"eivpm", "basic_iv", "correlation"}
-        Propagator update: extended IV (§4.4.3), exactly determined IV (seed eq. 34, §4.4.2,
+        Propagator update: extended IV, solved exactly by QR every sample (default), exactly determined IV
+        (seed eq. 34,
         n instruments W^T phi with W fixed at initialisation), or the exact SVD of the IV
         statistic mapped to the fixed coordinates (O3, the reference: equals batch EIV at
         forgetting 1).
     bd : {"nullspace", "output_error"}
-        M/N route: the null-space equations with H (§4.6 (i), consistent under EIV, but
+        M/N route: the null-space equations with H (consistent under EIV, but
         ill-posed with weak instruments, e.g. Hammerstein bases under input noise), or the
-        recursive output-error regression given the current (A, C) (§4.6 (ii), every sample,
+        recursive output-error regression given the current (A, C) (every sample,
         ~3 l (n r_e)^2 flops, slightly biased under input noise), with a constant output offset.
     bd_every : int
-        Refresh (M, N) by the null-space route every this many samples (§4.6 (i), §8.3: 50).
+        Refresh (M, N) by the null-space route every this many samples.
     refactor_every : int
         Recompute the inverse correlation matrices from the stored products every this many
-        samples (periodic refactorisation, §4.4.3); 0 disables it.
+        samples: H_IV and (S_e S_e^T)^{-1} by Householder QR of S_e^T (cost about
+        2 nxi (r f)^2 flops each time); 0 disables it.
     stable : bool
         Guarantee a stable A every sample: Maciejowski's LS Gamma A = [Gamma_down; 0] on an
-        orthonormal basis Q of the current Gamma (§2.2 step 4, ``dmodpo`` 'stable'), mapped to
+        orthonormal basis Q of the current Gamma (Maciejowski 1995; ``dmodpo`` 'stable'), mapped to
         the fixed coordinates by the similarity Gamma = Q R_q.
     input_noise_std : float or array_like (m,), optional
-        Input-noise std: de-attenuate the input-basis columns of M and N (§1.4e).
+        Input-noise std: de-attenuate the input-basis columns of M and N.
     seed_literal, basis_kind, margin, input_limits, feedthrough, scale, center
         As in :class:`~auvsid.identify.EIVMOESP` (all frozen at initialisation).
+
+    change_detection : ChangeDetection, optional
+        Residual CUSUM with restart from a batch fit on the samples after an alarm
+        (:class:`~auvsid.recursive.ChangeDetection`); None (default) is plain forgetting.
 
     Attributes
     ----------
     model_ : HammersteinModel
         Current model: A, C from this sample; M, N as of the last null-space refresh (every
-        ``bd_every`` samples, §4.6 (i)) or, with ``bd="output_error"``, from this sample.
+        ``bd_every`` samples) or, with ``bd="output_error"``, from this sample.
     eigenvalues_ : ndarray (n,)
     A_, C_ : current matrices in the fixed state coordinates
     order_, horizon_, past_ : int
     selection_ : ndarray (n,)
-        Rows of Gamma_f that define the state coordinates (x_s = Gamma_1 x, §4.3).
+        Rows of Gamma_f that define the state coordinates (x_s = Gamma_1 x).
     initial_model_ : HammersteinModel
         The batch EIV (or PO-MOESP) model of the initial window.
     n_samples_seen_, model_version_ : int
@@ -149,13 +342,22 @@ class PMEIV(RecursiveEstimator):
     """
 
     _label = "PMEIV"
+    _parameter_constraints: dict = {
+        **RecursiveEstimator._parameter_constraints,
+        "observation": [StrOptions(OBSERVATIONS)],
+        "propagator": [StrOptions(PROPAGATORS)],
+        "bd": [StrOptions(BD_ROUTES)],
+        "refactor_every": [Interval(Integral, 0, None)],
+        "stable": ["boolean"],
+        "input_noise_std": [Interval(Real, 0, None), ArrayLike(nonnegative=True, ndim=1), None],
+    }
 
     def __init__(self, order=None, *, horizon=3, past=None, forgetting=0.999, harmonics=None,
                  feedback_harmonics=None, observation="iv", propagator="eivpm", bd="nullspace",
                  bd_every=50,
                  refactor_every=500, stable=False, input_noise_std=None, seed_literal=False,
                  basis_kind="fourier", margin=0.2, input_limits=None, feedthrough="auto",
-                 scale=True, center=True):
+                 scale=True, center=True, change_detection=None):
         self.order = order
         self.horizon = horizon
         self.past = past
@@ -176,21 +378,9 @@ class PMEIV(RecursiveEstimator):
         self.feedthrough = feedthrough
         self.scale = scale
         self.center = center
+        self.change_detection = change_detection
 
     # ------------------------------------------------------------------ set-up
-    def _validate_hyper(self):
-        super()._validate_hyper()
-        if self.observation not in OBSERVATIONS:
-            raise InputError(f"observation must be one of {OBSERVATIONS}, got "
-                             f"{self.observation!r}")
-        if self.bd not in BD_ROUTES:
-            raise InputError(f"bd must be one of {BD_ROUTES}, got {self.bd!r}")
-        if self.propagator not in PROPAGATORS:
-            raise InputError(f"propagator must be one of {PROPAGATORS}, got {self.propagator!r}")
-        re = self.refactor_every
-        if not isinstance(re, (int, np.integer)) or re < 0:
-            raise InputError(f"refactor_every must be a non-negative integer, got {re!r}")
-
     def _batch(self):
         from auvsid.identify import EIVMOESP, MOESP
 
@@ -216,13 +406,13 @@ class PMEIV(RecursiveEstimator):
         rf, lf, nxi = r * f, l * f, (r + l) * p
         if self.observation == "iv" and nxi < rf + 1:
             raise InputError(f"past horizon {p} too short for the IV instruments: need "
-                             f"past*(r+l) > r*horizon (r={r}, l={l}, §3.2)")
+                             f"past*(r+l) > r*horizon (r={r}, l={l})")
         if nc < 2 * (rf + nxi):
             raise InputError(
                 f"initial window too short: {N} samples give {nc} Hankel columns, need at "
                 f"least {2 * (rf + nxi)} (rule of thumb 10*(r f + dim phi) = "
-                f"{10 * (rf + nxi)}, algorithms.md §4.7)")
-        # batch warm start on the window (§4.7 steps 2-3): order and the initial model
+                f"{10 * (rf + nxi)})")
+        # batch warm start on the window: order and the initial model
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             batch = self._batch().fit(ctx["u"], ctx["y"], dt=self._tf["dt"],
@@ -235,7 +425,7 @@ class PMEIV(RecursiveEstimator):
         if f * (lf - n) < l + n:
             raise InputError(f"horizon {f} too short for the null-space M/N route at order {n}:"
                              f" need horizon*(l*horizon - n) >= l + n")
-        # exponentially weighted window sums (§4.7 step 5), centred Hankel rows
+        # exponentially weighted window sums (the state the recursion would reach), centred
         Ef = hankel_rows(e, p, f, 0, nc)
         Yf = hankel_rows(y, p, f, 0, nc)
         Ph = np.hstack([hankel_rows(e, 0, p, 0, nc), hankel_rows(y, 0, p, 0, nc)])
@@ -243,55 +433,59 @@ class PMEIV(RecursiveEstimator):
         m_y = (w @ Yf) / W
         m_p = (w @ Ph) / W
         De, Dy, Dp = Ef - m_e, Yf - m_y, Ph - m_p
-        st = self._st
-        st.update(w=W, m_e=m_e, m_y=m_y, m_p=m_p)
+        centring = Centring(W, m_e, m_y, m_p)
         if self.observation == "iv":
-            Se = (De * w[:, None]).T @ Dp  # S_e phi (rf x nxi), §4.2 O2
+            Se = (De * w[:, None]).T @ Dp  # S_e phi (rf x nxi)
             Sy = (Dy * w[:, None]).T @ Dp
-            G = Se @ Se.T
             what = ("S_e phi S_e phi^T (future inputs vs the past instruments: is the input "
                     "coloured?)")
-            if self.seed_literal:  # algorithms.md §1.4a: the literal bases repeat a constant
+            if self.seed_literal:  # the literal bases repeat a constant
                 what += (" -- with seed_literal=True every basis keeps its constant term, so "
-                         "the lifted input has identical constant rows (algorithms.md §1.4a)")
-            MinvH = _inv_spd(G, what)  # clear error instead of numpy's 'Singular matrix'
-            H = (MinvH @ (Se @ Sy.T)).T  # H_IV = S_y S_e^T (S_e S_e^T)^-1
-            st.update(H=H, MinvH=MinvH, Se=Se, Sy=Sy)
-            Zs = Sy - H @ Se  # R22 Q2 (x N_c), §3.3 step 4
+                         "the lifted input has identical constant rows")
+            MinvH = _inv_spd(Se @ Se.T, what)  # clear error instead of 'Singular matrix'
+            obs = IVObservation(H=(MinvH @ (Se @ Sy.T)).T, MinvH=MinvH, Se=Se, Sy=Sy)
+            obs.refactor()  # H by QR (conditioning kappa(S_e), not its square)
+            Zs = obs.statistic()
             Xi = Dp  # instrument columns
-            Zc = Dy - De @ H.T  # window observation vectors (a posteriori)
+            Zc = Dy - De @ obs.H.T  # window observation vectors (a posteriori)
         else:
-            Pinv = (De * w[:, None]).T @ De
-            Th = np.linalg.solve(Pinv, (De * w[:, None]).T @ np.hstack([Dy, Dp])).T
-            st.update(Th=Th, P=_inv_spd(Pinv, "future-input covariance"))
+            Gm = (De * w[:, None]).T @ De
+            Th = np.linalg.lstsq(De * np.sqrt(w)[:, None],
+                                 np.hstack([Dy, Dp]) * np.sqrt(w)[:, None], rcond=None)[0].T
+            try:
+                S = K.sqrt_factor(Gm)
+            except np.linalg.LinAlgError:
+                raise InputError("the future-input covariance is singular on the initial "
+                                 "window: the input is not persistently exciting") from None
             res = np.hstack([Dy, Dp]) - De @ Th.T
             Zc, Xi = res[:, :lf], res[:, lf:]
-            Zs = (Zc * w[:, None]).T @ Xi  # L32 L22^T (PO statistic), §4.2 O1
-            st["Rzx"] = Zs.copy()
+            Zs = (Zc * w[:, None]).T @ Xi  # L32 L22^T (PO statistic)
+            obs = POObservation(Th=Th, S=S, Rzx=Zs.copy(), lf=lf)
         U, sv, Vt = np.linalg.svd(Zs, full_matrices=False)
-        sel, comp = select_rows(U[:, :n])  # §4.3: fixed once
+        sel, comp = select_rows(U[:, :n])  # fixed once
         self.selection_ = sel
-        st.update(sel=sel, comp=comp)
         g1 = U[sel, :n]
         if np.linalg.cond(g1) > 1e8:
             warnings.warn(f"PMEIV: the selected rows of Gamma are nearly singular (cond "
-                          f"{np.linalg.cond(g1):.2g}); the propagator will be noisy (§4.3)",
+                          f"{np.linalg.cond(g1):.2g}); the propagator will be noisy",
                           IdentificationWarning, stacklevel=4)
         if self.propagator == "eivpm":
-            Fp = (Zc[:, sel] * w[:, None]).T @ Xi  # F = sum z_1 xi^T, §4.4.3
+            Fp = (Zc[:, sel] * w[:, None]).T @ Xi  # F = sum z_1 xi^T
             Gp = (Zc[:, comp] * w[:, None]).T @ Xi
-            Gm = Fp @ Fp.T
-            st.update(Fp=Fp, Gp=Gp, MinvP=_inv_spd(Gm, "F F^T of the propagator"),
-                      Prop=np.linalg.solve(Gm, Fp @ Gp.T).T)
+            _inv_spd(Fp @ Fp.T, "F F^T of the propagator")  # identifiability check
+            prop = EIVPMPropagator(F=Fp, G=Gp, Prop=K.propagator_solve(Fp, Gp))
         elif self.propagator == "basic_iv":
-            Wc = Vt[:n].T.copy()  # n leading right singular vectors (§4.4.2 recommendation)
+            Wc = Vt[:n].T.copy()  # n leading right singular vectors
             gam = Xi @ Wc
             Fx = (Zc[:, sel] * w[:, None]).T @ gam  # sum z_1 gamma^T
             Gx = (Zc[:, comp] * w[:, None]).T @ gam
-            st.update(Wc=Wc, Rinv=np.linalg.inv(Fx), Prop=Gx @ np.linalg.inv(Fx))
-        st["gamma"] = self._gamma()
-        st["A"], st["C"] = self._ac_now(st["gamma"])
-        st["t_refactor"] = 0
+            Rinv = np.linalg.inv(Fx)
+            prop = BasicIVPropagator(Wc=Wc, Rinv=Rinv, Prop=Gx @ Rinv, Fx=Fx, Gx=Gx)
+        else:
+            prop = CorrelationPropagator()
+        self._st = st = PMEIVState(centring=centring, obs=obs, prop=prop, sel=sel, comp=comp)
+        st.gamma = prop.gamma(self)
+        st.A, st.C = self._ac_now(st.gamma)
         if self.bd == "output_error":
             self._init_oe(e, y, lam)
 
@@ -303,46 +497,30 @@ class PMEIV(RecursiveEstimator):
         ef = be[p:].ravel()
         yf = by[p:].ravel()
         phi = np.concatenate((be[:p].ravel(), by[:p].ravel()))
-        w_new, sc, iw = K.welford_weights(st["w"], lam)
-        de, dy, dp = ef - st["m_e"], yf - st["m_y"], phi - st["m_p"]
-        st["m_e"] += iw * de  # weighted means (centring, exact streaming form)
-        st["m_y"] += iw * dy
-        st["m_p"] += iw * dp
-        st["w"] = w_new
-        de *= sc
-        dy *= sc
-        dp *= sc
-        if self.observation == "iv":
-            z = dy - st["H"] @ de  # §4.9 step 2: z = y_f - H_IV(t-1) e_f
-            xi = dp
-            K.oriv_step(st["H"], st["MinvH"], st["Se"], st["Sy"], de, dy, dp, lam)  # step 3
-        else:
-            res = K.rls_step(st["Th"], st["P"], de, np.concatenate((dy, dp)), lam)  # O1 (RLS)
-            lf = dy.shape[0]
-            z, xi = res[:lf], res[lf:]
-            st["Rzx"] *= lam
-            st["Rzx"] += np.outer(z, xi)
-        sel, comp = st["sel"], st["comp"]
-        if self.propagator == "eivpm":  # §4.9 step 4, §4.4.3
-            K.oriv_step(st["Prop"], st["MinvP"], st["Fp"], st["Gp"], z[sel], z[comp], xi, lam)
-        elif self.propagator == "basic_iv":  # seed eq. 34 with forgetting, §4.4.2
-            K.basic_iv_step(st["Prop"], st["Rinv"], z[sel], z[comp], st["Wc"].T @ xi, lam)
-        st["t_refactor"] += 1
-        if self.refactor_every and st["t_refactor"] >= self.refactor_every:
-            self._refactor()
-        st["gamma"] = self._gamma()
-        st["A"], st["C"] = self._ac_now(st["gamma"])  # §4.9 step 5
-        if self.bd == "output_error":  # §4.6 (ii), sample t = newest of the window
-            K.oe_step(st["theta"], st["Poe"], st["Woe"], st["A"], st["C"], be[-1], by[-1],
+        de, dy, dp = st.centring.deviations(ef, yf, phi, lam)
+        z, xi = st.obs.step(de, dy, dp, lam)  # observation vector and instrument
+        self._last_residual = z - st.gamma @ np.linalg.lstsq(st.gamma, z, rcond=None)[0] \
+            if self._detecting else None
+        st.prop.step(z[st.sel], z[st.comp], xi, lam)  # propagator
+        st.t_refactor += 1
+        if self.refactor_every and st.t_refactor >= self.refactor_every:
+            st.t_refactor = 0
+            st.obs.refactor()
+            st.prop.refactor()
+        st.gamma = st.prop.gamma(self)
+        st.A, st.C = self._ac_now(st.gamma)
+        if st.oe is not None:  # recursive output error; sample t = newest of the window
+            K.oe_step(st.oe.theta, st.oe.P, st.oe.W, st.A, st.C, be[-1], by[-1],
                       self._tf["d_free"], lam)
 
     def _init_oe(self, e, y, lam):
-        """Output-error normal equations over the window with the initial (A, C) (§2.4 Route 2,
-        Delft ``dac2bd``), exponentially weighted; x0 is not estimated (its transient decays)."""
+        """Output-error normal equations over the window with the initial (A, C)
+        (Verhaegen & Verdult 2007, §9.2.4.4), exponentially weighted; x0 is not estimated
+        (its transient decays)."""
         from auvsid.kernels.bd import oe_regressors
 
         st = self._st
-        A, C = st["A"], st["C"]
+        A, C = st.A, st.C
         n, l = A.shape[0], C.shape[0]
         N, r = e.shape
         mask = self._tf["d_free"]
@@ -369,85 +547,56 @@ class PMEIV(RecursiveEstimator):
             Phi = (Phi * sw[:, None, None]).reshape(c * l, p)
             G += Phi.T @ Phi
             b += Phi.T @ (y[k0:k1] * sw[:, None]).ravel()
-        G += 1e-10 * np.trace(G) / p * np.eye(p)
-        st["Poe"] = _inv_spd(G, "output-error normal matrix")
-        st["theta"] = st["Poe"] @ b
-        st["Woe"] = np.ascontiguousarray(W)
+        G += 1e-10 * np.trace(G) / p * np.eye(p)  # explicit ridge 1e-10 trace/p
+        Poe = _inv_spd(G, "output-error normal matrix")
+        st.oe = OutputErrorBD(theta=Poe @ b, P=Poe, W=np.ascontiguousarray(W))
 
     def _ac_now(self, gamma):
         l = self._tf["l"]
         if not self.stable:
-            return K.ac_from_basis(gamma, l)  # §4.5, normal equations
+            return K.ac_from_basis(gamma, l)  # shift invariance, QR least squares
         Q, Rq = np.linalg.qr(gamma)  # Gamma = Q R_q, Q orthonormal
-        Aq = Q[:-l].T @ Q[l:]  # argmin ||Q A - [Q_down; 0]|| = Q_up^T Q_down (dmodpo 'stable')
+        Aq = Q[:-l].T @ Q[l:]  # argmin ||Q A - [Q_down; 0]|| = Q_up^T Q_down (Maciejowski)
         return np.linalg.solve(Rq, Aq @ Rq), gamma[:l].copy()  # A = R_q^-1 A_Q R_q
-
-    def _refactor(self):
-        """Periodic refactorisation: inverses recomputed from the stored products (§4.4.3)."""
-        st = self._st
-        st["t_refactor"] = 0
-        if self.observation == "iv":
-            G = st["Se"] @ st["Se"].T
-            st["MinvH"] = _inv_spd(G, "S_e phi S_e phi^T")
-            st["H"] = (st["Sy"] @ st["Se"].T) @ st["MinvH"]
-        else:
-            st["P"] = 0.5 * (st["P"] + st["P"].T)
-        if self.propagator == "eivpm":
-            G = st["Fp"] @ st["Fp"].T
-            st["MinvP"] = _inv_spd(G, "F F^T of the propagator")
-            st["Prop"] = (st["Gp"] @ st["Fp"].T) @ st["MinvP"]
-
-    def _statistic(self):
-        st = self._st
-        if self.observation == "iv":
-            return st["Sy"] - st["H"] @ st["Se"]  # R22 Q2 (O3), §4.2
-        return st["Rzx"]
-
-    def _gamma(self):
-        st = self._st
-        if self.propagator == "correlation":  # O3: exact SVD, mapped to fixed coordinates
-            U = np.linalg.svd(self._statistic(), full_matrices=False)[0][:, : self.order_]
-            return U @ np.linalg.inv(U[st["sel"]])  # Gamma <- Gamma (S_sel Gamma)^-1, §4.3
-        return gamma_from_propagator(st["Prop"], st["sel"], st["comp"])
 
     # ------------------------------------------------------------------ extraction
     def _ac(self):
-        return self._st["A"], self._st["C"]
+        return self._st.A, self._st.C
 
     def _compute_bd(self):
         st = self._st
-        if self.bd == "output_error":
-            n, l = st["A"].shape[0], st["C"].shape[0]
+        if st.oe is not None:
+            n, l = st.A.shape[0], st.C.shape[0]
             mask = self._tf["d_free"]
             r = mask.shape[0]
-            th = st["theta"]
+            th = st.oe.theta
             B = th[: n * r].reshape(r, n).T.copy()  # vec(B): index j n + i is B[i, j]
             D = np.zeros((l, r))
             nd = int(mask.sum())
             if nd:
                 D[:, mask] = th[n * r : n * r + l * nd].reshape(nd, l).T
             return B, D, None
-        gamma = st["gamma"]
+        gamma = st.gamma
         n = gamma.shape[1]
-        Q = np.linalg.qr(gamma, mode="complete")[0]  # L = Gamma^perp, §4.6 (i)
-        H = st["H"] if self.observation == "iv" else st["Th"][: gamma.shape[0]]
+        Q = np.linalg.qr(gamma, mode="complete")[0]  # L = Gamma^perp
+        H = st.obs.h_for_bd(gamma.shape[0])
         B, D = bd_nullspace(Q, n, H, gamma, self._tf["l"], H.shape[1] // self.horizon_,
-                            self._tf["d_free"])  # §2.4 Route 1
+                            self._tf["d_free"])  # Verhaegen & Verdult 2007, §9.6
         return B, D, None
 
     def _bd_stale(self):
-        return self.bd == "output_error"  # theta moves every sample
+        return self._st.oe is not None  # theta moves every sample
 
     def _offset(self):
-        if self.bd == "output_error":
-            return self._st["theta"][-self._tf["l"]:].copy()
+        if self._st.oe is not None:
+            return self._st.oe.theta[-self._tf["l"]:].copy()
         return None
 
     @property
     def singular_values_(self):
-        """Singular values of the tracked IV statistic (online order monitoring, §8.2)."""
+        """Singular values of the tracked IV statistic (online order monitoring)."""
         self._require_init("reading singular_values_")
-        return np.linalg.svd(self._statistic(), compute_uv=False)
+        return np.linalg.svd(self._st.obs.statistic(), compute_uv=False)
 
     def _provenance(self):
         return {"method": "PMEIV", "observation": self.observation,
@@ -460,8 +609,8 @@ def _inv_spd(G: np.ndarray, what: str) -> np.ndarray:
     """Inverse of a symmetric positive definite matrix by Cholesky, with a clear error.
 
     If G is not numerically positive definite (weak instruments: the high harmonics of a
-    Hammerstein basis under EIV noise, §1.4e), a ridge 1e-10 trace(G)/d is added with a warning
-    (the delta-regularised start of §4.7 step 6, whose effect decays with the forgetting).
+    Hammerstein basis under EIV noise), a ridge 1e-10 trace(G)/d is added with a warning
+    (the delta-regularised start of RLS, Ljung & Soderstrom 1983, whose effect decays with the forgetting).
     """
     G = 0.5 * (G + G.T)
     try:
@@ -476,8 +625,8 @@ def _inv_spd(G: np.ndarray, what: str) -> np.ndarray:
                              "excite the model (richer or longer initial data, shorter "
                              "horizon)") from None
         warnings.warn(f"PMEIV: {what} is numerically singular (weak instruments); a ridge "
-                      f"{ridge:.3g} was added (algorithms.md §4.7 step 6, §1.4e: fewer "
-                      "harmonics or longer memory strengthen the instruments)",
+                      f"{ridge:.3g} was added (fewer harmonics or a longer memory strengthen the "
+                      "instruments)",
                       IdentificationWarning, stacklevel=4)
     Li = np.linalg.inv(L)
     return Li.T @ Li

@@ -46,13 +46,18 @@ import warnings
 
 import numpy as np
 
+from auvsid._params import Interval, Real
 from auvsid._validation import InputError
 from auvsid.kernels.hankel import hankel_rows
 from auvsid.recursive import kernels as K
 from auvsid.recursive._base import RecursiveEstimator
 from auvsid.recursive.pmeiv import select_rows
 
-__all__ = ["RPBSID", "gk_rows"]
+__all__ = ["RPBSID", "gk_rows", "RIDGE_STATE"]
+
+#: relative ridge of the [C D c1] and [A B K b] warm-start normal matrices (times their mean
+#: diagonal): keeps the square-root factors finite when a state direction is unexcited
+RIDGE_STATE = 1e-12
 
 
 def gk_rows(theta_past: np.ndarray, rows: np.ndarray, l: int, q: int, p: int,
@@ -127,6 +132,10 @@ class RPBSID(RecursiveEstimator):
     feedthrough, scale, center, bd_every
         As in :class:`~auvsid.recursive.PMEIV`.
 
+    change_detection : ChangeDetection, optional
+        Residual CUSUM with restart from a batch fit on the samples after an alarm
+        (:class:`~auvsid.recursive.ChangeDetection`); None (default) is plain forgetting.
+
     Attributes
     ----------
     model_, eigenvalues_, A_, C_, order_, horizon_, past_, selection_, initial_model_,
@@ -149,11 +158,15 @@ class RPBSID(RecursiveEstimator):
     """
 
     _label = "RPBSID"
+    _parameter_constraints: dict = {
+        **RecursiveEstimator._parameter_constraints,
+        "regularization": [Interval(Real, 0, None)],
+    }
 
     def __init__(self, order=None, *, horizon=3, past=None, forgetting=0.999,
                  regularization=1e-6, harmonics=None, feedback_harmonics=None, bd_every=1,
                  seed_literal=False, basis_kind="fourier", margin=0.2, input_limits=None,
-                 feedthrough="auto", scale=True, center=True):
+                 feedthrough="auto", scale=True, center=True, change_detection=None):
         self.order = order
         self.horizon = horizon
         self.past = past
@@ -169,15 +182,13 @@ class RPBSID(RecursiveEstimator):
         self.feedthrough = feedthrough
         self.scale = scale
         self.center = center
+        self.change_detection = change_detection
 
     def _validate_hyper(self):
         super()._validate_hyper()
         p = self.past if self.past is not None else self.horizon + 2
         if p < self.horizon:
             raise InputError(f"past ({p}) must be >= horizon ({self.horizon}) for PBSID")
-        reg = self.regularization
-        if not isinstance(reg, (int, float, np.floating)) or reg < 0:
-            raise InputError(f"regularization must be a non-negative number, got {reg!r}")
 
     @property
     def _window(self):
@@ -226,8 +237,8 @@ class RPBSID(RecursiveEstimator):
         Phi = np.hstack([Zp[:nw], e[p:][:, mask], one])  # VARX regressor [z_p; e_free; 1]
         G = (Phi * sw).T @ (Phi * sw)
         G += float(self.regularization) * np.trace(G) / dim * np.eye(dim)  # ireg
-        P = np.linalg.inv(G)
-        Th = ((y[p:] * sw).T @ (Phi * sw)) @ P  # (l, dim)
+        Th = np.linalg.solve(G, (Phi * sw).T @ (y[p:] * sw)).T  # (l, dim)
+        S0 = K.sqrt_factor(G)  # square-root RLS state: S0 S0^T = G^{-1}
         # initial predictor rows O_f z_p (centred) and the fixed selection (§4.3)
         GK = gk_rows(Th[:, : q * p], np.arange(l * f), l, q, p)
         Zc = Zp[:nw] - (wts @ Zp[:nw]) / wts.sum() if c else Zp[:nw]
@@ -239,17 +250,17 @@ class RPBSID(RecursiveEstimator):
         ek = e[p:]
         R1 = np.hstack([X[:nw], ek[:, mask], one])  # [C D c1] regressor
         G1 = (R1 * sw).T @ (R1 * sw)
-        G1 += 1e-12 * np.trace(G1) / G1.shape[0] * np.eye(G1.shape[0])
-        P1 = np.linalg.inv(G1)
-        T1 = ((y[p:] * sw).T @ (R1 * sw)) @ P1
+        G1 += RIDGE_STATE * np.trace(G1) / G1.shape[0] * np.eye(G1.shape[0])
+        T1 = np.linalg.solve(G1, (R1 * sw).T @ (y[p:] * sw)).T
+        S1 = K.sqrt_factor(G1)
         eps = y[p:] - R1 @ T1.T
         R2 = np.hstack([X[:nw], ek, eps, one])  # [A B K b] regressor
         G2 = (R2 * sw).T @ (R2 * sw)
-        G2 += 1e-12 * np.trace(G2) / G2.shape[0] * np.eye(G2.shape[0])
-        P2 = np.linalg.inv(G2)
-        T2 = ((X[1:] * sw).T @ (R2 * sw)) @ P2
-        self._st.update(Th=Th, P=P, T1=T1, P1=P1, T2=T2, P2=P2, sel=sel, mask=mask,
-                        q=q, n=n, one=np.ones(c))
+        G2 += RIDGE_STATE * np.trace(G2) / G2.shape[0] * np.eye(G2.shape[0])
+        T2 = np.linalg.solve(G2, (R2 * sw).T @ (X[1:] * sw)).T
+        S2 = K.sqrt_factor(G2)
+        self._st = {"Th": Th, "S": S0, "T1": T1, "S1": S1, "T2": T2, "S2": S2, "sel": sel,
+                    "mask": mask, "q": q, "n": n, "one": np.ones(c)}
 
     def _step(self, be, by):
         st = self._st
@@ -262,14 +273,15 @@ class RPBSID(RecursiveEstimator):
         zp1 = zw[1:].ravel()
         ek = be[p]
         yk = by[p]
-        K.rls_step(st["Th"], st["P"], np.concatenate((zp, ek[mask], one)), yk, lam)  # VARX
+        ev = K.rls_step(st["Th"], st["S"], np.concatenate((zp, ek[mask], one)), yk, lam)  # VARX
+        self._last_residual = ev  # a-priori VARX error: the change detector's residual
         S = gk_rows(st["Th"][:, : q * p], st["sel"], l, q, p)  # fixed selection of O_f
         x0 = S @ zp  # x_hat(k)
         x1 = S @ zp1  # x_hat(k+1), same Theta (module note 3)
         r1 = np.concatenate((x0, ek[mask], one))
-        K.rls_step(st["T1"], st["P1"], r1, yk, lam)  # [C D c1]
+        K.rls_step(st["T1"], st["S1"], r1, yk, lam)  # [C D c1]
         eps = yk - st["T1"] @ r1  # innovation estimate (a posteriori)
-        K.rls_step(st["T2"], st["P2"], np.concatenate((x0, ek, eps, one)), x1, lam)  # [A B K b]
+        K.rls_step(st["T2"], st["S2"], np.concatenate((x0, ek, eps, one)), x1, lam)  # [A B K b]
 
     def _ac(self):
         st = self._st
