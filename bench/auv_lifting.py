@@ -116,7 +116,7 @@ def main(argv=None):
             rec = remus_record(seed=s)
             if snr is not None:
                 rec = add_eiv_noise(rec, snr, seed=s)
-            ne = rec.split()
+            ne = rec.split_index(0.6)
             for name, kind, spec, siv in rows:
                 t0 = time.perf_counter()
                 try:

@@ -454,3 +454,156 @@ def test_a_lone_sample_between_gaps_is_listed_not_hidden(tmp_path):
     path = write_csv(tmp_path / "lone.csv", {"t": t, "a": t, "b": t})
     segs = aio.read_segments(path, ["a"], ["b"])
     assert len(segs) == 2 and segs[0].meta["dropped_short_runs"] == [[5.0, 5.0]]
+
+
+# ---------------------------------------------------------------- the one data container
+def _iodata(n=10, dt=0.1, extra=None):
+    t = np.arange(n) * dt
+    u = np.column_stack([t, -t])
+    y = (np.arange(n) ** 2.0)[:, None]
+    return aio.IOData(t, u, y, dt, ["a", "b"], ["c"], {"a": "rpm"}, {"source": "test"},
+                      extra or {"eta": np.arange(n * 6.0).reshape(n, 6)})
+
+
+def test_split_has_one_semantics_head_and_tail():
+    d = _iodata(10)
+    k = d.split_index(0.6)
+    head, tail = d.split(0.6)
+    assert k == 6 and len(head) == 6 and len(tail) == 4
+    np.testing.assert_array_equal(head.u, d.u[:k])
+    np.testing.assert_array_equal(tail.y, d.y[k:])
+    np.testing.assert_array_equal(tail.extra["eta"], d.extra["eta"][k:])  # side signals follow
+    assert tail.t[0] == d.t[k] and head.dt == tail.dt == d.dt
+    assert head.meta["history"] == [{"split": [0.6, "head"]}] and "history" not in d.meta
+    assert d.split_index(0.25) == 2                                   # round(2.5) = 2
+    for bad in (0.0, 1.0, -0.2, math.nan):
+        with pytest.raises(InputError, match="split fraction must be in"):
+            d.split(bad)
+    with pytest.raises(InputError, match="leaves an empty part"):
+        _iodata(3).split(0.1)
+
+
+def test_slicing_decimation_and_side_signals():
+    d = _iodata(10)
+    s = d[2:8:2]
+    np.testing.assert_array_equal(s.t, d.t[2:8:2])
+    assert s.dt == pytest.approx(0.2) and s.meta["history"] == [{"rows": [2, 8, 2]}]
+    dec = d.decimate(3)
+    np.testing.assert_array_equal(dec.y[:, 0], [0.0, 9.0, 36.0, 81.0])
+    assert dec.dt == pytest.approx(0.3) and dec.eta.shape == (4, 6)
+    assert (d.n_samples, d.n_inputs, d.n_outputs) == (10, 2, 1)
+    with pytest.raises(InputError, match="no 'u_clean' signal"):
+        _ = d.u_clean
+    with pytest.raises(InputError, match="empty"):
+        _ = d[5:5]
+    with pytest.raises(InputError, match="by a slice"):
+        d[3]
+    with pytest.raises(InputError, match="decimate factor"):
+        d.decimate(0)
+
+
+def test_iodata_refuses_nan_time_order_and_bad_extra():
+    t = np.arange(4) * 0.1
+    y = np.zeros((4, 1))
+    y[2, 0] = np.nan
+    with pytest.raises(InputError, match=r"y has 1 NaN/inf value\(s\), the first at sample 2 "
+                                         r"\(t = 0.2 s\), column 0"):
+        aio.IOData(t, np.zeros((4, 1)), y, 0.1)
+    with pytest.raises(InputError, match="t must be strictly increasing"):
+        aio.IOData(t[::-1], np.zeros((4, 1)), np.zeros((4, 1)), 0.1)
+    with pytest.raises(InputError, match=r"extra\['eta'\] must have shape \(4,\)"):
+        aio.IOData(t, np.zeros((4, 1)), np.zeros((4, 1)), 0.1, extra={"eta": np.zeros(3)})
+    d = aio.IOData(t, np.zeros((4, 2)), np.zeros((4, 1)), 0.1)   # default names
+    assert d.u_names == ["u0", "u1"] and d.y_names == ["y0"]
+
+
+def _noisy_log():
+    from auvsid.sim import NoiseSpec, Simulator
+
+    cmd = np.column_stack([np.full(300, 1200.0), 0.1 * np.sin(np.arange(300) * 0.05),
+                           0.05 * np.cos(np.arange(300) * 0.03)])
+    return Simulator("remus100-fossen", dt=0.05, seed=3).run(
+        cmd, noise=NoiseSpec(input_snr_db=30.0, output_snr_db=25.0))
+
+
+def test_log_to_iodata_round_trip(tmp_path):
+    log = _noisy_log()
+    d = log.to_iodata()
+    assert d.u_names == ["n", "delta_r", "delta_s"] and d.y_names == list("uvwpqr")
+    np.testing.assert_array_equal(d.u, log.u_meas)
+    np.testing.assert_array_equal(d.y, log.nu_meas)
+    np.testing.assert_array_equal(d.u_clean, log.u_applied)
+    np.testing.assert_array_equal(d.y_clean, log.nu)
+    np.testing.assert_array_equal(d.eta, log.eta)
+    assert d.dt == log.dt == 0.05 and d.units["n"] == "rpm" and d.units["q"] == "rad/s"
+    assert d.meta["vehicle"] == "remus100-fossen" and d.meta["measured"] is True
+    clean = log.to_iodata(measured=False)
+    np.testing.assert_array_equal(clean.y, log.nu)
+    assert "y_clean" not in clean.extra
+    # a second route: the log written as CSV and read back by the reader
+    path = log.to_csv(tmp_path / "sim.csv")
+    back = aio.read_log(path, inputs=["n_meas", "delta_r_meas", "delta_s_meas"],
+                        outputs=[f"{c}_meas" for c in "uvwpqr"])
+    assert isinstance(back, aio.IOData)
+    np.testing.assert_array_equal(back.t, d.t)
+    np.testing.assert_allclose(back.u, d.u, rtol=0, atol=1e-12 * np.abs(d.u).max())
+    np.testing.assert_allclose(back.y, d.y, rtol=0, atol=1e-12 * np.abs(d.y).max())
+    # and the log decimated first is the container decimated
+    np.testing.assert_array_equal(log.decimate(4).to_iodata().y, d.decimate(4).y)
+    other = log.to_iodata(inputs=["cmd_n"], outputs=["z", "theta"])
+    np.testing.assert_array_equal(other.y, log.eta[:, [2, 4]])
+    with pytest.raises(InputError, match="unknown column 'speed'"):
+        log.to_iodata(outputs=["speed"])
+
+
+def test_readers_return_the_container(tmp_path, uniform):
+    path, cols = uniform
+    np.savez(tmp_path / "log.npz", **cols)
+    for p in (path, tmp_path / "log.npz"):
+        d = aio.read_log(p, ["a"], ["b", "c"])
+        assert type(d) is aio.IOData and d.y.shape == (200, 2) and d.dt == pytest.approx(0.1)
+        np.testing.assert_array_equal(d.u[:, 0], cols["a"])
+    segs = aio.read_segments(path, ["a"], ["b"])
+    assert all(type(s) is aio.IOData for s in segs)
+    d = aio.read_log(aio.example_log_path(), inputs=["n_cmd", "delta_r_cmd", "delta_s_cmd"],
+                     outputs=["u", "v", "w", "p", "q", "r"])
+    assert type(d) is aio.IOData
+
+
+def test_simulated_records_are_the_container_and_record_is_deprecated():
+    from auvsid.experiments.data import open_loop_record
+    from auvsid.sim import Record
+
+    rec = open_loop_record("remus100-fossen", duration=20.0)
+    assert type(rec) is aio.IOData and rec.u.shape == (200, 3) and rec.eta.shape == (200, 6)
+    np.testing.assert_array_equal(rec.u, rec.u_clean)             # noise-free: the same
+    with pytest.warns(DeprecationWarning, match="auvsid.sim.Record is deprecated"):
+        old = Record(rec.t, rec.u, rec.y, rec.u_clean, rec.y_clean, rec.eta, rec.dt, {})
+    assert type(old) is aio.IOData and old.split_index(0.6) == 6 * 20
+
+
+def test_estimators_fit_on_the_container_as_on_arrays():
+    import auvsid
+    from auvsid.auv.fit import AUVLifted
+    from auvsid.experiments.records import remus_record
+    from auvsid.identify import MOESP, PBSID, StateRegression
+
+    data = remus_record(seed=1, duration=500.0, snr_db=30.0)
+    train, _ = data.split(0.6)
+    for est in (MOESP(order=6, horizon=10), PBSID(order=6, horizon=10),
+                StateRegression(order=6), AUVLifted()):
+        a = type(est)(**est.get_params()).fit(train).model_
+        b = type(est)(**est.get_params()).fit(train.u, train.y, dt=train.dt,
+                                                u_names=train.u_names,
+                                                y_names=train.y_names).model_
+        np.testing.assert_array_equal(a.simulate(data.u), b.simulate(data.u))
+        assert a.dt == b.dt == 0.1
+    with pytest.raises(InputError, match="MOESP.fit: the IOData carries dt; do not pass it"):
+        MOESP(order=2).fit(train, dt=0.1)
+    with pytest.raises(InputError, match="MOESP.fit needs the outputs y"):
+        MOESP(order=2).fit(train.u)
+    m1 = auvsid.identify(train, method="po-moesp", order=4, horizon=8)
+    m2 = auvsid.identify(train.u, train.y, dt=train.dt, method="po-moesp", order=4, horizon=8)
+    np.testing.assert_array_equal(m1.simulate(data.u), m2.simulate(data.u))
+    with pytest.raises(InputError, match="identify: give one IOData or the arrays"):
+        auvsid.identify(train, train.y)

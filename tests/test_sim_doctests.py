@@ -8,6 +8,7 @@ import importlib
 import pytest
 
 MODULES = ["auvsid.sim", "auvsid.sim.params", "auvsid.sim.simulator", "auvsid.sim.noise",
+           "auvsid.sim.layout", "auvsid.sim.record",
            "auvsid.sim.current", "auvsid.sim.log"]
 
 

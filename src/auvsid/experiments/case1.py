@@ -93,7 +93,7 @@ def run_case1(duration: float = 1500.0, seed: int = 0, harmonics: int = 4,
         rec = open_loop_record(vehicle, duration, design=signals.case1_design(literal),
                                seed=seed)
         records[dname] = rec
-        n_id = rec.split(ID_FRACTION)
+        n_id = rec.split_index(ID_FRACTION)
         results[dname] = {}
         for key, label, fit in batch_methods(harmonics):
             say(f"case 1 ({dname} design): {label}")
@@ -112,7 +112,7 @@ def run_case1(duration: float = 1500.0, seed: int = 0, harmonics: int = 4,
         "validation_segment": _segment(records["rich"]),
     }
     rec = records["rich"]
-    n_id = rec.split(ID_FRACTION)
+    n_id = rec.split_index(ID_FRACTION)
     figs = [("case1-predictions",
              plot_predictions(rec.t, rec.y_clean, list(main.values()), n_id,
                               "Case 1: open loop, noise-free (seed Figs. 4–6)"),
@@ -122,7 +122,7 @@ def run_case1(duration: float = 1500.0, seed: int = 0, harmonics: int = 4,
     lit = records["literal"]
     figs.append(("case1-literal-design",
                  plot_predictions(lit.t, lit.y_clean, list(results["literal"].values()),
-                                  lit.split(ID_FRACTION),
+                                  lit.split_index(ID_FRACTION),
                                   "Case 1, seed-literal design: one sinusoid per actuator"),
                  "The paper's most literal reading of the Case 1 inputs (one sinusoid per "
                  "actuator): each channel is excited at one frequency and amplitude."))
@@ -170,7 +170,7 @@ def singular_values(results) -> dict:
 
 
 def _segment(rec) -> str:
-    n_id = rec.split(ID_FRACTION)
+    n_id = rec.split_index(ID_FRACTION)
     return (f"t = {rec.t[n_id]:.1f}–{rec.t[-1]:.1f} s (last {100 * (1 - ID_FRACTION):.0f} % of "
             f"the record, {rec.t.size - n_id} samples at {1 / rec.dt:g} Hz)")
 

@@ -107,7 +107,7 @@ def run_case2(duration: float = 1500.0, seed: int = 0, harmonics: int = 6,
     say("case 2: simulating the Case 1 design with EIV noise")
     noise = default_noise()
     rec = open_loop_record(vehicle, duration, noise=noise, seed=seed)
-    n_id, n0 = rec.split(ID_FRACTION), rec.split(INIT_FRACTION)
+    n_id, n0 = rec.split_index(ID_FRACTION), rec.split_index(INIT_FRACTION)
     results: dict[str, MethodResult] = {}
     snaps: dict[str, _Snapshots] = {}
     for key, label, make in recursive_methods(harmonics):

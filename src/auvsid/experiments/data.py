@@ -14,6 +14,8 @@ Open-loop records (Cases 1 and 2) are made in two stages:
    open-loop experiment with measured inputs and outputs, and the noise-free signals are
    kept beside them.
 
+A record is an :class:`auvsid.io.IOData` (``u`` the measured commands, ``y`` the measured
+velocities; ``extra`` the noise-free ``u_clean``, ``y_clean`` and the true pose ``eta``).
 The records are decimated to 10 Hz (the rate of the REMUS protocol of ``docs/benchmarks.md``).
 """
 
@@ -24,9 +26,10 @@ import numpy as np
 from auvsid import signals
 from auvsid._validation import InputError, check_positive
 from auvsid.control.kernels import weak_pitch_depth_hold
-from auvsid.sim.record import Record
+from auvsid.io.iodata import IOData
+from auvsid.sim.record import simulated_record
 
-__all__ = ["Record", "hold_design", "open_loop_record"]
+__all__ = ["hold_design", "open_loop_record"]
 
 
 def hold_design(sim, commands, k_theta: float = 0.3, k_depth: float = 0.02,
@@ -52,7 +55,7 @@ def hold_design(sim, commands, k_theta: float = 0.3, k_depth: float = 0.02,
 
 def open_loop_record(vehicle="remus100-fossen", duration: float = 1500.0, *,
                      design=None, noise=None, seed: int = 0, dt_sim: float = 0.02,
-                     decimate: int = 5) -> Record:
+                     decimate: int = 5) -> IOData:
     """Simulate one open-loop identification record of the reproduction.
 
     Parameters
@@ -74,7 +77,9 @@ def open_loop_record(vehicle="remus100-fossen", duration: float = 1500.0, *,
 
     Returns
     -------
-    Record
+    IOData
+        ``u`` (N, 3) measured commands, ``y`` (N, 6) measured velocities, ``extra``
+        ``u_clean`` (the commands), ``y_clean`` (noise-free velocities), ``eta`` (pose).
 
     Examples
     --------
@@ -104,4 +109,5 @@ def open_loop_record(vehicle="remus100-fossen", duration: float = 1500.0, *,
     # the measured input is the command with the input-measurement noise v(k) of the log
     # (u_meas - u_applied) added: the models take commands, and v is white and independent
     u_meas = log.commands + (log.u_meas - log.u_applied)
-    return Record(log.t, u_meas, log.nu_meas, log.commands, log.nu, log.eta, log.dt, meta)
+    return simulated_record(log.t, u_meas, log.nu_meas, log.commands, log.nu, log.eta, log.dt,
+                            meta)

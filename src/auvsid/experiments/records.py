@@ -19,7 +19,7 @@ import numpy as np
 from auvsid._validation import InputError, check_positive
 from auvsid.control.kernels import weak_pitch_depth_hold
 from auvsid.sim.noise import NoiseSpec
-from auvsid.sim.record import Record
+from auvsid.sim.record import simulated_record
 
 __all__ = ["add_eiv_noise", "remus_record"]
 
@@ -58,7 +58,9 @@ def remus_record(seed=0, duration=1500.0, snr_db=None, vehicle="remus100-fossen"
 
     Returns
     -------
-    Record
+    IOData
+        ``u`` measured commands, ``y`` measured velocities; ``extra`` the noise-free
+        ``u_clean``, ``y_clean`` and the pose ``eta`` (:func:`auvsid.sim.record.simulated_record`).
 
     Examples
     --------
@@ -92,8 +94,8 @@ def remus_record(seed=0, duration=1500.0, snr_db=None, vehicle="remus100-fossen"
             "dt_sim": dt_sim, "decimate": int(decimate), "rudder_deg": rudder_deg,
             "stern_deg": stern_deg, "k_theta": k_theta, "k_depth": k_depth,
             "change_at": change_at}
-    rec = Record(np.arange(u.shape[0]) * dt_sim * decimate, u, y, u, y, e, dt_sim * decimate,
-                 meta)
+    rec = simulated_record(np.arange(u.shape[0]) * dt_sim * decimate, u, y, u, y, e,
+                           dt_sim * decimate, meta)
     return rec if snr_db is None else add_eiv_noise(rec, snr_db, seed)
 
 
@@ -105,8 +107,8 @@ def add_eiv_noise(rec, snr_db, seed=0):
     first the commands', then the outputs'.
 
     >>> import numpy as np
-    >>> rec = Record(np.arange(4) * 0.1, *(np.ones((4, k)) * np.arange(4)[:, None]
-    ...                                     for k in (3, 6, 3, 6, 6)), 0.1, {})
+    >>> rec = simulated_record(np.arange(4) * 0.1, *(np.ones((4, k)) * np.arange(4)[:, None]
+    ...                                               for k in (3, 6, 3, 6, 6)), 0.1, {})
     >>> add_eiv_noise(rec, 20.0).meta["snr_db"]
     20.0
     """
@@ -116,7 +118,7 @@ def add_eiv_noise(rec, snr_db, seed=0):
     u, y = rec.u_clean, rec.y_clean
     um = u + spec.sample(nrng, u.shape[0], "input", u)
     ym = y + spec.sample(nrng, y.shape[0], "output", y)
-    return Record(rec.t, um, ym, u, y, rec.eta, rec.dt, {**rec.meta, "snr_db": snr})
+    return simulated_record(rec.t, um, ym, u, y, rec.eta, rec.dt, {**rec.meta, "snr_db": snr})
 
 
 def _run_hold(sim, rpm, dr, ds, k_theta, k_depth, depth, sim2=None, k_change=None):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import math
+import sys
 import warnings
 
 import numpy as np
@@ -150,6 +151,47 @@ def _single_thread(fit):
     return wrapper
 
 
+def unpack_iodata(owner: str, u, y, kwargs: dict, accepted=("dt", "u_names", "y_names")):
+    """``(u, y, kwargs)`` of a call given one :class:`auvsid.io.IOData` in place of ``u, y``.
+
+    With ``u`` an IOData and ``y`` None, returns its ``u`` and ``y`` and adds its ``dt``,
+    ``u_names`` and ``y_names`` (those in ``accepted``) to ``kwargs``; any other call is
+    returned unchanged. Giving an IOData together with ``y``, or with one of the values it
+    carries, is an :class:`InputError`. (An IOData exists only once ``auvsid.io.iodata`` is
+    imported, so this test imports nothing.)
+    """
+    mod = sys.modules.get("auvsid.io.iodata")
+    if mod is None or not isinstance(u, mod.IOData):
+        return u, y, kwargs
+    if y is not None:
+        raise InputError(f"{owner}: give one IOData or the arrays (u, y), not both")
+    given = sorted(k for k in accepted if kwargs.get(k) is not None)
+    if given:
+        raise InputError(f"{owner}: the IOData carries {', '.join(given)}; do not pass it "
+                         "again")
+    carried = {"dt": u.dt, "u_names": list(u.u_names), "y_names": list(u.y_names)}
+    return u.u, u.y, {**kwargs, **{k: carried[k] for k in accepted}}
+
+
+def _accepts_iodata(fit):
+    """``fit(u, y, dt=..., ...)`` that also takes ``fit(data)`` with ``data`` an IOData."""
+    import functools
+
+    params = inspect.signature(fit).parameters
+    accepted = tuple(k for k in ("dt", "u_names", "y_names") if k in params)
+
+    @functools.wraps(fit)
+    def wrapper(self, u, y=None, *args, **kwargs):
+        owner = f"{type(self).__name__}.fit"
+        u, y, kwargs = unpack_iodata(owner, u, y, kwargs, accepted)
+        if y is None:
+            raise InputError(f"{owner} needs the outputs y (or one IOData holding u and y)")
+        return fit(self, u, y, *args, **kwargs)
+
+    wrapper._accepts_iodata = True
+    return wrapper
+
+
 def _scaled(x, scale, original):
     """x / scale, in place when x is a private copy (not the caller's ``original``)."""
     if np.shares_memory(x, original):
@@ -166,12 +208,31 @@ def _fingerprint(*arrays) -> str:
 
 
 class BaseEstimator:
-    """get_params/set_params from the constructor signature (``ecosystem.md`` §3.2 rule 2)."""
+    """get_params/set_params/repr from the constructor signature (scikit-learn's estimator
+    conventions: Pedregosa et al. 2011; Buitinck et al. 2013, "API design for machine learning
+    software").  Hyperparameters are stored unchanged by ``__init__`` and checked by ``fit``
+    against the class's ``_parameter_constraints`` (:mod:`auvsid._params`)."""
+
+    #: parameter name -> allowed forms (see :mod:`auvsid._params`)
+    _parameter_constraints: dict = {}
+
+    def __init_subclass__(cls, **kwargs):
+        """Every estimator's own ``fit(u, y, dt, ...)`` also takes one IOData (``fit(data)``)."""
+        super().__init_subclass__(**kwargs)
+        fit = cls.__dict__.get("fit")
+        if callable(fit) and not getattr(fit, "_accepts_iodata", False):
+            cls.fit = _accepts_iodata(fit)
+
+    @classmethod
+    def _param_names(cls) -> list[str]:
+        """Named constructor parameters (``self`` and ``*args``/``**kwargs`` excluded)."""
+        sig = inspect.signature(cls.__init__)
+        return [k for k, p in sig.parameters.items() if k != "self"
+                and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
 
     def get_params(self, deep: bool = True) -> dict:
         """Hyperparameters as a dict (scikit-learn convention)."""
-        sig = inspect.signature(type(self).__init__)
-        return {k: getattr(self, k) for k in sig.parameters if k != "self"}
+        return {k: getattr(self, k) for k in self._param_names()}
 
     def set_params(self, **params):
         """Set hyperparameters; unknown names raise ``ValueError``. Returns self."""
@@ -184,13 +245,12 @@ class BaseEstimator:
         return self
 
     def __repr__(self):
-        sig = inspect.signature(type(self).__init__)
+        """Class name and the parameters that differ from the constructor's defaults."""
+        sig = inspect.signature(type(self).__init__).parameters
         parts = []
-        for k, p in sig.parameters.items():
-            if k == "self":
-                continue
-            v = getattr(self, k)
-            if v is not p.default:
+        for k, v in self.get_params().items():
+            p = sig.get(k)
+            if p is None or p.default is p.empty or v is not p.default:
                 parts.append(f"{k}={v!r}")
         return f"{type(self).__name__}({', '.join(parts)})"
 

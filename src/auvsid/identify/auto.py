@@ -23,7 +23,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from auvsid._validation import InputError, as_matrix
+from auvsid._validation import InputError, as_matrix, check_dt
+from auvsid.identify._base import unpack_iodata
 from auvsid.identify.eiv import EIVMOESP
 from auvsid.identify.moesp import MOESP
 from auvsid.identify.pbsid import PBSID
@@ -150,13 +151,15 @@ def _try_fit(method, params, u, y, dt):
         return None
 
 
-def identify(u, y, method=None, order=None, horizon=None, harmonics="auto",
-             feedback_harmonics="auto", dt=1.0, seed_literal=False, stable=False, **options):
+def identify(u, y=None, method=None, order=None, horizon=None, harmonics="auto",
+             feedback_harmonics="auto", dt=None, seed_literal=False, stable=False, **options):
     """Identify a (Hammerstein) state-space model from input/output data.
 
     Parameters
     ----------
-    u : array_like, shape (n_samples, m)
+    u : array_like, shape (n_samples, m), or IOData
+        The inputs, or one :class:`auvsid.io.IOData` holding ``u``, ``y`` and ``dt``
+        (then ``y`` and ``dt`` are not given).
     y : array_like, shape (n_samples, l)
     method : {"moesp", "pi-moesp", "po-moesp", "eiv", "pbsid", "regression"}, optional
         None: chosen by validation among PO-MOESP, EIV, PBSID and state regression (those
@@ -175,8 +178,12 @@ def identify(u, y, method=None, order=None, horizon=None, harmonics="auto",
     feedback_harmonics : int, None or "auto"
         Deflated feedback-basis harmonics; "auto" tries None and 2 once the input part is
         chosen, and keeps the feedback only if validation accepts it.
-    dt : float
-        Sample time (s).
+    dt : float, optional
+        Sample time (s).  Required on AUV data (three commands, six body velocities) when
+        the structure is left to the search, since the AUV-aware model's actuator lags are
+        in seconds; there it must also be a plausible AUV sample time
+        (:func:`auvsid._validation.check_dt`).  Otherwise None means 1.0 (the sample is the
+        time unit).
     seed_literal : bool
         The paper's literal bases (for comparison with the deflated ones).
     stable : bool
@@ -216,8 +223,16 @@ def identify(u, y, method=None, order=None, horizon=None, harmonics="auto",
     """
     if method is not None and method not in METHODS:
         raise ValueError(f"unknown method {method!r}; valid methods: {sorted(METHODS)}")
+    u, y, given = unpack_iodata("identify", u, y, {"dt": dt}, accepted=("dt",))
+    dt = given["dt"]
+    if y is None:
+        raise InputError("identify needs the outputs y (or one IOData holding u and y)")
     u = as_matrix("u", u, allow_1d=True)
     y = as_matrix("y", y, allow_1d=True)
+    physical = (method is None and order is None and horizon is None and harmonics == "auto"
+                and feedback_harmonics == "auto" and not seed_literal and not stable
+                and not options)  # the AUV-aware model (seconds-valued lags) may be tried
+    dt = check_dt(dt, u, y, physical=physical)
     if u.shape[0] != y.shape[0]:
         raise InputError(f"u and y must have the same number of samples, got {u.shape[0]} "
                          f"and {y.shape[0]}")

@@ -1,9 +1,11 @@
 """The REMUS 100 simulation platform (the seed paper's "model computer").
 
 One 6-DOF model structure M nu_dot + C(nu) nu + D(nu) nu + g(eta) = tau with eta_dot = J(eta) nu
-(``vehicle.md`` §1.2), two shipped parameter sets (``remus100-fossen``, ``remus100-prestero``)
-or any TOML file of the same format, first-order actuators with saturation, an ocean current,
-the seed paper's errors-in-variables noise, and logs with CSV/Parquet I/O.
+(Fossen 2021; ``docs/theory/vehicle-models.md``), two shipped parameter sets
+(``remus100-fossen``, ``remus100-prestero``) or any TOML file of the same format,
+first-order actuators with saturation, an ocean current, the seed paper's errors-in-variables
+noise, and logs with CSV/Parquet I/O (:meth:`Log.to_iodata` gives the identification data,
+an :class:`auvsid.io.IOData`).
 
 >>> import numpy as np
 >>> from auvsid.sim import Simulator, load_vehicle
@@ -19,7 +21,7 @@ from auvsid.sim.current import Current
 from auvsid.sim.log import Log
 from auvsid.sim.noise import NoiseSpec, NoiseStreams, apply_measurement_noise, make_streams
 from auvsid.sim.params import KNOWN_VEHICLES, Vehicle, VehicleLimits, load_vehicle
-from auvsid.sim.record import Record
+from auvsid.sim.record import Record, simulated_record
 from auvsid.sim.simulator import SimState, Simulator, SurfaceWarning
 
 __all__ = [
@@ -37,4 +39,5 @@ __all__ = [
     "apply_measurement_noise",
     "load_vehicle",
     "make_streams",
+    "simulated_record",
 ]

@@ -2,9 +2,11 @@
 
 Row k of a log holds the time t_k, the command of step k, the applied (saturated) actuator
 values used for the forces of step k, and the state (eta_k, nu_k) *before* step k
-(``vehicle.md`` §1.6 item 7). ``u_meas`` and ``nu_meas`` are the measured signals of a
-noisy run (``u_applied + v``, ``nu + omega``); for a run without measurement noise they are
-the clean arrays themselves (``log.u_meas is log.u_applied``), never None.
+(``docs/theory/vehicle-models.md``, "Integration and logging"). ``u_meas`` and ``nu_meas``
+are the measured signals of a noisy run (``u_applied + v``, ``nu + omega``); for a run
+without measurement noise they are the clean arrays themselves (``log.u_meas is
+log.u_applied``), never None. :meth:`Log.to_iodata` gives the identification data
+(:class:`auvsid.io.IOData`).
 
 File formats
 ------------
@@ -210,6 +212,77 @@ class Log:
         return self._take(np.flatnonzero(mask), {})
 
     between = slice
+
+    # ------------------------------------------------------------------ identification data
+    def to_iodata(self, inputs=_APP, outputs=_NU, *, measured: bool = True):
+        """The log as an :class:`auvsid.io.IOData` for identification.
+
+        Parameters
+        ----------
+        inputs, outputs : sequence of str
+            Column names (:data:`COLUMNS`): by default the applied actuator values
+            ``n, delta_r, delta_s`` and the body velocities ``u v w p q r``.
+        measured : bool
+            Take the measured columns (``n_meas``, ..., ``u_meas``, ...) for the columns that
+            have one: what an identification sees. The noise-free columns then travel along
+            as ``extra["u_clean"]``/``extra["y_clean"]``. Without measurement noise the two
+            are the same arrays.
+
+        Returns
+        -------
+        IOData
+            Sample step ``self.dt``, the column units, ``meta`` the log's with
+            ``source="simulator log"``, ``measured``, ``inputs``/``outputs``;
+            ``extra["eta"]`` the true pose, and the log's extra columns (``extra.NAME``).
+
+        Raises
+        ------
+        InputError
+            An unknown column name, or a log with fewer than two rows and no ``dt``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from auvsid.sim import Simulator
+        >>> log = Simulator("remus100-fossen", dt=0.1).run(np.tile([1200.0, 0.0, 0.0], (50, 1)))
+        >>> d = log.to_iodata()
+        >>> d.u_names, d.y.shape, d.dt, bool((d.u == log.u_applied).all())
+        (['n', 'delta_r', 'delta_s'], (50, 6), 0.1, True)
+        """
+        from auvsid.io.iodata import IOData
+
+        cols = self.columns()
+        meas = {**dict(zip(_APP, _U_MEAS, strict=True)), **dict(zip(_NU, _NU_MEAS, strict=True))}
+
+        def pick(names, use_meas):
+            names = [names] if isinstance(names, str) else list(names)
+            if not names:
+                raise InputError("to_iodata needs at least one input and one output column")
+            out = []
+            for c in names:
+                src = meas[c] if use_meas and self.noisy and c in meas else c
+                if src not in cols or cols[src].ndim != 1:
+                    raise InputError(f"to_iodata: unknown column {c!r} (columns: "
+                                     f"{', '.join(COLUMNS)})")
+                out.append(cols[src])
+            return names, np.column_stack(out)
+
+        u_names, u = pick(inputs, measured)
+        y_names, y = pick(outputs, measured)
+        dt = self.dt
+        if not math.isfinite(dt):
+            raise InputError("to_iodata: the log has no dt (meta['dt']) and fewer than 2 rows")
+        extra = {f"extra.{k}": v.copy() for k, v in self.extra.items()}
+        extra["eta"] = self.eta.copy()
+        if measured and self.noisy:
+            extra["u_clean"] = pick(u_names, False)[1]
+            extra["y_clean"] = pick(y_names, False)[1]
+        all_units = self.units()
+        units = {c: all_units[c] for c in (*u_names, *y_names)}
+        meta = copy.deepcopy(self.meta)
+        meta.update(source="simulator log", measured=bool(measured), inputs=u_names,
+                    outputs=y_names)
+        return IOData(self.t.copy(), u, y, dt, u_names, y_names, units, meta, extra)
 
     # ------------------------------------------------------------------ columns
     def columns(self) -> dict[str, np.ndarray]:
