@@ -128,7 +128,13 @@ def test_atomic_out_dir_keeps_old_results_until_success(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "old.txt").write_text("old")
-    with pytest.raises(FileExistsError, match="not empty; pass --force"):
+    with pytest.raises(FileExistsError, match="old.txt, which auvsid did not write"):
+        with atomic_out_dir(out, force=True):
+            pass
+    (out / "old.txt").unlink()
+    with atomic_out_dir(out, force=False) as tmp:
+        (tmp / "old.txt").write_text("old")
+    with pytest.raises(FileExistsError, match="not empty .* pass --force"):
         with atomic_out_dir(out, force=False):
             pass
     with pytest.raises(RuntimeError):
@@ -136,11 +142,11 @@ def test_atomic_out_dir_keeps_old_results_until_success(tmp_path):
             (tmp / "new.txt").write_text("new")
             raise RuntimeError("boom")
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
-    assert [p.name for p in out.iterdir()] == ["old.txt"]
+    assert sorted(p.name for p in out.iterdir()) == [".auvsid-manifest.json", "old.txt"]
     with atomic_out_dir(out, force=True) as tmp:
         (tmp / "new.txt").write_text("new")
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
-    assert [p.name for p in out.iterdir()] == ["new.txt"]
+    assert sorted(p.name for p in out.iterdir()) == [".auvsid-manifest.json", "new.txt"]
     (tmp_path / "file").write_text("x")
     with pytest.raises(FileExistsError, match="not a directory"):
         with atomic_out_dir(tmp_path / "file", force=True):

@@ -74,7 +74,8 @@ def test_end_to_end_identify_validate_csv(long_log, tmp_path, capsys):
     summary = json.loads(out)
     ident = tmp_path / "id"
     assert sorted(p.name for p in ident.iterdir()) == [
-        "config.resolved.toml", "free_run.png", "metrics.json", "model.json", "report.html"]
+        ".auvsid-manifest.json", "config.resolved.toml", "free_run.png", "metrics.json",
+        "model.json", "report.html"]
     n = summary["n_samples"]  # every row of the log is on the 10 Hz grid: none dropped
     assert n == len(rec.t) and summary["n_train"] == round(0.6 * n)
     assert summary["model"]["type"] == "AUVLiftedModel"  # identify's AUV strategy chose it
@@ -262,8 +263,10 @@ def test_failure_inside_the_run_leaves_no_output(short_log, tmp_path, capsys, mo
     """A failure after the estimation (here the model cannot be saved) removes the temporary
     directory and leaves an existing --out untouched."""
     log, _ = short_log
+    from auvsid._outputs import claim
+
     out_dir = tmp_path / "out"
-    out_dir.mkdir()
+    claim(out_dir, "identify", ["previous.txt"])  # an earlier run's output
     (out_dir / "previous.txt").write_text("keep")
 
     def broken_save(self, path):
@@ -273,22 +276,30 @@ def test_failure_inside_the_run_leaves_no_output(short_log, tmp_path, capsys, mo
     rc, _, err = run(["identify", log, *IO, "--out", out_dir, "--force"], capsys)
     assert rc == 2 and "disk full" in err
     assert siblings(out_dir) == ["out"]
-    assert [p.name for p in out_dir.iterdir()] == ["previous.txt"]
+    assert sorted(p.name for p in out_dir.iterdir()) == [".auvsid-manifest.json",
+                                                         "previous.txt"]
 
 
 def test_never_overwrites_without_force(short_log, tmp_path, capsys):
+    """A user's file in --out is never replaced, --force or not; earlier outputs of auvsid
+    are replaced only with --force."""
     log, _ = short_log
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     (out_dir / "previous.txt").write_text("keep")
     argv = ["identify", log, *IO, "--method", "regression", "--order", "6", "--out", out_dir]
+    for extra in ([], ["--force"]):
+        rc, _, err = run([*argv, *extra], capsys)
+        assert rc == 2 and "previous.txt, which auvsid did not write" in err, err
+        assert [p.name for p in out_dir.iterdir()] == ["previous.txt"]
+    (out_dir / "previous.txt").unlink()
+    rc, out, err = run([*argv, "--json"], capsys)
+    assert rc == 0, err
     rc, _, err = run(argv, capsys)
-    assert rc == 2 and "not empty; pass --force" in err
-    assert [p.name for p in out_dir.iterdir()] == ["previous.txt"]
+    assert rc == 2 and "pass --force to replace them" in err
     rc, out, err = run([*argv, "--force", "--json"], capsys)
     assert rc == 0, err
     assert json.loads(out)["model"]["method"] is not None
-    assert "previous.txt" not in {p.name for p in out_dir.iterdir()}
     assert siblings(out_dir) == ["out"]
 
 

@@ -269,7 +269,8 @@ def test_cli_montecarlo_quick_study(tmp_path, capsys):
     assert rc == 0, err
     res = json.loads(stdout)
     assert (res["n_runs"], res["n_ok"], res["executed"]) == (12, 12, 12)
-    assert sorted(p.name for p in out.iterdir()) == ["results.parquet", "runs", "study.json",
+    assert sorted(p.name for p in out.iterdir()) == [".auvsid-manifest.json",
+                                                     "results.parquet", "runs", "study.json",
                                                      "summary.json", "summary.png"]
     cells = {(c["method"], c["n_samples"]): c
              for c in json.loads((out / "summary.json").read_text())["cells"]}
@@ -371,7 +372,8 @@ def test_identify_many_cli(fleet_logs, tmp_path, capsys):
     res = json.loads(stdout)
     assert [e["name"] for e in res["logs"]] == ["dive1__mission", "dive2__mission", "trial"]
     assert (res["n_ok"], res["n_failed"], res["n_skipped"]) == (3, 0, 0)
-    assert sorted(p.name for p in out.iterdir()) == ["dive1__mission", "dive2__mission",
+    assert sorted(p.name for p in out.iterdir()) == [".auvsid-manifest.json",
+                                                     "dive1__mission", "dive2__mission",
                                                      "fleet.json", "trial"]
     for e in res["logs"]:
         assert sorted(p.name for p in (out / e["name"]).iterdir()) == ["model.json",

@@ -1,6 +1,6 @@
 """Input validation shared by every public entry point.
 
-Public functions validate at the boundary and then trust their inputs (``layout.md``).
+Public functions validate at the boundary and then trust their inputs.
 Every failure is an :class:`InputError` (a ``ValueError``) whose one-line message names
 the argument and the problem, never a traceback from deep inside NumPy.
 """
@@ -14,8 +14,11 @@ __all__ = [
     "InputError",
     "as_matrix",
     "as_vector",
+    "check_dt",
     "check_finite",
+    "check_int",
     "check_positive",
+    "is_auv_shaped",
 ]
 
 
@@ -24,8 +27,9 @@ class InputError(ValueError):
 
 
 class ExcitationWarning(UserWarning):
-    """The data or the signal cannot excite what is asked of them (``algorithms.md`` §1.4d,
-    §9): binary levels, a single amplitude or frequency, too low a rank."""
+    """The data or the signal cannot excite what is asked of them: binary levels, a single
+    amplitude or frequency, too low a rank (persistent excitation; Ljung, *System
+    Identification*, 2nd ed., 1999, §13.2)."""
 
 
 def check_finite(name: str, x: np.ndarray) -> np.ndarray:
@@ -64,10 +68,7 @@ def as_matrix(
     finite : bool
         Reject NaN and inf.
     """
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a numeric array ({exc})") from None
+    a = _real_array(name, x, "array")
     if a.ndim == 1 and allow_1d:
         a = a[:, None]
     if a.ndim != 2:
@@ -84,10 +85,7 @@ def as_matrix(
 
 def as_vector(name: str, x, n: int | None = None, *, finite: bool = True) -> np.ndarray:
     """Return ``x`` as a float 1-D array of length ``n`` (if given), or raise."""
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a numeric vector ({exc})") from None
+    a = _real_array(name, x, "vector")
     if a.ndim == 0:
         a = a[None]
     if a.ndim != 1:
@@ -99,8 +97,42 @@ def as_vector(name: str, x, n: int | None = None, *, finite: bool = True) -> np.
     return a
 
 
+def _real_array(name: str, x, what: str) -> np.ndarray:
+    """``x`` as a float array; complex, boolean and text data are refused, not cast (a cast
+    would drop an imaginary part or turn flags into numbers silently)."""
+    raw = x if isinstance(x, np.ndarray) else None
+    if raw is None:
+        try:
+            raw = np.asarray(x)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{name} must be a numeric {what} ({exc})") from None
+    kind = raw.dtype.kind
+    if kind == "c":
+        raise InputError(f"{name} is complex ({raw.dtype}); real data are needed (pass "
+                         f"the real part explicitly if that is what you mean)")
+    if kind == "b":
+        raise InputError(f"{name} is boolean; numeric data are needed")
+    if kind in "USV":
+        raise InputError(f"{name} holds text ({raw.dtype}); numeric data are needed")
+    if kind == "O":
+        bad = next((v for v in raw.ravel() if isinstance(v, (complex, np.complexfloating,
+                                                             bool, np.bool_, str, bytes))),
+                   None)
+        if bad is not None:
+            raise InputError(f"{name} holds {type(bad).__name__} values ({bad!r}); real "
+                             "numbers are needed")
+    try:
+        return np.asarray(raw, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a numeric {what} ({exc})") from None
+
+
 def check_positive(name: str, value, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as float if it is finite and > 0 (or >= 0), else raise."""
+    """Return ``value`` as float if it is finite and > 0 (or >= 0), else raise.
+
+    Text (``"0.1"``) and booleans are refused, not converted."""
+    if isinstance(value, (str, bytes, bool, np.bool_, complex, np.complexfloating)):
+        raise InputError(f"{name} must be a number, got {type(value).__name__} {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -108,4 +140,85 @@ def check_positive(name: str, value, *, allow_zero: bool = False) -> float:
     if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         rel = ">= 0" if allow_zero else "> 0"
         raise InputError(f"{name} must be finite and {rel}, got {value!r}")
+    return v
+
+
+def check_int(name: str, value, *, minimum: int | None = None) -> int:
+    """Return ``value`` as int if it is an integer (not a bool, not a float with a fraction,
+    not text) and >= ``minimum``, else raise :class:`InputError`.
+
+    >>> check_int("order", 4), check_int("order", 4.0)
+    (4, 4)
+    """
+    if isinstance(value, (bool, np.bool_, str, bytes)) or value is None:
+        raise InputError(f"{name} must be an integer, got {value!r}")
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be an integer, got {value!r}") from None
+    if not np.isfinite(f) or f != int(f):
+        raise InputError(f"{name} must be an integer, got {value!r}")
+    v = int(f)
+    if minimum is not None and v < minimum:
+        raise InputError(f"{name} must be >= {minimum}, got {v}")
+    return v
+
+
+#: channel counts of AUV body-velocity data: three commands (propeller, rudder, stern
+#: plane) and the six body velocities u v w p q r
+AUV_SHAPE = (3, 6)
+#: plausible sample times of AUV data, s: the REMUS 100's fastest dynamics are its fin
+#: servos (time constant 0.1 s) and propeller (1.0 s) (Prestero, *Verification of a
+#: six-degree of freedom simulation model for the REMUS autonomous underwater vehicle*,
+#: MIT, 2001; Fossen, *Handbook of Marine Craft Hydrodynamics and Motion Control*, 2nd ed.,
+#: 2021, §8); a step longer than 2 s cannot resolve them, and a step shorter than 0.5 ms is
+#: faster than any AUV sensor bus: both point at a time column in other units.
+AUV_DT_RANGE = (5e-4, 2.0)
+
+
+def is_auv_shaped(u, y) -> bool:
+    """True if ``u`` and ``y`` have the channel counts of AUV body-velocity data (3, 6)."""
+    return (np.shape(u)[-1], np.shape(y)[-1]) == AUV_SHAPE if np.ndim(u) == 2 and \
+        np.ndim(y) == 2 else False
+
+
+def check_dt(dt, u, y, *, physical: bool) -> float:
+    """The sample time of ``identify``, checked.
+
+    Parameters
+    ----------
+    dt : float or None
+        Sample time, s.  None is allowed only where the model has no physical time
+        constants (then the sample is the time unit: 1.0).
+    u, y : ndarray, shape (n_samples, m) and (n_samples, l)
+    physical : bool
+        The call may produce a model with physical time constants (the AUV-aware lifted
+        model, whose actuator lags are in seconds).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InputError
+        ``dt`` missing for such a model; not a positive finite number (text and booleans
+        included); or, on AUV data, outside :data:`AUV_DT_RANGE`, with the likely unit.
+    """
+    auv = is_auv_shaped(u, y)
+    if dt is None:
+        if auv and physical:
+            raise InputError("dt is required on AUV data (three commands, six body "
+                             "velocities): the AUV-aware model has physical time constants "
+                             "(actuator lags in s); pass dt=<sample time in s>, or dt=1.0 "
+                             "with an explicit method if these are not an AUV's signals")
+        return 1.0
+    v = check_positive("dt", dt)
+    lo, hi = AUV_DT_RANGE
+    if auv and physical and not lo <= v <= hi:
+        hint = ("is the log's time in milliseconds (a 10 Hz log in ms has dt = 100)?"
+                if v > hi else "is the log's time in minutes or hours?")
+        raise InputError(f"dt = {v:g} s is not a plausible sample time for AUV data "
+                         f"({lo:g} to {hi:g} s: the vehicle's fin and propeller lags are "
+                         f"0.1 and 1 s); {hint} Convert the time column to seconds")
     return v

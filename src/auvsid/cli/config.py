@@ -1,15 +1,17 @@
 """TOML configuration of the CLI commands and their atomic run directories.
 
 Every command takes ``--config FILE`` (read with the stdlib :mod:`tomllib`); a command-line
-flag overrides the file's value, the file overrides the command's default
-(``ecosystem.md`` §4.2).  The resolved configuration is written as ``config.resolved.toml``
-next to the results by :func:`dumps_toml` (a small writer of our own: ``tomli-w`` is not a
-dependency), and ``auvsid <command> --config DIR/config.resolved.toml`` reruns the same
-thing.  TOML has no null, so a key left to the library's choice (``None``) is written as a
-comment, and reads back as absent, i.e. the default again.
+flag overrides the file's value, the file overrides the command's default (the usual
+precedence of command-line tools).  The resolved configuration is written as
+``config.resolved.toml`` next to the results by :func:`dumps_toml` (a small writer of our
+own: ``tomli-w`` is not a dependency), and
+``auvsid <command> --config DIR/config.resolved.toml`` reruns the same thing.  TOML has no
+null, so a key left to the library's choice (``None``) is written as a comment, and reads
+back as absent, i.e. the default again.
 
-Results go to a temporary sibling directory renamed onto ``--out`` at the end
-(:func:`atomic_out_dir`), so a failure leaves no half-written output directory.
+Results go to a temporary directory swapped onto ``--out`` at the end
+(:func:`atomic_out_dir`), so a failure leaves no half-written output directory, and only
+files auvsid wrote (named in ``.auvsid-manifest.json``) are ever replaced.
 """
 
 from __future__ import annotations
@@ -17,12 +19,11 @@ from __future__ import annotations
 import contextlib
 import math
 import re
-import shutil
-import tempfile
 import tomllib
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
+from auvsid._outputs import atomic_output_dir, check_output_dir
 from auvsid._validation import InputError
 
 __all__ = ["atomic_out_dir", "dumps_toml", "load_config", "parse_list", "resolve",
@@ -237,30 +238,37 @@ def write_toml(path, data: Mapping, header: str | None = None) -> Path:
 
 
 # --------------------------------------------------------------------------- run directory
-def check_out_dir(out: Path, force: bool, resume: bool = False) -> Path:
-    """Refuse ``out`` if it is a file, or a non-empty directory without ``force`` (unless
-    ``resume``: a command that reruns into its own output directory)."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"--out {out} exists and is not a directory")
-    if not resume and out.exists() and any(out.iterdir()) and not force:
-        raise FileExistsError(f"--out {out} is not empty; pass --force to overwrite")
-    return out
+def check_out_dir(out: Path, force: bool, resume: bool = False, *, command: str = "auvsid",
+                  inputs=(), settings=None) -> Path:
+    """Refuse ``out`` unless auvsid may write there (:func:`auvsid._outputs.check_output_dir`:
+    never where the inputs are, never over a file auvsid did not write, earlier outputs
+    only with ``force``)."""
+    return check_output_dir(out, force=bool(force), command=command, inputs=inputs,
+                            resume=resume, settings=settings)
 
 
-def output_dir(cfg: Mapping, resume: bool = False) -> Path:
-    """The checked output directory of a resolved configuration's ``[output]`` table."""
+def output_dir(cfg: Mapping, command: str, resume: bool = False, settings=None) -> Path:
+    """The checked output directory of a resolved configuration's ``[output]`` table; the
+    ``[data]`` log (if any) is an input ``--out`` may not hold."""
     if cfg["output"]["out"] is None:
         raise InputError("no output directory: pass --out DIR or set [output] out")
-    return check_out_dir(Path(cfg["output"]["out"]), cfg["output"]["force"], resume)
+    return check_out_dir(Path(cfg["output"]["out"]), cfg["output"]["force"], resume,
+                         command=command, inputs=config_inputs(cfg), settings=settings)
+
+
+def config_inputs(cfg: Mapping) -> list[Path]:
+    """The files a resolved configuration reads (its ``[data]`` log, a model)."""
+    got = [cfg.get("data", {}).get("log")] + [cfg.get(s, {}).get("model") for s in cfg]
+    return [Path(p) for p in got if p]
 
 
 @contextlib.contextmanager
-def atomic_out_dir(out, force: bool) -> Iterator[Path]:
-    """Yield a temporary sibling of ``out`` to write into; rename it onto ``out`` on success.
+def atomic_out_dir(out, force: bool, *, command: str = "auvsid", inputs=(),
+                   settings=None) -> Iterator[Path]:
+    """Yield a temporary directory to write into; its files replace ``out`` on success
+    (:func:`auvsid._outputs.atomic_output_dir`, which also writes the manifest).
 
-    On an exception the temporary directory is removed and ``out`` is untouched (an
-    existing ``out`` is replaced only after everything was written).
+    On an exception the temporary directory is removed and ``out`` is untouched.
 
     Examples
     --------
@@ -271,26 +279,14 @@ def atomic_out_dir(out, force: bool) -> Iterator[Path]:
     >>> sorted(p.name for p in root.iterdir()), (root / "run" / "a.txt").read_text()
     (['run'], 'x')
     """
-    out = check_out_dir(Path(out), force)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
+    with atomic_output_dir(out, force=bool(force), command=command, inputs=inputs,
+                           settings=settings) as tmp:
         yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = None
-    if out.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-        old.rmdir()
-        out.rename(old)
-    tmp.rename(out)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 # --------------------------------------------------------------------------- [data]
-#: keys of the ``[data]`` table shared by identify, validate and track (``api.md`` "Data in")
+#: keys of the ``[data]`` table shared by identify, validate and track (see
+#: :func:`auvsid.io.read_log` for their meaning)
 DATA_DEFAULTS: dict = {
     "log": None,        # path of the log (the LOG argument)
     "inputs": None,     # input channel selectors, in model order
@@ -302,6 +298,7 @@ DATA_DEFAULTS: dict = {
     "gaps": "refuse",   # "refuse" or "split" (the longest gap-free segment is used)
     "max_gap": None,    # s (None: the reader's default, 5 dt)
     "t_range": None,    # [t0, t1] s
+    "nan": "refuse",    # "refuse" or "drop" (NaN samples dropped, then the gap policy applies)
 }
 
 
@@ -342,12 +339,13 @@ def parse_range(spec, what: str = "--t-range") -> list[float] | None:
     return vals
 
 
-def data_flags(log, inputs, outputs, time, dt, fmt, units, gaps, max_gap, t_range) -> dict:
+def data_flags(log, inputs, outputs, time, dt, fmt, units, gaps, max_gap, t_range,
+               nan=None) -> dict:
     """The ``[data]`` flags of a command, parsed (None where not given)."""
     return {"log": None if log is None else str(log), "inputs": parse_list(inputs, "--inputs"),
             "outputs": parse_list(outputs, "--outputs"), "time": time, "dt": dt,
             "format": fmt, "units": parse_units(units), "gaps": gaps, "max_gap": max_gap,
-            "t_range": parse_range(t_range)}
+            "t_range": parse_range(t_range), "nan": nan}
 
 
 def check_data(data: dict) -> dict:
@@ -361,6 +359,12 @@ def check_data(data: dict) -> dict:
     data["t_range"] = parse_range(data.get("t_range"), "[data] t_range")
     if data.get("gaps") not in ("refuse", "split"):
         raise InputError(f"--gaps must be 'refuse' or 'split', got {data.get('gaps')!r}")
+    if data.get("nan", "refuse") not in ("refuse", "drop"):
+        raise InputError(f"--nan must be 'refuse' or 'drop', got {data.get('nan')!r}")
+    for key in ("dt", "max_gap"):
+        v = data.get(key)
+        if v is not None and not (math.isfinite(float(v)) and float(v) > 0):
+            raise InputError(f"--{key.replace('_', '-')} must be finite and > 0 s, got {v}")
     return data
 
 
@@ -383,10 +387,22 @@ def read_data(data: dict):
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such log file")
     data["log"] = str(path.resolve())  # the resolved config reruns from any directory
+    if data.get("dt") is not None:  # a budget before resampling: span / dt samples
+        from auvsid.cli._common import check_budget_samples
+
+        info = io.inspect_log(path, format=data.get("format"))
+        chans = [c for c in info.get("channels", {}).values()
+                 if c.get("t0") is not None and c.get("t1") is not None]
+        if chans:
+            t0 = min(float(c["t0"]) for c in chans)
+            t1 = max(float(c["t1"]) for c in chans)
+            if data.get("t_range"):
+                t0, t1 = max(t0, data["t_range"][0]), min(t1, data["t_range"][1])
+            check_budget_samples(max(t1 - t0, 0.0), float(data["dt"]))
     got = io.read_log(path, data["inputs"], data["outputs"], time=data.get("time"),
                       dt=data.get("dt"), format=data.get("format"), units=data.get("units"),
                       gaps=data["gaps"], max_gap=data.get("max_gap"),
-                      t_range=data.get("t_range"))
+                      t_range=data.get("t_range"), nan=data.get("nan") or "refuse")
     if isinstance(got, list):  # gaps="split" may return every segment: use the longest
         got = max(got, key=len)
     return got

@@ -13,11 +13,12 @@ from pathlib import Path
 
 import typer
 
-from auvsid._validation import InputError
-from auvsid.cli._common import emit_json
+from auvsid._validation import InputError, check_int
+from auvsid.cli._common import check_budget_identify, emit_json, fail, warn
 from auvsid.cli.config import (
     DATA_DEFAULTS,
     atomic_out_dir,
+    config_inputs,
     data_flags,
     load_config,
     output_dir,
@@ -28,6 +29,7 @@ from auvsid.cli.config import (
 from auvsid.cli.options import (
     Config,
     Dt,
+    Force,
     Format,
     Gaps,
     Horizon,
@@ -36,6 +38,7 @@ from auvsid.cli.options import (
     LogArg,
     MaxGap,
     Method,
+    Nan,
     Order,
     Out,
     Outputs,
@@ -63,7 +66,33 @@ def check_identify(idc: dict) -> dict:
     if idc["method"] is not None and idc["method"] not in METHODS:
         raise InputError(f"--method {idc['method']!r}: valid methods are "
                          f"{', '.join(sorted(METHODS))}")
+    for key, least in (("order", 1), ("horizon", 2)):
+        if idc[key] is not None:
+            idc[key] = check_int(f"--{key}", idc[key], minimum=least)
     return idc
+
+
+def unusable(y, y_sim, n_train: int) -> str | None:
+    """Why a free run from rest makes the model unusable (None if it does not): it is not
+    finite, or it leaves the range of the data by orders of magnitude (diverged).
+
+    Parameters
+    ----------
+    y, y_sim : ndarray, shape (n_samples, l)
+    n_train : int
+        Rows of the estimation part (the message says where the run diverged).
+    """
+    import numpy as np
+
+    bad = ~np.isfinite(y_sim).all(axis=1)
+    scale = np.maximum(np.nanmax(np.abs(y), axis=0), 1e-12)
+    blown = (np.abs(np.where(np.isfinite(y_sim), y_sim, 0.0)) > 1e3 * scale).any(axis=1)
+    rows = np.flatnonzero(bad if bad.any() else blown)
+    if rows.size == 0:
+        return None
+    part = "estimation part" if rows[0] < n_train else "held-out part"
+    return (f"its free run from rest diverges (first at sample {int(rows[0])}, in the "
+            f"{part}), so no fit can be scored")
 
 
 def identify(
@@ -77,13 +106,14 @@ def identify(
     gaps: Gaps = None,
     max_gap: MaxGap = None,
     t_range: TRange = None,
+    nan: Nan = None,
     method: Method = None,
     order: Order = None,
     horizon: Horizon = None,
     train: Train = None,
     config: Config = None,
     out: Out = None,
-    force: bool = typer.Option(None, "--force", help="Overwrite a non-empty output directory."),
+    force: Force = None,
     json_out: JsonOut = False,
 ) -> None:
     """Identify a model from a log: estimate on the first --train fraction, free-run from rest
@@ -92,20 +122,22 @@ def identify(
     import auvsid
 
     flags = {"data": data_flags(log, inputs, outputs, time, dt, fmt, units, gaps, max_gap,
-                                t_range),
+                                t_range, nan),
              "identify": {"method": method, "order": order, "horizon": horizon,
                           "train": train},
              "output": {"out": None if out is None else str(out), "force": force}}
     cfg = resolve(DEFAULTS, load_config(config), flags)
     idc = check_identify(cfg["identify"])
     frac = float(idc["train"])
-    out_dir = output_dir(cfg)
+    out_dir = output_dir(cfg, "identify")
     data = read_data(cfg["data"])
     n = len(data.t)
     n_train = int(round(frac * n))
     if n_train < 20:
         raise InputError(f"--train {frac} leaves {n_train} estimation samples of {n}; "
                          "need at least 20")
+    check_budget_identify(n_train, data.u.shape[1], data.y.shape[1], idc["order"],
+                          idc["horizon"], idc["method"])
     kwargs = {k: idc[k] for k in ("method", "order", "horizon") if idc[k] is not None}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -116,6 +148,10 @@ def identify(
         model.u_names = list(data.u_names)
     y_sim, notes = free_run(model, data.u)
     notes = [str(w.message) for w in caught] + notes
+    problem = unusable(data.y, y_sim, n_train)
+    if n - n_train < 2:
+        notes.append(f"no held-out score: --train {frac:g} leaves no held-out samples, so "
+                     "the model was not tested on data it did not see")
     prov = model.provenance or {}
     sel = prov.get("selection", {}) or {}
     metrics = {
@@ -130,10 +166,13 @@ def identify(
             "test_fit_percent": (fits(data.y[n_train:], y_sim[n_train:], data.y_names)
                                  if n - n_train >= 2 else None)},
         "warnings": notes,
+        "usable": problem is None,
+        "problem": problem,
     }
     from auvsid.report.html import Report
 
-    with atomic_out_dir(out_dir, bool(cfg["output"]["force"])) as tmp:
+    with atomic_out_dir(out_dir, bool(cfg["output"]["force"]), command="identify",
+                        inputs=config_inputs(cfg)) as tmp:
         model.save(tmp / "model.json")
         fig = plot_outputs(data.t, data.y, {"free run": y_sim}, data.y_names,
                            "free run from rest (dashed: end of the estimation part)",
@@ -168,15 +207,20 @@ def identify(
         write_toml(tmp / "config.resolved.toml", {**cfg, "chosen": selection_summary(model)},
                    header="auvsid identify\n[chosen] records what was used; it is not read "
                           "back (set [identify] keys to fix a choice)")
+    for note in notes:
+        warn(note)
     if json_out:
         emit_json({"out": str(out_dir), **jsonable(metrics)})
     else:
         test = metrics["free_run_from_rest"]["test_fit_percent"] or {}
         typer.echo(f"{type(model).__name__} ({prov.get('method')}); held-out free-run fit %: "
-                   + ", ".join(f"{k} {'—' if v is None else f'{v:.1f}'}"
-                               for k, v in test.items()))
+                   + (", ".join(f"{k} {'—' if v is None else f'{v:.1f}'}"
+                                for k, v in test.items()) or "none (no held-out part)"))
         typer.echo(f"wrote {out_dir}/model.json, metrics.json, report.html, "
                    "config.resolved.toml")
+    if problem is not None:
+        fail(f"the model is not usable: {problem}; its outputs are in {out_dir} for "
+             "inspection", code=1)
 
 
 def register(app: typer.Typer) -> None:

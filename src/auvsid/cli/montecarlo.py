@@ -17,12 +17,12 @@ else ``local`` when ``dask.distributed`` is installed, else ``synchronous``).
 
 from __future__ import annotations
 
-import shutil
 import sys
 from pathlib import Path
 
 import typer
 
+from auvsid._outputs import check_output_dir, clear_owned
 from auvsid._validation import InputError
 from auvsid.cli._common import emit_json, fail
 from auvsid.cli.config import (
@@ -30,7 +30,6 @@ from auvsid.cli.config import (
     check_data,
     data_flags,
     load_config,
-    output_dir,
     resolve,
 )
 from auvsid.cli.identify import check_identify
@@ -44,6 +43,7 @@ from auvsid.cli.options import (
     JsonOut,
     MaxGap,
     Method,
+    Nan,
     Order,
     Out,
     Outputs,
@@ -66,7 +66,9 @@ def montecarlo(
     retries: int = typer.Option(None, help="Extra attempts of a failing run (default 2)."),
     seed: int = typer.Option(None, help="Root seed (default: the study's seed)."),
     out: Path = typer.Option(None, help="Output directory (default: mc-NAME of the study)."),
-    force: bool = typer.Option(False, "--force", help="Discard what --out holds; start over."),
+    force: bool = typer.Option(
+        False, "--force", help="Discard the earlier study in --out (only files auvsid wrote); "
+                               "start over."),
     json_out: JsonOut = False,
 ) -> None:
     """Run a Monte Carlo study: simulate, identify and score every run, streaming rows into
@@ -81,10 +83,12 @@ def montecarlo(
         study = replace(study, seed=seed)  # validated again by the dataclass
     study = study.with_runs(runs)
     out_dir = Path(out) if out is not None else Path(f"mc-{study.name}")
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"--out {out_dir} exists and is not a directory")
+    # never where the study file is, never over a user's file; another study only with
+    # --force, which removes only what the manifest names
+    check_output_dir(out_dir, force=force, command="montecarlo", inputs=[config], resume=True,
+                     compare=False)  # run_study refuses a directory of another study
     if force and out_dir.exists():
-        shutil.rmtree(out_dir)
+        clear_owned(out_dir)
     res = run_study(study, out_dir, scheduler=scheduler, n_workers=workers, retries=retries,
                     progress=_show_progress(json_out))
     if json_out:
@@ -120,6 +124,7 @@ def identify_many(
     gaps: Gaps = None,
     max_gap: MaxGap = None,
     t_range: TRange = None,
+    nan: Nan = None,
     method: Method = None,
     order: Order = None,
     horizon: Horizon = None,
@@ -129,14 +134,16 @@ def identify_many(
     retries: int = typer.Option(None, help="Extra attempts of a failing log (default 1)."),
     config: Config = None,
     out: Out = None,
-    force: bool = typer.Option(None, "--force", help="Redo logs whose outputs exist."),
+    force: bool = typer.Option(
+        None, "--force", help="Redo every log, replacing earlier outputs (only files auvsid "
+                              "wrote); needed to change settings in an existing --out."),
     json_out: JsonOut = False,
 ) -> None:
     """Identify many logs in parallel: OUT/LOGNAME/model.json and summary.json each."""
     from auvsid.parallel import identify_many as run_fleet
 
     flags = {"data": data_flags(None, inputs, outputs, time, dt, fmt, units, gaps, max_gap,
-                                t_range),
+                                t_range, nan),
              "identify": {"method": method, "order": order, "horizon": horizon, "train": train},
              "compute": {"scheduler": scheduler, "n_workers": workers, "retries": retries},
              "output": {"out": None if out is None else str(out), "force": force}}
@@ -147,10 +154,12 @@ def identify_many(
         raise InputError("no logs given: pass LOG... or set [data] log in --config")
     check_data(data)
     check_identify(idc)
-    out_dir = output_dir(cfg, resume=True)  # a rerun skips (or, with --force, redoes) logs
     opts = {"time": data.get("time"), "dt": data.get("dt"), "format": data.get("format"),
             "units": data["units"], "gaps": data["gaps"], "max_gap": data.get("max_gap"),
-            "t_range": data["t_range"], **idc}
+            "t_range": data["t_range"], "nan": data.get("nan"), **idc}
+    if cfg["output"]["out"] is None:
+        raise InputError("no output directory: pass --out DIR or set [output] out")
+    out_dir = Path(cfg["output"]["out"])  # checked (inputs, user files, settings) by the fleet
     res = run_fleet(paths, out_dir, data["inputs"], data["outputs"],
                     scheduler=comp["scheduler"], n_workers=comp["n_workers"],
                     retries=int(comp["retries"]), force=bool(cfg["output"]["force"]),

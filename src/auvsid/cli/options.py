@@ -11,8 +11,9 @@ from typing import Annotated
 
 import typer
 
-__all__ = ["Config", "Dt", "Format", "Gaps", "Horizon", "Inputs", "JsonOut", "LogArg", "MaxGap",
-           "Method", "Order", "Out", "Outputs", "TRange", "Time", "Train", "Units"]
+__all__ = ["Config", "Dt", "Force", "Format", "Gaps", "Horizon", "Inputs", "JsonOut", "LogArg",
+           "MaxGap", "Method", "Nan", "Order", "Out", "Outputs", "TRange", "Time", "Train",
+           "Units"]
 
 # data: which channels of which log, resampled how ([data] table)
 LogArg = Annotated[Path, typer.Argument(metavar="LOG", help=r"Log file (or \[data] log).")]
@@ -25,6 +26,7 @@ Units = Annotated[str, typer.Option(help="Unit conversions CHANNEL=UNIT,...")]
 Gaps = Annotated[str, typer.Option(help="refuse | split (use the longest segment).")]
 MaxGap = Annotated[float, typer.Option(help="Largest allowed gap, s (default 5 dt).")]
 TRange = Annotated[str, typer.Option(help="T0,T1: use only this time range, s.")]
+Nan = Annotated[str, typer.Option(help="refuse | drop (NaN samples dropped, then --gaps).")]
 # batch identification ([identify] table)
 Method = Annotated[str, typer.Option(help="Estimator (default: chosen by validation).")]
 Order = Annotated[int, typer.Option(help="Model order (default: chosen by validation).")]
@@ -33,4 +35,6 @@ Train = Annotated[float, typer.Option(help="Fraction used for estimation (defaul
 # configuration and output
 Config = Annotated[Path, typer.Option(help="TOML configuration file.")]
 Out = Annotated[Path, typer.Option(help="Output directory.")]
+Force = Annotated[bool, typer.Option(
+    "--force", help="Replace the outputs of an earlier run (only files auvsid wrote).")]
 JsonOut = Annotated[bool, typer.Option("--json", help="Print a JSON summary on stdout.")]

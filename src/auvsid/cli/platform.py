@@ -8,6 +8,8 @@ time or ``--speed-up`` times faster, and serves the page on ``http://HOST:PORT``
 
 from __future__ import annotations
 
+import signal
+
 import typer
 
 from auvsid._validation import InputError
@@ -22,10 +24,14 @@ def serve(
     port: int = typer.Option(8000, help="TCP port of the page."),
     host: str = typer.Option("127.0.0.1", help="Interface to listen on (default: local only)."),
     seed: int = typer.Option(0, help="Seed of the process and measurement noise."),
-    on_alarm: str = typer.Option("alarm", help="Mission control's reaction to a fault alarm: "
-                                               "alarm, abort or surface."),
+    on_alarm: str = typer.Option("alarm", help="The fault policy: on a stuck actuator or a "
+                                               "fault detector's alarm the vehicle continues "
+                                               "(alarm), aborts (abort) or surfaces (surface)."),
     processes: bool = typer.Option(False, "--processes",
                                    help="Run each component in its own process."),
+    keep: bool = typer.Option(False, "--keep",
+                              help="Keep the session folder (downloaded logs) when the server "
+                                   "stops; by default it is removed."),
     dry_run: bool = typer.Option(False, "--dry-run",
                                  help="Build the platform and the app, print the settings as "
                                       "JSON, do not serve."),
@@ -46,7 +52,7 @@ def serve(
                          "missing): pip install 'auvsid[platform]'") from None
     # bad settings raise InputError: one line on stderr, exit 2 (auvsid.cli._common.run_app)
     pf = Platform(vehicle=vehicle, speed_up=speed_up, seed=seed, on_alarm=on_alarm,
-                  processes=processes)
+                  processes=processes, keep=keep)
     try:
         app = create_app(pf)
         if dry_run:
@@ -56,9 +62,18 @@ def serve(
             return
         typer.echo(f"auvsid platform: http://{host}:{port}/  (vehicle {pf.vehicle}, "
                    f"{pf.speed_up:g}x real time; Ctrl-C to stop)", err=True)
+        # uvicorn shuts down on SIGINT and SIGTERM and then re-raises the signal: SIGTERM's
+        # default action would end the process before the cleanup below
+        signal.signal(signal.SIGTERM, _exit_on_sigterm)
         uvicorn.run(app, host=host, port=port, log_level="warning")
     finally:
         pf.close()
+        if keep:
+            typer.echo(f"auvsid platform: session folder kept: {pf.session_dir}", err=True)
+
+
+def _exit_on_sigterm(signum, frame):
+    raise SystemExit(128 + signum)
 
 
 def register(app: typer.Typer) -> None:

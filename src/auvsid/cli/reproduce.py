@@ -7,7 +7,8 @@ from pathlib import Path
 
 import typer
 
-from auvsid.cli._common import emit_json, prepare_out_dir
+from auvsid.cli._common import emit_json
+from auvsid.cli.config import atomic_out_dir
 
 #: progress steps of a reproduction (simulations and method fits of the three cases)
 N_STEPS = 16
@@ -17,7 +18,8 @@ def reproduce(
     out: Path = typer.Option(Path("runs/reproduce"), help="Output directory."),
     quick: bool = typer.Option(False, help="Shorter records (same protocols), ~1/3 the time."),
     seed: int = typer.Option(0, help="Seed of every simulation and noise stream."),
-    force: bool = typer.Option(False, help="Overwrite a non-empty output directory."),
+    force: bool = typer.Option(
+        False, help="Replace the outputs of an earlier run (only files auvsid wrote)."),
     json_out: bool = typer.Option(False, "--json", help="Print metrics.json on stdout."),
 ) -> None:
     """Reproduce Cases 1-3 of Yan et al. (2014) §4; write metrics.json, figures, report.html."""
@@ -25,7 +27,6 @@ def reproduce(
 
     from auvsid.experiments.reproduce import reproduce as run
 
-    out = prepare_out_dir(out, force)
     interactive = sys.stderr.isatty() and not json_out
     with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
                   transient=False, disable=not interactive) as bar:
@@ -36,7 +37,8 @@ def reproduce(
             if not interactive and not json_out:
                 typer.echo(text, err=True)
 
-        metrics = run(out, quick=quick, seed=seed, progress=progress)
+        with atomic_out_dir(out, force, command="reproduce") as tmp:
+            metrics = run(tmp, quick=quick, seed=seed, progress=progress)
         bar.update(task, completed=N_STEPS, description="done")
     if json_out:
         emit_json(metrics)

@@ -8,7 +8,8 @@ from pathlib import Path
 import typer
 
 from auvsid._validation import InputError
-from auvsid.cli._common import emit_json, prepare_out_dir
+from auvsid.cli._common import check_budget_simulate, emit_json
+from auvsid.cli.config import atomic_out_dir, check_out_dir
 
 
 def parse_noise(spec: str | None):
@@ -117,7 +118,8 @@ def simulate(
     fmt: str = typer.Option("csv", "--format", help="Log format: csv or parquet."),
     seed: int = typer.Option(0, help="Seed of the excitation and noise."),
     out: Path = typer.Option(Path("runs/simulate"), help="Output directory."),
-    force: bool = typer.Option(False, help="Overwrite a non-empty output directory."),
+    force: bool = typer.Option(
+        False, help="Replace the outputs of an earlier run (only files auvsid wrote)."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
     list_signals: bool = typer.Option(False, help="List the excitation designs and exit."),
 ) -> None:
@@ -140,6 +142,9 @@ def simulate(
         raise InputError(f"--start-depth must be a finite depth in m, got {start_depth}")
     from auvsid.sim import Simulator, load_vehicle
 
+    check_budget_simulate(duration, dt)
+    check_out_dir(out, force, command="simulate", inputs=[vehicle] if Path(vehicle).is_file()
+                  else [])
     veh = load_vehicle(vehicle)
     sim = Simulator(veh, dt=dt, current=parse_current(current), seed=seed, integrator=integrator)
     if mission is None:
@@ -156,19 +161,11 @@ def simulate(
         log = run_mission(sim, plan, duration, noise=parse_noise(noise),
                           eta0=[0.0, 0.0, start_depth, 0, 0, 0])
         what = f"{mission} mission"
-    out = prepare_out_dir(out, force)
     written = log.decimate(decimate) if decimate > 1 else log
     log_path = out / f"log.{fmt}"
-    if fmt == "csv":
-        written.to_csv(log_path)
-    else:
-        written.to_parquet(log_path)
     from auvsid.report.figures import plot_log
 
-    fig = plot_log(log, title=f"{veh.name}: {what}, {duration:g} s, noise {noise}")
-    fig_path = out / "simulation.png"
-    fig.savefig(fig_path, dpi=110)
-    figures = [str(fig_path)]
+    figures = [str(out / "simulation.png")]
     summary = {
         "vehicle": veh.name,
         "signal": None if mission else signal,
@@ -179,18 +176,24 @@ def simulate(
         "figures": figures,
         "final_speed_m_s": float(log.nu[-1, 0]),
     }
-    if mission is not None:
-        from auvsid.missions import mission_metrics, settled_after
-        from auvsid.missions.plots import plot_errors, plot_trajectory
+    with atomic_out_dir(out, force, command="simulate") as tmp:
+        if fmt == "csv":
+            written.to_csv(tmp / log_path.name)
+        else:
+            written.to_parquet(tmp / log_path.name)
+        fig = plot_log(log, title=f"{veh.name}: {what}, {duration:g} s, noise {noise}")
+        fig.savefig(tmp / "simulation.png", dpi=110)
+        if mission is not None:
+            from auvsid.missions import mission_metrics, settled_after
+            from auvsid.missions.plots import plot_errors, plot_trajectory
 
-        for name, plot in (("trajectory", plot_trajectory), ("errors", plot_errors)):
-            path = out / f"{name}.png"
-            plot(log).savefig(path, dpi=110)
-            figures.append(str(path))
-        t_settle = settled_after(duration)
-        summary["tracking_after_s"] = t_settle
-        summary["tracking"] = mission_metrics(log, t_min=t_settle)
-        summary["events"] = log.meta.get("events", [])
+            for name, plot in (("trajectory", plot_trajectory), ("errors", plot_errors)):
+                plot(log).savefig(tmp / f"{name}.png", dpi=110)
+                figures.append(str(out / f"{name}.png"))
+            t_settle = settled_after(duration)
+            summary["tracking_after_s"] = t_settle
+            summary["tracking"] = mission_metrics(log, t_min=t_settle)
+            summary["events"] = log.meta.get("events", [])
     if json_out:
         emit_json(summary)
     else:

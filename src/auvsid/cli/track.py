@@ -23,6 +23,7 @@ from auvsid.cli._common import emit_json
 from auvsid.cli.config import (
     DATA_DEFAULTS,
     atomic_out_dir,
+    config_inputs,
     data_flags,
     load_config,
     output_dir,
@@ -33,12 +34,14 @@ from auvsid.cli.config import (
 from auvsid.cli.options import (
     Config,
     Dt,
+    Force,
     Format,
     Gaps,
     Inputs,
     JsonOut,
     LogArg,
     MaxGap,
+    Nan,
     Out,
     Outputs,
     Time,
@@ -98,6 +101,7 @@ def track(
     gaps: Gaps = None,
     max_gap: MaxGap = None,
     t_range: TRange = None,
+    nan: Nan = None,
     method: str = typer.Option(
         None, help="pmeiv | lifted-rls (default: lifted-rls on 3-input/6-output AUV data)."),
     forgetting: float = typer.Option(None, help="Forgetting factor in (0, 1]."),
@@ -109,14 +113,14 @@ def track(
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
     config: Config = None,
     out: Out = None,
-    force: bool = typer.Option(None, "--force", help="Overwrite a non-empty output directory."),
+    force: Force = None,
     json_out: JsonOut = False,
 ) -> None:
     """Track a model recursively over a log: eigenvalues and fit over time (track.csv,
     track.png), snapshots/model_K.json every K samples, the final model.json and
     metrics.json."""
     flags = {"data": data_flags(log, inputs, outputs, time, dt, fmt, units, gaps, max_gap,
-                                t_range),
+                                t_range, nan),
              "recursive": {"method": method, "forgetting": forgetting, "order": order,
                            "init": init, "snapshot_every": snapshot_every},
              "output": {"out": None if out is None else str(out), "force": force,
@@ -130,7 +134,7 @@ def track(
         raise InputError(f"--init must be in (0, 1), got {frac}")
     if rc["snapshot_every"] is not None and int(rc["snapshot_every"]) < 1:
         raise InputError(f"--snapshot-every must be >= 1, got {rc['snapshot_every']}")
-    out_dir = output_dir(cfg)
+    out_dir = output_dir(cfg, "track")
     data = read_data(cfg["data"])
     u, y, n = data.u, data.y, len(data.t)
     auv_shaped = u.shape[1] == 3 and y.shape[1] == 6
@@ -153,7 +157,8 @@ def track(
     progress = bool(cfg["output"]["progress"]) and sys.stdout.isatty() and not json_out
     from rich.progress import Progress
 
-    with atomic_out_dir(out_dir, bool(cfg["output"]["force"])) as tmp:
+    with atomic_out_dir(out_dir, bool(cfg["output"]["force"]), command="track",
+                        inputs=config_inputs(cfg)) as tmp:
         (tmp / "snapshots").mkdir()
         with Progress(disable=not progress, transient=True) as bar:
             task = bar.add_task("tracking", total=n - n0)

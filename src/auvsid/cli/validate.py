@@ -19,6 +19,7 @@ from auvsid.cli._common import emit_json
 from auvsid.cli.config import (
     DATA_DEFAULTS,
     atomic_out_dir,
+    config_inputs,
     data_flags,
     load_config,
     output_dir,
@@ -29,11 +30,13 @@ from auvsid.cli.config import (
 from auvsid.cli.options import (
     Config,
     Dt,
+    Force,
     Format,
     Gaps,
     JsonOut,
     LogArg,
     MaxGap,
+    Nan,
     Out,
     Time,
     TRange,
@@ -234,6 +237,7 @@ def validate(
     gaps: Gaps = None,
     max_gap: MaxGap = None,
     t_range: TRange = None,
+    nan: Nan = None,
     steps: str = typer.Option(None, help="k-step horizons, comma separated (default 1,10)."),
     max_lag: int = typer.Option(None, help="Largest lag of the residual tests (default 25)."),
     score_from: float = typer.Option(
@@ -241,7 +245,7 @@ def validate(
                    "the free run always starts at rest at the first sample."),
     config: Config = None,
     out: Out = None,
-    force: bool = typer.Option(None, "--force", help="Overwrite a non-empty output directory."),
+    force: Force = None,
     json_out: JsonOut = False,
 ) -> None:
     """Validate a model on a log: free-run and k-step fit per output, residual whiteness and
@@ -249,7 +253,7 @@ def validate(
     from auvsid import load_model
 
     flags = {"data": data_flags(log, inputs, outputs, time, dt, fmt, units, gaps, max_gap,
-                                t_range),
+                                t_range, nan),
              "validate": {"steps": _steps(steps), "max_lag": max_lag,
                           "score_from": score_from},
              "output": {"out": None if out is None else str(out), "force": force}}
@@ -258,11 +262,11 @@ def validate(
     v["steps"] = _steps(v["steps"])
     if not 0.0 <= float(v["score_from"]) < 1.0:
         raise InputError(f"--score-from must be in [0, 1), got {v['score_from']}")
-    out_dir = output_dir(cfg)
     if not Path(model_path).is_file():
         raise FileNotFoundError(f"{model_path}: no such model file")
-    model = load_model(model_path)
     cfg["validate"]["model"] = str(Path(model_path).resolve())
+    out_dir = output_dir(cfg, "validate")
+    model = load_model(model_path)
     for key, attr in (("inputs", "u_names"), ("outputs", "y_names")):
         if cfg["data"][key] is None:  # default: the channels the model was identified from
             cfg["data"][key] = list(getattr(model, attr, []) or []) or None
@@ -276,7 +280,8 @@ def validate(
                    inputs=data.u_names, outputs=data.y_names)
     from auvsid.report.html import Report
 
-    with atomic_out_dir(out_dir, bool(cfg["output"]["force"])) as tmp:
+    with atomic_out_dir(out_dir, bool(cfg["output"]["force"]), command="validate",
+                        inputs=config_inputs(cfg)) as tmp:
         fig = plot_outputs(data.t, data.y, curves, data.y_names,
                            "free run from rest and k-step predictions",
                            t_split=float(data.t[i0]) if i0 else None)

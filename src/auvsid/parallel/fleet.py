@@ -5,11 +5,13 @@ Each task carries a log *path* and the read/identify options, reads the log on t
 (:func:`auvsid.identify`), runs the model free from rest over the whole record, scores the
 held-out part (:func:`metrics.fit_percent`), and writes ``OUT/<name>/model.json`` and
 ``summary.json`` itself (into a temporary directory renamed at the end), returning only the
-small summary (``ecosystem.md`` §5: no arrays gathered on the client).
+small summary (no arrays are gathered on the client).
 
 ``<name>`` is the log's stem; logs with the same stem get the shortest distinguishing tail of
 their directories, joined by ``__`` (``a/rec.csv``, ``b/rec.csv`` -> ``a__rec``, ``b__rec``).
-A log whose ``summary.json`` already exists is skipped unless ``force``.
+A log whose ``summary.json`` already exists, made with the same settings, is skipped unless
+``force``; other settings are refused unless ``force``; ``OUT`` holding anything auvsid did
+not write (see :mod:`auvsid._outputs`) or one of the logs is refused.
 """
 
 from __future__ import annotations
@@ -18,17 +20,17 @@ import json
 import os
 import shutil
 import socket
-import tempfile
 import time
 import warnings
 from pathlib import Path
 
+from auvsid._outputs import check_output_dir, claim, clear_owned, make_dir, replace_dir
 from auvsid._validation import InputError
 
 __all__ = ["identify_log", "identify_many", "output_names"]
 
 #: read_log options a task may carry
-READ_KEYS = ("time", "dt", "format", "units", "gaps", "max_gap", "t_range")
+READ_KEYS = ("time", "dt", "format", "units", "gaps", "max_gap", "t_range", "nan")
 
 
 def output_names(logs) -> list[str]:
@@ -148,15 +150,12 @@ def identify_log(task: dict) -> dict:
         "wall_s": time.perf_counter() - t0,
         "worker": f"{socket.gethostname()}:{os.getpid()}",
     }
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    tmp = make_dir(out.parent, f".{out.name}.tmp-")  # the user's umask, not mkdtemp's 0700
     try:
         model.save(tmp / "model.json")
         (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n",
                                           encoding="utf-8")
-        if out.exists():
-            shutil.rmtree(out)
-        tmp.rename(out)
+        replace_dir(tmp, out)  # atomic swap: the old outputs or the new ones, never a mix
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -178,7 +177,9 @@ def identify_many(logs, out, inputs, outputs, *, scheduler=None, n_workers=None,
     retries : int
         Extra attempts of a failing log.
     force : bool
-        Redo logs whose outputs exist (default: skip them).
+        Start over: remove the earlier results (only files the directory's manifest names)
+        and redo every log.  Without it, logs done earlier with the same settings are
+        skipped, and a directory holding results of other settings is refused.
     progress : bool
     task_fn : callable, optional
         Replaces :func:`identify_log` (tests).
@@ -218,8 +219,19 @@ def identify_many(logs, out, inputs, outputs, *, scheduler=None, n_workers=None,
             __import__("auvsid").identify.METHODS:
         raise InputError(f"method {options['method']!r} is not a method")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     names = output_names(logs)
+    # never where a log is, never over a user's file; earlier results are resumed only if
+    # they were made with these settings (else refused unless force, which starts over)
+    settings = _jsonable({"inputs": list(inputs), "outputs": list(outputs),
+                          **{k: options.get(k) for k in sorted(options)}})
+    check_output_dir(out, force=force, command="identify-many", inputs=logs, resume=True,
+                     settings=settings)
+    if force and out.exists():
+        clear_owned(out)
+    claim(out, "identify-many", ["fleet.json", ".fleet.json.tmp-*"]
+          + [f for nm in names for f in (f"{nm}/model.json", f"{nm}/summary.json",
+                                         f".{nm}.tmp-*", f".{nm}.auvsid-old-*")],
+          settings=settings)
     entries = {}
     tasks = []
     for p, nm in zip(logs, names, strict=True):

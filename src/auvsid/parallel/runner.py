@@ -17,12 +17,19 @@ from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 
+from auvsid._outputs import MANIFEST, claim
 from auvsid._validation import InputError
 from auvsid.parallel.executor import open_executor
 from auvsid.parallel.store import ResultStore
 from auvsid.parallel.study import Study
 
 __all__ = ["run_study", "task_function"]
+
+#: what a study writes in its directory (names and patterns of its output manifest,
+#: :mod:`auvsid._outputs`), temporary names included
+STUDY_FILES = ["study.json", ".study.json.tmp-*", "runs/part-*.parquet",
+               "runs/.part-*.parquet.tmp-*", "results.parquet", ".results.parquet.tmp-*",
+               "summary.json", ".summary.json.tmp-*", "summary.png", ".summary.png.tmp.png"]
 
 
 def task_function(study: Study) -> Callable:
@@ -46,7 +53,7 @@ def _check_dir(out: Path, study: Study) -> None:
             raise InputError(f"--out {out} holds another study ({old.get('name')!r}, "
                              f"fingerprint {old.get('fingerprint')}); pass --force to "
                              "replace it or choose another directory")
-    elif out.exists() and any(out.iterdir()):
+    elif out.exists() and any(p.name != MANIFEST for p in out.iterdir()):
         raise InputError(f"--out {out} is not empty and holds no study; pass --force to "
                          "replace it")
 
@@ -134,7 +141,9 @@ def run_study(study: Study, out, scheduler: str | None = None, n_workers: int | 
 
     out = Path(out)
     _check_dir(out, study)
-    out.mkdir(parents=True, exist_ok=True)
+    # name every file this study writes in the directory's manifest before writing it
+    claim(out, "montecarlo", STUDY_FILES,
+          settings={"study": study.name, "fingerprint": study.fingerprint()})
     _write_json(out / "study.json", {**asdict(study), "fingerprint": study.fingerprint()})
     store = ResultStore(out)
     tasks = study.tasks()
