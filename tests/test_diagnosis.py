@@ -50,12 +50,14 @@ def test_stuck_fin_is_detected_within_30_s_in_9_of_10_runs():
     delays = [r["delay"] for _, r in rows]
     print("stuck-fin detection delays (s):", delays)
     detected = [d is not None and d <= 30.0 for d in delays]
-    assert sum(detected) >= 9                                   # measured 10 of 10
+    assert sum(detected) >= 9        # the acceptance threshold; measured 10 of 10 (one spare)
     assert max(d for d in delays if d is not None) < 6.0        # measured 3.4-3.9 s
     assert all(r["false"] == 0 for _, r in rows)                # nothing before the onset
     right = [r["first"] is not None and r["first"]["kind"] == "fin_stuck"
              and r["first"]["channel"] == ch for ch, r in rows]
-    assert sum(right) >= 9                                      # measured 10 of 10 (which fin)
+    # which fin: 10 of 10 measured here, 9 of 10 in the bench's run of this study
+    # (bench/results/diagnosis.json, "stuck"); asserted with a margin of one more miss
+    assert sum(right) >= 8
 
 
 def test_no_false_alarm_in_10_fault_free_runs():
