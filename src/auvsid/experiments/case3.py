@@ -26,6 +26,7 @@ from auvsid.experiments.common import (
     plot_predictions,
     plot_singular_values,
 )
+from auvsid.experiments.data import command_record
 
 __all__ = ["run_case3", "T_CAL"]
 
@@ -37,15 +38,17 @@ DEPTH = 10.0
 
 def circle_record(duration: float, seed: int, noise=None, vehicle: str = "remus100-fossen",
                   decimate: int = 5):
-    """Run the circle mission; returns (t, u_meas, y_meas, y_clean, eta, dt, log)."""
+    """Run the circle mission; returns its identification record (an IOData, commands as
+    measured inputs: :func:`auvsid.experiments.data.command_record`) and the mission log."""
     from auvsid.missions import circle, run_mission
     from auvsid.sim import Simulator, load_vehicle
 
     sim = Simulator(load_vehicle(vehicle), dt=0.02, seed=seed)
     log = run_mission(sim, circle(center=CENTER, radius=RADIUS, depth=DEPTH), duration,
                       noise=noise).decimate(decimate)
-    u_meas = log.commands + (log.u_meas - log.u_applied)  # command + v(k), as in Cases 1-2
-    return log.t, u_meas, log.nu_meas, log.nu, log.eta, log.dt, log
+    rec = command_record(log, {"vehicle": vehicle, "duration": duration, "seed": seed,
+                               "mission": log.meta.get("mission")})
+    return rec, log
 
 
 def default_noise():
@@ -66,7 +69,8 @@ def run_case3(duration: float = 700.0, seed: int = 0, harmonics: int = 4,
         raise ValueError(f"case 3 needs a record longer than {T_CAL + 60:g} s")
     say("case 3: running the closed-loop circle mission")
     noise = default_noise()
-    t, u, y, y_clean, eta, dt, log = circle_record(duration, seed, noise, vehicle)
+    rec, log = circle_record(duration, seed, noise, vehicle)
+    t, u, y, y_clean, eta, dt = rec.t, rec.u, rec.y, rec.y_clean, rec.eta, rec.dt
     n_id = int(np.searchsorted(t, T_CAL))
     results, tracks = {}, {}
     for key, label, fit in batch_methods(harmonics):

@@ -29,7 +29,20 @@ from auvsid.control.kernels import weak_pitch_depth_hold
 from auvsid.io.iodata import IOData
 from auvsid.sim.record import simulated_record
 
-__all__ = ["hold_design", "open_loop_record"]
+__all__ = ["command_record", "hold_design", "open_loop_record"]
+
+
+def command_record(log, meta: dict) -> IOData:
+    """The identification record of a simulated run: the commands as measured inputs.
+
+    The measured input is the command with the input-measurement noise v(k) of the log
+    (``u_meas - u_applied``) added: the models take commands, and v is white and
+    independent. ``y`` is the measured velocities; ``extra`` holds the commands
+    (``u_clean``), the noise-free velocities (``y_clean``) and the pose (``eta``).
+    """
+    u_meas = log.commands + (log.u_meas - log.u_applied)
+    return simulated_record(log.t, u_meas, log.nu_meas, log.commands, log.nu, log.eta, log.dt,
+                            meta)
 
 
 def hold_design(sim, commands, k_theta: float = 0.3, k_depth: float = 0.02,
@@ -106,8 +119,4 @@ def open_loop_record(vehicle="remus100-fossen", duration: float = 1500.0, *,
     meta = {"vehicle": veh.name, "duration": duration, "dt_sim": dt_sim, "seed": seed,
             "design": design, "noise": log.meta.get("noise"),
             "hold": {"k_theta": 0.3, "k_depth": 0.02, "depth": 10.0}}
-    # the measured input is the command with the input-measurement noise v(k) of the log
-    # (u_meas - u_applied) added: the models take commands, and v is white and independent
-    u_meas = log.commands + (log.u_meas - log.u_applied)
-    return simulated_record(log.t, u_meas, log.nu_meas, log.commands, log.nu, log.eta, log.dt,
-                            meta)
+    return command_record(log, meta)
