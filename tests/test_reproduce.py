@@ -1,4 +1,5 @@
-"""The reproduction on shortened cases: metrics structure, sensible bounds, a complete report."""
+"""The reproduction on shortened cases: the seed's three targets are met, the metrics have
+their structure, and the report is complete."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import sys
 import pytest
 
 from auvsid.experiments import run_case1, run_case2, run_case3
-from auvsid.experiments.reproduce import write_outputs
+from auvsid.experiments.reproduce import TARGETS, write_outputs
 
 
 @pytest.fixture(scope="module")
@@ -21,25 +22,36 @@ def reproduction(tmp_path_factory):
     return out, metrics
 
 
-def test_metrics_structure_and_bounds(reproduction):
+def test_metrics_structure(reproduction):
     out, metrics = reproduction
     on_disk = json.loads((out / "metrics.json").read_text())
     assert on_disk["case1"]["fit_percent"] == metrics["case1"]["fit_percent"]
     for case in ("case1", "case2"):
         for variant in (on_disk[case], on_disk[case]["literal"]):
             assert set(variant["fit_percent"]) == {"u", "q", "r"}
-        fit = on_disk[case]["fit_percent"]
-        # the headline AUV-aware model must be a usable model even on a short record
-        assert all(v is not None and 50.0 < v <= 100.0 for v in fit.values()), fit
         assert "validation_segment" in on_disk[case]
     tr = on_disk["case3"]["trajectory_error_m"]
     assert set(tr) >= {"mean_after_calibration", "final"}
-    assert 0.0 <= tr["mean_after_calibration"] < 100.0 and tr["final"] >= 0.0
+    assert tr["final"] >= 0.0
     assert set(on_disk["case3"]["literal"]["trajectory_error_m"]) >= {"mean_after_calibration",
                                                                       "final"}
-    assert set(on_disk["targets_met"]) == {"case1", "case2", "case3"}
+
+
+def test_the_three_targets_are_met(reproduction):
+    # the seed's targets (Yan et al. 2014, section 4), as the report judges them
+    assert TARGETS == {"case1": ("fit_percent", 90.0, ">="),
+                       "case2": ("fit_percent", 85.0, ">="),
+                       "case3": ("trajectory_error_m.mean_after_calibration", 15.0, "<=")}
+    out, _ = reproduction
+    m = json.loads((out / "metrics.json").read_text())
+    fit1, fit2 = m["case1"]["fit_percent"], m["case2"]["fit_percent"]
+    assert set(fit1) == set(fit2) == {"u", "q", "r"}
+    assert min(fit1.values()) >= 90.0, fit1      # Case 1, noise-free, open loop
+    assert min(fit2.values()) >= 85.0, fit2      # Case 2, EIV noise, recursive
+    assert m["case3"]["trajectory_error_m"]["mean_after_calibration"] <= 15.0   # Case 3 (m)
+    assert m["targets_met"] == {"case1": True, "case2": True, "case3": True}
     # the closed loop followed the circle while the data were taken
-    assert on_disk["case3"]["tracking"]["cross_track_rms"] < 2.0
+    assert m["case3"]["tracking"]["cross_track_rms"] < 2.0
 
 
 def test_report_has_every_figure_and_table(reproduction):
