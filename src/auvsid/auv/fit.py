@@ -19,11 +19,12 @@ import warnings
 
 import numpy as np
 
+from auvsid._params import Integral, Interval, Real, SequenceOf, StrOptions, validate_params
 from auvsid._validation import InputError, as_matrix, check_positive
 from auvsid.auv.attitude import euler_attitude
 from auvsid.auv.lifting import AUVLifting, LiftingSpec, command_lags
 from auvsid.auv.model import AUVLiftedModel
-from auvsid.identify._base import BaseEstimator, _fingerprint
+from auvsid.identify._base import BaseEstimator, _fingerprint, check_dt
 
 __all__ = [
     "AUVLifted",
@@ -284,6 +285,20 @@ class AUVLifted(BaseEstimator):
     (1200, 6)
     """
 
+    _parameter_constraints: dict = {
+        "hu": [Interval(Integral, 0, None)],
+        "hy": [Interval(Integral, 0, None)],
+        "hs": [Interval(Integral, 1, None)],
+        "margin": [Interval(Real, 0, None)],
+        "lags": [SequenceOf([Interval(Real, 0, None), None], length=3), None],
+        "attitude": ["boolean"],
+        "sched": ["boolean"],
+        "deflate": ["boolean"],
+        "roll_leak": [Interval(Real, 0, None, closed="neither"), None],
+        "ridge": [Interval(Real, 0, None)],
+        "siv": [StrOptions({"gated"}), "boolean"],
+    }
+
     def __init__(self, hu=4, hy=2, hs=3, margin=0.1, lags=(1.0, 0.1, 0.1), attitude=True,
                  sched=True, deflate=True, roll_leak=None, ridge=1e-3, siv="gated"):
         self.hu, self.hy, self.hs, self.margin = hu, hy, hs, margin
@@ -296,6 +311,8 @@ class AUVLifted(BaseEstimator):
 
     def fit(self, u, y, dt=0.1, *, u_names=None, y_names=None):
         """Fit on commands u (N, 3) and body velocities y (N, 6); returns self."""
+        validate_params(self)
+        check_dt(dt, "AUVLifted.fit")
         spec = self.spec()
         u, y, dt = _validate(u, y, dt)
         self.siv_scores_ = None

@@ -18,10 +18,11 @@ import warnings
 import numpy as np
 
 from auvsid._numba import njit
+from auvsid._params import Integral, Interval, Real, StrOptions, validate_params
 from auvsid._validation import InputError, as_matrix, as_vector, check_positive
 from auvsid.auv.attitude import SUBSTEPS, attitude_step, euler_attitude, leak_factor
 from auvsid.auv.lifting import AUVLifting, LiftingSpec, command_lags, zeta_row
-from auvsid.identify._base import BaseEstimator
+from auvsid.identify._base import BaseEstimator, check_dt
 from auvsid.model import DIVERGENCE_FACTOR, DivergenceWarning, HammersteinModel
 
 __all__ = ["LiftedSubspace", "closed_loop_free_run", "lifted_regressors"]
@@ -54,8 +55,9 @@ def lifted_regressors(u, y, dt, spec=None, lifting=None):
     >>> E.shape
     (1000, 70)
     """
-    u = as_matrix("u", u, 3)
-    y = as_matrix("y", y, 6)
+    n_min = 20 if lifting is None else 1  # a new lifting takes its ranges from the data
+    u = as_matrix("u", u, 3, min_rows=n_min)
+    y = as_matrix("y", y, 6, min_rows=n_min)
     if u.shape[0] != y.shape[0]:
         raise InputError(f"u and y must have the same number of samples, got {u.shape[0]} and "
                          f"{y.shape[0]}")
@@ -209,6 +211,14 @@ class LiftedSubspace(BaseEstimator):
     (70, (3000, 6))
     """
 
+    _parameter_constraints: dict = {
+        "method": [StrOptions({"moesp", "pi-moesp", "po-moesp", "eiv", "pbsid"})],
+        "order": [Interval(Integral, 1, None)],
+        "spec": [LiftingSpec, None],
+        "horizon": [Interval(Integral, 2, None)],
+        "rank_tol": [Interval(Real, 0, 1, closed="neither")],
+    }
+
     def __init__(self, method="eiv", order=8, spec=None, horizon=3, rank_tol=1e-3, **params):
         self.method = method
         self.horizon = horizon
@@ -221,10 +231,33 @@ class LiftedSubspace(BaseEstimator):
         return {"method": self.method, "order": self.order, "spec": self.spec,
                 "horizon": self.horizon, "rank_tol": self.rank_tol, **self.params}
 
+    def set_params(self, **params):
+        """Set hyperparameters, the subspace method's own (``past``, ``stable``, ...) included;
+        a name neither takes raises ``ValueError``.  Returns self."""
+        import inspect
+
+        from auvsid.identify.auto import METHODS
+
+        own = set(self._parameter_constraints)
+        method = params.get("method", self.method)
+        cls = METHODS[method][0] if method in METHODS else None
+        inner = set() if cls is None else set(inspect.signature(cls.__init__).parameters)
+        for k, v in params.items():
+            if k in own:
+                setattr(self, k, v)
+            elif k in inner - {"self"}:
+                self.params[k] = v
+            else:
+                raise ValueError(f"LiftedSubspace has no parameter {k!r}; valid: "
+                                 f"{sorted(own | (inner - {'self'}))}")
+        return self
+
     def fit(self, u, y, dt=0.1):
         """Lift with measured outputs, fit the subspace method on (e, y); returns self."""
         from auvsid.identify.auto import make_estimator
 
+        validate_params(self)
+        check_dt(dt, "LiftedSubspace.fit")
         E, lifting = lifted_regressors(u, y, dt, spec=self.spec)
         bad = {"harmonics", "feedback_harmonics", "feedthrough"} & set(self.params)
         if bad:

@@ -69,7 +69,8 @@ class StateRegression(_LiftedEstimator):
     """
 
     _parameter_constraints: dict = {
-        **_LiftedEstimator._parameter_constraints,
+        **{k: v for k, v in _LiftedEstimator._parameter_constraints.items()
+           if k != "feedthrough"},  # N = 0 by construction
         "instruments": [StrOptions({"lagged"}), None],
         "lags": [Interval(Integral, 1, None)],
         "ridge": [Interval(Real, 0, None)],

@@ -39,6 +39,7 @@ from auvsid._params import Integral, Interval, Real
 from auvsid._threads import single_threaded_blas
 from auvsid._validation import InputError, as_matrix
 from auvsid.identify._base import _fingerprint, _LiftedEstimator
+from auvsid.kernels.basis import deattenuate
 from auvsid.recursive import kernels as K
 
 __all__ = ["ChangeDetection", "RecursiveContract", "RecursiveEstimator", "Recorder", "clone"]
@@ -105,13 +106,15 @@ class ChangeDetection:
     RecursivePOMOESP: the part of the observation vector outside the tracked col(Gamma);
     RPBSID and the RLS estimators: the a-priori one-step prediction error).  With s(t) its
     squared norm over a baseline b (the mean of s over ``calibration`` samples after every
-    start, then an exponentially weighted mean with the estimator's forgetting, frozen while
-    the CUSUM accumulates), the one-sided CUSUM (Page 1954; Gustafsson 2000, *Adaptive
-    Filtering and Change Detection*, §3.4)
+    start, then an exponentially weighted mean with the estimator's forgetting), the
+    one-sided CUSUM (Page 1954; Gustafsson 2000, *Adaptive Filtering and Change Detection*,
+    §3.4) with winsorised increments
 
-        g(t) = max(0, g(t-1) + s(t)/b - 1 - drift),   alarm when g(t) > threshold
+        g(t) = max(0, g(t-1) + min(s(t)/b, 10 (1 + drift)) - 1 - drift),
+        alarm when g(t) > threshold
 
-    fires on a lasting rise of the residual energy.  On an alarm the estimator keeps updating,
+    fires on a lasting rise of the residual energy (a single outlier adds at most
+    10 (1 + drift)).  On an alarm the estimator keeps updating,
     collects the next ``window`` samples (a bounded buffer: memory O(window), not O(N)) and
     then re-initialises from a batch fit on exactly those samples, i.e. on data after the
     alarm only: the old regime leaves the statistics at once instead of decaying as
@@ -124,7 +127,7 @@ class ChangeDetection:
     Parameters
     ----------
     threshold : float
-        CUSUM threshold h in units of the baseline (default 30).
+        CUSUM threshold h in units of the baseline (default 100).
     drift : float
         Allowed relative rise of the residual energy before evidence accumulates (default 1:
         the energy must at least double).
@@ -138,7 +141,7 @@ class ChangeDetection:
     ChangeDetection(threshold=20.0, drift=1.0, window=None, calibration=None)
     """
 
-    threshold: float = 30.0
+    threshold: float = 100.0
     drift: float = 1.0
     window: int | None = None
     calibration: int | None = None
@@ -153,6 +156,11 @@ class ChangeDetection:
             if v is not None and (not isinstance(v, (int, np.integer)) or v < 1):
                 raise InputError(f"ChangeDetection.{name} must be a positive integer or None, "
                                  f"got {v!r}")
+
+
+#: each CUSUM increment is capped at CUSUM_CLIP (1 + drift) baselines, so one outlier of the
+#: (heavy-tailed, Hankel-correlated) residual energy cannot raise an alarm on its own
+CUSUM_CLIP = 10.0
 
 
 class _Detector:
@@ -191,15 +199,15 @@ class _Detector:
         if self.base <= 0.0:
             self.base = s
             return None
-        self.g = max(0.0, self.g + s / self.base - 1.0 - self.spec.drift)
+        ratio = min(s / self.base, CUSUM_CLIP * (1.0 + self.spec.drift))  # winsorised
+        self.g = max(0.0, self.g + ratio - 1.0 - self.spec.drift)
+        self.base = lam * self.base + (1.0 - lam) * s  # slow baseline (memory 1/(1 - lam))
         if self.g > self.spec.threshold:
             self.g = 0.0
             self.buf_u.clear()
             self.buf_y.clear()
             self.pending = self.window
             return "alarm"
-        if self.g == 0.0:
-            self.base = lam * self.base + (1.0 - lam) * s
         return None
 
 
@@ -614,10 +622,7 @@ class RecursiveEstimator(RecursiveContract, _LiftedEstimator):
         if std is None or ib is None:
             return Ms, Ns
         rho = np.asarray(ib.attenuation(std), float)  # rho_k per column (scale-free)
-        r1 = ib.n_features
-        Ms, Ns = Ms.copy(), Ns.copy()
-        Ms[:, :r1] *= rho[None, :]
-        Ns[:, :r1] *= rho[None, :]
+        Ms, Ns = deattenuate(Ms, rho), deattenuate(Ns, rho)  # M1 = M1_hat diag(rho)
         return Ms, Ns
 
     def _provenance(self) -> dict:
