@@ -9,7 +9,8 @@ defines one is imported: ``import numba`` costs more than the rest of ``import
 auvsid.identify`` together.  :func:`njit` returns a small proxy; its first call imports numba,
 compiles the function (``numba.njit(cache=True)``), and binds the compiled dispatcher in
 place of every proxy the function's code names as a global (so a compiled kernel calling
-another compiled kernel sees a numba dispatcher, as numba needs), and in its own module.
+another compiled kernel sees a numba dispatcher, as numba needs) and wherever a loaded module
+of the package holds the proxy (so later calls skip it).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from __future__ import annotations
 import functools
 import importlib.util
 import os
+import sys
 import threading
 
 __all__ = ["HAVE_NUMBA", "njit", "python_version"]
@@ -61,9 +63,20 @@ class _LazyJit:
             import numba
 
             self._dispatcher = numba.njit(**self._options)(fn)
-            if glb.get(fn.__name__) is self:
-                glb[fn.__name__] = self._dispatcher
+            self._rebind()
             return self._dispatcher
+
+    def _rebind(self):
+        """Bind the dispatcher wherever a loaded module of the package holds this proxy, so
+        Python callers that imported the kernel by name skip the proxy from now on."""
+        top = self.py_func.__module__.partition(".")[0] + "."
+        for name, mod in list(sys.modules.items()):
+            if mod is None or not (name.startswith(top) or name == top[:-1]):
+                continue
+            space = getattr(mod, "__dict__", None) or {}
+            for key, value in list(space.items()):
+                if value is self:
+                    space[key] = self._dispatcher
 
     def __call__(self, *args, **kwargs):
         return (self._dispatcher or self._compile())(*args, **kwargs)
