@@ -178,7 +178,8 @@ def test_one_process_and_process_per_component_give_identical_messages():
     assert len(ident) == 21
     assert [p["n_samples"] for p in ident] == list(range(200, 401, 10))
     assert all(p["status"] == "tracking" and len(p["eig_re"]) == 6 for p in ident)
-    assert all(p["spectral_radius"] < 1.0 for p in ident)   # stable=True
+    assert all(p["headline"] == "auv" and set(p["models"]) == {"auv", "seed"} for p in ident)
+    assert all(p["models"]["seed"]["spectral_radius"] < 1.0 for p in ident)   # stable=True
 
 
 def test_platform_state_actions_and_refusals():
@@ -230,30 +231,78 @@ def test_platform_state_actions_and_refusals():
         pf.close()
 
 
-def test_identifier_reports_a_learnable_model():
-    """Identifier alone on a known linear system u (3) -> y (6) at 10 Hz: fit near 100 %."""
+def _diagonal_system(eps=0.0, seed=1):
+    """The noise-free, diagonal 6-state system u (3) -> y (6) at 10 Hz, y(k) = A y(k-1) +
+    B u(k-1), with a relative perturbation ``eps`` on u and y."""
     rng = np.random.default_rng(0)
     n = 1500
-    u = np.cumsum(rng.standard_normal((n, 3)), axis=0) * 0.1  # a coloured input
+    u = np.cumsum(rng.standard_normal((n, 3)), axis=0) * 0.1  # a coloured, drifting input
     a = np.diag([0.9, 0.8, 0.7, 0.95, 0.85, 0.6])
     b = rng.standard_normal((6, 3)) * 0.1
     y = np.zeros((n, 6))
     for k in range(1, n):
-        y[k] = a @ y[k - 1] + b @ u[k - 1]               # y(k) = A y(k-1) + B u(k-1)
-    ident = Identifier(learn_s=40.0, window_s=40.0, report_s=50.0, stable=False)
+        y[k] = a @ y[k - 1] + b @ u[k - 1]
+    if eps:
+        r = np.random.default_rng(seed)
+        u = u * (1.0 + eps * r.standard_normal(u.shape))
+        y = y * (1.0 + eps * r.standard_normal(y.shape))
+    return u, y, np.diag(a)
+
+
+def _identify(u, y, **kw):
+    ident = Identifier(learn_s=40.0, window_s=40.0, report_s=50.0, stable=False, **kw)
     out = []
-    for k0 in range(0, n, 100):
+    for k0 in range(0, u.shape[0], 100):
         sl = slice(k0, k0 + 100)
         out += ident.handle(message("telemetry", 0.1 * k0, {
             "t": (0.1 * np.arange(k0, k0 + 100)).tolist(), "u_meas": u[sl].tolist(),
             "nu_meas": y[sl].tolist()}))
-    fits = np.array([p["payload"]["fit"] for p in out])
+    return [m["payload"] for m in out]
+
+
+def test_identifier_reports_a_learnable_model():
+    """The seed-structure model (PM-EIV's A, C; B, D by output-error LS) on a noise-free,
+    perfectly identifiable system: fits >= 99 % on every output, the true eigenvalues, and a
+    perturbation at the level of rounding changes no figure (OpenBLAS's kernels included:
+    .ci/run repeats this test under OPENBLAS_CORETYPE=Haswell)."""
+    u, y, poles = _diagonal_system()
+    rep = _identify(u, y, models=("seed",))
+    assert [p["status"] for p in rep] == ["tracking"] * 3 and rep[0]["headline"] == "seed"
+    fits = np.array([p["fit"] for p in rep])
     assert fits.shape == (3, 6)
-    # measured: 88, 87, 99, 98, 93, 84 % (the recursion at forgetting 0.999 is not exact)
-    assert np.all(fits[-1] > 80.0)
-    ev = np.sort(np.array(out[-1]["payload"]["eig_re"]))
-    np.testing.assert_allclose(ev, np.sort(np.diag(a)), atol=0.03)
-    assert np.all(np.abs(out[-1]["payload"]["eig_im"]) < 0.02)
+    assert np.all(fits > 99.0)      # measured: >= 99.9999 on every report
+    ev = np.array(rep[-1]["eig_re"])
+    np.testing.assert_allclose(np.sort(ev), np.sort(poles), atol=1e-5)
+    assert np.all(np.abs(rep[-1]["eig_im"]) < 1e-5)
+    assert all(rep[-1]["excited"])  # the outputs spread far beyond the default noise floor
+    # relative 1e-12 on u and y: no fit moves by 0.01 points, no eigenvalue by 1e-6
+    for s in (1, 2):
+        pert = _identify(*_diagonal_system(1e-12, s)[:2], models=("seed",))
+        np.testing.assert_allclose(np.array([p["fit"] for p in pert]), fits, atol=0.01)
+        np.testing.assert_allclose(pert[-1]["eig_re"], rep[-1]["eig_re"], atol=1e-6)
+
+
+def test_prediction_quality_against_the_noise_floor():
+    """error_ratio = RMS error / sensor std; a settled output (spread below 5x the noise)
+    is flagged as too little excitation to judge, whatever its fit %."""
+    from auvsid.platform.components import prediction_quality
+
+    rng = np.random.default_rng(3)
+    t = np.arange(600) * 0.1
+    clean = np.column_stack([np.sin(0.5 * t), np.full_like(t, 1.5)])
+    sd = np.array([0.01, 0.01])
+    y = clean + sd * rng.standard_normal(clean.shape)
+    q = prediction_quality(clean, y, sd)   # the perfect prediction: error = the noise
+    np.testing.assert_allclose(q["error_ratio"], [1.0, 1.0], atol=0.1)
+    assert q["excited"] == [True, False]
+    assert q["fit"][0] > 97.0 and q["fit"][1] < 10.0   # the settled output's fit is noise
+    yp = clean.copy()
+    yp[::7] = np.nan                        # rows the model cannot predict are left out
+    assert prediction_quality(yp, y, sd)["excited"] == [True, False]
+    with pytest.raises(InputError, match="noise_std must be 6 positive numbers"):
+        Identifier(noise_std=[0.1, 0.0, 0.1, 0.1, 0.1, 0.1])
+    with pytest.raises(InputError, match="models must be distinct names"):
+        Identifier(models=("seed", "seed"))
 
 
 # ------------------------------------------------------------------ the command

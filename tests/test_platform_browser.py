@@ -195,3 +195,68 @@ def test_browser_inject_fault_alarm_and_surface(diagnosing_server):
     inject_t = next(e["t"] for e in pf.state.events if e["event"] == "inject")
     alarm_t = next(e["t"] for e in pf.state.events if e["event"] == "alarm")
     assert inject_t >= 120.0 and 0.0 < alarm_t - inject_t < 2.0
+
+
+@pytest.mark.parametrize("policy", ["alarm", "abort"])
+def test_browser_stuck_fin_follows_the_fault_policy(policy):
+    """A stuck rudder injected from the page, once the detector monitors (after its 120 s
+    of learning): the supervisor's commanded-vs-applied check and the detector both raise
+    their event and the banner shows the fault; with ``on_alarm="alarm"`` the vehicle goes
+    on following its circle, with ``"abort"`` mission control aborts (one policy,
+    ``auvsid.missions.supervisor``)."""
+    exe = _chromium()
+    sync_api = pytest.importorskip("playwright.sync_api")
+    pytest.importorskip("auvsid.missions.diagnosis")
+    pf, srv, th, url = _serve(speed_up=50.0, seed=0, diagnosis=True, on_alarm=policy)
+    t_start = time.time()
+    try:
+        with sync_api.sync_playwright() as p:
+            browser = _launch(p, exe)
+            try:
+                page = browser.new_page(viewport={"width": 1400, "height": 1100})
+                errors = []
+                page.on("pageerror", lambda e: errors.append(str(e)))
+                page.goto(url + "/")
+                page.wait_for_function(
+                    "document.getElementById('conn').textContent === 'live'", timeout=15000)
+                page.click("#deploy")
+                page.wait_for_function(
+                    "document.getElementById('diag-state').textContent === 'monitoring'",
+                    timeout=30000)
+                page.select_option("#fault", "stuck_fin")
+                page.fill("#fault-channel", "delta_r")
+                page.fill("#fault-value", "10")
+                page.click("#inject")
+                page.wait_for_function(
+                    "document.getElementById('alarm').textContent.includes('delta_r')",
+                    timeout=15000)
+                t_alarm = pf.state.t
+                if policy == "abort":
+                    page.wait_for_function(
+                        "['abort', 'surfaced', 'stopped'].includes("
+                        "document.getElementById('mode').textContent)", timeout=10000)
+                else:   # 30 s of simulation (0.6 s at 50x) later it still follows the circle
+                    page.wait_for_function(
+                        f"Number(document.getElementById('sim-t').textContent) > "
+                        f"{t_alarm + 30.0}", timeout=15000)
+                    assert page.text_content("#mode") == "follow"
+                log_text = page.text_content("#event-log tbody")
+                assert "actuator_stuck" in log_text and "deg" in log_text   # units shown
+                assert errors == []
+            finally:
+                browser.close()
+    finally:
+        srv.should_exit = True
+        th.join(timeout=10)
+        pf.close()
+    assert time.time() - t_start < 90
+    ev = [(e["event"], e["detail"]) for e in pf.state.events]
+    inject = next(e for e in pf.state.events if e["event"] == "inject")
+    assert inject["t"] >= 120.0 and "value=10.00 deg" in inject["detail"]
+    assert ("actuator_stuck", "delta_r") in ev
+    assert ev[0][0] == "deploy"            # this mission's events only
+    if policy == "abort":
+        assert ("abort", "delta_r stuck") in ev
+    else:
+        assert not [e for e in ev if e[0] in ("abort", "surface", "stop")]
+        assert pf.state.mode == "follow"

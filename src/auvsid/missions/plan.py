@@ -59,12 +59,15 @@ class PlanCheck:
 @dataclass(frozen=True)
 class Excitation:
     """Commanded excitation: a small multisine added to the rudder and stern-plane commands
-    while the vehicle follows its path, so that an online identifier sees the fins' dynamics
-    on an otherwise settled mission.
+    (and optionally to the propeller's) while the vehicle follows its path, so that an online
+    identifier sees the vehicle's dynamics on an otherwise settled mission.
 
-    Each fin gets ``n_freqs`` sinusoids at multiples of 1/``period_s`` spread over
-    ``band_hz``, equal amplitudes and random phases drawn from ``seed`` (one draw per fin),
-    scaled so that the peak over one period is ``amplitude_deg``.
+    Each channel gets ``n_freqs`` sinusoids at multiples of 1/``period_s`` spread over
+    ``band_hz``, equal amplitudes and random phases drawn from ``seed`` (one draw per
+    channel), scaled so that the peak over one period is ``amplitude_deg`` on the fins and
+    ``rpm_amplitude`` on the propeller. The autopilots see the excited motion and partly
+    cancel it below their bandwidth, so the default band lies above the heading and depth
+    loops' (about 0.05 Hz) and below the fins' actuator corner.
 
     Parameters
     ----------
@@ -72,6 +75,9 @@ class Excitation:
         Peak added to each fin command (deg), in (0, 10].
     band_hz : (f_lo, f_hi)
         Frequency band (Hz), 0 < f_lo < f_hi <= 1.
+    rpm_amplitude : float
+        Peak added to the propeller command (rpm), >= 0 (0: the fins only); it makes the
+        surge speed vary, which fin excitation alone barely does.
     n_freqs : int
         Sinusoids per fin, >= 2.
     period_s : float
@@ -83,13 +89,16 @@ class Excitation:
     --------
     >>> x = Excitation(amplitude_deg=2.0)
     >>> t = np.arange(0.0, x.period_s, 0.05)
-    >>> d = np.degrees(np.array([x.value(tk) for tk in t]))
+    >>> d = np.degrees(np.array([x.value(tk)[1:] for tk in t]))
     >>> d.shape, np.round(np.abs(d).max(axis=0), 9).tolist()
     ((6000, 2), [2.0, 2.0])
+    >>> x.value(12.3)[0]   # no propeller excitation
+    0.0
     """
 
     amplitude_deg: float = 2.0
-    band_hz: tuple = (0.02, 0.2)
+    band_hz: tuple = (0.1, 0.5)
+    rpm_amplitude: float = 0.0
     n_freqs: int = 6
     period_s: float = 300.0
     seed: int = 0
@@ -107,6 +116,10 @@ class Excitation:
             raise PlanRefused(f"{what} plan refused: band_hz must satisfy 0 < f_lo < f_hi <= 1 "
                               f"Hz, got ({lo:g}, {hi:g})")
         T = _num("period_s", self.period_s, what, positive=True)
+        n_amp = _num("rpm_amplitude", self.rpm_amplitude, what)
+        if not 0.0 <= n_amp <= 300.0:
+            raise PlanRefused(f"{what} plan refused: rpm_amplitude must be in [0, 300] rpm, got "
+                              f"{n_amp:g}")
         nf = self.n_freqs
         if isinstance(nf, bool) or int(nf) != nf or nf < 2:
             raise PlanRefused(f"{what} plan refused: n_freqs must be an integer >= 2, got {nf!r}")
@@ -115,9 +128,9 @@ class Excitation:
             raise PlanRefused(f"{what} plan refused: period_s={T:g} s leaves fewer than two "
                               f"frequencies in band ({lo:g}, {hi:g}) Hz")
         rng = np.random.default_rng(int(self.seed))
-        phases = rng.uniform(0.0, 2.0 * np.pi, size=(2, k.size))
+        phases = rng.uniform(0.0, 2.0 * np.pi, size=(3, k.size))  # rudder, stern, propeller
         t = np.arange(0.0, T, 0.05)
-        # peak of each fin's sum over one period, (2,)
+        # peak of each channel's sum over one period, (3,)
         peak = np.abs(np.sin(2 * np.pi * t[:, None, None] * k[None, None, :] / T
                              + phases[None]).sum(axis=2)).max(axis=0)
         object.__setattr__(self, "amplitude_deg", a)
@@ -125,17 +138,20 @@ class Excitation:
         object.__setattr__(self, "period_s", T)
         object.__setattr__(self, "_w", 2 * np.pi * k / T)
         object.__setattr__(self, "_phases", phases)
-        object.__setattr__(self, "_gain", math.radians(a) / peak)
+        object.__setattr__(self, "rpm_amplitude", n_amp)
+        object.__setattr__(self, "_gain", np.array([math.radians(a), math.radians(a), n_amp])
+                           / peak)
 
-    def value(self, t: float) -> tuple[float, float]:
-        """The (rudder, stern-plane) excitation at time ``t`` (rad)."""
-        s = np.sin(self._w * float(t) + self._phases).sum(axis=1) * self._gain  # (2,)
-        return float(s[0]), float(s[1])
+    def value(self, t: float) -> tuple[float, float, float]:
+        """The excitation at time ``t``: (propeller rpm, rudder rad, stern plane rad)."""
+        s = np.sin(self._w * float(t) + self._phases).sum(axis=1) * self._gain  # (3,)
+        return float(s[2]), float(s[0]), float(s[1])
 
     def to_dict(self) -> dict:
         """The parameters (JSON-safe)."""
         return {"amplitude_deg": self.amplitude_deg, "band_hz": list(self.band_hz),
-                "n_freqs": int(self.n_freqs), "period_s": self.period_s, "seed": int(self.seed)}
+                "rpm_amplitude": self.rpm_amplitude, "n_freqs": int(self.n_freqs),
+                "period_s": self.period_s, "seed": int(self.seed)}
 
 
 def _excitation_arg(excitation) -> Excitation | None:
@@ -144,7 +160,8 @@ def _excitation_arg(excitation) -> Excitation | None:
     if not isinstance(excitation, dict):
         raise PlanRefused("excitation plan refused: excitation must be a dict such as "
                           "{'amplitude_deg': 2}")
-    unknown = set(excitation) - {"amplitude_deg", "band_hz", "n_freqs", "period_s", "seed"}
+    unknown = set(excitation) - {"amplitude_deg", "band_hz", "rpm_amplitude", "n_freqs",
+                                 "period_s", "seed"}
     if unknown:
         raise PlanRefused(f"excitation plan refused: unknown settings {sorted(unknown)}")
     return Excitation(**excitation)

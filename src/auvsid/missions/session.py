@@ -132,6 +132,10 @@ class MissionSession:
         Mission control's reaction to the detector's alarms: record an ``alarm`` event
         only, or also abort (surface on the abort heading) or surface, from the next
         control period on.
+    on_fault : {"abort", "alarm", "surface"}
+        Mission control's reaction to a stuck actuator found by its commanded-vs-applied
+        check (:class:`auvsid.missions.supervisor.MissionControl`); the platform passes its
+        ``--on-alarm`` here too, so that one policy decides both.
 
     Attributes
     ----------
@@ -163,7 +167,7 @@ class MissionSession:
                  heading_law: str | None = None, anti_windup: bool = True,
                  depth_limit: float | None = None, seed=None, monitor_actuators: bool = True,
                  capacity: int | None = None, stop_when_done: bool = False, detector=None,
-                 on_alarm: str = "alarm"):
+                 on_alarm: str = "alarm", on_fault: str = "abort"):
         veh = _vehicle_of(sim)
         g = gains if gains is not None else load_gains(veh.name)
         ensure_plan(mission, veh, g)
@@ -181,6 +185,8 @@ class MissionSession:
                              "relative to the whole run: use run_mission)")
         if on_alarm not in ON_ALARM:
             raise InputError(f"on_alarm must be one of {', '.join(ON_ALARM)}, got {on_alarm!r}")
+        if on_fault not in ON_ALARM:
+            raise InputError(f"on_fault must be one of {', '.join(ON_ALARM)}, got {on_fault!r}")
         if detector is not None and not callable(getattr(detector, "update", None)):
             raise InputError(f"detector must be a FaultDetector, got {type(detector).__name__}")
         if capacity is not None:
@@ -226,7 +232,7 @@ class MissionSession:
         else:
             self.state = sim.initial_state(eta0=eta0, nu0=nu0)
         self.ap.reset(psi=float(self.state.eta[5]), z=float(self.state.eta[2]))
-        self.mc = MissionControl(overrides)
+        self.mc = MissionControl(overrides, on_fault=on_fault)
         self._overrides = list(overrides)
         self._faults: list = []
         self.navigator = Navigator(())
@@ -412,7 +418,7 @@ class MissionSession:
                                                         self._rpm_ref)
         self._psi_ref, self._z_ref, self._rpm_ref = psi_ref, z_ref, rpm_ref
         # (4) autopilots, then the operator's command overrides, then the faults
-        intended = mc.commands(t, self._autopilots(e6, n6, sp_over), sp_over)
+        intended = mc.commands(t, self._excite(t, self._autopilots(e6, n6, sp_over)), sp_over)
         stuck = self._stuck
         self._intended = intended
         self._cmd = np.array([intended[j] if stuck[j] is None else stuck[j] for j in range(3)])
@@ -451,6 +457,19 @@ class MissionSession:
         else:  # surfaced or stopped
             self._psi_ref, self._z_ref, self._rpm_ref = e6[5], e6[2], 0.0
         return True
+
+    def _excite(self, t: float, cmd: list) -> list:
+        """The mission's commanded excitation (``Mission.excitation``) added to the
+        autopilots' command while following the path, within the actuator limits."""
+        exc = getattr(self.mission, "excitation", None)
+        if exc is None or self.mc.mode != MODES["follow"]:
+            return cmd
+        x = exc.value(t)  # (rpm, rad, rad)
+        lim = self._limits
+        cmd[0] = min(max(cmd[0] + x[0], 0.0), lim[0])
+        cmd[1] = min(max(cmd[1] + x[1], -lim[1]), lim[1])
+        cmd[2] = min(max(cmd[2] + x[2], -lim[2]), lim[2])
+        return cmd
 
     def _autopilots(self, e6, n6, sp_over: bool) -> list:
         """The autopilots' command [n, delta_r, delta_s] for the set points (zero once

@@ -12,6 +12,16 @@ control period; each works on plain floats and lists.
 - :class:`MissionControl` holds the mission mode, the fault flags and the event list, and
   decides aborts (operator, depth limit, stuck actuator, lost depth or heading sensor).
 
+Fault policy (``on_fault``, the platform's ``--on-alarm``): a *fault* is what the vehicle
+could fly on with a degraded capability, found by a check (the commanded-vs-applied check of
+:class:`StuckDetector` here, the fault detector's alarms of :mod:`auvsid.missions.diagnosis`
+in the session). Each raises its event (``actuator_stuck``, ``alarm``) and then
+``"alarm"``: the vehicle continues its mission; ``"abort"``: it aborts and surfaces under
+power (a stuck stern plane stops the propeller instead: without depth control the vehicle
+must not drive, and it floats up); ``"surface"``: the same, with the ``surface`` event. A
+*hazard* always aborts, whatever the policy: the depth limit exceeded, the depth or heading
+sensor lost, the operator's abort.
+
 >>> mc = MissionControl(overrides=())
 >>> mc.abort(12.0, psi=0.3, why="operator", flag="operator_abort")
 >>> mc.mode == MODES["abort"], mc.events
@@ -25,8 +35,8 @@ import math
 from auvsid.control.kernels import clip
 from auvsid.missions.events import ACTUATORS, SENSORS
 
-__all__ = ["MODES", "MODE_NAMES", "FAULT_BITS", "Navigator", "StuckDetector", "MissionControl",
-           "dead_reckon"]
+__all__ = ["MODES", "MODE_NAMES", "FAULT_BITS", "FAULT_POLICIES", "Navigator", "StuckDetector",
+           "MissionControl", "dead_reckon"]
 
 #: Mission modes recorded in the ``mode`` column.
 MODES = {"follow": 0, "complete": 1, "abort": 2, "surfaced": 3, "stopped": 4, "hold": 5}
@@ -41,6 +51,8 @@ STUCK_TOL = (50.0, math.radians(2.0), math.radians(2.0))  # rpm, rad, rad
 STUCK_TIME = 2.0          # s of persistent mismatch before an actuator is declared stuck
 STUCK_RATE = 0.02         # 1/s: closing the gap slower than this (time constant > 50 s) = stuck
 CRITICAL = ("z", "psi")   # losing one of these aborts the mission
+#: What mission control does on a fault (module docstring): continue, abort, or surface.
+FAULT_POLICIES = ("alarm", "abort", "surface")
 
 
 def dead_reckon(nav: list, lost, h: float) -> None:
@@ -151,9 +163,28 @@ class MissionControl:
     Parameters
     ----------
     overrides : sequence of Override
+    on_fault : {"alarm", "abort", "surface"}
+        The fault policy (module docstring): what a stuck actuator (and, in the session, a
+        fault detector's alarm, :meth:`fault`) makes the vehicle do.
+
+    Examples
+    --------
+    >>> nav = [0.0, 0.0, 10.0] + [0.0] * 9        # at 10 m depth
+    >>> mc = MissionControl((), on_fault="alarm")
+    >>> mc.supervise(3.0, nav, 100.0, [], [], [1])   # the rudder found stuck
+    >>> [e["event"] for e in mc.events], mc.mode == MODES["follow"]
+    (['actuator_stuck'], True)
+    >>> mc = MissionControl((), on_fault="abort")
+    >>> mc.supervise(3.0, nav, 100.0, [], [], [1])
+    >>> [e["event"] for e in mc.events], mc.mode == MODES["abort"]
+    (['actuator_stuck', 'abort'], True)
     """
 
-    def __init__(self, overrides):
+    def __init__(self, overrides, on_fault: str = "abort"):
+        if on_fault not in FAULT_POLICIES:
+            raise ValueError(f"on_fault must be one of {', '.join(FAULT_POLICIES)}, got "
+                             f"{on_fault!r}")
+        self.on_fault = on_fault
         self.overrides = tuple(overrides)
         self.mode = MODES["follow"]
         self.flags = 0
@@ -188,6 +219,16 @@ class MissionControl:
             self.mode = MODES["abort"]
             self.abort_psi, self.abort_t = psi, min(self.abort_t, t)
             self.event(t, kind, why)
+
+    def fault(self, t: float, psi: float, why: str, stern: bool = False) -> None:
+        """React to a fault as :attr:`on_fault` says (its event is already recorded):
+        continue, abort (a stuck stern plane: stop), or surface."""
+        if self.on_fault == "alarm":
+            return
+        if stern:
+            self.stop(t, "stern plane stuck: propeller off")
+        else:
+            self.abort(t, psi, why, kind="surface" if self.on_fault == "surface" else "abort")
 
     def hold(self, t: float, psi: float, z: float) -> None:
         """Stop path following and hold heading ``psi`` and depth ``z``."""
@@ -229,10 +270,7 @@ class MissionControl:
         for i in new_stuck:
             self.flags |= FAULT_BITS["actuator_stuck"]
             self.event(t, "actuator_stuck", ACTUATORS[i])
-            if i == 2:
-                self.stop(t, "stern plane stuck: propeller off")
-            else:
-                self.abort(t, nav[5], f"{ACTUATORS[i]} stuck")
+            self.fault(t, nav[5], f"{ACTUATORS[i]} stuck", stern=i == 2)
         if self.mode == MODES["abort"] and nav[2] < SURFACE_Z:
             self.mode = MODES["surfaced"]
             self.event(t, "surfaced")

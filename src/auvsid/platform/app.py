@@ -163,6 +163,7 @@ def create_app(platform, *, clock: bool = True, push_s: float = 0.25):
 def _state(platform, cursor) -> dict:
     with platform.lock:
         out = platform.state.since(cursor)
-        out.update(speed_up=platform.speed_up, vehicle=platform.vehicle,
+        out.update(speed_up=platform.speed_up, clock=dict(platform.clock),
+                   vehicle=platform.vehicle,
                    duration=platform.duration, limits=platform.limits)
     return out

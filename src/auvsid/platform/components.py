@@ -18,12 +18,14 @@ operator's validated commands and keeps the state every browser tab sees.
 from __future__ import annotations
 
 import math
+import re
 import tempfile
 import warnings
 
 import numpy as np
 
 from auvsid._validation import InputError
+from auvsid.kernels.jsonable import jsonable
 from auvsid.platform.messages import message
 
 __all__ = ["VehicleComputer", "Identifier", "TELEMETRY_COLUMNS", "platform_noise",
@@ -120,7 +122,13 @@ class VehicleComputer:
     seed : int
         Seed of the simulator's process noise and of the measurement noise.
     on_alarm : {"alarm", "abort", "surface"}
-        What mission control does when the fault detector raises an alarm.
+        The fault policy: what mission control does on a fault, whichever check finds it
+        (the supervisor's commanded-vs-applied check of a stuck actuator, the fault
+        detector's alarms): ``"alarm"`` records the event and the vehicle continues its
+        mission; ``"abort"`` aborts and surfaces under power (a stuck stern plane: propeller
+        off); ``"surface"`` the same with the ``surface`` event. Hazards (depth limit, lost
+        depth or heading sensor, the operator's abort) abort whatever the policy
+        (:mod:`auvsid.missions.supervisor`).
     dt : float
         Integration step (s).
     control_dt : float
@@ -196,7 +204,7 @@ class VehicleComputer:
         except (TypeError, ValueError) as exc:  # an unknown parameter, a value of a wrong kind
             raise InputError(f"deploy {p['mission']}: {type(exc).__name__}: {exc}") from None
         sim = Simulator(self.vehicle, dt=self.dt, seed=self.seed)
-        kw = {}
+        kw = {"on_fault": self.on_alarm}  # one policy: the stuck-actuator check and the alarms
         self.detector = None
         if self.diagnosis:
             try:
@@ -205,7 +213,7 @@ class VehicleComputer:
                 FaultDetector = None
             if FaultDetector is not None:
                 self.detector = FaultDetector(self.vehicle, dt=self.control_dt)
-                kw = {"detector": self.detector, "on_alarm": self.on_alarm}
+                kw.update(detector=self.detector, on_alarm=self.on_alarm)
         session = MissionSession(sim, mission, noise=platform_noise(), seed=self.seed,
                                  control_dt=self.control_dt, **kw)
         self.session, self.mission = session, mission
@@ -236,7 +244,7 @@ class VehicleComputer:
         self._row = n
         for ev in s.events[self._event:]:
             out.append(message("event", float(ev["t"]), {
-                "event": str(ev["event"]), "detail": str(ev.get("detail", ""))}))
+                "event": str(ev["event"]), "detail": event_detail(str(ev.get("detail", "")))}))
         self._event = len(s.events)
         return out
 
@@ -267,6 +275,29 @@ class VehicleComputer:
         else:
             log.to_csv(path)
         return [message("log_ready", self._t(), {"path": str(path), "rows": len(log.t)})]
+
+
+_ANGLE = re.compile(r"\b(delta_r|delta_s|heading|psi|value)=(-?[0-9.]+(?:e-?[0-9]+)?)(\s*rad)?")
+_UNITS = re.compile(r"\b(n_rpm|rpm)=(-?[0-9.]+(?:e-?[0-9]+)?)(?![0-9.]|\s*rpm)")
+_DEPTH = re.compile(r"\b(depth)=(-?[0-9.]+(?:e-?[0-9]+)?)(?![0-9.]|\s*m\b)")
+
+
+def event_detail(detail: str) -> str:
+    """An event's detail with units, angles in degrees (as the page's actions and plots):
+    mission control writes angles in rad (SI, as the log), the operator reads degrees.
+
+    >>> event_detail("delta_r=0.1 for 5 s")
+    'delta_r=5.73 deg for 5 s'
+    >>> event_detail("ActuatorStuck channel=delta_s, value=-0.05 at t=300 s")
+    'ActuatorStuck channel=delta_s, value=-2.86 deg at t=300 s'
+    >>> event_detail("n_rpm=1200, depth=15")
+    'n_rpm=1200 rpm, depth=15 m'
+    >>> event_detail("psi=0.3000 rad, z=10.00 m")
+    'psi=17.19 deg, z=10.00 m'
+    """
+    d = _ANGLE.sub(lambda m: f"{m.group(1)}={math.degrees(float(m.group(2))):.2f} deg", detail)
+    d = _UNITS.sub(lambda m: f"{m.group(1)}={m.group(2)} rpm", d)
+    return _DEPTH.sub(lambda m: f"{m.group(1)}={m.group(2)} m", d)
 
 
 def diagnosis_summary(status: dict) -> dict:
@@ -303,53 +334,169 @@ def _fault(args: dict, t: float):
 
 
 def _jsonable(v):
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return [_jsonable(x) for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
-    if isinstance(v, (np.floating, float)):
-        return float(v) if math.isfinite(float(v)) else None
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if v is None or isinstance(v, (bool, int, str)):
-        return v
-    return str(v)
+    """Plain JSON for the platform messages: non-finite floats -> None, other types -> str."""
+    return jsonable(v, nonfinite="null", unknown="str")
+
+
+#: Below this ratio of an output's spread (std over the trailing window) to its sensor-noise
+#: std the data carry too little excitation to judge a fit on that output: the prediction's
+#: error is then mostly the sensor noise, and fit % compares it with a spread of the same size.
+MIN_EXCITATION = 5.0
+
+
+def prediction_quality(yp, y, noise_std, min_excitation: float = MIN_EXCITATION) -> dict:
+    """Quality of a k-step prediction ``yp`` of ``y`` on a window, per output.
+
+    - ``fit``: 100 (1 - ||y_j - ŷ_j|| / ||y_j - mean(y_j)||) (NRMSE fit, %);
+    - ``error_ratio``: RMS(y_j - ŷ_j) / σ_j, the prediction error relative to the sensor-noise
+      floor σ_j (about 1 for a model that predicts to the noise; it stays meaningful on a
+      settled stretch where the fit % does not);
+    - ``excitation``: std(y_j) / σ_j, and ``excited``: excitation >= ``min_excitation``.
+
+    Rows where ``yp`` is not finite are left out; an output with fewer than 2 rows or no
+    spread gets None.
+
+    Parameters
+    ----------
+    yp, y : ndarray, shape (n, l)
+    noise_std : array_like, shape (l,)
+        Sensor-noise std per output (> 0; a noise-free source gives its own floor).
+    min_excitation : float
+
+    Returns
+    -------
+    dict of lists, length l each
+
+    Examples
+    --------
+    >>> y = np.array([[0.0], [1.0], [2.0], [3.0]])
+    >>> q = prediction_quality(y + 0.1, y, [0.1])
+    >>> round(q["error_ratio"][0], 12), q["excited"][0]
+    (1.0, True)
+    """
+    yp = np.asarray(yp, dtype=float)
+    y = np.asarray(y, dtype=float)
+    sd = np.asarray(noise_std, dtype=float).ravel()
+    ok = np.all(np.isfinite(yp), axis=1) & np.all(np.isfinite(y), axis=1)
+    out = {"fit": [], "error_ratio": [], "excitation": [], "excited": []}
+    for j in range(y.shape[1]):
+        yj, pj = y[ok, j], yp[ok, j]
+        den = np.linalg.norm(yj - yj.mean()) if yj.size else 0.0
+        if yj.size < 2 or den == 0.0:
+            for k in out:
+                out[k].append(None)
+            continue
+        f = 100.0 * (1.0 - np.linalg.norm(yj - pj) / den)  # NRMSE fit
+        rms = float(np.sqrt(np.mean((yj - pj) ** 2)))
+        exc = float(np.std(yj)) / sd[j]
+        out["fit"].append(float(f) if math.isfinite(f) else None)
+        out["error_ratio"].append(float(rms / sd[j]) if math.isfinite(rms) else None)
+        out["excitation"].append(exc)
+        out["excited"].append(bool(exc >= min_excitation))
+    return out
+
+
+def seed_structure_model(A, C, u, y, dt: float):
+    """The linear state-space model of the seed's structure on a window: (A, C) as given
+    (PM-EIV's current estimate), B, D, the initial state and a constant output offset by
+    output-error least squares on (u, y) (:func:`auvsid.kernels.bd.bd_output_error`).
+
+    The initial state of the window is estimated jointly: an output-error regression that
+    leaves it out is biased by its transient, by as much as the offset of the data from
+    their mean (a drifting input, mean-removed data), and that bias does not decay with the
+    forgetting of a recursion (Verhaegen & Verdult, *Filtering and System Identification*,
+    2007, §9.2.4: B, D and x0 from (A, C) by linear least squares).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    C : ndarray, shape (l, n)
+    u : ndarray, shape (N, r)
+    y : ndarray, shape (N, l)
+    dt : float
+
+    Returns
+    -------
+    HammersteinModel
+        Linear, with ``y_offset`` the estimated output offset.
+
+    Examples
+    --------
+    >>> A = np.array([[0.5]]); C = np.array([[1.0]])
+    >>> u = np.random.default_rng(0).standard_normal((60, 1))
+    >>> y = np.zeros((60, 1)); x = 3.0
+    >>> for k in range(60):
+    ...     y[k] = x + 0.25; x = 0.5 * x + 2.0 * u[k, 0]
+    >>> m = seed_structure_model(A, C, u, y, 0.1)
+    >>> round(float(m.M[0, 0]), 10), round(float(m.y_offset[0]), 10)
+    (2.0, 0.25)
+    """
+    from auvsid.kernels.bd import bd_output_error
+    from auvsid.model import HammersteinModel
+
+    B, D, _, d0 = bd_output_error(A, C, u, y, d_free=True, estimate_x0=True, offset=True,
+                                  solver="qr")
+    return HammersteinModel(A, B, C, D, dt=dt, y_offset=d0)
 
 
 class Identifier:
-    """Online identifier: recursive PM-EIV on ``u_meas`` (3) -> ``nu_meas`` (6) at 10 Hz.
+    """Online identifier on ``u_meas`` (3 commands) -> ``nu_meas`` (6 velocities) at 10 Hz.
+
+    Two models learn side by side, each from the same first window and then sample by sample:
+
+    - ``"auv"``, the headline: the AUV-aware lifted regression, recursive least squares with
+      forgetting (:class:`auvsid.auv.LiftedRLS`): the structure that makes the seed's Case 2
+      pass (lagged fin commands, the vehicle's quadratic and attitude terms);
+    - ``"seed"``: recursive PM-EIV (:class:`auvsid.recursive.PMEIV`) on the seed's linear
+      state-space structure; its (A, C) come from the recursion, its B, D (and the window's
+      initial state and output offset) from output-error least squares on the trailing window
+      (:func:`seed_structure_model`), so that the reported model is the recursion's (A, C)
+      and not a transient left from the first window.
+
+    Every ``report_s`` of simulation time each model publishes, on the trailing window, the
+    fit (%) of its ``steps``-ahead prediction, its error relative to the sensor-noise floor
+    and the outputs' excitation (:func:`prediction_quality`), and the eigenvalues of A.
 
     Parameters
     ----------
     dt : float
         Sample time of the telemetry (s).
     learn_s : float
-        Length of the first window, identified by batch EIV to start the recursion (s).
+        Length of the first window: the lifted model's batch solution and PM-EIV's batch EIV
+        warm start (s).
     window_s : float
-        Trailing window of the published fit (s).
+        Trailing window of the published quality (s).
     report_s : float
-        Publish the fit and eigenvalues every this many seconds of simulation time.
+        Publish every this many seconds of simulation time.
     steps : int
-        Prediction horizon of the fit (samples; 10 = 1 s ahead at 10 Hz).
+        Prediction horizon (samples; 10 = 1 s ahead at 10 Hz).
     order, forgetting : int, float
-        PM-EIV order and forgetting factor (memory 1/(1 - lambda) samples).
+        PM-EIV order, forgetting factor of both recursions (memory 1/(1 - lambda) samples).
     stable : bool
         PM-EIV's guaranteed-stable A (Maciejowski's LS on Gamma): on by default, because a
-        mission's closed-loop record excites the vehicle weakly and the unconstrained A
-        drifts unstable on it (measured on the circle, seed 0: spectral radius 2.14 at 700 s);
-        the projection biases the eigenvalues towards the origin.
+        mission's closed-loop record excites the vehicle weakly and the unconstrained A can
+        drift unstable on it; the projection biases the eigenvalues towards the origin.
+    noise_std : array_like (6,), optional
+        Sensor-noise std of the outputs, the floor of ``error_ratio`` (default
+        :data:`OUTPUT_STD`, the platform's sensors).
+    models : tuple of {"auv", "seed"}
+        The models to run, the headline first.
+    vehicle : str or Vehicle, optional
+        The vehicle: its actuator time constants are the AUV-aware model's command lags.
+
+    The AUV-aware model reads the commands the vehicle computer sent (telemetry
+    ``commands``, known exactly on board) through the actuators' first-order lags, as the
+    fault detector's model does (:mod:`auvsid.missions.diagnosis`); PM-EIV reads the
+    measured, noisy actuator positions ``u_meas``, the errors-in-variables problem it is
+    made for. Telemetry without ``commands`` gives both ``u_meas`` (and no lag).
 
     Notes
     -----
-    PM-EIV is configured as in Case 2 (``horizon=3, past=3``, ``bd="output_error"``) with
-    forgetting 0.999 (memory 100 s), linear
-    (no Hammerstein bases): a mission's closed-loop record excites the vehicle far less than
-    the Case 1 design, and the fit on the page says how well the model does on it. On the
-    circle (seed 0) the median fits per output (u v w p q r) were -636, 49, 4, -30, 30, 73 %
-    during the turn-in (150-300 s) and -395, -109, 8, -17, 60, -368 % on the settled circle
-    (500-700 s): there the velocities are constant up to the sensor noise, so a small offset
-    of the prediction outweighs the signal's spread (the surge u above all); the fit means
-    something while the vehicle manoeuvres (turns, overrides).
+    PM-EIV recomputes its inverse correlation matrices from the stored products every
+    sample (``refactor_every=1``, two Cholesky factorisations of 3 r x 3 r and n x n per
+    sample): with the rank-one updates alone the eigenvalues drift from the batch values on
+    a noise-free record (by 0.02 on the 6-state test system of ``tests/test_platform.py``),
+    which is what made the reported fits move with rounding.
 
     Examples
     --------
@@ -364,18 +511,37 @@ class Identifier:
 
     def __init__(self, dt: float = 0.1, learn_s: float = 60.0, window_s: float = 60.0,
                  report_s: float = 1.0, steps: int = 10, order: int = 6,
-                 forgetting: float = 0.999, stable: bool = True):
+                 forgetting: float = 0.9995, stable: bool = True, noise_std=None,
+                 models=("auv", "seed"), vehicle=None):
         self.dt, self.learn_s, self.window_s = float(dt), float(learn_s), float(window_s)
         self.report_s, self.steps = float(report_s), int(steps)
         self.order, self.forgetting = int(order), float(forgetting)
         self.stable = bool(stable)
+        self.noise_std = np.asarray(OUTPUT_STD if noise_std is None else noise_std,
+                                    dtype=float).ravel()
+        if self.noise_std.shape != (6,) or not np.all(self.noise_std > 0):
+            raise InputError(f"noise_std must be 6 positive numbers, got {noise_std!r}")
+        models = tuple(models)
+        if not models or any(m not in MODELS for m in models) or len(set(models)) != len(models):
+            raise InputError(f"models must be distinct names of {sorted(MODELS)}, got {models!r}")
+        self.models = models
+        self.vehicle = vehicle
+        self.lags = None
+        if vehicle is not None:
+            from auvsid.sim import load_vehicle
+
+            veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
+            self.lags = tuple(float(v) for v in veh.time_constants)
         self._reset()
 
     def _reset(self):
         self.u: list = []
+        self.c: list = []
         self.y: list = []
-        self.est = None
-        self.failed = None
+        self.est: dict = {}
+        self.failed: dict = {}
+        self._commands = False
+        self._started = False
         self._next_report = None
 
     @property
@@ -383,11 +549,21 @@ class Identifier:
         """Samples received since the deploy."""
         return len(self.u)
 
-    def _make(self):
+    def _make(self, name: str):
+        if name == "auv":
+            from auvsid.auv.lifting import LiftingSpec
+            from auvsid.auv.recursive import LiftedRLS
+
+            # the commands through the vehicle's actuator lags (with u_meas, the measured
+            # positions, and no vehicle: no lag); ranges symmetric about zero (a circle's
+            # first window turns one way only)
+            lags = self.lags if self._commands else None
+            spec = LiftingSpec(lags=lags, symmetric=True)
+            return LiftedRLS(spec=spec, forgetting=self.forgetting)
         from auvsid.recursive import PMEIV
 
         return PMEIV(order=self.order, horizon=3, past=3, forgetting=self.forgetting,
-                     bd="output_error", stable=self.stable)
+                     bd="output_error", stable=self.stable, refactor_every=1)
 
     def handle(self, msg: dict) -> list:
         if msg["topic"] == "deploy":
@@ -396,45 +572,105 @@ class Identifier:
         p = msg["payload"]
         out = []
         n_learn = int(round(self.learn_s / self.dt))
+        if not self.u:
+            self._commands = "commands" in p
         for k in range(len(p["t"])):
             uk, yk, tk = p["u_meas"][k], p["nu_meas"][k], float(p["t"][k])
+            ck = p["commands"][k] if self._commands else uk
             self.u.append(uk)
+            self.c.append(ck)
             self.y.append(yk)
-            if self.est is not None:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    self.est.update(np.asarray(uk), np.asarray(yk))
-            elif self.failed is None and len(self.u) >= n_learn:
+            if self._started:
+                uk, ck = np.asarray(uk, dtype=float), np.asarray(ck, dtype=float)
+                yk = np.asarray(yk, dtype=float)
+                for name in list(self.est):
+                    try:
+                        with warnings.catch_warnings():
+                            warnings.simplefilter("ignore")
+                            self.est[name].update(ck if name == "auv" else uk, yk)
+                    except (InputError, ValueError, np.linalg.LinAlgError) as exc:
+                        del self.est[name]
+                        out.append(self._fail(name, tk, exc))
+            elif len(self.u) >= n_learn:
                 out.extend(self._initialize(tk))
-            if self.est is not None and tk + 1e-9 >= self._next_report:
+            if self._started and self.est and tk + 1e-9 >= self._next_report:
                 out.append(self._report(tk))
                 self._next_report = tk + self.report_s
         return out
 
+    def _fail(self, name: str, t: float, exc: Exception) -> dict:
+        detail = f"{MODELS[name]}: {' '.join(str(exc).split())}"
+        self.failed[name] = detail
+        return message("identifier", t, {"status": "failed", "model": name, "detail": detail})
+
     def _initialize(self, t: float) -> list:
-        est = self._make()
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                est.initialize(np.asarray(self.u), np.asarray(self.y), dt=self.dt)
-        except (InputError, ValueError, np.linalg.LinAlgError) as exc:
-            self.failed = " ".join(str(exc).split())
-            return [message("identifier", t, {"status": "failed", "detail": self.failed})]
-        self.est = est
+        self._started = True
+        y = np.asarray(self.y, dtype=float)
+        out = []
+        for name in self.models:
+            est = self._make(name)
+            u = np.asarray(self.c if name == "auv" else self.u, dtype=float)
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    est.initialize(u, y, dt=self.dt)
+            except (InputError, ValueError, np.linalg.LinAlgError) as exc:
+                out.append(self._fail(name, t, exc))
+                continue
+            self.est[name] = est
         self._next_report = t
-        return []
+        return out
+
+    def _model(self, name: str, u, y):
+        est = self.est[name]
+        if name == "auv":
+            return est.model_
+        m = est.model_
+        return seed_structure_model(m.A, m.C, u, y, self.dt)
+
+    def _quality(self, name: str, u, y) -> dict:
+        n = u.shape[0]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = self._model(name, u, y)
+            if name == "auv":
+                # the lifted model's predictor carries the command-lag and attitude states:
+                # run it from the deploy (the vehicle's rest) so that they are the vehicle's
+                # at the window's start, and score the window
+                ua = np.asarray(self.c, dtype=float)
+                ya = np.asarray(self.y, dtype=float)
+                yp = np.asarray(model.predict(ua, ya, steps=self.steps), dtype=float)[-n:]
+            else:
+                yp = np.asarray(model.predict(u, y, steps=self.steps), dtype=float)
+            ev = sorted_eigenvalues(model.eigenvalues() if name == "seed"
+                                    else self.est[name].eigenvalues_)
+        q = prediction_quality(yp, y, self.noise_std)
+        return {"model": name, "label": MODELS[name], **q,
+                "eig_re": np.round(ev.real, 10).tolist(),
+                "eig_im": np.round(ev.imag, 10).tolist(),
+                "spectral_radius": float(np.max(np.abs(ev))) if ev.size else None}
 
     def _report(self, t: float) -> dict:
         n_win = int(round(self.window_s / self.dt))
         u = np.asarray(self.u[-n_win:], dtype=float)
         y = np.asarray(self.y[-n_win:], dtype=float)
-        model = self.est.model_
-        ev = sorted_eigenvalues(model.eigenvalues())
-        fit = trailing_fit(model, u, y, self.steps)
+        per = {}
+        for name in self.est:
+            try:
+                per[name] = self._quality(name, u, y)
+            except (InputError, ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
+                per[name] = {"model": name, "label": MODELS[name], "status": "failed",
+                             "detail": " ".join(str(exc).split())}
+        head = next(iter(per.values()))
         return message("identifier", t, {
-            "status": "tracking", "n_samples": len(self.u), "fit": fit,
-            "eig_re": np.round(ev.real, 10).tolist(), "eig_im": np.round(ev.imag, 10).tolist(),
-            "spectral_radius": float(np.max(np.abs(ev))) if ev.size else None})
+            "status": "tracking", "n_samples": len(self.u), "headline": head["model"],
+            "steps": self.steps, "models": per,
+            **{k: head.get(k) for k in ("fit", "error_ratio", "excitation", "excited",
+                                        "eig_re", "eig_im", "spectral_radius")}})
+
+
+#: The identifier's models: name -> what the page calls it.
+MODELS = {"auv": "AUV-aware lifted RLS", "seed": "PM-EIV (seed structure)"}
 
 
 def component_specs(vehicle: str = "remus100-fossen", seed: int = 0, on_alarm: str = "alarm",
@@ -446,4 +682,5 @@ def component_specs(vehicle: str = "remus100-fossen", seed: int = 0, on_alarm: s
     ['VehicleComputer', 'Identifier']
     """
     return [(VehicleComputer, (vehicle, seed, on_alarm, 0.02, 0.1, diagnosis)),
-            (Identifier, (0.1, learn_s))]
+            (Identifier, (0.1, learn_s, 60.0, 1.0, 10, 6, 0.9995, True, None, ("auv", "seed"),
+                          vehicle))]

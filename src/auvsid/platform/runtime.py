@@ -16,6 +16,7 @@ from __future__ import annotations
 import asyncio
 import datetime as _dt
 import math
+import shutil
 import tempfile
 import threading
 from pathlib import Path
@@ -231,12 +232,15 @@ class SurfaceState:
             self.version += 1
 
     def _new_mission(self, p: dict) -> None:
+        """A deployed mission starts its own state: rows, events, identifier reports and
+        diagnosis (the action log is the operator's, over the whole session)."""
         self.epoch += 1
         self.mission = {k: p[k] for k in ("mission", "params", "diagnosis", "on_alarm")
                         if k in p}
         self.plan = p.get("plan", [])
         self.rows = {}
         self.n_rows = 0
+        self.events = []
         self.identifier = []
         self.diagnosis = []
         self.mode = "follow"
@@ -271,7 +275,8 @@ class SurfaceState:
         r0 = int(c.get("rows", 0)) if same else 0
         i0 = int(c.get("identifier", 0)) if same else 0
         d0 = int(c.get("diagnosis", 0)) if same else 0
-        e0, a0 = int(c.get("events", 0)), int(c.get("actions", 0))
+        e0 = int(c.get("events", 0)) if same else 0
+        a0 = int(c.get("actions", 0))
         out = {"type": "update", "epoch": self.epoch, "t": self.t, "mode": self.mode,
                "reset": not same, "rows": {k: v[r0:] for k, v in self.rows.items()},
                "events": self.events[e0:], "identifier": self.identifier[i0:],
@@ -283,6 +288,13 @@ class SurfaceState:
             out["mission"] = self.mission
             out["plan"] = self.plan
         return out
+
+
+#: Wall seconds the simulation may fall behind the real-time clock before it gives up
+#: catching up (:meth:`Platform.run_clock`).
+CATCH_UP_S = 2.0
+#: Wall seconds over which the clock measures its achieved speed-up.
+CLOCK_WINDOW_S = 10.0
 
 
 def _wrap(a: float) -> float:
@@ -324,6 +336,9 @@ class Platform:
         Wall-clock period of the real-time clock (s).
     learn_s : float
         The identifier's first (batch) window (s).
+    keep : bool
+        Keep the session folder (:attr:`session_dir`: the logs written for download) when
+        the platform closes; by default :meth:`close` removes it.
 
     Examples
     --------
@@ -338,7 +353,7 @@ class Platform:
 
     def __init__(self, vehicle: str = "remus100-fossen", speed_up: float = 1.0, seed: int = 0,
                  on_alarm: str = "alarm", processes: bool = False, diagnosis: bool = True,
-                 tick_s: float = 0.1, learn_s: float = 60.0):
+                 tick_s: float = 0.1, learn_s: float = 60.0, keep: bool = False):
         from auvsid.platform.components import component_specs
         from auvsid.sim import load_vehicle
 
@@ -354,8 +369,11 @@ class Platform:
         self.state = SurfaceState()
         self.duration = 0.0
         self.clock_error: str | None = None   # set when a tick failed: the clock stops
+        #: The real-time clock's state: requested and measured speed-up, keeping up or not.
+        self.clock = {"requested": self.speed_up, "achieved": None, "keeping_up": True}
         self.lock = threading.Lock()
-        self._tmp = tempfile.TemporaryDirectory(prefix="auvsid-platform-")
+        self.keep = bool(keep)
+        self.session_dir = Path(tempfile.mkdtemp(prefix="auvsid-platform-"))
 
     # ----------------------------------------------------------------- actions
     def _action(self, body, ok: bool, detail: str = "") -> dict:
@@ -432,21 +450,63 @@ class Platform:
                 self._publish(message("tick", self.state.t, {"seconds": s}))
 
     async def run_clock(self) -> None:
-        """Real-time clock: every ``tick_s`` of wall time advance ``tick_s * speed_up``."""
+        """Real-time clock: the simulation follows wall time times ``speed_up``.
+
+        The clock holds an anchor (wall time, simulation time) and every ``tick_s`` advances
+        the simulation to ``t_anchor + (now - wall_anchor) * speed_up``: the time a tick's
+        own work takes, the rounding of each advance to whole simulation steps and a late
+        wake-up are caught up at the next tick instead of lost. A deploy or a new speed-up
+        re-anchors it. When the machine cannot keep up (the simulation more than
+        :data:`CATCH_UP_S` of wall time behind) the clock drops the backlog, runs as fast
+        as it can and says so: :attr:`clock` ``keeping_up`` False and a ``clock_behind``
+        event; :attr:`clock` ``achieved`` is the speed-up measured over the last
+        :data:`CLOCK_WINDOW_S` of wall time.
+        """
         loop = asyncio.get_running_loop()
-        last = loop.time()
+        anchor = None                 # (wall, sim t, (epoch, speed_up))
+        hist: list = []               # (wall, sim t) over the last CLOCK_WINDOW_S
+        next_tick = loop.time()
         while True:
-            await asyncio.sleep(self.tick_s)
+            next_tick += self.tick_s
+            await asyncio.sleep(max(0.0, next_tick - loop.time()))
             now = loop.time()
-            wall, last = min(now - last, 1.0), now
-            if self.running and self.clock_error is None:
+            if next_tick < now - self.tick_s:   # woke late: schedule from now
+                next_tick = now
+            if not (self.running and self.clock_error is None):
+                anchor, hist = None, []
+                continue
+            key = (self.state.epoch, self.speed_up)
+            if anchor is None or anchor[2] != key:
+                anchor, hist = (now, self.state.t, key), []
+                self.clock.update(requested=self.speed_up, achieved=None, keeping_up=True)
+            lag = anchor[1] + (now - anchor[0]) * self.speed_up - self.state.t
+            if lag > CATCH_UP_S * self.speed_up:
+                if self.clock["keeping_up"]:
+                    self.state.events.append({
+                        "t": self.state.t, "event": "clock_behind",
+                        "detail": f"the machine cannot run {self.speed_up:g}x real time: the "
+                                  f"simulation ran {lag / self.speed_up:.1f} s of wall time "
+                                  "behind"})
+                    self.state.version += 1
+                self.clock["keeping_up"] = False
+                anchor = (now, self.state.t, key)
+                lag = self.tick_s * self.speed_up
+            if lag > 0:
                 try:
-                    await asyncio.to_thread(self.advance, wall * self.speed_up)
+                    await asyncio.to_thread(self.advance, lag)
                 except Exception as exc:  # a component's bug: stop the clock, keep serving
                     self.clock_error = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
                     self.state.events.append({"t": self.state.t, "event": "clock_stopped",
                                               "detail": self.clock_error})
                     self.state.version += 1
+                    continue
+            w = loop.time()
+            hist.append((w, self.state.t))
+            while hist and hist[0][0] < w - CLOCK_WINDOW_S:
+                hist.pop(0)
+            if len(hist) >= 2 and hist[-1][0] - hist[0][0] >= 0.5 * CLOCK_WINDOW_S:
+                self.clock["achieved"] = round((hist[-1][1] - hist[0][1])
+                                               / (hist[-1][0] - hist[0][0]), 3)
 
     # ----------------------------------------------------------------- log
     def log_file(self, fmt: str = "csv") -> Path:
@@ -457,12 +517,16 @@ class Platform:
         with self.lock:
             if self.state.epoch == 0:
                 raise InputError("no mission deployed: there is no log yet")
-            path = Path(self._tmp.name) / f"session.{fmt}"
+            path = self.session_dir / f"session.{fmt}"
             self._publish(message("log_request", self.state.t, {
                 "path": str(path), "format": fmt, "actions": self.state.actions}))
             return path
 
     def close(self) -> None:
-        """Stop the components (and their processes)."""
-        self.bus.close()
-        self._tmp.cleanup()
+        """Stop the components (and their processes) and remove the session folder (unless
+        ``keep``); safe to call twice."""
+        try:
+            self.bus.close()
+        finally:
+            if not self.keep:
+                shutil.rmtree(self.session_dir, ignore_errors=True)

@@ -22,6 +22,7 @@ const TITLES = {"plot-vel": "velocities (t in s)", "plot-rates": "angular rates 
   "plot-depth": "depth (t in s)", "plot-heading": "heading (t in s)",
   "plot-act": "actuator commands (t in s)"};
 const FIT_NAMES = ["u", "v", "w", "p", "q", "r"];
+const COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"];
 let cursor = null;
 
 function resetPlots(plan) {
@@ -43,9 +44,18 @@ function resetPlots(plan) {
       title: {text: "rpm"}}} : (div === "plot-depth" ? {yaxis: {autorange: "reversed"}} : {});
     Plotly.react(div, traces, LAYOUT(TITLES[div], extra), CONFIG);
   }
-  Plotly.react("plot-fit", FIT_NAMES.map((n) => ({x: [], y: [], name: n, mode: "lines"})),
-    LAYOUT("online model: 1 s-ahead fit (%) on the last 60 s (t in s)",
-           {yaxis: {range: [-50, 100]}}), CONFIG);
+  // the AUV-aware model (solid) and PM-EIV on the seed's structure (dotted), same colours
+  Plotly.react("plot-fit", FIT_NAMES.map((n, j) => ({x: [], y: [], name: n + " AUV-aware",
+    mode: "lines", line: {color: COLORS[j]}})).concat(FIT_NAMES.map((n, j) => ({x: [], y: [],
+    name: n + " PM-EIV", mode: "lines", line: {color: COLORS[j], dash: "dot"}}))),
+    LAYOUT("online models: 1 s-ahead fit (%) on the last 60 s (t in s)",
+           {yaxis: {range: [-50, 100], title: {text: "fit (%)"}}}), CONFIG);
+  Plotly.react("plot-err", FIT_NAMES.map((n, j) => ({x: [], y: [], name: n + " AUV-aware",
+    mode: "lines", line: {color: COLORS[j]}})).concat(FIT_NAMES.map((n, j) => ({x: [], y: [],
+    name: n + " PM-EIV", mode: "lines", line: {color: COLORS[j], dash: "dot"}}))),
+    LAYOUT("online models: 1 s-ahead RMS error / sensor noise (1 = at the noise floor)",
+           {yaxis: {type: "log", title: {text: "error / noise std"}}}), CONFIG);
+  $("ident-quality").textContent = "";
   const th = [...Array(101).keys()].map((k) => 2 * Math.PI * k / 100);
   Plotly.react("plot-eig", [
     {x: th.map(Math.cos), y: th.map(Math.sin), mode: "lines", name: "unit circle",
@@ -63,6 +73,8 @@ function resetPlots(plan) {
     LAYOUT("fault diagnosis: residual CUSUM per output (t in s)",
            {yaxis: {type: "log", title: {text: "statistic"}}}), CONFIG);
   $("alarm").textContent = "";
+  $("diag-state").textContent = "-";
+  for (const t of ["event-log"]) $(t).querySelector("tbody").innerHTML = "";
 }
 
 function addDiagnosis(items) {
@@ -86,12 +98,39 @@ function addRows(rows) {
   }
 }
 
+function modelOf(r, name) {
+  const m = (r.models || {})[name];
+  return m && m.status !== "failed" ? m : null;
+}
+
+function quality(r) {  // one line per model: error / noise floor, and what cannot be judged
+  const parts = [];
+  for (const [name, label] of [["auv", "AUV-aware"], ["seed", "PM-EIV"]]) {
+    const m = modelOf(r, name);
+    if (!m) { const f = (r.models || {})[name]; if (f) parts.push(label + ": failed: " + f.detail);
+      continue; }
+    const er = FIT_NAMES.map((n, j) => n + " " + (m.error_ratio[j] === null ? "-" :
+      m.error_ratio[j].toFixed(1))).join(", ");
+    const low = FIT_NAMES.filter((_, j) => m.excited[j] === false);
+    parts.push(label + ": error/noise " + er + (low.length ? "; too little excitation to " +
+      "judge the fit of " + low.join(", ") + " (spread < 5x the sensor noise)" : ""));
+  }
+  return parts.join(" | ");
+}
+
 function addIdentifier(reports) {
   const ok = reports.filter((r) => r.status === "tracking");
   for (const r of reports) if (r.status === "failed") say("identifier: " + r.detail);
   if (ok.length === 0) return;
-  Plotly.extendTraces("plot-fit", {x: FIT_NAMES.map(() => ok.map((r) => r.t)),
-    y: FIT_NAMES.map((_, j) => ok.map((r) => r.fit[j]))}, FIT_NAMES.map((_, j) => j));
+  const idx12 = [...Array(12).keys()];
+  const pick = (key) => idx12.map((i) => ok.map((r) => {
+    const m = modelOf(r, i < 6 ? "auv" : "seed");
+    return m && m[key] ? m[key][i % 6] : null; }));
+  Plotly.extendTraces("plot-fit", {x: idx12.map(() => ok.map((r) => r.t)), y: pick("fit")},
+    idx12);
+  Plotly.extendTraces("plot-err", {x: idx12.map(() => ok.map((r) => r.t)),
+    y: pick("error_ratio")}, idx12);
+  $("ident-quality").textContent = quality(ok[ok.length - 1]);
   const nEig = Math.min(6, ok[0].eig_re.length);
   const idx = [...Array(nEig).keys()];
   Plotly.extendTraces("plot-eigt", {x: idx.map(() => ok.map((r) => r.t)),
@@ -125,7 +164,7 @@ function onUpdate(u) {
   addRows(u.rows);
   addIdentifier(u.identifier);
   addDiagnosis(u.diagnosis);
-  for (const e of u.events) if (e.event === "alarm") $("alarm").textContent =
+  for (const e of u.events) if (e.event === "alarm" || e.event === "actuator_stuck") $("alarm").textContent =
     "ALARM t=" + e.t.toFixed(1) + " s: " + e.detail;
   addLines("event-log", u.events,
     (e) => [e.t.toFixed(1), e.event, e.detail || ""]);
@@ -136,6 +175,10 @@ function onUpdate(u) {
   $("duration-of").textContent = u.duration ? u.duration.toFixed(0) : "-";
   $("mode").textContent = u.mode;
   $("speed").textContent = u.speed_up;
+  const c = u.clock || {};
+  $("clock").textContent = c.achieved === null || c.achieved === undefined ? "" :
+    "achieved " + c.achieved.toFixed(2) + "×" + (c.keeping_up === false ?
+      " (this machine cannot keep up)" : "");
   $("vehicle").textContent = u.vehicle;
 }
 
@@ -155,7 +198,7 @@ function merge(list) {
     out.diagnosis.push(...(u.diagnosis || []));
     out.actions.push(...u.actions);
     Object.assign(out, {t: u.t, mode: u.mode, speed_up: u.speed_up, cursor: u.cursor,
-                        duration: u.duration});
+                        duration: u.duration, clock: u.clock});
   }
   return out;
 }
