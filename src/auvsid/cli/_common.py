@@ -75,8 +75,25 @@ def _usage_message(exc) -> str:
     return one_line(msg) + hint
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` of the CLI: one ``auvsid: warning:`` line, no source line."""
+    warn(f"{message}")
+
+
 def run_app(app: typer.Typer, argv: list[str]) -> int:
-    """Run the typer app; user and usage errors become one line on stderr and exit 2."""
+    """Run the typer app; user and usage errors become one line on stderr and exit 2;
+    warnings are printed as one ``auvsid: warning:`` line each."""
+    import warnings
+
+    shown = warnings.showwarning
+    warnings.showwarning = _show_warning
+    try:
+        return _run(app, argv)
+    finally:
+        warnings.showwarning = shown
+
+
+def _run(app: typer.Typer, argv: list[str]) -> int:
     try:
         rv = app(args=argv, standalone_mode=False, prog_name="auvsid")
         if isinstance(rv, int) and not isinstance(rv, bool):
@@ -108,6 +125,51 @@ def run_app(app: typer.Typer, argv: list[str]) -> int:
             return 2
         raise
     return 0
+
+
+#: parameter name -> option name where they differ
+_OPTION_NAMES = {"fmt": "--format", "json_out": "--json"}
+
+
+def option_name(param: str) -> str:
+    """The command-line spelling of a command's parameter (``max_gap`` -> ``--max-gap``)."""
+    return _OPTION_NAMES.get(param, f"--{param.replace('_', '-')}")
+
+
+def checked(fn):
+    """Wrap a command function: a text option given empty (``--time ""``) is refused in one
+    line before the command runs (an empty channel, method or address is never a choice)."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        for key, value in kwargs.items():
+            values = value if isinstance(value, (list, tuple)) else [value]
+            if any(isinstance(v, str) and not v.strip() for v in values):
+                raise InputError(f"{option_name(key)} is empty")
+        return fn(*args, **kwargs)
+
+    return wrapper
+
+
+def check_seed(seed, what: str = "--seed") -> int | None:
+    """A seed of :func:`numpy.random.default_rng`: an integer in [0, 2**63) (or None)."""
+    if seed is None:
+        return None
+    if not 0 <= int(seed) < 2**63:
+        raise InputError(f"{what} must be an integer in [0, 2**63), got {seed}")
+    return int(seed)
+
+
+def check_count(value, what: str, least: int = 1, most: int | None = None) -> int | None:
+    """An integer option in [least, most] (or None)."""
+    if value is None:
+        return None
+    v = int(value)
+    if v < least or (most is not None and v > most):
+        rng = f">= {least}" if most is None else f"in [{least}, {most}]"
+        raise InputError(f"{what} must be {rng}, got {v}")
+    return v
 
 
 def emit_json(summary: dict) -> None:
@@ -144,6 +206,9 @@ def check_budget_simulate(duration: float, dt: float) -> int:
     if not (math.isfinite(dt) and dt > 0):
         raise InputError(f"--dt must be finite and > 0 s, got {dt}")
     n = duration / dt
+    if n < 2:
+        raise InputError(f"--duration {duration:g} s at --dt {dt:g} s gives fewer than 2 "
+                         "samples; lower --dt or lengthen --duration")
     if n > MAX_SAMPLES:
         gib = n * 200 / 2**30
         raise InputError(f"--duration {duration:g} s at --dt {dt:g} s is {n:.3g} samples "

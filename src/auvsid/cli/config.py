@@ -302,6 +302,10 @@ DATA_DEFAULTS: dict = {
 }
 
 
+#: longest time step or gap accepted, s (a year: no log's sampling is slower)
+MAX_TIME_S = 3.2e7
+
+
 def parse_units(spec) -> dict | None:
     """``--units a=deg,b=rpm`` (or a TOML table) → ``{"a": "deg", "b": "rpm"}``.
 
@@ -363,8 +367,9 @@ def check_data(data: dict) -> dict:
         raise InputError(f"--nan must be 'refuse' or 'drop', got {data.get('nan')!r}")
     for key in ("dt", "max_gap"):
         v = data.get(key)
-        if v is not None and not (math.isfinite(float(v)) and float(v) > 0):
-            raise InputError(f"--{key.replace('_', '-')} must be finite and > 0 s, got {v}")
+        if v is not None and not (math.isfinite(float(v)) and 0 < float(v) <= MAX_TIME_S):
+            raise InputError(f"--{key.replace('_', '-')} must be in (0, {MAX_TIME_S:g}] s, "
+                             f"got {v}")
     return data
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import typer
 
 from auvsid._validation import InputError, check_int
-from auvsid.cli._common import check_budget_identify, emit_json, fail, warn
+from auvsid.cli._common import check_budget_identify, checked, emit_json, fail, warn
 from auvsid.cli.config import (
     DATA_DEFAULTS,
     atomic_out_dir,
@@ -224,4 +224,4 @@ def identify(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("identify")(identify)
+    app.command("identify")(checked(identify))

@@ -24,7 +24,14 @@ import typer
 
 from auvsid._outputs import check_output_dir, clear_owned
 from auvsid._validation import InputError
-from auvsid.cli._common import emit_json, fail
+from auvsid.cli._common import (
+    check_budget_identify,
+    check_count,
+    check_seed,
+    checked,
+    emit_json,
+    fail,
+)
 from auvsid.cli.config import (
     DATA_DEFAULTS,
     check_data,
@@ -53,6 +60,17 @@ from auvsid.cli.options import (
     Units,
 )
 
+#: most workers of a local cluster (each is a process)
+MAX_WORKERS = 256
+
+
+def check_scheduler(spec) -> None:
+    """Refuse a ``--scheduler`` that names no scheduler before anything is written."""
+    if spec is not None:
+        from auvsid.parallel.executor import resolve_scheduler
+
+        resolve_scheduler(spec)
+
 
 def _show_progress(json_out: bool) -> bool:
     return not json_out and sys.stderr.isatty()
@@ -78,6 +96,11 @@ def montecarlo(
 
     from auvsid.parallel import load_study, run_study
 
+    check_count(runs, "--runs")
+    check_count(workers, "--workers", most=MAX_WORKERS)
+    check_scheduler(scheduler)
+    check_count(retries, "--retries", least=0, most=100)
+    check_seed(seed)
     study = load_study(config)
     if seed is not None:
         study = replace(study, seed=seed)  # validated again by the dataclass
@@ -149,6 +172,9 @@ def identify_many(
              "output": {"out": None if out is None else str(out), "force": force}}
     cfg = resolve(FLEET_DEFAULTS, load_config(config), flags)
     data, idc, comp = cfg["data"], cfg["identify"], cfg["compute"]
+    check_count(comp["n_workers"], "--workers", most=MAX_WORKERS)
+    check_scheduler(comp["scheduler"])
+    check_count(comp["retries"], "--retries", least=0, most=100)
     paths = list(logs or []) or ([Path(data["log"])] if data.get("log") else [])
     if not paths:
         raise InputError("no logs given: pass LOG... or set [data] log in --config")
@@ -160,6 +186,20 @@ def identify_many(
     if cfg["output"]["out"] is None:
         raise InputError("no output directory: pass --out DIR or set [output] out")
     out_dir = Path(cfg["output"]["out"])  # checked (inputs, user files, settings) by the fleet
+    # the selectors and read options fail on the first log before anything is dispatched
+    # or written (a typo would otherwise fail every log on the workers)
+    from auvsid.parallel.fleet import READ_KEYS
+
+    if paths[0].is_file():
+        from auvsid import io
+
+        first = io.read_log(paths[0], data["inputs"], data["outputs"],
+                            **{k: opts[k] for k in READ_KEYS if opts.get(k) is not None})
+        if isinstance(first, list):
+            first = max(first, key=len)
+        check_budget_identify(int(round(float(idc["train"]) * len(first.t))),
+                              first.u.shape[1], first.y.shape[1], idc["order"],
+                              idc["horizon"], idc["method"])
     res = run_fleet(paths, out_dir, data["inputs"], data["outputs"],
                     scheduler=comp["scheduler"], n_workers=comp["n_workers"],
                     retries=int(comp["retries"]), force=bool(cfg["output"]["force"]),
@@ -180,5 +220,5 @@ def identify_many(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("montecarlo")(montecarlo)
-    app.command("identify-many")(identify_many)
+    app.command("montecarlo")(checked(montecarlo))
+    app.command("identify-many")(checked(identify_many))

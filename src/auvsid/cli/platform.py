@@ -8,12 +8,13 @@ time or ``--speed-up`` times faster, and serves the page on ``http://HOST:PORT``
 
 from __future__ import annotations
 
+import re
 import signal
 
 import typer
 
 from auvsid._validation import InputError
-from auvsid.cli._common import emit_json
+from auvsid.cli._common import check_seed, checked, emit_json
 
 ALARM_REACTIONS = ("alarm", "abort", "surface")
 
@@ -42,6 +43,9 @@ def serve(
                          f"got {on_alarm!r}")
     if not 0 < port < 65536:
         raise InputError(f"--port must be in 1-65535, got {port}")
+    check_seed(seed)
+    if not re.fullmatch(r"[A-Za-z0-9._:-]+|\[[0-9A-Fa-f:.]+\]", host):
+        raise InputError(f"--host {host!r} is not a host name or an IP address")
     try:
         import uvicorn
 
@@ -79,5 +83,5 @@ def _exit_on_sigterm(signum, frame):
 def register(app: typer.Typer) -> None:
     sub = typer.Typer(help="The platform: model computer, control, identifier, web page.",
                       no_args_is_help=True)
-    sub.command("serve")(serve)
+    sub.command("serve")(checked(serve))
     app.add_typer(sub, name="platform")

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import typer
 
-from auvsid.cli._common import emit_json
-from auvsid.cli.config import atomic_out_dir
+from auvsid.cli._common import check_seed, checked, emit_json
+from auvsid.cli.config import atomic_out_dir, check_out_dir
 
 #: progress steps of a reproduction (simulations and method fits of the three cases)
 N_STEPS = 16
@@ -23,6 +23,8 @@ def reproduce(
     json_out: bool = typer.Option(False, "--json", help="Print metrics.json on stdout."),
 ) -> None:
     """Reproduce Cases 1-3 of Yan et al. (2014) §4; write metrics.json, figures, report.html."""
+    check_seed(seed)
+    check_out_dir(out, force, command="reproduce")  # before the slow imports
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from auvsid.experiments.reproduce import reproduce as run
@@ -58,4 +60,4 @@ def reproduce(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("reproduce")(reproduce)
+    app.command("reproduce")(checked(reproduce))

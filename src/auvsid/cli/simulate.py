@@ -8,8 +8,11 @@ from pathlib import Path
 import typer
 
 from auvsid._validation import InputError
-from auvsid.cli._common import check_budget_simulate, emit_json
+from auvsid.cli._common import check_budget_simulate, check_seed, checked, emit_json
 from auvsid.cli.config import atomic_out_dir, check_out_dir
+
+#: deepest start depth accepted, m (the deepest ocean trench is ~11 km)
+MAX_DEPTH_M = 11_000.0
 
 
 def parse_noise(spec: str | None):
@@ -138,11 +141,16 @@ def simulate(
         raise InputError(f"--format must be csv or parquet, got {fmt!r}")
     if decimate < 1:
         raise InputError(f"--decimate must be >= 1, got {decimate}")
-    if not math.isfinite(start_depth):
-        raise InputError(f"--start-depth must be a finite depth in m, got {start_depth}")
+    if not (math.isfinite(start_depth) and 0.0 <= start_depth <= MAX_DEPTH_M):
+        raise InputError(f"--start-depth must be a depth in m in [0, {MAX_DEPTH_M:g}] "
+                         f"(positive down), got {start_depth}")
+    check_seed(seed)
     from auvsid.sim import Simulator, load_vehicle
 
-    check_budget_simulate(duration, dt)
+    n_samples = check_budget_simulate(duration, dt)
+    if decimate > n_samples // 2:
+        raise InputError(f"--decimate {decimate} leaves fewer than 2 of the {n_samples} "
+                         "samples in the log")
     check_out_dir(out, force, command="simulate", inputs=[vehicle] if Path(vehicle).is_file()
                   else [])
     veh = load_vehicle(vehicle)
@@ -206,4 +214,4 @@ def simulate(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("simulate")(simulate)
+    app.command("simulate")(checked(simulate))

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from auvsid._validation import InputError
-from auvsid.cli._common import emit_json
+from auvsid._validation import InputError, check_int
+from auvsid.cli._common import check_budget_identify, checked, emit_json, warn
 from auvsid.cli.config import (
     DATA_DEFAULTS,
     atomic_out_dir,
@@ -78,6 +78,15 @@ def sorted_eigenvalues(model) -> np.ndarray:
     return ev[np.lexsort((-ev.imag, -np.abs(ev)))]
 
 
+def name_channels(model, data) -> None:
+    """Give ``model`` the log's channel names (its inputs and outputs are the log's columns
+    in that order), so ``auvsid validate MODEL LOG`` matches them by name."""
+    if len(getattr(model, "u_names", []) or []) == len(data.u_names):
+        model.u_names = list(data.u_names)
+    if len(getattr(model, "y_names", []) or []) == len(data.y_names):
+        model.y_names = list(data.y_names)
+
+
 def checkpoints(n0: int, n: int, every: int) -> list[int]:
     """Sample counts at which the track is recorded: n0 + every, n0 + 2 every, ..., n.
 
@@ -134,6 +143,10 @@ def track(
         raise InputError(f"--init must be in (0, 1), got {frac}")
     if rc["snapshot_every"] is not None and int(rc["snapshot_every"]) < 1:
         raise InputError(f"--snapshot-every must be >= 1, got {rc['snapshot_every']}")
+    if rc["forgetting"] is not None and not 0.0 < float(rc["forgetting"]) <= 1.0:
+        raise InputError(f"--forgetting must be in (0, 1], got {rc['forgetting']}")
+    if rc["order"] is not None:
+        rc["order"] = check_int("--order", rc["order"], minimum=1)
     out_dir = output_dir(cfg, "track")
     data = read_data(cfg["data"])
     u, y, n = data.u, data.y, len(data.t)
@@ -146,6 +159,11 @@ def track(
     n0 = int(round(frac * n))
     if n - n0 < 2:
         raise InputError(f"--init {frac} leaves {n - n0} samples to track")
+    if rc["snapshot_every"] is not None and int(rc["snapshot_every"]) > n - n0:
+        raise InputError(f"--snapshot-every {rc['snapshot_every']} is more than the {n - n0} "
+                         "samples tracked")
+    if rc["order"] is not None:
+        check_budget_identify(n0, u.shape[1], y.shape[1], rc["order"], None, "pmeiv")
     every = int(rc["snapshot_every"] or max(1, math.ceil((n - n0) / 20)))
     est = make_estimator(rc["method"], rc["forgetting"], rc["order"])
     with warnings.catch_warnings(record=True) as caught:
@@ -170,6 +188,7 @@ def track(
                     model = est.model_
                 for w in caught:  # e.g. an unstable intermediate model: kept, with its k
                     notes.append(f"k={k}: {w.message}")
+                name_channels(model, data)
                 # one-step prediction ŷ(t | t-1) of the current model over the block just seen
                 lo = max(seen - 1, 0)
                 y1 = np.asarray(model.predict(u[lo:k], y[lo:k], steps=1), dtype=float)[1:]
@@ -182,6 +201,7 @@ def track(
                 bar.update(task, advance=k - seen)
                 seen = k
         final = est.model_
+        name_channels(final, data)  # validates on its own log: the log's column names
         final.save(tmp / "model.json")
         y_sim, run_notes = free_run(final, u)
         notes += run_notes
@@ -199,6 +219,8 @@ def track(
         }
         write_json(tmp / "metrics.json", metrics)
         write_toml(tmp / "config.resolved.toml", cfg, header="auvsid track")
+    for note in notes:
+        warn(note)
     if json_out:
         emit_json({"out": str(out_dir), **jsonable(metrics)})
     else:
@@ -243,4 +265,4 @@ def _plot_track(rows: list[dict], names):
 
 
 def register(app: typer.Typer) -> None:
-    app.command("track")(track)
+    app.command("track")(checked(track))

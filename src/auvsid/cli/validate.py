@@ -15,7 +15,7 @@ import numpy as np
 import typer
 
 from auvsid._validation import InputError
-from auvsid.cli._common import emit_json
+from auvsid.cli._common import checked, emit_json, fail, warn
 from auvsid.cli.config import (
     DATA_DEFAULTS,
     atomic_out_dir,
@@ -154,14 +154,60 @@ def free_run(model, u):
     return y_sim, notes
 
 
-def check_names(model, data) -> None:
-    """The log's channels must have the model's shape."""
+#: input names an AUVLiftedModel gets when it is built without names
+_AUV_DEFAULT_INPUTS = ["n_cmd", "delta_r", "delta_s"]
+
+
+def _generic(names, prefix: str) -> bool:
+    """True for the names a model gets when it was built without any (``u0, u1, ...``, or
+    the AUV-aware model's default input names): they say nothing about the log's columns."""
+    names = list(names)
+    return names == [f"{prefix}{j}" for j in range(len(names))] or (
+        prefix == "u" and names == _AUV_DEFAULT_INPUTS)
+
+
+def match_names(model, data):
+    """The log's channels in the model's order, matched by name; returns ``(data, notes)``.
+
+    A model that stores channel names (every model ``identify`` and ``track`` write) is
+    scored only on channels of the same names: given in another order they are reordered
+    to the model's (said in a note), and other names are refused.  A model without names
+    (``u0, u1, ...``) is matched by position, and only the counts are checked.
+    """
+    from dataclasses import replace
+
     m, l_ = data.u.shape[1], data.y.shape[1]
     mu = getattr(model, "n_inputs", None) or len(getattr(model, "u_names", []) or []) or m
     ly = getattr(model, "n_outputs", None) or len(getattr(model, "y_names", []) or []) or l_
     if (mu, ly) != (m, l_):
         raise InputError(f"the model has {mu} inputs and {ly} outputs but the log selection "
                          f"has {m} inputs and {l_} outputs")
+    notes, cols = [], {}
+    for what, attr, prefix, given in (("inputs", "u_names", "u", data.u_names),
+                                      ("outputs", "y_names", "y", data.y_names)):
+        want = list(getattr(model, attr, []) or [])
+        given = list(given)
+        if not want or _generic(want, prefix) or want == given:
+            cols[what] = None
+            continue
+        if sorted(want) != sorted(given):
+            raise InputError(f"the model's {what} are {', '.join(want)} but --{what} gives "
+                             f"{', '.join(given)}; channels are matched by name: select the "
+                             f"log's columns of those names")
+        cols[what] = [given.index(nm) for nm in want]
+        notes.append(f"--{what} {','.join(given)} matched by name to the model's order "
+                     f"{','.join(want)}")
+    kw = {}
+    if cols["inputs"] is not None:
+        kw.update(u=data.u[:, cols["inputs"]], u_names=list(model.u_names))
+    if cols["outputs"] is not None:
+        kw.update(y=data.y[:, cols["outputs"]], y_names=list(model.y_names))
+    return (replace(data, **kw) if kw else data), notes
+
+
+def check_names(model, data) -> None:
+    """The log's channels must match the model's (see :func:`match_names`)."""
+    match_names(model, data)
 
 
 def validation_metrics(model, data, steps, max_lag, alpha, i0: int) -> tuple[dict, dict, tuple]:
@@ -271,10 +317,14 @@ def validate(
         if cfg["data"][key] is None:  # default: the channels the model was identified from
             cfg["data"][key] = list(getattr(model, attr, []) or []) or None
     data = read_data(cfg["data"])
-    check_names(model, data)
+    data, name_notes = match_names(model, data)
+    if not 1 <= int(v["max_lag"]) <= len(data.t) // 2:
+        raise InputError(f"--max-lag must be in [1, {len(data.t) // 2}] (half the "
+                         f"{len(data.t)} samples), got {v['max_lag']}")
     i0 = int(round(float(v["score_from"]) * len(data.t)))
     metrics, curves, tests = validation_metrics(model, data, v["steps"], v["max_lag"],
                                                 v["alpha"], i0)
+    metrics["warnings"] = name_notes + metrics["warnings"]
     metrics.update(model=str(model_path), log=cfg["data"]["log"], n_samples=len(data.t),
                    dt=data.dt, scored_from_sample=i0, scored_from_t=float(data.t[i0]),
                    inputs=data.u_names, outputs=data.y_names)
@@ -302,13 +352,36 @@ def validate(
         write_json(tmp / "metrics.json", metrics)
         write_toml(tmp / "config.resolved.toml", cfg, header="auvsid validate")
     summary = {"out": str(out_dir), **jsonable(metrics)}
+    for note in metrics["warnings"]:
+        warn(note)
     if json_out:
         emit_json(summary)
     else:
-        free = metrics["free_run"]["fit_percent"]
-        typer.echo("free-run fit %: " + ", ".join(
-            f"{n} {'—' if f is None else f'{f:.1f}'}" for n, f in free.items()))
+        for line in fit_lines(metrics):
+            typer.echo(line)
         typer.echo(f"wrote {out_dir}/metrics.json, report.html")
+    free = metrics["free_run"]["fit_percent"]
+    if free and all(f is None for f in free.values()):
+        fail("no output could be scored in free run (the run diverged or the outputs are "
+             f"constant); the details are in {out_dir}/metrics.json", code=1)
+
+
+def fit_lines(metrics: dict) -> list[str]:
+    """The fits of :func:`validation_metrics` as terminal lines: free run, then each k-step.
+
+    Examples
+    --------
+    >>> fit_lines({"free_run": {"fit_percent": {"u": 91.234, "q": None}},
+    ...            "k_step": {"10": {"fit_percent": {"u": 99.0, "q": 95.04}}}})
+    ['free-run fit %: u 91.2, q —', '10-step fit %: u 99.0, q 95.0']
+    """
+    def fmt(d):
+        return ", ".join(f"{n} {'—' if f is None else f'{f:.1f}'}" for n, f in d.items())
+
+    out = [f"free-run fit %: {fmt(metrics['free_run']['fit_percent'])}"]
+    for k, v in metrics.get("k_step", {}).items():
+        out.append(f"{k}-step fit %: {fmt(v['fit_percent'])}")
+    return out
 
 
 def data_log(cfg: dict) -> str:
@@ -329,4 +402,4 @@ def _steps(spec):
 
 
 def register(app: typer.Typer) -> None:
-    app.command("validate")(validate)
+    app.command("validate")(checked(validate))

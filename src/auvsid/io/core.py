@@ -347,11 +347,18 @@ def channel_summary(t: np.ndarray, gap_factor: float = 5.0) -> dict:
     n = int(t.size)
     if n == 0:
         return {"n": 0, "t0": None, "t1": None, "rate_hz": 0.0, "gaps": []}
+    finite = np.isfinite(t)
+    faults = {"nan": int((~finite).sum())}  # time faults: NaN/inf stamps, steps back, repeats
+    t = t[finite]
     d = np.diff(t)
-    med = float(np.median(d)) if d.size else 0.0
+    faults.update(backwards=int((d < 0).sum()), repeated=int((d == 0).sum()))
+    out_faults = {"time_faults": faults} if any(faults.values()) else {}
+    if t.size == 0:
+        return {"n": n, "t0": None, "t1": None, "rate_hz": 0.0, "gaps": [], **out_faults}
+    med = float(np.median(d[d > 0])) if (d > 0).any() else 0.0
     gaps = find_gaps(t, gap_factor * med).tolist() if med > 0 else []
     return {"n": n, "t0": float(t[0]), "t1": float(t[-1]),
-            "rate_hz": (1.0 / med) if med > 0 else 0.0, "gaps": gaps}
+            "rate_hz": (1.0 / med) if med > 0 else 0.0, "gaps": gaps, **out_faults}
 
 
 # ---------------------------------------------------------------------------- pipeline
