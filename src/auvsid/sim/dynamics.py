@@ -7,7 +7,8 @@ vector ``p`` whose entries are named in :data:`auvsid.sim.layout.FIELDS` (``p[Ix
 every term is present in the structure and a parameter set switches a term off by leaving
 its coefficients at zero. The generalized force is the sum of named terms, each a small
 kernel that adds its part to one accumulator ``f`` (6,), in this order (the order is part
-of the numbers: floating-point sums are not associative):
+of the numbers: floating-point sums are not associative). The term kernels are inlined into
+:func:`rhs_nu` when compiled (numba ``inline="always"``), so naming them costs no calls:
 
 - :func:`propeller_force` -- thrust and torque ``c0 n|n| + cJ V_a |n|`` in rev/s (a linear
   fit of the Wageningen B-series K_T(J), K_Q(J) curves, as in Fossen's ``remus100.py`` of the
@@ -53,7 +54,7 @@ __all__ = [
 # --------------------------------------------------------------------------- actuator forces
 
 
-@njit
+@njit(inline="always")
 def propeller_force(p, n_rpm, U, f):
     """Add the propeller's surge thrust and roll torque to ``f`` (6,).
 
@@ -73,7 +74,7 @@ def propeller_force(p, n_rpm, U, f):
     f[3] += p[Ix.PROP_TORQUE_SCALE] * torque  # K_p, scaled (PVS: 1/10)
 
 
-@njit
+@njit(inline="always")
 def fin_forces(p, dr, ds, ur, vr, wr, f):
     """Add the rudder's and stern planes' forces, moments and drag to ``f`` (6,).
 
@@ -105,7 +106,7 @@ def forces_actuator(p, n_rpm, dr, ds, ur, vr, wr, U, out):
 # --------------------------------------------------------------------------- hydrodynamics
 
 
-@njit
+@njit(inline="always")
 def _m2c_times(p, off, nr, use_mask, out):
     """Subtract C(nu_r) nu_r of the Kirchhoff form m2c(M, nu_r) from ``out``.
 
@@ -150,7 +151,7 @@ def _m2c_times(p, off, nr, use_mask, out):
                + p[m + 33] * b1 * nr[3] - p[m + 34] * b0 * nr[4])
 
 
-@njit
+@njit(inline="always")
 def coriolis_centripetal(p, nr, f):
     """Subtract C_RB(nu_r) nu_r + C_A(nu_r) nu_r from ``f`` (6,), in that order.
 
@@ -161,7 +162,7 @@ def coriolis_centripetal(p, nr, f):
     _m2c_times(p, Ix.MA, nr, True, f)
 
 
-@njit
+@njit(inline="always")
 def linear_damping(p, nr, Ur, f):
     """Subtract D(U_r) nu_r with D = diag(D_ii exp(-k_i U_r)) from ``f`` (6,).
 
@@ -177,7 +178,7 @@ def linear_damping(p, nr, Ur, f):
             f[i] -= d * nr[i]
 
 
-@njit
+@njit(inline="always")
 def quadratic_hydrodynamics(p, nr, f):
     """Add the coefficient sums F_ab nu_a nu_b + F_a|a| nu_a |nu_a| to ``f`` (6,).
 
@@ -198,7 +199,7 @@ def quadratic_hydrodynamics(p, nr, f):
         f[i] += acc
 
 
-@njit
+@njit(inline="always")
 def hull_lift_drag(p, ur, wr, Ur, f):
     """Add the hull's lift and drag in the x-z plane to ``f`` (6,).
 
@@ -219,7 +220,7 @@ def hull_lift_drag(p, ur, wr, Ur, f):
         f[2] += -sa * fd - ca * fl
 
 
-@njit
+@njit(inline="always")
 def cross_flow_drag(p, vr, r, f):
     """Add the strip-theory cross-flow drag in sway and yaw to ``f`` (6,).
 
@@ -244,7 +245,7 @@ def cross_flow_drag(p, vr, r, f):
         f[5] += nh
 
 
-@njit
+@njit(inline="always")
 def restoring_forces(p, phi, theta, f):
     """Subtract the restoring forces g(eta) of weight and buoyancy from ``f`` (6,).
 
@@ -270,7 +271,7 @@ def restoring_forces(p, phi, theta, f):
 # --------------------------------------------------------------------------- kinetics
 
 
-@njit
+@njit(inline="always")
 def current_in_body(vc, beta_c, psi):
     """The horizontal current (speed ``vc`` towards ``beta_c``) in body axes: (u_c, v_c)."""
     return vc * math.cos(beta_c - psi), vc * math.sin(beta_c - psi)
