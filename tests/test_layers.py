@@ -8,11 +8,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+# import-linter comes with the dev extra (make install); without it this module fails, it
+# does not skip: the layers are an acceptance check of `make test`
+import importlinter  # noqa: F401
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-
-importlinter = pytest.importorskip("importlinter", reason="import-linter (dev extra) needed")
 
 
 def _lint(config: Path) -> tuple[int, str]:
