@@ -95,8 +95,9 @@ def montecarlo(
     from dataclasses import replace
 
     from auvsid.parallel import load_study, run_study
+    from auvsid.parallel.study import _MAX_RUNS
 
-    check_count(runs, "--runs")
+    check_count(runs, "--runs", most=_MAX_RUNS - 1)
     check_count(workers, "--workers", most=MAX_WORKERS)
     check_scheduler(scheduler)
     check_count(retries, "--retries", least=0, most=100)
