@@ -17,13 +17,14 @@ leaked).  The same kernel runs inside the model's simulation, on the simulated r
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from auvsid._numba import njit
 from auvsid._validation import InputError, as_matrix, check_positive
 
-__all__ = ["SUBSTEPS", "attitude_step", "euler_attitude", "leak_factor"]
+__all__ = ["SUBSTEPS", "Kinematics", "attitude_step", "euler_attitude", "leak_factor"]
 
 #: forward-Euler sub-steps per sample (step 2)
 SUBSTEPS = 5
@@ -80,6 +81,33 @@ def _attitude_series(rates, dt, substeps, leak, midpoint, phi0, theta0, out):
                                    substeps, leak, midpoint)
         out[k + 1, 0] = phi
         out[k + 1, 1] = theta
+
+
+class Kinematics(NamedTuple):
+    """The sub-step settings of :func:`attitude_step` as one kernel argument.
+
+    Attributes
+    ----------
+    dt : float
+        Sample time (s).
+    substeps : int
+        Sub-steps per sample.
+    leak : float
+        Per-sample roll-leak factor (:func:`leak_factor`; 1.0: none).
+    midpoint : bool
+        Explicit midpoint rule (else forward Euler).
+    """
+
+    dt: float
+    substeps: int
+    leak: float
+    midpoint: bool
+
+    @classmethod
+    def of(cls, dt: float, roll_leak: float | None, midpoint: bool) -> Kinematics:
+        """The settings for sample time ``dt``, a roll-leak time constant (None: no leak) and
+        the sub-step rule, with :data:`SUBSTEPS` sub-steps."""
+        return cls(dt, SUBSTEPS, leak_factor(dt, roll_leak), bool(midpoint))
 
 
 def leak_factor(dt: float, tau: float | None) -> float:

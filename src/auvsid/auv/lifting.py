@@ -26,19 +26,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
 from auvsid._numba import njit
 from auvsid._validation import InputError, as_matrix, check_positive
+from auvsid.kernels.basis import deflate_row, trig_channel
 
 __all__ = [
     "DEFAULT_LAGS",
     "AUVLifting",
+    "LiftingArrays",
     "LiftingSpec",
     "command_lags",
     "data_ranges",
     "lag_coefficients",
+    "lifted_row",
     "xi_row",
     "zeta_row",
 ]
@@ -279,16 +283,16 @@ def data_ranges(x, margin):
 # ---------------------------------------------------------------------- step 4: row kernels
 @njit
 def _trig_into(x, lo, hi, H, out, j0):
-    """trig(x; H) = [cos kπs, sin kπs]_{k=1..H}, s = (clip(x) − mid)/half (step 4)."""
+    """trig(x; H) = [cos kπs, sin kπs]_{k=1..H}, s = (clip(x) − mid)/half (step 4).
+
+    The package's one trigonometric kernel (:func:`auvsid.kernels.basis.trig_channel`) on
+    the clipped value.
+    """
     if x < lo:
         x = lo
     elif x > hi:
         x = hi
-    s = (x - 0.5 * (hi + lo)) / (0.5 * (hi - lo))
-    for k in range(1, H + 1):
-        out[j0 + 2 * (k - 1)] = math.cos(k * math.pi * s)
-        out[j0 + 2 * (k - 1) + 1] = math.sin(k * math.pi * s)
-    return j0 + 2 * H
+    return trig_channel(x, lo, hi, H, False, out, j0)
 
 
 @njit
@@ -337,11 +341,7 @@ def zeta_row(y, phi, theta, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, out
         yc = np.empty(6)
         for i in range(6):
             yc[i] = min(max(y[i], lo[3 + i]), hi[3 + i])
-        for j in range(n1):
-            s = T[0, j]
-            for i in range(6):
-                s += yc[i] * T[1 + i, j]
-            out[j] -= s
+        deflate_row(out[:n1], yc, T)
     if att:
         ph = min(max(phi, lo[9]), hi[9])  # clipped angles (step 4.4)
         th = min(max(theta, lo[10]), hi[10])
@@ -355,13 +355,53 @@ def zeta_row(y, phi, theta, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, out
         out[i] = (out[i] - zm[i]) / zs[i]
 
 
+class LiftingArrays(NamedTuple):
+    """A fitted :class:`AUVLifting` as plain arrays and scalars: the one argument the
+    compiled row kernels take for it (from :meth:`AUVLifting.arrays`).
+
+    Attributes
+    ----------
+    lo, hi : ndarray, shape (11,)
+        Ranges of [ũ (3), y (6), φ̂, θ̂].
+    hu, hy, hs : int
+        Harmonics of the input, output-feedback and scheduled fin blocks.
+    sched, attitude, coupling : bool
+        Which blocks ζ holds (:class:`LiftingSpec`).
+    T : ndarray, shape (7, n_part1) or (0, n_part1)
+        Deflation of the output-feedback block, C-contiguous (no rows: none).
+    xm, xs : ndarray, shape (n_xi,)
+    zm, zs : ndarray, shape (n_zeta,)
+        Column statistics of ξ and ζ.
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    hu: int
+    hy: int
+    hs: int
+    sched: bool
+    attitude: bool
+    coupling: bool
+    T: np.ndarray
+    xm: np.ndarray
+    xs: np.ndarray
+    zm: np.ndarray
+    zs: np.ndarray
+
+
 @njit
-def _features(ut, y, att_path, lo, hi, hu, hy, hs, sched, att, coup, T, xm, xs, zm, zs, X, Z):
+def lifted_row(y, phi, theta, ut, L, xi, zeta):
+    """ξ(k) into ``xi`` and ζ(k) into ``zeta`` for one sample (``L``: :class:`LiftingArrays`)."""
+    xi_row(ut, L.lo, L.hi, L.hu, L.xm, L.xs, xi)
+    zeta_row(y, phi, theta, ut, L.lo, L.hi, L.hy, L.hs, L.sched, L.attitude, L.coupling, L.T,
+             L.zm, L.zs, zeta)
+
+
+@njit
+def _features(ut, y, att_path, L, X, Z):
     n = ut.shape[0]
     for k in range(n):
-        xi_row(ut[k], lo, hi, hu, xm, xs, X[k])
-        zeta_row(y[k], att_path[k, 0], att_path[k, 1], ut[k], lo, hi, hy, hs, sched, att, coup,
-                 T, zm, zs, Z[k])
+        lifted_row(y[k], att_path[k, 0], att_path[k, 1], ut[k], L, X[k], Z[k])
 
 
 class AUVLifting:
@@ -476,11 +516,29 @@ class AUVLifting:
         sp = self.spec
         n = ut.shape[0]
         X, Z = np.empty((n, sp.n_xi)), np.empty((n, sp.n_zeta))
-        T = self.T_ if self.T_.shape[0] == 7 else np.zeros((0, sp.n_part1))
         _features(np.ascontiguousarray(ut), np.ascontiguousarray(y), np.ascontiguousarray(att),
-                  self.lo_, self.hi_, sp.hu, sp.hy, sp.hs, sp.sched, sp.attitude, sp.coupling,
-                  np.ascontiguousarray(T), self.xm_, self.xs_, self.zm_, self.zs_, X, Z)
+                  self.arrays(), X, Z)
         return X, Z
+
+    def arrays(self) -> LiftingArrays:
+        """The fitted lifting as the kernels take it (:class:`LiftingArrays`).
+
+        Built once per fitted state (recursive estimators call it every sample): the
+        result is kept while the fitted arrays are the same objects.
+        """
+        if self.lo_ is None:
+            raise InputError("the lifting is not fitted (call fit first)")
+        state = (self.spec, self.lo_, self.hi_, self.T_, self.xm_, self.xs_, self.zm_, self.zs_)
+        memo = getattr(self, "_arrays", None)
+        if memo is not None and all(a is b for a, b in zip(memo[0], state, strict=True)):
+            return memo[1]
+        sp = self.spec
+        T = self.T_ if self.T_.shape[0] == 7 else np.zeros((0, sp.n_part1))
+        arrays = LiftingArrays(self.lo_, self.hi_, int(sp.hu), int(sp.hy), int(sp.hs),
+                               bool(sp.sched), bool(sp.attitude), bool(sp.coupling),
+                               np.ascontiguousarray(T), self.xm_, self.xs_, self.zm_, self.zs_)
+        self._arrays = (state, arrays)
+        return arrays
 
     def feature_names(self) -> tuple[list[str], list[str]]:
         """Names of the ξ and ζ columns."""

@@ -31,8 +31,7 @@ from auvsid._params import (
     StrOptions,
     validate_params,
 )
-from auvsid._threads import single_threaded_blas
-from auvsid._validation import InputError, as_matrix, as_vector, check_positive
+from auvsid._validation import InputError, as_matrix, check_positive
 from auvsid.auv.attitude import SUBSTEPS, attitude_step, euler_attitude, leak_factor
 from auvsid.auv.fit import _assemble, regressor_matrix, ridge_weights, solve_regression
 from auvsid.auv.lifting import (
@@ -40,29 +39,28 @@ from auvsid.auv.lifting import (
     LiftingSpec,
     command_lags,
     lag_coefficients,
-    xi_row,
-    zeta_row,
+    lifted_row,
 )
 from auvsid.auv.model import AUVLiftedModel
 from auvsid.identify._base import BaseEstimator
+from auvsid.recursive._base import ChangeDetection, RecursiveContract
 from auvsid.recursive.kernels import iv_rls_step, rls_step, sqrt_factor
 
 __all__ = ["FinEffectivenessRLS", "LiftedRLS"]
 
 
 @njit
-def _regressor_row(ys, ut, y, phi_, theta_, lo, hi, hu, hy, hs, sched, att, coup, T, xm, xs,
-                   zm, zs, nx, out):
-    """φ = [ys, ξ(ũ), ζ(y, φ̂, θ̂, ũ), 1] into ``out`` (d,)."""
+def _regressor_row(ys, ut, y, phi_, theta_, L, out):
+    """φ = [ys, ξ(ũ), ζ(y, φ̂, θ̂, ũ), 1] into ``out`` (d,); ``L``: the lifting's
+    :class:`~auvsid.auv.lifting.LiftingArrays`."""
     for i in range(6):
         out[i] = ys[i]
-    xi_row(ut, lo, hi, hu, xm, xs, out[6:6 + nx])
-    zeta_row(y, phi_, theta_, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs,
-             out[6 + nx:out.shape[0] - 1])
+    nx = L.xm.shape[0]
+    lifted_row(y, phi_, theta_, ut, L, out[6:6 + nx], out[6 + nx:out.shape[0] - 1])
     out[out.shape[0] - 1] = 1.0
 
 
-class LiftedRLS(BaseEstimator):
+class LiftedRLS(RecursiveContract, BaseEstimator):
     """Online RLS / IV-RLS with forgetting on the lifted AUV regression.
 
     Parameters
@@ -109,14 +107,20 @@ class LiftedRLS(BaseEstimator):
         "forgetting": [Interval(Real, 0, 1, closed="right")],
         "instruments": [StrOptions({"simulated"}), None],
         "ridge": [Interval(Real, 0, None), None],
+        "change_detection": [ChangeDetection, None],
     }
+    _m, _l = 3, 6
+    _state_names = ("theta_", "_S", "_P", "_lag", "_y_prev", "_att", "_phi", "_z", "_aux",
+                    "lifting_", "sy_", "R_", "last_error_")
 
-    def __init__(self, spec=None, model=None, forgetting=1.0, instruments=None, ridge=None):
+    def __init__(self, spec=None, model=None, forgetting=1.0, instruments=None, ridge=None,
+                 change_detection=None):
         self.spec = spec
         self.model = model
         self.forgetting = forgetting
         self.instruments = instruments
         self.ridge = ridge
+        self.change_detection = change_detection
 
     # ------------------------------------------------------------------ set-up
     def _check_params(self):
@@ -132,6 +136,11 @@ class LiftedRLS(BaseEstimator):
         y0 : array_like, shape (n0, 6)
         dt : float
         """
+        self._warm_start(u0, y0, dt)
+        self._start_contract(self.n_init_)
+        return self
+
+    def _warm_start(self, u0, y0, dt):
         lam = self._check_params()
         u0 = as_matrix("u0", u0, 3, min_rows=20)
         y0 = as_matrix("y0", y0, 6, min_rows=20)
@@ -197,29 +206,28 @@ class LiftedRLS(BaseEstimator):
             self._aux["y"][None] / sy, X[-1:], lifting.features(
                 ut[-1:], self._aux["y"][None], self._aux["att"][None])[1])[0]
         self._ut_last = ut[-1].copy()
-        self._init = {"theta": self.theta_.copy(),
-                      "S": None if self._S is None else self._S.copy(),
-                      "P": None if self._P is None else self._P.copy(), "lag": self._lag.copy(),
-                      "y": self._y_prev.copy(), "att": self._att.copy(),
-                      "phi": self._phi.copy(), "z": self._z.copy(),
-                      "aux": None if self._aux is None else {k: (v.copy() if isinstance(
-                          v, np.ndarray) else v) for k, v in self._aux.items()}}
-        self.n_samples_seen_ = n0
         self.n_init_ = n0
-        return self
 
     def _check_init(self):
-        if not hasattr(self, "theta_"):
-            raise InputError("LiftedRLS is not initialised: call initialize(u0, y0, dt) first")
+        self._require_init("this")
+
+    # ------------------------------------------------------------------ contract hooks
+    def _prepare_samples(self, U, Y):
+        return list(zip(U, Y, strict=True))
+
+    def _advance(self, row):
+        self._step(row[0], row[1])
+
+    def _residual(self):
+        return self.last_error_ / self.sy_  # scaled a-priori one-step error
+
+    def _restart(self, U, Y):
+        self._warm_start(U, Y, self.dt_)
 
     # ------------------------------------------------------------------ per sample
     def _row(self, y, att, ut):
-        L, sp = self.lifting_, self.lifting_.spec
         out = np.empty(self.theta_.shape[0])
-        T = L.T_ if L.T_.shape[0] == 7 else np.zeros((0, sp.n_part1))
-        _regressor_row(y / self.sy_, ut, y, att[0], att[1], L.lo_, L.hi_, sp.hu, sp.hy, sp.hs,
-                       sp.sched, sp.attitude, sp.coupling, np.ascontiguousarray(T), L.xm_, L.xs_,
-                       L.zm_, L.zs_, sp.n_xi, out)
+        _regressor_row(y / self.sy_, ut, y, att[0], att[1], self.lifting_.arrays(), out)
         return out
 
     def _step(self, u_k, y_k):
@@ -264,41 +272,6 @@ class LiftedRLS(BaseEstimator):
         self._lag = np.where(nolag, 0.0, a * self._lag + (1 - a) * u_k)  # ũ(k+1), step 1
         self._y_prev = y_k.copy()
         self._att = att
-        self.n_samples_seen_ += 1
-
-    def update(self, u_k, y_k, callback=None):
-        """Take one sample: commands u_k (3,) and outputs y_k (6,); returns None (hot path).
-
-        A sample with NaN or inf is rejected with ``InputError`` and the state is unchanged.
-        ``callback(self)`` runs after the update (e.g. a :class:`auvsid.recursive.Recorder`).
-        BLAS is not pinned here (entering ``threadpoolctl`` costs more than the update): wrap
-        a loop of ``update`` in :func:`auvsid._threads.single_threaded_blas`, or use
-        :meth:`update_block` (the recursive contract of :mod:`auvsid.recursive`).
-        """
-        self._check_init()
-        u_k = as_vector("u_k", u_k, 3)
-        y_k = as_vector("y_k", y_k, 6)
-        self._step(u_k, y_k)
-        if callback is not None:
-            callback(self)
-
-    def update_block(self, U, Y, callback=None):
-        """Take a block of samples; identical to a loop of :meth:`update`; returns self.
-
-        The block is validated first: with a NaN anywhere nothing is applied.
-        """
-        self._check_init()
-        U = as_matrix("U", U, 3, min_rows=0)
-        Y = as_matrix("Y", Y, 6, min_rows=0)
-        if U.shape[0] != Y.shape[0]:
-            raise InputError(f"U and Y must have the same number of samples, got {U.shape[0]} "
-                             f"and {Y.shape[0]}")
-        with single_threaded_blas():
-            for k in range(U.shape[0]):
-                self._step(U[k], Y[k])
-                if callback is not None:
-                    callback(self)
-        return self
 
     @property
     def P_(self):
@@ -323,25 +296,6 @@ class LiftedRLS(BaseEstimator):
         A = self.theta_[:6].T
         ev = np.linalg.eigvals(A)  # similarity-invariant: the scaling diag(sy) drops out
         return ev[np.argsort(-np.abs(ev), kind="stable")]
-
-    def partial_fit(self, U, Y):
-        """Alias of :meth:`update_block` (scikit-learn convention); returns self."""
-        return self.update_block(U, Y)
-
-    def reset(self):
-        """Back to the state right after :meth:`initialize`; returns self."""
-        self._check_init()
-        s = self._init
-        self.theta_ = s["theta"].copy()
-        self._S = None if s["S"] is None else s["S"].copy()
-        self._P = None if s["P"] is None else s["P"].copy()
-        self._lag, self._y_prev, self._att = s["lag"].copy(), s["y"].copy(), s["att"].copy()
-        self._phi, self._z = s["phi"].copy(), s["z"].copy()
-        if s["aux"] is not None:
-            self._aux = {k: (v.copy() if isinstance(v, np.ndarray) else v)
-                         for k, v in s["aux"].items()}
-        self.n_samples_seen_ = self.n_init_
-        return self
 
     @property
     def model_(self) -> AUVLiftedModel:
@@ -391,7 +345,7 @@ def vector_rls_step(a, S, H, z, lam):
     return e
 
 
-class FinEffectivenessRLS(BaseEstimator):
+class FinEffectivenessRLS(RecursiveContract, BaseEstimator):
     """Online effectiveness of the control surfaces relative to an identified lifted model.
 
     With the fin contributions c_j(k) = M [e(k) − e(k)|δ̃_j=0] of the model (the part of the
@@ -435,16 +389,27 @@ class FinEffectivenessRLS(BaseEstimator):
         "channels": [SequenceOf([Options(Integral, {1, 2})], unique=True)],
         "p0": [Interval(Real, 0, None, closed="neither")],
     }
+    _m, _l = 3, 6
+    _state_names = ("effectiveness_", "_S", "_lag", "_att", "_y_prev", "_pending",
+                    "last_error_")
 
     def __init__(self, model, forgetting=0.99, channels=(1, 2), p0=1.0):
         self.model = model
         self.forgetting = forgetting
         self.channels = channels
         self.p0 = p0
-        self.reset()
+        self._start()
 
-    def reset(self):
-        """Back to α = 1 and the vehicle at rest (lags and attitude at 0); returns self."""
+    def initialize(self, u0=None, y0=None, dt=None):
+        """Start again at α = 1 with the vehicle at rest, then take the window (u0, y0) if
+        given (the model is the warm start: nothing is fitted here); returns self."""
+        self._start()
+        if u0 is not None:
+            self.update_block(u0, y0)
+        return self
+
+    def _start(self):
+        """α = 1 and the vehicle at rest (lags and attitude at 0): the state ``reset`` restores."""
         validate_params(self)  # the declared constraints
         ch = tuple(int(c) for c in self.channels)
         lam = float(self.forgetting)
@@ -462,8 +427,14 @@ class FinEffectivenessRLS(BaseEstimator):
         self._y_prev = None
         self._pending = None  # (prediction of y(k+1), contributions (6, p)) from sample k
         self.last_error_ = np.zeros(6)
-        self.n_samples_seen_ = 0
+        self._start_contract(0)
         return self
+
+    def _prepare_samples(self, U, Y):
+        return list(zip(U, Y, strict=True))
+
+    def _advance(self, row):
+        self._step(row[0], row[1])
 
     @property
     def P_(self):
@@ -472,12 +443,9 @@ class FinEffectivenessRLS(BaseEstimator):
 
     def _e(self, y, att, ut):
         m = self.model
-        L, sp = m.lifting, m.spec
+        sp = m.spec
         e = np.empty(sp.n_xi + sp.n_zeta)
-        T = L.T_ if L.T_.shape[0] == 7 else np.zeros((0, sp.n_part1))
-        xi_row(ut, L.lo_, L.hi_, sp.hu, L.xm_, L.xs_, e[:sp.n_xi])
-        zeta_row(y, att[0], att[1], ut, L.lo_, L.hi_, sp.hy, sp.hs, sp.sched, sp.attitude,
-                 sp.coupling, np.ascontiguousarray(T), L.zm_, L.zs_, e[sp.n_xi:])
+        lifted_row(y, att[0], att[1], ut, m.lifting.arrays(), e[:sp.n_xi], e[sp.n_xi:])
         return e
 
     def _step(self, u_k, y_k):
@@ -508,31 +476,3 @@ class FinEffectivenessRLS(BaseEstimator):
         a = np.where(nolag, 0.0, self._a)
         self._lag = np.where(nolag, 0.0, a * self._lag + (1 - a) * u_k)
         self._y_prev = y_k.copy()
-        self.n_samples_seen_ += 1
-
-    def update(self, u_k, y_k, callback=None):
-        """Take one sample (u_k (3,), y_k (6,)); returns None.  NaN or inf is rejected with
-        ``InputError``, the state unchanged; ``callback(self)`` runs after the update."""
-        u_k = as_vector("u_k", u_k, 3)
-        y_k = as_vector("y_k", y_k, 6)
-        self._step(u_k, y_k)
-        if callback is not None:
-            callback(self)
-
-    def update_block(self, U, Y, callback=None):
-        """A block of samples, identical to a loop of :meth:`update` (validated first)."""
-        U = as_matrix("U", U, 3, min_rows=0)
-        Y = as_matrix("Y", Y, 6, min_rows=0)
-        if U.shape[0] != Y.shape[0]:
-            raise InputError(f"U and Y must have the same number of samples, got {U.shape[0]} "
-                             f"and {Y.shape[0]}")
-        with single_threaded_blas():
-            for k in range(U.shape[0]):
-                self._step(U[k], Y[k])
-                if callback is not None:
-                    callback(self)
-        return self
-
-    def partial_fit(self, U, Y):
-        """Alias of :meth:`update_block` (scikit-learn convention); returns self."""
-        return self.update_block(U, Y)

@@ -14,15 +14,17 @@ simulated rates, ζ from the simulated outputs, as in step 7.
 from __future__ import annotations
 
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 
 from auvsid._numba import njit
 from auvsid._params import Integral, Interval, Real, StrOptions, validate_params
 from auvsid._validation import InputError, as_matrix, as_vector, check_positive
-from auvsid.auv.attitude import SUBSTEPS, attitude_step, euler_attitude, leak_factor
+from auvsid.auv.attitude import Kinematics, attitude_step, euler_attitude
 from auvsid.auv.lifting import AUVLifting, LiftingSpec, command_lags, zeta_row
 from auvsid.identify._base import BaseEstimator, check_dt
+from auvsid.kernels.freerun import Guard
 from auvsid.model import DIVERGENCE_FACTOR, DivergenceWarning, HammersteinModel
 
 __all__ = ["LiftedSubspace", "closed_loop_free_run", "lifted_regressors"]
@@ -74,12 +76,27 @@ def lifted_regressors(u, y, dt, spec=None, lifting=None):
     return np.hstack([X, Z]), lifting
 
 
+class _LinearLoop(NamedTuple):
+    """x(k+1) = A x(k) + B (e(k) − e_offset), y(k) = C x(k) + y_offset, e = [ξ; ζ(y)]."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    y_offset: np.ndarray
+    e_offset: np.ndarray
+
+
 @njit
-def _closed_loop(A, B, C, y_off, e_off, X, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, dt,
-                 substeps, leak, midpoint, x0, centre, limit, Y):
+def _closed_loop(lin, X, ut, L, kin, guard, x0, Y):
+    """Free run of ``lin`` (:class:`_LinearLoop`) with ζ from its own output; returns the
+    first diverged sample (−1: none).  ``L``: :class:`~auvsid.auv.lifting.LiftingArrays`,
+    ``kin``: :class:`~auvsid.auv.attitude.Kinematics`, ``guard``:
+    :class:`~auvsid.kernels.freerun.Guard` (centre and limit of the outputs)."""
+    A, B, C, y_off, e_off = lin.A, lin.B, lin.C, lin.y_offset, lin.e_offset
+    lo, hi, centre, limit = L.lo, L.hi, guard.centre, guard.limit
     n = X.shape[0]
     nx = X.shape[1]
-    nz = zm.shape[0]
+    nz = L.zm.shape[0]
     ns = A.shape[0]
     l = C.shape[0]
     x = x0.copy()
@@ -104,13 +121,14 @@ def _closed_loop(A, B, C, y_off, e_off, X, ut, lo, hi, hy, hs, sched, att, coup,
             return k
         if k > 0:
             phi, theta = attitude_step(phi, theta, yprev[3], yprev[4], yprev[5], yk[3], yk[4],
-                                       yk[5], dt, substeps, leak, midpoint)
+                                       yk[5], kin.dt, kin.substeps, kin.leak, kin.midpoint)
             phi = min(max(phi, lo[9]), hi[9])
             theta = min(max(theta, lo[10]), hi[10])
         for i in range(l):
             Y[k, i] = yk[i]
             yprev[i] = yk[i]
-        zeta_row(yk, phi, theta, ut[k], lo, hi, hy, hs, sched, att, coup, T, zm, zs, z)
+        zeta_row(yk, phi, theta, ut[k], lo, hi, L.hy, L.hs, L.sched, L.attitude, L.coupling, L.T,
+                 L.zm, L.zs, z)
         xn = np.zeros(ns)
         for i in range(ns):
             s = 0.0
@@ -157,15 +175,12 @@ def closed_loop_free_run(model, lifting, u, dt, x0=None):
     Xz, _ = lifting.features(ut, np.zeros((n, 6)), np.zeros((n, 2)))
     X[:] = Xz
     L = lifting
-    T = L.T_ if L.T_.shape[0] == 7 else np.zeros((0, sp.n_part1))
-    centre = 0.5 * (L.lo_[3:9] + L.hi_[3:9])
-    limit = DIVERGENCE_FACTOR * (L.hi_[3:9] - L.lo_[3:9])
+    guard = Guard(0.5 * (L.lo_[3:9] + L.hi_[3:9]), DIVERGENCE_FACTOR * (L.hi_[3:9] - L.lo_[3:9]))
+    lin = _LinearLoop(model.A, np.ascontiguousarray(model.M), model.C, model.y_offset,
+                      model.u_offset)
     Y = np.empty((n, 6))
-    stop = _closed_loop(model.A, np.ascontiguousarray(model.M), model.C, model.y_offset,
-                        model.u_offset, X, ut, L.lo_, L.hi_, sp.hy, sp.hs, sp.sched, sp.attitude,
-                        sp.coupling, np.ascontiguousarray(T), L.zm_, L.zs_, dt, SUBSTEPS,
-                        leak_factor(dt, sp.roll_leak), sp.kinematics == "midpoint", x0,
-                        centre, limit, Y)
+    stop = _closed_loop(lin, X, ut, L.arrays(), Kinematics.of(dt, sp.roll_leak,
+                        sp.kinematics == "midpoint"), guard, x0, Y)
     if stop >= 0:
         warnings.warn(f"free run diverged at sample {stop} of {n}; samples from there on are "
                       "NaN", DivergenceWarning, stacklevel=2)
