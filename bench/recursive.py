@@ -198,8 +198,8 @@ def part_hammerstein(quick):
     """Batch EIV vs recursive PM-EIV (lambda = 1) on the same training window.
 
     Two data sets: (a) REMUS 100 (the issue's recipe: multisine commands, 50 Hz simulation
-    decimated to 10 Hz, EIV noise 30 dB on inputs and outputs); (b) the AUV-like §6.5 system
-    with nonlinear feedback at 30 dB EIV noise (``tests/test_identify_hammerstein.py`` data).
+    decimated to 10 Hz, EIV noise 30 dB on inputs and outputs); (b) the AUV-like Hammerstein
+    system ``tests/systems.py::hammerstein65`` with nonlinear feedback at 30 dB EIV noise (``tests/test_identify_hammerstein.py`` data).
     """
     import test_identify_hammerstein as th
 
@@ -215,7 +215,7 @@ def part_hammerstein(quick):
                                        feedback_harmonics=4), 0.1),
     }
     um, ym, uv2, yv2 = th._eiv_feedback_data(N=20000)
-    sets["§6.5 system (n=2, N_h=4, feedback N_h=4, f=p=3)"] = (
+    sets["hammerstein65 system (n=2, N_h=4, feedback N_h=4, f=p=3)"] = (
         um, ym, uv2, yv2, yv2, dict(order=2, horizon=3, past=3, harmonics=4,
                                     feedback_harmonics=4), 1.0)
     for label, (u, y, uv, yvm, yvc, kw, dt) in sets.items():

@@ -15,8 +15,8 @@ from auvsid.auv.attitude import euler_attitude
 from auvsid.auv.fit import _assemble, fit_lifted, regressor_matrix, solve_regression
 from auvsid.auv.lifting import LiftingSpec, command_lags
 from auvsid.auv.recursive import FinEffectivenessRLS, LiftedRLS, vector_rls_step
-from auvsid.recursive.kernels import iv_rls_step
 from auvsid.experiments.records import remus_record
+from auvsid.recursive.kernels import iv_rls_step
 
 N0 = 2000  # initialisation window (200 s at 10 Hz)
 
@@ -120,7 +120,7 @@ def test_nan_sample_rejected_state_unchanged(rec):
     assert np.array_equal(r.theta_, th) and np.array_equal(r.P_, P) and r.n_samples_seen_ == n
     with pytest.raises(InputError, match="forgetting"):
         LiftedRLS(forgetting=1.5).initialize(rec.u[:N0], rec.y[:N0], dt=rec.dt)
-    with pytest.raises(InputError, match="not initialised"):
+    with pytest.raises(InputError, match="not initiali[sz]ed"):
         LiftedRLS().update(rec.u[0], rec.y[0])
 
 

@@ -1,11 +1,12 @@
 """Recursive identification (issue 5): PM-EIV (docs/theory/recursive.md) and its baselines.
 
 Provenance of the reference values:
-- forgetting 1 == batch EIV on the same data: §4.2 O3 ("at lambda = 1 this variant reproduces
-  the batch EIV estimate exactly"), §8.4 item 4;
-- noise-free exact eigenvalues over the whole run: §4.9 ("exact to 7.7e-13"), §8.4 item 4;
-- tracking thresholds: §8.4 item 6 (ex10 settled [1100, 1500] mean |eig error| < 0.01, measured
-  0.003; ex11 drift followed with error < 0.05 after 3/(1 - lambda) samples), systems of §6.1.
+- forgetting 1 == batch EIV on the same data: the correlation form reproduces the batch EIV
+  statistic exactly (``docs/theory/recursive.md``);
+- noise-free exact eigenvalues over the whole run (exact recovery on noise-free data);
+- tracking thresholds: ex10 settled [1100, 1500] mean |eig error| < 0.01; ex11 drift followed
+  with error < 0.05 after 3/(1 - lambda) samples, on the PBSID toolbox's LTV examples
+  (Houtzager, van Wingerden & Verhaegen 2009).
 """
 
 from __future__ import annotations
@@ -27,11 +28,11 @@ from auvsid.metrics import fit_percent
 from auvsid.recursive import PMEIV, RPBSID, Recorder, RecursivePOMOESP
 from systems import coloured_input, hammerstein65, markov, multilevel_input, pbsid3, simulate_lti
 
-TRUE_EIG = np.array([0.3, 0.5, 0.8])  # §6.1 A0
+TRUE_EIG = np.array([0.3, 0.5, 0.8])  # A0 of systems.pbsid3
 
 
 def _eiv_data(seed, N=3000, su=0.3, sy=0.2, sw=0.05):
-    """§6.1 system, coloured input (1 - 0.7 q^-1)^-1 white, EIV noise (§3.5, §6.4)."""
+    """pbsid3 system, coloured input (1 - 0.7 q^-1)^-1 white, EIV noise."""
     A, B, C, D, _, _ = pbsid3()
     rng = np.random.default_rng(seed)
     u0 = coloured_input(rng, N, 2)
@@ -52,7 +53,8 @@ def test_forgetting_one_equals_batch_eiv():
     """PM-EIV (O3, exact SVD in fixed coordinates) at lambda = 1 == EIVMOESP on all the data."""
     u, y = _eiv_data(0)
     rec = PMEIV(order=3, horizon=3, past=5, forgetting=1.0, propagator="correlation",
-                center=False, scale=False, bd_every=1).initialize(u[:600], y[:600])
+                center=False, scale=False, bd_every=1, regularization=0.0)
+    rec.initialize(u[:600], y[:600])
     rec.update_block(u[600:], y[600:])
     bat = EIVMOESP(order=3, horizon=3, past=5, center=False, scale=False,
                    bd="nullspace").fit(u, y)
@@ -67,7 +69,7 @@ def test_forgetting_one_equals_batch_eiv():
 
 
 def test_forgetting_one_equals_batch_kernels_hammerstein():
-    """Hammerstein (input basis + deflated feedback basis, §9): the recursion at lambda = 1
+    """Hammerstein (input basis + deflated feedback basis): the recursion at lambda = 1
     equals the batch EIV kernels run on the same lifted data (frozen bases, same scaling)."""
     rng = np.random.default_rng(3)
     N = 4000
@@ -78,7 +80,8 @@ def test_forgetting_one_equals_batch_kernels_hammerstein():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         rec = PMEIV(order=2, horizon=f, past=p, forgetting=1.0, harmonics=2,
-                    feedback_harmonics=2, propagator="correlation", bd_every=1)
+                    feedback_harmonics=2, propagator="correlation", bd_every=1,
+                    regularization=0.0)
         rec.initialize(u[:1500], y[:1500])
         rec.update_block(u[1500:], y[1500:])
         e, ys = rec._lift(u, y)
@@ -115,7 +118,7 @@ def test_noise_free_exact_over_the_whole_run(observation, propagator):
         worst[0] = max(worst[0], float(np.max(np.abs(ev - TRUE_EIG))))
 
     rec.update_block(u[400:], y[400:], callback=cb)
-    assert worst[0] < 1e-9  # §4.9: exact to 7.7e-13 over the whole run
+    assert worst[0] < 1e-9  # exact over the whole run
     m = rec.model_
     true = markov(A, B, C, D)
     assert np.max(np.abs(markov(m.A, m.M, m.C, m.N) - true)) < 1e-8
@@ -133,7 +136,7 @@ def test_noise_free_baselines_exact():
 
 
 def test_output_error_route_noise_free_exact():
-    """bd="output_error" (§4.6 (ii)) on noise-free data: exact Markov parameters and D."""
+    """bd="output_error" (recursive output error) on noise-free data: exact Markov parameters and D."""
     A, B, C, _, _, _ = pbsid3()
     D = pbsid3(D_nonzero=True)[3]
     rng = np.random.default_rng(12)
@@ -147,7 +150,7 @@ def test_output_error_route_noise_free_exact():
 
 
 def _hammerstein_eiv(N, seed, snr_db=30.0):
-    """§6.5 system (tests/systems.py::hammerstein65) with EIV noise at snr_db on u and y."""
+    """The Hammerstein system tests/systems.py::hammerstein65 with EIV noise at snr_db on u and y."""
     rng = np.random.default_rng(seed)
     u = multilevel_input(rng, N, 2)
     y = hammerstein65(u)
@@ -157,10 +160,10 @@ def _hammerstein_eiv(N, seed, snr_db=30.0):
 
 
 def test_hammerstein_end_to_end_recursive_approaches_batch():
-    """Hammerstein with nonlinear feedback, EIV 30 dB (§6.5): the recursive PM-EIV at lambda = 1
+    """Hammerstein with nonlinear feedback, EIV 30 dB: the recursive PM-EIV at lambda = 1
     (initialised on the first half, updated through the second) has a free-run fit on fresh
     data close to the batch EIV model of the whole window (measured 97.5 % vs 99.1 %; the
-    null-space M/N route diverges in both, so the output-error route is used, §4.6)."""
+    null-space M/N route diverges in both, so the output-error route is used)."""
     um, ym = _hammerstein_eiv(12000, 0)
     uv = multilevel_input(np.random.default_rng(100), 3000, 2)
     yv = hammerstein65(uv)
@@ -179,8 +182,8 @@ def test_hammerstein_end_to_end_recursive_approaches_batch():
 
 
 def test_deattenuation_scales_input_basis_columns():
-    """input_noise_std given: M1 <- M1_hat diag(rho), rho_k = exp(-k^2 pi^2 sigma^2/(2 x_d^2))
-    (§1.4e); the feedback columns are untouched."""
+    """input_noise_std given: M1 <- M1_hat diag(rho), rho_k = exp(-k^2 pi^2 sigma^2/(2 x_d^2));
+    the feedback columns are untouched."""
     um, ym = _hammerstein_eiv(6000, 1)
     kw = dict(order=2, horizon=3, past=3, forgetting=0.999, harmonics=2, feedback_harmonics=2)
     with warnings.catch_warnings():
@@ -264,7 +267,7 @@ def test_numba_equals_numpy_whole_estimator(tmp_path):
     assert np.allclose(res["0"], res["1"], rtol=0, atol=1e-10)
 
 
-# ------------------------------------------------------------------ tracking (§6.1, §8.4.6)
+# ------------------------------------------------------------------ tracking
 
 
 def ltv_benchmark(kind: str, seed: int, coloured=False, input_noise=0.0):
@@ -274,7 +277,7 @@ def ltv_benchmark(kind: str, seed: int, coloured=False, input_noise=0.0):
     first 200 samples have the noise x 0.001.  ex10: T = 1500, A(3,3) 0.5 -> 0.65 at sample
     800.  ex11: T = 2500, for 665 < i <= 2065, g = (exp(-(i-665)/2000) - 1)/(exp(-1) - 1),
     A11 = 0.8 - 0.3 g, A22 = 0.3 - 0.5 g, A33 = 0.5 + 0.2 g, held after 2065.
-    ``coloured``/``input_noise``: the EIV variant of §4.9's table (ours).
+    ``coloured``/``input_noise``: an EIV variant (ours).
     Returns u (T, 2), y (T, 2), true eigenvalues (T, 3).
     """
     A0, B, C, _, F0, G0 = pbsid3()
@@ -302,8 +305,8 @@ def ltv_benchmark(kind: str, seed: int, coloured=False, input_noise=0.0):
 
 
 def track(est, u, y, eig, n0=300):
-    """Mean |eigenvalue error| (Hungarian matching, §6.6) after every sample."""
-    with warnings.catch_warnings():  # the warm start's white-input warning on ex10 (§3.1)
+    """Mean |eigenvalue error| (Hungarian matching) after every sample."""
+    with warnings.catch_warnings():  # the warm start's white-input warning on ex10
         warnings.simplefilter("ignore")
         est.initialize(u[:n0], y[:n0])
     err = np.full(u.shape[0], np.nan)
@@ -321,10 +324,9 @@ TRACKERS = {
     "RecursivePOMOESP": lambda: RecursivePOMOESP(order=3, horizon=3, past=5, forgetting=0.98),
     "RPBSID": lambda: RPBSID(order=3, horizon=3, past=5, forgetting=0.98),
 }
-# §8.4 item 6 thresholds, the same for every method.  RPBSID measured (5 seeds ex10, 3 ex11):
-# ex10 settled 0.0013-0.0024, ex11 worst on the drift 0.036-0.037 (rpbsid.py module notes: the
-# i-step predictor rows, rpbsid.m weight = 1, and the intercepts; before them 0.038 mean,
-# worst seed 0.080, and 0.12).
+# thresholds, the same for every method.  RPBSID measured (5 seeds ex10, 3 ex11):
+# ex10 settled 0.0013-0.0024, ex11 worst on the drift 0.036-0.037 (the i-step predictor rows,
+# rpbsid.m weight = 1, and the intercepts; before them 0.038 mean, worst seed 0.080, and 0.12).
 EX10_BOUND = {"PMEIV": 0.01, "PMEIV-po": 0.01, "RecursivePOMOESP": 0.01, "RPBSID": 0.01}
 EX11_BOUND = {"PMEIV": 0.05, "PMEIV-po": 0.05, "RecursivePOMOESP": 0.05, "RPBSID": 0.05}
 
@@ -373,9 +375,9 @@ def test_rpbsid_predictor_rows_are_gamma_of_a():
 
 
 def test_tracking_eiv_variant():
-    """ex10 with a coloured input and input-noise std 0.1 (the EIV variant of the §4.9 table,
-    measured there 0.028 settled for EIV-PM and 0.015 for the PO type: at this low input noise
-    the PO type's bias is smaller than PM-EIV's variance, §4.9)."""
+    """ex10 with a coloured input and input-noise std 0.1 (an EIV variant,
+    measured 0.028 settled for EIV-PM and 0.015 for the PO type: at this low input noise
+    the PO type's bias is smaller than PM-EIV's variance)."""
     errs = {"iv": [], "po": []}
     for seed in (0, 1):
         u, y, eig = ltv_benchmark("ex10", seed, coloured=True, input_noise=0.1)
@@ -383,7 +385,7 @@ def test_tracking_eiv_variant():
             e = track(PMEIV(order=3, horizon=3, past=5, forgetting=0.98, observation=obs),
                       u, y, eig)
             errs[obs].append(np.nanmean(e[1100:1500]))
-    assert np.mean(errs["iv"]) < 0.06  # §4.9 measured 0.028 (5 runs)
+    assert np.mean(errs["iv"]) < 0.06  # measured 0.028 (5 runs)
     assert np.mean(errs["po"]) < 0.06
 
 

@@ -2,9 +2,9 @@
 ``check_learn_many_matches_learn_one``, ``check_bounded_memory_growth``, ``check_pickling``,
 ``check_clone_is_idempotent``, ``check_get_params_matches_signature``).
 
-The registry-wide part runs over :data:`auvsid.recursive.ESTIMATORS` (every recursive
-estimator of the package, ``LiftedRLS`` and ``FinEffectivenessRLS`` included): update_block
-equals a loop of update, a bad sample is rejected with the state unchanged, the state does
+The registry-wide part runs over :func:`auvsid.registry.recursive_estimators` (every
+recursive estimator of the package, ``LiftedRLS`` and ``FinEffectivenessRLS`` included):
+update_block equals a loop of update, a bad sample is rejected with the state unchanged, the state does
 not grow with the samples, reset returns to the start.  Forgetting 1 equals batch is held per
 estimator by ``tests/test_recursive.py::test_forgetting_one_equals_batch_eiv`` (PM-EIV),
 ``tests/test_recursive_kernels.py`` (every kernel) and
@@ -22,11 +22,9 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import importlib  # noqa: E402
-
 from auvsid._validation import InputError  # noqa: E402
-from auvsid.recursive import ESTIMATORS as REGISTRY  # noqa: E402
 from auvsid.recursive import PMEIV, RPBSID, RecursivePOMOESP, clone  # noqa: E402
+from auvsid.registry import recursive_estimators  # noqa: E402
 from systems import coloured_input, pbsid3, simulate_lti  # noqa: E402
 
 ESTIMATORS = {
@@ -135,9 +133,7 @@ def test_model_cached_until_next_update(name, data):
 # ------------------------------------------------------------------ every registered estimator
 
 
-def _cls(entry):
-    mod, name = entry.split(":")
-    return getattr(importlib.import_module(mod), name)
+REGISTRY = {c.__name__: c for c in recursive_estimators()}
 
 
 @pytest.fixture(scope="module")
@@ -155,8 +151,7 @@ def _started(name, data, auv_data):
     if name in ("PMEIV", "RecursivePOMOESP", "RPBSID"):
         u, y = data
         kw = dict(order=3, horizon=3, past=5, forgetting=0.98)
-        return _cls(f"auvsid.recursive:{name}")(**kw).initialize(u[:400], y[:400]), \
-            u[400:900], y[400:900]
+        return REGISTRY[name](**kw).initialize(u[:400], y[:400]), u[400:900], y[400:900]
     rec, m = auv_data
     if name == "LiftedRLS":
         from auvsid.auv import LiftedRLS
@@ -184,19 +179,21 @@ def _equal(a, b):
         (a[k] == b[k]) if isinstance(a[k], bytes) else np.array_equal(a[k], b[k]) for k in a)
 
 
-NAMES = [e.split(":")[1] for e in REGISTRY]
+NAMES = sorted(REGISTRY)
 
 
 def test_registry_lists_every_recursive_estimator():
-    import auvsid.recursive as R
-
     assert {"PMEIV", "RecursivePOMOESP", "RPBSID", "LiftedRLS", "FinEffectivenessRLS"} <= set(
         NAMES)
-    for entry in REGISTRY:
-        cls = _cls(entry)
+    for name, cls in REGISTRY.items():
         for meth in ("update", "update_block", "partial_fit", "reset"):
-            assert callable(getattr(cls, meth)), (entry, meth)
-    assert all(getattr(R, n) is _cls(f"auvsid.recursive:{n}") for n in NAMES[:3])
+            assert callable(getattr(cls, meth)), (name, meth)
+
+
+def test_every_registered_estimator_has_a_contract_case():
+    """A recursive estimator added to the package must be given a case in _started."""
+    known = {"PMEIV", "RecursivePOMOESP", "RPBSID", "LiftedRLS", "FinEffectivenessRLS"}
+    assert set(NAMES) <= known, set(NAMES) - known
 
 
 @pytest.mark.parametrize("name", NAMES)

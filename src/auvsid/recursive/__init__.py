@@ -10,10 +10,11 @@
 All share the contract of :class:`~auvsid.recursive._base.RecursiveContract`:
 ``initialize``, ``update``, ``update_block`` (identical to a loop of ``update``), ``reset``,
 ``model_``, ``eigenvalues_``; history only through a callback such as :class:`Recorder`;
-optional :class:`ChangeDetection` (residual CUSUM with restart).  :data:`ESTIMATORS` lists
-every recursive estimator of the package (the AUV-aware :class:`auvsid.auv.LiftedRLS` and
-:class:`auvsid.auv.FinEffectivenessRLS` included) by import path; the forms and why they are
-numerically sound: ``docs/theory/recursive.md``.
+optional :class:`ChangeDetection` (residual CUSUM with restart).  Every recursive estimator
+of the package (the AUV-aware :class:`auvsid.auv.LiftedRLS` and
+:class:`auvsid.auv.FinEffectivenessRLS` included) is listed by
+:func:`auvsid.registry.recursive_estimators`; the forms and why they are numerically sound:
+``docs/theory/recursive.md``.
 """
 
 from __future__ import annotations
@@ -29,14 +30,5 @@ from auvsid.recursive.past import RecursivePOMOESP
 from auvsid.recursive.pmeiv import PMEIV
 from auvsid.recursive.rpbsid import RPBSID
 
-#: every recursive estimator of the package, "module:Class" (the contract suite runs over it)
-ESTIMATORS = (
-    "auvsid.recursive.pmeiv:PMEIV",
-    "auvsid.recursive.past:RecursivePOMOESP",
-    "auvsid.recursive.rpbsid:RPBSID",
-    "auvsid.auv.recursive:LiftedRLS",
-    "auvsid.auv.recursive:FinEffectivenessRLS",
-)
-
-__all__ = ["ESTIMATORS", "ChangeDetection", "PMEIV", "RPBSID", "Recorder", "RecursiveContract",
+__all__ = ["ChangeDetection", "PMEIV", "RPBSID", "Recorder", "RecursiveContract",
            "RecursiveEstimator", "RecursivePOMOESP", "clone"]

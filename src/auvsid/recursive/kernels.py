@@ -32,6 +32,11 @@ import numpy as np
 
 from auvsid._numba import njit
 
+# the basis and its deflation are the package's one kernel of each (scalar loops, so one
+# row and a block of rows give bit-identical values: update_block equals a loop of update)
+from auvsid.kernels.basis import deflate_rows  # noqa: F401
+from auvsid.kernels.basis import trig_rows as trig_features  # noqa: F401
+
 __all__ = [
     "ac_from_basis",
     "basic_iv_step",
@@ -474,51 +479,6 @@ def ac_from_basis(gamma, l):  # pragma: no cover - compiled; twin tested
     A = np.linalg.solve(R, np.ascontiguousarray(Q.T) @ down)
     C = gamma[:l].copy()
     return A, C
-
-
-@njit
-def trig_features(x, lo, hi, harmonics, halfcos, constant, out):  # pragma: no cover - compiled
-    """Row-wise trigonometric basis (the trigonometric basis of :mod:`auvsid.basis`) into ``out`` (k, m q).
-
-    The same functions as :func:`auvsid.basis.fourier_features` (x already clipped), computed
-    with scalar loops so that one row and a block of rows give bit-identical values (the
-    vectorised NumPy transcendental functions may differ by an ulp with the array length,
-    which would make ``update_block`` differ from a loop of ``update``).
-    """
-    k, m = x.shape
-    q = 2 * harmonics + (1 if constant else 0)
-    for i in range(k):
-        for j in range(m):
-            c0 = j * q
-            if constant:
-                out[i, c0] = 1.0  # phi_0 = 1, seed eq. 4
-                c0 += 1
-            if not halfcos:
-                xm = 0.5 * (hi[j] + lo[j])
-                xd = 0.5 * (hi[j] - lo[j])
-                base = np.pi * (x[i, j] - xm) / xd  # theta_1 = pi (x - x_m)/x_d
-                for h in range(1, harmonics + 1):
-                    out[i, c0 + 2 * (h - 1)] = np.cos(h * base)
-                    out[i, c0 + 2 * (h - 1) + 1] = np.sin(h * base)
-            else:
-                base = np.pi * (x[i, j] - lo[j]) / (hi[j] - lo[j])  # half-cosine basis
-                for h in range(1, 2 * harmonics + 1):
-                    out[i, c0 + h - 1] = np.cos(h * base)
-    return out
-
-
-@njit
-def deflate_rows(z, yc, T):  # pragma: no cover - compiled; python twin tested
-    """zeta_perp = zeta - [1, y] T row by row (deflated feedback basis), in place on ``z``."""
-    k, r = z.shape
-    l = yc.shape[1]
-    for i in range(k):
-        for c in range(r):
-            acc = T[0, c]
-            for a in range(l):
-                acc += yc[i, a] * T[1 + a, c]
-            z[i, c] -= acc
-    return z
 
 
 @njit

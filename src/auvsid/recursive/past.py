@@ -1,9 +1,9 @@
 """Recursive PO-MOESP, Lovera-style: Givens update of the data factor + (EIV-)PAST tracking.
 
-The baseline "to beat" of ``algorithms.md`` §5 (Lovera, Gustafsson & Verhaegen 2000):
+The classic baseline of recursive MOESP (Lovera, Gustafsson & Verhaegen 2000):
 
 1. the first r f rows of the triangular factor of the exponentially weighted, centred data
-   rows [e_f, z_p, y_f] are updated by Givens rotations (O1, §4.2,
+   rows [e_f, z_p, y_f] are updated by Givens rotations (a square-root update,
    :func:`~auvsid.recursive.kernels.givens_append`); the rotated remainder gives the
    observation vector z3_bar and the projected instrument z2_bar with
    (L32 L22^T)(t) = lam (L32 L22^T)(t-1) + z3_bar z2_bar^T;
@@ -14,7 +14,10 @@ The baseline "to beat" of ``algorithms.md`` §5 (Lovera, Gustafsson & Verhaegen 
    with H = L31 L11^{-1} read from the factor, on demand (the PAST basis is not fixed, so
    M and N are re-extracted whenever the model is read).
 
-Not consistent under input noise (the LS H is biased, §4.2 O1): that is what PM-EIV is for.
+Numerics: the data factor is updated by rotations only (square-root form: no covariance is
+propagated); the PAST basis is re-orthonormalised every :data:`REORTH_EVERY` samples.
+
+Not consistent under input noise (the LS H is biased): that is what PM-EIV is for.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ REORTH_EVERY = 1000
 
 
 class RecursivePOMOESP(RecursiveEstimator):
-    """Recursive PO-MOESP with Givens data-factor update and PAST (``algorithms.md`` §4.2, §5).
+    """Recursive PO-MOESP with Givens data-factor update and PAST (Lovera et al. 2000).
 
     Parameters
     ----------
@@ -56,7 +59,7 @@ class RecursivePOMOESP(RecursiveEstimator):
         lambda in (0, 1]; PAST uses lambda^2 for the squared criterion of EIV-PAST and
         lambda for plain PAST.
     tracker : {"eiv-past", "past"}
-        Subspace tracker (§5).
+        Subspace tracker: EIV-PAST (Gustafsson 1998) or PAST (Yang 1995).
     harmonics, feedback_harmonics, seed_literal, basis_kind, margin, input_limits,
     feedthrough, scale, center, bd_every
         As in :class:`~auvsid.recursive.PMEIV`.
@@ -125,7 +128,7 @@ class RecursivePOMOESP(RecursiveEstimator):
         rf, lf, nz = r * f, l * f, (r + l) * p
         if nc < 2 * (rf + nz + lf):
             raise InputError(f"initial window too short: {N} samples give {nc} Hankel columns, "
-                             f"need at least {2 * (rf + nz + lf)} (algorithms.md §4.7)")
+                             f"need at least {2 * (rf + nz + lf)})")
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             batch = MOESP(self.order, horizon=f, past=p, variant="po", harmonics=self.harmonics,
@@ -141,7 +144,7 @@ class RecursivePOMOESP(RecursiveEstimator):
         self.order_ = n
         if f * (lf - n) < l + n:
             raise InputError(f"horizon {f} too short for the null-space B/D route at order {n}")
-        # weighted, centred data rows [e_f, z_p, y_f] of the window (O1 order, §4.2)
+        # weighted, centred data rows [e_f, z_p, y_f] of the window
         X = np.hstack([hankel_rows(e, p, f, 0, nc), hankel_rows(e, 0, p, 0, nc),
                        hankel_rows(y, 0, p, 0, nc), hankel_rows(y, p, f, 0, nc)])
         w, W, mean = weighted_columns(X, lam)
@@ -175,10 +178,10 @@ class RecursivePOMOESP(RecursiveEstimator):
         st["w"] = w_new
         d *= sc
         rf, nz = st["rf"], st["nz"]
-        rem = K.givens_append(st["R"], d, np.sqrt(lam), rf)  # O1 Givens, §4.2
+        rem = K.givens_append(st["R"], d, np.sqrt(lam), rf)  # Givens update (Lovera et al. 2000)
         z2, z3 = rem[:nz].copy(), rem[nz:].copy()
         if self.tracker == "eiv-past":
-            K.eivpast_step(st["Wb"], st["P"], st["Rzx"], z3, z2, lam)  # §5 EIV-PAST
+            K.eivpast_step(st["Wb"], st["P"], st["Rzx"], z3, z2, lam)  # EIV-PAST (Gustafsson 1998)
         else:
             K.past_step(st["Wb"], st["P"], z3, lam)  # PAST (Yang 1995)
         st["t"] += 1
@@ -202,7 +205,7 @@ class RecursivePOMOESP(RecursiveEstimator):
         n = gamma.shape[1]
         rf = st["rf"]
         R = st["R"]
-        H = np.linalg.solve(R[:, :rf], R[:, rf + st["nz"] :]).T  # L31 L11^{-1}, §2.4
+        H = np.linalg.solve(R[:, :rf], R[:, rf + st["nz"] :]).T  # L31 L11^{-1}
         Q = np.linalg.qr(gamma, mode="complete")[0]
         B, D = bd_nullspace(Q, n, H, gamma, self._tf["l"], rf // self.horizon_,
                             self._tf["d_free"])

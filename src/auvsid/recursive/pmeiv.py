@@ -113,13 +113,21 @@ class IVObservation:
     """O2: z = y_f - H_IV e_f, H_IV = S_y S_e^T (S_e S_e^T)^{-1} by the extended-IV recursion.
 
     ``Se`` (rf, nxi), ``Sy`` (lf, nxi): the IV products; ``H`` (lf, rf); ``MinvH`` (rf, rf) =
-    (S_e S_e^T)^{-1}, refactored exactly by :meth:`refactor`.
+    (S_e S_e^T + delta I)^{-1}, refactored exactly by :meth:`refactor`; ``ridge`` = delta.
+
+    The ridge is a Tikhonov prior centred at the previous estimate, not at zero:
+    H = (S_y S_e^T + delta H_old)(S_e S_e^T + delta I)^{-1} with H_old the H of the last
+    refactorisation (the role of the initial theta_0, P_0 of RLS, Ljung & Soderstrom 1983
+    §2.2).  It bounds the condition number of the propagated inverse, and on noise-free data
+    (S_y = H S_e) it leaves H exact; between refactorisations the recursion carries it with
+    weight lam^2 per sample.
     """
 
     H: np.ndarray
     MinvH: np.ndarray
     Se: np.ndarray
     Sy: np.ndarray
+    ridge: float = 0.0
 
     def step(self, de, dy, dp, lam):
         z = dy - self.H @ de  # seed eq. 23/28 with H(t-1): a priori
@@ -127,13 +135,22 @@ class IVObservation:
         return z, dp
 
     def refactor(self):
-        """Exact H and (S_e S_e^T)^{-1} from the products, by Householder QR of S_e^T."""
-        Q, R = np.linalg.qr(self.Se.T)  # S_e^T = Q R: S_e S_e^T = R^T R
-        if np.min(np.abs(np.diag(R))) <= 1e-13 * np.max(np.abs(np.diag(R))):
-            return  # rank-deficient products: keep the recursion's values
-        Ri = np.linalg.solve(R, np.eye(R.shape[0]))
+        """Exact H and (S_e S_e^T + delta I)^{-1} from the products: Householder QR of
+        [S_e^T; sqrt(delta) I] = Q R, so S_e S_e^T + delta I = R^T R and H^T is the LS
+        solution R^{-1} Q^T [S_y^T; sqrt(delta) H_old^T] (conditioning kappa, not kappa^2)."""
+        rf, nxi = self.Se.shape
+        X, Y = self.Se.T, self.Sy.T
+        if self.ridge > 0.0:
+            sd = np.sqrt(self.ridge)
+            X = np.vstack([X, sd * np.eye(rf)])
+            Y = np.vstack([Y, sd * self.H.T])
+        Q, R = np.linalg.qr(X)
+        d = np.abs(np.diag(R))
+        if np.min(d) <= 1e-14 * np.max(d):
+            return  # rank-deficient products without ridge: keep the recursion's values
+        Ri = np.linalg.solve(R, np.eye(rf))
         self.MinvH = Ri @ Ri.T
-        self.H = (self.Sy @ Q) @ Ri.T  # S_y S_e^T (S_e S_e^T)^{-1} = (S_y Q) R^{-T}
+        self.H = (Ri @ (Q.T @ Y)).T
 
     def statistic(self):
         return self.Sy - self.H @ self.Se  # R22 Q2 (Chou & Verhaegen 1997)
@@ -282,8 +299,8 @@ class PMEIV(RecursiveEstimator):
         "iv": O2, IV-based observation vector (consistent under input noise, needs a coloured
         input); "po": O1 as RLS with the projected instrument (clean, possibly white inputs).
     propagator : {"eivpm", "basic_iv", "correlation"}
-        Propagator update: extended IV, solved exactly by QR every sample (default), exactly determined IV
-        (seed eq. 34,
+        Propagator update: extended IV, solved exactly by QR every sample (default),
+        exactly determined IV (seed eq. 34,
         n instruments W^T phi with W fixed at initialisation), or the exact SVD of the IV
         statistic mapped to the fixed coordinates (O3, the reference: equals batch EIV at
         forgetting 1).
@@ -298,6 +315,17 @@ class PMEIV(RecursiveEstimator):
         Recompute the inverse correlation matrices from the stored products every this many
         samples: H_IV and (S_e S_e^T)^{-1} by Householder QR of S_e^T (cost about
         2 nxi (r f)^2 flops each time); 0 disables it.
+    regularization : float
+        Explicit ridge of the IV regression H_IV (``observation="iv"``):
+        H = (S_y S_e^T + delta H_old)(S_e S_e^T + delta I)^{-1}, a Tikhonov prior centred
+        at the H of the last refactorisation, with delta = regularization *
+        trace(S_e S_e^T) / (r f) on the initial window (default 1e-5).  It bounds the
+        condition number of the propagated inverse at about r f / regularization, so that
+        the rank-2 recursion does not amplify rounding where the instruments are weak (the
+        high harmonics of a Hammerstein basis: there the unregularised products reach
+        condition ~1e12); it acts only on directions the instruments barely see and leaves
+        noise-free data exact.  0 gives the plain extended-IV estimate (forgetting 1 then
+        equals batch EIV exactly).
     stable : bool
         Guarantee a stable A every sample: Maciejowski's LS Gamma A = [Gamma_down; 0] on an
         orthonormal basis Q of the current Gamma (Maciejowski 1995; ``dmodpo`` 'stable'), mapped to
@@ -348,6 +376,7 @@ class PMEIV(RecursiveEstimator):
         "propagator": [StrOptions(PROPAGATORS)],
         "bd": [StrOptions(BD_ROUTES)],
         "refactor_every": [Interval(Integral, 0, None)],
+        "regularization": [Interval(Real, 0, None)],
         "stable": ["boolean"],
         "input_noise_std": [Interval(Real, 0, None), ArrayLike(nonnegative=True, ndim=1), None],
     }
@@ -355,7 +384,8 @@ class PMEIV(RecursiveEstimator):
     def __init__(self, order=None, *, horizon=3, past=None, forgetting=0.999, harmonics=None,
                  feedback_harmonics=None, observation="iv", propagator="eivpm", bd="nullspace",
                  bd_every=50,
-                 refactor_every=500, stable=False, input_noise_std=None, seed_literal=False,
+                 refactor_every=500, regularization=1e-5, stable=False, input_noise_std=None,
+                 seed_literal=False,
                  basis_kind="fourier", margin=0.2, input_limits=None, feedthrough="auto",
                  scale=True, center=True, change_detection=None):
         self.order = order
@@ -369,6 +399,7 @@ class PMEIV(RecursiveEstimator):
         self.bd = bd
         self.bd_every = bd_every
         self.refactor_every = refactor_every
+        self.regularization = regularization
         self.stable = stable
         self.input_noise_std = input_noise_std
         self.seed_literal = seed_literal
@@ -442,9 +473,12 @@ class PMEIV(RecursiveEstimator):
             if self.seed_literal:  # the literal bases repeat a constant
                 what += (" -- with seed_literal=True every basis keeps its constant term, so "
                          "the lifted input has identical constant rows")
-            MinvH = _inv_spd(Se @ Se.T, what)  # clear error instead of 'Singular matrix'
+            Gm = Se @ Se.T
+            MinvH = _inv_spd(Gm, what)  # clear error instead of 'Singular matrix'
             obs = IVObservation(H=(MinvH @ (Se @ Sy.T)).T, MinvH=MinvH, Se=Se, Sy=Sy)
-            obs.refactor()  # H by QR (conditioning kappa(S_e), not its square)
+            obs.refactor()  # the window's H by QR (conditioning kappa(S_e), not its square)
+            obs.ridge = float(self.regularization) * float(np.trace(Gm)) / Gm.shape[0]
+            obs.refactor()  # the prior at that H: same H, (S_e S_e^T + delta I)^{-1}
             Zs = obs.statistic()
             Xi = Dp  # instrument columns
             Zc = Dy - De @ obs.H.T  # window observation vectors (a posteriori)
@@ -610,7 +644,8 @@ def _inv_spd(G: np.ndarray, what: str) -> np.ndarray:
 
     If G is not numerically positive definite (weak instruments: the high harmonics of a
     Hammerstein basis under EIV noise), a ridge 1e-10 trace(G)/d is added with a warning
-    (the delta-regularised start of RLS, Ljung & Soderstrom 1983, whose effect decays with the forgetting).
+    (the delta-regularised start of RLS, Ljung & Soderstrom 1983, whose effect decays with
+    the forgetting).
     """
     G = 0.5 * (G + G.T)
     try:

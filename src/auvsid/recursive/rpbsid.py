@@ -1,40 +1,38 @@
-"""Recursive predictor-based subspace identification (RPBSID; ``algorithms.md`` §5, §7 item 1).
+"""Recursive predictor-based subspace identification (RPBSID).
 
-Houtzager, van Wingerden & Verhaegen (``rpbsid.m`` of the PBSID toolbox, VARX option with
-``weight = 1``, the setting of the toolbox's LTV examples ex10-ex13, §6.1):
+Houtzager, van Wingerden & Verhaegen (2009; ``rpbsid.m`` of the PBSID toolbox, VARX option
+with ``weight = 1``, the setting of the toolbox's LTV examples ex10-ex13):
 
 1. exponentially weighted RLS on the VARX one-step predictor
    y(k) = Theta z_p(k) + D e(k) + c + eps(k), z_p(k) = [z(k-p); ...; z(k-1)], z = [e; y]
-   (feedthrough only where allowed: N2 = 0 for feedback features, §1.4c).  The intercept c
-   (and those of step 3) makes every regression the exponentially weighted *centred* one,
-   the streaming form of the batch PBSID's centred regressions (``compress_centred``); the
-   channel means frozen at initialisation are only an estimate (§1.4a);
+   (feedthrough only where allowed: none for feedback features).  The intercept c (and those
+   of step 3) makes every regression the exponentially weighted *centred* one, the streaming
+   form of the batch PBSID's centred regressions; the channel means frozen at initialisation
+   are only an estimate;
 2. the future-output predictor rows O_f z_p(k) (:func:`gk_rows`, ``weight = 1``): block i is
    the i-step prediction of y(k+i) from the past with the future inputs set to zero, obtained
    by feeding the predicted outputs back through the VARX, O_f ~ Gamma_f(A) K_p.  The state
    x_hat(k) = S O_f z_p(k) takes a **fixed** row selection S chosen once at initialisation
-   (pivoted QR of the initial estimate, §4.3), so x_hat = S Gamma_f(A) x;
+   (pivoted QR of the initial estimate), so x_hat = S Gamma_f(A) x;
 3. RLS for [C D c1] (y(k) on x_hat(k), e(k), 1) and for [A B K b] (x_hat(k+1) on x_hat(k),
    e(k), the innovation estimate eps(k) = y(k) - C x_hat(k) - D e(k) - c1, and 1); x_hat(k) and
    x_hat(k+1) are formed with the same, current Theta.
 
-Why the weighting and the intercepts (measured on ex10/ex11 of §6.1, lambda = 0.98, n = 3, p =
-5, f = 3, the metric of §8.4 item 6: ex10 mean |eigenvalue error| on [1100, 1500], seeds 0-4;
-ex11 worst on the drift after 3/(1 - lambda), seeds 0-2). The plain Gamma_f K_p rows C Abar^i
-[...] (``weighted=False``) put the state in coordinates S Gamma_f(Abar), Abar = A - K C. On
-nearly noise-free data the VARX predictor, hence K and Abar, is barely determined: past outputs
-are almost a linear function of the past inputs and three state directions (the VARX normal
-matrix has 7 eigenvalues below 1e-3 of the largest, condition ~6e6), so with lambda = 0.98 every
-x_hat pair comes in other coordinates and the [A B K] RLS mixes them: ex10 0.038 (worst seed
-0.080), ex11 0.05-0.12. Batch PBSID (all states from one Theta) on the last 100 samples of ex10
-gives 0.003-0.007 (seeds 0-2) with p = 5 (p = 8 or 12 no better), so neither the past window nor
-the conditioning as such was the point, the moving coordinates were. The i-step predictions do
-not depend on which exact predictor the VARX picked (noise free they are C A^i x(k)), so with
-``weighted=True`` the coordinates are those of the true A: ex10 0.006 (worst 0.012), ex11
-0.056-0.066. The rest came from the initial-window means (off by up to 0.085 after 300 samples):
-a VARX without an intercept has to explain the leftover constant with the same weak directions.
-With the intercepts: ex10 0.0013-0.0024, ex11 0.036-0.037 (intercepts alone, plain rows: ex10
-0.043).
+Why the weighted rows and the intercepts: the plain Gamma_f K_p rows C Abar^i [...]
+(``weighted=False``) put the state in coordinates S Gamma_f(Abar), Abar = A - K C; on nearly
+noise-free data the VARX predictor, hence K and Abar, is barely determined (past outputs are
+almost a linear function of the past inputs and the state), so with short memories every
+x_hat pair comes in other coordinates and the [A B K] RLS mixes them.  The i-step predictions
+do not depend on which exact predictor the VARX picked (noise free they are C A^i x(k)), so
+with ``weighted=True`` the coordinates are those of the true A.  Without intercepts the VARX
+has to explain the initial-window means' error with the same weak directions.
+
+Numerics: all three regressions use the square-root (inverse QR) RLS
+:func:`~auvsid.recursive.kernels.rls_step` (Sayed 2003): the inverse correlations are carried
+as Cholesky factors, symmetric positive definite under any rounding, which matters here
+because the VARX normal matrix is ill conditioned on nearly noise-free data.  The warm start
+has the toolbox's explicit ridge ``regularization`` (``ireg``, default 1e-6 of the mean
+diagonal) on the VARX and :data:`RIDGE_STATE` on the two state regressions.
 
 Consistent in open and closed loop with clean inputs as p grows (bias ~ ||(A - K C)^p||); not
 EIV-consistent.
@@ -112,7 +110,7 @@ def gk_rows(theta_past: np.ndarray, rows: np.ndarray, l: int, q: int, p: int,
 
 
 class RPBSID(RecursiveEstimator):
-    """Recursive PBSID with VARX RLS and a fixed state selection (``algorithms.md`` §5).
+    """Recursive PBSID with square-root VARX RLS and a fixed state selection.
 
     Parameters
     ----------
@@ -208,13 +206,13 @@ class RPBSID(RecursiveEstimator):
         mask = ctx["d_free"]
         rf = int(mask.sum())
         # intercepts (centred regressions, module note 1) unless the seed-literal bases carry
-        # their own constant columns (they would be collinear with it, §1.4a), as in batch PBSID
+        # their own constant columns (they would be collinear with it), as in batch PBSID
         c = 0 if self.seed_literal else 1
         nw = N - p  # windows k = p..N-1
         dim = q * p + rf + c
         if nw < 3 * dim:
             raise InputError(f"initial window too short: {N} samples give {nw} VARX equations, "
-                             f"need at least {3 * dim} (algorithms.md §4.7)")
+                             f"need at least {3 * dim})")
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             batch = PBSID(self.order, horizon=f, past=p, harmonics=self.harmonics,
@@ -233,13 +231,13 @@ class RPBSID(RecursiveEstimator):
         wts = lam ** np.arange(nw - 1, -1, -1.0)
         sw = np.sqrt(wts)[:, None]
         one = np.ones((nw, c))
-        # exponentially weighted LS on the window = the state the RLS would reach (§4.7)
+        # exponentially weighted LS on the window = the state the RLS would reach
         Phi = np.hstack([Zp[:nw], e[p:][:, mask], one])  # VARX regressor [z_p; e_free; 1]
         G = (Phi * sw).T @ (Phi * sw)
         G += float(self.regularization) * np.trace(G) / dim * np.eye(dim)  # ireg
         Th = np.linalg.solve(G, (Phi * sw).T @ (y[p:] * sw)).T  # (l, dim)
         S0 = K.sqrt_factor(G)  # square-root RLS state: S0 S0^T = G^{-1}
-        # initial predictor rows O_f z_p (centred) and the fixed selection (§4.3)
+        # initial predictor rows O_f z_p (centred) and the fixed selection
         GK = gk_rows(Th[:, : q * p], np.arange(l * f), l, q, p)
         Zc = Zp[:nw] - (wts @ Zp[:nw]) / wts.sum() if c else Zp[:nw]
         U = np.linalg.svd(GK @ (Zc * sw).T, full_matrices=False)[0]
