@@ -14,6 +14,7 @@ from scipy.io import loadmat
 from auvsid._numba import python_version
 from auvsid._validation import InputError
 from auvsid.basis import FeedbackBasis, FourierBasis, RangeWarning, fourier_features
+from auvsid.kernels.freerun import Guard, hammerstein_free_run
 from auvsid.metrics import curve_error, eigenvalue_error, markov_error
 from auvsid.model import (
     DivergenceWarning,
@@ -100,13 +101,16 @@ def test_numba_kernel_equals_python_kernel():
     model, _, _, rng = make_system()
     u = coloured_input(rng, 300, 2)
     xi = model._xi(u)
-    lo, hi, harm, halfcos, literal, T = model._fb_args()
     args = (model.A, model.C, np.ascontiguousarray(model.M2), np.ascontiguousarray(model.N2),
-            np.zeros(3), xi @ model.M1.T, xi @ model.N1.T, lo, hi, harm, halfcos, literal, T,
-            np.zeros(2), np.full(2, np.inf), 10, 1e-13)
-    y1 = closed_loop(*args)[0]
-    y2 = python_version(closed_loop)(*args)[0]
+            np.zeros(3), xi @ model.M1.T, xi @ model.N1.T, model._fb_args(),
+            Guard(np.zeros(2), np.full(2, np.inf), 10, 1e-13))
+    y1 = hammerstein_free_run(*args)[0]
+    y2 = python_version(hammerstein_free_run)(*args)[0]
     np.testing.assert_allclose(y1, y2, rtol=0, atol=1e-13)
+    fb = model._fb_args()  # the positional form of release 0.1.0 is the same kernel
+    y3 = closed_loop(*args[:7], fb.lo, fb.hi, fb.harmonics, fb.halfcos, fb.literal, fb.T,
+                     np.zeros(2), np.full(2, np.inf), 10, 1e-13)[0]
+    np.testing.assert_array_equal(y3, y1)
 
 
 @pytest.mark.parametrize("kind,literal", [("halfcos", False), ("fourier", True)])

@@ -28,6 +28,10 @@ _LAZY = {
     # models
     "HammersteinModel": "auvsid.model",
     "load_model": "auvsid.model",
+    "simulate": "auvsid.model",
+    "predict": "auvsid.model",
+    "estimate_x0": "auvsid.model",
+    "Response": "auvsid.model",
     # the AUV-aware lifted model
     "AUVLiftedModel": "auvsid.auv",
     "AUVLifted": "auvsid.auv",

@@ -1,10 +1,11 @@
-"""EIV-MOESP: the Chou-Verhaegen errors-in-variables subspace method (``algorithms.md`` §3).
+"""EIV-MOESP: the Chou-Verhaegen errors-in-variables subspace method (Chou & Verhaegen 1997;
+docs/theory/eiv.md).
 
 Past inputs and outputs are the instruments; the products with them are read from the same
 PO-ordered R factor as PO-MOESP (:func:`auvsid.kernels.subspace.eiv_statistics`), then
 compressed again (Delft ``dordeiv``).  B/D by the null-space route with the IV-based H_hat
-(§3.3 step 6).  Consistent with white input, output and process noise, in open or closed
-loop, provided the noise-free input is *coloured* (§3.1); a white input triggers a warning.
+(Chou & Verhaegen 1997).  Consistent with white input, output and process noise, in open or
+closed loop, provided the noise-free input is *coloured*; a white input triggers a warning.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from auvsid._params import ArrayLike, Interval, Real
 from auvsid._validation import InputError
 from auvsid.identify._base import IdentificationWarning
 from auvsid.identify.moesp import _SubspaceEstimator
+from auvsid.kernels.basis import deattenuate
 from auvsid.kernels.qr import DEFAULT_CHUNK
 from auvsid.kernels.subspace import eiv_statistics
 
@@ -24,14 +26,14 @@ __all__ = ["EIVMOESP"]
 
 #: largest canonical correlation between future inputs and past instruments below which the
 #: input is called white: for a white input E_f Z_p^T -> 0, so the correlations are only
-#: sampling noise (§3.1); the test is max(WHITE_TOL, twice the null level, see _statistics).
+#: sampling noise; the test is max(WHITE_TOL, twice the null level, see _statistics).
 WHITE_TOL = 0.1
 #: sigma_min/sigma_max of R11 above which the instruments are strong enough for route 1
 STRONG_INSTRUMENTS = 0.05
 
 
 class EIVMOESP(_SubspaceEstimator):
-    """Chou-Verhaegen EIV subspace identification with past input/output instruments (§3).
+    """Chou-Verhaegen EIV subspace identification with past input/output instruments.
 
     Parameters
     ----------
@@ -39,13 +41,15 @@ class EIVMOESP(_SubspaceEstimator):
     input_limits, output_limits, feedthrough, ac, stable, max_order, scale, chunk
         As in :class:`~auvsid.identify.MOESP`.
     bd : {"auto", "nullspace", "output_error"}
-        "nullspace": route 1 with the IV-based H_hat (§3.3 step 6; consistent under input
+        "nullspace": route 1 with the IV-based H_hat (consistent under input
         noise when the instruments are strong).  "output_error": route 2 (biased under EIV,
-        §2.4, but well-posed).  "auto": route 1 if sigma_min/sigma_max of R11 >= 0.05, else
+        docs/theory/eiv.md, but well-posed).  "auto": route 1 if sigma_min/sigma_max of
+        R11 >= 0.05, else
         route 2 (reason in the provenance; see ``_auto_route``).
     input_noise_std : float or array_like (m,), optional
         Std of the input measurement noise; with an input basis, the attenuation of the
-        trigonometric regressors is undone, M1 <- M1_hat diag(rho) (§1.4e).
+        trigonometric regressors is undone, M1 <- M1_hat diag(rho) (docs/theory/hammerstein.md,
+        "Attenuation under errors-in-variables noise").
 
     Attributes
     ----------
@@ -54,7 +58,7 @@ class EIVMOESP(_SubspaceEstimator):
         sigma_min/sigma_max of R11.
     input_predictability_ : float
         Largest canonical correlation between future inputs and past instruments, the
-        coloured-input check of §3.1 (a white input gives about N^-1/2 and a warning).
+        coloured-input check (a white input gives about N^-1/2 and a warning).
 
     Examples
     --------
@@ -82,13 +86,14 @@ class EIVMOESP(_SubspaceEstimator):
 
         Route 1 multiplies the error of U_n^perp by Gamma X_f Z_p^T (E_f Z_p^T)^+, which
         blows up when E_f Z_p^T is near rank-deficient (weak instruments, e.g. a first-order
-        coloured input whose future is predictable from the past in m directions only,
-        §3.5): measured on §6.4 data its Markov error plateaus at 0.2 while Route 2's is 0.06.
+        coloured input whose future is predictable from the past in m directions only);
+        Route 2 is then the better-posed estimate (docs/theory/eiv.md, "Bias against
+        variance").
         """
         ratio = st["input_rank_ratio"]
         if ratio >= STRONG_INSTRUMENTS:
             return "nullspace", (f"instruments strong (sigma_min/sigma_max of R11 = {ratio:.2g}"
-                                 f" >= {STRONG_INSTRUMENTS}): null-space route (§3.3 step 6)")
+                                 f" >= {STRONG_INSTRUMENTS}): null-space route")
         return "output_error", (f"weak instruments (sigma_min/sigma_max of R11 = {ratio:.2g} < "
                                 f"{STRONG_INSTRUMENTS}): the null-space route is ill-posed, "
                                 "output-error route used (slightly biased under input noise)")
@@ -123,7 +128,7 @@ class EIVMOESP(_SubspaceEstimator):
         return "po"
 
     def _statistics(self, R, r, l, f, p, nc):
-        st = eiv_statistics(R, r, l, f, p, nc)  # §3.3 steps 2-4
+        st = eiv_statistics(R, r, l, f, p, nc)  # instrument products, compressed again
         self.input_rank_ratio_ = st["input_rank_ratio"]
         self.input_predictability_ = st["input_predictability"]
         # null level: the largest sample canonical correlation of independent blocks of
@@ -136,11 +141,11 @@ class EIVMOESP(_SubspaceEstimator):
                 f"EIVMOESP: the future inputs are not predictable from the past (largest "
                 f"canonical correlation {st['input_predictability']:.2g}): the input looks "
                 "white, and the Chou-Verhaegen method needs a coloured noise-free input "
-                "(algorithms.md §3.1); use MOESP(variant='po') for white inputs",
+                "(docs/theory/eiv.md); use MOESP(variant='po') for white inputs",
                 IdentificationWarning, stacklevel=4)
         if p * (r + l) < r * f:
             raise InputError(f"past horizon {p} too short for the EIV instruments: need "
-                             f"past*(r+l) >= r*horizon + order (§3.2), r={r}, l={l}")
+                             f"past*(r+l) >= r*horizon + order, r={r}, l={l}")
         return st
 
     def _reference_blocks(self, reference, N, f, p):
@@ -159,12 +164,8 @@ class EIVMOESP(_SubspaceEstimator):
         ib = ctx["input_basis"]
         if self.input_noise_std is None or ib is None:
             return B, D
-        rho = np.asarray(ib.attenuation(self.input_noise_std), float)  # §1.4e
-        r1 = ib.n_features
-        B = B.copy()
-        D = D.copy()
-        B[:, :r1] *= rho[None, :]  # M1 = M1_hat diag(rho)
-        D[:, :r1] *= rho[None, :]
+        rho = np.asarray(ib.attenuation(self.input_noise_std), float)  # E cos(k(x+v)) = rho E cos(kx)
+        B, D = deattenuate(B, rho), deattenuate(D, rho)  # M1 = M1_hat diag(rho)
         return B, D
 
     def _extra_provenance(self, st) -> dict:

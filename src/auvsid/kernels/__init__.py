@@ -1,31 +1,46 @@
-"""Pure ndarray kernels of the subspace identification methods.
+"""Pure ndarray kernels: one implementation of each formula of the package.
 
-Nothing here imports from the rest of :mod:`auvsid`: every function takes and returns plain
-arrays, so the batch estimators (:mod:`auvsid.identify`) and the recursive layer share one
-code path for each piece of math (``ecosystem.md`` §3.2 rule 3):
+Nothing here imports from the rest of :mod:`auvsid` (only the optional-numba shim): every
+function takes and returns plain arrays, so the batch estimators (:mod:`auvsid.identify`),
+the recursive layer and the models share one code path for each piece of math:
 
-- :mod:`~auvsid.kernels.hankel` -- block-Hankel rows formed on the fly (``algorithms.md`` §0.2);
-- :mod:`~auvsid.kernels.qr` -- chunked R-factor compression of the data (§2.6);
+- :mod:`~auvsid.kernels.hankel` -- block-Hankel rows formed on the fly;
+- :mod:`~auvsid.kernels.qr` -- chunked R-factor compression of the data;
 - :mod:`~auvsid.kernels.subspace` -- MOESP (ordinary, PI, PO), Chou-Verhaegen EIV and PBSID
-  statistics read from the R factor (§2.2, §2.3, §3.3);
-- :mod:`~auvsid.kernels.extract` -- Gamma -> (A, C) by shift invariance (§2.2 step 4);
+  statistics read from the R factor (docs/theory/moesp.md, eiv.md, pbsid.md);
+- :mod:`~auvsid.kernels.extract` -- Gamma -> (A, C) by shift invariance;
 - :mod:`~auvsid.kernels.bd` -- (B, D) = (M, N) by the null-space route and by output-error
-  regression (§2.4);
-- :mod:`~auvsid.kernels.order` -- order from the singular values (§2.5).
+  regression;
+- :mod:`~auvsid.kernels.order` -- order from the singular values;
+- :mod:`~auvsid.kernels.basis` -- the trigonometric basis, its deflation and de-attenuation
+  (docs/theory/hammerstein.md);
+- :mod:`~auvsid.kernels.freerun` -- the free run of the Hammerstein model with feedback;
+- :mod:`~auvsid.kernels.jsonable` -- NumPy values to plain JSON types.
+
+The names below are imported on first use, so importing one kernel module does not load
+the others (nor SciPy).
 """
 
 from __future__ import annotations
 
-from auvsid.kernels.bd import bd_nullspace, bd_output_error
-from auvsid.kernels.extract import ac_from_gamma, observability
-from auvsid.kernels.hankel import block_hankel, hankel_rows, n_columns
-from auvsid.kernels.order import order_from_singular_values
-from auvsid.kernels.qr import compress, r_update
-from auvsid.kernels.subspace import (
-    eiv_statistics,
-    moesp_statistics,
-    pbsid_fit_from_r,
-)
+import importlib
+
+#: public name -> defining submodule
+_LAZY = {
+    "ac_from_gamma": "extract",
+    "bd_nullspace": "bd",
+    "bd_output_error": "bd",
+    "block_hankel": "hankel",
+    "compress": "qr",
+    "eiv_statistics": "subspace",
+    "hankel_rows": "hankel",
+    "moesp_statistics": "subspace",
+    "n_columns": "hankel",
+    "observability": "extract",
+    "order_from_singular_values": "order",
+    "pbsid_fit_from_r": "subspace",
+    "r_update": "qr",
+}
 
 __all__ = [
     "ac_from_gamma",
@@ -42,3 +57,17 @@ __all__ = [
     "pbsid_fit_from_r",
     "r_update",
 ]
+
+
+def __getattr__(name: str):
+    try:
+        sub = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'auvsid.kernels' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f"auvsid.kernels.{sub}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(__all__)

@@ -1,8 +1,8 @@
 """Conversion of NumPy-bearing values to plain JSON types: the one helper every writer uses.
 
 JSON has no NaN or infinity and no arrays; each writer states what a non-finite float
-becomes (``nonfinite``) and whether an unknown type is an error (``strict``). Nothing here
-imports from the rest of :mod:`auvsid`.
+becomes (``nonfinite``) and what happens to a value of any other type (``unknown``).
+Nothing here imports from the rest of :mod:`auvsid`.
 """
 
 from __future__ import annotations
@@ -12,14 +12,17 @@ from pathlib import PurePath
 
 import numpy as np
 
-__all__ = ["NONFINITE", "jsonable"]
+__all__ = ["NONFINITE", "UNKNOWN", "jsonable"]
 
 #: what a non-finite float becomes: "string" -> "nan"/"inf"/"-inf", "null" -> None,
 #: "keep" -> the float itself (for ``json.dumps(default=...)`` hooks that keep NaN literals)
 NONFINITE = ("string", "null", "keep")
+#: what a value of another type becomes: "raise" -> TypeError, "str" -> str(value),
+#: "keep" -> the value itself
+UNKNOWN = ("raise", "str", "keep")
 
 
-def jsonable(obj, *, nonfinite: str = "string", strict: bool = True, where: str = "value"):
+def jsonable(obj, *, nonfinite: str = "string", unknown: str = "raise", where: str = "value"):
     """``obj`` with numpy scalars/arrays, tuples and paths turned into plain JSON types.
 
     Parameters
@@ -29,8 +32,8 @@ def jsonable(obj, *, nonfinite: str = "string", strict: bool = True, where: str 
         those (dict keys become strings).
     nonfinite : {"string", "null", "keep"}
         What a NaN or infinite float becomes (see :data:`NONFINITE`).
-    strict : bool
-        Raise :class:`TypeError` for any other type (else it is returned unchanged).
+    unknown : {"raise", "str", "keep"}
+        What a value of any other type becomes (see :data:`UNKNOWN`).
     where : str
         Name of the value in the error message.
 
@@ -50,10 +53,12 @@ def jsonable(obj, *, nonfinite: str = "string", strict: bool = True, where: str 
     """
     if nonfinite not in NONFINITE:
         raise ValueError(f"nonfinite must be one of {NONFINITE}, got {nonfinite!r}")
-    return _convert(obj, nonfinite, strict, where)
+    if unknown not in UNKNOWN:
+        raise ValueError(f"unknown must be one of {UNKNOWN}, got {unknown!r}")
+    return _convert(obj, nonfinite, unknown, where)
 
 
-def _convert(obj, nonfinite, strict, where):
+def _convert(obj, nonfinite, unknown, where):
     if obj is None or isinstance(obj, (bool, str)):
         return obj
     if isinstance(obj, (np.bool_,)):
@@ -66,16 +71,16 @@ def _convert(obj, nonfinite, strict, where):
             return v
         return str(v) if nonfinite == "string" else None
     if isinstance(obj, np.generic):
-        return _convert(obj.item(), nonfinite, strict, where)
+        return _convert(obj.item(), nonfinite, unknown, where)
     if isinstance(obj, np.ndarray):
-        return _convert(obj.tolist(), nonfinite, strict, where)
+        return _convert(obj.tolist(), nonfinite, unknown, where)
     if isinstance(obj, dict):
-        return {str(k): _convert(v, nonfinite, strict, where) for k, v in obj.items()}
+        return {str(k): _convert(v, nonfinite, unknown, where) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_convert(v, nonfinite, strict, where) for v in obj]
+        return [_convert(v, nonfinite, unknown, where) for v in obj]
     if isinstance(obj, PurePath):
         return str(obj)
-    if strict:
+    if unknown == "raise":
         raise TypeError(f"{where} must hold only JSON types (numbers, strings, lists, dicts), "
                         f"got {type(obj).__name__}")
-    return obj
+    return str(obj) if unknown == "str" else obj

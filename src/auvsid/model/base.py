@@ -137,7 +137,7 @@ def as_array(name, x, shape):
 def json_safe(obj, where="provenance"):
     """Plain-JSON copy of ``obj`` (non-finite floats as "nan"/"inf"), or an InputError."""
     try:
-        return jsonable(obj, nonfinite="string", strict=True, where=where)
+        return jsonable(obj, nonfinite="string", unknown="raise", where=where)
     except TypeError as exc:
         raise InputError(str(exc)) from None
 
@@ -251,7 +251,7 @@ class LiftedLinearPart:
         return to_control(self, linearize_at)
 
     def to_mat(self, path):
-        """MATLAB v5 file of the linear part and the exact model; see :mod:`auvsid.model.interop`."""
+        """MATLAB v5 file (linear part, exact model as JSON); see :mod:`auvsid.model.interop`."""
         from auvsid.model.interop import to_mat
 
         to_mat(self, path)

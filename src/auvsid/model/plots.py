@@ -42,6 +42,8 @@ def plot_nonlinearities(model, ax=None, n_grid=200):
             cols = min(len(items), 5)
             fig = Figure(figsize=(3.0 * cols, 2.6 * -(-len(items) // 5)), layout="constrained")
             axes = fig.subplots(-(-len(items) // 5), cols, squeeze=False).ravel()
+            for a in axes[len(items):]:  # the unused cells of the last row
+                a.remove()
         else:
             fig = Figure(figsize=(3.2 * len(items), 2.8), layout="constrained")
             axes = fig.subplots(1, len(items), squeeze=False)[0]

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from auvsid._outputs import check_output_dir, claim, clear_owned, make_dir, replace_dir
 from auvsid._validation import InputError
+from auvsid.kernels.jsonable import jsonable
 
 __all__ = ["identify_log", "identify_many", "output_names"]
 
@@ -66,19 +67,8 @@ def output_names(logs) -> list[str]:
 
 
 def _jsonable(x):
-    import numpy as np
-
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, float) and x != x:
-        return None
-    return x
+    """Plain JSON for the summary files: non-finite floats -> None, other types unchanged."""
+    return jsonable(x, nonfinite="null", unknown="keep")
 
 
 def identify_log(task: dict) -> dict:

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from auvsid._validation import InputError, as_matrix, as_vector
+from auvsid.kernels.jsonable import jsonable
 
 __all__ = ["COLUMNS", "UNITS", "Log"]
 
@@ -47,13 +48,8 @@ _MAGIC = "# auvsid log 1"
 
 
 def _jsonable(x):
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+    """``json.dumps`` default hook: numpy values to plain types (NaN kept), others raise."""
+    return jsonable(x, nonfinite="keep", unknown="raise", where="log metadata")
 
 
 class Log:
