@@ -122,7 +122,7 @@ def test_simulate_other_bases(kind, literal):
 
 def test_linear_model_simulate_equals_dlsim():
     rng = np.random.default_rng(1)
-    A = np.array([[0.8, -0.4, 0.2], [0, 0.3, -0.5], [0, 0, 0.5]])  # §6.1 A0
+    A = np.array([[0.8, -0.4, 0.2], [0, 0.3, -0.5], [0, 0, 0.5]])  # 3-state test system
     B = np.array([[0, 0], [0, -0.6], [0.5, 0]])
     C = np.array([[0.5, 0.5, 0], [0, 0, 1]])
     D = np.array([[0.1, 0.0], [0.0, 0.2]])
@@ -135,7 +135,7 @@ def test_linear_model_simulate_equals_dlsim():
 
 
 def test_predict_one_step_formula_state_is_output():
-    # C = I, N = 0 (the AUV case, §1.4c): ŷ(t) = A y(t-1) + M e(t-1), e from measured y
+    # C = I, N = 0 (the AUV case): ŷ(t) = A y(t-1) + M e(t-1), e from measured y
     rng = np.random.default_rng(2)
     u = coloured_input(rng, 500, 2)
     ib = FourierBasis.from_limits([-1.3, -1.3], [1.3, 1.3], 3).fit(u)
@@ -170,7 +170,7 @@ def test_predict_exact_on_noise_free_data(steps):
 def test_predict_kalman_gain_one_step():
     rng = np.random.default_rng(4)
     A = np.array([[0.67, 0.67, 0, 0], [-0.67, 0.67, 0, 0], [0, 0, -0.67, -0.67],
-                  [0, 0, 0.67, -0.67]])  # §6.2
+                  [0, 0, 0.67, -0.67]])  # four-state MIMO test system
     B = np.array([[0.6598, -0.5256], [1.9698, 0.4845], [4.3171, -0.4879], [-2.6436, -0.3416]])
     K = np.array([[-0.6968, -0.1474], [0.1722, 0.5646], [0.6484, -0.4660], [-0.9400, 0.1032]])
     C = np.array([[-0.3749, 0.0751, -0.5225, 0.5830], [-0.8977, 0.7543, 0.1159, 0.0982]])
@@ -205,7 +205,7 @@ def test_estimate_x0_exact():
 @pytest.mark.parametrize("kind,literal", [("fourier", False), ("halfcos", False),
                                           ("fourier", True)])
 def test_nonlinearities_exact_reconstruction(kind, literal):
-    # §1.5 case A: rank-1 SVD of each block recovers the curves up to scale (1e-6 required)
+    # rank-1 SVD (Bai 1998) of each block recovers the curves up to scale (1e-6 required)
     model, w, p, _ = make_system(d1=True, seed=6, kind=kind, literal=literal)
     lit = 1 if literal else 0
     cur = model.nonlinearities(n_grid=150)
@@ -215,7 +215,7 @@ def test_nonlinearities_exact_reconstruction(kind, literal):
         x = (c["x"] - model.u_offset[j])[:, None]
         phi = fourier_features(x, ib.lo[j:j + 1], ib.hi[j:j + 1], ib.harmonics, kind)
         cols = ib.channel_columns(j)
-        s_true = (phi - ib.means_[cols][lit:]) @ w[j]  # centred Φ_c (§1.5)
+        s_true = (phi - ib.means_[cols][lit:]) @ w[j]  # centred Φ_c
         theta = np.vstack([model.M1, model.N1])[:, cols][:, lit:]
         np.testing.assert_allclose(np.outer(c["direction"], c["coefficients"]), theta,
                                    atol=1e-14)
@@ -231,13 +231,13 @@ def test_nonlinearities_exact_reconstruction(kind, literal):
         phi = fourier_features(x, fb.lo[j:j + 1], fb.hi[j:j + 1], fb.harmonics, kind)
         s = phi @ p[j]
         reg = np.column_stack([np.ones(len(s)), x[:, 0]])
-        s_true = s - reg @ np.linalg.lstsq(reg, s, rcond=None)[0]  # affine part removed (§9)
+        s_true = s - reg @ np.linalg.lstsq(reg, s, rcond=None)[0]  # affine part removed (deflation)
         assert curve_error(c["curve"], s_true) < 1e-10
         assert c["sigma_ratio"] < 1e-12
 
 
 def test_nonlinearities_sign_and_scale_normalisation():
-    # §1.5: ‖k‖ = 1 and slope at x_m positive; direction absorbs the scale
+    # ‖k‖ = 1 and slope at x_m positive; direction absorbs the scale
     u = np.linspace(-1, 1, 200)[:, None]
     ib = FourierBasis.from_limits([-1.3], [1.3], 2).fit(u)
     k = np.array([0.1, -2.0, 0.0, 0.3])  # slope ∝ -2·(π/x_d) + 0.3·(2π/x_d) < 0
@@ -250,7 +250,7 @@ def test_nonlinearities_sign_and_scale_normalisation():
 
 
 def test_nonlinearities_gain_normalisation():
-    # §1.5 alternative: ŝ(x_ref) - ŝ(x_m) = x_ref - x_m, and direction·kᵀ still equals Θ_j
+    # gain normalisation instead: ŝ(x_ref) - ŝ(x_m) = x_ref - x_m, and direction·kᵀ still equals Θ_j
     model, _, _, _ = make_system(d1=True, seed=21)
     x_ref = model.u_offset + np.array([0.5, -0.7])
     cur = model.nonlinearities(x_ref=x_ref)["inputs"]
@@ -402,7 +402,7 @@ def test_feedback_model_divergence_default_limit():
 
 
 def test_algebraic_loop_solved_by_fixed_point():
-    # N2 != 0 (§1.4c): y(k) must satisfy y = Cx + N1 ξ + N2 ζ⊥(y) at every step
+    # N2 != 0: y(k) must satisfy y = Cx + N1 ξ + N2 ζ⊥(y) at every step
     model, _, _, rng = make_system(seed=13)
     N = model.N.copy()
     N[:, model._r1:] = 0.02 * rng.standard_normal((2, model.N2.shape[1]))
@@ -486,7 +486,7 @@ def test_lifted_inputs_and_deattenuation():
     with pytest.raises(InputError, match="y is required"):
         model.lifted_inputs(u)
     m2 = model.deattenuate_inputs(0.1)
-    rho = model.input_basis.attenuation(0.1)  # §1.4e: M1 = M̂1 diag(ρ)
+    rho = model.input_basis.attenuation(0.1)  # M1 = M̂1 diag(ρ)
     np.testing.assert_allclose(m2.M1, model.M1 * rho, rtol=1e-15)
     np.testing.assert_array_equal(m2.M2, model.M2)
     assert m2.provenance["deattenuated_input_noise_std"] == [0.1, 0.1]

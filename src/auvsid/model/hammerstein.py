@@ -72,7 +72,7 @@ def _basis_jacobian(basis, x0):
 
 
 def _sign_by_slope(k, slope_at_centre, scale):
-    """+1/-1 so that the curve's slope at x_m is positive (§1.5), fallback: largest coef > 0."""
+    """+1/-1 making the curve's slope at x_m positive; fallback: the largest coefficient > 0."""
     if abs(slope_at_centre) > 1e-8 * scale:
         return 1.0 if slope_at_centre > 0 else -1.0
     return 1.0 if k[np.argmax(np.abs(k))] > 0 else -1.0
@@ -85,7 +85,9 @@ def _sign_by_slope(k, slope_at_centre, scale):
 
 
 class HammersteinModel(LiftedLinearPart):
-    """Hammerstein model with nonlinear feedback, seed eq. 8 (``algorithms.md`` §1.3, §9).
+    """Hammerstein model with nonlinear feedback (Yan et al. 2014, eq. 8).
+
+    See docs/theory/hammerstein.md.
 
     Parameters
     ----------
@@ -95,7 +97,7 @@ class HammersteinModel(LiftedLinearPart):
         model), r2 = ``feedback_basis.n_features`` (or 0).
     C : array_like, shape (l, n)
     N : array_like, shape (l, r_e)
-        ``[N1 N2]``. N2 should be 0 (no algebraic loop, §1.4c); if it is not, simulation
+        ``[N1 N2]``. N2 should be 0 (no algebraic loop); if it is not, simulation
         solves the fixed point y = Cx + N1ξ + N2ζ⊥(y) at every step.
     dt : float
         Sample time in seconds.
@@ -232,7 +234,7 @@ class HammersteinModel(LiftedLinearPart):
         return self._lifted(u, y)
 
     def deattenuate_inputs(self, noise_std) -> HammersteinModel:
-        """Copy with M1 <- M1 diag(ρ), N1 <- N1 diag(ρ) for input noise std σ (§1.4e).
+        """Copy with M1 <- M1 diag(ρ), N1 <- N1 diag(ρ) for input noise std σ.
 
         A consistent EIV estimate converges to M1 diag(ρ)⁻¹ when the measured input carries
         Gaussian noise of std σ; this undoes it. The deflated feedback part is left as is:
@@ -335,7 +337,7 @@ class HammersteinModel(LiftedLinearPart):
     def _require_no_n2(self, what):
         if np.any(self.N2 != 0):
             raise InputError(f"{what} needs N2 = 0: with feedback feedthrough the measured-"
-                             "output equations have an algebraic loop (algorithms.md §1.4c)")
+                             "output equations have an algebraic loop")
 
     def observer_window(self) -> int:
         """Samples of past data :meth:`predict` needs to reconstruct the state (w)."""
@@ -425,7 +427,7 @@ class HammersteinModel(LiftedLinearPart):
                 x = x + z @ self.M2.T
 
     def estimate_x0(self, u, y):
-        """Least-squares initial state (DaISy protocol, ``peers.md`` §3; MATLAB ``compare``).
+        """Least-squares initial state (as MATLAB ``compare`` and the DaISy benchmark protocol).
 
         Solves min ‖y_dev(k) - C A^k x0 - y_e(k)‖ over all samples, where y_e is the
         zero-state response to e(k) built with the *measured* outputs in the feedback part.
@@ -464,7 +466,7 @@ class HammersteinModel(LiftedLinearPart):
         lit = 1 if basis.seed_literal else 0
         for j in range(basis.n_inputs):
             cols = slice(j * q + lit, (j + 1) * q)  # the constant column is not identifiable
-            direction, k, sv = separate_rank1(Theta[:, cols])  # §1.5 case A
+            direction, k, sv = separate_rank1(Theta[:, cols])  # rank-1 SVD (Bai 1998)
             lo, hi = basis.lo[j:j + 1], basis.hi[j:j + 1]
             grid = np.linspace(lo[0], hi[0], n_grid)[:, None]
             phi = fourier_features(grid, lo, hi, basis.harmonics, basis.kind)
@@ -473,7 +475,7 @@ class HammersteinModel(LiftedLinearPart):
             scale = float(np.abs(fourier_derivative(grid, lo, hi, basis.harmonics,
                                                     basis.kind)).max())
             if feedback:
-                # linear part of g is absorbed into A (§9): show the nonlinear part, i.e. the
+                # linear part of g is absorbed into A: show the nonlinear part, i.e. the
                 # curve minus its least-squares affine fit on the grid
                 reg = np.column_stack([np.ones(n_grid), grid[:, 0]])
                 proj = reg @ np.linalg.lstsq(reg, phi, rcond=None)[0]
@@ -481,13 +483,13 @@ class HammersteinModel(LiftedLinearPart):
                 sign = 1.0 if k[np.argmax(np.abs(k))] > 0 else -1.0
             else:
                 means = basis.means_[cols] if basis.means_ is not None else 0.0
-                phi = phi - means  # Φ_c, the centred basis (§1.5)
+                phi = phi - means  # Φ_c, the centred basis
                 sign = _sign_by_slope(k, float(dphi @ k), scale)
             k = sign * k
             direction = sign * direction
             xoff = (self.y_offset if feedback else self.u_offset)[j]
             if x_ref is not None:
-                # gain normalisation ŝ(x_ref) - ŝ(x_m) = x_ref - x_m (§1.5), direction inverse
+                # gain normalisation ŝ(x_ref) - ŝ(x_m) = x_ref - x_m, direction inverse
                 xm = 0.5 * (lo[0] + hi[0])
                 xr = x_ref[j] - xoff
                 pts = fourier_features(np.array([[xr], [xm]]), lo, hi, basis.harmonics,
@@ -519,7 +521,7 @@ class HammersteinModel(LiftedLinearPart):
         return out
 
     def nonlinearities(self, n_grid=200, x_ref=None):
-        """Separated static curves f_j and g_j (``algorithms.md`` §1.5, case A).
+        """Separated static curves f_j and g_j (rank-1 SVD, Bai 1998; docs/theory/hammerstein.md).
 
         For every input channel j, Θ_j = [M1; N1](:, cols_j) is split by its rank-1 SVD:
         direction σ1 a1 (the column j of [B1; D1], first n entries B1, last l entries D1),
@@ -527,7 +529,7 @@ class HammersteinModel(LiftedLinearPart):
         centre positive; the curve is kᵀ Φ_c(x) with the centred basis Φ_c. The ratio
         σ2/σ1 tests the assumed rank-1 structure (≪ 1 supports it). Feedback channels are
         treated the same way on [M2; N2]; since the linear part of g is absorbed into A
-        (§9), their curves are shown with the least-squares affine part on the grid
+        (the deflation), their curves are shown with the least-squares affine part on the grid
         removed, and the sign makes the largest coefficient positive. Curves are identified
         up to scale (and feedback curves up to an affine term).
 
@@ -536,7 +538,7 @@ class HammersteinModel(LiftedLinearPart):
         n_grid : int
             Grid points over each channel's range.
         x_ref : array_like, shape (m,), optional
-            Raw reference inputs for the gain normalisation of §1.5 instead of ‖k‖ = 1:
+            Raw reference inputs for the gain normalisation instead of ‖k‖ = 1:
             ŝ_j(x_ref) - ŝ_j(x_m) = x_ref - x_m (the direction is scaled inversely, so
             direction·kᵀ still equals Θ_j).
 
@@ -638,7 +640,7 @@ class HammersteinModel(LiftedLinearPart):
     def input_jacobian(self, u0):
         """dξ/du at the raw input u0, shape (r1, m) (identity for a linear model).
 
-        Zero in a channel clipped at the range ends (the basis is held there, §1.4d).
+        Zero in a channel clipped at the range ends (the basis is held there).
         """
         u0 = as_vector("u0", u0, self.n_inputs) - self.u_offset
         ib = self.input_basis
@@ -647,7 +649,7 @@ class HammersteinModel(LiftedLinearPart):
         return _basis_jacobian(ib, u0)
 
     def feedback_jacobian(self, y0):
-        """dζ⊥/dy at the raw output y0, shape (r2, l): blockdiag(dζ_j/dy_j) - T[1:]ᵀ (§9)."""
+        """dζ⊥/dy at the raw output y0, shape (r2, l): blockdiag(dζ_j/dy_j) - T[1:]ᵀ."""
         y0 = as_vector("y0", y0, self.n_outputs) - self.y_offset
         fb = self.feedback_basis
         if fb is None:
@@ -699,7 +701,7 @@ class HammersteinModel(LiftedLinearPart):
         """Linearisation (A_l, B_l, C_l, D_l) in the physical inputs around an operating point.
 
         With J_u = dξ/du(u0), J_y = dζ⊥/dy(y0) and N2 = 0, the small-signal model of
-        seed eq. 8 is δx+ = (A + M2 J_y C) δx + (M1 J_u + M2 J_y N1 J_u) δu,
+        Yan et al. 2014, eq. 8, is δx+ = (A + M2 J_y C) δx + (M1 J_u + M2 J_y N1 J_u) δu,
         δy = C δx + N1 J_u δu, with δu = u - u0, δy = y - y0, δx = x - x*.
 
         Parameters
