@@ -14,11 +14,12 @@ their force term off (:mod:`auvsid.sim.dynamics`).
 
 from __future__ import annotations
 
-from enum import IntEnum
+from collections import namedtuple
 
 import numpy as np
 
-__all__ = ["DOF_NAMES", "FIELDS", "Ix", "NP", "OFF", "PAIRS", "VEL_NAMES", "empty_params"]
+__all__ = ["DOF_NAMES", "FIELDS", "Ix", "NP", "OFF", "PAIRS", "ParamIndex", "VEL_NAMES",
+           "empty_params"]
 
 VEL_NAMES = ("u", "v", "w", "p", "q", "r")
 DOF_NAMES = ("X", "Y", "Z", "K", "M", "N")
@@ -89,9 +90,14 @@ def _offsets() -> tuple[dict[str, int], dict[str, int], int]:
 
 _ENTRIES, _GROUPS, NP = _offsets()
 
+#: The type of :data:`Ix`: one integer field per named entry of :data:`FIELDS`.
+ParamIndex = namedtuple("ParamIndex", list(_ENTRIES))
+ParamIndex.__doc__ = "Index of every named entry of the flat parameter vector (FIELDS)."
+
 #: Index of every named entry of the parameter vector (the first index of an array entry).
-Ix = IntEnum("Ix", _ENTRIES, module=__name__)
-Ix.__doc__ = "Index of every named entry of the flat parameter vector (:data:`FIELDS`)."
+#: A named tuple of plain ints: numba freezes it into constants, and the NumPy fallback
+#: indexes with ints (an ``IntEnum`` member costs an ``__index__`` call per access).
+Ix = ParamIndex(**_ENTRIES)
 
 #: Offset of each group of entries (``"MRB"``, ..., ``"RS"``, ``"PR"``, ``"FN"``, ``"AC"``).
 OFF: dict[str, int] = dict(_GROUPS)

@@ -262,7 +262,7 @@ def _section(data: dict, sec: str) -> dict:
 # --------------------------------------------------------------------------- builder
 
 
-def _put(p: np.ndarray, first: Ix, values) -> None:
+def _put(p: np.ndarray, first: int, values) -> None:
     """Write ``values`` into consecutive entries of ``p`` from the named entry ``first``."""
     values = np.ravel(np.asarray(values, dtype=float))
     p[first : first + values.size] = values
