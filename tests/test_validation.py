@@ -177,6 +177,33 @@ def test_validate_matches_reordered_outputs_by_name(model_file, tmp_path, capsys
     assert rc == 2 and "matched by name" in err and "u, v, w, p, q, r" in err, err
 
 
+def test_validate_refuses_a_log_at_another_sample_time(model_file, tmp_path, capsys):
+    model, log = model_file
+    ms = tmp_path / "ms.csv"
+    _rewrite(log, ms, lambda c, i: c.__setitem__(0, repr(float(c[0]) * 1000.0)))
+    rc, _, err = run(["validate", model, ms, "--out", tmp_path / "a"], capsys)
+    assert rc == 2 and "milliseconds" in err and "model's is 0.1 s" in err, err
+    rc, _, err = run(["validate", model, log, "--dt", "0.2", "--out", tmp_path / "b"], capsys)
+    assert rc == 2 and "--dt gives dt = 0.2 s" in err, err
+    rc, _, err = run(["validate", model, log, "--dt", "0.1", "--out", tmp_path / "c"], capsys)
+    assert rc == 0, err
+
+
+def test_gaps_split_says_which_segment_is_used(log, tmp_path, capsys):
+    gap = tmp_path / "gap.csv"
+    lines = log.read_text().splitlines()
+    head = next(i for i, ln in enumerate(lines) if not ln.startswith("#"))
+    gap.write_text("\n".join(lines[:head + 1] + lines[head + 1:head + 2001]
+                             + lines[head + 2101:]) + "\n")  # 10 s missing at t = 200 s
+    rc, _, err = run(["identify", gap, *IO, *FAST, "--out", tmp_path / "a"], capsys)
+    assert rc == 2 and "gap" in err
+    rc, _, err = run(["identify", gap, *IO, *FAST, "--gaps", "split", "--out",
+                      tmp_path / "b"], capsys)
+    assert rc == 0, err
+    assert "auvsid: warning: --gaps split: the log has 2 gap-free segments" in err
+    assert "t = 210 … 599.9 s (3900 samples" in err
+
+
 def test_validate_prints_the_k_step_fits_it_computed(model_file, tmp_path, capsys):
     model, log = model_file
     rc, out, err = run(["validate", model, log, "--steps", "1,10", "--out", tmp_path / "v"],
@@ -188,6 +215,13 @@ def test_validate_prints_the_k_step_fits_it_computed(model_file, tmp_path, capsy
     m = json.loads((tmp_path / "v" / "metrics.json").read_text())
     q10 = m["k_step"]["10"]["fit_percent"]["q"]
     assert f"q {q10:.1f}" in lines[2]
+
+
+def test_track_refuses_a_log_with_time_in_milliseconds(log, tmp_path, capsys):
+    ms = tmp_path / "ms.csv"
+    _rewrite(log, ms, lambda c, i: c.__setitem__(0, repr(float(c[0]) * 1000.0)))
+    rc, _, err = run(["track", ms, *IO, "--out", tmp_path / "t", "--quiet"], capsys)
+    assert rc == 2 and "milliseconds" in err, err
 
 
 def test_a_track_model_validates_on_its_own_log(log, tmp_path, capsys):

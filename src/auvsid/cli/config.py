@@ -404,10 +404,24 @@ def read_data(data: dict):
             if data.get("t_range"):
                 t0, t1 = max(t0, data["t_range"][0]), min(t1, data["t_range"][1])
             check_budget_samples(max(t1 - t0, 0.0), float(data["dt"]))
-    got = io.read_log(path, data["inputs"], data["outputs"], time=data.get("time"),
-                      dt=data.get("dt"), format=data.get("format"), units=data.get("units"),
-                      gaps=data["gaps"], max_gap=data.get("max_gap"),
-                      t_range=data.get("t_range"), nan=data.get("nan") or "refuse")
+    try:
+        got = io.read_log(path, data["inputs"], data["outputs"], time=data.get("time"),
+                          dt=data.get("dt"), format=data.get("format"),
+                          units=data.get("units"), gaps=data["gaps"],
+                          max_gap=data.get("max_gap"), t_range=data.get("t_range"),
+                          nan=data.get("nan") or "refuse")
+    except InputError as exc:  # the library's advice in the command line's words
+        raise InputError(str(exc).replace("pass nan='drop'", "pass --nan drop (or [data] "
+                                          "nan = \"drop\")")) from None
     if isinstance(got, list):  # gaps="split" may return every segment: use the longest
         got = max(got, key=len)
+    segs = (getattr(got, "meta", None) or {}).get("segments") or []
+    if len(segs) > 1:  # the longest segment was kept: say which, and what was left out
+        from auvsid.cli._common import warn
+
+        span = sum(float(b) - float(a) for a, b in segs)
+        warn(f"--gaps split: the log has {len(segs)} gap-free segments; using the longest, "
+             f"t = {float(got.t[0]):g} … {float(got.t[-1]):g} s ({len(got.t)} samples, "
+             f"{100 * (float(got.t[-1]) - float(got.t[0])) / span:.0f} % of the "
+             f"{span:g} s covered)")
     return got

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from auvsid._validation import InputError, check_int
+from auvsid._validation import InputError, check_dt, check_int
 from auvsid.cli._common import check_budget_identify, checked, emit_json, warn
 from auvsid.cli.config import (
     DATA_DEFAULTS,
@@ -156,6 +156,7 @@ def track(
     if rc["method"] == "lifted-rls" and not auv_shaped:
         raise InputError(f"--method lifted-rls needs 3 inputs and 6 outputs (AUV commands and "
                          f"body velocities), got {u.shape[1]} and {y.shape[1]}")
+    check_dt(data.dt, u, y, physical=rc["method"] == "lifted-rls")  # time unit plausible?
     n0 = int(round(frac * n))
     if n - n0 < 2:
         raise InputError(f"--init {frac} leaves {n - n0} samples to track")

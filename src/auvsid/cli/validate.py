@@ -205,6 +205,23 @@ def match_names(model, data):
     return (replace(data, **kw) if kw else data), notes
 
 
+def check_sample_time(model, dt: float, given: bool) -> None:
+    """The log must be sampled at the model's dt: a discrete-time model scored at another
+    rate (or on a log whose time is in other units) gives a meaningless fit."""
+    mdt = getattr(model, "dt", None)
+    if mdt is None or math.isclose(float(mdt), float(dt), rel_tol=1e-6):
+        return
+    ratio = float(dt) / float(mdt)
+    hint = ""
+    if ratio > 100:
+        hint = " (is the log's time in milliseconds?)"
+    elif ratio < 0.01:
+        hint = " (is the log's time in minutes or hours?)"
+    what = "--dt" if given else "the log"
+    raise InputError(f"{what} gives dt = {dt:g} s but the model's is {float(mdt):g} s{hint}; "
+                     f"pass --dt {float(mdt):g} to resample the log to the model's rate")
+
+
 def check_names(model, data) -> None:
     """The log's channels must match the model's (see :func:`match_names`)."""
     match_names(model, data)
@@ -317,6 +334,7 @@ def validate(
         if cfg["data"][key] is None:  # default: the channels the model was identified from
             cfg["data"][key] = list(getattr(model, attr, []) or []) or None
     data = read_data(cfg["data"])
+    check_sample_time(model, data.dt, given=cfg["data"]["dt"] is not None)
     data, name_notes = match_names(model, data)
     if not 1 <= int(v["max_lag"]) <= len(data.t) // 2:
         raise InputError(f"--max-lag must be in [1, {len(data.t) // 2}] (half the "
