@@ -1,10 +1,12 @@
 """Shared orchestration of the batch estimators: validation, lifting, scaling, model assembly.
 
-The estimators are thin (``ecosystem.md`` §3.2): the constructor stores hyperparameters only,
-``fit(u, y, dt=...)`` validates at the boundary, lifts the inputs through the bases of
-:mod:`auvsid.basis`, scales every channel (``algorithms.md`` §2.6), calls the pure kernels of
-:mod:`auvsid.kernels`, undoes the scaling and returns ``self`` with fitted attributes ending
-in ``_`` (``model_``, ``singular_values_``, ...).
+The estimators are thin (scikit-learn's conventions, Buitinck et al. 2013): the constructor
+stores hyperparameters only, ``fit(u, y, dt=...)`` checks them against the class's
+``_parameter_constraints`` (:mod:`auvsid._params`) and the data at the boundary, lifts the
+inputs through the bases of :mod:`auvsid.basis`, scales every channel, calls the pure kernels
+of :mod:`auvsid.kernels`, undoes the scaling and returns ``self`` with fitted attributes
+ending in ``_`` (``model_``, ``singular_values_``, ...).  The methods: docs/theory/moesp.md,
+docs/theory/eiv.md, docs/theory/pbsid.md, docs/theory/state-regression.md.
 """
 
 from __future__ import annotations
@@ -58,12 +60,12 @@ class ExcitationError(InputError):
 
 
 def default_horizon(n_ref: int, n_outputs: int, lifted: bool = False) -> int:
-    """Default future (= past) horizon for an order of about ``n_ref`` (``algorithms.md`` §2.5).
+    """Default future (= past) horizon for an order of about ``n_ref``.
 
-    It satisfies (s - 1) l >= n and s > n/l + 1, and otherwise grows with the order as the
-    peers' protocols do (s = 10 for n = 6 in ``peers.md`` §2): s = max(ceil(n/l) + 1,
-    min(10, 2 n)); lifted (Hammerstein) models use at most 6, since their stacked data grow
-    with the number of basis functions (§8.3 recommends short horizons for the AUV).
+    It satisfies (s - 1) l >= n and s > n/l + 1 (docs/theory/moesp.md, "Order selection"),
+    and otherwise grows with the order: s = max(ceil(n/l) + 1, min(10, 2 n)); lifted
+    (Hammerstein) models use at most 6, since their stacked data grow with the number of
+    basis functions (docs/theory/hammerstein.md, "The lifted linear model").
 
     >>> default_horizon(6, 6), default_horizon(3, 2), default_horizon(10, 1)
     (10, 6, 11)
@@ -119,7 +121,8 @@ def shift_feedback_basis(fb, delta):
     """The feedback basis of the argument y' = y - delta: new(y') = fb(y' + delta).
 
     Ranges and data ranges move by -delta; the deflation intercept absorbs the shift,
-    T0' = T0 + delta T1 (zeta_perp = zeta - [1, y] T, ``algorithms.md`` §9).
+    T0' = T0 + delta T1 (zeta_perp = zeta - [1, y] T, docs/theory/hammerstein.md, "The deflated
+    feedback basis").
     """
     from auvsid.basis import FeedbackBasis
 
@@ -137,7 +140,7 @@ def shift_feedback_basis(fb, delta):
 
 def _single_thread(fit):
     """Run ``fit`` with single-threaded BLAS (the chunk loops issue many mid-size LAPACK
-    calls, which OpenBLAS threading slows down on small shared machines, ``ecosystem.md`` §6).
+    calls, whose OpenBLAS threading costs more than it gains on a few shared cores).
     """
     import functools
 
@@ -304,7 +307,8 @@ class _LiftedEstimator(BaseEstimator):
         return u, y
 
     def _feedthrough_mask(self, r1: int, r2: int) -> np.ndarray:
-        """Which lifted columns have free feedthrough: N2 = 0 always (§1.4c, §9)."""
+        """Which lifted columns have free feedthrough: N2 = 0 always (docs/theory/hammerstein.md,
+        "The lifted linear model")."""
         ft = self.feedthrough
         if ft == "auto":
             ft = self.harmonics is None and self.feedback_harmonics is None  # AUV default N=0
@@ -317,7 +321,7 @@ class _LiftedEstimator(BaseEstimator):
 
         self._validate_common()
         u, y = self._validate_data(u, y)
-        # the paper's literal construction (§9 baseline): no mean removal either
+        # the paper's literal construction (the seed-literal baseline): no mean removal either
         center = getattr(self, "center", True) and not self.seed_literal
         u_off = u.mean(axis=0) if center else np.zeros(u.shape[1])
         y_off = y.mean(axis=0) if center else np.zeros(y.shape[1])
@@ -354,7 +358,7 @@ class _LiftedEstimator(BaseEstimator):
         r1 = e.shape[1] - r2
         se = e.std(axis=0)
         if self.seed_literal and ib is not None:
-            se[se == 0] = 1.0  # the literal constants: kept (rank-deficient on purpose, §9)
+            se[se == 0] = 1.0  # the literal constants: kept (rank-deficient on purpose)
         dead = np.flatnonzero(se == 0)
         if dead.size:
             raise ExcitationError(f"lifted input column(s) {dead.tolist()} are constant over "
@@ -397,7 +401,7 @@ class _LiftedEstimator(BaseEstimator):
         M = Ms / se[None, :]  # x+ = A x + Ms e/se
         C = sy[:, None] * Cs  # y = sy (Cs x + Ns e/se)
         N = sy[:, None] * Ns / se[None, :]
-        N[:, ~ctx["d_free"]] = 0.0  # structural zeros exactly zero (N = 0 / N2 = 0, §1.4c)
+        N[:, ~ctx["d_free"]] = 0.0  # structural zeros exactly zero (N = 0 / N2 = 0)
         K = None if Ks is None else Ks / sy[None, :]
         prov = {
             "method": type(self).__name__,
@@ -421,7 +425,7 @@ class _LiftedEstimator(BaseEstimator):
         for w in caught:
             warnings.warn(f"{type(self).__name__}: {w.message}"
                           + ("" if rho < 1 else "; refit with stable=True for a guaranteed "
-                             "stable A (algorithms.md §2.2 step 4)"),
+                             "stable A (Maciejowski 1995)"),
                           w.category, stacklevel=3)
         return model
 

@@ -164,7 +164,8 @@ class EIVMOESP(_SubspaceEstimator):
         ib = ctx["input_basis"]
         if self.input_noise_std is None or ib is None:
             return B, D
-        rho = np.asarray(ib.attenuation(self.input_noise_std), float)  # E cos(k(x+v)) = rho E cos(kx)
+        # E cos(k(x + v)) = rho_k E cos(kx) for Gaussian v: the regressors' attenuation
+        rho = np.asarray(ib.attenuation(self.input_noise_std), float)
         B, D = deattenuate(B, rho), deattenuate(D, rho)  # M1 = M1_hat diag(rho)
         return B, D
 

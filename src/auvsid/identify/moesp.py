@@ -1,4 +1,5 @@
-"""MOESP family: ordinary, PI and PO-MOESP (``algorithms.md`` §2), as a thin estimator.
+"""MOESP family: ordinary, PI and PO-MOESP (Verhaegen & Dewilde 1992; Verhaegen 1993, 1994;
+docs/theory/moesp.md), as a thin estimator.
 
 The math is in :mod:`auvsid.kernels`: :func:`~auvsid.kernels.qr.compress` (chunked R factor),
 :func:`~auvsid.kernels.subspace.moesp_statistics` (L22 or L32 and H_hat),
@@ -79,7 +80,7 @@ class _SubspaceEstimator(_LiftedEstimator):
         return K
 
     def _check_excitation(self, R, r, f, p, lifted, order):
-        """Persistent excitation (``algorithms.md`` §2.2 step 2: rank [X; E_f] = n + r f).
+        """Persistent excitation: rank [X; E_f] = n + r f (Verhaegen & Verdult 2007, ch. 9).
 
         The input rows [E_f; E_p] lead the R factor, so their numerical rank is read from its
         leading block.  Needed: E_f of full rank r f (the projection), and [E_f; E_p] of rank
@@ -143,7 +144,7 @@ class _SubspaceEstimator(_LiftedEstimator):
         u_names, y_names : list of str, optional
         reference : array_like, shape (n_samples, q), optional
             External excitation (closed-loop set-point) used as extra instruments, past and
-            future (EIVMOESP only, Delft ``dordeiv``, ``algorithms.md`` §3.1-3.2).
+            future (EIVMOESP only, as the Delft toolbox's ``dordeiv``; docs/theory/eiv.md).
 
         Returns
         -------
@@ -163,15 +164,15 @@ class _SubspaceEstimator(_LiftedEstimator):
         blocks, nc = moesp_blocks(e, ys, f, p, self._variant())
         if reference is not None:
             blocks = blocks[:-1] + self._reference_blocks(reference, N, f, p) + blocks[-1:]
-        # §2.6: chunked, no N-column matrix kept; rows centred (exact with mean removal)
+        # chunked QR: no N-column matrix kept; rows centred (exact with mean removal)
         R, _ = compress_centred(blocks, nc, self.chunk, not self.seed_literal)
         self._check_excitation(R, r, f, p, lifted, self.order)
         st = self._statistics(R, r, l, f, p, nc)
         sv = st["sv"]
         n, reason = self._choose_order(sv, f, l)
         U = st["U"]
-        gamma = U[:, :n]  # basis of col(Gamma_f), §2.2 step 3
-        A, C = ac_from_gamma(gamma, l, ac)  # §2.2 step 4
+        gamma = U[:, :n]  # basis of col(Gamma_f) (Verhaegen & Dewilde 1992)
+        A, C = ac_from_gamma(gamma, l, ac)  # shift invariance of Gamma_f
         x0 = d0 = None
         route_reason = "given" if self.bd != "auto" else "default of the method"
         if route == "auto-eiv":
@@ -180,7 +181,7 @@ class _SubspaceEstimator(_LiftedEstimator):
             if f * (l * f - n) < l + n:
                 raise InputError(f"horizon {f} too short for the null-space B/D route at order "
                                  f"{n}: need horizon*(l*horizon - n) >= l + n")
-            B, D = bd_nullspace(U, n, st["H"], gamma, l, r, ctx["d_free"])  # §2.4 Route 1
+            B, D = bd_nullspace(U, n, st["H"], gamma, l, r, ctx["d_free"])  # Route 1
         else:
             try:
                 B, D, x0, d0 = bd_output_error(A, C, e, ys, ctx["d_free"], offset=True,
@@ -237,12 +238,12 @@ class _SubspaceEstimator(_LiftedEstimator):
 
 
 class MOESP(_SubspaceEstimator):
-    """Ordinary, PI or PO-MOESP subspace identification (``algorithms.md`` §2.2-2.4).
+    """Ordinary, PI or PO-MOESP subspace identification (docs/theory/moesp.md).
 
     Parameters
     ----------
     order : int, optional
-        State dimension n; None chooses it at the largest singular-value gap (§2.5), the
+        State dimension n; None chooses it at the largest singular-value gap, the
         reason is stored in ``order_reason_`` and in the model's provenance.
     horizon : int, optional
         Future horizon f (block rows); default :func:`~auvsid.identify._base.default_horizon`.
@@ -253,30 +254,32 @@ class MOESP(_SubspaceEstimator):
     harmonics : int, optional
         N_h of the input basis xi(u) (Hammerstein); None: linear model (e = u).
     feedback_harmonics : int, optional
-        N_h of the deflated feedback basis zeta_perp(y) (§9); None: no feedback part.
+        N_h of the deflated feedback basis zeta_perp(y) (docs/theory/hammerstein.md); None:
+        no feedback part.
     seed_literal : bool
-        The paper's literal bases (constants, raw zeta(y)); the baseline that fails (§9).
+        The paper's literal bases (constants, raw zeta(y)); the baseline that fails.
     basis_kind : {"fourier", "halfcos"}
     margin : float
-        Range margin of the bases, a fraction of the data span on each side (§1.4d).
+        Range margin of the bases, a fraction of the data span on each side.
     input_limits : (lo, hi), optional
         Actuator limits for the input basis range (raw units), instead of the data range.
     output_limits : (lo, hi), optional
         Output range of the feedback basis (raw units), instead of the data range.
     feedthrough : bool or "auto"
         Estimate D (N1).  "auto": True for a linear model, False (N = 0, the AUV default of
-        §8.3) with a basis.  N2 = 0 always (§1.4c).
+        docs/theory/auv-model.md) with a basis.  N2 = 0 always.
     bd : {"auto", "output_error", "nullspace"}
-        B/D route (§2.4); "auto" = output-error least squares with x0 (Route 2).
+        B/D route (docs/theory/moesp.md, "B and D: two routes"); "auto" = output-error least
+        squares with x0 (Route 2).
     ac : {"ls", "tls"}
-        Shift-invariance solver for A (§2.2 step 4).
+        Shift-invariance solver for A; "stable" is the Maciejowski (1995) least squares.
     stable : bool
         Guarantee a stable A by the Maciejowski LS Gamma A = [Gamma_down; 0] (dmodpo 'stable');
         without it an unstable A is returned with a ``StabilityWarning``.
     max_order : int, optional
         Largest order considered when ``order`` is None (default 10).
     scale : bool
-        Scale every channel by its standard deviation before identification (§2.6).
+        Scale every channel by its standard deviation before identification.
     center : bool
         Remove the means of u and y (stored as the model's offsets).  Mean removal leaves a
         constant offset in the deviation data (the mean response to the mean input), an

@@ -1,10 +1,11 @@
 """PBSID: predictor-based subspace identification (VARX + state regression).
 
-Chiuso's / van Wingerden's PBSIDopt scheme (``algorithms.md`` §6.2, §7 item 1: ``dordvarx``,
-``dmodx``, ``dx2abcdk``): a VARX one-step predictor on the past window, the state sequence from
-the SVD of Gamma_f K_p Z_p, then least squares for (A, B, C, D, K).  Feedback enters only
-through the past, so the method is consistent in closed loop; with the raw feedback basis
-zeta(y) it is the predictor-based variant of §9 (no deflation needed, N2 = 0).
+Chiuso's (2007) and van Wingerden's PBSIDopt scheme (the toolbox's ``dordvarx``, ``dmodx``,
+``dx2abcdk``; docs/theory/pbsid.md): a VARX one-step predictor on the past window, the state
+sequence from the SVD of Gamma_f K_p Z_p, then least squares for (A, B, C, D, K).  Feedback
+enters only through the past, so the method is consistent in closed loop; with the raw
+feedback basis zeta(y) it is the predictor-based variant of docs/theory/hammerstein.md (no
+deflation needed, N2 = 0).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ class PBSID(_LiftedEstimator):
     Parameters
     ----------
     order : int, optional
-        State dimension; None: largest singular-value gap of Gamma_f K_p Z_p (§2.5).
+        State dimension; None: largest singular-value gap of Gamma_f K_p Z_p.
     horizon : int, optional
         Future horizon f (rows of Gamma_f); default as for MOESP.
     past : int, optional

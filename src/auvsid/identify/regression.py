@@ -1,10 +1,11 @@
-"""Full-state least squares / instrumental-variable regression, the plain baseline (§1.4c, §9).
+"""Full-state least squares / instrumental-variable regression, the plain baseline.
 
 When the state is the measured output (C = I, as for an AUV whose six body velocities are
 measured), the Hammerstein model with feedback is a nonlinear ARX model
-y(k+1) = A y(k) + M e(k) + noise, identified by one regression (``algorithms.md`` §1.4c, §9,
-§10.3 step 5).  Errors-in-variables noise biases least squares; ``instruments="lagged"`` uses
-delayed regressors as instruments (consistent for white measurement noise).
+y(k+1) = A y(k) + M e(k) + noise, identified by one regression
+(docs/theory/state-regression.md).  Errors-in-variables noise biases least squares;
+``instruments="lagged"`` uses delayed regressors as instruments (consistent for white
+measurement noise).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ class StateRegression(_LiftedEstimator):
         Number of delayed copies of the regressors used as instruments.
     ridge : float
         Ridge penalty on the feature columns (not on A), relative to the number of samples
-        (``algorithms.md`` §10.3 step 5: Theta = (Phi^T Phi + ridge N W)^-1 Phi^T Y).
+        (Theta = (Phi^T Phi + ridge N W)^-1 Phi^T Y, docs/theory/state-regression.md).
     stable : bool
         Reflect unstable eigenvalues of A inside the unit circle (then M is refitted by LS
         with A fixed).

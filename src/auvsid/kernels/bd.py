@@ -1,13 +1,15 @@
-"""B and D (M and N of the lifted model) by the two routes of ``algorithms.md`` §2.4.
+"""B and D (M and N of the lifted model) by the two routes of docs/theory/moesp.md ("B and D:
+two routes").
 
 Route 1 (:func:`bd_nullspace`) uses only the R-factor statistics (the orthogonal complement of
 col(Gamma) and the regression matrix H_hat that the subspace method provides); it is the route
-for EIV data (§3.3 step 6).  Route 2 (:func:`bd_output_error`) is the output-error least-squares
-estimate given (A, C), with the initial state estimated too (Delft ``dac2bd``); it is the most
-accurate route with clean inputs, and biased under input noise.
+for EIV data (Chou & Verhaegen 1997).  Route 2 (:func:`bd_output_error`) is the output-error
+least-squares estimate given (A, C), with the initial state estimated too (Delft ``dac2bd``);
+it is the most accurate route with clean inputs, and biased under input noise.
 
-Structural constraints (§1.4c): ``d_free`` marks the input columns whose feedthrough is
-estimated; the others have D = 0 (N = 0 for the AUV default; N2 = 0 for feedback features).
+Structural constraints (docs/theory/hammerstein.md): ``d_free`` marks the input columns whose
+feedthrough is estimated; the others have D = 0 (N = 0 for the AUV default; N2 = 0 for
+feedback features).
 """
 
 from __future__ import annotations
@@ -53,7 +55,8 @@ def bd_nullspace(
     n_inputs: int,
     d_free=True,
 ):
-    """Route 1: (B, D) from the null-space equations L^T H_hat = L^T H (§2.4, seed eq. 16).
+    """Route 1: (B, D) from the null-space equations L^T H_hat = L^T H (seed eq. 16;
+    Verhaegen & Dewilde 1992).
 
     Parameters
     ----------
@@ -91,7 +94,7 @@ def bd_nullspace(
     K = np.zeros((s * nb, l + n))
     rhs = np.zeros((s * nb, r))
     for j in range(s):
-        # (L^T H)_{:,j} = L_j D + [L_{j+1} ... L_s] Gamma_{s-j-1} B   (§2.4 Route 1)
+        # (L^T H)_{:,j} = L_j D + [L_{j+1} ... L_s] Gamma_{s-j-1} B   (Route 1)
         K[j * nb : (j + 1) * nb, :l] = Lt[:, j * l : (j + 1) * l]
         if j < s - 1:
             K[j * nb : (j + 1) * nb, l:] = Lt[:, (j + 1) * l :] @ gamma[: (s - 1 - j) * l]
@@ -109,7 +112,7 @@ def bd_nullspace(
 
 @njit
 def oe_regressors(A, C, e, W, O, out):  # pragma: no cover - compiled; python twin tested
-    """Output-error regressors for one chunk (§2.4 Route 2; Delft ``dac2bd``).
+    """Output-error regressors for one chunk (Route 2; Delft ``dac2bd``).
 
     For k in the chunk: ``out[k, :, :n*r] = C W(k)`` and ``out[k, :, n*r:] = C A^k``, with the
     filter bank W(k+1) = A W(k) + kron(e(k)^T, I_n) (column j*n+i is the response to
@@ -183,7 +186,8 @@ def bd_output_error(
     chunk: int = 2048,
     solver: str = "auto",
 ):
-    """Route 2: least-squares (B, D, x0) given (A, C), minimising the output error (§2.4).
+    """Route 2: least-squares (B, D, x0) given (A, C), minimising the output error
+    (Verhaegen & Verdult 2007, ch. 9).
 
     y(k) = C A^k x0 + sum_{tau<k} C A^{k-1-tau} B e(tau) + D e(k) [+ d0], stacked over k and
     solved by a chunked QR (memory independent of N).

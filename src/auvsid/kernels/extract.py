@@ -1,7 +1,7 @@
-"""Gamma -> (A, C) by shift invariance (``algorithms.md`` §2.2 step 4, seed eq. 15).
+"""Gamma -> (A, C) by shift invariance (seed eq. 15; docs/theory/moesp.md).
 
 Kept separate from the data compression so the batch estimators and the recursive PM-EIV
-(``algorithms.md`` §4.5) share it: a recursion at forgetting factor 1 that has seen all the
+(docs/theory/recursive.md) share it: a recursion at forgetting factor 1 that has seen all the
 data yields the same Gamma, hence the same (A, C).
 """
 
@@ -32,7 +32,7 @@ def ac_from_gamma(gamma: np.ndarray, n_outputs: int, method: str = "ls"):
     Parameters
     ----------
     gamma : ndarray, shape (l*s, n)
-        Basis of col(Gamma_s), usually the first n left singular vectors U_n (§2.2 step 3).
+        Basis of col(Gamma_s), usually the first n left singular vectors U_n.
     n_outputs : int
         l, the number of outputs (block height).
     method : {"ls", "tls", "stable"}

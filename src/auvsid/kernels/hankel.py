@@ -1,4 +1,4 @@
-"""Block-Hankel matrices in time-major orientation (``algorithms.md`` §0.2).
+"""Block-Hankel matrices in time-major orientation (docs/theory/moesp.md, "Data matrices").
 
 The seed's block Hankel matrix S_{j,i,N} (eq. 10) has i block rows and N columns; column k is
 [s(j+k-1); ...; s(j+k+i-2)].  We store its *transpose*: row tau of :func:`hankel_rows` is
@@ -40,7 +40,7 @@ def hankel_rows(x: np.ndarray, start: int, rows: int, t0: int, t1: int) -> np.nd
     -------
     ndarray, shape (t1 - t0, d * rows)
         Row tau - t0 is ``x[tau+start : tau+start+rows].ravel()`` (time-major blocks,
-        ``algorithms.md`` §0.2 stacking s_f(tau)).
+        the stacking s_f(tau) of docs/theory/moesp.md).
 
     Examples
     --------

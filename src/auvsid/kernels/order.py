@@ -1,4 +1,4 @@
-"""Order from the singular values (``algorithms.md`` §2.5)."""
+"""Order from the singular values (docs/theory/moesp.md, "Order selection")."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ __all__ = ["order_from_singular_values", "max_order"]
 
 
 def max_order(n_outputs: int, horizon: int, n_sv: int) -> int:
-    """Largest order the horizon allows: (s-1) l >= n (§2.2 step 4) and n < number of SVs."""
+    """Largest order the horizon allows: (s-1) l >= n (shift invariance) and n < number of SVs."""
     return int(max(0, min((horizon - 1) * n_outputs, n_sv - 1)))
 
 
 def order_from_singular_values(sv: np.ndarray, n_max: int, n_min: int = 1):
-    """Order at the largest log-gap log(sigma_n / sigma_{n+1}) of the singular values (§2.5).
+    """Order at the largest log-gap log(sigma_n / sigma_{n+1}) of the singular values.
 
     Parameters
     ----------

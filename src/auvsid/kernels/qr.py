@@ -1,4 +1,4 @@
-"""Chunked R-factor compression of block-Hankel data (``algorithms.md`` §2.6, §3.3 step 2).
+"""Chunked R-factor compression of block-Hankel data (docs/theory/moesp.md, docs/theory/eiv.md).
 
 The data matrix D (N_c rows, one per Hankel column, K columns = all stacked blocks) is never
 held in memory: chunks of its rows are formed on the fly

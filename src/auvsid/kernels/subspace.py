@@ -3,14 +3,16 @@
 Every method first compresses its block-Hankel data with :func:`auvsid.kernels.qr.compress`
 (column order given by the ``*_blocks`` helpers below), then reads its statistics from R:
 
-- MOESP ordinary / PI / PO (``algorithms.md`` §2.2, §2.3): LQ blocks L = R^T;
-- Chou-Verhaegen EIV (§3.3): products with the past instruments, read from R and compressed
-  again (Delft ``dordeiv``);
-- PBSID (predictor-based, Chiuso / van Wingerden PBSIDopt ``dordvarx``/``dmodx``): a VARX
-  regression and a state sequence, all as linear maps of one past window.
+- MOESP ordinary / PI / PO (Verhaegen & Dewilde 1992, Verhaegen 1994; docs/theory/moesp.md):
+  LQ blocks L = R^T;
+- Chou-Verhaegen EIV (Chou & Verhaegen 1997; docs/theory/eiv.md): products with the past
+  instruments, read from R and compressed again (Delft ``dordeiv``);
+- PBSID (predictor-based, Chiuso 2007 / van Wingerden PBSIDopt ``dordvarx``/``dmodx``;
+  docs/theory/pbsid.md): a VARX regression and a state sequence, all as linear maps of one
+  past window.
 
 The functions only take R and dimensions, so a recursive estimator that maintains R (or the
-same products) reuses them unchanged (``algorithms.md`` §4, ``ecosystem.md`` §3.2 rule 3).
+same products) reuses them unchanged (docs/theory/recursive.md).
 Columns: r inputs (r = r_e for a lifted Hammerstein model), l outputs, future horizon f,
 past horizon p.
 """
@@ -52,7 +54,7 @@ def moesp_blocks(e: np.ndarray, y: np.ndarray, f: int, p: int, variant: str):
 
     Column order of R: [E_f, E_p, Y_p, Y_f] for PO (also used by EIV), [E_f, E_p, Y_f] for PI,
     [E_f, Y_f] for ordinary (p = 0).  Hankel column tau has past samples tau..tau+p-1 and
-    future samples tau+p..tau+p+f-1 (§0.2).
+    future samples tau+p..tau+p+f-1.
 
     Examples
     --------
@@ -87,12 +89,12 @@ def moesp_statistics(R: np.ndarray, r: int, l: int, f: int, p: int, variant: str
     dict with
         ``U`` (l f, l f): left singular vectors (first n span col(Gamma_f));
         ``sv`` (k,): singular values;
-        ``H`` (l f, r f): regression matrix of Y_f on E_f (§2.4 Route 1 input).
+        ``H`` (l f, r f): regression matrix of Y_f on E_f (the input of B/D Route 1).
 
     Notes
     -----
-    Ordinary: SVD of L22 (§2.2 step 3).  PI/PO: SVD of L32, since
-    Y_f Pi^perp_{E_f} Z_p^T = L32 L22^T (§2.3 step 2).  H_hat = L21 L11^{-1} (ordinary); for
+    Ordinary: SVD of L22 (Verhaegen & Dewilde 1992).  PI/PO: SVD of L32, since
+    Y_f Pi^perp_{E_f} Z_p^T = L32 L22^T (Verhaegen 1994).  H_hat = L21 L11^{-1} (ordinary); for
     PI and PO the E_f block of the joint regression of Y_f on [E_f; Z_p] (the note's
     L31 L11^{-1} less the part Z_p explains), which is far less sensitive to the error of
     U_n^perp with coloured inputs (measured on the DaISy CD-player data).
@@ -114,14 +116,14 @@ def moesp_statistics(R: np.ndarray, r: int, l: int, f: int, p: int, variant: str
         # E_f coefficient of the joint regression of Y_f on [E_f; Z_p]: L31 L11^{-1} minus the
         # part explained by Z_p.  The state X_f is (nearly) a linear function of Z_p, so the
         # Gamma T term of L31 L11^{-1}, which L^T annihilates only up to the error of U_n^perp,
-        # is left out; noise-free both are exact for route 1 (§2.4).
+        # is left out; noise-free both are exact for route 1.
         k = R.shape[0] - lf
         H = _regress(R[:k, :k], R[:k, yf])[:rf].T
     return {"U": U, "sv": sv, "H": H}
 
 
 def eiv_statistics(R: np.ndarray, r: int, l: int, f: int, p: int, n_cols: int) -> dict:
-    """Chou-Verhaegen EIV statistics (``algorithms.md`` §3.3) from the PO-ordered R factor.
+    """Chou-Verhaegen EIV statistics (Chou & Verhaegen 1997) from the PO-ordered R factor.
 
     Parameters
     ----------
@@ -136,7 +138,7 @@ def eiv_statistics(R: np.ndarray, r: int, l: int, f: int, p: int, n_cols: int) -
     dict with ``U`` (l f, l f), ``sv``, ``H`` (l f, r f) = R21 R11^{-1}, and
     ``input_rank_ratio``: sigma_min/sigma_max of R11, and ``input_predictability``: the
     largest canonical correlation between E_f and Z_p -- O(N_c^{-1/2}) for a white input,
-    which the method cannot use (§3.1).
+    which the method cannot use (docs/theory/eiv.md).
 
     Notes
     -----
@@ -204,7 +206,7 @@ def pbsid_statistics(R: np.ndarray, r: int, l: int, f: int, p: int, d_free) -> d
     C Abar^{p-1-b} Btilde, Abar = A - K C, Btilde = [B - K D, K]) is regressed on the past
     window only, so output feedback enters only through the past (closed loop allowed).
     With ``d_free`` False for a column, its current value is left out (D[:, j] = 0, the N2 = 0
-    constraint for feedback features, ``algorithms.md`` §1.4c).
+    constraint for feedback features, docs/theory/hammerstein.md).
 
     Returns
     -------
