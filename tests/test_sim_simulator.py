@@ -141,7 +141,7 @@ def test_log_metadata_and_times():
     (np.zeros((0, 3)), "at least 1 samples"),
     (np.array([[1500.0, np.nan, 0.0]]), "commands contains NaN"),
     (np.array([[1500.0, 0.0, np.inf]]), "commands contains inf"),
-    ("fast", "commands must be a numeric array"),
+    ("fast", r"commands holds text \(<U4\); numeric data are needed"),
 ])
 def test_bad_commands(commands, msg):
     with pytest.raises(InputError, match=msg) as exc:
