@@ -236,11 +236,6 @@ class IOData:
         return self._take(slice(None, None, int(k)), {"decimate": int(k)}, self.dt * int(k))
 
     # ------------------------------------------------------------------ views
-    def fit_args(self) -> tuple[np.ndarray, np.ndarray, dict]:
-        """``(u, y, {"dt", "u_names", "y_names"})``: the arguments of an estimator's ``fit``."""
-        return self.u, self.y, {"dt": self.dt, "u_names": list(self.u_names),
-                                "y_names": list(self.y_names)}
-
     def to_dict(self) -> dict:
         """Plain-Python view (lists), JSON-serialisable when ``meta`` is."""
         out = {"t": self.t.tolist(), "u": self.u.tolist(), "y": self.y.tolist(),
