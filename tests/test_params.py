@@ -79,6 +79,17 @@ def test_options_and_strings():
     assert not fins.is_satisfied_by(1.0)
 
 
+def test_instance_constraints_read_as_english():
+    class Spec:
+        pass
+
+    class Estimator:
+        pass
+
+    assert describe([Spec, None]) == "a Spec or None"
+    assert describe([Estimator]) == "an Estimator"
+
+
 def test_boolean_none_class_and_arrays():
     assert satisfies(True, ["boolean"]) and satisfies(np.bool_(False), ["boolean"])
     assert not satisfies(1, ["boolean"]) and not satisfies("True", ["boolean"])
@@ -199,14 +210,15 @@ def test_fit_refuses_bad_dt(dt):
 
 
 def test_accepted_values_still_fit():
-    from auvsid.identify import EIVMOESP, MOESP, StateRegression
+    from auvsid.identify import EIVMOESP, MOESP, IdentificationWarning, StateRegression
 
     u, y = _data(n=600)
     m = MOESP(order=np.int64(1), horizon=np.int32(3), stable=np.bool_(False)).fit(u, y, dt=0.5)
     assert m.model_.dt == 0.5 and m.order_ == 1
     assert abs(m.model_.eigenvalues()[0].real - 0.8) < 1e-8
     e = EIVMOESP(order=1, horizon=3, input_noise_std=[0.0])
-    e.fit(u, y)
+    with pytest.warns(IdentificationWarning, match="looks white"):  # a white input here
+        e.fit(u, y)
     with pytest.raises(ParameterError, match="input_noise_std must be a number >= 0, a finite "
                                              "non-negative 1-D numeric array or None"):
         EIVMOESP(order=1, input_noise_std=-1.0).fit(u, y)
@@ -216,3 +228,71 @@ def test_accepted_values_still_fit():
         StateRegression(instruments="lagged", lags=0).fit(u, y)
     with pytest.raises(ParameterError, match="instruments must be 'lagged' or None"):
         StateRegression(instruments="iv").fit(u, y)
+
+
+# ------------------------------------------------- every registered estimator declares
+
+
+def test_every_registered_estimator_declares_every_parameter():
+    from auvsid import registry
+
+    found = registry.estimators()
+    assert len(found) >= 11
+    for cls in found:
+        names = set(cls._param_names())
+        missing = names - set(cls._parameter_constraints)
+        assert not missing, f"{cls.__name__} does not declare {sorted(missing)}"
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: __import__("auvsid.recursive", fromlist=["PMEIV"]).PMEIV(order=1, forgetting=1.5),
+     "PMEIV: forgetting=1.5 is not allowed; forgetting must be a number in (0, 1]"),
+    (lambda: __import__("auvsid.recursive", fromlist=["PMEIV"]).PMEIV(order=1, propagator="x"),
+     "propagator='x' is not allowed; propagator must be one of 'basic_iv', 'correlation', "
+     "'eivpm'"),
+    (lambda: __import__("auvsid.recursive", fromlist=["PMEIV"]).PMEIV(order=1,
+                                                                      refactor_every=-1),
+     "refactor_every=-1 is not allowed; refactor_every must be an int >= 0"),
+    (lambda: __import__("auvsid.recursive", fromlist=["RPBSID"]).RPBSID(order=1, horizon=1),
+     "RPBSID: horizon=1 is not allowed; horizon must be an int >= 2"),
+    (lambda: __import__("auvsid.recursive", fromlist=["RPBSID"]).RPBSID(regularization=-1e-6),
+     "regularization=-1e-06 is not allowed; regularization must be a number >= 0"),
+    (lambda: __import__("auvsid.recursive", fromlist=["x"]).RecursivePOMOESP(tracker="svd"),
+     "tracker='svd' is not allowed; tracker must be one of 'eiv-past', 'past'"),
+    (lambda: __import__("auvsid.recursive", fromlist=["x"]).RecursivePOMOESP(bd_every=True),
+     "bd_every=True is not allowed; bd_every must be an int >= 1"),
+])
+def test_recursive_estimators_refuse_bad_hyperparameters_at_initialize(make, message):
+    u, y = _data(n=400)
+    with pytest.raises(ParameterError) as exc:
+        make().initialize(u, y)
+    assert message in str(exc.value) and "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("dt", ["0.1", True, 0.0, float("nan")])
+def test_recursive_initialize_refuses_bad_dt(dt):
+    from auvsid.recursive import PMEIV
+
+    u, y = _data(n=400)
+    with pytest.raises(ParameterError, match=r"^PMEIV\.initialize: dt=.* is not allowed"):
+        PMEIV(order=1, horizon=3).initialize(u, y, dt=dt)
+
+
+def test_auv_recursive_estimators_refuse_bad_hyperparameters():
+    from auvsid.auv import FinEffectivenessRLS, LiftedRLS
+
+    u = np.zeros((50, 3))
+    y = np.zeros((50, 6))
+    with pytest.raises(ParameterError, match=r"^LiftedRLS: forgetting=0 is not allowed; "
+                                             r"forgetting must be a number in \(0, 1\]$"):
+        LiftedRLS(forgetting=0).initialize(u, y)
+    with pytest.raises(ParameterError, match="instruments='iv' is not allowed"):
+        LiftedRLS(instruments="iv").initialize(u, y)
+    with pytest.raises(ParameterError, match="spec=.* is not allowed; spec must be a "
+                                             "LiftingSpec or None"):
+        LiftedRLS(spec={"hu": 2}).initialize(u, y)
+    with pytest.raises(ParameterError, match=r"LiftedRLS\.initialize: dt='0\.1'"):
+        LiftedRLS().initialize(u, y, dt="0.1")
+    with pytest.raises(ParameterError, match="^FinEffectivenessRLS: model=None is not allowed; "
+                                             "model must be an AUVLiftedModel$"):
+        FinEffectivenessRLS(None)

@@ -285,7 +285,7 @@ class _InstanceOf(Constraint):
 
     def __str__(self) -> str:
         name = self.cls.__name__
-        return f"an{'n' if name[0].lower() in 'aeiou' else ''} {name}"
+        return f"a{'n' if name[0].lower() in 'aeiou' else ''} {name}"
 
 
 def _make(constraint) -> Constraint:

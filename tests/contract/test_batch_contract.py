@@ -29,11 +29,10 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from systems import coloured_input, eig_error, pbsid3, simulate_lti  # noqa: E402
-
 from auvsid import registry  # noqa: E402
 from auvsid._params import ParameterError, satisfies, validate_params  # noqa: E402
 from auvsid._validation import InputError  # noqa: E402
+from systems import coloured_input, eig_error, pbsid3, simulate_lti  # noqa: E402
 
 BATCH = registry.batch_estimators()
 

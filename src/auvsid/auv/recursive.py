@@ -31,7 +31,7 @@ from auvsid._params import (
     StrOptions,
     validate_params,
 )
-from auvsid._validation import InputError, as_matrix, check_positive
+from auvsid._validation import InputError, as_matrix
 from auvsid.auv.attitude import SUBSTEPS, attitude_step, euler_attitude, leak_factor
 from auvsid.auv.fit import _assemble, regressor_matrix, ridge_weights, solve_regression
 from auvsid.auv.lifting import (
@@ -42,7 +42,7 @@ from auvsid.auv.lifting import (
     lifted_row,
 )
 from auvsid.auv.model import AUVLiftedModel
-from auvsid.identify._base import BaseEstimator
+from auvsid.identify._base import BaseEstimator, check_dt
 from auvsid.recursive._base import ChangeDetection, RecursiveContract
 from auvsid.recursive.kernels import iv_rls_step, rls_step, sqrt_factor
 
@@ -147,7 +147,7 @@ class LiftedRLS(RecursiveContract, BaseEstimator):
         if u0.shape[0] != y0.shape[0]:
             raise InputError(f"u0 and y0 must have the same number of samples, got "
                              f"{u0.shape[0]} and {y0.shape[0]}")
-        dt = check_positive("dt", dt)
+        dt = check_dt(dt, "LiftedRLS.initialize")
         if self.model is not None:
             lifting, dt = self.model.lifting, self.model.dt
         else:
@@ -241,10 +241,10 @@ class LiftedRLS(RecursiveContract, BaseEstimator):
         phi = self._row(y_k, att, ut)
         # the stored row φ(k−1) gets its target ys(k) now
         if self._S is not None:  # one kernel for every RLS of the package
-            e = rls_step(self.theta_.T, self._S, self._phi, y_k / self.sy_, self.lambda_)
+            e = rls_step(self.theta_.T, self._S, self._phi, y_k / self.sy_, self._lam_now())
         else:
             e = iv_rls_step(self.theta_.T, self._P, self._phi, self._z, y_k / self.sy_,
-                            self.lambda_)
+                            self._lam_now())
         self.last_error_ = e * self.sy_  # a-priori one-step error, raw units
         if self._aux is not None:
             aux = self._aux

@@ -38,7 +38,7 @@ import numpy as np
 from auvsid._params import Integral, Interval, Real
 from auvsid._threads import single_threaded_blas
 from auvsid._validation import InputError, as_matrix
-from auvsid.identify._base import _fingerprint, _LiftedEstimator
+from auvsid.identify._base import _fingerprint, _LiftedEstimator, check_dt
 from auvsid.kernels.basis import deattenuate
 from auvsid.recursive import kernels as K
 
@@ -120,6 +120,11 @@ class ChangeDetection:
     alarm only: the old regime leaves the statistics at once instead of decaying as
     lambda^k.  Alarms and restarts are listed in ``alarms_`` and ``restarts_``.
 
+    With ``action="forget"`` the alarm instead lowers the forgetting factor to
+    1 - 1/``boost_memory`` for the next ``window`` samples (a variable forgetting factor
+    driven by the detector, in the spirit of Fortescue, Kershenbaum & Ydstie 1981), then
+    returns to the estimator's own; nothing is re-initialised.
+
     Off by default: a restart replaces every statistic by a warm start on ``window``
     samples, so a false alarm costs the variance of a fit on that window; turn it on where
     abrupt changes are expected (faults, payload drops, a change of regime).
@@ -136,22 +141,33 @@ class ChangeDetection:
         the initial window given to ``initialize``).
     calibration : int, optional
         Samples after every (re)start that set the baseline (default ``window``).
+    action : {"restart", "forget"}
+        What an alarm does (default "restart").
+    boost_memory : int, optional
+        Memory 1/(1 - lambda) of the raised forgetting of ``action="forget"`` (default
+        ``window // 5``, so the old regime keeps about e^-5 of its weight after ``window``).
 
-    >>> ChangeDetection(threshold=20.0)
-    ChangeDetection(threshold=20.0, drift=1.0, window=None, calibration=None)
+    >>> ChangeDetection(threshold=20.0)  # doctest: +NORMALIZE_WHITESPACE
+    ChangeDetection(threshold=20.0, drift=1.0, window=None, calibration=None,
+                    action='restart', boost_memory=None)
     """
 
     threshold: float = 100.0
     drift: float = 1.0
     window: int | None = None
     calibration: int | None = None
+    action: str = "restart"
+    boost_memory: int | None = None
 
     def __post_init__(self):
         for name in ("threshold", "drift"):
             v = getattr(self, name)
             if not isinstance(v, (int, float, np.floating)) or not np.isfinite(v) or v <= 0:
                 raise InputError(f"ChangeDetection.{name} must be a positive number, got {v!r}")
-        for name in ("window", "calibration"):
+        if self.action not in ("restart", "forget"):
+            raise InputError(f"ChangeDetection.action must be 'restart' or 'forget', got "
+                             f"{self.action!r}")
+        for name in ("window", "calibration", "boost_memory"):
             v = getattr(self, name)
             if v is not None and (not isinstance(v, (int, np.integer)) or v < 1):
                 raise InputError(f"ChangeDetection.{name} must be a positive integer or None, "
@@ -170,6 +186,8 @@ class _Detector:
         self.spec = spec
         self.window = int(spec.window or window)
         self.calibration = int(spec.calibration or self.window)
+        self.lam_boost = 1.0 - 1.0 / max(2, int(spec.boost_memory or self.window // 5))
+        self.boost = 0  # samples left with the raised forgetting (action "forget")
         self.buf_u: collections.deque = collections.deque(maxlen=self.window)
         self.buf_y: collections.deque = collections.deque(maxlen=self.window)
         self.start()
@@ -182,6 +200,11 @@ class _Detector:
 
     def observe(self, u, y, res, lam):
         """Fold in one sample; returns "alarm", "restart" or None."""
+        if self.boost > 0:
+            self.boost -= 1
+            if self.boost == 0:
+                self.start()  # back to the own forgetting: calibrate the baseline again
+            return None
         if self.pending >= 0:
             self.buf_u.append(u)
             self.buf_y.append(y)
@@ -204,6 +227,9 @@ class _Detector:
         self.base = lam * self.base + (1.0 - lam) * s  # slow baseline (memory 1/(1 - lam))
         if self.g > self.spec.threshold:
             self.g = 0.0
+            if self.spec.action == "forget":
+                self.boost = self.window
+                return "alarm"
             self.buf_u.clear()
             self.buf_y.clear()
             self.pending = self.window
@@ -393,6 +419,14 @@ class RecursiveContract:
     def _lambda(self) -> float:
         return float(self.forgetting)
 
+    def _lam_now(self) -> float:
+        """The forgetting factor of this sample: the estimator's own, or the detector's raised
+        one for ``window`` samples after an alarm with ``action="forget"``."""
+        det = getattr(self, "_detector", None)
+        if det is not None and det.boost > 0:
+            return det.lam_boost
+        return float(self.forgetting)
+
     def _residual(self):  # pragma: no cover - overridden where detection is supported
         return None
 
@@ -501,8 +535,7 @@ class RecursiveEstimator(RecursiveContract, _LiftedEstimator):
 
     def _warm_start(self, u0, y0, dt, u_names, y_names, at):
         self._validate_hyper()
-        if not isinstance(dt, (int, float, np.floating)) or not dt > 0:
-            raise InputError(f"dt must be a positive number, got {dt!r}")
+        dt = check_dt(dt, f"{type(self).__name__}.initialize")
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             ctx = self._prepare(u0, y0)
