@@ -336,12 +336,11 @@ def zeta_row(y, phi, theta, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, out
         for i in range(1, 6):
             out[c] = ub * min(max(y[i], lo[3 + i]), hi[3 + i])
             c += 1
-    n1 = c
-    if T.shape[0] == 7:  # F⊥ = F − [1, clip(y)] T (step 4.3)
+    if T.shape[0] == 7:  # F⊥ = F − [1, clip(y)] T on the c = n_part1 columns so far
         yc = np.empty(6)
         for i in range(6):
             yc[i] = min(max(y[i], lo[3 + i]), hi[3 + i])
-        deflate_row(out[:n1], yc, T)
+        deflate_row(out, yc, T)  # T has the n_part1 columns
     if att:
         ph = min(max(phi, lo[9]), hi[9])  # clipped angles (step 4.4)
         th = min(max(theta, lo[10]), hi[10])

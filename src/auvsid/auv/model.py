@@ -23,8 +23,16 @@ import numpy as np
 
 from auvsid._numba import njit
 from auvsid._validation import InputError, as_matrix, as_vector, check_positive
-from auvsid.auv.attitude import SUBSTEPS, attitude_step, euler_attitude, leak_factor
-from auvsid.auv.lifting import AUVLifting, command_lags, lag_coefficients, xi_row, zeta_row
+from auvsid.auv.attitude import SUBSTEPS, Kinematics, attitude_step, euler_attitude, leak_factor
+from auvsid.auv.lifting import (
+    AUVLifting,
+    LiftingArrays,
+    command_lags,
+    lag_coefficients,
+    xi_row,
+    zeta_row,
+)
+from auvsid.kernels.freerun import Guard
 from auvsid.model.base import DIVERGENCE_FACTOR, LiftedLinearPart, as_array, json_safe
 from auvsid.model.io import (
     check_header,
@@ -47,28 +55,52 @@ __all__ = [
 
 # ---------------------------------------------------------------------- kernels
 @njit
-def free_run(A, Mf, drive, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, dt, substeps, leak,
-             midpoint, x0, att0, centre, limit, Y, ATT):
-    """Free run of the lifted model; returns the first diverged sample (−1: none).
+def _zeta(x, phi, theta, ut, L, z):
+    zeta_row(x, phi, theta, ut, L.lo, L.hi, L.hy, L.hs, L.sched, L.attitude, L.coupling, L.T,
+             L.zm, L.zs, z)
 
-    x(k+1) = A x(k) + drive(k) + Mf ζ(k), drive = Mx ξ + b precomputed (ξ does not depend
-    on the output); (φ̂, θ̂) advanced from the simulated rates of samples k−1 and k and
+
+@njit
+def _attitude(phi, theta, prev, x, kin, lo, hi):
+    """(φ̂, θ̂) one step on from the rates of ``prev`` and ``x``, held in their ranges."""
+    phi, theta = attitude_step(phi, theta, prev[3], prev[4], prev[5], x[3], x[4], x[5],
+                               kin.dt, kin.substeps, kin.leak, kin.midpoint)
+    return min(max(phi, lo[9]), hi[9]), min(max(theta, lo[10]), hi[10])
+
+
+@njit
+def free_run(A, C, y_off, Mf, z_off, drive, ut, za, kin, x0, att0, guard, Y, ATT):
+    """Free run of a model on the AUV lifting; returns the first diverged sample (−1: none).
+
+    y(k) = C x(k) + y_off,  x(k+1) = A x(k) + drive(k) + Mf (ζ(k) − z_off), drive = Mx ξ + b
+    precomputed (ξ does not depend on the output). The lifted model has C = I and zero
+    offsets; a linear model identified on the lifted regressors (:mod:`auvsid.auv.subspace`)
+    has its own C and offsets. (φ̂, θ̂) advanced from the simulated rates of samples k−1 and k and
     held inside their identification ranges (a roll integral that drifts past its range no
     longer feels the clipped restoring term and would run away); ζ(k) from the clipped
     simulated output (docs/theory/auv-model.md).
-    Divergence guard: a non-finite output or |y − centre| > limit stops the run, the
-    remaining rows are NaN.
+    Divergence guard (``guard``, a :class:`~auvsid.kernels.freerun.Guard`): a non-finite
+    output or |y − centre| > limit stops the run, the remaining rows are NaN. ``za`` is the
+    lifting's :class:`~auvsid.auv.lifting.LiftingArrays`, ``kin`` a
+    :class:`~auvsid.auv.attitude.Kinematics`; Y (N, l) and ATT (N, 2) are filled.
     """
     n = drive.shape[0]
-    l = A.shape[0]
+    ns = A.shape[0]
+    l = C.shape[0]
     nz = Mf.shape[1]
     x = x0.copy()
+    y = np.empty(l)
     phi, theta = att0[0], att0[1]
     z = np.empty(nz)
     for k in range(n):
+        for i in range(l):
+            s = y_off[i]
+            for j in range(ns):
+                s += C[i, j] * x[j]
+            y[i] = s
         bad = False
         for i in range(l):
-            if not np.isfinite(x[i]) or abs(x[i] - centre[i]) > limit[i]:
+            if not np.isfinite(y[i]) or abs(y[i] - guard.centre[i]) > guard.limit[i]:
                 bad = True
         if bad:
             for kk in range(k, n):
@@ -77,29 +109,25 @@ def free_run(A, Mf, drive, ut, lo, hi, hy, hs, sched, att, coup, T, zm, zs, dt, 
                 ATT[kk, 0] = np.nan
                 ATT[kk, 1] = np.nan
             return k
-        if k > 0:  # kinematics on the model's own rates
-            phi, theta = attitude_step(phi, theta, Y[k - 1, 3], Y[k - 1, 4], Y[k - 1, 5],
-                                       x[3], x[4], x[5], dt, substeps, leak, midpoint)
-            phi = min(max(phi, lo[9]), hi[9])  # attitude state held in its range
-            theta = min(max(theta, lo[10]), hi[10])
+        if k > 0:  # kinematics on the model's own rates, held in their ranges
+            phi, theta = _attitude(phi, theta, Y[k - 1], y, kin, za.lo, za.hi)
         for i in range(l):
-            Y[k, i] = x[i]
+            Y[k, i] = y[i]
         ATT[k, 0] = phi
         ATT[k, 1] = theta
-        zeta_row(x, phi, theta, ut[k], lo, hi, hy, hs, sched, att, coup, T, zm, zs, z)
+        _zeta(y, phi, theta, ut[k], za, z)
         xn = drive[k].copy()
-        for i in range(l):
-            for j in range(l):
+        for i in range(ns):
+            for j in range(ns):
                 xn[i] += A[i, j] * x[j]
             for j in range(nz):
-                xn[i] += Mf[i, j] * z[j]
+                xn[i] += Mf[i, j] * (z[j] - z_off[j])
         x = xn
     return -1
 
 
 @njit
-def _predict_steps(A, Mf, drive, ut, Ymeas, ATTmeas, lo, hi, hy, hs, sched, att, coup, T,
-                   zm, zs, dt, substeps, leak, midpoint, steps, out):
+def _predict_steps(A, Mf, drive, ut, Ymeas, ATTmeas, za, kin, steps, out):
     """k-step prediction: from the measured y(t−k) and attitude, run the model k steps."""
     n = drive.shape[0]
     l = A.shape[0]
@@ -113,16 +141,13 @@ def _predict_steps(A, Mf, drive, ut, Ymeas, ATTmeas, lo, hi, hy, hs, sched, att,
         for j in range(steps):
             k = t0 + j
             if j > 0:
-                phi, theta = attitude_step(phi, theta, prev[3], prev[4], prev[5], x[3], x[4],
-                                           x[5], dt, substeps, leak, midpoint)
-                phi = min(max(phi, lo[9]), hi[9])
-                theta = min(max(theta, lo[10]), hi[10])
+                phi, theta = _attitude(phi, theta, prev, x, kin, za.lo, za.hi)
             for i in range(l):
                 if not np.isfinite(x[i]):
                     ok = False
             if not ok:
                 break
-            zeta_row(x, phi, theta, ut[k], lo, hi, hy, hs, sched, att, coup, T, zm, zs, z)
+            _zeta(x, phi, theta, ut[k], za, z)
             xn = drive[k].copy()
             for i in range(l):
                 for jj in range(l):
@@ -246,12 +271,11 @@ class AUVLiftedModel(LiftedLinearPart):
         _xi_series(np.ascontiguousarray(ut), lo, hi, hu, self.lifting.xm_, self.lifting.xs_, X)
         return X @ self.M1.T + self.b
 
-    def _zargs(self):
-        L, sp = self.lifting, self.spec
-        T = L.T_ if L.T_.shape[0] == 7 else np.zeros((0, sp.n_part1))
-        return (L.lo_, L.hi_, sp.hy, sp.hs, sp.sched, sp.attitude, sp.coupling,
-                np.ascontiguousarray(T),
-                L.zm_, L.zs_)
+    def _zargs(self) -> LiftingArrays:
+        return self.lifting.arrays()
+
+    def _kinematics(self) -> Kinematics:
+        return Kinematics.of(float(self.dt), self.spec.roll_leak, self._midpoint)
 
     def lifted_inputs(self, u, y=None):
         """e(k) = [ξ(ũ(k)); ζ(y(k), ũ(k), φ̂(k), θ̂(k))] from measured signals, (N, r_e).
@@ -307,10 +331,10 @@ class AUVLiftedModel(LiftedLinearPart):
         from auvsid.model.simulation import simulate
 
         r = simulate(self, u, x0, divergence_limit=divergence_limit, attitude0=attitude0,
-                     _stacklevel=3)
+                     states=return_states, _stacklevel=3)
         return (r.y, r.x) if return_states else r.y
 
-    def _free_run(self, u, x0, limit, attitude0=None):
+    def _free_run(self, u, x0, limit, states=True, attitude0=None):
         """Protocol hook of :func:`auvsid.simulate`: (Y, states (N, 11), None, stop)."""
         x0 = np.zeros(6) if x0 is None else x0
         a0 = np.zeros(2) if attitude0 is None else as_vector("attitude0", attitude0, 2)
@@ -321,11 +345,11 @@ class AUVLiftedModel(LiftedLinearPart):
             limit = DIVERGENCE_FACTOR * (L.hi_[3:9] - L.lo_[3:9])
         n = u.shape[0]
         Y, ATT = np.empty((n, 6)), np.empty((n, 2))
-        stop = free_run(self.A, np.ascontiguousarray(self.M2), self._drive(ut),
-                        np.ascontiguousarray(ut), *self._zargs(), self.dt, SUBSTEPS,
-                        leak_factor(self.dt, self.spec.roll_leak), self._midpoint, x0, a0,
-                        centre, limit, Y, ATT)
-        return Y, np.hstack([Y, ut, ATT]), None, stop
+        stop = free_run(self.A, self.C, self.y_offset, np.ascontiguousarray(self.M2),
+                        np.zeros(self.M2.shape[1]), self._drive(ut),
+                        np.ascontiguousarray(ut), self._zargs(), self._kinematics(), x0, a0,
+                        Guard(centre, limit), Y, ATT)
+        return Y, (np.hstack([Y, ut, ATT]) if states else None), None, stop
 
     def step(self, x, u):
         """One step of the model: state x = [y (6), ũ (3), φ̂, θ̂] (11,), raw command u (3,).
@@ -352,7 +376,7 @@ class AUVLiftedModel(LiftedLinearPart):
         xi = np.empty(self.spec.n_xi)
         xi_row(ut, L.lo_, L.hi_, self.spec.hu, L.xm_, L.xs_, xi)
         z = np.empty(self.spec.n_zeta)
-        zeta_row(y, x[9], x[10], ut, *self._zargs(), z)
+        _zeta(y, x[9], x[10], ut, self._zargs(), z)
         y_next = self.A @ y + self.M1 @ xi + self.b + self.M2 @ z
         ut_next = np.where(free, u, a * x[6:9] + (1.0 - a) * u)  # ũ(k+1) = a ũ + (1 − a) u
         phi, theta = attitude_step(x[9], x[10], y[3], y[4], y[5], y_next[3], y_next[4],
@@ -387,9 +411,8 @@ class AUVLiftedModel(LiftedLinearPart):
         att = self.attitude(y)
         out = np.full((u.shape[0], 6), np.nan)
         _predict_steps(self.A, np.ascontiguousarray(self.M2), self._drive(ut),
-                       np.ascontiguousarray(ut), np.ascontiguousarray(y), att, *self._zargs(),
-                       self.dt, SUBSTEPS, leak_factor(self.dt, self.spec.roll_leak),
-                       self._midpoint, int(steps), out)
+                       np.ascontiguousarray(ut), np.ascontiguousarray(y), att, self._zargs(),
+                       self._kinematics(), int(steps), out)
         return out
 
     def estimate_x0(self, u, y):

@@ -139,8 +139,12 @@ def clip_row(x, lo, hi, out):
 
 @njit
 def deflate_row(z, yc, T):
-    """ζ⊥ = ζ - T[0] - ycᵀ T[1:] in place on one row z (r,), yc (l,) the clipped outputs."""
-    for c in range(z.shape[0]):
+    """ζ⊥ = ζ - T[0] - ycᵀ T[1:] in place on the first T.shape[1] entries of one row z.
+
+    yc (l,) are the clipped outputs, T (1 + l, r); z may be longer than r (the columns after
+    r are left alone).
+    """
+    for c in range(T.shape[1]):
         acc = T[0, c]
         for a in range(yc.shape[0]):
             acc += yc[a] * T[1 + a, c]

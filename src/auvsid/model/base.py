@@ -52,8 +52,9 @@ class Response:
         The raw inputs.
     y : ndarray, shape (n_samples, l)
         Raw outputs; NaN from ``diverged_at`` on.
-    x : ndarray, shape (n_samples, n_x)
-        States x(k) (for the AUV model: [y, lagged commands, attitude]).
+    x : ndarray, shape (n_samples, n_x), or None
+        States x(k) (for the AUV model: [y, lagged commands, attitude]); None when
+        ``simulate(..., states=False)``.
     diverged_at : int or None
         First sample where the divergence guard stopped the run.
     u_names, y_names : list of str
@@ -62,7 +63,7 @@ class Response:
     t: np.ndarray
     u: np.ndarray
     y: np.ndarray
-    x: np.ndarray
+    x: np.ndarray | None
     diverged_at: int | None = None
     u_names: list = field(default_factory=list)
     y_names: list = field(default_factory=list)
@@ -222,7 +223,8 @@ class LiftedLinearPart:
         """
         from auvsid.model.simulation import simulate
 
-        r = simulate(self, u, x0, divergence_limit=divergence_limit, _stacklevel=3, **options)
+        r = simulate(self, u, x0, divergence_limit=divergence_limit, states=return_states,
+                     _stacklevel=3, **options)
         return (r.y, r.x) if return_states else r.y
 
     def predict(self, u, y, steps=1):

@@ -293,7 +293,7 @@ class HammersteinModel(LiftedLinearPart):
         xi = self._xi(u)
         return xi @ self.M1.T, xi @ self.N1.T
 
-    def _free_run(self, u, x0, limit):
+    def _free_run(self, u, x0, limit, states=True):
         """Protocol hook of :func:`auvsid.simulate`: (Y raw, X, clipped, stop)."""
         x0 = self._x0(x0)
         drive_x, drive_y = self._drives(u)

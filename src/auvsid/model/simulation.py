@@ -47,7 +47,8 @@ def check_steps(steps) -> int:
     return int(steps)
 
 
-def simulate(model, u, x0=None, *, divergence_limit=None, _stacklevel=2, **options) -> Response:
+def simulate(model, u, x0=None, *, divergence_limit=None, states=True, _stacklevel=2,
+             **options) -> Response:
     """Free run of ``model`` on the raw inputs u with its own outputs in the feedback.
 
     Divergence guard: the run stops at the first step where an output is not finite or
@@ -68,6 +69,9 @@ def simulate(model, u, x0=None, *, divergence_limit=None, _stacklevel=2, **optio
         Initial state (default 0: the model's rest at the offsets).
     divergence_limit : float or array_like, shape (l,), optional
         Override the guard's limit (deviation units).
+    states : bool
+        Also return the states (``Response.x``; None otherwise, which saves a copy for
+        models whose state is more than their kernel's output).
     **options
         Model-specific (``attitude0`` for the AUV model).
 
@@ -94,7 +98,7 @@ def simulate(model, u, x0=None, *, divergence_limit=None, _stacklevel=2, **optio
                                 (model.n_outputs,)).copy()
         if np.any(~(limit > 0)):
             raise InputError(f"divergence_limit must be > 0, got {divergence_limit!r}")
-    Y, X, clipped, stop = model._free_run(u, x0, limit, **options)
+    Y, X, clipped, stop = model._free_run(u, x0, limit, states=states, **options)
     n = u.shape[0]
     if stop >= 0:
         warnings.warn(
