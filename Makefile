@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-all demo bench lint clean
+.PHONY: install test test-portable test-all demo bench lint clean
 
 # Idempotent: re-installs only when pyproject.toml changed since the last install.
 # Extras: fast = numba kernels, io = Parquet, interop = python-control export,
@@ -23,6 +23,15 @@ $(STAMP): pyproject.toml
 # (tests/test_layers.py, import-linter).
 test: install
 	$(PY) -m pytest -q -m "not slow"
+
+# The numerically sensitive tests again under two OpenBLAS kernels other than the one the
+# machine picks (results must not depend on the BLAS kernel: AMD EPYC machines run Haswell's,
+# many Intel ones SkylakeX's); .ci/run runs it after `make test`.
+PORTABLE_TESTS := tests/test_identify_hammerstein.py::test_seed_literal_construction_loses_the_order_gap \
+                  tests/test_platform.py::test_identifier_reports_a_learnable_model
+test-portable: install
+	OPENBLAS_CORETYPE=Haswell $(PY) -m pytest -q -m "not slow" $(PORTABLE_TESTS)
+	OPENBLAS_CORETYPE=Sandybridge $(PY) -m pytest -q -m "not slow" $(PORTABLE_TESTS)
 
 # Every test, the slow ones included (tens of minutes on two cores).
 test-all: install

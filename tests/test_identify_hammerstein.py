@@ -209,19 +209,22 @@ def test_registered_strategy_is_tried_first_and_may_decline():
         auto.STRATEGIES[:] = saved
 
 
-def test_seed_literal_construction_fits_worse_when_the_order_is_chosen():
+def test_seed_literal_construction_loses_the_order_gap():
     # §9 on the same data as above: with the order chosen from the singular values (the
-    # default, order=None), the literal construction's lost gap makes the EIV method pick
-    # the wrong order, and its free run on fresh data falls apart.  Measured: deflated
-    # order 2, fit 98.4 / 99.5 %; literal order 1, fit 8.7 / 41.4 %.
+    # default, order=None), the literal construction loses the gap at the true order (2)
+    # and the EIV method picks a wrong one. What that wrong model then fits depends on
+    # rounding (measured: OpenBLAS Haswell kernel order 6, fit 20.8 / 62.5 %; Sandybridge
+    # kernel order 3, fit 99.4 / 99.4 %), so only the structural facts are asserted: the
+    # corrected construction's gap sigma_2/sigma_3 (83 on both kernels) against the literal
+    # one's (1.6-1.8), the orders chosen, and the corrected model's fit (98.4 / 99.5 %).
     um, ym, uv, yv = _eiv_feedback_data()
-    fits = {}
+    res = {}
     for literal in (False, True):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             est = EIVMOESP(harmonics=4, feedback_harmonics=4, max_order=6,
                            seed_literal=literal).fit(um, ym)
-            fits[literal] = (est.order_, _free_run_fit(est.model_, uv, yv))
-    assert fits[False][0] == 2 and fits[False][1].min() >= 95.0
-    assert fits[True][0] != 2
-    assert fits[True][1].max() < fits[False][1].min() - 40.0
+        sv = np.asarray(est.singular_values_)
+        res[literal] = (est.order_, sv[1] / sv[2], _free_run_fit(est.model_, uv, yv))
+    assert res[False][0] == 2 and res[False][1] > 20.0 and res[False][2].min() >= 95.0
+    assert res[True][0] != 2 and res[True][1] < 5.0

@@ -282,6 +282,46 @@ def test_identifier_reports_a_learnable_model():
         np.testing.assert_allclose(pert[-1]["eig_re"], rep[-1]["eig_re"], atol=1e-6)
 
 
+def _circle_reports(excitation, duration=250.0, learn_s=120.0):
+    """The platform's vehicle computer on the circle with its sensor noise, feeding the
+    identifier (AUV-aware model only); reports every 10 s."""
+    from auvsid.platform.components import VehicleComputer
+
+    vc = VehicleComputer(seed=0, diagnosis=False)
+    params = {"excitation": excitation} if excitation else {}
+    vc.handle(message("deploy", 0.0, {"mission": "circle", "params": params}))
+    ident = Identifier(learn_s=learn_s, report_s=10.0, models=("auv",),
+                       vehicle="remus100-fossen")
+    out = []
+    for k in range(int(duration / 10.0)):
+        for m in vc.handle(message("tick", 10.0 * k, {"seconds": 10.0})):
+            if m["topic"] == "telemetry":
+                out += ident.handle(m)
+    return [(m["t"], m["payload"]["models"]["auv"]) for m in out
+            if m["payload"]["status"] == "tracking" and m["t"] >= learn_s + 30.0]
+
+
+def test_online_auv_model_on_an_excited_circle():
+    """Circle mission with the platform's sensor noise and a commanded multisine (2 deg on
+    rudder and stern plane, 150 rpm on the propeller): after its learning period the
+    AUV-aware online model predicts u and r 1 s ahead with fits >= 85 % (measured 91-92 and
+    93-98 %). q stays below: its prediction error is 6-7x the gyro's noise (measured fit
+    61-67 %), mostly the heave sensor's noise entering the pitch equation (Munk moment u w):
+    reported, not hidden. Without the excitation the surge speed is settled and the page
+    is told that u carries too little excitation to judge its fit."""
+    rep = _circle_reports({"amplitude_deg": 2.0, "rpm_amplitude": 150.0})
+    assert len(rep) >= 8
+    fit = np.array([q["fit"] for _, q in rep], dtype=float)
+    err = np.array([q["error_ratio"] for _, q in rep], dtype=float)
+    assert np.all(fit[:, 0] >= 85.0) and np.all(fit[:, 5] >= 85.0)      # u, r
+    assert np.all(fit[:, 4] >= 40.0)                                      # q
+    assert np.all(err[:, 0] < 2.0) and np.all(err[:, 4] < 10.0)
+    assert all(q["excited"][0] and q["excited"][4] and q["excited"][5] for _, q in rep)
+    calm = _circle_reports(None, duration=200.0)
+    assert calm and not any(q["excited"][0] for _, q in calm)            # u: settled
+    assert all(q["error_ratio"][0] < 2.0 for _, q in calm)    # at the noise floor, though
+
+
 def test_prediction_quality_against_the_noise_floor():
     """error_ratio = RMS error / sensor std; a settled output (spread below 5x the noise)
     is flagged as too little excitation to judge, whatever its fit %."""

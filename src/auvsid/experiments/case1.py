@@ -17,6 +17,7 @@ from auvsid.experiments.common import (
     SCORED,
     CaseResult,
     evaluate,
+    curves_caption,
     plot_curves,
     plot_predictions,
     plot_singular_values,
@@ -133,18 +134,16 @@ def run_case1(duration: float = 1500.0, seed: int = 0, harmonics: int = 4,
                      "Normalised singular values of the MOESP variants; the dotted line marks "
                      "the order used."))
     for key in ("auv", "seed_corrected"):
-        curve = plot_curves(main[key].model, f"Case 1: separated static curves ({key})")
+        curve = plot_curves(main[key].model,
+                            f"Case 1: separated static curves of {main[key].label}")
         if curve is not None:
             figs.append((f"case1-curves-{key}", curve,
-                         f"Separated static nonlinearities of the {main[key].label} model "
-                         "(rank-1 separation, docs/theory/hammerstein.md); shaded: outside "
-                         "the identification data."))
+                         curves_caption(main[key].model, f"the {main[key].label} model")))
     rows = _table(main) + [{"method": f"[single-sine design] {r.label}", **_row(r)}
                            for r in results["literal"].values()]
     notes = [
         "Case 1 design (sums of sinusoids, the seed gives no numbers): "
-        + signals.case1_design.__doc__.split("auvsid's design")[1].split("``literal=True``")[0]
-        .replace("\n", " ").strip(),
+        + design_in_words(signals.case1_design(False)),
         f"Validation: {metrics['validation_segment']}; free run from rest on the commands alone.",
     ]
     for r in main.values():
@@ -156,6 +155,25 @@ def run_case1(duration: float = 1500.0, seed: int = 0, harmonics: int = 4,
                       {"duration_s": duration, "seed": seed, "harmonics": harmonics,
                        "vehicle": vehicle, "identification_fraction": ID_FRACTION,
                        "design": signals.case1_design(False)})
+
+
+def design_in_words(design: dict) -> str:
+    """One sentence per actuator of a sum-of-sinusoids design (rpm and degrees).
+
+    >>> design_in_words({"n_rpm": {"offset": 1150.0, "amplitudes": [150.0],
+    ...                            "periods": [151.0]}})
+    'propeller 1150 rpm ± (150) rpm, periods 151 s.'
+    """
+    names = {"n_rpm": ("propeller", "rpm", 1.0), "delta_r": ("rudder", "°", 180.0 / np.pi),
+             "delta_s": ("stern plane", "°", 180.0 / np.pi)}
+    parts = []
+    for ch, d in design.items():
+        name, unit, sc = names.get(ch, (ch, "", 1.0))
+        amps = ", ".join(f"{a * sc:g}" for a in d["amplitudes"])
+        per = ", ".join(f"{p:g}" for p in d["periods"])
+        off = f"{d['offset'] * sc:g} {unit} " if d.get("offset") else ""
+        parts.append(f"{name} {off}± ({amps}) {unit}, periods {per} s")
+    return "; ".join(parts) + "."
 
 
 def singular_values(results) -> dict:

@@ -23,6 +23,7 @@ from auvsid.experiments.common import (
     CaseResult,
     MethodResult,
     evaluate,
+    curves_caption,
     plot_curves,
     plot_predictions,
     plot_singular_values,
@@ -156,10 +157,12 @@ def run_case2(duration: float = 1500.0, seed: int = 0, harmonics: int = 6,
                      plot_singular_values(sv, "Case 2: singular values behind the order"),
                      "Normalised singular values of the PM-EIV variants (current estimate)."))
     for key in ("auv", "seed_corrected"):
-        curve = plot_curves(results[key].model, f"Case 2: separated static curves ({key})")
+        curve = plot_curves(results[key].model,
+                            f"Case 2: separated static curves of {results[key].label}")
         if curve is not None:
             figs.append((f"case2-curves-{key}", curve,
-                         f"Separated static nonlinearities of the final {results[key].label}."))
+                         curves_caption(results[key].model,
+                                        f"the final {results[key].label}")))
     rows = [{"method": r.label, **{c: r.fit_percent.get(c) for c in SCORED},
              "status": "ok" if r.ok else r.reason, "time s": round(r.seconds, 1)}
             for r in results.values()]
@@ -201,7 +204,10 @@ def _plot_over_time(snaps, results, dt) -> Figure:
     ax_f.set_ylabel("mean validation fit of u, q, r [%] (clipped at −50)")
     ax_f.legend(fontsize=7)
     ax_e.set_xlabel("t [s]")
-    ax_e.set_ylabel("|eigenvalue|")
-    ax_e.axhline(1.0, color="0.5", ls=":")
+    ax_e.set_ylabel("|eigenvalue| [–]")
+    ax_e.axhline(1.0, color="0.5", ls=":", label="stability limit |λ| = 1")
+    for i, key in enumerate(snaps):   # one legend entry per model (the points carry none)
+        ax_e.plot([], [], ".", color=f"C{i}", label=results[key].label)
+    ax_e.legend(fontsize=7)
     ax_e.set_title("eigenvalue moduli of A over time")
     return fig

@@ -22,6 +22,7 @@ from auvsid.experiments.case1 import Fitted, batch_methods, singular_values
 from auvsid.experiments.common import (
     CaseResult,
     evaluate,
+    curves_caption,
     plot_curves,
     plot_predictions,
     plot_singular_values,
@@ -121,10 +122,11 @@ def run_case3(duration: float = 700.0, seed: int = 0, harmonics: int = 4,
         figs.append(("case3-singular-values",
                      plot_singular_values(sv, "Case 3: singular values behind the order"),
                      "Normalised singular values of the MOESP variants on the closed-loop data."))
-    curve = plot_curves(results["auv"].model, "Case 3: separated static curves (auv)")
+    curve = plot_curves(results["auv"].model,
+                        f"Case 3: separated static curves of {results['auv'].label}")
     if curve is not None:
-        figs.append(("case3-curves-auv", curve, "Separated static nonlinearities of the "
-                     "AUV-aware model identified from the closed-loop data."))
+        figs.append(("case3-curves-auv", curve, curves_caption(
+            results["auv"].model, "the AUV-aware model identified from the closed-loop data")))
     rows = [{"method": r.label, "mean after cal. m": r.trajectory["mean_after_calibration"],
              "final m": r.trajectory["final"],
              "max after cal. m": r.trajectory["max_after_calibration"],

@@ -15,6 +15,7 @@ reason; it never stops the reproduction.
 
 from __future__ import annotations
 
+import re
 import time
 import warnings
 from collections.abc import Callable
@@ -26,7 +27,7 @@ from matplotlib.figure import Figure
 from auvsid.metrics import fit_percent
 
 __all__ = ["CaseResult", "MethodResult", "OUTPUTS", "SCORED", "evaluate", "plot_predictions",
-           "plot_singular_values", "plot_curves"]
+           "plot_singular_values", "plot_curves", "curves_caption", "failure_in_words"]
 
 OUTPUTS = ("u", "v", "w", "p", "q", "r")
 #: the outputs the seed shows (surge speed, pitch rate, yaw rate; Figs. 4–9)
@@ -92,7 +93,7 @@ def evaluate(key: str, label: str, fit: Callable, u_val, y_true, n_id: int) -> M
         except Exception as exc:  # a failing method is a result, not a crash
             return MethodResult(key, label, False, {c: None for c in SCORED},
                                 seconds=time.perf_counter() - t0,
-                                reason=f"{type(exc).__name__}: {' '.join(str(exc).split())}",
+                                reason=failure_in_words(exc),
                                 warnings=_messages(caught))
     seconds = time.perf_counter() - t0
     model = getattr(fitted, "model_", fitted)
@@ -110,6 +111,27 @@ def evaluate(key: str, label: str, fit: Callable, u_val, y_true, n_id: int) -> M
     res.fit_percent = {c: round(float(f[OUTPUTS.index(c)]), 2) for c in SCORED}
     res.fit_percent_all = {c: round(float(f[i]), 2) for i, c in enumerate(OUTPUTS)}
     return res
+
+
+def failure_in_words(exc: Exception) -> str:
+    """Why a method failed, for a reader: what went wrong in the method, not the exception's
+    class (the records themselves are finite and checked before any method runs).
+
+    >>> failure_in_words(ValueError("lo contains NaN (first at index 3)"))
+    'the method failed: a value it computed became NaN or infinite (lo contains NaN (first at index 3)); the record itself is finite'
+    >>> failure_in_words(np.linalg.LinAlgError("Singular matrix"))
+    'the method failed: a matrix it has to invert is singular (the data do not determine its parameters)'
+    """
+    msg = " ".join(str(exc).split())
+    if isinstance(exc, np.linalg.LinAlgError):
+        return ("the method failed: a matrix it has to invert is singular (the data do not "
+                "determine its parameters)")
+    if re.search(r"\bnan\b|\binf\b|non-finite|not finite", msg, re.IGNORECASE):
+        return (f"the method failed: a value it computed became NaN or infinite ({msg}); the "
+                "record itself is finite")
+    if isinstance(exc, MemoryError):
+        return "the method failed: it ran out of memory"
+    return f"the method failed: {msg}"
 
 
 def _messages(caught) -> list[str]:
@@ -134,17 +156,17 @@ def plot_predictions(t, y_true, results: list[MethodResult], n_id: int, title: s
             if res.y_sim is None:
                 continue
             ax.plot(t, res.y_sim[:, j] * scale, lw=0.9, color=f"C{i}", label=res.label)
-            ax_e.plot(t, (res.y_sim[:, j] - y_true[:, j]) * scale, lw=0.8, color=f"C{i}")
+            ax_e.plot(t, (res.y_sim[:, j] - y_true[:, j]) * scale, lw=0.8, color=f"C{i}",
+                      label=res.label)
         for a in (ax, ax_e):
-            a.axvline(t[n_id], color="0.4", ls=":", lw=1)
+            a.axvline(t[n_id], color="0.4", ls=":", lw=1, label="start of validation")
+            a.set_xlabel("t [s]")
+            a.legend(fontsize=6, loc="upper right")
         ax.set_ylabel(f"{c} [{unit}]")
         ax_e.set_ylabel(f"error in {c} [{unit}]")
         if row == 0:
-            ax.legend(fontsize=7, loc="upper right")
             ax.set_title("free run from rest (dotted line: start of validation)")
             ax_e.set_title("prediction error")
-    axes[-1][0].set_xlabel("t [s]")
-    axes[-1][1].set_xlabel("t [s]")
     # keep the scale readable when a method runs away
     for row, c in enumerate(SCORED):
         j = OUTPUTS.index(c)
@@ -166,23 +188,31 @@ def plot_singular_values(series: dict, title: str) -> Figure:
         ax.semilogy(k, sv / sv[0], "o-", ms=3, color=f"C{i}", label=f"{label} (order {order})")
         if order:
             ax.axvline(order + 0.5, color=f"C{i}", ls=":", lw=1)
-    ax.set_xlabel("index")
-    ax.set_ylabel("σ_k / σ_1")
+    ax.set_xlabel("singular value index k")
+    ax.set_ylabel("σ_k / σ_1 [–]")
     ax.legend(fontsize=8)
     ax.set_title(title)
     return fig
 
 
 def plot_curves(model, title: str) -> Figure | None:
-    """The separated static nonlinearity curves of a model (``nonlinearities()``)."""
-    if model is None or not hasattr(model, "plot_nonlinearities"):
+    """The separated static nonlinearity curves of a model
+    (:func:`auvsid.report.figures.plot_static_curves`); None for a model without curves."""
+    from auvsid.report.figures import plot_static_curves
+
+    if model is None or not hasattr(model, "nonlinearities"):
         return None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        try:
-            fig = model.plot_nonlinearities()
-        except Exception:  # a model without curves (linear) has nothing to show
-            return None
-    if fig is not None and hasattr(fig, "suptitle"):
-        fig.suptitle(title)
-    return fig
+        return plot_static_curves(model, title)
+
+
+def curves_caption(model, what: str) -> str:
+    """The caption of :func:`plot_curves` for ``model`` (what its panels draw)."""
+    if hasattr(model, "lifting"):
+        return (f"Separated static curves of {what} (rank-1 separation, "
+                "docs/theory/hammerstein.md): each line is the curve's contribution to the "
+                "next value of one output, in that output's unit (mean removed).")
+    return (f"Separated static curves of {what} (rank-1 separation, "
+            "docs/theory/hammerstein.md): each curve's shape (its scale is arbitrary); "
+            "shaded: outside the range of the identification data.")

@@ -70,15 +70,29 @@ def _get(d: dict, dotted: str):
     return d
 
 
+#: what each target measures, in the report's words, and the unit of its numbers
+TARGET_WORDS = {
+    "case1": ("free-run fit of u, q, r on the validation segment", "%"),
+    "case2": ("free-run fit of u, q, r of the final recursive model on the validation segment",
+              "%"),
+    "case3": ("mean distance between predicted and actual positions after the calibration",
+              "m"),
+}
+
+
 def _verdict(case: str, metrics: dict) -> tuple[bool, str]:
     path, target, op = TARGETS[case]
+    what, unit = TARGET_WORDS[case]
     value = _get(metrics, path)
+    names = list(value) if isinstance(value, dict) else []
     values = list(value.values()) if isinstance(value, dict) else [value]
     if not values or any(v is None or not math.isfinite(v) for v in values):
-        return False, f"{path}: not reached (a value is missing: the method failed)"
+        return False, f"{what}: not reached (the method gave no result: see its status below)"
     ok = all(v >= target for v in values) if op == ">=" else all(v <= target for v in values)
-    shown = ", ".join(f"{v:.1f}" for v in values)
-    return ok, f"{path} = {shown} (target {op} {target:g})"
+    shown = ", ".join((f"{n} " if n else "") + f"{v:.1f}"
+                      for n, v in zip(names or [""] * len(values), values, strict=True))
+    word = "at least" if op == ">=" else "at most"
+    return ok, f"{what}: {shown} {unit} (target: {word} {target:g} {unit})"
 
 
 def _environment() -> dict:

@@ -8,7 +8,7 @@ control period; each works on plain floats and lists.
   when restored.
 - :class:`StuckDetector` flags an actuator that stays off its command and does not move
   towards it (a healthy first-order actuator closes the gap at a rate gap / T, T <= 1 s for
-  both parameter sets, ``vehicle.md`` §1.2).
+  both parameter sets, ``docs/theory/vehicle-models.md``).
 - :class:`MissionControl` holds the mission mode, the fault flags and the event list, and
   decides aborts (operator, depth limit, stuck actuator, lost depth or heading sensor).
 
