@@ -1,0 +1,233 @@
+"""The README's measured numbers are the ones the code wrote, to the digits shown.
+
+Each check renders a README phrase from a result file (``docs/results/*.json`` from
+``scripts/update_results.py``, i.e. ``make demo``'s and ``auvsid reproduce``'s
+``metrics.json``; ``bench/results/*.json`` from ``make bench``) and asserts that the README
+contains it.  When a rerun changes a number, the file is refreshed by the code and the
+README follows; a number typed into the README without a file behind it has no place there.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _readme() -> str:
+    return re.sub(r"\s+", " ", (ROOT / "README.md").read_text())
+
+
+def _load(rel: str) -> dict:
+    path = ROOT / rel
+    if not path.is_file():
+        pytest.fail(f"{rel} is missing: rerun the code that writes it")
+    return json.loads(path.read_text())
+
+
+def _minus(s: str) -> str:
+    return s.replace("-", "\u2212")   # the README writes negative numbers with U+2212
+
+
+def _fits(fit: dict, digits: int = 1) -> str:
+    return " / ".join(_minus(f"{fit[c]:.{digits}f}") if fit[c] is not None else "diverges"
+                      for c in ("u", "q", "r"))
+
+
+def _literal(fit: dict) -> str:
+    """A seed-literal column: its fits (0 decimals), or "diverges" when it has none."""
+    if all(v is None for v in fit.values()):
+        return "diverges"
+    return f"{_fits(fit, 0)} %"
+
+
+# ----------------------------------------------------------------------- the reproduction
+def demo_phrases(m: dict) -> list[str]:
+    """The `make demo` table (README "Quick start")."""
+    tr = m["case3"]["trajectory_error_m"]
+    return [f"fit u / q / r {_fits(m['case1']['fit_percent'])} %",
+            f"fit u / q / r {_fits(m['case2']['fit_percent'])} %",
+            f"PM-EIV (eq. 34), 6 harmonics: {_literal(m['case2']['literal']['fit_percent'])}",
+            f"mean distance {tr['mean_after_calibration']:.1f} m, final {tr['final']:.1f} m"]
+
+
+def full_phrases(m: dict) -> list[str]:
+    """The full run's sentence under the table."""
+    tr = m["case3"]["trajectory_error_m"]
+    return [f"gives {_fits(m['case1']['fit_percent'])} % (Case 1), "
+            f"{_fits(m['case2']['fit_percent'])} % (Case 2) and "
+            f"{tr['mean_after_calibration']:.1f} m mean, {tr['final']:.1f} m final (Case 3)"]
+
+
+def test_demo_table_is_make_demos_output():
+    m = _load("docs/results/demo-metrics.json")
+    assert m["config"]["quick"] is True and m["config"]["seed"] == 0
+    text = _readme()
+    for phrase in demo_phrases(m):
+        assert phrase in text, f"README lacks {phrase!r} (docs/results/demo-metrics.json)"
+    # the seed-literal columns that say "diverges" are runs without a finite fit
+    lit1 = m["case1"]["literal"]["fit_percent"]
+    assert "O-MOESP, 4 harmonics: free run diverges" not in text or all(
+        v is None for v in lit1.values())
+    assert all(m["targets_met"].values())
+
+
+def test_full_reproduction_sentence():
+    m = _load("docs/results/reproduce-metrics.json")
+    assert m["config"]["quick"] is False and m["config"]["seed"] == 0
+    text = _readme()
+    for phrase in full_phrases(m):
+        assert phrase in text, f"README lacks {phrase!r} (docs/results/reproduce-metrics.json)"
+
+
+# ----------------------------------------------------------------------- benchmarks
+def _range(lo: float, hi: float, digits: int = 1) -> str:
+    a, b = f"{lo:.{digits}f}", f"{hi:.{digits}f}"
+    return a if a == b else f"{a}\u2013{b}"
+
+
+def diagnosis_phrases(d: dict) -> list[str]:
+    """The fault-diagnosis table and the lawnmower sentence."""
+    s = d["summary"]
+
+    def found(k):
+        return f"{s[k]['detected_within_30s']}/{s[k]['n']}"
+
+    def delays(k):
+        return f"{_range(s[k]['delay_min_s'], s[k]['delay_max_s'])} s"
+
+    pf, st, pt, fr = (s[k] for k in ("pf_stuck", "stuck", "pf_thrust", "frozen"))
+    assert pf["classified"] == pf["n"] and pt["classified"] == pt["n"] == pt["detected_within_30s"]
+    mow = [r for r in d["rows"] if r["study"] == "mow_stuck"]
+    leg = [r["delay_s"] for r in mow if r["delay_s"] is not None and r["delay_s"] <= 30.0]
+    turn = [r["delay_s"] for r in mow if r["delay_s"] is not None and r["delay_s"] > 30.0]
+    assert all(r["classified"] for r in mow)
+    assert s["pf_healthy"]["n"] == s["healthy"]["n"] == 10   # "in 10 fault-free runs"
+    return [
+        f"| {found('pf_stuck')} found, delay {delays('pf_stuck')}, all classified | "
+        f"{found('stuck')}, {delays('stuck')}, {st['classified']} classified |",
+        f"fault-free runs (450 / 400 s) | {s['pf_healthy']['false_alarms']} | "
+        f"{s['healthy']['false_alarms']} |",
+        f"| {found('pf_thrust')} found and classified, {delays('pf_thrust')} | "
+        f"{found('thrust')}, {delays('thrust')} |",
+        f"| — | {found('frozen')}, {fr['delay_median_s']:.1f} s |",
+        f"all {len(mow)} stuck fins were found and classified. The {len(leg)} that started on "
+        f"a leg took {_range(min(leg), max(leg))} s. The {len(turn)} that started in a turn "
+        f"were found only once the turn's untested window ended, "
+        f"{_range(min(turn), max(turn), 0)} s later.",
+    ]
+
+
+def montecarlo_phrases(d: dict, loaded: dict) -> list[str]:
+    """The Dask speed-up sentence."""
+    p = max(d["pairs"], key=lambda q: q["speedup"])
+    lo = min(q["speedup"] for q in loaded["pairs"])
+    hi = max(q["speedup"] for q in loaded["pairs"])
+    return [f"the wall-clock speed-up was **{d['speedup_best']:.2f}** in the run recorded in "
+            f"`bench/results/montecarlo.json` ({p['synchronous_s']:.1f} s \u2192 "
+            f"{p['cluster_s']:.1f} s, workers busy {100 * p['busy_fraction']:.0f} % of the "
+            f"time; {d['speedup_best_with_startup']:.2f} with the cluster start-up of "
+            f"{d['cluster_startup_s']:.1f} s)",
+            f"(load average {min(q['loadavg_before'] for q in loaded['pairs']):.0f}–"
+            f"{max(q['loadavg_before'] for q in loaded['pairs']):.0f}), the same bench gave "
+            f"{_range(lo, hi, 2)}"]
+
+
+def eiv_study_phrases(summary: dict) -> list[str]:
+    """The EIV consistency study's paragraph (sigma_u = 0.5; N = 2000 and 60000)."""
+    cells = {(c["method"], c["n_samples"]): c for c in summary["cells"]
+             if c.get("input_std") == 0.5 and c.get("runs_ok")}
+
+    def eig(meth, n):
+        return "(" + ", ".join(f"{v:.2f}" for v in cells[meth, n]["eig_mean"]) + ")"
+
+    lo, hi = 2000, 60000
+    mo, po, ev = ("moesp", "po-moesp", "eiv")
+    assert eig(mo, lo) == eig(mo, hi)   # "stay at"
+    runs = {c["runs_ok"] + c["runs_failed"] for c in summary["cells"]}
+    return [
+        f"M = {runs.pop()} runs per cell, {format(summary['n_runs'], ',').replace(',', ' ')} "
+        "runs",
+        f"the ordinary MOESP eigenvalues stay at {eig(mo, lo)} from N = 2 000 to 60 000 "
+        f"(a complex pair, bias {cells[mo, hi]['eig_bias_max']:.2f}), PO-MOESP's "
+        f"{eig(po, lo)} \u2192 {eig(po, hi)} (bias {cells[po, hi]['eig_bias_max']:.2f}, std "
+        f"{cells[po, lo]['eig_std_max']:.3f} \u2192 {cells[po, hi]['eig_std_max']:.3f}), while "
+        f"EIV's are {eig(ev, lo)} \u2192 {eig(ev, hi)} against the true "
+        f"({', '.join(f'{v:g}' for v in summary['true_eigenvalues'])})",
+        f"std {cells[ev, lo]['eig_std_max']:.2f} \u2192 {cells[ev, hi]['eig_std_max']:.2f}",
+    ]
+
+
+@pytest.mark.parametrize("check", ["diagnosis", "montecarlo", "eiv-study"])
+def test_bench_numbers_are_the_recorded_ones(check):
+    if check == "diagnosis":
+        phrases = diagnosis_phrases(_load("bench/results/diagnosis.json"))
+        src = "bench/results/diagnosis.json"
+    elif check == "montecarlo":
+        phrases = montecarlo_phrases(_load("bench/results/montecarlo.json"),
+                                     _load("bench/results/montecarlo_loaded.json"))
+        src = "bench/results/montecarlo*.json"
+    else:
+        phrases = eiv_study_phrases(_load("docs/results/montecarlo-eiv-summary.json"))
+        src = "docs/results/montecarlo-eiv-summary.json"
+    text = _readme()
+    for phrase in phrases:
+        assert phrase in text, f"README lacks {phrase!r} ({src})"
+
+
+def test_a_changed_number_is_caught():
+    m = {"case1": {"fit_percent": {"u": 99.5, "q": 99.1, "r": 94.7},
+                   "literal": {"fit_percent": {"u": None, "q": None, "r": None}}},
+         "case2": {"fit_percent": {"u": 96.0, "q": 96.3, "r": 93.34},
+                   "literal": {"fit_percent": {"u": -835.2, "q": 0.2, "r": 0.0}}},
+         "case3": {"trajectory_error_m": {"mean_after_calibration": 1.04, "final": 3.1}}}
+    phrases = demo_phrases(m)
+    assert phrases[1] == "fit u / q / r 96.0 / 96.3 / 93.3 %"
+    assert phrases[2] == "PM-EIV (eq. 34), 6 harmonics: \u2212835 / 0 / 0 %"
+    m["case2"]["literal"]["fit_percent"] = {"u": None, "q": None, "r": None}
+    assert demo_phrases(m)[2] == "PM-EIV (eq. 34), 6 harmonics: diverges"
+    m["case2"]["fit_percent"]["r"] = 93.36
+    assert demo_phrases(m)[1] == "fit u / q / r 96.0 / 96.3 / 93.4 %"
+
+
+# ----------------------------------------------------------------------- the CLI example
+def _readme_comment(prefix: str) -> str:
+    lines = [ln for ln in (ROOT / "README.md").read_text().splitlines()
+             if ln.startswith(prefix)]
+    assert len(lines) == 1, f"README: expected one line starting {prefix!r}, got {lines}"
+    return lines[0]
+
+
+def test_cli_example_prints_what_the_readme_shows(tmp_path, monkeypatch):
+    """The README's `auvsid identify` / `auvsid validate` block on the shipped example log:
+    the fits in its comments are what the commands print."""
+    from typer.testing import CliRunner
+
+    import auvsid.io
+    from auvsid.cli import app
+    from test_docs import check_printed
+
+    monkeypatch.chdir(tmp_path)
+    log = str(auvsid.io.example_log_path())
+    runner = CliRunner()
+    ident = runner.invoke(app, ["identify", log, "--inputs", "n_cmd,delta_r_cmd,delta_s_cmd",
+                                "--outputs", "u,v,w,p,q,r", "--train", "0.6",
+                                "--out", "runs/identify"])
+    assert ident.exit_code == 0, ident.output
+    shown = _readme_comment("# AUVLiftedModel; held-out free-run fit %:")
+    line = next(ln for ln in ident.output.splitlines() if "held-out free-run fit %" in ln)
+    assert line.startswith("AUVLiftedModel")
+    assert check_printed(shown.split(":", 1)[1], line.split(":", 1)[1]) is None, (shown, line)
+    val = runner.invoke(app, ["validate", "runs/identify/model.json", log, "--steps", "1,10",
+                              "--score-from", "0.6", "--out", "runs/validate"])
+    assert val.exit_code == 0, val.output
+    shown = _readme_comment("# 10-step fit %:").split("(")[0]
+    line = next(ln for ln in val.output.splitlines() if ln.startswith("10-step fit %"))
+    for part in shown.split(":", 1)[1].split(","):       # "u 94.5", "q 93.5", "r 93.0"
+        name, value = part.split()
+        printed = dict(p.split() for p in line.split(":", 1)[1].split(","))
+        assert check_printed(value, printed[name]) is None, (shown, line)
