@@ -42,6 +42,7 @@ from auvsid.cli.options import (
     TRange,
     Units,
 )
+from auvsid.kernels.jsonable import jsonable as _jsonable
 
 DEFAULTS = {
     "data": dict(DATA_DEFAULTS),
@@ -53,22 +54,7 @@ DEFAULTS = {
 # --------------------------------------------------------------------------- helpers
 def jsonable(x):
     """Plain JSON types: arrays to lists, non-finite floats to None (JSON has no NaN)."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return jsonable(x.tolist())
-    if isinstance(x, (np.bool_, bool)):
-        return bool(x)
-    if isinstance(x, (np.integer, int)):
-        return int(x)
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    if isinstance(x, Path):
-        return str(x)
-    return x
+    return _jsonable(x, nonfinite="null", unknown="keep")
 
 
 def write_json(path: Path, data) -> Path:
