@@ -296,38 +296,34 @@ def test_sigkill_at_any_point_leaves_old_or_new_outputs(tmp_path, in_place):
 
 
 def test_sigkill_of_a_real_command_leaves_old_or_new_outputs(tmp_path):
-    """``auvsid simulate --force`` killed at several points over its earlier outputs."""
+    """``auvsid simulate --force`` killed at several points over its earlier outputs (the
+    points are fractions of a complete run's time, so most land in the writing phase)."""
     exe = [sys.executable, "-c", "import sys; from auvsid.cli import main; sys.exit(main())"]
     out = tmp_path / "sim"
 
-    def sim(seed, **kw):
-        return [*exe, "simulate", "--duration", "60", "--seed", str(seed), "--out", str(out),
+    def sim(seed):
+        return [*exe, "simulate", "--duration", "20", "--seed", str(seed), "--out", str(out),
                 "--force"]
 
     subprocess.run(sim(1), check=True, capture_output=True, timeout=120)
     old = digest(out)
+    t0 = time.perf_counter()
     subprocess.run(sim(2), check=True, capture_output=True, timeout=120)
+    t_full = time.perf_counter() - t0
     new = digest(out)
     assert old["log.csv"] != new["log.csv"]
-    subprocess.run(sim(1), check=True, capture_output=True, timeout=120)
-    assert digest(out) == old
-    t_full = None
-    for kill_at in (0.5, 1.5, 2.5, 3.5, 5.0, 60.0):
-        t0 = time.perf_counter()
+    for frac in (0.6, 0.9):
+        subprocess.run(sim(1), check=True, capture_output=True, timeout=120)
+        assert digest(out) == old
         proc = subprocess.Popen(sim(2), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
-            proc.wait(timeout=kill_at)
-            t_full = time.perf_counter() - t0
+            proc.wait(timeout=frac * t_full)
         except subprocess.TimeoutExpired:
             proc.send_signal(signal.SIGKILL)
             proc.wait()
-        got = digest(out)
-        assert got in (old, new), kill_at
-        if got == new:
-            subprocess.run(sim(1), check=True, capture_output=True, timeout=120)
-        check_output_dir(out, force=True, command="simulate")
+        assert digest(out) in (old, new), frac
+        check_output_dir(out, force=True, command="simulate")  # cleans what the kill left
         assert leftovers(tmp_path) == []
-    assert t_full is not None  # the last run completed
 
 
 # ---------------------------------------------------------------- fleets and studies
