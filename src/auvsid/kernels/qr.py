@@ -13,7 +13,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.linalg import lapack
 
 __all__ = ["compress", "r_update", "DEFAULT_CHUNK"]
 
@@ -27,6 +26,8 @@ QR_BLOCK = 32
 
 def _qr_r(S: np.ndarray):
     """In-place Householder QR of the Fortran array S; R is in its upper triangle."""
+    from scipy.linalg import lapack  # here, not at import: scipy.linalg costs ~0.2-1 s
+
     nb = max(1, min(QR_BLOCK, S.shape[0], S.shape[1]))
     qr, _t, info = lapack.dgeqrt(nb, S, overwrite_a=1)
     if info != 0:  # pragma: no cover - LAPACK argument error

@@ -20,7 +20,6 @@ past horizon p.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
 
 __all__ = [
     "VARIANTS",
@@ -43,6 +42,8 @@ def _regress(R11: np.ndarray, R12: np.ndarray) -> np.ndarray:
     """X with R11 X = R12 for an upper-triangular R11 (least squares if it is singular)."""
     d = np.abs(np.diag(R11))
     if d.size and d.min() > 1e-13 * d.max():
+        from scipy.linalg import lapack  # here, not at import (scipy.linalg is slow to load)
+
         X, info = lapack.dtrtrs(R11, R12, lower=0)[:2]
         if info == 0:
             return X
