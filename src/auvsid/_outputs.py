@@ -283,10 +283,9 @@ def check_output_dir(out, *, force: bool, command: str, inputs: Iterable = (),
         if ip == res or res in ip.parents:
             raise InputError(f"--out {out_p} holds the input {i}; auvsid never writes where "
                              "its inputs are: choose another output directory")
+    recover(res)
     if not out_p.exists():
-        recover(out_p)
         return out_p
-    recover(out_p)
     m = read_manifest(out_p)
     foreign = _foreign(out_p, m)
     if foreign:
