@@ -207,6 +207,24 @@ def test_stale_temporary_directories_of_killed_runs_are_removed(tmp_path):
     assert not dead.exists() and alien.exists()
 
 
+def test_a_kill_between_the_fallback_renames_gets_the_old_outputs_back(tmp_path,
+                                                                        monkeypatch):
+    """Without renameat2 the swap is two renames; killed between them, ``--out`` is absent
+    and the old outputs wait beside it, to be put back by the next command."""
+    out = tmp_path / "run"
+    with atomic_output_dir(out, force=False, command="t") as tmp:
+        (tmp / "a.txt").write_text("old")
+    old = tmp_path / ".run.auvsid-old-999999999-abcdef"  # what the killed process left
+    os.rename(out, old)
+    check_output_dir(out, force=True, command="t")
+    assert (out / "a.txt").read_text() == "old" and not old.exists()
+    # and the fallback itself, forced: the same result as the swap
+    monkeypatch.setattr("auvsid._outputs.exchange_dirs", lambda a, b: False)
+    with atomic_output_dir(out, force=True, command="t") as tmp:
+        (tmp / "a.txt").write_text("new")
+    assert (out / "a.txt").read_text() == "new" and leftovers(tmp_path) == []
+
+
 @pytest.mark.parametrize("mask", [0o022, 0o002, 0o077])
 def test_output_directories_get_the_users_umask(tmp_path, mask):
     old = os.umask(mask)

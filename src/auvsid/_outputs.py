@@ -12,7 +12,9 @@ it wrote there (exact relative paths, or ``fnmatch`` patterns for streams such a
 
 New outputs are written into a temporary directory created beside ``--out`` (the same file
 system) and swapped in at the end with one ``renameat2(RENAME_EXCHANGE)`` (Linux), so a
-process killed at any point leaves either the old outputs or the new ones under ``--out``;
+process killed at any point leaves either the old outputs or the new ones under ``--out``
+(where that call is missing, two renames are used, and a kill between them leaves the old
+outputs in ``.NAME.auvsid-old-*``, which :func:`recover` puts back);
 where the swap is not available (``--out .``: the working directory cannot be renamed), the
 files are staged in ``--out/.auvsid-staging-*``, the staging directory is renamed to
 ``.auvsid-commit`` (the commit point) and the files are moved into place; a commit cut short
@@ -219,10 +221,15 @@ def recover(out) -> None:
                 shutil.rmtree(p, ignore_errors=True)
     parent = out.parent if out.parent.is_dir() else None
     if parent is not None:
-        for tag in (".auvsid-tmp-", ".auvsid-old-"):
-            for p in parent.glob(f".{out.name}{tag}*"):
-                if not _alive(p.name.split(tag, 1)[1]):
+        for p in parent.glob(f".{out.name}.auvsid-old-*"):
+            if not _alive(p.name.split(".auvsid-old-", 1)[1]):
+                if not out.exists():  # killed between the two renames: the old outputs back
+                    os.rename(p, out)
+                else:
                     shutil.rmtree(p, ignore_errors=True)
+        for p in parent.glob(f".{out.name}.auvsid-tmp-*"):
+            if not _alive(p.name.split(".auvsid-tmp-", 1)[1]):
+                shutil.rmtree(p, ignore_errors=True)
 
 
 def _alive(tail: str) -> bool:
