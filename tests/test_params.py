@@ -116,6 +116,9 @@ def test_sequences():
     ch = SequenceOf([Options(Integral, {1, 2})], unique=True)
     assert ch.is_satisfied_by((1, 2)) and ch.is_satisfied_by([2])
     assert not ch.is_satisfied_by((1, 1)) and not ch.is_satisfied_by(())
+    assert not ch.is_satisfied_by(([1], [2]))  # unhashable items are refused, no TypeError
+    pairs = SequenceOf(["array-like"], unique=True)
+    assert pairs.is_satisfied_by(([1.0], [2.0])) and not pairs.is_satisfied_by(([1.0], [1.0]))
     assert str(lags) == "a list or tuple of 3 items, each a number >= 0 or None"
 
 

@@ -250,14 +250,27 @@ class SequenceOf(Constraint):
         n = len(value)
         if (self.length is not None and n != self.length) or n < self.min_length:
             return False
-        if self.unique and len(set(value)) != n:
+        if not all(any(c.is_satisfied_by(v) for c in self.items) for v in value):
             return False
-        return all(any(c.is_satisfied_by(v) for c in self.items) for v in value)
+        if self.unique:
+            try:
+                return len(set(value)) == n
+            except TypeError:  # unhashable items: compare pairwise
+                return all(value[i] is not value[j] and not _equal(value[i], value[j])
+                           for i in range(n) for j in range(i))
+        return True
 
     def __str__(self) -> str:
         size = f"{self.length} " if self.length is not None else ""
         uniq = "distinct " if self.unique else ""
         return f"a list or tuple of {size}{uniq}items, each {_join(self.items)}"
+
+
+def _equal(a, b) -> bool:
+    try:
+        return bool(np.all(np.asarray(a) == np.asarray(b)))
+    except (TypeError, ValueError):
+        return False
 
 
 class _NoneConstraint(Constraint):

@@ -344,3 +344,33 @@ def test_wrong_channel_count_is_refused_where_the_structure_fixes_it(cls, datase
         with pytest.raises(InputError, match="column") as exc:
             case.make().fit(bu, by, dt=dt)
         assert "\n" not in str(exc.value)
+
+
+#: fixed settings per identify() method name for the noise-free recovery (orders, horizons);
+#: a method name added to the registry without an entry here fails below
+METHOD_SETTINGS = {
+    "moesp": ("lti", {"order": 3, "horizon": 5}),
+    "pi-moesp": ("lti", {"order": 3, "horizon": 5}),
+    "po-moesp": ("lti", {"order": 3, "horizon": 5}),
+    "eiv": ("lti", {"order": 3, "horizon": 5}),
+    "pbsid": ("lti", {"order": 3, "horizon": 5, "past": 8}),
+    "regression": ("state", {}),
+}
+
+
+def _method_names():
+    from auvsid.identify import METHODS
+
+    return sorted(METHODS)
+
+
+@pytest.mark.parametrize("method", _method_names())
+def test_every_identify_method_recovers_the_known_system(method, datasets):
+    from auvsid.identify.auto import make_estimator
+
+    if method not in METHOD_SETTINGS:
+        pytest.fail(f"identify method {method!r} has no recovery settings in METHOD_SETTINGS")
+    data, params = METHOD_SETTINGS[method]
+    u, y, dt, true_eigs = datasets[data]
+    est = make_estimator(method, **params).fit(u, y, dt=dt)
+    assert eig_error(est.model_.eigenvalues(), true_eigs) < 1e-6
