@@ -220,8 +220,10 @@ def track(
         }
         write_json(tmp / "metrics.json", metrics)
         write_toml(tmp / "config.resolved.toml", cfg, header="auvsid track")
-    for note in notes:
+    for note in notes[:5]:
         warn(note)
+    if len(notes) > 5:
+        warn(f"... and {len(notes) - 5} more warnings, all in {out_dir}/metrics.json")
     if json_out:
         emit_json({"out": str(out_dir), **jsonable(metrics)})
     else:
