@@ -199,7 +199,8 @@ def part_hammerstein(quick):
 
     Two data sets: (a) REMUS 100 (the issue's recipe: multisine commands, 50 Hz simulation
     decimated to 10 Hz, EIV noise 30 dB on inputs and outputs); (b) the AUV-like Hammerstein
-    system ``tests/systems.py::hammerstein65`` with nonlinear feedback at 30 dB EIV noise (``tests/test_identify_hammerstein.py`` data).
+    system ``tests/systems.py::hammerstein65`` with nonlinear feedback at 30 dB EIV noise
+    (``tests/test_identify_hammerstein.py`` data).
     """
     import test_identify_hammerstein as th
 
@@ -315,6 +316,7 @@ def main():
                     help="comma-separated subset of cost,tracking,hammerstein,ratio")
     args = ap.parse_args()
     t0 = time.time()
+    load0 = __import__("os").getloadavg()  # timings on a shared machine: record its load
     parts = args.parts.split(",")
     cost = part_cost(args.quick) if "cost" in parts else []
     print(f"\n== cost per update (numba: {HAVE_NUMBA}) ==")
@@ -347,7 +349,10 @@ def main():
             print(f"{r['method']:22s} now {r['us_update_now']:8.1f} us  previous "
                   f"{r['us_update_previous']:8.1f} us  ratio {r['ratio_now_over_previous']:.2f}"
                   f"  ({r['updates_per_s_now']:.0f} updates/s)")
+    import os
+
     out = {"machine": platform.platform(), "python": platform.python_version(),
+           "cpus": os.cpu_count(), "loadavg_start": load0, "loadavg_end": os.getloadavg(),
            "numba": HAVE_NUMBA, "quick": args.quick, "seconds": time.time() - t0,
            "cost": cost, "tracking": trk, "hammerstein": ham, "ratio": ratio}
     path = ROOT / "bench" / "results" / "recursive.json"

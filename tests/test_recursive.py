@@ -136,7 +136,7 @@ def test_noise_free_baselines_exact():
 
 
 def test_output_error_route_noise_free_exact():
-    """bd="output_error" (recursive output error) on noise-free data: exact Markov parameters and D."""
+    """bd="output_error" (recursive output error), noise-free data: exact Markov parameters, D."""
     A, B, C, _, _, _ = pbsid3()
     D = pbsid3(D_nonzero=True)[3]
     rng = np.random.default_rng(12)
@@ -150,7 +150,7 @@ def test_output_error_route_noise_free_exact():
 
 
 def _hammerstein_eiv(N, seed, snr_db=30.0):
-    """The Hammerstein system tests/systems.py::hammerstein65 with EIV noise at snr_db on u and y."""
+    """The Hammerstein system systems.hammerstein65 with EIV noise at snr_db on u and y."""
     rng = np.random.default_rng(seed)
     u = multilevel_input(rng, N, 2)
     y = hammerstein65(u)

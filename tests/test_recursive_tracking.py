@@ -162,3 +162,18 @@ def test_change_detection_bad_parameters():
     u, y = jump_data(0, 1500)
     with pytest.raises(InputError, match="change_detection"):
         PMEIV(order=4, horizon=4, change_detection="cusum").initialize(u, y)
+
+
+@pytest.mark.parametrize("name", ESTIMATORS)
+def test_variable_forgetting_after_jump(name):
+    """action="forget": the alarm raises the forgetting for one window instead of
+    restarting; three memory lengths after the jump the estimate is again within 1.5x the
+    batch window fit (two seeds, lambda = 0.999), with no re-initialisation."""
+    cd = ChangeDetection(action="forget")
+    rec, bat = [], []
+    for seed in (0, 1):
+        r, b, est = run_jump(name, 0.999, seed, cd)
+        rec.append(r)
+        bat.append(b)
+        assert est.restarts_ == [] and est.alarms_ and est.alarms_[0] > JUMP
+    assert np.mean(rec) <= 1.5 * np.mean(bat), (rec, bat)

@@ -4,8 +4,8 @@
 
 The registry-wide part runs over :func:`auvsid.registry.recursive_estimators` (every
 recursive estimator of the package, ``LiftedRLS`` and ``FinEffectivenessRLS`` included):
-update_block equals a loop of update, a bad sample is rejected with the state unchanged, the state does
-not grow with the samples, reset returns to the start.  Forgetting 1 equals batch is held per
+update_block equals a loop of update, a bad sample is rejected with the state unchanged, the
+state does not grow with the samples, reset returns to the start.  Forgetting 1 equals batch is held per
 estimator by ``tests/test_recursive.py::test_forgetting_one_equals_batch_eiv`` (PM-EIV),
 ``tests/test_recursive_kernels.py`` (every kernel) and
 ``tests/test_auv_recursive.py::test_rls_at_forgetting_one_equals_batch`` (LiftedRLS)."""
@@ -234,3 +234,16 @@ def test_state_does_not_grow_every_estimator(name, data, auv_data):
     size = len(pickle.dumps(est))
     est.update_block(U[100:], Y[100:])
     assert len(pickle.dumps(est)) - size <= 64  # counters may widen: O(1) memory
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reset_returns_to_the_start_every_estimator(name, data, auv_data):
+    est, U, Y = _started(name, data, auv_data)
+    if name == "FinEffectivenessRLS":  # its start is the model itself: alpha = 1, at rest
+        fresh = REGISTRY[name](auv_data[1], forgetting=0.99)
+    else:
+        fresh, _, _ = _started(name, data, auv_data)
+    est.update_block(U, Y)
+    assert est.reset() is est
+    assert est.n_samples_seen_ == fresh.n_samples_seen_
+    assert _equal(_state(est), _state(fresh))

@@ -207,6 +207,7 @@ class LiftedRLS(RecursiveContract, BaseEstimator):
                 ut[-1:], self._aux["y"][None], self._aux["att"][None])[1])[0]
         self._ut_last = ut[-1].copy()
         self.n_init_ = n0
+        self.last_error_ = np.zeros(6)  # no prediction yet
 
     def _check_init(self):
         self._require_init("this")

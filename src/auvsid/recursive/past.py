@@ -170,7 +170,7 @@ class RecursivePOMOESP(RecursiveEstimator):
     def _step(self, be, by):
         st = self._st
         p = self.past_
-        lam = float(self.forgetting)
+        lam = self._lam_now()  # forgetting (raised after an alarm with action="forget")
         x = np.concatenate((be[p:].ravel(), be[:p].ravel(), by[:p].ravel(), by[p:].ravel()))
         w_new, sc, iw = K.welford_weights(st["w"], lam)
         d = x - st["mean"]

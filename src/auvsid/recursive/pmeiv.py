@@ -527,7 +527,7 @@ class PMEIV(RecursiveEstimator):
     def _step(self, be, by):
         st = self._st
         p = self.past_
-        lam = float(self.forgetting)
+        lam = self._lam_now()  # forgetting (raised after an alarm with action="forget")
         ef = be[p:].ravel()
         yf = by[p:].ravel()
         phi = np.concatenate((be[:p].ravel(), by[:p].ravel()))

@@ -263,7 +263,7 @@ class RPBSID(RecursiveEstimator):
     def _step(self, be, by):
         st = self._st
         p = self.past_
-        lam = float(self.forgetting)
+        lam = self._lam_now()  # forgetting (raised after an alarm with action="forget")
         q, mask, one = st["q"], st["mask"], st["one"]
         l = by.shape[1]
         zw = np.hstack((be, by))  # (p+1, q): z(k-p) .. z(k)
