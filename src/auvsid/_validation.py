@@ -210,8 +210,9 @@ def check_dt(dt, u, y, *, physical: bool) -> float:
         if auv and physical:
             raise InputError("dt is required on AUV data (three commands, six body "
                              "velocities): the AUV-aware model has physical time constants "
-                             "(actuator lags in s); pass dt=<sample time in s>, or dt=1.0 "
-                             "with an explicit method if these are not an AUV's signals")
+                             "(actuator lags in s); pass dt=<sample time in s> (or name a "
+                             "method, e.g. method='po-moesp', if these are not an AUV's "
+                             "signals)")
         return 1.0
     v = check_positive("dt", dt)
     lo, hi = AUV_DT_RANGE
