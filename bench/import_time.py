@@ -4,9 +4,10 @@ Each statement (``import auvsid.identify``, ...) runs in a fresh interpreter, wh
 the import with ``time.perf_counter`` and reports the modules it loaded; the two trees (this
 one, ``src/`` next to this file, and the previous release, ``--prev``, default
 ``/work/prev/src``) alternate run by run so that both see the same machine load.  The table
-gives the median of ``--repeat`` runs (default 7), the ratio ours / previous (below 1 is
-faster), the number of ``auvsid`` modules loaded and whether numba or the simulator
-(``auvsid.sim``) came with the import.
+gives the median of ``--repeat`` runs (default 7) of the wall-clock and of the CPU time of
+the import (the CPU time is less inflated when other jobs share the cores), the ratios ours /
+previous (below 1 is faster), the number of ``auvsid`` modules loaded and whether numba or
+the simulator (``auvsid.sim``) came with the import.
 
 Run: ``.venv/bin/python bench/import_time.py [--repeat N] [--prev PATH]``; writes
 ``bench/results/import_time.json``.
@@ -32,12 +33,13 @@ STATEMENTS = ("import auvsid", "import auvsid.identify", "import auvsid.recursiv
 
 _PROBE = """
 import sys, time, json
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 {statement}
-dt = time.perf_counter() - t0
+dt, cpu = time.perf_counter() - t0, time.process_time() - c0
 import auvsid
 mods = sorted(m for m in sys.modules if m == "auvsid" or m.startswith("auvsid."))
-print(json.dumps({{"seconds": dt, "file": auvsid.__file__, "n_modules": len(mods),
+print(json.dumps({{"seconds": dt, "cpu_seconds": cpu, "file": auvsid.__file__,
+                  "n_modules": len(mods),
                   "numba": "numba" in sys.modules, "matplotlib": "matplotlib" in sys.modules,
                   "sim": any(m == "auvsid.sim" or m.startswith("auvsid.sim.") for m in mods),
                   "modules": mods}}))
@@ -70,13 +72,17 @@ def measure(statement: str, trees: dict, repeat: int) -> dict:
             continue
         secs = [r["seconds"] for r in ok]
         last = ok[-1]
+        cpu = [r["cpu_seconds"] for r in ok]
         row[name] = {"median_s": round(statistics.median(secs), 4),
+                     "cpu_median_s": round(statistics.median(cpu), 4),
                      "min_s": round(min(secs), 4), "max_s": round(max(secs), 4),
                      "n_modules": last["n_modules"], "loads_numba": last["numba"],
                      "loads_matplotlib": last["matplotlib"], "loads_sim": last["sim"]}
     if "median_s" in row.get("ours", {}) and "median_s" in row.get("previous", {}):
         row["ratio_ours_over_previous"] = round(row["ours"]["median_s"]
                                                 / row["previous"]["median_s"], 3)
+        row["cpu_ratio_ours_over_previous"] = round(row["ours"]["cpu_median_s"]
+                                                    / row["previous"]["cpu_median_s"], 3)
     return row
 
 
@@ -101,17 +107,19 @@ def main(argv=None) -> dict:
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
-    head = f"{'statement':28} {'ours s':>8} {'prev s':>8} {'ratio':>6}  {'modules':>9}  loads"
+    head = (f"{'statement':24} {'ours s':>7} {'prev s':>7} {'ratio':>6} {'ours cpu':>8} "
+            f"{'prev cpu':>8} {'ratio':>6}  {'modules':>9}  loads")
     print(head)
     print("-" * len(head))
     for r in rows:
         o, p = r.get("ours", {}), r.get("previous", {})
         loads = ", ".join(k[6:] for k in ("loads_numba", "loads_sim", "loads_matplotlib")
                           if o.get(k)) or "-"
-        print(f"{r['statement']:28} {o.get('median_s', float('nan')):8.3f} "
-              f"{p.get('median_s', float('nan')):8.3f} "
-              f"{r.get('ratio_ours_over_previous', float('nan')):6.2f}  "
-              f"{o.get('n_modules', 0):>4}/{p.get('n_modules', 0):<4}  {loads}")
+        nan = float("nan")
+        print(f"{r['statement']:24} {o.get('median_s', nan):7.3f} {p.get('median_s', nan):7.3f} "
+              f"{r.get('ratio_ours_over_previous', nan):6.2f} {o.get('cpu_median_s', nan):8.3f} "
+              f"{p.get('cpu_median_s', nan):8.3f} {r.get('cpu_ratio_ours_over_previous', nan):6.2f}"
+              f"  {o.get('n_modules', 0):>4}/{p.get('n_modules', 0):<4}  {loads}")
     print(f"(median of {args.repeat} fresh interpreters each; load average "
           f"{result['load_average_1min']}; wrote {args.out})")
     return result
