@@ -95,3 +95,14 @@ def test_the_auv_strategy_is_listed_not_imported():
     assert auv_strategy in fns
     with pytest.raises(TypeError, match="module:function"):
         auto.register_strategy("not a name")
+
+
+def test_moved_record_generator_is_reachable_with_a_deprecation_warning():
+    import auvsid.auv
+    from auvsid.experiments import records
+
+    with pytest.warns(DeprecationWarning, match="moved to auvsid.experiments.records"):
+        fn = auvsid.auv.remus_record
+    assert fn is records.remus_record
+    with pytest.raises(AttributeError, match="no attribute 'AUVRecord'"):
+        auvsid.auv.AUVRecord  # noqa: B018
