@@ -70,8 +70,11 @@ _LAZY: list[tuple[str, str, tuple[str, ...], str | None]] = [
     ("rosbag1", "auvsid.io.rosbag", (".bag",), "ros"),
     ("rosbag2", "auvsid.io.rosbag", (".db3", ".mcap"), "ros"),
     ("ulog", "auvsid.io.ulog", (".ulg",), "px4"),
+    ("dataflash", "auvsid.io.mavlink", (".bin",), "mavlink"),
+    ("tlog", "auvsid.io.mavlink", (".tlog",), "mavlink"),
 ]
-_EXTRA_PKG = {"io": "pyarrow", "ros": "rosbags", "px4": "pyulog", "hdf5": "h5py"}
+_EXTRA_PKG = {"io": "pyarrow", "ros": "rosbags", "px4": "pyulog", "hdf5": "h5py",
+              "mavlink": "pymavlink"}
 
 
 def register_reader(name: str, matches: Callable[[Path], bool], read: Callable,
@@ -226,7 +229,7 @@ _UNITS: dict[str, tuple[str, float]] = {
     "rad": ("rad", 1.0), "radian": ("rad", 1.0), "radians": ("rad", 1.0),
     "deg": ("rad", math.pi / 180.0), "degree": ("rad", math.pi / 180.0),
     "degrees": ("rad", math.pi / 180.0),
-    "rad/s": ("rad/s", 1.0), "deg/s": ("rad/s", math.pi / 180.0),
+    "rad/s": ("rad/s", 1.0), "deg/s": ("rad/s", math.pi / 180.0), "mrad/s": ("rad/s", 1e-3),
     "rpm": ("rpm", 1.0), "rps": ("rpm", 60.0), "1/s": ("rpm", 60.0), "hz": ("rpm", 60.0),
     "m/s": ("m/s", 1.0), "knot": ("m/s", 1852.0 / 3600.0), "knots": ("m/s", 1852.0 / 3600.0),
     "kn": ("m/s", 1852.0 / 3600.0), "cm/s": ("m/s", 0.01),
@@ -642,10 +645,12 @@ def read_log(path, inputs, outputs, time=None, dt=None, *, format=None, units=No
     Parameters
     ----------
     path : str or Path
-        Log file (CSV, Parquet, NPZ, NetCDF, HDF5, MOOS ``.alog``, ROS bag, PX4 ``.ulg``).
+        Log file (CSV, Parquet, NPZ, NetCDF, HDF5, MOOS ``.alog``, ROS bag, PX4 ``.ulg``,
+        ArduPilot/ArduSub DataFlash ``.bin`` and MAVLink ``.tlog``).
     inputs, outputs : list of str
         Channel selectors (a CSV column ``"u"``, NPZ ``"u[2]"``, NetCDF ``"nu[:,0]"``, ROS
-        ``"/topic:field[i]"``, alog ``"DESIRED_RUDDER"``). Inputs are zero-order held, outputs
+        ``"/topic:field[i]"``, alog ``"DESIRED_RUDDER"``, DataFlash/tlog ``"RCOU.C1"``,
+        ``"ATTITUDE.roll"``). Inputs are zero-order held, outputs
         linearly interpolated onto the grid.
     time : str, optional
         Time column/variable where the format has one (default ``t``/``time``).
