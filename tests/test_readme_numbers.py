@@ -231,3 +231,32 @@ def test_cli_example_prints_what_the_readme_shows(tmp_path, monkeypatch):
         name, value = part.split()
         printed = dict(p.split() for p in line.split(":", 1)[1].split(","))
         assert check_printed(value, printed[name]) is None, (shown, line)
+
+
+def _near(shown: str, stored: float) -> bool:
+    """``shown`` (README digits) is ``stored`` (a JSON value already rounded to 2 decimals)
+    to the digits shown: within half a unit of the last digit, plus the stored rounding."""
+    d = len(shown.split(".")[1]) if "." in shown else 0
+    return abs(float(shown) - stored) <= 0.5 * 10.0 ** -d + 0.005 + 1e-9
+
+
+def test_batch_table_is_the_benchmarks_output():
+    """The identification table: SIPPY speed-ups (bench/batch.py) and the REMUS rows
+    (bench/auv_lifting.py, the full recipe's mean over seeds)."""
+    text = _readme()
+    batch = _load("bench/results/batch.json")["summary"]
+    sp = [v["speedup_vs_sippy_moesp"] for k, v in batch.items() if k.endswith("/100000")]
+    assert f"N = 10⁵: time vs SIPPY MOESP | {min(sp):.0f}\u2013{max(sp):.0f}× faster" in text
+    assert all(v["eig_err_ours"] < v["eig_err_sippy"] for k, v in batch.items()
+               if k.endswith("/100000"))                     # "smaller eigenvalue error"
+    auv = _load("bench/results/auv_lifting.json")["settings"]
+    rows = {"clean": r"AUV-aware protocol\), u / q / r, clean \| ([\d.]+) / ([\d.]+) / ([\d.]+) %",
+            "20 dB EIV": r"the same with 20 dB EIV noise \| ([\d.]+) / ([\d.]+) / ([\d.]+) %"}
+    for setting, pattern in rows.items():
+        m = re.search(pattern, text)
+        assert m, f"README lacks the REMUS {setting} row"
+        mean = auv[setting]["full recipe (LS + gated SIV)"]["mean"]
+        for shown, i in zip(m.groups(), (0, 4, 5), strict=True):
+            assert _near(shown, mean[i]), (setting, shown, mean[i])
+    seed_q = max(r["mean"][4] for name, r in auv["clean"].items() if name.startswith("seed:"))
+    assert "seed structure: q < 40 %" in text and seed_q < 40.0
