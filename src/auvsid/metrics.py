@@ -7,7 +7,12 @@
 * :func:`markov_parameters`, :func:`markov_error` — max_k ‖Ĉ Â^k B̂ - C A^k B‖ and the D error;
 * :func:`curve_error` — scale-aligned relative L2 error of a static curve;
 * :func:`whiteness_test`, :func:`cross_correlation_test` — residual tests with the
-  ±z/√N band and a portmanteau (Ljung-Box) statistic.
+  ±z/√N band and a portmanteau (Ljung-Box) statistic;
+* :func:`rms_error`, :func:`nrms_error` (normalised by the measured output's std),
+  :func:`r_squared`, :func:`kstep_rmse` (the model's k-step predictor);
+* :func:`turning_circle`, :func:`zigzag_overshoots` — the ship manoeuvring figures of IMO
+  MSC.137(76) (advance, transfer, tactical and steady diameters, steady turning rate,
+  first and second overshoot angles).
 
 All signals are ``(n_samples, n_channels)``.
 """
@@ -20,15 +25,22 @@ from scipy import optimize, stats
 from auvsid._validation import InputError, as_matrix, as_vector
 
 __all__ = [
+    "circle_fit",
     "cross_correlation_test",
     "curve_error",
     "eigenvalue_error",
     "fit_percent",
+    "kstep_rmse",
     "markov_error",
     "markov_parameters",
+    "nrms_error",
+    "r_squared",
+    "rms_error",
     "scale_align",
+    "turning_circle",
     "vaf",
     "whiteness_test",
+    "zigzag_overshoots",
 ]
 
 
@@ -310,3 +322,301 @@ def cross_correlation_test(u, residuals, max_lag=25, alpha=0.05):
     p = stats.chi2.sf(q, max_lag + 1)
     return {"ccf": ccf, "bound": float(stats.norm.ppf(1 - alpha / 2) / np.sqrt(n)), "q": q,
             "p_value": p, "independent": p > alpha}
+
+
+# ---------------------------------------------------------------------------- error metrics
+def rms_error(y, y_hat, nan_policy="propagate"):
+    """RMS of the simulation (or prediction) error, √(mean (y - ŷ)²) per output, in the
+    outputs' units.
+
+    ``nan_policy`` as in :func:`fit_percent`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rms_error(np.array([[0.0], [0.0]]), np.array([[3.0], [-3.0]])).tolist()
+    [3.0]
+    """
+    y, y_hat = _pair(y, y_hat, nan_policy)
+    return np.sqrt(np.mean((y - y_hat) ** 2, axis=0))
+
+
+def _std(y, what):
+    s = y.std(axis=0)  # population std, ddof = 0
+    if np.any(s == 0):
+        j = int(np.flatnonzero(s == 0)[0])
+        raise InputError(f"output {j} of y is constant: {what} is undefined")
+    return s
+
+
+def nrms_error(y, y_hat, nan_policy="propagate"):
+    """Normalised RMS error, RMS(y - ŷ) / std(y) per output (std with ddof = 0).
+
+    The normalisation is the standard deviation of the *measured* output, so
+    ``fit_percent = 100 (1 - NRMS)`` and ``R² = 1 - NRMS²`` (same ``nan_policy``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.array([[1.0], [-1.0]])
+    >>> nrms_error(y, np.zeros((2, 1))).tolist()
+    [1.0]
+    """
+    y, y_hat = _pair(y, y_hat, nan_policy)
+    return np.sqrt(np.mean((y - y_hat) ** 2, axis=0)) / _std(y, "NRMS")
+
+
+def r_squared(y, y_hat, nan_policy="propagate"):
+    """Coefficient of determination 1 - Σ(y - ŷ)² / Σ(y - ȳ)² per output (may be < 0).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.array([[0.0], [1.0], [2.0]])
+    >>> r_squared(y, y).tolist(), r_squared(y, np.ones((3, 1))).tolist()
+    ([1.0], [0.0])
+    """
+    y, y_hat = _pair(y, y_hat, nan_policy)
+    _std(y, "R²")
+    return 1.0 - np.sum((y - y_hat) ** 2, axis=0) / np.sum((y - y.mean(axis=0)) ** 2, axis=0)
+
+
+def kstep_rmse(model, u, y, steps):
+    """RMS error of the model's k-step-ahead predictor ŷ(t | t - k), per output.
+
+    ``model.predict(u, y, steps)`` gives the prediction (its leading rows, without enough
+    past data, are NaN and are not scored); a NaN after them (a diverged predictor) makes
+    that output's score NaN.
+
+    Parameters
+    ----------
+    model : object with ``predict(u, y, steps)``
+    u : array_like, shape (n_samples, m)
+    y : array_like, shape (n_samples, l)
+    steps : int >= 1
+
+    Returns
+    -------
+    ndarray, shape (l,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from auvsid.model import HammersteinModel
+    >>> m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]])
+    >>> u = np.ones((50, 1)); y = m.simulate(u)
+    >>> float(kstep_rmse(m, u, y, 3)[0]) < 1e-12
+    True
+    """
+    y = as_matrix("y", y, allow_1d=True, min_rows=2)
+    y_hat = as_matrix("prediction", model.predict(u, y, steps), allow_1d=True, finite=False)
+    if y_hat.shape != y.shape:
+        raise InputError(f"model.predict returned shape {y_hat.shape}, y has {y.shape}")
+    filled = np.flatnonzero(np.all(np.isfinite(y_hat), axis=1))
+    if filled.size < 2:
+        raise InputError(f"the {steps}-step predictor fills fewer than 2 rows of {y.shape[0]}")
+    first = int(filled[0])  # leading rows without enough past: not scored
+    return rms_error(y[first:], y_hat[first:])
+
+
+# ---------------------------------------------------------------------------- manoeuvring
+# IMO Resolution MSC.137(76), "Standards for ship manoeuvrability" (2002), and its explanatory
+# notes MSC/Circ.1053 (2002), section 2.3 (definitions).
+def _vec(name, x, n=None):
+    x = as_vector(name, x)
+    if n is not None and x.size != n:
+        raise InputError(f"{name} must have {n} samples like the others, got {x.size}")
+    return x
+
+
+def _first_execute(delta, tol):
+    """Index of the rudder execute: the first sample where δ leaves its initial value."""
+    k = np.flatnonzero(np.abs(delta - delta[0]) > tol)
+    if k.size == 0:
+        raise InputError("the rudder never moves: no rudder execute in the record")
+    return int(k[0])
+
+
+def _crossing(dpsi, level, start):
+    """Fractional index where |Δψ| first reaches ``level`` at or after ``start`` (linear)."""
+    a = np.abs(dpsi)
+    k = np.flatnonzero(a[start:] >= level)
+    if k.size == 0:
+        return None
+    i = start + int(k[0])
+    if i == start or a[i] == level:
+        return float(i)
+    return i - 1 + (level - a[i - 1]) / (a[i] - a[i - 1])
+
+
+def _at(x, f):
+    i = int(np.floor(f))
+    w = f - i
+    return x[i] if w == 0 else (1 - w) * x[i] + w * x[i + 1]
+
+
+def circle_fit(x, y):
+    """Least-squares circle through points (Kåsa 1976 algebraic fit): centre and radius.
+
+    Solves x² + y² = 2 a x + 2 b y + c in the least-squares sense; R = √(c + a² + b²).
+    Exact for points on a circle.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> th = np.linspace(0, 3, 20)
+    >>> [round(v, 9) for v in circle_fit(1 + 2 * np.cos(th), -1 + 2 * np.sin(th))]
+    [1.0, -1.0, 2.0]
+    """
+    x, y = as_vector("x", x), _vec("y", y, None)
+    if x.size != y.size or x.size < 3:
+        raise InputError(f"circle_fit needs >= 3 points with x and y alike, got {x.size} "
+                         f"and {y.size}")
+    mx, my = x.mean(), y.mean()  # centred for conditioning
+    xc, yc = x - mx, y - my
+    M = np.column_stack([2 * xc, 2 * yc, np.ones_like(xc)])
+    (a, b, c), *_ = np.linalg.lstsq(M, xc**2 + yc**2, rcond=None)
+    return float(a + mx), float(b + my), float(np.sqrt(c + a * a + b * b))
+
+
+def turning_circle(x, y, psi, delta, t, *, steady_after=2 * np.pi, rudder_tol=1e-6):
+    """Turning-circle figures of IMO MSC.137(76) from a turning test's time series.
+
+    Definitions (MSC/Circ.1053, 2.3): **advance**, the distance travelled in the direction of
+    the original course from the rudder execute to the position where the heading has changed
+    90°; **transfer**, the distance travelled perpendicular to the original course over the
+    same part; **tactical diameter**, the distance travelled perpendicular to the original
+    course from the rudder execute to a 180° change of heading. The **steady turning
+    diameter** is that of the circle fitted (:func:`circle_fit`) to the positions once the
+    heading has changed by ``steady_after``, and the **steady turning rate** the least-squares
+    slope of the unwrapped heading over that part. Positions between samples are linearly
+    interpolated at the 90° and 180° crossings.
+
+    Parameters
+    ----------
+    x, y : array_like, shape (n,)
+        Position of the midship point (m), any right-handed or NED horizontal frame.
+    psi : array_like, shape (n,)
+        Heading (rad), with dx/dt ∝ cos ψ, dy/dt ∝ sin ψ; wrapped or not.
+    delta : array_like, shape (n,)
+        Rudder angle (rad): the execute is the first sample where it leaves its initial value
+        by more than ``rudder_tol``; the original course is the heading there.
+    t : array_like, shape (n,)
+        Time (s), increasing.
+    steady_after : float
+        Heading change (rad, default 2π = 360°) after which the turn counts as steady.
+
+    Returns
+    -------
+    dict
+        ``advance``, ``transfer``, ``tactical_diameter``, ``steady_diameter`` (m),
+        ``steady_turning_rate`` (rad/s, signed as ψ), ``execute_index`` (the last sample
+        with the rudder at its initial value: where the order is given).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0, 100, 20001); w = 2 * np.pi / 50; R = 40.0
+    >>> psi = w * t; x = R * np.sin(psi); y = R * (1 - np.cos(psi))
+    >>> d = turning_circle(x, y, psi, np.where(t > 0, 0.6, 0.0), t)
+    >>> round(d["tactical_diameter"], 6), round(d["steady_diameter"], 6)
+    (80.0, 80.0)
+    """
+    x = _vec("x", x)
+    n = x.size
+    y, psi, delta, t = (_vec(nm, v, n) for nm, v in (("y", y), ("psi", psi),
+                                                     ("delta", delta), ("t", t)))
+    if np.any(np.diff(t) <= 0):
+        raise InputError("t must increase")
+    k0 = max(_first_execute(delta, rudder_tol) - 1, 0)  # last sample before the rudder moves
+    psi_u = np.unwrap(psi)
+    dpsi = psi_u - psi_u[k0]
+    c, s = np.cos(psi_u[k0]), np.sin(psi_u[k0])
+    along = (x - x[k0]) * c + (y - y[k0]) * s  # original-course frame
+    across = -(x - x[k0]) * s + (y - y[k0]) * c
+    f90 = _crossing(dpsi, np.pi / 2, k0)
+    f180 = _crossing(dpsi, np.pi, k0)
+    if f90 is None or f180 is None:
+        raise InputError(f"the heading changes only {np.degrees(np.max(np.abs(dpsi))):.4g}° "
+                         f"after the rudder execute: the turning figures need 180°")
+    steady = np.flatnonzero(np.abs(dpsi) >= steady_after)
+    if steady.size < 3:
+        raise InputError(f"the heading changes only {np.degrees(np.max(np.abs(dpsi))):.4g}°: "
+                         f"no steady turn after {np.degrees(steady_after):.4g}° "
+                         f"(pass a smaller steady_after)")
+    _cx, _cy, radius = circle_fit(x[steady], y[steady])
+    rate = np.polyfit(t[steady] - t[steady[0]], psi_u[steady], 1)[0]
+    return {"advance": float(_at(along, f90)), "transfer": float(abs(_at(across, f90))),
+            "tactical_diameter": float(abs(_at(across, f180))),
+            "steady_diameter": 2.0 * radius, "steady_turning_rate": float(rate),
+            "execute_index": int(k0)}
+
+
+def zigzag_overshoots(psi, delta, check=None):
+    """First and second overshoot angles of a zig-zag test (IMO MSC.137(76)), in degrees.
+
+    MSC/Circ.1053, 2.3: the **first overshoot angle** is the additional heading deviation
+    experienced following the second rudder execute (the first reversal of the rudder), the
+    **second overshoot angle** the one following the third execute. Here: with Δψ = ψ - ψ₀ (ψ₀
+    the heading at the first execute) and k the sample of an execute, the overshoot is
+    max σ(Δψ - Δψ_k) over the samples up to the next execute, σ = sign Δψ_k (the side the
+    heading was turning to when the rudder was reversed); with ``check`` given, the
+    overshoot is max σΔψ - check instead (the nominal switching heading, free of the
+    sampling delay of the execute).
+
+    Parameters
+    ----------
+    psi : array_like, shape (n,)
+        Heading (rad), wrapped or not.
+    delta : array_like, shape (n,)
+        Rudder angle (rad); an execute is a change of its sign (zeros are held over).
+    check : float, optional
+        Heading change at which the rudder is reversed (rad), e.g. ``np.radians(10)`` in a
+        10°/10° zig-zag.
+
+    Returns
+    -------
+    (float, float)
+        First and second overshoot angles (deg).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> th = np.linspace(0, 2 * np.pi, 4001)
+    >>> psi = np.radians(np.where(th < np.pi, 15, 17) * np.sin(th))
+    >>> sw = np.radians(10)
+    >>> d = np.where(th < np.arcsin(10 / 15), 1.0, np.where(psi > -sw, -1.0, 1.0))
+    >>> [round(v, 6) for v in zigzag_overshoots(psi, 0.17 * d, check=sw)]
+    [5.0, 7.0]
+    """
+    psi = np.unwrap(_vec("psi", psi))
+    delta = _vec("delta", delta, psi.size)
+    sign = np.sign(delta)
+    nz = np.flatnonzero(sign != 0)
+    if nz.size == 0:
+        raise InputError("the rudder is never deflected: not a zig-zag test")
+    first = int(nz[0])
+    held = sign.copy()
+    for i in range(first + 1, held.size):  # a zero rudder keeps the last side
+        if held[i] == 0:
+            held[i] = held[i - 1]
+    rev = first + 1 + np.flatnonzero(held[first + 1:] != held[first:-1])
+    if rev.size < 2:
+        raise InputError(f"the rudder reverses {rev.size} time(s): a zig-zag's two overshoots "
+                         f"need the second and the third execute")
+    dpsi = psi - psi[first]
+    out = []
+    for j in (0, 1):
+        k = int(rev[j])
+        end = int(rev[j + 1]) if j + 1 < rev.size else psi.size
+        sigma = np.sign(dpsi[k])
+        if sigma == 0:
+            raise InputError(f"the heading equals the initial one at execute {j + 2}")
+        base = dpsi[k] if check is None else sigma * float(check)
+        seg = sigma * (dpsi[k:end] - base)
+        peak = int(np.argmax(seg))
+        if k + peak == psi.size - 1:
+            raise InputError(f"the record ends before the heading turns back after execute "
+                             f"{j + 2}: overshoot {j + 1} is not complete")
+        out.append(float(np.degrees(seg[peak])))
+    return out[0], out[1]
