@@ -35,11 +35,12 @@ def _signals():
     return pwm, roll, yawspeed, gyro, vx
 
 
-def write_tlog(path, *, v1_attitude=False, second_source=False, skip=()):
+def write_tlog(path, *, v1_attitude=False, second_source=False, companion=False, skip=()):
     """A tlog: each packet preceded by its reception time, big-endian uint64 µs."""
     enc = v20.MAVLink(None, srcSystem=1, srcComponent=1)
     enc1 = v10.MAVLink(None, srcSystem=1, srcComponent=1)
     gcs = v20.MAVLink(None, srcSystem=255, srcComponent=190)
+    cc = v20.MAVLink(None, srcSystem=1, srcComponent=197)  # a companion computer
     pwm, roll, yawspeed, gyro, vx = _signals()
     with open(path, "wb") as fh:
         def put(stamp, msg, m=enc):
@@ -61,6 +62,9 @@ def write_tlog(path, *, v1_attitude=False, second_source=False, skip=()):
                                                 0))
             put(st + 40, enc.vision_speed_estimate_encode(
                 boot_ms * 1000 + 7, float(vx[k]), 0.0, 0.0, [0.01 * k] + [0.0] * 8, 0))
+            if companion:
+                put(st + 45, cc.vision_speed_estimate_encode(0, -1.0, 0.0, 0.0, [0.0] * 9, 0),
+                    cc)
 
 
 def test_tlog_reads_back_values_and_times_exactly(tmp_path):
@@ -119,17 +123,33 @@ def test_tlog_through_read_log_onto_one_grid(tmp_path):
 
 def test_tlog_inspect_and_sources(tmp_path):
     p = tmp_path / "dive.tlog"
-    write_tlog(p, second_source=True)
+    write_tlog(p, second_source=True, companion=True)
     info = inspect_log(p)
     assert info["format"] == "tlog"
     c = info["channels"]["SERVO_OUTPUT_RAW.servo1_raw"]
     assert c["n"] == N and math.isclose(c["rate_hz"], 10.0, rel_tol=1e-9)
-    with pytest.raises(InputError, match=r"comes from systems \[1, 255\].*'ATTITUDE@1.roll'"):
+    assert info["bad_packets"] == 0
+    broken = tmp_path / "broken.tlog"  # one packet's payload byte flipped: checksum fails
+    data = bytearray(p.read_bytes())
+    data[8 + 12] ^= 0xFF  # inside the first (HEARTBEAT) packet's payload
+    broken.write_bytes(bytes(data))
+    assert inspect_log(broken)["bad_packets"] >= 1
+    assert "HEARTBEAT.type" not in inspect_log(broken)["channels"]
+    np.testing.assert_array_equal(mav_io.read(broken, ["ATTITUDE@1.roll"])["ATTITUDE@1.roll"][1],
+                                  _signals()[1].astype(np.float32))
+    with pytest.raises(InputError, match=r"sources \(system:component\) 1:1, 255:190; "
+                                         r"choose one, e.g. 'ATTITUDE@1:1.roll'"):
         read_log(p, [], ["ATTITUDE.roll"])
-    raw = mav_io.read(p, ["ATTITUDE@1.roll", "ATTITUDE@255.roll"])
+    with pytest.raises(InputError, match=r"sources .* 1:1, 1:197; .*@1:1.x'"):
+        read_log(p, [], ["VISION_SPEED_ESTIMATE@1.x"])  # one system, two components
+    with pytest.raises(InputError, match="never comes from 3"):
+        read_log(p, [], ["ATTITUDE@3.roll"])
+    raw = mav_io.read(p, ["ATTITUDE@1.roll", "ATTITUDE@255:190.roll",
+                          "VISION_SPEED_ESTIMATE@1:197.x"])
+    np.testing.assert_array_equal(raw["VISION_SPEED_ESTIMATE@1:197.x"][1], -np.ones(N))
     np.testing.assert_array_equal(raw["ATTITUDE@1.roll"][1],
                                   _signals()[1].astype(np.float32))
-    np.testing.assert_array_equal(raw["ATTITUDE@255.roll"][1], np.zeros(N))
+    np.testing.assert_array_equal(raw["ATTITUDE@255:190.roll"][1], np.zeros(N))
 
 
 def test_tlog_bad_input_one_line(tmp_path):

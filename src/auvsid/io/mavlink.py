@@ -14,9 +14,12 @@ Two formats:
   preceded by its big-endian uint64 reception time in µs since the Unix epoch. Selectors are
   ``"MESSAGE.field"``: ``"SERVO_OUTPUT_RAW.servo1_raw"``, ``"ATTITUDE.roll"``,
   ``"SCALED_IMU2.xgyro"``, ``"VISION_SPEED_ESTIMATE.x"``, array elements as ``"field[i]"``;
-  a message sent by several systems is chosen as ``"ATTITUDE@1.roll"`` (system id 1). Time
-  is the reception time, ``t = (stamp - first stamp of the file) * 1e-6`` s, the first stamp
-  recorded as ``meta["time_offset"]`` (epoch s); ``time="time_boot_ms"`` (or any ``*_ms`` /
+  a message sent by several sources is chosen as ``"ATTITUDE@1.roll"`` (system id 1) or
+  ``"VISION_SPEED_ESTIMATE@1:197.x"`` (system 1, component 197); a message from several
+  senders is refused, never interleaved. Packets with a bad checksum are skipped and counted
+  (``inspect_log(...)["bad_packets"]``). Time is the reception time, ``t = (stamp - stamp of
+  the first valid packet) * 1e-6`` s, that stamp recorded as ``meta["time_offset"]`` (epoch
+  s); ``time="time_boot_ms"`` (or any ``*_ms`` /
   ``*usec`` field of the message) takes the vehicle's own clock instead. MAVLink 1 and 2
   frames are both parsed (the ``ardupilotmega`` dialect, MAVLink 2 parser); units follow the
   MAVLink common message set (ATTITUDE rad and rad/s, SCALED_IMU mrad/s, VISION_SPEED m/s).
@@ -41,7 +44,7 @@ __all__ = ["inspect", "is_dataflash", "is_tlog", "parse_selector", "read"]
 _EXTRA = "pip install 'auvsid[mavlink]'"
 _DF_HEAD = b"\xa3\x95"  # every DataFlash record starts with these two bytes
 _DF_FMT = 128  # type id of the FMT record that defines the others
-_SEL = re.compile(r"^(?P<msg>[A-Za-z0-9_]+)(?:\[(?P<inst>\d+)\])?(?:@(?P<sys>\d+))?"
+_SEL = re.compile(r"^(?P<msg>[A-Za-z0-9_]+)(?:\[(?P<inst>\d+)\])?(?:@(?P<sys>\d+(?::\d+)?))?"
                   r"\.(?P<field>[A-Za-z0-9_]+)(?:\[(?P<idx>\d+)\])?$")
 # units a log may state that read_log converts or keeps (PWM "us" is not a time here)
 _PASS_UNITS = frozenset({"deg", "rad", "rad/s", "deg/s", "m/s", "m", "mrad/s", "cm/s"})
@@ -58,8 +61,9 @@ _TLOG_UNITS = {
 }
 
 
-def parse_selector(selector: str) -> tuple[str, int | None, int | None, str, int | None]:
-    """Split ``"MSG[inst]@sys.field[i]"`` into ``(msg, instance, system, field, index)``.
+def parse_selector(selector: str) -> tuple[str, int | None, str | None, str, int | None]:
+    """Split ``"MSG[inst]@sys[:comp].field[i]"`` into ``(msg, instance, source, field,
+    index)``, the source a string ``"sys"`` or ``"sys:comp"``.
 
     Examples
     --------
@@ -68,14 +72,14 @@ def parse_selector(selector: str) -> tuple[str, int | None, int | None, str, int
     >>> parse_selector("IMU[1].GyrX")
     ('IMU', 1, None, 'GyrX', None)
     >>> parse_selector("ATTITUDE@1.roll")
-    ('ATTITUDE', None, 1, 'roll', None)
+    ('ATTITUDE', None, '1', 'roll', None)
     """
     m = _SEL.match(str(selector).strip())
     if m is None:
         raise InputError(f"MAVLink/DataFlash selector {selector!r} must be 'MESSAGE.field', "
                          f"e.g. 'RCOU.C1', 'IMU[1].GyrX' or 'SERVO_OUTPUT_RAW.servo1_raw'")
     as_int = lambda s: None if s is None else int(s)  # noqa: E731
-    return m["msg"], as_int(m["inst"]), as_int(m["sys"]), m["field"], as_int(m["idx"])
+    return m["msg"], as_int(m["inst"]), m["sys"], m["field"], as_int(m["idx"])
 
 
 def is_dataflash(path: str | Path) -> bool:
@@ -230,8 +234,9 @@ def _df_inspect(path: Path) -> dict:
 
 
 # ---------------------------------------------------------------------------- tlog
-def _tlog_messages(path: Path, types: set[str] | None) -> tuple[list, int]:
-    """``[(stamp_us, message)]`` of a tlog (types filter, None: all) and the first stamp."""
+def _tlog_messages(path: Path, types: set[str] | None) -> tuple[list, int, int]:
+    """``[(stamp_us, message)]`` of a tlog (types filter, None: all), the first stamp and the
+    number of packets dropped for a bad checksum or an unknown message id."""
     try:
         from pymavlink.dialects.v20 import ardupilotmega as dialect
     except ImportError as err:  # pragma: no cover - exercised only without the extra
@@ -266,7 +271,7 @@ def _tlog_messages(path: Path, types: set[str] | None) -> tuple[list, int]:
             out.append((stamp, msg))
     if first is None:
         raise InputError(f"{path}: no MAVLink packet in the file (not a .tlog, or empty)")
-    return out, first
+    return out, first, bad
 
 
 def _tlog_read(path: Path, selectors: list[str], time: str | None) -> dict:
@@ -276,7 +281,7 @@ def _tlog_read(path: Path, selectors: list[str], time: str | None) -> dict:
             raise InputError(f"{path}: selector {s!r}: MAVLink messages have no instance "
                              f"index; SCALED_IMU2 etc. are messages of their own, a source "
                              f"system is chosen as '{msg}@1.field'")
-    msgs, first = _tlog_messages(path, {p[0] for p in parsed.values()})
+    msgs, first, _bad = _tlog_messages(path, {p[0] for p in parsed.values()})
     out = {}
     for s, (name, _inst, sysid, field, idx) in parsed.items():
         recs = [(st, m) for st, m in msgs if m.get_type() == name]
@@ -284,15 +289,18 @@ def _tlog_read(path: Path, selectors: list[str], time: str | None) -> dict:
             have = sorted({m.get_type() for _st, m in _tlog_messages(path, None)[0]})
             raise InputError(f"{path}: no message {name!r} (selector {s!r}); has "
                              f"{', '.join(have) or 'none'}")
-        sources = sorted({m.get_srcSystem() for _st, m in recs})
-        if sysid is None and len(sources) > 1:
-            raise InputError(f"{path}: message {name!r} comes from systems {sources}; choose "
-                             f"one, e.g. '{name}@{sources[0]}.{field}'")
+        src = lambda m: f"{m.get_srcSystem()}:{m.get_srcComponent()}"  # noqa: E731
+        sources = sorted({src(m) for _st, m in recs})
         if sysid is not None:
-            recs = [(st, m) for st, m in recs if m.get_srcSystem() == sysid]
+            recs = [(st, m) for st, m in recs
+                    if src(m) == sysid or str(m.get_srcSystem()) == sysid]
             if not recs:
-                raise InputError(f"{path}: message {name!r} never comes from system {sysid} "
-                                 f"(selector {s!r}); it comes from {sources}")
+                raise InputError(f"{path}: message {name!r} never comes from {sysid} "
+                                 f"(selector {s!r}); it comes from {', '.join(sources)}")
+        left = sorted({src(m) for _st, m in recs})
+        if len(left) > 1:  # several senders interleaved would make one wrong signal
+            raise InputError(f"{path}: message {name!r} comes from sources (system:component) "
+                             f"{', '.join(left)}; choose one, e.g. '{name}@{left[0]}.{field}'")
         fieldnames = recs[0][1].get_fieldnames()
         for want in (field,) + (() if time is None else (time,)):
             if want not in fieldnames:
@@ -325,7 +333,7 @@ def _tlog_read(path: Path, selectors: list[str], time: str | None) -> dict:
 
 
 def _tlog_inspect(path: Path) -> dict:
-    msgs, first = _tlog_messages(path, None)
+    msgs, first, bad = _tlog_messages(path, None)
     stamps: dict[str, list] = {}
     fields: dict[str, list[str]] = {}
     for st, m in msgs:
@@ -335,7 +343,8 @@ def _tlog_inspect(path: Path) -> dict:
             fields[name] = [f for f in m.get_fieldnames()
                             if isinstance(getattr(m, f), (int, float))]
     channels = {f"{n}.{f}": _summary(ts) for n, ts in stamps.items() for f in fields[n]}
-    return {"format": "tlog", "channels": channels, "time_offset": first * 1e-6}
+    return {"format": "tlog", "channels": channels, "time_offset": first * 1e-6,
+            "bad_packets": bad}
 
 
 def _summary(ts: list) -> dict:
