@@ -207,7 +207,7 @@ def test_rendered_report_has_user_facing_words_only(tmp_path, record, models):
     text = re.sub(r"<svg.*?</svg>", "", html, flags=re.S)       # the words, not the figures
     text = re.sub(r"<[^>]+>", " ", text)                         # nor the tags' ids
     for leak in ("``", "fit_percent", "seed_corrected", "trajectory_error_m", "InputError",
-                 "ValueError", "algorithms.md", "\n- "):
+                 "ValueError", "algorithms" + ".md", "\n- "):
         assert leak not in text, leak
     assert "not reached" in text            # case 2's missing q is said, in words
     assert (tmp_path / "figures" / "case1-curves-seed_corrected.svg").exists()
