@@ -4,7 +4,9 @@ Models: the Hammerstein model with deflated feedback basis and the AUV lifted mo
 release 0.1.0 saved (``tests/fixtures/models/v0_1_0``), so both trees simulate the same
 model. Each tree runs in its own persistent subprocess (``PYTHONPATH=<tree>/src``) that warms
 the numba kernels up; the two alternate one free run at a time for ``--pairs`` pairs, so both
-see the same machine load, and the ratio now / previous is the ratio of the minima.
+see the same machine load, and the ratio now / previous is the ratio of the minima. Times
+are process CPU times with single-threaded BLAS, which other load on the machine disturbs
+far less than wall-clock times.
 
 Run: ``.venv/bin/python bench/model_simulate.py [--pairs 40]``; the previous
 release is read from ``/work/prev/src`` or ``$AUVSID_PREV_SRC``. Writes
@@ -46,10 +48,10 @@ else:
     u = np.repeat(rng.uniform(-1.0, 1.0, (n // 8 + 1, m.n_inputs)), 8, axis=0)[:n]
 m.simulate(u[:200])  # compile / load the numba cache
 print("ready", flush=True)
-for line in sys.stdin:  # one timed free run per request
-    t0 = time.perf_counter()
+for line in sys.stdin:  # one timed free run per request (CPU time: robust to other load)
+    t0 = time.process_time()
     m.simulate(u)
-    print(time.perf_counter() - t0, flush=True)
+    print(time.process_time() - t0, flush=True)
 """
 
 

@@ -54,13 +54,13 @@ __all__ = [
 ]
 
 # ---------------------------------------------------------------------- kernels
-@njit
+@njit(inline="always")
 def _zeta(x, phi, theta, ut, L, z):
     zeta_row(x, phi, theta, ut, L.lo, L.hi, L.hy, L.hs, L.sched, L.attitude, L.coupling, L.T,
              L.zm, L.zs, z)
 
 
-@njit
+@njit(inline="always")
 def _attitude(phi, theta, prev, x, kin, lo, hi):
     """(φ̂, θ̂) one step on from the rates of ``prev`` and ``x``, held in their ranges."""
     phi, theta = attitude_step(phi, theta, prev[3], prev[4], prev[5], x[3], x[4], x[5],

@@ -74,7 +74,7 @@ def n_functions(harmonics: int, constant: bool = False) -> int:
     return 2 * int(harmonics) + (1 if constant else 0)
 
 
-@njit
+@njit(inline="always")  # inlined into the per-sample loops
 def trig_channel(v, lo, hi, harmonics, halfcos, out, c0):
     """Basis of one scalar value ``v`` (inside [lo, hi]) into out[c0:c0 + 2N_h]; returns the end.
 
@@ -97,7 +97,7 @@ def trig_channel(v, lo, hi, harmonics, halfcos, out, c0):
     return c0 + 2 * harmonics
 
 
-@njit
+@njit(inline="always")  # inlined into the per-sample loops
 def trig_row(x, lo, hi, harmonics, halfcos, constant, out):
     """Uncentred basis of one sample x (m,) into out (m q,), channel by channel.
 
@@ -121,7 +121,7 @@ def trig_rows(x, lo, hi, harmonics, halfcos, constant, out):
     return out
 
 
-@njit
+@njit(inline="always")  # inlined into the per-sample loops
 def clip_row(x, lo, hi, out):
     """out = min(max(x, lo), hi) elementwise, one row; returns the number clipped."""
     n_clip = 0
@@ -137,7 +137,7 @@ def clip_row(x, lo, hi, out):
     return n_clip
 
 
-@njit
+@njit(inline="always")  # inlined into the per-sample loops
 def deflate_row(z, yc, T):
     """ζ⊥ = ζ - T[0] - ycᵀ T[1:] in place on the first T.shape[1] entries of one row z.
 
@@ -160,7 +160,7 @@ def deflate_rows(z, yc, T):
     return z
 
 
-@njit
+@njit(inline="always")  # inlined into the per-sample loops
 def feedback_row(y, fb, yc, out):
     """ζ⊥(y) of one output vector y (l,) into out (r2,); ``yc`` (l,) receives clip(y).
 
