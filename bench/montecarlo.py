@@ -1,6 +1,7 @@
 """Monte Carlo on Dask: 32 runs synchronous vs a 2-worker LocalCluster (issue 8).
 
-Study: the §6.1 system with §6.4 EIV noise (σ_u = 0.5), methods PO-MOESP and EIV, N in
+Study: docs/benchmarks.md system with docs/benchmarks.md EIV noise (σ_u = 0.5), methods PO-MOESP and
+EIV, N in
 {300 000, 500 000}, s = f = p = 8, M = 8 runs per cell = 32 runs; each run (simulate,
 identify, score) is about 1 s of single-threaded NumPy/LAPACK work, so cluster start-up does
 not dominate.  Timings:

@@ -21,10 +21,10 @@ from scipy import signal
 
 
 def pbsid3(D_nonzero: bool = False):
-    """§6.1 3rd-order 2x2 system (A0, B0, C0, D0); D0 = 0 in the note.
+    """docs/benchmarks.md 3rd-order 2x2 system (A0, B0, C0, D0); D0 = 0 in the note.
 
     ``D_nonzero=True`` adds the feedthrough D = [[0.3, 0], [0.1, -0.2]] (ours, to exercise the
-    D estimate of both B/D routes, §8.4 item 2 "Markov parameters and D").
+    D estimate of both B/D routes, docs/benchmarks.md "Markov parameters and D").
     """
     A = np.array([[0.8, -0.4, 0.2], [0.0, 0.3, -0.5], [0.0, 0.0, 0.5]])
     B = np.array([[0.0, 0.0], [0.0, -0.6], [0.5, 0.0]])
@@ -36,7 +36,7 @@ def pbsid3(D_nonzero: bool = False):
 
 
 def pbsid4():
-    """§6.2 PBSIDopt ex01 4th-order 2x2 innovation-form system (A, B, K, C, D = 0)."""
+    """docs/benchmarks.md PBSIDopt ex01 4th-order 2x2 innovation-form system (A, B, K, C, D = 0)."""
     A = np.array(
         [
             [0.67, 0.67, 0.0, 0.0],
@@ -99,7 +99,7 @@ def simulate_lti(A, B, C, D, u, x0=None, w=None, v=None):
 
 
 def simulate_innovation(A, B, C, D, K, u, e):
-    """Innovation form x+ = A x + B u + K e, y = C x + D u + e (§6.2)."""
+    """Innovation form x+ = A x + B u + K e, y = C x + D u + e (docs/benchmarks.md)."""
     N = u.shape[0]
     x = np.zeros(A.shape[0])
     y = np.empty((N, C.shape[0]))
@@ -110,7 +110,7 @@ def simulate_innovation(A, B, C, D, K, u, e):
 
 
 def closed_loop_pbsid4(rng, N: int = 4000, noise: float = 0.7, Fgain: float = 0.25):
-    """§6.2 closed loop: u = r - F y with F = diag(0.25, 0.25), e scaled by 0.7.
+    """docs/benchmarks.md closed loop: u = r - F y with F = diag(0.25, 0.25), e scaled by 0.7.
 
     Returns (u, y, r) with the reference r ~ randn.
     """
@@ -149,7 +149,8 @@ def eig_error(est, true) -> float:
     return float(cost[i, j].max())
 
 
-# ---------------------------------------------------------------- §6.5 Hammerstein (ours)
+# ---------------------------------------------------------------- docs/benchmarks.md Hammerstein
+# (ours)
 
 HAMM_A = np.diag([0.95, 0.9])
 HAMM_B1 = 0.1 * np.eye(2)
@@ -157,17 +158,17 @@ HAMM_B2 = 0.1 * np.eye(2)
 
 
 def hamm_f(u):
-    """f_j(u_j) = tanh(1.5 u_j), saturating actuators (§6.5)."""
+    """f_j(u_j) = tanh(1.5 u_j), saturating actuators (docs/benchmarks.md)."""
     return np.tanh(1.5 * u)
 
 
 def hamm_g(y):
-    """g_j(y_j) = -0.3 y_j |y_j|, quadratic damping (§6.5)."""
+    """g_j(y_j) = -0.3 y_j |y_j|, quadratic damping (docs/benchmarks.md)."""
     return -0.3 * y * np.abs(y)
 
 
 def hammerstein65(u, x0=None):
-    """Noise-free §6.5 system: x+ = A x + B1 f(u) + B2 g(y), y = x (C = I, D = 0)."""
+    """Noise-free docs/benchmarks.md system: x+ = A x + B1 f(u) + B2 g(y), y = x (C = I, D = 0)."""
     N = u.shape[0]
     x = np.zeros(2) if x0 is None else np.array(x0, float)
     y = np.empty((N, 2))
@@ -179,16 +180,19 @@ def hammerstein65(u, x0=None):
 
 def multilevel_input(rng, N: int, m: int, hold: int = 8, lo: float = -1.0, hi: float = 1.0):
     """Coloured multi-level input in [lo, hi]: uniform levels held ``hold`` samples, then a
-    first-order smoothing (pole 0.5) -- §6.5 'coloured multi-level input in [-1, 1]'."""
+    first-order smoothing (pole 0.5) -- docs/benchmarks.md 'coloured multi-level input in [-1,
+    1]'."""
     n_lev = N // hold + 2
     lev = rng.uniform(lo, hi, (n_lev, m))
     u = np.repeat(lev, hold, axis=0)[:N]
     return signal.lfilter([0.5], [1.0, -0.5], u, axis=0)
 
 
-# ------------------- §6.5 variant with curves inside the basis span (ours, exact tests)
+# ------------------- docs/benchmarks.md variant with curves inside the basis span (ours, exact
+# tests)
 
-#: input range of the in-span curves and of the identification basis (§6.5: [-1.3, 1.3])
+#: input range of the in-span curves and of the identification basis (docs/benchmarks.md: [-1.3,
+#: 1.3])
 SPAN_U = (-1.3, 1.3)
 #: output range of the in-span feedback curves (ours; the outputs stay inside +-1.7)
 SPAN_Y = (-2.0, 2.0)
@@ -223,7 +227,7 @@ def span_g(y):
 
 
 def hammerstein_span(u, feedback=True):
-    """x+ = A x + B1 span_f(u) + B2 span_g(y), y = x, with A, B1, B2 of §6.5."""
+    """x+ = A x + B1 span_f(u) + B2 span_g(y), y = x, with A, B1, B2 of docs/benchmarks.md."""
     N = u.shape[0]
     x = np.zeros(2)
     y = np.empty((N, 2))

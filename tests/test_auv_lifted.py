@@ -1,4 +1,5 @@
-"""The §10 lifted AUV model: acceptance numbers on simulated REMUS data, exactness, bad input.
+"""The docs/theory/auv-model.md lifted AUV model: acceptance numbers on simulated REMUS data,
+exactness, bad input.
 
 Records: ``auvsid.experiments.records.remus_record`` (remus100-fossen, multisines rpm
 1100 ± 250, rudder ±10°,
@@ -37,13 +38,14 @@ SEEDS = (0, 1, 2)
 
 @pytest.fixture(scope="module")
 def records():
-    """Clean §10 records, one per seed (about 3 s each to simulate)."""
+    """Clean docs/theory/auv-model.md records, one per seed (about 3 s each to simulate)."""
     return {s: remus_record(seed=s) for s in SEEDS}
 
 
 @pytest.fixture(scope="module")
 def clean_models(records):
-    """The default recipe (§10.4 defaults, gated SIV) on each clean record's first 60 %."""
+    """The default recipe (docs/theory/selection.md defaults, gated SIV) on each clean record's
+    first 60 %."""
     out = {}
     for s, rec in records.items():
         ne = rec.split_index(0.6)
@@ -70,8 +72,10 @@ def test_clean_free_run_fit_meets_issue_10(records, clean_models, seed):
 @pytest.mark.parametrize("seed", SEEDS)
 def test_noisy_free_run_fit_meets_issue_10(records, seed):
     # issue 10: 20 dB EIV noise on inputs and outputs >= 85 / 80 / 75 % on u / q / r
-    # (§10.0: 88.5 / 83.7 / 80.4 mean, worst 86.4 / 77.9 / 72.2).  Noise mode: stronger ridge
-    # (§10.4 "expose the ridge as noise mode"); the SIV gate rejects SIV on noisy data (§10.3
+    # (docs/theory/auv-model.md: 88.5 / 83.7 / 80.4 mean, worst 86.4 / 77.9 / 72.2).  Noise mode:
+    # stronger ridge
+    # (docs/theory/selection.md "expose the ridge as noise mode"); the SIV gate rejects SIV on noisy
+    # data (docs/theory/auv-model.md
     # step 6.4).  Scored against the noise-free outputs, simulated from the measured commands.
     rec = add_eiv_noise(records[seed], 20.0, seed=seed)
     ne = rec.split_index(0.6)
@@ -82,13 +86,13 @@ def test_noisy_free_run_fit_meets_issue_10(records, seed):
 
 def test_siv_gate_records_its_decision(clean_models):
     gate = clean_models[0].provenance["siv_gate"]
-    assert gate["kept"] is True and gate["siv"] >= gate["ls"] - 0.5  # §10.4 step 3
+    assert gate["kept"] is True and gate["siv"] >= gate["ls"] - 0.5  # docs/theory/selection.md
     assert clean_models[0].provenance["siv_applied"] is True
 
 
 # ---------------------------------------------------------------------- ingredients
 def test_attitude_reconstruction_accuracy(records):
-    # §10.3 step 2: on clean data the reconstruction error is < 0.0063 rad
+    # docs/theory/auv-model.md: on clean data the reconstruction error is < 0.0063 rad
     rec = records[0]
     att = euler_attitude(rec.y[:, 3:6], rec.dt)
     err = np.abs(att - rec.eta[:, 3:5]).max(axis=0)
@@ -122,7 +126,8 @@ def test_attitude_pure_rotations_exact():
 
 
 def test_command_lags_first_order_exact():
-    # §10.3 step 1: ũ(k) = a ũ(k-1) + (1 - a) u(k-1) from ũ(0) = 0; a unit step gives 1 - a^k
+    # docs/theory/auv-model.md: ũ(k) = a ũ(k-1) + (1 - a) u(k-1) from ũ(0) = 0; a unit step gives 1
+    # - a^k
     dt, T = 0.1, (1.0, 0.1, None)
     u = np.ones((30, 3))
     ut = command_lags(u, dt, T)
@@ -162,7 +167,8 @@ def test_one_step_prediction_is_the_regression(clean_models, records):
 
 
 def test_ablation_each_ingredient_matters(records):
-    # §10.0: without the u²-scheduled fins, the attitude or the rpm lag, q (or u) collapses
+    # docs/theory/auv-model.md: without the u²-scheduled fins, the attitude or the rpm lag, q (or u)
+    # collapses
     rec = records[0]
     ne = rec.split_index(0.6)
     full = _scores(fit_lifted(rec.u[:ne], rec.y[:ne], rec.dt, LiftingSpec(siv=False)), rec)

@@ -1,4 +1,5 @@
-"""identify(u, y, dt) with the §10.4 AUV strategy: selection, provenance, structural checks,
+"""identify(u, y, dt) with docs/theory/selection.md AUV strategy: selection, provenance, structural
+checks,
 and the lifted regressors for the subspace methods (issue 10 items 2-3)."""
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ def test_selection_provenance_lists_every_candidate(auto_clean):
     assert sel["strategy"].startswith("auv-lifted")
     changes = [c["change"] for c in sel["candidates"]]
     assert changes[0] == "default" and changes[-1] == "siv"
-    # every grid value other than the current one was tried in pass 1 (§10.4 step 2)
+    # every grid value other than the current one was tried in pass 1 (docs/theory/selection.md)
     for name in ("ridge=0.0001", "ridge=0.01", "roll_leak=5", "lags=none", "hu=3", "hy=1",
                  "hs=2"):
         assert name in changes, name
@@ -140,7 +141,8 @@ def test_subspace_method_on_lifted_regressors_runs(rec):
 @pytest.mark.parametrize("seed", [0, 1, 2, 3, 5])
 @pytest.mark.parametrize("snr", [None, 20.0])
 def test_automatic_selection_on_more_seeds(seed, snr):
-    # the issue-10 targets with identify(u, y, dt) (§10.4 automatic mode) on the other seeds
+    # the issue-10 targets with identify(u, y, dt) (docs/theory/selection.md automatic mode) on the
+    # other seeds
     # (bench/auv_lifting.py, six seeds: worst clean u/q/r 97.7/98.4/92.2, 20 dB 85.8/90.5/81.5)
     r = remus_record(seed=seed)
     if snr is not None:

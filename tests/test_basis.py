@@ -1,4 +1,5 @@
-"""Tests of auvsid.basis: trigonometric bases, clipping, attenuation, deflation (§1.2-1.4, §9)."""
+"""Tests of auvsid.basis: trigonometric bases, clipping, attenuation, deflation
+(docs/theory/hammerstein.md)."""
 
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ def test_fourier_features_closed_form():
 
 
 def test_halfcos_closed_form():
-    # §1.4d: cos(kπ(x - lo)/(hi - lo)), k = 1..2N_h
+    # docs/theory/hammerstein.md: cos(kπ(x - lo)/(hi - lo)), k = 1..2N_h
     lo, hi = np.array([-2.0]), np.array([2.0])
     x = np.array([[-2.0], [2.0], [1.0]])
     z = fourier_features(x, lo, hi, 2, kind="halfcos")
@@ -62,7 +63,7 @@ def test_derivative_matches_finite_difference(kind):
 
 
 def test_centred_and_constant_free():
-    # §1.4a: k = 0 dropped, columns centred over the fitting data, means stored
+    # docs/theory/hammerstein.md: k = 0 dropped, columns centred over the fitting data, means stored
     rng = np.random.default_rng(0)
     u = rng.uniform(-1, 1, (1000, 3))
     b = FourierBasis.from_data(u, harmonics=4, margin=0.2)
@@ -85,7 +86,8 @@ def test_seed_literal_keeps_constants_and_raw_values():
     xi = b.transform(u)  # literal Φ needs no fit
     assert xi.shape == (200, 10)
     np.testing.assert_array_equal(xi, fourier_features(u, b.lo, b.hi, 2, constant=True))
-    # the literal lifted regressor has identical constant columns: rank deficient (§1.4a)
+    # the literal lifted regressor has identical constant columns: rank deficient
+    # (docs/theory/hammerstein.md)
     assert np.linalg.matrix_rank(xi) == 9
     assert b.feature_names[0] == "u0_1"
 
@@ -103,7 +105,8 @@ def test_clipping_warns_and_never_wraps():
 
 
 def test_attenuation_formula_and_monte_carlo():
-    # §1.4e: ρ_k = exp(-k²π²σ²/(2 x_d²)); the note's own check uses σ = 0.3, x_d = 2
+    # docs/theory/hammerstein.md: ρ_k = exp(-k²π²σ²/(2 x_d²)); the note's own check uses σ = 0.3,
+    # x_d = 2
     lo, hi, sig = np.array([-2.0]), np.array([2.0]), 0.3
     rho = attenuation_factors(6, lo, hi, sig)
     k = np.repeat(np.arange(1, 7), 2)
@@ -124,7 +127,8 @@ def test_attenuation_formula_and_monte_carlo():
 
 
 def test_deattenuation_recovers_coefficients_under_iv():
-    # §1.4e: a consistent IV estimate converges to M1 diag(ρ)^-1; deattenuate gives M1 back
+    # docs/theory/hammerstein.md: a consistent IV estimate converges to M1 diag(ρ)^-1; deattenuate
+    # gives M1 back
     rng = np.random.default_rng(3)
     n = 300_000
     lo, hi, sig = np.array([-2.0]), np.array([2.0]), 0.25
@@ -142,7 +146,7 @@ def test_deattenuation_recovers_coefficients_under_iv():
 
 
 def test_feedback_deflation_orthogonal_to_affine_y():
-    # §9: ζ⊥ = ζ - T[1; y] is orthogonal to [1, y] on the fitting data
+    # docs/theory/hammerstein.md: ζ⊥ = ζ - T[1; y] is orthogonal to [1, y] on the fitting data
     rng = np.random.default_rng(5)
     y = np.cumsum(rng.normal(size=(3000, 2)), axis=0) * 0.05 + rng.normal(size=(3000, 2))
     fb = FeedbackBasis.from_data(y, harmonics=3, margin=0.1)
@@ -150,7 +154,7 @@ def test_feedback_deflation_orthogonal_to_affine_y():
     reg = np.column_stack([np.ones(len(y)), y])
     assert np.abs(reg.T @ z / len(y)).max() < 1e-10
     assert fb.T_.shape == (3, 12)
-    # raw ζ is far from orthogonal to y (sin θ_1 ≈ θ_1, §1.4b)
+    # raw ζ is far from orthogonal to y (sin θ_1 ≈ θ_1, docs/theory/hammerstein.md)
     zr = fourier_features(y, fb.lo, fb.hi, 3)
     assert np.abs(reg.T @ (zr - zr.mean(0)) / len(y)).max() > 0.1
     # seed-literal feedback basis: raw ζ with constants, no deflation
@@ -160,7 +164,7 @@ def test_feedback_deflation_orthogonal_to_affine_y():
 
 
 def test_feedback_deflation_uses_clipped_outputs():
-    # §10.6: deflate trig(clip y) - T[1; clip y], so the feedback stays bounded
+    # docs/theory/auv-model.md: deflate trig(clip y) - T[1; clip y], so the feedback stays bounded
     fb = FeedbackBasis.from_limits([-1.0], [1.0], 2).fit(np.linspace(-1, 1, 101)[:, None])
     with pytest.warns(RangeWarning):
         z = fb.transform(np.array([[50.0]]))
@@ -168,7 +172,7 @@ def test_feedback_deflation_uses_clipped_outputs():
 
 
 def test_excitation_warning_binary_input():
-    # §1.4d: binary/PRBS input excites 2 points of f only; rank ξ(u) < width
+    # docs/theory/hammerstein.md: binary/PRBS input excites 2 points of f only; rank ξ(u) < width
     u = np.where(np.random.default_rng(0).random((500, 1)) > 0.5, 1.0, -1.0)
     with pytest.warns(ExcitationWarning, match="2 distinct values"), \
             pytest.warns(ExcitationWarning, match="rank 1 < its width 6"):
@@ -181,7 +185,8 @@ def test_excitation_warning_binary_input():
 
 
 def test_conditioning_warning_when_outputs_fill_small_part_of_range():
-    # §1.4b: data in a small central part of the range -> ill-conditioned centred Gram
+    # docs/theory/hammerstein.md: data in a small central part of the range -> ill-conditioned
+    # centred Gram
     y = np.random.default_rng(2).uniform(-2.0, 2.0, (2000, 1))  # 20 % of the range
     with pytest.warns(ConditioningWarning):
         fb = FeedbackBasis.from_limits([-10.0], [10.0], 3).fit(y)

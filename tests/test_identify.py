@@ -3,10 +3,12 @@
 Reference values and provenance:
 - exact recovery on the noise-free systems of ``docs/benchmarks.md`` (eigenvalues and Markov
   parameters within 1e-8);
-- invariance under similarity and channel scaling (§8.4 item 3);
-- EIV consistency Monte Carlo (§6.4; reference numbers in §3.5: at N = 2e4 PO-MOESP's poles
+- invariance under similarity and channel scaling (docs/benchmarks.md);
+- EIV consistency Monte Carlo (docs/benchmarks.md; reference numbers in docs/theory/eiv.md: at N =
+2e4 PO-MOESP's poles
   are biased by ~0.13, EIV's by ~0.03);
-- closed loop (§6.2 variant: u = r - F y, F = 0.25 I, e scaled by 0.7): PO-MOESP biased,
+- closed loop (docs/benchmarks.md variant: u = r - F y, F = 0.25 I, e scaled by 0.7): PO-MOESP
+biased,
   PBSID and EIV (with the reference as instrument) not;
 - bad input: NaN/inf, short data, constant and single-sinusoid inputs, too high an order.
 """
@@ -78,7 +80,8 @@ def test_exact_recovery_noise_free(system, n, f, name):
     assert isinstance(m, auvsid.HammersteinModel) and m.dt == 0.1
     assert eig_error(m.eigenvalues(), np.linalg.eigvals(A)) < 1e-8
     assert np.abs(markov(m.A, m.M, m.C, m.N) - markov(A, B, C, D)).max() < 1e-8
-    if name not in ("eiv", "eiv-oe"):  # EIV's own gap is ~1e-13 (§2.5), checked in kernels
+    # EIV's own gap is ~1e-13 (docs/theory/moesp.md), checked in kernels
+    if name not in ("eiv", "eiv-oe"):
         assert est.singular_values_[n] / est.singular_values_[n - 1] < 1e-10
     # raw signals in, raw signals out: the free run from the LS initial state is exact
     ys = m.simulate(u, x0=m.estimate_x0(u, y))
@@ -230,7 +233,8 @@ def test_eiv_warns_on_white_input():
 
 
 def _eiv_data(rng, N, sigma_v=0.5):
-    """§6.4: §6.1 system, u0 = (1 - 0.7 q^-1)^-1 white, process 0.05, input sigma_v, output 0.2."""
+    """docs/benchmarks.md: docs/benchmarks.md system, u0 = (1 - 0.7 q^-1)^-1 white, process 0.05,
+    input sigma_v, output 0.2."""
     A, B, C, D, *_ = pbsid3()
     u0 = coloured_input(rng, N, 2)
     y0 = simulate_lti(A, B, C, D, u0, w=0.05 * rng.standard_normal((N, 3)))
@@ -256,14 +260,16 @@ def _charpoly_stats(est, N, runs, seed):
 
 
 def test_eiv_consistency_small_monte_carlo():
-    # §6.4 / §8.4 item 5 at CI size.  Measured (3 seed sets): PO bias at 2e4 0.19-0.20; EIV
-    # bias at 2e4 0.008-0.015; EIV at 2e3 0.013-0.12 (heavy-tailed: weak instruments, §3.5),
+    # docs/benchmarks.md / docs/benchmarks.md at CI size.  Measured (3 seed sets): PO bias at 2e4
+    # 0.19-0.20; EIV
+    # bias at 2e4 0.008-0.015; EIV at 2e3 0.013-0.12 (heavy-tailed: weak instruments,
+    # docs/theory/eiv.md),
     # so with a few runs the 2e3 bias is below Monte Carlo resolution and the CI test checks
     # that the EIV error (rmse, which bounds the bias) shrinks; the slow test checks the bias.
     po_bias, po_rmse = _charpoly_stats(MOESP(order=3, horizon=4), 20_000, 4, 100)
     eiv_bias, eiv_rmse = _charpoly_stats(EIVMOESP(order=3, horizon=4), 20_000, 6, 100)
     _, eiv_rmse_2e3 = _charpoly_stats(EIVMOESP(order=3, horizon=4), 2_000, 8, 100)
-    assert po_bias > 0.15  # PO's bias plateaus (§3.5)
+    assert po_bias > 0.15  # PO's bias plateaus (docs/theory/eiv.md)
     assert eiv_bias < 0.25 * po_bias
     assert eiv_rmse < 0.75 * eiv_rmse_2e3  # measured 0.073 vs 0.126
     assert eiv_rmse < po_rmse
@@ -271,7 +277,7 @@ def test_eiv_consistency_small_monte_carlo():
 
 @pytest.mark.slow
 def test_eiv_consistency_monte_carlo_large():
-    # §6.4 with M = 50 runs: EIV bias shrinks from N = 2e3 to 2e4 and stays below PO's
+    # docs/benchmarks.md with M = 50 runs: EIV bias shrinks from N = 2e3 to 2e4 and stays below PO's
     bias_2e3, _ = _charpoly_stats(EIVMOESP(order=3, horizon=4), 2_000, 50, 3000)
     bias_2e4, _ = _charpoly_stats(EIVMOESP(order=3, horizon=4), 20_000, 50, 3000)
     po_2e4, _ = _charpoly_stats(MOESP(order=3, horizon=4), 20_000, 20, 3000)
@@ -280,7 +286,8 @@ def test_eiv_consistency_monte_carlo_large():
 
 
 def test_closed_loop_pbsid_and_eiv_unbiased_where_moesp_is_not():
-    # §6.2 closed loop; D = 0 is known (feedthrough=False): with a free D the current input,
+    # docs/benchmarks.md closed loop; D = 0 is known (feedthrough=False): with a free D the current
+    # input,
     # which reacts to the current innovation through the feedback, would bias every method
     A = pbsid4()[0]
     true = np.linalg.eigvals(A)

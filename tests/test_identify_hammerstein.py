@@ -1,12 +1,15 @@
 """Hammerstein end-to-end (``docs/benchmarks.md``, ``docs/theory/hammerstein.md``).
 
 - Noise-free: the static curves are recovered to 1e-6 (scale-aligned relative L2 error,
-  ``metrics.curve_error``) when the true curves lie in the span of the basis (our §6.5
+  ``metrics.curve_error``) when the true curves lie in the span of the basis (docs/benchmarks.md
   variant, ``systems.span_f``/``span_g``, every coefficient written there); feedback curves
-  are compared with their affine part removed (the linear part of g is absorbed into A, §9).
-- Nonlinear feedback and 30 dB errors-in-variables noise on the §6.5 system (tanh actuators,
+  are compared with their affine part removed (the linear part of g is absorbed into A,
+  docs/theory/hammerstein.md).
+- Nonlinear feedback and 30 dB errors-in-variables noise on docs/benchmarks.md system (tanh
+actuators,
   quadratic damping): free-run fit >= 90 % on fresh noise-free validation data, and the
-  seed-literal construction (raw zeta(y) with constants) doing worse on the same data (§9):
+  seed-literal construction (raw zeta(y) with constants) doing worse on the same data
+  (docs/theory/hammerstein.md):
   it loses the singular-value gap at the true order.
 - The structural constraints N = 0 (AUV default) and N2 = 0 hold exactly.
 """
@@ -67,7 +70,7 @@ def test_curves_recovered_noise_free(cls, feedback):
     assert errs.max() < 1e-6  # measured 1e-15 .. 4e-11
     assert np.all(m.N == 0)  # N = 0 (AUV default with a basis) and N2 = 0
     # eig(A) = eig(diag(0.95, 0.9)) without feedback; with it, A absorbs B2 * (linear part
-    # of g) (§9), so compare with the free run instead
+    # of g) (docs/theory/hammerstein.md), so compare with the free run instead
     if not feedback:
         assert np.allclose(np.sort(m.eigenvalues().real), [0.9, 0.95], atol=1e-9)
     uv = multilevel_input(np.random.default_rng(1), 1000, 2)
@@ -81,7 +84,7 @@ def test_curves_recovered_noise_free(cls, feedback):
 def _eiv_feedback_data(N=10_000, snr_db=30.0, seed=0):
     rng = np.random.default_rng(seed)
     u = multilevel_input(rng, N, 2)
-    y = hammerstein65(u)  # §6.5: f = tanh(1.5 u), g = -0.3 y|y|, A = diag(0.95, 0.9)
+    y = hammerstein65(u)  # docs/benchmarks.md: f = tanh(1.5 u), g = -0.3 y|y|, A = diag(0.95, 0.9)
     k = 10 ** (-snr_db / 20)
     um = u + k * u.std(axis=0) * rng.standard_normal(u.shape)  # EIV: noisy input ...
     ym = y + k * y.std(axis=0) * rng.standard_normal(y.shape)  # ... and output, 30 dB each
@@ -109,11 +112,13 @@ def test_feedback_with_eiv_noise_fits_fresh_data():
 
 
 def test_seed_literal_construction_loses_the_order_gap():
-    # §9: with the raw zeta(y) in the future "inputs", the projection removes state
+    # docs/theory/hammerstein.md: with the raw zeta(y) in the future "inputs", the projection
+    # removes state
     # information, so the singular values no longer show the order.  Measured on this data
     # (3 seeds): sigma_3/sigma_2 = 0.005-0.01 deflated vs 0.15-0.33 literal (MOESP, EIV).
     # The free-run fit at the *given* true order is not worse here (98-99.6 % both): the
-    # §9 measurement of 2-35 % for the literal construction was on another system.
+    # docs/theory/hammerstein.md measurement of 2-35 % for the literal construction was on another
+    # system.
     um, ym, _, _ = _eiv_feedback_data()
     kw = {"order": 2, "harmonics": 4, "feedback_harmonics": 4}
     for cls in (MOESP, EIVMOESP):
@@ -130,7 +135,8 @@ def test_seed_literal_construction_loses_the_order_gap():
 
 
 def test_deattenuation_moves_curves_towards_the_truth():
-    # §1.4e: ξ(ũ) = diag(rho) ξ(u) + η, so an IV estimate converges to M1 diag(rho)^-1;
+    # docs/theory/hammerstein.md: ξ(ũ) = diag(rho) ξ(u) + η, so an IV estimate converges to M1
+    # diag(rho)^-1;
     # with the noise std given, EIVMOESP multiplies M1 by rho (the curve *shape* changes,
     # since high harmonics are attenuated more)
     rng = np.random.default_rng(3)
@@ -150,8 +156,9 @@ def test_deattenuation_moves_curves_towards_the_truth():
 
 
 def test_channel_rescaling_leaves_curves_unchanged():
-    # §8.4 item 3: u -> a u, y -> b y (with the ranges scaled alike) gives the same curves on
-    # the scaled grid, up to the scale ambiguity of §1.5 (removed by curve_error's alignment)
+    # docs/benchmarks.md: u -> a u, y -> b y (with the ranges scaled alike) gives the same curves on
+    # the scaled grid, up to the scale ambiguity of docs/theory/hammerstein.md (removed by
+    # curve_error's alignment)
     u = multilevel_input(np.random.default_rng(4), 2000, 2)
     y = hammerstein_span(u, feedback=True)
     a, b = np.array([3.0, 0.2]), np.array([10.0, 0.5])
@@ -210,7 +217,8 @@ def test_registered_strategy_is_tried_first_and_may_decline():
 
 
 def test_seed_literal_construction_loses_the_order_gap():
-    # §9 on the same data as above: with the order chosen from the singular values (the
+    # docs/theory/hammerstein.md on the same data as above: with the order chosen from the singular
+    # values (the
     # default, order=None), the literal construction loses the gap at the true order (2)
     # and the EIV method picks a wrong one. What that wrong model then fits depends on
     # rounding (measured: OpenBLAS Haswell kernel order 6, fit 20.8 / 62.5 %; Sandybridge

@@ -131,10 +131,11 @@ def _noise_free(system, N=800, seed=0):
     rng = np.random.default_rng(seed)
     if system == "pbsid3":
         A, B, C, D, *_ = pbsid3(D_nonzero=True)
-        u = coloured_input(rng, N, 2)  # §6.1 with the coloured input of §6.4
+        # docs/benchmarks.md with the coloured input of docs/benchmarks.md
+        u = coloured_input(rng, N, 2)
     else:
         A, B, C, D, _ = pbsid4()
-        D = np.array([[0.2, 0.0], [0.0, -0.1]])  # ours: exercise D on §6.2 too
+        D = np.array([[0.2, 0.0], [0.0, -0.1]])  # ours: exercise D on docs/benchmarks.md too
         u = lowpass_input(rng, N, 2, cutoff=0.8, order=2)
     return A, B, C, D, u, simulate_lti(A, B, C, D, u)
 
@@ -150,7 +151,7 @@ def test_exact_recovery_both_routes(system, n, f, variant):
     st = (eiv_statistics(R, r, l, f, p, nc) if variant == "eiv"
           else moesp_statistics(R, r, l, f, p, variant))
     sv = st["sv"]
-    assert sv[n] / sv[n - 1] < 1e-10  # §8.4: clean gap at the true order
+    assert sv[n] / sv[n - 1] < 1e-10  # docs/benchmarks.md: clean gap at the true order
     gam = st["U"][:, :n]
     Ah, Ch = ac_from_gamma(gam, l)
     true = markov(A, B, C, D)

@@ -274,7 +274,8 @@ def test_cli_montecarlo_quick_study(tmp_path, capsys):
                                                      "summary.json", "summary.png"]
     cells = {(c["method"], c["n_samples"]): c
              for c in json.loads((out / "summary.json").read_text())["cells"]}
-    # §3.5: PO-MOESP's slowest-pair bias plateaus (~0.13 at 2e3); measured here 0.14-0.18
+    # docs/theory/eiv.md: PO-MOESP's slowest-pair bias plateaus (~0.13 at 2e3); measured here
+    # 0.14-0.18
     assert cells[("po-moesp", 2000)]["eig_bias_max"] > 0.1
     assert cells[("po-moesp", 6000)]["eig_bias_max"] > 0.1
     assert cells[("po-moesp", 6000)]["eig_std_max"] < 0.05
@@ -413,7 +414,7 @@ def test_identify_many_refuses_bad_input(fleet_logs, tmp_path):
 
 @pytest.mark.slow
 def test_shipped_eiv_consistency_study_meets_section_6_4(tmp_path):
-    # the shipped §6.4 study at M = 20 and σ_u = 0.5 (240 runs, 18 s): ordinary and
+    # the shipped docs/benchmarks.md study at M = 20 and σ_u = 0.5 (240 runs, 18 s): ordinary and
     # PO-MOESP bias constant in N, EIV bias small, spreads shrink.  Measured at M = 50
     # (README figure): moesp bias 0.24; PO 0.131 -> 0.133, std 0.047 -> 0.013; EIV bias
     # <= 0.023, std 0.132 -> 0.042 from N = 2e3 to 6e4.

@@ -43,7 +43,7 @@ def test_oriv_equals_batch_weighted_iv(lam, impl):
     w = _weights(N, lam)
     Fb = (X * w[:, None]).T @ Z
     Gb = (Y * w[:, None]).T @ Z
-    Tb = Gb @ Fb.T @ np.linalg.inv(Fb @ Fb.T)  # Theta = G F^T (F F^T)^-1, §4.4.3
+    Tb = Gb @ Fb.T @ np.linalg.inv(Fb @ Fb.T)  # Theta = G F^T (F F^T)^-1, docs/theory/recursive.md
     assert np.max(np.abs(Theta - Tb)) < 1e-10 * np.max(np.abs(Tb))
     assert np.max(np.abs(Minv - np.linalg.inv(Fb @ Fb.T))) < 1e-9 * np.max(np.abs(Minv))
     assert np.allclose(F, Fb, rtol=1e-12, atol=1e-10)
@@ -132,7 +132,8 @@ def test_givens_append_is_r_factor_and_rls_residual():
     R *= np.sign(np.diag(R))[:, None]  # positive diagonal
     Rk = R[:k].copy()
     for t in range(N0, N):
-        # RLS form of the remainder (§4.2): alpha (d - H u), H from the current factor
+        # RLS form of the remainder (docs/theory/recursive.md): alpha (d - H u), H from the current
+        # factor
         R11 = Rk[:, :k]
         H = np.linalg.solve(R11, Rk[:, k:]).T
         u = D[t, :k]

@@ -27,7 +27,8 @@ import make_reference_logs as ref  # noqa: E402
 sys.path.remove(str(FIXTURES))
 
 CASES = sorted(ref.CASES)
-#: the cases rerun with the NumPy fallback (the §10 record needs 500 s of simulation)
+#: the cases rerun with the NumPy fallback (docs/theory/auv-model.md record needs 500 s of
+#: simulation)
 FALLBACK_CASES = [c for c in CASES if c != "record_remus"]
 
 
