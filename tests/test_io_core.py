@@ -232,8 +232,8 @@ def test_register_reader_plugin_and_lazy_modules(tmp_path):
 def test_import_does_not_load_optional_backends():
     import subprocess
 
-    code = ("import sys, auvsid.io; bad = [m for m in ('rosbags', 'pyulog', 'h5py', 'pyarrow')"
-            " if m in sys.modules]; print(bad)")
+    code = ("import sys, auvsid.io; bad = [m for m in ('rosbags', 'pyulog', 'h5py', 'pyarrow',"
+            " 'pymavlink') if m in sys.modules]; print(bad)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "[]"
