@@ -112,14 +112,17 @@ def test_sequences():
     assert lags.is_satisfied_by((1.0, None, 0.1)) and lags.is_satisfied_by([0, 0.1, 0.1])
     assert not lags.is_satisfied_by((1.0, 0.1)) and not lags.is_satisfied_by((1.0, -0.1, 0.1))
     assert not lags.is_satisfied_by((1.0, "0.1", 0.1)) and not lags.is_satisfied_by("abc")
-    assert not lags.is_satisfied_by(np.array([1.0, 0.1, 0.1]))  # a list or tuple, not an array
+    assert lags.is_satisfied_by(np.array([1.0, 0.1, 0.1]))  # a 1-D array is a sequence too
+    assert not lags.is_satisfied_by(np.ones((3, 1)))
     ch = SequenceOf([Options(Integral, {1, 2})], unique=True)
     assert ch.is_satisfied_by((1, 2)) and ch.is_satisfied_by([2])
     assert not ch.is_satisfied_by((1, 1)) and not ch.is_satisfied_by(())
     assert not ch.is_satisfied_by(([1], [2]))  # unhashable items are refused, no TypeError
     pairs = SequenceOf(["array-like"], unique=True)
     assert pairs.is_satisfied_by(([1.0], [2.0])) and not pairs.is_satisfied_by(([1.0], [1.0]))
-    assert str(lags) == "a list or tuple of 3 items, each a number >= 0 or None"
+    assert str(lags) == "a list or tuple of 3 items (each a number >= 0 or None)"
+    assert describe([lags, None]) == ("a list or tuple of 3 items (each a number >= 0 or None) "
+                                      "or None")
 
 
 def test_describe_and_messages_are_one_line():

@@ -222,7 +222,7 @@ class ArrayLike(Constraint):
 
 
 class SequenceOf(Constraint):
-    """A list or tuple whose every item satisfies one of ``items`` (constraint forms).
+    """A list, tuple or 1-D array whose every item satisfies one of ``items`` (constraint forms).
 
     Parameters
     ----------
@@ -245,6 +245,8 @@ class SequenceOf(Constraint):
         self.length, self.min_length, self.unique = length, min_length, unique
 
     def is_satisfied_by(self, value) -> bool:
+        if isinstance(value, np.ndarray) and value.ndim == 1:
+            value = value.tolist()
         if not isinstance(value, (list, tuple)):
             return False
         n = len(value)
@@ -263,7 +265,7 @@ class SequenceOf(Constraint):
     def __str__(self) -> str:
         size = f"{self.length} " if self.length is not None else ""
         uniq = "distinct " if self.unique else ""
-        return f"a list or tuple of {size}{uniq}items, each {_join(self.items)}"
+        return f"a list or tuple of {size}{uniq}items (each {_join(self.items)})"
 
 
 def _equal(a, b) -> bool:

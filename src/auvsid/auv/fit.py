@@ -19,7 +19,7 @@ import warnings
 
 import numpy as np
 
-from auvsid._params import Integral, Interval, Real, SequenceOf, StrOptions, validate_params
+from auvsid._params import validate_params
 from auvsid._validation import InputError, as_matrix, check_positive
 from auvsid.auv.attitude import euler_attitude
 from auvsid.auv.lifting import AUVLifting, LiftingSpec, command_lags
@@ -286,17 +286,9 @@ class AUVLifted(BaseEstimator):
     """
 
     _parameter_constraints: dict = {
-        "hu": [Interval(Integral, 0, None)],
-        "hy": [Interval(Integral, 0, None)],
-        "hs": [Interval(Integral, 1, None)],
-        "margin": [Interval(Real, 0, None)],
-        "lags": [SequenceOf([Interval(Real, 0, None), None], length=3), None],
-        "attitude": ["boolean"],
-        "sched": ["boolean"],
-        "deflate": ["boolean"],
-        "roll_leak": [Interval(Real, 0, None, closed="neither"), None],
-        "ridge": [Interval(Real, 0, None)],
-        "siv": [StrOptions({"gated"}), "boolean"],
+        k: LiftingSpec._parameter_constraints[k]
+        for k in ("hu", "hy", "hs", "margin", "lags", "attitude", "sched", "deflate",
+                  "roll_leak", "ridge", "siv")
     }
 
     def __init__(self, hu=4, hy=2, hs=3, margin=0.1, lags=(1.0, 0.1, 0.1), attitude=True,

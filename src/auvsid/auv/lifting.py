@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
 from auvsid._numba import njit
+from auvsid._params import Integral, Interval, Real, SequenceOf, StrOptions, validate_params
 from auvsid._validation import InputError, as_matrix, check_positive
 from auvsid.kernels.basis import deflate_row, trig_channel
 
@@ -125,34 +126,39 @@ class LiftingSpec:
     siv: object = "gated"
     symmetric: bool = False
 
+    #: what each option may be (:mod:`auvsid._params`); :class:`~auvsid.auv.AUVLifted`
+    #: declares its parameters from this table
+    _parameter_constraints: ClassVar[dict] = {
+        "hu": [Interval(Integral, 0, None)],
+        "hy": [Interval(Integral, 0, None)],
+        "hs": [Interval(Integral, 1, None)],
+        "margin": [Interval(Real, 0, None)],
+        # one time constant per command (rpm, rudder, stern); None or 0: no lag
+        "lags": [SequenceOf([Interval(Real, 0, None), None], length=N_IN), None],
+        "attitude": ["boolean"],
+        "sched": ["boolean"],
+        "deflate": ["boolean"],
+        "roll_leak": [Interval(Real, 0, None, closed="neither"), None],
+        "coupling": ["boolean"],
+        "kinematics": [StrOptions({"midpoint", "euler"})],
+        "ridge": [Interval(Real, 0, None)],
+        "siv": [StrOptions({"gated"}), "boolean"],
+        "symmetric": ["boolean"],
+    }
+
     def __post_init__(self):
-        for name, lo in (("hu", 0), ("hy", 0), ("hs", 1)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-                raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
-            object.__setattr__(self, name, int(v))
-        m = float(self.margin)
-        if not (m >= 0 and np.isfinite(m)):
-            raise InputError(f"margin must be a finite number >= 0, got {self.margin!r}")
-        object.__setattr__(self, "margin", m)
+        validate_params(self, params={f.name: getattr(self, f.name) for f in fields(self)})
+        for name in ("hu", "hy", "hs"):
+            object.__setattr__(self, name, int(getattr(self, name)))
+        for name in ("margin", "ridge"):
+            object.__setattr__(self, name, float(getattr(self, name)))
         if self.lags is not None:
-            lags = tuple(self.lags)
-            if len(lags) != N_IN:
-                raise InputError(f"lags must give 3 time constants (rpm, rudder, stern), got "
-                                 f"{self.lags!r}")
-            lags = tuple(None if t is None or t == 0 else check_positive("lag", t)
-                         for t in lags)
-            object.__setattr__(self, "lags", lags)
+            object.__setattr__(self, "lags", tuple(None if t is None or t == 0 else float(t)
+                                                   for t in self.lags))
         if self.roll_leak is not None:
-            object.__setattr__(self, "roll_leak", check_positive("roll_leak", self.roll_leak))
-        r = float(self.ridge)
-        if not (r >= 0 and np.isfinite(r)):
-            raise InputError(f"ridge must be a finite number >= 0, got {self.ridge!r}")
-        object.__setattr__(self, "ridge", r)
-        if self.kinematics not in ("midpoint", "euler"):
-            raise InputError(f"kinematics must be 'midpoint' or 'euler', got {self.kinematics!r}")
-        if self.siv not in ("gated", True, False):
-            raise InputError(f"siv must be 'gated', True or False, got {self.siv!r}")
+            object.__setattr__(self, "roll_leak", float(self.roll_leak))
+        if self.siv != "gated":
+            object.__setattr__(self, "siv", bool(self.siv))
         for name in ("attitude", "sched", "deflate", "coupling", "symmetric"):
             object.__setattr__(self, name, bool(getattr(self, name)))
 
