@@ -167,9 +167,11 @@ def _zigzag(a1=15.0, a2=17.0, a3=16.0, check=10.0, psi0=170.0, first_side=1.0, n
     th = np.unique(np.concatenate([np.linspace(0, 2.4 * np.pi, n), key]))
     amp = np.where(th < np.pi, a1, np.where(th < 2 * np.pi, a2, a3))
     dev = amp * np.sin(th)
-    side = np.where(th < w[0], 1.0, np.where(th < np.pi + w[1], -1.0,
-                                             np.where(th < 2 * np.pi + np.arcsin(check / a3),
-                                                      1.0, -1.0)))
+    # the rudder is reversed on the sample after the one where the deviation reaches ±check
+    side = np.where(th <= w[0], 1.0, np.where(th <= np.pi + w[1], -1.0,
+                                              np.where(th <= 2 * np.pi + np.arcsin(check / a3),
+                                                       1.0, -1.0)))
+    side[0] = 0.0  # amidships, then the first execute
     psi = np.radians(psi0 + first_side * dev)
     psi = (psi + np.pi) % (2 * np.pi) - np.pi  # wrapped: 170° + 15° crosses ±180°
     return psi, np.radians(-20.0) * first_side * side  # rudder of either sign convention
@@ -197,3 +199,30 @@ def test_zigzag_bad_input():
     cut = int(np.argmin(np.unwrap(psi)))  # the record stops just before the second peak
     with pytest.raises(InputError, match="overshoot 2 is not complete"):
         zigzag_overshoots(psi[:cut], delta[:cut])
+
+
+def test_turning_circle_pull_out_ends_the_steady_turn():
+    R = 30.0
+    x, y, psi, delta, t = _turn(R, R, psi0=0.0, turns=1.5)
+    # pull-out: rudder back amidships, the ship leaves the circle on a straight line
+    n = 400
+    psi_end = np.unwrap(psi)[-1]
+    s = 0.05 * np.arange(1, n + 1)
+    x2 = x[-1] + np.cos(psi_end) * s
+    y2 = y[-1] + np.sin(psi_end) * s
+    d = turning_circle(np.r_[x, x2], np.r_[y, y2], np.r_[psi, np.full(n, psi[-1])],
+                       np.r_[delta, np.zeros(n)], np.r_[t, t[-1] + s / 2.0],
+                       steady_after=np.radians(270))
+    assert d["steady_diameter"] == pytest.approx(2 * R, rel=1e-9)
+    assert d["tactical_diameter"] == pytest.approx(2 * R, rel=1e-6)
+
+
+def test_zigzag_overshoots_with_a_measured_rudder():
+    """Neutral offset, a rate-limited rudder and noise: the overshoots with the nominal check
+    are unchanged (the peaks lie well inside the windows between executes)."""
+    psi, delta = _zigzag(psi0=40.0)
+    g = np.random.default_rng(5)
+    ramp = np.convolve(delta, np.ones(15) / 15, mode="full")[: delta.size]  # finite rudder rate
+    measured = np.radians(-1.2) + ramp + np.radians(0.01) * g.standard_normal(delta.size)
+    o1, o2 = zigzag_overshoots(psi, measured, check=np.radians(10.0))
+    assert o1 == pytest.approx(5.0, abs=1e-9) and o2 == pytest.approx(7.0, abs=1e-9)

@@ -430,10 +430,15 @@ def _vec(name, x, n=None):
 
 
 def _first_execute(delta, tol):
-    """Index of the rudder execute: the first sample where δ leaves its initial value."""
-    k = np.flatnonzero(np.abs(delta - delta[0]) > tol)
-    if k.size == 0:
+    """Index of the rudder execute: the first sample where δ leaves its initial value by more
+    than ``tol`` (None: 2 % of its largest departure, above the noise of a measured rudder)."""
+    dev = np.abs(delta - delta[0])
+    span = float(np.max(dev))
+    if span == 0:
         raise InputError("the rudder never moves: no rudder execute in the record")
+    k = np.flatnonzero(dev > (0.02 * span if tol is None else tol))
+    if k.size == 0:
+        raise InputError(f"the rudder never moves by more than rudder_tol={tol}")
     return int(k[0])
 
 
@@ -479,7 +484,7 @@ def circle_fit(x, y):
     return float(a + mx), float(b + my), float(np.sqrt(c + a * a + b * b))
 
 
-def turning_circle(x, y, psi, delta, t, *, steady_after=2 * np.pi, rudder_tol=1e-6):
+def turning_circle(x, y, psi, delta, t, *, steady_after=2 * np.pi, rudder_tol=None):
     """Turning-circle figures of IMO MSC.137(76) from a turning test's time series.
 
     Definitions (MSC/Circ.1053, 2.3): **advance**, the distance travelled in the direction of
@@ -488,8 +493,9 @@ def turning_circle(x, y, psi, delta, t, *, steady_after=2 * np.pi, rudder_tol=1e
     same part; **tactical diameter**, the distance travelled perpendicular to the original
     course from the rudder execute to a 180° change of heading. The **steady turning
     diameter** is that of the circle fitted (:func:`circle_fit`) to the positions once the
-    heading has changed by ``steady_after``, and the **steady turning rate** the least-squares
-    slope of the unwrapped heading over that part. Positions between samples are linearly
+    heading has changed by ``steady_after`` and while the rudder holds the angle it had at
+    180° (a pull-out ends the turn), and the **steady turning rate** the least-squares slope
+    of the unwrapped heading over that part. Positions between samples are linearly
     interpolated at the 90° and 180° crossings.
 
     Parameters
@@ -500,7 +506,8 @@ def turning_circle(x, y, psi, delta, t, *, steady_after=2 * np.pi, rudder_tol=1e
         Heading (rad), with dx/dt ∝ cos ψ, dy/dt ∝ sin ψ; wrapped or not.
     delta : array_like, shape (n,)
         Rudder angle (rad): the execute is the first sample where it leaves its initial value
-        by more than ``rudder_tol``; the original course is the heading there.
+        by more than ``rudder_tol`` (rad; default 2 % of its largest departure from the
+        initial value); the original course is the heading at the sample before.
     t : array_like, shape (n,)
         Time (s), increasing.
     steady_after : float
@@ -528,7 +535,8 @@ def turning_circle(x, y, psi, delta, t, *, steady_after=2 * np.pi, rudder_tol=1e
                                                      ("delta", delta), ("t", t)))
     if np.any(np.diff(t) <= 0):
         raise InputError("t must increase")
-    k0 = max(_first_execute(delta, rudder_tol) - 1, 0)  # last sample before the rudder moves
+    k1 = _first_execute(delta, rudder_tol)
+    k0 = max(k1 - 1, 0)  # last sample before the rudder moves
     psi_u = np.unwrap(psi)
     dpsi = psi_u - psi_u[k0]
     c, s = np.cos(psi_u[k0]), np.sin(psi_u[k0])
@@ -539,7 +547,12 @@ def turning_circle(x, y, psi, delta, t, *, steady_after=2 * np.pi, rudder_tol=1e
     if f90 is None or f180 is None:
         raise InputError(f"the heading changes only {np.degrees(np.max(np.abs(dpsi))):.4g}° "
                          f"after the rudder execute: the turning figures need 180°")
-    steady = np.flatnonzero(np.abs(dpsi) >= steady_after)
+    # the turn lasts while the rudder holds the angle it had at 180° (a pull-out ends it)
+    tol = 0.02 * float(np.max(np.abs(delta - delta[0]))) if rudder_tol is None else rudder_tol
+    k180 = int(np.ceil(f180))
+    moved = np.flatnonzero(np.abs(delta[k180:] - delta[k180]) > tol)
+    end = n if moved.size == 0 else k180 + int(moved[0])
+    steady = np.flatnonzero(np.abs(dpsi[:end]) >= steady_after)
     if steady.size < 3:
         raise InputError(f"the heading changes only {np.degrees(np.max(np.abs(dpsi))):.4g}°: "
                          f"no steady turn after {np.degrees(steady_after):.4g}° "
@@ -558,7 +571,8 @@ def zigzag_overshoots(psi, delta, check=None):
     MSC/Circ.1053, 2.3: the **first overshoot angle** is the additional heading deviation
     experienced following the second rudder execute (the first reversal of the rudder), the
     **second overshoot angle** the one following the third execute. Here: with Δψ = ψ - ψ₀ (ψ₀
-    the heading at the first execute) and k the sample of an execute, the overshoot is
+    the heading at the first execute, when the rudder leaves its initial value) and k the
+    sample of an execute, the overshoot is
     max σ(Δψ - Δψ_k) over the samples up to the next execute, σ = sign Δψ_k (the side the
     heading was turning to when the rudder was reversed); with ``check`` given, the
     overshoot is max σΔψ - check instead (the nominal switching heading, free of the
@@ -569,7 +583,9 @@ def zigzag_overshoots(psi, delta, check=None):
     psi : array_like, shape (n,)
         Heading (rad), wrapped or not.
     delta : array_like, shape (n,)
-        Rudder angle (rad); an execute is a change of its sign (zeros are held over).
+        Rudder angle (rad). Its side is taken about its initial (neutral) value with a
+        hysteresis of a quarter of its largest departure; an execute is a change of side,
+        dated back to the last sample before the rudder started moving towards the new side.
     check : float, optional
         Heading change at which the rudder is reversed (rad), e.g. ``np.radians(10)`` in a
         10°/10° zig-zag.
@@ -586,25 +602,32 @@ def zigzag_overshoots(psi, delta, check=None):
     >>> psi = np.radians(np.where(th < np.pi, 15, 17) * np.sin(th))
     >>> sw = np.radians(10)
     >>> d = np.where(th < np.arcsin(10 / 15), 1.0, np.where(psi > -sw, -1.0, 1.0))
+    >>> d[0] = 0.0  # amidships until the first execute
     >>> [round(v, 6) for v in zigzag_overshoots(psi, 0.17 * d, check=sw)]
     [5.0, 7.0]
     """
     psi = np.unwrap(_vec("psi", psi))
     delta = _vec("delta", delta, psi.size)
-    sign = np.sign(delta)
-    nz = np.flatnonzero(sign != 0)
-    if nz.size == 0:
+    dev = delta - delta[0]  # about the rudder's initial (neutral) value
+    span = float(np.max(np.abs(dev)))
+    if span == 0:
         raise InputError("the rudder is never deflected: not a zig-zag test")
-    first = int(nz[0])
-    held = sign.copy()
-    for i in range(first + 1, held.size):  # a zero rudder keeps the last side
-        if held[i] == 0:
-            held[i] = held[i - 1]
-    rev = first + 1 + np.flatnonzero(held[first + 1:] != held[first:-1])
+    side = np.zeros(dev.size)
+    for i in range(dev.size):  # hysteresis at ±span/4: measurement noise is no execute
+        side[i] = 1.0 if dev[i] > span / 4 else -1.0 if dev[i] < -span / 4 else (
+            side[i - 1] if i else 0.0)
+    events = [int(k) for k in np.flatnonzero(np.diff(side) != 0) + 1]
+    executes = []
+    for j in events:  # back to the last sample before the rudder moved towards the new side
+        new = side[j]
+        while j > 0 and new * (delta[j] - delta[j - 1]) > 0:
+            j -= 1
+        executes.append(j)
+    rev = np.array(executes[1:], dtype=int)
     if rev.size < 2:
         raise InputError(f"the rudder reverses {rev.size} time(s): a zig-zag's two overshoots "
                          f"need the second and the third execute")
-    dpsi = psi - psi[first]
+    dpsi = psi - psi[executes[0]]
     out = []
     for j in (0, 1):
         k = int(rev[j])
