@@ -274,6 +274,12 @@ def test_dataflash_bad_input_one_line(tmp_path):
         with pytest.raises(InputError, match=pat) as exc:
             read_log(p, [], [sel])
         assert "\n" not in str(exc.value)
+    data = p.read_bytes()  # 50 zero bytes inside the records: skipped with one warning
+    junk = tmp_path / "junk.bin"
+    junk.write_bytes(data[:2000] + b"\x00" * 50 + data[2000:])
+    with pytest.warns(UserWarning, match="corrupted DataFlash records skipped"):
+        raw = mav_io.read(junk, ["IMU.GyrX"])
+    assert raw["IMU.GyrX"][1].size >= N - 1
     bad = tmp_path / "bad.bin"
     bad.write_bytes(b"not a log at all")
     with pytest.raises(InputError, match="not a DataFlash log"):

@@ -30,8 +30,11 @@ Two formats:
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 import struct
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -128,9 +131,22 @@ def _df_open(path: Path) -> Any:
         raise InputError(f"{path}: not a DataFlash log (first record is type {data[2]}, "
                          f"not FMT)")
     try:
-        return DFReader.DFReader_binary(str(path), zero_time_base=True)
+        with _quiet(path):
+            return DFReader.DFReader_binary(str(path), zero_time_base=True)
     except Exception as err:
         raise InputError(f"{path}: corrupted DataFlash log ({_one_line(err)})") from None
+
+
+@contextlib.contextmanager
+def _quiet(path):
+    """pymavlink prints a line per corrupted byte it skips: one warning instead."""
+    sink = io.StringIO()
+    with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+        yield
+    skipped = [ln for ln in sink.getvalue().splitlines() if ln.startswith("Skipped")]
+    if skipped:
+        warnings.warn(f"{path}: corrupted DataFlash records skipped ({len(skipped)} run(s); "
+                      f"first: {skipped[0].strip()})", UserWarning, stacklevel=4)
 
 
 def _df_time_field(path, fmt, time: str | None) -> str:
@@ -147,6 +163,13 @@ def _df_time_field(path, fmt, time: str | None) -> str:
 
 def _df_read(path: Path, selectors: list[str], time: str | None) -> dict:
     log = _df_open(path)
+    try:
+        return _df_channels(log, path, selectors, time)
+    finally:
+        log.close()
+
+
+def _df_channels(log: Any, path: Path, selectors: list[str], time: str | None) -> dict:
     parsed = {s: parse_selector(s) for s in selectors}
     by_name = {f.name: f for f in log.formats.values()}
     for s, (msg, _inst, sysid, field, idx) in parsed.items():
@@ -164,11 +187,9 @@ def _df_read(path: Path, selectors: list[str], time: str | None) -> dict:
     names = sorted({p[0] for p in parsed.values()})
     rows: dict[str, list] = {n: [] for n in names}
     log.rewind()
-    while True:
-        m = log.recv_match(type=names)
-        if m is None:
-            break
-        rows[m.get_type()].append(m)
+    with _quiet(path):
+        while (m := log.recv_match(type=names)) is not None:
+            rows[m.get_type()].append(m)
     out = {}
     for s, (msg, inst, _sys, field, _idx) in parsed.items():
         fmt = by_name[msg]
@@ -209,10 +230,14 @@ def _df_inspect(path: Path) -> dict:
     fields: dict[str, list[str]] = {}
     skip = {"FMT", "FMTU", "UNIT", "MULT", "PARM", "MSG", "FILE"}
     log.rewind()
-    while True:
-        m = log.recv_msg()
-        if m is None:
-            break
+    msgs = []
+    try:
+        with _quiet(path):
+            while (m := log.recv_msg()) is not None:
+                msgs.append(m)
+    finally:
+        log.close()
+    for m in msgs:
         fmt = m.fmt
         if fmt.name in skip:
             continue
