@@ -323,13 +323,55 @@ def propagator_solve(F, G):  # pragma: no cover - compiled; twin tested
     Prop^T = (G Q) R^{-T}: the exact minimiser of ||G - Prop^T F||_F (Mercere, Lecoeuche &
     Lovera 2004, extended-IV propagator criterion) from the stored products, every sample.
     No inverse is propagated, so nothing drifts, and the conditioning is kappa(F), not
-    kappa(F)^2 of the normal equations.  Cost about 2 nxi n^2 + 2 (lf - n) nxi n flops.
+    kappa(F)^2 of the normal equations.  The n Householder reflections are applied to
+    [F^T, G^T] (stored as the rows of [F; G]) in place of forming Q (Golub & Van Loan 2013,
+    §5.2.2; n is the order, so the loops are short): cost about 2 nxi n lf flops.
 
     F (n, nxi), G (lf - n, nxi); returns Prop^T (lf - n, n).
     """
-    Q, R = np.linalg.qr(np.ascontiguousarray(F.T))
-    GQ = G @ np.ascontiguousarray(Q)
-    return np.linalg.solve(R, GQ.T).T  # GQ R^{-T} = (R^{-1} (GQ)^T)^T
+    n, nxi = F.shape
+    m = G.shape[0]
+    Xt = np.empty((n + m, nxi))  # rows of [F; G] = columns of [F^T, G^T] (contiguous loops)
+    Xt[:n] = F
+    Xt[n:] = G
+    v = np.empty(nxi)
+    for k in range(n):
+        xk = Xt[k]
+        nrm = 0.0
+        for i in range(k, nxi):
+            nrm += xk[i] * xk[i]
+        nrm = np.sqrt(nrm)
+        if nrm == 0.0:
+            continue
+        alpha = -nrm if xk[k] >= 0.0 else nrm
+        v[k] = xk[k] - alpha
+        vv = v[k] * v[k]
+        for i in range(k + 1, nxi):
+            v[i] = xk[i]
+            vv += v[i] * v[i]
+        xk[k] = alpha
+        for i in range(k + 1, nxi):
+            xk[i] = 0.0
+        if vv == 0.0:
+            continue
+        f = 2.0 / vv
+        for j in range(k + 1, n + m):
+            xj = Xt[j]
+            d = 0.0
+            for i in range(k, nxi):
+                d += v[i] * xj[i]
+            d *= f
+            for i in range(k, nxi):
+                xj[i] -= d * v[i]
+    # R[i, j] = Xt[j, i] (upper), (Q^T G^T)[i, c] = Xt[n + c, i]:  R Prop^T[c] = (Q^T G^T)[:, c]
+    P = np.empty((m, n))
+    for c in range(m):
+        for i in range(n - 1, -1, -1):
+            acc = Xt[n + c, i]
+            for j in range(i + 1, n):
+                acc -= Xt[j, i] * P[c, j]
+            P[c, i] = acc / Xt[i, i]
+    return P
 
 
 @njit
