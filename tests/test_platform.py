@@ -153,6 +153,22 @@ def test_runtime_telemetry_equals_run_mission():
     assert np.any(tel["commands"][tel["t"][:, 0] < 12.0, 1] != math.radians(6.0))
 
 
+def _close(a, b, path="payload"):
+    """Equal structure and strings, floats to 1e-8 relative."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), path
+        for k in a:
+            _close(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _close(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) and isinstance(b, float):
+        assert a == pytest.approx(b, rel=1e-8, abs=1e-10), path
+    else:
+        assert a == b, path
+
+
 def test_one_process_and_process_per_component_give_identical_messages():
     """The two routes: LocalBus and ProcessBus, same deploy, ticks, override, fault."""
     def fly(processes):
@@ -172,11 +188,17 @@ def test_one_process_and_process_per_component_give_identical_messages():
 
     one, many = fly(False), fly(True)
     assert [m["topic"] for m in one] == [m["topic"] for m in many]
-    assert one == many
+    # telemetry and events bit for bit; the identifier's figures to 1e-8 (its LAPACK calls,
+    # a QR and Cholesky factorisations, may round differently in another process)
+    assert [m for m in one if m["topic"] != "identifier"] == \
+        [m for m in many if m["topic"] != "identifier"]
+    for a, b in zip(one, many, strict=True):
+        if a["topic"] == "identifier":
+            _close(a["payload"], b["payload"])
     ident = [m["payload"] for m in one if m["topic"] == "identifier"]
-    # learnt on the first 200 samples (t = 0-19.9 s), then a report every 1 s: 19.9 ... 39.9 s
-    assert len(ident) == 21
-    assert [p["n_samples"] for p in ident] == list(range(200, 401, 10))
+    # learnt on the first 200 samples (t = 0-19.9 s), then a report every 5 s: 19.9 ... 39.9 s
+    assert len(ident) == 5
+    assert [p["n_samples"] for p in ident] == list(range(200, 401, 50))
     assert all(p["status"] == "tracking" and len(p["eig_re"]) == 6 for p in ident)
     assert all(p["headline"] == "auv" and set(p["models"]) == {"auv", "seed"} for p in ident)
     assert all(p["models"]["seed"]["spectral_radius"] < 1.0 for p in ident)   # stable=True
@@ -210,8 +232,8 @@ def test_platform_state_actions_and_refusals():
         dr = np.asarray(st.rows["delta_r"])
         assert len(t) == 80
         assert np.all(dr[(t >= 10.0) & (t < 20.0)] == pytest.approx(5.0, abs=1e-12))
-        # the identifier learnt 30 s (300 samples), then reported every 1 s: 29.9 ... 39.9 s
-        assert len(st.identifier) == 11
+        # the identifier learnt 30 s (300 samples), then reported every 5 s: 29.9 ... 39.9 s
+        assert len(st.identifier) == 3
         assert st.identifier[-1]["n_samples"] == 400
         # a new tab gets everything; a cursor at the end gets nothing new
         full = st.since(None)

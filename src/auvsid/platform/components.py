@@ -388,7 +388,7 @@ def prediction_quality(yp, y, noise_std, min_excitation: float = MIN_EXCITATION)
             continue
         f = 100.0 * (1.0 - np.linalg.norm(yj - pj) / den)  # NRMSE fit
         rms = float(np.sqrt(np.mean((yj - pj) ** 2)))
-        exc = float(np.std(yj)) / sd[j]
+        exc = float(np.std(yj) / sd[j])
         out["fit"].append(float(f) if math.isfinite(f) else None)
         out["error_ratio"].append(float(rms / sd[j]) if math.isfinite(rms) else None)
         out["excitation"].append(exc)
@@ -569,7 +569,14 @@ class Identifier:
         if msg["topic"] == "deploy":
             self._reset()
             return []
-        p = msg["payload"]
+        from auvsid._threads import single_threaded_blas
+
+        # small matrices: one BLAS thread (a pool of spinning threads on a busy machine
+        # made an output-error solve 100x slower)
+        with single_threaded_blas():
+            return self._telemetry(msg["payload"])
+
+    def _telemetry(self, p: dict) -> list:
         out = []
         n_learn = int(round(self.learn_s / self.dt))
         if not self.u:
@@ -634,9 +641,11 @@ class Identifier:
             warnings.simplefilter("ignore")
             model = self._model(name, u, y)
             if name == "auv":
-                # the lifted model's predictor carries the command-lag and attitude states:
-                # run it from the deploy (the vehicle's rest) so that they are the vehicle's
-                # at the window's start, and score the window
+                # the lifted model's predictor carries the command-lag and attitude states
+                # (the attitude integrated from the rates): run it from the deploy (the
+                # vehicle at rest) so that they are the vehicle's at the window's start,
+                # and score the window (a run started mid-record mispredicts by the missed
+                # attitude; the cost grows with the mission: 0.3 s at 600 s on one core)
                 ua = np.asarray(self.c, dtype=float)
                 ya = np.asarray(self.y, dtype=float)
                 yp = np.asarray(model.predict(ua, ya, steps=self.steps), dtype=float)[-n:]
@@ -682,5 +691,11 @@ def component_specs(vehicle: str = "remus100-fossen", seed: int = 0, on_alarm: s
     ['VehicleComputer', 'Identifier']
     """
     return [(VehicleComputer, (vehicle, seed, on_alarm, 0.02, 0.1, diagnosis)),
-            (Identifier, (0.1, learn_s, 60.0, 1.0, 10, 6, 0.9995, True, None, ("auv", "seed"),
-                          vehicle))]
+            (Identifier, (0.1, learn_s, 60.0, REPORT_S, 10, 6, 0.9995, True, None,
+                          ("auv", "seed"), vehicle))]
+
+
+#: Simulation seconds between the platform identifier's reports: each scores both models on
+#: the trailing window (about 0.1 s of one core early in a mission), so that `--speed-up 20`
+#: leaves the clock room.
+REPORT_S = 5.0

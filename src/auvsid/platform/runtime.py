@@ -468,7 +468,9 @@ class Platform:
         next_tick = loop.time()
         while True:
             next_tick += self.tick_s
-            await asyncio.sleep(max(0.0, next_tick - loop.time()))
+            # at least a fifth of a tick between advances: the operator's commands (which
+            # wait for the lock an advance holds) always get their turn
+            await asyncio.sleep(max(0.2 * self.tick_s, next_tick - loop.time()))
             now = loop.time()
             if next_tick < now - self.tick_s:   # woke late: schedule from now
                 next_tick = now
@@ -492,8 +494,9 @@ class Platform:
                 anchor = (now, self.state.t, key)
                 lag = self.tick_s * self.speed_up
             if lag > 0:
-                try:
-                    await asyncio.to_thread(self.advance, lag)
+                try:  # at most two ticks' worth at once: the lock is never held long
+                    await asyncio.to_thread(self.advance, min(lag, 2.0 * self.tick_s
+                                                              * self.speed_up))
                 except Exception as exc:  # a component's bug: stop the clock, keep serving
                     self.clock_error = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
                     self.state.events.append({"t": self.state.t, "event": "clock_stopped",
