@@ -440,3 +440,59 @@ def test_cli_serves_with_one_process_per_component(tmp_path):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+@pytest.mark.parametrize("sig, keep", [("SIGTERM", False), ("SIGINT", False),
+                                       ("SIGTERM", True)])
+def test_cli_session_folder_is_removed_on_a_signal_unless_kept(tmp_path, sig, keep):
+    """`auvsid platform serve` writes the downloaded log into its session folder; SIGTERM or
+    SIGINT stops the server and removes the folder, `--keep` keeps it (and says where)."""
+    import os
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+    import urllib.error
+    import urllib.request
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    code = "import sys; from auvsid.cli import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "platform", "serve", "--port", str(port),
+            "--speed-up", "50"] + (["--keep"] if keep else [])
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env={**os.environ, "TMPDIR": str(tmp_path)})
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 30
+        while True:
+            try:
+                urllib.request.urlopen(base + "/api/state", timeout=5).read()
+                break
+            except (urllib.error.URLError, ConnectionError):
+                assert proc.poll() is None and time.time() < deadline, proc.stderr.read()
+                time.sleep(0.2)
+        req = urllib.request.Request(base + "/api/command",
+                                     data=b'{"command": "deploy", "mission": "circle"}',
+                                     headers={"Content-Type": "application/json"})
+        urllib.request.urlopen(req, timeout=5).read()
+        time.sleep(1.0)
+        assert urllib.request.urlopen(base + "/api/log.csv", timeout=30).read()
+        folders = list(tmp_path.glob("auvsid-platform-*"))
+        assert len(folders) == 1 and (folders[0] / "session.csv").exists()
+    finally:
+        proc.send_signal(getattr(signal, sig))
+        try:
+            _, err = proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            raise
+    assert proc.returncode is not None          # the server stopped on the signal
+    left = list(tmp_path.glob("auvsid-platform-*"))
+    if keep:
+        assert left == folders and str(folders[0]) in err.decode()
+    else:
+        assert left == []
