@@ -277,7 +277,8 @@ def part_ratio(quick):
 
     The same REMUS record (4 harmonics, the Hammerstein AUV size) is fed to the estimators of
     this tree and of the previous release (``/work/prev`` or ``$AUVSID_PREV_SRC``), each in
-    its own interpreter; the ratio is us/update now over us/update before (best of 2 blocks).
+    its own interpreter, alternating three times; the ratio is the median over the pairs of
+    us/update now over us/update before (each the best of 2 blocks).
     """
     import os
     import subprocess
@@ -289,22 +290,26 @@ def part_ratio(quick):
     u, y, _, _ = remus(0, 1200.0 if quick else 1500.0)
     n0 = min(6000, u.shape[0] - 3000)
     nb = 500 if quick else 1200
-    res = {}
+    runs = {"now": [], "previous": []}
     with tempfile.TemporaryDirectory() as tmp:
         f = Path(tmp) / "d.npz"
         np.savez(f, u=u, y=y)
         now = Path(os.environ.get("AUVSID_NOW_SRC", ROOT / "src"))
-        for label, src in (("now", now), ("previous", prev)):
-            env = dict(os.environ, PYTHONPATH=str(src))
-            r = subprocess.run([sys.executable, "-c", _RATIO_CODE, str(f), str(n0), str(nb)],
-                               env=env, capture_output=True, text=True, check=True)
-            res[label] = json.loads(r.stdout.strip().splitlines()[-1])
+        for _ in range(1 if quick else 3):  # alternate the trees: a shared machine's load drifts
+            for label, src in (("now", now), ("previous", prev)):
+                env = dict(os.environ, PYTHONPATH=str(src))
+                r = subprocess.run([sys.executable, "-c", _RATIO_CODE, str(f), str(n0),
+                                    str(nb)], env=env, capture_output=True, text=True,
+                                   check=True)
+                runs[label].append(json.loads(r.stdout.strip().splitlines()[-1]))
     rows = []
-    for name, us in res["now"].items():
-        before = res["previous"].get(name)
+    for name in runs["now"][0]:
+        ratios = [a[name] / b[name] for a, b in zip(runs["now"], runs["previous"], strict=True)]
+        us = float(np.median([a[name] for a in runs["now"]]))
+        before = float(np.median([b[name] for b in runs["previous"]]))
         rows.append({"method": name, "us_update_now": us, "us_update_previous": before,
-                     "ratio_now_over_previous": None if before is None else us / before,
-                     "updates_per_s_now": 1e6 / us})
+                     "ratio_now_over_previous": float(np.median(ratios)),
+                     "ratios_per_pair": ratios, "updates_per_s_now": 1e6 / us})
     return {"size": "Hammerstein AUV N_h=4 (r_e=72, dim phi=234)", "previous_src": str(prev),
             "rows": rows}
 
