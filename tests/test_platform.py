@@ -496,3 +496,34 @@ def test_cli_session_folder_is_removed_on_a_signal_unless_kept(tmp_path, sig, ke
         assert left == folders and str(folders[0]) in err.decode()
     else:
         assert left == []
+
+
+def test_real_time_clock_holds_its_speed_up_or_says_it_cannot():
+    """The clock at 10x for 4 s of wall time: the simulation follows wall time x 10 within
+    2 % (its achieved speed-up says the same), or the clock says it cannot keep up."""
+    import asyncio
+    import time
+
+    pf = Platform(diagnosis=False, speed_up=10.0, learn_s=30.0)
+    try:
+        pf.command({"command": "deploy", "mission": "circle", "duration": 600})
+
+        async def run(seconds):
+            task = asyncio.create_task(pf.run_clock())
+            await asyncio.sleep(0.5)               # the clock's first ticks anchor it
+            t0, w0 = pf.state.t, time.monotonic()
+            await asyncio.sleep(seconds)
+            t1, w1 = pf.state.t, time.monotonic()
+            task.cancel()
+            return (t1 - t0) / (w1 - w0)
+
+        ratio = asyncio.run(run(12.0))
+        clock = dict(pf.clock)
+    finally:
+        pf.close()
+    assert clock["requested"] == 10.0
+    if clock["keeping_up"]:
+        assert ratio == pytest.approx(10.0, rel=0.02)
+        assert clock["achieved"] == pytest.approx(10.0, rel=0.02)
+    else:
+        assert [e for e in pf.state.events if e["event"] == "clock_behind"]
