@@ -27,7 +27,7 @@ test: install
 # The numerically sensitive tests again under two OpenBLAS kernels other than the one the
 # machine picks (results must not depend on the BLAS kernel: AMD EPYC machines run Haswell's,
 # many Intel ones SkylakeX's); .ci/run runs it after `make test`.
-PORTABLE_TESTS := tests/test_identify_hammerstein.py::test_seed_literal_construction_loses_the_order_gap \
+PORTABLE_TESTS := tests/test_identify_hammerstein.py::test_seed_literal_construction_picks_a_wrong_order_when_it_is_chosen \
                   tests/test_platform.py::test_identifier_reports_a_learnable_model
 test-portable: install
 	OPENBLAS_CORETYPE=Haswell $(PY) -m pytest -q -m "not slow" $(PORTABLE_TESTS)

@@ -216,7 +216,7 @@ def test_registered_strategy_is_tried_first_and_may_decline():
         auto.STRATEGIES[:] = saved
 
 
-def test_seed_literal_construction_loses_the_order_gap():
+def test_seed_literal_construction_picks_a_wrong_order_when_it_is_chosen():
     # docs/theory/hammerstein.md on the same data as above: with the order chosen from the singular
     # values (the
     # default, order=None), the literal construction loses the gap at the true order (2)

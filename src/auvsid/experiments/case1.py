@@ -16,8 +16,8 @@ import numpy as np
 from auvsid.experiments.common import (
     SCORED,
     CaseResult,
-    evaluate,
     curves_caption,
+    evaluate,
     plot_curves,
     plot_predictions,
     plot_singular_values,

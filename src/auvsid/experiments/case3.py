@@ -21,8 +21,8 @@ from matplotlib.figure import Figure
 from auvsid.experiments.case1 import Fitted, batch_methods, singular_values
 from auvsid.experiments.common import (
     CaseResult,
-    evaluate,
     curves_caption,
+    evaluate,
     plot_curves,
     plot_predictions,
     plot_singular_values,
