@@ -23,6 +23,7 @@ Not consistent under input noise (the LS H is biased): that is what PM-EIV is fo
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from auvsid.kernels.hankel import hankel_rows, n_columns
 from auvsid.recursive import kernels as K
 from auvsid.recursive._base import RecursiveEstimator, weighted_columns
 
-__all__ = ["RecursivePOMOESP", "TRACKERS", "REORTH_EVERY"]
+__all__ = ["RecursivePOMOESP", "PASTState", "TRACKERS", "REORTH_EVERY"]
 
 TRACKERS = ("eiv-past", "past")
 
@@ -42,6 +43,51 @@ TRACKERS = ("eiv-past", "past")
 #: PAST's W is orthonormal only asymptotically (Yang 1995), and with forgetting < 1 and poor
 #: excitation it drifts; the eigenvalues of A are unchanged by it (a similarity)
 REORTH_EVERY = 1000
+
+
+@dataclass
+class PASTState:
+    """Everything RecursivePOMOESP carries from one sample to the next (O(1) in the samples).
+
+    With r the lifted input width, l the outputs, f the future and p the past horizon:
+    rf = r f, nz = (r + l) p, lf = l f, n the order.
+
+    Attributes
+    ----------
+    R : ndarray, shape (rf, rf + nz + lf)
+        First rf rows of the upper-triangular factor of the weighted, centred data rows
+        [e_f, z_p, y_f] (positive diagonal; [L11; L21; L31]^T), updated by Givens rotations.
+    w : float
+        Sum of the exponential weights (Welford form of the centring).
+    mean : ndarray, shape (rf + nz + lf,)
+        Exponentially weighted mean of the data rows.
+    rf, nz : int
+        Widths of the future-input block and of the PO instrument z_p.
+    t : int
+        Samples since the last re-orthonormalisation of the PAST basis.
+    Wb : ndarray, shape (lf, n)
+        PAST basis W of col(Gamma_f).
+    P : ndarray, shape (n, n)
+        PAST's inverse correlation (W^T C W)^{-1}.
+    A : ndarray, shape (n, n)
+        A from ``Wb`` by shift invariance (updated every sample).
+    C : ndarray, shape (l, n)
+        C = the first block row of ``Wb``.
+    Rzx : ndarray, shape (lf, nz), or None
+        PO statistic L32 L22^T tracked by EIV-PAST (``tracker="eiv-past"``); None for PAST.
+    """
+
+    R: np.ndarray
+    w: float
+    mean: np.ndarray
+    rf: int
+    nz: int
+    Wb: np.ndarray
+    P: np.ndarray
+    A: np.ndarray
+    C: np.ndarray
+    t: int = 0
+    Rzx: np.ndarray | None = None
 
 
 class RecursivePOMOESP(RecursiveEstimator):
@@ -154,58 +200,58 @@ class RecursivePOMOESP(RecursiveEstimator):
         if np.linalg.svd(R[:rf, :rf], compute_uv=False)[-1] <= 1e-12 * abs(R[0, 0]):
             raise InputError("the future-input block is singular on the initial window: the "
                              "input is not persistently exciting (richer or longer data)")
-        self._st = st = {"R": R[:rf].copy(), "w": W, "mean": mean, "rf": rf, "nz": nz, "t": 0}
         if self.tracker == "eiv-past":
             U, sv, _ = np.linalg.svd(Rzx, full_matrices=False)
-            st["Rzx"] = Rzx
         else:
             L22 = R[rf:, rf + nz :].T  # ordinary statistic: Sum z3 z3^T = [L32 L33][L32 L33]^T
             U, sv, _ = np.linalg.svd(L22, full_matrices=False)
-        st["Wb"] = U[:, :n].copy()  # PAST basis W (lf x n)
-        st["P"] = np.diag(1.0 / np.maximum(sv[:n] ** 2, 1e-300))  # (W^T C W)^-1
-        K.reorthonormalize(st["Wb"], st["P"])  # the same basis (it is orthonormal): the
+        Wb = U[:, :n].copy()  # PAST basis W (lf x n)
+        P = np.diag(1.0 / np.maximum(sv[:n] ** 2, 1e-300))  # (W^T C W)^-1
+        K.reorthonormalize(Wb, P)  # the same basis (it is orthonormal): the
         # periodic step's form from the start (and compiled here, not in the stream)
-        st["A"], st["C"] = K.ac_from_basis(st["Wb"], l)
+        A, C = K.ac_from_basis(Wb, l)
+        self._st = PASTState(R=R[:rf].copy(), w=W, mean=mean, rf=rf, nz=nz, Wb=Wb, P=P, A=A,
+                             C=C, t=0, Rzx=Rzx if self.tracker == "eiv-past" else None)
 
     def _step(self, be, by):
         st = self._st
         p = self.past_
         lam = self._lam_now()  # forgetting (raised after an alarm with action="forget")
         x = np.concatenate((be[p:].ravel(), be[:p].ravel(), by[:p].ravel(), by[p:].ravel()))
-        w_new, sc, iw = K.welford_weights(st["w"], lam)
-        d = x - st["mean"]
-        st["mean"] += iw * d
-        st["w"] = w_new
+        w_new, sc, iw = K.welford_weights(st.w, lam)
+        d = x - st.mean
+        st.mean += iw * d
+        st.w = w_new
         d *= sc
-        rf, nz = st["rf"], st["nz"]
-        rem = K.givens_append(st["R"], d, np.sqrt(lam), rf)  # Givens update (Lovera et al. 2000)
+        rf, nz = st.rf, st.nz
+        rem = K.givens_append(st.R, d, np.sqrt(lam), rf)  # Givens update (Lovera et al. 2000)
         z2, z3 = rem[:nz].copy(), rem[nz:].copy()
         if self.tracker == "eiv-past":
-            K.eivpast_step(st["Wb"], st["P"], st["Rzx"], z3, z2, lam)  # EIV-PAST (Gustafsson 1998)
+            K.eivpast_step(st.Wb, st.P, st.Rzx, z3, z2, lam)  # EIV-PAST (Gustafsson 1998)
         else:
-            K.past_step(st["Wb"], st["P"], z3, lam)  # PAST (Yang 1995)
-        st["t"] += 1
-        if st["t"] >= REORTH_EVERY:  # periodic re-orthonormalisation of the PAST basis
-            st["t"] = 0
-            K.reorthonormalize(st["Wb"], st["P"])
+            K.past_step(st.Wb, st.P, z3, lam)  # PAST (Yang 1995)
+        st.t += 1
+        if st.t >= REORTH_EVERY:  # periodic re-orthonormalisation of the PAST basis
+            st.t = 0
+            K.reorthonormalize(st.Wb, st.P)
         if self._detecting:  # the part of z3_bar outside the tracked subspace
-            Wb = st["Wb"]
+            Wb = st.Wb
             self._last_residual = z3 - Wb @ np.linalg.lstsq(Wb, z3, rcond=None)[0]
-        st["A"], st["C"] = K.ac_from_basis(st["Wb"], self._tf["l"])  # shift invariance
+        st.A, st.C = K.ac_from_basis(st.Wb, self._tf["l"])  # shift invariance
 
     def _ac(self):
-        return self._st["A"], self._st["C"]
+        return self._st.A, self._st.C
 
     def _bd_stale(self):
         return True  # the PAST basis moves: re-extract M, N in the current coordinates
 
     def _compute_bd(self):
         st = self._st
-        gamma = st["Wb"]
+        gamma = st.Wb
         n = gamma.shape[1]
-        rf = st["rf"]
-        R = st["R"]
-        H = np.linalg.solve(R[:, :rf], R[:, rf + st["nz"] :]).T  # L31 L11^{-1}
+        rf = st.rf
+        R = st.R
+        H = np.linalg.solve(R[:, :rf], R[:, rf + st.nz :]).T  # L31 L11^{-1}
         Q = np.linalg.qr(gamma, mode="complete")[0]
         B, D = bd_nullspace(Q, n, H, gamma, self._tf["l"], rf // self.horizon_,
                             self._tf["d_free"])

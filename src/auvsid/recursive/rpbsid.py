@@ -41,6 +41,7 @@ EIV-consistent.
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -51,11 +52,58 @@ from auvsid.recursive import kernels as K
 from auvsid.recursive._base import RecursiveEstimator
 from auvsid.recursive.pmeiv import select_rows
 
-__all__ = ["RPBSID", "gk_rows", "RIDGE_STATE"]
+__all__ = ["RPBSID", "RPBSIDState", "gk_rows", "RIDGE_STATE"]
 
 #: relative ridge of the [C D c1] and [A B K b] warm-start normal matrices (times their mean
 #: diagonal): keeps the square-root factors finite when a state direction is unexcited
 RIDGE_STATE = 1e-12
+
+
+@dataclass
+class RPBSIDState:
+    """Everything RPBSID carries from one sample to the next (O(1) in the samples).
+
+    With r the lifted input width, l the outputs, q = r + l the width of z = [e; y], p the
+    past window, n the order, rf the number of inputs with feedthrough and c in {0, 1} the
+    intercept column: the three square-root RLS (:func:`~auvsid.recursive.kernels.rls_step`),
+    each a coefficient matrix and the Cholesky factor S of its inverse correlation
+    (S S^T = G^{-1}).
+
+    Attributes
+    ----------
+    Th : ndarray, shape (l, q p + rf + c)
+        VARX coefficients [Theta, D, c] of the one-step predictor.
+    S : ndarray, shape (q p + rf + c, q p + rf + c)
+        Square-root factor of the VARX RLS.
+    T1 : ndarray, shape (l, n + rf + c)
+        [C D c1] (y(k) on x_hat(k), e(k), 1).
+    S1 : ndarray, shape (n + rf + c, n + rf + c)
+        Square-root factor of the [C D c1] RLS.
+    T2 : ndarray, shape (n, n + r + l + c)
+        [A B K b] (x_hat(k+1) on x_hat(k), e(k), eps(k), 1).
+    S2 : ndarray, shape (n + r + l + c, n + r + l + c)
+        Square-root factor of the [A B K b] RLS.
+    sel : ndarray of int, shape (n,)
+        Fixed row selection of O_f (chosen at initialisation).
+    mask : ndarray of bool, shape (r,)
+        Lifted inputs with feedthrough.
+    q, n : int
+        Width of z = [e; y] and the order.
+    one : ndarray, shape (c,)
+        The intercept regressor (ones; empty without intercepts).
+    """
+
+    Th: np.ndarray
+    S: np.ndarray
+    T1: np.ndarray
+    S1: np.ndarray
+    T2: np.ndarray
+    S2: np.ndarray
+    sel: np.ndarray
+    mask: np.ndarray
+    q: int
+    n: int
+    one: np.ndarray
 
 
 def gk_rows(theta_past: np.ndarray, rows: np.ndarray, l: int, q: int, p: int,
@@ -257,45 +305,45 @@ class RPBSID(RecursiveEstimator):
         G2 += RIDGE_STATE * np.trace(G2) / G2.shape[0] * np.eye(G2.shape[0])
         T2 = np.linalg.solve(G2, (R2 * sw).T @ (X[1:] * sw)).T
         S2 = K.sqrt_factor(G2)
-        self._st = {"Th": Th, "S": S0, "T1": T1, "S1": S1, "T2": T2, "S2": S2, "sel": sel,
-                    "mask": mask, "q": q, "n": n, "one": np.ones(c)}
+        self._st = RPBSIDState(Th=Th, S=S0, T1=T1, S1=S1, T2=T2, S2=S2, sel=sel, mask=mask,
+                               q=q, n=n, one=np.ones(c))
 
     def _step(self, be, by):
         st = self._st
         p = self.past_
         lam = self._lam_now()  # forgetting (raised after an alarm with action="forget")
-        q, mask, one = st["q"], st["mask"], st["one"]
+        q, mask, one = st.q, st.mask, st.one
         l = by.shape[1]
         zw = np.hstack((be, by))  # (p+1, q): z(k-p) .. z(k)
         zp = zw[:p].ravel()
         zp1 = zw[1:].ravel()
         ek = be[p]
         yk = by[p]
-        ev = K.rls_step(st["Th"], st["S"], np.concatenate((zp, ek[mask], one)), yk, lam)  # VARX
+        ev = K.rls_step(st.Th, st.S, np.concatenate((zp, ek[mask], one)), yk, lam)  # VARX
         self._last_residual = ev  # a-priori VARX error: the change detector's residual
-        S = gk_rows(st["Th"][:, : q * p], st["sel"], l, q, p)  # fixed selection of O_f
+        S = gk_rows(st.Th[:, : q * p], st.sel, l, q, p)  # fixed selection of O_f
         x0 = S @ zp  # x_hat(k)
         x1 = S @ zp1  # x_hat(k+1), same Theta (module note 3)
         r1 = np.concatenate((x0, ek[mask], one))
-        K.rls_step(st["T1"], st["S1"], r1, yk, lam)  # [C D c1]
-        eps = yk - st["T1"] @ r1  # innovation estimate (a posteriori)
-        K.rls_step(st["T2"], st["S2"], np.concatenate((x0, ek, eps, one)), x1, lam)  # [A B K b]
+        K.rls_step(st.T1, st.S1, r1, yk, lam)  # [C D c1]
+        eps = yk - st.T1 @ r1  # innovation estimate (a posteriori)
+        K.rls_step(st.T2, st.S2, np.concatenate((x0, ek, eps, one)), x1, lam)  # [A B K b]
 
     def _ac(self):
         st = self._st
-        n = st["n"]
-        return st["T2"][:, :n], st["T1"][:, :n]
+        n = st.n
+        return st.T2[:, :n], st.T1[:, :n]
 
     def _compute_bd(self):
         st = self._st
-        n, mask = st["n"], st["mask"]
+        n, mask = st.n, st.mask
         r = mask.shape[0]
-        l = st["T1"].shape[0]
+        l = st.T1.shape[0]
         rf = int(mask.sum())
-        B = st["T2"][:, n : n + r].copy()
+        B = st.T2[:, n : n + r].copy()
         D = np.zeros((l, r))
-        D[:, mask] = st["T1"][:, n : n + rf]
-        Kg = st["T2"][:, n + r : n + r + l].copy()
+        D[:, mask] = st.T1[:, n : n + rf]
+        Kg = st.T2[:, n + r : n + r + l].copy()
         return B, D, Kg
 
     def _offset(self):
@@ -306,22 +354,22 @@ class RPBSID(RecursiveEstimator):
         I - A is (nearly) singular (a pole at 1: no steady state to fold the offset into).
         """
         st = self._st
-        if st["one"].size == 0:
+        if st.one.size == 0:
             return None
         A, C = self._ac()
-        n = st["n"]
+        n = st.n
         IA = np.eye(n) - A
         if np.linalg.cond(IA) > 1e8:
             return None
-        return st["T1"][:, -1] + C @ np.linalg.solve(IA, st["T2"][:, -1])
+        return st.T1[:, -1] + C @ np.linalg.solve(IA, st.T2[:, -1])
 
     @property
     def K_(self):
         """Current innovation gain K (n, l), scaled coordinates."""
         self._require_init("reading K_")
         st = self._st
-        n, r, l = st["n"], st["mask"].shape[0], st["T1"].shape[0]
-        return st["T2"][:, n + r : n + r + l].copy()
+        n, r, l = st.n, st.mask.shape[0], st.T1.shape[0]
+        return st.T2[:, n + r : n + r + l].copy()
 
     def _provenance(self):
         return {"method": "RPBSID", "horizon": self.horizon_, "past": self.past_,
