@@ -220,3 +220,20 @@ def test_case1_design_note_is_plain_words():
     text = design_in_words(signals.case1_design(False))
     assert text.startswith("propeller 1150 rpm ± (150, 90, 50) rpm, periods 151, 47, 19 s")
     assert "rudder ± (7, 4, 2) °" in text and "``" not in text
+
+
+def test_experiment_curves_of_an_array_fitted_model_carry_quantities_and_units():
+    """A model fitted on bare arrays has generic names (u0, y0 ...): the experiments draw it
+    under their channels, so no axis reads '[–]' and the caller's model keeps its names."""
+    from auvsid.experiments.common import plot_curves
+    from auvsid.experiments.data import open_loop_record
+    from auvsid.identify import MOESP
+
+    rec = open_loop_record("remus100-fossen", duration=200.0)
+    model = MOESP(order=6, variant="po", harmonics=2, feedback_harmonics=1).fit(
+        rec.u, rec.y).model_
+    fig = plot_curves(model, "curves")
+    labels = [a.get_xlabel() for a in fig.axes]
+    assert labels[:3] == ["propeller n [rpm]", "rudder δr [deg]", "stern plane δs [deg]"]
+    assert all("[–]" not in s and s for s in labels)
+    assert model.u_names == ["u0", "u1", "u2"]

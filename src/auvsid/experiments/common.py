@@ -15,6 +15,7 @@ reason; it never stops the reproduction.
 
 from __future__ import annotations
 
+import copy
 import re
 import time
 import warnings
@@ -195,13 +196,27 @@ def plot_singular_values(series: dict, title: str) -> Figure:
     return fig
 
 
-def plot_curves(model, title: str) -> Figure | None:
+#: the experiments' channels, as the figures name them (commands, then body velocities)
+_CHANNEL_NAMES = (("n_rpm", "delta_r", "delta_s"), ("u", "v", "w", "p", "q", "r"))
+
+
+def plot_curves(model, title: str, names=_CHANNEL_NAMES) -> Figure | None:
     """The separated static nonlinearity curves of a model
-    (:func:`auvsid.report.figures.plot_static_curves`); None for a model without curves."""
+    (:func:`auvsid.report.figures.plot_static_curves`); None for a model without curves.
+
+    A model fitted on bare arrays carries generic channel names (``u0``, ``y0`` ...); the
+    experiments know their channels, so such a model is drawn under ``names`` (input names,
+    output names), which gives every axis its quantity and unit (rpm, deg, m/s, deg/s).
+    """
     from auvsid.report.figures import plot_static_curves
 
     if model is None or not hasattr(model, "nonlinearities"):
         return None
+    u_names, y_names = (list(getattr(model, a, None) or []) for a in ("u_names", "y_names"))
+    if (names is not None and u_names == [f"u{j}" for j in range(len(names[0]))]
+            and y_names == [f"y{j}" for j in range(len(names[1]))]):
+        model = copy.copy(model)  # the caller's model keeps its own names
+        model.u_names, model.y_names = list(names[0]), list(names[1])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return plot_static_curves(model, title)
