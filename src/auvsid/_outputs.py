@@ -219,6 +219,10 @@ def recover(out) -> None:
         for p in out.glob(f"{_STAGING}*"):
             if not _alive(p.name[len(_STAGING):]):
                 shutil.rmtree(p, ignore_errors=True)
+        # a manifest being written when the process was killed (its atomic replace never ran)
+        for p in out.glob(f".{MANIFEST}.tmp-*"):
+            if p.is_file() and not _alive(p.name[len(f".{MANIFEST}.tmp-"):]):
+                p.unlink(missing_ok=True)
     parent = out.parent if out.parent.is_dir() else None
     if parent is not None:
         for p in parent.glob(f".{out.name}.auvsid-old-*"):
