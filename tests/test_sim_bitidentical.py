@@ -7,6 +7,12 @@ column compared with ``np.array_equal``: both vehicles, RK4 and Euler, with and 
 current, process and errors-in-variables noise, a batch run, a circle and a lawnmower
 mission with operator overrides and faults, a live session, and the identification records
 of the experiments; once with the compiled kernels and once with the NumPy fallback.
+
+Bit identity holds under the OpenBLAS kernel that wrote the fixtures (``BLAS_KERNEL``, the
+one this project's machines pick). Under another kernel (``OPENBLAS_CORETYPE=Sandybridge``,
+as ``make test-portable`` runs) the experiment records' noise scaling goes through BLAS
+reductions whose rounding differs in the last bit, so there every column must agree to a
+relative 1e-12 instead.
 """
 
 from __future__ import annotations
@@ -32,16 +38,42 @@ CASES = sorted(ref.CASES)
 FALLBACK_CASES = [c for c in CASES if c != "record_remus"]
 
 
+#: the OpenBLAS kernel (threadpoolctl's "architecture") under which the fixtures were written
+BLAS_KERNEL = "Haswell"
+
+
+def _blas_kernel() -> str | None:
+    from threadpoolctl import threadpool_info
+
+    return next((i.get("architecture") for i in threadpool_info()
+                 if i.get("internal_api") == "openblas"), None)
+
+
+def _close(a, b) -> bool:
+    """Equal up to a relative 1e-12 (numbers, or lists/dicts of them; NaN equals NaN)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_close(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, str) or isinstance(b, str) or a is None or b is None:
+        return a == b
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return a.shape == b.shape and bool(np.allclose(a, b, rtol=1e-12, atol=0, equal_nan=True))
+
+
 def _compare(name: str, got: dict[str, np.ndarray]) -> list[str]:
     want = np.load(FIXTURES / f"{name}.npz")
+    exact = _blas_kernel() in (BLAS_KERNEL, None)
     bad = []
     if sorted(got) != sorted(want.files):
         bad.append(f"{name}: columns {sorted(got)} != {sorted(want.files)}")
     for c in want.files:
         if c == "__meta__":
-            if json.loads(str(got[c])) != json.loads(str(want[c])):
+            g, w = json.loads(str(got[c])), json.loads(str(want[c]))
+            if g != w and (exact or not _close(g, w)):
                 bad.append(f"{name}: meta differs")
-        elif c in got and not np.array_equal(got[c], want[c]):
+        elif c in got and not np.array_equal(got[c], want[c]) and (
+                exact or not _close(got[c], want[c])):
             diff = np.nanmax(np.abs(np.asarray(got[c]) - want[c])) if got[c].shape == \
                 want[c].shape else "shape"
             bad.append(f"{name}.{c}: differs (max |diff| {diff})")
