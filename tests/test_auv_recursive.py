@@ -204,3 +204,26 @@ def test_fin_effectiveness_block_equals_loop_and_kernel(rec):
     y[0] = np.nan
     with pytest.raises(InputError):
         a.update(rec.u[5], y)
+
+
+def test_fin_effectiveness_at_forgetting_one_equals_batch_regularised_ls(rec):
+    """At λ = 1 the square-root RLS of α is the batch regularised least squares
+    α = (Σ HᵀH + I/p0)⁻¹ (Σ Hᵀz + 1/p0), prior α = 1 (Ljung & Söderström 1983, §2.2),
+    over the weighted rows z_k = w ⊙ (y(k) − ŷ(k) + Σ c_j), H_k = w ⊙ C_k the estimator
+    builds; the rows are read off it as it steps."""
+    from auvsid.auv import AUVLifted
+
+    model = AUVLifted(siv=False).fit(rec.u[:N0], rec.y[:N0], dt=rec.dt).model_
+    p0 = 0.5
+    fe = FinEffectivenessRLS(model, forgetting=1.0, p0=p0)
+    G, g = np.eye(2) / p0, np.ones(2) / p0
+    for u_k, y_k in zip(rec.u[N0:N0 + 800], rec.y[N0:N0 + 800], strict=True):
+        if fe._pending is not None:
+            pred, Cc = fe._pending
+            z = fe._w * (y_k - pred + Cc.sum(axis=1))
+            H = fe._w[:, None] * Cc
+            G += H.T @ H
+            g += H.T @ z
+        fe.update(u_k, y_k)
+    np.testing.assert_allclose(fe.effectiveness_, np.linalg.solve(G, g), rtol=1e-8)
+    np.testing.assert_allclose(fe.P_, np.linalg.inv(G), rtol=1e-8)
