@@ -304,12 +304,12 @@ def test_identifier_reports_a_learnable_model():
         np.testing.assert_allclose(pert[-1]["eig_re"], rep[-1]["eig_re"], atol=1e-6)
 
 
-def _circle_reports(excitation, duration=250.0, learn_s=120.0):
+def _circle_reports(excitation, duration=250.0, learn_s=120.0, seed=0):
     """The platform's vehicle computer on the circle with its sensor noise, feeding the
     identifier (AUV-aware model only); reports every 10 s."""
     from auvsid.platform.components import VehicleComputer
 
-    vc = VehicleComputer(seed=0, diagnosis=False)
+    vc = VehicleComputer(seed=seed, diagnosis=False)
     params = {"excitation": excitation} if excitation else {}
     vc.handle(message("deploy", 0.0, {"mission": "circle", "params": params}))
     ident = Identifier(learn_s=learn_s, report_s=10.0, models=("auv",),
@@ -323,25 +323,65 @@ def _circle_reports(excitation, duration=250.0, learn_s=120.0):
             if m["payload"]["status"] == "tracking" and m["t"] >= learn_s + 30.0]
 
 
-def test_online_auv_model_on_an_excited_circle():
-    """Circle mission with the platform's sensor noise and a commanded multisine (2 deg on
-    rudder and stern plane, 150 rpm on the propeller): after its learning period the
-    AUV-aware online model predicts u and r 1 s ahead with fits >= 85 % (measured 91-92 and
-    93-98 %). q stays below: its prediction error is 6-7x the gyro's noise (measured fit
-    61-67 %), mostly the heave sensor's noise entering the pitch equation (Munk moment u w):
-    reported, not hidden. Without the excitation the surge speed is settled and the page
-    is told that u carries too little excitation to judge its fit."""
-    rep = _circle_reports({"amplitude_deg": 2.0, "rpm_amplitude": 150.0})
+@pytest.mark.parametrize("seed", [0, 1])
+def test_online_auv_model_on_an_excited_circle(seed):
+    """Circle mission with the platform's sensor noise and a commanded multisine (3 deg on
+    rudder and stern plane, 200 rpm on the propeller): after its learning period the
+    AUV-aware online model predicts u, q and r 1 s ahead with fits >= 90 % on every report
+    (measured on seeds 0-3: u >= 93.0, q >= 93.0, r >= 92.3 %), q's error within 1.4x the
+    gyro's noise. The model reads the commands as the fins' mean position over each sample
+    interval (`interval_mean_commands`): with the position at the sample alone, the part of
+    a 10 Hz command that acts within its own interval (fins' lag 0.1 s) was missing and q's
+    fit stayed near 65 % even on noise-free data."""
+    rep = _circle_reports({"amplitude_deg": 3.0, "rpm_amplitude": 200.0}, seed=seed)
     assert len(rep) >= 8
     fit = np.array([q["fit"] for _, q in rep], dtype=float)
     err = np.array([q["error_ratio"] for _, q in rep], dtype=float)
-    assert np.all(fit[:, 0] >= 85.0) and np.all(fit[:, 5] >= 85.0)      # u, r
-    assert np.all(fit[:, 4] >= 40.0)                                      # q
-    assert np.all(err[:, 0] < 2.0) and np.all(err[:, 4] < 10.0)
+    assert np.all(fit[:, [0, 4, 5]] >= 90.0)                              # u, q, r
+    assert np.all(err[:, 0] < 2.0) and np.all(err[:, 4] < 2.0)
     assert all(q["excited"][0] and q["excited"][4] and q["excited"][5] for _, q in rep)
+
+
+def test_online_auv_model_on_a_calm_circle():
+    """Without the excitation the surge speed is settled and the page is told that u
+    carries too little excitation to judge its fit."""
     calm = _circle_reports(None, duration=200.0)
     assert calm and not any(q["excited"][0] for _, q in calm)            # u: settled
     assert all(q["error_ratio"][0] < 2.0 for _, q in calm)    # at the noise floor, though
+
+
+def test_interval_mean_commands_against_a_fine_integration():
+    """The mean actuator position over each sample interval (closed form) against the
+    first-order lag integrated on a 1000x finer grid with the command held (zero-order hold),
+    and the identifier's sample-by-sample route against the closed form."""
+    from auvsid.platform.components import interval_mean_commands
+
+    rng = np.random.default_rng(5)
+    dt, lags, sub = 0.1, (1.0, 0.1, None), 1000
+    c = rng.standard_normal((40, 3))
+    mean = interval_mean_commands(c, dt, lags)
+    h = dt / sub
+    ref = np.empty_like(c)
+    x = np.zeros(2)
+    tau = np.array(lags[:2])
+    for k in range(c.shape[0]):
+        acc = np.zeros(2)
+        for _ in range(sub):   # exact step of T x' = c - x over h, trapezoidal mean
+            x1 = c[k, :2] + (x - c[k, :2]) * np.exp(-h / tau)
+            acc += 0.5 * (x + x1)
+            x = x1
+        ref[k, :2] = acc / sub
+    ref[:, 2] = c[:, 2]
+    np.testing.assert_allclose(mean, ref, atol=1e-6)   # the trapezoid's error: ~1e-7
+    from auvsid.auv.lifting import command_lags
+
+    # the position at the sample (what the model read before): far off
+    assert np.max(np.abs(command_lags(c, dt, lags) - ref)) > 0.3
+    ident = Identifier(vehicle="remus100-fossen")
+    online = np.array([ident._actuator_mean(ck) for ck in c])
+    np.testing.assert_allclose(online, interval_mean_commands(c, dt, ident.lags), atol=1e-14)
+    with pytest.raises(InputError, match="c must have shape"):
+        interval_mean_commands(c[:, :2], dt, lags)
 
 
 def test_prediction_quality_against_the_noise_floor():

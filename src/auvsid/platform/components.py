@@ -338,6 +338,62 @@ def _jsonable(v):
     return jsonable(v, nonfinite="null", unknown="str")
 
 
+def interval_mean_commands(c, dt: float, lags) -> np.ndarray:
+    """Mean actuator position over each sample interval, from the commands through
+    first-order actuator lags, shape (n_samples, 3).
+
+    A command c(k) held over [t_k, t_k + dt) (zero-order hold) drives the actuator
+    T δ̇ = c − δ from its position ũ(k) at t_k, so δ(t_k + s) = c(k) + (ũ(k) − c(k)) e^(−s/T)
+    and its mean over the interval is
+
+        δ̄(k) = c(k) + (ũ(k) − c(k)) (T/dt) (1 − a),  a = exp(−dt/T),
+
+    with ũ(k + 1) = a ũ(k) + (1 − a) c(k), ũ(0) = 0 (the record starts at rest).  This is
+    the input a model of y(k + 1) from the samples at k needs: the position at t_k alone
+    (:func:`auvsid.auv.lifting.command_lags`) leaves out what c(k) does within the interval,
+    the larger part of it for a lag as short as the sample time (fins: T = dt, δ̄ = 0.37 c(k)
+    + 0.63 ũ(k)).  A channel whose lag is None, or ``lags=None``, is passed through.
+
+    Parameters
+    ----------
+    c : array_like, shape (n_samples, 3)
+        Commands [rpm, δr, δs].
+    dt : float
+        Sample time (s).
+    lags : tuple of 3 (float or None) or None
+        Actuator time constants T (s).
+
+    Returns
+    -------
+    ndarray, shape (n_samples, 3)
+
+    Examples
+    --------
+    >>> interval_mean_commands(np.ones((3, 3)), 0.1, (None, 0.1, 1.0)).round(4).tolist()
+    [[1.0, 0.3679, 0.0484], [1.0, 0.7675, 0.1389], [1.0, 0.9145, 0.2209]]
+    """
+    from auvsid.auv.lifting import command_lags
+
+    c = np.asarray(c, dtype=float)
+    if c.ndim != 2 or c.shape[1] != 3:
+        raise InputError(f"c must have shape (n_samples, 3), got {c.shape}")
+    a, gain = _interval_mean_gains(dt, lags)
+    if not np.isfinite(a).any():
+        return c.copy()
+    return c + (command_lags(c, dt, lags) - c) * gain   # δ̄ = c + (ũ − c)(T/dt)(1 − a)
+
+
+def _interval_mean_gains(dt: float, lags):
+    """(a, g) of :func:`interval_mean_commands`, shape (3,) each: a = exp(−dt/T) (NaN: no
+    lag), g = (T/dt)(1 − a) (0: no lag, δ̄ = c)."""
+    from auvsid.auv.lifting import lag_coefficients
+
+    a = lag_coefficients(dt, lags)
+    lagged = np.isfinite(a)
+    T = np.array([dt if v is None else float(v) for v in (lags or (None,) * 3)])
+    return a, np.where(lagged, T / dt * (1.0 - np.where(lagged, a, 0.0)), 0.0)
+
+
 #: Below this ratio of an output's spread (std over the trailing window) to its sensor-noise
 #: std the data carry too little excitation to judge a fit on that output: the prediction's
 #: error is then mostly the sensor noise, and fit % compares it with a spread of the same size.
@@ -485,8 +541,10 @@ class Identifier:
         The vehicle: its actuator time constants are the AUV-aware model's command lags.
 
     The AUV-aware model reads the commands the vehicle computer sent (telemetry
-    ``commands``, known exactly on board) through the actuators' first-order lags, as the
-    fault detector's model does (:mod:`auvsid.missions.diagnosis`); PM-EIV reads the
+    ``commands``, known exactly on board) as the actuators' mean positions over each sample
+    interval through their first-order lags (:func:`interval_mean_commands`: the fins' lag
+    is as short as the sample time, so most of what a command does to the next sample
+    happens within its own interval); PM-EIV reads the
     measured, noisy actuator positions ``u_meas``, the errors-in-variables problem it is
     made for. Telemetry without ``commands`` gives both ``u_meas`` (and no lag).
 
@@ -532,11 +590,13 @@ class Identifier:
 
             veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
             self.lags = tuple(float(v) for v in veh.time_constants)
+        self._gains = _interval_mean_gains(self.dt, self.lags)
         self._reset()
 
     def _reset(self):
         self.u: list = []
-        self.c: list = []
+        self.c: list = []   # the AUV-aware model's inputs: mean actuator positions
+        self._pos = np.zeros(3)   # actuator positions ũ(k) at the current sample
         self.y: list = []
         self.est: dict = {}
         self.failed: dict = {}
@@ -554,11 +614,10 @@ class Identifier:
             from auvsid.auv.lifting import LiftingSpec
             from auvsid.auv.recursive import LiftedRLS
 
-            # the commands through the vehicle's actuator lags (with u_meas, the measured
-            # positions, and no vehicle: no lag); ranges symmetric about zero (a circle's
-            # first window turns one way only)
-            lags = self.lags if self._commands else None
-            spec = LiftingSpec(lags=lags, symmetric=True)
+            # the inputs already carry the actuator lags (the interval-mean positions of
+            # the commands, see `_telemetry`), hence no lag in the lifting; ranges symmetric
+            # about zero (a circle's first window turns one way only)
+            spec = LiftingSpec(lags=None, symmetric=True)
             return LiftedRLS(spec=spec, forgetting=self.forgetting)
         from auvsid.recursive import PMEIV
 
@@ -583,7 +642,7 @@ class Identifier:
             self._commands = "commands" in p
         for k in range(len(p["t"])):
             uk, yk, tk = p["u_meas"][k], p["nu_meas"][k], float(p["t"][k])
-            ck = p["commands"][k] if self._commands else uk
+            ck = self._actuator_mean(p["commands"][k]) if self._commands else uk
             self.u.append(uk)
             self.c.append(ck)
             self.y.append(yk)
@@ -604,6 +663,19 @@ class Identifier:
                 out.append(self._report(tk))
                 self._next_report = tk + self.report_s
         return out
+
+    def _actuator_mean(self, c) -> np.ndarray:
+        """The command c(k) as the mean actuator position over [t_k, t_k + dt) through the
+        vehicle's lags (:func:`interval_mean_commands`, one sample: O(1)); no vehicle: c."""
+        c = np.asarray(c, dtype=float)
+        if self.lags is None:
+            return c
+        a, g = self._gains
+        lagged = np.isfinite(a)
+        mean = c + (self._pos - c) * g                     # δ̄(k) = c + (ũ − c)(T/dt)(1 − a)
+        self._pos = np.where(lagged, np.where(lagged, a, 0.0) * self._pos
+                             + (1.0 - np.where(lagged, a, 0.0)) * c, c)   # ũ(k + 1)
+        return mean
 
     def _fail(self, name: str, t: float, exc: Exception) -> dict:
         detail = f"{MODELS[name]}: {' '.join(str(exc).split())}"
