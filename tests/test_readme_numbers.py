@@ -260,3 +260,61 @@ def test_batch_table_is_the_benchmarks_output():
             assert _near(shown, mean[i]), (setting, shown, mean[i])
     seed_q = max(r["mean"][4] for name, r in auv["clean"].items() if name.startswith("seed:"))
     assert "seed structure: q < 40 %" in text and seed_q < 40.0
+
+
+# ----------------------------------------------------------------------- bench/readme_results.py
+def _upto(x: float, digits: int, unit: str = " m") -> str:
+    """A small error as the README shows it: its digits, or "< 0.01 m" below the last one."""
+    tiny = 0.5 * 10.0 ** -digits
+    return f"< {10.0 ** -digits:.{digits}f}{unit}" if x < tiny else f"{x:.{digits}f}{unit}"
+
+
+def daisy_phrases(d: dict) -> list[str]:
+    """The DaISy rows of the identification table: ours and SIPPY's best stable model."""
+    cd, rob = d["daisy"]["cd_player_arm"], d["daisy"]["robot_arm"]
+    assert cd["stable"] and rob["stable"]
+    assert (cd["method"], cd["order"], rob["method"], rob["order"]) == ("po-moesp", 4, "pbsid", 10)
+    peer = d["daisy_sippy"]
+
+    def sippy(name):
+        meth, n = peer[name]["best"].split("/")
+        assert peer[name]["best_fit_percent"] == max(
+            v for v in peer[name]["fits"].values() if v is not None)
+        return f"{peer[name]['best_fit_percent']:.1f} % (SIPPY {meth}, n = {n})"
+
+    assert cd["validation_fit_percent"] > peer["cd_player_arm"]["best_fit_percent"]
+    assert rob["validation_fit_percent"] > peer["robot_arm"]["best_fit_percent"]
+    return [f"last 1/3 validate) | {cd['validation_fit_percent']:.1f} % (PO-MOESP, n = 4) | "
+            f"{sippy('cd_player_arm')} |",
+            f"| DaISy robot arm, validation fit | {rob['validation_fit_percent']:.1f} % "
+            f"(PBSID, n = 10) | {sippy('robot_arm')} |"]
+
+
+def circle_phrases(d: dict) -> list[str]:
+    """The circle-mission table (t > 500 s of 700 s)."""
+    c = d["circle"]
+    assert all(r["t_run_s"] == 700.0 and r["t_min_s"] == 500.0 for r in c.values())
+    assert c["fossen"]["rpm"] == c["fossen_current"]["rpm"] == 1525.0
+    assert c["prestero"]["rpm"] == 1500.0 and c["fossen_current"]["current"] == [0.3, 0.7]
+
+    def row(r, ct_digits):
+        return f"| {_upto(r['cross_track_rms'], ct_digits)} | {_upto(r['depth_rms'], 2)} |"
+
+    return [f"| `remus100-fossen`, 1525 rpm {row(c['fossen'], 2)}",
+            f"| `remus100-fossen` with a 0.3 m/s current (direction 0.7 rad) "
+            f"{row(c['fossen_current'], 1)}",
+            f"| `remus100-prestero`, 1500 rpm {row(c['prestero'], 1)}"]
+
+
+@pytest.mark.parametrize("check", ["daisy", "circle"])
+def test_readme_results_numbers(check):
+    d = _load("docs/results/readme-extra.json")
+    phrases = daisy_phrases(d) if check == "daisy" else circle_phrases(d)
+    text = _readme()
+    for phrase in phrases:
+        assert phrase in text, f"README lacks {phrase!r} (docs/results/readme-extra.json)"
+
+
+def test_small_errors_are_shown_as_below_the_last_digit():
+    assert _upto(0.0021, 2) == "< 0.01 m" and _upto(0.0081, 2) == "0.01 m"
+    assert _upto(0.6496, 1) == "0.6 m" and _upto(0.68, 1) == "0.7 m"
