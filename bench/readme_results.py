@@ -11,11 +11,17 @@ Each number is computed by the same library calls and protocol as the test that 
   MOESP, CVA and PARSIM-K at orders 2, 4, 6, 8, 10, ``SS_f = SS_p = 20``) under the same
   protocol, the best stable validation fit; computed when ``sippy_unipi`` is importable
   (``pip install sippy-unipi``), else the recorded section is kept.
+- ``other_simulators``: ``tests/test_other_simulators.py``'s logs, made by that module's own
+  record functions (imported, not copied): the PVS ``remus100`` transcription's 1500 s log
+  (seed 11, 30 dB EIV noise) identified and validated through the CLI (``--train 0.6``,
+  ``--score-from 0.6``), its held-out free-run fit; and the ``remus100-prestero`` autopilot
+  logs (seeds 3, 4, 5): ``auvsid.identify`` on the first 60 %, its 1 s-ahead (10-step)
+  prediction fit over the last 40 %, and the true simulator's replay fit there.
 - ``circle``: ``tests/test_missions_circle.py``'s mission (centre (500, 500) m, radius 300 m,
   10 m depth, 700 s at dt = 0.02 s, seed 0), ``mission_metrics`` after t > 500 s.
 
-Run: ``.venv/bin/python bench/readme_results.py [--only daisy|circle]`` (about two minutes, most of
-it SIPPY's 40 fits);
+Run: ``.venv/bin/python bench/readme_results.py [--only SECTION]`` (a few minutes: SIPPY's 40 fits
+and the four 1500 s logs);
 ``tests/test_readme_numbers.py`` then compares the README with the file.
 """
 
@@ -132,9 +138,71 @@ def circle_metrics(key: str) -> dict:
             **{k: float(v) for k, v in m.items()}}
 
 
+def _other_simulators_module():
+    import sys
+
+    tests = str(ROOT / "tests")
+    if tests not in sys.path:
+        sys.path.insert(0, tests)
+    import test_other_simulators
+
+    return test_other_simulators
+
+
+def pvs_free_run(tmp: Path) -> dict:
+    """Held-out free-run fit (%) of the CLI's model on the PVS simulator's log."""
+    import contextlib
+    import io
+
+    from auvsid.cli import main as cli
+
+    tos = _other_simulators_module()
+    t, u, y, _, _ = tos.pvs_log(1500.0, seed=11)
+    log = tmp / "pvs.csv"
+    tos.write_csv(log, t, u, y)
+
+    def run(argv):
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            rc = cli([str(a) for a in argv])
+        assert rc == 0, f"auvsid {argv[0]} exited {rc}"
+        return json.loads(buf.getvalue())
+
+    ident = run(["identify", log, *tos.IO, "--train", "0.6", "--out", tmp / "id", "--json"])
+    val = run(["validate", tmp / "id" / "model.json", log, *tos.IO, "--score-from", "0.6",
+               "--out", tmp / "val", "--json"])
+    return {"seed": 11, "duration_s": 1500.0, "model": ident["model"]["type"],
+            "free_run_fit_percent": val["free_run"]["fit_percent"]}
+
+
+def prestero_fits(seed: int) -> dict:
+    """One Prestero autopilot log: the identified model's 1 s-ahead fit and the true
+    simulator's replay fit over the last 40 % (u, v, w, p, q, r)."""
+    import warnings
+
+    import auvsid
+    from auvsid.metrics import fit_percent
+    from auvsid.sim import Simulator
+
+    tos = _other_simulators_module()
+    t, u, y, _, eta0, _ = tos.autopilot_log("remus100-prestero", 1500.0, seed=seed)
+    i0 = int(0.6 * len(t))
+    model = auvsid.identify(u[:i0], y[:i0], dt=0.1)
+    pred = fit_percent(y[i0:], model.predict(u, y, steps=10)[i0:])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")        # the replay climbs out of the water
+        truth = tos.replay_fit(Simulator("remus100-prestero", dt=tos.H), u, y, eta0, i0)
+    names = ("u", "v", "w", "p", "q", "r")
+    return {"seed": seed, "model": type(model).__name__,
+            "free_run_finite": bool(np.all(np.isfinite(model.simulate(u)))),
+            "predict_1s_fit_percent": dict(zip(names, map(float, pred), strict=True)),
+            "replay_fit_percent": dict(zip(names, map(float, truth), strict=True))}
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", choices=("daisy", "circle"), help="refresh one section")
+    ap.add_argument("--only", choices=("daisy", "circle", "other_simulators"),
+                    help="refresh one section")
     args = ap.parse_args(argv)
     res = json.loads(OUT.read_text()) if OUT.is_file() else {}
     if args.only in (None, "daisy"):
@@ -152,6 +220,14 @@ def main(argv=None) -> None:
         t0 = time.perf_counter()
         res["circle"] = {k: circle_metrics(k) for k in CIRCLE}
         print(f"circle runs: {time.perf_counter() - t0:.0f} s")
+    if args.only in (None, "other_simulators"):
+        import tempfile
+
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory() as tmp:
+            res["other_simulators"] = {"pvs": pvs_free_run(Path(tmp)),
+                                       "prestero": [prestero_fits(s) for s in (3, 4, 5)]}
+        print(f"other simulators: {time.perf_counter() - t0:.0f} s")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(res, indent=2) + "\n")
     print(f"wrote {OUT}")

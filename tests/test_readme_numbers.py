@@ -306,10 +306,32 @@ def circle_phrases(d: dict) -> list[str]:
             f"| `remus100-prestero`, 1500 rpm {row(c['prestero'], 1)}"]
 
 
-@pytest.mark.parametrize("check", ["daisy", "circle"])
+def other_simulator_phrases(d: dict) -> list[str]:
+    """The "logs from other simulators" paragraph: the PVS log's held-out free run and the
+    Prestero logs' 1 s-ahead prediction (three seeds) and true-simulator replay."""
+    pvs, pre = d["other_simulators"]["pvs"], d["other_simulators"]["prestero"]
+    assert pvs["duration_s"] == 1500.0 and pvs["model"] == "AUVLiftedModel"
+    assert [r["seed"] for r in pre] == [3, 4, 5]
+    assert all(r["model"] == "AUVLiftedModel" for r in pre)
+    assert all(r["free_run_finite"] for r in pre)                 # "stays bounded"
+    assert max(r["replay_fit_percent"]["u"] for r in pre) < -900.0  # "below −900 % on u"
+    f = pvs["free_run_fit_percent"]
+
+    def rng(c):
+        v = [r["predict_1s_fit_percent"][c] for r in pre]
+        return f"{c} {_range(min(v), max(v), 0)} %"
+
+    return [f"The held-out free run scores u {f['u']:.1f} %, q {f['q']:.1f} % and "
+            f"r {f['r']:.1f} %.",
+            "its fit falls below −900 % on u",
+            f"a 1 s-ahead prediction of {rng('u')}, {rng('q')} and {rng('r')} (three seeds)"]
+
+
+@pytest.mark.parametrize("check", ["daisy", "circle", "other-simulators"])
 def test_readme_results_numbers(check):
     d = _load("docs/results/readme-extra.json")
-    phrases = daisy_phrases(d) if check == "daisy" else circle_phrases(d)
+    phrases = {"daisy": daisy_phrases, "circle": circle_phrases,
+               "other-simulators": other_simulator_phrases}[check](d)
     text = _readme()
     for phrase in phrases:
         assert phrase in text, f"README lacks {phrase!r} (docs/results/readme-extra.json)"
