@@ -5,10 +5,12 @@
 The registry-wide part runs over :func:`auvsid.registry.recursive_estimators` (every
 recursive estimator of the package, ``LiftedRLS`` and ``FinEffectivenessRLS`` included):
 update_block equals a loop of update, a bad sample is rejected with the state unchanged, the
-state does not grow with the samples, reset returns to the start.  Forgetting 1 equals batch is held per
-estimator by ``tests/test_recursive.py::test_forgetting_one_equals_batch_eiv`` (PM-EIV),
-``tests/test_recursive_kernels.py`` (every kernel) and
-``tests/test_auv_recursive.py::test_rls_at_forgetting_one_equals_batch`` (LiftedRLS)."""
+state does not grow with the samples, reset returns to the start.  Forgetting 1 equals
+batch is held per estimator by ``tests/test_recursive.py::test_forgetting_one_equals_batch_eiv``
+(PM-EIV), ``tests/test_recursive_kernels.py`` (every kernel),
+``tests/test_auv_recursive.py::test_rls_at_forgetting_one_equals_batch`` (LiftedRLS) and
+``test_fin_effectiveness_at_forgetting_one_equals_batch_regularised_ls`` in the same file
+(FinEffectivenessRLS)."""
 
 from __future__ import annotations
 
