@@ -8,7 +8,8 @@ measured velocities ``nu_meas``, at the control rate (10 Hz). It
 1. **learns** a model online over a healthy learning period: the lifted AUV regression
    (``docs/theory/auv-model.md``, the structure that fits REMUS; PM-EIV on the seed's
    structure does not, ``docs/theory/experiments.md``) by
-   :class:`auvsid.auv.recursive.LiftedRLS`, initialised on the first ``init_s`` seconds and updated with forgetting afterwards, so that the model follows the
+   :class:`auvsid.auv.recursive.LiftedRLS`, initialised on the first ``init_s`` seconds
+   and updated with forgetting afterwards, so that the model follows the
    vehicle from the approach manoeuvre onto the mission's operating point. The vehicle's
    own actuator lags (``vehicle.time_constants``) are the lifting's command lags;
 2. **normalises** the a-priori one-step prediction errors e(k) = y(k) − ŷ(k | k − 1) by
