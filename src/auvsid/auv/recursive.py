@@ -290,6 +290,22 @@ class LiftedRLS(RecursiveContract, BaseEstimator):
         else:
             self._P = P.copy()
 
+    def save_estimate(self):
+        """A copy of the estimate (θ and the covariance's square-root factor, or the IV-RLS
+        covariance) for :meth:`restore_estimate`: O(d²) copies, no d×d product, so a
+        caller may save it before every update (the fault detector's gated adaptation)."""
+        self._check_init()
+        return (self.theta_.copy(), None if self._S is None else self._S.copy(),
+                None if self._P is None else self._P.copy())
+
+    def restore_estimate(self, saved):
+        """Go back to an estimate of :meth:`save_estimate`; the covariance is set as
+        ``P_ = S Sᵀ`` would set it (re-factored), so a restore equals the assignment
+        ``theta_, P_ = theta, P`` of the saved values."""
+        theta, S, P = saved
+        self.theta_ = theta.copy()
+        self.P_ = S @ S.T if S is not None else P
+
     @property
     def eigenvalues_(self):
         """Eigenvalues of the current A (6,), by decreasing modulus."""

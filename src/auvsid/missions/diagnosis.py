@@ -389,7 +389,7 @@ class FaultDetector:
         rls = self.rls
         monitoring = n >= self.n_learn
         if monitoring:
-            theta, P = rls.theta_.copy(), rls.P_.copy()
+            saved = rls.save_estimate()           # θ and S: no d×d product per sample
         rls.update(u, y)
         e = rls.last_error_
         if n < self.n_learn:                       # out-of-sample errors of the learning
@@ -403,7 +403,7 @@ class FaultDetector:
         for j in self._frozen:
             z[j] = 0.0                             # a frozen channel's residual means nothing
         if monitoring and np.max(np.abs(z)) > self.tuning["gate"]:
-            rls.theta_, rls.P_ = theta, P          # abnormal sample: the model does not learn it
+            rls.restore_estimate(saved)            # abnormal sample: the model does not learn it
             self.n_gated += 1
         if excused:                                # a planned change: not tested
             self.n_excused += 1
