@@ -19,11 +19,11 @@ def reproduction(tmp_path_factory):
     out = tmp_path_factory.mktemp("repro")
     cases = [run_case1(600.0, seed=1), run_case2(600.0, seed=1), run_case3(450.0, seed=1)]
     metrics = write_outputs(out, cases, {"quick": True, "seed": 1}, 0.0)
-    return out, metrics
+    return out, metrics, cases
 
 
 def test_metrics_structure(reproduction):
-    out, metrics = reproduction
+    out, metrics, _ = reproduction
     on_disk = json.loads((out / "metrics.json").read_text())
     assert on_disk["case1"]["fit_percent"] == metrics["case1"]["fit_percent"]
     for case in ("case1", "case2"):
@@ -42,7 +42,7 @@ def test_the_three_targets_are_met(reproduction):
     assert TARGETS == {"case1": ("fit_percent", 90.0, ">="),
                        "case2": ("fit_percent", 85.0, ">="),
                        "case3": ("trajectory_error_m.mean_after_calibration", 15.0, "<=")}
-    out, _ = reproduction
+    out, _, _ = reproduction
     m = json.loads((out / "metrics.json").read_text())
     fit1, fit2 = m["case1"]["fit_percent"], m["case2"]["fit_percent"]
     assert set(fit1) == set(fit2) == {"u", "q", "r"}
@@ -55,7 +55,7 @@ def test_the_three_targets_are_met(reproduction):
 
 
 def test_report_has_every_figure_and_table(reproduction):
-    out, _ = reproduction
+    out, _, _ = reproduction
     html = (out / "report.html").read_text()
     figures = set(re.findall(r'<figure class="figure" id="([^"]+)">', html))
     tables = set(re.findall(r'<table class="metrics" id="([^"]+)">', html))
@@ -78,3 +78,16 @@ def test_cli_refuses_to_overwrite(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "--force" in res.stderr
     assert (tmp_path / "old.txt").read_text() == "keep"
+
+
+def test_every_figure_of_the_report_reads_on_its_own(reproduction):
+    """Every figure the three cases put in the report has its axes labelled (with units),
+    a legend where a panel holds several lines and no empty panel (the matplotlib objects
+    are checked, not pixels)."""
+    from auvsid.report.figures import figure_problems
+
+    _, _, cases = reproduction
+    figures = [(fid, fig) for c in cases for fid, fig, _ in c.figures if fig is not None]
+    assert len(figures) >= 10
+    problems = {fid: figure_problems(fig) for fid, fig in figures}
+    assert {fid: p for fid, p in problems.items() if p} == {}
