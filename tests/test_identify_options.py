@@ -13,6 +13,7 @@ import warnings
 import numpy as np
 import pytest
 
+from auvsid._validation import InputError
 from auvsid.auv.select import subspace_options_given
 from auvsid.experiments.records import remus_record
 from auvsid.identify import identify
@@ -115,3 +116,11 @@ def test_cli_config_records_the_options_used(tmp_path):
     from auvsid.model import load_model
 
     assert load_model(out / "model.json").n_states == 4
+
+
+def test_channel_names_do_not_lift_the_dt_requirement_on_auv_data(auv_data):
+    """Names are options the AUV-aware model takes, so giving them still lets it be chosen:
+    dt must still be given (identify's dt rule and the strategy's rule are one function)."""
+    u, y, _ = auv_data
+    with pytest.raises(InputError, match="dt is required on AUV data"):
+        identify(u, y, u_names=["n", "dr", "ds"])

@@ -39,6 +39,7 @@ from auvsid.auv.fit import (
 )
 from auvsid.auv.lifting import LiftingSpec
 from auvsid.identify._base import IdentificationWarning
+from auvsid.identify.auto import subspace_options_given
 
 __all__ = ["ACCEPT_MARGIN", "SEARCH_GRID", "NoUsableCandidate", "auv_strategy",
            "check_auv_structure", "select_auv", "subspace_options_given"]
@@ -228,33 +229,6 @@ def select_auv(u, y, dt, base=None, grid=SEARCH_GRID, passes=MAX_PASSES, u_names
 
 def _r(s):
     return round(float(s), 3) if np.isfinite(s) else None
-
-
-#: the options of ``identify`` and their values when left free; a different value given asks
-#: for the subspace family, which the lifted AUV model is not (it has no state order,
-#: horizon, seed-model harmonics, literal bases or stability constraint)
-FREE_OPTIONS = {"method": None, "order": None, "horizon": None, "harmonics": "auto",
-                "feedback_harmonics": "auto", "seed_literal": False, "stable": False}
-#: options the lifted AUV model takes (channel names for the model)
-AUV_OPTIONS = ("u_names", "y_names")
-
-
-def subspace_options_given(options: dict) -> list[str]:
-    """The options of an ``identify`` call that the lifted AUV model cannot honour.
-
-    >>> subspace_options_given({"order": 4, "horizon": None, "stable": False, "past": 3})
-    ['order', 'past']
-    """
-    given = []
-    for name, value in options.items():
-        if name in AUV_OPTIONS:
-            continue
-        if name in FREE_OPTIONS:
-            free = FREE_OPTIONS[name]
-            if value is free or (type(value) is type(free) and value == free):
-                continue
-        given.append(name)
-    return sorted(given)
 
 
 def auv_strategy(u, y, dt, method=None, order=None, harmonics="auto", feedback_harmonics="auto",

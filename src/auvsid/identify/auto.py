@@ -151,6 +151,34 @@ def _try_fit(method, params, u, y, dt):
         return None
 
 
+
+#: the options of ``identify`` and their values when left free; a different value given asks
+#: for the subspace family, which the lifted AUV model is not (it has no state order,
+#: horizon, seed-model harmonics, literal bases or stability constraint)
+FREE_OPTIONS = {"method": None, "order": None, "horizon": None, "harmonics": "auto",
+                "feedback_harmonics": "auto", "seed_literal": False, "stable": False}
+#: options the lifted AUV model takes (channel names for the model)
+AUV_OPTIONS = ("u_names", "y_names")
+
+
+def subspace_options_given(options: dict) -> list[str]:
+    """The options of an ``identify`` call that the lifted AUV model cannot honour.
+
+    >>> subspace_options_given({"order": 4, "horizon": None, "stable": False, "past": 3})
+    ['order', 'past']
+    """
+    given = []
+    for name, value in options.items():
+        if name in AUV_OPTIONS:
+            continue
+        if name in FREE_OPTIONS:
+            free = FREE_OPTIONS[name]
+            if value is free or (type(value) is type(free) and value == free):
+                continue
+        given.append(name)
+    return sorted(given)
+
+
 def identify(u, y=None, method=None, order=None, horizon=None, harmonics="auto",
              feedback_harmonics="auto", dt=None, seed_literal=False, stable=False, **options):
     """Identify a (Hammerstein) state-space model from input/output data.
@@ -229,9 +257,11 @@ def identify(u, y=None, method=None, order=None, horizon=None, harmonics="auto",
         raise InputError("identify needs the outputs y (or one IOData holding u and y)")
     u = as_matrix("u", u, allow_1d=True)
     y = as_matrix("y", y, allow_1d=True)
-    physical = (method is None and order is None and horizon is None and harmonics == "auto"
-                and feedback_harmonics == "auto" and not seed_literal and not stable
-                and not options)  # the AUV-aware model (seconds-valued lags) may be tried
+    # the AUV-aware model (seconds-valued lags) may be tried: the same rule its strategy uses
+    physical = not subspace_options_given(
+        {"method": method, "order": order, "horizon": horizon, "harmonics": harmonics,
+         "feedback_harmonics": feedback_harmonics, "seed_literal": seed_literal,
+         "stable": stable, **options})
     dt = check_dt(dt, u, y, physical=physical)
     if u.shape[0] != y.shape[0]:
         raise InputError(f"u and y must have the same number of samples, got {u.shape[0]} "
