@@ -194,7 +194,8 @@ class AUVLiftedModel(LiftedLinearPart):
 
     Examples
     --------
-    >>> from auvsid.auv import AUVLifted, remus_record
+    >>> from auvsid.auv import AUVLifted
+    >>> from auvsid.experiments.records import remus_record
     >>> rec = remus_record(seed=0, duration=120.0)
     >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
     >>> m.simulate(rec.u).shape, m.M1.shape, m.M2.shape
@@ -284,7 +285,8 @@ class AUVLiftedModel(LiftedLinearPart):
 
         Examples
         --------
-        >>> from auvsid.auv import AUVLifted, remus_record
+        >>> from auvsid.auv import AUVLifted
+        >>> from auvsid.experiments.records import remus_record
         >>> rec = remus_record(seed=0, duration=120.0)
         >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
         >>> m.lifted_inputs(rec.u, rec.y).shape
@@ -321,7 +323,8 @@ class AUVLiftedModel(LiftedLinearPart):
 
         Examples
         --------
-        >>> from auvsid.auv import AUVLifted, remus_record
+        >>> from auvsid.auv import AUVLifted
+        >>> from auvsid.experiments.records import remus_record
         >>> rec = remus_record(seed=0, duration=120.0)
         >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
         >>> y_sim = m.simulate(rec.u)
@@ -359,7 +362,8 @@ class AUVLiftedModel(LiftedLinearPart):
 
         Examples
         --------
-        >>> from auvsid.auv import AUVLifted, remus_record
+        >>> from auvsid.auv import AUVLifted
+        >>> from auvsid.experiments.records import remus_record
         >>> rec = remus_record(seed=0, duration=120.0)
         >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
         >>> x1, y0 = m.step(np.zeros(11), rec.u[0])
@@ -394,7 +398,8 @@ class AUVLiftedModel(LiftedLinearPart):
 
         Examples
         --------
-        >>> from auvsid.auv import AUVLifted, remus_record
+        >>> from auvsid.auv import AUVLifted
+        >>> from auvsid.experiments.records import remus_record
         >>> rec = remus_record(seed=0, duration=120.0)
         >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
         >>> y10 = m.predict(rec.u, rec.y, steps=10)
@@ -438,7 +443,8 @@ class AUVLiftedModel(LiftedLinearPart):
 
         Examples
         --------
-        >>> from auvsid.auv import AUVLifted, remus_record
+        >>> from auvsid.auv import AUVLifted
+        >>> from auvsid.experiments.records import remus_record
         >>> rec = remus_record(seed=0, duration=120.0)
         >>> m = AUVLifted(siv=False).fit(rec.u, rec.y, dt=rec.dt).model_
         >>> sorted(m.nonlinearities(50))
