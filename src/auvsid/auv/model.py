@@ -668,7 +668,7 @@ class AUVLiftedModel(LiftedLinearPart):
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict:
         """Plain-JSON description (``type: AUVLiftedModel``) recording every option."""
-        return {
+        d = {
             **header("AUVLiftedModel"),
             "dt": self.dt,
             "A": self.A.tolist(),
@@ -680,18 +680,26 @@ class AUVLiftedModel(LiftedLinearPart):
             "units": dict(self.units),
             "provenance": json_safe(self.provenance),
         }
+        if self.uncertainty is not None:  # written only when known
+            d["uncertainty"] = self.uncertainty.to_dict()
+        return d
 
     @classmethod
     def from_dict(cls, d) -> AUVLiftedModel:
         """Inverse of :meth:`to_dict`; reads every format version (:mod:`auvsid.model.io`)."""
         d = check_header(d, "AUVLiftedModel")
         try:
-            return cls(d["A"], d["M"], d["b"], AUVLifting.from_dict(d["lifting"]),
-                       check_positive("dt", d["dt"]), u_names=d.get("u_names"),
-                       y_names=d.get("y_names"), units=d.get("units"),
-                       provenance=d.get("provenance"))
+            m = cls(d["A"], d["M"], d["b"], AUVLifting.from_dict(d["lifting"]),
+                    check_positive("dt", d["dt"]), u_names=d.get("u_names"),
+                    y_names=d.get("y_names"), units=d.get("units"),
+                    provenance=d.get("provenance"))
         except KeyError as exc:
             raise InputError(f"model description lacks the key {exc.args[0]!r}") from None
+        if d.get("uncertainty") is not None:
+            from auvsid.model.uncertainty import ParameterUncertainty
+
+            m.uncertainty = ParameterUncertainty.from_dict(d["uncertainty"])
+        return m
 
     def __repr__(self):
         return (f"AUVLiftedModel({self.spec.label()}, r_e={self.n_lifted}, dt={self.dt:g})")

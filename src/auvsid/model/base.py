@@ -153,7 +153,12 @@ class SignalModel:
     The bodies live in :mod:`auvsid.model.simulation` and :mod:`auvsid.model.io`; a model
     class provides ``n_inputs``, ``n_outputs`` and the protocol hooks ``_free_run``,
     ``_predict`` and ``_estimate_x0`` (and optionally ``_start_options``) they call.
+
+    ``uncertainty`` is the model's :class:`~auvsid.model.uncertainty.ParameterUncertainty`
+    (None when unknown); the model's ``to_dict`` writes it when set.
     """
+
+    uncertainty = None
 
     # ------------------------------------------------------------------ signals
     def _check_u(self, u):

@@ -593,7 +593,7 @@ class HammersteinModel(LiftedLinearPart):
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict:
         """Plain-JSON description led by ``format_version``; round-trips exactly."""
-        return {
+        d = {
             **header("HammersteinModel"),
             "dt": self.dt,
             "A": self.A.tolist(),
@@ -612,6 +612,9 @@ class HammersteinModel(LiftedLinearPart):
             "provenance": json_safe(self.provenance),  # also safe after direct mutation
             "known_unstable": self.known_unstable,
         }
+        if self.uncertainty is not None:  # written only when known
+            d["uncertainty"] = self.uncertainty.to_dict()
+        return d
 
     @classmethod
     def from_dict(cls, d) -> HammersteinModel:
@@ -632,6 +635,10 @@ class HammersteinModel(LiftedLinearPart):
         except KeyError as exc:
             raise InputError(f"model description lacks the key {exc.args[0]!r}") from None
         m.known_unstable = bool(d.get("known_unstable", False))
+        if d.get("uncertainty") is not None:
+            from auvsid.model.uncertainty import ParameterUncertainty
+
+            m.uncertainty = ParameterUncertainty.from_dict(d["uncertainty"])
         if not m.is_stable and not m.known_unstable:
             warnings.warn(f"loaded model is unstable (spectral radius "
                           f"{m.spectral_radius:.6g})", StabilityWarning, stacklevel=2)

@@ -319,7 +319,7 @@ class NARXModel(SignalModel):
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict:
         """Plain-JSON description led by ``format_version``; round-trips exactly."""
-        return {
+        d = {
             **header("NARXModel"),
             "dt": self.dt, "na": self.na, "nb": self.nb, "nk": self.nk,
             "Theta": self.Theta.tolist(), "P": self.P.tolist(), "Q": self.Q.tolist(),
@@ -329,19 +329,27 @@ class NARXModel(SignalModel):
             "u_names": list(self.u_names), "y_names": list(self.y_names),
             "units": dict(self.units), "provenance": json_safe(self.provenance),
         }
+        if self.uncertainty is not None:  # written only when known
+            d["uncertainty"] = self.uncertainty.to_dict()
+        return d
 
     @classmethod
     def from_dict(cls, d) -> NARXModel:
         """Inverse of :meth:`to_dict`."""
         d = check_header(d, "NARXModel")
         try:
-            return cls(d["Theta"], d["P"], d["Q"], d["na"], d["nb"], d["nk"],
-                       y_mean=d["y_mean"], y_scale=d["y_scale"], u_mean=d["u_mean"],
-                       u_scale=d["u_scale"], y_range=d.get("y_range"), dt=d["dt"],
-                       u_names=d.get("u_names"), y_names=d.get("y_names"),
-                       units=d.get("units"), provenance=d.get("provenance"))
+            m = cls(d["Theta"], d["P"], d["Q"], d["na"], d["nb"], d["nk"],
+                    y_mean=d["y_mean"], y_scale=d["y_scale"], u_mean=d["u_mean"],
+                    u_scale=d["u_scale"], y_range=d.get("y_range"), dt=d["dt"],
+                    u_names=d.get("u_names"), y_names=d.get("y_names"),
+                    units=d.get("units"), provenance=d.get("provenance"))
         except KeyError as exc:
             raise InputError(f"model description lacks the key {exc.args[0]!r}") from None
+        if d.get("uncertainty") is not None:
+            from auvsid.model.uncertainty import ParameterUncertainty
+
+            m.uncertainty = ParameterUncertainty.from_dict(d["uncertainty"])
+        return m
 
     def __repr__(self):
         return (f"NARXModel(na={self.na}, nb={self.nb}, nk={self.nk}, "
