@@ -39,8 +39,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
+from auvsid._actuated import ActuatorCommands
 from auvsid._validation import InputError
 
 __all__ = ["driver_for", "vehicle_kind", "is_remus_layout", "gains_for", "ShipVehicle",
@@ -110,7 +109,7 @@ class ShipActuator:
 
 
 @dataclass(frozen=True, eq=False)
-class ShipVehicle:
+class ShipVehicle(ActuatorCommands):
     """A 3-DOF MMG ship seen as a vehicle: ``name``, ``path``, ``limits``, ``actuators``
     (``delta`` rad, ``n`` rps), ``command_names``, ``command_units``, ``neutral``.
 
@@ -133,22 +132,6 @@ class ShipVehicle:
     nomoto: tuple = (math.nan, math.nan)
     turning_radius_m: float = math.nan
     rps_for_speed: object = None
-
-    @property
-    def command_names(self) -> tuple[str, ...]:
-        return tuple(a.name for a in self.actuators)
-
-    @property
-    def command_units(self) -> tuple[str, ...]:
-        return tuple(a.unit for a in self.actuators)
-
-    @property
-    def neutral(self) -> np.ndarray:
-        return np.array([a.neutral for a in self.actuators])
-
-    @property
-    def n_act(self) -> int:
-        return len(self.actuators)
 
     @property
     def time_constants(self) -> tuple:

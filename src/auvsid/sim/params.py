@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from auvsid._actuated import ActuatorCommands
 from auvsid._validation import InputError
 from auvsid.sim.layout import (
     A_G,
@@ -152,7 +153,7 @@ class VehicleLimits:
 
 
 @dataclass(frozen=True, eq=False)
-class Vehicle:
+class Vehicle(ActuatorCommands):
     """A loaded, validated parameter set of the one 6-DOF model structure.
 
     Attributes
@@ -190,26 +191,6 @@ class Vehicle:
     rho: float
     g: float
     actuators: tuple = ()
-
-    @property
-    def n_act(self) -> int:
-        """Number of actuators (= commands)."""
-        return len(self.actuators)
-
-    @property
-    def command_names(self) -> tuple[str, ...]:
-        """The commands' names, in order (``('n', 'delta_r', 'delta_s')`` for REMUS 100)."""
-        return tuple(a.name for a in self.actuators)
-
-    @property
-    def command_units(self) -> tuple[str, ...]:
-        """The commands' log units (``rpm``, ``us``, ``rad``), in order."""
-        return tuple(a.log_unit for a in self.actuators)
-
-    @property
-    def neutral(self) -> np.ndarray:
-        """Commands at rest (n_act,): the actuator lags' initial state."""
-        return np.array([a.neutral for a in self.actuators])
 
     def matrix(self, which: str) -> np.ndarray:
         """A copy of ``"MRB"``, ``"MA"`` or ``"M"`` (6x6) or ``"MINV"``."""
