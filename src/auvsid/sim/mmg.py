@@ -53,6 +53,7 @@ import numpy as np
 
 from auvsid._numba import njit
 from auvsid._validation import InputError
+from auvsid.sim.params import _check_keys
 
 __all__ = [
     "KNOWN_SHIPS",
@@ -335,13 +336,7 @@ def _build(data: dict, path: str) -> MMGShip:
     for sec, (req, opt) in _SECTIONS.items():
         if sec not in data or not isinstance(data[sec], dict):
             raise InputError(f"vehicle {where}: missing section [{sec}]")
-        d = data[sec]
-        for k in sorted(req):
-            if k not in d:
-                raise InputError(f"vehicle {where}: missing coefficient '{sec}.{k}'")
-        for k in d:
-            if k not in req and k not in opt:
-                raise InputError(f"vehicle {where}: unknown key '{sec}.{k}'")
+        _check_keys(sec, data[sec], req, opt, where=f"vehicle {where}")
     extra = sorted(set(data) - set(_SECTIONS))
     if extra:
         raise InputError(f"vehicle {where}: unknown section [{extra[0]}]")

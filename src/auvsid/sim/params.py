@@ -255,13 +255,16 @@ def load_vehicle(name_or_path: str | Path) -> Vehicle:
 # --------------------------------------------------------------------------- helpers
 
 
-def _check_keys(sec: str, d: dict, required: set, optional: set = frozenset()) -> None:
+def _check_keys(sec: str, d: dict, required: set, optional: set = frozenset(),
+                where: str = "vehicle file") -> None:
+    """Refuse a section ``sec`` that lacks a required key or holds an unknown one; the
+    message starts with ``where`` (the file)."""
     for k in sorted(required):
         if k not in d:
-            raise InputError(f"vehicle file: missing coefficient '{sec}.{k}'")
+            raise InputError(f"{where}: missing coefficient '{sec}.{k}'")
     for k in d:
         if k not in required and k not in optional:
-            raise InputError(f"vehicle file: unknown key '{sec}.{k}'")
+            raise InputError(f"{where}: unknown key '{sec}.{k}'")
 
 
 def _num(sec: str, d: dict, key: str, *, positive: bool = False, nonneg: bool = False) -> float:
