@@ -25,6 +25,7 @@ _LAZY = {
     "EIVMOESP": "auvsid.identify",
     "PBSID": "auvsid.identify",
     "StateRegression": "auvsid.identify",
+    "refine": "auvsid.identify",
     # models
     "HammersteinModel": "auvsid.model",
     "load_model": "auvsid.model",

@@ -24,6 +24,7 @@ from auvsid.identify.eiv import EIVMOESP
 from auvsid.identify.moesp import MOESP
 from auvsid.identify.narx import NARX
 from auvsid.identify.pbsid import PBSID
+from auvsid.identify.pem import refine
 from auvsid.identify.regression import StateRegression
 
 
@@ -49,5 +50,6 @@ __all__ = [
     "IdentificationWarning",
     "StateRegression",
     "identify",
+    "refine",
     "register_strategy",
 ]

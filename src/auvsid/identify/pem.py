@@ -1,0 +1,511 @@
+"""Prediction-error (PEM) and output-error refinement of state-space / Hammerstein models.
+
+:func:`refine` starts from an identified :class:`~auvsid.model.HammersteinModel` (a linear
+model, a Hammerstein model, or one with nonlinear output feedback; typically a subspace
+estimate) and minimises its simulation error (``focus="simulation"``, output error, the
+feedback closed by the simulated output) or its one-step prediction error with an innovation
+gain K estimated too (``focus="prediction"``) by ``scipy.optimize.least_squares``
+(trust-region reflective) with analytic Jacobians from the forward sensitivity recursion
+(:mod:`auvsid.kernels.pem`).  Theory, parametrisation, stability handling and stopping:
+docs/theory/pem.md (Ljung 1999, ch. 7 and 10; McKelvey, Helmersson & Ribarits 2004;
+Verhaegen & Verdult 2007, ch. 8).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+
+from auvsid._validation import InputError
+from auvsid.basis import RangeWarning
+from auvsid.identify._base import stabilize, unpack_experiments, validate_experiments
+from auvsid.kernels.pem import (
+    KIND_FOURIER,
+    KIND_HALFCOS,
+    KIND_POLY,
+    n_model_params,
+    prediction_residuals,
+    simulation_residuals,
+)
+from auvsid.model.base import StabilityWarning, json_safe
+from auvsid.model.parametrisation import from_theta, to_theta
+
+__all__ = ["FOCUSES", "refine", "refinement_problem"]
+
+FOCUSES = ("simulation", "prediction")
+#: eigenvalue radius the end point is projected inside when ``stable=True``
+STABLE_RADIUS = 0.999
+#: free runs whose output leaves GUARD times the largest measured deviation are rejected
+GUARD = 100.0
+PARAMETRISATION = "hammerstein-full"
+
+
+# ----------------------------------------------------------------------------- problem
+class _Problem:
+    """The refinement criterion of one model structure over several experiments.
+
+    θ = [θ_m, x0_0, ..., x0_{E-1}] with θ_m the ``"hammerstein-full"`` vector of the model
+    (vec A, vec M, vec C, vec N1 (, vec K)); residuals weighted per output by 1/std(y_j)
+    and stacked experiment by experiment, sample-major.
+    """
+
+    def __init__(self, model, us, ys, focus, skip, estimate_x0):
+        self.model = model
+        self.focus = focus
+        self.n, self.l = model.n_states, model.n_outputs
+        self.r1 = model.N1.shape[1]
+        self.r2 = model.M.shape[1] - self.r1
+        self.with_k = focus == "prediction"
+        self.p_m = n_model_params(self.n, self.l, self.r1, self.r2, self.with_k)
+        self.skip = [int(s) for s in skip]
+        self.estimate_x0 = bool(estimate_x0)
+        self.n_exp = len(us)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RangeWarning)
+            self.xi = [np.ascontiguousarray(model._xi(u)) for u in us]
+            self.e = ([np.ascontiguousarray(model._lifted(u, y)) for u, y in zip(us, ys,
+                                                                                  strict=True)]
+                      if self.with_k else None)
+        self.yd = [np.ascontiguousarray(y - model.y_offset) for y in ys]
+        pooled = np.concatenate([y[s:] for y, s in zip(self.yd, self.skip, strict=True)])
+        std = pooled.std(axis=0)
+        self.w = 1.0 / np.where(std > 0, std, 1.0)
+        self.limit = GUARD * np.abs(pooled).max(axis=0) + 1e-300
+        self.n_res = sum((y.shape[0] - s) * self.l for y, s in zip(self.yd, self.skip,
+                                                                     strict=True))
+        fb = model.feedback_basis
+        if fb is not None:
+            self.fb = (fb.lo.astype(float), fb.hi.astype(float), int(fb.harmonics),
+                       {"fourier": KIND_FOURIER, "halfcos": KIND_HALFCOS,
+                        "poly": KIND_POLY}[fb.kind], bool(fb.seed_literal),
+                       np.ascontiguousarray(fb.T_ if fb.T_ is not None
+                                            else np.zeros((1 + self.l, fb.n_features))))
+        else:
+            self.fb = (np.zeros(self.l), np.ones(self.l), 1, KIND_FOURIER, False,
+                       np.zeros((1 + self.l, 0)))
+
+    @property
+    def p(self):
+        return self.p_m + (self.n * self.n_exp if self.estimate_x0 else 0)
+
+    def unpack(self, theta):
+        """(A, M, C, N1, K or None, list of x0) from θ (the full vector)."""
+        n, l, r1, r2 = self.n, self.l, self.r1, self.r2
+        re = r1 + r2
+        o = 0
+        A = theta[o:o + n * n].reshape(n, n)
+        o += n * n
+        M = theta[o:o + n * re].reshape(n, re)
+        o += n * re
+        C = theta[o:o + l * n].reshape(l, n)
+        o += l * n
+        N1 = theta[o:o + l * r1].reshape(l, r1)
+        o += l * r1
+        K = None
+        if self.with_k:
+            K = theta[o:o + n * l].reshape(n, l)
+            o += n * l
+        if self.estimate_x0:
+            x0s = [theta[o + i * n:o + (i + 1) * n] for i in range(self.n_exp)]
+        else:
+            x0s = [np.zeros(n) for _ in range(self.n_exp)]
+        return (np.ascontiguousarray(A), np.ascontiguousarray(M), np.ascontiguousarray(C),
+                np.ascontiguousarray(N1), None if K is None else np.ascontiguousarray(K),
+                [np.ascontiguousarray(x) for x in x0s])
+
+    def evaluate(self, theta, want_jac=False):
+        """Weighted residuals (n_res,) and, with ``want_jac``, the Jacobian (n_res, p).
+
+        Returns ``(r, J, stop)``; ``stop`` is False when a run diverged (r is then NaN).
+        """
+        A, M, C, N1, K, x0s = self.unpack(np.asarray(theta, float))
+        rs, Js = [], []
+        pm, n = self.p_m, self.n
+        for i in range(self.n_exp):
+            N_i = self.yd[i].shape[0]
+            J = np.zeros((N_i, self.l, pm + n) if want_jac else (1, 1, 1))
+            if self.with_k:
+                E, stop = prediction_residuals(A, M, C, N1, K, x0s[i], self.e[i], self.yd[i],
+                                               self.limit, want_jac, J)
+            else:
+                E, stop = simulation_residuals(A, M, C, N1, x0s[i], self.xi[i], self.yd[i],
+                                               *self.fb, self.limit, want_jac, J)
+            if stop >= 0:
+                return np.full(self.n_res, np.nan), None, False
+            s = self.skip[i]
+            rs.append((E[s:] * self.w).ravel())
+            if want_jac:
+                Jw = J[s:] * self.w[None, :, None]
+                Jw = Jw.reshape(-1, pm + n)
+                full = np.zeros((Jw.shape[0], self.p))
+                full[:, :pm] = Jw[:, :pm]
+                if self.estimate_x0:
+                    full[:, pm + i * n:pm + (i + 1) * n] = Jw[:, pm:]
+                Js.append(full)
+        r = np.concatenate(rs)
+        return r, (np.vstack(Js) if want_jac else None), True
+
+    def cost(self, theta):
+        """Criterion V = mean of the squared weighted residuals (inf when a run diverges)."""
+        r, _, ok = self.evaluate(theta)
+        return float(r @ r / r.size) if ok else np.inf
+
+    def tangent(self, theta):
+        """Tangent of the similarity orbit at θ, shape (p, n²): x' = (I + X)⁻¹ x.
+
+        dA = A X - X A, dM = -X M, dC = C X, dN1 = 0, dK = -X K, dx0 = -X x0
+        (McKelvey, Helmersson & Ribarits 2004).
+        """
+        A, M, C, N1, K, x0s = self.unpack(np.asarray(theta, float))
+        n = self.n
+        out = np.zeros((self.p, n * n))
+        for a in range(n):
+            for b in range(n):
+                X = np.zeros((n, n))
+                X[a, b] = 1.0
+                parts = [(A @ X - X @ A).ravel(), (-X @ M).ravel(), (C @ X).ravel(),
+                         np.zeros(N1.size)]
+                if K is not None:
+                    parts.append((-X @ K).ravel())
+                if self.estimate_x0:
+                    parts += [-X @ x0 for x0 in x0s]
+                out[:, a * n + b] = np.concatenate(parts)
+        return out
+
+    def model_from(self, theta):
+        """The refined model (a new HammersteinModel) from θ."""
+        A, M, C, N1, K, _ = self.unpack(np.asarray(theta, float))
+        template = self.model
+        if self.with_k and template.K is None:
+            d = template.to_dict()
+            d.pop("uncertainty", None)
+            d["K"] = np.zeros((self.n, self.l)).tolist()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", StabilityWarning)
+                template = type(template).from_dict({**d, "known_unstable": True})
+            template.known_unstable = self.model.known_unstable
+        if not self.with_k and template.K is not None:
+            d = template.to_dict()
+            d.pop("uncertainty", None)
+            d["K"] = None
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", StabilityWarning)
+                template = type(template).from_dict({**d, "known_unstable": True})
+            template.known_unstable = self.model.known_unstable
+        parts = [A.ravel(), M.ravel(), C.ravel(), N1.ravel()]
+        if self.with_k:
+            parts.append(K.ravel())
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", StabilityWarning)
+            return from_theta(template, np.concatenate(parts), PARAMETRISATION)
+
+
+def _check_model(model):
+    from auvsid.model.hammerstein import HammersteinModel
+
+    if not isinstance(model, HammersteinModel):
+        raise InputError(f"refine takes a HammersteinModel (state-space, Hammerstein or with "
+                         f"feedback), got {type(model).__name__}")
+    if np.any(model.N2 != 0):
+        raise InputError("refine needs N2 = 0: with feedthrough of the feedback basis the "
+                         "output equation is an algebraic loop")
+    fb = model.feedback_basis
+    if fb is not None and fb.kind not in ("fourier", "halfcos", "poly"):
+        raise InputError(f"refine does not know the feedback basis kind {fb.kind!r}")
+
+
+def _experiments(model, u, y, dt):
+    kw = {"dt": dt}
+    u, y, kw = unpack_experiments("refine", u, y, kw, accepted=("dt",))
+    if kw.get("dt") is not None and not np.isclose(float(kw["dt"]), model.dt, rtol=1e-9):
+        raise InputError(f"refine: the data have dt = {float(kw['dt']):g} s, the model "
+                         f"{model.dt:g} s")
+    us, ys = validate_experiments("refine", u, y, check_inputs=False)
+    out_u, out_y = [], []
+    for i, (ui, yi) in enumerate(zip(us, ys, strict=True)):
+        if ui.shape[1] != model.n_inputs or yi.shape[1] != model.n_outputs:
+            raise InputError(f"refine: experiment {i} has {ui.shape[1]} inputs and "
+                             f"{yi.shape[1]} outputs, the model {model.n_inputs} and "
+                             f"{model.n_outputs}")
+        out_u.append(ui)
+        out_y.append(yi)
+    return out_u, out_y
+
+
+def _skips(y_init, ys, n, l):
+    """Samples at the start of each experiment left out of the criterion."""
+    if y_init is None:
+        return [0] * len(ys)
+    if isinstance(y_init, bool):
+        raise InputError(f"y_init must be a window length or arrays, got {y_init!r}")
+    if isinstance(y_init, (int, np.integer)):
+        w = [int(y_init)] * len(ys)
+    else:
+        arrs = y_init if isinstance(y_init, (list, tuple)) and len(ys) > 1 else [y_init]
+        if len(arrs) != len(ys):
+            raise InputError(f"y_init holds {len(arrs)} windows for {len(ys)} experiments")
+        w = []
+        for i, (a, y) in enumerate(zip(arrs, ys, strict=True)):
+            a = np.asarray(a, float).reshape(-1, l) if np.ndim(a) else None
+            if a is None or not np.allclose(a, y[:a.shape[0]], rtol=0, atol=0):
+                raise InputError(f"y_init of experiment {i} must be the first measured "
+                                 "outputs of that experiment (y[:w])")
+            w.append(a.shape[0])
+    for i, (wi, y) in enumerate(zip(w, ys, strict=True)):
+        if not 0 <= wi < y.shape[0] - 1:
+            raise InputError(f"y_init window of experiment {i} is {wi} samples, the "
+                             f"experiment has {y.shape[0]}")
+    return w
+
+
+def _initial_states(model, us, ys, skip, mode):
+    """x0 of every experiment: least squares on the experiment's first samples (measured
+    outputs in the feedback), or zero."""
+    n = model.n_states
+    out = []
+    for u, y, s in zip(us, ys, skip, strict=True):
+        if mode == "zero":
+            out.append(np.zeros(n))
+            continue
+        w = min(u.shape[0], max(s, 20 * n, 200))
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                out.append(np.asarray(model.estimate_x0(u[:w], y[:w]), float))
+        except (InputError, np.linalg.LinAlgError):
+            out.append(np.zeros(n))
+    return out
+
+
+def refinement_problem(model, u, y=None, dt=None, *, focus="simulation", x0="estimate",
+                       y_init=None):
+    """The criterion of :func:`refine` as an object (residuals, Jacobian, tangent): for tests.
+
+    Returns ``(problem, theta0)``: ``problem.evaluate(theta, want_jac)`` gives the weighted
+    residuals (n_res,) and the Jacobian (n_res, p) at θ = [θ_m, x0_0, ...].
+    """
+    if focus not in FOCUSES:
+        raise InputError(f"focus must be one of {FOCUSES}, got {focus!r}")
+    if x0 not in ("estimate", "zero"):
+        raise InputError(f"x0 must be 'estimate' or 'zero', got {x0!r}")
+    _check_model(model)
+    us, ys = _experiments(model, u, y, dt)
+    skip = _skips(y_init, ys, model.n_states, model.n_outputs)
+    prob = _Problem(model, us, ys, focus, skip, x0 == "estimate")
+    theta_m = [model.A.ravel(), model.M.ravel(), model.C.ravel(), model.N1.ravel()]
+    if focus == "prediction":
+        theta_m.append((model.K if model.K is not None
+                        else np.zeros((model.n_states, model.n_outputs))).ravel())
+    theta0 = np.concatenate(theta_m)
+    if x0 == "estimate":
+        theta0 = np.concatenate([theta0] + _initial_states(model, us, ys, skip, x0))
+    return prob, theta0
+
+
+def _local_basis(prob, theta):
+    """Orthonormal basis Q (p, p - rank) of the complement of the similarity tangent: the
+    data-driven local coordinates θ = θ_c + Q β (McKelvey, Helmersson & Ribarits 2004)."""
+    Tg = prob.tangent(theta)
+    U, s, _ = np.linalg.svd(Tg, full_matrices=True)
+    rank = int(np.sum(s > 1e-10 * max(s[0], 1e-300))) if s.size else 0
+    return U[:, rank:]
+
+
+def _radius(prob, theta):
+    A, M, C, N1, K, _ = prob.unpack(theta)
+    rho = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+    rho_p = None
+    if K is not None:
+        rho_p = float(np.max(np.abs(np.linalg.eigvals(A - K @ C))))
+    return rho, rho_p
+
+
+def _project(prob, theta):
+    """θ with A's eigenvalues (and those of A - K C) projected inside STABLE_RADIUS."""
+    n = prob.n
+    th = np.array(theta, float)
+    A = th[:n * n].reshape(n, n)
+    th[:n * n] = stabilize(A, STABLE_RADIUS).ravel()
+    return th
+
+
+def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_init=None,
+           max_nfev=None, stable=True, ddlc=True, restarts=3, ftol=1e-12, xtol=1e-12,
+           gtol=1e-12, uncertainty=True, lags=None, verbose=0):
+    """Refine a model by minimising its simulation or one-step prediction error.
+
+    Parameters
+    ----------
+    model : HammersteinModel
+        The start (typically a subspace estimate); linear, Hammerstein, or with nonlinear
+        output feedback (N2 = 0).  The bases stay fixed; A, M = [M1 M2], C, N1 (and K with
+        ``focus="prediction"``) are refined.
+    u : array_like, shape (n_samples, m), list of such arrays, IOData or list of IOData
+        Raw inputs (several experiments: one array each, as :func:`auvsid.identify`).
+    y : array_like, shape (n_samples, l) or list of such arrays
+        Raw measured outputs (None with IOData).
+    dt : float, optional
+        Sample time of the data; must equal the model's when given.
+    focus : {"simulation", "prediction"}
+        ``"simulation"``: output error, the free run with the feedback closed by the
+        simulated output; ``"prediction"``: one-step prediction error of the innovation
+        form, the Kalman gain K (n, l) estimated too (the returned model carries it).
+    x0 : {"estimate", "zero"}
+        Initial state of every experiment estimated jointly with the model (start: least
+        squares on the first samples with the start model), or rest.
+    y_init : int or array_like or list of arrays, optional
+        The measured-start window: the first w samples of each experiment (``y[:w]``, or
+        the integer w) are left out of the criterion, as a free run started with
+        ``simulate(u, y_init=y[:w])`` is scored after them.
+    max_nfev : int, optional
+        Evaluations of the residuals per trust-region run (default 50 + 10 × free
+        parameters, at most 400).
+    stable : bool
+        Keep A's eigenvalues (and A - K C's with the prediction focus) inside the unit
+        circle: steps to a diverging run are rejected, an unstable end point is projected
+        inside radius 0.999 and the search restarted from there (docs/theory/pem.md).
+    ddlc : bool
+        Search in data-driven local coordinates (the complement of the similarity orbit's
+        tangent, recentred at each restart) instead of the full, non-identifiable
+        parametrisation.
+    restarts : int
+        Trust-region runs at most (each from the previous end, new local coordinates).
+    ftol, xtol, gtol : float
+        Tolerances of :func:`scipy.optimize.least_squares`.
+    uncertainty : bool
+        Set ``model.uncertainty`` from the Gauss-Newton covariance at the optimum
+        (:func:`auvsid.kernels.covariance.gauss_newton_covariance`, residual colour by the
+        Newey-West sandwich with ``lags``; the initial states are nuisance parameters and
+        marginalised).
+    lags : int, optional
+        Lag window of the covariance (default: Andrews' rule).
+    verbose : int
+        Passed to ``least_squares``.
+
+    Returns
+    -------
+    HammersteinModel
+        A new model; ``provenance["refinement"]`` records the criterion at the start and
+        end, evaluations, the stop reason, whether the refinement was accepted (it never
+        returns a model with a larger criterion than the start: then it returns the start's
+        parameters and says so), the initial states and the parametrisation.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from auvsid.model import HammersteinModel
+    >>> true = HammersteinModel([[0.8]], [[0.5]], [[1.0]], [[0.0]])
+    >>> u = np.random.default_rng(0).standard_normal((300, 1))
+    >>> start = HammersteinModel([[0.7]], [[0.6]], [[1.0]], [[0.0]])
+    >>> m = refine(start, u, true.simulate(u))
+    >>> round(float(m.A[0, 0] * m.C[0, 0] / m.C[0, 0]), 8), m.provenance["refinement"]["accepted"]
+    (0.8, True)
+    """
+    from scipy import optimize
+
+    t_start = time.perf_counter()
+    prob, theta0 = refinement_problem(model, u, y, dt, focus=focus, x0=x0, y_init=y_init)
+    if isinstance(restarts, bool) or not isinstance(restarts, (int, np.integer)) or restarts < 1:
+        raise InputError(f"restarts must be an integer >= 1, got {restarts!r}")
+    r0, _, ok = prob.evaluate(theta0)
+    if not ok or not np.all(np.isfinite(r0)):
+        raise InputError("the start model's free run diverges on these data: refine needs a "
+                         "start whose criterion is finite")
+    v0 = float(r0 @ r0 / r0.size)
+    theta, v = theta0.copy(), v0
+    runs = []
+    for _ in range(int(restarts)):
+        Q = _local_basis(prob, theta) if ddlc else np.eye(prob.p)
+        centre = theta.copy()
+        nfree = Q.shape[1]
+        nfev = max_nfev if max_nfev is not None else min(400, 50 + 10 * nfree)
+
+        def fun(beta, centre=centre, Q=Q):
+            return prob.evaluate(centre + Q @ beta)[0]
+
+        def jac(beta, centre=centre, Q=Q):
+            _, J, ok = prob.evaluate(centre + Q @ beta, want_jac=True)
+            if not ok:
+                return np.zeros((prob.n_res, Q.shape[1]))
+            return J @ Q
+
+        res = optimize.least_squares(fun, np.zeros(nfree), jac=jac, method="trf",
+                                     x_scale="jac", ftol=ftol, xtol=xtol, gtol=gtol,
+                                     max_nfev=nfev, verbose=verbose)
+        th = centre + Q @ res.x
+        v_new = float(2.0 * res.cost / prob.n_res)
+        rho, rho_p = _radius(prob, th)
+        projected = False
+        if stable and (rho >= 1.0 or (rho_p is not None and rho_p >= 1.0)):
+            th = _project(prob, th)  # eigenvalues of A reflected inside STABLE_RADIUS
+            v_new = prob.cost(th)
+            projected = True
+        runs.append({"nfev": int(res.nfev), "njev": int(res.njev or 0),
+                     "status": int(res.status), "message": str(res.message),
+                     "criterion": v_new, "n_free": int(nfree), "projected": projected})
+        gain = (v - v_new) / max(v, 1e-300)
+        if v_new < v:
+            theta, v = th, v_new
+        # another run (new local coordinates) only after a projection or while it pays
+        if not projected and (res.status != 0 or gain < 1e-6):
+            break
+    accepted = v < v0 or (v == v0 and np.array_equal(theta, theta0))
+    if not v <= v0:
+        theta, v = theta0, v0
+        accepted = False
+    out = prob.model_from(theta)
+    reason = runs[-1]["message"]
+    if not accepted:
+        reason = ("the optimiser ended above the start; the start is returned (" + reason + ")")
+    rho, rho_p = _radius(prob, theta)
+    A_, M_, C_, N1_, K_, x0s = prob.unpack(theta)
+    rec = {
+        "focus": focus,
+        "criterion": "mean of squared residuals weighted per output by 1/std(y)",
+        "start_criterion": v0,
+        "end_criterion": v,
+        "accepted": bool(v < v0),
+        "stop_reason": reason,
+        "nfev": int(sum(r["nfev"] for r in runs)),
+        "njev": int(sum(r["njev"] for r in runs)),
+        "runs": runs,
+        "parametrisation": PARAMETRISATION,
+        "local_coordinates": "ddlc" if ddlc else "full",
+        "initial_state": x0,
+        "x0": [x.tolist() for x in x0s],
+        "skip": prob.skip,
+        "n_experiments": prob.n_exp,
+        "n_residuals": int(prob.n_res),
+        "spectral_radius": rho,
+        "predictor_spectral_radius": rho_p,
+        "stable": bool(stable),
+        "seconds": round(time.perf_counter() - t_start, 3),
+        "start_provenance_method": (model.provenance or {}).get("method"),
+    }
+    out.provenance = json_safe({**(model.provenance or {}), "refinement": rec})
+    if uncertainty:
+        out.uncertainty = _uncertainty(prob, theta, out, lags)
+    return out
+
+
+def _uncertainty(prob, theta, model, lags):
+    """Gauss-Newton covariance of the model parameters (initial states marginalised)."""
+    from auvsid.kernels.covariance import gauss_newton_covariance
+    from auvsid.model.uncertainty import ParameterUncertainty
+
+    r, J, ok = prob.evaluate(theta, want_jac=True)
+    if not ok:
+        return None
+    # the weights 1/std(y_j) are fixed: the covariance of the weighted problem is θ's
+    cov, info = gauss_newton_covariance(J, r, lags=lags, n_outputs=prob.l)
+    pm = prob.p_m
+    theta_m, names = to_theta(model, PARAMETRISATION)
+    return ParameterUncertainty(
+        theta_m, cov[:pm, :pm], names, PARAMETRISATION,
+        "gauss-newton" if info["method"] == "white" else "sandwich",
+        {"rank": int(info["rank"]), "n_params": int(prob.p), "lags": int(info["lags"]),
+         "sigma2": float(info["sigma2"]), "dof": int(info["dof"]),
+         "n_residuals": int(prob.n_res), "null_dimension": int(prob.p - info["rank"]),
+         "includes_initial_states": bool(prob.estimate_x0)})

@@ -1,0 +1,363 @@
+"""Prediction-error refinement: residuals and their analytic Jacobians, one kernel per focus.
+
+The model is the Hammerstein model with nonlinear feedback in deviation coordinates
+(docs/theory/pem.md; Yan et al. 2014, eq. 8) with N2 = 0:
+
+    x(k+1) = A x(k) + M1 ξ(k) + M2 ζ⊥(y(k)),   y(k) = C x(k) + N1 ξ(k),
+
+ξ(k) the (fixed) lifted input, ζ⊥ the deflated feedback basis.  The parameter vector of one
+experiment is θ = [vec A, vec M, vec C, vec N1, x0] (row-major; M = [M1 M2]); with the
+prediction focus vec K follows vec N1 (Ljung 1999, §4.3 innovation form).
+
+*Simulation focus* (output error): the residual is ε(k) = ŷ(k) - y(k) with ŷ the free run,
+the feedback closed by the simulated output.  Its forward sensitivities S_x = ∂x/∂θ (n, p),
+S_y = ∂ŷ/∂θ (l, p) obey (Ljung 1999, §10.3, the gradient of the output-error criterion)
+
+    S_y(k)   = C S_x(k) + [∂C] x(k) + [∂N1] ξ(k),
+    S_x(k+1) = A S_x(k) + M2 G(k) S_y(k) + [∂A] x(k) + [∂M] e(k),   S_x(0) = [0 … I],
+
+G(k) = ∂ζ⊥/∂y at ŷ(k) (zero in a clipped channel), e = [ξ; ζ⊥(ŷ)].
+
+*Prediction focus* (one-step prediction error with innovation gain K): the predictor uses
+the measured outputs in the feedback basis and in the correction,
+
+    ŷ(k) = C x̂(k) + N1 ξ(k),   x̂(k+1) = A x̂(k) + M e(k) + K (y(k) - ŷ(k)),
+
+so S_x(k+1) = (A - K C) S_x(k) - K ([∂C] x̂ + [∂N1] ξ) + [∂A] x̂ + [∂M] e + [∂K] ε_y.
+
+The kernels are numba-compiled when numba is installed; the uncompiled functions are their
+NumPy twins (:func:`auvsid._numba.python_version`).  Nothing here imports from the rest of
+:mod:`auvsid` except the optional-numba shim.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvsid._numba import njit
+
+__all__ = [
+    "KIND_FOURIER",
+    "KIND_HALFCOS",
+    "KIND_POLY",
+    "feedback_and_jacobian",
+    "n_model_params",
+    "prediction_residuals",
+    "simulation_residuals",
+]
+
+#: feedback-basis kinds as kernel integers
+KIND_FOURIER, KIND_HALFCOS, KIND_POLY = 0, 1, 2
+
+
+def n_model_params(n, l, r1, r2, with_k=False):
+    """Length of [vec A, vec M, vec C, vec N1 (, vec K)]: n² + n(r1 + r2) + l n + l r1 (+ n l).
+
+    >>> n_model_params(2, 1, 1, 0)
+    9
+    """
+    return n * n + n * (r1 + r2) + l * n + l * r1 + (n * l if with_k else 0)
+
+
+@njit(inline="always")
+def feedback_and_jacobian(y, lo, hi, harmonics, kind, literal, T, z, G):
+    """ζ⊥(y) into z (r2,) and ∂ζ⊥/∂y into G (r2, l); returns the number of clipped channels.
+
+    Per channel j with range [lo, hi] and clip ỹ = min(max(y, lo), hi), q functions
+    (Fourier: cos kθ, sin kθ with θ = π (ỹ - x_m)/x_d; half-cosine: cos(kπ (ỹ - lo)/(hi - lo));
+    polynomial: s^p, p = 2..harmonics + 1 with s = (ỹ - x_m)/x_d), led by the constant 1
+    when ``literal``; then the deflation ζ⊥ = ζ - T[0] - ỹᵀ T[1:] unless ``literal``
+    (docs/theory/hammerstein.md).  The derivative is zero in a clipped channel.
+    """
+    l = y.shape[0]
+    r2 = z.shape[0]
+    q = r2 // l
+    n_clip = 0
+    for c in range(r2):
+        for a in range(l):
+            G[c, a] = 0.0
+    for j in range(l):
+        v = y[j]
+        inside = 1.0
+        if v < lo[j]:
+            v = lo[j]
+            inside = 0.0
+            n_clip += 1
+        elif v > hi[j]:
+            v = hi[j]
+            inside = 0.0
+            n_clip += 1
+        c0 = j * q
+        if literal:
+            z[c0] = 1.0
+            G[c0, j] = 0.0
+            c0 += 1
+        xm = 0.5 * (hi[j] + lo[j])
+        xd = 0.5 * (hi[j] - lo[j])
+        if kind == 0:
+            w = np.pi / xd
+            base = w * (v - xm)
+            for k in range(1, harmonics + 1):
+                ck = np.cos(k * base)
+                sk = np.sin(k * base)
+                z[c0 + 2 * (k - 1)] = ck
+                z[c0 + 2 * (k - 1) + 1] = sk
+                G[c0 + 2 * (k - 1), j] = -k * w * sk * inside
+                G[c0 + 2 * (k - 1) + 1, j] = k * w * ck * inside
+        elif kind == 1:
+            span = hi[j] - lo[j]
+            base = np.pi * (v - lo[j]) / span
+            for k in range(1, 2 * harmonics + 1):
+                z[c0 + k - 1] = np.cos(k * base)
+                G[c0 + k - 1, j] = -(k * np.pi / span) * np.sin(k * base) * inside
+        else:
+            s = (v - xm) / xd
+            for p in range(2, harmonics + 2):
+                z[c0 + p - 2] = s ** p
+                G[c0 + p - 2, j] = p * s ** (p - 1) / xd * inside
+    if not literal:
+        for c in range(r2):
+            acc = T[0, c]
+            for a in range(l):
+                yc = min(max(y[a], lo[a]), hi[a])
+                acc += yc * T[1 + a, c]
+                if lo[a] <= y[a] <= hi[a]:
+                    G[c, a] -= T[1 + a, c]
+            z[c] -= acc
+    return n_clip
+
+
+@njit
+def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, literal, T,
+                         limit, want_jac, J):
+    """Free-run residuals ŷ - y and (optionally) their Jacobian for one experiment.
+
+    Parameters
+    ----------
+    A (n, n), M (n, r1 + r2), C (l, n), N1 (l, r1), x0 (n,)
+        The model in deviation coordinates (M = [M1 M2]) and the initial state.
+    xi : ndarray, shape (N, r1)
+        Lifted inputs ξ(k) (u - u_offset for a linear model).
+    y : ndarray, shape (N, l)
+        Measured outputs, deviation coordinates.
+    lo, hi, harmonics, kind, literal, T
+        The feedback basis (:func:`feedback_and_jacobian`); r2 = M.shape[1] - r1 = 0: none.
+    limit : ndarray, shape (l,)
+        Divergence guard: a free run with |ŷ_j| > limit_j stops (returns its step).
+    want_jac : bool
+    J : ndarray, shape (N, l, p)
+        Filled with ∂ε/∂θ for θ = [vec A, vec M, vec C, vec N1, x0] when ``want_jac``.
+
+    Returns
+    -------
+    E : ndarray, shape (N, l)
+        Residuals ŷ - y.
+    stop : int
+        First diverged step, or -1.
+    """
+    n = A.shape[0]
+    l = C.shape[0]
+    r1 = N1.shape[1]
+    re = M.shape[1]
+    r2 = re - r1
+    n_samp = xi.shape[0]
+    oA = 0
+    oM = oA + n * n
+    oC = oM + n * re
+    oN = oC + l * n
+    oX = oN + l * r1
+    p = oX + n
+    E = np.zeros((n_samp, l))
+    x = x0.copy()
+    xn = np.zeros(n)
+    yh = np.zeros(l)
+    z = np.zeros(r2)
+    G = np.zeros((r2, l))
+    e = np.zeros(re)
+    Sx = np.zeros((n, p))
+    Sxn = np.zeros((n, p))
+    Sy = np.zeros((l, p))
+    GSy = np.zeros((r2, p))
+    M2 = M[:, r1:]
+    if want_jac:
+        for i in range(n):
+            Sx[i, oX + i] = 1.0  # ∂x(0)/∂x0 = I
+    stop = -1
+    for k in range(n_samp):
+        for i in range(l):  # ŷ = C x + N1 ξ
+            acc = 0.0
+            for j in range(n):
+                acc += C[i, j] * x[j]
+            for j in range(r1):
+                acc += N1[i, j] * xi[k, j]
+            yh[i] = acc
+        bad = False
+        for i in range(l):
+            if not np.isfinite(yh[i]) or abs(yh[i]) > limit[i]:
+                bad = True
+        if bad:
+            stop = k
+            break
+        for i in range(l):
+            E[k, i] = yh[i] - y[k, i]
+        for j in range(r1):
+            e[j] = xi[k, j]
+        if r2 > 0:
+            feedback_and_jacobian(yh, lo, hi, harmonics, kind, literal, T, z, G)
+            for j in range(r2):
+                e[r1 + j] = z[j]
+        if want_jac:
+            # S_y = C S_x + [∂C] x + [∂N1] ξ
+            for i in range(l):
+                for c in range(p):
+                    acc = 0.0
+                    for j in range(n):
+                        acc += C[i, j] * Sx[j, c]
+                    Sy[i, c] = acc
+                for j in range(n):
+                    Sy[i, oC + i * n + j] += x[j]
+                for j in range(r1):
+                    Sy[i, oN + i * r1 + j] += xi[k, j]
+                for c in range(p):
+                    J[k, i, c] = Sy[i, c]
+            # S_x(k+1) = A S_x + M2 G S_y + [∂A] x + [∂M] e
+            if r2 > 0:
+                for a in range(r2):
+                    for c in range(p):
+                        acc = 0.0
+                        for i in range(l):
+                            acc += G[a, i] * Sy[i, c]
+                        GSy[a, c] = acc
+            for i in range(n):
+                for c in range(p):
+                    acc = 0.0
+                    for j in range(n):
+                        acc += A[i, j] * Sx[j, c]
+                    for a in range(r2):
+                        acc += M2[i, a] * GSy[a, c]
+                    Sxn[i, c] = acc
+                for j in range(n):
+                    Sxn[i, oA + i * n + j] += x[j]
+                for j in range(re):
+                    Sxn[i, oM + i * re + j] += e[j]
+            for i in range(n):
+                for c in range(p):
+                    Sx[i, c] = Sxn[i, c]
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += A[i, j] * x[j]
+            for j in range(re):
+                acc += M[i, j] * e[j]
+            xn[i] = acc
+        for i in range(n):
+            x[i] = xn[i]
+    return E, stop
+
+
+@njit
+def prediction_residuals(A, M, C, N1, K, x0, e_all, y, limit, want_jac, J):
+    """One-step prediction residuals ŷ - y of the innovation form and their Jacobian.
+
+    Parameters
+    ----------
+    A (n, n), M (n, r_e), C (l, n), N1 (l, r1), K (n, l), x0 (n,)
+    e_all : ndarray, shape (N, r_e)
+        Lifted inputs [ξ(u); ζ⊥(y measured)] (the feedback from the data).
+    y : ndarray, shape (N, l)
+        Measured outputs, deviation coordinates.
+    limit : ndarray, shape (l,)
+        Divergence guard on |ŷ|.
+    want_jac : bool
+    J : ndarray, shape (N, l, p)
+        ∂ε/∂θ for θ = [vec A, vec M, vec C, vec N1, vec K, x0].
+
+    Returns
+    -------
+    E : ndarray, shape (N, l);  stop : int (first diverged step or -1)
+    """
+    n = A.shape[0]
+    l = C.shape[0]
+    r1 = N1.shape[1]
+    re = M.shape[1]
+    n_samp = e_all.shape[0]
+    oA = 0
+    oM = oA + n * n
+    oC = oM + n * re
+    oN = oC + l * n
+    oK = oN + l * r1
+    oX = oK + n * l
+    p = oX + n
+    E = np.zeros((n_samp, l))
+    x = x0.copy()
+    xn = np.zeros(n)
+    yh = np.zeros(l)
+    eps = np.zeros(l)
+    Sx = np.zeros((n, p))
+    Sxn = np.zeros((n, p))
+    Sy = np.zeros((l, p))
+    if want_jac:
+        for i in range(n):
+            Sx[i, oX + i] = 1.0
+    stop = -1
+    for k in range(n_samp):
+        for i in range(l):
+            acc = 0.0
+            for j in range(n):
+                acc += C[i, j] * x[j]
+            for j in range(r1):
+                acc += N1[i, j] * e_all[k, j]
+            yh[i] = acc
+        bad = False
+        for i in range(l):
+            if not np.isfinite(yh[i]) or abs(yh[i]) > limit[i]:
+                bad = True
+        if bad:
+            stop = k
+            break
+        for i in range(l):
+            E[k, i] = yh[i] - y[k, i]
+            eps[i] = y[k, i] - yh[i]  # innovation
+        if want_jac:
+            for i in range(l):
+                for c in range(p):
+                    acc = 0.0
+                    for j in range(n):
+                        acc += C[i, j] * Sx[j, c]
+                    Sy[i, c] = acc
+                for j in range(n):
+                    Sy[i, oC + i * n + j] += x[j]
+                for j in range(r1):
+                    Sy[i, oN + i * r1 + j] += e_all[k, j]
+                for c in range(p):
+                    J[k, i, c] = Sy[i, c]
+            # S_x(k+1) = A S_x - K S_y + [∂A] x + [∂M] e + [∂K] ε
+            for i in range(n):
+                for c in range(p):
+                    acc = 0.0
+                    for j in range(n):
+                        acc += A[i, j] * Sx[j, c]
+                    for a in range(l):
+                        acc -= K[i, a] * Sy[a, c]
+                    Sxn[i, c] = acc
+                for j in range(n):
+                    Sxn[i, oA + i * n + j] += x[j]
+                for j in range(re):
+                    Sxn[i, oM + i * re + j] += e_all[k, j]
+                for a in range(l):
+                    Sxn[i, oK + i * l + a] += eps[a]
+            for i in range(n):
+                for c in range(p):
+                    Sx[i, c] = Sxn[i, c]
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += A[i, j] * x[j]
+            for j in range(re):
+                acc += M[i, j] * e_all[k, j]
+            for a in range(l):
+                acc += K[i, a] * eps[a]
+            xn[i] = acc
+        for i in range(n):
+            x[i] = xn[i]
+    return E, stop
