@@ -41,7 +41,8 @@ SCHEMA_VERSION = FORMAT_VERSION
 #: JSON ``type`` -> class of every registered model type (see :func:`register_model_type`)
 _MODEL_TYPES: dict[str, type] = {}
 #: types whose module registers them on import (so a file loads without importing it first)
-_LAZY_TYPES = {"AUVLiftedModel": "auvsid.auv.model", "NARXModel": "auvsid.model.narx"}
+_LAZY_TYPES = {"AUVLiftedModel": "auvsid.auv.model", "NARXModel": "auvsid.model.narx",
+               "PolynomialModel": "auvsid.model.polynomial"}
 
 
 def header(type_name: str) -> dict:
