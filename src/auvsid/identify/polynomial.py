@@ -42,7 +42,12 @@ from auvsid.kernels.polynomial import (
     split_theta,
     stacked_residuals,
 )
-from auvsid.model.polynomial import PolynomialModel
+from auvsid.model.polynomial import (
+    PolynomialModel,
+    _output_theta,
+    polynomial_parameter_names,
+    polynomial_to_theta,
+)
 
 __all__ = ["ARMAX", "ARX", "BJ", "OE", "select_orders"]
 
@@ -229,18 +234,16 @@ class ARX(_Polynomial):
         return self
 
     def _attach_uncertainty(self, Phi, E):
-        """``model_.uncertainty`` from the closed form, when the uncertainty layer exists."""
-        try:
-            from auvsid.model.parametrisation import to_theta  # noqa: F401
-            from auvsid.model.uncertainty import ParameterUncertainty
-        except ImportError:
-            return
+        """``model_.uncertainty``: the closed form σ² (ΦᵀΦ)^-1 with the cross-output
+        covariance (Ljung 1999, eq. 9.18), in the "polynomial" parametrisation."""
+        from auvsid.model.uncertainty import ParameterUncertainty
+
         names = polynomial_parameter_names(self.model_)
         theta = polynomial_to_theta(self.model_)
         cov = _arx_theta_covariance(self.model_, self.covariance_, self.theta_.shape)
         self.model_.uncertainty = ParameterUncertainty(
             theta=theta, covariance=cov, names=names, parametrisation="polynomial",
-            method="closed form sigma^2 (Phi^T Phi)^-1")
+            method="least-squares")
 
 
 class _PEM(_Polynomial):
@@ -296,13 +299,13 @@ class _PEM(_Polynomial):
         return self
 
     def _attach_uncertainty(self, ctx, orders):
-        """Gauss-Newton covariance of each output's θ, when the uncertainty layer exists."""
-        try:
-            from auvsid.kernels.covariance import gauss_newton_covariance
-            from auvsid.model.parametrisation import to_theta  # noqa: F401
-            from auvsid.model.uncertainty import ParameterUncertainty
-        except ImportError:
-            return
+        """``model_.uncertainty``: the Gauss-Newton covariance σ_i² (JᵢᵀJᵢ)^+ of each output's θ
+        (white innovations; Ljung 1999, eq. 9.17), in the "polynomial" parametrisation."""
+        from scipy.linalg import block_diag
+
+        from auvsid.kernels.covariance import gauss_newton_covariance
+        from auvsid.model.uncertainty import ParameterUncertainty
+
         model = self.model_
         measured = self.initial == "measured"
         names = polynomial_parameter_names(model)
@@ -314,11 +317,9 @@ class _PEM(_Polynomial):
             th_i = _output_theta(model, i)
             r, J = stacked_residuals(th_i, ys, us, orders, ctx["nk"], ctx["k0"], measured)
             blocks.append(gauss_newton_covariance(J, r, lags=0)[0])
-        from scipy.linalg import block_diag
-
         model.uncertainty = ParameterUncertainty(
             theta=theta, covariance=block_diag(*blocks), names=names,
-            parametrisation="polynomial", method="Gauss-Newton (white residuals)")
+            parametrisation="polynomial", method="gauss-newton")
 
     def _start(self, ys, us, orders, nk, k0):
         raise NotImplementedError
@@ -534,71 +535,6 @@ class BJ(_PEM):
             d, c = np.zeros(0), np.zeros(0)
         bb, ff = th[: m * nb], th[m * nb:]
         return np.r_[bb, c, reflect_unstable(d), ff]
-
-
-# ----------------------------------------------------------------------------- parametrisation
-
-
-def polynomial_parameter_names(model) -> list[str]:
-    """Names of :func:`polynomial_to_theta`'s entries, e.g. ``"y0: a1[y0]"``, ``"y0: b[u1](2)"``."""
-    names = []
-    l, m = model.n_outputs, model.n_inputs
-    for i in range(l):
-        yn = model.y_names[i]
-        cols = range(l) if model.full_a else [i]
-        names += [f"{yn}: a{t}[{model.y_names[r]}]" for t in range(1, model.na + 1)
-                  for r in cols]
-        names += [f"{yn}: b[{model.u_names[j]}]({t})" for j in range(m) for t in range(model.nb)]
-        names += [f"{yn}: c{t}" for t in range(1, model.nc + 1)]
-        names += [f"{yn}: d{t}" for t in range(1, model.nd + 1)]
-        names += [f"{yn}: f{t}[{model.u_names[j]}]" for j in range(m)
-                  for t in range(1, model.nf + 1)]
-    return names
-
-
-def _output_theta(model, i):
-    l = model.n_outputs
-    cols = range(l) if model.full_a else [i]
-    a = [model.A[t, i, r] for t in range(1, model.na + 1) for r in cols]
-    return np.r_[np.asarray(a, float), model.B[i].ravel(), model.C[i, 1:], model.D[i, 1:],
-                 model.F[i, :, 1:].ravel()]
-
-
-def polynomial_to_theta(model) -> np.ndarray:
-    """The free coefficients of a PolynomialModel, output by output:
-    [a (A's row i: all outputs for a full A, own output otherwise), b, c, d, f]."""
-    return np.concatenate([_output_theta(model, i) for i in range(model.n_outputs)])
-
-
-def polynomial_from_theta(template, theta):
-    """A PolynomialModel like ``template`` with the coefficients ``theta``."""
-    theta = np.asarray(theta, dtype=float)
-    l, m = template.n_outputs, template.n_inputs
-    na, nb, nc, nd, nf = (template.na, template.nb, template.nc, template.nd, template.nf)
-    A, B = template.A.copy(), template.B.copy()
-    C, D, F = template.C.copy(), template.D.copy(), template.F.copy()
-    pos = 0
-    for i in range(l):
-        cols = list(range(l)) if template.full_a else [i]
-        for t in range(1, na + 1):
-            for r in cols:
-                A[t, i, r] = theta[pos]
-                pos += 1
-        B[i] = theta[pos:pos + m * nb].reshape(m, nb)
-        pos += m * nb
-        C[i, 1:] = theta[pos:pos + nc]
-        pos += nc
-        D[i, 1:] = theta[pos:pos + nd]
-        pos += nd
-        F[i, :, 1:] = theta[pos:pos + m * nf].reshape(m, nf)
-        pos += m * nf
-    if pos != theta.size:
-        raise InputError(f"theta has {theta.size} entries, the model {pos}")
-    return PolynomialModel(A, B, template.nk, C, D, F, u_offset=template.u_offset,
-                           y_offset=template.y_offset, noise_variance=template.noise_variance,
-                           family=template.family, dt=template.dt, u_names=template.u_names,
-                           y_names=template.y_names, units=template.units,
-                           provenance=template.provenance)
 
 
 def _arx_theta_covariance(model, cov_vec, shape):

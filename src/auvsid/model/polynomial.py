@@ -29,8 +29,14 @@ from auvsid._validation import InputError
 from auvsid.kernels.polynomial import max_lag, observer_realisation, siso_realisation
 from auvsid.model.base import SignalModel, as_array, json_safe
 from auvsid.model.io import check_header, header, register_model_type
+from auvsid.model.parametrisation import register_parametrisation
 
-__all__ = ["PolynomialModel"]
+__all__ = [
+    "PolynomialModel",
+    "polynomial_from_theta",
+    "polynomial_parameter_names",
+    "polynomial_to_theta",
+]
 
 
 def _monic(name, p, shape_lead):
@@ -393,3 +399,75 @@ class PolynomialModel(SignalModel):
 
 
 register_model_type("PolynomialModel", PolynomialModel)
+
+
+# ----------------------------------------------------------------------------- parametrisation
+
+
+def polynomial_parameter_names(model) -> list[str]:
+    """Names of :func:`polynomial_to_theta`'s entries, e.g. ``"y0: a1[y0]"``, ``"y0: b[u1](2)"``."""
+    names = []
+    l, m = model.n_outputs, model.n_inputs
+    for i in range(l):
+        yn = model.y_names[i]
+        cols = range(l) if model.full_a else [i]
+        names += [f"{yn}: a{t}[{model.y_names[r]}]" for t in range(1, model.na + 1)
+                  for r in cols]
+        names += [f"{yn}: b[{model.u_names[j]}]({t})" for j in range(m) for t in range(model.nb)]
+        names += [f"{yn}: c{t}" for t in range(1, model.nc + 1)]
+        names += [f"{yn}: d{t}" for t in range(1, model.nd + 1)]
+        names += [f"{yn}: f{t}[{model.u_names[j]}]" for j in range(m)
+                  for t in range(1, model.nf + 1)]
+    return names
+
+
+def _output_theta(model, i):
+    l = model.n_outputs
+    cols = range(l) if model.full_a else [i]
+    a = [model.A[t, i, r] for t in range(1, model.na + 1) for r in cols]
+    return np.r_[np.asarray(a, float), model.B[i].ravel(), model.C[i, 1:], model.D[i, 1:],
+                 model.F[i, :, 1:].ravel()]
+
+
+def polynomial_to_theta(model) -> np.ndarray:
+    """The free coefficients of a PolynomialModel, output by output:
+    [a (A's row i: all outputs for a full A, own output otherwise), b, c, d, f]."""
+    return np.concatenate([_output_theta(model, i) for i in range(model.n_outputs)])
+
+
+def polynomial_from_theta(template, theta):
+    """A PolynomialModel like ``template`` with the coefficients ``theta``."""
+    theta = np.asarray(theta, dtype=float)
+    l, m = template.n_outputs, template.n_inputs
+    na, nb, nc, nd, nf = (template.na, template.nb, template.nc, template.nd, template.nf)
+    A, B = template.A.copy(), template.B.copy()
+    C, D, F = template.C.copy(), template.D.copy(), template.F.copy()
+    pos = 0
+    for i in range(l):
+        cols = list(range(l)) if template.full_a else [i]
+        for t in range(1, na + 1):
+            for r in cols:
+                A[t, i, r] = theta[pos]
+                pos += 1
+        B[i] = theta[pos:pos + m * nb].reshape(m, nb)
+        pos += m * nb
+        C[i, 1:] = theta[pos:pos + nc]
+        pos += nc
+        D[i, 1:] = theta[pos:pos + nd]
+        pos += nd
+        F[i, :, 1:] = theta[pos:pos + m * nf].reshape(m, nf)
+        pos += m * nf
+    if pos != theta.size:
+        raise InputError(f"theta has {theta.size} entries, the model {pos}")
+    return PolynomialModel(A, B, template.nk, C, D, F, u_offset=template.u_offset,
+                           y_offset=template.y_offset, noise_variance=template.noise_variance,
+                           family=template.family, dt=template.dt, u_names=template.u_names,
+                           y_names=template.y_names, units=template.units,
+                           provenance=template.provenance)
+
+
+def _to_theta(model):
+    return polynomial_to_theta(model), polynomial_parameter_names(model)
+
+
+register_parametrisation("polynomial", _to_theta, polynomial_from_theta)
