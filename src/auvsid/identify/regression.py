@@ -150,7 +150,9 @@ class StateRegression(_LiftedEstimator):
             theta = ls_from_r(R, reg, tgt, ridge=float(self.ridge) * nrows, ridge_weights=w)
         A = theta[:l].T
         Ms = theta[l:].T
+        stabilised = False
         if self.stable and np.max(np.abs(np.linalg.eigvals(A))) >= 1:
+            stabilised = True
             A = stabilize(A)
             # refit M with A fixed: y(k+1) - A y(k) = M e(k)
             G = R[:, tgt] - R[:, reg[:l]] @ A.T
@@ -176,9 +178,43 @@ class StateRegression(_LiftedEstimator):
         self.model_ = self._make_model(ctx, A_raw, Ms_raw, Cs, np.zeros((l, r)), dt=dt,
                                        provenance=prov, u_names=u_names, y_names=y_names,
                                        d0=d0)
+        if not q and not self.ridge and not stabilised:
+            self.model_.uncertainty = _ls_uncertainty(self.model_, R, reg, tgt, theta,
+                                                      N - n_exp, sy, ctx["se"],
+                                                      means[reg], d0)
         return self
 
     def simulate(self, u, x0=None):
         """Free-run simulation with the fitted model."""
         self._check_fitted()
         return self.model_.simulate(u, x0=x0)
+
+
+def _ls_uncertainty(model, R, reg, tgt, theta, n_rows, sy, se, xbar, d0):
+    """Closed-form covariance of the least-squares [A M] and of the output offset (white
+    equation error), mapped from the scaled regression y_s(k+1) = A_s y_s + M_s e_s + c_s to
+    the model's raw parameters: the rows of [A M] (A = S A_s S^-1, M = S M_s / se,
+    S = diag(sy)) and y_offset = y_offset_0 + S (I - A_s)^-1 c_s, linearised (delta method;
+    docs/theory/uncertainty.md)."""
+    from auvsid.kernels.covariance import least_squares_covariance
+    from auvsid.model.parametrisation import to_theta
+    from auvsid.model.uncertainty import ParameterUncertainty
+
+    cov_b, sigma, dof = least_squares_covariance(R, reg, tgt, theta, n_rows,
+                                                 regressor_means=xbar)
+    d, l = theta.shape
+    scale = sy[:, None] * np.r_[1.0 / sy, 1.0 / se][None, :]  # raw row i of [A M] = scale_i theta_i
+    T = np.zeros((l * d + l, l * (d + 1)))  # d theta_final / d [theta_0; c_0; theta_1; ...]
+    for i in range(l):
+        T[i * d:(i + 1) * d, i * (d + 1):i * (d + 1) + d] = np.diag(scale[i])
+    if d0 is not None:
+        G = np.linalg.inv(np.eye(l) - theta[:l].T)  # (I - A_s)^-1
+        for i in range(l):
+            # d d0 / d A_s[i, j] = G[:, i] d0[j];  d d0 / d c_s[i] = G[:, i]
+            T[l * d:, i * (d + 1):i * (d + 1) + l] = sy[:, None] * G[:, [i]] * d0[None, :]
+            T[l * d:, i * (d + 1) + d] = sy * G[:, i]
+    th, names = to_theta(model, "state-regression")
+    info = {"dof": dof, "n_rows": int(n_rows), "residual_covariance": (sigma * np.outer(
+        sy, sy)).tolist(), "assumption": "white equation error", "n_outputs": int(l)}
+    return ParameterUncertainty(th, T @ cov_b @ T.T, names, "state-regression",
+                                "least-squares", info)

@@ -30,7 +30,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["andrews_lags", "gauss_newton_covariance", "residual_autocovariance"]
+__all__ = [
+    "andrews_lags",
+    "gauss_newton_covariance",
+    "least_squares_covariance",
+    "residual_autocovariance",
+]
 
 
 def _fail(msg):
@@ -221,3 +226,60 @@ def gauss_newton_covariance(J, r, *, n_params=None, lags=None, rcond=1e-10, n_ou
             "method": method, "singular_values": s, "n_samples": N, "n_outputs": l,
             "residual_covariance": Gam[0], "variance_inflation": infl}
     return cov, info
+
+
+def least_squares_covariance(R, reg, tgt, theta, n_rows, *, n_fixed=0, regressor_means=None,
+                             rcond=1e-10):
+    """Covariance of a multi-output least-squares estimate read from an R factor.
+
+    For Y = X Θ + E with rows of E independent, zero mean and covariance Σ (the same
+    regressors for every output, so least squares is also the GLS estimate),
+    cov vec(Θ) = Σ ⊗ (X^T X)^{-1} (Ljung 1999, §7.3 and eq. 9.28) with
+    Σ = Ê^T Ê / (n_rows − d − n_fixed). Every Gram matrix is read from R, the triangular
+    factor of the data [.., X, .., Y, ..] (R^T R is their Gram matrix), so the data need
+    not be kept.
+
+    Parameters
+    ----------
+    R : ndarray, shape (n_r, n_cols)
+        R factor of the (centred) data matrix.
+    reg, tgt : index arrays
+        Columns of R holding the regressors (d) and the targets (l).
+    theta : ndarray, shape (d, l)
+        The estimate (columns: one output each).
+    n_rows : int
+        Number of data rows behind R.
+    n_fixed : int
+        Further parameters fitted along (not counting the intercept of ``regressor_means``).
+    regressor_means : ndarray, shape (d,), optional
+        When R is the factor of the centred data (an intercept c = ȳ − x̄^T Θ projected out),
+        the regressors' means x̄: the intercept is then included, with
+        var ĉ = Σ (1/n + x̄^T P x̄) and cov(Θ, ĉ) = −Σ P x̄ (P = (X_c^T X_c)^{-1}).
+    rcond : float
+        Cut-off of the pseudo-inverse of X^T X (relative to its largest eigenvalue).
+
+    Returns
+    -------
+    cov : ndarray, shape (l d, l d), or (l (d + 1), l (d + 1)) with ``regressor_means``
+        Of vec(Θ) = [Θ[:, 0]; Θ[:, 1]; ...] (column-stacked: output-major); with
+        ``regressor_means`` of [Θ[:, 0]; c_0; Θ[:, 1]; c_1; ...].
+    sigma : ndarray, shape (l, l)
+        Residual covariance Σ.
+    dof : int
+    """
+    R = np.asarray(R, dtype=float)
+    X = R[:, reg]
+    E = R[:, tgt] - X @ np.asarray(theta, dtype=float)
+    d = X.shape[1]
+    n_fixed = int(n_fixed) + (regressor_means is not None)
+    dof = int(n_rows) - d - n_fixed
+    if dof <= 0:
+        _fail(f"{n_rows} rows leave no degrees of freedom for {d + n_fixed} parameters")
+    sigma = E.T @ E / dof
+    P = np.linalg.pinv(X.T @ X, rcond=rcond, hermitian=True)
+    if regressor_means is not None:
+        xb = np.asarray(regressor_means, dtype=float).reshape(d)
+        Px = P @ xb
+        P = np.block([[P, -Px[:, None]], [-Px[None, :], 1.0 / int(n_rows) + xb @ Px]])
+    cov = np.kron(0.5 * (sigma + sigma.T), 0.5 * (P + P.T))
+    return cov, sigma, dof
