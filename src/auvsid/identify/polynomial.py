@@ -27,6 +27,7 @@ from auvsid._validation import InputError
 from auvsid.identify._base import (
     BaseEstimator,
     _fingerprint,
+    _single_thread,
     _version,
     check_dt,
     unpack_experiments,
@@ -180,6 +181,7 @@ class ARX(_Polynomial):
     def _orders(self):
         return int(self.na), int(self.nb), 0, 0, 0
 
+    @_single_thread
     def fit(self, u, y=None, dt: float = 1.0, *, u_names=None, y_names=None):
         """Fit on one record or several experiments; returns self.
 
@@ -405,6 +407,7 @@ class ARMAX(_PEM):
     def _orders(self):
         return int(self.na), int(self.nb), int(self.nc), 0, 0
 
+    @_single_thread
     def fit(self, u, y=None, dt: float = 1.0, *, u_names=None, y_names=None):
         """Fit on one record or several experiments; returns self (see :class:`ARX`)."""
         ctx = self._data(u, y, dt, u_names, y_names)
@@ -460,6 +463,7 @@ class OE(_PEM):
     def _orders(self):
         return 0, int(self.nb), 0, 0, int(self.nf)
 
+    @_single_thread
     def fit(self, u, y=None, dt: float = 1.0, *, u_names=None, y_names=None):
         """Fit on one record or several experiments; returns self (see :class:`ARX`)."""
         ctx = self._data(u, y, dt, u_names, y_names)
@@ -508,6 +512,7 @@ class BJ(_PEM):
     def _orders(self):
         return 0, int(self.nb), int(self.nc), int(self.nd), int(self.nf)
 
+    @_single_thread
     def fit(self, u, y=None, dt: float = 1.0, *, u_names=None, y_names=None):
         """Fit on one record or several experiments; returns self (see :class:`ARX`)."""
         ctx = self._data(u, y, dt, u_names, y_names)
