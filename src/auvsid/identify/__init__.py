@@ -25,6 +25,7 @@ from auvsid.identify.moesp import MOESP
 from auvsid.identify.narx import NARX
 from auvsid.identify.pbsid import PBSID
 from auvsid.identify.pem import refine
+from auvsid.identify.polynomial import ARMAX, ARX, BJ, OE, select_orders
 from auvsid.identify.regression import StateRegression
 
 
@@ -40,10 +41,14 @@ class _CallableModule(_types.ModuleType):
 _sys.modules[__name__].__class__ = _CallableModule
 
 __all__ = [
+    "ARMAX",
+    "ARX",
+    "BJ",
     "EIVMOESP",
     "METHODS",
     "MOESP",
     "NARX",
+    "OE",
     "STRATEGIES",
     "PBSID",
     "ExcitationError",
@@ -52,4 +57,5 @@ __all__ = [
     "identify",
     "refine",
     "register_strategy",
+    "select_orders",
 ]

@@ -483,3 +483,25 @@ def gauss_newton_pem(theta0, ys, us, orders, nk, k0, measured, max_iter=100, tol
         r, J = stacked_residuals(theta, ys, us, orders, nk, k0, measured)
     return theta, {"iterations": int(it), "criterion_start": V0, "criterion": V,
                    "stop": stop}
+
+
+@njit(cache=True)
+def state_space_run(Phi, Gam, H, Dd, du, x0):
+    """x(k+1) = Φ x + Γ du(k), y = H x + D du(k) from x0: (Y (N, l), X (N, n)).
+
+    >>> Y, X = state_space_run(np.array([[0.5]]), np.array([[1.0]]), np.array([[1.0]]),
+    ...                        np.zeros((1, 1)), np.ones((3, 1)), np.zeros(1))
+    >>> Y.ravel().tolist()
+    [0.0, 1.0, 1.5]
+    """
+    N = du.shape[0]
+    n = Phi.shape[0]
+    l = H.shape[0]
+    X = np.empty((N, n))
+    Y = np.empty((N, l))
+    x = x0.copy()
+    for k in range(N):
+        X[k] = x
+        Y[k] = H @ x + Dd @ du[k]
+        x = Phi @ x + Gam @ du[k]
+    return Y, X

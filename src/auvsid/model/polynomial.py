@@ -26,7 +26,12 @@ import warnings
 import numpy as np
 
 from auvsid._validation import InputError
-from auvsid.kernels.polynomial import max_lag, observer_realisation, siso_realisation
+from auvsid.kernels.polynomial import (
+    max_lag,
+    observer_realisation,
+    siso_realisation,
+    state_space_run,
+)
 from auvsid.model.base import SignalModel, as_array, json_safe
 from auvsid.model.io import check_header, header, register_model_type
 from auvsid.model.parametrisation import register_parametrisation
@@ -253,17 +258,9 @@ class PolynomialModel(SignalModel):
 
     # ------------------------------------------------------------------ protocol hooks
     def _free_run(self, u, x0, limit, states=True):
-        from auvsid.kernels.freerun import linear_states
-
-        du = u - self.u_offset
+        du = np.ascontiguousarray(u - self.u_offset)
         x0 = np.zeros(self.n_states) if x0 is None else np.asarray(x0, float)
-        N = du.shape[0]
-        if self.n_states:
-            X = linear_states(self._Phi, self._Gam, np.ascontiguousarray(du), x0)
-            Y = X @ self._H.T + du @ self._Dd.T
-        else:
-            X = np.zeros((N, 0))
-            Y = du @ self._Dd.T
+        Y, X = state_space_run(self._Phi, self._Gam, self._H, self._Dd, du, x0)
         Y = Y + self.y_offset
         bad = ~np.all(np.isfinite(Y), axis=1)
         stop = int(np.argmax(bad)) if bad.any() else -1
