@@ -38,8 +38,9 @@ class EIVMOESP(_SubspaceEstimator):
     Parameters
     ----------
     order, horizon, past, harmonics, feedback_harmonics, seed_literal, basis_kind, margin,
-    input_limits, output_limits, feedthrough, ac, stable, max_order, scale, chunk
-        As in :class:`~auvsid.identify.MOESP`.
+    input_limits, output_limits, feedthrough, ac, stable, max_order, scale, chunk, kalman
+        As in :class:`~auvsid.identify.MOESP` (``kalman``: the gain is that of the output
+        and process noise given the measured inputs; input noise makes it approximate).
     bd : {"auto", "nullspace", "output_error"}
         "nullspace": route 1 with the IV-based H_hat (consistent under input
         noise when the instruments are strong).  "output_error": route 2 (biased under EIV,
@@ -103,7 +104,7 @@ class EIVMOESP(_SubspaceEstimator):
                  input_limits=None, output_limits=None, feedthrough="auto", bd="auto", ac="ls",
                  stable=False,
                  input_noise_std=None, max_order=None, scale=True, center=True,
-                 chunk=DEFAULT_CHUNK):
+                 chunk=DEFAULT_CHUNK, kalman=False):
         self.order = order
         self.horizon = horizon
         self.past = past
@@ -123,6 +124,7 @@ class EIVMOESP(_SubspaceEstimator):
         self.scale = scale
         self.center = center
         self.chunk = chunk
+        self.kalman = kalman
 
     def _variant(self) -> str:
         return "po"

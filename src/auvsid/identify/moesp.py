@@ -60,6 +60,7 @@ class _SubspaceEstimator(_LiftedEstimator):
         "ac": [StrOptions(AC_METHODS)],
         "stable": ["boolean"],
         "max_order": [Interval(Integral, 1, None), None],
+        "kalman": ["boolean"],
     }
 
     def _horizons(self, n_out: int, lifted: bool):
@@ -272,7 +273,28 @@ class _SubspaceEstimator(_LiftedEstimator):
         prov.update(self._extra_provenance(st))
         self.model_ = self._make_model(ctx, A, B, C, D, dt=dt, provenance=prov,
                                        u_names=u_names, y_names=y_names, d0=d0)
+        if self.kalman:
+            self.model_ = self._attach_kalman(ctx, bounds)
+        self.kalman_gain_ = self.model_.K
         return self
+
+    def _attach_kalman(self, ctx, bounds):
+        """The model with its innovation gain K from the residuals (docs/theory/kalman.md),
+        or unchanged with the reason in ``provenance["kalman"]`` where the data do not allow
+        it (several experiments, an unstable model, noise-free data, too few samples)."""
+        from auvsid.model.kalman import estimate_kalman_gain
+
+        model = self.model_
+        if len(bounds) > 2:
+            reason = "several experiments: K is estimated from one record"
+        else:
+            try:
+                return estimate_kalman_gain(model, ctx["u"], ctx["y"])
+            except InputError as exc:
+                reason = str(exc)
+        model.provenance = {**model.provenance, "kalman": {"estimated": False,
+                                                           "reason": reason}}
+        return model
 
     def _post_bd(self, ctx, B, D):
         return B, D
@@ -347,11 +369,18 @@ class MOESP(_SubspaceEstimator):
         offset; each experiment's own initial state carries the rest).
     chunk : int
         Hankel columns per QR update (memory bound).
+    kalman : bool
+        Also estimate the innovation gain K from the residuals
+        (:func:`auvsid.model.kalman.estimate_kalman_gain`, docs/theory/kalman.md) and attach
+        it to the model, whose ``predict`` then is the Kalman predictor; where the data do
+        not allow it, ``K`` stays None and ``provenance["kalman"]["reason"]`` says why.
 
     Attributes
     ----------
     model_ : HammersteinModel
     singular_values_ : ndarray
+    kalman_gain_ : ndarray, shape (n, l), or None
+        ``model_.K``.
     order_, order_reason_, horizon_, past_ : fitted choices
     x0_ : ndarray or None
         Initial state from the output-error route, shape (n,); with several experiments
@@ -379,7 +408,7 @@ class MOESP(_SubspaceEstimator):
                  feedback_harmonics=None, seed_literal=False, basis_kind="fourier", margin=0.2,
                  input_limits=None, output_limits=None, feedthrough="auto", bd="auto", ac="ls",
                  stable=False,
-                 max_order=None, scale=True, center=True, chunk=DEFAULT_CHUNK):
+                 max_order=None, scale=True, center=True, chunk=DEFAULT_CHUNK, kalman=False):
         self.order = order
         self.horizon = horizon
         self.past = past
@@ -399,3 +428,4 @@ class MOESP(_SubspaceEstimator):
         self.scale = scale
         self.center = center
         self.chunk = chunk
+        self.kalman = kalman

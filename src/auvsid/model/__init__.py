@@ -11,6 +11,10 @@
 - :func:`load_model`, :func:`model_from_dict`, :func:`register_model_type`,
   :func:`model_types` -- versioned JSON (:data:`FORMAT_VERSION`; every file of release
   0.1.0 loads), in :mod:`auvsid.model.io`;
+- :func:`estimate_kalman_gain`, :func:`kalman_filter`, :func:`kalman_smoother`,
+  :func:`steady_state_gain` -- the innovation form (the gain ``K`` a model carries, the
+  Kalman filter and RTS smoother over a log), in :mod:`auvsid.model.kalman`
+  (docs/theory/kalman.md);
 - exports in :mod:`auvsid.model.interop`, figures in :mod:`auvsid.model.plots`.
 """
 
@@ -35,7 +39,16 @@ from auvsid.model.io import (
     register_model_type,
     save_model,
 )
+from auvsid.model.kalman import (
+    StateEstimate,
+    estimate_kalman_gain,
+    innovation_covariances,
+    kalman_filter,
+    kalman_smoother,
+    steady_state_gain,
+)
 from auvsid.model.plots import plot_nonlinearities
+from auvsid.model.polynomial import PolynomialModel
 from auvsid.model.simulation import (
     closed_loop,
     estimate_x0,
@@ -58,10 +71,16 @@ __all__ = [
     "HammersteinModel",
     "LiftedLinearPart",
     "Model",
+    "PolynomialModel",
     "Response",
     "StabilityWarning",
+    "StateEstimate",
     "closed_loop",
+    "estimate_kalman_gain",
     "estimate_x0",
+    "innovation_covariances",
+    "kalman_filter",
+    "kalman_smoother",
     "linear_response",
     "load_model",
     "model_from_dict",
@@ -76,6 +95,7 @@ __all__ = [
     "separate_rank1",
     "similarity",
     "simulate",
+    "steady_state_gain",
     "to_control",
     "to_mat",
     "to_scipy",

@@ -359,7 +359,10 @@ class HammersteinModel(LiftedLinearPart):
         Rows with too little past data are NaN: the first w + k - 1 without ``K``, the first
         k - 1 with it.
 
-        For C = I, N = 0 and ``steps=1`` this is ŷ(t) = A y(t-1) + M e(t-1).
+        For C = I, N = 0 and ``steps=1`` this is ŷ(t) = A y(t-1) + M e(t-1). With ``K``
+        the one-step error is the innovation, white and of least covariance, when the model
+        and its gain are the data's (docs/theory/kalman.md; ``K`` from data:
+        :func:`auvsid.model.kalman.estimate_kalman_gain`).
 
         Parameters
         ----------

@@ -1,0 +1,296 @@
+"""Kernels of the innovation form: Kalman gain, Kalman filter, Rauch-Tung-Striebel smoother.
+
+The state-space model is x(k+1) = A x(k) + b(k) + w(k), z(k) = C x(k) + v(k), with known
+drives b(k) (the model's M e(k)) and z(k) (the measured output minus its feedthrough N e(k)),
+E[w wᵀ] = Q, E[v vᵀ] = R, E[w vᵀ] = S (docs/theory/kalman.md).
+
+- :func:`decorrelate` removes S (the measurement noise's share of w is moved into the drive,
+  Anderson & Moore 1979, §5.5), so the filter and the smoother below are the textbook ones;
+- :func:`dare_gain` is the steady-state predictor gain of the discrete algebraic Riccati
+  equation (Kalman 1960);
+- :func:`kalman_filter_run` (numba, with the same code as the NumPy reference) runs the
+  time-varying filter in Joseph form, :func:`rts_smoother_run` the Rauch, Tung & Striebel
+  (1965) backward pass;
+- :func:`varx_innovations` and :func:`innovation_gain_lstsq` are the two linear least-squares
+  steps of the Kalman-gain estimate from data (high-order VARX innovations, then the gain
+  that drives the model's states with them).
+
+Nothing here imports from the rest of :mod:`auvsid` except the optional-numba shim and the
+linear free run of :mod:`auvsid.kernels.freerun`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvsid._numba import njit
+from auvsid.kernels.freerun import linear_states
+
+#: regression rows kept in memory between the passes of :func:`_lstsq_rows` (elements)
+CACHE_ELEMENTS = 8_000_000
+
+__all__ = [
+    "dare_gain",
+    "decorrelate",
+    "innovation_gain_lstsq",
+    "kalman_filter_run",
+    "rts_smoother_run",
+    "varx_innovations",
+]
+
+
+def decorrelate(A, C, Q, R, S):
+    """Remove the cross-covariance S: (Ā, Q̃, L) with Ā = A - L C, Q̃ = Q - L Sᵀ, L = S R⁻¹.
+
+    x(k+1) = A x + b + w with w = L v + w̃ (w̃ uncorrelated with v) and v = z - C x gives
+    x(k+1) = Ā x + b + L z + w̃, Cov w̃ = Q̃ (Anderson & Moore 1979, §5.5).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Ab, Qt, L = decorrelate(np.eye(1), np.eye(1), np.eye(1), 2 * np.eye(1), np.eye(1))
+    >>> Ab.item(), Qt.item(), L.item()
+    (0.5, 0.5, 0.5)
+    """
+    L = np.linalg.solve(R, S.T).T  # S R⁻¹ (R symmetric)
+    Qt = Q - L @ S.T
+    return A - L @ C, 0.5 * (Qt + Qt.T), L
+
+
+def dare_gain(A, C, Q, R, S=None):
+    """Steady-state predictor gain K = (A P Cᵀ + S)(C P Cᵀ + R)⁻¹ and P of the DARE.
+
+    P = A P Aᵀ + Q - (A P Cᵀ + S)(C P Cᵀ + R)⁻¹(A P Cᵀ + S)ᵀ, the stabilising solution
+    (``scipy.linalg.solve_discrete_are`` on the dual pair (Aᵀ, Cᵀ); Kalman 1960). The
+    filter gain is P Cᵀ (C P Cᵀ + R)⁻¹.
+
+    Returns
+    -------
+    K : ndarray, shape (n, l);  P : ndarray, shape (n, n)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> K, P = dare_gain(np.array([[0.5]]), np.eye(1), np.eye(1), np.eye(1))
+    >>> round(K.item(), 6), round(P.item(), 6)
+    (0.265564, 1.132782)
+    """
+    from scipy.linalg import solve_discrete_are
+
+    n, l = A.shape[0], C.shape[0]
+    S = np.zeros((n, l)) if S is None else S
+    P = solve_discrete_are(A.T, C.T, Q, R, s=S)
+    P = 0.5 * (P + P.T)
+    K = np.linalg.solve(C @ P @ C.T + R, (A @ P @ C.T + S).T).T
+    return K, P
+
+
+@njit
+def kalman_filter_run(Ab, C, Qt, R, b, z, x0, P0):
+    """Time-varying Kalman filter for x(k+1) = Ā x + b(k) + w̃, z(k) = C x + v (S = 0).
+
+    Measurement update in Joseph form, P⁺ = (I - G C) P⁻ (I - G C)ᵀ + G R Gᵀ with
+    G = P⁻ Cᵀ (C P⁻ Cᵀ + R)⁻¹ (Kalman 1960); time update x⁻(k+1) = Ā x⁺(k) + b(k),
+    P⁻(k+1) = Ā P⁺ Āᵀ + Q̃.
+
+    Parameters
+    ----------
+    Ab (n, n), C (l, n), Qt (n, n), R (l, l)
+    b : (N, n) state drive (with the decorrelation term L z)
+    z : (N, l) measurements minus feedthrough
+    x0 (n,), P0 (n, n) : the prior of x(0)
+
+    Returns
+    -------
+    xf (N, n), Pf (N, n, n) : filtered x(k|k), P(k|k)
+    xp (N, n), Pp (N, n, n) : predicted x(k|k-1), P(k|k-1) (row 0: the prior)
+    innov (N, l) : z(k) - C x(k|k-1)
+    """
+    N = z.shape[0]
+    n = Ab.shape[0]
+    l = C.shape[0]
+    xf = np.empty((N, n))
+    Pf = np.empty((N, n, n))
+    xp = np.empty((N, n))
+    Pp = np.empty((N, n, n))
+    innov = np.empty((N, l))
+    x = x0.copy()
+    P = P0.copy()
+    eye = np.eye(n)
+    for k in range(N):
+        xp[k] = x
+        Pp[k] = P
+        eps = z[k] - C @ x
+        innov[k] = eps
+        PCt = P @ C.T
+        Re = C @ PCt + R
+        G = np.linalg.solve(Re, PCt.T).T  # P Cᵀ Re⁻¹ (Re symmetric)
+        x = x + G @ eps
+        IG = eye - G @ C
+        P = IG @ P @ IG.T + G @ R @ G.T  # Joseph form
+        P = 0.5 * (P + P.T)
+        xf[k] = x
+        Pf[k] = P
+        x = Ab @ x + b[k]
+        P = Ab @ P @ Ab.T + Qt
+        P = 0.5 * (P + P.T)
+    return xf, Pf, xp, Pp, innov
+
+
+@njit
+def rts_smoother_run(Ab, xf, Pf, xp, Pp, floor):
+    """Rauch-Tung-Striebel backward pass (Rauch, Tung & Striebel 1965).
+
+    G(k) = P(k|k) Āᵀ P(k+1|k)⁺, x(k|N) = x(k|k) + G (x(k+1|N) - x(k+1|k)),
+    P(k|N) = P(k|k) + G (P(k+1|N) - P(k+1|k)) Gᵀ. The pseudo-inverse of P(k+1|k) drops
+    eigenvalues below ``floor`` (a predicted covariance that is singular, as the innovation
+    form's, leaves those directions as the filter has them).
+
+    Returns
+    -------
+    xs (N, n), Ps (N, n, n)
+    """
+    N, n = xf.shape
+    xs = np.empty((N, n))
+    Ps = np.empty((N, n, n))
+    xs[N - 1] = xf[N - 1]
+    Ps[N - 1] = Pf[N - 1]
+    for k in range(N - 2, -1, -1):
+        w, V = np.linalg.eigh(Pp[k + 1])
+        tol = max(floor, 1e-12 * np.max(np.abs(w)))
+        inv = np.zeros((n, n))
+        for i in range(n):
+            if w[i] > tol:
+                inv += np.outer(V[:, i], V[:, i]) / w[i]
+        G = Pf[k] @ Ab.T @ inv
+        xs[k] = xf[k] + G @ (xs[k + 1] - xp[k + 1])
+        P = Pf[k] + G @ (Ps[k + 1] - Pp[k + 1]) @ G.T
+        Ps[k] = 0.5 * (P + P.T)
+    return xs, Ps
+
+
+def _lstsq_rows(blocks, n_cols, refine=1):
+    """Least squares min ‖Y - Z θ‖ over row blocks (Z, Y) of a regression.
+
+    ``blocks()`` yields the row blocks (so memory stays at one block). The normal equations
+    of the column-equilibrated Z are solved by a symmetric eigen-decomposition (directions
+    with eigenvalues below 1e-13 of the largest dropped, the minimum-norm solution), and the
+    solution is refined ``refine`` times on the residual (iterative refinement: the accuracy
+    of a QR solution at the cost of matrix products).
+
+    Returns θ (n_cols, l) and the numerical rank of Z.
+    """
+    G = np.zeros((n_cols, n_cols))
+    kept, size = [], 0  # the blocks themselves while they fit CACHE_ELEMENTS
+    for Z, Y in blocks():
+        G += Z.T @ Z
+        if kept is not None:
+            kept.append((Z, Y))
+            size += Z.size
+            if size > CACHE_ELEMENTS:
+                kept = None
+    source = blocks if kept is None else (lambda: iter(kept))
+    d = np.sqrt(np.diag(G))
+    d = np.where(d > 0, d, 1.0)
+    w, V = np.linalg.eigh(G / np.outer(d, d))
+    keep = w > 1e-13 * max(w.max(), 1e-300)
+    Vk, wk = V[:, keep], w[keep]
+
+    def solve(rhs):  # (Z D⁻¹)⁺ restricted to the kept directions, applied to Zᵀ r
+        return (Vk @ ((Vk.T @ (rhs / d[:, None])) / wk[:, None])) / d[:, None]
+
+    theta = None
+    for _ in range(1 + refine):
+        rhs = None
+        for Z, Y in source():
+            r = Y if theta is None else Y - Z @ theta
+            rhs = Z.T @ r if rhs is None else rhs + Z.T @ r
+        step = solve(rhs)
+        theta = step if theta is None else theta + step
+    return theta, int(keep.sum())
+
+
+def _varx_rows(yd, e, r1, p, a, b):
+    """VARX regressors [1, e1(k), y(k-1..k-p), e(k-1..k-p)] and targets y(k), k in [a, b)."""
+    cols = [np.ones((b - a, 1)), e[a:b, :r1]]
+    for i in range(1, p + 1):
+        cols.append(yd[a - i:b - i])
+        cols.append(e[a - i:b - i])
+    return np.hstack(cols), yd[a:b]
+
+
+def varx_innovations(yd, e, r1, p, chunk=4096):
+    """Innovations of a VARX(p) fitted to the data: ε̂(k), k = p..N-1, shape (N - p, l).
+
+    y(k) = c + Ψ₀ e1(k) + Σᵢ Φᵢ y(k-i) + Ψᵢ e(k-i) + ε(k), i = 1..p, by least squares (the
+    predictor of any innovation-form model whose (A - K C)^p has decayed; Verhaegen &
+    Verdult 2007, §9.6; Chiuso 2007). e1 = e[:, :r1] is the part of the lifted input with
+    feedthrough; the feedback part enters through the past only.
+
+    Returns
+    -------
+    eps : ndarray, shape (N - p, l);  rank : int (of the regressor)
+    """
+    N = yd.shape[0]
+    n_cols = 1 + r1 + p * (yd.shape[1] + e.shape[1])
+    starts = list(range(p, N, chunk))
+    theta, rank = _lstsq_rows(lambda: (_varx_rows(yd, e, r1, p, a, min(a + chunk, N))
+                                       for a in starts), n_cols)
+    eps = np.empty((N - p, yd.shape[1]))
+    for a in starts:
+        Z, Y = _varx_rows(yd, e, r1, p, a, min(a + chunk, N))
+        eps[a - p:a - p + Z.shape[0]] = Y - Z @ theta
+    return eps, rank
+
+
+def innovation_gain_lstsq(A, C, target, eps, chunk=4096):
+    """K, the state at the first sample and an output offset from known innovations.
+
+    With the innovations ε̂ known, the innovation model x(k+1) = A x + M e + K ε̂,
+    y = C x + N e + ε̂ is linear in K: ``target(k) = y(k) - N e(k) - C x_e(k) - ε̂(k)`` (x_e
+    the states driven by M e alone) equals C A^k x(0) + Σ_j C A^{k-1-j} K ε̂(j) + d. Each
+    entry K[a, b] contributes the output of x(k+1) = A x + e_a ε̂_b(k) (``n l`` linear runs);
+    K, x(0) and d are the least-squares solution (row blocks, :func:`_lstsq_rows`).
+
+    Parameters
+    ----------
+    A (n, n), C (l, n)
+    target : (N', l), eps : (N', l) from the same first sample
+
+    Returns
+    -------
+    K : (n, l);  x0 : (n,);  d : (l,);  rank : int;  n_params : int
+    """
+    n, l = A.shape[0], C.shape[0]
+    Np = target.shape[0]
+    resp = np.empty((n * l, Np, l))  # response of output i to K[a, b] = 1, column a*l + b
+    for a in range(n):
+        ea = np.zeros((n, 1))
+        ea[a, 0] = 1.0
+        for bb in range(l):
+            X = linear_states(A, ea, np.ascontiguousarray(eps[:, bb:bb + 1]))
+            resp[a * l + bb] = X @ C.T
+    n_par = n * l + n + l
+
+    free = np.zeros((Np, l, n))  # C A^k, the response to x(0); zero once it has decayed
+    pw = C.copy()
+    c_norm = max(np.abs(C).max(), 1e-300)
+    for k in range(Np):
+        free[k] = pw
+        pw = pw @ A
+        if np.abs(pw).max() < 1e-16 * c_norm:
+            break
+
+    def blocks():
+        for a in range(0, Np, chunk):
+            m = min(chunk, Np - a)
+            Z = np.empty((m, l, n_par))
+            Z[:, :, : n * l] = resp[:, a:a + m].transpose(1, 2, 0)
+            Z[:, :, n * l:n * l + n] = free[a:a + m]
+            Z[:, :, n * l + n:] = np.eye(l)[None]
+            yield Z.reshape(m * l, n_par), target[a:a + m].reshape(m * l, 1)
+
+    theta, rank = _lstsq_rows(blocks, n_par)
+    theta = theta[:, 0]
+    K = theta[: n * l].reshape(n, l)
+    return K, theta[n * l:n * l + n], theta[n * l + n:], rank, n_par
