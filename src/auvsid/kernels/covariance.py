@@ -102,6 +102,31 @@ def andrews_lags(e, *, max_lag=None):
     return int(max(0, min(cap, np.floor(1.1447 * (alpha * N) ** (1.0 / 3.0)))))
 
 
+def _toeplitz_apply(Gam, G):
+    """T G for the block-Toeplitz T[k, j] = w_(k-j) Γ_(k-j) (Γ_(-τ) = Γ_τ^T), Bartlett weights
+    w_τ = 1 - |τ|/(L+1); G (N, l, q). Short windows loop over the lags, long ones convolve
+    (overlap-add; the same sums)."""
+    L = Gam.shape[0] - 1
+    N, l, q = G.shape
+    w = 1.0 - np.arange(L + 1) / (L + 1.0)  # Bartlett (Newey & West 1987)
+    if l == 1 or L <= 8:
+        TG = np.matmul(Gam[0], G)
+        for tau in range(1, L + 1):
+            TG[tau:] += np.matmul(w[tau] * Gam[tau], G[: N - tau])
+            TG[: N - tau] += np.matmul(w[tau] * Gam[tau].T, G[tau:])
+        if l > 1 or L <= 8:
+            return TG
+    from scipy.signal import oaconvolve
+
+    TG = np.zeros_like(G)
+    for i in range(l):
+        for j in range(l):
+            # c(τ) = w_τ Γ_τ[i, j] for τ >= 0, w_|τ| Γ_|τ|[j, i] for τ < 0; index τ + L
+            c = np.r_[(w[:0:-1] * Gam[:0:-1, j, i]), w * Gam[:, i, j]]
+            TG[:, i, :] += oaconvolve(G[:, j, :], c[:, None], mode="full", axes=0)[L:L + N]
+    return TG
+
+
 def gauss_newton_covariance(J, r, *, n_params=None, lags=None, rcond=1e-10, n_outputs=None):
     """Parameter covariance at a least-squares / prediction-error optimum.
 
@@ -174,17 +199,15 @@ def gauss_newton_covariance(J, r, *, n_params=None, lags=None, rcond=1e-10, n_ou
     if not float(rcond) > 0:
         _fail(f"rcond must be positive, got {rcond}")
 
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    tol = float(rcond) * (s[0] if s.size else 0.0)
-    rank = int(np.sum(s > tol)) if s[0] > 0 else 0
+    # J = Q R, R = U_R S V^T: the singular values and right vectors of J from the small R
+    Rq = np.linalg.qr(J, mode="r") if n_res > p else J
+    _, s, Vt = np.linalg.svd(Rq, full_matrices=True)
+    s = np.r_[s, np.zeros(p - s.size)]
+    rank = int(np.sum(s > float(rcond) * s[0])) if s[0] > 0 else 0
     if rank == 0:
         _fail("J is zero: no parameter is identifiable")
-    Vr, sr, Ur = Vt[:rank].T, s[:rank], U[:, :rank]
-    null = Vt[rank:].T if rank < p else np.zeros((p, 0))
-    # full null space (p - rank columns) also when n_res < p
-    if null.shape[1] < p - rank:
-        _, _, Vfull = np.linalg.svd(J, full_matrices=True)
-        null = Vfull[rank:].T
+    Vr, sr = Vt[:rank].T, s[:rank]
+    null = Vt[rank:].T
     k = rank if n_params is None else int(n_params)
     dof = n_res - k
     if dof <= 0:
@@ -207,17 +230,13 @@ def gauss_newton_covariance(J, r, *, n_params=None, lags=None, rcond=1e-10, n_ou
         cov_red = np.diag(white)
         method = "white"
     else:
-        # eq. (1): V_r S^-1 (U_r^T T U_r) S^-1 V_r^T with T block-Toeplitz:
+        # eq. (1): V_r S^-2 V_r^T (J^T T J) V_r S^-2 V_r^T with T block-Toeplitz:
         # T[k, j] = w_(k-j) Gamma_(k-j) (k >= j), its transpose above the diagonal
-        G = Ur.reshape(N, l, rank)
-        TG = np.einsum("ij,kjq->kiq", Gam[0], G)
-        for tau in range(1, L + 1):
-            w = 1.0 - tau / (L + 1.0)  # Bartlett (Newey & West 1987)
-            TG[tau:] += w * np.einsum("ij,kjq->kiq", Gam[tau], G[: N - tau])
-            TG[: N - tau] += w * np.einsum("ji,kjq->kiq", Gam[tau], G[tau:])
-        meat = G.reshape(n_res, rank).T @ TG.reshape(n_res, rank)
+        G = J @ Vr  # = U_r S_r, (n_res, rank)
+        TG = _toeplitz_apply(Gam, G.reshape(N, l, rank))
+        meat = G.T @ TG.reshape(n_res, rank)
         meat = 0.5 * (meat + meat.T)
-        cov_red = meat / sr[:, None] / sr[None, :]
+        cov_red = meat / sr[:, None] ** 2 / sr[None, :] ** 2
         method = "sandwich"
     cov = Vr @ cov_red @ Vr.T
     cov = 0.5 * (cov + cov.T)
