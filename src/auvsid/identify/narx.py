@@ -276,9 +276,10 @@ class NARX(BaseEstimator):
         r0 = output_error_residuals(free, *resid_args)
         self.cost_ls_ = float(np.sum(r0 ** 2) / len(zs))
         refinement = {"focus": self.focus}
+        opt = None
         if self.focus == "simulation":
-            free, refinement = _refine(free, resid_args, self.cost_ls_, len(zs),
-                                       int(self.max_nfev))
+            free, refinement, opt = _refine(free, resid_args, self.cost_ls_, len(zs),
+                                            int(self.max_nfev))
             if mask is None:
                 Theta = free.reshape(-1, l)
             else:
@@ -295,6 +296,8 @@ class NARX(BaseEstimator):
                         "parity": None if out_par is None else
                         {"outputs": out_par.tolist(), "inputs": in_par.tolist()},
                         "refinement": refinement})
+        if opt is not None:  # Gauss-Newton covariance at the output-error optimum
+            self.model_.uncertainty = _oe_uncertainty(self.model_, opt, mask, l)
         return self
 
     def _parities(self, l, m):
@@ -351,6 +354,34 @@ def _refine(free, resid_args, cost0, n_exp, max_nfev):
             "criterion_start": cost0, "criterion": min(cost, cost0)}
     if not (np.isfinite(cost) and cost < cost0):
         info["kept"] = "least-squares start (the refinement did not lower the criterion)"
-        return free, info
+        return free, info, None
     info["kept"] = "refined"
-    return res.x, info
+    return res.x, info, res
+
+
+def _oe_uncertainty(model, res, mask, l):
+    """Covariance of the refined coefficients from the optimiser's last Jacobian and
+    residuals (Gauss-Newton sandwich, residual colour by the Bartlett window; outputs
+    stacked sample-major as in :func:`output_error_residuals`), on Θ raveled (C order) with
+    zero variance for the coefficients a parity mask fixes (docs/theory/uncertainty.md)."""
+    from auvsid.kernels.covariance import gauss_newton_covariance
+    from auvsid.model.uncertainty import ParameterUncertainty
+
+    J, r = np.asarray(res.jac, dtype=float), np.asarray(res.fun, dtype=float)
+    if not (np.all(np.isfinite(J)) and np.all(np.isfinite(r))) or r.size % l:
+        return None
+    try:
+        cov_f, info = gauss_newton_covariance(J, r, n_outputs=l)
+    except ValueError:
+        return None
+    p = model.Theta.size
+    idx = np.arange(p) if mask is None else np.flatnonzero(mask.ravel())
+    cov = np.zeros((p, p))
+    cov[np.ix_(idx, idx)] = cov_f
+    n_terms = model.Theta.shape[0]
+    names = [f"Theta[{t},{c}]" for t in range(n_terms) for c in range(l)]
+    return ParameterUncertainty(
+        model.Theta.ravel(), cov, names, "narx", "gauss-newton",
+        {"rank": info["rank"], "dof": info["dof"], "lags": info["lags"],
+         "covariance_method": info["method"], "status": int(res.status),
+         "variance_inflation": info["variance_inflation"]})

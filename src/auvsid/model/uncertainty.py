@@ -213,11 +213,30 @@ def _shift_feedback_basis(fb, delta):
     return FeedbackBasis.from_dict(d)
 
 
+def _narx_to_theta(model):
+    """θ = Θ raveled (C order): the coefficients of every term and output (scaled units)."""
+    n_terms, l = model.Theta.shape
+    return model.Theta.ravel().copy(), [f"Theta[{t},{c}]" for t in range(n_terms)
+                                       for c in range(l)]
+
+
+def _narx_from_theta(template, theta):
+    import copy
+
+    if theta.size != template.Theta.size:
+        raise InputError(f"theta must have {template.Theta.size} entries, got {theta.size}")
+    m = copy.copy(template)
+    m.Theta = theta.reshape(template.Theta.shape).copy()
+    m.uncertainty = None
+    return m
+
+
 def _register_builtin():
     from auvsid.model.parametrisation import register_parametrisation
 
     register_parametrisation("state-regression", _state_regression_to_theta,
                              _state_regression_from_theta)
+    register_parametrisation("narx", _narx_to_theta, _narx_from_theta)
 
 
 _register_builtin()
