@@ -44,7 +44,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 
 from _provenance import git_state  # noqa: E402
-
 from auvsid.identify.polynomial import ARMAX, ARX, BJ, OE  # noqa: E402
 
 #: the true systems (powers of q^-1; nk = 1)

@@ -25,7 +25,7 @@ SKIP_DIRS = {"__pycache__", ".pytest_cache", ".ruff_cache"}
 THEORY_PAGES = (
     "hammerstein.md", "moesp.md", "eiv.md", "pbsid.md", "state-regression.md", "recursive.md",
     "auv-model.md", "selection.md", "vehicle-models.md", "control.md", "experiments.md",
-    "narx.md",
+    "narx.md", "polynomial.md",
 )
 
 SEED_AUTHORS = "Zheping Yan, Di Wu, Jiajia Zhou and Lichao Hao"

@@ -381,3 +381,23 @@ def test_equal_to_sippy_where_it_computes_the_same_estimator():
     np.testing.assert_allclose(ours.A[1:, 0, 0], np.asarray(armax.DENOMINATOR[0][0])[1:3],
                                atol=1e-6)
     np.testing.assert_allclose(ours.C[0, 1], np.asarray(armax.NUMERATOR_H[0][0])[1], atol=1e-6)
+
+
+def test_bench_json_claims():
+    """docs/theory/polynomial.md: equal to SIPPY where it computes the same estimator, and
+    faster, as bench/polynomial.py recorded."""
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "results" / "polynomial.json"
+    if not path.is_file():
+        pytest.skip("bench/results/polynomial.json not written (run bench/polynomial.py)")
+    res = json.loads(path.read_text())
+    same = [c for c in res["cases"] if c["same_estimator"]]
+    assert {c["family"] for c in same} == {"ARX", "ARMAX", "OE"}
+    for c in same:
+        assert c["max_abs_coefficient_difference"] <= res["same_tol"] == 1e-6, c["case"]
+    for c in res["cases"]:
+        assert c["speedup"] > 1.0, c["case"]
+        if not c["same_estimator"]:
+            assert c["max_abs_coefficient_difference"] > res["same_tol"], c["case"]

@@ -358,7 +358,10 @@ def information_criterion(kind, n_samples, n_params, V):
     >>> round(information_criterion("aic", 100, 2, 1.0), 12)
     4.0
     """
-    N, p = float(n_samples), float(n_params)
+    return float(_criterion(kind, float(n_samples), float(n_params), V))
+
+
+def _criterion(kind, N, p, V):
     logv = np.log(V) if V > 0 else -np.inf
     if kind == "aic":
         return N * logv + 2 * p
