@@ -244,12 +244,10 @@ def test_state_regression_covariance_equals_hand_regression(tmp_path):
     # the offset: y_offset = (I - A)^-1 (c + B ū) linearised; check its std by sampling the
     # regression coefficients (an independent route through the hand regression)
     rng = np.random.default_rng(0)
-    draws = rng.multivariate_normal(bet.T.reshape(-1), np.kron(S, P), 20000)
-    offs = []
-    for d in draws:
-        b = d.reshape(2, 4)
-        Ad, Bd, cd = b[:, :2], b[:, 2:3], b[:, 3]
-        offs.append(np.linalg.solve(np.eye(2) - Ad, cd + Bd @ np.atleast_1d(m.u_offset)))
+    Lc = np.linalg.cholesky(np.kron(S, P))
+    b = (bet.T.reshape(-1) + rng.standard_normal((20000, 8)) @ Lc.T).reshape(-1, 2, 4)
+    rhs = b[:, :, 3] + b[:, :, 2] * float(m.u_offset[0])
+    offs = np.linalg.solve(np.eye(2) - b[:, :, :2], rhs[..., None])[..., 0]
     np.testing.assert_allclose(pu.std()[6:], np.std(offs, axis=0), rtol=0.05)
     np.testing.assert_allclose(pu.theta[6:], m.y_offset)
     # files
@@ -361,3 +359,35 @@ def test_coverage_of_eigenvalue_regions_and_free_run_bands():
     b50 = [simulation_band(_fit(2000 + s)[2], ut, method="delta", level=0.5) for s in range(10)]
     c50 = np.mean([np.mean((y_true >= b["lower"]) & (y_true <= b["upper"])) for b in b50])
     assert 0.3 < c50 < 0.7, c50
+
+
+# ----------------------------------------------------------------------------- bootstrap
+
+
+def test_bootstrap_agrees_with_the_closed_form():
+    from auvsid.parallel.bootstrap import bootstrap
+
+    u, y, m = _fit(7)
+    br = bootstrap(StateRegression(), u, y, n_boot=60, kind="residual", rng=1)
+    assert br.n_ok == 60 and not br.errors and br.block_length > 1  # coloured free-run error
+    assert br.uncertainty.method == "bootstrap"
+    assert br.uncertainty.parametrisation == "state-regression"
+    eb, ed = br.eigenvalue_band(), eigenvalue_band(m)
+    np.testing.assert_allclose(eb["std"], ed["std"], rtol=0.3)
+    pb, sb = br.prediction_band(), simulation_band(m, u, method="delta")
+    assert pb["lower"].shape == (len(u), 2)
+    assert 0.7 < np.median(pb["std"][20:] / sb["std"][20:]) < 1.4
+    # the bootstrap covariance propagates like the closed form
+    eb2 = eigenvalue_band(m, br.uncertainty)
+    np.testing.assert_allclose(eb2["std"], ed["std"], rtol=0.4)
+    # the same seeds give the same replicates; a callable estimator works too
+    br2 = bootstrap(lambda uu, yy, dt: StateRegression().fit(uu, yy, dt).model_, u, y,
+                    n_boot=5, kind="block", block_length=100, rng=3)
+    br3 = bootstrap(StateRegression(), u, y, n_boot=5, kind="block", block_length=100, rng=3)
+    np.testing.assert_array_equal(br2.eigenvalues, br3.eigenvalues)
+    with pytest.raises(InputError, match="kind"):
+        bootstrap(StateRegression(), u, y, kind="wild")
+    with pytest.raises(InputError, match="n_boot"):
+        bootstrap(StateRegression(), u, y, n_boot=1)
+    with pytest.raises(InputError, match="block_length"):
+        bootstrap(StateRegression(), u, y, block_length=0)

@@ -6,7 +6,9 @@
   (synchronous, a local cluster, or ``tcp://host:8786``), streaming rows into Parquet,
   resumable;
 * :func:`identify_many` -- the same identification over many logs, each worker reading
-  its own log and writing its own outputs.
+  its own log and writing its own outputs;
+* :func:`bootstrap` -- residual or moving-block bootstrap of any estimator's fit, one
+  replicate per task (docs/theory/uncertainty.md).
 
 ``dask[distributed]`` is the optional extra ``parallel``; the synchronous path needs only
 NumPy (and pyarrow for the Parquet store).
@@ -18,11 +20,12 @@ NumPy (and pyarrow for the Parquet store).
 
 from __future__ import annotations
 
+from auvsid.parallel.bootstrap import BootstrapResult, bootstrap
 from auvsid.parallel.executor import open_executor, resolve_scheduler
 from auvsid.parallel.fleet import identify_many
 from auvsid.parallel.runner import run_study
 from auvsid.parallel.store import ResultStore
 from auvsid.parallel.study import Study, example_path, load_study
 
-__all__ = ["ResultStore", "Study", "example_path", "identify_many", "load_study",
-           "open_executor", "resolve_scheduler", "run_study"]
+__all__ = ["BootstrapResult", "ResultStore", "Study", "bootstrap", "example_path",
+           "identify_many", "load_study", "open_executor", "resolve_scheduler", "run_study"]
