@@ -299,3 +299,22 @@ def test_bad_covariances_are_refused():
         kalman_filter(m, u, y)
     with pytest.raises(InputError, match="Q must be symmetric"):
         steady_state_gain(A, C, [[1.0, 0.5], [0.0, 1.0]], R)
+
+
+def test_several_experiments_share_the_gain():
+    parts = [_innovation_data(N, 30 + i) for i, N in enumerate((3000, 2500, 3500))]
+    (A, B, C, D, K) = parts[0][0]
+    us, ys = [p[1] for p in parts], [p[2] for p in parts]
+    m = estimate_kalman_gain(HammersteinModel(A, B, C, D), us, ys)
+    assert m.provenance["kalman"]["n_experiments"] == 3
+    assert m.provenance["kalman"]["n_samples"] == 9000
+    one = estimate_kalman_gain(HammersteinModel(A, B, C, D), np.concatenate(us),
+                               np.concatenate(ys))
+    assert np.abs(m.K - K).max() < 0.06 and np.abs(one.K - K).max() < 0.06
+    est = MOESP(order=4, horizon=8, center=False, kalman=True).fit(us, ys)
+    assert est.model_.provenance["kalman"]["n_experiments"] == 3
+    err = np.abs(_predictor_markov(est.model_.A, est.model_.C, est.model_.K)
+                 - _predictor_markov(A, C, K)).max()
+    assert err < 0.1, err
+    with pytest.raises(InputError, match="y must be a list"):
+        estimate_kalman_gain(HammersteinModel(A, B, C, D), us, ys[0])

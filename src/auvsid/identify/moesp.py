@@ -281,17 +281,18 @@ class _SubspaceEstimator(_LiftedEstimator):
     def _attach_kalman(self, ctx, bounds):
         """The model with its innovation gain K from the residuals (docs/theory/kalman.md),
         or unchanged with the reason in ``provenance["kalman"]`` where the data do not allow
-        it (several experiments, an unstable model, noise-free data, too few samples)."""
+        it (an unstable model, noise-free data, too few samples)."""
         from auvsid.model.kalman import estimate_kalman_gain
 
         model = self.model_
-        if len(bounds) > 2:
-            reason = "several experiments: K is estimated from one record"
-        else:
-            try:
-                return estimate_kalman_gain(model, ctx["u"], ctx["y"])
-            except InputError as exc:
-                reason = str(exc)
+        u, y = ctx["u"], ctx["y"]
+        if len(bounds) > 2:  # one initial state per experiment, no row across two
+            u = [u[a:b] for a, b in experiment_pairs(bounds)]
+            y = [y[a:b] for a, b in experiment_pairs(bounds)]
+        try:
+            return estimate_kalman_gain(model, u, y)
+        except InputError as exc:
+            reason = str(exc)
         model.provenance = {**model.provenance, "kalman": {"estimated": False,
                                                            "reason": reason}}
         return model

@@ -219,78 +219,96 @@ def _varx_rows(yd, e, r1, p, a, b):
     return np.hstack(cols), yd[a:b]
 
 
-def varx_innovations(yd, e, r1, p, chunk=4096):
-    """Innovations of a VARX(p) fitted to the data: ε̂(k), k = p..N-1, shape (N - p, l).
+def varx_innovations(segments, r1, p, chunk=4096):
+    """Innovations of a VARX(p) fitted to the data: ε̂(k), k = p..N_i-1 of every experiment.
 
     y(k) = c + Ψ₀ e1(k) + Σᵢ Φᵢ y(k-i) + Ψᵢ e(k-i) + ε(k), i = 1..p, by least squares (the
     predictor of any innovation-form model whose (A - K C)^p has decayed; Verhaegen &
     Verdult 2007, §9.6; Chiuso 2007). e1 = e[:, :r1] is the part of the lifted input with
-    feedthrough; the feedback part enters through the past only.
+    feedthrough; the feedback part enters through the past only. Several experiments share
+    the coefficients; no regression row reaches across two.
+
+    Parameters
+    ----------
+    segments : list of (yd (N_i, l), e (N_i, r_e))
+        Deviation outputs and lifted inputs of each experiment.
 
     Returns
     -------
-    eps : ndarray, shape (N - p, l);  rank : int (of the regressor)
+    eps : list of ndarray, shape (N_i - p, l);  rank : int (of the regressor)
     """
-    N = yd.shape[0]
-    n_cols = 1 + r1 + p * (yd.shape[1] + e.shape[1])
-    starts = list(range(p, N, chunk))
-    theta, rank = _lstsq_rows(lambda: (_varx_rows(yd, e, r1, p, a, min(a + chunk, N))
-                                       for a in starts), n_cols)
-    eps = np.empty((N - p, yd.shape[1]))
-    for a in starts:
-        Z, Y = _varx_rows(yd, e, r1, p, a, min(a + chunk, N))
-        eps[a - p:a - p + Z.shape[0]] = Y - Z @ theta
+    l, r = segments[0][0].shape[1], segments[0][1].shape[1]
+    n_cols = 1 + r1 + p * (l + r)
+    plan = [(i, a, min(a + chunk, yd.shape[0])) for i, (yd, _) in enumerate(segments)
+            for a in range(p, yd.shape[0], chunk)]
+
+    def rows(i, a, b):
+        return _varx_rows(segments[i][0], segments[i][1], r1, p, a, b)
+
+    theta, rank = _lstsq_rows(lambda: (rows(*t) for t in plan), n_cols)
+    eps = [np.empty((yd.shape[0] - p, l)) for yd, _ in segments]
+    for i, a, b in plan:
+        Z, Y = rows(i, a, b)
+        eps[i][a - p:b - p] = Y - Z @ theta
     return eps, rank
 
 
-def innovation_gain_lstsq(A, C, target, eps, chunk=4096):
-    """K, the state at the first sample and an output offset from known innovations.
+def innovation_gain_lstsq(A, C, targets, eps, chunk=4096):
+    """K, the state at the first sample of each experiment and an output offset.
 
     With the innovations ε̂ known, the innovation model x(k+1) = A x + M e + K ε̂,
     y = C x + N e + ε̂ is linear in K: ``target(k) = y(k) - N e(k) - C x_e(k) - ε̂(k)`` (x_e
     the states driven by M e alone) equals C A^k x(0) + Σ_j C A^{k-1-j} K ε̂(j) + d. Each
-    entry K[a, b] contributes the output of x(k+1) = A x + e_a ε̂_b(k) (``n l`` linear runs);
-    K, x(0) and d are the least-squares solution (row blocks, :func:`_lstsq_rows`).
+    entry K[a, b] contributes the output of x(k+1) = A x + e_a ε̂_b(k) (``n l`` linear runs
+    per experiment); K, d (shared) and each experiment's x(0) are the least-squares solution
+    (row blocks, :func:`_lstsq_rows`).
 
     Parameters
     ----------
     A (n, n), C (l, n)
-    target : (N', l), eps : (N', l) from the same first sample
+    targets, eps : lists of (N_i', l), one per experiment, from the same first sample
 
     Returns
     -------
-    K : (n, l);  x0 : (n,);  d : (l,);  rank : int;  n_params : int
+    K : (n, l);  x0 : (n_experiments, n);  d : (l,);  rank : int;  n_params : int
     """
     n, l = A.shape[0], C.shape[0]
-    Np = target.shape[0]
-    resp = np.empty((n * l, Np, l))  # response of output i to K[a, b] = 1, column a*l + b
-    for a in range(n):
-        ea = np.zeros((n, 1))
-        ea[a, 0] = 1.0
-        for bb in range(l):
-            X = linear_states(A, ea, np.ascontiguousarray(eps[:, bb:bb + 1]))
-            resp[a * l + bb] = X @ C.T
-    n_par = n * l + n + l
-
-    free = np.zeros((Np, l, n))  # C A^k, the response to x(0); zero once it has decayed
-    pw = C.copy()
+    n_exp = len(targets)
+    n_par = n * l + l + n * n_exp
     c_norm = max(np.abs(C).max(), 1e-300)
-    for k in range(Np):
-        free[k] = pw
-        pw = pw @ A
-        if np.abs(pw).max() < 1e-16 * c_norm:
-            break
+    parts = []
+    for target, ep in zip(targets, eps, strict=True):
+        Np = target.shape[0]
+        resp = np.empty((n * l, Np, l))  # output response to K[a, b] = 1, column a*l + b
+        for a in range(n):
+            ea = np.zeros((n, 1))
+            ea[a, 0] = 1.0
+            for bb in range(l):
+                X = linear_states(A, ea, np.ascontiguousarray(ep[:, bb:bb + 1]))
+                resp[a * l + bb] = X @ C.T
+        free = np.zeros((Np, l, n))  # C A^k, the response to x(0); zero once decayed
+        pw = C.copy()
+        for k in range(Np):
+            free[k] = pw
+            pw = pw @ A
+            if np.abs(pw).max() < 1e-16 * c_norm:
+                break
+        parts.append((resp, free, target))
 
     def blocks():
-        for a in range(0, Np, chunk):
-            m = min(chunk, Np - a)
-            Z = np.empty((m, l, n_par))
-            Z[:, :, : n * l] = resp[:, a:a + m].transpose(1, 2, 0)
-            Z[:, :, n * l:n * l + n] = free[a:a + m]
-            Z[:, :, n * l + n:] = np.eye(l)[None]
-            yield Z.reshape(m * l, n_par), target[a:a + m].reshape(m * l, 1)
+        for i, (resp, free, target) in enumerate(parts):
+            Np = target.shape[0]
+            for a in range(0, Np, chunk):
+                m = min(chunk, Np - a)
+                Z = np.zeros((m, l, n_par))
+                Z[:, :, : n * l] = resp[:, a:a + m].transpose(1, 2, 0)
+                Z[:, :, n * l:n * l + l] = np.eye(l)[None]
+                c0 = n * l + l + n * i
+                Z[:, :, c0:c0 + n] = free[a:a + m]
+                yield Z.reshape(m * l, n_par), target[a:a + m].reshape(m * l, 1)
 
     theta, rank = _lstsq_rows(blocks, n_par)
     theta = theta[:, 0]
     K = theta[: n * l].reshape(n, l)
-    return K, theta[n * l:n * l + n], theta[n * l + n:], rank, n_par
+    d = theta[n * l:n * l + l]
+    return K, theta[n * l + l:].reshape(n_exp, n), d, rank, n_par

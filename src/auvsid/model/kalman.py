@@ -102,6 +102,16 @@ def _check_model(model, what):
                          f"got {type(model).__name__}")
 
 
+def _experiments(model, u, y):
+    """[(e, yd)] per experiment from one record or lists of them (``u``, ``y`` lists)."""
+    if isinstance(u, (list, tuple)) and u and np.ndim(u[0]) == 2:
+        if not isinstance(y, (list, tuple)) or len(y) != len(u):
+            raise InputError(f"u is a list of {len(u)} experiments: y must be a list of as "
+                             "many output arrays")
+        return [_signals(model, ui, yi)[2:] for ui, yi in zip(u, y, strict=True)]
+    return [_signals(model, u, y)[2:]]
+
+
 def _signals(model, u, y):
     u = model._check_u(u)
     y = model._check_y(y, u.shape[0])
@@ -194,8 +204,10 @@ def estimate_kalman_gain(model, u, y, *, past=None):
     model : HammersteinModel
         Stable, with N2 = 0 (the predictor of a model with feedback feedthrough has an
         algebraic loop).
-    u : array_like, shape (n_samples, m)
-    y : array_like, shape (n_samples, l)
+    u : array_like, shape (n_samples, m), or list of them
+        Several experiments as lists of ``u`` and ``y`` arrays: they share the VARX and K,
+        each has its own initial state, and no regression row reaches across two.
+    y : array_like, shape (n_samples, l), or list of them
     past : int, optional
         VARX past (samples); default chosen as above.
 
@@ -236,56 +248,66 @@ def estimate_kalman_gain(model, u, y, *, past=None):
         raise InputError(f"estimate_kalman_gain needs a stable model (spectral radius of A "
                          f"is {model.spectral_radius:.6g}): the states driven over the record "
                          "grow without bound")
-    u, y, e, yd = _signals(model, u, y)
-    n_samp, n, l = u.shape[0], model.n_states, model.n_outputs
-    cols_per_lag = l + e.shape[1]
-    p_max = (n_samp // 10 - 1 - model._r1) // cols_per_lag  # >= 10 rows per parameter
+    exps = _experiments(model, u, y)  # [(e, yd)] per experiment
+    n, l = model.n_states, model.n_outputs
+    lengths = [yd.shape[0] for _, yd in exps]
+    n_samp = int(sum(lengths))
+    cols_per_lag = l + exps[0][0].shape[1]
+
+    def supported(p):  # >= 10 rows per VARX parameter, every experiment longer than p
+        rows = sum(max(nn - p, 0) for nn in lengths)
+        return min(lengths) > p and rows >= 10 * (1 + model._r1 + p * cols_per_lag)
+
+    def need(p):
+        return 10 * (1 + model._r1 + p * cols_per_lag) + len(lengths) * p
+
     if past is not None:
         if isinstance(past, bool) or not isinstance(past, (int, np.integer)) or past < 1:
             raise InputError(f"past must be an integer >= 1, got {past!r}")
-        past = int(past)
-        if past > max(p_max, 0):
-            need = 10 * (1 + model._r1 + past * cols_per_lag)
-            raise InputError(f"past {past} needs at least {need} samples, got {n_samp}")
-        plan = [past]
+        p = int(past)
+        if not supported(p):
+            raise InputError(f"past {p} needs at least {need(p)} samples (and every "
+                             f"experiment longer than {p}), got {lengths}")
     else:
-        p0 = max(10, 2 * n)
-        if p0 > p_max:
+        p = max(10, 2 * n)
+        if not supported(p):
             raise InputError(f"the record of {n_samp} samples is too short to estimate K: a "
-                             f"VARX of past {p0} needs at least "
-                             f"{10 * (1 + model._r1 + p0 * cols_per_lag)}")
-        plan = [p0]
-    sd = yd.std(axis=0)
+                             f"VARX of past {p} needs at least {need(p)} (and every "
+                             f"experiment longer than {p}), got {lengths}")
+    sd = np.concatenate([yd for _, yd in exps]).std(axis=0)
     sd = np.where(sd > 0, sd, 1.0)
-    p = plan[0]
     for _ in range(2):
-        eps, _ = varx_innovations(yd, e, model._r1, p)
-        if np.all(eps.std(axis=0) < NOISE_FREE_TOL * sd):
+        eps, _ = varx_innovations([(yd, e) for e, yd in exps], model._r1, p)
+        if np.all(np.concatenate(eps).std(axis=0) < NOISE_FREE_TOL * sd):
             raise InputError("the one-step residuals vanish (noise-free data): every gain K "
                              "predicts these data exactly, so none is identifiable; the model's "
                              "deadbeat predictor (K = None) is exact here")
-        y_e = linear_response(model.A, model.M, model.C, model.N, np.zeros(n), e)
-        target = (yd - y_e)[p:] - eps
-        K, _, _, rank, n_par = innovation_gain_lstsq(model.A, model.C, target, eps)
+        targets = []
+        for (e, yd), ep in zip(exps, eps, strict=True):
+            y_e = linear_response(model.A, model.M, model.C, model.N, np.zeros(n), e)
+            targets.append((yd - y_e)[p:] - ep)
+        K, _, _, rank, n_par = innovation_gain_lstsq(model.A, model.C, targets, eps)
         rho = float(np.max(np.abs(np.linalg.eigvals(model.A - K @ model.C))))
-        if past is not None or rho <= 0 or rho >= 1:
+        if past is not None or not 0 < rho < 1:
             break
-        need = math.ceil(math.log(PAST_DECAY) / math.log(rho))
-        if need <= p:
-            break
-        p_new = min(need, p_max)
+        p_new = math.ceil(math.log(PAST_DECAY) / math.log(rho))
+        while p_new > p and not supported(p_new):
+            p_new -= 1
         if p_new <= p:
             break
         p = p_new
-    resid = _predictor_residuals(model, K, e, yd)[p:]
-    Sigma = np.cov(resid, rowvar=False).reshape(l, l)
+
+    def innovation_cov(K):
+        res = np.concatenate([_predictor_residuals(model, K, e, yd)[p:] for e, yd in exps])
+        return np.cov(res, rowvar=False).reshape(l, l)
+
+    Sigma = innovation_cov(K)
     dare = False
     if not rho < 1:
-        Kd, _ = steady_state_gain(model.A, model.C, K @ Sigma @ K.T, Sigma, K @ Sigma)
-        K, dare = Kd, True
+        K, _ = steady_state_gain(model.A, model.C, K @ Sigma @ K.T, Sigma, K @ Sigma)
+        dare = True
         rho = float(np.max(np.abs(np.linalg.eigvals(model.A - K @ model.C))))
-        resid = _predictor_residuals(model, K, e, yd)[p:]
-        Sigma = np.cov(resid, rowvar=False).reshape(l, l)
+        Sigma = innovation_cov(K)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StabilityWarning)
         out = HammersteinModel.from_dict(model.to_dict())
@@ -295,7 +317,7 @@ def estimate_kalman_gain(model, u, y, *, past=None):
         "innovation_covariance": Sigma.tolist(),
         "predictor_spectral_radius": rho, "dare": dare,
         "regression_rank": int(rank), "regression_parameters": int(n_par),
-        "n_samples": int(n_samp)}})
+        "n_samples": n_samp, "n_experiments": len(lengths)}})
     return out
 
 
