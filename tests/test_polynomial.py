@@ -144,6 +144,17 @@ def test_armax_oe_bj_noise_free_exact():
         np.testing.assert_allclose(m.B[0, 0], [1.0, 0.5], atol=1e-10)
 
 
+def test_armax_two_outputs_is_one_miso_model_per_output():
+    u = _white(1500, 2, 18)
+    y = np.column_stack([lfilter(B2, A2, u[:, 0]) + lfilter([0.0, 0.5], A2, u[:, 1]),
+                         lfilter([0.0, 1.0], [1.0, -0.5], u[:, 1])])
+    m = ARMAX(2, 2, 1, 1).fit(u, y).model_
+    assert not m.full_a and m.n_outputs == 2
+    np.testing.assert_allclose(m.A[:, 0, 0], A2, atol=1e-10)
+    np.testing.assert_allclose(m.B[0], [[1.0, 0.5], [0.5, 0.0]], atol=1e-10)
+    np.testing.assert_allclose(m.simulate(u), y, atol=1e-9)
+
+
 def test_oe_miso_one_denominator_per_input_exact():
     u = _white(2000, 2, 5)
     y = lfilter([0.0, 1.0, 0.3], [1.0, -0.8], u[:, 0]) + lfilter([0.0, -0.5, 0.2],
@@ -293,6 +304,17 @@ def test_protocol_files_step_measured_start_and_exports(tmp_path):
     np.testing.assert_allclose(m.simulate(u, y_init=y_off[:20]), y_off, atol=1e-9)
     _, ys, _ = dlsim(m.to_scipy(), u - 0.5)
     np.testing.assert_allclose(ys + 2.0, y, atol=1e-12)
+    from scipy.io import loadmat
+
+    from auvsid.model import model_from_dict, to_mat, to_scipy
+
+    np.testing.assert_array_equal(to_scipy(m).A, m.to_scipy().A)
+    to_mat(m, tmp_path / "bj.mat")
+    mat = loadmat(tmp_path / "bj.mat")
+    import json
+
+    assert model_from_dict(json.loads(str(mat["model_json"][0]))).to_dict() == m.to_dict()
+    np.testing.assert_array_equal(mat["F"], m.F)
     theta, names = to_theta(m, "polynomial")
     assert names == ["y0: b[u0](0)", "y0: b[u0](1)", "y0: c1", "y0: d1", "y0: f1[u0]"]
     m2 = from_theta(m, theta * 0.9, "polynomial")

@@ -27,6 +27,16 @@ def _linearized(model, u0):
     return lin(u0)
 
 
+def _own_export(model, linearize_at) -> bool:
+    """An input-output model (no lifted A, M, C, N: :class:`auvsid.model.PolynomialModel`)
+    exports its own state-space realisation; it is linear, so there is nothing to linearise."""
+    if not hasattr(model, "state_space"):
+        return False
+    if linearize_at is not None:
+        raise InputError(f"{type(model).__name__} is linear: export it without linearize_at")
+    return True
+
+
 def _warn_linear_part(model, what):
     if not model.is_linear:
         warnings.warn(
@@ -50,6 +60,8 @@ def to_scipy(model, linearize_at=None):
     """
     from scipy import signal
 
+    if _own_export(model, linearize_at):
+        return model.to_scipy()
     if linearize_at is not None:
         return signal.StateSpace(*_linearized(model, linearize_at), dt=model.dt)
     _warn_linear_part(model, "to_scipy")
@@ -61,6 +73,8 @@ def to_control(model, linearize_at=None):
 
     python-control is optional (``pip install control``) and never stored in the model.
     """
+    if _own_export(model, linearize_at):
+        return model.to_control()
     try:
         import control
     except ImportError:
@@ -98,6 +112,9 @@ def to_mat(model, path):
 
     from auvsid.model.io import FORMAT_VERSION
 
+    if _own_export(model, None):
+        model.to_mat(path)
+        return
     d = model.to_dict()
     data = {
         "A": model.A, "B": model.M, "C": model.C, "D": model.N, "Ts": model.dt,

@@ -350,6 +350,27 @@ class PolynomialModel(SignalModel):
                           inputs=list(self.u_names), outputs=list(self.y_names),
                           states=[f"x{i}" for i in range(self.n_states)])
 
+    def to_mat(self, path):
+        """MATLAB v5 file: the polynomials as ``idpoly`` takes them (A, B with the delays as
+        leading zeros, C, D, F; one row per output / input), the realisation ``ss(A_ss, B_ss,
+        C_ss, D_ss, Ts)``, and the exact model as the JSON string ``model_json``."""
+        import json
+
+        from scipy.io import savemat
+
+        from auvsid.model.io import FORMAT_VERSION
+
+        Bm = self._b_matrix()
+        savemat(str(path), {
+            "A": self.A, "B": np.moveaxis(Bm, 0, -1), "C": self.C, "D": self.D, "F": self.F,
+            "nk": self.nk, "A_ss": self._Phi, "B_ss": self._Gam, "C_ss": self._H,
+            "D_ss": self._Dd, "Ts": self.dt, "family": self.family,
+            "u_offset": self.u_offset, "y_offset": self.y_offset,
+            "InputName": np.array(self.u_names, dtype=object),
+            "OutputName": np.array(self.y_names, dtype=object),
+            "format_version": FORMAT_VERSION, "model_type": "PolynomialModel",
+            "model_json": json.dumps(self.to_dict(), allow_nan=False)}, do_compression=True)
+
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict:
         """Plain-JSON description led by ``format_version``; round-trips exactly."""
