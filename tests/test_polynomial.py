@@ -423,3 +423,24 @@ def test_bench_json_claims():
         assert c["speedup"] > 1.0, c["case"]
         if not c["same_estimator"]:
             assert c["max_abs_coefficient_difference"] > res["same_tol"], c["case"]
+
+
+def test_identify_tries_arx_and_method_arx_searches_its_orders():
+    rng = np.random.default_rng(19)
+    u = rng.normal(size=(600, 1))
+    y = (lfilter(B2, A2, u[:, 0]) + lfilter([1.0], A2, 0.05 * rng.normal(size=600)))[:, None]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        # linear, centred (an option NARX does not take: its stage is left out, for time)
+        auto = auvsid.identify(u, y, harmonics=None, feedback_harmonics=None, center=True)
+        m = auvsid.identify(u, y, method="arx")
+        given = auvsid.identify(u, y, method="arx", na=2, nb=2, nk=1)
+    reason = auto.provenance["selection"]["reason"]
+    assert "stage 3b: arx" in reason
+    # kept only with the acceptance margin: here the subspace model validates as well
+    assert isinstance(auto, PolynomialModel) == ("not above" not in reason)
+    assert isinstance(m, PolynomialModel) and m.provenance["selection"]["method"] == "arx"
+    assert len([c for c in m.provenance["selection"]["candidates"] if c["method"] == "arx"]) == 10
+    np.testing.assert_allclose(given.A[1:, 0, 0], A2[1:], atol=0.02)
+    with pytest.raises(ValueError, match="does not take"):
+        auvsid.identify(u, y, method="arx", past=3)

@@ -33,6 +33,7 @@ from auvsid.identify.eiv import EIVMOESP
 from auvsid.identify.moesp import MOESP
 from auvsid.identify.narx import NARX
 from auvsid.identify.pbsid import PBSID
+from auvsid.identify.polynomial import ARX
 from auvsid.identify.regression import StateRegression
 
 __all__ = ["METHODS", "STRATEGIES", "experiment_folds", "experiment_score", "identify",
@@ -48,6 +49,7 @@ METHODS = {
     "pbsid": (PBSID, {}),
     "regression": (StateRegression, {}),
     "narx": (NARX, {}),
+    "arx": (ARX, {"center": True}),
 }
 
 #: methods tried by the automatic selection (ordinary MOESP and PI are dominated by PO-MOESP
@@ -333,9 +335,12 @@ def identify(u, y=None, method=None, order=None, horizon=None, harmonics="auto",
         same system) as a list (or tuple) of arrays, one per experiment, with ``y`` the list
         of their outputs, or as a list of IOData (one ``dt`` for all): see Notes.
     y : array_like, shape (n_samples, l), or a list of arrays
-    method : {"moesp", "pi-moesp", "po-moesp", "eiv", "pbsid", "regression"}, optional
+    method : str, optional
+        "moesp", "pi-moesp", "po-moesp", "eiv", "pbsid", "regression", "narx" or "arx".
         None: chosen by validation among PO-MOESP, EIV, PBSID and state regression (those
-        that take every option given), after the strategies of :data:`STRATEGIES`.
+        that take every option given), after the strategies of :data:`STRATEGIES`; then ARX
+        (:class:`auvsid.identify.ARX`, orders na = nb in 1, 2, 3, 5, 8, nk 0 or 1) and NARX
+        replace the choice only when they validate better.  "arx" searches the ARX orders.
     order : int, optional
         None: for each method, orders around the singular-value gap (and 1..max_order for
         small problems) are compared by validation.
@@ -464,7 +469,7 @@ def identify(u, y=None, method=None, order=None, horizon=None, harmonics="auto",
                               "diverged in free run"], names=names)
     if method is not None:
         # NARX has no seed_literal/stable: their defaults (False) are not options given
-        given = base if method != "narx" else {
+        given = base if method not in ("narx", "arx") else {
             k: v for k, v in base.items() if not (k in ("seed_literal", "stable") and v is False)}
         bad = sorted(set(given) - _parameters(method))
         if bad:
@@ -586,6 +591,14 @@ def _search(u, y, dt, method, order, harmonics, feedback_harmonics, base, notes=
                              "these data; check the excitation of the input and the data "
                              "length")
         return _finish(u, y, dt, best, base, val, reasons, table)
+    if method == "arx":
+        reasons = list(notes)
+        best = _arx_stage(val, base, evaluate, reasons, (-np.inf, None, None), always=True)
+        if best[1] is None:
+            raise InputError("no ARX candidate produced a usable (stable, finite) model on "
+                             "these data; check the excitation of the input and the data "
+                             "length")
+        return _finish(u, y, dt, best, base, val, reasons, table)
     methods = [method] if method is not None else [m for m in AUTO_METHODS if m != "narx"]
     if l > 12 and method is None:
         methods.remove("regression")
@@ -643,6 +656,11 @@ def _search(u, y, dt, method, order, harmonics, feedback_harmonics, base, notes=
                 reasons.append(f"feedback_harmonics {fh}: {s:.2f} % > {best[0]:.2f} % + "
                                f"{ACCEPT_MARGIN}")
                 best = (s, best[1], p)
+    # stage 3b: linear ARX (docs/theory/polynomial.md), accepted with a gain > ACCEPT_MARGIN;
+    # not when a state order or input/feedback harmonics were asked for
+    if method is None and order is None and harmonics in ("auto", None) \
+            and feedback_harmonics in ("auto", None):
+        best = _arx_stage(val, base, evaluate, reasons, best)
     # stage 4: polynomial NARX refined by output error, accepted only when it shrinks the
     # held-out error (100 - fit) by NARX_GAIN
     if method is None and narx_opts is not None:
@@ -770,6 +788,46 @@ def _narx_stage(val, dt, l, m, best, evaluate, reasons, opts, always=False, name
     return best
 
 
+#: the ARX structures the automatic search tries: na = nb, with and without feedthrough
+ARX_CANDIDATES = tuple({"na": n, "nb": n, "nk": k} for n in (1, 2, 3, 5, 8) for k in (1, 0))
+
+
+def _arx_options(base):
+    """The options of ``base`` for ARX (None when one is given that ARX does not take)."""
+    opts = {k: v for k, v in base.items()
+            if not (k in ("seed_literal", "stable") and v is False)}
+    return None if set(opts) - _parameters("arx") else opts
+
+
+def _arx_stage(val, base, evaluate, reasons, best, always=False):
+    """Score the ARX candidates (:data:`ARX_CANDIDATES`; orders given override theirs) and
+    return the new best: ARX replaces the incumbent only when it validates better by
+    ACCEPT_MARGIN (or ``always``, for ``method="arx"``)."""
+    opts = _arx_options(base)
+    if opts is None:
+        reasons.append("stage 3b: arx left out: it does not take "
+                       + ", ".join(sorted(set(base) - _parameters("arx")
+                                          - {"seed_literal", "stable"})))
+        return best
+    cands = [{}] if {"na", "nb", "nk"} & set(opts) else ARX_CANDIDATES
+    top = (-np.inf, None, None)
+    for c in cands:
+        p = {**{"na": 2, "nb": 2, "nk": 1}, **c, **opts}
+        sc = evaluate("arx", p)
+        if sc > top[0]:
+            top = (sc, "arx", p)
+    if top[1] is None:
+        reasons.append("stage 3b: no ARX candidate gave a finite held-out free run")
+        return best
+    label = f"arx na={top[2]['na']} nb={top[2]['nb']} nk={top[2]['nk']}"
+    if always or best[1] is None or top[0] > best[0] + ACCEPT_MARGIN:
+        reasons.append(f"stage 3b: {label} scored {top[0]:.2f} %")
+        return top
+    reasons.append(f"stage 3b: {label} scored {top[0]:.2f} %, not above {best[0]:.2f} % + "
+                   f"{ACCEPT_MARGIN}")
+    return best
+
+
 #: the NARX parameters of a candidate not set by it
 NARX_DEFAULTS = {"na": 2, "nb": 2, "nk": 0, "degree": 3, "max_nfev": 40}
 
@@ -783,6 +841,8 @@ def _finish(u, y, dt, best, base, val, reasons, table):
     score, meth, params = best
     if meth == "narx":
         base = _narx_options(base) or {}
+    if meth == "arx":
+        base = _arx_options(base) or {}
     est = make_estimator(meth, **params).fit(u, y, dt=dt)  # refit on all the data
     model = est.model_
     model.provenance["selection"] = {
