@@ -5,6 +5,8 @@
 - :class:`HammersteinModel` -- the Hammerstein model with nonlinear feedback (Yan et al.
   2014, eq. 8; docs/theory/hammerstein.md); its sibling, the AUV-aware lifted model, is
   :class:`auvsid.auv.model.AUVLiftedModel` (docs/theory/auv-model.md);
+- :class:`PolynomialModel` -- the input-output families ARX, ARMAX, OE and BJ
+  (docs/theory/polynomial.md);
 - :func:`simulate` (returns a :class:`Response` with t, u, y, x, after python-control's
   ``forced_response``), :func:`predict`, :func:`estimate_x0` -- free functions over the
   protocol, which the methods of the same names wrap;
