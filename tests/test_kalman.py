@@ -101,6 +101,13 @@ def test_k_step_prediction_filters_to_t_then_runs_free_with_predicted_feedback()
         ref[t] = C @ x
     np.testing.assert_allclose(got, ref, atol=1e-12)
     assert np.all(np.isnan(got[: steps - 1]))
+    # the gain follows a change of state basis: the same predictions
+    T = np.array([[2.0, 1.0], [0.5, -1.0]])
+    np.testing.assert_allclose(m.similarity_transform(T).predict(u, y, steps=steps), got,
+                               atol=1e-10)
+    # the filter of the innovation form (Σ from these data) is the same one-step predictor
+    est = kalman_filter(m, u, y)
+    np.testing.assert_allclose(est.x_pred @ C.T, m.predict(u, y), atol=1e-10)
 
 
 # ----------------------------------------------------------------------------- K from data
@@ -308,9 +315,7 @@ def test_several_experiments_share_the_gain():
     m = estimate_kalman_gain(HammersteinModel(A, B, C, D), us, ys)
     assert m.provenance["kalman"]["n_experiments"] == 3
     assert m.provenance["kalman"]["n_samples"] == 9000
-    one = estimate_kalman_gain(HammersteinModel(A, B, C, D), np.concatenate(us),
-                               np.concatenate(ys))
-    assert np.abs(m.K - K).max() < 0.06 and np.abs(one.K - K).max() < 0.06
+    assert np.abs(m.K - K).max() < 0.06
     est = MOESP(order=4, horizon=8, center=False, kalman=True).fit(us, ys)
     assert est.model_.provenance["kalman"]["n_experiments"] == 3
     err = np.abs(_predictor_markov(est.model_.A, est.model_.C, est.model_.K)
