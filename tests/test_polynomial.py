@@ -315,6 +315,14 @@ def test_protocol_files_step_measured_start_and_exports(tmp_path):
 
     assert model_from_dict(json.loads(str(mat["model_json"][0]))).to_dict() == m.to_dict()
     np.testing.assert_array_equal(mat["F"], m.F)
+    try:
+        import control  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        sc = auvsid.model.to_control(m)
+        np.testing.assert_array_equal(sc.A, m.to_scipy().A)
+        assert list(sc.input_labels) == ["u0"]
     theta, names = to_theta(m, "polynomial")
     assert names == ["y0: b[u0](0)", "y0: b[u0](1)", "y0: c1", "y0: d1", "y0: f1[u0]"]
     m2 = from_theta(m, theta * 0.9, "polynomial")
@@ -363,6 +371,7 @@ def test_bad_input_one_line_errors():
         (lambda: ARX(2, 2, 1).fit(u, y[:90]), "same number of samples"),
         (lambda: select_orders("arma", u, y), "unknown family"),
         (lambda: select_orders("arx", u, y, criterion="hq"), "unknown criterion"),
+        (lambda: select_orders("arx", u, y, nc=[1, 2]), "ARX has no parameter nc"),
         (lambda: PolynomialModel([[[2.0]]], [[[1.0]]], [1]), "A\\[0\\] = I"),
         (lambda: PolynomialModel([[[1.0, 0], [0, 1]], [[0.1, 0.2], [0, 0.1]]],
                                  np.zeros((2, 1, 1)), [1], C=[[1.0, 0.5], [1.0, 0.0]]),

@@ -609,6 +609,10 @@ def select_orders(family, u, y=None, dt=1.0, *, criterion="aic", validation=0.3,
     u, y, kw = unpack_experiments("select_orders", u, y, {"dt": dt, "u_names": None,
                                                            "y_names": None})
     fixed = {k: v for k, v in grid.items() if k not in order_names}
+    unknown = sorted(set(fixed) - set(cls().get_params()))
+    if unknown:
+        raise InputError(f"select_orders: {cls.__name__} has no parameter "
+                         f"{', '.join(unknown)}; its orders are {', '.join(order_names)}")
     axes = {}
     for k in order_names:
         v = grid.get(k, cls().get_params()[k])
