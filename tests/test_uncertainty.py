@@ -391,3 +391,41 @@ def test_bootstrap_agrees_with_the_closed_form():
         bootstrap(StateRegression(), u, y, n_boot=1)
     with pytest.raises(InputError, match="block_length"):
         bootstrap(StateRegression(), u, y, block_length=0)
+
+
+# ----------------------------------------------------------------------------- validate
+
+
+def test_cli_validate_draws_the_band_only_for_a_model_with_uncertainty(tmp_path, capsys):
+    import json
+
+    from auvsid.cli import main
+    from auvsid.cli.validate import free_run_band
+
+    u, y, m = _fit(13)
+    rng = np.random.default_rng(14)
+    uv = rng.standard_normal((300, 1))
+    yv = _simulate(uv) + 0.1 * rng.standard_normal((300, 2))
+    t = 0.1 * np.arange(300)
+    log = tmp_path / "log.csv"
+    np.savetxt(log, np.column_stack([t, uv, yv]), delimiter=",", header="t,u0,y0,y1",
+               comments="", fmt="%.17g")
+    m.dt = 0.1
+    m.save(tmp_path / "m.json")
+    rc = main(["validate", str(tmp_path / "m.json"), str(log), "--initial-state", "rest",
+               "--out", str(tmp_path / "v")])
+    assert rc == 0, capsys.readouterr().err
+    met = json.loads((tmp_path / "v" / "metrics.json").read_text())
+    band = met["free_run"]["band"]
+    assert band["level"] == 0.95 and band["method"] == "delta"
+    assert band["parametrisation"] == "state-regression"
+    # the band holds the parameter uncertainty, not the noise (std 0.1): narrower than it
+    assert all(0 < w < 0.2 for w in band["mean_width"].values())
+    assert "free-run band from the parameter covariance" in (
+        tmp_path / "v" / "report.html").read_text()
+    b, note = free_run_band(m, uv)
+    np.testing.assert_allclose(b["upper"] - b["lower"],
+                               simulation_band(m, uv, method="delta")["upper"]
+                               - simulation_band(m, uv, method="delta")["lower"])
+    m.uncertainty = None  # without a covariance: no band, nothing added
+    assert free_run_band(m, uv) == (None, None)

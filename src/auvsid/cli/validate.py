@@ -90,8 +90,14 @@ def fits(y, y_hat, names) -> dict:
     return out
 
 
-def plot_outputs(t, y, curves: dict, names, title: str, t_split: float | None = None):
-    """Measured outputs and model curves, one panel per output (matplotlib Figure)."""
+def plot_outputs(t, y, curves: dict, names, title: str, t_split: float | None = None,
+                 bands: dict | None = None):
+    """Measured outputs and model curves, one panel per output (matplotlib Figure).
+
+    ``bands`` maps a curve's label to its (lower, upper) band, each (n, l), shaded in the
+    curve's colour (the parameter-uncertainty band of the free run, when the model carries
+    one: :func:`free_run_band`).
+    """
     from matplotlib.figure import Figure
 
     n = len(names)
@@ -103,7 +109,11 @@ def plot_outputs(t, y, curves: dict, names, title: str, t_split: float | None = 
     for j, ax in enumerate(axes):
         ax.plot(t[::stride], y[::stride, j], color="0.55", lw=0.8, label="measured")
         for label, yh in curves.items():
-            ax.plot(t[::stride], yh[::stride, j], lw=0.9, label=label)
+            (line,) = ax.plot(t[::stride], yh[::stride, j], lw=0.9, label=label)
+            if bands and label in bands:
+                lo, hi = bands[label]
+                ax.fill_between(t[::stride], lo[::stride, j], hi[::stride, j], lw=0,
+                                color=line.get_color(), alpha=0.3)
         if t_split is not None:
             ax.axvline(t_split, color="k", ls="--", lw=0.8)
         ax.set_ylabel(names[j])
@@ -147,6 +157,38 @@ def free_run(model, u, y_init=None):
             y_sim = np.asarray(model.simulate(u, y_init=y_init), dtype=float)
     notes = [str(w.message) for w in caught]
     return y_sim, notes
+
+
+def free_run_band(model, u, y_init=None, level=0.95):
+    """The free run's parameter-uncertainty band when the model carries a covariance
+    (:func:`auvsid.model.uncertainty.simulation_band`, delta method or sampling): a dict
+    with ``lower``, ``upper`` (n, l), ``level``, ``method``; None for a model without
+    ``uncertainty``, and (None, note) where the propagation fails. Returns (band, note)."""
+    if getattr(model, "uncertainty", None) is None:
+        return None, None
+    from auvsid.model.uncertainty import simulation_band
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            b = simulation_band(model, u, y_init=y_init, level=level, method="auto",
+                                n_samples=200, rng=0)
+    except (InputError, ValueError, np.linalg.LinAlgError) as exc:
+        return None, f"no prediction band: {exc}"
+    if not (np.all(np.isfinite(b["lower"])) and np.all(np.isfinite(b["upper"]))):
+        return None, "no prediction band: the perturbed free runs are not finite"
+    return b, None
+
+
+def band_summary(band, y, names, i0):
+    """Per output: the band's mean width and the share of the measured samples inside it
+    (rows ``i0:``; the band holds the parameter uncertainty only, not the noise)."""
+    lo, hi, yy = band["lower"][i0:], band["upper"][i0:], y[i0:]
+    inside = (yy >= lo) & (yy <= hi)
+    return {"level": band["level"], "method": band["method"],
+            "mean_width": {n: float(np.mean(hi[:, j] - lo[:, j])) for j, n in enumerate(names)},
+            "measured_inside_percent": {n: float(100 * np.mean(inside[:, j]))
+                                        for j, n in enumerate(names)}}
 
 
 #: input names an AUVLiftedModel gets when it is built without names
@@ -388,6 +430,17 @@ def validate(
                   f"from the state of the first {metrics['initial_state_detail']['window']} "
                   "samples")
     metrics["warnings"] = name_notes + metrics["warnings"]
+    detail = metrics["initial_state_detail"]
+    band, band_note = free_run_band(
+        model, data.u, data.y[:detail["window"]] if detail["mode"] == "measured" else None)
+    if band_note:
+        metrics["warnings"].append(band_note)
+    if band is not None:
+        metrics["free_run"]["band"] = {
+            **band_summary(band, data.y, data.y_names,
+                           metrics["free_run"]["scored_from_sample"]),
+            "parametrisation": model.uncertainty.parametrisation,
+            "covariance": model.uncertainty.method}
     metrics.update(model=str(model_path), log=cfg["data"]["log"], n_samples=len(data.t),
                    dt=data.dt, scored_from_sample=i0, scored_from_t=float(data.t[i0]),
                    inputs=data.u_names, outputs=data.y_names)
@@ -396,8 +449,12 @@ def validate(
     with atomic_out_dir(out_dir, bool(cfg["output"]["force"]), command="validate",
                         inputs=config_inputs(cfg)) as tmp:
         fig = plot_outputs(data.t, data.y, curves, data.y_names,
-                           f"free run {start_text} and k-step predictions",
-                           t_split=float(data.t[i0]) if i0 else None)
+                           f"free run {start_text} and k-step predictions"
+                           + (f" (shaded: {100 * band['level']:g} % parameter band)"
+                              if band is not None else ""),
+                           t_split=float(data.t[i0]) if i0 else None,
+                           bands=None if band is None else
+                           {"free run": (band["lower"], band["upper"])})
         fig.savefig(tmp / "fit.png", dpi=100)
         fig2 = plot_correlations(*tests, data.y_names, data.u_names)
         fig2.savefig(tmp / "residuals.png", dpi=100)
@@ -407,6 +464,15 @@ def validate(
                       f"scored from t = {float(data.t[i0]):g} s; initial state of the free "
                       f"run: {metrics['initial_state']}.")
         rep.table(fit_rows(metrics, data.y_names), caption="fit % per output")
+        if band is not None:
+            bs = metrics["free_run"]["band"]
+            rep.table([{"output": n, "mean band width": bs["mean_width"][n],
+                        "measured inside %": bs["measured_inside_percent"][n]}
+                       for n in data.y_names],
+                      caption=f"{100 * bs['level']:g} % free-run band from the parameter "
+                              f"covariance ({bs['covariance']}, {bs['method']}; "
+                              "docs/theory/uncertainty.md): it holds the parameter "
+                              "uncertainty, not the measurement noise")
         for note in metrics["warnings"]:
             rep.paragraph(note, note=True)
         rep.figure(fig, caption=f"measured outputs, free run {start_text} and k-step "

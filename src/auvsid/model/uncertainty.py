@@ -529,7 +529,8 @@ def simulation_band(model, u, uncertainty=None, *, x0=None, y_init=None, level=0
 
     ``"sampling"``: θ_s ~ N(θ̂, Σ), each model rebuilt and run on ``u``; the band is the
     pointwise quantiles. ``"delta"``: the free run differentiated along the principal
-    directions of Σ (2 rank(Σ) runs), y ± z σ. The band covers the noise-free output: it
+    directions of Σ (2 rank(Σ) runs), y ± z σ. ``"auto"``: the delta method when
+    2 rank(Σ) <= ``n_samples``, else sampling. The band covers the noise-free output: it
     holds the parameter uncertainty only, not the measurement noise.
 
     Parameters
@@ -538,7 +539,8 @@ def simulation_band(model, u, uncertainty=None, *, x0=None, y_init=None, level=0
     u : array_like, shape (n_samples, m)
     x0, y_init
         Start of the free run, as for ``model.simulate``.
-    level, method, n_samples, rng, uncertainty
+    method : {"sampling", "delta", "auto"}
+    level, n_samples, rng, uncertainty
         As in :func:`eigenvalue_band`.
 
     Returns
@@ -548,8 +550,10 @@ def simulation_band(model, u, uncertainty=None, *, x0=None, y_init=None, level=0
         ``level``, ``method``, ``n_failed`` (sampled models whose run diverged or failed:
         left out of the quantiles).
     """
-    _check_method(method)
     unc = _resolve(model, uncertainty)
+    if method == "auto":
+        method = "delta" if 2 * unc.factor().shape[1] <= int(n_samples) else "sampling"
+    _check_method(method)
     u = model._check_u(u) if hasattr(model, "_check_u") else np.asarray(u, dtype=float)
 
     def fun(m):
