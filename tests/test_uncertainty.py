@@ -322,6 +322,12 @@ def test_curve_band_of_a_hammerstein_regression():
     assert 0 < np.max(c["std"]) < 0.1 * np.ptp(c["curve"])
     s = curve_band(m, n_grid=50, method="sampling", n_samples=300, rng=4)
     np.testing.assert_allclose(np.median(s["inputs"][0]["std"] / c["std"]), 1.0, atol=0.15)
+    # the report's static-curve figure shades the band only when the model carries one
+    from auvsid.report.figures import plot_static_curves
+
+    assert len(plot_static_curves(m, n_grid=50).axes[0].collections) == 1
+    m.uncertainty = None
+    assert len(plot_static_curves(m, n_grid=50).axes[0].collections) == 0
 
 
 def test_registry_and_rebuild_errors():

@@ -59,7 +59,14 @@ from auvsid.cli.options import (
     Units,
     VehicleOpt,
 )
-from auvsid.cli.validate import fits, free_run, jsonable, plot_outputs, write_json
+from auvsid.cli.validate import (
+    fits,
+    free_run,
+    free_run_band,
+    jsonable,
+    plot_outputs,
+    write_json,
+)
 
 DEFAULTS = {
     # logs: further logs, each an experiment; segments: "gaps" or "T1,T2,..." (s)
@@ -357,9 +364,17 @@ def _identify_one(cfg, idc, out_dir, json_out) -> None:
     with atomic_out_dir(out_dir, bool(cfg["output"]["force"]), command="identify",
                         inputs=config_inputs(cfg)) as tmp:
         model.save(tmp / "model.json")
+        band, band_note = free_run_band(model, data.u,
+                                        data.y[:start.window] if start.measured else None)
+        if band_note:
+            notes.append(band_note)
         fig = plot_outputs(data.t, data.y, {"free run": y_sim}, data.y_names,
                            f"free run, initial state {start.mode} (dashed: end of the "
-                           "estimation part)", t_split=metrics["t_split"])
+                           "estimation part"
+                           + (f"; shaded: {100 * band['level']:g} % parameter band)"
+                              if band is not None else ")"), t_split=metrics["t_split"],
+                           bands=None if band is None else
+                           {"free run": (band["lower"], band["upper"])})
         fig.savefig(tmp / "free_run.png", dpi=100)
         rep = Report(f"auvsid identify: {Path(cfg['data']['log']).name}")
         rep.heading("Data")

@@ -74,6 +74,8 @@ def plot_static_curves(model, title: str | None = None, n_grid: int = 200,
              for c in cur.get(kind, [])]
     if not items:
         return None
+    bands = _curve_bands(model, n_grid)
+    seen: dict = {}
     cols = min(max_cols, len(items))
     rows = -(-len(items) // cols)
     fig = Figure(figsize=(4.3 * cols, 3.1 * rows), layout="constrained")
@@ -98,6 +100,11 @@ def plot_static_curves(model, title: str | None = None, n_grid: int = 200,
         else:
             a.plot(x, np.asarray(c["curve"], dtype=float), lw=1.2, color="C0",
                    label="identified shape")
+            i = seen[kind] = seen.get(kind, -1) + 1
+            band = (bands.get(kind) or [None] * (i + 1))[i] if bands else None
+            if band is not None:  # the parameter covariance's band (model.uncertainty)
+                a.fill_between(x, band["lower"], band["upper"], color="C0", alpha=0.25, lw=0,
+                               label=f"{100 * bands['level']:g} % band")
             dr = c.get("data_range")
             if dr is not None:  # shade where the fit saw no data
                 lo, hi = dr[0] * scale, dr[1] * scale
@@ -113,6 +120,19 @@ def plot_static_curves(model, title: str | None = None, n_grid: int = 200,
     if title:
         fig.suptitle(title)
     return fig
+
+
+def _curve_bands(model, n_grid):
+    """:func:`auvsid.model.uncertainty.curve_band` (delta method) of a model that carries
+    ``uncertainty``; None otherwise or where it cannot be propagated."""
+    if getattr(model, "uncertainty", None) is None:
+        return None
+    from auvsid.model.uncertainty import curve_band
+
+    try:
+        return curve_band(model, n_grid=n_grid)
+    except Exception:  # a figure is drawn without its band rather than not at all
+        return None
 
 
 def figure_problems(fig) -> list[str]:
