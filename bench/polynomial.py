@@ -163,7 +163,12 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "polynomial.json"))
     args = ap.parse_args(argv)
-    import sippy_unipi
+    try:
+        import sippy_unipi
+    except ImportError:  # make bench runs every bench: this one needs its peer
+        print("bench/polynomial.py: SIPPY is not installed (pip install 'auvsid[bench]'); "
+              f"nothing measured, {args.out} left as it is")
+        return
 
     n_ls, n_opt = (2000, 600) if args.quick else (20000, 2000)
     cases = [
