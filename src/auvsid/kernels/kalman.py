@@ -35,6 +35,7 @@ __all__ = [
     "innovation_gain_lstsq",
     "kalman_filter_run",
     "rts_smoother_run",
+    "spd_solve",
     "varx_innovations",
 ]
 
@@ -86,12 +87,104 @@ def dare_gain(A, C, Q, R, S=None):
 
 
 @njit
+def spd_solve(S, B):
+    """X = S⁻¹ B for a symmetric positive definite S (l, l), B (l, k), by Cholesky.
+
+    Written out (numba compiles it in a fraction of the time of ``np.linalg.solve``).
+
+    >>> import numpy as np
+    >>> spd_solve(np.array([[4.0, 2.0], [2.0, 3.0]]), np.array([[2.0], [1.0]])).ravel().tolist()
+    [0.5, 0.0]
+    """
+    n = S.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        d = S[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            raise np.linalg.LinAlgError("matrix is not positive definite")
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            v = S[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / L[j, j]
+    X = B.copy()
+    for c in range(X.shape[1]):
+        for i in range(n):  # L w = b
+            v = X[i, c]
+            for k in range(i):
+                v -= L[i, k] * X[k, c]
+            X[i, c] = v / L[i, i]
+        for i in range(n - 1, -1, -1):  # Lᵀ x = w
+            v = X[i, c]
+            for k in range(i + 1, n):
+                v -= L[k, i] * X[k, c]
+            X[i, c] = v / L[i, i]
+    return X
+
+
+@njit
+def _mm(A, B):
+    """A @ B, written out (small matrices; numba compiles loops quickly)."""
+    n, k = A.shape
+    m = B.shape[1]
+    out = np.zeros((n, m))
+    for i in range(n):
+        for q in range(k):
+            a = A[i, q]
+            if a != 0.0:
+                for j in range(m):
+                    out[i, j] += a * B[q, j]
+    return out
+
+
+@njit
+def _mmt(A, B):
+    """A @ B.T, written out."""
+    n, k = A.shape
+    m = B.shape[0]
+    out = np.zeros((n, m))
+    for i in range(n):
+        for j in range(m):
+            v = 0.0
+            for q in range(k):
+                v += A[i, q] * B[j, q]
+            out[i, j] = v
+    return out
+
+
+@njit
+def _mv(A, x):
+    """A @ x, written out."""
+    n, k = A.shape
+    out = np.zeros(n)
+    for i in range(n):
+        v = 0.0
+        for q in range(k):
+            v += A[i, q] * x[q]
+        out[i] = v
+    return out
+
+
+@njit
+def _sym(P):
+    n = P.shape[0]
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = 0.5 * (P[i, j] + P[j, i])
+    return out
+
+
+@njit
 def kalman_filter_run(Ab, C, Qt, R, b, z, x0, P0):
     """Time-varying Kalman filter for x(k+1) = Ā x + b(k) + w̃, z(k) = C x + v (S = 0).
 
     Measurement update in Joseph form, P⁺ = (I - G C) P⁻ (I - G C)ᵀ + G R Gᵀ with
     G = P⁻ Cᵀ (C P⁻ Cᵀ + R)⁻¹ (Kalman 1960); time update x⁻(k+1) = Ā x⁺(k) + b(k),
-    P⁻(k+1) = Ā P⁺ Āᵀ + Q̃.
+    P⁻(k+1) = Ā P⁺ Āᵀ + Q̃. All arrays C-contiguous.
 
     Parameters
     ----------
@@ -116,24 +209,23 @@ def kalman_filter_run(Ab, C, Qt, R, b, z, x0, P0):
     innov = np.empty((N, l))
     x = x0.copy()
     P = P0.copy()
-    eye = np.eye(n)
     for k in range(N):
         xp[k] = x
         Pp[k] = P
-        eps = z[k] - C @ x
+        eps = z[k] - _mv(C, x)
         innov[k] = eps
-        PCt = P @ C.T
-        Re = C @ PCt + R
-        G = np.linalg.solve(Re, PCt.T).T  # P Cᵀ Re⁻¹ (Re symmetric)
-        x = x + G @ eps
-        IG = eye - G @ C
-        P = IG @ P @ IG.T + G @ R @ G.T  # Joseph form
-        P = 0.5 * (P + P.T)
+        PCt = _mmt(P, C)  # (n, l)
+        Re = _mm(C, PCt) + R
+        G = spd_solve(Re, PCt.T.copy()).T.copy()  # P Cᵀ Re⁻¹ (Re symmetric pos. definite)
+        x = x + _mv(G, eps)
+        IG = -_mm(G, C)
+        for i in range(n):
+            IG[i, i] += 1.0
+        P = _sym(_mmt(_mm(IG, P), IG) + _mmt(_mm(G, R), G))  # Joseph form
         xf[k] = x
         Pf[k] = P
-        x = Ab @ x + b[k]
-        P = Ab @ P @ Ab.T + Qt
-        P = 0.5 * (P + P.T)
+        x = _mv(Ab, x) + b[k]
+        P = _sym(_mmt(_mm(Ab, P), Ab) + Qt)
     return xf, Pf, xp, Pp, innov
 
 
@@ -144,7 +236,7 @@ def rts_smoother_run(Ab, xf, Pf, xp, Pp, floor):
     G(k) = P(k|k) Āᵀ P(k+1|k)⁺, x(k|N) = x(k|k) + G (x(k+1|N) - x(k+1|k)),
     P(k|N) = P(k|k) + G (P(k+1|N) - P(k+1|k)) Gᵀ. The pseudo-inverse of P(k+1|k) drops
     eigenvalues below ``floor`` (a predicted covariance that is singular, as the innovation
-    form's, leaves those directions as the filter has them).
+    form's, leaves those directions as the filter has them). All arrays C-contiguous.
 
     Returns
     -------
@@ -161,11 +253,12 @@ def rts_smoother_run(Ab, xf, Pf, xp, Pp, floor):
         inv = np.zeros((n, n))
         for i in range(n):
             if w[i] > tol:
-                inv += np.outer(V[:, i], V[:, i]) / w[i]
-        G = Pf[k] @ Ab.T @ inv
-        xs[k] = xf[k] + G @ (xs[k + 1] - xp[k + 1])
-        P = Pf[k] + G @ (Ps[k + 1] - Pp[k + 1]) @ G.T
-        Ps[k] = 0.5 * (P + P.T)
+                for a in range(n):
+                    for c in range(n):
+                        inv[a, c] += V[a, i] * V[c, i] / w[i]
+        G = _mm(_mmt(Pf[k], Ab), inv)
+        xs[k] = xf[k] + _mv(G, xs[k + 1] - xp[k + 1])
+        Ps[k] = _sym(Pf[k] + _mmt(_mm(G, Ps[k + 1] - Pp[k + 1]), G))
     return xs, Ps
 
 
