@@ -20,7 +20,12 @@ import numpy as np
 
 from auvsid._validation import InputError
 from auvsid.basis import RangeWarning
-from auvsid.identify._base import stabilize, unpack_experiments, validate_experiments
+from auvsid.identify._base import (
+    _single_thread,
+    stabilize,
+    unpack_experiments,
+    validate_experiments,
+)
 from auvsid.kernels.pem import (
     KIND_FOURIER,
     KIND_HALFCOS,
@@ -331,6 +336,7 @@ def _project(prob, theta):
     return th
 
 
+@_single_thread  # many mid-size SVDs: a threaded OpenBLAS costs more than it gains
 def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_init=None,
            max_nfev=None, stable=True, ddlc=True, restarts=3, ftol=1e-12, xtol=1e-12,
            gtol=1e-12, uncertainty=True, lags=None, verbose=0):
@@ -451,14 +457,15 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
         # another run (new local coordinates) only after a projection or while it pays
         if not projected and (res.status != 0 or gain < 1e-6):
             break
-    accepted = v < v0 or (v == v0 and np.array_equal(theta, theta0))
-    if not v <= v0:
-        theta, v = theta0, v0
-        accepted = False
-    out = prob.model_from(theta)
+    accepted = v < v0
     reason = runs[-1]["message"]
     if not accepted:
-        reason = ("the optimiser ended above the start; the start is returned (" + reason + ")")
+        # never worse than the start: the optimiser's best end point was not below it
+        best = min(r["criterion"] for r in runs)
+        theta, v = theta0, v0
+        reason = (f"the optimiser ended {'above' if best > v0 else 'at'} the start "
+                  f"(criterion {best:.6g} against {v0:.6g}); the start is returned ({reason})")
+    out = prob.model_from(theta)
     rho, rho_p = _radius(prob, theta)
     A_, M_, C_, N1_, K_, x0s = prob.unpack(theta)
     rec = {
@@ -466,7 +473,7 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
         "criterion": "mean of squared residuals weighted per output by 1/std(y)",
         "start_criterion": v0,
         "end_criterion": v,
-        "accepted": bool(v < v0),
+        "accepted": bool(accepted),
         "stop_reason": reason,
         "nfev": int(sum(r["nfev"] for r in runs)),
         "njev": int(sum(r["njev"] for r in runs)),

@@ -1,0 +1,277 @@
+"""Prediction-error / output-error refinement (auvsid.refine, docs/theory/pem.md).
+
+Noise-free recovery of the true model from a perturbed start (compared by invariants: the
+Markov parameters, never raw matrices), the analytic Jacobian against central finite
+differences, the compiled kernel against its NumPy twin, several experiments against a
+second route (the criterion recomputed through the model's own ``simulate``), the never-worse
+guard, stability, the Kalman gain of the prediction focus, save/load and bad input.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import auvsid
+from auvsid._numba import python_version
+from auvsid._validation import InputError
+from auvsid.basis import FeedbackBasis, FourierBasis
+from auvsid.identify.pem import refine, refinement_problem
+from auvsid.kernels.pem import prediction_residuals, simulation_residuals
+from auvsid.model import HammersteinModel, model_from_dict
+from auvsid.model.parametrisation import from_theta, parametrisations, to_theta
+
+
+def markov(m, k=30):
+    """Markov parameters [N, C M, C A M, ...] of the lifted linear part, (k + 1, l, r_e)."""
+    out, P = [m.N], np.eye(m.n_states)
+    for _ in range(k):
+        out.append(m.C @ P @ m.M)
+        P = m.A @ P
+    return np.array(out)
+
+
+def linear_system():
+    A = np.array([[0.85, 0.25, 0.0], [-0.25, 0.85, 0.1], [0.0, 0.0, 0.5]])
+    B = np.array([[1.0, 0.0], [0.3, 1.0], [0.0, 0.7]])
+    C = np.array([[1.0, 0.0, 0.5], [0.2, 1.0, 0.0]])
+    D = np.zeros((2, 2))
+    return HammersteinModel(A, B, C, D, dt=0.1)
+
+
+def perturbed(m, rng, scale):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = HammersteinModel.from_dict(m.to_dict())
+    out.A = m.A + scale * rng.standard_normal(m.A.shape)
+    out.M = m.M + scale * rng.standard_normal(m.M.shape)
+    out.C = m.C + scale * rng.standard_normal(m.C.shape)
+    return out
+
+
+def feedback_system():
+    rng = np.random.default_rng(3)
+    u = rng.uniform(-1, 1, (1200, 1))
+    ib = FourierBasis.from_data(u, 2)
+    fb = FeedbackBasis.from_data(np.linspace(-3, 3, 200)[:, None], 2)
+    A = np.array([[0.7, 0.3], [-0.3, 0.6]])
+    M = 0.3 * rng.standard_normal((2, 8))
+    M[:, 4:] *= 0.3
+    m = HammersteinModel(A, M, np.array([[1.0, 0.5]]), np.zeros((1, 8)), input_basis=ib,
+                         feedback_basis=fb)
+    return m, u
+
+
+@pytest.fixture(scope="module")
+def linear_data():
+    m = linear_system()
+    u = np.random.default_rng(0).standard_normal((800, 2))
+    return m, u, m.simulate(u, x0=[1.0, -0.5, 0.2])
+
+
+def test_recovers_the_true_linear_model(linear_data):
+    true, u, y = linear_data
+    start = perturbed(true, np.random.default_rng(1), 0.03)
+    m = refine(start, u, y)
+    rec = m.provenance["refinement"]
+    assert rec["accepted"] and rec["end_criterion"] < 1e-20 < rec["start_criterion"]
+    assert np.abs(markov(m) - markov(true)).max() < 1e-8
+    assert np.abs(np.sort_complex(np.linalg.eigvals(m.A))
+                  - np.sort_complex(np.linalg.eigvals(true.A))).max() < 1e-8
+    # the estimated initial state reproduces the record
+    y_hat = m.simulate(u, x0=rec["x0"][0])
+    assert np.abs(y_hat - y).max() < 1e-8
+
+
+def test_recovers_a_hammerstein_model_with_feedback():
+    true, u = feedback_system()
+    y = true.simulate(u, x0=[0.3, 0.1])
+    start = perturbed(true, np.random.default_rng(2), 0.02)
+    m = refine(start, u, y)
+    assert np.abs(markov(m) - markov(true)).max() < 1e-8
+    assert np.abs(m.simulate(u, x0=m.provenance["refinement"]["x0"][0]) - y).max() < 1e-8
+
+
+@pytest.mark.parametrize("focus", ["simulation", "prediction"])
+def test_analytic_jacobian_equals_finite_differences(focus):
+    true, u = feedback_system()
+    y = true.simulate(u[:400], x0=[0.3, 0.1]) + 0.01 * np.random.default_rng(4).standard_normal(
+        (400, 1))
+    start = perturbed(true, np.random.default_rng(5), 0.02)
+    prob, th = refinement_problem(start, [u[:200], u[200:400]], [y[:200], y[200:]],
+                                  focus=focus)
+    r, J, ok = prob.evaluate(th, want_jac=True)
+    assert ok and J.shape == (r.size, th.size)
+    h = 1e-6
+    Jfd = np.empty_like(J)
+    for i in range(th.size):
+        e = np.zeros_like(th)
+        e[i] = h
+        Jfd[:, i] = (prob.evaluate(th + e)[0] - prob.evaluate(th - e)[0]) / (2 * h)
+    np.testing.assert_allclose(J, Jfd, rtol=1e-6, atol=1e-6 * np.abs(J).max())
+
+
+def test_compiled_kernels_equal_numpy_twins():
+    true, u = feedback_system()
+    y = true.simulate(u[:150], x0=[0.3, 0.1])
+    prob, th = refinement_problem(true, u[:150], y, focus="simulation")
+    A, M, C, N1, _, x0s = prob.unpack(th)
+    args = (A, M, C, N1, x0s[0], prob.xi[0], prob.yd[0], *prob.fb, prob.limit, True)
+    J1, J2 = np.zeros((150, 1, prob.p)), np.zeros((150, 1, prob.p))
+    E1, s1 = simulation_residuals(*args, J1)
+    E2, s2 = python_version(simulation_residuals)(*args, J2)
+    assert s1 == s2 == -1
+    np.testing.assert_allclose(E1, E2, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(J1, J2, rtol=1e-12, atol=1e-13)
+    prob, th = refinement_problem(true, u[:150], y, focus="prediction")
+    A, M, C, N1, K, x0s = prob.unpack(th)
+    args = (A, M, C, N1, K, x0s[0], prob.e[0], prob.yd[0], prob.limit, True)
+    J1, J2 = np.zeros((150, 1, prob.p)), np.zeros((150, 1, prob.p))
+    E1, _ = prediction_residuals(*args, J1)
+    E2, _ = python_version(prediction_residuals)(*args, J2)
+    np.testing.assert_allclose(E1, E2, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(J1, J2, rtol=1e-12, atol=1e-13)
+
+
+def test_several_experiments_criterion_by_a_second_route(linear_data):
+    # noisy experiments, each with its own initial state: the refined criterion equals the
+    # one recomputed from the refined model's own free runs from the recorded initial states
+    true, _, _ = linear_data
+    rng = np.random.default_rng(6)
+    us = [rng.standard_normal((300, 2)), rng.standard_normal((500, 2))]
+    ys = [true.simulate(u, x0=x0) + 0.05 * rng.standard_normal((u.shape[0], 2))
+          for u, x0 in zip(us, ([1.0, 0.0, 0.0], [0.0, -2.0, 1.0]), strict=True)]
+    start = perturbed(true, np.random.default_rng(7), 0.02)
+    m = refine(start, us, ys)
+    rec = m.provenance["refinement"]
+    assert rec["n_experiments"] == 2 and len(rec["x0"]) == 2
+    w = 1.0 / np.concatenate(ys).std(axis=0)
+    res = np.concatenate([((m.simulate(u, x0=x0) - y) * w).ravel()
+                          for u, y, x0 in zip(us, ys, rec["x0"], strict=True)])
+    assert float(res @ res / res.size) == pytest.approx(rec["end_criterion"], rel=1e-9)
+    assert rec["end_criterion"] < rec["start_criterion"]
+    # the noise is white with std 0.05: the criterion is near its floor
+    floor = float(np.mean((0.05 * w) ** 2))
+    assert floor * 0.8 < rec["end_criterion"] < floor * 1.1
+    # the same experiments given as IOData give the same model
+    from auvsid.io import IOData
+    data = [IOData(0.1 * np.arange(u.shape[0]), u, y, 0.1) for u, y in zip(us, ys, strict=True)]
+    m2 = refine(start, data)
+    np.testing.assert_allclose(markov(m2), markov(m), rtol=0, atol=1e-10)
+
+
+def test_never_worsens_the_criterion(linear_data, monkeypatch):
+    true, u, y = linear_data
+    noisy = y + 0.2 * np.random.default_rng(8).standard_normal(y.shape)
+    for scale in (0.0, 0.05):
+        start = perturbed(true, np.random.default_rng(9), scale)
+        rec = refine(start, u, noisy, max_nfev=3).provenance["refinement"]
+        assert rec["end_criterion"] <= rec["start_criterion"]
+    # an optimiser that ends above the start: the start is returned, and said so
+    from scipy import optimize
+
+    real = optimize.least_squares
+
+    def worse(fun, x0, **kw):
+        res = real(fun, x0, **{**kw, "max_nfev": 1})
+        res.x = x0 + 0.05
+        res.cost = 0.5 * float(np.sum(fun(res.x) ** 2))
+        return res
+
+    monkeypatch.setattr(optimize, "least_squares", worse)
+    start = perturbed(true, np.random.default_rng(10), 0.01)
+    m = refine(start, u, noisy, restarts=1)
+    rec = m.provenance["refinement"]
+    assert not rec["accepted"] and "above the start" in rec["stop_reason"]
+    assert rec["end_criterion"] == rec["start_criterion"]
+    np.testing.assert_array_equal(m.A, start.A)
+    np.testing.assert_array_equal(m.M, start.M)
+
+
+def test_stability_is_kept():
+    # data of a slightly unstable system over a short record: the unconstrained fit is
+    # unstable, stable=True returns a stable model no worse than the start
+    A = np.array([[1.002, 0.0], [0.0, 0.6]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        true = HammersteinModel(A, [[1.0], [1.0]], [[1.0, 1.0]], [[0.0]], known_unstable=True)
+    u = np.random.default_rng(11).standard_normal((300, 1))
+    y = true.simulate(u)
+    start = HammersteinModel(np.diag([0.95, 0.6]), [[1.0], [1.0]], [[1.0, 1.0]], [[0.0]])
+    m = refine(start, u, y, x0="zero")
+    rec = m.provenance["refinement"]
+    assert m.is_stable and rec["spectral_radius"] < 1
+    assert any(r["projected"] for r in rec["runs"])
+    assert rec["end_criterion"] <= rec["start_criterion"]
+    free = refine(start, u, y, x0="zero", stable=False)
+    assert free.spectral_radius > 1
+
+
+def test_prediction_focus_estimates_the_kalman_gain():
+    # innovation-form data: x+ = A x + B u + K e, y = C x + e, e white
+    rng = np.random.default_rng(12)
+    A = np.array([[0.8, 0.2], [-0.2, 0.7]])
+    B = np.array([[1.0], [0.5]])
+    C = np.array([[1.0, 0.0]])
+    K = np.array([[0.5], [0.3]])
+    n_s = 6000
+    u = rng.standard_normal((n_s, 1))
+    e = 0.3 * rng.standard_normal((n_s, 1))
+    x = np.zeros(2)
+    y = np.empty((n_s, 1))
+    for k in range(n_s):
+        y[k] = C @ x + e[k]
+        x = A @ x + B @ u[k] + K @ e[k]
+    start = HammersteinModel(A + 0.05, B, C, [[0.0]])
+    m = refine(start, u, y, focus="prediction")
+    assert m.K is not None and m.K.shape == (2, 1)
+    rec = m.provenance["refinement"]
+    assert rec["focus"] == "prediction" and rec["predictor_spectral_radius"] < 1
+    # the one-step predictor's residuals are the innovations: criterion near var(e)/var(y)
+    floor = float(np.mean(e ** 2) / y.var())
+    assert rec["end_criterion"] == pytest.approx(floor, rel=0.03)
+    # K is similarity-dependent: compare the predictor's invariant C A^k K
+    def ck(mm):
+        return np.array([mm.C @ np.linalg.matrix_power(mm.A, k) @ mm.K for k in range(5)])
+    assert np.abs(ck(m) - ck(HammersteinModel(A, B, C, [[0.0]], K=K))).max() < 0.05
+
+
+def test_saved_and_loaded_with_uncertainty(linear_data):
+    true, u, y = linear_data
+    noisy = y + 0.05 * np.random.default_rng(13).standard_normal(y.shape)
+    m = refine(perturbed(true, np.random.default_rng(14), 0.01), u, noisy)
+    pu = m.uncertainty
+    assert pu is not None and pu.parametrisation == "hammerstein-full"
+    assert "hammerstein-full" in parametrisations()
+    theta, names = to_theta(m, "hammerstein-full")
+    np.testing.assert_array_equal(pu.theta, theta)
+    assert pu.names == names and pu.covariance.shape == (theta.size, theta.size)
+    # n² similarity directions are not identifiable; the rest are
+    assert pu.info["null_dimension"] == m.n_states ** 2
+    same = from_theta(m, theta, "hammerstein-full")
+    np.testing.assert_array_equal(same.A, m.A)
+    back = model_from_dict(m.to_dict())
+    np.testing.assert_array_equal(back.A, m.A)
+    assert back.provenance["refinement"]["end_criterion"] == m.provenance[
+        "refinement"]["end_criterion"]
+
+
+def test_top_level_and_bad_input(linear_data):
+    true, u, y = linear_data
+    assert auvsid.refine is refine
+    with pytest.raises(InputError, match="focus"):
+        refine(true, u, y, focus="both")
+    with pytest.raises(InputError, match="dt"):
+        refine(true, u, y, dt=0.5)
+    with pytest.raises(InputError, match="inputs"):
+        refine(true, u[:, :1], y)
+    with pytest.raises(InputError, match="HammersteinModel"):
+        refine(object(), u, y)
+    with pytest.raises(InputError, match="x0"):
+        refine(true, u, y, x0="measured")
+    with pytest.raises(InputError, match="NaN|nan|finite"):
+        bad = y.copy()
+        bad[3, 0] = np.nan
+        refine(true, u, bad)
