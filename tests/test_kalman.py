@@ -323,3 +323,34 @@ def test_several_experiments_share_the_gain():
     assert err < 0.1, err
     with pytest.raises(InputError, match="y must be a list"):
         estimate_kalman_gain(HammersteinModel(A, B, C, D), us, ys[0])
+
+
+def test_dare_of_an_unstable_predictor_reflects_its_zero():
+    # y = (1 + K/(z - A)) ε with A - K = -1.1: the noise zero lies outside the unit circle.
+    # The same spectrum has the minimum-phase factor with the zero at 1/(A - K) and the
+    # innovation variance Σ (A - K)²; the DARE of Q = KΣK, S = KΣ, R = Σ finds it -- the
+    # fallback of estimate_kalman_gain when least squares gives an unstable A - K C.
+    A, K, Sigma = 0.5, 1.6, 0.3
+    Kd, P = steady_state_gain([[A]], [[1.0]], [[K * Sigma * K]], [[Sigma]], [[K * Sigma]])
+    assert abs((A - Kd.item()) - 1 / (A - K)) < 1e-12
+    assert abs((P.item() + Sigma) - Sigma * (A - K) ** 2) < 1e-12  # Σ' = C P Cᵀ + R
+
+
+def test_an_unstable_least_squares_gain_is_replaced_by_the_dare_gain(monkeypatch):
+    import auvsid.model.kalman as mk
+
+    rng = np.random.default_rng(8)
+    u, v = rng.standard_normal((3000, 1)), 0.3 * rng.standard_normal((3000, 1))
+    m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]])
+    y = m.simulate(u) + v
+    real = mk.innovation_gain_lstsq
+
+    def unstable(*args, **kw):  # as if least squares had returned A - K C = -1.1
+        K, *rest = real(*args, **kw)
+        return (np.array([[1.6]]), *rest)
+
+    monkeypatch.setattr(mk, "innovation_gain_lstsq", unstable)
+    out = mk.estimate_kalman_gain(m, u, y)
+    info = out.provenance["kalman"]
+    assert info["dare"] and info["predictor_spectral_radius"] < 1
+    assert abs((0.5 - out.K.item()) - 1 / (0.5 - 1.6)) < 0.05  # the reflected zero

@@ -194,8 +194,9 @@ def estimate_kalman_gain(model, u, y, *, past=None):
     The past starts at max(10, 2 n) and is lengthened once until ρ(A - K C)^past <
     :data:`PAST_DECAY` (at most what the data support). Σ is the covariance of the one-step
     errors of the resulting Kalman predictor. If A - K C is not stable, K is replaced by the
-    stabilising DARE gain of the innovation covariances Q = K Σ Kᵀ, S = K Σ, R = Σ
-    (:func:`steady_state_gain`), the unique stable predictor of that noise model. Both steps
+    stabilising DARE gain of the innovation covariances Q = K Σ̂ Kᵀ, S = K Σ̂, R = Σ̂ (Σ̂ of
+    the VARX innovations; :func:`steady_state_gain`), the unique stable predictor of the
+    same output spectrum (the noise zeros outside the unit circle reflected). Both steps
     are consistent: K converges to the true gain as the record grows, when the model's
     (A, M, C, N) does.
 
@@ -301,13 +302,12 @@ def estimate_kalman_gain(model, u, y, *, past=None):
         res = np.concatenate([_predictor_residuals(model, K, e, yd)[p:] for e, yd in exps])
         return np.cov(res, rowvar=False).reshape(l, l)
 
-    Sigma = innovation_cov(K)
-    dare = False
-    if not rho < 1:
-        K, _ = steady_state_gain(model.A, model.C, K @ Sigma @ K.T, Sigma, K @ Sigma)
-        dare = True
+    dare = not rho < 1
+    if dare:  # the unstable predictor's errors grow: Σ of the VARX innovations instead
+        S0 = np.cov(np.concatenate(eps), rowvar=False).reshape(l, l)
+        K, _ = steady_state_gain(model.A, model.C, K @ S0 @ K.T, S0, K @ S0)
         rho = float(np.max(np.abs(np.linalg.eigvals(model.A - K @ model.C))))
-        Sigma = innovation_cov(K)
+    Sigma = innovation_cov(K)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StabilityWarning)
         out = HammersteinModel.from_dict(model.to_dict())
