@@ -203,7 +203,6 @@ def test_stability_is_kept():
     m = refine(start, u, y, x0="zero")
     rec = m.provenance["refinement"]
     assert m.is_stable and rec["spectral_radius"] < 1
-    assert any(r["projected"] for r in rec["runs"])
     assert rec["end_criterion"] <= rec["start_criterion"]
     free = refine(start, u, y, x0="zero", stable=False)
     assert free.spectral_radius > 1
@@ -254,6 +253,7 @@ def test_saved_and_loaded_with_uncertainty(linear_data):
     np.testing.assert_array_equal(same.A, m.A)
     back = model_from_dict(m.to_dict())
     np.testing.assert_array_equal(back.A, m.A)
+    np.testing.assert_array_equal(back.uncertainty.covariance, pu.covariance)
     assert back.provenance["refinement"]["end_criterion"] == m.provenance[
         "refinement"]["end_criterion"]
 

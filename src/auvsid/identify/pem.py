@@ -56,8 +56,9 @@ class _Problem:
     and stacked experiment by experiment, sample-major.
     """
 
-    def __init__(self, model, us, ys, focus, skip, estimate_x0):
+    def __init__(self, model, us, ys, focus, skip, estimate_x0, stable=False):
         self.model = model
+        self.stable = bool(stable)
         self.focus = focus
         self.n, self.l = model.n_states, model.n_outputs
         self.r1 = model.N1.shape[1]
@@ -126,6 +127,10 @@ class _Problem:
         Returns ``(r, J, stop)``; ``stop`` is False when a run diverged (r is then NaN).
         """
         A, M, C, N1, K, x0s = self.unpack(np.asarray(theta, float))
+        if self.stable and not _inside(A, K, C):
+            # the search stays in the stable set: a step out of it is rejected like a
+            # diverging run (the trust region shrinks; docs/theory/pem.md)
+            return np.full(self.n_res, np.nan), None, False
         rs, Js = [], []
         pm, n = self.p_m, self.n
         for i in range(self.n_exp):
@@ -207,6 +212,13 @@ class _Problem:
             return from_theta(template, np.concatenate(parts), PARAMETRISATION)
 
 
+def _inside(A, K, C):
+    """Spectral radius of A (and of the predictor's A - K C) below STABLE_RADIUS."""
+    if A.size and np.max(np.abs(np.linalg.eigvals(A))) >= STABLE_RADIUS:
+        return False
+    return K is None or np.max(np.abs(np.linalg.eigvals(A - K @ C))) < STABLE_RADIUS
+
+
 def _check_model(model):
     from auvsid.model.hammerstein import HammersteinModel
 
@@ -285,7 +297,7 @@ def _initial_states(model, us, ys, skip, mode):
 
 
 def refinement_problem(model, u, y=None, dt=None, *, focus="simulation", x0="estimate",
-                       y_init=None):
+                       y_init=None, stable=False):
     """The criterion of :func:`refine` as an object (residuals, Jacobian, tangent): for tests.
 
     Returns ``(problem, theta0)``: ``problem.evaluate(theta, want_jac)`` gives the weighted
@@ -298,7 +310,7 @@ def refinement_problem(model, u, y=None, dt=None, *, focus="simulation", x0="est
     _check_model(model)
     us, ys = _experiments(model, u, y, dt)
     skip = _skips(y_init, ys, model.n_states, model.n_outputs)
-    prob = _Problem(model, us, ys, focus, skip, x0 == "estimate")
+    prob = _Problem(model, us, ys, focus, skip, x0 == "estimate", stable)
     theta_m = [model.A.ravel(), model.M.ravel(), model.C.ravel(), model.N1.ravel()]
     if focus == "prediction":
         theta_m.append((model.K if model.K is not None
@@ -413,6 +425,10 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
 
     t_start = time.perf_counter()
     prob, theta0 = refinement_problem(model, u, y, dt, focus=focus, x0=x0, y_init=y_init)
+    A0, _, C0, _, K0, _ = prob.unpack(theta0)
+    # a stable start keeps the search in the stable set; an unstable one is projected at
+    # the end instead
+    prob.stable = bool(stable) and _inside(A0, K0, C0)
     if isinstance(restarts, bool) or not isinstance(restarts, (int, np.integer)) or restarts < 1:
         raise InputError(f"restarts must be an integer >= 1, got {restarts!r}")
     r0, _, ok = prob.evaluate(theta0)
@@ -454,8 +470,8 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
         gain = (v - v_new) / max(v, 1e-300)
         if v_new < v:
             theta, v = th, v_new
-        # another run (new local coordinates) only after a projection or while it pays
-        if not projected and (res.status != 0 or gain < 1e-6):
+        # another run (new local coordinates) only while it pays
+        if gain < 1e-6 or (res.status != 0 and not projected):
             break
     accepted = v < v0
     reason = runs[-1]["message"]
