@@ -306,6 +306,20 @@ def test_bad_covariances_are_refused():
         kalman_filter(m, u, y)
     with pytest.raises(InputError, match="Q must be symmetric"):
         steady_state_gain(A, C, [[1.0, 0.5], [0.0, 1.0]], R)
+    with pytest.raises(InputError, match=r"\[Q S; Sᵀ R\] must be positive semi-definite"):
+        kalman_filter(m, u, y, Q=Q, R=R, S=[[1.0], [0.0]])
+
+
+def test_a_changed_gain_gets_its_own_innovation_covariance():
+    (A, B, C, D, K), u, y, _ = _innovation_data(2000, 9)
+    m = estimate_kalman_gain(HammersteinModel(A, B, C, D), u, y)
+    _, R1, _ = innovation_covariances(m)  # stored with this K
+    np.testing.assert_array_equal(R1, np.array(m.provenance["kalman"]["innovation_covariance"]))
+    m.K = 0.5 * m.K  # e.g. refined: the stored Σ no longer belongs to it
+    with pytest.raises(InputError, match="give u and y"):
+        innovation_covariances(m)
+    _, R2, _ = innovation_covariances(m, u, y)
+    assert np.all(np.diag(R2) > np.diag(R1))  # a worse gain, larger one-step errors
 
 
 def test_several_experiments_share_the_gain():

@@ -314,7 +314,7 @@ def estimate_kalman_gain(model, u, y, *, past=None):
     out.K = K
     out.provenance = json_safe({**model.provenance, "kalman": {
         "method": "varx-innovations-lstsq", "past": int(p),
-        "innovation_covariance": Sigma.tolist(),
+        "innovation_covariance": Sigma.tolist(), "gain": K.tolist(),
         "predictor_spectral_radius": rho, "dare": dare,
         "regression_rank": int(rank), "regression_parameters": int(n_par),
         "n_samples": n_samp, "n_experiments": len(lengths)}})
@@ -324,10 +324,11 @@ def estimate_kalman_gain(model, u, y, *, past=None):
 def innovation_covariances(model, u=None, y=None):
     """(Q, R, S) of the model's innovation form: Q = K Σ Kᵀ, R = Σ, S = K Σ.
 
-    Σ is ``model.provenance["kalman"]["innovation_covariance"]`` when the gain was estimated
-    by :func:`estimate_kalman_gain`, else the covariance of the Kalman predictor's one-step
-    errors on ``u, y``. The joint covariance [Q S; Sᵀ R] has rank l: the innovation form's
-    state is known exactly from the past (its Riccati solution is P = 0).
+    Σ is ``model.provenance["kalman"]["innovation_covariance"]`` when the model's K is the
+    one :func:`estimate_kalman_gain` estimated with it (``provenance["kalman"]["gain"]``),
+    else the covariance of the Kalman predictor's one-step errors on ``u, y``. The joint
+    covariance [Q S; Sᵀ R] has rank l: the innovation form's state is known exactly from
+    the past (its Riccati solution is P = 0).
 
     Returns
     -------
@@ -341,7 +342,10 @@ def innovation_covariances(model, u=None, y=None):
     l = model.n_outputs
     info = (model.provenance or {}).get("kalman") or {}
     Sigma = info.get("innovation_covariance")
-    if Sigma is not None:
+    gain = info.get("gain")
+    same = (Sigma is not None and gain is not None and np.shape(gain) == K.shape
+            and np.allclose(np.asarray(gain, float), K, rtol=1e-12, atol=0.0))
+    if same:  # Σ belongs to this K (a K changed since, e.g. refined, needs a new Σ)
         Sigma = as_array("innovation_covariance", Sigma, (l, l))
     else:
         if u is None or y is None:
@@ -365,12 +369,19 @@ def _run_filter(model, u, y, Q, R, S, x0, P0):
     R = _sym_pd("R", R, l, allow_psd=False)
     S = np.zeros((n, l)) if S is None else as_array("S", S, (n, l))
     x0 = np.zeros(n) if x0 is None else as_vector("x0", x0, n)
-    if P0 is None:
-        _, P0 = steady_state_gain(model.A, model.C, Q, R, S)
-    else:
-        P0 = _sym_pd("P0", P0, n)
     A, C = model.A, model.C
     Ab, Qt, L = decorrelate(A, C, Q, R, S)
+    wq = np.linalg.eigvalsh(Qt)
+    if wq.min() < -1e-10 * max(np.abs(Q).max(), 1e-300):
+        raise InputError("the joint noise covariance [Q S; Sᵀ R] must be positive "
+                         f"semi-definite (Q - S R⁻¹ Sᵀ has eigenvalue {wq.min():.3g})")
+    if P0 is None:
+        try:
+            _, P0 = steady_state_gain(A, C, Q, R, S)
+        except InputError as exc:
+            raise InputError(f"{exc}; give P0 to run the filter anyway") from None
+    else:
+        P0 = _sym_pd("P0", P0, n)
     z = yd - e @ model.N.T  # y - N e
     b = e @ model.M.T + z @ L.T  # M e + L (y - N e)
     xf, Pf, xp, Pp, innov = kalman_filter_run(
