@@ -68,6 +68,13 @@ MAX_FOLDS = 5
 #: samples at the start of a held-out experiment used to estimate its initial state (the
 #: benchmark protocol's initialisation window); they are not scored
 INIT_WINDOW = 50
+#: state-space candidates of the chosen method refined by ``identify(..., refine=True)``
+#: (the best by their unrefined validation score)
+REFINE_CANDIDATES = 6
+#: evaluations of each refinement run inside the search (the final refit has the default)
+REFINE_SEARCH_NFEV = 100
+#: ``refine="auto"`` refines when the data hold at most this many output samples (N l)
+REFINE_AUTO_SIZE = 20_000
 
 #: Strategies ``identify`` tries, in this order, before the generic search: callables or
 #: ``"module:function"`` names, the latter imported when ``identify`` first needs them.
@@ -229,7 +236,14 @@ class _SplitValidation:
 class _ExperimentValidation:
     """Several experiments: hold out whole experiments (:func:`experiment_folds`); each fold
     fits on the other experiments and scores every held-out one (:func:`experiment_score`);
-    the score is the mean over the folds (-inf if any fold fails)."""
+    the score is the median over the folds (-inf if any fold fails or diverges).
+
+    The median, not the mean: with few experiments one fold may hold out an experiment
+    outside the regime the others cover (a zig-zag of a rudder angle no remaining run
+    reached), where every candidate fails and the clamp at -100 decides; the median judges
+    by the typical held-out experiment (the final model is refitted on all of them). A
+    candidate that diverges on any held-out experiment stays out. Up to two folds the
+    median is the mean."""
 
     def __init__(self, us, ys):
         self.us, self.ys = us, ys
@@ -243,7 +257,8 @@ class _ExperimentValidation:
                        "init_window": INIT_WINDOW,
                        "scored": "each held-out experiment run free from x0 estimated on its "
                                  f"first {INIT_WINDOW} samples (at most half of it), scored "
-                                 "after them; mean over its experiments, then over the folds"}
+                                 "after them; mean over its experiments, then the median over "
+                                 "the folds"}
 
     def score(self, meth, params, dt):
         scores = []
@@ -257,7 +272,7 @@ class _ExperimentValidation:
             if not np.all(np.isfinite(s)):
                 return -np.inf
             scores.append(float(np.mean(s)))
-        return float(np.mean(scores))
+        return float(np.median(scores))
 
 
 def _validation(u, y):
@@ -430,6 +445,9 @@ def identify(u, y=None, method=None, order=None, horizon=None, harmonics="auto",
     if method is not None and method not in METHODS:
         raise ValueError(f"unknown method {method!r}; valid methods: {sorted(METHODS)}")
     vehicle = options.pop("vehicle", None)
+    refine = options.pop("refine", False)
+    if refine not in (False, True, "auto"):
+        raise InputError(f"refine must be True, False or 'auto', got {refine!r}")
     u, y, given = unpack_experiments("identify", u, y,
                                      {"dt": dt, "u_names": None, "y_names": None},
                                      accepted=("dt", "u_names", "y_names"))
@@ -454,6 +472,8 @@ def identify(u, y=None, method=None, order=None, horizon=None, harmonics="auto",
     if not multi and u.shape[0] != y.shape[0]:
         raise InputError(f"u and y must have the same number of samples, got {u.shape[0]} "
                          f"and {y.shape[0]}")
+    if refine == "auto":  # refinement only where it is cheap (docs/theory/pem.md)
+        refine = (sum(a.size for a in y) if multi else y.size) <= REFINE_AUTO_SIZE
     base = dict(options)
     base.update(seed_literal=seed_literal, stable=stable)
     if horizon is not None:
@@ -483,7 +503,14 @@ def identify(u, y=None, method=None, order=None, horizon=None, harmonics="auto",
         fh = None if feedback_harmonics == "auto" else feedback_harmonics
         est = make_estimator(method, order=order, harmonics=h, feedback_harmonics=fh, **base)
         model = est.fit(u, y, dt=dt).model_
+        if refine:
+            from auvsid.identify.pem import refine as _refine
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                model = _refine(model, u, y)
         model.provenance["selection"] = {"searched": False, "reason": "all options given",
+                                         "refined": bool(refine),
                                          "method": method, "order": int(est.order_),
                                          "harmonics": h, "feedback_harmonics": fh,
                                          "options": _used_options(est, base)}
@@ -497,9 +524,14 @@ def identify(u, y=None, method=None, order=None, horizon=None, harmonics="auto",
         model = strat(u, y, dt, method=method, order=order, harmonics=harmonics,
                       feedback_harmonics=feedback_harmonics, **base)
         if model is not None:
+            if refine and isinstance(model.provenance.get("selection"), dict):
+                model.provenance["selection"]["refined"] = False
+                model.provenance["selection"]["refine_note"] = (
+                    f"refine=True does not apply to {type(model).__name__} (auvsid.refine "
+                    "takes a HammersteinModel)")
             return model
     return _search(u, y, dt, method, order, harmonics, feedback_harmonics, base, notes=passed,
-                   names=names)
+                   names=names, refine=refine)
 
 
 def _used_options(est, base: dict) -> dict:
@@ -559,7 +591,7 @@ def _orders_for(method, params, u, y, dt, order):
 
 
 def _search(u, y, dt, method, order, harmonics, feedback_harmonics, base, notes=(),
-            names=None):
+            names=None, refine=False):
     """The generic search: stage 1 method and order, stage 2 input harmonics, stage 3
     feedback harmonics, every candidate scored by the validation of :func:`_validation`
     (one record: 75/25 split; several experiments: held-out experiments)."""
@@ -666,7 +698,80 @@ def _search(u, y, dt, method, order, harmonics, feedback_harmonics, base, notes=
     if method is None and narx_opts is not None:
         best = _narx_stage(val, dt, l, _n_inputs(u), best, evaluate, reasons, narx_opts,
                            names=names)
+    # stage 5: prediction-error refinement of the best state-space candidates
+    # (auvsid.refine, docs/theory/pem.md), accepted with a gain > ACCEPT_MARGIN
+    if refine:
+        best = _refine_stage(val, dt, table, best, reasons)
     return _finish(u, y, dt, best, base, val, reasons, table)
+
+
+def _refined_score(val, meth, params, dt):
+    """Validation score of a candidate refined (simulation focus) on the estimation data."""
+    from auvsid.identify.pem import refine
+
+    def fit_refined(u, y):
+        fitted = _try_fit(meth, params, u, y, dt)
+        if fitted is None:
+            return None
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return refine(fitted.model_, u, y, max_nfev=REFINE_SEARCH_NFEV,
+                              uncertainty=False)
+        except (InputError, np.linalg.LinAlgError, FloatingPointError):
+            return None
+
+    if isinstance(val, _SplitValidation):
+        model = fit_refined(*val.order_data)
+        return -np.inf if model is None else validation_score(model, val.u, val.y, val.n_est)
+    scores = []
+    for held in val.folds:
+        train = [i for i in range(len(val.us)) if i not in held]
+        model = fit_refined([val.us[i] for i in train], [val.ys[i] for i in train])
+        if model is None:
+            return -np.inf
+        s = [experiment_score(model, val.us[i], val.ys[i]) for i in held]
+        if not np.all(np.isfinite(s)):
+            return -np.inf
+        scores.append(float(np.mean(s)))
+    return float(np.mean(scores))
+
+
+def _refine_stage(val, dt, table, best, reasons):
+    """Refine the best REFINE_CANDIDATES state-space candidates; keep the best refined one
+    when it scores above the incumbent by ACCEPT_MARGIN."""
+    cands = [e for e in table if e["method"] not in ("narx", "arx") and e["score"] is not None
+             and not e.get("refine")]
+    cands.sort(key=lambda e: -e["score"])
+    seen, chosen = set(), []
+    for e in cands:
+        key = (e["method"], e.get("order"), e.get("harmonics"), e.get("feedback_harmonics"))
+        if key not in seen:
+            seen.add(key)
+            chosen.append(e)
+    top = (-np.inf, None, None)
+    base_params = best[2] if best[1] not in (None, "narx", "arx") else {}
+    for e in chosen[:REFINE_CANDIDATES]:
+        params = {**{k: v for k, v in base_params.items()
+                     if k not in ("order", "harmonics", "feedback_harmonics")},
+                  "order": e.get("order"), "harmonics": e.get("harmonics"),
+                  "feedback_harmonics": e.get("feedback_harmonics")}
+        if e["method"] == "regression":
+            params.pop("order")
+        s = _refined_score(val, e["method"], params, dt)
+        table.append({"method": e["method"], "order": e.get("order"),
+                      "harmonics": e.get("harmonics"),
+                      "feedback_harmonics": e.get("feedback_harmonics"), "refine": True,
+                      "score": None if not np.isfinite(s) else round(s, 3)})
+        if s > top[0]:
+            top = (s, e["method"], {**params, "refine": True})
+    if top[1] is not None and top[0] > best[0] + ACCEPT_MARGIN:
+        reasons.append(f"stage 5: {top[1]} order {top[2].get('order')} refined by its "
+                       f"simulation error: {top[0]:.2f} % > {best[0]:.2f} % + {ACCEPT_MARGIN}")
+        return top
+    reasons.append("stage 5: refinement not accepted (best refined candidate "
+                   + (f"{top[0]:.2f} %" if np.isfinite(top[0]) else "none") + ")")
+    return best
 
 
 #: a NARX candidate replaces the incumbent when its held-out error (100 - fit %) is at most
@@ -722,7 +827,11 @@ def narx_candidates(l: int, m: int, parities=None) -> list[dict]:
     as the body velocities of a vehicle are) with products of the channels and the
     sign-preserving quadratics of cross-flow drag; when the channels' names say how they
     behave under the vehicle's port-starboard reflection (:func:`mirror_parities`), the same
-    structures restricted to the terms that symmetry allows are tried first.
+    structures restricted to the terms that symmetry allows are tried first, and then the
+    second-order modulus manoeuvring form (Abkowitz 1964; Fossen 2011, §6.7): quadratic
+    terms only, |v| v, |r| r and their products, u v, u r and u δ (forces growing with the
+    speed), v r, v², r² and the rudder drag δ² in surge, without the cubics, which
+    extrapolate beyond the identification range as their highest power.
 
     >>> [c["na"] for c in narx_candidates(1, 1)], narx_candidates(3, 1)[0]["cross"]
     ([2, 3], True)
@@ -737,7 +846,11 @@ def narx_candidates(l: int, m: int, parities=None) -> list[dict]:
     if parities is not None:  # the vehicle's mirror symmetry: half the terms of each
         sym = {"input_parity": list(parities[0]), "output_parity": list(parities[1])}
         out = [dict(na=1, nb=1, nk=1, degree=3, cross=False, abs_terms=True, **sym),
-               dict(na=1, nb=1, nk=1, degree=2, cross=True, abs_terms=True, **sym)] + out
+               dict(na=1, nb=1, nk=1, degree=2, cross=True, abs_terms=True, **sym),
+               dict(na=1, nb=1, nk=1, degree=2, cross=True, abs_terms=True, input_degree=2,
+                    **sym),
+               dict(na=1, nb=1, nk=1, degree=2, cross=False, abs_terms=True, input_degree=2,
+                    **sym)] + out
     return out
 
 
@@ -839,12 +952,19 @@ def _n_inputs(u) -> int:
 def _finish(u, y, dt, best, base, val, reasons, table):
     """Refit the chosen candidate on all the data and record the selection."""
     score, meth, params = best
+    refined = bool(params.pop("refine", False)) if isinstance(params, dict) else False
     if meth == "narx":
         base = _narx_options(base) or {}
     if meth == "arx":
         base = _arx_options(base) or {}
     est = make_estimator(meth, **params).fit(u, y, dt=dt)  # refit on all the data
     model = est.model_
+    if refined:  # the chosen candidate was validated refined: refine the refit too
+        from auvsid.identify.pem import refine
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = refine(model, u, y)
     model.provenance["selection"] = {
         "searched": True, "method": meth, "order": int(est.order_),
         "harmonics": params.get("harmonics"), "feedback_harmonics":
@@ -852,5 +972,6 @@ def _finish(u, y, dt, best, base, val, reasons, table):
         "split": val.record.get("split"), "validation": val.record,
         "reason": "; ".join(reasons), "candidates": table,
         "options": _used_options(est, base),
+        "refined": refined,
     }
     return model
