@@ -44,7 +44,8 @@ def test_cache_dir_roots(monkeypatch, tmp_path):
     assert _numba.cache_dir("0123456789abcdef") == tmp_path / "nc" / "auvsid-0123456789abcdef"
     monkeypatch.delenv("NUMBA_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert _numba.cache_dir("f" * 16) == tmp_path / "xdg" / "auvsid" / "numba" / f"auvsid-{'f' * 16}"
+    want = tmp_path / "xdg" / "auvsid" / "numba" / f"auvsid-{'f' * 16}"
+    assert _numba.cache_dir("f" * 16) == want
 
 
 @pytest.mark.skipif(not _numba.HAVE_NUMBA, reason="numba not installed")
