@@ -10,6 +10,7 @@ guard, stability, the Kalman gain of the prediction focus, save/load and bad inp
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -275,3 +276,47 @@ def test_top_level_and_bad_input(linear_data):
         bad = y.copy()
         bad[3, 0] = np.nan
         refine(true, u, bad)
+
+
+def test_identify_refine_option_chosen_by_validation():
+    # a small MIMO system with output noise: identify(refine=True) validates refined
+    # candidates beside the unrefined ones and records the choice
+    true = linear_system()
+    rng = np.random.default_rng(15)
+    u = rng.standard_normal((300, 2))
+    y = true.simulate(u) + 0.05 * rng.standard_normal((300, 2))
+    m = auvsid.identify(u, y, method="po-moesp", max_order=4, refine=True)
+    sel = m.provenance["selection"]
+    assert any(c.get("refine") for c in sel["candidates"])
+    assert "stage 5" in sel["reason"]
+    if sel["refined"]:
+        assert m.provenance["refinement"]["accepted"]
+    fixed = auvsid.identify(u, y, method="po-moesp", order=3, refine=True)
+    assert fixed.provenance["selection"]["refined"]
+    rec = fixed.provenance["refinement"]
+    assert rec["end_criterion"] <= rec["start_criterion"]
+    with pytest.raises(InputError, match="refine"):
+        auvsid.identify(u, y, refine="yes")
+
+
+CD_PLAYER = Path("/work/shared/datasets/cd_player_arm/CD_player_arm.dat")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not CD_PLAYER.is_file(), reason="DaISy CD player data not available")
+def test_cd_player_refined_validation_fit():
+    # DaISy protocol (tests/test_daisy.py): first 2/3 identify, last 1/3 validate from the
+    # least-squares initial state; identify(refine=True) chooses method and order on its own
+    # 75/25 split of the estimation part only (~2 min on two shared cores)
+    from auvsid.metrics import fit_percent
+
+    d = np.loadtxt(CD_PLAYER)
+    u, y = d[:, :2], d[:, 2:]
+    n_est = 2 * u.shape[0] // 3
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = auvsid.identify(u[:n_est], y[:n_est], refine=True)
+    uv, yv = u[n_est:], y[n_est:]
+    fit = float(np.mean(fit_percent(yv, m.simulate(uv, x0=m.estimate_x0(uv, yv)))))
+    assert m.provenance["selection"]["refined"]
+    assert fit >= 78.0
