@@ -250,6 +250,10 @@ def test_saved_and_loaded_with_uncertainty(linear_data):
     assert pu.names == names and pu.covariance.shape == (theta.size, theta.size)
     # n² similarity directions are not identifiable; the rest are
     assert pu.info["null_dimension"] == m.n_states ** 2
+    # the local coordinates remove exactly those directions: a well-conditioned search
+    cond = m.provenance["refinement"]["jacobian_condition"]
+    assert cond["null_directions_full"] == m.n_states ** 2
+    assert cond["full"] > 1e12 and cond["ddlc"] < 1e6
     same = from_theta(m, theta, "hammerstein-full")
     np.testing.assert_array_equal(same.A, m.A)
     back = model_from_dict(m.to_dict())

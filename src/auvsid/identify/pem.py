@@ -350,8 +350,8 @@ def _project(prob, theta):
 
 @_single_thread  # many mid-size SVDs: a threaded OpenBLAS costs more than it gains
 def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_init=None,
-           max_nfev=None, stable=True, ddlc=True, restarts=3, ftol=1e-12, xtol=1e-12,
-           gtol=1e-12, uncertainty=True, lags=None, verbose=0):
+           max_nfev=None, stable=True, ddlc=True, restarts=3, ftol=1e-10, xtol=1e-10,
+           gtol=1e-10, uncertainty=True, lags=None, verbose=0):
     """Refine a model by minimising its simulation or one-step prediction error.
 
     Parameters
@@ -509,7 +509,8 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
     }
     out.provenance = json_safe({**(model.provenance or {}), "refinement": rec})
     if uncertainty:
-        out.uncertainty = _uncertainty(prob, theta, out, lags)
+        out.uncertainty, cond = _uncertainty(prob, theta, out, lags)
+        out.provenance["refinement"]["jacobian_condition"] = json_safe(cond)
     return out
 
 
@@ -518,9 +519,18 @@ def _uncertainty(prob, theta, model, lags):
     from auvsid.kernels.covariance import gauss_newton_covariance
     from auvsid.model.uncertainty import ParameterUncertainty
 
+    stable, prob.stable = prob.stable, False  # the optimum itself is always evaluated
     r, J, ok = prob.evaluate(theta, want_jac=True)
+    prob.stable = stable
     if not ok:
-        return None
+        return None, None
+    # conditioning of the search coordinates (docs/theory/pem.md): the full
+    # parametrisation's Jacobian has n² null directions; the local coordinates remove them
+    s_full = np.linalg.svd(J, compute_uv=False)
+    s_loc = np.linalg.svd(J @ _local_basis(prob, theta), compute_uv=False)
+    cond = {"full": float(s_full[0] / s_full[-1]) if s_full[-1] > 0 else float("inf"),
+            "ddlc": float(s_loc[0] / s_loc[-1]) if s_loc[-1] > 0 else float("inf"),
+            "null_directions_full": int(np.sum(s_full <= 1e-10 * s_full[0]))}
     # the weights 1/std(y_j) are fixed: the covariance of the weighted problem is θ's
     cov, info = gauss_newton_covariance(J, r, lags=lags, n_outputs=prob.l)
     pm = prob.p_m
@@ -531,4 +541,4 @@ def _uncertainty(prob, theta, model, lags):
         {"rank": int(info["rank"]), "n_params": int(prob.p), "lags": int(info["lags"]),
          "sigma2": float(info["sigma2"]), "dof": int(info["dof"]),
          "n_residuals": int(prob.n_res), "null_dimension": int(prob.p - info["rank"]),
-         "includes_initial_states": bool(prob.estimate_x0)})
+         "includes_initial_states": bool(prob.estimate_x0)}), cond

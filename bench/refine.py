@@ -1,0 +1,170 @@
+"""Prediction-error refinement: its time against the subspace fit it starts from.
+
+Two cases (docs/theory/pem.md, docs/benchmarks.md):
+
+- **Silverbox** (standard split, ``auvsid.datasets.silverbox``): PO-MOESP n = 2 (linear,
+  horizon 20) fitted on the training part, then ``auvsid.refine`` (simulation focus, initial
+  state estimated) on the same data; free-run RMS (mV) of both on the three tests, started
+  from their 50-sample windows (``simulate(u, y_init=y[:50])``) and scored after them.
+- **6-state MIMO system** (m = 2 inputs, l = 2 outputs, two lightly damped modes and two
+  real poles), N = 10⁵ samples of white input, output noise at 10 % of the output std:
+  PO-MOESP n = 6 (horizon 15), then ``refine``; criterion before and after, and the fit %
+  of each model's free run from rest to the noise-free output.
+
+Times are wall-clock seconds of each step in the same run (BLAS single-threaded, the
+compiled kernels warmed on a short record first); the ratio is refine / subspace.
+
+Run: ``.venv/bin/python bench/refine.py [--quick]`` (``--quick``: N = 2·10⁴ for the MIMO
+case); prints a table and writes ``bench/results/refine.json``.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import auvsid  # noqa: E402
+from auvsid import datasets  # noqa: E402
+from auvsid._numba import HAVE_NUMBA  # noqa: E402
+from auvsid.identify import MOESP, refine  # noqa: E402
+from auvsid.metrics import fit_percent, rms_error  # noqa: E402
+from auvsid.model import HammersteinModel  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from _provenance import git_state  # noqa: E402, I001 (bench/_provenance.py)
+OUT = HERE / "results" / "refine.json"
+WINDOW = 50
+
+
+def _timed(fn, *a, **kw):
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = fn(*a, **kw)
+    return out, time.perf_counter() - t0
+
+
+def _refinement(model):
+    rec = model.provenance["refinement"]
+    return {k: rec[k] for k in ("start_criterion", "end_criterion", "accepted", "stop_reason",
+                                "nfev", "njev", "spectral_radius")}
+
+
+def mimo_system():
+    """The 6-state, 2-input, 2-output test system (true model)."""
+    poles = [0.95 * np.exp(1j * 0.3), 0.85 * np.exp(1j * 1.1)]
+    A = np.zeros((6, 6))
+    for i, p in enumerate(poles):
+        A[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[p.real, p.imag], [-p.imag, p.real]]
+    A[4, 4], A[5, 5] = 0.7, -0.4
+    rng = np.random.default_rng(20)
+    B = rng.standard_normal((6, 2))
+    C = rng.standard_normal((2, 6))
+    return HammersteinModel(A, B, C, np.zeros((2, 2)), dt=1.0)
+
+
+def warm():
+    """Compile / load the kernels on a short record, outside the timings."""
+    true = mimo_system()
+    u = np.random.default_rng(0).standard_normal((300, 2))
+    _timed(refine, MOESP(order=6, horizon=10).fit(u, true.simulate(u)).model_, u,
+           true.simulate(u), max_nfev=3)
+
+
+def silverbox(root):
+    sb = datasets.silverbox(root)
+    tr = sb.train
+    tests = {"test_multisine": sb.test_multisine, "test_arrow_full": sb.test_arrow_full,
+             "test_arrow_no_extrapolation": sb.test_arrow_no_extrapolation}
+    est, t_sub = _timed(MOESP(order=2, horizon=20).fit, tr.u, tr.y, dt=tr.dt)
+    start = est.model_
+    ref, t_ref = _timed(refine, start, tr.u, tr.y)
+
+    def rms(model):
+        out = {}
+        for k, d in tests.items():
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                y_sim = model.simulate(d.u, y_init=d.y[:WINDOW])
+            out[k] = round(1e3 * float(rms_error(d.y, y_sim, skip=WINDOW)[0]), 4)
+        return out
+
+    return {"samples": int(tr.u.shape[0]), "model": "PO-MOESP n = 2, linear, horizon 20",
+            "subspace_s": round(t_sub, 3), "refine_s": round(t_ref, 3),
+            "ratio": round(t_ref / t_sub, 2),
+            "rms_mv": {"subspace": rms(start), "refined": rms(ref)},
+            "refinement": _refinement(ref)}
+
+
+def mimo(n_samples):
+    true = mimo_system()
+    rng = np.random.default_rng(21)
+    u = rng.standard_normal((n_samples, 2))
+    y0 = true.simulate(u)
+    y = y0 + 0.1 * y0.std(axis=0) * rng.standard_normal(y0.shape)
+    est, t_sub = _timed(MOESP(order=6, horizon=15).fit, u, y)
+    start = est.model_
+    ref, t_ref = _timed(refine, start, u, y)
+
+    def fit(m):  # the noise-free free run from rest, fit % (mean over outputs)
+        return round(float(np.mean(fit_percent(y0, m.simulate(u)))), 4)
+
+    return {"samples": int(n_samples), "n": 6, "m": 2, "l": 2,
+            "model": "PO-MOESP n = 6, horizon 15", "subspace_s": round(t_sub, 3),
+            "refine_s": round(t_ref, 3), "ratio": round(t_ref / t_sub, 2),
+            "noise_free_fit_percent": {"subspace": fit(start), "refined": fit(ref)},
+            "refinement": _refinement(ref)}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--root", default=os.environ.get("AUVSID_DATASETS",
+                                                     "/work/shared/datasets"))
+    args = ap.parse_args(argv)
+    warm()
+    res = {"config": {"quick": args.quick, "numba": HAVE_NUMBA,
+                      "python": platform.python_version(), "machine": platform.machine(),
+                      "auvsid": auvsid.__version__, **git_state(HERE.parent)}}
+    try:
+        res["silverbox"] = silverbox(args.root)
+    except (OSError, auvsid._validation.InputError) as exc:
+        res["silverbox"] = {"skipped": str(exc)}
+    res["mimo6"] = mimo(20_000 if args.quick else 100_000)
+    OUT.parent.mkdir(exist_ok=True)
+    OUT.write_text(json.dumps(res, indent=1) + "\n")
+    print("case        N        subspace s  refine s  ratio  criterion start -> end")
+    for key in ("silverbox", "mimo6"):
+        r = res[key]
+        if "skipped" in r:
+            print(f"{key:10s} skipped: {r['skipped']}")
+            continue
+        f = r["refinement"]
+        print(f"{key:10s} {r['samples']:8d} {r['subspace_s']:10.2f} {r['refine_s']:9.2f} "
+              f"{r['ratio']:6.1f}  {f['start_criterion']:.4g} -> {f['end_criterion']:.4g}")
+    sb = res["silverbox"]
+    if "rms_mv" in sb:
+        for k in ("subspace", "refined"):
+            print(f"Silverbox {k:9s} RMS mV: " + ", ".join(
+                f"{t} {v}" for t, v in sb["rms_mv"][k].items()))
+    e = res["mimo6"]["noise_free_fit_percent"]
+    print(f"MIMO free-run fit to the noise-free output %: subspace {e['subspace']}, "
+          f"refined {e['refined']}")
+    print(f"wrote {OUT}")
+
+
+if __name__ == "__main__":
+    main()
