@@ -156,6 +156,14 @@ def test_several_experiments_criterion_by_a_second_route(linear_data):
     # the noise is white with std 0.05: the criterion is near its floor
     floor = float(np.mean((0.05 * w) ** 2))
     assert floor * 0.8 < rec["end_criterion"] < floor * 1.1
+    # the measured-start window: the first 20 samples of each experiment are not scored
+    mw = refine(start, us, ys, y_init=[y[:20] for y in ys])
+    rw = mw.provenance["refinement"]
+    assert rw["skip"] == [20, 20] and rw["end_criterion"] < rw["start_criterion"]
+    w = 1.0 / np.concatenate([y[20:] for y in ys]).std(axis=0)  # weights of the scored part
+    res = np.concatenate([((mw.simulate(u, x0=x0) - y)[20:] * w).ravel()
+                          for u, y, x0 in zip(us, ys, rw["x0"], strict=True)])
+    assert float(res @ res / res.size) == pytest.approx(rw["end_criterion"], rel=1e-9)
     # the same experiments given as IOData give the same model
     from auvsid.io import IOData
     data = [IOData(0.1 * np.arange(u.shape[0]), u, y, 0.1) for u, y in zip(us, ys, strict=True)]
