@@ -18,6 +18,8 @@ the recursive layer and the models share one code path for each piece of math:
 - :mod:`~auvsid.kernels.basis` -- the trigonometric basis, its deflation and de-attenuation
   (docs/theory/hammerstein.md);
 - :mod:`~auvsid.kernels.freerun` -- the free run of the Hammerstein model with feedback;
+- :mod:`~auvsid.kernels.covariance` -- the Gauss-Newton / sandwich parameter covariance
+  and the least-squares covariance from an R factor (docs/theory/uncertainty.md);
 - :mod:`~auvsid.kernels.jsonable` -- NumPy values to plain JSON types.
 
 The names below are imported on first use, so importing one kernel module does not load
@@ -38,8 +40,10 @@ _LAZY = {
     "compress": "qr",
     "compress_experiments": "hankel",
     "experiment_bounds": "hankel",
+    "gauss_newton_covariance": "covariance",
     "eiv_statistics": "subspace",
     "hankel_rows": "hankel",
+    "least_squares_covariance": "covariance",
     "moesp_statistics": "subspace",
     "n_columns": "hankel",
     "observability": "extract",
@@ -58,7 +62,9 @@ __all__ = [
     "compress_experiments",
     "experiment_bounds",
     "eiv_statistics",
+    "gauss_newton_covariance",
     "hankel_rows",
+    "least_squares_covariance",
     "moesp_statistics",
     "n_columns",
     "observability",

@@ -17,6 +17,9 @@
   :func:`steady_state_gain` -- the innovation form (the gain ``K`` a model carries, the
   Kalman filter and RTS smoother over a log), in :mod:`auvsid.model.kalman`
   (docs/theory/kalman.md);
+- :class:`ParameterUncertainty` (``model.uncertainty``) and its propagation,
+  :func:`eigenvalue_band`, :func:`frequency_band`, :func:`curve_band`,
+  :func:`simulation_band`, in :mod:`auvsid.model.uncertainty` (docs/theory/uncertainty.md);
 - exports in :mod:`auvsid.model.interop`, figures in :mod:`auvsid.model.plots`.
 """
 
@@ -64,6 +67,14 @@ from auvsid.model.simulation import (
     simulate,
     x0_least_squares,
 )
+from auvsid.model.uncertainty import (
+    ParameterUncertainty,
+    curve_band,
+    eigenvalue_band,
+    eigenvalue_contains,
+    frequency_band,
+    simulation_band,
+)
 
 __all__ = [
     "DIVERGENCE_FACTOR",
@@ -73,13 +84,18 @@ __all__ = [
     "HammersteinModel",
     "LiftedLinearPart",
     "Model",
+    "ParameterUncertainty",
     "PolynomialModel",
     "Response",
     "StabilityWarning",
     "StateEstimate",
     "closed_loop",
+    "curve_band",
+    "eigenvalue_band",
+    "eigenvalue_contains",
     "estimate_kalman_gain",
     "estimate_x0",
+    "frequency_band",
     "innovation_covariances",
     "kalman_filter",
     "kalman_smoother",
@@ -97,6 +113,7 @@ __all__ = [
     "separate_rank1",
     "similarity",
     "simulate",
+    "simulation_band",
     "steady_state_gain",
     "to_control",
     "to_mat",
