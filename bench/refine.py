@@ -11,6 +11,11 @@ Two cases (docs/theory/pem.md, docs/benchmarks.md):
   PO-MOESP n = 6 (horizon 15), then ``refine``; criterion before and after, and the fit %
   of each model's free run from rest to the noise-free output.
 
+- **identify(refine=...)**, the measurement behind its default: on the DaISy CD player arm
+  (first 2/3 identify, last 1/3 validate from the least-squares initial state, as
+  ``tests/test_daisy.py``), ``identify`` with its defaults and with ``refine=True``: wall
+  time (the faster of two runs each), chosen model, validation fit % (the order chosen on the estimation part only).
+
 Times are wall-clock seconds of each step in the same run (BLAS single-threaded, the
 compiled kernels warmed on a short record first); the ratio is refine / subspace.
 
@@ -129,6 +134,28 @@ def mimo(n_samples):
             "refinement": _refinement(ref)}
 
 
+def cd_player(root):
+    path = Path(root) / "cd_player_arm" / "CD_player_arm.dat"
+    d = np.loadtxt(path)
+    u, y = d[:, :2], d[:, 2:]
+    n_est = 2 * u.shape[0] // 3
+    uv, yv = u[n_est:], y[n_est:]
+    out = {"samples": int(n_est)}
+    for key, refine_opt in (("defaults", False), ("refine", True)):
+        runs = [_timed(auvsid.identify, u[:n_est], y[:n_est], refine=refine_opt)
+                for _ in range(2)]  # the faster of two runs (the first loads kernels)
+        m, t = min(runs, key=lambda r: r[1])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            fit = float(np.mean(fit_percent(yv, m.simulate(uv, x0=m.estimate_x0(uv, yv)))))
+        sel = m.provenance["selection"]
+        out[key] = {"seconds": round(t, 2), "method": sel.get("method"),
+                    "order": sel.get("order"), "refined": bool(sel.get("refined")),
+                    "validation_fit_percent": round(fit, 3)}
+    out["time_ratio"] = round(out["refine"]["seconds"] / out["defaults"]["seconds"], 2)
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -144,6 +171,10 @@ def main(argv=None):
     except (OSError, auvsid._validation.InputError) as exc:
         res["silverbox"] = {"skipped": str(exc)}
     res["mimo6"] = mimo(20_000 if args.quick else 100_000)
+    try:
+        res["identify_cd_player"] = cd_player(args.root)
+    except OSError as exc:
+        res["identify_cd_player"] = {"skipped": str(exc)}
     OUT.parent.mkdir(exist_ok=True)
     OUT.write_text(json.dumps(res, indent=1) + "\n")
     print("case        N        subspace s  refine s  ratio  criterion start -> end")
@@ -163,6 +194,13 @@ def main(argv=None):
     e = res["mimo6"]["noise_free_fit_percent"]
     print(f"MIMO free-run fit to the noise-free output %: subspace {e['subspace']}, "
           f"refined {e['refined']}")
+    cd = res["identify_cd_player"]
+    if "skipped" not in cd:
+        for k in ("defaults", "refine"):
+            r = cd[k]
+            print(f"CD player identify {k:8s}: {r['seconds']:7.1f} s, {r['method']} "
+                  f"n={r['order']}, refined {r['refined']}, validation fit "
+                  f"{r['validation_fit_percent']:.2f} %")
     print(f"wrote {OUT}")
 
 

@@ -350,7 +350,7 @@ def _project(prob, theta):
 
 @_single_thread  # many mid-size SVDs: a threaded OpenBLAS costs more than it gains
 def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_init=None,
-           max_nfev=None, stable=True, ddlc=True, restarts=3, ftol=1e-10, xtol=1e-10,
+           max_nfev=None, stable=True, ddlc=True, restarts=3, ftol=1e-8, xtol=1e-10,
            gtol=1e-10, uncertainty=True, lags=None, verbose=0):
     """Refine a model by minimising its simulation or one-step prediction error.
 
