@@ -27,18 +27,24 @@ Cases:
 4. ``narx-output-error``: y(k) = 0.6 y(k-1) − 0.15 y(k-1)³ + 0.8 u(k-1), measured with white
    noise (std 0.05), N = 500; NARX refined by output error (Gauss–Newton sandwich at the
    optimum); free run only (no eigenvalues).
-5. ``arx`` / ``oe``: the second-order SISO system of case 1's first output path as an ARX
+5. ``refined-oe``: x(k+1) = A x + B u (case 1's A, B), y = [1 0.5] x + v (white, std 0.1),
+   N = 600; MOESP of order 2 refined by output error with :func:`auvsid.refine`, whose
+   Gauss–Newton covariance (full parametrisation, rank-deficient) is propagated. The
+   model's output offset is not among the refined parameters; its spread is not in the
+   band (``offset_std`` is reported next to the band's mean standard deviation).
+6. ``arx`` / ``oe``: the second-order SISO system of case 1's first output path as an ARX
    (equation noise) and an OE (output noise) model from :mod:`auvsid.identify.polynomial`,
    when that module is present.
-6. ``sandwich-vs-white``: the slope of a regression with an AR(1) regressor and AR(1) noise
+7. ``sandwich-vs-white``: the slope of a regression with an AR(1) regressor and AR(1) noise
    (a = 0.8): coverage of the 95 % interval from σ²(XᵀX)⁻¹ and from the Newey–West sandwich.
-7. ``bootstrap``: the OE case with the residual bootstrap (its residuals are the output noise,
+8. ``bootstrap``: the OE case with the residual bootstrap (its residuals are the output noise,
    the mechanism the residual bootstrap resamples), and case 1 with the moving-block
    bootstrap (blocks of 50 samples as experiments); eigenvalue regions from the replicates'
    covariance, free-run bands from their percentiles; fewer runs, n_boot refits each.
 
-Run: ``.venv/bin/python bench/uncertainty.py [--quick] [--runs M]``; prints a table and writes
-``bench/results/uncertainty.json``.
+Run: ``.venv/bin/python bench/uncertainty.py [--quick] [--runs M] [--parts ...]``; prints a
+table and writes ``bench/results/uncertainty.json`` (a run of some ``--parts`` keeps the
+others' results from the file).
 """
 
 from __future__ import annotations
@@ -123,6 +129,7 @@ def _cover(y_true, band, skip=0):
 def run_case(name, make, M, sampling=False):
     """make(seed) -> (model, u_val, y_val_true, true_eigs or None, sim_kw, skip)."""
     ev_hits, ev_each, pw, last, pw_s, n_fail, widths = [], [], [], [], [], 0, []
+    offsets, stds = [], []
     t0 = time.time()
     for s in range(M):
         with warnings.catch_warnings():
@@ -136,6 +143,8 @@ def run_case(name, make, M, sampling=False):
             ev_hits.append(bool(c.all()))
             ev_each.append(float(c.mean()))
         b = simulation_band(model, uv, method="delta", level=LEVEL, **kw)
+        offsets.append(np.asarray(getattr(model, "y_offset", np.zeros(1)), float))
+        stds.append(float(np.mean(b["std"][skip:])))
         cp, cl = _cover(yv, b, skip)
         pw.append(cp)
         last.append(cl)
@@ -150,7 +159,8 @@ def run_case(name, make, M, sampling=False):
            "free_run_coverage_pointwise": float(np.mean(pw)),
            "free_run_coverage_last_sample": float(np.mean(last)),
            "free_run_coverage_pointwise_sampling": float(np.mean(pw_s)) if pw_s else None,
-           "mean_band_width": float(np.mean(widths)), "seconds": time.time() - t0}
+           "mean_band_width": float(np.mean(widths)), "mean_band_std": float(np.mean(stds)),
+           "offset_std": float(np.mean(np.std(offsets, axis=0))), "seconds": time.time() - t0}
     return row
 
 
@@ -189,6 +199,22 @@ def make_narx(seed):
     yv = narx_truth(uv)
     m = NARX(na=1, nb=1, nk=1, degree=3).fit(u, y).model_
     return m, uv, yv, None, {"y_init": yv[:1]}, 1
+
+
+def make_refined(seed):
+    """MOESP (order 2) refined by output error (auvsid.refine, focus "simulation"): the
+    covariance is the refinement's Gauss–Newton one in the full parametrisation."""
+    import auvsid
+    from auvsid.identify import MOESP
+
+    C = np.array([[1.0, 0.5]])
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal((600, 1))
+    y = lti(A2, B2, u) @ C.T + 0.1 * rng.standard_normal((600, 1))
+    m = auvsid.refine(MOESP(order=2, center=False).fit(u, y).model_, u, y,
+                      focus="simulation")
+    uv = np.random.default_rng(6).standard_normal((200, 1))
+    return m, uv, lti(A2, B2, uv) @ C.T, np.linalg.eigvals(A2), {}, 0
 
 
 def _polynomial_cases():
@@ -304,26 +330,43 @@ def main():
     ap.add_argument("--quick", action="store_true", help="M = 20 (smoke)")
     ap.add_argument("--runs", type=int, default=None, help="Monte Carlo runs per case (200)")
     ap.add_argument("--boot-runs", type=int, default=None, help="runs of the bootstrap case")
+    ap.add_argument("--parts", default="closed,refined,sandwich,bootstrap",
+                    help="comma-separated subset of closed,refined,sandwich,bootstrap")
     args = ap.parse_args()
+    parts = args.parts.split(",")
     M = args.runs or (20 if args.quick else 200)
     Mb = args.boot_runs or (6 if args.quick else 100)
     t0 = time.time()
     load0 = os.getloadavg()
-    rows = [run_case("lti2-regression", make_lti2, M, sampling=True),
-            run_case("lti3-regression", make_lti3, M),
-            run_case("hammerstein-regression", make_hamm, M),
-            run_case("narx-output-error", make_narx, M)]
-    for name, make in _polynomial_cases().items():
-        try:
-            rows.append(run_case(name, make, M))
-        except Exception as exc:  # a family mid-development must not stop the bench
-            rows.append({"case": name, "error": f"{type(exc).__name__}: {exc}"})
-    sw = sandwich_vs_white(max(M, 200))
-    boot = bootstrap_cases(Mb, 40 if args.quick else 100)
+    path = ROOT / "bench" / "results" / "uncertainty.json"
+    old = json.loads(path.read_text()) if path.exists() else {}
+    rows, refined, sw, boot = [], [], None, []
+    if "closed" in parts:
+        rows = [run_case("lti2-regression", make_lti2, M, sampling=True),
+                run_case("lti3-regression", make_lti3, M),
+                run_case("hammerstein-regression", make_hamm, M),
+                run_case("narx-output-error", make_narx, M)]
+        for name, make in _polynomial_cases().items():
+            try:
+                rows.append(run_case(name, make, M))
+            except Exception as exc:  # a family mid-development must not stop the bench
+                rows.append({"case": name, "error": f"{type(exc).__name__}: {exc}"})
+    else:
+        rows = old.get("cases", [])
+    if "refined" in parts:
+        refined = [run_case("refined-oe", make_refined, M)]
+    else:
+        refined = old.get("refined", [])
+    sw = sandwich_vs_white(max(M, 200)) if "sandwich" in parts else old.get(
+        "sandwich_vs_white")
+    if "bootstrap" in parts:
+        boot = bootstrap_cases(Mb, 40 if args.quick else 100)
+    else:
+        boot = old.get("bootstrap", [])
     print(f"\n== coverage of the 95 % bands (M = {M} runs per case) ==")
     print(f"{'case':24s} {'eig all':>8s} {'eig each':>9s} {'free run':>9s} {'last':>6s} "
           f"{'sampling':>9s} {'s':>6s}")
-    for r in rows:
+    for r in rows + refined:
         if "error" in r:
             print(f"{r['case']:24s} {r['error']}")
             continue
@@ -334,9 +377,14 @@ def main():
               f"{f(r['eigenvalue_coverage_each']):>9s} {f(r['free_run_coverage_pointwise']):>9s}"
               f" {f(r['free_run_coverage_last_sample']):>6s} "
               f"{f(r['free_run_coverage_pointwise_sampling']):>9s} {r['seconds']:6.1f}")
-    print(f"\nAR(1) regressor and noise, slope interval coverage (M = {sw['runs']}): white "
-          f"{100 * sw['coverage_white']:.1f} %, sandwich {100 * sw['coverage_sandwich']:.1f} % "
-          f"(median lag window {sw['median_lags']:.0f})")
+    for r in refined:
+        print(f"{r['case']}: output offset std {r['offset_std']:.4f} (not in the band) against "
+              f"the band's mean std {r['mean_band_std']:.4f}")
+    if sw:
+        print(f"\nAR(1) regressor and noise, slope interval coverage (M = {sw['runs']}): white "
+              f"{100 * sw['coverage_white']:.1f} %, sandwich "
+              f"{100 * sw['coverage_sandwich']:.1f} % (median lag window "
+              f"{sw['median_lags']:.0f})")
     for b in boot:
         print(f"{b['case']} (M = {b['runs']}, {b['n_boot']} refits each): eigenvalues "
               f"{100 * b['eigenvalue_coverage_all']:.1f} %, free run "
@@ -344,13 +392,18 @@ def main():
     ok = [r for r in rows if "error" not in r]
     accept = all((r["eigenvalue_coverage_all"] is None or r["eigenvalue_coverage_all"] >= 0.9)
                  and r["free_run_coverage_pointwise"] >= 0.9 for r in ok)
-    print(f"acceptance (>= 90 % for eigenvalues and free runs, every case): {accept}")
+    print(f"acceptance (>= 90 % for eigenvalues and free runs, every closed-form case): "
+          f"{accept}")
+    accept_ref = all((r["eigenvalue_coverage_all"] or 0) >= 0.9
+                     and r["free_run_coverage_pointwise"] >= 0.9 for r in refined
+                     if "error" not in r) if refined else None
+    print(f"the same for the refined model: {accept_ref}")
     out = {"machine": platform.platform(), "python": platform.python_version(),
            "cpus": os.cpu_count(), "loadavg_start": load0, "loadavg_end": os.getloadavg(),
            "config": {**git_state(ROOT), "level": LEVEL, "runs": M, "quick": args.quick},
-           "seconds": time.time() - t0, "cases": rows, "sandwich_vs_white": sw,
-           "bootstrap": boot, "acceptance": accept}
-    path = ROOT / "bench" / "results" / "uncertainty.json"
+           "seconds": time.time() - t0, "parts_run": parts, "cases": rows,
+           "refined": refined, "sandwich_vs_white": sw, "bootstrap": boot,
+           "acceptance": accept, "acceptance_refined": accept_ref}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1))
     print(f"\nwrote {path} ({time.time() - t0:.0f} s)")

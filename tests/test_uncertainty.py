@@ -435,3 +435,28 @@ def test_cli_validate_draws_the_band_only_for_a_model_with_uncertainty(tmp_path,
                                - simulation_band(m, uv, method="delta")["lower"])
     m.uncertainty = None  # without a covariance: no band, nothing added
     assert free_run_band(m, uv) == (None, None)
+
+
+def test_bench_coverage_file_meets_the_acceptance_line():
+    """bench/uncertainty.py's result (M >= 100 runs per case): every closed-form case's 95 %
+    eigenvalue regions and free-run bands cover the truth in >= 90 % of the runs, and the
+    sandwich corrects the white formula's under-coverage."""
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "results" / "uncertainty.json"
+    if not path.exists():
+        pytest.skip(f"{path} not written yet (run bench/uncertainty.py)")
+    res = json.loads(path.read_text())
+    assert res["config"]["runs"] >= 100 and not res["config"]["quick"]
+    cases = [c for c in res["cases"] if "error" not in c]
+    assert {c["case"] for c in cases} >= {"lti2-regression", "lti3-regression",
+                                          "hammerstein-regression", "narx-output-error"}
+    for c in cases:
+        assert c["runs"] >= 100
+        if c["eigenvalue_coverage_all"] is not None:
+            assert c["eigenvalue_coverage_all"] >= 0.9, c
+        assert c["free_run_coverage_pointwise"] >= 0.9, c
+    assert res["acceptance"] is True
+    sw = res["sandwich_vs_white"]
+    assert sw["coverage_sandwich"] >= 0.9 > sw["coverage_white"] + 0.1
