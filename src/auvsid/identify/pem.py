@@ -350,7 +350,7 @@ def _project(prob, theta):
 
 @_single_thread  # many mid-size SVDs: a threaded OpenBLAS costs more than it gains
 def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_init=None,
-           max_nfev=None, stable=True, ddlc=True, restarts=3, ftol=1e-8, xtol=1e-10,
+           max_nfev=None, stable=True, ddlc=True, restarts=3, ftol=None, xtol=1e-10,
            gtol=1e-10, uncertainty=True, lags=None, verbose=0):
     """Refine a model by minimising its simulation or one-step prediction error.
 
@@ -391,7 +391,10 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
     restarts : int
         Trust-region runs at most (each from the previous end, new local coordinates).
     ftol, xtol, gtol : float
-        Tolerances of :func:`scipy.optimize.least_squares`.
+        Tolerances of :func:`scipy.optimize.least_squares`; ``ftol`` (relative decrease of
+        the criterion) defaults to max(0.1 / N_r, 1e-10) for N_r residuals: a decrease
+        far below the criterion's own sampling spread (relative std about sqrt(2 / N_r) for
+        white residuals) changes nothing the data can tell.
     uncertainty : bool
         Set ``model.uncertainty`` from the Gauss-Newton covariance at the optimum
         (:func:`auvsid.kernels.covariance.gauss_newton_covariance`, residual colour by the
@@ -436,6 +439,8 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
         raise InputError("the start model's free run diverges on these data: refine needs a "
                          "start whose criterion is finite")
     v0 = float(r0 @ r0 / r0.size)
+    if ftol is None:
+        ftol = max(0.1 / prob.n_res, 1e-10)
     theta, v = theta0.copy(), v0
     runs = []
     for _ in range(int(restarts)):
