@@ -307,6 +307,12 @@ def test_identify_refine_option_chosen_by_validation():
     assert fixed.provenance["selection"]["refined"]
     rec = fixed.provenance["refinement"]
     assert rec["end_criterion"] <= rec["start_criterion"]
+    # several experiments: refined candidates validated on held-out experiments
+    mm = auvsid.identify([u[:150], u[150:]], [y[:150], y[150:]], method="po-moesp",
+                         max_order=3, refine=True)
+    sel = mm.provenance["selection"]
+    assert sel["validation"]["kind"] == "leave-one-experiment-out"
+    assert any(c.get("refine") and c["score"] is not None for c in sel["candidates"])
     with pytest.raises(InputError, match="refine"):
         auvsid.identify(u, y, refine="yes")
 

@@ -421,7 +421,7 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
     >>> u = np.random.default_rng(0).standard_normal((300, 1))
     >>> start = HammersteinModel([[0.7]], [[0.6]], [[1.0]], [[0.0]])
     >>> m = refine(start, u, true.simulate(u))
-    >>> round(float(m.A[0, 0] * m.C[0, 0] / m.C[0, 0]), 8), m.provenance["refinement"]["accepted"]
+    >>> round(float(m.A[0, 0]), 8), m.provenance["refinement"]["accepted"]
     (0.8, True)
     """
     from scipy import optimize
