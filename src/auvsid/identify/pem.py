@@ -369,7 +369,8 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
     focus : {"simulation", "prediction"}
         ``"simulation"``: output error, the free run with the feedback closed by the
         simulated output; ``"prediction"``: one-step prediction error of the innovation
-        form, the Kalman gain K (n, l) estimated too (the returned model carries it).
+        form, the Kalman gain K (n, l) estimated too (the returned model carries it; the
+        simulation focus returns no K, since a start's gain belongs to its old parameters).
     x0 : {"estimate", "zero"}
         Initial state of every experiment estimated jointly with the model (start: least
         squares on the first samples with the start model), or rest.
