@@ -338,3 +338,25 @@ def test_cd_player_refined_validation_fit():
     fit = float(np.mean(fit_percent(yv, m.simulate(uv, x0=m.estimate_x0(uv, yv)))))
     assert m.provenance["selection"]["refined"]
     assert fit >= 78.0
+
+
+def test_bench_results_claims():
+    # bench/results/refine.json (bench/refine.py): what its table says holds in its numbers
+    import json
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "results" / "refine.json"
+    if not path.is_file():
+        pytest.skip("bench/results/refine.json not written yet")
+    res = json.loads(path.read_text())
+    for key in ("silverbox", "mimo6"):
+        r = res[key]
+        if "skipped" in r:
+            continue
+        f = r["refinement"]
+        assert f["accepted"] and f["end_criterion"] <= f["start_criterion"]
+        assert r["ratio"] == pytest.approx(r["refine_s"] / r["subspace_s"], abs=0.01)
+    assert res["mimo6"]["samples"] == 100_000 and res["mimo6"]["n"] == 6
+    cd = res["identify_cd_player"]
+    if "skipped" not in cd:
+        assert cd["refine"]["refined"] and cd["refine"]["validation_fit_percent"] >= 78.0
+        assert cd["refine"]["validation_fit_percent"] > cd["defaults"]["validation_fit_percent"]
