@@ -12,8 +12,8 @@ without being added to any test by hand.
 The estimator modules are imported when a function here is first called, not when this
 module is imported.
 
->>> [c.__name__ for c in batch_estimators()][:4]
-['EIVMOESP', 'MOESP', 'NARX', 'PBSID']
+>>> [c.__name__ for c in batch_estimators()][:5]
+['ARMAX', 'ARX', 'BJ', 'EIVMOESP', 'MOESP']
 """
 
 from __future__ import annotations
