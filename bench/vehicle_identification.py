@@ -2,8 +2,9 @@
 
 Records: :func:`auvsid.experiments.vehicles.vehicle_record` (the multisine designs of
 ``docs/vehicle-records.md``: the four-fin torpedo, BlueROV2 Heavy, the KVLCC2 MMG ship), at
-10 Hz, seed 0, of the lengths in :data:`DURATIONS_S` (what a user logs in one run), clean and
-with 20 dB errors-in-variables noise on every command and velocity (``noise="eiv20db"``).
+10 Hz, seeds 0 and 1 (:data:`SEEDS`), of the lengths in :data:`DURATIONS_S` (what a user
+logs in one run), clean and with 20 dB errors-in-variables noise on every command and
+velocity (``noise="eiv20db"``).
 
 Protocol (the acceptance of the vehicles issue): ``identify`` on the first 60 % with no option
 but ``vehicle=`` (the layout's search of ``docs/theory/selection.md``); free run over the
@@ -14,8 +15,9 @@ last 40 %, which identification never saw, against the noise-free outputs.  The 
 the actuators excite (``meta["excited"]``) carry the targets: clean >= 95 %, 20 dB >= 85 %;
 the others are reported.
 
-Run: ``.venv/bin/python bench/vehicle_identification.py [--vehicles NAME ...] [--clean-only]``;
-prints a table and writes ``bench/results/vehicle_identification.json``.
+Run: ``.venv/bin/python bench/vehicle_identification.py [--vehicles NAME ...] [--clean-only]
+[--seeds 0 1]``; prints a table and writes ``bench/results/vehicle_identification.json``
+(``--out`` elsewhere; ``--merge A.json B.json`` joins runs split by seed).
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ NOISES = (None, "eiv20db")
 #: acceptance targets on the excited velocities (fit %)
 TARGETS = {"clean": 95.0, "eiv20db": 85.0}
 SPLIT = 0.6
+#: the record seeds (excitation phases and noise): a bound must hold on more than one
+SEEDS = (0, 1)
 
 
 def run_case(vehicle: str, duration: float, noise, seed: int = 0) -> dict:
@@ -88,17 +92,27 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--vehicles", nargs="*", default=list(DURATIONS_S))
     ap.add_argument("--clean-only", action="store_true")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, nargs="*", default=list(SEEDS))
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--merge", type=Path, nargs="*", default=None,
+                    help="write --out from the cases of these result files (runs split by seed)")
     args = ap.parse_args(argv)
+    if args.merge:
+        parts = [json.loads(p.read_text()) for p in args.merge]
+        result = {**parts[0], "cases": [c for p in parts for c in p["cases"]],
+                  "seeds": sorted({c["seed"] for p in parts for c in p["cases"]}),
+                  "durations_s": {k: v for p in parts for k, v in p["durations_s"].items()}}
+        args.out.write_text(json.dumps(result, indent=1) + "\n")
+        print(f"wrote {args.out}")
+        return result
     rows = []
-    for veh in args.vehicles:
+    for seed, veh in [(s, v) for s in args.seeds for v in args.vehicles]:
         for noise in NOISES[:1] if args.clean_only else NOISES:
-            r = run_case(veh, DURATIONS_S[veh], noise, args.seed)
+            r = run_case(veh, DURATIONS_S[veh], noise, seed)
             rows.append(r)
             fits = "  ".join(f"{k} {'div' if v is None else f'{v:5.1f}'}"
                              for k, v in r["fit_percent"].items())
-            print(f"{veh:16s} {r['noise']:8s} {fits}  | excited min {r['min_excited']} "
+            print(f"{veh:16s} {seed} {r['noise']:8s} {fits}  | excited min {r['min_excited']} "
                   f"(target {r['target']:g}) {'ok' if r['meets_target'] else 'SHORT'}  "
                   f"{r['chosen'].split(' layout=')[0]}  id {r['seconds']['identify']:.0f} s",
                   flush=True)
@@ -106,7 +120,8 @@ def main(argv=None) -> dict:
         "protocol": "identify(u[:60 %], y[:60 %], dt, vehicle=NAME), defaults; free run over "
                     "the whole record from rest or from the measured start (auto); fit % of "
                     "the last 40 % against the noise-free outputs",
-        "split": SPLIT, "durations_s": {v: DURATIONS_S[v] for v in args.vehicles},
+        "split": SPLIT, "seeds": list(args.seeds),
+        "durations_s": {v: DURATIONS_S[v] for v in args.vehicles},
         "targets": TARGETS, "cases": rows,
         "platform": {"python": platform.python_version(), "machine": platform.machine(),
                      "numpy": np.__version__},

@@ -6,11 +6,12 @@ identify on the first 60 % of the record with no option but ``vehicle=``; free r
 whole record on the measured commands, from rest when the record starts at rest (the torpedo,
 the ROV) or from the state estimated on its first samples (the ship, logged under way); fit %
 of the velocities the vehicle's actuators excite on the last 40 %, against the noise-free
-outputs.  Targets: clean >= 95 %, 20 dB errors-in-variables noise >= 85 %.  Each bound below
-is the target where the measured fit clears it with margin, else the measured value less a
-margin (the figures are in ``bench/results/vehicle_identification.json``).  The noisy cases
-are slow (``-m slow``), as is the torpedo's full-length record (its simulation steps the fin
-mixer in Python); the default suite runs one case per vehicle.
+outputs.  Targets: clean >= 95 %, 20 dB errors-in-variables noise >= 85 %, on seeds 0 and 1.
+Each bound below is the target where the measured fit clears it, else the measured value
+less a margin (the figures are in ``bench/results/vehicle_identification.json``).  The noisy
+cases and the second seed are slow (``-m slow``, 1-5 min each), as is the torpedo's
+full-length record (its simulation steps the fin mixer in Python); the default suite runs one
+clean case per vehicle and the fast property tests of the pieces.
 """
 
 from __future__ import annotations
@@ -25,24 +26,30 @@ from auvsid.experiments.vehicles import vehicle_record
 from auvsid.metrics import fit_percent
 from auvsid.model.simulation import choose_initial_state
 
-#: (vehicle, record length s, noise, lower bounds (fit %) of the excited velocities, slow);
-#: the targets 95 % clean and 85 % at 20 dB, or the measured value less a margin where it is
-#: short of them or clears them by less than a point (p of the 300 s torpedo, r of the ROV
-#: and u of the ship clean; r of the ROV and p, q, r of the torpedo at 20 dB, whose rates
-#: are integrated into the attitude under EIV noise, docs/theory/auv-model.md)
+#: (vehicle, record length s, noise, seed, lower bounds (fit %) of the excited velocities,
+#: slow); the targets 95 % clean and 85 % at 20 dB, or the measured value less a margin where
+#: it is short of them or clears them by less than a point (bench/results/
+#: vehicle_identification.json: p of the 300 s torpedo, and u of the ship clean, 95.2 and
+#: 95.1 % at seeds 0 and 1, v 95.8 % at seed 1)
 CASES = [
-    ("torpedo-fossen", 300.0, None, {"u": 95.0, "p": 94.0, "q": 95.0, "r": 95.0}, False),
-    ("bluerov2-heavy", 1200.0, None, {"u": 95.0, "v": 95.0, "w": 95.0, "r": 94.0}, False),
-    ("kvlcc2-mmg", 2400.0, None, {"u": 94.0, "v": 95.0, "r": 95.0}, False),
-    ("torpedo-fossen", 1200.0, None, {"u": 95.0, "p": 95.0, "q": 95.0, "r": 95.0}, True),
-    ("torpedo-fossen", 1200.0, "eiv20db", {"u": 85.0, "p": -100.0, "q": 70.0, "r": 80.0}, True),
-    ("bluerov2-heavy", 1200.0, "eiv20db", {"u": 85.0, "v": 85.0, "w": 85.0, "r": 60.0}, True),
-    ("kvlcc2-mmg", 2400.0, "eiv20db", {"u": 85.0, "v": 85.0, "r": 85.0}, True),
+    ("torpedo-fossen", 300.0, None, 0, {"u": 95.0, "p": 94.0, "q": 95.0, "r": 95.0}, False),
+    ("bluerov2-heavy", 1200.0, None, 0, {"u": 95.0, "v": 95.0, "w": 95.0, "r": 95.0}, False),
+    ("kvlcc2-mmg", 2400.0, None, 0, {"u": 94.0, "v": 95.0, "r": 95.0}, False),
+    ("torpedo-fossen", 1200.0, None, 0, {"u": 95.0, "p": 95.0, "q": 95.0, "r": 95.0}, True),
+    ("torpedo-fossen", 1200.0, None, 1, {"u": 95.0, "p": 95.0, "q": 95.0, "r": 95.0}, True),
+    ("torpedo-fossen", 1200.0, "eiv20db", 0, {"u": 85.0, "p": 85.0, "q": 85.0, "r": 85.0}, True),
+    ("torpedo-fossen", 1200.0, "eiv20db", 1, {"u": 85.0, "p": 85.0, "q": 85.0, "r": 85.0}, True),
+    ("bluerov2-heavy", 1200.0, None, 1, {"u": 95.0, "v": 95.0, "w": 95.0, "r": 95.0}, True),
+    ("bluerov2-heavy", 1200.0, "eiv20db", 0, {"u": 85.0, "v": 85.0, "w": 85.0, "r": 85.0}, True),
+    ("bluerov2-heavy", 1200.0, "eiv20db", 1, {"u": 85.0, "v": 85.0, "w": 85.0, "r": 85.0}, True),
+    ("kvlcc2-mmg", 2400.0, None, 1, {"u": 94.0, "v": 94.5, "r": 95.0}, True),
+    ("kvlcc2-mmg", 2400.0, "eiv20db", 0, {"u": 85.0, "v": 85.0, "r": 85.0}, True),
+    ("kvlcc2-mmg", 2400.0, "eiv20db", 1, {"u": 85.0, "v": 85.0, "r": 85.0}, True),
 ]
 
 
-def _protocol(vehicle, duration, noise):
-    rec = vehicle_record(vehicle, duration=duration, seed=0, noise=noise)
+def _protocol(vehicle, duration, noise, seed=0):
+    rec = vehicle_record(vehicle, duration=duration, seed=seed, noise=noise)
     n = rec.split_index(0.6)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -64,11 +71,11 @@ def _check(fits, bounds, rec, model):
 
 
 @pytest.mark.parametrize(
-    ("vehicle", "duration", "noise", "bounds"),
-    [pytest.param(*c[:4], marks=[pytest.mark.slow] if c[4] else [],
-                  id=f"{c[0]}-{c[1]:g}s-{c[2] or 'clean'}") for c in CASES])
-def test_identification_meets_the_bounds(vehicle, duration, noise, bounds):
-    rec, model, start, fits = _protocol(vehicle, duration, noise)
+    ("vehicle", "duration", "noise", "seed", "bounds"),
+    [pytest.param(*c[:5], marks=[pytest.mark.slow] if c[5] else [],
+                  id=f"{c[0]}-{c[1]:g}s-{c[2] or 'clean'}-seed{c[3]}") for c in CASES])
+def test_identification_meets_the_bounds(vehicle, duration, noise, seed, bounds):
+    rec, model, start, fits = _protocol(vehicle, duration, noise, seed)
     assert type(model).__name__ == "AUVLiftedModel"
     assert model.layout.name == vehicle
     if noise is None:  # the ship is logged under way, run from its measured start
@@ -80,11 +87,112 @@ def test_identification_meets_the_bounds(vehicle, duration, noise, bounds):
     _check(fits, bounds, rec, model)
 
 
-def test_every_new_vehicle_has_a_default_suite_case():
-    fast = {c[0] for c in CASES if not c[4]}
+def test_every_new_vehicle_has_a_default_suite_case_and_two_seeds():
+    fast = {c[0] for c in CASES if not c[5]}
     assert fast == {"torpedo-fossen", "bluerov2-heavy", "kvlcc2-mmg"}
-    # clean and 20 dB cases for every vehicle
-    assert {(c[0], c[2]) for c in CASES} == {(v, n) for v in fast for n in (None, "eiv20db")}
+    # clean and 20 dB cases of the full record for every vehicle, at seeds 0 and 1
+    full = {(c[0], c[2], c[3]) for c in CASES if c[1] >= 1200.0}
+    assert full == {(v, n, s) for v in fast for n in (None, "eiv20db") for s in (0, 1)}
+
+
+def test_bounds_agree_with_the_bench_results():
+    """The bounds above are the bench's measured fits less a margin (or the targets)."""
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "bench" / "results" / "vehicle_identification.json"
+    cases = {(c["vehicle"], c["noise"], c["seed"]): c for c in
+             json.loads(path.read_text())["cases"]}
+    for vehicle, duration, noise, seed, bounds, _ in CASES:
+        c = cases.get((vehicle, noise or "clean", seed))
+        if c is None or c["duration_s"] != duration:
+            continue
+        for k, b in bounds.items():
+            assert c["fit_percent"][k] >= b, (vehicle, noise, seed, k)
+            assert b >= min(c["target"], c["fit_percent"][k] - 3.0)  # margin at most 3
+
+
+# ------------------------------------------------------- the complementary attitude (step 2b)
+def test_complementary_attitude_removes_the_random_walk_of_noisy_rates():
+    from auvsid.auv.attitude import complementary_attitude, euler_attitude
+
+    dt, tau = 0.1, 5.0
+
+    def errors(n, seed):
+        rng = np.random.default_rng(seed)
+        t = np.arange(n) * dt
+        rates = np.column_stack([0.02 * np.sin(0.9 * t) + 0.001 * np.sin(0.05 * t),
+                                 0.03 * np.sin(0.4 * t + 1.0), np.zeros(n)])
+        true = euler_attitude(rates, dt)
+        sigma = 0.1 * rates[:, :2].std(axis=0)   # 20 dB white noise on p and q
+        noisy = rates + np.column_stack([sigma * rng.standard_normal((n, 2)), np.zeros(n)])
+        meas = euler_attitude(noisy, dt)
+        model = 0.9 * true + 0.002   # a model's attitude: a 10 % gain error and an offset
+        est = complementary_attitude(meas, model, dt, tau)
+        return (meas - true).std(axis=0), (est - true).std(axis=0)
+
+    short_meas, short_est = np.mean([errors(2000, s) for s in range(3)], axis=0)
+    long_meas, long_est = np.mean([errors(8000, s) for s in range(3)], axis=0)
+    assert np.all(short_est < 0.6 * short_meas) and np.all(long_est < 0.4 * long_meas)
+    # the measured integral's error grows with the record (a random walk), the estimate's not
+    assert np.all(long_meas > 1.5 * short_meas)
+    assert np.all(long_est < 1.2 * short_est)
+    t = np.arange(500) * dt
+    true = np.column_stack([0.1 * np.sin(t), 0.05 * np.cos(0.3 * t)])
+    np.testing.assert_allclose(complementary_attitude(true, true, dt, tau), true, atol=1e-15)
+
+
+def test_attitude_filter_options():
+    from auvsid._validation import InputError
+    from auvsid.auv.layout import layout_from_vehicle
+    from auvsid.auv.lifting import LiftingSpec
+    from auvsid.auv.select import ATTITUDE_BUNDLE, SEARCH_GRID, _candidate, search_grid
+
+    torpedo = layout_from_vehicle("torpedo-fossen")
+    with pytest.raises(InputError, match="attitude_filter replaces the roll leak"):
+        LiftingSpec(layout=torpedo, attitude_filter=5.0, roll_leak=5.0)
+    s = LiftingSpec(layout=torpedo, attitude_filter=5.0)
+    assert "attfilter=5" in s.label() and LiftingSpec.from_dict(s.to_dict()) == s
+    assert "attitude_filter" not in LiftingSpec().to_dict()   # REMUS descriptions unchanged
+    ship = layout_from_vehicle("kvlcc2-mmg")
+    assert LiftingSpec(layout=ship, attitude_filter=5.0).attitude_filter is None  # no block
+    names = [n for n, _ in search_grid(torpedo)]
+    assert names[:2] == ["prefilter", ATTITUDE_BUNDLE]
+    assert ATTITUDE_BUNDLE not in [n for n, _ in search_grid(ship)]
+    assert search_grid(LiftingSpec().layout) == SEARCH_GRID
+    c = _candidate(LiftingSpec(layout=torpedo, roll_leak=5.0), ATTITUDE_BUNDLE, (5.0, 0.4))
+    assert (c.attitude_filter, c.prefilter, c.roll_leak) == (5.0, 0.4, None)
+    assert _candidate(c, "roll_leak", 5.0) == c   # the leak is not tried on top of it
+
+
+def test_rov_yaw_demand_matches_the_forces_noise_share():
+    """Per-command 20 dB noise, projected on the generalized force: at the library default
+    yaw moment (0.6 N m) the yaw moment's noise ratio is several times the forces'; at
+    ROV_DEMAND it is within a factor 1.6 (docs/vehicle-records.md)."""
+    import tomllib
+    from pathlib import Path
+
+    from auvsid.control.allocation import ThrustAllocator
+    from auvsid.control.rov import excitation_commands
+    from auvsid.experiments.vehicles import ROV_DEMAND, load_any
+
+    veh = load_any("bluerov2-heavy")
+    data = tomllib.loads(Path(veh.path).read_text(encoding="utf-8"))
+    alloc = ThrustAllocator.from_actuators(data["actuators"])
+    net = float(data["rigid_body"]["weight"]) - float(data["rigid_body"]["buoyancy"])
+
+    def ratios(amplitude):
+        cmd, _ = excitation_commands(alloc, 600.0, 0.1, amplitude=amplitude, net_weight=net)
+        dev = cmd - np.median(cmd, axis=0)
+        B = np.asarray(alloc.B)
+        signal = (dev @ B.T).std(axis=0)
+        noise = np.sqrt((B ** 2) @ (0.1 * cmd.std(axis=0)) ** 2)   # 20 dB per command
+        return noise[[0, 1, 2, 5]] / signal[[0, 1, 2, 5]]             # X, Y, Z, N
+
+    old = ratios((8.0, 8.0, 8.0, 0.6))
+    new = ratios(ROV_DEMAND)
+    assert old[3] > 2.5 * old[:3].max()
+    assert new[3] < 1.6 * new[:3].max()
 
 
 # ------------------------------------------------------------- the search's new pieces

@@ -50,6 +50,7 @@ __all__ = [
     "SUBSTEPS",
     "Kinematics",
     "attitude_step",
+    "complementary_attitude",
     "euler_attitude",
     "fit_start_attitude",
     "fit_start_attitudes",
@@ -190,6 +191,65 @@ def euler_attitude(rates, dt, roll_leak=None, substeps=SUBSTEPS, phi0=0.0, theta
     _attitude_series(np.ascontiguousarray(rates), dt, int(substeps),
                      leak_factor(dt, roll_leak), bool(midpoint), float(phi0), float(theta0), out)
     return out
+
+
+def complementary_attitude(att_meas, att_model, dt, tau):
+    """Complementary attitude estimate: high frequencies from the measured rates, low
+    frequencies from a model (step 2b of ``docs/theory/auv-model.md``).
+
+    Integrating measured rates carrying white noise of std σ gives an attitude whose error
+    is a random walk, of std σ dt √k after k samples: over a long record it grows as large
+    as the attitude itself.  A complementary filter (Higgins 1975, "A comparison of
+    complementary and Kalman filtering", IEEE Trans. Aerosp. Electron. Syst. 11(3);
+    Mahony, Hamel & Pflimlin 2008, IEEE Trans. Autom. Control 53(5)) keeps the rate
+    integral above the crossover 1/(2πτ) and takes the slow part from another source,
+    here the attitude of the lifted model's own free run (noise-free, but with the
+    model's error):
+
+        â = a_model + HP_τ(a_meas − a_model),   HP_τ = 1 − LP_τ,
+
+    LP_τ the first-order low-pass exp(−dt/τ) run forward and backward (zero phase, for a
+    recorded window).  The random walk is left with the std σ dt √(τ/(2 dt)) of its
+    high-pass, independent of the record length.
+
+    Parameters
+    ----------
+    att_meas : array_like, shape (n_samples, 2)
+        [φ̂, θ̂] integrated from the measured rates (:func:`euler_attitude`).
+    att_model : array_like, shape (n_samples, 2)
+        [φ, θ] of a model's free run over the same samples.
+    dt : float
+    tau : float
+        Crossover time constant (s).
+
+    Returns
+    -------
+    ndarray, shape (n_samples, 2)
+
+    Examples
+    --------
+    A constant offset of the measured attitude (drift) is removed, a fast motion the
+    model lacks is kept:
+
+    >>> t = np.arange(2000) * 0.1
+    >>> true = np.column_stack([0.1 * np.sin(t), np.zeros_like(t)])
+    >>> est = complementary_attitude(true + 0.3, np.zeros_like(true), 0.1, 2.0)
+    >>> bool(np.abs(est[200:-200] - true[200:-200]).max() < 0.03)
+    True
+    """
+    from scipy.signal import filtfilt
+
+    att_meas = as_matrix("att_meas", att_meas, 2, min_rows=2)
+    att_model = as_matrix("att_model", att_model, 2, min_rows=2)
+    if att_meas.shape != att_model.shape:
+        raise InputError(f"att_meas {att_meas.shape} and att_model {att_model.shape} must have "
+                         "the same shape")
+    dt, tau = check_positive("dt", dt), check_positive("tau", tau)
+    a = math.exp(-dt / tau)
+    e = att_meas - att_model
+    pad = min(e.shape[0] - 1, int(3 * tau / dt))
+    low = filtfilt([1.0 - a], [1.0, -a], e, axis=0, padtype="odd", padlen=pad)
+    return att_model + e - low  # â = a_model + HP_τ(a_meas − a_model)
 
 
 # ---------------------------------------------------------------------- the start attitude

@@ -22,6 +22,7 @@ import numpy as np
 from auvsid._params import validate_params
 from auvsid._validation import InputError, as_matrix, check_positive
 from auvsid.auv.attitude import (
+    complementary_attitude,
     euler_attitude,
     fit_start_attitudes,
     start_attitude_paths,
@@ -224,6 +225,11 @@ def fit_lifted(u, y, dt, spec=None, siv=None, u_names=None, y_names=None):
     spec = LiftingSpec() if spec is None else spec
     if not isinstance(spec, LiftingSpec):
         raise InputError(f"spec must be a LiftingSpec, got {type(spec).__name__}")
+    if spec.attitude_filter is not None:  # step 2b: the complementary attitude
+        if is_experiment_list(u):
+            raise InputError("attitude_filter takes one record, not a list of experiments")
+        return _fit_attitude_filter(u, y, dt, spec, (spec.siv is True) if siv is None else
+                                    bool(siv), u_names, y_names)
     if spec.prefilter is not None:  # identification only (LiftingSpec.prefilter)
         from auvsid.auv.lifting import prefilter_records
 
@@ -280,6 +286,96 @@ def fit_lifted(u, y, dt, spec=None, siv=None, u_names=None, y_names=None):
     prov = {**prov, "estimator": "simulated-output IV (step 6)", "siv_applied": True,
             "fit_seconds": round(time.perf_counter() - t0, 3)}
     return _assemble(Theta_iv, sy, spec, lifting, dt, prov, u_names, y_names)
+
+
+#: refits of the complementary attitude (``LiftingSpec.attitude_filter``, step 2b)
+ATTITUDE_PASSES = 5
+#: prefilter cutoff (fraction of Nyquist) of the first fit of step 2b, at most
+BOOT_PREFILTER = 0.04
+
+
+def _fit_attitude_filter(u, y, dt, spec, siv=False, u_names=None, y_names=None):
+    """:func:`fit_lifted` with the complementary attitude of step 2b.
+
+    A first fit at the prefilter cutoff min(``spec.prefilter``, :data:`BOOT_PREFILTER`),
+    with the roll leaked at τ = ``spec.attitude_filter`` (the errors-in-variables noise
+    biases it least, though it cannot resolve a fast roll), supplies a free run; the
+    regression's attitude is then :func:`~auvsid.auv.attitude.complementary_attitude` of
+    the measured rates' integral and that run's attitude, the LS fit (step 5) repeated on
+    it :data:`ATTITUDE_PASSES` times, each pass from the previous pass's free run.  Kept:
+    the pass whose free run over the window fits the (prefiltered) outputs best
+    (:func:`free_run_score`).  With ``siv`` the SIV step (step 6) follows on that pass's
+    attitude, its instruments from the kept model's free run.
+    """
+    from auvsid.auv.lifting import prefilter_records
+
+    lay = spec.layout
+    u, y, dt = _validate(u, y, dt, lay)
+    t0 = time.perf_counter()
+    tau = spec.attitude_filter
+    mid = spec.kinematics == "midpoint"
+    boot_pf = BOOT_PREFILTER if spec.prefilter is None else min(spec.prefilter, BOOT_PREFILTER)
+    model = fit_lifted(u, y, dt, spec.replace(attitude_filter=None, roll_leak=tau,
+                                              prefilter=boot_pf, siv=False), siv=False)
+    uf, yf = prefilter_records(u, y, spec.prefilter) if spec.prefilter is not None else (u, y)
+    sy = yf.std(axis=0)
+    if np.any(sy == 0):
+        raise InputError(f"output(s) {np.flatnonzero(sy == 0).tolist()} are constant: nothing "
+                         "to identify")
+    ut = command_lags(lay.centre(uf), dt, spec.lags)  # step 1
+    meas = euler_attitude(lay.rates(yf), dt, None, midpoint=mid)  # step 2, measured rates
+    best, best_score, scores = None, -np.inf, []
+    for _ in range(ATTITUDE_PASSES):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ysim, states = model.simulate(uf, x0=yf[0], return_states=True)
+        if not np.all(np.isfinite(ysim)):
+            break
+        # the run's own attitude (its kinematics, held in its ranges): [y, ũ, φ̂, θ̂]
+        att = complementary_attitude(meas, states[:, -2:], dt, tau)  # step 2b
+        lifting = AUVLifting(spec).fit(ut, yf, att)  # steps 3-4
+        X, Z = lifting.features(ut, yf, att)
+        Phi = regressor_matrix(yf[:-1] / sy, X[:-1], Z[:-1])
+        if Phi.shape[0] <= Phi.shape[1]:
+            raise InputError(f"data too short: {Phi.shape[1]} regressors need more than "
+                             f"{Phi.shape[1]} samples, got {y.shape[0]}")
+        penalty = spec.ridge * Phi.shape[0] * ridge_weights(lay.n_out, spec.n_xi + spec.n_zeta)
+        Theta = solve_regression(Phi, yf[1:] / sy, penalty)  # step 5
+        model = _assemble(Theta, sy, spec, lifting, dt, {}, u_names, y_names)
+        score, _ = free_run_score(model, uf, yf, 0)
+        scores.append(round(score, 3) if np.isfinite(score) else None)
+        if score > best_score:
+            best, best_score = model, score
+            kept = (lifting, X, Phi, penalty, states)
+    if best is None:  # no pass ran: the measured-rate attitude
+        model = fit_lifted(u, y, dt, spec.replace(attitude_filter=None), siv=False,
+                           u_names=u_names, y_names=y_names)
+        model.provenance["attitude_filter"] = {"passes": 0, "reason": "the first fit's free "
+                                               "run diverged: the measured-rate attitude"}
+        return model
+    estimator, siv_applied = "ridge LS (step 5) on the complementary attitude (step 2b)", False
+    if siv:  # step 6 on the kept pass: instruments from its model's free run
+        lifting, X, Phi, penalty, _ = kept
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yh, sh = best.simulate(uf, x0=yf[0], return_states=True)
+        if np.all(np.isfinite(yh)):
+            _, Zh = lifting.features(ut, yh, sh[:, -2:])
+            Zinst = regressor_matrix(yh[:-1] / sy, X[:-1], Zh[:-1])
+            Theta_iv = solve_regression(Phi, yf[1:] / sy, penalty, Zinst)
+            best = _assemble(Theta_iv, sy, spec, lifting, dt, {}, u_names, y_names)
+            estimator = "simulated-output IV (step 6) on the complementary attitude (step 2b)"
+            siv_applied = True
+    best.provenance.update({
+        "method": "AUVLifted", "options": spec.to_dict(), "label": spec.label(),
+        "n_samples": int(y.shape[0]), "data_fingerprint": _fingerprint(u, y),
+        "n_parameters": int(best.A.size + best.M.size + best.b.size),
+        "estimator": estimator, "siv_applied": siv_applied,
+        "attitude_filter": {"tau": tau, "first_fit_prefilter": boot_pf,
+                            "window_scores": scores, "kept_pass": int(np.argmax(
+                                [-np.inf if v is None else v for v in scores]))},
+        "fit_seconds": round(time.perf_counter() - t0, 3)})
+    return best
 
 
 def starts_at_rest(y, window=None, tol=None, layout=REMUS_LAYOUT) -> bool:

@@ -149,6 +149,16 @@ class LiftingSpec:
         the Nyquist frequency (a ship logged at 10 Hz) loses most of that noise and nothing
         of its motion.  The model and its free run are unchanged (they run on the commands
         as logged).  None (the default): no filter.
+    attitude_filter : float or None
+        Identification only, with the attitude block: the crossover time constant τ (s) of
+        the complementary attitude estimate of :func:`auvsid.auv.attitude.
+        complementary_attitude`.  The attitude integrated from noisy measured rates random-
+        walks (errors-in-variables noise), so the regression's attitude is instead the
+        high-pass (τ) of the measured-rate attitude plus the low-pass of the attitude of the
+        model's own free run, refitted :data:`ATTITUDE_PASSES` times from a first fit at a
+        low prefilter cutoff with the roll leaked at τ (``docs/theory/auv-model.md``, step
+        2b).  The model itself integrates its rates without leak.  Excludes ``roll_leak``.
+        None (the default): the attitude is the measured rates' integral.
 
     Examples
     --------
@@ -182,6 +192,7 @@ class LiftingSpec:
     wash: bool = False
     crossflow: bool = False
     prefilter: float | None = None
+    attitude_filter: float | None = None
 
     #: what each option may be (:mod:`auvsid._params`); :class:`~auvsid.auv.AUVLifted`
     #: declares its parameters from this table
@@ -206,6 +217,7 @@ class LiftingSpec:
         "wash": ["boolean"],
         "crossflow": ["boolean"],
         "prefilter": [Interval(Real, 0, 1, closed="neither"), None],
+        "attitude_filter": [Interval(Real, 0, None, closed="neither"), None],
     }
 
     def __post_init__(self):
@@ -227,6 +239,10 @@ class LiftingSpec:
             object.__setattr__(self, "roll_leak", float(self.roll_leak))
         if self.prefilter is not None:
             object.__setattr__(self, "prefilter", float(self.prefilter))
+        if self.attitude_filter is not None:
+            object.__setattr__(self, "attitude_filter", float(self.attitude_filter))
+            if self.roll_leak is not None:
+                raise InputError("attitude_filter replaces the roll leak: set roll_leak=None")
         if self.siv != "gated":
             object.__setattr__(self, "siv", bool(self.siv))
         for name in ("attitude", "sched", "deflate", "coupling", "symmetric", "products",
@@ -236,6 +252,8 @@ class LiftingSpec:
             raise InputError("crossflow=True extends the velocity products: set products=True")
         if not lay.has_attitude:  # no restoring block without submergence and p, q, r
             object.__setattr__(self, "attitude", False)
+        if not self.attitude:  # nothing to estimate without the attitude block
+            object.__setattr__(self, "attitude_filter", None)
         if lay.index("u") < 0:
             if self.sched and lay.fins:
                 raise InputError("the u²-scheduled fin block needs the surge speed u among the "
@@ -294,6 +312,8 @@ class LiftingSpec:
         d = asdict(self)
         d["lags"] = None if self.lags is None else list(self.lags)
         d["layout"] = self.layout.to_dict()
+        if self.attitude_filter is None:  # the descriptions written before the option
+            del d["attitude_filter"]
         return d
 
     @classmethod
@@ -328,6 +348,8 @@ class LiftingSpec:
             text += " crossflow"
         if self.prefilter is not None:
             text += f" prefilter={self.prefilter:g}"
+        if self.attitude_filter is not None:
+            text += f" attfilter={self.attitude_filter:g}"
         if self.layout != REMUS_LAYOUT:
             text += f" layout=[{self.layout.label()}]"
         return text

@@ -27,8 +27,10 @@ options that make it decline):
 3. **Greedy search**, one option at a time (ridge, roll leak, rpm lag, Hu, Hy, Hs), a change
    kept only if it gains more than 1 point; at most 2 passes (:func:`search_grid`: for
    another layout the thrust commands' lags are scaled together, the roll leak is searched
-   only with the attitude block and Hs only with fins; the velocity products, their
-   cross-flow terms and the propeller-wash fin block are tried, alone and together).
+   only with the attitude block and Hs only with fins; with the attitude block the
+   complementary attitude (``attitude_filter``) is tried with its prefilter; the velocity
+   products, their cross-flow terms and the propeller-wash fin block are tried, alone and
+   together).
 4. **SIV gate**: SIV kept if its score ≥ the LS score − 0.5.
 5. **Refit** of the chosen configuration on the whole window.
 
@@ -58,7 +60,7 @@ from auvsid.auv.lifting import LiftingSpec
 from auvsid.identify._base import IdentificationWarning, is_experiment_list
 from auvsid.identify.auto import experiment_folds, subspace_options_given
 
-__all__ = ["ACCEPT_MARGIN", "SEARCH_GRID", "NoUsableCandidate", "auv_strategy",
+__all__ = ["ACCEPT_MARGIN", "ATTITUDE_BUNDLE", "SEARCH_GRID", "NoUsableCandidate", "auv_strategy",
            "check_auv_structure", "experiments_score", "search_grid", "select_auv",
            "split_free_run_score",
            "subspace_options_given", "vehicle_strategy"]
@@ -85,6 +87,11 @@ HU_WIDE = (3, 4, 6)
 #: identification prefilters tried for layouts other than REMUS 100's (cutoff / Nyquist;
 #: ``LiftingSpec.prefilter``): at 10 Hz, none, 2, 0.5 and 0.2 Hz
 PREFILTERS = (None, 0.4, 0.1, 0.04)
+#: the search's complementary-attitude candidates (layouts with the attitude block, not REMUS
+#: 100's): (``attitude_filter`` τ in s, ``prefilter``) set together, the roll leak off; the
+#: first fit of step 2b runs at a low cutoff, the refits at this one, which keeps a fast roll
+ATTITUDE_BUNDLE = "attitude_filter+prefilter"
+ATTITUDE_CANDIDATES = ((5.0, 0.4), (5.0, 0.2))
 
 
 def search_grid(layout=REMUS_LAYOUT):
@@ -92,7 +99,9 @@ def search_grid(layout=REMUS_LAYOUT):
     options with the lag candidates None and the layout's lags with every thrust command's
     time constant scaled by :data:`LAG_FACTORS` (fins' kept), the roll leak only where the
     layout has the attitude block, Hs only where it has fins, Hu among :data:`HU_WIDE`, first
-    the identification prefilters :data:`PREFILTERS` (errors-in-variables noise), and
+    the identification prefilters :data:`PREFILTERS` (errors-in-variables noise), then where
+    the layout has the attitude block the complementary attitude with its prefilter
+    (:data:`ATTITUDE_BUNDLE`, :data:`ATTITUDE_CANDIDATES`), and
     after the ridge the velocity
     products (``LiftingSpec.products``: Coriolis and quadratic-damping terms), their
     cross-flow terms (``crossflow``) and, where the layout has thrust commands and fins, the
@@ -121,6 +130,8 @@ def search_grid(layout=REMUS_LAYOUT):
     elif any(t is not None for t in base):
         lags.append(base)
     grid = [("prefilter", PREFILTERS)]  # noise first: it changes every other comparison
+    if layout.has_attitude:  # the complementary attitude of step 2b, with its prefilter
+        grid.append((ATTITUDE_BUNDLE, ATTITUDE_CANDIDATES))
     for name, values in SEARCH_GRID:
         if name == "lags":
             values = tuple(lags)
@@ -140,6 +151,14 @@ def search_grid(layout=REMUS_LAYOUT):
     return tuple(grid)
 
 
+#: the search's starting options for a surface vessel (a layout that is not submerged): the
+#: velocity products and the propeller-wash fin block on, since a 3-DOF manoeuvring model
+#: always carries the Coriolis and centripetal terms u r, v r and the hull's quadratic
+#: damping (Fossen 2021, §§6.3-6.4), and its rudder sits in the propeller's slipstream (the
+#: MMG rudder inflow, Yasukawa & Yoshimura 2015); the search may still take them off (a
+#: greedy search from the defaults must otherwise find two terms that gain only together)
+SURFACE_BASE = {"products": True, "wash": True}
+
 #: the search's candidate with the velocity products, their cross-flow terms and the
 #: propeller-wash block on together: a short validation window may show them gaining
 #: together what none gains alone (a ship needs the hull's and the rudder's terms at once)
@@ -152,6 +171,10 @@ def _candidate(spec, name, value):
     :data:`HYDRO_BUNDLE` sets all three."""
     if name == HYDRO_BUNDLE:
         return spec.replace(products=value, crossflow=value, wash=value)
+    if name == ATTITUDE_BUNDLE:
+        return spec.replace(attitude_filter=value[0], prefilter=value[1], roll_leak=None)
+    if name == "roll_leak" and spec.attitude_filter is not None:
+        return spec  # the complementary attitude replaces the leak: nothing to try
     if name == "products" and not value:
         return spec.replace(products=False, crossflow=False)
     if name == "crossflow" and value:
@@ -323,7 +346,8 @@ def select_auv(u, y, dt, base=None, grid=None, passes=MAX_PASSES, u_names=None,
         and the choice is refitted on all of them.
     dt : float
     base : LiftingSpec, optional
-        Starting configuration (default: :class:`LiftingSpec`'s defaults with ``layout``).
+        Starting configuration (default: :class:`LiftingSpec`'s defaults with ``layout``,
+        and :data:`SURFACE_BASE` for a surface vessel).
     grid : sequence of (option, candidates), optional
         Default :func:`search_grid` of the layout (:data:`SEARCH_GRID` for REMUS 100).
     passes : int
@@ -357,7 +381,10 @@ def select_auv(u, y, dt, base=None, grid=None, passes=MAX_PASSES, u_names=None,
         raise InputError(f"layout must be a VehicleLayout, got {type(layout).__name__}")
     if base is not None and layout is not None and base.layout != layout:
         raise InputError("base and layout name different layouts")
-    spec = (base or LiftingSpec(layout=layout or REMUS_LAYOUT)).replace(siv=False)
+    if base is None:
+        lay0 = layout or REMUS_LAYOUT
+        base = LiftingSpec(layout=lay0, **(SURFACE_BASE if not lay0.submerged else {}))
+    spec = base.replace(siv=False)
     lay = spec.layout
     grid = search_grid(lay) if grid is None else grid
     multi = is_experiment_list(u)
@@ -408,7 +435,8 @@ def select_auv(u, y, dt, base=None, grid=None, passes=MAX_PASSES, u_names=None,
         changed = False
         for name, values in grid:
             for v in values:
-                cur = getattr(spec, name, None)
+                cur = ((spec.attitude_filter, spec.prefilter) if name == ATTITUDE_BUNDLE
+                       else getattr(spec, name, None))
                 if v == cur:
                     continue
                 cand = _candidate(spec, name, v)

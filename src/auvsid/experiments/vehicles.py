@@ -22,7 +22,8 @@ operating point, and keeps the vehicle physical:
   allocation), plus the weak pitch/depth hold of REMUS 100 (about 30 m) on the pitch demand.
   Heading is free (the yaw demand is zero-mean).
 - **BlueROV2 Heavy** (``bluerov2-heavy``): multisine surge, sway, heave and yaw force demands
-  allocated onto the eight thrusters (:func:`auvsid.control.rov.excitation_commands`, with the
+  (:data:`ROV_DEMAND`: 8 N, 8 N, 8 N, 1.8 N m) allocated onto the eight thrusters
+  (:func:`auvsid.control.rov.excitation_commands`, with the
   hover force W - B), from 20 m depth; nothing holds the pose (the demands are zero-mean).
 - **KVLCC2** (``kvlcc2-mmg``, 3-DOF MMG model, :class:`auvsid.sim.ship.ShipSimulator`):
   rudder +- 2/3 of 35 deg and the propeller rate at its self-propulsion value for the approach
@@ -50,8 +51,8 @@ from auvsid.io.iodata import IOData
 from auvsid.sim.noise import NoiseSpec
 from auvsid.sim.record import simulated_record
 
-__all__ = ["DEPTH_BAND_M", "EXCITED", "SHIPPED", "kind_of", "load_any", "ship_rps", "vehicle_log",
-           "vehicle_record"]
+__all__ = ["DEPTH_BAND_M", "EXCITED", "ROV_DEMAND", "SHIPPED", "kind_of", "load_any", "ship_rps",
+           "vehicle_log", "vehicle_record"]
 
 #: the shipped vehicles this module designs records for
 SHIPPED = ("remus100-fossen", "remus100-prestero", "torpedo-fossen", "bluerov2-heavy",
@@ -72,6 +73,12 @@ TORPEDO_DEMAND_RAD = (8 * _DEG, 8 * _DEG, 10 * _DEG)
 TORPEDO_BANDS_HZ = ((0.005, 0.5), (0.005, 0.15), (0.005, 0.15))
 TORPEDO_DEPTH_M = 30.0
 ROV_DEPTH_M = 20.0
+#: ROV design: peak surge, sway, heave force (N) and yaw moment (N m) demands.  The yaw
+#: moment is a small differential of the four horizontal thrusters, so at the library's
+#: default 0.6 N m (against 8 N) each command's 20 dB noise, scaled on the whole command,
+#: is 25 % of the yaw moment's signal (12 dB) against 7-8 % for the forces; at 1.8 N m it is
+#: 11 % (docs/vehicle-records.md)
+ROV_DEMAND = (8.0, 8.0, 8.0, 1.8)
 SHIP_SPEED_M_S = 1.18
 
 
@@ -251,10 +258,12 @@ def _rov(veh, n, dt_sim, seed):
     alloc = ThrustAllocator.from_actuators(data["actuators"])
     rb = data["rigid_body"]
     net = float(rb["weight"]) - float(rb["buoyancy"])
-    cmd, _tau = excitation_commands(alloc, n * dt_sim, dt_sim, net_weight=net, seed=seed)
+    cmd, _tau = excitation_commands(alloc, n * dt_sim, dt_sim, amplitude=ROV_DEMAND,
+                                    net_weight=net, seed=seed)
     sim = Simulator(veh, dt=dt_sim, seed=seed)
     log = sim.run(cmd, eta0=[0.0, 0.0, ROV_DEPTH_M, 0.0, 0.0, 0.0])
-    design = {"demand": "multisine X, Y, Z (8 N), N (0.6 N m), 0.005-0.2 Hz, allocated",
+    design = {"demand": f"multisine X, Y, Z ({ROV_DEMAND[0]:g} N), N ({ROV_DEMAND[3]:g} N m), "
+                        "0.005-0.2 Hz, allocated",
               "hover_force_N": net, "start_depth_m": ROV_DEPTH_M}
     return (log.commands, log.u_applied, log.nu, log.eta), design, sim
 
