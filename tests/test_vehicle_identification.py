@@ -277,3 +277,28 @@ def test_search_scores_a_record_under_way_from_its_measured_start():
     measured, _ = split_free_run_score(m, rec.u, rec.y, k)
     rest, _ = free_run_score(m, rec.u, rec.y, k)
     assert measured > 80.0 and measured > rest + 20.0
+
+
+def test_attitude_filter_fit_records_its_passes_and_round_trips():
+    import json
+
+    from auvsid.auv.fit import ATTITUDE_PASSES, fit_lifted
+    from auvsid.auv.layout import layout_from_vehicle
+    from auvsid.auv.lifting import LiftingSpec
+
+    rec = vehicle_record("bluerov2-heavy", duration=300.0, seed=2, noise="eiv20db")
+    spec = LiftingSpec(layout=layout_from_vehicle("bluerov2-heavy"), attitude_filter=5.0,
+                       prefilter=0.4, products=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = fit_lifted(rec.u, rec.y, rec.dt, spec, siv=True)
+    info = m.provenance["attitude_filter"]
+    assert info["tau"] == 5.0 and info["first_fit_prefilter"] == 0.04
+    assert len(info["window_scores"]) == ATTITUDE_PASSES
+    kept = info["window_scores"][info["kept_pass"]]
+    assert kept == max(s for s in info["window_scores"] if s is not None)
+    assert m.provenance["siv_applied"]   # step 6 on the kept pass
+    assert m.spec == spec and m.spec.roll_leak is None   # the model integrates without leak
+    same = type(m).from_dict(json.loads(json.dumps(m.to_dict())))
+    assert same.spec == spec
+    np.testing.assert_array_equal(same.simulate(rec.u), m.simulate(rec.u))
