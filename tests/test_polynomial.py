@@ -228,6 +228,58 @@ def test_arx_covariance_closed_form_equals_gauss_newton_covariance():
                                atol=1e-12 * np.abs(cov).max())
 
 
+def test_arx_centred_estimates_the_intercept_exactly():
+    """center=True: an affine system y = G u + y0 seen in deviations from the record's means
+    keeps a constant; the intercept takes it, and the model's offset is the equilibrium."""
+    truth, u, y = _mimo_arx_data(800)
+    u = u + np.array([2.0, -1.0])
+    y0 = np.array([3.0, -0.5])
+    y = truth.simulate(u) + y0  # from rest at u = 0, shifted: not at the record's means
+    est = ARX(na=2, nb=2, nk=[1, 2], center=True).fit(u, y)
+    m = est.model_
+    np.testing.assert_allclose(m.A, truth.A, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(m.B, truth.B, rtol=0, atol=1e-10)
+    assert np.abs(est.intercept_).max() > 1e-3  # the means are no equilibrium here
+    # equilibrium: A(1)(y_off - y0) = B(1) u_off  (q = 1)
+    np.testing.assert_allclose(m.A.sum(axis=0) @ (m.y_offset - y0),
+                               m.B.sum(axis=2) @ m.u_offset, atol=1e-9)
+    np.testing.assert_allclose(m.simulate(u, y_init=y[:10])[10:], y[10:], atol=1e-8)
+    # without the intercept the centred fit is biased
+    assert np.abs(ARX(2, 2, [1, 2], center=False).fit(u, y).model_.A - truth.A).max() > 1e-4
+
+
+def test_frequency_band_of_arx_covers_the_true_response():
+    """The delta-method 95 % band of |G| and of the phase, propagated from the least-squares
+    covariance through the polynomial model's own realisation, contains the true response
+    at most frequencies (one noisy equation-error record per seed; margin: 80 % of the
+    frequencies in 4 of 5 seeds); the nominal response is the polynomials' (freqz)."""
+    from scipy.signal import freqz
+
+    from auvsid.model.uncertainty import frequency_band
+
+    freqs = np.linspace(0.005, 0.5, 60)  # Hz at dt = 1: up to Nyquist
+    w = 2 * np.pi * freqs
+    g_true = freqz(B2, A2, worN=w)[1]
+    covered = []
+    for seed in range(5):
+        rng = np.random.default_rng(100 + seed)
+        u = rng.normal(size=(800, 1))
+        y = lfilter(B2, A2, u[:, 0]) + lfilter([1.0], A2, 0.5 * rng.normal(size=800))
+        m = ARX(2, 2, 1).fit(u, y).model_
+        band = frequency_band(m, freqs=freqs)
+        num, den = m.transfer_function(0, 0)
+        np.testing.assert_allclose(band["response"][:, 0, 0], freqz(num, den, worN=w)[1],
+                                   rtol=1e-9)
+        assert np.all(band["magnitude_upper"] > band["magnitude_lower"])
+        mag = (band["magnitude_lower"][:, 0, 0] <= np.abs(g_true)) & (
+            np.abs(g_true) <= band["magnitude_upper"][:, 0, 0])
+        dphi = np.angle(g_true / band["response"][:, 0, 0])  # true phase relative to θ̂
+        ph = (band["phase_lower"][:, 0, 0] - band["phase"][:, 0, 0] <= dphi) & (
+            dphi <= band["phase_upper"][:, 0, 0] - band["phase"][:, 0, 0])
+        covered.append(min(mag.mean(), ph.mean()))
+    assert sum(c >= 0.8 for c in covered) >= 4, covered
+
+
 # ----------------------------------------------------------------------------- predictor
 
 

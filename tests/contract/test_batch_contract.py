@@ -53,7 +53,7 @@ class Case:
 
 def _cases():
     from auvsid.auv import AUVLifted, LiftedSubspace
-    from auvsid.identify import EIVMOESP, MOESP, NARX, PBSID, StateRegression
+    from auvsid.identify import ARMAX, ARX, BJ, EIVMOESP, MOESP, NARX, OE, PBSID, StateRegression
 
     no_lti = ("the lifted AUV model is nonlinear in the measured outputs: no LTI system is "
               "its noise-free truth")
@@ -64,6 +64,14 @@ def _cases():
         StateRegression: Case(lambda: StateRegression(), "state", "state"),
         # the state is the output: a first-order linear ARX is the true structure
         NARX: Case(lambda: NARX(na=1, nb=1, nk=1, degree=1), "state", "state"),
+        # y(k) = A2 y(k-1) + B2 u(k-1): a full-A MIMO ARX of orders (1, 1, 1)
+        ARX: Case(lambda: ARX(na=1, nb=1, nk=1), "state", "state"),
+        # MISO per output: y_i = [adj(qI - A2) B2]_i / det(qI - A2) u, the common denominator
+        # of degree 2 (A of ARMAX, F_ij of OE and BJ), numerators of degree 1 after one delay;
+        # the noise polynomials (C, D) are free on noise-free data and carry no eigenvalue
+        ARMAX: Case(lambda: ARMAX(na=2, nb=2, nc=1, nk=1), "state", "state"),
+        OE: Case(lambda: OE(nb=2, nf=2, nk=1), "state", "state"),
+        BJ: Case(lambda: BJ(nb=2, nc=1, nd=1, nf=2, nk=1), "state", "state"),
         AUVLifted: Case(lambda: AUVLifted(siv=False), "auv", None, no_lti),
         LiftedSubspace: Case(lambda: LiftedSubspace("po-moesp", order=6, horizon=2,
                                                     stable=True), "auv", None, no_lti),
@@ -360,6 +368,7 @@ METHOD_SETTINGS = {
     "pbsid": ("lti", {"order": 3, "horizon": 5, "past": 8}),
     "regression": ("state", {}),
     "narx": ("state", {"na": 1, "nb": 1, "nk": 1, "degree": 1}),
+    "arx": ("state", {"na": 1, "nb": 1, "nk": 1}),
 }
 
 

@@ -139,7 +139,11 @@ class ARX(_Polynomial):
     nk : int or sequence of int
         Input delay(s) (0: feedthrough), one per input or one for all.
     center : bool
-        Identify in deviations from the data means (default False: the textbook model).
+        Identify about an operating point (default False: the textbook model): the data
+        means are removed and an intercept c is estimated with the coefficients
+        (A(q)(y - ȳ) = B(q)(u - ū) + c), so that ``model_.y_offset`` is the equilibrium
+        ȳ + A(1)^-1 c at ``u_offset`` = ū and noise-free data of an affine system are fitted
+        exactly.
     diagonal : bool
         A diagonal A (each output regressed on its own past only: MISO per output, SIPPY's
         and MATLAB's ``arx`` with one na per output).
@@ -149,6 +153,8 @@ class ARX(_Polynomial):
     model_ : PolynomialModel
     theta_ : ndarray, shape (p, l)
         Regression coefficients (rows as :func:`auvsid.kernels.polynomial.arx_regressors`).
+    intercept_ : ndarray, shape (l,)
+        c with ``center=True`` (zeros otherwise).
     covariance_ : ndarray, shape (p l, p l)
         σ² (ΦᵀΦ)^-1 ⊗ (residual covariance), the vec(Θ) covariance (Ljung 1999, eq. 9.18).
     loss_ : float
@@ -199,25 +205,37 @@ class ARX(_Polynomial):
                 zip(ctx["ys"], ctx["us"], strict=True)]
         Phi = np.vstack([r[0] for r in rows])
         T = np.vstack([yy[k0:] for yy in ctx["ys"]])
+        p = l * na + m * nb
+        if self.center:
+            # the intercept: in deviations from the sample means an affine system keeps a
+            # constant c (for a linear one B(1) ū - A(1) ȳ: the means of a finite record are
+            # no equilibrium); it is estimated with the coefficients and moves y_offset to
+            # the equilibrium
+            Phi = np.hstack([Phi, np.ones((Phi.shape[0], 1))])
         if self.diagonal and l > 1:
-            Theta = np.zeros((l * na + m * nb, l))
+            Theta = np.zeros((Phi.shape[1], l))
             for i in range(l):
-                cols = np.r_[np.arange(na) * l + i, l * na + np.arange(m * nb)]
+                cols = np.r_[np.arange(na) * l + i, l * na + np.arange(m * nb),
+                             np.arange(p, Phi.shape[1])]
                 Theta[cols, i] = solve_least_squares(Phi[:, cols], T[:, i:i + 1])[0][:, 0]
         else:
             Theta, R = solve_least_squares(Phi, T)
         E = T - Phi @ Theta
         n = Phi.shape[0]
-        p_out = na * (1 if (self.diagonal or l == 1) else l) + m * nb
+        p_out = na * (1 if (self.diagonal or l == 1) else l) + m * nb + int(bool(self.center))
         Sigma = E.T @ E / max(n - p_out, 1)
+        intercept = Theta[p] if self.center else np.zeros(l)
+        Theta = Theta[:p]
         self.theta_ = Theta
+        self.intercept_ = intercept
         self.n_rows_ = n
         self.n_params_ = p_out * l
         self.loss_ = float(np.linalg.det(E.T @ E / n))
-        # closed-form covariance of vec(Θ) (Ljung 1999, eq. 9.18): (ΦᵀΦ)^-1 ⊗ Σ
+        # closed-form covariance of vec(Θ) (Ljung 1999, eq. 9.18): (ΦᵀΦ)^-1 ⊗ Σ, the block
+        # of the coefficients (the intercept's row and column left out)
         Rf = np.linalg.qr(Phi, mode="r")
         Rinv = np.linalg.pinv(Rf)
-        self.covariance_ = np.kron(Rinv @ Rinv.T, Sigma)
+        self.covariance_ = np.kron((Rinv @ Rinv.T)[:p, :p], Sigma)
         A = np.zeros((na + 1, l, l))
         A[0] = np.eye(l)
         for i in range(1, na + 1):
@@ -225,8 +243,12 @@ class ARX(_Polynomial):
         B = np.zeros((l, m, nb))
         for j in range(m):
             B[:, j, :] = Theta[l * na + j * nb: l * na + (j + 1) * nb].T
+        # A(q)(y - ȳ) = B(q)(u - ū) + c  <=>  A(q)(y - y_off) = B(q)(u - ū) with
+        # A(1)(y_off - ȳ) = c (least norm where A(1) is singular: an integrator)
+        y_off = ctx["y_off"] + (np.linalg.pinv(A.sum(axis=0)) @ intercept if self.center
+                                else 0.0)
         self.model_ = PolynomialModel(
-            A, B, nk, u_offset=ctx["u_off"], y_offset=ctx["y_off"], noise_variance=Sigma,
+            A, B, nk, u_offset=ctx["u_off"], y_offset=y_off, noise_variance=Sigma,
             family="ARX", dt=ctx["dt"], u_names=ctx["kw"].get("u_names"),
             y_names=ctx["kw"].get("y_names"),
             provenance=self._provenance(ctx, {"estimator": "least squares (QR)",

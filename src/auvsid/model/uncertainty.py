@@ -419,9 +419,21 @@ def eigenvalue_contains(band, eigenvalues):
     return out
 
 
+def _linear_part(model):
+    """(A, M, C, N) of the model's linear part: a polynomial model's own realisation of its
+    deterministic part (``state_space()``: Φ, Γ, H, D), else the lifted A, M, C, N."""
+    if callable(getattr(model, "state_space", None)):
+        return tuple(np.asarray(a) for a in model.state_space())
+    for a in ("A", "M", "C", "N"):
+        if not hasattr(model, a):
+            raise InputError(f"{type(model).__name__} has no state-space part (no {a}): no "
+                             "frequency response")
+    return (np.asarray(model.A), np.asarray(model.M), np.asarray(model.C),
+            np.asarray(model.N))
+
+
 def _freq_response(model, w):
-    A, M, C, N = (np.asarray(model.A), np.asarray(model.M), np.asarray(model.C),
-                  np.asarray(model.N))
+    A, M, C, N = _linear_part(model)
     n = A.shape[0]
     z = np.exp(1j * w)
     G = np.empty((w.size, C.shape[0], M.shape[1]), dtype=complex)
@@ -435,11 +447,12 @@ def frequency_band(model, uncertainty=None, *, freqs=None, level=0.95, method="d
     """Magnitude and phase bands of the frequency response of the linear part.
 
     G(e^{jωΔt}) = C (e^{jωΔt} I − A)^{-1} M + N from the lifted signal e (the inputs, for a
-    linear model) to the outputs.
+    linear model) to the outputs; for a polynomial model (ARX, ARMAX, OE, BJ) the realisation
+    of its deterministic part A^-1 B/F (``model.state_space()``), from the inputs.
 
     Parameters
     ----------
-    model : LiftedLinearPart with a registered parametrisation
+    model : LiftedLinearPart or PolynomialModel with a registered parametrisation
     freqs : array_like, shape (n_f,), optional
         Frequencies in Hz (default: 200 log-spaced up to the Nyquist frequency).
     level, method, n_samples, rng, uncertainty
@@ -455,10 +468,7 @@ def frequency_band(model, uncertainty=None, *, freqs=None, level=0.95, method="d
     """
     _check_method(method)
     unc = _resolve(model, uncertainty)
-    for a in ("A", "M", "C", "N"):
-        if not hasattr(model, a):
-            raise InputError(f"{type(model).__name__} has no state-space part (no {a}): no "
-                             "frequency response")
+    _linear_part(model)  # refuses a model without one
     nyq = 0.5 / float(model.dt)
     if freqs is None:
         f = np.logspace(np.log10(nyq) - 3, np.log10(nyq), 200)
