@@ -36,8 +36,12 @@ data sets"):
   of IOData), free run of the held-out one from its first 50 samples (``y_init``), fit % of
   u, v, r after them; beside it the 5-term least-squares manoeuvring model (regressors r, v,
   δ, |r| r, 1 → next r, next v and Δu, fitted on the same three runs, free run from the same
-  measured 50 samples). A model identified on the four zig-zags predicts the two ±35°
-  turning circles (beyond the zig-zags' rudder range): tactical diameter and steady turning
+  measured 50 samples); per fold, the search's own inner leave-one-out score of each
+  method's best candidate (``selection``) and, beside the defaults, the ship's own
+  AUV-aware model ``identify(..., vehicle="kvlcc2-mmg")`` (commands δ and the propeller rate
+  n = rpm / 60, the same folds and start). A model identified on the four zig-zags (each
+  of the three) predicts the two ±35° turning circles (beyond the zig-zags' rudder
+  range): tactical diameter and steady turning
   rate from the predicted u, v, r integrated to a track, against the recorded run's and
   against the recorded u, v, r integrated the same way (the integration floor); relative
   errors are of the magnitudes (a steady turning rate's sign is the side of the turn).
@@ -372,9 +376,36 @@ def _fits(data, y_sim, window):
     return {c: _num(v, 2) for c, v in zip(data.y_names, f, strict=True)}
 
 
+def _selection_scores(model) -> dict:
+    """The search's own validation of each candidate family: the best held-out (inner
+    leave-one-experiment-out) score per method, and the reason of the choice."""
+    sel = model.provenance.get("selection", {}) or {}
+    best: dict = {}
+    for c in sel.get("candidates", []):
+        s = c.get("score")
+        key = c.get("method")
+        if key not in best or (s is not None and (best[key] is None or s > best[key])):
+            best[key] = s
+    return {"best_inner_score_by_method": best, "reason": sel.get("reason")}
+
+
+def _with_rps(runs):
+    """The runs with the commands [δ (rad), n (rps)] that the ship's layout takes."""
+    out = []
+    for z in runs:
+        u = np.column_stack([z.u[:, 0], z.u[:, 1] / 60.0])
+        units = {k: v for k, v in z.units.items() if k != "rpm"}
+        out.append(type(z)(t=z.t, u=u, y=z.y, dt=z.dt, u_names=["delta", "n"],
+                           y_names=z.y_names, units={**units, "n": "1/s"}, meta=dict(z.meta)))
+    return out
+
+
 def kvlcc2(root, quick):
     tests = datasets.kvlcc2_marin(root, decimate=4)
     zz, tcs = tests.zigzags, tests.turning_circles
+    # the same runs with the propeller rate, for the ship's own AUV-aware model (vehicle=)
+    ship = datasets.kvlcc2_marin(root, inputs=("delta", "rpm"), decimate=4)
+    zz_n, tcs_n = _with_rps(ship.zigzags), _with_rps(ship.turning_circles)
     names = [z.meta["run"] for z in zz]
     folds = {}
     held = names[:1] if quick else names
@@ -388,36 +419,51 @@ def kvlcc2(root, quick):
         y_ls = ls_manoeuvring_run(theta, zz[i], WINDOW)
         d = _describe(model)
         folds[name] = {"model": d, "label": _label(d), "fit_s": round(t, 1),
+                       "selection": _selection_scores(model),
                        "defaults_fit_percent": _fits(zz[i], y_sim, WINDOW),
                        "ls5_fit_percent": _fits(zz[i], y_ls, WINDOW)}
+        if not quick:
+            v_model, tv = _identify([z for j, z in enumerate(zz_n) if j != i],
+                                    vehicle="kvlcc2-mmg")
+            folds[name]["vehicle"] = {
+                "label": (v_model.provenance.get("selection", {}) or {}).get("label"),
+                "fit_s": round(tv, 1),
+                "fit_percent": _fits(zz_n[i], _free_run(v_model, zz_n[i], WINDOW), WINDOW)}
     out = {"decimate": 4, "dt": zz[0].dt, "window": WINDOW, "leave_one_out": folds}
     summary = {}
-    for key in ("defaults_fit_percent", "ls5_fit_percent"):
-        summary[key] = {c: {"min": min(f[key][c] if f[key][c] is not None else -np.inf
-                                      for f in folds.values()),
-                            "max": max(f[key][c] if f[key][c] is not None else -np.inf
-                                       for f in folds.values())}
-                        for c in ("u", "v", "r")}
+    for key in ("defaults_fit_percent", "ls5_fit_percent", "vehicle"):
+        rows = [f[key] if key != "vehicle" else f[key]["fit_percent"]
+                for f in folds.values() if key in f]
+        if not rows:
+            continue
+        summary[key if key != "vehicle" else "vehicle_fit_percent"] = {
+            c: {"min": min(r[c] if r[c] is not None else -np.inf for r in rows),
+                "max": max(r[c] if r[c] is not None else -np.inf for r in rows)}
+            for c in ("u", "v", "r")}
     out["leave_one_out_summary"] = json.loads(json.dumps(summary).replace("-Infinity", "null"))
 
     model, t = _identify(list(zz))
     theta = ls_manoeuvring_fit(zz)
     d = _describe(model)
+    v_model, tv = (None, 0.0) if quick else _identify(list(zz_n), vehicle="kvlcc2-mmg")
+    labels = ("defaults", "ls5") + (() if v_model is None else ("vehicle",))
     circles = {}
-    for run in tcs:
+    for run, run_n in zip(tcs, tcs_n, strict=True):
         y_sim = _free_run(model, run, WINDOW)
         y_ls = ls_manoeuvring_run(theta, run, WINDOW)
+        ys = {"defaults": y_sim, "ls5": y_ls}
+        if v_model is not None:
+            ys["vehicle"] = _free_run(v_model, run_n, WINDOW)
         rec = datasets.manoeuvre_figures(run)
         floor = datasets.manoeuvre_figures(run, predicted=run.y)
-        row = {"recorded": {}, "integrated_recorded_uvr": {}, "defaults": {}, "ls5": {}}
-        for label, y in (("defaults", y_sim), ("ls5", y_ls)):
+        row = {"recorded": {}, "integrated_recorded_uvr": {}, **{lab: {} for lab in labels}}
+        for label, y in ys.items():
             try:
                 row[label] = datasets.manoeuvre_figures(run, predicted=y)
             except Exception as exc:  # noqa: BLE001 - a prediction that never turns 180°
                 row[label] = {"error": str(exc).splitlines()[0]}
         row["recorded"], row["integrated_recorded_uvr"] = rec, floor
-        row["fit_percent"] = {"defaults": _fits(run, y_sim, WINDOW),
-                              "ls5": _fits(run, y_ls, WINDOW)}
+        row["fit_percent"] = {lab: _fits(run, y, WINDOW) for lab, y in ys.items()}
         rel = {}
         for fig in ("tactical_diameter", "steady_turning_rate"):
             ref = rec[fig]
@@ -425,17 +471,21 @@ def kvlcc2(root, quick):
             rel[fig] = {
                 lab: (_num(100 * (abs(row[lab][fig]) - abs(ref)) / abs(ref), 2)
                       if row[lab].get(fig) is not None else None)
-                for lab in ("integrated_recorded_uvr", "defaults", "ls5")}
+                for lab in ("integrated_recorded_uvr",) + labels}
             rel[fig]["defaults_vs_integrated"] = (
                 _num(100 * (abs(row["defaults"][fig]) - abs(floor[fig])) / abs(floor[fig]), 2)
                 if row["defaults"].get(fig) is not None else None)
         row["relative_error_percent"] = rel
-        for lab in ("recorded", "integrated_recorded_uvr", "defaults", "ls5"):
+        for lab in ("recorded", "integrated_recorded_uvr") + labels:
             row[lab] = {k: (_num(v, 6) if isinstance(v, (int, float)) else v)
                         for k, v in row[lab].items()}
         circles[run.meta["run"]] = row
     out["turning_circles"] = {"model": d, "label": _label(d), "fit_s": round(t, 1),
                               "runs": circles}
+    if v_model is not None:
+        out["turning_circles"]["vehicle"] = {
+            "label": (v_model.provenance.get("selection", {}) or {}).get("label"),
+            "fit_s": round(tv, 1)}
     return out
 
 
@@ -476,17 +526,21 @@ def _table(res):
                          f"({r['in_loop_rms_mm']} mm)")
     kv = res.get("kvlcc2")
     if kv:
-        lines.append("KVLCC2 leave-one-zig-zag-out, fit % u / v / r (defaults | 5-term LS)")
+        lines.append("KVLCC2 leave-one-zig-zag-out, fit % u / v / r (defaults | 5-term LS | "
+                     "vehicle='kvlcc2-mmg')")
         for name, f in kv["leave_one_out"].items():
             a, b = f["defaults_fit_percent"], f["ls5_fit_percent"]
+            c = f.get("vehicle", {}).get("fit_percent", {})
             lines.append(f"  {name:7s} {f['label']:36s} {a['u']} / {a['v']} / {a['r']} | "
-                         f"{b['u']} / {b['v']} / {b['r']}")
+                         f"{b['u']} / {b['v']} / {b['r']} | {c.get('u')} / {c.get('v')} / "
+                         f"{c.get('r')}")
         tc = kv["turning_circles"]
-        lines.append(f"  turning circles ({tc['label']}), relative error % (floor | defaults | LS)")
+        lines.append(f"  turning circles ({tc['label']}), relative error % (floor | defaults | "
+                     "LS | vehicle)")
         for name, r in tc["runs"].items():
             for fig, e in r["relative_error_percent"].items():
                 lines.append(f"  {name:7s} {fig:20s} {e['integrated_recorded_uvr']} | "
-                             f"{e['defaults']} | {e['ls5']}")
+                             f"{e['defaults']} | {e['ls5']} | {e.get('vehicle')}")
     for k, v in res.get("wall_s", {}).items():
         lines.append(f"wall {k}: {v} s")
     return "\n".join(lines)
