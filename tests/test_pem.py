@@ -360,3 +360,43 @@ def test_bench_results_claims():
     if "skipped" not in cd:
         assert cd["refine"]["refined"] and cd["refine"]["validation_fit_percent"] >= 78.0
         assert cd["refine"]["validation_fit_percent"] > cd["defaults"]["validation_fit_percent"]
+
+
+def test_polynomial_feedback_basis_recovery_and_gradient():
+    # a Duffing-like system (cubic output feedback), the polynomial kind of the feedback
+    # basis: its derivative, the refinement's Jacobian, and noise-free recovery
+    from auvsid.basis import fourier_derivative, fourier_features
+    from auvsid.identify.pem import add_feedback
+
+    lo, hi = np.array([-2.0]), np.array([1.5])
+    x = np.linspace(-1.9, 1.4, 7)[:, None]
+    h = 1e-6
+    fd = (fourier_features(x + h, lo, hi, 2, "poly") - fourier_features(x - h, lo, hi, 2,
+                                                                          "poly")) / (2 * h)
+    np.testing.assert_allclose(fourier_derivative(x, lo, hi, 2, "poly"), fd, rtol=1e-7, atol=1e-8)
+    with pytest.raises(InputError, match="kind"):
+        FourierBasis([-1.0], [1.0], 1, kind="poly")
+    rng = np.random.default_rng(16)
+    u = 0.5 * rng.standard_normal((1500, 1))
+    lin = HammersteinModel([[1.6, -0.8], [1.0, 0.0]], [[0.1], [0.0]], [[1.0, 0.2]], [[0.0]])
+    fb = FeedbackBasis.from_data(lin.simulate(u), 1, margin=1.0, kind="poly")
+    true = add_feedback(lin, fb)
+    true.M = true.M.copy()
+    true.M[0, 1:] = [0.01, -0.05]  # quadratic and cubic stiffness
+    y = true.simulate(u)
+    assert np.all(np.isfinite(y))
+    start = perturbed(true, np.random.default_rng(17), 0.002)
+    prob, th = refinement_problem(start, u[:300], y[:300])
+    r, J, _ = prob.evaluate(th, want_jac=True)
+    Jfd = np.empty_like(J)
+    for i in range(th.size):
+        e = np.zeros_like(th)
+        e[i] = 1e-6
+        Jfd[:, i] = (prob.evaluate(th + e)[0] - prob.evaluate(th - e)[0]) / 2e-6
+    np.testing.assert_allclose(J, Jfd, rtol=1e-6, atol=1e-6 * np.abs(J).max())
+    m = refine(start, u, y)
+    assert np.abs(markov(m) - markov(true)).max() < 1e-8
+    assert np.abs(m.simulate(u, x0=m.provenance["refinement"]["x0"][0]) - y).max() < 1e-8
+    back = model_from_dict(m.to_dict())
+    assert back.feedback_basis.kind == "poly"
+    np.testing.assert_array_equal(back.simulate(u[:50]), m.simulate(u[:50]))

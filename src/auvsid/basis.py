@@ -61,6 +61,9 @@ __all__ = [
 ]
 
 KINDS = ("fourier", "halfcos")
+#: kinds of the feedback basis: the trigonometric ones and "poly", s^p for p = 2..2N_h + 1
+#: with s the output scaled to [-1, 1] on its range (a cubic stiffness that extrapolates)
+FEEDBACK_KINDS = KINDS + ("poly",)
 #: Gram condition number above which :class:`ConditioningWarning` is raised.
 CONDITION_LIMIT = 1e10
 #: Gram eigenvalues below RANK_TOL * λ_max count as rank loss (:class:`ExcitationWarning`).
@@ -104,11 +107,14 @@ def fourier_features(x, lo, hi, harmonics: int, kind: str = "fourier", constant:
     >>> fourier_features(np.array([[0.0]]), np.array([-1.0]), np.array([1.0]), 1)
     array([[1., 0.]])
     """
-    if kind not in KINDS:
-        raise InputError(f"kind must be one of {KINDS}, got {kind!r}")
+    if kind not in FEEDBACK_KINDS:
+        raise InputError(f"kind must be one of {FEEDBACK_KINDS}, got {kind!r}")
     x = np.ascontiguousarray(x, dtype=float)
     n, m = x.shape
     out = np.empty((n, m * n_functions(harmonics, constant)))
+    if kind == "poly":
+        return _k.poly_rows(x, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float),
+                            int(harmonics), bool(constant), out)
     return _k.trig_rows(x, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float),
                         int(harmonics), kind == "halfcos", bool(constant), out)
 
@@ -136,6 +142,12 @@ def fourier_derivative(x, lo, hi, harmonics: int, kind: str = "fourier"):
                 w = k * np.pi / xd
                 out[:, c0 + 2 * (k - 1)] = -w * np.sin(k * base)
                 out[:, c0 + 2 * (k - 1) + 1] = w * np.cos(k * base)
+        elif kind == "poly":
+            xm = 0.5 * (hi[j] + lo[j])
+            xd = 0.5 * (hi[j] - lo[j])
+            s = (x[:, j] - xm) / xd
+            for p in range(2, 2 * harmonics + 2):
+                out[:, c0 + p - 2] = p * s ** (p - 1) / xd
         else:
             span = hi[j] - lo[j]
             base = np.pi * (x[:, j] - lo[j]) / span
@@ -362,12 +374,13 @@ class _TrigBasis:
 
     _role = "x"
     _kind_name = "basis"
+    _kinds = KINDS
 
     def __init__(self, lo, hi, harmonics, kind="fourier", seed_literal=False, names=None):
         self.lo, self.hi = _check_ranges(lo, hi)
         self.harmonics = _check_harmonics(harmonics)
-        if kind not in KINDS:
-            raise InputError(f"kind must be one of {KINDS}, got {kind!r}")
+        if kind not in self._kinds:
+            raise InputError(f"kind must be one of {self._kinds}, got {kind!r}")
         self.kind = kind
         self.seed_literal = bool(seed_literal)
         m = self.lo.shape[0]
@@ -408,6 +421,8 @@ class _TrigBasis:
             if self.kind == "fourier":
                 for k in range(1, self.harmonics + 1):
                     out += [f"{name}_cos{k}", f"{name}_sin{k}"]
+            elif self.kind == "poly":
+                out += [f"{name}_p{p}" for p in range(2, 2 * self.harmonics + 2)]
             else:
                 out += [f"{name}_hc{k}" for k in range(1, 2 * self.harmonics + 1)]
         return out
@@ -452,6 +467,9 @@ class _TrigBasis:
         ``noise_std`` is a scalar or one value per channel; de-attenuate estimated
         coefficients with ``M1 <- M1_hat * rho`` (:func:`deattenuate`).
         """
+        if self.kind == "poly":
+            raise InputError("attenuation factors are those of the trigonometric bases; the "
+                             "polynomial kind has none")
         return attenuation_factors(
             self.harmonics, self.lo, self.hi, noise_std, self.kind, self.seed_literal
         )
@@ -632,6 +650,7 @@ class FeedbackBasis(_TrigBasis):
 
     _role = "y"
     _kind_name = "output"
+    _kinds = FEEDBACK_KINDS
 
     def __init__(self, lo, hi, harmonics, kind="fourier", seed_literal=False, names=None):
         super().__init__(lo, hi, harmonics, kind, seed_literal, names)

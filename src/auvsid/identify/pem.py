@@ -37,7 +37,7 @@ from auvsid.kernels.pem import (
 from auvsid.model.base import StabilityWarning, json_safe
 from auvsid.model.parametrisation import from_theta, to_theta
 
-__all__ = ["FOCUSES", "refine", "refinement_problem"]
+__all__ = ["FOCUSES", "add_feedback", "refine", "refinement_problem"]
 
 FOCUSES = ("simulation", "prediction")
 #: eigenvalue radius the end point is projected inside when ``stable=True``
@@ -293,6 +293,50 @@ def _initial_states(model, us, ys, skip, mode):
                 out.append(np.asarray(model.estimate_x0(u[:w], y[:w]), float))
         except (InputError, np.linalg.LinAlgError):
             out.append(np.zeros(n))
+    return out
+
+
+def add_feedback(model, feedback_basis):
+    """The model with a (fitted) feedback basis added at zero coefficients, a start for
+    :func:`refine`: M2 = 0, N2 = 0, so the start's free run is the model's own.
+
+    Parameters
+    ----------
+    model : HammersteinModel
+        Without a feedback basis.
+    feedback_basis : FeedbackBasis
+        Fitted on the output deviations y - model.y_offset (e.g. ``kind="poly"``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from auvsid.basis import FeedbackBasis
+    >>> from auvsid.model import HammersteinModel
+    >>> m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]])
+    >>> fb = FeedbackBasis.from_data(np.linspace(-1, 1, 50)[:, None], 1, kind="poly")
+    >>> add_feedback(m, fb).M.tolist()
+    [[1.0, 0.0, 0.0]]
+    """
+    from auvsid.basis import FeedbackBasis
+    from auvsid.model.hammerstein import HammersteinModel
+
+    if not isinstance(model, HammersteinModel) or model.feedback_basis is not None:
+        raise InputError("add_feedback takes a HammersteinModel without a feedback basis")
+    if not isinstance(feedback_basis, FeedbackBasis) or not feedback_basis.is_fitted:
+        raise InputError("feedback_basis must be a fitted FeedbackBasis")
+    r2 = feedback_basis.n_features
+    d = model.to_dict()
+    d.pop("uncertainty", None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StabilityWarning)
+        out = HammersteinModel(
+            model.A, np.hstack([model.M, np.zeros((model.n_states, r2))]), model.C,
+            np.hstack([model.N, np.zeros((model.n_outputs, r2))]), dt=model.dt,
+            input_basis=model.input_basis, feedback_basis=feedback_basis,
+            u_offset=model.u_offset, y_offset=model.y_offset, u_names=model.u_names,
+            y_names=model.y_names, units=model.units, provenance=d["provenance"],
+            known_unstable=True)
+    out.known_unstable = model.known_unstable
     return out
 
 

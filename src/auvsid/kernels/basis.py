@@ -34,6 +34,8 @@ __all__ = [
     "deflate_rows",
     "feedback_row",
     "n_functions",
+    "poly_row",
+    "poly_rows",
     "trig_channel",
     "trig_row",
     "trig_rows",
@@ -55,6 +57,9 @@ class FeedbackArgs(NamedTuple):
         The seed's literal ζ (constants, no deflation).
     T : ndarray, shape (1 + l, r2)
         Deflation matrix (ignored when ``literal``).
+    poly : bool
+        The polynomial feedback kind s^p, p = 2..2N_h + 1 (:func:`poly_row`) instead of a
+        trigonometric one (default False).
     """
 
     lo: np.ndarray
@@ -63,6 +68,7 @@ class FeedbackArgs(NamedTuple):
     halfcos: bool
     literal: bool
     T: np.ndarray
+    poly: bool = False
 
 
 def n_functions(harmonics: int, constant: bool = False) -> int:
@@ -122,6 +128,36 @@ def trig_rows(x, lo, hi, harmonics, halfcos, constant, out):
 
 
 @njit(inline="always")  # inlined into the per-sample loops
+def poly_row(x, lo, hi, harmonics, constant, out):
+    """Polynomial basis of one sample x (m,) into out (m q,): per channel s^p,
+    p = 2..2N_h + 1, with s = (x - x_m)/x_d the channel's value scaled to [-1, 1] on its range
+    (q = 2N_h functions, as the trigonometric kinds; led by 1 with ``constant``).
+
+    >>> import numpy as np
+    >>> poly_row(np.array([0.5]), np.array([-1.0]), np.array([1.0]), 1, False, np.zeros(2))
+    array([0.25 , 0.125])
+    """
+    c = 0
+    for j in range(x.shape[0]):
+        if constant:
+            out[c] = 1.0
+            c += 1
+        s = (x[j] - 0.5 * (hi[j] + lo[j])) / (0.5 * (hi[j] - lo[j]))
+        for p in range(2, 2 * harmonics + 2):
+            out[c] = s ** p
+            c += 1
+    return out
+
+
+@njit
+def poly_rows(x, lo, hi, harmonics, constant, out):
+    """:func:`poly_row` of every row of x (N, m) into out (N, m q); returns ``out``."""
+    for i in range(x.shape[0]):
+        poly_row(x[i], lo, hi, harmonics, constant, out[i])
+    return out
+
+
+@njit(inline="always")  # inlined into the per-sample loops
 def clip_row(x, lo, hi, out):
     """out = min(max(x, lo), hi) elementwise, one row; returns the number clipped."""
     n_clip = 0
@@ -167,7 +203,10 @@ def feedback_row(y, fb, yc, out):
     ``fb`` is a :class:`FeedbackArgs`. Returns the number of clipped channels.
     """
     n_clip = clip_row(y, fb.lo, fb.hi, yc)
-    trig_row(yc, fb.lo, fb.hi, fb.harmonics, fb.halfcos, fb.literal, out)
+    if fb.poly:
+        poly_row(yc, fb.lo, fb.hi, fb.harmonics, fb.literal, out)
+    else:
+        trig_row(yc, fb.lo, fb.hi, fb.harmonics, fb.halfcos, fb.literal, out)
     if not fb.literal:
         deflate_row(out, yc, fb.T)
     return n_clip

@@ -65,7 +65,7 @@ def feedback_and_jacobian(y, lo, hi, harmonics, kind, literal, T, z, G):
 
     Per channel j with range [lo, hi] and clip ỹ = min(max(y, lo), hi), q functions
     (Fourier: cos kθ, sin kθ with θ = π (ỹ - x_m)/x_d; half-cosine: cos(kπ (ỹ - lo)/(hi - lo));
-    polynomial: s^p, p = 2..harmonics + 1 with s = (ỹ - x_m)/x_d), led by the constant 1
+    polynomial: s^p, p = 2..2 harmonics + 1 with s = (ỹ - x_m)/x_d), led by the constant 1
     when ``literal``; then the deflation ζ⊥ = ζ - T[0] - ỹᵀ T[1:] unless ``literal``
     (docs/theory/hammerstein.md).  The derivative is zero in a clipped channel.
     """
@@ -112,7 +112,7 @@ def feedback_and_jacobian(y, lo, hi, harmonics, kind, literal, T, z, G):
                 G[c0 + k - 1, j] = -(k * np.pi / span) * np.sin(k * base) * inside
         else:
             s = (v - xm) / xd
-            for p in range(2, harmonics + 2):
+            for p in range(2, 2 * harmonics + 2):
                 z[c0 + p - 2] = s ** p
                 G[c0 + p - 2, j] = p * s ** (p - 1) / xd * inside
     if not literal:

@@ -273,7 +273,7 @@ class HammersteinModel(LiftedLinearPart):
             return FeedbackArgs(np.zeros(l), np.ones(l), 1, False, True, np.zeros((1, 0)))
         T = fb.T_ if fb.T_ is not None else np.zeros((1 + l, fb.n_features))
         return FeedbackArgs(fb.lo, fb.hi, fb.harmonics, fb.kind == "halfcos", fb.seed_literal,
-                            np.ascontiguousarray(T))
+                            np.ascontiguousarray(T), fb.kind == "poly")
 
     def _x0(self, x0):
         if x0 is None:

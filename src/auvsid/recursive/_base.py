@@ -495,6 +495,9 @@ class RecursiveEstimator(RecursiveContract, _LiftedEstimator):
                 z -= ib.means_  # centring of the basis functions
             parts.append(z)
         if fb is not None:
+            if fb.kind not in ("fourier", "halfcos"):
+                raise InputError(f"the recursive estimators take trigonometric feedback bases, "
+                                 f"not {fb.kind!r}")
             yc = np.ascontiguousarray(clip_to_range(yd, fb.lo, fb.hi, fb.names,
                                                     what="output values"))
             z = K.trig_features(yc, fb.lo, fb.hi, fb.harmonics, fb.kind == "halfcos",
