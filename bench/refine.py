@@ -5,7 +5,10 @@ Two cases (docs/theory/pem.md, docs/benchmarks.md):
 - **Silverbox** (standard split, ``auvsid.datasets.silverbox``): PO-MOESP n = 2 (linear,
   horizon 20) fitted on the training part, then ``auvsid.refine`` (simulation focus, initial
   state estimated) on the same data; free-run RMS (mV) of both on the three tests, started
-  from their 50-sample windows (``simulate(u, y_init=y[:50])``) and scored after them.
+  from their 50-sample windows (``simulate(u, y_init=y[:50])``) and scored after them; and
+  the Hammerstein model with polynomial output feedback (``FeedbackBasis(kind="poly")``,
+  s² and s³ of the output scaled on its range, the Silverbox's cubic stiffness) made from
+  the same start by ``add_feedback`` at zero coefficients and refined.
 - **6-state MIMO system** (m = 2 inputs, l = 2 outputs, two lightly damped modes and two
   real poles), N = 10⁵ samples of white input, output noise at 10 % of the output std:
   PO-MOESP n = 6 (horizon 15), then ``refine``; criterion before and after, and the fit %
@@ -14,7 +17,8 @@ Two cases (docs/theory/pem.md, docs/benchmarks.md):
 - **identify(refine=...)**, the measurement behind its default: on the DaISy CD player arm
   (first 2/3 identify, last 1/3 validate from the least-squares initial state, as
   ``tests/test_daisy.py``), ``identify`` with its defaults and with ``refine=True``: wall
-  time (the faster of two runs each), chosen model, validation fit % (the order chosen on the estimation part only).
+  time (the faster of two runs each), chosen model, validation fit % (the order chosen on
+  the estimation part only).
 
 Times are wall-clock seconds of each step in the same run (BLAS single-threaded, the
 compiled kernels warmed on a short record first); the ratio is refine / subspace.
@@ -43,7 +47,9 @@ import numpy as np  # noqa: E402
 import auvsid  # noqa: E402
 from auvsid import datasets  # noqa: E402
 from auvsid._numba import HAVE_NUMBA  # noqa: E402
+from auvsid.basis import FeedbackBasis  # noqa: E402
 from auvsid.identify import MOESP, refine  # noqa: E402
+from auvsid.identify.pem import add_feedback  # noqa: E402
 from auvsid.metrics import fit_percent, rms_error  # noqa: E402
 from auvsid.model import HammersteinModel  # noqa: E402
 
@@ -107,11 +113,21 @@ def silverbox(root):
             out[k] = round(1e3 * float(rms_error(d.y, y_sim, skip=WINDOW)[0]), 4)
         return out
 
+    # the Hammerstein model with polynomial output feedback (cubic stiffness): the same
+    # linear start with the basis [s², s³] added at zero coefficients, then refined
+    fb = FeedbackBasis.from_data(tr.y - start.y_offset, 1, margin=1.0, kind="poly")
+    fstart = add_feedback(start, fb)
+    fref, t_fref = _timed(refine, fstart, tr.u, tr.y)
     return {"samples": int(tr.u.shape[0]), "model": "PO-MOESP n = 2, linear, horizon 20",
             "subspace_s": round(t_sub, 3), "refine_s": round(t_ref, 3),
             "ratio": round(t_ref / t_sub, 2),
             "rms_mv": {"subspace": rms(start), "refined": rms(ref)},
-            "refinement": _refinement(ref)}
+            "refinement": _refinement(ref),
+            "polynomial_feedback": {
+                "model": "the same start with the feedback basis kind 'poly' (s², s³, range "
+                         "the training outputs with margin 1.0) at zero coefficients, refined",
+                "refine_s": round(t_fref, 3), "ratio": round(t_fref / t_sub, 2),
+                "rms_mv": rms(fref), "refinement": _refinement(fref)}}
 
 
 def mimo(n_samples):
@@ -191,6 +207,9 @@ def main(argv=None):
         for k in ("subspace", "refined"):
             print(f"Silverbox {k:9s} RMS mV: " + ", ".join(
                 f"{t} {v}" for t, v in sb["rms_mv"][k].items()))
+        pf = sb["polynomial_feedback"]
+        print(f"Silverbox refined with polynomial feedback ({pf['refine_s']:.1f} s) RMS mV: "
+              + ", ".join(f"{t} {v}" for t, v in pf["rms_mv"].items()))
     e = res["mimo6"]["noise_free_fit_percent"]
     print(f"MIMO free-run fit to the noise-free output %: subspace {e['subspace']}, "
           f"refined {e['refined']}")

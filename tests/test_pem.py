@@ -356,6 +356,14 @@ def test_bench_results_claims():
         assert f["accepted"] and f["end_criterion"] <= f["start_criterion"]
         assert r["ratio"] == pytest.approx(r["refine_s"] / r["subspace_s"], abs=0.01)
     assert res["mimo6"]["samples"] == 100_000 and res["mimo6"]["n"] == 6
+    sb = res["silverbox"]
+    if "skipped" not in sb:
+        # the cubic stiffness is what the linear refinement misses: polynomial feedback
+        # brings every test an order of magnitude closer
+        pf = sb["polynomial_feedback"]
+        assert pf["refinement"]["accepted"]
+        for k, v in pf["rms_mv"].items():
+            assert v < 0.1 * sb["rms_mv"]["refined"][k]
     cd = res["identify_cd_player"]
     if "skipped" not in cd:
         assert cd["refine"]["refined"] and cd["refine"]["validation_fit_percent"] >= 78.0
