@@ -128,7 +128,7 @@ def test_compiled_kernels_equal_numpy_twins():
     np.testing.assert_allclose(J1, J2, rtol=1e-12, atol=1e-13)
     prob, th = refinement_problem(true, u[:150], y, focus="prediction")
     A, M, C, N1, K, x0s = prob.unpack(th)
-    args = (A, M, C, N1, K, x0s[0], prob.e[0], prob.yd[0], prob.limit, True)
+    args = (A, M, C, N1, K, x0s[0], prob.e[0], prob.Gm[0], prob.yd[0], prob.limit, True)
     J1, J2 = np.zeros((150, 1, prob.p)), np.zeros((150, 1, prob.p))
     E1, _ = prediction_residuals(*args, J1)
     E2, _ = python_version(prediction_residuals)(*args, J2)
@@ -408,3 +408,71 @@ def test_polynomial_feedback_basis_recovery_and_gradient():
     back = model_from_dict(m.to_dict())
     assert back.feedback_basis.kind == "poly"
     np.testing.assert_array_equal(back.simulate(u[:50]), m.simulate(u[:50]))
+
+
+def test_output_offset_is_a_refined_parameter():
+    # a system with an output (and input) offset, started from a wrong output offset: the
+    # offset is recovered exactly (noise-free) and its Jacobian columns, including the
+    # measured feedback's dependence on it in the prediction focus, equal finite differences
+    true, u = feedback_system()
+    u = u + 0.4
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        true = HammersteinModel.from_dict({**true.to_dict(), "u_offset": [0.4],
+                                           "y_offset": [0.7]})
+    y = true.simulate(u, x0=[0.3, 0.1])
+    start = perturbed(true, np.random.default_rng(2), 0.02)
+    start.y_offset = np.array([0.62])
+    theta, names = to_theta(start, "hammerstein-full")
+    assert names[-1] == "y_offset[0]" and theta[-1] == 0.62
+    assert from_theta(start, theta[:-1].tolist() + [0.7], "hammerstein-full").y_offset[0] == 0.7
+    for focus in ("simulation", "prediction"):
+        prob, th = refinement_problem(start, u[:300], y[:300], focus=focus)
+        r, J, _ = prob.evaluate(th, want_jac=True)
+        i = prob.p_m - 1  # the offset's column
+        e = np.zeros_like(th)
+        e[i] = 1e-6
+        fd = (prob.evaluate(th + e)[0] - prob.evaluate(th - e)[0]) / 2e-6
+        np.testing.assert_allclose(J[:, i], fd, rtol=1e-6, atol=1e-6 * np.abs(J[:, i]).max())
+        if focus == "simulation":  # ∂ε/∂y_offset = I (weighted): the feedback sees ŷ - y_offset
+            np.testing.assert_allclose(J[:, i], prob.w[0])
+        else:  # the measured feedback ζ⊥(y - y_offset) moves the state too
+            assert np.abs(J[:, i] - prob.w[0]).max() > 1e-3
+    m = refine(start, u, y)
+    assert abs(m.y_offset[0] - 0.7) < 1e-8
+    assert np.abs(markov(m) - markov(true)).max() < 1e-8
+    assert np.abs(m.simulate(u, x0=m.provenance["refinement"]["x0"][0]) - y).max() < 1e-8
+    assert m.uncertainty.names[-1] == "y_offset[0]"
+
+
+def test_free_run_band_of_a_refined_model_covers_with_the_offset():
+    # MOESP (order 2) on the de-meaned output, started with the data's mean as the output
+    # offset (biased by the static gain times the input's sample mean, several band widths)
+    # and refined by output error: the offset is estimated with the model and its spread
+    # is in the covariance, so the 95 % free-run band covers the noise-free validation
+    # output (small Monte Carlo; bench/uncertainty.py runs M >= 100)
+    from auvsid.identify import MOESP
+    from auvsid.model.uncertainty import simulation_band
+
+    A = np.array([[0.8, 0.3], [-0.3, 0.8]])
+    B = np.array([[0.5], [0.2]])
+    C = np.array([[1.0, 0.5]])
+    true = HammersteinModel(A, B, C, [[0.0]], y_offset=[0.3])
+    uv = np.random.default_rng(6).standard_normal((200, 1))
+    yv = true.simulate(uv)
+    cover, off_in = [], []
+    for s in range(30):
+        rng = np.random.default_rng(500 + s)
+        u = rng.standard_normal((600, 1))
+        y = true.simulate(u) + 0.1 * rng.standard_normal((600, 1))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            start = MOESP(order=2, center=False).fit(u, y - y.mean()).model_
+            start.y_offset = y.mean(axis=0)
+            m = refine(start, u, y)
+            b = simulation_band(m, uv, method="delta")
+        cover.append(np.mean((yv >= b["lower"]) & (yv <= b["upper"])))
+        sd = m.uncertainty.std()[-1]
+        off_in.append(abs(m.y_offset[0] - 0.3) < 1.96 * sd)
+    assert np.mean(cover) >= 0.9, np.mean(cover)
+    assert np.mean(off_in) >= 0.8, np.mean(off_in)

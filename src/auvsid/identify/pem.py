@@ -30,6 +30,7 @@ from auvsid.kernels.pem import (
     KIND_FOURIER,
     KIND_HALFCOS,
     KIND_POLY,
+    feedback_rows,
     n_model_params,
     prediction_residuals,
     simulation_residuals,
@@ -52,8 +53,10 @@ class _Problem:
     """The refinement criterion of one model structure over several experiments.
 
     θ = [θ_m, x0_0, ..., x0_{E-1}] with θ_m the ``"hammerstein-full"`` vector of the model
-    (vec A, vec M, vec C, vec N1 (, vec K)); residuals weighted per output by 1/std(y_j)
-    and stacked experiment by experiment, sample-major.
+    (vec A, vec M, vec C, vec N1 (, vec K), y_offset); residuals weighted per output by
+    1/std(y_j) (fixed at the start) and stacked experiment by experiment, sample-major.
+    ``yd`` and ``e`` hold the start's deviations; :meth:`evaluate` recomputes them at θ's
+    output offset.
     """
 
     def __init__(self, model, us, ys, focus, skip, estimate_x0, stable=False):
@@ -71,9 +74,7 @@ class _Problem:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RangeWarning)
             self.xi = [np.ascontiguousarray(model._xi(u)) for u in us]
-            self.e = ([np.ascontiguousarray(model._lifted(u, y)) for u, y in zip(us, ys,
-                                                                                  strict=True)]
-                      if self.with_k else None)
+        self.ys = [np.ascontiguousarray(y, dtype=float) for y in ys]
         self.yd = [np.ascontiguousarray(y - model.y_offset) for y in ys]
         pooled = np.concatenate([y[s:] for y, s in zip(self.yd, self.skip, strict=True)])
         std = pooled.std(axis=0)
@@ -91,6 +92,20 @@ class _Problem:
         else:
             self.fb = (np.zeros(self.l), np.ones(self.l), 1, KIND_FOURIER, False,
                        np.zeros((1 + self.l, 0)))
+        self.e, self.Gm = None, None
+        if self.with_k:
+            rows = [self.measured_feedback(yd) for yd in self.yd]
+            self.e = [np.ascontiguousarray(np.hstack([xi, z]))
+                      for xi, (z, _) in zip(self.xi, rows, strict=True)]
+            self.Gm = [g for _, g in rows]
+
+    def measured_feedback(self, yd):
+        """ζ⊥ (N, r2) and ∂ζ⊥/∂y (N, r2, l) at measured deviations ``yd`` (N, l)."""
+        return feedback_rows(np.ascontiguousarray(yd), *self.fb)
+
+    def offset(self, theta):
+        """The output offset y_offset (l,) in θ (the last l entries of θ_m)."""
+        return np.asarray(theta, float)[self.p_m - self.l:self.p_m]
 
     @property
     def p(self):
@@ -113,6 +128,7 @@ class _Problem:
         if self.with_k:
             K = theta[o:o + n * l].reshape(n, l)
             o += n * l
+        o += l  # y_offset (:meth:`offset`)
         if self.estimate_x0:
             x0s = [theta[o + i * n:o + (i + 1) * n] for i in range(self.n_exp)]
         else:
@@ -133,14 +149,18 @@ class _Problem:
             return np.full(self.n_res, np.nan), None, False
         rs, Js = [], []
         pm, n = self.p_m, self.n
+        y_off = self.offset(theta)
         for i in range(self.n_exp):
-            N_i = self.yd[i].shape[0]
+            yd = np.ascontiguousarray(self.ys[i] - y_off)
+            N_i = yd.shape[0]
             J = np.zeros((N_i, self.l, pm + n) if want_jac else (1, 1, 1))
             if self.with_k:
-                E, stop = prediction_residuals(A, M, C, N1, K, x0s[i], self.e[i], self.yd[i],
+                z, Gm = self.measured_feedback(yd)
+                e = np.ascontiguousarray(np.hstack([self.xi[i], z]))
+                E, stop = prediction_residuals(A, M, C, N1, K, x0s[i], e, Gm, yd,
                                                self.limit, want_jac, J)
             else:
-                E, stop = simulation_residuals(A, M, C, N1, x0s[i], self.xi[i], self.yd[i],
+                E, stop = simulation_residuals(A, M, C, N1, x0s[i], self.xi[i], yd,
                                                *self.fb, self.limit, want_jac, J)
             if stop >= 0:
                 return np.full(self.n_res, np.nan), None, False
@@ -165,8 +185,8 @@ class _Problem:
     def tangent(self, theta):
         """Tangent of the similarity orbit at θ, shape (p, n²): x' = (I + X)⁻¹ x.
 
-        dA = A X - X A, dM = -X M, dC = C X, dN1 = 0, dK = -X K, dx0 = -X x0
-        (McKelvey, Helmersson & Ribarits 2004).
+        dA = A X - X A, dM = -X M, dC = C X, dN1 = 0, dK = -X K, dy_offset = 0,
+        dx0 = -X x0 (McKelvey, Helmersson & Ribarits 2004).
         """
         A, M, C, N1, K, x0s = self.unpack(np.asarray(theta, float))
         n = self.n
@@ -179,6 +199,7 @@ class _Problem:
                          np.zeros(N1.size)]
                 if K is not None:
                     parts.append((-X @ K).ravel())
+                parts.append(np.zeros(self.l))
                 if self.estimate_x0:
                     parts += [-X @ x0 for x0 in x0s]
                 out[:, a * n + b] = np.concatenate(parts)
@@ -207,6 +228,7 @@ class _Problem:
         parts = [A.ravel(), M.ravel(), C.ravel(), N1.ravel()]
         if self.with_k:
             parts.append(K.ravel())
+        parts.append(self.offset(theta))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", StabilityWarning)
             return from_theta(template, np.concatenate(parts), PARAMETRISATION)
@@ -359,6 +381,7 @@ def refinement_problem(model, u, y=None, dt=None, *, focus="simulation", x0="est
     if focus == "prediction":
         theta_m.append((model.K if model.K is not None
                         else np.zeros((model.n_states, model.n_outputs))).ravel())
+    theta_m.append(np.asarray(model.y_offset, float).ravel())
     theta0 = np.concatenate(theta_m)
     if x0 == "estimate":
         theta0 = np.concatenate([theta0] + _initial_states(model, us, ys, skip, x0))
@@ -402,8 +425,10 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
     ----------
     model : HammersteinModel
         The start (typically a subspace estimate); linear, Hammerstein, or with nonlinear
-        output feedback (N2 = 0).  The bases stay fixed; A, M = [M1 M2], C, N1 (and K with
-        ``focus="prediction"``) are refined.
+        output feedback (N2 = 0).  The bases and the input offset stay fixed; A,
+        M = [M1 M2], C, N1, the output offset y_offset (and K with ``focus="prediction"``)
+        are refined; the feedback basis sees output deviations (the simulated ŷ, or the
+        measured y - y_offset with the prediction focus).
     u : array_like, shape (n_samples, m), list of such arrays, IOData or list of IOData
         Raw inputs (several experiments: one array each, as :func:`auvsid.identify`).
     y : array_like, shape (n_samples, l) or list of such arrays

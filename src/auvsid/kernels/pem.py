@@ -6,14 +6,16 @@ The model is the Hammerstein model with nonlinear feedback in deviation coordina
     x(k+1) = A x(k) + M1 ξ(k) + M2 ζ⊥(y(k)),   y(k) = C x(k) + N1 ξ(k),
 
 ξ(k) the (fixed) lifted input, ζ⊥ the deflated feedback basis.  The parameter vector of one
-experiment is θ = [vec A, vec M, vec C, vec N1, x0] (row-major; M = [M1 M2]); with the
-prediction focus vec K follows vec N1 (Ljung 1999, §4.3 innovation form).
+experiment is θ = [vec A, vec M, vec C, vec N1, y_offset, x0] (row-major; M = [M1 M2]);
+with the prediction focus vec K follows vec N1 (Ljung 1999, §4.3 innovation form).  The
+output offset is a parameter: the residual is ŷ(k) + y_offset - y_raw(k), the feedback basis
+sees deviations (the simulated ŷ, or the measured y_raw - y_offset with the prediction focus).
 
 *Simulation focus* (output error): the residual is ε(k) = ŷ(k) - y(k) with ŷ the free run,
 the feedback closed by the simulated output.  Its forward sensitivities S_x = ∂x/∂θ (n, p),
 S_y = ∂ŷ/∂θ (l, p) obey (Ljung 1999, §10.3, the gradient of the output-error criterion)
 
-    S_y(k)   = C S_x(k) + [∂C] x(k) + [∂N1] ξ(k),
+    S_y(k)   = C S_x(k) + [∂C] x(k) + [∂N1] ξ(k),        ∂ε/∂θ = S_y + [∂y_offset],
     S_x(k+1) = A S_x(k) + M2 G(k) S_y(k) + [∂A] x(k) + [∂M] e(k),   S_x(0) = [0 … I],
 
 G(k) = ∂ζ⊥/∂y at ŷ(k) (zero in a clipped channel), e = [ξ; ζ⊥(ŷ)].
@@ -23,7 +25,8 @@ the measured outputs in the feedback basis and in the correction,
 
     ŷ(k) = C x̂(k) + N1 ξ(k),   x̂(k+1) = A x̂(k) + M e(k) + K (y(k) - ŷ(k)),
 
-so S_x(k+1) = (A - K C) S_x(k) - K ([∂C] x̂ + [∂N1] ξ) + [∂A] x̂ + [∂M] e + [∂K] ε_y.
+so S_x(k+1) = (A - K C) S_x(k) - K ([∂C] x̂ + [∂N1] ξ + [∂y_offset]) + [∂A] x̂ + [∂M] e
++ [∂K] ε_y - M2 G_m(k) [∂y_offset], G_m = ∂ζ⊥/∂y at the measured deviation.
 
 The kernels are numba-compiled when numba is installed; the uncompiled functions are their
 NumPy twins (:func:`auvsid._numba.python_version`).  Nothing here imports from the rest of
@@ -41,6 +44,7 @@ __all__ = [
     "KIND_HALFCOS",
     "KIND_POLY",
     "feedback_and_jacobian",
+    "feedback_rows",
     "n_model_params",
     "prediction_residuals",
     "simulation_residuals",
@@ -51,12 +55,13 @@ KIND_FOURIER, KIND_HALFCOS, KIND_POLY = 0, 1, 2
 
 
 def n_model_params(n, l, r1, r2, with_k=False):
-    """Length of [vec A, vec M, vec C, vec N1 (, vec K)]: n² + n(r1 + r2) + l n + l r1 (+ n l).
+    """Length of [vec A, vec M, vec C, vec N1 (, vec K), y_offset]:
+    n² + n(r1 + r2) + l n + l r1 (+ n l) + l.
 
     >>> n_model_params(2, 1, 1, 0)
-    9
+    10
     """
-    return n * n + n * (r1 + r2) + l * n + l * r1 + (n * l if with_k else 0)
+    return n * n + n * (r1 + r2) + l * n + l * r1 + (n * l if with_k else 0) + l
 
 
 @njit(inline="always")
@@ -128,6 +133,32 @@ def feedback_and_jacobian(y, lo, hi, harmonics, kind, literal, T, z, G):
 
 
 @njit
+def feedback_rows(yd, lo, hi, harmonics, kind, literal, T):
+    """ζ⊥ and ∂ζ⊥/∂y of every sample: Z (N, r2), G (N, r2, l) (:func:`feedback_and_jacobian`).
+
+    ``yd`` (N, l) are output deviations y - y_offset; r2 = T.shape[1].
+    """
+    n_samp, l = yd.shape
+    r2 = T.shape[1]
+    Z = np.zeros((n_samp, r2))
+    G = np.zeros((n_samp, r2, l))
+    z = np.zeros(r2)
+    g = np.zeros((r2, l))
+    yk = np.zeros(l)
+    if r2 == 0:
+        return Z, G
+    for k in range(n_samp):
+        for j in range(l):
+            yk[j] = yd[k, j]
+        feedback_and_jacobian(yk, lo, hi, harmonics, kind, literal, T, z, g)
+        for c in range(r2):
+            Z[k, c] = z[c]
+            for a in range(l):
+                G[k, c, a] = g[c, a]
+    return Z, G
+
+
+@njit
 def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, literal, T,
                          limit, want_jac, J):
     """Free-run residuals ŷ - y and (optionally) their Jacobian for one experiment.
@@ -146,7 +177,8 @@ def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, litera
         Divergence guard: a free run with |ŷ_j| > limit_j stops (returns its step).
     want_jac : bool
     J : ndarray, shape (N, l, p)
-        Filled with ∂ε/∂θ for θ = [vec A, vec M, vec C, vec N1, x0] when ``want_jac``.
+        Filled with ∂ε/∂θ for θ = [vec A, vec M, vec C, vec N1, y_offset, x0] when
+        ``want_jac`` (the residual is ŷ + y_offset - y_raw; ``y`` is y_raw - y_offset).
 
     Returns
     -------
@@ -165,7 +197,8 @@ def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, litera
     oM = oA + n * n
     oC = oM + n * re
     oN = oC + l * n
-    oX = oN + l * r1
+    oO = oN + l * r1
+    oX = oO + l
     p = oX + n
     E = np.zeros((n_samp, l))
     x = x0.copy()
@@ -220,6 +253,9 @@ def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, litera
                     Sy[i, oN + i * r1 + j] += xi[k, j]
                 for c in range(p):
                     J[k, i, c] = Sy[i, c]
+                # ∂ε/∂y_offset = I; the simulated feedback ζ⊥(ŷ - y_offset) does not
+                # depend on it, so neither does the state (S_x's offset columns stay 0)
+                J[k, i, oO + i] += 1.0
             # S_x(k+1) = A S_x + M2 G S_y + [∂A] x + [∂M] e
             if r2 > 0:
                 for a in range(r2):
@@ -256,21 +292,25 @@ def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, litera
 
 
 @njit
-def prediction_residuals(A, M, C, N1, K, x0, e_all, y, limit, want_jac, J):
+def prediction_residuals(A, M, C, N1, K, x0, e_all, Gm, y, limit, want_jac, J):
     """One-step prediction residuals ŷ - y of the innovation form and their Jacobian.
 
     Parameters
     ----------
     A (n, n), M (n, r_e), C (l, n), N1 (l, r1), K (n, l), x0 (n,)
     e_all : ndarray, shape (N, r_e)
-        Lifted inputs [ξ(u); ζ⊥(y measured)] (the feedback from the data).
+        Lifted inputs [ξ(u); ζ⊥(y - y_offset)] (the feedback from the measured data).
+    Gm : ndarray, shape (N, r2, l)
+        ∂ζ⊥/∂y at the measured deviations (:func:`feedback_rows`); r2 = r_e - r1.
     y : ndarray, shape (N, l)
-        Measured outputs, deviation coordinates.
+        Measured outputs, deviation coordinates (y_raw - y_offset).
     limit : ndarray, shape (l,)
         Divergence guard on |ŷ|.
     want_jac : bool
     J : ndarray, shape (N, l, p)
-        ∂ε/∂θ for θ = [vec A, vec M, vec C, vec N1, vec K, x0].
+        ∂ε/∂θ for θ = [vec A, vec M, vec C, vec N1, vec K, y_offset, x0].  The offset
+        enters the residual (∂ŷ/∂y_offset = C S_x + I), the innovation (through K) and
+        the measured feedback: ∂ζ⊥(y - y_offset)/∂y_offset = -Gm.
 
     Returns
     -------
@@ -286,8 +326,10 @@ def prediction_residuals(A, M, C, N1, K, x0, e_all, y, limit, want_jac, J):
     oC = oM + n * re
     oN = oC + l * n
     oK = oN + l * r1
-    oX = oK + n * l
+    oO = oK + n * l
+    oX = oO + l
     p = oX + n
+    r2 = re - r1
     E = np.zeros((n_samp, l))
     x = x0.copy()
     xn = np.zeros(n)
@@ -329,9 +371,10 @@ def prediction_residuals(A, M, C, N1, K, x0, e_all, y, limit, want_jac, J):
                     Sy[i, oC + i * n + j] += x[j]
                 for j in range(r1):
                     Sy[i, oN + i * r1 + j] += e_all[k, j]
+                Sy[i, oO + i] += 1.0  # ŷ_raw = C x̂ + N1 ξ + y_offset
                 for c in range(p):
                     J[k, i, c] = Sy[i, c]
-            # S_x(k+1) = A S_x - K S_y + [∂A] x + [∂M] e + [∂K] ε
+            # S_x(k+1) = A S_x - K S_y + [∂A] x + [∂M] e + [∂K] ε - M2 Gm [∂y_offset]
             for i in range(n):
                 for c in range(p):
                     acc = 0.0
@@ -346,6 +389,10 @@ def prediction_residuals(A, M, C, N1, K, x0, e_all, y, limit, want_jac, J):
                     Sxn[i, oM + i * re + j] += e_all[k, j]
                 for a in range(l):
                     Sxn[i, oK + i * l + a] += eps[a]
+                    acc = 0.0
+                    for c in range(r2):
+                        acc += M[i, r1 + c] * Gm[k, c, a]
+                    Sxn[i, oO + a] -= acc
             for i in range(n):
                 for c in range(p):
                     Sx[i, c] = Sxn[i, c]

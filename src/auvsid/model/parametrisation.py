@@ -12,9 +12,10 @@ Registered here:
 
 ``"hammerstein-full"``
     :class:`~auvsid.model.HammersteinModel`, full parametrisation
-    θ = [vec A, vec M, vec C, vec N1 (, vec K)] (row-major; M = [M1 M2]; K only when the
-    template carries a Kalman gain).  N2, the bases, offsets and names are kept from the
-    template.  The full parametrisation is not identifiable (any similarity x' = S⁻¹ x gives
+    θ = [vec A, vec M, vec C, vec N1 (, vec K), y_offset] (row-major; M = [M1 M2]; K only
+    when the template carries a Kalman gain).  N2, the bases, the input offset and names
+    are kept from the template; the output offset is a parameter (the feedback basis sees
+    output deviations y - y_offset, docs/theory/pem.md).  The full parametrisation is not identifiable (any similarity x' = S⁻¹ x gives
     the same input-output model: n² directions of the Jacobian are null), which a covariance
     on the identifiable subspace handles (docs/theory/pem.md).
 
@@ -24,9 +25,9 @@ Examples
 >>> m = HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]])
 >>> theta, names = to_theta(m, "hammerstein-full")
 >>> theta.tolist(), names
-([0.5, 1.0, 1.0, 0.0], ['A[0,0]', 'M[0,0]', 'C[0,0]', 'N1[0,0]'])
->>> from_theta(m, [0.25, 1.0, 2.0, 0.0], "hammerstein-full").A.tolist()
-[[0.25]]
+([0.5, 1.0, 1.0, 0.0, 0.0], ['A[0,0]', 'M[0,0]', 'C[0,0]', 'N1[0,0]', 'y_offset[0]'])
+>>> from_theta(m, [0.25, 1.0, 2.0, 0.0, 0.1], "hammerstein-full").y_offset.tolist()
+[0.1]
 """
 
 from __future__ import annotations
@@ -107,6 +108,8 @@ def _hammerstein_to_theta(model):
     for name, a in hammerstein_blocks(model):
         theta.append(np.asarray(a, float).ravel())
         names += [f"{name}[{i},{j}]" for i in range(a.shape[0]) for j in range(a.shape[1])]
+    theta.append(np.asarray(model.y_offset, float).ravel())
+    names += [f"y_offset[{i}]" for i in range(model.n_outputs)]
     return np.concatenate(theta), names
 
 
@@ -115,7 +118,7 @@ def _hammerstein_from_theta(template, theta):
     from auvsid.model.hammerstein import HammersteinModel
 
     blocks = hammerstein_blocks(template)
-    p = sum(a.size for _, a in blocks)
+    p = sum(a.size for _, a in blocks) + template.n_outputs
     if theta.shape[0] != p:
         raise InputError(f"theta has {theta.shape[0]} values, the model's "
                          f"'hammerstein-full' parametrisation {p}")
@@ -137,6 +140,7 @@ def _hammerstein_from_theta(template, theta):
     m.N = N
     if "K" in vals:
         m.K = vals["K"]
+    m.y_offset = theta[off:off + template.n_outputs].copy()
     m.known_unstable = template.known_unstable
     return m
 
