@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from auvsid._threads import single_threaded_blas
 from auvsid._validation import InputError, as_matrix, as_vector
 from auvsid.basis import RangeWarning
 from auvsid.kernels.basis import FeedbackArgs
@@ -619,6 +620,11 @@ def x0_least_squares(A, C, resid, chunk=2048):
     >>> x0_least_squares(np.array([[0.5]]), np.array([[1.0]]), r).round(12).tolist()
     [3.0]
     """
+    with single_threaded_blas():  # a loop of small QR factorisations
+        return _x0_least_squares(A, C, resid, chunk)
+
+
+def _x0_least_squares(A, C, resid, chunk):
     n = A.shape[0]
     l = C.shape[0]
     n_samp = resid.shape[0]
