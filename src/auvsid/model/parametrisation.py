@@ -16,7 +16,8 @@ Registered here:
     when the template carries a Kalman gain).  N2, the bases, the input offset and names
     are kept from the template; the output offset is a parameter (the feedback basis sees
     output deviations y - y_offset, docs/theory/pem.md).  The full parametrisation is not
-    same input-output model: n² directions of the Jacobian are null), which a covariance
+    identifiable (any similarity x' = S⁻¹ x gives the same input-output model: n² directions
+    of the Jacobian are null), which a covariance
     on the identifiable subspace handles (docs/theory/pem.md).
 
 Examples
