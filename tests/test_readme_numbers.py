@@ -13,6 +13,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -500,3 +501,29 @@ def test_realdata_rows_follow_the_file():
     assert row == "| x: NARX na=3 nb=4 nk=0 degree 3 | 0.29 | 0.40 | diverges"
     assert _uvr({"u": -137.214, "v": 41.39, "r": 93.04}) == "\u2212137.2 / 41.4 / 93.0"
     assert _rel(-3.26) == "\u22123.3 %" and _rel(35.32) == "+35.3 %" and _rel(None) == "—"
+
+
+# ------------------------------------------------------------- identification of any vehicle
+def vehicle_identification_rows(d: dict) -> list[str]:
+    """The README table of `identify(..., vehicle=NAME)` (Other vehicles): per vehicle the
+    lowest fit over the seeds on each excited velocity, clean and at 20 dB."""
+    rows: dict = {}
+    for c in d["cases"]:
+        r = rows.setdefault(c["vehicle"], {"clean": {}, "eiv20db": {}, "excited": c["excited"],
+                                           "minutes": c["duration_s"] / 60})
+        for k in c["excited"]:
+            r[c["noise"]][k] = min(r[c["noise"]].get(k, np.inf), c["fit_percent"][k])
+
+    def cell(r, noise):
+        return " / ".join(f"{r[noise][k]:.1f}" for k in r["excited"]) + " %"
+
+    return [f"| `{v}` ({r['minutes']:.0f} min) | {' / '.join(r['excited'])} | "
+            f"{cell(r, 'clean')} | {cell(r, 'eiv20db')} |" for v, r in rows.items()]
+
+
+def test_vehicle_identification_table_follows_the_file():
+    d = _load("bench/results/vehicle_identification.json")
+    assert {c["seed"] for c in d["cases"]} == {0, 1}   # "seeds 0 and 1"
+    text = _readme()
+    for row in vehicle_identification_rows(d):
+        assert row in text, f"README lacks {row!r} (bench/results/vehicle_identification.json)"
