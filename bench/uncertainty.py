@@ -29,9 +29,9 @@ Cases:
    optimum); free run only (no eigenvalues).
 5. ``refined-oe``: x(k+1) = A x + B u (case 1's A, B), y = [1 0.5] x + v (white, std 0.1),
    N = 600; MOESP of order 2 refined by output error with :func:`auvsid.refine`, whose
-   Gauss–Newton covariance (full parametrisation, rank-deficient) is propagated. The
-   model's output offset is not among the refined parameters; its spread is not in the
-   band (``offset_std`` is reported next to the band's mean standard deviation).
+   Gauss–Newton covariance (full parametrisation, rank-deficient; the output offset is
+   among the refined parameters) is propagated (``offset_std``, the offset's spread over
+   the runs, is reported next to the band's mean standard deviation).
 6. ``arx`` / ``oe``: the second-order SISO system of case 1's first output path as an ARX
    (equation noise) and an OE (output noise) model from :mod:`auvsid.identify.polynomial`,
    when that module is present.
@@ -378,7 +378,7 @@ def main():
               f" {f(r['free_run_coverage_last_sample']):>6s} "
               f"{f(r['free_run_coverage_pointwise_sampling']):>9s} {r['seconds']:6.1f}")
     for r in refined:
-        print(f"{r['case']}: output offset std {r['offset_std']:.4f} (not in the band) against "
+        print(f"{r['case']}: output offset std {r['offset_std']:.4f} (a refined parameter) against "
               f"the band's mean std {r['mean_band_std']:.4f}")
     if sw:
         print(f"\nAR(1) regressor and noise, slope interval coverage (M = {sw['runs']}): white "
