@@ -527,3 +527,44 @@ def test_vehicle_identification_table_follows_the_file():
     text = _readme()
     for row in vehicle_identification_rows(d):
         assert row in text, f"README lacks {row!r} (bench/results/vehicle_identification.json)"
+
+
+# ----------------------------------------- the classic families against SIPPY; uncertainty
+def polynomial_uncertainty_phrases(poly: dict, unc: dict) -> list[str]:
+    """The README sentence under the uncertainty paragraph (Identification)."""
+    same = [c for c in poly["cases"] if c["same_estimator"]]
+    other = {c["family"]: c for c in poly["cases"] if not c["same_estimator"]}
+    speed = [c["speedup"] for c in poly["cases"]]
+    cases = unc["cases"] + unc["refined"]
+    eig = [c["eigenvalue_coverage_all"] for c in cases if c["eigenvalue_coverage_all"]
+           is not None]
+    free = [c["free_run_coverage_pointwise"] for c in cases]
+    runs = {c["runs"] for c in cases}
+    assert len(runs) == 1 and set(other) == {"ARMAX", "BJ"}
+    sw = unc["sandwich_vs_white"]
+    return [
+        f"On the same data as SIPPY {poly['config']['sippy_unipi']} (`bench/polynomial.py`), "
+        f"ARX and SIPPY's `OPT` ARMAX and OE agree with it to "
+        f"{max(c['max_abs_coefficient_difference'] for c in same):.0e} in the largest "
+        f"coefficient ({len(same)} cases), and auvsid is {min(speed):.0f}–{max(speed):.0f}× "
+        f"faster in the same run; SIPPY's default ARMAX (iterated least squares, stopped "
+        f"before the prediction-error optimum) and its BJ are other estimators "
+        f"({other['ARMAX']['max_abs_coefficient_difference']:.0e} and "
+        f"{other['BJ']['max_abs_coefficient_difference']:.0e} apart).",
+        f"In M = {runs.pop()} simulated runs per case (`bench/uncertainty.py`: state "
+        f"regressions, a Hammerstein regression, NARX, ARX, OE and a model refined by "
+        f"`auvsid.refine`), the 95 % eigenvalue regions hold every true eigenvalue in "
+        f"{100 * min(eig):.1f}–{100 * max(eig):.1f} % of the runs and the free-run bands the "
+        f"noise-free output at {100 * min(free):.1f}–{100 * max(free):.1f} % of the samples; "
+        f"with coloured residuals the sandwich's interval covers "
+        f"{100 * sw['coverage_sandwich']:.1f} % where the white formula's covers "
+        f"{100 * sw['coverage_white']:.1f} %.",
+    ]
+
+
+def test_polynomial_and_uncertainty_sentence_follows_the_files():
+    phrases = polynomial_uncertainty_phrases(_load("bench/results/polynomial.json"),
+                                             _load("bench/results/uncertainty.json"))
+    text = _readme()
+    for phrase in phrases:
+        assert re.sub(r"\s+", " ", phrase) in text, f"README lacks {phrase!r}"
