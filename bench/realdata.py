@@ -39,10 +39,15 @@ data sets"):
   measured 50 samples); per fold, the search's own inner leave-one-out score of each
   method's best candidate (``selection``) and, beside the defaults, the ship's own
   AUV-aware model ``identify(..., vehicle="kvlcc2-mmg")`` (commands δ and the propeller rate
-  n = rpm / 60, the same folds and start). A model identified on the four zig-zags (each
-  of the three) predicts the two ±35° turning circles (beyond the zig-zags' rudder
-  range): tactical diameter and steady turning
-  rate from the predicted u, v, r integrated to a track, against the recorded run's and
+  n = rpm / 60, the same folds and start); per fold also unrefined against refined
+  (``refinement``): the defaults' NARX structure by least squares only
+  (``focus="prediction"``) against its output-error refinement, and the fold's best subspace
+  candidate (inner score) against ``auvsid.refine`` of it (simulation focus, training runs
+  scored after their first 50 samples), held-out fits and training criterion start / end;
+  ``refinement_summary`` names the folds where the held-out r rises, falls or stays. A
+  model identified on the four zig-zags (each of the three) predicts the two ±35° turning
+  circles (beyond the zig-zags' rudder range): tactical diameter and steady turning rate from
+  the predicted u, v, r integrated to a track, against the recorded run's and
   against the recorded u, v, r integrated the same way (the integration floor); relative
   errors are of the magnitudes (a steady turning rate's sign is the side of the turn).
 
@@ -400,6 +405,79 @@ def _with_rps(runs):
     return out
 
 
+SUBSPACE = ("po-moesp", "eiv", "pbsid")
+
+
+def _best_subspace(model):
+    """The fold's best subspace candidate by the search's own inner validation score."""
+    cands = [c for c in (model.provenance.get("selection", {}) or {}).get("candidates", [])
+             if c.get("method") in SUBSPACE and c.get("score") is not None]
+    return max(cands, key=lambda c: c["score"]) if cands else None
+
+
+def kvlcc2_refinement(model, train, held):
+    """Unrefined against refined on one fold, the held-out run free from its first WINDOW
+    samples: (a) the chosen NARX structure by least squares only (``focus="prediction"``)
+    against its output-error refinement (the defaults); (b) the fold's best subspace
+    candidate (its inner score) against ``auvsid.refine`` of it (simulation focus, the
+    training runs scored after their first WINDOW samples)."""
+    from auvsid.identify.narx import NARX
+
+    out = {}
+    params = dict(model.provenance.get("params", {}))
+    if type(model).__name__ == "NARXModel":
+        t0 = time.perf_counter()
+        ls = NARX(**{**params, "focus": "prediction"}).fit(train).model_
+        t_ls = time.perf_counter() - t0
+        ref = model.provenance["refinement"]
+        out["narx"] = {
+            "structure": {k: params.get(k) for k in ("na", "nb", "nk", "degree", "input_degree",
+                                                     "cross", "abs_terms", "max_nfev")},
+            "unrefined": "least squares (focus='prediction')",
+            "refined": "output error (the defaults' model)",
+            "unrefined_fit_percent": _fits(held, _free_run(ls, held, WINDOW), WINDOW),
+            "refined_fit_percent": _fits(held, _free_run(model, held, WINDOW), WINDOW),
+            "criterion_start": _num(ref.get("criterion_start"), 6),
+            "criterion_end": _num(ref.get("criterion"), 6),
+            "nfev": ref.get("nfev"), "stop": ref.get("message"), "kept": ref.get("kept"),
+            "least_squares_s": round(t_ls, 3)}
+    best = _best_subspace(model)
+    if best is not None:
+        kw = {"method": best["method"], "order": best["order"]}
+        if best.get("harmonics"):
+            kw["harmonics"] = best["harmonics"]
+        m0, t_fit = _identify(train, **kw)
+        A = getattr(m0, "A", None)
+        rec = {"candidate": {**kw, "inner_score": best["score"]}, "fit_s": round(t_fit, 3),
+               "start_spectral_radius": (None if A is None else
+                                         _num(float(np.max(np.abs(np.linalg.eigvals(A)))), 6)),
+               "unrefined_fit_percent": _fits(held, _free_run(m0, held, WINDOW), WINDOW)}
+        t0 = time.perf_counter()
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                m1 = auvsid.refine(m0, [z.u for z in train], [z.y for z in train],
+                                   y_init=WINDOW)
+        except Exception as exc:  # noqa: BLE001 - a start whose free run diverges
+            rec["error"] = str(exc).splitlines()[0]
+        else:
+            r = m1.provenance["refinement"]
+            rec.update({"refined_fit_percent": _fits(held, _free_run(m1, held, WINDOW), WINDOW),
+                        "criterion_start": _num(r["start_criterion"], 6),
+                        "criterion_end": _num(r["end_criterion"], 6),
+                        "nfev": r["nfev"], "stop": r["stop_reason"],
+                        "accepted": r["accepted"]})
+        rec["refine_s"] = round(time.perf_counter() - t0, 3)
+        out["state_space"] = rec
+    for rec in out.values():
+        a, b = rec.get("unrefined_fit_percent", {}), rec.get("refined_fit_percent", {})
+        if a.get("r") is not None and b.get("r") is not None:
+            rec["r_gain"] = _num(b["r"] - a["r"], 2)
+            # None: the same held-out r (refine returned its start)
+            rec["improves_r"] = None if b["r"] == a["r"] else bool(b["r"] > a["r"])
+    return out
+
+
 def kvlcc2(root, quick):
     tests = datasets.kvlcc2_marin(root, decimate=4)
     zz, tcs = tests.zigzags, tests.turning_circles
@@ -421,7 +499,8 @@ def kvlcc2(root, quick):
         folds[name] = {"model": d, "label": _label(d), "fit_s": round(t, 1),
                        "selection": _selection_scores(model),
                        "defaults_fit_percent": _fits(zz[i], y_sim, WINDOW),
-                       "ls5_fit_percent": _fits(zz[i], y_ls, WINDOW)}
+                       "ls5_fit_percent": _fits(zz[i], y_ls, WINDOW),
+                       "refinement": kvlcc2_refinement(model, train, zz[i])}
         if not quick:
             v_model, tv = _identify([z for j, z in enumerate(zz_n) if j != i],
                                     vehicle="kvlcc2-mmg")
@@ -441,6 +520,15 @@ def kvlcc2(root, quick):
                 "max": max(r[c] if r[c] is not None else -np.inf for r in rows)}
             for c in ("u", "v", "r")}
     out["leave_one_out_summary"] = json.loads(json.dumps(summary).replace("-Infinity", "null"))
+    out["refinement_summary"] = {
+        key: {"folds_improving_r": [n for n, f in folds.items()
+                                    if f["refinement"].get(key, {}).get("improves_r")],
+              "folds_worsening_r": [n for n, f in folds.items()
+                                    if f["refinement"].get(key, {}).get("improves_r") is False],
+              "folds_unchanged_r": [n for n, f in folds.items()
+                                    if f["refinement"].get(key, {}).get("r_gain") == 0],
+              "r_gain": {n: f["refinement"].get(key, {}).get("r_gain") for n, f in folds.items()}}
+        for key in ("narx", "state_space")}
 
     model, t = _identify(list(zz))
     theta = ls_manoeuvring_fit(zz)
@@ -534,6 +622,17 @@ def _table(res):
             lines.append(f"  {name:7s} {f['label']:36s} {a['u']} / {a['v']} / {a['r']} | "
                          f"{b['u']} / {b['v']} / {b['r']} | {c.get('u')} / {c.get('v')} / "
                          f"{c.get('r')}")
+        lines.append("  refinement, held-out fit % u / v / r unrefined -> refined (criterion "
+                     "start -> end on the training runs)")
+        for name, f in kv["leave_one_out"].items():
+            for key, r in f.get("refinement", {}).items():
+                a, b = r.get("unrefined_fit_percent", {}), r.get("refined_fit_percent", {})
+                what = (f"NARX deg {r['structure']['degree']}" if key == "narx" else
+                        f"{r['candidate']['method']} n={r['candidate']['order']}")
+                lines.append(f"  {name:7s} {what:16s} {a.get('u')} / {a.get('v')} / {a.get('r')}"
+                             f" -> {b.get('u')} / {b.get('v')} / {b.get('r')}  (criterion "
+                             f"{r.get('criterion_start')} -> {r.get('criterion_end')}"
+                             f"{', ' + r['error'] if 'error' in r else ''})")
         tc = kv["turning_circles"]
         lines.append(f"  turning circles ({tc['label']}), relative error % (floor | defaults | "
                      "LS | vehicle)")

@@ -6,7 +6,11 @@ loudly the day it is met). The data are read where they lie (``$AUVSID_DATASETS`
 ``../shared/datasets``); without them every test is skipped.
 
 The folds are those of ``bench/realdata.py`` (decimated x4, dt = 0.54 s); the figures it
-records are in ``bench/results/realdata.json`` (``kvlcc2.leave_one_out``).
+records are in ``bench/results/realdata.json`` (``kvlcc2.leave_one_out``). Refinement on
+held-out zig-zags (unrefined against refined, fitted afresh here, and the bench's
+``refinement`` block per fold): the output-error refinement of the defaults' NARX raises
+the held-out r on some folds and lowers it on others, though it always lowers the training
+criterion.
 """
 
 from __future__ import annotations
@@ -115,3 +119,101 @@ def test_defaults_leave_one_zig_zag_out(defaults_folds):
 def test_acceptance_line_r93_v88_on_every_held_out_zig_zag(defaults_folds):
     for name, (_, fit) in defaults_folds.items():
         assert fit["r"] >= 93.0 and fit["v"] >= 88.0, (name, fit)
+
+
+# ------------------------------------------------------------------ refinement, held out
+#: the structures the search picks when zz_10 / zz_-10 are held out (bench/realdata.py,
+#: ``kvlcc2.leave_one_out.<run>.refinement.narx.structure``), fitted here afresh
+FOLD_STRUCTURES = {
+    "zz_10": dict(na=1, nb=1, nk=1, degree=2, input_degree=2, cross=False, abs_terms=True),
+    "zz_-10": dict(na=1, nb=1, nk=1, degree=2, input_degree=2, cross=True, abs_terms=True),
+}
+
+
+def _narx_pair(zigzags, name):
+    """The fold's NARX structure by least squares only (focus='prediction') and refined by
+    output error (the defaults), both on the three other zig-zags; held-out fits."""
+    parities = auto.mirror_parities(zigzags[0].u_names, zigzags[0].y_names)
+    params = {**auto.NARX_DEFAULTS, **FOLD_STRUCTURES[name],
+              "output_parity": parities[1], "input_parity": parities[0]}
+    i = [z.meta["run"] for z in zigzags].index(name)
+    train = [z for j, z in enumerate(zigzags) if j != i]
+    ls = NARX(**{**params, "focus": "prediction"}).fit(train)
+    oe = NARX(**params).fit(train)
+    return ls, oe, _held_out_fit(ls.model_, zigzags[i]), _held_out_fit(oe.model_, zigzags[i])
+
+
+def test_output_error_refinement_improves_held_out_r_on_zz_10(zigzags):
+    """Held-out zz_10: the output-error refinement of the defaults' NARX lowers its training
+    criterion and raises the held-out r fit over its least-squares start by >= 5 points
+    (measured 66.8 -> 77.3 %), u and v as well."""
+    ls, oe, f_ls, f_oe = _narx_pair(zigzags, "zz_10")
+    ref = oe.model_.provenance["refinement"]
+    assert ref["kept"] == "refined" and ref["criterion"] < 0.5 * ref["criterion_start"]
+    assert abs(ref["criterion_start"] - ls.cost_ls_) < 1e-9 * ls.cost_ls_
+    assert f_oe["r"] >= f_ls["r"] + 5.0, (f_ls, f_oe)
+    assert f_oe["u"] > f_ls["u"] and f_oe["v"] > f_ls["v"], (f_ls, f_oe)
+
+
+def test_output_error_refinement_worsens_held_out_r_on_zz_minus_10(zigzags):
+    """The fold where it does not: held out zz_-10 (the only other 10/10 run is on the
+    other side, and the ship is not symmetric at small rudder angles), the refinement cuts
+    the training criterion by > 10x but the held-out r falls by >= 8 points (measured
+    89.0 -> 73.2 %): it fits the three training runs' asymmetry, which zz_-10 does not share."""
+    _, oe, f_ls, f_oe = _narx_pair(zigzags, "zz_-10")
+    ref = oe.model_.provenance["refinement"]
+    assert ref["kept"] == "refined" and ref["criterion"] < 0.1 * ref["criterion_start"]
+    assert f_oe["r"] <= f_ls["r"] - 8.0, (f_ls, f_oe)
+    assert f_oe["u"] > f_ls["u"], (f_ls, f_oe)
+
+
+def test_state_space_refinement_on_zz_minus_10_lowers_criterion_not_held_out_r(zigzags):
+    """The fold's best subspace candidate (EIV, order 2, by the search's inner score) refined
+    by ``auvsid.refine`` (simulation focus, scored after the first 50 samples): the training
+    criterion falls (measured 0.135 -> 0.071) and the held-out r does not rise (measured
+    52.9 -> 42.6 %)."""
+    train = [z for z in zigzags if z.meta["run"] != "zz_-10"]
+    held = zigzags[[z.meta["run"] for z in zigzags].index("zz_-10")]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m0 = auvsid.identify(train, method="eiv", order=2)
+        m1 = auvsid.refine(m0, [z.u for z in train], [z.y for z in train], y_init=WINDOW)
+    rec = m1.provenance["refinement"]
+    assert rec["accepted"] and rec["end_criterion"] < 0.8 * rec["start_criterion"], rec
+    f0, f1 = _held_out_fit(m0, held), _held_out_fit(m1, held)
+    assert f1["r"] <= f0["r"] - 5.0, (f0, f1)
+
+
+def test_recorded_refinement_block_states_each_fold():
+    """bench/results/realdata.json, kvlcc2: every fold records unrefined and refined held-out
+    fits of the defaults' NARX and of the fold's best subspace candidate; each refinement
+    never raised its training criterion; the claim "refinement improves the held-out r" is
+    recorded per fold (improves_r, r_gain) and the summary names the folds where it holds
+    and where it does not; the two folds fitted afresh above agree with it."""
+    import json
+
+    path = REPO / "bench" / "results" / "realdata.json"
+    if not path.is_file():
+        pytest.skip("bench/results/realdata.json not written (python bench/realdata.py)")
+    kv = json.loads(path.read_text()).get("kvlcc2", {})
+    folds = kv.get("leave_one_out", {})
+    if not folds or "refinement" not in next(iter(folds.values())):
+        pytest.skip("realdata.json predates the refinement block")
+    assert set(folds) == {"zz_10", "zz_-10", "zz_20", "zz_-20"}
+    summary = kv["refinement_summary"]
+    for key in ("narx", "state_space"):
+        improving, worsening, same = [], [], []
+        for name, f in folds.items():
+            rec = f["refinement"][key]
+            a, b = rec["unrefined_fit_percent"], rec["refined_fit_percent"]
+            assert rec["criterion_end"] <= rec["criterion_start"], (key, name)
+            gain = round(b["r"] - a["r"], 2)
+            assert abs(rec["r_gain"] - gain) < 0.02, (key, name)
+            (improving if gain > 0 else worsening if gain < 0 else same).append(name)
+            assert rec["improves_r"] == (None if gain == 0 else gain > 0), (key, name)
+        assert summary[key]["folds_improving_r"] == improving, key
+        assert summary[key]["folds_worsening_r"] == worsening, key
+        assert summary[key]["folds_unchanged_r"] == same, key
+    assert "zz_10" in summary["narx"]["folds_improving_r"]
+    assert "zz_-10" in summary["narx"]["folds_worsening_r"]
+    assert "zz_-10" in summary["state_space"]["folds_worsening_r"]
