@@ -354,7 +354,8 @@ def test_bench_results_claims():
             continue
         f = r["refinement"]
         assert f["accepted"] and f["end_criterion"] <= f["start_criterion"]
-        assert r["ratio"] == pytest.approx(r["refine_s"] / r["subspace_s"], abs=0.01)
+        # the times are rounded to ms, the ratio is of the unrounded ones
+        assert r["ratio"] == pytest.approx(r["refine_s"] / r["subspace_s"], rel=5e-3)
     assert res["mimo6"]["samples"] == 100_000 and res["mimo6"]["n"] == 6
     sb = res["silverbox"]
     if "skipped" not in sb:
