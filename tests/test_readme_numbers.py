@@ -568,3 +568,20 @@ def test_polynomial_and_uncertainty_sentence_follows_the_files():
     text = _readme()
     for phrase in phrases:
         assert re.sub(r"\s+", " ", phrase) in text, f"README lacks {phrase!r}"
+
+
+# ------------------------------------------------------------------ prediction-error refinement
+def refine_row(d: dict) -> str:
+    """The README table's row of `identify(refine=True)` on the DaISy CD player arm."""
+    r, base = d["identify_cd_player"]["refine"], d["identify_cd_player"]["defaults"]
+    assert r["refined"] and not base["refined"]
+    names = {"pbsid": "PBSID", "po-moesp": "PO-MOESP", "eiv": "EIV", "moesp": "MOESP"}
+    return (f"| the same with `identify(refine=True)` (orders chosen on the first 2/3 only) | "
+            f"{r['validation_fit_percent']:.1f} % ({names.get(r['method'], r['method'])}, "
+            f"n = {r['order']}, refined by its simulation error; defaults "
+            f"{base['validation_fit_percent']:.1f} %) | |")
+
+
+def test_refine_row_follows_the_file():
+    row = refine_row(_load("bench/results/refine.json"))
+    assert row in _readme(), f"README lacks {row!r} (bench/results/refine.json)"
