@@ -217,6 +217,40 @@ def test_stability_is_kept():
     assert free.spectral_radius > 1
 
 
+def test_near_integrating_stable_start_is_refined_inside_the_unit_circle(monkeypatch):
+    # a pole at 0.9995 (near-integrating, as ship yaw at a decimated rate) and a start of
+    # radius 0.99916 >= 0.999: the search is kept stable with a bound above the start's own
+    # radius, recovers the system exactly, and no accepted trial point leaves the circle
+    from auvsid.identify.pem import _Problem, stability_bound
+
+    true = HammersteinModel([[0.9995, 0.0], [0.2, 0.7]], [[0.05], [1.0]], [[1.0, 0.5]],
+                            [[0.0]], dt=0.5)
+    u = np.random.default_rng(5).standard_normal((600, 1))
+    y = true.simulate(u, x0=[0.5, -0.2])
+    start = HammersteinModel([[0.9991, 1e-4], [0.18, 0.72]], [[0.055], [0.95]],
+                             [[1.02, 0.48]], [[0.0]], dt=0.5)
+    rho0 = start.spectral_radius
+    assert 0.999 < rho0 < 1
+    assert stability_bound(rho0) == pytest.approx(rho0 + (1 - rho0) / 2, abs=1e-15)
+    assert stability_bound(0.5) == 0.999 and stability_bound(1.0) is None
+    seen = []
+    evaluate = _Problem.evaluate
+
+    def recording(self, theta, want_jac=False):
+        r, J, ok = evaluate(self, theta, want_jac)
+        if ok and np.all(np.isfinite(r)):
+            seen.append(np.max(np.abs(np.linalg.eigvals(self.unpack(np.asarray(theta))[0]))))
+        return r, J, ok
+
+    monkeypatch.setattr(_Problem, "evaluate", recording)
+    m = refine(start, u, y, uncertainty=False)
+    rec = m.provenance["refinement"]
+    assert rec["accepted"] and rec["end_criterion"] < 1e-20 < rec["start_criterion"]
+    assert np.abs(markov(m) - markov(true)).max() < 1e-8
+    assert len(seen) > 10 and max(seen) < rec["stability_bound"][0] < 1
+    assert not any(r["projected"] for r in rec["runs"])
+
+
 def test_prediction_focus_estimates_the_kalman_gain():
     # innovation-form data: x+ = A x + B u + K e, y = C x + e, e white
     rng = np.random.default_rng(12)

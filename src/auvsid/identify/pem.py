@@ -38,10 +38,11 @@ from auvsid.kernels.pem import (
 from auvsid.model.base import StabilityWarning, json_safe
 from auvsid.model.parametrisation import from_theta, to_theta
 
-__all__ = ["FOCUSES", "add_feedback", "refine", "refinement_problem"]
+__all__ = ["FOCUSES", "add_feedback", "refine", "refinement_problem", "stability_bound"]
 
 FOCUSES = ("simulation", "prediction")
-#: eigenvalue radius the end point is projected inside when ``stable=True``
+#: eigenvalue radius the end point is projected inside when ``stable=True``; also the
+#: smallest radius bound of the search from a stable start (:func:`stability_bound`)
 STABLE_RADIUS = 0.999
 #: free runs whose output leaves GUARD times the largest measured deviation are rejected
 GUARD = 100.0
@@ -62,6 +63,9 @@ class _Problem:
     def __init__(self, model, us, ys, focus, skip, estimate_x0, stable=False):
         self.model = model
         self.stable = bool(stable)
+        # radius bounds of A and A - K C while the search is kept stable (set by refine)
+        self.bound, self.bound_p = STABLE_RADIUS, STABLE_RADIUS
+        self.n_barrier = 0  # trial points rejected by the radius bound
         self.focus = focus
         self.n, self.l = model.n_states, model.n_outputs
         self.r1 = model.N1.shape[1]
@@ -143,9 +147,10 @@ class _Problem:
         Returns ``(r, J, stop)``; ``stop`` is False when a run diverged (r is then NaN).
         """
         A, M, C, N1, K, x0s = self.unpack(np.asarray(theta, float))
-        if self.stable and not _inside(A, K, C):
+        if self.stable and not _inside(A, K, C, self.bound, self.bound_p):
             # the search stays in the stable set: a step out of it is rejected like a
             # diverging run (the trust region shrinks; docs/theory/pem.md)
+            self.n_barrier += 1
             return np.full(self.n_res, np.nan), None, False
         rs, Js = [], []
         pm, n = self.p_m, self.n
@@ -234,11 +239,28 @@ class _Problem:
             return from_theta(template, np.concatenate(parts), PARAMETRISATION)
 
 
-def _inside(A, K, C):
-    """Spectral radius of A (and of the predictor's A - K C) below STABLE_RADIUS."""
-    if A.size and np.max(np.abs(np.linalg.eigvals(A))) >= STABLE_RADIUS:
+def stability_bound(rho_start):
+    """Radius bound of the stable search from a start of spectral radius ``rho_start``.
+
+    max(0.999, ρ₀ + (1 - ρ₀)/2) for a stable start (ρ₀ < 1): never below the start's own
+    radius, so a near-integrating start (ρ₀ ≥ 0.999) is searched inside the unit circle
+    too, halfway between its radius and 1 (docs/theory/pem.md, Stability); None for ρ₀ ≥ 1.
+    """
+    rho_start = float(rho_start)
+    if not np.isfinite(rho_start) or rho_start >= 1.0:
+        return None
+    return max(STABLE_RADIUS, rho_start + 0.5 * (1.0 - rho_start))
+
+
+def _rho(A):
+    return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+
+
+def _inside(A, K, C, bound=STABLE_RADIUS, bound_p=STABLE_RADIUS):
+    """Spectral radius of A below ``bound`` (and of the predictor's A - K C below ``bound_p``)."""
+    if _rho(A) >= bound:
         return False
-    return K is None or np.max(np.abs(np.linalg.eigvals(A - K @ C))) < STABLE_RADIUS
+    return K is None or _rho(A - K @ C) < bound_p
 
 
 def _check_model(model):
@@ -452,8 +474,10 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
         parameters, at most 400).
     stable : bool
         Keep A's eigenvalues (and A - K C's with the prediction focus) inside the unit
-        circle: steps to a diverging run are rejected, an unstable end point is projected
-        inside radius 0.999 and the search restarted from there (docs/theory/pem.md).
+        circle: from a stable start, steps to a diverging run or to a spectral radius at or
+        above max(0.999, ρ₀ + (1 - ρ₀)/2) (ρ₀ the start's) are rejected; from an unstable
+        start (ρ₀ ≥ 1) the end point is projected inside radius 0.999 and the search
+        restarted from there (docs/theory/pem.md).
     ddlc : bool
         Search in data-driven local coordinates (the complement of the similarity orbit's
         tangent, recentred at each restart) instead of the full, non-identifiable
@@ -499,9 +523,14 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
     t_start = time.perf_counter()
     prob, theta0 = refinement_problem(model, u, y, dt, focus=focus, x0=x0, y_init=y_init)
     A0, _, C0, _, K0, _ = prob.unpack(theta0)
-    # a stable start keeps the search in the stable set; an unstable one is projected at
-    # the end instead
-    prob.stable = bool(stable) and _inside(A0, K0, C0)
+    # a stable start (radius < 1) keeps the search in the stable set, inside a bound not
+    # below its own radius; only an unstable one is projected at the end instead
+    rho0, rho0_p = _radius(prob, theta0)
+    bound = stability_bound(rho0)
+    bound_p = STABLE_RADIUS if rho0_p is None else stability_bound(rho0_p)
+    prob.stable = bool(stable) and bound is not None and bound_p is not None
+    if prob.stable:
+        prob.bound, prob.bound_p = bound, bound_p
     if isinstance(restarts, bool) or not isinstance(restarts, (int, np.integer)) or restarts < 1:
         raise InputError(f"restarts must be an integer >= 1, got {restarts!r}")
     r0, _, ok = prob.evaluate(theta0)
@@ -517,6 +546,8 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
         Q = _local_basis(prob, theta) if ddlc else np.eye(prob.p)
         centre = theta.copy()
         nfree = Q.shape[1]
+        prob.n_barrier = 0
+        run_bound = [prob.bound, prob.bound_p]
         nfev = max_nfev if max_nfev is not None else min(400, 50 + 10 * nfree)
 
         def fun(beta, centre=centre, Q=Q):
@@ -539,14 +570,23 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
             th = _project(prob, th)  # eigenvalues of A reflected inside STABLE_RADIUS
             v_new = prob.cost(th)
             projected = True
+        # the bound stopped trial steps: the next run's bound is recentred halfway between
+        # the best point's radius and 1 (never below the current one, always below 1)
+        barrier = bool(prob.stable and prob.n_barrier > 0)
         runs.append({"nfev": int(res.nfev), "njev": int(res.njev or 0),
                      "status": int(res.status), "message": str(res.message),
-                     "criterion": v_new, "n_free": int(nfree), "projected": projected})
+                     "criterion": v_new, "n_free": int(nfree), "projected": projected,
+                     "radius_bound": run_bound, "bound_rejections": int(prob.n_barrier)})
         gain = (v - v_new) / max(v, 1e-300)
         if v_new < v:
             theta, v = th, v_new
+        if barrier:
+            rho_b, rho_bp = _radius(prob, theta)
+            prob.bound = max(prob.bound, stability_bound(rho_b))
+            if rho_bp is not None:
+                prob.bound_p = max(prob.bound_p, stability_bound(rho_bp))
         # another run (new local coordinates) only while it pays
-        if gain < 1e-6 or (res.status != 0 and not projected):
+        if gain < 1e-6 or (res.status != 0 and not projected and not barrier):
             break
     accepted = v < v0
     reason = runs[-1]["message"]
@@ -579,6 +619,8 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
         "spectral_radius": rho,
         "predictor_spectral_radius": rho_p,
         "stable": bool(stable),
+        "stability_bound": ([prob.bound, prob.bound_p if rho_p is not None else None]
+                            if prob.stable else None),
         "seconds": round(time.perf_counter() - t_start, 3),
         "start_provenance_method": (model.provenance or {}).get("method"),
     }
