@@ -42,7 +42,7 @@ SCHEMA_VERSION = FORMAT_VERSION
 _MODEL_TYPES: dict[str, type] = {}
 #: types whose module registers them on import (so a file loads without importing it first)
 _LAZY_TYPES = {"AUVLiftedModel": "auvsid.auv.model", "NARXModel": "auvsid.model.narx",
-               "PolynomialModel": "auvsid.model.polynomial"}
+               "PolynomialModel": "auvsid.model.polynomial", "PNLSSModel": "auvsid.model.pnlss"}
 
 
 def header(type_name: str) -> dict:
