@@ -170,8 +170,8 @@ def test_output_error_refinement_worsens_held_out_r_on_zz_minus_10(zigzags):
 def test_state_space_refinement_on_zz_minus_10_lowers_criterion_not_held_out_r(zigzags):
     """The fold's best subspace candidate (EIV, order 2, by the search's inner score) refined
     by ``auvsid.refine`` (simulation focus, scored after the first 50 samples): the training
-    criterion falls (measured 0.135 -> 0.071) and the held-out r does not rise (measured
-    52.9 -> 42.6 %)."""
+    criterion falls (measured 0.135 -> 0.100) and the held-out r does not rise (measured
+    52.9 -> 44.5 %; bench/results/realdata.json, ``refinement.state_space``)."""
     train = [z for z in zigzags if z.meta["run"] != "zz_-10"]
     held = zigzags[[z.meta["run"] for z in zigzags].index("zz_-10")]
     with warnings.catch_warnings():
