@@ -178,3 +178,31 @@ def test_silverbox_full_arrow_below_0p3_mV():
     d = sb.test_arrow_full
     y_sim = m.simulate(d.u, y_init=d.y[:50])
     assert 1e3 * float(rms_error(d.y, y_sim, skip=50)[0]) <= 0.3
+
+
+def test_parametrisation_round_trip_and_uncertainty():
+    from auvsid.model.parametrisation import from_theta, to_theta
+
+    m = _system()
+    theta, names = to_theta(m, "pnlss")
+    assert len(theta) == len(names) == prob_size(m)
+    m2 = from_theta(m, theta, "pnlss")
+    u, _ = _data(m, 50)
+    assert np.array_equal(m.simulate(u), m2.simulate(u))
+    # noisy data: a covariance on the identifiable subspace, symmetric PSD, saved with the model
+    true = _system()
+    u, y = _data(true, 600, seed=4)
+    y = y + 1e-3 * np.random.default_rng(9).standard_normal(y.shape)
+    est = PNLSS(order=2, max_nfev=50).fit(u, y).model_
+    unc = est.uncertainty
+    assert unc is not None and unc.parametrisation == "pnlss"
+    assert np.allclose(unc.covariance, unc.covariance.T) and np.all(np.isfinite(unc.std()))
+    assert np.linalg.eigvalsh(unc.covariance).min() > -1e-12 * np.abs(unc.covariance).max()
+    # the output offset is identifiable: its standard deviation is positive and small
+    k = unc.names.index("y_offset[0]")
+    assert 0 < unc.std()[k] < 1e-2
+    assert PNLSSModel.from_dict(est.to_dict()).uncertainty.names == unc.names
+
+
+def prob_size(m):
+    return m.A.size + m.B.size + m.C.size + m.D.size + m.E.size + m.F.size + m.n_outputs

@@ -121,6 +121,10 @@ class PNLSS(BaseEstimator):
         Evaluation budget of the least-squares solver.
     ftol, xtol, gtol : float > 0
         Its tolerances.
+    uncertainty : bool
+        Attach the Gauss-Newton covariance of the model parameters (initial states
+        marginalised; residual colour by :func:`auvsid.kernels.covariance.gauss_newton_covariance`)
+        as ``model_.uncertainty`` (parametrisation ``"pnlss"``).
 
     Attributes
     ----------
@@ -149,10 +153,11 @@ class PNLSS(BaseEstimator):
         "ftol": [Interval(Real, 0, None, closed="neither")],
         "xtol": [Interval(Real, 0, None, closed="neither")],
         "gtol": [Interval(Real, 0, None, closed="neither")],
+        "uncertainty": ["boolean"],
     }
 
     def __init__(self, order=2, degrees=(2, 3), horizon=None, max_nfev=300, ftol=1e-12,
-                 xtol=1e-12, gtol=1e-12):
+                 xtol=1e-12, gtol=1e-12, uncertainty=True):
         self.order = order
         self.degrees = degrees
         self.horizon = horizon
@@ -160,6 +165,7 @@ class PNLSS(BaseEstimator):
         self.ftol = ftol
         self.xtol = xtol
         self.gtol = gtol
+        self.uncertainty = uncertainty
 
     def fit(self, u, y, dt=None, *, u_names=None, y_names=None):
         """Fit on one experiment (u (N, m), y (N, l)) or several (lists of them).
@@ -232,5 +238,28 @@ class PNLSS(BaseEstimator):
                                   "status": int(res.status), "stop_reason": reason,
                                   "x0": x0f.tolist(),
                                   "time_s": time.perf_counter() - t0}})
+        if self.uncertainty:
+            self.model_.uncertainty = _uncertainty(prob, theta, self.model_)
         self.x0_ = x0f
         return self
+
+
+def _uncertainty(prob, theta, model):
+    """Gauss-Newton covariance of the model parameters at the optimum (x0 marginalised)."""
+    from auvsid.kernels.covariance import gauss_newton_covariance
+    from auvsid.model.pnlss import PARAMETRISATION, pnlss_to_theta
+    from auvsid.model.uncertainty import ParameterUncertainty
+
+    r, J = prob.residuals(theta), prob.jacobian(theta)
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
+        return None
+    cov, info = gauss_newton_covariance(J, r, n_outputs=prob.l)
+    pm = prob.p_m
+    theta_m, names = pnlss_to_theta(model)
+    return ParameterUncertainty(
+        theta_m, cov[:pm, :pm], names, PARAMETRISATION,
+        "gauss-newton" if info["method"] == "white" else "sandwich",
+        {"rank": int(info["rank"]), "n_params": len(theta), "lags": int(info["lags"]),
+         "sigma2": float(info["sigma2"]), "dof": int(info["dof"]),
+         "n_residuals": int(prob.n_res), "null_dimension": int(len(theta) - info["rank"]),
+         "includes_initial_states": True})

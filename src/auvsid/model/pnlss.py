@@ -230,3 +230,44 @@ class PNLSSModel(SignalModel):
 
 
 register_model_type("PNLSSModel", PNLSSModel)
+
+#: key of the PNLSS parametrisation in :mod:`auvsid.model.parametrisation`
+PARAMETRISATION = "pnlss"
+
+
+def pnlss_to_theta(model):
+    """theta = [vec_r A, vec_r B, vec_r C, vec_r D, vec_r E, vec_r F, y_offset] and names."""
+    blocks = [("A", model.A), ("B", model.B), ("C", model.C), ("D", model.D), ("E", model.E),
+              ("F", model.F)]
+    theta = np.concatenate([a.ravel() for _, a in blocks] + [model.y_offset])
+    names = [f"{k}[{i},{j}]" for k, a in blocks for i in range(a.shape[0])
+             for j in range(a.shape[1])]
+    names += [f"y_offset[{i}]" for i in range(model.n_outputs)]
+    return theta, names
+
+
+def pnlss_from_theta(template, theta):
+    """Copy of ``template`` with the parameters theta (see :func:`pnlss_to_theta`)."""
+    theta = np.asarray(theta, dtype=float).ravel()
+    mats, o = [], 0
+    for a in (template.A, template.B, template.C, template.D, template.E, template.F,
+              template.y_offset):
+        mats.append(theta[o:o + a.size].reshape(a.shape))
+        o += a.size
+    if o != theta.size:
+        raise InputError(f"theta must have {o} entries for this PNLSS model, got {theta.size}")
+    A, B, C, D, E, F, yo = mats
+    return PNLSSModel(A, B, C, D, E, F, exponents=template.exponents,
+                      state_scale=template.state_scale, u_offset=template.u_offset,
+                      y_offset=yo, dt=template.dt, u_names=template.u_names,
+                      y_names=template.y_names, units=template.units,
+                      provenance=template.provenance)
+
+
+def _register():
+    from auvsid.model.parametrisation import register_parametrisation
+
+    register_parametrisation(PARAMETRISATION, pnlss_to_theta, pnlss_from_theta)
+
+
+_register()
