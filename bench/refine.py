@@ -8,7 +8,10 @@ Two cases (docs/theory/pem.md, docs/benchmarks.md):
   from their 50-sample windows (``simulate(u, y_init=y[:50])``) and scored after them; and
   the Hammerstein model with polynomial output feedback (``FeedbackBasis(kind="poly")``,
   s² and s³ of the output scaled on its range, the Silverbox's cubic stiffness) made from
-  the same start by ``add_feedback`` at zero coefficients and refined.
+  the same start by ``add_feedback`` at zero coefficients and refined; and the polynomial
+  nonlinear state-space model (``auvsid.identify.pnlss.PNLSS``, n = 2, state monomials of
+  degrees 2 and 3, simulation error with the forward-sensitivity Jacobian; Paduart et al.,
+  Automatica 46(4):647-656, 2010), block ``silverbox.pnlss``.
 - **6-state MIMO system** (m = 2 inputs, l = 2 outputs, two lightly damped modes and two
   real poles), N = 10⁵ samples of white input, output noise at 10 % of the output std:
   PO-MOESP n = 6 (horizon 15), then ``refine``; criterion before and after, and the fit %
@@ -23,8 +26,9 @@ Two cases (docs/theory/pem.md, docs/benchmarks.md):
 Times are wall-clock seconds of each step in the same run (BLAS single-threaded, the
 compiled kernels warmed on a short record first); the ratio is refine / subspace.
 
-Run: ``.venv/bin/python bench/refine.py [--quick]`` (``--quick``: N = 2·10⁴ for the MIMO
-case); prints a table and writes ``bench/results/refine.json``.
+Run: ``.venv/bin/python bench/refine.py [--quick] [--pnlss-only]`` (``--quick``: N = 2·10⁴
+for the MIMO case; ``--pnlss-only``: only the ``silverbox.pnlss`` block, written into the
+existing JSON); prints a table and writes ``bench/results/refine.json``.
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ from auvsid._numba import HAVE_NUMBA  # noqa: E402
 from auvsid.basis import FeedbackBasis  # noqa: E402
 from auvsid.identify import MOESP, refine  # noqa: E402
 from auvsid.identify.pem import add_feedback  # noqa: E402
+from auvsid.identify.pnlss import PNLSS  # noqa: E402
 from auvsid.metrics import fit_percent, rms_error  # noqa: E402
 from auvsid.model import HammersteinModel  # noqa: E402
 
@@ -130,6 +135,30 @@ def silverbox(root):
                 "rms_mv": rms(fref), "refinement": _refinement(fref)}}
 
 
+def silverbox_pnlss(root):
+    """The ``silverbox.pnlss`` block: PNLSS n = 2 (degrees 2, 3) fitted on the training part."""
+    sb = datasets.silverbox(root)
+    tr = sb.train
+    tests = {"test_multisine": sb.test_multisine, "test_arrow_full": sb.test_arrow_full,
+             "test_arrow_no_extrapolation": sb.test_arrow_no_extrapolation}
+    est, t_fit = _timed(PNLSS(order=2, degrees=(2, 3), max_nfev=300).fit, tr.u, tr.y,
+                        dt=tr.dt)
+    m = est.model_
+    rms = {}
+    for k, d in tests.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            y_sim = m.simulate(d.u, y_init=d.y[:WINDOW])
+        rms[k] = round(1e3 * float(rms_error(d.y, y_sim, skip=WINDOW)[0]), 4)
+    rec = m.provenance["pnlss"]
+    return {"samples": int(tr.u.shape[0]),
+            "model": "PNLSS n = 2, state monomials of degrees 2 and 3 (14 + 7 coefficients), "
+                     "from PO-MOESP n = 2, simulation error, analytic Jacobian",
+            "fit_s": round(t_fit, 3), "rms_mv": rms,
+            "fit": {k: rec[k] for k in ("start_criterion", "end_criterion", "nfev", "njev",
+                                        "stop_reason")}}
+
+
 def mimo(n_samples):
     true = mimo_system()
     rng = np.random.default_rng(21)
@@ -175,15 +204,31 @@ def cd_player(root):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--pnlss-only", action="store_true")
     ap.add_argument("--root", default=os.environ.get("AUVSID_DATASETS",
                                                      "/work/shared/datasets"))
     args = ap.parse_args(argv)
+    if args.pnlss_only:
+        res = json.loads(OUT.read_text())
+        with warnings.catch_warnings():  # compile the kernels outside the timing
+            warnings.simplefilter("ignore")
+            PNLSS(order=2, max_nfev=3).fit(np.random.default_rng(0).standard_normal((200, 1)),
+                                           np.random.default_rng(1).standard_normal((200, 1)))
+        res["silverbox"]["pnlss"] = {**silverbox_pnlss(args.root),
+                                     "config": git_state(HERE.parent)}
+        OUT.write_text(json.dumps(res, indent=1) + "\n")
+        p = res["silverbox"]["pnlss"]
+        print(f"Silverbox PNLSS ({p['fit_s']:.1f} s) RMS mV: "
+              + ", ".join(f"{t} {v}" for t, v in p["rms_mv"].items()))
+        print(f"wrote {OUT}")
+        return
     warm()
     res = {"config": {"quick": args.quick, "numba": HAVE_NUMBA,
                       "python": platform.python_version(), "machine": platform.machine(),
                       "auvsid": auvsid.__version__, **git_state(HERE.parent)}}
     try:
         res["silverbox"] = silverbox(args.root)
+        res["silverbox"]["pnlss"] = silverbox_pnlss(args.root)
     except (OSError, auvsid._validation.InputError) as exc:
         res["silverbox"] = {"skipped": str(exc)}
     res["mimo6"] = mimo(20_000 if args.quick else 100_000)
@@ -210,6 +255,9 @@ def main(argv=None):
         pf = sb["polynomial_feedback"]
         print(f"Silverbox refined with polynomial feedback ({pf['refine_s']:.1f} s) RMS mV: "
               + ", ".join(f"{t} {v}" for t, v in pf["rms_mv"].items()))
+        p = sb["pnlss"]
+        print(f"Silverbox PNLSS ({p['fit_s']:.1f} s) RMS mV: "
+              + ", ".join(f"{t} {v}" for t, v in p["rms_mv"].items()))
     e = res["mimo6"]["noise_free_fit_percent"]
     print(f"MIMO free-run fit to the noise-free output %: subspace {e['subspace']}, "
           f"refined {e['refined']}")

@@ -206,3 +206,21 @@ def test_parametrisation_round_trip_and_uncertainty():
 
 def prob_size(m):
     return m.A.size + m.B.size + m.C.size + m.D.size + m.E.size + m.F.size + m.n_outputs
+
+
+def test_bench_refine_pnlss_block():
+    # bench/results/refine.json (bench/refine.py, block silverbox.pnlss): the acceptance line
+    import json
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "results" / "refine.json"
+    if not path.exists():
+        pytest.skip("bench/results/refine.json not written yet")
+    block = json.loads(path.read_text()).get("silverbox", {}).get("pnlss")
+    if block is None:
+        pytest.skip("bench/refine.py has not written its silverbox.pnlss block")
+    assert set(block["rms_mv"]) == {"test_multisine", "test_arrow_full",
+                                    "test_arrow_no_extrapolation"}
+    assert block["rms_mv"]["test_arrow_full"] <= 0.3
+    assert max(block["rms_mv"].values()) <= 0.3
+    assert block["fit"]["end_criterion"] <= block["fit"]["start_criterion"]
+    assert block["fit_s"] > 0 and block["samples"] > 0
