@@ -53,7 +53,18 @@ class Case:
 
 def _cases():
     from auvsid.auv import AUVLifted, LiftedSubspace
-    from auvsid.identify import ARMAX, ARX, BJ, EIVMOESP, MOESP, NARX, OE, PBSID, StateRegression
+    from auvsid.identify import (
+        ARMAX,
+        ARX,
+        BJ,
+        EIVMOESP,
+        MOESP,
+        NARX,
+        OE,
+        PBSID,
+        PNLSS,
+        StateRegression,
+    )
 
     no_lti = ("the lifted AUV model is nonlinear in the measured outputs: no LTI system is "
               "its noise-free truth")
@@ -72,6 +83,8 @@ def _cases():
         ARMAX: Case(lambda: ARMAX(na=2, nb=2, nc=1, nk=1), "state", "state"),
         OE: Case(lambda: OE(nb=2, nf=2, nk=1), "state", "state"),
         BJ: Case(lambda: BJ(nb=2, nc=1, nd=1, nf=2, nk=1), "state", "state"),
+        # a linear system is a PNLSS with E = F = 0: the eigenvalues of A are the truth
+        PNLSS: Case(lambda: PNLSS(order=2, max_nfev=50), "state", "state"),
         AUVLifted: Case(lambda: AUVLifted(siv=False), "auv", None, no_lti),
         LiftedSubspace: Case(lambda: LiftedSubspace("po-moesp", order=6, horizon=2,
                                                     stable=True), "auv", None, no_lti),

@@ -25,6 +25,7 @@ from auvsid.identify.moesp import MOESP
 from auvsid.identify.narx import NARX
 from auvsid.identify.pbsid import PBSID
 from auvsid.identify.pem import refine
+from auvsid.identify.pnlss import PNLSS
 from auvsid.identify.polynomial import ARMAX, ARX, BJ, OE, select_orders
 from auvsid.identify.regression import StateRegression
 
@@ -51,6 +52,7 @@ __all__ = [
     "OE",
     "STRATEGIES",
     "PBSID",
+    "PNLSS",
     "ExcitationError",
     "IdentificationWarning",
     "StateRegression",

@@ -20,7 +20,13 @@ from scipy.optimize import least_squares
 
 from auvsid._params import Interval, SequenceOf, validate_params
 from auvsid._validation import InputError
-from auvsid.identify._base import BaseEstimator, check_dt, check_experiments, is_experiment_list
+from auvsid.identify._base import (
+    BaseEstimator,
+    check_dt,
+    check_experiments,
+    is_experiment_list,
+    validate_io,
+)
 from auvsid.kernels.pnlss import monomial_exponents, pnlss_free_run, pnlss_sensitivity
 from auvsid.model.pnlss import STATE_LIMIT, PNLSSModel
 
@@ -130,7 +136,7 @@ class PNLSS(BaseEstimator):
     ----------
     model_ : PNLSSModel
         With ``provenance["pnlss"]`` (start and end criterion, nfev, stop reason, x0 of
-        every experiment, time).
+        every experiment, ``fit_seconds``).
 
     Examples
     --------
@@ -183,7 +189,8 @@ class PNLSS(BaseEstimator):
         if is_experiment_list(u):
             us, ys = check_experiments("PNLSS.fit", u, y)
         else:
-            us, ys = check_experiments("PNLSS.fit", [u], [y])
+            u1, y1 = validate_io(u, y)
+            us, ys = [u1], [y1]
         dt = 1.0 if dt is None else check_dt(dt, "PNLSS")
         n = int(self.order)
         if min(len(a) for a in us) < 4 * n + 2:
@@ -237,7 +244,7 @@ class PNLSS(BaseEstimator):
                                   "nfev": int(res.nfev), "njev": int(res.njev or 0),
                                   "status": int(res.status), "stop_reason": reason,
                                   "x0": x0f.tolist(),
-                                  "time_s": time.perf_counter() - t0}})
+                                  "fit_seconds": time.perf_counter() - t0}})
         if self.uncertainty:
             self.model_.uncertainty = _uncertainty(prob, theta, self.model_)
         self.x0_ = x0f

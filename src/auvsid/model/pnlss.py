@@ -123,6 +123,10 @@ class PNLSSModel(SignalModel):
         return (c(self.A), c(self.B), c(self.C), c(self.D), c(self.E), c(self.F),
                 np.zeros(self.n_outputs), self.exponents, c(self.state_scale))
 
+    def eigenvalues(self):
+        """Eigenvalues of A (n,): the poles of the linearisation at x = 0."""
+        return np.linalg.eigvals(self.A)
+
     def zeta(self, x):
         """Monomials zeta(x) (n_zeta,) of one state x (n,)."""
         z = np.asarray(x, dtype=float).reshape(self.n_states) / self.state_scale
