@@ -585,3 +585,20 @@ def refine_row(d: dict) -> str:
 def test_refine_row_follows_the_file():
     row = refine_row(_load("bench/results/refine.json"))
     assert row in _readme(), f"README lacks {row!r} (bench/results/refine.json)"
+
+
+def refine_silverbox_sentence(d: dict) -> str:
+    """The README sentence on the refined Silverbox models (bench/refine.py)."""
+    pf, pn = d["silverbox"]["polynomial_feedback"]["rms_mv"], d["silverbox"]["pnlss"]["rms_mv"]
+    return (f"Refined by their own simulation error (`bench/refine.py`), a polynomial nonlinear "
+            f"state-space model (`auvsid.identify.PNLSS`, two states, monomials of degree 2–3 "
+            f"in both equations; Paduart et al. 2010) free-runs the Silverbox full arrow at "
+            f"{pn['test_arrow_full']:.2f} mV and the arrow without extrapolation at "
+            f"{pn['test_arrow_no_extrapolation']:.2f} mV, and the Hammerstein model with "
+            f"polynomial output feedback refined by `auvsid.refine` at "
+            f"{pf['test_arrow_full']:.2f} / {pf['test_arrow_no_extrapolation']:.2f} mV.")
+
+
+def test_refine_silverbox_sentence_follows_the_file():
+    phrase = refine_silverbox_sentence(_load("bench/results/refine.json"))
+    assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/refine.json)"
