@@ -58,6 +58,7 @@ __all__ = [
     "fourier_features",
     "lift",
     "n_functions",
+    "shift_feedback_basis",
 ]
 
 KINDS = ("fourier", "halfcos")
@@ -714,6 +715,35 @@ class FeedbackBasis(_TrigBasis):
         if d.get("T") is not None:
             b.T_ = np.asarray(d["T"], dtype=float)
         return b
+
+
+def shift_feedback_basis(fb, delta):
+    """The feedback basis of the argument y' = y - delta: new(y') = fb(y' + delta).
+
+    Ranges and data ranges move by -delta; the deflation intercept absorbs the shift,
+    T0' = T0 + delta T1 (zeta_perp = zeta - [1, y] T, docs/theory/hammerstein.md, "The deflated
+    feedback basis").
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.random.default_rng(1).normal(size=(400, 2))
+    >>> fb = FeedbackBasis.from_data(y, harmonics=2)
+    >>> delta = np.array([0.3, -0.1])
+    >>> moved = shift_feedback_basis(fb, delta)
+    >>> bool(np.allclose(moved.transform(y - delta), fb.transform(y)))
+    True
+    """
+    d = fb.to_dict()
+    delta = np.asarray(delta, dtype=float)
+    for key in ("lo", "hi", "data_lo", "data_hi"):
+        if d.get(key) is not None:
+            d[key] = (np.asarray(d[key], float) - delta).tolist()
+    if d.get("T") is not None:
+        T = np.asarray(d["T"], float)
+        T[0] = T[0] + delta @ T[1:]
+        d["T"] = T.tolist()
+    return FeedbackBasis.from_dict(d)
 
 
 def basis_from_dict(d):

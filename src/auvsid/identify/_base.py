@@ -29,7 +29,7 @@ from auvsid._params import (
     validate_params,
 )
 from auvsid._validation import InputError, as_matrix
-from auvsid.basis import KINDS
+from auvsid.basis import KINDS, shift_feedback_basis
 
 __all__ = [
     "check_experiments",
@@ -304,27 +304,6 @@ def validate_experiments(owner: str, u, y, check_inputs: bool = True):
     us, ys = check_experiments(owner, u, y)
     validate_io(np.concatenate(us), np.concatenate(ys), check_inputs)
     return us, ys
-
-
-def shift_feedback_basis(fb, delta):
-    """The feedback basis of the argument y' = y - delta: new(y') = fb(y' + delta).
-
-    Ranges and data ranges move by -delta; the deflation intercept absorbs the shift,
-    T0' = T0 + delta T1 (zeta_perp = zeta - [1, y] T, docs/theory/hammerstein.md, "The deflated
-    feedback basis").
-    """
-    from auvsid.basis import FeedbackBasis
-
-    d = fb.to_dict()
-    delta = np.asarray(delta, dtype=float)
-    for key in ("lo", "hi", "data_lo", "data_hi"):
-        if d.get(key) is not None:
-            d[key] = (np.asarray(d[key], float) - delta).tolist()
-    if d.get("T") is not None:
-        T = np.asarray(d["T"], float)
-        T[0] = T[0] + delta @ T[1:]
-        d["T"] = T.tolist()
-    return FeedbackBasis.from_dict(d)
 
 
 def _single_thread(fit):

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from auvsid._validation import InputError
+from auvsid.basis import shift_feedback_basis
 from auvsid.model.base import json_safe
 
 __all__ = [
@@ -191,26 +192,10 @@ def _state_regression_from_theta(template, theta):
     delta = off - np.asarray(template.y_offset, dtype=float)
     fb = getattr(template, "feedback_basis", None)
     if fb is not None and np.any(delta != 0):
-        m.feedback_basis = _shift_feedback_basis(fb, delta)
+        m.feedback_basis = shift_feedback_basis(fb, delta)
     m.y_offset = off
     m.uncertainty = None
     return m
-
-
-def _shift_feedback_basis(fb, delta):
-    """The feedback basis of y' = y - delta: new(y') = fb(y' + delta) (ranges move by -delta,
-    the deflation intercept absorbs the shift: docs/theory/hammerstein.md)."""
-    from auvsid.basis import FeedbackBasis
-
-    d = fb.to_dict()
-    for key in ("lo", "hi", "data_lo", "data_hi"):
-        if d.get(key) is not None:
-            d[key] = (np.asarray(d[key], float) - delta).tolist()
-    if d.get("T") is not None:
-        T = np.asarray(d["T"], float)
-        T[0] = T[0] + delta @ T[1:]
-        d["T"] = T.tolist()
-    return FeedbackBasis.from_dict(d)
 
 
 def _narx_to_theta(model):
