@@ -270,8 +270,23 @@ class ARX(_Polynomial):
             method="least-squares")
 
 
+#: the parameters every prediction-error family shares (its orders are its own)
+_PEM_CONSTRAINTS = {"nk": [Interval(Integral, 0, None), "array-like"],
+                    "center": ["boolean"],
+                    "initial": [StrOptions({"zero", "measured"})],
+                    "max_iter": [Interval(Integral, 0, None)],
+                    "tol": [Interval(Real, 0, None)]}
+
+
 class _PEM(_Polynomial):
-    """Prediction-error estimators, MISO per output."""
+    """Prediction-error estimators, MISO per output; a family gives its ``_orders()``
+    (na, nb, nc, nd, nf) and its ``_start``."""
+
+    @_single_thread
+    def fit(self, u, y=None, dt: float = 1.0, *, u_names=None, y_names=None):
+        """Fit on one record or several experiments; returns self (see :class:`ARX`)."""
+        ctx = self._data(u, y, dt, u_names, y_names)
+        return self._pem_fit(ctx, self._orders())
 
     def _pem_fit(self, ctx, orders):
         na, nb, nc, nd, nf = orders
@@ -409,11 +424,7 @@ class ARMAX(_PEM):
 
     family = "ARMAX"
     _parameter_constraints = {"na": ORDER, "nb": POS_ORDER, "nc": ORDER,
-                              "nk": [Interval(Integral, 0, None), "array-like"],
-                              "center": ["boolean"],
-                              "initial": [StrOptions({"zero", "measured"})],
-                              "max_iter": [Interval(Integral, 0, None)],
-                              "tol": [Interval(Real, 0, None)]}
+                              **_PEM_CONSTRAINTS}
 
     def __init__(self, na=2, nb=2, nc=2, nk=1, *, center=False, initial="zero", max_iter=100,
                  tol=1e-12):
@@ -428,12 +439,6 @@ class ARMAX(_PEM):
 
     def _orders(self):
         return int(self.na), int(self.nb), int(self.nc), 0, 0
-
-    @_single_thread
-    def fit(self, u, y=None, dt: float = 1.0, *, u_names=None, y_names=None):
-        """Fit on one record or several experiments; returns self (see :class:`ARX`)."""
-        ctx = self._data(u, y, dt, u_names, y_names)
-        return self._pem_fit(ctx, self._orders())
 
     def _start(self, ys, us, orders, nk, k0):
         na, nb, nc, _, _ = orders
@@ -466,11 +471,7 @@ class OE(_PEM):
 
     family = "OE"
     _parameter_constraints = {"nb": POS_ORDER, "nf": ORDER,
-                              "nk": [Interval(Integral, 0, None), "array-like"],
-                              "center": ["boolean"],
-                              "initial": [StrOptions({"zero", "measured"})],
-                              "max_iter": [Interval(Integral, 0, None)],
-                              "tol": [Interval(Real, 0, None)]}
+                              **_PEM_CONSTRAINTS}
 
     def __init__(self, nb=2, nf=2, nk=1, *, center=False, initial="zero", max_iter=100,
                  tol=1e-12):
@@ -484,12 +485,6 @@ class OE(_PEM):
 
     def _orders(self):
         return 0, int(self.nb), 0, 0, int(self.nf)
-
-    @_single_thread
-    def fit(self, u, y=None, dt: float = 1.0, *, u_names=None, y_names=None):
-        """Fit on one record or several experiments; returns self (see :class:`ARX`)."""
-        ctx = self._data(u, y, dt, u_names, y_names)
-        return self._pem_fit(ctx, self._orders())
 
     def _start(self, ys, us, orders, nk, k0):
         _, nb, _, _, nf = orders
@@ -513,11 +508,7 @@ class BJ(_PEM):
 
     family = "BJ"
     _parameter_constraints = {"nb": POS_ORDER, "nc": ORDER, "nd": ORDER, "nf": ORDER,
-                              "nk": [Interval(Integral, 0, None), "array-like"],
-                              "center": ["boolean"],
-                              "initial": [StrOptions({"zero", "measured"})],
-                              "max_iter": [Interval(Integral, 0, None)],
-                              "tol": [Interval(Real, 0, None)]}
+                              **_PEM_CONSTRAINTS}
 
     def __init__(self, nb=2, nc=2, nd=2, nf=2, nk=1, *, center=False, initial="zero",
                  max_iter=100, tol=1e-12):
@@ -533,12 +524,6 @@ class BJ(_PEM):
 
     def _orders(self):
         return 0, int(self.nb), int(self.nc), int(self.nd), int(self.nf)
-
-    @_single_thread
-    def fit(self, u, y=None, dt: float = 1.0, *, u_names=None, y_names=None):
-        """Fit on one record or several experiments; returns self (see :class:`ARX`)."""
-        ctx = self._data(u, y, dt, u_names, y_names)
-        return self._pem_fit(ctx, self._orders())
 
     def _start(self, ys, us, orders, nk, k0):
         _, nb, nc, nd, nf = orders
