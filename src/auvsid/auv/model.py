@@ -42,7 +42,13 @@ from auvsid.auv.lifting import (
     zeta_of,
 )
 from auvsid.kernels.freerun import Guard
-from auvsid.model.base import DIVERGENCE_FACTOR, LiftedLinearPart, as_array, json_safe
+from auvsid.model.base import (
+    DIVERGENCE_FACTOR,
+    LiftedLinearPart,
+    as_array,
+    json_safe,
+    uncertainty_from_dict,
+)
 from auvsid.model.io import (
     check_header,
     header,
@@ -695,10 +701,7 @@ class AUVLiftedModel(LiftedLinearPart):
                     provenance=d.get("provenance"))
         except KeyError as exc:
             raise InputError(f"model description lacks the key {exc.args[0]!r}") from None
-        if d.get("uncertainty") is not None:
-            from auvsid.model.uncertainty import ParameterUncertainty
-
-            m.uncertainty = ParameterUncertainty.from_dict(d["uncertainty"])
+        m.uncertainty = uncertainty_from_dict(d)
         return m
 
     def __repr__(self):

@@ -139,6 +139,22 @@ def as_array(name, x, shape):
     return a
 
 
+def uncertainty_from_dict(d: dict):
+    """The :class:`~auvsid.model.uncertainty.ParameterUncertainty` a model file holds under
+    ``"uncertainty"``, or None (files written without one).
+
+    Examples
+    --------
+    >>> uncertainty_from_dict({"A": [[0.5]]}) is None
+    True
+    """
+    if d.get("uncertainty") is None:
+        return None
+    from auvsid.model.uncertainty import ParameterUncertainty
+
+    return ParameterUncertainty.from_dict(d["uncertainty"])
+
+
 def json_safe(obj, where="provenance"):
     """Plain-JSON copy of ``obj`` (non-finite floats as "nan"/"inf"), or an InputError."""
     try:

@@ -39,6 +39,7 @@ from auvsid.model.base import (
     StabilityWarning,
     as_array,
     json_safe,
+    uncertainty_from_dict,
 )
 from auvsid.model.io import check_header, header
 from auvsid.model.simulation import (
@@ -638,10 +639,7 @@ class HammersteinModel(LiftedLinearPart):
         except KeyError as exc:
             raise InputError(f"model description lacks the key {exc.args[0]!r}") from None
         m.known_unstable = bool(d.get("known_unstable", False))
-        if d.get("uncertainty") is not None:
-            from auvsid.model.uncertainty import ParameterUncertainty
-
-            m.uncertainty = ParameterUncertainty.from_dict(d["uncertainty"])
+        m.uncertainty = uncertainty_from_dict(d)
         if not m.is_stable and not m.known_unstable:
             warnings.warn(f"loaded model is unstable (spectral radius "
                           f"{m.spectral_radius:.6g})", StabilityWarning, stacklevel=2)

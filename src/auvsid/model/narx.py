@@ -18,7 +18,13 @@ import numpy as np
 
 from auvsid._validation import InputError
 from auvsid.kernels.narx import narx_free_run, narx_regressors, term_names
-from auvsid.model.base import DIVERGENCE_FACTOR, SignalModel, as_array, json_safe
+from auvsid.model.base import (
+    DIVERGENCE_FACTOR,
+    SignalModel,
+    as_array,
+    json_safe,
+    uncertainty_from_dict,
+)
 from auvsid.model.io import check_header, header, register_model_type
 
 __all__ = ["ExtrapolationWarning", "NARXModel"]
@@ -345,10 +351,7 @@ class NARXModel(SignalModel):
                     units=d.get("units"), provenance=d.get("provenance"))
         except KeyError as exc:
             raise InputError(f"model description lacks the key {exc.args[0]!r}") from None
-        if d.get("uncertainty") is not None:
-            from auvsid.model.uncertainty import ParameterUncertainty
-
-            m.uncertainty = ParameterUncertainty.from_dict(d["uncertainty"])
+        m.uncertainty = uncertainty_from_dict(d)
         return m
 
     def __repr__(self):

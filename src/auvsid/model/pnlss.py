@@ -16,7 +16,7 @@ import numpy as np
 
 from auvsid._validation import InputError
 from auvsid.kernels.pnlss import monomial_exponents, pnlss_free_run
-from auvsid.model.base import SignalModel, as_array, json_safe
+from auvsid.model.base import SignalModel, as_array, json_safe, uncertainty_from_dict
 from auvsid.model.io import check_header, header, register_model_type
 
 __all__ = ["PNLSSModel"]
@@ -211,11 +211,7 @@ class PNLSSModel(SignalModel):
     def from_dict(cls, d) -> PNLSSModel:
         """Inverse of :meth:`to_dict`."""
         d = check_header(d, "PNLSSModel")
-        unc = d.get("uncertainty")
-        if unc is not None:
-            from auvsid.model.uncertainty import ParameterUncertainty
-
-            unc = ParameterUncertainty.from_dict(unc)
+        unc = uncertainty_from_dict(d)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")

@@ -32,7 +32,7 @@ from auvsid.kernels.polynomial import (
     siso_realisation,
     state_space_run,
 )
-from auvsid.model.base import SignalModel, as_array, json_safe
+from auvsid.model.base import SignalModel, as_array, json_safe, uncertainty_from_dict
 from auvsid.model.io import check_header, header, register_model_type
 from auvsid.model.parametrisation import register_parametrisation
 
@@ -392,11 +392,7 @@ class PolynomialModel(SignalModel):
     def from_dict(cls, d) -> PolynomialModel:
         """Inverse of :meth:`to_dict`."""
         d = check_header(d, "PolynomialModel")
-        unc = d.get("uncertainty")
-        if unc is not None:
-            from auvsid.model.uncertainty import ParameterUncertainty
-
-            unc = ParameterUncertainty.from_dict(unc)
+        unc = uncertainty_from_dict(d)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
