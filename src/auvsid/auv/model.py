@@ -47,6 +47,7 @@ from auvsid.model.base import (
     LiftedLinearPart,
     as_array,
     json_safe,
+    signal_names,
     uncertainty_from_dict,
 )
 from auvsid.model.io import (
@@ -257,11 +258,8 @@ class AUVLiftedModel(LiftedLinearPart):
         self._r1 = sp.n_xi
         self.u_offset = np.zeros(m)
         self.y_offset = np.zeros(l)
-        self.u_names = [str(v) for v in (u_names or list(lay.command_names))]
-        self.y_names = [str(v) for v in (y_names or list(lay.outputs))]
-        if len(self.u_names) != m or len(self.y_names) != l:
-            raise InputError(f"u_names/y_names must have {m}/{l} entries, got "
-                             f"{len(self.u_names)}/{len(self.y_names)}")
+        self.u_names, self.y_names = signal_names(u_names or list(lay.command_names),
+                                                  y_names or list(lay.outputs), m, l)
         self.units = dict(units or lay.default_units())
         self.provenance = json_safe(dict(provenance or {}))
         self.known_unstable = self.spectral_radius >= 1.0  # judged on the free run instead

@@ -139,6 +139,22 @@ def as_array(name, x, shape):
     return a
 
 
+def signal_names(u_names, y_names, m: int, l: int) -> tuple[list[str], list[str]]:
+    """The input and output names of a model with m inputs and l outputs: the given ones as
+    str (None: ``u0..``, ``y0..``), refused in one line when their counts are wrong.
+
+    Examples
+    --------
+    >>> signal_names(None, ["r"], 2, 1)
+    (['u0', 'u1'], ['r'])
+    """
+    un = [f"u{j}" for j in range(m)] if u_names is None else [str(v) for v in u_names]
+    yn = [f"y{j}" for j in range(l)] if y_names is None else [str(v) for v in y_names]
+    if len(un) != m or len(yn) != l:
+        raise InputError(f"u_names/y_names must have {m}/{l} entries, got {len(un)}/{len(yn)}")
+    return un, yn
+
+
 def uncertainty_from_dict(d: dict):
     """The :class:`~auvsid.model.uncertainty.ParameterUncertainty` a model file holds under
     ``"uncertainty"``, or None (files written without one).

@@ -39,6 +39,7 @@ from auvsid.model.base import (
     StabilityWarning,
     as_array,
     json_safe,
+    signal_names,
     uncertainty_from_dict,
 )
 from auvsid.model.io import check_header, header
@@ -169,13 +170,7 @@ class HammersteinModel(LiftedLinearPart):
         self.feedback_basis = feedback_basis
         self.u_offset = np.zeros(m) if u_offset is None else as_vector("u_offset", u_offset, m)
         self.y_offset = np.zeros(l) if y_offset is None else as_vector("y_offset", y_offset, l)
-        self.u_names = [f"u{j}" for j in range(m)] if u_names is None else [str(s) for s in
-                                                                            u_names]
-        self.y_names = [f"y{j}" for j in range(l)] if y_names is None else [str(s) for s in
-                                                                            y_names]
-        if len(self.u_names) != m or len(self.y_names) != l:
-            raise InputError(f"u_names/y_names must have {m}/{l} entries, got "
-                             f"{len(self.u_names)}/{len(self.y_names)}")
+        self.u_names, self.y_names = signal_names(u_names, y_names, m, l)
         self.units = dict(units or {})
         self.provenance = json_safe(dict(provenance or {}))
         self.known_unstable = bool(known_unstable)

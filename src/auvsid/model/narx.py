@@ -23,6 +23,7 @@ from auvsid.model.base import (
     SignalModel,
     as_array,
     json_safe,
+    signal_names,
     uncertainty_from_dict,
 )
 from auvsid.model.io import check_header, header, register_model_type
@@ -121,10 +122,7 @@ class NARXModel(SignalModel):
         self.dt = float(dt)
         if not self.dt > 0:
             raise InputError(f"dt must be > 0, got {dt!r}")
-        self.u_names = list(u_names) if u_names is not None else [f"u{j}" for j in range(m)]
-        self.y_names = list(y_names) if y_names is not None else [f"y{j}" for j in range(l)]
-        if len(self.u_names) != m or len(self.y_names) != l:
-            raise InputError(f"u_names/y_names must have {m}/{l} entries")
+        self.u_names, self.y_names = signal_names(u_names, y_names, m, l)
         self.units = dict(units or {})
         self.provenance = dict(provenance or {})
 

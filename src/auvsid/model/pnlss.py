@@ -16,7 +16,13 @@ import numpy as np
 
 from auvsid._validation import InputError
 from auvsid.kernels.pnlss import monomial_exponents, pnlss_free_run
-from auvsid.model.base import SignalModel, as_array, json_safe, uncertainty_from_dict
+from auvsid.model.base import (
+    SignalModel,
+    as_array,
+    json_safe,
+    signal_names,
+    uncertainty_from_dict,
+)
 from auvsid.model.io import check_header, header, register_model_type
 
 __all__ = ["PNLSSModel"]
@@ -93,10 +99,7 @@ class PNLSSModel(SignalModel):
         self.dt = float(dt)
         if not self.dt > 0:
             raise InputError(f"dt must be > 0, got {dt!r}")
-        self.u_names = list(u_names) if u_names is not None else [f"u{i}" for i in range(m)]
-        self.y_names = list(y_names) if y_names is not None else [f"y{i}" for i in range(l)]
-        if len(self.u_names) != m or len(self.y_names) != l:
-            raise InputError(f"u_names needs {m} and y_names {l} entries")
+        self.u_names, self.y_names = signal_names(u_names, y_names, m, l)
         self.units = dict(units or {})
         self.provenance = dict(provenance or {})
         self.uncertainty = uncertainty
