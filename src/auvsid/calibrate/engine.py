@@ -1,0 +1,502 @@
+"""Output-error calibration of a vehicle file's coefficients through the simulator.
+
+The model is the simulator itself (:func:`auvsid.sim.integrate.simulate`, the vehicle's
+kernel parameters rebuilt from the coefficients by the loader,
+:func:`auvsid.sim.coefficients.with_coefficients`). The criterion is the output error of
+free runs: for every log, the measured channels minus the simulated ones, each channel
+divided by its noise level (:func:`auvsid.calibrate.identifiability.noise_levels`),
+minimised by :func:`scipy.optimize.least_squares` (trust-region reflective) over
+
+- z (p,): the free coefficients as theta = theta_prior + s z, s = |theta_prior| (the
+  parameter scaling of Dennis & Schnabel 1983, §7.1; each coefficient keeps its sign);
+- per log, the initial state (body velocity, roll and pitch, and the measured pose
+  channels) and, optionally, a constant horizontal current (c_N, c_E) (nuisance).
+
+A prior block prior_weight * z is appended (a Gaussian prior of relative standard deviation
+1 / prior_weight on every free coefficient): it holds the directions the data do not
+determine at the prior and moves a determined one by at most (prior_weight / s_i)^2 of its
+deviation (``docs/theory/calibration.md``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from auvsid._validation import InputError
+from auvsid.calibrate.identifiability import (
+    identifiability,
+    noise_levels,
+    project_out,
+    select_free,
+    suggest_manoeuvre,
+)
+from auvsid.calibrate.logs import STATE_NAMES, CalLog, as_cal_logs
+
+__all__ = ["CalibrationProblem", "calibrate", "default_candidates"]
+
+#: integration step the default number of substeps aims at (s): the shipped vehicles'
+#: simulators run at 0.02 s
+_H_TARGET = 0.02
+#: scale of the initial-state nuisance parameters: m/s, rad/s, rad for the velocities and
+#: angles, m for positions; and of the current (m/s)
+_X0_SCALE = np.r_[np.full(3, 0.1), np.full(3, 0.01), np.full(6, 0.01)]
+_CUR_SCALE = 0.1
+#: nuisance initial-state components always estimated (body velocity, roll, pitch)
+_ALWAYS_X0 = ("phi", "theta", "u", "v", "w", "p", "q", "r")
+#: coefficient name prefixes/patterns that are geometry, environment or rigid body, not
+#: candidates of ``free=None``
+_NOT_CANDIDATE = ("environment.", "rigid_body.", ".position[", ".area", ".diameter",
+                  ".length", ".draft", ".planform_factor", ".J_max", ".torque_scale",
+                  "speed_fade")
+_FD_STEP = 1e-6
+
+
+def default_candidates(vehicle) -> list[str]:
+    """The coefficients ``free=None`` considers: hydrodynamic (added mass, damping,
+    hydrodynamic derivatives, hull lift and drag, cross-flow drag) and actuator (fin lift
+    and drag, thrust and torque maps, lags) coefficients with a nonzero prior value;
+    geometry, environment and rigid-body numbers are left at the prior."""
+    from auvsid.sim.coefficients import coefficient_names, coefficient_values
+
+    names = coefficient_names(vehicle)
+    vals = coefficient_values(vehicle, names)
+    return [n for n, v in zip(names, vals, strict=True)
+            if v != 0.0 and not any(k in n for k in _NOT_CANDIDATE)]
+
+
+def _substeps(lg: CalLog, substeps) -> int:
+    """Integration steps per sample: given, else the simulator's own step for a simulator
+    log (the same discrete map that wrote it), else the sample step over 0.02 s."""
+    if substeps is None:
+        h = lg.h_sim if lg.h_sim is not None else _H_TARGET
+        return max(1, int(round(lg.dt / h)))
+    if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) or substeps < 1:
+        raise InputError(f"substeps must be a positive integer, got {substeps!r}")
+    return int(substeps)
+
+
+class CalibrationProblem:
+    """The residuals and Jacobians of one calibration (thin: holds the data and layout).
+
+    Parameters
+    ----------
+    prior : Vehicle
+    names : list of str
+        Free coefficients.
+    logs : list of CalLog
+    initial_state : {"estimate", "measured"}
+    current : bool
+    prior_weight : float
+    substeps : int or None
+    integrator : {"rk4", "euler"}
+    """
+
+    def __init__(self, prior, names, logs: list[CalLog], *, initial_state="estimate",
+                 current=False, prior_weight=0.1, substeps=None, integrator="rk4"):
+        from auvsid.sim.coefficients import coefficient_values
+        from auvsid.sim.integrate import EULER, RK4
+
+        self.prior = prior
+        self.names = list(names)
+        self.logs = logs
+        self.theta0 = coefficient_values(prior, self.names)
+        self.scale = np.where(self.theta0 != 0.0, np.abs(self.theta0), 1.0)
+        self.p = len(self.names)
+        self.prior_weight = float(prior_weight)
+        self.method = {"rk4": RK4, "euler": EULER}[integrator]
+        self.current = bool(current)
+        self.sigma = [noise_levels(lg.y) for lg in logs]
+        self.substeps = [_substeps(lg, substeps) for lg in logs]
+        self.n_act = prior.n_act
+        # nuisance layout per log: (x0 state indices, has current)
+        self.x0_idx = []
+        for lg in logs:
+            if initial_state == "measured":
+                self.x0_idx.append(np.zeros(0, dtype=int))
+                continue
+            want = set(_ALWAYS_X0) | set(lg.channels)
+            self.x0_idx.append(np.array([i for i, c in enumerate(STATE_NAMES) if c in want]))
+        self.offsets = []
+        k = self.p
+        for ix in self.x0_idx:
+            nc = 2 if self.current else 0
+            self.offsets.append((k, k + ix.size, k + ix.size + nc))
+            k += ix.size + nc
+        self.n_params = k
+        self.rows = [len(lg) * lg.y.shape[1] for lg in logs]
+        self.n_data = int(sum(self.rows))
+        self._cache_key = None
+        self._vehicle_cache = (None, None)
+
+    # ------------------------------------------------------------------ parameters
+    def theta(self, z) -> np.ndarray:
+        """Coefficient values theta = theta_prior + s z (p,)."""
+        return self.theta0 + self.scale * np.asarray(z[: self.p])
+
+    def vehicle(self, z):
+        """The vehicle with the coefficients of z (the loader rebuilds it)."""
+        from auvsid.sim.coefficients import with_coefficients
+
+        th = self.theta(z)
+        key = th.tobytes()
+        if self._vehicle_cache[0] == key:
+            return self._vehicle_cache[1]
+        v = with_coefficients(self.prior, dict(zip(self.names, th.tolist(), strict=True)))
+        self._vehicle_cache = (key, v)
+        return v
+
+    def bounds(self):
+        """Sign-keeping bounds on z (each coefficient stays on its prior's side of 0 with
+        1 % of its magnitude to spare); nuisance unbounded."""
+        lo = np.full(self.n_params, -np.inf)
+        hi = np.full(self.n_params, np.inf)
+        pos = self.theta0 > 0
+        neg = self.theta0 < 0
+        lo[: self.p][pos] = -0.99
+        hi[: self.p][neg] = 0.99
+        return lo, hi
+
+    def x0_and_current(self, z, i):
+        """Initial full state (12 + n_act,) and current [V_c, beta_c] of log i."""
+        lg = self.logs[i]
+        a, b, c = self.offsets[i]
+        x = np.empty(12 + self.n_act)
+        x[:12] = lg.x0
+        x[12:] = lg.act0
+        ix = self.x0_idx[i]
+        x[ix] += _X0_SCALE[ix] * np.asarray(z[a:b])
+        cur = np.zeros(2)
+        if self.current:
+            cn, ce = _CUR_SCALE * np.asarray(z[b:c])
+            cur[:] = math.hypot(cn, ce), math.atan2(ce, cn)
+        return x, cur
+
+    # ------------------------------------------------------------------ simulation
+    def simulate_log(self, params, x0, cur, i):
+        """Simulated measured channels (N, l) of log i (NaN rows if the run diverges)."""
+        from auvsid.sim.integrate import simulate
+
+        lg = self.logs[i]
+        S = self.substeps[i]
+        cmds = np.repeat(lg.cmds, S, axis=0) if S > 1 else lg.cmds
+        n = cmds.shape[0]
+        eta, nu, ua = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, self.n_act))
+        curp = np.empty((n, 2))
+        curp[:] = cur
+        simulate(params, self.method, lg.dt / S, x0, cmds, curp, np.zeros((n, 6)), eta, nu, ua)
+        st = np.concatenate([eta[::S], nu[::S]], axis=1)
+        return st[:, lg.idx]
+
+    def residual_log(self, params, z, i):
+        x0, cur = self.x0_and_current(z, i)
+        ys = self.simulate_log(params, x0, cur, i)
+        lg = self.logs[i]
+        return ((ys - lg.y) / self.sigma[i]).reshape(-1)
+
+    def data_residuals(self, z) -> np.ndarray:
+        """The noise-scaled output errors of every log, stacked (n_data,)."""
+        try:
+            params = self.vehicle(z).params
+        except InputError:
+            return np.full(self.n_data, 1e6)
+        r = np.concatenate([self.residual_log(params, z, i) for i in range(len(self.logs))])
+        if not np.all(np.isfinite(r)):
+            return np.full(self.n_data, 1e6)
+        return r
+
+    def residuals(self, z) -> np.ndarray:
+        """Data residuals and the prior block prior_weight * z_coef."""
+        return np.r_[self.data_residuals(z), self.prior_weight * np.asarray(z[: self.p])]
+
+    # ------------------------------------------------------------------ Jacobians
+    def _prior_rows(self):
+        P = np.zeros((self.p, self.n_params))
+        P[:, : self.p] = self.prior_weight * np.eye(self.p)
+        return P
+
+    def jacobian_fd(self, z) -> np.ndarray:
+        """Forward differences through the simulator: one rebuilt vehicle per coefficient
+        (all logs simulated), one run of its own log per nuisance parameter."""
+        z = np.asarray(z, dtype=float)
+        base_params = self.vehicle(z).params
+        r0 = [self.residual_log(base_params, z, i) for i in range(len(self.logs))]
+        J = np.zeros((self.n_data, self.n_params))
+        starts = np.r_[0, np.cumsum(self.rows)]
+        for j in range(self.p):
+            zj = z.copy()
+            h = _FD_STEP * max(1.0, abs(z[j]))
+            zj[j] += h
+            try:
+                pj = self.vehicle(zj).params
+            except InputError:
+                zj[j] = z[j] - h
+                h = -h
+                pj = self.vehicle(zj).params
+            for i in range(len(self.logs)):
+                J[starts[i]:starts[i + 1], j] = (self.residual_log(pj, zj, i) - r0[i]) / h
+        for i in range(len(self.logs)):
+            a, _, c = self.offsets[i]
+            for j in range(a, c):
+                zj = z.copy()
+                h = _FD_STEP * max(1.0, abs(z[j]))
+                zj[j] += h
+                J[starts[i]:starts[i + 1], j] = (self.residual_log(base_params, zj, i)
+                                                 - r0[i]) / h
+        self.vehicle(z)
+        return np.vstack([J, self._prior_rows()])
+
+    def jacobian_exact(self, z) -> np.ndarray:
+        """Forward sensitivities of the simulator's discrete map
+        (:func:`auvsid.sim.sensitivity.simulate_sensitivity`) along the coefficients'
+        kernel-parameter directions dp/dtheta (:func:`auvsid.sim.sensitivity.parameter_directions`)
+        and the nuisance directions."""
+        from auvsid.sim.sensitivity import parameter_directions, simulate_sensitivity
+
+        z = np.asarray(z, dtype=float)
+        veh = self.vehicle(z)
+        params = veh.params
+        dp = parameter_directions(veh, self.names) * self.scale[None, :]
+        J = np.zeros((self.n_data, self.n_params))
+        starts = np.r_[0, np.cumsum(self.rows)]
+        nx = 12 + self.n_act
+        for i, lg in enumerate(self.logs):
+            a, b, c = self.offsets[i]
+            x0, cur = self.x0_and_current(z, i)
+            k = self.p + (c - a)
+            dpk = np.zeros((params.shape[0], k))
+            dpk[:, : self.p] = dp
+            dx0 = np.zeros((nx, k))
+            ix = self.x0_idx[i]
+            for m, si in enumerate(ix):
+                dx0[si, self.p + m] = _X0_SCALE[si]
+            kwargs = {}
+            if self.current:
+                dcur = np.zeros((2, k))
+                dcur[0, self.p + ix.size] = _CUR_SCALE
+                dcur[1, self.p + ix.size + 1] = _CUR_SCALE
+                cn, ce = _CUR_SCALE * z[b:c]
+                kwargs = {"current": np.array([cn, ce]), "dcurrent": dcur}
+            S = self.substeps[i]
+            cmds = np.repeat(lg.cmds, S, axis=0) if S > 1 else lg.cmds
+            _, Sx = simulate_sensitivity(params, dpk, x0, dx0, cmds, lg.dt / S,
+                                         method=self.method, **kwargs)
+            Sy = Sx[::S][:, lg.idx, :] / self.sigma[i][None, :, None]  # (N, l, k)
+            Sy = Sy.reshape(-1, k)
+            J[starts[i]:starts[i + 1], : self.p] = Sy[:, : self.p]
+            J[starts[i]:starts[i + 1], a:c] = Sy[:, self.p:]
+        return np.vstack([J, self._prior_rows()])
+
+    def coefficient_block(self, Jd):
+        """Split a data Jacobian into coefficient and nuisance columns."""
+        return Jd[:, : self.p], Jd[:, self.p:]
+
+
+def _check_names(vehicle, free):
+    from auvsid.sim.coefficients import coefficient_values
+
+    if isinstance(free, str):
+        free = [free]
+    names = list(free)
+    if not names:
+        raise InputError("free is empty: name at least one coefficient (or free=None)")
+    seen = set()
+    for n in names:
+        if not isinstance(n, str):
+            raise InputError(f"free must list coefficient names (str), got {n!r}")
+        if n in seen:
+            raise InputError(f"free names {n!r} twice")
+        seen.add(n)
+    coefficient_values(vehicle, names)  # unknown name -> InputError with close matches
+    return names
+
+
+def _fin_dofs(vehicle) -> dict:
+    """Actuator name -> the rotational DOF its force mainly drives (for suggestions)."""
+    out = {}
+    for a in vehicle.actuators:
+        ax = getattr(a, "axis", None)
+        if a.kind == "fin" and ax is not None:
+            k = int(np.argmax(np.abs(ax)))
+            out[a.name] = {2: 5, 1: 4, 0: 3}[k]
+    return out
+
+
+def _solve(problem, z0, jac, loss, max_nfev, ftol):
+    from scipy.optimize import least_squares
+
+    lo, hi = problem.bounds()
+    z0 = np.clip(z0, lo + 1e-12, hi - 1e-12)
+    return least_squares(problem.residuals, z0, jac=jac, bounds=(lo, hi), method="trf",
+                         x_scale=1.0, loss=loss, f_scale=1.0, max_nfev=max_nfev,
+                         ftol=ftol, xtol=ftol, gtol=ftol)
+
+
+_LOSSES = ("linear", "soft_l1", "huber")
+
+
+def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
+              initial_state="estimate", current=False, loss="linear", prior_weight=0.1,
+              jacobian="exact", max_nfev=100, substeps=None, integrator="rk4", ftol=1e-10):
+    """Calibrate a vehicle file's coefficients from logs (output error through the simulator).
+
+    Parameters
+    ----------
+    logs : Log, IOData or list of them
+        Simulator logs (:mod:`auvsid.sim`) or records read by :func:`auvsid.io.read_log`.
+        The commands are the log's command channels matched to the prior's actuators by
+        name (``cmd_NAME`` or ``NAME_cmd``); the measured channels are the vehicle's
+        states by name (``u v w p q r``, ``x y z phi theta psi``).
+    prior : Vehicle, str or path
+        The vehicle file to start from (a shipped name or a TOML path); every coefficient
+        not freed keeps its value.
+    free : None or list of str
+        Dotted coefficient names (:func:`auvsid.sim.coefficients.coefficient_names`) to
+        estimate. None: the identifiable subset of :func:`default_candidates`, chosen by
+        column-pivoted QR of the scaled Jacobian at the prior.
+    outputs : list of str, optional
+        Measured channels to fit (default every body velocity the logs have).
+    initial_state : {"estimate", "measured"}
+        Estimate each log's initial body velocity, roll, pitch and measured pose channels
+        as nuisance parameters (default), or take them from the first measured sample.
+    current : bool
+        Estimate a constant horizontal current (north, east) per log.
+    loss : {"linear", "soft_l1", "huber"}
+        Robust loss of :func:`scipy.optimize.least_squares` on the noise-scaled residuals
+        (outliers beyond about one noise level are down-weighted).
+    prior_weight : float
+        Weight w >= 0 of the prior block w z: a prior of relative standard deviation 1/w on
+        every free coefficient, which holds the undetermined directions at the prior.
+    jacobian : {"exact", "fd"}
+        Forward sensitivities of the simulator (:mod:`auvsid.sim.sensitivity`) or forward
+        differences through it.
+    max_nfev : int
+        Most residual evaluations of the optimiser.
+    substeps : int, optional
+        Integration steps per log sample (default: a simulator log's own integration step,
+        else the log step over 0.02 s, at least 1).
+    integrator : {"rk4", "euler"}
+        The simulator's integrator.
+    ftol : float
+        Tolerances (ftol, xtol, gtol) of the optimiser.
+
+    Returns
+    -------
+    Calibration
+
+    Raises
+    ------
+    InputError
+        An unknown coefficient name (named, with its close matches), a log without the
+        prior's actuators (named), a free set the data cannot determine at all, or a bad
+        option. Nothing is written.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from auvsid.sim import Simulator
+    >>> from auvsid.calibrate import calibrate
+    >>> cmd = np.tile([1200.0, 0.1, 0.0], (1000, 1)); cmd[500:, 1] = -0.1
+    >>> log = Simulator("remus100-fossen", dt=0.05).run(cmd)
+    >>> cal = calibrate(log, "remus100-fossen", ["damping.linear[5]"], jacobian="fd")
+    >>> bool(cal.identifiable["damping.linear[5]"])
+    True
+    """
+    from auvsid._threads import single_threaded_blas
+
+    # the factorisations are small and many: BLAS single-threaded (docs/conventions.md)
+    with single_threaded_blas():
+        return _calibrate(logs, prior, free, outputs=outputs, initial_state=initial_state,
+                          current=current, loss=loss, prior_weight=prior_weight,
+                          jacobian=jacobian, max_nfev=max_nfev, substeps=substeps,
+                          integrator=integrator, ftol=ftol)
+
+
+def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prior_weight,
+               jacobian, max_nfev, substeps, integrator, ftol):
+    from auvsid.calibrate.result import Calibration
+    from auvsid.sim.params import Vehicle, load_vehicle
+
+    t_start = time.perf_counter()
+    vehicle = prior if isinstance(prior, Vehicle) else load_vehicle(prior)
+    if initial_state not in ("estimate", "measured"):
+        raise InputError(f"initial_state must be 'estimate' or 'measured', got {initial_state!r}")
+    if loss not in _LOSSES:
+        raise InputError(f"loss must be one of {_LOSSES}, got {loss!r}")
+    if jacobian not in ("exact", "fd"):
+        raise InputError(f"jacobian must be 'exact' or 'fd', got {jacobian!r}")
+    if integrator not in ("rk4", "euler"):
+        raise InputError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
+    try:
+        prior_weight = float(prior_weight)
+    except (TypeError, ValueError):
+        raise InputError(f"prior_weight must be a number >= 0, got {prior_weight!r}") from None
+    if not (math.isfinite(prior_weight) and prior_weight >= 0):
+        raise InputError(f"prior_weight must be a finite number >= 0, got {prior_weight}")
+    if isinstance(max_nfev, bool) or not isinstance(max_nfev, int | np.integer) or max_nfev < 1:
+        raise InputError(f"max_nfev must be a positive integer, got {max_nfev!r}")
+    if isinstance(current, np.bool_):
+        current = bool(current)
+    if not isinstance(current, bool):
+        raise InputError(f"current must be True or False, got {current!r}")
+    jac_used = jacobian
+    if jacobian == "exact":
+        try:
+            import auvsid.sim.sensitivity  # noqa: F401
+        except ImportError:
+            jac_used = "fd"
+    cal_logs = as_cal_logs(logs, vehicle, outputs)
+    selection = None
+    if free is None:
+        cands = default_candidates(vehicle)
+        probe = CalibrationProblem(vehicle, cands, cal_logs, initial_state=initial_state,
+                                   current=current, prior_weight=prior_weight,
+                                   substeps=substeps, integrator=integrator)
+        Jd = _jac(probe, np.zeros(probe.n_params), jac_used)[: probe.n_data]
+        Jc, Jn = probe.coefficient_block(Jd)
+        names, sel_info = select_free(project_out(Jc, Jn), cands)
+        selection = {"candidates": cands, **sel_info, "chosen": names,
+                     "rule": "column-pivoted QR of the scaled Jacobian at the prior; a "
+                             "candidate is freed while its information beyond those taken "
+                             "is >= 10"}
+        if not names:
+            raise InputError("the logs determine none of the vehicle's hydrodynamic and "
+                             "actuator coefficients; log a manoeuvre that excites them "
+                             "(steps or zig-zags on every actuator at several speeds)")
+    else:
+        names = _check_names(vehicle, free)
+    problem = CalibrationProblem(vehicle, names, cal_logs, initial_state=initial_state,
+                                 current=current, prior_weight=prior_weight, substeps=substeps,
+                                 integrator=integrator)
+    z0 = np.zeros(problem.n_params)
+    # identifiability at the prior: a free set the data cannot determine at all is refused
+    Jd0 = _jac(problem, z0, jac_used)[: problem.n_data]
+    Jc0, Jn0 = problem.coefficient_block(Jd0)
+    ana0 = identifiability(project_out(Jc0, Jn0), names)
+    if not ana0["determined"].any():
+        raise InputError(f"the logs cannot determine the free set at all ({', '.join(names)}): "
+                         f"largest scaled singular value {ana0['singular_values'][0]:.3g} < 10; "
+                         f"suggested: {suggest_manoeuvre(names[0], _fin_dofs(vehicle))}")
+    res = _solve(problem, z0, lambda z: _jac(problem, z, jac_used), loss, int(max_nfev),
+                 float(ftol))
+    zhat = res.x
+    Jfull = _jac(problem, zhat, jac_used)
+    r_data = problem.data_residuals(zhat)
+    return Calibration._from_problem(problem, zhat, Jfull[: problem.n_data], r_data, res,
+                                     options={"outputs": list(cal_logs[0].channels),
+                                              "initial_state": initial_state,
+                                              "current": current, "loss": loss,
+                                              "prior_weight": prior_weight,
+                                              "jacobian": jac_used,
+                                              "jacobian_requested": jacobian,
+                                              "max_nfev": int(max_nfev),
+                                              "substeps": problem.substeps,
+                                              "integrator": integrator, "ftol": float(ftol)},
+                                     selection=selection, fin_dofs=_fin_dofs(vehicle),
+                                     seconds=time.perf_counter() - t_start)
+
+
+def _jac(problem, z, how):
+    return problem.jacobian_exact(z) if how == "exact" else problem.jacobian_fd(z)

@@ -1,0 +1,315 @@
+"""The result of a calibration: the calibrated vehicle, its coefficients' estimates,
+uncertainty and identifiability, the fits, and the files it writes."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+from pathlib import Path
+
+import numpy as np
+
+from auvsid import __version__
+from auvsid.calibrate.identifiability import identifiability, project_out, suggest_manoeuvre
+from auvsid.kernels.jsonable import jsonable
+
+__all__ = ["Calibration", "covariance_from_jacobian"]
+
+#: file names :meth:`Calibration.save` writes
+JSON_NAME = "calibration.json"
+
+
+def covariance_from_jacobian(Jc, Jn, r, n_outputs, analysis, prior_weight, lags=None):
+    """Covariance of the scaled coefficients z (p, p) at the optimum.
+
+    On the determined subspace V_d the Gauss-Newton covariance with the residuals' colour
+    (:func:`auvsid.kernels.covariance.gauss_newton_covariance`: the Newey-West sandwich,
+    Andrews' lag window) of the reduced parameters [V_d^T z, nuisance], the nuisance
+    marginalised; along the undetermined directions V_0 the prior's 1 / prior_weight^2:
+
+        cov z = V_d C_d V_d^T + V_0 V_0^T / w^2.
+
+    Parameters
+    ----------
+    Jc, Jn : ndarray (n, p), (n, q)
+        Coefficient and nuisance columns of the noise-scaled Jacobian.
+    r : ndarray (n,)
+        Noise-scaled residuals, sample-major per log (n = N_total * n_outputs).
+    n_outputs : int
+    analysis : dict
+        :func:`auvsid.calibrate.identifiability.identifiability` of Jc (nuisance projected).
+    prior_weight : float
+    lags : int or None
+        Lag window (None: Andrews' rule).
+
+    Returns
+    -------
+    cov : ndarray (p, p)
+    info : dict
+        The covariance kernel's info (JSON-safe parts).
+    """
+    from auvsid.kernels.covariance import gauss_newton_covariance
+
+    V, det = analysis["V"], analysis["determined"]
+    Vd, V0 = V[:, det], V[:, ~det]
+    d = Vd.shape[1]
+    Jr = np.hstack([Jc @ Vd, Jn])
+    cov_r, info = gauss_newton_covariance(Jr, r, lags=lags, n_outputs=n_outputs, rcond=1e-12)
+    cov = Vd @ cov_r[:d, :d] @ Vd.T
+    if V0.shape[1]:
+        cov = cov + (V0 @ V0.T) / prior_weight**2 if prior_weight > 0 else cov + np.where(
+            V0 @ V0.T != 0, np.inf, 0.0)
+    cov = 0.5 * (cov + cov.T)
+    keep = {k: info[k] for k in ("rank", "sigma2", "dof", "lags", "method", "variance_inflation")}
+    return cov, keep
+
+
+class Calibration:
+    """A calibrated vehicle with the uncertainty and identifiability of its coefficients.
+
+    Attributes
+    ----------
+    vehicle : Vehicle
+        The prior with the estimates, rebuilt by the loader: :class:`auvsid.sim.Simulator`
+        runs it like a shipped vehicle.
+    prior : Vehicle
+    names : list of str
+        The free coefficients.
+    estimates, prior_values, sigma : dict name -> float
+        Estimate, prior value and standard deviation of each free coefficient (a
+        coefficient the data do not determine is held at the prior; its sigma is the prior's,
+        ``|prior| / prior_weight``).
+    covariance, correlation : dict name -> dict name -> float
+        Of the free coefficients (``covariance_matrix`` the same as an array in ``names``
+        order).
+    identifiable : dict name -> bool
+    loading : dict name -> float
+        Norm of each coefficient's part in the undetermined directions.
+    combinations : list of dict
+        The poorly determined combinations of relative changes (``weights``, ``text``,
+        ``singular_value``, ``suggestion``), weakest first.
+    suggestions : dict name -> str
+        The manoeuvre that would determine each coefficient that is not identifiable.
+    singular_values : ndarray (p,)
+        Of the noise- and parameter-scaled Jacobian (nuisance projected out).
+    fit : dict log -> dict channel -> float
+        Free-run fit (%) of each measured channel of each log, initial state and current as
+        estimated.
+    nuisance : dict log -> dict
+        Estimated initial states and currents.
+    provenance : dict
+        Logs, options, optimiser summary, covariance method, timing, versions.
+    """
+
+    def __init__(self, vehicle, prior, names, estimates, prior_values, sigma, cov,
+                 identifiable, loading, combinations, suggestions, singular_values, fit,
+                 nuisance, provenance):
+        self.vehicle = vehicle
+        self.prior = prior
+        self.names = list(names)
+        self.estimates = estimates
+        self.prior_values = prior_values
+        self.sigma = sigma
+        self.covariance_matrix = cov
+        self.identifiable = identifiable
+        self.loading = loading
+        self.combinations = combinations
+        self.suggestions = suggestions
+        self.singular_values = singular_values
+        self.fit = fit
+        self.nuisance = nuisance
+        self.provenance = provenance
+
+    def __repr__(self) -> str:
+        n_id = sum(bool(v) for v in self.identifiable.values())
+        return (f"Calibration({self.prior.name!r}, free={len(self.names)}, identifiable={n_id}, "
+                f"logs={len(self.fit)})")
+
+    # ------------------------------------------------------------------ views
+    @property
+    def covariance(self) -> dict:
+        """Covariance of the free coefficients, names -> names -> value."""
+        C = self.covariance_matrix
+        return {a: {b: float(C[i, j]) for j, b in enumerate(self.names)}
+                for i, a in enumerate(self.names)}
+
+    @property
+    def correlation(self) -> dict:
+        """Correlation of the free coefficients, names -> names -> value (NaN where a sigma
+        is zero or infinite)."""
+        C = self.covariance_matrix
+        s = np.sqrt(np.diag(C))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            R = C / np.outer(s, s)
+        np.fill_diagonal(R, 1.0)
+        return {a: {b: float(R[i, j]) for j, b in enumerate(self.names)}
+                for i, a in enumerate(self.names)}
+
+    def relative_error(self, truth: dict) -> dict:
+        """|estimate / truth - 1| per coefficient named in ``truth`` (for tests and benches)."""
+        return {n: abs(self.estimates[n] / float(v) - 1.0) for n, v in truth.items()}
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def _from_problem(cls, problem, zhat, Jd, r_data, res, *, options, selection, fin_dofs,
+                      seconds):
+        from auvsid.metrics import fit_percent
+
+        names = problem.names
+        Jc, Jn = problem.coefficient_block(Jd)
+        ana = identifiability(project_out(Jc, Jn), names)
+        l = problem.logs[0].y.shape[1]
+        covz, cinfo = covariance_from_jacobian(Jc, Jn, r_data, l, ana, problem.prior_weight)
+        S = np.diag(problem.scale)
+        cov = S @ covz @ S
+        theta = problem.theta(zhat)
+        vehicle = problem.vehicle(zhat)
+        sig = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        ident = {n: bool(b) for n, b in zip(names, ana["identifiable"], strict=True)}
+        suggestions = {n: suggest_manoeuvre(n, fin_dofs) for n in names if not ident[n]}
+        combos = []
+        for c in ana["combinations"]:
+            lead = next(iter(c["weights"]))
+            combos.append({**c, "suggestion": suggest_manoeuvre(lead, fin_dofs)})
+        fit, nuis = {}, {}
+        for i, lg in enumerate(problem.logs):
+            x0, cur = problem.x0_and_current(zhat, i)
+            ys = problem.simulate_log(vehicle.params, x0, cur, i)
+            f = fit_percent(lg.y, ys)
+            fit[lg.name] = {c: float(v) for c, v in zip(lg.channels, np.atleast_1d(f),
+                                                         strict=True)}
+            a, b, c = problem.offsets[i]
+            nuis[lg.name] = {
+                "x0": {n: float(x0[j]) for j, n in enumerate(
+                    ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"))},
+                "act0": x0[12:].tolist(),
+                "estimated_x0": [("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p",
+                                  "q", "r")[j] for j in problem.x0_idx[i]],
+            }
+            if problem.current:
+                cn, ce = 0.1 * zhat[b:c]
+                nuis[lg.name]["current_north_east"] = [float(cn), float(ce)]
+        w = problem.prior_weight
+        rel_sd = f"{1 / w:g}" if w > 0 else "inf"
+        prov = {
+            "method": "output error through the simulator (scipy.optimize.least_squares, "
+                      "trust-region reflective), noise-scaled residuals, parameters scaled "
+                      "by the prior's magnitude",
+            "prior": {"name": problem.prior.name, "path": problem.prior.path},
+            "logs": [{"name": lg.name, "samples": len(lg), "dt": lg.dt,
+                      "channels": list(lg.channels),
+                      "noise_level": dict(zip(lg.channels, problem.sigma[i].tolist(),
+                                              strict=True))}
+                     for i, lg in enumerate(problem.logs)],
+            "options": options,
+            "prior_block": (f"weight {w:g} on every free coefficient's relative change (a "
+                            f"prior of relative standard deviation {rel_sd})"),
+            "identifiability_rule": "SVD of the noise- and parameter-scaled Jacobian, nuisance "
+                                    "projected out: a direction is determined when its "
+                                    "singular value is >= 10; a coefficient is identifiable "
+                                    "when its part in the undetermined directions is <= 1e-3",
+            "optimiser": {"status": int(res.status), "message": str(res.message),
+                          "nfev": int(res.nfev),
+                          "njev": int(res.njev) if res.njev is not None else None,
+                          "cost": float(res.cost), "optimality": float(res.optimality)},
+            "covariance": {**cinfo, "rule": "Gauss-Newton on the determined subspace with the "
+                                            "residuals' colour (Newey-West sandwich, Andrews' "
+                                            "lag window), nuisance marginalised; the prior's "
+                                            "variance along the undetermined directions"},
+            "selection": selection,
+            "seconds": float(seconds),
+            "auvsid_version": __version__,
+            "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        }
+        return cls(vehicle, problem.prior, names,
+                   {n: float(v) for n, v in zip(names, theta, strict=True)},
+                   {n: float(v) for n, v in zip(names, problem.theta0, strict=True)},
+                   {n: float(v) for n, v in zip(names, sig, strict=True)}, cov, ident,
+                   {n: float(v) for n, v in zip(names, ana["loading"], strict=True)},
+                   combos, suggestions, ana["singular_values"], fit, nuis, prov)
+
+    # ------------------------------------------------------------------ output
+    def to_dict(self) -> dict:
+        """A JSON-safe summary (non-finite numbers as strings)."""
+        return jsonable({
+            "format": "auvsid calibration 1",
+            "prior": self.prior.name,
+            "names": self.names,
+            "estimates": self.estimates,
+            "prior_values": self.prior_values,
+            "sigma": self.sigma,
+            "identifiable": self.identifiable,
+            "loading": self.loading,
+            "covariance": self.covariance_matrix.tolist(),
+            "correlation": self.correlation,
+            "singular_values": np.asarray(self.singular_values).tolist(),
+            "combinations": self.combinations,
+            "suggestions": self.suggestions,
+            "fit": self.fit,
+            "nuisance": self.nuisance,
+            "provenance": self.provenance,
+        }, nonfinite="string", unknown="str", where="calibration")
+
+    def _coefficient_provenance(self) -> dict:
+        logs = ", ".join(f"{d['name']} ({d['samples']} samples at {d['dt']:g} s)"
+                         for d in self.provenance["logs"])
+        date = self.provenance["date"]
+        out = {}
+        for n in self.names:
+            if self.identifiable[n]:
+                out[n] = (f"calibrated by auvsid {__version__} on {date} from {logs}; prior "
+                          f"{self.prior_values[n]:.6g} ({self.prior.name})")
+            else:
+                out[n] = (f"held at the prior {self.prior_values[n]:.6g} ({self.prior.name}): "
+                          f"not determined by {logs}")
+        return out
+
+    def to_toml(self, path, *, name: str | None = None, overwrite: bool = False) -> Path:
+        """Write the calibrated vehicle file (sigma and provenance of each free coefficient in
+        its ``[calibration]`` section); :func:`auvsid.sim.load_vehicle` reads it back to the
+        same parameters.
+
+        Parameters
+        ----------
+        path : str or Path
+            ``.toml`` file.
+        name : str, optional
+            The file's vehicle name (default ``<prior>-calibrated``).
+        overwrite : bool
+            Replace an existing file (refused otherwise).
+        """
+        from auvsid.sim.coefficients import write_vehicle_toml
+
+        sig = {n: v for n, v in self.sigma.items() if np.isfinite(v)}
+        note = (f"auvsid.calibrate: {len(self.names)} free coefficients, "
+                f"{sum(self.identifiable.values())} identifiable, from "
+                f"{len(self.provenance['logs'])} log(s) on {self.provenance['date']}")
+        return write_vehicle_toml(self.vehicle, path, sigma=sig,
+                                  provenance=self._coefficient_provenance(),
+                                  name=name or f"{self.prior.name}-calibrated",
+                                  overwrite=overwrite, note=note)
+
+    def save(self, out, *, force: bool = False, name: str | None = None,
+             inputs=()) -> Path:
+        """Write ``calibration.json`` and the calibrated ``<name>.toml`` into directory
+        ``out``; an existing directory's outputs are replaced only with ``force`` (and a
+        directory holding other files is refused either way).
+
+        Returns
+        -------
+        Path
+            The directory.
+        """
+        from auvsid._outputs import atomic_output_dir
+
+        vname = name or f"{self.prior.name}-calibrated"
+        out = Path(out)
+        with atomic_output_dir(out, force=bool(force), command="auvsid calibrate",
+                               inputs=inputs) as tmp:
+            toml = self.to_toml(Path(tmp) / f"{vname}.toml", name=vname)
+            d = self.to_dict()
+            d["vehicle_file"] = toml.name
+            (Path(tmp) / JSON_NAME).write_text(json.dumps(d, indent=1) + "\n",
+                                               encoding="utf-8")
+        return out
+
