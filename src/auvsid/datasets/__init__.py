@@ -9,7 +9,9 @@ tuples of them) with names, units, ``dt`` and what was done in ``meta``.
   ``benchmarks``) and its state-initialisation windows;
 * :func:`kvlcc2_marin`, :func:`read_kvlcc2` — the MARIN KVLCC2 free-running zig-zags and
   turning circles (rudder → u, v, r), :func:`manoeuvre_figures` for their IMO figures;
-* :func:`daisy` — the DaISy sets.
+* :func:`daisy` — the DaISy sets;
+* :func:`slocum_glider` — the field record of a Slocum glider (pressure, pitch, buoyancy drive,
+  density, ADCP speed) with its dives and climbs (:class:`SlocumRecord`).
 
 A missing folder or file raises :class:`DatasetNotFoundError`, one line naming the path.
 """
@@ -36,6 +38,7 @@ from auvsid.datasets.kvlcc2 import (
     manoeuvre_figures,
     read_kvlcc2,
 )
+from auvsid.datasets.slocum import SlocumRecord, read_slocum, slocum_glider
 
 __all__ = [
     "DAISY",
@@ -48,6 +51,7 @@ __all__ = [
     "DatasetNotFoundError",
     "KVLCC2Tests",
     "SilverboxSplits",
+    "SlocumRecord",
     "cascaded_tanks",
     "daisy",
     "datasets_root",
@@ -55,6 +59,8 @@ __all__ = [
     "kvlcc2_marin",
     "manoeuvre_figures",
     "read_kvlcc2",
+    "read_slocum",
     "silverbox",
+    "slocum_glider",
     "wiener_hammerstein",
 ]
