@@ -18,6 +18,12 @@ an :class:`auvsid.io.IOData`).
 
 from __future__ import annotations
 
+from auvsid.sim.coefficients import (
+    coefficient_names,
+    coefficient_values,
+    with_coefficients,
+    write_vehicle_toml,
+)
 from auvsid.sim.current import Current
 from auvsid.sim.log import Log
 from auvsid.sim.noise import NoiseSpec, NoiseStreams, apply_measurement_noise, make_streams
@@ -39,7 +45,11 @@ __all__ = [
     "Vehicle",
     "VehicleLimits",
     "apply_measurement_noise",
+    "coefficient_names",
+    "coefficient_values",
     "load_vehicle",
     "make_streams",
     "simulated_record",
+    "with_coefficients",
+    "write_vehicle_toml",
 ]

@@ -337,9 +337,13 @@ def _build(data: dict, path: str) -> MMGShip:
         if sec not in data or not isinstance(data[sec], dict):
             raise InputError(f"vehicle {where}: missing section [{sec}]")
         _check_keys(sec, data[sec], req, opt, where=f"vehicle {where}")
-    extra = sorted(set(data) - set(_SECTIONS))
+    extra = sorted(set(data) - set(_SECTIONS) - {"calibration"})
     if extra:
         raise InputError(f"vehicle {where}: unknown section [{extra[0]}]")
+    if "calibration" in data:  # sigma and provenance by coefficient name (auvsid.sim.coefficients)
+        from auvsid.sim.coefficients import check_calibration
+
+        check_calibration(data, Path(path).name)
     veh = data["vehicle"]
     if veh["model"] != "mmg3":
         raise InputError(f"vehicle {where}: [vehicle] model must be 'mmg3' for an MMG ship, "

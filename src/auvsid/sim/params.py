@@ -27,6 +27,8 @@ Sections of a vehicle file (all numbers SI, angles as the key says):
                     with its position, direction or axis, map, lag and limits
                     (``docs/theory/vehicle-file.md``)
 ``[limits]``        depth_max_m
+``[calibration]``   sigma and provenance of calibrated numbers by coefficient name
+                    (:mod:`auvsid.sim.coefficients`, ``docs/theory/vehicle-export.md``)
 
 Required sections: vehicle, environment, rigid_body, hull, actuators. The others
 (added_mass, damping, hydrodynamics, lift_drag, cross_flow, limits) may be left out; their
@@ -92,7 +94,7 @@ KNOWN_VEHICLES = ("remus100-fossen", "remus100-prestero", "torpedo-fossen", "blu
 _REQUIRED_SECTIONS = ("vehicle", "environment", "rigid_body", "actuators")
 _OPTIONAL_SECTIONS = (
     "conventions", "added_mass", "damping", "hydrodynamics", "lift_drag", "cross_flow", "limits",
-    "hull", "propeller", "fins",
+    "hull", "propeller", "fins", "calibration",
 )
 _KEYS = {
     "vehicle": ({"name"}, {"description", "source"}),
@@ -178,6 +180,10 @@ class Vehicle(ActuatorCommands):
         Water density and gravity of the set.
     actuators : tuple of Actuator
         The actuator list in command order: names, kinds, units, limits, lags, geometry.
+    source_dict : Mapping
+        The parsed vehicle file it was built from, read-only (tables as mappings, arrays as
+        tuples), ``[calibration]`` included; :mod:`auvsid.sim.coefficients` names, changes
+        and writes its numbers.
     """
 
     name: str
@@ -191,6 +197,7 @@ class Vehicle(ActuatorCommands):
     rho: float
     g: float
     actuators: tuple = ()
+    source_dict: MappingProxyType = field(default_factory=lambda: MappingProxyType({}), repr=False)
 
     def matrix(self, which: str) -> np.ndarray:
         """A copy of ``"MRB"``, ``"MA"`` or ``"M"`` (6x6) or ``"MINV"``."""
@@ -304,6 +311,15 @@ def _str(sec: str, d: dict, key: str, choices: tuple[str, ...] | None = None) ->
 
 def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _freeze(x):
+    """A read-only deep copy of a parsed TOML value: tables become mappings, arrays tuples."""
+    if isinstance(x, dict):
+        return MappingProxyType({k: _freeze(v) for k, v in x.items()})
+    if isinstance(x, list | tuple):
+        return tuple(_freeze(v) for v in x)
+    return x
 
 
 def _section(data: dict, sec: str) -> dict:
@@ -992,6 +1008,10 @@ def _build(data: dict[str, Any], path: str) -> Vehicle:
     if "limits" in data:
         depth_max = _num("limits", data["limits"], "depth_max_m", positive=True)
 
+    if "calibration" in data:
+        from auvsid.sim.coefficients import check_calibration  # it reads this module
+
+        check_calibration(data, fname)
     terms.update(mass=m, weight=W, buoyancy=B)
     p.setflags(write=False)
     return Vehicle(
@@ -1006,4 +1026,5 @@ def _build(data: dict[str, Any], path: str) -> Vehicle:
         rho=rho,
         g=g,
         actuators=acts,
+        source_dict=_freeze(data),
     )
