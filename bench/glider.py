@@ -16,7 +16,8 @@ speed through water is available (on the dives).
 Splits (cycle = a dive and the climb after it; 18 cycles): ``chronological`` (cycles 0-8 fit,
 9-17 held out), ``interleaved`` (even cycles fit, odd held out), and ``blocked_6fold`` (six
 folds of three consecutive cycles, each held out once; the held-out figures pool the folds).
-Free sets: the peer example's (C_d0, m_g) and (C_d0, m_g, a_h, C_d1).
+Free sets: the peer example's (C_d0, m_g) on every split, and (C_d0, m_g, a_h, C_d1), which
+the record does not determine, on the chronological split.
 
 Run: ``.venv/bin/python bench/glider.py``; prints a table and writes
 ``bench/results/glider.json``. Needs the ``bench`` extra (``pip install 'auvsid[bench]'``) and
@@ -55,6 +56,10 @@ RHO0 = 1004.0
 DBAR = (10.0, 35.0)
 PRIOR = GliderParameters()  # the peer example's starting values
 FREE_SETS = {"Cd0+mg": ("Cd0", "mg"), "Cd0+mg+ah+Cd1": ("Cd0", "mg", "ah", "Cd1")}
+#: the free sets each split is run with (the four-coefficient set, which the record does not
+#: determine, once: it is the slowest for both tools)
+SPLIT_FREE = {"chronological": ("Cd0+mg", "Cd0+mg+ah+Cd1"), "interleaved": ("Cd0+mg",),
+              "blocked_6fold": ("Cd0+mg",)}
 
 
 def splits(n_cycles):
@@ -94,7 +99,9 @@ def run_auvsid(rec, w_p, train, free):
                            w_measured=w_p)
     sec = time.perf_counter() - t0
     fl, _ = predict_flight(rec, cal.parameters, rho0=RHO0)
-    return cal.values, cal.sigma, fl.w, fl.U, sec, cal.covariance_info
+    info = {**cal.covariance_info, "nfev": cal.nfev, "message": cal.message,
+            "correlation": cal.correlation.tolist()}
+    return cal.values, cal.sigma, fl.w, fl.U, sec, info
 
 
 def _peer_model(gf, rec, w_p):
@@ -171,7 +178,8 @@ def main(argv=None):
         for _, te in folds:
             test_all |= rec.select(cycles=te)
         block["prior"] = {"test": pooled([scores(rec, fl0.w, fl0.U, w_p, test_all)])}
-        for fname, free in FREE_SETS.items():
+        for fname in SPLIT_FREE[sname]:
+            free = FREE_SETS[fname]
             out = {}
             for tool in ("auvsid", "gliderflight"):
                 parts_te, parts_tr, fold_vals, secs = [], [], [], []
@@ -179,8 +187,7 @@ def main(argv=None):
                     train, test = rec.select(cycles=tr), rec.select(cycles=te)
                     if tool == "auvsid":
                         vals, sig, w, U, sec, cinfo = run_auvsid(rec, w_p, train, free)
-                        fold_vals.append({"values": vals, "sigma": sig,
-                                          "covariance": cinfo})
+                        fold_vals.append({"values": vals, "sigma": sig, "fit": cinfo})
                     else:
                         vals, w, U, sec = run_peer(gf, rec, w_p, train, free)
                         fold_vals.append({"values": vals})
@@ -204,12 +211,15 @@ def main(argv=None):
         "relative_difference": (a - g) / g, "met": bool(a <= g),
         "all_cases_met": bool(all(o["test_rms_w_difference"] <= 0 for _, _, o in rows)),
         "largest_difference": float(max(o["test_rms_w_difference"] for _, _, o in rows)),
+        "largest_relative_difference": float(max(
+            abs(o["test_rms_w_difference"]) / o["gliderflight"]["test"]["rms_w"]
+            for _, _, o in rows)),
     }
 
     print(f"gliderflight {gf.__version__}; physics check: max |w_auvsid - w_peer| at the "
           f"prior = {result['physics_check']['max_abs_w_difference']:.2e} m/s")
-    hdr = (f"{'split':<15}{'free':<15}{'tool':<13}{'Cd0':>9}{'mg':>10}{'ah':>7}{'Cd1':>7}"
-           f"{'train w':>9}{'test w':>9}{'test U-adcp':>12}{'s':>7}")
+    hdr = (f"{'split':<15}{'free':<15}{'tool':<13}{'Cd0':>9}{'mg':>10}{'ah':>9}{'Cd1':>9}"
+           f"{'train w':>10}{'test w':>10}{'test U-adcp':>12}{'s':>7}")
     print(hdr)
     print("-" * len(hdr))
     for sname, fname, out in rows:
@@ -218,8 +228,8 @@ def main(argv=None):
             v = o["folds"][0]["values"]
             fmt = {k: (f"{v[k]:.5g}" if k in v else "-") for k in ("Cd0", "mg", "ah", "Cd1")}
             print(f"{sname:<15}{fname:<15}{tool:<13}{fmt['Cd0']:>9}{fmt['mg']:>10}"
-                  f"{fmt['ah']:>7}{fmt['Cd1']:>7}{o['train']['rms_w']:9.5f}"
-                  f"{o['test']['rms_w']:9.5f}{o['test']['rms_U_adcp']:12.5f}{o['seconds']:7.2f}")
+                  f"{fmt['ah']:>9}{fmt['Cd1']:>9}{o['train']['rms_w']:10.6f}"
+                  f"{o['test']['rms_w']:10.6f}{o['test']['rms_U_adcp']:12.6f}{o['seconds']:7.2f}")
     print(f"(RMS in m/s; parameters of the first fold; prior's held-out w RMS on the "
           f"chronological split: "
           f"{result['splits']['chronological']['prior']['test']['rms_w']:.5f})")

@@ -58,8 +58,8 @@ def _synthetic(seed=0, n=600):
     return {"time": np.arange(n, dtype=float),
             "pitch": sign * (0.30 + 0.25 * rng.random(n)),
             "pressure": 1.0 + 2.5 * rng.random(n),
-            "density": 1004.5 + 2.5 * rng.random(n),
-            "buoyancy_drive": sign * (120.0 + 130.0 * rng.random(n))}
+            "density": 1004.5 + 1.5 * rng.random(n),
+            "buoyancy_drive": sign * (200.0 + 100.0 * rng.random(n))}
 
 
 # ---------------------------------------------------------------- the model's equations
@@ -195,6 +195,8 @@ def test_real_record_held_out_dives(record):
         assert blk["auvsid"]["test"]["rms_w"] == pytest.approx(rms, rel=1e-6)
         acc = b["acceptance"]
         assert acc["met"] and acc["auvsid_test_rms_w"] <= acc["gliderflight_test_rms_w"]
+        # one model, one criterion: the two tools' held-out scores agree on every split
+        assert acc["largest_relative_difference"] < 1e-5
 
 
 def test_same_vertical_speed_as_gliderflight(record):

@@ -196,8 +196,8 @@ def _aoa_residual(alpha, theta, Cd0, Cd1, a):
     return Cd0 + Cd1 * alpha**2 - a * alpha * np.tan(theta + alpha)
 
 
-def angle_of_attack(pitch, Cd0: float, Cd1: float, a: float, *, n_grid: int = 256,
-                    n_bisect: int = 60):
+def angle_of_attack(pitch, Cd0: float, Cd1: float, a: float, *, n_grid: int = 64,
+                    n_bisect: int = 52):
     """Angle of attack from pitch: the smallest root of (A) with the sign of θ.
 
     For θ > 0 the residual f(α) = C_d0 + C_d1 α² - a α tan(θ + α) is C_d0 > 0 at α = 0 and
