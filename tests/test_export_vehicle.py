@@ -222,3 +222,24 @@ def test_bad_input(fossen):
         fossen_parameters(load_mmg("kvlcc2-mmg"))
     with pytest.raises(InputError, match=r"\.m"):
         write_fossen_m(fossen, "vehicle.txt")
+
+
+def test_gz_coriolis_is_not_the_vehicles():
+    """gz's Cmat (transcribed) with the signed derivatives gives the surge-yaw Munk force
+    Y = +a_11 u r; the vehicle's Kirchhoff -C_A(nu) nu gives -a_11 u r (Fossen 2021, eq.
+    6.43): the export disables gz's term and says so."""
+    from auvsid.sim.export import _vehicle_coriolis
+
+    rov = load_vehicle("bluerov2-heavy")
+    gz = gazebo_hydrodynamics(rov, frame="frd")
+    dots = {k: v for k, v in gz.parameters.items() if "Dot" in k}
+    nu = np.array([0.7, 0.0, 0.0, 0.0, 0.0, 0.3])
+    theirs = (gz_hydrodynamics_wrench(dots, nu, np.zeros(6))
+              - gz_hydrodynamics_wrench(dots, nu, np.zeros(6), disable_coriolis=True))
+    a11 = rov.matrix("MA")[0, 0]
+    assert theirs[1] == pytest.approx(a11 * 0.7 * 0.3, rel=1e-14)
+    assert _vehicle_coriolis(rov.params, nu)[1] == pytest.approx(-a11 * 0.7 * 0.3, rel=1e-14)
+    for name in ("remus100-fossen", "torpedo-fossen", "bluerov2-heavy"):  # Kirchhoff C_A
+        gz = gazebo_hydrodynamics(load_vehicle(name))
+        assert _params_of(gz.xml)[1]["disable_coriolis"] == "true"
+        assert any(u.startswith("added-mass Coriolis") for u in gz.unrepresented)
