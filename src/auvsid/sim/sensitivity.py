@@ -1,0 +1,1170 @@
+"""Exact forward sensitivities of the simulator's discrete state sequence.
+
+:func:`simulate_sensitivity` runs the same steps as :func:`auvsid.sim.integrate.simulate`
+(the values are computed by the same kernels, so they are bitwise the simulator's) and, beside
+them, the derivative of the *discrete* map the integrator computes along k directions in the
+space of (kernel parameters, initial state, constant current):
+
+    S_0 = d sat(x_0),   S_{j+1} = dPhi_h(sat(x_j)) (d sat(x_j) S_j) + dPhi_h/dp dp + ...
+
+where Phi_h is one RK4 (or Euler) step with the command held, and sat the clip of the stored
+actuator state to its limits at the start of each step (derivative 1 inside, 0 on a saturated
+actuator, or the derivative of the limit itself when a limit is a parameter). Differentiating
+the integrator's own stages, rather than integrating the continuous sensitivity equations,
+makes S the exact Jacobian of the logged sequence (to rounding), which is what a
+Gauss-Newton or Levenberg-Marquardt step on an output-error criterion needs (forward
+sensitivity of a discretised ODE: Hairer, Norsett and Wanner, *Solving Ordinary Differential
+Equations I*, §I.14 and §II.3 on the derivative of a Runge-Kutta step; Walther's "discrete
+adjoint/tangent" view, Griewank and Walther 2008, *Evaluating Derivatives*, ch. 3).
+
+Method. Each stage evaluates the right-hand side with :func:`auvsid.sim.dynamics.deriv_w`
+(the value) and, from the intermediate values it leaves in its scratch memory (the relative
+velocity nu_r and the generalized force sum f), the hand-derived local Jacobian of every term
+of :func:`auvsid.sim.dynamics.rhs_nu_w`: a small dense matrix A = df/dz with
+z = [nu_r (6), U, phi, theta, sat(act) (n_act)], and the lanes of the active parameters
+(df/dp dp, only the rows of dp that are nonzero in some direction). The state Jacobian of
+nu_dot is then M^-1 A composed with dz/dx (scalar work, independent of k), and the k lanes
+advance by one small dense product per stage: the cost per direction is a few multiply-adds
+per nonzero Jacobian entry in contiguous, vectorisable lane loops, while every transcendental
+function and every branch of the model is evaluated once per stage for all directions. The
+alternative, multi-lane dual numbers through the term kernels, carries k lanes through every
+elementary operation (the cross-flow strips alone are ~100 of them per evaluation) and was
+measured slower than the finite-difference Jacobian it replaces for k of a few tens; the
+measurement of this module against the forward-difference Jacobian (k + 1 runs of
+:func:`auvsid.sim.integrate.simulate`) is ``bench/sensitivity.py``
+(``bench/results/sensitivity.json``).
+
+Directions. ``dp`` (len(p), k) is in the space of the flat kernel parameter vector
+(:mod:`auvsid.sim.layout`): a direction along a vehicle-file coefficient is the derivative of
+the loader, which :func:`parameter_directions` computes (every derived entry, M^-1 included,
+moves with it). Entries the kernel reads as integers (counts, offsets, indices, kinds, modes)
+and the 0/1 added-mass mask must have zero directions. ``dx0`` (12 + n_act, k) is in the
+initial-state space and ``dcurrent`` (2, k) in the (north, east) components (c_N, c_E) of a
+constant horizontal current (the kernel's V_c = hypot(c_N, c_E), beta_c = atan2(c_E, c_N));
+the current's body components u_c = c_N cos psi + c_E sin psi, v_c = -c_N sin psi +
+c_E cos psi are differentiated in that Cartesian form, which is smooth at zero current.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from auvsid._numba import njit
+from auvsid._validation import InputError
+from auvsid.sim.dynamics import deriv_w, kinematics
+from auvsid.sim.integrate import EULER, RK4
+from auvsid.sim.layout import (
+    A_H,
+    A_HI,
+    A_KIND,
+    A_LO,
+    A_MODE,
+    A_NEUTRAL,
+    A_PAR,
+    A_T,
+    A_TERMS,
+    KIND_THRUST,
+    MAP_QUADRATIC,
+    MAP_SHAFT,
+    NP,
+    Q_U2_PLUS_NORMAL,
+    TERM_DRAG,
+    TERM_THRUST,
+    Ix,
+)
+
+__all__ = ["EULER", "RK4", "parameter_directions", "simulate_sensitivity", "structure_mask"]
+
+# columns of the local force Jacobian A = df/dz
+_C_U = 6  # over-ground speed U (the shaft maps' advance speed)
+_C_PHI = 7
+_C_TH = 8
+_C_ACT = 9  # applied (saturated) actuator values follow
+
+
+# --------------------------------------------------------------------------- lane helpers
+
+
+@njit(inline="always")
+def _acc(G, i, c, amap, idx, dpr):
+    """G[i, :] += c * dp[idx, :] when parameter entry ``idx`` has a nonzero direction."""
+    r = amap[idx]
+    if r >= 0 and c != 0.0:
+        for l in range(G.shape[1]):
+            G[i, l] += c * dpr[r, l]
+
+
+@njit(inline="always")
+def _lane(L, c, amap, idx, dpr):
+    """L[:] += c * dp[idx, :] (a scalar lane row, e.g. of a thrust); returns whether added."""
+    r = amap[idx]
+    if r >= 0 and c != 0.0:
+        for l in range(L.shape[0]):
+            L[l] += c * dpr[r, l]
+        return True
+    return False
+
+
+# --------------------------------------------------------------------------- force Jacobian
+
+
+@njit(inline="always")
+def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
+    """Actuator forces (``forces_actuator``): A[:, U], A[:, nu_r], A[:, act] and lanes G."""
+    n_act = int(p[Ix.N_ACT])
+    ur = nr[0]
+    vr = nr[1]
+    wr = nr[2]
+    uu = ur * ur
+    for a in range(n_act):
+        o = int(p[NP + a])
+        t = o + int(p[o + A_TERMS])
+        m = int(p[t])
+        raw = x[12 + a]
+        lo = p[o + A_LO]
+        hi = p[o + A_HI]
+        # v = sat(raw, lo, hi): dv = d raw inside, d hi / d lo when clipped
+        if raw > hi:
+            v = hi
+            lim = o + A_HI
+        elif raw < lo:
+            v = lo
+            lim = o + A_LO
+        else:
+            v = raw
+            lim = -1
+        for i in range(6):
+            gv[i] = 0.0  # df_i/dv of this actuator
+        if p[o + A_KIND] == KIND_THRUST:
+            for l in range(LT.shape[0]):
+                LT[l] = 0.0
+                LQ[l] = 0.0
+            anyl = False
+            q = o + A_PAR
+            mode = p[o + A_MODE]
+            th_U = 0.0
+            tq_U = 0.0
+            if mode == MAP_SHAFT:
+                # T = ft (c0 n|n| + c1 V_a |n|) (n > 0), ft c0 n|n| (n <= 0); n = v/60,
+                # V_a = fw U; Q the same with c2, c3, fq (actuators.thrust_torque)
+                c0 = p[q]
+                c1 = p[q + 1]
+                c2 = p[q + 2]
+                c3 = p[q + 3]
+                ft = p[q + 4]
+                fq = p[q + 5]
+                fw = p[q + 6]
+                n = v / 60.0
+                an = abs(n)
+                va = fw * U
+                if n > 0.0:
+                    t0 = c0 * an * n + c1 * va * an
+                    q0 = c2 * an * n + c3 * va * an
+                    dt_n = 2.0 * c0 * an + c1 * va  # d(n|n|)/dn = 2|n|, d(V_a|n|)/dn = V_a
+                    dq_n = 2.0 * c2 * an + c3 * va
+                    th_U = ft * c1 * an * fw  # dT/dU = ft c1 |n| fw
+                    tq_U = fq * c3 * an * fw
+                    anyl |= _lane(LT, ft * va * an, amap, q + 1, dpr)  # dT/dc1
+                    anyl |= _lane(LQ, fq * va * an, amap, q + 3, dpr)  # dQ/dc3
+                    anyl |= _lane(LT, ft * c1 * an * U, amap, q + 6, dpr)  # dT/dfw
+                    anyl |= _lane(LQ, fq * c3 * an * U, amap, q + 6, dpr)  # dQ/dfw
+                else:
+                    t0 = c0 * an * n
+                    q0 = c2 * an * n
+                    dt_n = 2.0 * c0 * an
+                    dq_n = 2.0 * c2 * an
+                thrust = ft * t0
+                torque = fq * q0
+                th_v = ft * dt_n / 60.0
+                tq_v = fq * dq_n / 60.0
+                anyl |= _lane(LT, ft * an * n, amap, q, dpr)  # dT/dc0 = ft n|n|
+                anyl |= _lane(LQ, fq * an * n, amap, q + 2, dpr)  # dQ/dc2
+                anyl |= _lane(LT, t0, amap, q + 4, dpr)  # dT/dft
+                anyl |= _lane(LQ, q0, amap, q + 5, dpr)  # dQ/dfq
+            elif mode == MAP_QUADRATIC:
+                # T = k m|m|, m = v - neutral, k = k_fwd (m >= 0) or k_rev; 0 in the dead zone;
+                # Q = ratio T (actuators._other_map)
+                ratio = p[q + 4]
+                if p[q + 2] <= v <= p[q + 3]:
+                    thrust = 0.0
+                    th_v = 0.0
+                else:
+                    mm = v - p[o + A_NEUTRAL]
+                    kq = q if mm >= 0.0 else q + 1
+                    kk = p[kq]
+                    thrust = kk * mm * abs(mm)
+                    th_v = 2.0 * kk * abs(mm)  # d(m|m|)/dm = 2|m|
+                    anyl |= _lane(LT, mm * abs(mm), amap, kq, dpr)  # dT/dk
+                    anyl |= _lane(LT, -th_v, amap, o + A_NEUTRAL, dpr)  # dT/dneutral
+                torque = ratio * thrust
+                tq_v = ratio * th_v
+                if anyl:
+                    for l in range(LT.shape[0]):
+                        LQ[l] = ratio * LT[l]  # dQ = ratio dT + T dratio
+                anyl |= _lane(LQ, thrust, amap, q + 4, dpr)
+            else:
+                # table: T = numpy.interp(v, command, thrust) (actuators.table_thrust),
+                # Q = ratio T
+                ratio = p[q]
+                tb = q + 1
+                mt = int(p[tb])
+                xp = tb + 1
+                fp = tb + 1 + mt
+                sl = tb + 1 + 2 * mt
+                if v < p[xp]:
+                    thrust = p[fp]
+                    th_v = 0.0
+                    anyl |= _lane(LT, 1.0, amap, fp, dpr)
+                elif v >= p[xp + mt - 1]:
+                    thrust = p[fp + mt - 1]
+                    th_v = 0.0
+                    anyl |= _lane(LT, 1.0, amap, fp + mt - 1, dpr)
+                else:
+                    j = 0
+                    while p[xp + j + 1] <= v:
+                        j += 1
+                    # T = s_j (v - c_j) + T_j (at a knot v = c_j: T_j, the right slope)
+                    dv_ = v - p[xp + j]
+                    thrust = p[sl + j] * dv_ + p[fp + j]
+                    th_v = p[sl + j]
+                    anyl |= _lane(LT, dv_, amap, sl + j, dpr)  # dT/ds_j
+                    anyl |= _lane(LT, -p[sl + j], amap, xp + j, dpr)  # dT/dc_j
+                    anyl |= _lane(LT, 1.0, amap, fp + j, dpr)  # dT/dT_j
+                torque = ratio * thrust
+                tq_v = ratio * th_v
+                if anyl:
+                    for l in range(LT.shape[0]):
+                        LQ[l] = ratio * LT[l]
+                anyl |= _lane(LQ, thrust, amap, q, dpr)
+            for j in range(m):
+                e = t + 1 + 3 * j
+                i = int(p[e + 1])
+                c = p[e + 2]
+                if p[e] == TERM_THRUST:  # f_i += T c
+                    gv[i] += c * th_v
+                    A[i, _C_U] += c * th_U
+                    _acc(G, i, thrust, amap, e + 2, dpr)
+                    if anyl:
+                        for l in range(G.shape[1]):
+                            G[i, l] += c * LT[l]
+                else:  # f_i += Q c
+                    gv[i] += c * tq_v
+                    A[i, _C_U] += c * tq_U
+                    _acc(G, i, torque, amap, e + 2, dpr)
+                    if anyl:
+                        for l in range(G.shape[1]):
+                            G[i, l] += c * LQ[l]
+        else:
+            # fin: q = u_r^2 (+ (n_y v_r)^2 + (n_z w_r)^2); f_i += c q d (lift), c q d^2 (drag)
+            q_ur = 2.0 * ur
+            q_vr = 0.0
+            q_wr = 0.0
+            q_ny = 0.0
+            q_nz = 0.0
+            if p[o + A_MODE] == Q_U2_PLUS_NORMAL:
+                ny = p[o + A_H + 1]
+                nz = p[o + A_H + 2]
+                sy = ny * vr
+                sz = nz * wr
+                qd = uu + (sy * sy + sz * sz)
+                q_vr = 2.0 * sy * ny  # d(n_y v_r)^2/dv_r
+                q_wr = 2.0 * sz * nz
+                q_ny = 2.0 * sy * vr  # d(n_y v_r)^2/dn_y
+                q_nz = 2.0 * sz * wr
+            else:
+                qd = uu
+            for j in range(m):
+                e = t + 1 + 3 * j
+                i = int(p[e + 1])
+                c = p[e + 2]
+                if p[e] == TERM_DRAG:
+                    f_q = c * v * v  # d(c q d^2)/dq
+                    gv[i] += 2.0 * c * qd * v  # d(c q d^2)/dd
+                    _acc(G, i, qd * v * v, amap, e + 2, dpr)  # d/dc
+                else:
+                    f_q = c * v  # d(c q d)/dq
+                    gv[i] += c * qd  # d(c q d)/dd
+                    _acc(G, i, qd * v, amap, e + 2, dpr)
+                A[i, 0] += f_q * q_ur
+                A[i, 1] += f_q * q_vr
+                A[i, 2] += f_q * q_wr
+                if q_ny != 0.0:
+                    _acc(G, i, f_q * q_ny, amap, o + A_H + 1, dpr)
+                if q_nz != 0.0:
+                    _acc(G, i, f_q * q_nz, amap, o + A_H + 2, dpr)
+        if lim < 0:
+            for i in range(6):
+                A[i, _C_ACT + a] += gv[i]
+        else:  # clipped: the applied value moves with its limit only
+            for i in range(6):
+                _acc(G, i, gv[i], amap, lim, dpr)
+
+
+@njit(inline="always")
+def _jac_m2c(p, off, nr, use_mask, active, A, G, amap, dpr, P):
+    """C(nu_r) nu_r of the Kirchhoff form (``dynamics._m2c_times``, Fossen 2021 eqs. 3.46
+    and 6.43), subtracted from f: A[:, nu_r] -= dE/dnu_r, lanes of the matrix entries.
+
+    E = C nu_r is bilinear in (a, b) = (M[0:3] nu_r, M[3:6] nu_r) and nu_r, so
+    dE/dnu_r = dE/dnu_r|_(a, b) + dE/d(a, b) M; ``active``: some entry of this M has a
+    direction (its lanes are added, with the scratch P (6, 6)).
+    """
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    b0 = 0.0
+    b1 = 0.0
+    b2 = 0.0
+    for j in range(6):
+        a0 += p[off + 0 * 6 + j] * nr[j]
+        a1 += p[off + 1 * 6 + j] * nr[j]
+        a2 += p[off + 2 * 6 + j] * nr[j]
+        b0 += p[off + 3 * 6 + j] * nr[j]
+        b1 += p[off + 4 * 6 + j] * nr[j]
+        b2 += p[off + 5 * 6 + j] * nr[j]
+    if use_mask:
+        mk = Ix.CA_MASK
+        c4 = p[mk + 4]
+        c5 = p[mk + 5]
+        c9 = p[mk + 9]
+        c11 = p[mk + 11]
+        c15 = p[mk + 15]
+        c16 = p[mk + 16]
+        c19 = p[mk + 19]
+        c20 = p[mk + 20]
+        c22 = p[mk + 22]
+        c23 = p[mk + 23]
+        c24 = p[mk + 24]
+        c26 = p[mk + 26]
+        c27 = p[mk + 27]
+        c29 = p[mk + 29]
+        c30 = p[mk + 30]
+        c31 = p[mk + 31]
+        c33 = p[mk + 33]
+        c34 = p[mk + 34]
+    else:
+        c4 = c5 = c9 = c11 = c15 = c16 = c19 = c20 = c22 = c23 = 1.0
+        c24 = c26 = c27 = c29 = c30 = c31 = c33 = c34 = 1.0
+    n0 = nr[0]
+    n1 = nr[1]
+    n2 = nr[2]
+    n3 = nr[3]
+    n4 = nr[4]
+    n5 = nr[5]
+    # dE/d(a, b), the nonzero entries e{row}{col} (col 0-2: a, 3-5: b) of
+    # E0 = c4 a2 n4 - c5 a1 n5             E1 = -c9 a2 n3 + c11 a0 n5
+    # E2 = c15 a1 n3 - c16 a0 n4           E3 = c19 a2 n1 - c20 a1 n2 + c22 b2 n4 - c23 b1 n5
+    # E4 = -c24 a2 n0 + c26 a0 n2 - c27 b2 n3 + c29 b0 n5
+    # E5 = c30 a1 n0 - c31 a0 n1 + c33 b1 n3 - c34 b0 n4
+    e02 = c4 * n4
+    e01 = -c5 * n5
+    e12 = -c9 * n3
+    e10 = c11 * n5
+    e21 = c15 * n3
+    e20 = -c16 * n4
+    e32 = c19 * n1
+    e31 = -c20 * n2
+    e35 = c22 * n4
+    e34 = -c23 * n5
+    e42 = -c24 * n0
+    e40 = c26 * n2
+    e45 = -c27 * n3
+    e43 = c29 * n5
+    e51 = c30 * n0
+    e50 = -c31 * n1
+    e54 = c33 * n3
+    e53 = -c34 * n4
+    # f -= E: df/dnu_r = -(dE/dnu_r explicit + dE/d(a, b) M)
+    for j in range(6):
+        m0 = p[off + j]
+        m1 = p[off + 6 + j]
+        m2 = p[off + 12 + j]
+        m3 = p[off + 18 + j]
+        m4 = p[off + 24 + j]
+        m5 = p[off + 30 + j]
+        A[0, j] -= e02 * m2 + e01 * m1
+        A[1, j] -= e12 * m2 + e10 * m0
+        A[2, j] -= e21 * m1 + e20 * m0
+        A[3, j] -= e32 * m2 + e31 * m1 + e35 * m5 + e34 * m4
+        A[4, j] -= e42 * m2 + e40 * m0 + e45 * m5 + e43 * m3
+        A[5, j] -= e51 * m1 + e50 * m0 + e54 * m4 + e53 * m3
+    # the explicit dependence on nu_r (E_i's factors n_j)
+    A[0, 4] -= c4 * a2
+    A[0, 5] -= -c5 * a1
+    A[1, 3] -= -c9 * a2
+    A[1, 5] -= c11 * a0
+    A[2, 3] -= c15 * a1
+    A[2, 4] -= -c16 * a0
+    A[3, 1] -= c19 * a2
+    A[3, 2] -= -c20 * a1
+    A[3, 4] -= c22 * b2
+    A[3, 5] -= -c23 * b1
+    A[4, 0] -= -c24 * a2
+    A[4, 2] -= c26 * a0
+    A[4, 3] -= -c27 * b2
+    A[4, 5] -= c29 * b0
+    A[5, 0] -= c30 * a1
+    A[5, 1] -= -c31 * a0
+    A[5, 3] -= c33 * b1
+    A[5, 4] -= -c34 * b0
+    if not active:
+        return
+    # df/dM[r, j] = -dE/d(a, b)[:, r] nu_r[j]: the columns of dE/d(a, b) into P (6, 6)
+    for i in range(6):
+        for r in range(6):
+            P[i, r] = 0.0
+    P[0, 2] = e02
+    P[0, 1] = e01
+    P[1, 2] = e12
+    P[1, 0] = e10
+    P[2, 1] = e21
+    P[2, 0] = e20
+    P[3, 2] = e32
+    P[3, 1] = e31
+    P[3, 5] = e35
+    P[3, 4] = e34
+    P[4, 2] = e42
+    P[4, 0] = e40
+    P[4, 5] = e45
+    P[4, 3] = e43
+    P[5, 1] = e51
+    P[5, 0] = e50
+    P[5, 4] = e54
+    P[5, 3] = e53
+    for r in range(6):
+        for j in range(6):
+            idx = off + 6 * r + j
+            if amap[idx] >= 0:
+                for i in range(6):
+                    _acc(G, i, -P[i, r] * nr[j], amap, idx, dpr)
+
+
+@njit(inline="always")
+def _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr):
+    """Linear damping, quadratic terms, hull lift/drag and cross-flow drag (the kernels of
+    :mod:`auvsid.sim.dynamics`): A[:, nu_r], df/dU_r into ``gUr`` (6,), lanes G."""
+    # linear damping f_i -= D_i exp(-k_i U_r) nu_r,i
+    for i in range(6):
+        d = p[Ix.D_LIN + i]
+        kf = p[Ix.D_FADE + i]
+        ri_d = amap[Ix.D_LIN + i]
+        if d != 0.0 or ri_d >= 0:
+            ex = math.exp(-kf * Ur) if kf != 0.0 else 1.0
+            dd = d * ex
+            A[i, i] -= dd  # df_i/dnu_r,i = -D_i e^{-k U_r}
+            gUr[i] += kf * dd * nr[i]  # df_i/dU_r = k D_i e^{-k U_r} nu_r,i
+            _acc(G, i, -ex * nr[i], amap, Ix.D_LIN + i, dpr)  # df_i/dD_i
+            _acc(G, i, Ur * dd * nr[i], amap, Ix.D_FADE + i, dpr)  # df_i/dk_i
+    # quadratic f_i += F nu_a nu_b, F nu_a |nu_a| (Prestero 2001, §4.8)
+    o = int(p[Ix.Q_LIST])
+    e = o + 6
+    for i in range(6):
+        for _ in range(int(p[o + i])):
+            j = int(p[e + 1])
+            c = p[e + 3]
+            if p[e] == 0.0:
+                b = int(p[e + 2])
+                A[i, j] += c * nr[b]  # d(F nu_j nu_b)/dnu_j
+                A[i, b] += c * nr[j]  # ... /dnu_b (j == b: 2 F nu_j)
+                _acc(G, i, nr[j] * nr[b], amap, e + 3, dpr)
+            else:
+                A[i, j] += 2.0 * c * abs(nr[j])  # d(F nu|nu|)/dnu = 2 F |nu|
+                _acc(G, i, nr[j] * abs(nr[j]), amap, e + 3, dpr)
+            e += 4
+    # hull lift and drag (Beard and McLain 2012): alpha = atan2(w_r, u_r), C_L = C_La alpha,
+    # C_D = C_D0 + K C_L^2, F_D = hs U_r^2 C_D, F_L = hs U_r^2 C_L,
+    # f_0 += -cos(a) F_D + sin(a) F_L, f_2 += -sin(a) F_D - cos(a) F_L
+    hs = p[Ix.LIFT_HALF_RHO_S]
+    if hs != 0.0 or amap[Ix.LIFT_HALF_RHO_S] >= 0:
+        ur = nr[0]
+        wr = nr[2]
+        alpha = math.atan2(wr, ur)
+        cla = p[Ix.LIFT_CL_ALPHA]
+        kin = p[Ix.LIFT_K_INDUCED]
+        cl = cla * alpha
+        cd = p[Ix.LIFT_CD0] + kin * cl * cl
+        q2 = Ur * Ur
+        fd = hs * q2 * cd
+        fl = hs * q2 * cl
+        ca = math.cos(alpha)
+        sa = math.sin(alpha)
+        fd_a = hs * q2 * 2.0 * kin * cl * cla  # dF_D/dalpha
+        fl_a = hs * q2 * cla  # dF_L/dalpha
+        f0_a = sa * fd - ca * fd_a + ca * fl + sa * fl_a
+        f2_a = -ca * fd - sa * fd_a + sa * fl - ca * fl_a
+        r2 = ur * ur + wr * wr
+        if r2 > 0.0:  # dalpha/du_r = -w_r / r2, dalpha/dw_r = u_r / r2
+            A[0, 0] += f0_a * (-wr / r2)
+            A[0, 2] += f0_a * (ur / r2)
+            A[2, 0] += f2_a * (-wr / r2)
+            A[2, 2] += f2_a * (ur / r2)
+        # dF_D/dU_r = 2 hs U_r C_D, dF_L/dU_r = 2 hs U_r C_L
+        fd_u = 2.0 * hs * Ur * cd
+        fl_u = 2.0 * hs * Ur * cl
+        gUr[0] += -ca * fd_u + sa * fl_u
+        gUr[2] += -sa * fd_u - ca * fl_u
+        # parameters: hs (F_D/hs, F_L/hs), C_D0 (hs U^2), K (hs U^2 C_L^2), C_La (alpha)
+        _acc(G, 0, -ca * q2 * cd + sa * q2 * cl, amap, Ix.LIFT_HALF_RHO_S, dpr)
+        _acc(G, 2, -sa * q2 * cd - ca * q2 * cl, amap, Ix.LIFT_HALF_RHO_S, dpr)
+        _acc(G, 0, -ca * hs * q2, amap, Ix.LIFT_CD0, dpr)
+        _acc(G, 2, -sa * hs * q2, amap, Ix.LIFT_CD0, dpr)
+        _acc(G, 0, -ca * hs * q2 * cl * cl, amap, Ix.LIFT_K_INDUCED, dpr)
+        _acc(G, 2, -sa * hs * q2 * cl * cl, amap, Ix.LIFT_K_INDUCED, dpr)
+        fd_c = hs * q2 * 2.0 * kin * cl * alpha  # dF_D/dC_La
+        fl_c = hs * q2 * alpha  # dF_L/dC_La
+        _acc(G, 0, -ca * fd_c + sa * fl_c, amap, Ix.LIFT_CL_ALPHA, dpr)
+        _acc(G, 2, -sa * fd_c - ca * fl_c, amap, Ix.LIFT_CL_ALPHA, dpr)
+    # cross-flow (strip theory): Y = -c sum (v_r + x r)|v_r + x r|, N = -c sum x (...)|...|,
+    # x_i = x_0 + i dx
+    cf = p[Ix.CF_COEF]
+    if cf != 0.0 or amap[Ix.CF_COEF] >= 0:
+        x0 = p[Ix.CF_X0]
+        step = p[Ix.CF_DX]
+        nint = int(p[Ix.CF_N])
+        vr = nr[1]
+        r = nr[5]
+        s1 = 0.0  # sum 2|vx|
+        sx = 0.0  # sum 2|vx| x
+        sxx = 0.0  # sum 2|vx| x^2
+        u0 = 0.0  # sum |vx| vx
+        ux = 0.0  # sum x |vx| vx
+        x = x0
+        for _ in range(nint + 1):
+            vx = vr + x * r
+            g = 2.0 * abs(vx)  # d(|vx| vx)/dvx
+            uh = abs(vx) * vx
+            s1 += g
+            sx += g * x
+            sxx += g * x * x
+            u0 += uh
+            ux += x * uh
+            x += step
+        if amap[Ix.CF_DX] >= 0:  # the station weights i of dx_i/ddx = i
+            si = 0.0  # sum i 2|vx|
+            sxi = 0.0  # sum i x 2|vx|
+            ui = 0.0  # sum i |vx| vx
+            x = x0
+            for s in range(nint + 1):
+                vx = vr + x * r
+                si += s * 2.0 * abs(vx)
+                sxi += s * 2.0 * abs(vx) * x
+                ui += s * abs(vx) * vx
+                x += step
+            _acc(G, 1, -cf * r * si, amap, Ix.CF_DX, dpr)
+            _acc(G, 5, -cf * (ui + r * sxi), amap, Ix.CF_DX, dpr)
+        A[1, 1] -= cf * s1
+        A[1, 5] -= cf * sx
+        A[5, 1] -= cf * sx
+        A[5, 5] -= cf * sxx
+        _acc(G, 1, -u0, amap, Ix.CF_COEF, dpr)
+        _acc(G, 5, -ux, amap, Ix.CF_COEF, dpr)
+        _acc(G, 1, -cf * r * s1, amap, Ix.CF_X0, dpr)  # dvx_i/dx_0 = r
+        _acc(G, 5, -cf * (u0 + r * sx), amap, Ix.CF_X0, dpr)
+
+
+@njit(inline="always")
+def _jac_restoring(p, sph, cph, sth, cth, A, G, amap, dpr):
+    """g(eta) (Fossen 2021 eq. 4.6), subtracted from f: A[:, phi], A[:, theta], lanes of
+    W, B and the centres."""
+    W = p[Ix.W]
+    B = p[Ix.B]
+    wb = W - B
+    xw = p[Ix.X_G] * W - p[Ix.X_B] * B
+    yw = p[Ix.Y_G] * W - p[Ix.Y_B] * B
+    zw = p[Ix.Z_G] * W - p[Ix.Z_B] * B
+    # f = [-wb sth, wb cth sph, wb cth cph, yw cth cph - zw cth sph,
+    #      -zw sth - xw cth cph, xw cth sph + yw sth]
+    A[1, _C_PHI] += wb * cth * cph
+    A[2, _C_PHI] += -wb * cth * sph
+    A[3, _C_PHI] += -yw * cth * sph - zw * cth * cph
+    A[4, _C_PHI] += xw * cth * sph
+    A[5, _C_PHI] += xw * cth * cph
+    A[0, _C_TH] += -wb * cth
+    A[1, _C_TH] += -wb * sth * sph
+    A[2, _C_TH] += -wb * sth * cph
+    A[3, _C_TH] += -yw * sth * cph + zw * sth * sph
+    A[4, _C_TH] += -zw * cth + xw * sth * cph
+    A[5, _C_TH] += -xw * sth * sph + yw * cth
+    # df/d(wb, xw, yw, zw) times their derivatives in W, B and the centres
+    for ent in range(8):
+        idx = Ix.W + ent
+        r = amap[idx]
+        if r < 0:
+            continue
+        if ent == 0:  # W: wb' = 1, xw' = x_g, yw' = y_g, zw' = z_g
+            dwb, dxw, dyw, dzw = 1.0, p[Ix.X_G], p[Ix.Y_G], p[Ix.Z_G]
+        elif ent == 1:  # B
+            dwb, dxw, dyw, dzw = -1.0, -p[Ix.X_B], -p[Ix.Y_B], -p[Ix.Z_B]
+        elif ent == 2:
+            dwb, dxw, dyw, dzw = 0.0, W, 0.0, 0.0
+        elif ent == 3:
+            dwb, dxw, dyw, dzw = 0.0, 0.0, W, 0.0
+        elif ent == 4:
+            dwb, dxw, dyw, dzw = 0.0, 0.0, 0.0, W
+        elif ent == 5:
+            dwb, dxw, dyw, dzw = 0.0, -B, 0.0, 0.0
+        elif ent == 6:
+            dwb, dxw, dyw, dzw = 0.0, 0.0, -B, 0.0
+        else:
+            dwb, dxw, dyw, dzw = 0.0, 0.0, 0.0, -B
+        _acc(G, 0, -dwb * sth, amap, idx, dpr)
+        _acc(G, 1, dwb * cth * sph, amap, idx, dpr)
+        _acc(G, 2, dwb * cth * cph, amap, idx, dpr)
+        _acc(G, 3, dyw * cth * cph - dzw * cth * sph, amap, idx, dpr)
+        _acc(G, 4, -dzw * sth - dxw * cth * cph, amap, idx, dpr)
+        _acc(G, 5, dxw * cth * sph + dyw * sth, amap, idx, dpr)
+
+
+@njit(inline="always")
+def _kin_jacobian(eta, nu, K):
+    """d eta_dot / d[phi, theta, psi, nu (6)] into K (6, 9) (Fossen 2021 eq. 2.40, zyx)."""
+    cph = math.cos(eta[3])
+    sph = math.sin(eta[3])
+    cth = math.cos(eta[4])
+    sth = math.sin(eta[4])
+    cps = math.cos(eta[5])
+    sps = math.sin(eta[5])
+    u = nu[0]
+    v = nu[1]
+    w = nu[2]
+    # R(Theta) entries and their angle derivatives
+    r00 = cps * cth
+    r01 = -sps * cph + cps * sth * sph
+    r02 = sps * sph + cps * cph * sth
+    r10 = sps * cth
+    r11 = cps * cph + sph * sth * sps
+    r12 = -cps * sph + sth * sps * cph
+    r20 = -sth
+    r21 = cth * sph
+    r22 = cth * cph
+    # d/dphi
+    K[0, 0] = (sps * sph + cps * sth * cph) * v + (sps * cph - cps * sph * sth) * w
+    K[1, 0] = (-cps * sph + cph * sth * sps) * v + (-cps * cph - sth * sps * sph) * w
+    K[2, 0] = cth * cph * v - cth * sph * w
+    # d/dtheta
+    K[0, 1] = -cps * sth * u + cps * cth * sph * v + cps * cph * cth * w
+    K[1, 1] = -sps * sth * u + sph * cth * sps * v + cth * sps * cph * w
+    K[2, 1] = -cth * u - sth * sph * v - sth * cph * w
+    # d/dpsi: row 0 of dR/dpsi is -row 1 of R, row 1 is row 0
+    K[0, 2] = -(r10 * u + r11 * v + r12 * w)
+    K[1, 2] = r00 * u + r01 * v + r02 * w
+    K[2, 2] = 0.0
+    K[0, 3] = r00
+    K[0, 4] = r01
+    K[0, 5] = r02
+    K[1, 3] = r10
+    K[1, 4] = r11
+    K[1, 5] = r12
+    K[2, 3] = r20
+    K[2, 4] = r21
+    K[2, 5] = r22
+    for i in range(3):
+        for j in range(6, 9):
+            K[i, j] = 0.0
+    # T(Theta): phi_dot = p + sph tth q + cph tth r, theta_dot = cph q - sph r,
+    # psi_dot = (sph q + cph r) / cth
+    q = nu[4]
+    r = nu[5]
+    tth = sth / cth
+    K[3, 0] = cph * tth * q - sph * tth * r
+    K[3, 1] = (sph * q + cph * r) / (cth * cth)
+    K[4, 0] = -sph * q - cph * r
+    K[4, 1] = 0.0
+    K[5, 0] = (cph * q - sph * r) / cth
+    K[5, 1] = (sph * q + cph * r) * sth / (cth * cth)
+    for i in range(3, 6):
+        K[i, 2] = 0.0
+        for j in range(3, 6):
+            K[i, j] = 0.0
+    K[3, 6] = 1.0
+    K[3, 7] = sph * tth
+    K[3, 8] = cph * tth
+    K[4, 6] = 0.0
+    K[4, 7] = cph
+    K[4, 8] = -sph
+    K[5, 6] = 0.0
+    K[5, 7] = sph / cth
+    K[5, 8] = cph / cth
+
+
+@njit(inline="always")
+def _kin_lanes(K, deta, dnu, out):
+    """out (6, k) = K [d phi, d theta, d psi, d nu] for the lanes deta (6, k), dnu (6, k)."""
+    nl = out.shape[1]
+    for i in range(3):
+        k0 = K[i, 0]
+        k1 = K[i, 1]
+        k2 = K[i, 2]
+        k3 = K[i, 3]
+        k4 = K[i, 4]
+        k5 = K[i, 5]
+        for l in range(nl):
+            out[i, l] = (k0 * deta[3, l] + k1 * deta[4, l] + k2 * deta[5, l]
+                         + k3 * dnu[0, l] + k4 * dnu[1, l] + k5 * dnu[2, l])
+    for i in range(3, 6):
+        k0 = K[i, 0]
+        k1 = K[i, 1]
+        k6 = K[i, 6]
+        k7 = K[i, 7]
+        k8 = K[i, 8]
+        for l in range(nl):
+            out[i, l] = (k0 * deta[3, l] + k1 * deta[4, l]
+                         + k6 * dnu[3, l] + k7 * dnu[4, l] + k8 * dnu[5, l])
+
+
+# --------------------------------------------------------------------------- one stage
+
+
+@njit
+def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
+           xdot, dxdot, work, A, Jn, G, P, K, gv, gUr, LT, LQ):
+    """Right-hand side xdot = f(x) (bitwise :func:`auvsid.sim.dynamics.deriv_w`) and its
+    derivative dxdot (nx, k) = f_x dx + f_p dp + f_c dcurrent for the lanes dx (nx, k)."""
+    nx = x.shape[0]
+    na = nx - 12
+    nl = dx.shape[1]
+    deriv_w(p, x, cmd, vc, bc, td, xdot, work)
+    nr = work[0:6]  # relative velocity nu_r, as the kernel computed it
+    F = work[6:12]  # the generalized force sum f (before M^-1)
+    uc = x[6] - nr[0]
+    vcb = x[7] - nr[1]
+    ur = nr[0]
+    vr = nr[1]
+    wr = nr[2]
+    Ur = math.sqrt(ur * ur + vr * vr + wr * wr)
+    U = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8])
+    for i in range(6):
+        gUr[i] = 0.0
+        for c in range(A.shape[1]):
+            A[i, c] = 0.0
+        for l in range(nl):
+            G[i, l] = 0.0
+    sph = math.sin(x[3])
+    cph = math.cos(x[3])
+    sth = math.sin(x[4])
+    cth = math.cos(x[4])
+    # ---- df/dz and the parameter lanes, term by term (rhs_nu_w's order)
+    _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ)
+    _jac_m2c(p, Ix.MRB, nr, False, flags[0] != 0, A, G, amap, dpr, P)
+    _jac_m2c(p, Ix.MA, nr, True, flags[1] != 0, A, G, amap, dpr, P)
+    _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr)
+    _jac_restoring(p, sph, cph, sth, cth, A, G, amap, dpr)
+    if Ur > 0.0:  # dU_r/dnu_r,j = nu_r,j / U_r
+        for i in range(6):
+            g = gUr[i]
+            if g != 0.0:
+                A[i, 0] += g * ur / Ur
+                A[i, 1] += g * vr / Ur
+                A[i, 2] += g * wr / Ur
+    # ---- the current: nu_r = nu - [u_c, v_c, 0...], u_c = c_N cos psi + c_E sin psi,
+    # v_c = -c_N sin psi + c_E cos psi: du_c/dpsi = v_c, dv_c/dpsi = -u_c
+    r_ = x[11]
+    if hascur:
+        cps = math.cos(x[5])
+        sps = math.sin(x[5])
+        for i in range(6):
+            # df/dc_N = -A[:, 0] cos psi + A[:, 1] sin psi; df/dc_E = -A[:, 0] sin psi
+            # - A[:, 1] cos psi
+            gN = -A[i, 0] * cps + A[i, 1] * sps
+            gE = -A[i, 0] * sps - A[i, 1] * cps
+            for l in range(nl):
+                G[i, l] += gN * dcur[0, l] + gE * dcur[1, l]
+    # ---- nu_dot = M^-1 f + [r v_c, -r u_c, 0, 0, 0, 0]: state Jacobian Jn (6, nx) of the
+    # columns 3.. (positions feed nothing), from df/dx = A dz/dx
+    minv = Ix.MINV
+    for i in range(6):
+        for c in range(nx):
+            Jn[i, c] = 0.0
+    for j in range(6):
+        aphi = A[j, _C_PHI]
+        ath = A[j, _C_TH]
+        apsi = -vcb * A[j, 0] + uc * A[j, 1]  # dnu_r,0/dpsi = -v_c, dnu_r,1/dpsi = u_c
+        for i in range(6):
+            mij = p[minv + 6 * i + j]
+            if mij == 0.0:
+                continue
+            Jn[i, 3] += mij * aphi
+            Jn[i, 4] += mij * ath
+            Jn[i, 5] += mij * apsi
+            for c in range(6):
+                Jn[i, 6 + c] += mij * A[j, c]
+            if U > 0.0:  # dU/dnu_c = nu_c / U, c < 3
+                au = A[j, _C_U] / U
+                if au != 0.0:
+                    Jn[i, 6] += mij * au * x[6]
+                    Jn[i, 7] += mij * au * x[7]
+                    Jn[i, 8] += mij * au * x[8]
+            for a in range(na):
+                Jn[i, 12 + a] += mij * A[j, _C_ACT + a]
+    Jn[0, 11] += vcb  # d(r v_c)/dr
+    Jn[0, 5] += -r_ * uc  # r dv_c/dpsi
+    Jn[1, 11] -= uc  # d(-r u_c)/dr
+    Jn[1, 5] -= r_ * vcb
+    # ---- lanes of nu_dot: M^-1 G + dM^-1 f + (turn of the current) + Jn dx, six rows per
+    # pass over a lane row (no row views: each view costs a reference count)
+    for l in range(nl):
+        for i in range(6):
+            dxdot[6 + i, l] = 0.0
+    for j in range(6):
+        m0 = p[minv + j]
+        m1 = p[minv + 6 + j]
+        m2 = p[minv + 12 + j]
+        m3 = p[minv + 18 + j]
+        m4 = p[minv + 24 + j]
+        m5 = p[minv + 30 + j]
+        for l in range(nl):
+            g = G[j, l]
+            dxdot[6, l] += m0 * g
+            dxdot[7, l] += m1 * g
+            dxdot[8, l] += m2 * g
+            dxdot[9, l] += m3 * g
+            dxdot[10, l] += m4 * g
+            dxdot[11, l] += m5 * g
+    if flags[2] != 0:  # d(M^-1)_ij f_j
+        for i in range(6):
+            for j in range(6):
+                rr = amap[minv + 6 * i + j]
+                if rr >= 0:
+                    fj = F[j]
+                    for l in range(nl):
+                        dxdot[6 + i, l] += fj * dpr[rr, l]
+    for c in range(3, nx):
+        j0 = Jn[0, c]
+        j1 = Jn[1, c]
+        j2 = Jn[2, c]
+        j3 = Jn[3, c]
+        j4 = Jn[4, c]
+        j5 = Jn[5, c]
+        if j0 == 0.0 and j1 == 0.0 and j2 == 0.0 and j3 == 0.0 and j4 == 0.0 and j5 == 0.0:
+            continue
+        for l in range(nl):
+            d = dx[c, l]
+            dxdot[6, l] += j0 * d
+            dxdot[7, l] += j1 * d
+            dxdot[8, l] += j2 * d
+            dxdot[9, l] += j3 * d
+            dxdot[10, l] += j4 * d
+            dxdot[11, l] += j5 * d
+    if hascur:
+        cps = math.cos(x[5])
+        sps = math.sin(x[5])
+        # r v_c: dv_c/dc_N = -sin psi, dv_c/dc_E = cos psi; -r u_c: du_c/dc_N = cos psi, ...
+        for l in range(nl):
+            dxdot[6, l] += r_ * (-sps * dcur[0, l] + cps * dcur[1, l])
+            dxdot[7, l] -= r_ * (cps * dcur[0, l] + sps * dcur[1, l])
+    # ---- kinematics
+    _kin_jacobian(x[0:6], x[6:12], K)
+    _kin_lanes(K, dx[0:6], dx[6:12], dxdot[0:6])
+    # ---- actuator lags act_dot = (cmd - act) / T: d = -d act / T - (cmd - act) / T^2 dT
+    for a in range(na):
+        o = int(p[NP + a])
+        T = p[o + A_T]
+        inv = -1.0 / T
+        for l in range(nl):
+            dxdot[12 + a, l] = inv * dx[12 + a, l]
+        r = amap[o + A_T]
+        if r >= 0:
+            cT = -(cmd[a] - x[12 + a]) / (T * T)
+            for l in range(nl):
+                dxdot[12 + a, l] += cT * dpr[r, l]
+
+
+@njit(inline="always")
+def _saturate(p, x, dx, amap, dpr):
+    """Clip the actuator states to their limits (integrate's saturate_actuators) and their
+    lanes: 0 on a clipped actuator, or the lanes of the limit it sits on."""
+    nl = dx.shape[1]
+    for a in range(int(p[Ix.N_ACT])):
+        o = int(p[NP + a])
+        lo = p[o + A_LO]
+        hi = p[o + A_HI]
+        v = x[12 + a]
+        if v > hi:
+            lim = o + A_HI
+            x[12 + a] = hi
+        elif v < lo:
+            lim = o + A_LO
+            x[12 + a] = lo
+        else:
+            continue
+        r = amap[lim]
+        for l in range(nl):
+            dx[12 + a, l] = dpr[r, l] if r >= 0 else 0.0
+
+
+@njit
+def _run(p, method, h, substeps, x0, dx0, cmds, vc, bc, cN, cE, dcur, hascur, taud,
+         amap, dpr, flags, x_out, s_out):
+    """The whole run: values into x_out (n, nx), lanes into s_out (n, nx, k)."""
+    nx = x0.shape[0]
+    na = nx - 12
+    nl = dx0.shape[1]
+    x = x0.copy()
+    dx = dx0.copy()
+    xt = np.empty(nx)
+    dxt = np.empty((nx, nl))
+    k1 = np.empty(nx)
+    k2 = np.empty(nx)
+    k3 = np.empty(nx)
+    k4 = np.empty(nx)
+    d1 = np.empty((nx, nl))
+    d2 = np.empty((nx, nl))
+    d3 = np.empty((nx, nl))
+    d4 = np.empty((nx, nl))
+    kin = np.empty(6)
+    dkin = np.empty((6, nl))
+    work = np.empty(18)
+    A = np.empty((6, _C_ACT + max(na, 1)))
+    Jn = np.empty((6, nx))
+    G = np.empty((6, nl))
+    P = np.empty((6, 6))
+    K = np.empty((6, 9))
+    gv = np.empty(6)
+    gUr = np.empty(6)
+    LT = np.empty(nl)
+    LQ = np.empty(nl)
+    h2 = 0.5 * h
+    h6 = h / 6.0
+    for kk in range(cmds.shape[0]):
+        cmd = cmds[kk]
+        td = taud[kk]
+        for sub in range(substeps):
+            _saturate(p, x, dx, amap, dpr)
+            if sub == 0:
+                for i in range(nx):
+                    x_out[kk, i] = x[i]
+                    for l in range(nl):
+                        s_out[kk, i, l] = dx[i, l]
+            if method == EULER:
+                # Fossen's PVS step: nu, act by Euler; eta by Euler with R, T at eta_k on
+                # nu_{k+1} (integrate._euler)
+                _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
+                       k1, d1, work, A, Jn, G, P, K, gv, gUr, LT, LQ)
+                for i in range(6, nx):
+                    x[i] += h * k1[i]
+                    for l in range(nl):
+                        dx[i, l] += h * d1[i, l]
+                _kin_jacobian(x[0:6], x[6:12], K)
+                _kin_lanes(K, dx[0:6], dx[6:12], dkin)
+                kinematics(x[0:6], x[6:12], kin)
+                for i in range(6):
+                    x[i] += h * kin[i]
+                    for l in range(nl):
+                        dx[i, l] += h * dkin[i, l]
+                continue
+            # RK4 (integrate._rk4), the same expressions for the values; lanes rows 0-2
+            # of the stage states are not needed (positions feed nothing)
+            _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
+                   k1, d1, work, A, Jn, G, P, K, gv, gUr, LT, LQ)
+            for i in range(nx):
+                xt[i] = x[i] + 0.5 * h * k1[i]
+            for i in range(3, nx):
+                for l in range(nl):
+                    dxt[i, l] = dx[i, l] + h2 * d1[i, l]
+            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
+                   k2, d2, work, A, Jn, G, P, K, gv, gUr, LT, LQ)
+            for i in range(nx):
+                xt[i] = x[i] + 0.5 * h * k2[i]
+            for i in range(3, nx):
+                for l in range(nl):
+                    dxt[i, l] = dx[i, l] + h2 * d2[i, l]
+            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
+                   k3, d3, work, A, Jn, G, P, K, gv, gUr, LT, LQ)
+            for i in range(nx):
+                xt[i] = x[i] + h * k3[i]
+            for i in range(3, nx):
+                for l in range(nl):
+                    dxt[i, l] = dx[i, l] + h * d3[i, l]
+            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
+                   k4, d4, work, A, Jn, G, P, K, gv, gUr, LT, LQ)
+            for i in range(nx):
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                for l in range(nl):
+                    dx[i, l] += h6 * (d1[i, l] + 2.0 * d2[i, l] + 2.0 * d3[i, l] + d4[i, l])
+    return x
+
+
+# --------------------------------------------------------------------------- Python API
+
+_STRUCT_CACHE: dict = {}
+
+
+def structure_mask(p) -> np.ndarray:
+    """Entries of the parameter vector ``p`` the kernels read as integers or flags (counts,
+    offsets, indices, kinds, modes, term types and degrees of freedom, the number of strips,
+    the table sizes) and the 0/1 added-mass mask: (len(p),) bool.
+
+    These entries have no derivative; a direction along them is refused.
+    """
+    p = np.asarray(p, dtype=float)
+    m = np.zeros(p.shape[0], dtype=bool)
+    m[Ix.CA_MASK:Ix.CA_MASK + 36] = True
+    m[Ix.Q_LIST] = True
+    m[Ix.CF_N] = True
+    m[Ix.N_ACT] = True
+    o = int(p[Ix.Q_LIST])
+    m[o:o + 6] = True
+    e = o + 6
+    for i in range(6):
+        for _ in range(int(p[o + i])):
+            m[e:e + 3] = True
+            e += 4
+    na = int(p[Ix.N_ACT])
+    m[NP:NP + na] = True
+    for a in range(na):
+        b = int(p[NP + a])
+        m[b + A_KIND] = m[b + A_MODE] = m[b + A_TERMS] = True
+        t = b + int(p[b + A_TERMS])
+        m[t] = True
+        for j in range(int(p[t])):
+            m[t + 1 + 3 * j] = m[t + 2 + 3 * j] = True
+        if p[b + A_KIND] == KIND_THRUST and p[b + A_MODE] not in (MAP_SHAFT, MAP_QUADRATIC):
+            m[b + A_PAR + 1] = True  # the table's size
+    return m
+
+
+def _as2(name, a, shape):
+    a = np.asarray(a, dtype=float)
+    if a.shape != shape:
+        raise InputError(f"{name} must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{name} has non-finite entries")
+    return np.ascontiguousarray(a)
+
+
+def simulate_sensitivity(p, dp, x0, dx0, cmds, h, *, current=None, dcurrent=None,
+                         substeps=1, method=RK4, taud=None):
+    """The simulator's logged states and their exact derivatives along k directions.
+
+    Parameters
+    ----------
+    p : ndarray (n_p,)
+        Parameter vector of a loaded vehicle (``vehicle.params``).
+    dp : ndarray (n_p, k) or None
+        Directions in parameter space (:func:`parameter_directions`); None: zero.
+    x0 : ndarray (nx,)
+        Initial state [eta (6), nu (6), act (n_act)], nx = 12 + n_act.
+    dx0 : ndarray (nx, k) or None
+        Directions in initial-state space; None: zero.
+    cmds : ndarray (n, n_act)
+        Commands in the vehicle file's actuator order, each held over ``substeps`` steps.
+    h : float
+        Time between commands (s); the integrator's step is ``h / substeps``.
+    current : array-like (2,), optional
+        Constant horizontal current (c_N, c_E), m/s (default zero).
+    dcurrent : ndarray (2, k), optional
+        Directions in (c_N, c_E).
+    substeps : int
+        Integrator steps per command (rows are logged at the command instants).
+    method : int
+        :data:`RK4` (default) or :data:`EULER` (:mod:`auvsid.sim.integrate`).
+    taud : ndarray (n, 6), optional
+        Process-noise generalized force per command, held (no derivative).
+
+    Returns
+    -------
+    x : ndarray (n, nx)
+        Row i the state before command i with the actuator part saturated: bitwise
+        ``simulate``'s logged eta, nu and applied actuator values (with the commands repeated
+        ``substeps`` times and the step h / substeps).
+    S : ndarray (n, nx, k)
+        dx / d(direction) of each row.
+    """
+    p = np.ascontiguousarray(np.asarray(p, dtype=float))
+    if p.ndim != 1 or p.shape[0] < NP + 1:
+        raise InputError("p must be a vehicle's parameter vector (vehicle.params)")
+    na = int(p[Ix.N_ACT])
+    nx = 12 + na
+    cmds = np.asarray(cmds, dtype=float)
+    if cmds.ndim != 2 or cmds.shape[1] != na:
+        raise InputError(f"cmds must have shape (n, {na}) (the vehicle's actuators), "
+                         f"got {cmds.shape}")
+    cmds = _as2("cmds", cmds, cmds.shape)
+    n = cmds.shape[0]
+    x0 = _as2("x0", x0, (nx,))
+    ks = [a.shape[1] for a in (dp, dx0, dcurrent)
+          if a is not None and np.ndim(a) == 2]
+    if not ks:
+        raise InputError("give at least one of dp, dx0, dcurrent as a 2-D array of directions")
+    k = ks[0]
+    dp = np.zeros((p.shape[0], k)) if dp is None else _as2("dp", dp, (p.shape[0], k))
+    dx0 = np.zeros((nx, k)) if dx0 is None else _as2("dx0", dx0, (nx, k))
+    hascur = dcurrent is not None and np.any(np.asarray(dcurrent) != 0.0)
+    dcur = np.zeros((2, k)) if dcurrent is None else _as2("dcurrent", dcurrent, (2, k))
+    cur = np.zeros(2) if current is None else _as2("current", current, (2,))
+    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+        raise InputError(f"substeps must be a positive integer, got {substeps!r}")
+    if not (np.isfinite(h) and h > 0):
+        raise InputError(f"h must be a positive time step in seconds, got {h!r}")
+    if method not in (RK4, EULER):
+        raise InputError(f"method must be RK4 ({RK4}) or EULER ({EULER}), got {method!r}")
+    bad = structure_mask(p) & np.any(dp != 0.0, axis=1)
+    if np.any(bad):
+        raise InputError(f"dp has nonzero directions on structural entries of p (counts, "
+                         f"indices, flags, the added-mass mask): {np.flatnonzero(bad)[:5]}")
+    if taud is None:
+        taud = np.zeros((n, 6))
+    else:
+        taud = _as2("taud", taud, (n, 6))
+    rows = np.flatnonzero(np.any(dp != 0.0, axis=1))
+    amap = np.full(p.shape[0], -1, dtype=np.int64)
+    amap[rows] = np.arange(rows.size)
+    dpr = np.ascontiguousarray(dp[rows]) if rows.size else np.zeros((1, k))
+    act = amap >= 0
+    flags = np.array([act[Ix.MRB:Ix.MRB + 36].any(), act[Ix.MA:Ix.MA + 36].any(),
+                      act[Ix.MINV:Ix.MINV + 36].any()], dtype=np.int64)
+    cN, cE = float(cur[0]), float(cur[1])
+    vc = math.hypot(cN, cE)
+    bc = math.atan2(cE, cN)
+    x_out = np.empty((n, nx))
+    s_out = np.empty((n, nx, k))
+    _run(p, int(method), float(h) / int(substeps), int(substeps), x0, dx0, cmds, vc, bc,
+         cN, cE, dcur, bool(hascur), taud, amap, dpr, flags, x_out, s_out)
+    return x_out, s_out
+
+
+def parameter_directions(vehicle, names, rel_step=1e-5):
+    """dp/dtheta (len(p), len(names)) of the vehicle loader along coefficients ``names``.
+
+    Central differences of :func:`auvsid.sim.coefficients.with_coefficients` (the loader is
+    algebraic: most entries are linear in a coefficient, the rest -- M^-1, derived damping --
+    smooth), step ``rel_step * max(|theta|, 1e-3)`` (absolute ``rel_step`` at theta = 0 scaled
+    the same way).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The loaded vehicle whose coefficients are differentiated.
+    names : sequence of str
+        Dotted coefficient names (:func:`auvsid.sim.coefficients.coefficient_names`).
+    rel_step : float
+        Relative step.
+
+    Returns
+    -------
+    dp : ndarray (len(vehicle.params), len(names))
+    """
+    from auvsid.sim.coefficients import coefficient_values, with_coefficients
+
+    names = list(names)
+    if not names:
+        raise InputError("names must list at least one coefficient")
+    if not (np.isfinite(rel_step) and 0 < rel_step < 0.1):
+        raise InputError(f"rel_step must be in (0, 0.1), got {rel_step!r}")
+    p = np.asarray(vehicle.params, dtype=float)
+    struct = structure_mask(p)
+    theta = np.asarray(coefficient_values(vehicle, names), dtype=float)
+    dp = np.zeros((p.shape[0], len(names)))
+    for j, (name, th) in enumerate(zip(names, theta, strict=True)):
+        step = rel_step * max(abs(th), 1e-3)
+        pp = np.asarray(with_coefficients(vehicle, {name: th + step}).params, dtype=float)
+        pm = np.asarray(with_coefficients(vehicle, {name: th - step}).params, dtype=float)
+        if (pp.shape != p.shape or pm.shape != p.shape or np.any(pp[struct] != p[struct])
+                or np.any(pm[struct] != p[struct])):
+            raise InputError(f"coefficient {name!r} changes the kernel's structure when "
+                             f"perturbed (a zero term becomes nonzero): it has no direction "
+                             f"at this value; start it away from zero")
+        dp[:, j] = (pp - pm) / (2.0 * step)
+    return dp
