@@ -189,3 +189,18 @@ def test_mmg_ship_names_change_and_write(tmp_path):
     back = load_mmg(path)
     assert np.array_equal(_bits(back.params), _bits(new.params))
     assert back.coefficients["calibration"]["sigma"] == {"hull_forces.Y_v_dash": 0.01}
+
+
+def test_earlier_format_file(tmp_path):
+    from pathlib import Path
+
+    path = Path(__file__).parent / "data" / "remus_reference_fossen_earlier_format.toml"
+    veh = load_vehicle(path)
+    names = coefficient_names(veh)
+    assert "propeller.K_T0" in names and "actuators.T_delta_r_s" in names
+    assert "actuators.delta_r_max_deg" not in names  # a limit
+    new = with_coefficients(veh, {"fins.C_L_delta_r": 0.55, "actuators.T_delta_r_s": 0.2})
+    assert new.time_constants[1] == 0.2
+    assert new.terms["delta_r.Y"] == pytest.approx(veh.terms["delta_r.Y"] * 1.1, rel=1e-14)
+    back = load_vehicle(write_vehicle_toml(new, tmp_path / "legacy.toml"))
+    assert np.array_equal(_bits(back.params), _bits(new.params))
