@@ -135,17 +135,22 @@ def source_data(vehicle) -> dict:
     dict
         Tables as dicts, arrays as lists; changing it does not change the vehicle.
     """
-    from auvsid.sim.params import Vehicle
-
     if _is_mmg(vehicle):
         return copy.deepcopy(dict(vehicle.coefficients))
+    return _thaw(_source(vehicle))
+
+
+def _source(vehicle) -> Mapping:
+    """The read-only source dict of a 6-DOF vehicle (checked)."""
+    from auvsid.sim.params import Vehicle
+
     if not isinstance(vehicle, Vehicle):
         raise InputError(f"expected a Vehicle (auvsid.sim.load_vehicle) or an MMG ship, got "
                          f"{type(vehicle).__name__}")
     if not vehicle.source_dict:
         raise InputError(f"vehicle {vehicle.name!r} carries no source dictionary (build it "
                          "with auvsid.sim.load_vehicle)")
-    return _thaw(vehicle.source_dict)
+    return vehicle.source_dict
 
 
 def _is_number(v) -> bool:
@@ -198,6 +203,25 @@ def _index(data: Mapping) -> tuple[dict, dict]:
     return _walk(data, _EXCLUDED_MMG if mmg else _EXCLUDED_6DOF)
 
 
+_INDEX_CACHE: dict[int, tuple] = {}
+
+
+def _index_of(vehicle) -> tuple[dict, dict]:
+    """:func:`_index` of a vehicle's file, cached on its read-only source dict (every
+    vehicle :func:`with_coefficients` builds from one prior shares the prior's names)."""
+    if _is_mmg(vehicle):  # its dict is the loader's own, mutable: not cached
+        return _index(vehicle.coefficients)
+    src = _source(vehicle)
+    hit = _INDEX_CACHE.get(id(src))
+    if hit is not None and hit[0] is src:
+        return hit[1]
+    res = _index(src)
+    if len(_INDEX_CACHE) >= 64:
+        _INDEX_CACHE.clear()
+    _INDEX_CACHE[id(src)] = (src, res)
+    return res
+
+
 def _unknown(name, names: dict, skipped: dict, what: str = "coefficient") -> InputError:
     if not isinstance(name, str):
         return InputError(f"{what} name must be a string, got {name!r}")
@@ -237,7 +261,7 @@ def coefficient_names(vehicle) -> list[str]:
     >>> "actuators.delta_r.C_L_delta" in names, "hull.length" in names
     (True, False)
     """
-    return list(_index(source_data(vehicle))[0])
+    return list(_index_of(vehicle)[0])
 
 
 def coefficient_values(vehicle, names: Iterable[str]) -> np.ndarray:
@@ -262,7 +286,7 @@ def coefficient_values(vehicle, names: Iterable[str]) -> np.ndarray:
     if isinstance(names, str):
         names = [names]
     data = source_data(vehicle)
-    index, skipped = _index(data)
+    index, skipped = _index_of(vehicle)
     out = []
     for nm in names:
         if nm not in index:
@@ -326,7 +350,7 @@ def with_coefficients(vehicle, mapping: Mapping[str, float]):
         raise InputError(f"with_coefficients: expected a mapping {{name: value}}, got "
                          f"{type(mapping).__name__}")
     data = source_data(vehicle)
-    index, skipped = _index(data)
+    index, skipped = _index_of(vehicle)
     for nm, value in mapping.items():
         if nm not in index:
             raise _unknown(nm, index, skipped)
