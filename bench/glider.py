@@ -16,8 +16,11 @@ speed through water is available (on the dives).
 Splits (cycle = a dive and the climb after it; 18 cycles): ``chronological`` (cycles 0-8 fit,
 9-17 held out), ``interleaved`` (even cycles fit, odd held out), and ``blocked_6fold`` (six
 folds of three consecutive cycles, each held out once; the held-out figures pool the folds).
-Free sets: the peer example's (C_d0, m_g) on every split, and (C_d0, m_g, a_h, C_d1), which
-the record does not determine, on the chronological split.
+Free sets: the peer example's (C_d0, m_g) on every split; on the chronological split also
+(C_d0, m_g, a_h, C_d1), which w alone does not determine, and (C_d0, m_g, a_h) fitted to w_p
+and the ADCP's U together (``Cd0+mg+ah|w+U``: the peer's ``constraints=("dhdt",
+"U_relative")`` with equal weights, the mean over the samples where both are measured, the
+same criterion for auvsid).
 
 Run: ``.venv/bin/python bench/glider.py``; prints a table and writes
 ``bench/results/glider.json``. Needs the ``bench`` extra (``pip install 'auvsid[bench]'``) and
@@ -55,11 +58,14 @@ from auvsid.datasets.slocum import slocum_glider  # noqa: E402
 RHO0 = 1004.0
 DBAR = (10.0, 35.0)
 PRIOR = GliderParameters()  # the peer example's starting values
-FREE_SETS = {"Cd0+mg": ("Cd0", "mg"), "Cd0+mg+ah+Cd1": ("Cd0", "mg", "ah", "Cd1")}
+#: name -> (free coefficients, fitted to the ADCP's U as well as to w_p)
+FREE_SETS = {"Cd0+mg": (("Cd0", "mg"), False),
+             "Cd0+mg+ah+Cd1": (("Cd0", "mg", "ah", "Cd1"), False),
+             "Cd0+mg+ah|w+U": (("Cd0", "mg", "ah"), True)}
 #: the free sets each split is run with (the four-coefficient set, which the record does not
-#: determine, once: it is the slowest for both tools)
-SPLIT_FREE = {"chronological": ("Cd0+mg", "Cd0+mg+ah+Cd1"), "interleaved": ("Cd0+mg",),
-              "blocked_6fold": ("Cd0+mg",)}
+#: determine, and the fit to the ADCP once: they are the slowest for the peer)
+SPLIT_FREE = {"chronological": ("Cd0+mg", "Cd0+mg+ah+Cd1", "Cd0+mg+ah|w+U"),
+              "interleaved": ("Cd0+mg",), "blocked_6fold": ("Cd0+mg",)}
 
 
 def splits(n_cycles):
@@ -84,6 +90,15 @@ def scores(rec, w_model, U_model, w_p, test):
             "sse_adcp": float(eu @ eu), "sum_adcp": float(eu.sum())}
 
 
+def criterion(rec, w_model, U_model, w_p, train, adcp):
+    """The training criterion both tools minimise, in the peer's form (a mean)."""
+    m = train & pressure_window(rec.pressure, DBAR)
+    if not adcp:
+        return float(np.mean((w_model - w_p)[m] ** 2))
+    m &= np.isfinite(rec.U_adcp)
+    return float(np.mean(0.5 * (w_model - w_p)[m] ** 2 + 0.5 * (U_model - rec.U_adcp)[m] ** 2))
+
+
 def pooled(parts):
     n = sum(p["n"] for p in parts)
     na = sum(p["n_adcp"] for p in parts)
@@ -93,22 +108,29 @@ def pooled(parts):
             "n_adcp": na}
 
 
-def run_auvsid(rec, w_p, train, free):
+def run_auvsid(rec, w_p, train, free, adcp):
     t0 = time.perf_counter()
-    cal = calibrate_glider(rec, free=free, prior=PRIOR, select=train, dbar=DBAR,
-                           w_measured=w_p)
+    if adcp:  # the peer's criterion: the samples where both speeds are measured
+        cal = calibrate_glider(rec, free=free, prior=PRIOR, select=train & np.isfinite(
+            rec.U_adcp), dbar=DBAR, w_measured=w_p, U_measured=rec.U_adcp)
+    else:
+        cal = calibrate_glider(rec, free=free, prior=PRIOR, select=train, dbar=DBAR,
+                               w_measured=w_p)
     sec = time.perf_counter() - t0
     fl, _ = predict_flight(rec, cal.parameters, rho0=RHO0)
     info = {**cal.covariance_info, "nfev": cal.nfev, "message": cal.message,
-            "correlation": cal.correlation.tolist()}
-    return cal.values, cal.sigma, fl.w, fl.U, sec, info
+            "correlation": np.nan_to_num(cal.correlation).tolist(),
+            "undetermined": list(cal.undetermined)}
+    sigma = {k: (v if np.isfinite(v) else None) for k, v in cal.sigma.items()}
+    return cal.values, sigma, fl.w, fl.U, sec, info
 
 
 def _peer_model(gf, rec, w_p):
     gm = gf.SteadyStateCalibrate(rho0=RHO0)
     gm.define(ah=PRIOR.ah, Cd1=PRIOR.Cd1)
     gm.set_input_data(time=rec.time, pressure=rec.pressure, pitch=rec.pitch,
-                      buoyancy_change=rec.buoyancy_drive, density=rec.density, dhdt=w_p)
+                      buoyancy_change=rec.buoyancy_drive, density=rec.density, dhdt=w_p,
+                      U_relative=rec.U_adcp)
     gm.define(Cd0=PRIOR.Cd0, mg=PRIOR.mg, Vg=PRIOR.Vg)
     return gm
 
@@ -119,13 +141,16 @@ def _peer_solve(gm, rec, w_p):
     return np.asarray(gm.modelresult.w, float), np.asarray(gm.modelresult.U, float)
 
 
-def run_peer(gf, rec, w_p, train, free):
+def run_peer(gf, rec, w_p, train, free, adcp):
     gm = _peer_model(gf, rec, w_p)
     gm.OR(~pressure_window(rec.pressure, DBAR))
     gm.OR(~train)
     t0 = time.perf_counter()
-    with contextlib.redirect_stdout(io.StringIO()):
-        res = gm.calibrate(*free)
+    # with the ADCP: the mean of ½(w - w_p)² + ½(U - U_adcp)² over the samples where both
+    # are measured (the peer's nanmean drops the others)
+    kw = {"constraints": ("dhdt", "U_relative"), "weights": (0.5, 0.5)} if adcp else {}
+    with contextlib.redirect_stdout(io.StringIO()), np.errstate(invalid="ignore"):
+        res = gm.calibrate(*free, **kw)
     sec = time.perf_counter() - t0
     values = {k: float(v) for k, v in res.items()}
     gm.define(**values)
@@ -179,30 +204,41 @@ def main(argv=None):
             test_all |= rec.select(cycles=te)
         block["prior"] = {"test": pooled([scores(rec, fl0.w, fl0.U, w_p, test_all)])}
         for fname in SPLIT_FREE[sname]:
-            free = FREE_SETS[fname]
-            out = {}
+            free, adcp = FREE_SETS[fname]
+            out = {"free": list(free), "fitted_to": ["w_p", "U_adcp"] if adcp else ["w_p"]}
             for tool in ("auvsid", "gliderflight"):
-                parts_te, parts_tr, fold_vals, secs = [], [], [], []
+                parts_te, parts_tr, fold_vals, secs, crit = [], [], [], [], []
                 for tr, te in folds:
                     train, test = rec.select(cycles=tr), rec.select(cycles=te)
                     if tool == "auvsid":
-                        vals, sig, w, U, sec, cinfo = run_auvsid(rec, w_p, train, free)
+                        vals, sig, w, U, sec, cinfo = run_auvsid(rec, w_p, train, free, adcp)
                         fold_vals.append({"values": vals, "sigma": sig, "fit": cinfo})
                     else:
-                        vals, w, U, sec = run_peer(gf, rec, w_p, train, free)
+                        vals, w, U, sec = run_peer(gf, rec, w_p, train, free, adcp)
                         fold_vals.append({"values": vals})
                     secs.append(sec)
+                    # both estimates through one model (auvsid's exact angle of attack): which
+                    # optimiser got lower; the peer's own table-interpolated model differs
+                    # from it by up to physics_check's figure
+                    fl_x, _ = predict_flight(rec, PRIOR.with_values(**vals))
+                    crit.append(criterion(rec, fl_x.w, fl_x.U, w_p, train, adcp))
                     parts_te.append(scores(rec, w, U, w_p, test))
                     parts_tr.append(scores(rec, w, U, w_p, train))
                 out[tool] = {"test": pooled(parts_te), "train": pooled(parts_tr),
-                             "folds": fold_vals, "seconds": float(sum(secs))}
+                             "folds": fold_vals, "seconds": float(sum(secs)),
+                             "train_criterion_exact_model": crit}
             out["test_rms_w_difference"] = (out["auvsid"]["test"]["rms_w"]
                                             - out["gliderflight"]["test"]["rms_w"])
+            out["auvsid_criterion_not_above_peer"] = bool(all(
+                a <= g for a, g in zip(out["auvsid"]["train_criterion_exact_model"],
+                                       out["gliderflight"]["train_criterion_exact_model"],
+                                       strict=True)))
             block["free_sets"][fname] = out
             rows.append((sname, fname, out))
         result["splits"][sname] = block
 
     acc = result["splits"]["chronological"]["free_sets"]["Cd0+mg"]
+    w_only = [o for _, _, o in rows if o["fitted_to"] == ["w_p"]]
     a, g = acc["auvsid"]["test"]["rms_w"], acc["gliderflight"]["test"]["rms_w"]
     result["acceptance"] = {
         "criterion": "held-out vertical-speed RMS of auvsid <= gliderflight's, same split "
@@ -211,9 +247,14 @@ def main(argv=None):
         "relative_difference": (a - g) / g, "met": bool(a <= g),
         "all_cases_met": bool(all(o["test_rms_w_difference"] <= 0 for _, _, o in rows)),
         "largest_difference": float(max(o["test_rms_w_difference"] for _, _, o in rows)),
+        # the cases fitted to w_p alone (the criterion is the score's, on other samples)
+        "w_only_all_cases_met": bool(all(o["test_rms_w_difference"] <= 0 for o in w_only)),
+        "w_only_largest_difference": float(max(o["test_rms_w_difference"] for o in w_only)),
         "largest_relative_difference": float(max(
             abs(o["test_rms_w_difference"]) / o["gliderflight"]["test"]["rms_w"]
-            for _, _, o in rows)),
+            for o in w_only)),
+        "auvsid_criterion_not_above_peer_everywhere": bool(all(
+            o["auvsid_criterion_not_above_peer"] for _, _, o in rows)),
     }
 
     print(f"gliderflight {gf.__version__}; physics check: max |w_auvsid - w_peer| at the "
@@ -234,7 +275,11 @@ def main(argv=None):
           f"chronological split: "
           f"{result['splits']['chronological']['prior']['test']['rms_w']:.5f})")
     print(f"acceptance (chronological, Cd0+mg): auvsid {a:.6f} vs gliderflight {g:.6f} m/s -> "
-          f"{'met' if a <= g else 'NOT met'} (difference {a - g:+.2e})")
+          f"{'met' if a <= g else 'NOT met'} (difference {a - g:+.2e}); fitted to w alone, the "
+          f"largest difference of any case is "
+          f"{result['acceptance']['w_only_largest_difference']:+.2e} m/s; auvsid's training "
+          f"criterion <= the peer's in every case: "
+          f"{result['acceptance']['auvsid_criterion_not_above_peer_everywhere']}")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {args.out}")

@@ -135,31 +135,35 @@ def test_jacobian_matches_central_differences():
     rec = _synthetic(1, 200)
     args = (rec["pitch"], rec["pressure"] * 1e5, rec["density"], rec["buoyancy_drive"] * 1e-6)
     p = GliderParameters(mg=70.08, Cd0=0.16)
-    J, _ = flight_jacobian(*args, p, FREE_NAMES)
-    for j, name in enumerate(FREE_NAMES):
-        v = getattr(p, name)
-        h = (1e-4 if name == "epsilon" else 1e-7) * v  # ε p ~ 1e-4: a larger step
-        wp = steady_flight(*args, p.with_values(**{name: v + h})).w
-        wm = steady_flight(*args, p.with_values(**{name: v - h})).w
-        fd = (wp - wm) / (2 * h)
-        assert np.all(np.abs(J[:, j] - fd) <= 1e-6 * np.abs(fd) + 1e-8 * np.max(np.abs(fd))), \
-            name
+    for speed in (False, True):
+        J, _ = flight_jacobian(*args, p, FREE_NAMES, speed=speed)
+        for j, name in enumerate(FREE_NAMES):
+            v = getattr(p, name)
+            h = (1e-4 if name == "epsilon" else 1e-7) * v  # ε p ~ 1e-4: a larger step
+            fp = steady_flight(*args, p.with_values(**{name: v + h}))
+            fm = steady_flight(*args, p.with_values(**{name: v - h}))
+            fd = ((fp.U - fm.U) if speed else (fp.w - fm.w)) / (2 * h)
+            tol = 1e-6 * np.abs(fd) + 1e-8 * np.max(np.abs(fd))
+            assert np.all(np.abs(J[:, j] - fd) <= tol), (name, speed)
 
 
 # ---------------------------------------------------------------- calibration
 
 
-@pytest.mark.parametrize("free", [("Cd0", "mg"), ("Cd0", "Vg", "ah")])
-def test_noise_free_recovery_is_exact(free):
+@pytest.mark.parametrize("free, with_U", [(("Cd0", "mg"), False), (("Cd0", "Vg", "ah"), False),
+                                         (("Cd0", "mg", "ah"), True)])
+def test_noise_free_recovery_is_exact(free, with_U):
     rec = _synthetic(2)
     true = GliderParameters(mg=70.04, Vg=70.0 / 1004.0 * 0.9995, Cd0=0.18, ah=4.4)
-    w = predict_flight(rec, true)[0].w
+    fl = predict_flight(rec, true)[0]
+    U = np.where(np.arange(fl.U.size) % 3 == 0, fl.U, np.nan) if with_U else None
     start = GliderParameters()  # the free ones from the default start, the others true
     prior = true.with_values(**{name: getattr(start, name) for name in free})
-    cal = calibrate_glider(rec, free=free, prior=prior, w_measured=w)
+    cal = calibrate_glider(rec, free=free, prior=prior, w_measured=fl.w, U_measured=U)
     for name in free:
         assert cal.values[name] == pytest.approx(getattr(true, name), rel=1e-9), name
-    assert cal.rms < 1e-12
+    assert cal.rms < 1e-12 and (cal.rms_speed is None) == (not with_U)
+    assert cal.undetermined == ()
 
 
 def test_sigma_covers_the_truth_with_white_noise():
@@ -195,8 +199,31 @@ def test_real_record_held_out_dives(record):
         assert blk["auvsid"]["test"]["rms_w"] == pytest.approx(rms, rel=1e-6)
         acc = b["acceptance"]
         assert acc["met"] and acc["auvsid_test_rms_w"] <= acc["gliderflight_test_rms_w"]
-        # one model, one criterion: the two tools' held-out scores agree on every split
-        assert acc["largest_relative_difference"] < 1e-5
+        # one model, one criterion: the two tools' held-out scores agree on every split, to
+        # 1e-6 with the determined pair (C_d0, m_g), to 1e-3 with the undetermined four
+        assert acc["largest_relative_difference"] < 1e-3
+        for split in b["splits"].values():
+            o = split["free_sets"]["Cd0+mg"]
+            assert abs(o["test_rms_w_difference"]) < 1e-6 * o["gliderflight"]["test"]["rms_w"]
+        # and auvsid's optimiser never stops above the peer's on the training criterion
+        assert acc["auvsid_criterion_not_above_peer_everywhere"]
+        assert b["physics_check"]["max_abs_w_difference"] < 1e-6
+
+
+def test_real_record_what_w_and_the_adcp_determine(record):
+    """From w alone the lift slope is not determined (at the fitted point w is stationary in
+    the angle of attack: its column of the Jacobian vanishes); the ADCP's speed through water
+    fixes it (3.42 ± 0.24 /rad measured on cycles 0-8; the peer's default is 3.8)."""
+    train = record.select(cycles=range(9))
+    w_p = vertical_speed_from_pressure(record.time, record.pressure, RHO0)
+    free = ("Cd0", "mg", "ah")
+    cal = calibrate_glider(record, free=free, select=train, w_measured=w_p)
+    assert "ah" in cal.undetermined and "mg" not in cal.undetermined
+    cal = calibrate_glider(record, free=free, select=train, w_measured=w_p,
+                           U_measured=record.U_adcp)
+    assert cal.undetermined == ()
+    assert 3.0 < cal.values["ah"] < 3.9 and cal.sigma["ah"] < 0.5
+    assert 0.012 < cal.rms_speed < 0.02  # U - U_adcp on the training dives, m/s
 
 
 def test_same_vertical_speed_as_gliderflight(record):
@@ -268,6 +295,12 @@ def test_bad_input_is_one_line(tmp_path):
     with pytest.raises(InputError) as e:
         calibrate_glider(rec, select=np.ones(3, bool))
     assert "select" in _one_line(e)
+    with pytest.raises(InputError) as e:
+        calibrate_glider(rec, U_measured=np.ones(3))
+    assert "U_measured" in _one_line(e)
+    with pytest.raises(InputError) as e:
+        calibrate_glider(rec, U_measured=np.ones(50), U_weight=0.0)
+    assert "U_weight" in _one_line(e)
     with pytest.raises(InputError) as e:
         calibrate_glider({k: v for k, v in rec.items() if k != "density"})
     assert "density" in _one_line(e)

@@ -34,7 +34,9 @@ The vertical speed the model is calibrated against is the one from pressure,
 (central differences, ``numpy.gradient``, as the peer). Calibration is least squares
 (``scipy.optimize.least_squares``, analytic Jacobian by implicit differentiation of (A)) of
 w - w_p over the samples selected (by default 10-35 dbar, the range of the peer's examples),
-and the σ of the estimates is the Gauss-Newton covariance with the residuals' colour
+optionally with U - U_m against a measured speed through water (an ADCP's), which fixes the
+angle of attack and hence the lift slope; the σ of the estimates is the Gauss-Newton
+covariance with the residuals' colour
 (:func:`auvsid.kernels.covariance.gauss_newton_covariance`). docs/theory/glider.md derives it.
 """
 
@@ -51,6 +53,7 @@ from auvsid.kernels.covariance import gauss_newton_covariance
 __all__ = [
     "FREE_NAMES",
     "G",
+    "UNDETERMINED",
     "FlightPrediction",
     "GliderCalibration",
     "GliderParameters",
@@ -69,6 +72,8 @@ __all__ = [
 G = 9.81
 #: parameters a calibration may free
 FREE_NAMES = ("mg", "Vg", "Cd0", "ah", "Cd1", "epsilon")
+#: a free coefficient is reported undetermined when its σ exceeds this fraction of its value
+UNDETERMINED = 0.1
 
 
 def wing_lift_slope(aspect_ratio: float = 7.0, sweep: float = 43.0 * math.pi / 180.0) -> float:
@@ -296,12 +301,15 @@ def steady_flight(pitch, pressure_pa, density, vbp, params: GliderParameters) ->
                             buoyancy=B)
 
 
-def flight_jacobian(pitch, pressure_pa, density, vbp, params: GliderParameters, free):
-    """dw/dθ_j of the vertical speed, shape (n, len(free)), by implicit differentiation of (A).
+def flight_jacobian(pitch, pressure_pa, density, vbp, params: GliderParameters, free, *,
+                    speed: bool = False):
+    """dw/dθ_j of the vertical speed (or dU/dθ_j of the incident speed), shape (n, len(free)),
+    by implicit differentiation of (A).
 
     With F(α) the residual of (A), dα/dp = -F_p / F_α (F_α = 2 C_d1 α - a tan(θ+α)
     - a α sec²(θ+α); F_Cd0 = 1, F_Cd1 = α², F_a = -α tan(θ+α)), and from (U), (W)
 
+        dU/dp = U [B_p / (2 B) + cos(θ+α) α_p / (2 sin(θ+α)) - C_p / (2 C)],
         dw/dp = w B_p / (2 B) + U [3/2 cos(θ+α) α_p - sin(θ+α) C_p / (2 C)],
 
     C = C_d0 + C_d1 α², C_p its total derivative, B = F_B - F_g (B_mg = -g,
@@ -313,6 +321,8 @@ def flight_jacobian(pitch, pressure_pa, density, vbp, params: GliderParameters, 
     params : GliderParameters
     free : sequence of str
         Names of :data:`FREE_NAMES`.
+    speed : bool
+        Differentiate U instead of w.
 
     Returns
     -------
@@ -335,13 +345,14 @@ def flight_jacobian(pitch, pressure_pa, density, vbp, params: GliderParameters, 
             Bp = {"mg": -G + 0 * density,
                   "Vg": G * density * (1.0 - params.epsilon * pressure_pa),
                   "epsilon": -G * density * params.Vg * pressure_pa}[name]
-            col = w * Bp / (2 * Bs)
+            col = (U if speed else w) * Bp / (2 * Bs)
         else:
             F_p = {"Cd0": 1.0 + 0 * al, "Cd1": al**2, "ah": -al * tg}[name]
             a_p = -F_p / F_al
             C_p = (1.0 if name == "Cd0" else al**2 if name == "Cd1" else 0.0) \
                 + 2 * params.Cd1 * al * a_p
-            col = U * (1.5 * c * a_p - s * C_p / (2 * C))
+            col = (U * (0.5 * c * a_p / np.where(ok, s, 1.0) - C_p / (2 * C)) if speed
+                   else U * (1.5 * c * a_p - s * C_p / (2 * C)))
         J[:, j] = np.where(ok, col, 0.0)
     return J, fl
 
@@ -421,7 +432,14 @@ class GliderCalibration:
     covariance, correlation : ndarray, shape (len(free), len(free))
     rms : float
         Root-mean-square of w - w_p over the samples fitted, m/s.
+    rms_speed : float or None
+        Root-mean-square of U - U_measured where that was fitted, m/s.
     n_samples : int
+        Samples of w fitted.
+    undetermined : tuple of str
+        Free coefficients whose σ exceeds 10 % of their value (:data:`UNDETERMINED`) or that
+        lie in the null space of the Jacobian (σ = inf): the record does not fix them (hold
+        them, or add a measurement that does).
     covariance_info : dict
         ``method`` ("white" or "sandwich"), ``lags``, ``rank``, ``variance_inflation``.
     nfev : int
@@ -435,7 +453,9 @@ class GliderCalibration:
     covariance: np.ndarray
     correlation: np.ndarray
     rms: float
+    rms_speed: float | None
     n_samples: int
+    undetermined: tuple
     covariance_info: dict
     nfev: int
     message: str
@@ -443,13 +463,14 @@ class GliderCalibration:
 
 def calibrate_glider(record, *, free=("Cd0", "mg"), prior: GliderParameters | None = None,
                      select=None, dbar=(10.0, 35.0), rho0=None, w_measured=None,
-                     xtol: float = 1e-12):
+                     U_measured=None, U_weight: float = 1.0, xtol: float = 1e-12):
     """Least-squares calibration of the steady-state model against w_p (P).
 
-    Minimises Σ (w(θ) - w_p)² over the samples of ``select`` in the pressure window
-    (``scipy.optimize.least_squares``, trust-region reflective, analytic Jacobian
-    :func:`flight_jacobian`, coefficients scaled by their prior values); w_p is computed on
-    the whole record before the selection (so a held-out neighbour does not change it).
+    Minimises Σ (w(θ) - w_p)² (+ λ² Σ (U(θ) - U_m)² with a measured speed through water)
+    over the samples of ``select`` in the pressure window (``scipy.optimize.least_squares``,
+    trust-region reflective, analytic Jacobian :func:`flight_jacobian`, coefficients scaled by
+    their prior values); w_p is computed on the whole record before the selection (so a
+    held-out neighbour does not change it).
 
     Parameters
     ----------
@@ -470,6 +491,13 @@ def calibrate_glider(record, *, free=("Cd0", "mg"), prior: GliderParameters | No
     w_measured : ndarray, shape (n,), optional
         The vertical speed to fit, m/s, up positive (default w_p of (P) from the record's
         pressure); NaN samples are left out.
+    U_measured : ndarray, shape (n,), optional
+        A measured speed through water (e.g. the ADCP's), m/s, NaN where not available: fitted
+        along with w where finite, with weight ``U_weight`` (λ) on its residuals. It fixes
+        the angle of attack (w / U = sin(θ + α)) and hence the lift slope, which w alone
+        does not determine.
+    U_weight : float
+        λ.
     xtol : float
         Step tolerance of the optimiser (relative, on the scaled coefficients).
 
@@ -516,12 +544,25 @@ def calibrate_glider(record, *, free=("Cd0", "mg"), prior: GliderParameters | No
             raise InputError(f"calibrate_glider: select must be a bool array of shape "
                              f"{t.shape}, got {sel.dtype} {sel.shape}")
         use &= sel
+    if U_measured is not None:
+        U_m = np.asarray(U_measured, dtype=float)
+        if U_m.shape != t.shape:
+            raise InputError(f"calibrate_glider: U_measured must have shape {t.shape}, got "
+                             f"{U_m.shape}")
+        if not float(U_weight) > 0:
+            raise InputError(f"calibrate_glider: U_weight must be positive, got {U_weight}")
     n_use = int(use.sum())
     if n_use <= len(free):
         raise InputError(f"calibrate_glider: {n_use} samples in {dbar[0]:g}-{dbar[1]:g} dbar "
                          f"of the selection, need more than {len(free)}")
     args = (pitch[use], P[use] * 1e5, rho[use], vb[use] * 1e-6)
     target = w_p[use]
+    if U_measured is None:
+        has_U = np.zeros(n_use, bool)
+    else:
+        has_U = np.isfinite(U_m[use])
+        U_target = U_m[use][has_U]
+    lam = float(U_weight)
     ref = np.array([getattr(prior, f) for f in free], dtype=float)
     if np.any(ref == 0):
         raise InputError("calibrate_glider: a free coefficient's prior is 0 (it sets the scale)")
@@ -530,10 +571,18 @@ def calibrate_glider(record, *, free=("Cd0", "mg"), prior: GliderParameters | No
         return prior.with_values(**dict(zip(free, x * ref, strict=True)))
 
     def residual(x):
-        return steady_flight(*args, params_of(x)).w - target
+        fl = steady_flight(*args, params_of(x))
+        if not has_U.any():
+            return fl.w - target
+        return np.r_[fl.w - target, lam * (fl.U[has_U] - U_target)]
 
     def jac(x):
-        return flight_jacobian(*args, params_of(x), free)[0] * ref
+        p = params_of(x)
+        J = flight_jacobian(*args, p, free)[0]
+        if has_U.any():
+            JU = flight_jacobian(*(a[has_U] for a in args), p, free, speed=True)[0]
+            J = np.r_[J, lam * JU]
+        return J * ref
 
     from scipy.optimize import least_squares
 
@@ -546,16 +595,36 @@ def calibrate_glider(record, *, free=("Cd0", "mg"), prior: GliderParameters | No
     if not np.any(Js):
         raise InputError("calibrate_glider: the model predicts no flight on the selected "
                          "samples (check the signs of pitch and buoyancy drive)")
+    rms_U = None
+    if has_U.any():
+        # two channels on the fitted samples, the speed's residual and Jacobian zero where it
+        # is not measured (they add nothing to J^T J there)
+        JU = np.zeros_like(J)
+        JU[has_U] = lam * flight_jacobian(*(a[has_U] for a in args), est, free, speed=True)[0]
+        rU = np.zeros_like(r)
+        rU[has_U] = lam * (fl.U[has_U] - U_target)
+        rms_U = float(np.sqrt(np.mean((rU[has_U] / lam) ** 2)))
+        Js = np.stack([Js, JU * ref], axis=1)  # (N, 2, p)
+        r = np.c_[r, rU]
     cov_s, info = gauss_newton_covariance(Js, r, n_params=len(free))
+    r = fl.w - target
     cov = cov_s * ref[:, None] * ref[None, :]
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    # a coefficient with a part in the null space of the scaled Jacobian is not determined at
+    # all (the covariance is zero along the null space, not small): σ = inf
+    null = info["null_space"]
+    if null.size:
+        sd = np.where(np.linalg.norm(null, axis=1) > 1e-3, np.inf, sd)
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / sd[:, None] / sd[None, :]
+    est_v = [float(getattr(est, f)) for f in free]
     return GliderCalibration(
         parameters=est, free=free,
         values={f: float(getattr(est, f)) for f in free},
         sigma={f: float(s) for f, s in zip(free, sd, strict=True)},
-        covariance=cov, correlation=corr, rms=float(np.sqrt(np.mean(r**2))),
+        covariance=cov, correlation=corr, rms=float(np.sqrt(np.mean(r**2))), rms_speed=rms_U,
         n_samples=n_use,
+        undetermined=tuple(f for f, v, e in zip(free, est_v, sd, strict=True)
+                           if not e <= UNDETERMINED * abs(v)),
         covariance_info={k: info[k] for k in ("method", "lags", "rank", "variance_inflation")},
         nfev=int(sol.nfev), message=str(sol.message))
