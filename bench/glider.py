@@ -52,7 +52,7 @@ from auvsid.calibrate.glider import (  # noqa: E402
     pressure_window,
     vertical_speed_from_pressure,
 )
-from auvsid.datasets import ENV_VAR  # noqa: E402
+from auvsid.datasets import ENV_VAR, DatasetNotFoundError  # noqa: E402
 from auvsid.datasets.slocum import slocum_glider  # noqa: E402
 
 RHO0 = 1004.0
@@ -177,9 +177,18 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="chronological split only")
     args = ap.parse_args(argv)
 
-    import gliderflight as gf
-
-    rec = slocum_glider(args.data)
+    try:
+        import gliderflight as gf
+    except ImportError:  # make bench runs every bench: this one needs its peer
+        print("bench/glider.py: gliderflight is not installed (pip install 'auvsid[bench]'); "
+              f"nothing measured, {args.out} left as it is")
+        return None
+    try:
+        rec = slocum_glider(args.data)
+    except DatasetNotFoundError as exc:
+        print(f"bench/glider.py: {exc} (set {ENV_VAR}); nothing measured, {args.out} left as "
+              f"it is")
+        return None
     w_p = vertical_speed_from_pressure(rec.time, rec.pressure, RHO0)
     n_cycles = int(rec.cycle.max()) + 1
     fl0, _ = predict_flight(rec, PRIOR, rho0=RHO0)
