@@ -26,6 +26,8 @@ _LAZY = {
     "PBSID": "auvsid.identify",
     "StateRegression": "auvsid.identify",
     "refine": "auvsid.identify",
+    # calibration of a vehicle file's coefficients
+    "calibrate": "auvsid.calibrate",
     # models
     "HammersteinModel": "auvsid.model",
     "load_model": "auvsid.model",
@@ -52,9 +54,9 @@ _LAZY = {
 #: sub-packages and modules reachable as attributes (``auvsid.io.read_log(...)``) without an
 #: explicit ``import auvsid.io``; each is imported on first access
 _SUBMODULES = (
-    "auv", "basis", "cli", "control", "datasets", "experiments", "guidance", "identify", "io",
-    "kernels", "metrics", "missions", "model", "navigation", "parallel", "platform", "recursive",
-    "report", "signals", "sim",
+    "auv", "basis", "calibrate", "cli", "control", "datasets", "experiments", "guidance",
+    "identify", "io", "kernels", "metrics", "missions", "model", "navigation", "parallel",
+    "platform", "recursive", "report", "signals", "sim",
 )
 
 __all__ = ["__version__", *_LAZY]

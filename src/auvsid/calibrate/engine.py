@@ -52,6 +52,10 @@ _NOT_CANDIDATE = ("environment.", "rigid_body.", ".position[", ".area", ".diamet
                   ".length", ".draft", ".planform_factor", ".J_max", ".torque_scale",
                   "speed_fade")
 _FD_STEP = 1e-6
+#: sensor group of each state channel (one noise floor per group)
+_GROUP = {"x": "position", "y": "position", "z": "position", "phi": "angle", "theta": "angle",
+          "psi": "angle", "u": "linear", "v": "linear", "w": "linear", "p": "angular",
+          "q": "angular", "r": "angular"}
 
 
 def default_candidates(vehicle) -> list[str]:
@@ -108,7 +112,7 @@ class CalibrationProblem:
         self.prior_weight = float(prior_weight)
         self.method = {"rk4": RK4, "euler": EULER}[integrator]
         self.current = bool(current)
-        self.sigma = [noise_levels(lg.y) for lg in logs]
+        self.sigma = [noise_levels(lg.y, [_GROUP[c] for c in lg.channels]) for lg in logs]
         self.substeps = [_substeps(lg, substeps) for lg in logs]
         self.n_act = prior.n_act
         # nuisance layout per log: (x0 state indices, has current)
@@ -279,11 +283,10 @@ class CalibrationProblem:
                 dcur[1, self.p + ix.size + 1] = _CUR_SCALE
                 cn, ce = _CUR_SCALE * z[b:c]
                 kwargs = {"current": np.array([cn, ce]), "dcurrent": dcur}
-            S = self.substeps[i]
-            cmds = np.repeat(lg.cmds, S, axis=0) if S > 1 else lg.cmds
-            _, Sx = simulate_sensitivity(params, dpk, x0, dx0, cmds, lg.dt / S,
-                                         method=self.method, **kwargs)
-            Sy = Sx[::S][:, lg.idx, :] / self.sigma[i][None, :, None]  # (N, l, k)
+            _, Sx = simulate_sensitivity(params, dpk, x0, dx0, lg.cmds, lg.dt,
+                                         substeps=self.substeps[i], method=self.method,
+                                         **kwargs)
+            Sy = Sx[:, lg.idx, :] / self.sigma[i][None, :, None]  # (N, l, k)
             Sy = Sy.reshape(-1, k)
             J[starts[i]:starts[i + 1], : self.p] = Sy[:, : self.p]
             J[starts[i]:starts[i + 1], a:c] = Sy[:, self.p:]
@@ -339,7 +342,8 @@ _LOSSES = ("linear", "soft_l1", "huber")
 
 def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
               initial_state="estimate", current=False, loss="linear", prior_weight=0.1,
-              jacobian="exact", max_nfev=100, substeps=None, integrator="rk4", ftol=1e-10):
+              jacobian="exact", max_nfev=100, substeps=None, integrator="rk4", ftol=1e-10,
+              log_names=None):
     """Calibrate a vehicle file's coefficients from logs (output error through the simulator).
 
     Parameters
@@ -381,6 +385,8 @@ def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
         The simulator's integrator.
     ftol : float
         Tolerances (ftol, xtol, gtol) of the optimiser.
+    log_names : list of str, optional
+        A name per log for the fits and the provenance (default ``log0``, ``log1``, ...).
 
     Returns
     -------
@@ -411,11 +417,11 @@ def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
         return _calibrate(logs, prior, free, outputs=outputs, initial_state=initial_state,
                           current=current, loss=loss, prior_weight=prior_weight,
                           jacobian=jacobian, max_nfev=max_nfev, substeps=substeps,
-                          integrator=integrator, ftol=ftol)
+                          integrator=integrator, ftol=ftol, log_names=log_names)
 
 
 def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prior_weight,
-               jacobian, max_nfev, substeps, integrator, ftol):
+               jacobian, max_nfev, substeps, integrator, ftol, log_names):
     from auvsid.calibrate.result import Calibration
     from auvsid.sim.params import Vehicle, load_vehicle
 
@@ -447,7 +453,7 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
             import auvsid.sim.sensitivity  # noqa: F401
         except ImportError:
             jac_used = "fd"
-    cal_logs = as_cal_logs(logs, vehicle, outputs)
+    cal_logs = as_cal_logs(logs, vehicle, outputs, log_names)
     selection = None
     if free is None:
         cands = default_candidates(vehicle)

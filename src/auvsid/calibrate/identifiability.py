@@ -38,18 +38,21 @@ LOADING_TOL = 1e-3
 RCOND = 1e-9
 
 
-def noise_levels(y, *, floor_fraction=0.01, abs_floor=1e-6):
+def noise_levels(y, groups=None, *, floor_fraction=0.01, abs_floor=1e-6):
     """Robust noise level of each channel from its second differences.
 
     sigma_j = 1.4826 MAD(Delta^2 y_j) / sqrt(6): for white noise of standard deviation sigma
     the second difference has standard deviation sqrt(6) sigma, and the MAD ignores the
     smooth part and outliers (Rousseeuw & Croux 1993). It is floored at ``floor_fraction``
-    of the channel's standard deviation (a noise-free log weighs its channels by their
-    spread) and at ``abs_floor``.
+    of the largest standard deviation among the channels of its group (channels of one
+    sensor and unit: a noise-free log then weighs its channels like a sensor of that
+    resolution would) and at ``abs_floor``.
 
     Parameters
     ----------
     y : ndarray (N, l)
+    groups : sequence of hashable, length l, optional
+        Group of each channel (default: each channel its own group).
 
     Returns
     -------
@@ -59,7 +62,11 @@ def noise_levels(y, *, floor_fraction=0.01, abs_floor=1e-6):
     d2 = np.diff(y, n=2, axis=0)
     mad = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
     sig = 1.4826 * mad / np.sqrt(6.0)
-    return np.maximum(np.maximum(sig, floor_fraction * y.std(axis=0)), abs_floor)
+    sd = y.std(axis=0)
+    groups = list(range(y.shape[1])) if groups is None else list(groups)
+    top = {g: max(sd[j] for j in range(y.shape[1]) if groups[j] == g) for g in set(groups)}
+    floor = np.array([floor_fraction * top[g] for g in groups])
+    return np.maximum(np.maximum(sig, floor), abs_floor)
 
 
 def project_out(Jc, Jn):

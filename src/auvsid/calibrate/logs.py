@@ -182,9 +182,10 @@ def _from_iodata(d, vehicle, outputs, name) -> CalLog:
                   np.array([STATE_NAMES.index(c) for c in chans]), act0, x0, extra, h_sim)
 
 
-def as_cal_logs(logs, vehicle, outputs=None) -> list[CalLog]:
+def as_cal_logs(logs, vehicle, outputs=None, names=None) -> list[CalLog]:
     """The logs (one or a list of :class:`~auvsid.sim.Log` / :class:`~auvsid.io.IOData`) as
-    :class:`CalLog` objects for ``vehicle``, every log measuring the same channels.
+    :class:`CalLog` objects for ``vehicle``, every log measuring the same channels; ``names``
+    one name per log (default ``log0``, ``log1``, ...).
 
     Raises
     ------
@@ -201,9 +202,14 @@ def as_cal_logs(logs, vehicle, outputs=None) -> list[CalLog]:
                          f"{type(logs).__name__}") from None
     if not items:
         raise InputError("calibrate needs at least one log")
+    if names is None:
+        names = [f"log{i}" for i in range(len(items))]
+    names = [str(n) for n in names]
+    if len(names) != len(items) or len(set(names)) != len(names):
+        raise InputError(f"log_names must give {len(items)} distinct names, got {names}")
     out = []
     for i, lg in enumerate(items):
-        name = f"log{i}"
+        name = names[i]
         if _is_sim_log(lg):
             cl = _from_sim_log(lg, vehicle, outputs, name)
         elif _is_iodata(lg):
@@ -217,6 +223,7 @@ def as_cal_logs(logs, vehicle, outputs=None) -> list[CalLog]:
     chans = out[0].channels
     for cl in out[1:]:
         if cl.channels != chans:
-            raise InputError(f"{cl.name} measures {', '.join(cl.channels)} but log0 measures "
+            raise InputError(f"{cl.name} measures {', '.join(cl.channels)} but {out[0].name} "
+                             f"measures "
                              f"{', '.join(chans)}; give outputs=[...] common to all logs")
     return out

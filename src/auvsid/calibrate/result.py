@@ -54,7 +54,9 @@ def covariance_from_jacobian(Jc, Jn, r, n_outputs, analysis, prior_weight, lags=
     Vd, V0 = V[:, det], V[:, ~det]
     d = Vd.shape[1]
     Jr = np.hstack([Jc @ Vd, Jn])
-    cov_r, info = gauss_newton_covariance(Jr, r, lags=lags, n_outputs=n_outputs, rcond=1e-12)
+    with np.errstate(invalid="ignore", divide="ignore"):  # a noise-free fit: r = 0
+        cov_r, info = gauss_newton_covariance(Jr, r, lags=lags, n_outputs=n_outputs,
+                                              rcond=1e-12)
     cov = Vd @ cov_r[:d, :d] @ Vd.T
     if V0.shape[1]:
         cov = cov + (V0 @ V0.T) / prior_weight**2 if prior_weight > 0 else cov + np.where(

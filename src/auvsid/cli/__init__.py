@@ -23,7 +23,7 @@ app = typer.Typer(
 # command modules, each with register(app)
 _COMMANDS = ["auvsid.cli.simulate", "auvsid.cli.reproduce", "auvsid.cli.inspect",
              "auvsid.cli.identify", "auvsid.cli.validate", "auvsid.cli.track",
-             "auvsid.cli.platform", "auvsid.cli.montecarlo"]
+             "auvsid.cli.platform", "auvsid.cli.montecarlo", "auvsid.cli.calibrate"]
 
 for _mod in _COMMANDS:
     importlib.import_module(_mod).register(app)

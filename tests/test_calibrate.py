@@ -1,0 +1,277 @@
+"""auvsid.calibrate: a vehicle file's coefficients from logs through the simulator.
+
+Round trips: logs of REMUS 100 (Fossen's file) with perturbed coefficients are calibrated
+from the unperturbed file; noise-free, the identifiable coefficients come back to 1e-3
+(the optimum is ~1e-8: the data residuals vanish at the truth, the prior block moves the
+estimate by (w / s_i)^2 of its deviation); the exact and the finite-difference Jacobians
+give the same estimate; bad input is one line and nothing is written.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import auvsid
+from auvsid._validation import InputError
+from auvsid.calibrate import Calibration, calibrate
+from auvsid.calibrate.identifiability import noise_levels, select_free
+from auvsid.metrics import fit_percent
+from auvsid.sim import NoiseSpec, Simulator, load_vehicle
+from auvsid.sim.coefficients import coefficient_values, with_coefficients
+
+PRIOR = load_vehicle("remus100-fossen")
+NU0 = [1.5, 0, 0, 0, 0, 0]
+ETA0 = [0, 0, 30.0, 0, 0, 0]  # start 30 m deep: the zig-zags stay under water
+#: perturbations of the round trip (factors on the prior): yaw damping, yaw added mass,
+#: rudder and stern-plane lift, thrust coefficient, propeller lag x2
+FACTORS = {"damping.linear[5]": 1.3, "added_mass.diagonal[5]": 0.75,
+           "actuators.delta_r.C_L_delta": 1.25, "actuators.delta_s.C_L_delta": 0.7,
+           "actuators.n.map.K_T0": 0.8, "actuators.n.time_constant_s": 2.0}
+
+
+def _truth(factors):
+    vals = coefficient_values(PRIOR, list(factors))
+    return {n: float(v) * f for (n, f), v in zip(factors.items(), vals, strict=True)}
+
+
+def manoeuvre(seed, duration=40.0, dt=0.05):
+    """Propeller-speed steps with rudder and stern-plane zig-zags (commands (N, 3))."""
+    rng = np.random.default_rng(seed)
+    n = int(round(duration / dt))
+    t = np.arange(n) * dt
+    cmd = np.zeros((n, 3))
+    levels = rng.uniform(800.0, 1500.0, 4)
+    cmd[:, 0] = levels[np.minimum((t / (duration / 4)).astype(int), 3)]
+    cmd[:, 1] = 0.15 * np.sign(np.sin(2 * np.pi * t / rng.uniform(8, 14) + rng.uniform(0, 6)))
+    cmd[:, 2] = 0.10 * np.sign(np.sin(2 * np.pi * t / rng.uniform(6, 10) + rng.uniform(0, 6)))
+    return cmd
+
+
+@pytest.fixture(scope="module")
+def truth():
+    return _truth(FACTORS)
+
+
+@pytest.fixture(scope="module")
+def true_vehicle(truth):
+    return with_coefficients(PRIOR, truth)
+
+
+@pytest.fixture(scope="module")
+def clean_log(true_vehicle):
+    return Simulator(true_vehicle, dt=0.05).run(manoeuvre(1), nu0=NU0, eta0=ETA0)
+
+
+@pytest.fixture(scope="module")
+def cal_fd(clean_log, truth):
+    return calibrate(clean_log, PRIOR, list(truth), jacobian="fd")
+
+
+def test_noise_free_round_trip_recovers_identifiable_coefficients(cal_fd, truth):
+    assert isinstance(cal_fd, Calibration)
+    assert all(cal_fd.identifiable.values())
+    err = cal_fd.relative_error(truth)
+    assert max(err.values()) < 1e-3, err
+    # the free run of the calibrated vehicle reproduces the log
+    assert min(min(f.values()) for f in cal_fd.fit.values()) > 99.99
+    # the prior was far off: the same numbers, relative to the prior
+    assert all(abs(cal_fd.prior_values[n] / truth[n] - 1) > 0.15 for n in truth)
+
+
+def test_calibrated_vehicle_runs_like_a_shipped_one(cal_fd, true_vehicle):
+    cmd = manoeuvre(7, duration=30.0)
+    ref = Simulator(true_vehicle, dt=0.05).run(cmd, nu0=NU0, eta0=ETA0)
+    sim = Simulator(cal_fd.vehicle, dt=0.05).run(cmd, nu0=NU0, eta0=ETA0)
+    assert fit_percent(ref.nu, sim.nu).min() > 99.9
+    assert cal_fd.vehicle.params.shape == PRIOR.params.shape
+
+
+def test_uncertainty_views_are_consistent(cal_fd):
+    names = cal_fd.names
+    C = cal_fd.covariance_matrix
+    assert C.shape == (len(names), len(names))
+    assert np.allclose(C, C.T)
+    assert np.all(np.linalg.eigvalsh(C) >= -1e-12 * np.abs(C).max())
+    for n in names:
+        assert cal_fd.sigma[n] == pytest.approx(np.sqrt(cal_fd.covariance[n][n]), rel=1e-12)
+        assert cal_fd.correlation[n][n] == 1.0
+    prov = cal_fd.provenance
+    assert prov["optimiser"]["status"] > 0 and prov["options"]["jacobian"] == "fd"
+    assert prov["covariance"]["method"] in ("white", "sandwich")
+
+
+def test_exact_and_fd_jacobians_give_the_same_estimate():
+    from auvsid.calibrate.engine import CalibrationProblem
+    from auvsid.calibrate.logs import as_cal_logs
+
+    free = ["damping.linear[5]", "actuators.delta_r.C_L_delta", "actuators.n.map.K_T0"]
+    tr = _truth({free[0]: 1.3, free[1]: 0.75, free[2]: 1.2})
+    log = Simulator(with_coefficients(PRIOR, tr), dt=0.05).run(manoeuvre(2, 20.0), nu0=NU0,
+                                                               eta0=ETA0)
+    a = calibrate(log, PRIOR, free, jacobian="fd")
+    b = calibrate(log, PRIOR, free, jacobian="exact")
+    assert b.provenance["options"]["jacobian"] == "exact"
+    for n in free:
+        assert b.estimates[n] == pytest.approx(a.estimates[n], rel=1e-6)
+        assert b.estimates[n] == pytest.approx(tr[n], rel=1e-6)
+    # the two Jacobians at the prior, nuisance columns included
+    prob = CalibrationProblem(PRIOR, free, as_cal_logs(log, PRIOR), current=True)
+    z = np.zeros(prob.n_params)
+    Jf, Je = prob.jacobian_fd(z), prob.jacobian_exact(z)
+    assert np.linalg.norm(Je - Jf) < 1e-5 * np.linalg.norm(Je)
+
+
+def test_iodata_route_equals_log_route(clean_log):
+    free = ["damping.linear[5]"]
+    short = clean_log.slice(0.0, 15.0)
+    d = short.to_iodata(inputs=["cmd_n", "cmd_delta_r", "cmd_delta_s", "n", "delta_r",
+                                "delta_s"])
+    a = calibrate(short, PRIOR, free, jacobian="fd")
+    b = calibrate(d, PRIOR, free, jacobian="fd")
+    assert b.estimates[free[0]] == pytest.approx(a.estimates[free[0]], rel=1e-9)
+
+
+def test_toml_and_json_outputs(cal_fd, tmp_path):
+    path = cal_fd.to_toml(tmp_path / "my_auv.toml")
+    back = load_vehicle(path)
+    assert np.array_equal(back.params, cal_fd.vehicle.params)
+    cal = back.source_dict["calibration"]
+    assert set(cal["sigma"]) == set(cal_fd.names)
+    assert "calibrated by auvsid" in cal["provenance"]["damping.linear[5]"]
+    out = cal_fd.save(tmp_path / "run")
+    d = json.loads((out / "calibration.json").read_text())
+    assert d["estimates"] == pytest.approx(cal_fd.estimates)
+    assert load_vehicle(out / d["vehicle_file"]).name == "remus100-fossen-calibrated"
+    before = (out / "calibration.json").read_text()
+    with pytest.raises((InputError, FileExistsError)):
+        cal_fd.save(out)
+    assert (out / "calibration.json").read_text() == before
+    cal_fd.save(out, force=True)
+
+
+def test_structural_non_identifiability_is_reported_and_held_at_prior(clean_log):
+    # rigid-body yaw inertia and yaw added mass enter only as their sum
+    free = ["rigid_body.inertia[2]", "added_mass.diagonal[5]", "damping.linear[5]"]
+    cal = calibrate(clean_log.slice(0.0, 20.0), PRIOR, free, jacobian="fd")
+    assert cal.identifiable == {"rigid_body.inertia[2]": False,
+                                "added_mass.diagonal[5]": False, "damping.linear[5]": True}
+    combo = cal.combinations[0]
+    assert set(combo["weights"]) >= {"rigid_body.inertia[2]", "added_mass.diagonal[5]"}
+    assert combo["singular_value"] < 1e-3 * cal.singular_values[0]
+    assert "sum" in cal.suggestions["added_mass.diagonal[5]"]
+    assert "yaw" in cal.suggestions["added_mass.diagonal[5]"]
+
+
+def test_free_none_selects_an_identifiable_set(clean_log):
+    cal = calibrate(clean_log.slice(0.0, 20.0), PRIOR, None, jacobian="fd", max_nfev=3)
+    sel = cal.provenance["selection"]
+    assert set(cal.names) <= set(sel["candidates"]) and cal.names == sel["chosen"]
+    assert "actuators.delta_r.C_L_delta" in cal.names
+    assert not any(n.startswith(("rigid_body.", "environment.")) for n in cal.names)
+
+
+def test_unknown_coefficient_names_it_and_close_matches(clean_log, tmp_path):
+    with pytest.raises(InputError) as e:
+        calibrate(clean_log, PRIOR, ["damping.lineer[5]"], jacobian="fd")
+    msg = str(e.value)
+    assert "damping.lineer[5]" in msg and "damping.linear[5]" in msg and "\n" not in msg
+
+
+def test_log_without_the_vehicles_actuators(clean_log):
+    d = clean_log.to_iodata(inputs=["cmd_n", "cmd_delta_r"])
+    with pytest.raises(InputError) as e:
+        calibrate(d, PRIOR, ["damping.linear[5]"], jacobian="fd")
+    msg = str(e.value)
+    assert "delta_s" in msg and "command channel" in msg and "\n" not in msg
+    # the applied values alone are not the commands
+    with pytest.raises(InputError, match="applied value"):
+        calibrate(clean_log.to_iodata(), PRIOR, ["damping.linear[5]"], jacobian="fd")
+
+
+def test_undeterminable_free_set_is_refused():
+    cmd = np.tile([1200.0, 0.1, 0.0], (200, 1))  # the stern plane never moves
+    log = Simulator(PRIOR, dt=0.05).run(cmd, nu0=NU0, eta0=ETA0)
+    with pytest.raises(InputError) as e:
+        calibrate(log, PRIOR, ["actuators.delta_s.C_L_delta"], jacobian="fd")
+    msg = str(e.value)
+    assert "cannot determine" in msg and "stern-plane" in msg and "\n" not in msg
+
+
+def test_bad_options_are_one_line(clean_log):
+    for kw in ({"loss": "cauchy2"}, {"jacobian": "ad"}, {"initial_state": "zero"},
+               {"prior_weight": -1.0}, {"max_nfev": 0}, {"outputs": ["u", "speed"]}):
+        with pytest.raises(InputError) as e:
+            calibrate(clean_log, PRIOR, ["damping.linear[5]"], **kw)
+        assert "\n" not in str(e.value)
+
+
+def test_top_level_callable():
+    assert auvsid.calibrate is auvsid.calibrate  # the sub-package, callable
+    assert callable(auvsid.calibrate)
+
+
+def test_noise_levels_kernel():
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, 10, 4001)[:, None]
+    y = np.sin(t) + 0.01 * rng.standard_normal((4001, 1))
+    assert noise_levels(y)[0] == pytest.approx(0.01, rel=0.1)
+    # noise-free: the floor, 1 % of the group's largest standard deviation
+    z = np.c_[np.sin(t), 1e-6 * np.sin(t)]
+    lv = noise_levels(z, ["a", "a"])
+    assert lv[0] == pytest.approx(lv[1]) == pytest.approx(0.01 * np.sin(t).std())
+
+
+def test_select_free_kernel():
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((100, 1))
+    J = 100 * np.c_[a, rng.standard_normal((100, 1)), a]  # columns 0 and 2 identical
+    chosen, info = select_free(J, ["a", "b", "c"])
+    assert len(chosen) == 2 and "b" in chosen and info["r_diag"][-1] < 1e-9
+
+
+@pytest.mark.slow
+def test_noisy_round_trip_and_free_run_on_an_unseen_log(truth, true_vehicle):
+    """30 dB errors-in-variables noise on inputs and outputs and process noise (the seed
+    paper's Case 2 levels): the coefficients to 5 %, the free run on an unseen log >= 97 %
+    on the velocities the actuators excite."""
+    factors = {**FACTORS, "damping.linear[4]": 1.3}
+    tr = _truth(factors)
+    veh = with_coefficients(PRIOR, tr)
+    noise = NoiseSpec(process_std=[0.2, 0.2, 0.2, 0.002, 0.02, 0.02], input_snr_db=30.0,
+                      output_snr_db=30.0)
+    logs = [Simulator(veh, dt=0.05, seed=s).run(manoeuvre(s, 60.0), noise=noise, nu0=NU0, eta0=ETA0)
+            for s in (1, 2)]
+    cal = calibrate(logs, PRIOR, list(tr))
+    err = cal.relative_error(tr)
+    assert max(err.values()) < 0.05, err
+    assert all(cal.identifiable.values())
+    cmd = manoeuvre(9, 60.0)
+    ref = Simulator(veh, dt=0.05).run(cmd, nu0=NU0, eta0=ETA0)
+    sim = Simulator(cal.vehicle, dt=0.05).run(cmd, nu0=NU0, eta0=ETA0)
+    fit = fit_percent(ref.nu, sim.nu)
+    assert fit[[0, 1, 2, 4, 5]].min() >= 97.0, fit  # u v w q r
+    # the prior's own free run is far worse on the same log
+    prior = Simulator(PRIOR, dt=0.05).run(cmd, nu0=NU0, eta0=ETA0)
+    assert fit_percent(ref.nu, prior.nu)[[0, 4]].max() < 80.0
+
+
+@pytest.mark.slow
+def test_robust_loss_resists_outliers():
+    free = ["damping.linear[5]", "actuators.delta_r.C_L_delta"]
+    truth = _truth({free[0]: 1.3, free[1]: 1.25})
+    log = Simulator(with_coefficients(PRIOR, truth), dt=0.05).run(manoeuvre(4), nu0=NU0, eta0=ETA0)
+    d = log.to_iodata(inputs=["cmd_n", "cmd_delta_r", "cmd_delta_s", "n", "delta_r",
+                              "delta_s"])
+    rng = np.random.default_rng(5)
+    y = d.y.copy()
+    bad = rng.choice(len(y), size=len(y) // 50, replace=False)
+    y[bad] += 0.3 * rng.choice([-1.0, 1.0], size=(bad.size, y.shape[1]))
+    spoilt = type(d)(d.t, d.u, y, d.dt, d.u_names, d.y_names)
+    lin = calibrate(spoilt, PRIOR, free)
+    rob = calibrate(spoilt, PRIOR, free, loss="soft_l1")
+    e_lin = max(lin.relative_error({n: truth[n] for n in free}).values())
+    e_rob = max(rob.relative_error({n: truth[n] for n in free}).values())
+    assert e_rob < 0.01 and e_rob < 0.3 * e_lin, (e_rob, e_lin)
