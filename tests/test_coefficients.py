@@ -204,3 +204,18 @@ def test_earlier_format_file(tmp_path):
     assert new.terms["delta_r.Y"] == pytest.approx(veh.terms["delta_r.Y"] * 1.1, rel=1e-14)
     back = load_vehicle(write_vehicle_toml(new, tmp_path / "legacy.toml"))
     assert np.array_equal(_bits(back.params), _bits(new.params))
+
+
+def test_vehicle_pickles_and_copies_bitwise():
+    import copy
+    import pickle
+
+    veh = with_coefficients(load_vehicle("torpedo-fossen"), {"damping.linear[5]": 8.0})
+    for back in (pickle.loads(pickle.dumps(veh)), copy.deepcopy(veh)):
+        assert np.array_equal(_bits(back.params), _bits(veh.params))
+        assert not back.params.flags.writeable
+        assert dict(back.terms) == dict(veh.terms) and back.actuators == veh.actuators
+        assert repr(back.limits) == repr(veh.limits) and back.name == veh.name  # NaN limits
+        assert coefficient_values(back, ["damping.linear[5]"])[0] == 8.0
+        with pytest.raises(TypeError):
+            back.source_dict["damping"] = {}

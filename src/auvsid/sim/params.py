@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -199,6 +199,14 @@ class Vehicle(ActuatorCommands):
     actuators: tuple = ()
     source_dict: MappingProxyType = field(default_factory=lambda: MappingProxyType({}), repr=False)
 
+    def __reduce__(self):
+        """Pickle (and deepcopy) through plain containers: the read-only mappings are
+        rebuilt on loading, the parameter vector is the same bit for bit."""
+        state = {f.name: getattr(self, f.name) for f in fields(self)}
+        state["terms"] = dict(self.terms)
+        state["source_dict"] = _thaw(self.source_dict)
+        return (_vehicle_from_state, (state,))
+
     def matrix(self, which: str) -> np.ndarray:
         """A copy of ``"MRB"``, ``"MA"`` or ``"M"`` (6x6) or ``"MINV"``."""
         if which == "M":
@@ -207,6 +215,23 @@ class Vehicle(ActuatorCommands):
             raise InputError(f"matrix: unknown name {which!r} (use 'MRB', 'MA', 'M' or 'MINV')")
         o = OFF[which]
         return self.params[o : o + 36].reshape(6, 6).copy()
+
+
+def _thaw(x):
+    """A mutable deep copy of a read-only parsed TOML value (the inverse of _freeze)."""
+    if isinstance(x, MappingProxyType | dict):
+        return {k: _thaw(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_thaw(v) for v in x]
+    return x
+
+
+def _vehicle_from_state(state: dict) -> Vehicle:
+    """A :class:`Vehicle` from its pickled state (:meth:`Vehicle.__reduce__`)."""
+    params = np.array(state["params"], dtype=float)
+    params.setflags(write=False)
+    return Vehicle(**{**state, "params": params, "terms": MappingProxyType(dict(state["terms"])),
+                      "source_dict": _freeze(state["source_dict"])})
 
 
 def load_vehicle(name_or_path: str | Path) -> Vehicle:
