@@ -35,8 +35,8 @@ def test_a_broken_layer_is_caught(tmp_path):
     # the same contracts with two layers swapped (sim above missions) must fail: the check is
     # not vacuous
     text = (ROOT / "pyproject.toml").read_text()
-    swapped = text.replace('"missions | navigation",\n    "sim | control | guidance",',
-                           '"sim | control | guidance",\n    "missions | navigation",')
+    swapped = text.replace('"missions | navigation | calibrate",\n    "sim | control | guidance",',
+                           '"sim | control | guidance",\n    "missions | navigation | calibrate",')
     assert swapped != text, "the layers of pyproject.toml changed; update this test"
     cfg = tmp_path / "pyproject.toml"
     cfg.write_text(swapped)
