@@ -9,8 +9,9 @@ minimised by :func:`scipy.optimize.least_squares` (trust-region reflective) over
 
 - z (p,): the free coefficients as theta = theta_prior + s z, s = |theta_prior| (the
   parameter scaling of Dennis & Schnabel 1983, §7.1; each coefficient keeps its sign);
-- per log, the initial state (body velocity, roll and pitch, and the measured pose
-  channels) and, optionally, a constant horizontal current (c_N, c_E) (nuisance).
+- per log, the initial state (body velocity, roll and pitch, the measured pose channels,
+  and the actuator states where the log does not hold the applied values) and, optionally,
+  a constant horizontal current (c_N, c_E) (nuisance).
 
 A prior block prior_weight * z is appended (a Gaussian prior of relative standard deviation
 1 / prior_weight on every free coefficient): it holds the directions the data do not
@@ -116,13 +117,21 @@ class CalibrationProblem:
         self.substeps = [_substeps(lg, substeps) for lg in logs]
         self.n_act = prior.n_act
         # nuisance layout per log: (x0 state indices, has current)
+        # scale of each initial-state component: the rigid-body states', then 1 % of each
+        # actuator's range
+        self.x0_scale = np.r_[_X0_SCALE, [0.01 * max(abs(a.lower), abs(a.upper), 1e-12)
+                                          for a in prior.actuators]]
+        self.state_names = (*STATE_NAMES, *(f"act.{a.name}" for a in prior.actuators))
         self.x0_idx = []
         for lg in logs:
             if initial_state == "measured":
                 self.x0_idx.append(np.zeros(0, dtype=int))
                 continue
             want = set(_ALWAYS_X0) | set(lg.channels)
-            self.x0_idx.append(np.array([i for i, c in enumerate(STATE_NAMES) if c in want]))
+            ix = [i for i, c in enumerate(STATE_NAMES) if c in want]
+            if not lg.act0_known:  # actuator states not logged: estimated too
+                ix += list(range(12, 12 + self.n_act))
+            self.x0_idx.append(np.array(ix, dtype=int))
         self.offsets = []
         k = self.p
         for ix in self.x0_idx:
@@ -171,7 +180,7 @@ class CalibrationProblem:
         x[:12] = lg.x0
         x[12:] = lg.act0
         ix = self.x0_idx[i]
-        x[ix] += _X0_SCALE[ix] * np.asarray(z[a:b])
+        x[ix] += self.x0_scale[ix] * np.asarray(z[a:b])
         cur = np.zeros(2)
         if self.current:
             cn, ce = _CUR_SCALE * np.asarray(z[b:c])
@@ -275,7 +284,7 @@ class CalibrationProblem:
             dx0 = np.zeros((nx, k))
             ix = self.x0_idx[i]
             for m, si in enumerate(ix):
-                dx0[si, self.p + m] = _X0_SCALE[si]
+                dx0[si, self.p + m] = self.x0_scale[si]
             kwargs = {}
             if self.current:
                 dcur = np.zeros((2, k))
@@ -364,7 +373,9 @@ def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
         Measured channels to fit (default every body velocity the logs have).
     initial_state : {"estimate", "measured"}
         Estimate each log's initial body velocity, roll, pitch and measured pose channels
-        as nuisance parameters (default), or take them from the first measured sample.
+        (and its actuator states, when the log holds no applied values) as nuisance
+        parameters (default), or take them from the first measured sample (the actuators
+        from the first applied value, else the first command).
     current : bool
         Estimate a constant horizontal current (north, east) per log.
     loss : {"linear", "soft_l1", "huber"}

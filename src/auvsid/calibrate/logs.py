@@ -46,6 +46,8 @@ class CalLog:
     act0 : ndarray (n_act,)
         Initial actuator states (the applied values of the first sample where logged,
         else the first command).
+    act0_known : bool
+        Whether ``act0`` comes from logged applied values (for every actuator).
     x0 : ndarray (12,)
         Initial [eta, nu] from the first measured sample (zero where not measured).
     extra : dict
@@ -63,6 +65,7 @@ class CalLog:
     idx: np.ndarray
     act0: np.ndarray
     x0: np.ndarray
+    act0_known: bool = True
     extra: dict = field(default_factory=dict)
     h_sim: float | None = None
 
@@ -132,7 +135,7 @@ def _from_sim_log(log, vehicle, outputs, name) -> CalLog:
     extra = {"y_clean": np.column_stack([clean[c] for c in chans])}
     return CalLog(name, dt, np.ascontiguousarray(log.commands[:, cols], dtype=float), y,
                   chans, np.array([STATE_NAMES.index(c) for c in chans]),
-                  np.asarray(log.u_meas[0, cols], dtype=float), x0, extra,
+                  np.asarray(log.u_meas[0, cols], dtype=float), x0, True, extra,
                   _sim_step(log.meta))
 
 
@@ -179,7 +182,8 @@ def _from_iodata(d, vehicle, outputs, name) -> CalLog:
         extra["y_clean"] = yc[:, [avail[c] for c in chans]]
     h_sim = _sim_step(d.meta) if d.meta.get("source") == "simulator log" else None
     return CalLog(name, float(d.dt), cmds, np.asarray(y, dtype=float), chans,
-                  np.array([STATE_NAMES.index(c) for c in chans]), act0, x0, extra, h_sim)
+                  np.array([STATE_NAMES.index(c) for c in chans]), act0, x0,
+                  len(applied) == len(act), extra, h_sim)
 
 
 def as_cal_logs(logs, vehicle, outputs=None, names=None) -> list[CalLog]:

@@ -185,8 +185,7 @@ class Calibration:
                 "x0": {n: float(x0[j]) for j, n in enumerate(
                     ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"))},
                 "act0": x0[12:].tolist(),
-                "estimated_x0": [("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p",
-                                  "q", "r")[j] for j in problem.x0_idx[i]],
+                "estimated_x0": [problem.state_names[j] for j in problem.x0_idx[i]],
             }
             if problem.current:
                 cn, ce = 0.1 * zhat[b:c]
