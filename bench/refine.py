@@ -11,7 +11,11 @@ Two cases (docs/theory/pem.md, docs/benchmarks.md):
   the same start by ``add_feedback`` at zero coefficients and refined; and the polynomial
   nonlinear state-space model (``auvsid.identify.pnlss.PNLSS``, n = 2, state monomials of
   degrees 2 and 3, simulation error with the forward-sensitivity Jacobian; Paduart et al.,
-  Automatica 46(4):647-656, 2010), block ``silverbox.pnlss``.
+  Automatica 46(4):647-656, 2010), block ``silverbox.pnlss``; and the named output-feedback
+  structure ``refine(start, u, y, feedback="sampled-cubic")`` from the same linear start
+  (the cubic feedback basis, then its feedthrough N2, then one past sample of it: the
+  sampled continuous-time feedback of a Duffing oscillator, docs/theory/pem.md), block
+  ``silverbox.sampled_feedback``.
 - **6-state MIMO system** (m = 2 inputs, l = 2 outputs, two lightly damped modes and two
   real poles), N = 10⁵ samples of white input, output noise at 10 % of the output std:
   PO-MOESP n = 6 (horizon 15), then ``refine``; criterion before and after, and the fit %
@@ -26,8 +30,9 @@ Two cases (docs/theory/pem.md, docs/benchmarks.md):
 Times are wall-clock seconds of each step in the same run (BLAS single-threaded, the
 compiled kernels warmed on a short record first); the ratio is refine / subspace.
 
-Run: ``.venv/bin/python bench/refine.py [--quick] [--pnlss-only]`` (``--quick``: N = 2·10⁴
-for the MIMO case; ``--pnlss-only``: only the ``silverbox.pnlss`` block, written into the
+Run: ``.venv/bin/python bench/refine.py [--quick] [--pnlss-only] [--sampled-feedback-only]``
+(``--quick``: N = 2·10⁴ for the MIMO case; ``--pnlss-only`` / ``--sampled-feedback-only``:
+only the ``silverbox.pnlss`` / ``silverbox.sampled_feedback`` block, written into the
 existing JSON); prints a table and writes ``bench/results/refine.json``.
 """
 
@@ -135,6 +140,32 @@ def silverbox(root):
                 "rms_mv": rms(fref), "refinement": _refinement(fref)}}
 
 
+def silverbox_sampled_feedback(root):
+    """The ``silverbox.sampled_feedback`` block: ``refine(..., feedback="sampled-cubic")``
+    from PO-MOESP n = 2 on the training part."""
+    sb = datasets.silverbox(root)
+    tr = sb.train
+    tests = {"test_multisine": sb.test_multisine, "test_arrow_full": sb.test_arrow_full,
+             "test_arrow_no_extrapolation": sb.test_arrow_no_extrapolation}
+    est, t_sub = _timed(MOESP(order=2, horizon=20).fit, tr.u, tr.y, dt=tr.dt)
+    m, t_ref = _timed(refine, est.model_, tr.u, tr.y, feedback="sampled-cubic")
+    rms = {}
+    for k, d in tests.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            y_sim = m.simulate(d.u, y_init=d.y[:WINDOW])
+        rms[k] = round(1e3 * float(rms_error(d.y, y_sim, skip=WINDOW)[0]), 4)
+    rec = m.provenance["refinement"]
+    return {"samples": int(tr.u.shape[0]),
+            "model": "PO-MOESP n = 2, then refine(feedback='sampled-cubic'): s² and s³ of the "
+                     "output (range the training outputs with margin 1.0), their feedthrough "
+                     "N2, one past sample of them (4 states)",
+            "subspace_s": round(t_sub, 3), "refine_s": round(t_ref, 3),
+            "ratio": round(t_ref / t_sub, 2), "n_states": int(m.n_states), "rms_mv": rms,
+            "refinement": {**_refinement(m), "parametrisation": rec["parametrisation"]},
+            "stages": rec["stages"]}
+
+
 def silverbox_pnlss(root):
     """The ``silverbox.pnlss`` block: PNLSS n = 2 (degrees 2, 3) fitted on the training part."""
     sb = datasets.silverbox(root)
@@ -205,9 +236,21 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--pnlss-only", action="store_true")
+    ap.add_argument("--sampled-feedback-only", action="store_true")
     ap.add_argument("--root", default=os.environ.get("AUVSID_DATASETS",
                                                      "/work/shared/datasets"))
     args = ap.parse_args(argv)
+    if args.sampled_feedback_only:
+        res = json.loads(OUT.read_text())
+        warm()
+        res["silverbox"]["sampled_feedback"] = {**silverbox_sampled_feedback(args.root),
+                                                "config": git_state(HERE.parent)}
+        OUT.write_text(json.dumps(res, indent=1) + "\n")
+        p = res["silverbox"]["sampled_feedback"]
+        print(f"Silverbox sampled-cubic feedback ({p['refine_s']:.1f} s) RMS mV: "
+              + ", ".join(f"{t} {v}" for t, v in p["rms_mv"].items()))
+        print(f"wrote {OUT}")
+        return
     if args.pnlss_only:
         res = json.loads(OUT.read_text())
         with warnings.catch_warnings():  # compile the kernels outside the timing
@@ -229,6 +272,7 @@ def main(argv=None):
     try:
         res["silverbox"] = silverbox(args.root)
         res["silverbox"]["pnlss"] = silverbox_pnlss(args.root)
+        res["silverbox"]["sampled_feedback"] = silverbox_sampled_feedback(args.root)
     except (OSError, auvsid._validation.InputError) as exc:
         res["silverbox"] = {"skipped": str(exc)}
     res["mimo6"] = mimo(20_000 if args.quick else 100_000)
@@ -257,6 +301,9 @@ def main(argv=None):
               + ", ".join(f"{t} {v}" for t, v in pf["rms_mv"].items()))
         p = sb["pnlss"]
         print(f"Silverbox PNLSS ({p['fit_s']:.1f} s) RMS mV: "
+              + ", ".join(f"{t} {v}" for t, v in p["rms_mv"].items()))
+        p = sb["sampled_feedback"]
+        print(f"Silverbox sampled-cubic feedback ({p['refine_s']:.1f} s) RMS mV: "
               + ", ".join(f"{t} {v}" for t, v in p["rms_mv"].items()))
     e = res["mimo6"]["noise_free_fit_percent"]
     print(f"MIMO free-run fit to the noise-free output %: subspace {e['subspace']}, "

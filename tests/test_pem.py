@@ -119,13 +119,17 @@ def test_compiled_kernels_equal_numpy_twins():
     y = true.simulate(u[:150], x0=[0.3, 0.1])
     prob, th = refinement_problem(true, u[:150], y, focus="simulation")
     A, M, C, N1, _, x0s = prob.unpack(th)
-    args = (A, M, C, N1, x0s[0], prob.xi[0], prob.yd[0], *prob.fb, prob.limit, True)
-    J1, J2 = np.zeros((150, 1, prob.p)), np.zeros((150, 1, prob.p))
-    E1, s1 = simulation_residuals(*args, J1)
-    E2, s2 = python_version(simulation_residuals)(*args, J2)
-    assert s1 == s2 == -1
-    np.testing.assert_allclose(E1, E2, rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(J1, J2, rtol=1e-12, atol=1e-13)
+    for with_n2 in (False, True):  # with the feedthrough N2 the output solves its loop
+        N2 = 0.05 * np.arange(1.0, 5.0)[None] if with_n2 else prob.n2(th)
+        p = prob.p + (N2.size if with_n2 else 0)
+        args = (A, M, C, N1, N2, with_n2, x0s[0], prob.xi[0], prob.yd[0], *prob.fb,
+                prob.limit, True)
+        J1, J2 = np.zeros((150, 1, p)), np.zeros((150, 1, p))
+        E1, s1 = simulation_residuals(*args, J1)
+        E2, s2 = python_version(simulation_residuals)(*args, J2)
+        assert s1 == s2 == -1
+        np.testing.assert_allclose(E1, E2, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(J1, J2, rtol=1e-12, atol=1e-13)
     prob, th = refinement_problem(true, u[:150], y, focus="prediction")
     A, M, C, N1, K, x0s = prob.unpack(th)
     args = (A, M, C, N1, K, x0s[0], prob.e[0], prob.Gm[0], prob.yd[0], prob.limit, True)
@@ -399,6 +403,21 @@ def test_bench_results_claims():
         assert pf["refinement"]["accepted"]
         for k, v in pf["rms_mv"].items():
             assert v < 0.1 * sb["rms_mv"]["refined"][k]
+        # the named structure "sampled-cubic" (feedthrough and one past sample of the
+        # feedback): the full arrow within 0.3 mV, better than the plain feedback on every
+        # test, its stages chained (each from the previous end) and never worse
+        sf = sb.get("sampled_feedback")
+        if sf is not None:
+            assert sf["rms_mv"]["test_arrow_full"] <= 0.3
+            for k, v in sf["rms_mv"].items():
+                assert v < pf["rms_mv"][k]
+            st = sf["stages"]
+            assert sf["refinement"]["start_criterion"] == st[0]["start_criterion"]
+            assert sf["refinement"]["end_criterion"] == st[-1]["end_criterion"]
+            for a, b in zip(st[:-1], st[1:], strict=True):
+                assert b["start_criterion"] == a["end_criterion"]
+            assert all(x["end_criterion"] <= x["start_criterion"] for x in st)
+            assert sf["ratio"] == pytest.approx(sf["refine_s"] / sf["subspace_s"], rel=5e-3)
     cd = res["identify_cd_player"]
     if "skipped" not in cd:
         assert cd["refine"]["refined"] and cd["refine"]["validation_fit_percent"] >= 78.0
@@ -511,3 +530,123 @@ def test_free_run_band_of_a_refined_model_covers_with_the_offset():
         off_in.append(abs(m.y_offset[0] - 0.3) < 1.96 * sd)
     assert np.mean(cover) >= 0.9, np.mean(cover)
     assert np.mean(off_in) >= 0.8, np.mean(off_in)
+
+
+def _sampled_cubic_system():
+    """A 2-state oscillator with a quadratic + cubic output feedback, its feedthrough N2 and
+    one past sample of it (4 states): the structure of ``feedback="sampled-cubic"``."""
+    from auvsid.identify.pem import add_feedback, add_feedback_lags
+
+    rng = np.random.default_rng(16)
+    u = 0.5 * rng.standard_normal((900, 1))
+    lin = HammersteinModel([[1.6, -0.8], [1.0, 0.0]], [[0.1], [0.0]], [[1.0, 0.2]], [[0.02]])
+    fb = FeedbackBasis.from_data(lin.simulate(u), 1, margin=1.0, kind="poly")
+    true = add_feedback_lags(add_feedback(lin, fb))
+    true.M = true.M.copy()
+    true.M[0, 1:] = [0.01, -0.05]
+    true.A = true.A.copy()
+    true.A[0, 2:] = [0.004, -0.02]
+    N = true.N.copy()
+    N[0, 1:] = [0.001, -0.004]
+    true.N = N
+    return lin, true, u
+
+
+def test_feedthrough_of_the_feedback_gradient_recovery_and_errors():
+    # the feedthrough N2 of the feedback basis (the output solves its loop at every step):
+    # analytic Jacobian = finite differences over two experiments, the least-squares
+    # initial state exact with N2, the parametrisation round trip, and noise-free recovery
+    fs, uf = feedback_system()  # Fourier bases, 4 feedback features
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fs = HammersteinModel.from_dict(fs.to_dict())
+    N = fs.N.copy()
+    N[:, 4:] = 0.05 * np.array([1.0, -0.5, 0.3, 0.2])
+    fs.N = N
+    yf = fs.simulate(uf[:400], x0=[0.3, 0.1]) + 0.01 * np.random.default_rng(4).standard_normal(
+        (400, 1))
+    prob, th = refinement_problem(perturbed(fs, np.random.default_rng(5), 0.02),
+                                  [uf[:200], uf[200:400]], [yf[:200], yf[200:]],
+                                  feedthrough=True)
+    assert prob.with_n2 and prob.parametrisation == "hammerstein-feedthrough"
+    r, J, ok = prob.evaluate(th, want_jac=True)
+    assert ok and J.shape == (r.size, th.size)
+    Jfd = np.empty_like(J)
+    for i in range(th.size):
+        e = np.zeros_like(th)
+        e[i] = 1e-6
+        Jfd[:, i] = (prob.evaluate(th + e)[0] - prob.evaluate(th - e)[0]) / 2e-6
+    np.testing.assert_allclose(J, Jfd, rtol=1e-6, atol=1e-6 * np.abs(J).max())
+    _, true, u = _sampled_cubic_system()
+    x0 = [0.1, -0.1, 0.0, 0.0]
+    y = true.simulate(u, x0=x0)
+    assert np.abs(true.estimate_x0(u, y) - x0).max() < 1e-10
+    start = perturbed(true, np.random.default_rng(5), 0.002)
+    theta, names = to_theta(true, "hammerstein-feedthrough")
+    assert names[33:35] == ["N2[0,0]", "N2[0,1]"]  # after A (16), M (12), C (4), N1 (1)
+    back = from_theta(start, theta, "hammerstein-feedthrough")
+    np.testing.assert_array_equal(back.simulate(u[:100], x0=x0), y[:100])
+    m = refine(start, u, y)  # a start with N2 != 0 refines its feedthrough by default
+    rec = m.provenance["refinement"]
+    assert rec["parametrisation"] == "hammerstein-feedthrough" and rec["accepted"]
+    assert np.abs(m.simulate(u, x0=rec["x0"][0]) - y).max() < 1e-8
+    assert m.uncertainty.parametrisation == "hammerstein-feedthrough"
+    with pytest.raises(InputError, match="feedthrough"):
+        refine(start, u, y, feedthrough=False)
+    with pytest.raises(InputError, match="feedthrough"):
+        refinement_problem(start, u, y, focus="prediction")
+    with pytest.raises(InputError, match="feedback must be one of"):
+        refine(start, u, y, feedback="cubic")
+
+
+def test_sampled_cubic_configuration_chains_its_stages_and_recovers():
+    # feedback="sampled-cubic" from the linear part alone: feedback basis, then its
+    # feedthrough, then one past sample (n + r2 states), each stage from the previous end
+    # (the criterion never rises along the chain), and the noise-free system recovered
+    lin, true, u = _sampled_cubic_system()
+    y = true.simulate(u, x0=[0.1, -0.1, 0.0, 0.0])
+    start = HammersteinModel(lin.A + 0.002, lin.M, lin.C, lin.N)
+    m = refine(start, u, y, feedback="sampled-cubic")
+    rec = m.provenance["refinement"]
+    st = rec["stages"]
+    assert [s["n_states"] for s in st] == [2, 2, 4] and m.n_states == 4
+    assert [s["feedthrough"] for s in st] == [False, True, True]
+    for a, b in zip(st[:-1], st[1:], strict=True):
+        assert b["start_criterion"] == a["end_criterion"]
+    assert all(s["end_criterion"] <= s["start_criterion"] for s in st)
+    assert rec["start_criterion"] == st[0]["start_criterion"] and rec["accepted"]
+    assert rec["configuration"]["name"] == "sampled-cubic"
+    assert m.feedback_basis.kind == "poly" and np.any(m.N2 != 0)
+    assert np.abs(m.simulate(u, x0=rec["x0"][0]) - y).max() < 1e-8
+    assert np.abs(m.simulate(u, y_init=y[:50])[50:] - y[50:]).max() < 1e-8
+    same = model_from_dict(m.to_dict())
+    np.testing.assert_array_equal(same.simulate(u[:80]), m.simulate(u[:80]))
+    with pytest.raises(InputError, match="focus"):
+        refine(start, u, y, feedback="sampled-cubic", focus="prediction")
+
+
+SILVERBOX = Path("/work/shared/datasets/silverbox")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not SILVERBOX.exists(), reason="Silverbox data not available")
+def test_silverbox_sampled_cubic_feedback_full_arrow_below_0p3_mV():
+    # standard split: PO-MOESP n = 2 on the training part, then auvsid.refine with the
+    # named output-feedback structure "sampled-cubic" (bench/refine.py, block
+    # silverbox.sampled_feedback); free runs from the 50-sample windows (~3 min)
+    from auvsid import datasets
+    from auvsid.identify import MOESP
+    from auvsid.metrics import rms_error
+
+    sb = datasets.silverbox(SILVERBOX)
+    tr = sb.train
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        start = MOESP(order=2, horizon=20).fit(tr.u, tr.y, dt=tr.dt).model_
+        m = refine(start, tr.u, tr.y, feedback="sampled-cubic")
+    rms = {}
+    for key in ("test_multisine", "test_arrow_full", "test_arrow_no_extrapolation"):
+        d = getattr(sb, key)
+        rms[key] = 1e3 * float(rms_error(d.y, m.simulate(d.u, y_init=d.y[:50]), skip=50)[0])
+    assert rms["test_arrow_full"] <= 0.30
+    assert rms["test_arrow_no_extrapolation"] <= 0.25 and rms["test_multisine"] <= 0.24

@@ -38,7 +38,15 @@ from auvsid.kernels.pem import (
 from auvsid.model.base import StabilityWarning, json_safe
 from auvsid.model.parametrisation import from_theta, to_theta
 
-__all__ = ["FOCUSES", "add_feedback", "refine", "refinement_problem", "stability_bound"]
+__all__ = [
+    "FEEDBACK_CONFIGURATIONS",
+    "FOCUSES",
+    "add_feedback",
+    "add_feedback_lags",
+    "refine",
+    "refinement_problem",
+    "stability_bound",
+]
 
 FOCUSES = ("simulation", "prediction")
 #: eigenvalue radius the end point is projected inside when ``stable=True``; also the
@@ -47,6 +55,19 @@ STABLE_RADIUS = 0.999
 #: free runs whose output leaves GUARD times the largest measured deviation are rejected
 GUARD = 100.0
 PARAMETRISATION = "hammerstein-full"
+#: the parametrisation with the feedthrough N2 of the feedback basis (``feedthrough=True``)
+PARAMETRISATION_N2 = "hammerstein-feedthrough"
+#: named structures of output feedback that ``refine(..., feedback=NAME)`` builds on a start
+#: and refines stage by stage (docs/theory/pem.md, "Sampled output feedback"):
+#: ``"sampled-cubic"``: the feedback basis s², s³ (``FeedbackBasis(kind="poly")``, one
+#: harmonic, range the training outputs with a margin of the span on each side) added at
+#: zero coefficients and refined, then its feedthrough N2, then one sample of its past
+#: (``add_feedback_lags``, n + r2 states) -- a continuous-time system with a cubic output
+#: feedback (a Duffing oscillator) sampled
+FEEDBACK_CONFIGURATIONS = {
+    "sampled-cubic": {"kind": "poly", "harmonics": 1, "margin": 1.0, "feedthrough": True,
+                      "lags": 1},
+}
 
 
 # ----------------------------------------------------------------------------- problem
@@ -54,14 +75,16 @@ class _Problem:
     """The refinement criterion of one model structure over several experiments.
 
     θ = [θ_m, x0_0, ..., x0_{E-1}] with θ_m the ``"hammerstein-full"`` vector of the model
-    (vec A, vec M, vec C, vec N1 (, vec K), y_offset); residuals weighted per output by
+    (vec A, vec M, vec C, vec N1 (, vec K), y_offset), or with ``with_n2`` the
+    ``"hammerstein-feedthrough"`` one (vec N2 after vec N1); residuals weighted per output by
     1/std(y_j) (fixed at the start) and stacked experiment by experiment, sample-major.
     ``yd`` and ``e`` hold the start's deviations; :meth:`evaluate` recomputes them at θ's
     output offset.
     """
 
-    def __init__(self, model, us, ys, focus, skip, estimate_x0, stable=False):
+    def __init__(self, model, us, ys, focus, skip, estimate_x0, stable=False, with_n2=False):
         self.model = model
+        self.with_n2 = bool(with_n2)
         self.stable = bool(stable)
         # radius bounds of A and A - K C while the search is kept stable (set by refine)
         self.bound, self.bound_p = STABLE_RADIUS, STABLE_RADIUS
@@ -71,7 +94,8 @@ class _Problem:
         self.r1 = model.N1.shape[1]
         self.r2 = model.M.shape[1] - self.r1
         self.with_k = focus == "prediction"
-        self.p_m = n_model_params(self.n, self.l, self.r1, self.r2, self.with_k)
+        self.p_m = n_model_params(self.n, self.l, self.r1, self.r2, self.with_k, self.with_n2)
+        self.N2_fixed = np.ascontiguousarray(model.N2, dtype=float)
         self.skip = [int(s) for s in skip]
         self.estimate_x0 = bool(estimate_x0)
         self.n_exp = len(us)
@@ -107,6 +131,14 @@ class _Problem:
         """ζ⊥ (N, r2) and ∂ζ⊥/∂y (N, r2, l) at measured deviations ``yd`` (N, l)."""
         return feedback_rows(np.ascontiguousarray(yd), *self.fb)
 
+    def n2(self, theta):
+        """The feedthrough N2 (l, r2): from θ with ``with_n2``, else the start's (zero)."""
+        if not self.with_n2:
+            return self.N2_fixed
+        o = self.n * self.n + self.n * (self.r1 + self.r2) + self.l * self.n + self.l * self.r1
+        return np.ascontiguousarray(
+            np.asarray(theta, float)[o:o + self.l * self.r2].reshape(self.l, self.r2))
+
     def offset(self, theta):
         """The output offset y_offset (l,) in θ (the last l entries of θ_m)."""
         return np.asarray(theta, float)[self.p_m - self.l:self.p_m]
@@ -116,7 +148,7 @@ class _Problem:
         return self.p_m + (self.n * self.n_exp if self.estimate_x0 else 0)
 
     def unpack(self, theta):
-        """(A, M, C, N1, K or None, list of x0) from θ (the full vector)."""
+        """(A, M, C, N1, K or None, list of x0) from θ (the full vector); N2: :meth:`n2`."""
         n, l, r1, r2 = self.n, self.l, self.r1, self.r2
         re = r1 + r2
         o = 0
@@ -128,6 +160,8 @@ class _Problem:
         o += l * n
         N1 = theta[o:o + l * r1].reshape(l, r1)
         o += l * r1
+        if self.with_n2:
+            o += l * r2  # N2 (:meth:`n2`)
         K = None
         if self.with_k:
             K = theta[o:o + n * l].reshape(n, l)
@@ -165,8 +199,9 @@ class _Problem:
                 E, stop = prediction_residuals(A, M, C, N1, K, x0s[i], e, Gm, yd,
                                                self.limit, want_jac, J)
             else:
-                E, stop = simulation_residuals(A, M, C, N1, x0s[i], self.xi[i], yd,
-                                               *self.fb, self.limit, want_jac, J)
+                E, stop = simulation_residuals(A, M, C, N1, self.n2(theta), self.with_n2,
+                                               x0s[i], self.xi[i], yd, *self.fb,
+                                               self.limit, want_jac, J)
             if stop >= 0:
                 return np.full(self.n_res, np.nan), None, False
             s = self.skip[i]
@@ -190,7 +225,7 @@ class _Problem:
     def tangent(self, theta):
         """Tangent of the similarity orbit at θ, shape (p, n²): x' = (I + X)⁻¹ x.
 
-        dA = A X - X A, dM = -X M, dC = C X, dN1 = 0, dK = -X K, dy_offset = 0,
+        dA = A X - X A, dM = -X M, dC = C X, dN1 = dN2 = 0, dK = -X K, dy_offset = 0,
         dx0 = -X x0 (McKelvey, Helmersson & Ribarits 2004).
         """
         A, M, C, N1, K, x0s = self.unpack(np.asarray(theta, float))
@@ -201,7 +236,7 @@ class _Problem:
                 X = np.zeros((n, n))
                 X[a, b] = 1.0
                 parts = [(A @ X - X @ A).ravel(), (-X @ M).ravel(), (C @ X).ravel(),
-                         np.zeros(N1.size)]
+                         np.zeros(N1.size + (self.l * self.r2 if self.with_n2 else 0))]
                 if K is not None:
                     parts.append((-X @ K).ravel())
                 parts.append(np.zeros(self.l))
@@ -231,12 +266,19 @@ class _Problem:
                 template = type(template).from_dict({**d, "known_unstable": True})
             template.known_unstable = self.model.known_unstable
         parts = [A.ravel(), M.ravel(), C.ravel(), N1.ravel()]
+        if self.with_n2:
+            parts.append(self.n2(theta).ravel())
         if self.with_k:
             parts.append(K.ravel())
         parts.append(self.offset(theta))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", StabilityWarning)
-            return from_theta(template, np.concatenate(parts), PARAMETRISATION)
+            return from_theta(template, np.concatenate(parts), self.parametrisation)
+
+    @property
+    def parametrisation(self):
+        """The registered parametrisation of θ_m."""
+        return PARAMETRISATION_N2 if self.with_n2 else PARAMETRISATION
 
 
 def stability_bound(rho_start):
@@ -263,15 +305,19 @@ def _inside(A, K, C, bound=STABLE_RADIUS, bound_p=STABLE_RADIUS):
     return K is None or _rho(A - K @ C) < bound_p
 
 
-def _check_model(model):
+def _check_model(model, feedthrough=False, focus="simulation"):
     from auvsid.model.hammerstein import HammersteinModel
 
     if not isinstance(model, HammersteinModel):
         raise InputError(f"refine takes a HammersteinModel (state-space, Hammerstein or with "
                          f"feedback), got {type(model).__name__}")
-    if np.any(model.N2 != 0):
-        raise InputError("refine needs N2 = 0: with feedthrough of the feedback basis the "
-                         "output equation is an algebraic loop")
+    if feedthrough and (model.feedback_basis is None or focus != "simulation"):
+        raise InputError("feedthrough=True refines the feedthrough N2 of a feedback basis "
+                         "with focus='simulation': the model needs a feedback basis")
+    if np.any(model.N2 != 0) and not feedthrough:
+        raise InputError("refine needs N2 = 0 unless feedthrough=True (focus='simulation'): "
+                         "with feedthrough of the feedback basis the output equation is an "
+                         "algebraic loop")
     fb = model.feedback_basis
     if fb is not None and fb.kind not in ("fourier", "halfcos", "poly"):
         raise InputError(f"refine does not know the feedback basis kind {fb.kind!r}")
@@ -384,8 +430,134 @@ def add_feedback(model, feedback_basis):
     return out
 
 
+def add_feedback_lags(model, lags=1):
+    """The model with ``lags`` past samples of its feedback basis as extra states, at zero
+    coefficients (the free run is the model's own): an FIR of the fed-back term.
+
+    x' = [x; ζ⊥(y(k-1)); ...; ζ⊥(y(k-lags))] (n + lags r2 states): A' = [[A, 0], [0, S]]
+    with S the shift of the lag blocks, M' = [[M1, M2], [0, I; 0, 0]], C' = [C, 0]; the
+    refinement then frees every entry.  A continuous-time feedback sampled reaches the
+    state over the whole sample interval, which the present and past samples of ζ⊥
+    approximate (a quadrature; docs/theory/pem.md).
+
+    Parameters
+    ----------
+    model : HammersteinModel
+        With a feedback basis (r2 features).
+    lags : int
+        Past samples, >= 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from auvsid.basis import FeedbackBasis
+    >>> from auvsid.model import HammersteinModel
+    >>> fb = FeedbackBasis.from_data(np.linspace(-1, 1, 50)[:, None], 1, kind="poly")
+    >>> m = add_feedback(HammersteinModel([[0.5]], [[1.0]], [[1.0]], [[0.0]]), fb)
+    >>> add_feedback_lags(m).A.shape
+    (3, 3)
+    """
+    from auvsid.model.hammerstein import HammersteinModel
+
+    if not isinstance(model, HammersteinModel) or model.feedback_basis is None:
+        raise InputError("add_feedback_lags takes a HammersteinModel with a feedback basis")
+    if isinstance(lags, bool) or not isinstance(lags, (int, np.integer)) or lags < 1:
+        raise InputError(f"lags must be an integer >= 1, got {lags!r}")
+    n, r1 = model.n_states, model.N1.shape[1]
+    r2 = model.M.shape[1] - r1
+    q = int(lags) * r2
+    A = np.zeros((n + q, n + q))
+    A[:n, :n] = model.A
+    for i in range(1, int(lags)):
+        A[n + i * r2:n + (i + 1) * r2, n + (i - 1) * r2:n + i * r2] = np.eye(r2)
+    M = np.zeros((n + q, r1 + r2))
+    M[:n] = model.M
+    M[n:n + r2, r1:] = np.eye(r2)
+    C = np.hstack([model.C, np.zeros((model.n_outputs, q))])
+    d = model.to_dict()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StabilityWarning)
+        out = HammersteinModel(
+            A, M, C, model.N, dt=model.dt, input_basis=model.input_basis,
+            feedback_basis=model.feedback_basis, u_offset=model.u_offset,
+            y_offset=model.y_offset, u_names=model.u_names, y_names=model.y_names,
+            units=model.units, provenance=d["provenance"], known_unstable=True)
+    out.known_unstable = model.known_unstable
+    return out
+
+
+def _refine_configuration(model, u, y, dt, name, *, x0, x0_start, **options):
+    """:func:`refine` with ``feedback=name``: the stages of FEEDBACK_CONFIGURATIONS[name]."""
+    from auvsid.basis import FeedbackBasis
+
+    if not isinstance(name, str) or name not in FEEDBACK_CONFIGURATIONS:
+        raise InputError(f"feedback must be one of {sorted(FEEDBACK_CONFIGURATIONS)}, got "
+                         f"{name!r}")
+    if options.get("focus", "simulation") != "simulation":
+        raise InputError(f"feedback={name!r} refines by the simulation error: focus must be "
+                         "'simulation'")
+    cfg = FEEDBACK_CONFIGURATIONS[name]
+    _check_model(model, feedthrough=bool(np.any(np.asarray(model.N2) != 0)))
+    us, ys = _experiments(model, u, y, dt)
+    t0 = time.perf_counter()
+    stages = []
+    m = model
+    fb = model.feedback_basis
+    if fb is None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RangeWarning)
+            fb = FeedbackBasis.from_data(np.concatenate(ys) - model.y_offset,
+                                         cfg["harmonics"], margin=cfg["margin"],
+                                         kind=cfg["kind"])
+        m = add_feedback(model, fb)
+    elif fb.kind != cfg["kind"]:
+        raise InputError(f"feedback={name!r} uses a feedback basis of kind {cfg['kind']!r}; "
+                         f"the start has one of kind {fb.kind!r}")
+    plan = [("feedback basis", False, 0)]
+    if cfg["feedthrough"]:
+        plan.append(("feedthrough N2", True, 0))
+    if cfg["lags"]:
+        plan.append((f"{cfg['lags']} past sample(s) of the feedback", cfg["feedthrough"],
+                     cfg["lags"]))
+    x0s = x0_start
+    first = None
+    for i, (what, ft, lag) in enumerate(plan):
+        if ft is False and np.any(np.asarray(m.N2) != 0):
+            continue  # the start already carries its feedthrough
+        if lag:
+            m = add_feedback_lags(m, lag)
+            if x0s is not None:  # the lag states start at zero (their coefficients are zero)
+                x0s = [np.concatenate([np.asarray(x, float), np.zeros(m.n_states - len(x))])
+                       for x in x0s]
+        last = i == len(plan) - 1
+        with warnings.catch_warnings():
+            if not last:
+                warnings.simplefilter("ignore")
+            m = refine(m, us, ys, x0=x0, x0_start=x0s, feedthrough=ft,
+                       **{**options, "uncertainty": options["uncertainty"] and last})
+        rec = m.provenance["refinement"]
+        first = rec["start_criterion"] if first is None else first
+        x0s = [np.asarray(v, float) for v in rec["x0"]] if x0 == "estimate" else None
+        stages.append({"stage": what, "n_states": int(m.n_states), "feedthrough": bool(ft),
+                       "start_criterion": rec["start_criterion"],
+                       "end_criterion": rec["end_criterion"], "accepted": rec["accepted"],
+                       "nfev": rec["nfev"], "njev": rec["njev"], "seconds": rec["seconds"],
+                       "stop_reason": rec["stop_reason"]})
+    rec = m.provenance["refinement"]
+    rec["configuration"] = {"name": name, **cfg}
+    rec["stages"] = stages
+    rec["start_criterion"] = first
+    rec["accepted"] = bool(rec["end_criterion"] < first)
+    rec["nfev"] = int(sum(st["nfev"] for st in stages))
+    rec["njev"] = int(sum(st["njev"] for st in stages))
+    rec["seconds"] = round(time.perf_counter() - t0, 3)
+    rec["start_provenance_method"] = (model.provenance or {}).get("method")
+    m.provenance = json_safe(m.provenance)
+    return m
+
+
 def refinement_problem(model, u, y=None, dt=None, *, focus="simulation", x0="estimate",
-                       y_init=None, stable=False):
+                       y_init=None, stable=False, feedthrough=None, x0_start=None):
     """The criterion of :func:`refine` as an object (residuals, Jacobian, tangent): for tests.
 
     Returns ``(problem, theta0)``: ``problem.evaluate(theta, want_jac)`` gives the weighted
@@ -395,19 +567,44 @@ def refinement_problem(model, u, y=None, dt=None, *, focus="simulation", x0="est
         raise InputError(f"focus must be one of {FOCUSES}, got {focus!r}")
     if x0 not in ("estimate", "zero"):
         raise InputError(f"x0 must be 'estimate' or 'zero', got {x0!r}")
-    _check_model(model)
+    feedthrough = _feedthrough(model, feedthrough)
+    _check_model(model, feedthrough, focus)
     us, ys = _experiments(model, u, y, dt)
     skip = _skips(y_init, ys, model.n_states, model.n_outputs)
-    prob = _Problem(model, us, ys, focus, skip, x0 == "estimate", stable)
+    prob = _Problem(model, us, ys, focus, skip, x0 == "estimate", stable, feedthrough)
     theta_m = [model.A.ravel(), model.M.ravel(), model.C.ravel(), model.N1.ravel()]
+    if feedthrough:
+        theta_m.append(np.asarray(model.N2, float).ravel())
     if focus == "prediction":
         theta_m.append((model.K if model.K is not None
                         else np.zeros((model.n_states, model.n_outputs))).ravel())
     theta_m.append(np.asarray(model.y_offset, float).ravel())
     theta0 = np.concatenate(theta_m)
     if x0 == "estimate":
-        theta0 = np.concatenate([theta0] + _initial_states(model, us, ys, skip, x0))
+        if x0_start is None:
+            starts = _initial_states(model, us, ys, skip, x0)
+        else:
+            starts = list(x0_start) if len(us) > 1 or np.ndim(x0_start) == 2 else [x0_start]
+            if len(starts) != len(us):
+                raise InputError(f"x0_start holds {len(starts)} states for {len(us)} "
+                                 "experiments")
+            starts = [np.asarray(x, float).reshape(-1) for x in starts]
+            if any(x.shape != (model.n_states,) or not np.all(np.isfinite(x))
+                   for x in starts):
+                raise InputError(f"x0_start: each initial state must be {model.n_states} "
+                                 "finite values")
+        theta0 = np.concatenate([theta0] + starts)
     return prob, theta0
+
+
+def _feedthrough(model, feedthrough):
+    """``feedthrough`` as a bool: None -> whether the start carries a nonzero N2."""
+    if feedthrough is None:
+        return bool(getattr(model, "feedback_basis", None) is not None
+                    and np.any(np.asarray(model.N2) != 0))
+    if not isinstance(feedthrough, (bool, np.bool_)):
+        raise InputError(f"feedthrough must be True, False or None, got {feedthrough!r}")
+    return bool(feedthrough)
 
 
 def _local_basis(prob, theta):
@@ -440,7 +637,8 @@ def _project(prob, theta):
 @_single_thread  # many mid-size SVDs: a threaded OpenBLAS costs more than it gains
 def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_init=None,
            max_nfev=None, stable=True, ddlc=True, restarts=3, ftol=None, xtol=1e-10,
-           gtol=1e-10, uncertainty=True, lags=None, verbose=0):
+           gtol=1e-10, uncertainty=True, lags=None, feedthrough=None, feedback=None,
+           x0_start=None, verbose=0):
     """Refine a model by minimising its simulation or one-step prediction error.
 
     Parameters
@@ -496,6 +694,23 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
         marginalised).
     lags : int, optional
         Lag window of the covariance (default: Andrews' rule).
+    feedthrough : bool, optional
+        Refine the feedthrough N2 of the feedback basis too (simulation focus): the output
+        then solves ŷ = C x + N1 ξ + N2 ζ⊥(ŷ) at every step, the structure of a
+        continuous-time system with output feedback sampled (its input reaches the output
+        within the sample, and so does the fed-back term; docs/theory/pem.md).  Default:
+        whether the start carries a nonzero N2; parametrisation
+        ``"hammerstein-feedthrough"``.
+    feedback : str, optional
+        A named feedback structure (:data:`FEEDBACK_CONFIGURATIONS`, e.g.
+        ``"sampled-cubic"``) built on the start (which then has no feedback basis, or the
+        configuration's) and refined stage by stage, each stage from the previous one's end
+        (free run and initial states): the criterion never rises along the chain.
+        ``provenance["refinement"]["stages"]`` records every stage; ``start_criterion`` is
+        the first stage's start.
+    x0_start : array_like or list of arrays, optional
+        Initial states (n,) of the experiments to start from with ``x0="estimate"``
+        (default: least squares on the first samples with the start model).
     verbose : int
         Passed to ``least_squares``.
 
@@ -521,7 +736,13 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
     from scipy import optimize
 
     t_start = time.perf_counter()
-    prob, theta0 = refinement_problem(model, u, y, dt, focus=focus, x0=x0, y_init=y_init)
+    if feedback is not None:
+        return _refine_configuration(
+            model, u, y, dt, feedback, focus=focus, x0=x0, y_init=y_init, max_nfev=max_nfev,
+            stable=stable, ddlc=ddlc, restarts=restarts, ftol=ftol, xtol=xtol, gtol=gtol,
+            uncertainty=uncertainty, lags=lags, x0_start=x0_start, verbose=verbose)
+    prob, theta0 = refinement_problem(model, u, y, dt, focus=focus, x0=x0, y_init=y_init,
+                                      feedthrough=feedthrough, x0_start=x0_start)
     A0, _, C0, _, K0, _ = prob.unpack(theta0)
     # a stable start (radius < 1) keeps the search in the stable set, inside a bound not
     # below its own radius; only an unstable one is projected at the end instead
@@ -609,7 +830,7 @@ def refine(model, u, y=None, dt=None, *, focus="simulation", x0="estimate", y_in
         "nfev": int(sum(r["nfev"] for r in runs)),
         "njev": int(sum(r["njev"] for r in runs)),
         "runs": runs,
-        "parametrisation": PARAMETRISATION,
+        "parametrisation": prob.parametrisation,
         "local_coordinates": "ddlc" if ddlc else "full",
         "initial_state": x0,
         "x0": [x.tolist() for x in x0s],
@@ -651,9 +872,9 @@ def _uncertainty(prob, theta, model, lags):
     # the weights 1/std(y_j) are fixed: the covariance of the weighted problem is θ's
     cov, info = gauss_newton_covariance(J, r, lags=lags, n_outputs=prob.l)
     pm = prob.p_m
-    theta_m, names = to_theta(model, PARAMETRISATION)
+    theta_m, names = to_theta(model, prob.parametrisation)
     return ParameterUncertainty(
-        theta_m, cov[:pm, :pm], names, PARAMETRISATION,
+        theta_m, cov[:pm, :pm], names, prob.parametrisation,
         "gauss-newton" if info["method"] == "white" else "sandwich",
         {"rank": int(info["rank"]), "n_params": int(prob.p), "lags": int(info["lags"]),
          "sigma2": float(info["sigma2"]), "dof": int(info["dof"]),

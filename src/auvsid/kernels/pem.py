@@ -3,10 +3,12 @@
 The model is the Hammerstein model with nonlinear feedback in deviation coordinates
 (docs/theory/pem.md; Yan et al. 2014, eq. 8) with N2 = 0:
 
-    x(k+1) = A x(k) + M1 ξ(k) + M2 ζ⊥(y(k)),   y(k) = C x(k) + N1 ξ(k),
+    x(k+1) = A x(k) + M1 ξ(k) + M2 ζ⊥(y(k)),   y(k) = C x(k) + N1 ξ(k) (+ N2 ζ⊥(y(k))),
 
 ξ(k) the (fixed) lifted input, ζ⊥ the deflated feedback basis.  The parameter vector of one
 experiment is θ = [vec A, vec M, vec C, vec N1, y_offset, x0] (row-major; M = [M1 M2]);
+with the feedthrough N2 of the feedback (simulation focus only; the output then solves its
+loop at every step) vec N2 follows vec N1;
 with the prediction focus vec K follows vec N1 (Ljung 1999, §4.3 innovation form).  The
 output offset is a parameter: the residual is ŷ(k) + y_offset - y_raw(k), the feedback basis
 sees deviations (the simulated ŷ, or the measured y_raw - y_offset with the prediction focus).
@@ -18,7 +20,9 @@ S_y = ∂ŷ/∂θ (l, p) obey (Ljung 1999, §10.3, the gradient of the output-er
     S_y(k)   = C S_x(k) + [∂C] x(k) + [∂N1] ξ(k),        ∂ε/∂θ = S_y + [∂y_offset],
     S_x(k+1) = A S_x(k) + M2 G(k) S_y(k) + [∂A] x(k) + [∂M] e(k),   S_x(0) = [0 … I],
 
-G(k) = ∂ζ⊥/∂y at ŷ(k) (zero in a clipped channel), e = [ξ; ζ⊥(ŷ)].
+G(k) = ∂ζ⊥/∂y at ŷ(k) (zero in a clipped channel), e = [ξ; ζ⊥(ŷ)].  With the feedthrough
+N2 the output solves ŷ = C x + N1 ξ + N2 ζ⊥(ŷ) and, by the implicit function theorem,
+S_y(k) = (I - N2 G(k))⁻¹ (C S_x(k) + [∂C] x(k) + [∂N1] ξ(k) + [∂N2] ζ⊥(ŷ(k))).
 
 *Prediction focus* (one-step prediction error with innovation gain K): the predictor uses
 the measured outputs in the feedback basis and in the correction,
@@ -54,14 +58,17 @@ __all__ = [
 KIND_FOURIER, KIND_HALFCOS, KIND_POLY = 0, 1, 2
 
 
-def n_model_params(n, l, r1, r2, with_k=False):
-    """Length of [vec A, vec M, vec C, vec N1 (, vec K), y_offset]:
-    n² + n(r1 + r2) + l n + l r1 (+ n l) + l.
+def n_model_params(n, l, r1, r2, with_k=False, with_n2=False):
+    """Length of [vec A, vec M, vec C, vec N1 (, vec N2) (, vec K), y_offset]:
+    n² + n(r1 + r2) + l n + l r1 (+ l r2) (+ n l) + l.
 
     >>> n_model_params(2, 1, 1, 0)
     10
+    >>> n_model_params(2, 1, 1, 2, with_n2=True)
+    16
     """
-    return n * n + n * (r1 + r2) + l * n + l * r1 + (n * l if with_k else 0) + l
+    return (n * n + n * (r1 + r2) + l * n + l * r1 + (l * r2 if with_n2 else 0)
+            + (n * l if with_k else 0) + l)
 
 
 @njit(inline="always")
@@ -159,14 +166,84 @@ def feedback_rows(yd, lo, hi, harmonics, kind, literal, T):
 
 
 @njit
-def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, literal, T,
-                         limit, want_jac, J):
+def _feedback_at(y, lo, hi, harmonics, kind, literal, T, z, G):
+    """:func:`feedback_and_jacobian` as a called (not inlined) kernel: one compiled body
+    for the several calls of a step."""
+    return feedback_and_jacobian(y, lo, hi, harmonics, kind, literal, T, z, G)
+
+
+@njit
+def _lu_small(a, piv):
+    """LU factorisation with partial pivoting of the small square ``a`` (in place).
+
+    Plain loops (no BLAS/LAPACK call), so the result does not depend on the linear-algebra
+    library.  Returns False when a pivot is zero or not finite.
+    """
+    m = a.shape[0]
+    for c in range(m):
+        best, arg = -1.0, c
+        for i in range(c, m):
+            v = abs(a[i, c])
+            if v > best:
+                best, arg = v, i
+        if not best > 0.0 or not np.isfinite(best):
+            return False
+        piv[c] = arg
+        if arg != c:
+            for j in range(m):
+                t = a[c, j]
+                a[c, j] = a[arg, j]
+                a[arg, j] = t
+        for i in range(c + 1, m):
+            f = a[i, c] / a[c, c]
+            a[i, c] = f
+            for j in range(c + 1, m):
+                a[i, j] -= f * a[c, j]
+    return True
+
+
+@njit
+def _lu_solve_small(a, piv, b):
+    """Solve with the factors of :func:`_lu_small` for the columns of ``b`` (m, q), in place."""
+    m = a.shape[0]
+    q = b.shape[1]
+    for c in range(m):
+        if piv[c] != c:
+            for j in range(q):
+                t = b[c, j]
+                b[c, j] = b[piv[c], j]
+                b[piv[c], j] = t
+    for i in range(m):
+        for k in range(i):
+            f = a[i, k]
+            for j in range(q):
+                b[i, j] -= f * b[k, j]
+    for i in range(m - 1, -1, -1):
+        for k in range(i + 1, m):
+            f = a[i, k]
+            for j in range(q):
+                b[i, j] -= f * b[k, j]
+        for j in range(q):
+            b[i, j] /= a[i, i]
+
+
+@njit
+def simulation_residuals(A, M, C, N1, N2, with_n2, x0, xi, y, lo, hi, harmonics, kind,
+                         literal, T, limit, want_jac, J):
     """Free-run residuals ŷ - y and (optionally) their Jacobian for one experiment.
 
     Parameters
     ----------
     A (n, n), M (n, r1 + r2), C (l, n), N1 (l, r1), x0 (n,)
         The model in deviation coordinates (M = [M1 M2]) and the initial state.
+    N2 : ndarray, shape (l, r2)
+        Feedthrough of the feedback basis.  Nonzero, the output solves the loop
+        ŷ = C x + N1 ξ + N2 ζ⊥(ŷ) at every step (Newton's method from the linear part;
+        the sampled continuous-time feedback: docs/theory/pem.md), and
+        S_y = (I - N2 G)⁻¹ (C S_x + [∂C] x + [∂N1] ξ + [∂N2] ζ⊥) (implicit function).
+    with_n2 : bool
+        N2 is a parameter: vec N2 follows vec N1 in θ.  False: N2 is fixed (and its
+        columns are absent from J).
     xi : ndarray, shape (N, r1)
         Lifted inputs ξ(k) (u - u_offset for a linear model).
     y : ndarray, shape (N, l)
@@ -177,15 +254,15 @@ def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, litera
         Divergence guard: a free run with |ŷ_j| > limit_j stops (returns its step).
     want_jac : bool
     J : ndarray, shape (N, l, p)
-        Filled with ∂ε/∂θ for θ = [vec A, vec M, vec C, vec N1, y_offset, x0] when
-        ``want_jac`` (the residual is ŷ + y_offset - y_raw; ``y`` is y_raw - y_offset).
+        Filled with ∂ε/∂θ for θ = [vec A, vec M, vec C, vec N1 (, vec N2), y_offset, x0]
+        when ``want_jac`` (the residual is ŷ + y_offset - y_raw; ``y`` is y_raw - y_offset).
 
     Returns
     -------
     E : ndarray, shape (N, l)
         Residuals ŷ - y.
     stop : int
-        First diverged step, or -1.
+        First diverged step (or step whose output loop has no solution), or -1.
     """
     n = A.shape[0]
     l = C.shape[0]
@@ -197,9 +274,20 @@ def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, litera
     oM = oA + n * n
     oC = oM + n * re
     oN = oC + l * n
-    oO = oN + l * r1
+    oN2 = oN + l * r1
+    oO = oN2 + (l * r2 if with_n2 else 0)
     oX = oO + l
     p = oX + n
+    has_n2 = False
+    for i in range(l):
+        for c in range(r2):
+            if N2[i, c] != 0.0:
+                has_n2 = True
+    has_n2 = has_n2 or with_n2
+    Jm = np.zeros((l, l))
+    piv = np.zeros(l, dtype=np.int64)
+    dy = np.zeros((l, 1))
+    yl = np.zeros(l)
     E = np.zeros((n_samp, l))
     x = x0.copy()
     xn = np.zeros(n)
@@ -224,7 +312,45 @@ def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, litera
             for j in range(r1):
                 acc += N1[i, j] * xi[k, j]
             yh[i] = acc
+            yl[i] = acc
         bad = False
+        if has_n2 and r2 > 0:
+            # ŷ = C x + N1 ξ + N2 ζ⊥(ŷ): Newton from the linear part
+            conv = False
+            for _ in range(50):
+                ok = True
+                for i in range(l):
+                    if not np.isfinite(yh[i]) or abs(yh[i]) > limit[i]:
+                        ok = False
+                if not ok:
+                    break
+                _feedback_at(yh, lo, hi, harmonics, kind, literal, T, z, G)
+                big = 0.0
+                for i in range(l):
+                    acc = yh[i] - yl[i]
+                    for c in range(r2):
+                        acc -= N2[i, c] * z[c]
+                    dy[i, 0] = acc
+                    big = max(big, abs(yh[i]))
+                    for a in range(l):
+                        acc = 1.0 if a == i else 0.0
+                        for c in range(r2):
+                            acc -= N2[i, c] * G[c, a]
+                        Jm[i, a] = acc
+                if not _lu_small(Jm, piv):
+                    break
+                _lu_solve_small(Jm, piv, dy)
+                step = 0.0
+                for i in range(l):
+                    yh[i] -= dy[i, 0]
+                    step = max(step, abs(dy[i, 0]))
+                if not np.isfinite(step):
+                    break
+                if step <= 1e-14 * (1.0 + big):
+                    conv = True
+                    break
+            if not conv:
+                bad = True
         for i in range(l):
             if not np.isfinite(yh[i]) or abs(yh[i]) > limit[i]:
                 bad = True
@@ -236,11 +362,11 @@ def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, litera
         for j in range(r1):
             e[j] = xi[k, j]
         if r2 > 0:
-            feedback_and_jacobian(yh, lo, hi, harmonics, kind, literal, T, z, G)
+            _feedback_at(yh, lo, hi, harmonics, kind, literal, T, z, G)
             for j in range(r2):
                 e[r1 + j] = z[j]
         if want_jac:
-            # S_y = C S_x + [∂C] x + [∂N1] ξ
+            # S_y = (I - N2 G)⁻¹ (C S_x + [∂C] x + [∂N1] ξ + [∂N2] ζ⊥)
             for i in range(l):
                 for c in range(p):
                     acc = 0.0
@@ -251,6 +377,21 @@ def simulation_residuals(A, M, C, N1, x0, xi, y, lo, hi, harmonics, kind, litera
                     Sy[i, oC + i * n + j] += x[j]
                 for j in range(r1):
                     Sy[i, oN + i * r1 + j] += xi[k, j]
+                if with_n2:
+                    for j in range(r2):
+                        Sy[i, oN2 + i * r2 + j] += z[j]
+            if has_n2 and r2 > 0:
+                for i in range(l):
+                    for a in range(l):
+                        acc = 1.0 if a == i else 0.0
+                        for c in range(r2):
+                            acc -= N2[i, c] * G[c, a]
+                        Jm[i, a] = acc
+                if not _lu_small(Jm, piv):
+                    stop = k
+                    break
+                _lu_solve_small(Jm, piv, Sy)
+            for i in range(l):
                 for c in range(p):
                     J[k, i, c] = Sy[i, c]
                 # ∂ε/∂y_offset = I; the simulated feedback ζ⊥(ŷ - y_offset) does not

@@ -452,8 +452,11 @@ class HammersteinModel(LiftedLinearPart):
         return estimate_x0(self, u, y)
 
     def _estimate_x0(self, u, y):
-        """Protocol hook of :func:`auvsid.model.estimate_x0` (validated raw arrays)."""
-        self._require_no_n2("estimate_x0")
+        """Protocol hook of :func:`auvsid.model.estimate_x0` (validated raw arrays).
+
+        With the measured outputs in the feedback the output equation is linear in x0 also
+        with a feedthrough N2 (y = C x + N1 ξ + N2 ζ⊥(y_measured)).
+        """
         e = self._lifted(u, y)
         ye = linear_response(self.A, self.M, self.C, self.N, np.zeros(self.n_states), e)
         return x0_least_squares(self.A, self.C, (y - self.y_offset) - ye)

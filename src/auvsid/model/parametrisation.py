@@ -20,6 +20,11 @@ Registered here:
     of the Jacobian are null), which a covariance
     on the identifiable subspace handles (docs/theory/pem.md).
 
+``"hammerstein-feedthrough"``
+    As ``"hammerstein-full"`` with vec N2, the feedthrough of the feedback basis, after
+    vec N1: θ = [vec A, vec M, vec C, vec N1, vec N2 (, vec K), y_offset] (the output
+    solves y = C x + N1 ξ + N2 ζ⊥(y); docs/theory/pem.md).
+
 Examples
 --------
 >>> from auvsid.model import HammersteinModel
@@ -92,11 +97,14 @@ def from_theta(template_model, theta, key: str):
 
 
 # ----------------------------------------------------------------------------- Hammerstein
-def hammerstein_blocks(model, with_k=None):
-    """The matrices of ``"hammerstein-full"`` in order: list of (name, array)."""
+def hammerstein_blocks(model, with_k=None, with_n2=False):
+    """The matrices of ``"hammerstein-full"`` (with ``with_n2``: of
+    ``"hammerstein-feedthrough"``) in order: list of (name, array)."""
     if with_k is None:
         with_k = model.K is not None
     blocks = [("A", model.A), ("M", model.M), ("C", model.C), ("N1", model.N1)]
+    if with_n2:
+        blocks.append(("N2", model.N2))
     if with_k:
         if model.K is None:
             raise InputError("the model carries no Kalman gain K")
@@ -104,9 +112,9 @@ def hammerstein_blocks(model, with_k=None):
     return blocks
 
 
-def _hammerstein_to_theta(model):
+def _hammerstein_to_theta(model, with_n2=False):
     theta, names = [], []
-    for name, a in hammerstein_blocks(model):
+    for name, a in hammerstein_blocks(model, with_n2=with_n2):
         theta.append(np.asarray(a, float).ravel())
         names += [f"{name}[{i},{j}]" for i in range(a.shape[0]) for j in range(a.shape[1])]
     theta.append(np.asarray(model.y_offset, float).ravel())
@@ -114,15 +122,16 @@ def _hammerstein_to_theta(model):
     return np.concatenate(theta), names
 
 
-def _hammerstein_from_theta(template, theta):
+def _hammerstein_from_theta(template, theta, with_n2=False):
     from auvsid.model.base import StabilityWarning
     from auvsid.model.hammerstein import HammersteinModel
 
-    blocks = hammerstein_blocks(template)
+    blocks = hammerstein_blocks(template, with_n2=with_n2)
     p = sum(a.size for _, a in blocks) + template.n_outputs
     if theta.shape[0] != p:
+        key = "hammerstein-feedthrough" if with_n2 else "hammerstein-full"
         raise InputError(f"theta has {theta.shape[0]} values, the model's "
-                         f"'hammerstein-full' parametrisation {p}")
+                         f"{key!r} parametrisation {p}")
     d = template.to_dict()
     d.pop("uncertainty", None)
     with warnings.catch_warnings():
@@ -138,6 +147,8 @@ def _hammerstein_from_theta(template, theta):
     m.M = vals["M"]
     N = np.array(template.N, dtype=float)
     N[:, :r1] = vals["N1"]
+    if "N2" in vals:
+        N[:, r1:] = vals["N2"]
     m.N = N
     if "K" in vals:
         m.K = vals["K"]
@@ -147,3 +158,7 @@ def _hammerstein_from_theta(template, theta):
 
 
 register_parametrisation("hammerstein-full", _hammerstein_to_theta, _hammerstein_from_theta)
+register_parametrisation("hammerstein-feedthrough",
+                         lambda model: _hammerstein_to_theta(model, with_n2=True),
+                         lambda template, theta: _hammerstein_from_theta(template, theta,
+                                                                         with_n2=True))
