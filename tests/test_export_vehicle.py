@@ -191,7 +191,7 @@ def test_unrepresented_terms_are_listed(fossen):
     un = "\n".join(gz.unrepresented)
     for what in ("damping.speed_fade[0]", "damping.speed_fade[1]", "hull lift and drag",
                  "cross-flow", "added-mass Coriolis", "actuators.n ", "actuators.delta_r ",
-                 "actuators.delta_s ", "rigid body"):
+                 "actuators.delta_s ", "restoring forces"):
         assert what in un
     assert gz.xml.count("NOT REPRESENTED") == len(gz.unrepresented)
     _, kids = _params_of(gz.xml)
@@ -206,7 +206,7 @@ def test_unrepresented_terms_are_listed(fossen):
 def test_fluid_added_mass_form(prestero):
     gz = gazebo_hydrodynamics(prestero, added_mass="fluid_added_mass")
     assert not any("Dot" in k for k in gz.parameters)
-    fam = ET.fromstring(gz.inertial_xml)
+    fam = ET.fromstring(gz.inertial_xml).find("fluid_added_mass")
     vals = {c.tag: float(c.text) for c in fam}
     MA = prestero.matrix("MA")
     assert len(vals) == 21 and vals["xx"] == MA[0, 0] and vals["yr"] == MA[1, 5]  # s_y s_r = 1
@@ -243,3 +243,25 @@ def test_gz_coriolis_is_not_the_vehicles():
         gz = gazebo_hydrodynamics(load_vehicle(name))
         assert _params_of(gz.xml)[1]["disable_coriolis"] == "true"
         assert any(u.startswith("added-mass Coriolis") for u in gz.unrepresented)
+
+
+def _skew(v):
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+@pytest.mark.parametrize("name", ["remus100-fossen", "remus100-prestero"])
+def test_inertial_gives_back_the_rigid_body(name):
+    veh = load_vehicle(name)
+    for frame, s3 in (("frd", np.ones(3)), ("flu", np.array([1.0, -1.0, -1.0]))):
+        root = ET.fromstring(gazebo_hydrodynamics(veh, frame=frame).inertial_xml)
+        m = float(root.find("mass").text)
+        r = s3 * np.array([float(x) for x in root.find("pose").text.split()[:3]])
+        tags = {c.tag: float(c.text) for c in root.find("inertia")}
+        icg = np.array([[tags["ixx"], tags["ixy"], tags["ixz"]],
+                        [tags["ixy"], tags["iyy"], tags["iyz"]],
+                        [tags["ixz"], tags["iyz"], tags["izz"]]])
+        icg = s3[:, None] * icg * s3[None, :]
+        S = _skew(r)  # M_RB about the CO from the CG's (Fossen 2021, eq. 3.44)
+        mrb = np.block([[m * np.eye(3), -m * S], [m * S, icg - m * S @ S]])
+        assert np.allclose(mrb, veh.matrix("MRB"), rtol=0, atol=1e-13)
+        assert root.find("fluid_added_mass") is None

@@ -168,9 +168,7 @@ class GazeboExport:
     ----------
     xml : str
         The ``<plugin>`` element (an XML document: paste the element into the ``<model>``),
-        with the unrepresented terms and the sigmas as comments; with
-        ``added_mass="fluid_added_mass"`` also the ``<fluid_added_mass>`` element for the
-        link's ``<inertial>``, in a comment-free second document :attr:`inertial_xml`.
+        with the unrepresented terms and the sigmas as comments.
     parameters : dict
         Plugin parameter name -> value (the numbers of the element).
     sigma : dict
@@ -180,6 +178,10 @@ class GazeboExport:
     frame : {"flu", "frd"}
     fluid_added_mass : dict
         ``xx`` ... ``rr`` -> M_A entry (empty unless requested).
+    inertial_xml : str
+        The link's ``<inertial>`` element: mass, the CG's pose in the link frame, the
+        inertia about the CG (from M_RB) and, with ``added_mass="fluid_added_mass"``, the
+        ``<fluid_added_mass>``.
     """
 
     xml: str
@@ -429,14 +431,20 @@ def gazebo_hydrodynamics(vehicle, *, link_name: str = "base_link", frame: str = 
     if p[Ix.CF_COEF] != 0.0:
         unrep.append(f"cross-flow strip drag (cross_flow: {int(p[Ix.CF_N]) + 1} stations, "
                      f"coefficient {float(p[Ix.CF_COEF])!r} per station): no term of this element")
-    unrep.append("rigid body and restoring forces (mass, inertia, r_g, W, B, r_b): not "
-                 "parameters of this element; the link's <inertial> and gz's Buoyancy system")
+    m, r_g, _ = _rigid_body(p)
+    W, B = float(p[Ix.W]), float(p[Ix.B])
+    r_b = [float(x) + 0.0 for x in p[Ix.X_B : Ix.X_B + 3] * (_S_FLU[:3] if frame == "flu"
+                                                            else 1.0)]  # + 0.0: no -0.0
+    unrep.append(f"restoring forces: not parameters of this element. gz takes the weight m g "
+                 f"from the link's <inertial> (inertial_xml: m = {m!r} kg; the vehicle's "
+                 f"W = {W!r} N) and the buoyancy from the link's collision volume (gz's Buoyancy "
+                 f"system): B = {B!r} N needs {B / (veh.rho * veh.g)!r} m^3 at water density "
+                 f"{veh.rho!r} and g = {veh.g!r}, centred at r_b = {r_b} m")
     for a in veh.actuators:
         via = "LiftDrag system (one per fin)" if a.kind == "fin" else "Thruster system"
         unrep.append(f"actuators.{a.name} ({a.kind}, {a.model}): gz's {via}, not this element")
 
     fam: dict[str, float] = {}
-    inertial = ""
     if added_mass == "fluid_added_mass":
         MA = p[Ix.MA : Ix.MA + 36].reshape(6, 6).copy()
         if frame == "flu":
@@ -445,14 +453,47 @@ def gazebo_hydrodynamics(vehicle, *, link_name: str = "base_link", frame: str = 
             for j in range(i, 6):
                 fam[f"{_FAM[i]}{_FAM[j]}"] = float(MA[i, j]) if MA[i, j] != 0.0 else 0.0
         params = {k: v for k, v in params.items() if "Dot" not in k}
-        rows = "\n".join(f"    <{k}>{v!r}</{k}>" for k, v in fam.items())
-        inertial = ('<?xml version="1.0"?>\n<!-- the link\'s added mass M_A (kg, kg m, '
-                    f'kg m^2) in {frame.upper()} axes about the body origin -->\n'
-                    f"<fluid_added_mass>\n{rows}\n</fluid_added_mass>\n")
+    inertial = _inertial_xml(veh, frame, fam)
     disable = not keep_gz
     xml = _gz_xml(veh, link_name, frame, params, psig, unrep, disable, added_mass)
     return GazeboExport(xml=xml, parameters=params, sigma=psig, unrepresented=tuple(unrep),
                         frame=frame, fluid_added_mass=fam, inertial_xml=inertial)
+
+
+def _rigid_body(p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """(m, r_g, I_CG) from M_RB = [[m I, -m S(r_g)], [m S(r_g), I_CO]] (Fossen 2021,
+    eq. 3.44), with I_CG = I_CO + m S(r_g)^2 (the parallel-axis theorem)."""
+    MRB = p[Ix.MRB : Ix.MRB + 36].reshape(6, 6)
+    m = float(MRB[0, 0])
+    S = MRB[3:, :3] / m
+    r_g = np.array([S[2, 1], S[0, 2], S[1, 0]])
+    return m, r_g, MRB[3:, 3:] + m * S @ S
+
+
+def _inertial_xml(veh, frame: str, fam: dict) -> str:
+    """The link's SDF ``<inertial>``: mass, the CG's position in the link frame, the
+    inertia about the CG, and (if given) the ``<fluid_added_mass>``."""
+    m, r_g, I = _rigid_body(veh.params)
+    if frame == "flu":
+        s3 = _S_FLU[:3]
+        r_g, I = s3 * r_g, s3[:, None] * I * s3[None, :]
+    r_g = [float(x) if x != 0.0 else 0.0 for x in r_g]
+    I = [[float(x) if x != 0.0 else 0.0 for x in row] for row in I]
+    lines = ['<?xml version="1.0"?>',
+             _xml_comment(f"{veh.name}: the link's rigid body in {frame.upper()} axes, the link "
+                          "origin at the vehicle's body origin CO (auvsid.sim.export)"),
+             "<inertial>", f"  <mass>{m!r}</mass>",
+             f"  <pose>{r_g[0]!r} {r_g[1]!r} {r_g[2]!r} 0 0 0</pose>", "  <inertia>"]
+    for a, b in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
+        tag = "i" + "xyz"[a] + "xyz"[b]
+        lines.append(f"    <{tag}>{I[a][b]!r}</{tag}>")
+    lines.append("  </inertia>")
+    if fam:
+        lines.append("  <fluid_added_mass>")
+        lines += [f"    <{k}>{v!r}</{k}>" for k, v in fam.items()]
+        lines.append("  </fluid_added_mass>")
+    lines.append("</inertial>")
+    return "\n".join(lines) + "\n"
 
 
 def _xml_comment(text: str) -> str:
