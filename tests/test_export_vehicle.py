@@ -261,7 +261,7 @@ def test_inertial_gives_back_the_rigid_body(name):
                         [tags["ixy"], tags["iyy"], tags["iyz"]],
                         [tags["ixz"], tags["iyz"], tags["izz"]]])
         icg = s3[:, None] * icg * s3[None, :]
-        S = _skew(r)  # M_RB about the CO from the CG's (Fossen 2021, eq. 3.44)
+        S = _skew(r)  # M_RB about the CO from the CG's (Fossen 2021, ch. 3)
         mrb = np.block([[m * np.eye(3), -m * S], [m * S, icg - m * S @ S]])
         assert np.allclose(mrb, veh.matrix("MRB"), rtol=0, atol=1e-13)
         assert root.find("fluid_added_mass") is None

@@ -462,7 +462,7 @@ def gazebo_hydrodynamics(vehicle, *, link_name: str = "base_link", frame: str = 
 
 def _rigid_body(p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     """(m, r_g, I_CG) from M_RB = [[m I, -m S(r_g)], [m S(r_g), I_CO]] (Fossen 2021,
-    eq. 3.44), with I_CG = I_CO + m S(r_g)^2 (the parallel-axis theorem)."""
+    ch. 3), with I_CG = I_CO + m S(r_g)^2 (the parallel-axis theorem)."""
     MRB = p[Ix.MRB : Ix.MRB + 36].reshape(6, 6)
     m = float(MRB[0, 0])
     S = MRB[3:, :3] / m
