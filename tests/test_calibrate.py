@@ -89,6 +89,17 @@ def test_calibrated_vehicle_runs_like_a_shipped_one(cal_fd, true_vehicle):
     assert cal_fd.vehicle.params.shape == PRIOR.params.shape
 
 
+def test_free_run_band_of_a_noise_free_calibration_is_tight(cal_fd):
+    cmd = manoeuvre(7, duration=10.0)
+    band = cal_fd.free_run_band(cmd, 0.05, nu0=NU0, eta0=ETA0, n_samples=10, rng=1)
+    run = Simulator(cal_fd.vehicle, dt=0.05).run(cmd, nu0=NU0, eta0=ETA0).nu
+    assert np.array_equal(band["nu"], run) and band["n_failed"] == 0
+    assert np.all(band["lower"] <= band["upper"])
+    assert band["std"].max() < 1e-6 * np.abs(run).max()
+    with pytest.raises(InputError):
+        cal_fd.free_run_band(cmd, 0.05, level=1.5)
+
+
 def test_uncertainty_views_are_consistent(cal_fd):
     names = cal_fd.names
     C = cal_fd.covariance_matrix

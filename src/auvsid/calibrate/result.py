@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from auvsid import __version__
+from auvsid._validation import InputError
 from auvsid.calibrate.identifiability import identifiability, project_out, suggest_manoeuvre
 from auvsid.kernels.jsonable import jsonable
 
@@ -46,7 +48,8 @@ def covariance_from_jacobian(Jc, Jn, r, n_outputs, analysis, prior_weight, lags=
     -------
     cov : ndarray (p, p)
     info : dict
-        The covariance kernel's info (JSON-safe parts).
+        The covariance kernel's info (rank, sigma2, dof, lags, method, variance_inflation)
+        and ``determined_covariance`` (p, p), the part V_d C_d V_d^T alone.
     """
     from auvsid.kernels.covariance import gauss_newton_covariance
 
@@ -58,11 +61,13 @@ def covariance_from_jacobian(Jc, Jn, r, n_outputs, analysis, prior_weight, lags=
         cov_r, info = gauss_newton_covariance(Jr, r, lags=lags, n_outputs=n_outputs,
                                               rcond=1e-12)
     cov = Vd @ cov_r[:d, :d] @ Vd.T
+    keep_det = 0.5 * (cov + cov.T)
     if V0.shape[1]:
         cov = cov + (V0 @ V0.T) / prior_weight**2 if prior_weight > 0 else cov + np.where(
             V0 @ V0.T != 0, np.inf, 0.0)
     cov = 0.5 * (cov + cov.T)
     keep = {k: info[k] for k in ("rank", "sigma2", "dof", "lags", "method", "variance_inflation")}
+    keep["determined_covariance"] = keep_det
     return cov, keep
 
 
@@ -101,11 +106,14 @@ class Calibration:
         Estimated initial states and currents.
     provenance : dict
         Logs, options, optimiser summary, covariance method, timing, versions.
+    determined_covariance : ndarray (p, p)
+        The data's part of ``covariance_matrix``: the covariance on the determined
+        directions alone (what :meth:`free_run_band` samples).
     """
 
     def __init__(self, vehicle, prior, names, estimates, prior_values, sigma, cov,
                  identifiable, loading, combinations, suggestions, singular_values, fit,
-                 nuisance, provenance):
+                 nuisance, provenance, determined_covariance=None):
         self.vehicle = vehicle
         self.prior = prior
         self.names = list(names)
@@ -121,6 +129,8 @@ class Calibration:
         self.fit = fit
         self.nuisance = nuisance
         self.provenance = provenance
+        self.determined_covariance = (np.zeros_like(cov) if determined_covariance is None
+                                      else determined_covariance)
 
     def __repr__(self) -> str:
         n_id = sum(bool(v) for v in self.identifiable.values())
@@ -151,6 +161,74 @@ class Calibration:
         """|estimate / truth - 1| per coefficient named in ``truth`` (for tests and benches)."""
         return {n: abs(self.estimates[n] / float(v) - 1.0) for n, v in truth.items()}
 
+    def free_run_band(self, commands, dt, *, nu0=None, eta0=None, act0=None, level=0.95,
+                      n_samples=100, rng=0, integrator="rk4") -> dict:
+        """Free-run prediction band of the calibrated vehicle from the estimates' covariance.
+
+        Coefficients are drawn from N(theta_hat, C_d), C_d the covariance on the directions
+        the logs determine (:attr:`determined_covariance`; the directions held at the prior
+        are held there), each vehicle is rebuilt by the loader and run open loop on
+        ``commands``; the band is the pointwise quantiles of the body velocities. It holds
+        the coefficients' uncertainty only, not the measurement or process noise.
+
+        Parameters
+        ----------
+        commands : array_like (N, n_act)
+        dt : float
+            Integration step (s).
+        nu0, eta0, act0
+            Initial state, as for :meth:`auvsid.sim.Simulator.run`.
+        level : float
+            Central probability of the band, in (0, 1).
+        n_samples : int
+        rng : int or numpy Generator
+        integrator : {"rk4", "euler"}
+
+        Returns
+        -------
+        dict
+            ``nu`` (N, 6) the free run at the estimates; ``lower``, ``upper``, ``std``
+            (N, 6); ``level``, ``n_samples``, ``n_failed`` (draws the loader refused or
+            whose run diverged, left out).
+        """
+        from auvsid.sim import Simulator
+        from auvsid.sim.coefficients import with_coefficients
+
+        level = float(level)
+        if not 0.0 < level < 1.0:
+            raise InputError(f"level must be in (0, 1), got {level}")
+        if isinstance(n_samples, bool) or not isinstance(n_samples, int | np.integer) \
+                or n_samples < 2:
+            raise InputError(f"n_samples must be an integer >= 2, got {n_samples!r}")
+        gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+
+        def run(vehicle):
+            sim = Simulator(vehicle, dt=dt, integrator=integrator)
+            return sim.run(commands, nu0=nu0, eta0=eta0, act0=act0).nu
+
+        y0 = run(self.vehicle)
+        w, U = np.linalg.eigh(self.determined_covariance)
+        L = U * np.sqrt(np.clip(w, 0.0, None))
+        theta = np.array([self.estimates[n] for n in self.names])
+        runs, failed = [], 0
+        for _ in range(int(n_samples)):
+            th = theta + L @ gen.standard_normal(theta.size)
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    runs.append(run(with_coefficients(self.vehicle, dict(
+                        zip(self.names, th.tolist(), strict=True)))))
+            except InputError:
+                failed += 1
+        if len(runs) < 2:
+            raise InputError(f"only {len(runs)} of {n_samples} drawn vehicles ran; the "
+                             "covariance is too wide for a band")
+        R = np.stack(runs)
+        a = 0.5 * (1.0 - level)
+        return {"nu": y0, "lower": np.quantile(R, a, axis=0),
+                "upper": np.quantile(R, 1.0 - a, axis=0), "std": R.std(axis=0),
+                "level": level, "n_samples": int(n_samples), "n_failed": failed}
+
     # ------------------------------------------------------------------ construction
     @classmethod
     def _from_problem(cls, problem, zhat, Jd, r_data, res, *, options, selection, fin_dofs,
@@ -164,6 +242,7 @@ class Calibration:
         covz, cinfo = covariance_from_jacobian(Jc, Jn, r_data, l, ana, problem.prior_weight)
         S = np.diag(problem.scale)
         cov = S @ covz @ S
+        cov_det = S @ cinfo.pop("determined_covariance") @ S
         theta = problem.theta(zhat)
         vehicle = problem.vehicle(zhat)
         sig = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -227,7 +306,7 @@ class Calibration:
                    {n: float(v) for n, v in zip(names, problem.theta0, strict=True)},
                    {n: float(v) for n, v in zip(names, sig, strict=True)}, cov, ident,
                    {n: float(v) for n, v in zip(names, ana["loading"], strict=True)},
-                   combos, suggestions, ana["singular_values"], fit, nuis, prov)
+                   combos, suggestions, ana["singular_values"], fit, nuis, prov, cov_det)
 
     # ------------------------------------------------------------------ output
     def to_dict(self) -> dict:
