@@ -211,6 +211,7 @@ def test_fluid_added_mass_form(prestero):
     MA = prestero.matrix("MA")
     assert len(vals) == 21 and vals["xx"] == MA[0, 0] and vals["yr"] == MA[1, 5]  # s_y s_r = 1
     assert vals["zq"] == MA[2, 4]
+    assert any("count twice" in u for u in gz.unrepresented)  # Prestero's C_A is explicit
 
 
 def test_bad_input(fossen):

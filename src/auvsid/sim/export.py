@@ -418,6 +418,18 @@ def gazebo_hydrodynamics(vehicle, *, link_name: str = "base_link", frame: str = 
     elif not matches and not vehicle_has_ca and keep_gz:
         unrep.append("added-mass Coriolis: the vehicle has none (coriolis = 'none' or no "
                      "added mass), gz's term is kept as requested")
+    if added_mass == "fluid_added_mass" and np.any(p[Ix.MA : Ix.MA + 36] != 0.0):
+        if not np.any(mask != 0.0):
+            unrep.append("added mass as <fluid_added_mass>: the physics engine takes M_A into "
+                         "the link's spatial inertia with its velocity terms, but this vehicle "
+                         "has no Kirchhoff C_A (coriolis = 'none': its added-mass cross terms "
+                         "are the quadratic coefficients exported above), so they would count "
+                         "twice; use added_mass='plugin' with this vehicle")
+        elif np.any(mask == 0.0):
+            unrep.append(f"added mass as <fluid_added_mass>: the physics engine takes M_A into "
+                         f"the link's spatial inertia with its velocity terms; the vehicle "
+                         f"zeroes {int(np.sum(mask == 0.0))} of the 36 entries of its C_A, "
+                         "the engine does not")
     fade = p[Ix.D_FADE : Ix.D_FADE + 6]
     for i in np.flatnonzero(fade):
         unrep.append(f"damping.speed_fade[{i}] = {float(fade[i])!r}: gz's linear damping "
