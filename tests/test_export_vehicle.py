@@ -266,3 +266,23 @@ def test_inertial_gives_back_the_rigid_body(name):
         mrb = np.block([[m * np.eye(3), -m * S], [m * S, icg - m * S @ S]])
         assert np.allclose(mrb, veh.matrix("MRB"), rtol=0, atol=1e-13)
         assert root.find("fluid_added_mass") is None
+
+
+def test_gz_thruster_gives_the_bollard_thrust(fossen, prestero):
+    for veh, thrust in ((fossen, 0.9 * 1026.0 * 0.14**4 * 0.4566 * (1525.0 / 60.0) ** 2),
+                        (prestero, 3.86)):  # (1 - t) rho D^4 K_T0 n^2; Prestero: X_prop
+        gz = gazebo_hydrodynamics(veh)
+        root = ET.fromstring(gz.thruster_xml["n"])
+        assert root.attrib == {"filename": "gz-sim-thruster-system",
+                               "name": "gz::sim::systems::Thruster"}
+        v = {c.tag: c.text for c in root}
+        omega = 2.0 * np.pi * veh.limits.n_max_rpm / 60.0
+        f = (float(v["fluid_density"]) * float(v["thrust_coefficient"])
+             * float(v["propeller_diameter"]) ** 4 * omega**2)  # gz: rho C_T D^4 omega^2
+        assert f == pytest.approx(thrust, rel=1e-13)
+        assert float(v["max_thrust_cmd"]) == pytest.approx(thrust, rel=1e-13)
+        assert v["joint_name"] == "n_joint"
+    un = "\n".join(gazebo_hydrodynamics(fossen).unrepresented)
+    assert "advance-speed term" in un and "shaft torque" in un and "lag T = 1.0 s" in un
+    assert "propeller_diameter = 1 m" in "\n".join(gazebo_hydrodynamics(prestero).unrepresented)
+    assert gazebo_hydrodynamics(load_vehicle("bluerov2-heavy")).thruster_xml == {}  # PWM maps

@@ -83,6 +83,7 @@ from auvsid.sim.layout import (
 
 __all__ = [
     "GZ_SOURCE",
+    "GZ_THRUSTER_SOURCE",
     "GazeboExport",
     "fossen_parameters",
     "gazebo_hydrodynamics",
@@ -91,6 +92,8 @@ __all__ = [
     "write_fossen_py",
 ]
 
+GZ_THRUSTER_SOURCE = ("gazebosim/gz-sim src/systems/thruster/Thruster.hh at commit "
+                      "061b93b14bc8be6c2d48c6f865bc8d903810ec53")
 GZ_SOURCE = ("gazebosim/gz-sim src/systems/hydrodynamics/Hydrodynamics.cc at commit "
              "6a4d78602e8ff2669d42af539276f93fd77036ea")
 _GZ_FORCE = "xyzkmn"  # SNAME letters of the force / moment (gz's prefix)
@@ -182,6 +185,9 @@ class GazeboExport:
         The link's ``<inertial>`` element: mass, the CG's pose in the link frame, the
         inertia about the CG (from M_RB) and, with ``added_mass="fluid_added_mass"``, the
         ``<fluid_added_mass>``.
+    thruster_xml : dict
+        Actuator name -> gz-sim's Thruster system element, for each shaft propeller
+        (``wageningen_linear``, ``nn_scaled``); what it cannot hold is listed too.
     """
 
     xml: str
@@ -191,6 +197,7 @@ class GazeboExport:
     frame: str
     fluid_added_mass: dict = field(default_factory=dict)
     inertial_xml: str = ""
+    thruster_xml: dict = field(default_factory=dict)
 
     def write(self, path, *, overwrite: bool = False) -> Path:
         """Write :attr:`xml` to ``path`` (refused if it exists, unless ``overwrite``)."""
@@ -452,9 +459,16 @@ def gazebo_hydrodynamics(vehicle, *, link_name: str = "base_link", frame: str = 
                  f"W = {W!r} N) and the buoyancy from the link's collision volume (gz's Buoyancy "
                  f"system): B = {B!r} N needs {B / (veh.rho * veh.g)!r} m^3 at water density "
                  f"{veh.rho!r} and g = {veh.g!r}, centred at r_b = {r_b} m")
+    thrusters: dict[str, str] = {}
     for a in veh.actuators:
-        via = "LiftDrag system (one per fin)" if a.kind == "fin" else "Thruster system"
-        unrep.append(f"actuators.{a.name} ({a.kind}, {a.model}): gz's {via}, not this element")
+        b = _block(p, a.index)
+        if a.kind != "fin" and int(b[A_MODE]) == MAP_SHAFT:
+            thrusters[a.name] = _gz_thruster(veh, a, b, unrep)
+            continue
+        via = ("LiftDrag system (one per fin)" if a.kind == "fin" else
+               "Thruster system, which takes thrust commands in N: the command-to-thrust map "
+               f"({a.model}) stays with the controller")
+        unrep.append(f"actuators.{a.name} ({a.kind}, {a.model}): gz's {via}; not exported")
 
     fam: dict[str, float] = {}
     if added_mass == "fluid_added_mass":
@@ -469,7 +483,57 @@ def gazebo_hydrodynamics(vehicle, *, link_name: str = "base_link", frame: str = 
     disable = not keep_gz
     xml = _gz_xml(veh, link_name, frame, params, psig, unrep, disable, added_mass)
     return GazeboExport(xml=xml, parameters=params, sigma=psig, unrepresented=tuple(unrep),
-                        frame=frame, fluid_added_mass=fam, inertial_xml=inertial)
+                        frame=frame, fluid_added_mass=fam, inertial_xml=inertial,
+                        thruster_xml=thrusters)
+
+
+def _gz_thruster(veh, a, b: np.ndarray, unrep: list[str]) -> str:
+    """gz-sim's Thruster system element of a shaft propeller (:data:`GZ_THRUSTER_SOURCE`).
+
+    gz's thrust is F = rho C_T D^4 |omega| omega (omega in rad/s); the vehicle's bollard
+    thrust is (1 - t) c_T0 n |n| (n = omega / 2 pi in rev/s), so
+    C_T = (1 - t) c_T0 / ((2 pi)^2 rho D^4).
+    """
+    par = b[A_PAR:]
+    c_t0, c_tj, c_q0, c_qj, one_t = (float(par[i]) for i in range(5))
+    native = {}
+    src = source_data(veh)
+    for e in src.get("actuators", []) if isinstance(src.get("actuators"), list) else []:
+        if isinstance(e, dict) and e.get("name") == a.name:
+            native = e.get("map", {})
+    diameter = float(native["diameter"]) if "diameter" in native else 1.0
+    ct = one_t * c_t0 / ((2.0 * math.pi) ** 2 * veh.rho * diameter**4)
+    n_max = a.upper / 60.0  # rpm -> rev/s
+    t_max = one_t * c_t0 * n_max * n_max
+    t_min = -one_t * c_t0 * (a.lower / 60.0) ** 2
+    who = f"actuators.{a.name} (gz Thruster system)"
+    if "diameter" not in native:
+        unrep.append(f"{who}: the map ({a.model}) gives no diameter; propeller_diameter = 1 m, "
+                     "with the thrust coefficient scaled to it")
+    if c_tj != 0.0:
+        unrep.append(f"{who}: the advance-speed term c_TJ V_a |n| = {c_tj!r} V_a |n| of the "
+                     "thrust is not in gz's law rho C_T D^4 |omega| omega; the bollard thrust is "
+                     "exported")
+    if c_q0 != 0.0 or c_qj != 0.0:
+        unrep.append(f"{who}: the shaft torque (c_Q0 = {c_q0!r}) is not a parameter of gz's "
+                     "Thruster system")
+    unrep.append(f"{who}: the first-order lag T = {a.time_constant!r} s and the thrust "
+                 f"direction {list(a.direction)} at {list(a.position)} m are the model's: the "
+                 f"joint '{a.name}_joint' must turn about that axis at that point")
+    lines = ['<?xml version="1.0"?>',
+             _xml_comment(f"{veh.name}: actuator {a.name} as gz-sim's Thruster system "
+                          f"({GZ_THRUSTER_SOURCE}); F = fluid_density thrust_coefficient "
+                          "propeller_diameter^4 |omega| omega, omega in rad/s, thrust "
+                          "commands in N"),
+             '<plugin filename="gz-sim-thruster-system" name="gz::sim::systems::Thruster">',
+             f"  <joint_name>{a.name}_joint</joint_name>",
+             f"  <fluid_density>{float(veh.rho)!r}</fluid_density>",
+             f"  <propeller_diameter>{diameter!r}</propeller_diameter>",
+             f"  <thrust_coefficient>{ct!r}</thrust_coefficient>",
+             f"  <max_thrust_cmd>{t_max!r}</max_thrust_cmd>",
+             f"  <min_thrust_cmd>{t_min!r}</min_thrust_cmd>",
+             "</plugin>"]
+    return "\n".join(lines) + "\n"
 
 
 def _rigid_body(p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
