@@ -32,8 +32,11 @@ on nu_j (nu_k) is multiplied by s_i s_j (s_k).
 
 What the element cannot hold is never dropped silently: each such term (a speed fade of the
 linear damping, the hull's lift and drag, the cross-flow strips, a masked or differing
-Coriolis term, the rigid body and restoring forces, the actuators) is an entry of
-:attr:`GazeboExport.unrepresented` and a comment in the XML.
+Coriolis term, the restoring forces, the fins, a thruster's command map, a propeller's
+advance-speed term, torque and lag) is an entry of :attr:`GazeboExport.unrepresented` and a
+comment in the XML. The rigid body comes as the link's ``<inertial>``
+(:attr:`GazeboExport.inertial_xml`), each shaft propeller as gz's Thruster system
+(:attr:`GazeboExport.thruster_xml`).
 
 **Fossen-style set.** :func:`fossen_parameters` gives the matrices and constants of the
 vehicle in the form of Fossen's MSS toolbox and Python Vehicle Simulator (``remus100.py``:
