@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from auvsid._validation import InputError
+from auvsid.sim.params import _thaw
 
 __all__ = [
     "check_calibration",
@@ -106,15 +107,6 @@ _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
 # --------------------------------------------------------------------------- source dict
-
-
-def _thaw(x):
-    """A mutable deep copy of a (possibly read-only) parsed TOML value."""
-    if isinstance(x, Mapping):
-        return {k: _thaw(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_thaw(v) for v in x]
-    return x
 
 
 def _is_mmg(vehicle) -> bool:
@@ -183,10 +175,9 @@ def _walk(data: Mapping, excluded: dict) -> tuple[dict, dict]:
                 visit(entry, f"{name}.{label}", (*access, i), (*pattern, "*"))
         elif isinstance(node, list | tuple):
             for i, x in enumerate(node):
-                if _is_number(x):
-                    (skipped.__setitem__(f"{name}[{i}]", why) if why
-                     else names.__setitem__(f"{name}[{i}]", (*access, i)))
-                elif isinstance(x, list | tuple) and why:
+                if _is_number(x) and not why:
+                    names[f"{name}[{i}]"] = (*access, i)
+                elif _is_number(x) or (isinstance(x, list | tuple) and why):
                     skipped[f"{name}[{i}]"] = why
         elif _is_number(node):
             if why:
