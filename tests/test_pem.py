@@ -633,7 +633,7 @@ SILVERBOX = Path("/work/shared/datasets/silverbox")
 def test_silverbox_sampled_cubic_feedback_full_arrow_below_0p3_mV():
     # standard split: PO-MOESP n = 2 on the training part, then auvsid.refine with the
     # named output-feedback structure "sampled-cubic" (bench/refine.py, block
-    # silverbox.sampled_feedback); free runs from the 50-sample windows (~3 min)
+    # silverbox.sampled_feedback); free runs from the 50-sample windows (~1.5 min)
     from auvsid import datasets
     from auvsid.identify import MOESP
     from auvsid.metrics import rms_error
