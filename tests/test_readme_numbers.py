@@ -590,13 +590,20 @@ def test_refine_row_follows_the_file():
 def refine_silverbox_sentence(d: dict) -> str:
     """The README sentence on the refined Silverbox models (bench/refine.py)."""
     pf, pn = d["silverbox"]["polynomial_feedback"]["rms_mv"], d["silverbox"]["pnlss"]["rms_mv"]
+    sf = d["silverbox"]["sampled_feedback"]
+    assert sf["rms_mv"]["test_arrow_full"] <= 0.3 and sf["refinement"]["accepted"]
     return (f"Refined by their own simulation error (`bench/refine.py`), a polynomial nonlinear "
             f"state-space model (`auvsid.identify.PNLSS`, two states, monomials of degree 2–3 "
             f"in both equations; Paduart et al. 2010) free-runs the Silverbox full arrow at "
             f"{pn['test_arrow_full']:.2f} mV and the arrow without extrapolation at "
             f"{pn['test_arrow_no_extrapolation']:.2f} mV, and the Hammerstein model with "
             f"polynomial output feedback refined by `auvsid.refine` at "
-            f"{pf['test_arrow_full']:.2f} / {pf['test_arrow_no_extrapolation']:.2f} mV.")
+            f"{pf['test_arrow_full']:.2f} / {pf['test_arrow_no_extrapolation']:.2f} mV. "
+            f"With the feedback's same-sample feedthrough and one past sample of it "
+            f"(`auvsid.refine(model, u, y, feedback=\"sampled-cubic\")`, {sf['n_states']} states), "
+            f"the same Hammerstein-with-feedback model reaches "
+            f"{sf['rms_mv']['test_arrow_full']:.2f} / "
+            f"{sf['rms_mv']['test_arrow_no_extrapolation']:.2f} mV.")
 
 
 def test_refine_silverbox_sentence_follows_the_file():
