@@ -135,14 +135,19 @@ def test_exact_and_fd_jacobians_give_the_same_estimate():
     assert np.linalg.norm(Je - Jf) < 1e-5 * np.linalg.norm(Je)
 
 
-def test_iodata_route_equals_log_route(clean_log):
+def test_iodata_route_equals_log_route():
     free = ["damping.linear[5]"]
-    short = clean_log.slice(0.0, 15.0)
+    tr = _truth({free[0]: 1.3})
+    short = Simulator(with_coefficients(PRIOR, tr), dt=0.05).run(manoeuvre(3, 15.0), nu0=NU0,
+                                                                  eta0=ETA0)
     d = short.to_iodata(inputs=["cmd_n", "cmd_delta_r", "cmd_delta_s", "n", "delta_r",
                                 "delta_s"])
     a = calibrate(short, PRIOR, free, jacobian="fd")
     b = calibrate(d, PRIOR, free, jacobian="fd")
-    assert b.estimates[free[0]] == pytest.approx(a.estimates[free[0]], rel=1e-9)
+    assert b.estimates[free[0]] == pytest.approx(a.estimates[free[0]], rel=1e-7)
+    assert a.estimates[free[0]] == pytest.approx(tr[free[0]], rel=1e-7)
+    # the IOData's applied values are a start of the actuator states, estimated along
+    assert b.nuisance["log0"]["estimated_x0"][-3:] == ["act.n", "act.delta_r", "act.delta_s"]
 
 
 def test_toml_and_json_outputs(cal_fd, tmp_path):
@@ -286,3 +291,28 @@ def test_robust_loss_resists_outliers():
     e_lin = max(lin.relative_error({n: truth[n] for n in free}).values())
     e_rob = max(rob.relative_error({n: truth[n] for n in free}).values())
     assert e_rob < 0.01 and e_rob < 0.3 * e_lin, (e_rob, e_lin)
+
+
+@pytest.mark.slow
+def test_monte_carlo_coverage_of_the_95_percent_intervals():
+    """Twenty 30 s logs with 30 dB output noise and process noise: the 95 % intervals
+    (estimate +- 1.96 sigma, Gauss-Newton with the residuals' colour) cover the true
+    coefficients in >= 90 % of the 100 intervals."""
+    factors = {"damping.linear[5]": 1.3, "added_mass.diagonal[5]": 0.75,
+               "actuators.delta_r.C_L_delta": 1.25, "actuators.n.map.K_T0": 0.8,
+               "actuators.n.time_constant_s": 2.0}
+    tr = _truth(factors)
+    veh = with_coefficients(PRIOR, tr)
+    noise = NoiseSpec(process_std=[0.2, 0.2, 0.2, 0.002, 0.02, 0.02], output_snr_db=30.0)
+    n, dt = 600, 0.05
+    t = np.arange(n) * dt
+    cmd = np.c_[np.where(t < 15, 1000.0, 1400.0), 0.15 * np.sign(np.sin(2 * np.pi * t / 10)),
+                0.05 * np.sign(np.sin(2 * np.pi * t / 7))]
+    z = []
+    for m in range(20):
+        log = Simulator(veh, dt=dt, seed=1000 + m).run(cmd, noise=noise, nu0=NU0, eta0=ETA0)
+        cal = calibrate(log, PRIOR, list(tr))
+        z.append([(cal.estimates[k] - tr[k]) / cal.sigma[k] for k in tr])
+    z = np.array(z)
+    assert (np.abs(z) < 1.96).mean() >= 0.90, z.round(2)
+    assert 0.6 < z.std() < 1.5  # the sigmas are the spread, not merely wide

@@ -10,8 +10,8 @@ minimised by :func:`scipy.optimize.least_squares` (trust-region reflective) over
 - z (p,): the free coefficients as theta = theta_prior + s z, s = |theta_prior| (the
   parameter scaling of Dennis & Schnabel 1983, §7.1; each coefficient keeps its sign);
 - per log, the initial state (body velocity, roll and pitch, the measured pose channels,
-  and the actuator states where the log does not hold the applied values) and, optionally,
-  a constant horizontal current (c_N, c_E) (nuisance).
+  and the actuator states unless the log holds them exactly) and, optionally, a constant
+  horizontal current (c_N, c_E) (nuisance).
 
 A prior block prior_weight * z is appended (a Gaussian prior of relative standard deviation
 1 / prior_weight on every free coefficient): it holds the directions the data do not
@@ -51,7 +51,7 @@ _ALWAYS_X0 = ("phi", "theta", "u", "v", "w", "p", "q", "r")
 #: candidates of ``free=None``
 _NOT_CANDIDATE = ("environment.", "rigid_body.", ".position[", ".area", ".diameter",
                   ".length", ".draft", ".planform_factor", ".J_max", ".torque_scale",
-                  "speed_fade")
+                  "speed_fade", ".map.thrust_N[")
 _FD_STEP = 1e-6
 #: sensor group of each state channel (one noise floor per group)
 _GROUP = {"x": "position", "y": "position", "z": "position", "phi": "angle", "theta": "angle",
@@ -62,8 +62,10 @@ _GROUP = {"x": "position", "y": "position", "z": "position", "phi": "angle", "th
 def default_candidates(vehicle) -> list[str]:
     """The coefficients ``free=None`` considers: hydrodynamic (added mass, damping,
     hydrodynamic derivatives, hull lift and drag, cross-flow drag) and actuator (fin lift
-    and drag, thrust and torque maps, lags) coefficients with a nonzero prior value;
-    geometry, environment and rigid-body numbers are left at the prior."""
+    and drag, thrust and torque map constants, lags) coefficients with a nonzero prior
+    value; geometry, environment and rigid-body numbers, and the points of a tabulated
+    thrust map (dozens per thruster; name them in ``free`` to estimate them), are left at
+    the prior."""
     from auvsid.sim.coefficients import coefficient_names, coefficient_values
 
     names = coefficient_names(vehicle)
@@ -72,12 +74,15 @@ def default_candidates(vehicle) -> list[str]:
             if v != 0.0 and not any(k in n for k in _NOT_CANDIDATE)]
 
 
-def _substeps(lg: CalLog, substeps) -> int:
+def _substeps(lg: CalLog, substeps, t_min: float) -> int:
     """Integration steps per sample: given, else the simulator's own step for a simulator
-    log (the same discrete map that wrote it), else the sample step over 0.02 s."""
+    log (the same discrete map that wrote it), else the sample step over 0.02 s and at
+    least enough that the step is no longer than the fastest actuator's time constant
+    ``t_min`` (the explicit integrators' stability on the lag)."""
     if substeps is None:
-        h = lg.h_sim if lg.h_sim is not None else _H_TARGET
-        return max(1, int(round(lg.dt / h)))
+        if lg.h_sim is not None:
+            return max(1, int(round(lg.dt / lg.h_sim)))
+        return max(1, int(round(lg.dt / _H_TARGET)), int(math.ceil(lg.dt / t_min - 1e-9)))
     if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) or substeps < 1:
         raise InputError(f"substeps must be a positive integer, got {substeps!r}")
     return int(substeps)
@@ -114,7 +119,8 @@ class CalibrationProblem:
         self.method = {"rk4": RK4, "euler": EULER}[integrator]
         self.current = bool(current)
         self.sigma = [noise_levels(lg.y, [_GROUP[c] for c in lg.channels]) for lg in logs]
-        self.substeps = [_substeps(lg, substeps) for lg in logs]
+        t_min = min((a.time_constant for a in prior.actuators), default=math.inf)
+        self.substeps = [_substeps(lg, substeps, t_min) for lg in logs]
         self.n_act = prior.n_act
         # nuisance layout per log: (x0 state indices, has current)
         # scale of each initial-state component: the rigid-body states', then 1 % of each
@@ -129,7 +135,7 @@ class CalibrationProblem:
                 continue
             want = set(_ALWAYS_X0) | set(lg.channels)
             ix = [i for i, c in enumerate(STATE_NAMES) if c in want]
-            if not lg.act0_known:  # actuator states not logged: estimated too
+            if not lg.act0_known:  # actuator states measured or guessed: estimated too
                 ix += list(range(12, 12 + self.n_act))
             self.x0_idx.append(np.array(ix, dtype=int))
         self.offsets = []
@@ -373,9 +379,10 @@ def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
         Measured channels to fit (default every body velocity the logs have).
     initial_state : {"estimate", "measured"}
         Estimate each log's initial body velocity, roll, pitch and measured pose channels
-        (and its actuator states, when the log holds no applied values) as nuisance
-        parameters (default), or take them from the first measured sample (the actuators
-        from the first applied value, else the first command).
+        (and its actuator states, unless the log holds them exactly: a simulator log
+        without input noise) as nuisance parameters (default), or take them from the first
+        measured sample (the actuators from the first applied value, else the first
+        command).
     current : bool
         Estimate a constant horizontal current (north, east) per log.
     loss : {"linear", "soft_l1", "huber"}
@@ -391,7 +398,8 @@ def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
         Most residual evaluations of the optimiser.
     substeps : int, optional
         Integration steps per log sample (default: a simulator log's own integration step,
-        else the log step over 0.02 s, at least 1).
+        else the log step over 0.02 s, and at least enough for a step no longer than the
+        fastest actuator's time constant).
     integrator : {"rk4", "euler"}
         The simulator's integrator.
     ftol : float

@@ -47,7 +47,8 @@ class CalLog:
         Initial actuator states (the applied values of the first sample where logged,
         else the first command).
     act0_known : bool
-        Whether ``act0`` comes from logged applied values (for every actuator).
+        Whether ``act0`` is exact (a simulator log without input noise); otherwise it is a
+        measured or guessed start, estimated with the initial state.
     x0 : ndarray (12,)
         Initial [eta, nu] from the first measured sample (zero where not measured).
     extra : dict
@@ -74,12 +75,19 @@ class CalLog:
 
 
 def _sim_step(meta) -> float | None:
-    """The simulator's integration step recorded in a simulator log's metadata."""
+    """The simulator's integration step recorded in a simulator log's metadata
+    (``dt_sim``, else ``dt`` over the ``decimation`` factor)."""
     try:
+        if "dt_sim" in meta:
+            return _positive(float(meta["dt_sim"]))
         dt = float(meta["dt"]) / int(meta.get("decimation", 1))
     except (KeyError, TypeError, ValueError, ZeroDivisionError):
         return None
-    return dt if np.isfinite(dt) and dt > 0 else None
+    return _positive(dt)
+
+
+def _positive(x: float) -> float | None:
+    return x if np.isfinite(x) and x > 0 else None
 
 
 def _is_sim_log(obj) -> bool:
@@ -135,8 +143,8 @@ def _from_sim_log(log, vehicle, outputs, name) -> CalLog:
     extra = {"y_clean": np.column_stack([clean[c] for c in chans])}
     return CalLog(name, dt, np.ascontiguousarray(log.commands[:, cols], dtype=float), y,
                   chans, np.array([STATE_NAMES.index(c) for c in chans]),
-                  np.asarray(log.u_meas[0, cols], dtype=float), x0, True, extra,
-                  _sim_step(log.meta))
+                  np.asarray(log.u_meas[0, cols], dtype=float), x0,
+                  log.u_meas is log.u_applied, extra, _sim_step(log.meta))
 
 
 def _strip_meas(c: str) -> str:
@@ -182,8 +190,8 @@ def _from_iodata(d, vehicle, outputs, name) -> CalLog:
         extra["y_clean"] = yc[:, [avail[c] for c in chans]]
     h_sim = _sim_step(d.meta) if d.meta.get("source") == "simulator log" else None
     return CalLog(name, float(d.dt), cmds, np.asarray(y, dtype=float), chans,
-                  np.array([STATE_NAMES.index(c) for c in chans]), act0, x0,
-                  len(applied) == len(act), extra, h_sim)
+                  np.array([STATE_NAMES.index(c) for c in chans]), act0, x0, False, extra,
+                  h_sim)
 
 
 def as_cal_logs(logs, vehicle, outputs=None, names=None) -> list[CalLog]:
