@@ -295,7 +295,8 @@ def test_robust_loss_resists_outliers():
 
 @pytest.mark.slow
 def test_monte_carlo_coverage_of_the_95_percent_intervals():
-    """Twenty 30 s logs with 30 dB output noise and process noise: the 95 % intervals
+    """Twenty 30 s logs with 30 dB errors-in-variables noise on inputs and outputs and
+    process noise: the 95 % intervals
     (estimate +- 1.96 sigma, Gauss-Newton with the residuals' colour) cover the true
     coefficients in >= 90 % of the 100 intervals."""
     factors = {"damping.linear[5]": 1.3, "added_mass.diagonal[5]": 0.75,
@@ -303,7 +304,8 @@ def test_monte_carlo_coverage_of_the_95_percent_intervals():
                "actuators.n.time_constant_s": 2.0}
     tr = _truth(factors)
     veh = with_coefficients(PRIOR, tr)
-    noise = NoiseSpec(process_std=[0.2, 0.2, 0.2, 0.002, 0.02, 0.02], output_snr_db=30.0)
+    noise = NoiseSpec(process_std=[0.2, 0.2, 0.2, 0.002, 0.02, 0.02], input_snr_db=30.0,
+                      output_snr_db=30.0)
     n, dt = 600, 0.05
     t = np.arange(n) * dt
     cmd = np.c_[np.where(t < 15, 1000.0, 1400.0), 0.15 * np.sign(np.sin(2 * np.pi * t / 10)),
