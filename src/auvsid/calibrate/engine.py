@@ -496,6 +496,10 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
                                  current=current, prior_weight=prior_weight, substeps=substeps,
                                  integrator=integrator)
     z0 = np.zeros(problem.n_params)
+    if free is None:  # the chosen columns of the probe's Jacobian at the prior
+        cols = [cands.index(n) for n in names]
+        J0 = np.hstack([Jc[:, cols], Jn])
+        problem._jac_cache = (z0.tobytes(), np.vstack([J0, problem._prior_rows()]))
     # identifiability at the prior: a free set the data cannot determine at all is refused
     Jd0 = _jac(problem, z0, jac_used)[: problem.n_data]
     Jc0, Jn0 = problem.coefficient_block(Jd0)
@@ -504,8 +508,9 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
         raise InputError(f"the logs cannot determine the free set at all ({', '.join(names)}): "
                          f"largest scaled singular value {ana0['singular_values'][0]:.3g} < 10; "
                          f"suggested: {suggest_manoeuvre(names[0], _fin_dofs(vehicle))}")
-    res = _solve(problem, z0, lambda z: _jac(problem, z, jac_used), loss, int(max_nfev),
-                 float(ftol))
+    # (a copy: with a robust loss the optimiser scales its Jacobian in place)
+    res = _solve(problem, z0, lambda z: _jac(problem, z, jac_used).copy(), loss,
+                 int(max_nfev), float(ftol))
     zhat = res.x
     Jfull = _jac(problem, zhat, jac_used)
     r_data = problem.data_residuals(zhat)
@@ -524,4 +529,12 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
 
 
 def _jac(problem, z, how):
-    return problem.jacobian_exact(z) if how == "exact" else problem.jacobian_fd(z)
+    """The Jacobian at z, computed once per point (the identifiability check at the prior,
+    the optimiser's first iterate and its last one share theirs)."""
+    key = np.asarray(z, dtype=float).tobytes()
+    cached = getattr(problem, "_jac_cache", None)
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    J = problem.jacobian_exact(z) if how == "exact" else problem.jacobian_fd(z)
+    problem._jac_cache = (key, J)
+    return J
