@@ -11,7 +11,11 @@ Two steps (docs/theory/narx.md):
    from the least-squares start (Ljung 1999, §4.2 "output-error model"; for polynomial
    models Paduart et al. 2010 refine the same way). The refined Θ is kept only if it
    lowers that criterion, so refinement never worsens what it minimises, and the stopping
-   reason is recorded in ``model_.provenance["refinement"]``.
+   reason is recorded in ``model_.provenance["refinement"]``. The Jacobian is analytic:
+   the forward sensitivities of the free run
+   (:func:`auvsid.kernels.narx.narx_free_run_sensitivity`), one extended run per
+   accepted point instead of one run per coefficient. With ``balance`` each output is
+   weighted by the inverse of its start error (several outputs).
 
 Several experiments (lists of arrays or of IOData, as for every estimator) share one Θ and
 one operating point (the pooled means); each experiment's initial past is its own measured
@@ -33,10 +37,15 @@ from auvsid.identify._base import (
     unpack_experiments,
     validate_experiments,
 )
-from auvsid.kernels.narx import narx_free_run, narx_regressors, narx_term_matrix
+from auvsid.kernels.narx import (
+    narx_free_run,
+    narx_free_run_sensitivity,
+    narx_regressors,
+    narx_term_matrix,
+)
 from auvsid.model.narx import NARXModel, _eval_terms
 
-__all__ = ["NARX", "output_error_residuals", "parity_mask"]
+__all__ = ["NARX", "output_error_jacobian", "output_error_residuals", "parity_mask"]
 
 #: free runs during refinement stop beyond this many identification spans (scaled units)
 REFINE_LIMIT = 5.0
@@ -85,6 +94,49 @@ def output_error_residuals(theta, P, Q, na, nb, nk, ws, zs, k0, limit, mask=None
             r = r * weights[e]
         out.append(r.ravel() / np.sqrt(max(z.shape[0] - k0, 1)))
     return np.concatenate(out)
+
+
+def output_error_jacobian(theta, P, Q, na, nb, nk, ws, zs, k0, limit, mask=None,
+                          weights=None):
+    """Residuals of :func:`output_error_residuals` and their analytic Jacobian.
+
+    The Jacobian is the forward sensitivity of each experiment's free run
+    (:func:`auvsid.kernels.narx.narx_free_run_sensitivity`) scaled as its residuals; rows
+    after a guard stop (a constant residual) are zero.
+
+    Parameters
+    ----------
+    As :func:`output_error_residuals`.
+
+    Returns
+    -------
+    r : ndarray, shape (Σ_e (N_e - k0) l,)
+    J : ndarray, shape (Σ_e (N_e - k0) l, n_free)
+    """
+    l = zs[0].shape[1]
+    if mask is None:
+        Theta = theta.reshape(-1, l)
+        free = np.arange(Theta.size, dtype=np.int64)
+    else:
+        Theta = np.zeros(mask.shape)
+        Theta[mask] = theta
+        free = np.flatnonzero(mask.ravel()).astype(np.int64)
+    Theta = np.ascontiguousarray(Theta)
+    rs, Js = [], []
+    for e, (w, z) in enumerate(zip(ws, zs, strict=True)):
+        x0 = _past_from_head(z, w, na, nb, nk)
+        Z, stop, S = narx_free_run_sensitivity(Theta, P, Q, na, nb, nk, w, x0,
+                                               np.ascontiguousarray(z[:k0]), limit, free)
+        r = Z[k0:] - z[k0:]
+        Se = S[k0:]
+        if stop >= 0:
+            r[stop - k0:] = limit
+        scale = np.full(l, 1.0 / np.sqrt(max(z.shape[0] - k0, 1)))
+        if weights is not None:
+            scale = scale * weights[e]
+        rs.append((r * scale).ravel())
+        Js.append((Se * scale[None, :, None]).reshape(-1, free.size))
+    return np.concatenate(rs), np.vstack(Js)
 
 
 def parity_mask(P, output_parity, input_parity, l, m, na, nb):
@@ -142,6 +194,17 @@ class NARX(BaseEstimator):
         prediction error) estimate.
     max_nfev : int
         Budget of criterion evaluations of the refinement.
+    balance : bool
+        Several outputs: weight each output's free-run error in the refinement by the
+        inverse of its mean square at the least-squares start (the maximum-likelihood
+        weighting for per-output error variances, fixed at the start), so that the
+        refinement does not trade the outputs the start already predicts well for the
+        one it predicts worst; the criterion minimised (and never worsened) is that
+        weighted one.
+    jacobian : {"analytic", "fd"}
+        Jacobian of the refinement: the forward sensitivities of the free run (one extended
+        run per point), or forward finite differences (one free run per coefficient and
+        point; the baseline).
     ridge : float >= 0
         Ridge penalty on the non-constant terms of the least-squares start, relative to
         the number of rows.
@@ -186,11 +249,15 @@ class NARX(BaseEstimator):
         "ridge": [Interval(Real, 0, None)],
         "output_parity": ["array-like", None],
         "input_parity": ["array-like", None],
+        "balance": ["boolean"],
+        "jacobian": [StrOptions({"analytic", "fd"})],
     }
 
     def __init__(self, na=2, nb=2, nk=0, *, degree=3, nonlinear_lags=1, input_degree=1,
                  cross=False, abs_terms=False, focus="simulation", max_nfev=100, ridge=0.0,
-                 output_parity=None, input_parity=None):
+                 output_parity=None, input_parity=None, balance=False, jacobian="analytic"):
+        self.balance = balance
+        self.jacobian = jacobian
         self.na = na
         self.nb = nb
         self.nk = nk
@@ -278,8 +345,18 @@ class NARX(BaseEstimator):
         refinement = {"focus": self.focus}
         opt = None
         if self.focus == "simulation":
-            free, refinement, opt = _refine(free, resid_args, self.cost_ls_, len(zs),
-                                            int(self.max_nfev))
+            refine_args, cost0 = resid_args, self.cost_ls_
+            if self.balance and l > 1:
+                # each output weighted by 1/V_c of the start's free-run error: the
+                # weighted least-squares step of the maximum-likelihood criterion
+                # Σ_c log V_c(θ) (Gaussian errors of unknown variance per output, Ljung
+                # 1999, §7.4), its weights taken at the start
+                refine_args = resid_args[:-1] + (_balanced_weights(r0, weights, l),)
+                cost0 = float(np.sum(output_error_residuals(free, *refine_args) ** 2)
+                              / len(zs))
+            free, refinement, opt = _refine(free, refine_args, cost0, len(zs),
+                                            int(self.max_nfev), self.jacobian)
+            refinement["balanced"] = bool(self.balance and l > 1)
             if mask is None:
                 Theta = free.reshape(-1, l)
             else:
@@ -339,18 +416,61 @@ def _masked_lstsq(Phi, T, lam, mask):
     return Theta
 
 
-def _refine(free, resid_args, cost0, n_exp, max_nfev):
-    """Output-error refinement of the free coefficients (trust-region reflective); keeps
-    the start if it is not better. Returns (free, info)."""
+def _balanced_weights(r0, weights, l):
+    """Per-experiment channel weights times 1/sqrt(V_c / mean V), V_c the mean squared
+    (weighted) start residual of output c over all experiments."""
+    v = np.mean(r0.reshape(-1, l) ** 2, axis=0)
+    bal = 1.0 / np.sqrt(np.maximum(v / np.mean(v), 1e-12))
+    return [w * bal for w in weights]
+
+
+class _Criterion:
+    """Residuals and analytic Jacobian of the output-error criterion from one sensitivity
+    run per point: the optimiser asks for the Jacobian at the point whose residuals it
+    has just accepted, and gets it without a second run."""
+
+    def __init__(self, resid_args):
+        self.args = resid_args
+        self.x = None
+        self.n_runs = 0
+
+    def _at(self, x):
+        if self.x is None or not np.array_equal(x, self.x):
+            self.r, self.J = output_error_jacobian(x, *self.args)
+            self.x = np.array(x, copy=True)
+            self.n_runs += 1
+
+    def residuals(self, x):
+        self._at(x)
+        return self.r
+
+    def jacobian(self, x):
+        self._at(x)
+        return self.J
+
+
+def _refine(free, resid_args, cost0, n_exp, max_nfev, jacobian="analytic"):
+    """Output-error refinement of the free coefficients (trust-region reflective, analytic
+    Jacobian by default); keeps the start if it is not better. Returns (free, info,
+    result)."""
     from scipy.optimize import least_squares
 
+    crit = _Criterion(resid_args)
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
-        res = least_squares(output_error_residuals, free, args=resid_args,
-                            method="trf", x_scale="jac", max_nfev=max_nfev)
+        if jacobian == "fd":  # the baseline: one free run per coefficient and point
+            res = least_squares(output_error_residuals, free, args=resid_args,
+                                method="trf", x_scale="jac", max_nfev=max_nfev)
+        else:                 # one sensitivity run per point
+            res = least_squares(crit.residuals, free, jac=crit.jacobian, method="trf",
+                                x_scale="jac", max_nfev=max_nfev)
     cost = float(np.sum(res.fun ** 2) / n_exp)
     info = {"focus": "simulation", "method": "trust-region reflective (scipy)",
-            "nfev": int(res.nfev), "status": int(res.status), "message": str(res.message),
+            "nfev": int(res.nfev), "njev": int(res.njev or 0),
+            "sensitivity_runs": crit.n_runs,
+            "jacobian": ("finite differences (scipy 2-point)" if jacobian == "fd" else
+                         "analytic (forward sensitivities)"),
+            "status": int(res.status), "message": str(res.message),
             "criterion_start": cost0, "criterion": min(cost, cost0)}
     if not (np.isfinite(cost) and cost < cost0):
         info["kept"] = "least-squares start (the refinement did not lower the criterion)"

@@ -31,6 +31,7 @@ from auvsid._numba import njit
 
 __all__ = [
     "narx_free_run",
+    "narx_free_run_sensitivity",
     "narx_regressors",
     "narx_term_matrix",
     "narx_terms",
@@ -270,3 +271,140 @@ def narx_free_run(Theta, P, Q, na, nb, nk, w, x0, z_head, limit):
                 wp[c] = w[k, c]
     x_end = np.concatenate((zp, wp))
     return Z, stop, x_end
+
+
+@njit
+def narx_free_run_sensitivity(Theta, P, Q, na, nb, nk, w, x0, z_head, limit, free):
+    """Free run (as :func:`narx_free_run`) and its forward sensitivities dẑ(k)/dθ.
+
+    θ are the coefficients ``Theta.ravel()[free]`` (C order: entry t l + c is Θ[t, c]).
+    Differentiating z(k) = Θᵀ φ(ρ(k)) along the run (the model's own lagged outputs are in
+    ρ; the measured head, the initial past and the inputs do not depend on θ):
+
+        ∂z_c(k)/∂Θ[t, c'] = δ_cc' φ_t(ρ(k)) + Σ_j G_cj(k) ∂ρ_j(k)/∂Θ[t, c'],
+        G_cj(k) = Σ_t Θ[t, c] ∂φ_t/∂ρ_j (ρ(k)),
+        ∂φ_t/∂ρ_j = (P_tj + Q_tj) ρ_j^(P_tj - 1) |ρ_j|^Q_tj ∏_(i≠j) ρ_i^P_ti |ρ_i|^Q_ti,
+
+    with ∂ρ(k)/∂θ the sensitivities of z(k-1), ..., z(k-na) (zero for the head samples and
+    for the input regressors): the forward sensitivity recursion of an output-error model
+    (Ljung 1999, §10.3, eq. 10.54; Paduart et al. 2010 for polynomial models). At and after
+    a guard stop the residual is a constant, so its rows are zero.
+
+    Parameters
+    ----------
+    Theta, P, Q, na, nb, nk, w, x0, z_head, limit
+        As :func:`narx_free_run`.
+    free : ndarray of int64, shape (n_free,)
+        Indices into ``Theta.ravel()`` of the coefficients to differentiate by.
+
+    Returns
+    -------
+    Z : ndarray, shape (N, l)
+    stop : int
+    S : ndarray, shape (N, l, n_free)
+        S[k, c, i] = ∂z_c(k)/∂θ_i (zero from the stop sample on).
+
+    Examples
+    --------
+    >>> P, Q = narx_term_matrix(1, 1, 1, 1)           # z(k) = θ0 + θ1 z(k-1) + θ2 w(k)
+    >>> Th = np.array([[0.0], [0.5], [1.0]])
+    >>> Z, stop, S = narx_free_run_sensitivity(Th, P, Q, 1, 1, 0, np.ones((3, 1)),
+    ...     np.zeros(1), np.zeros((0, 1)), np.full(1, np.inf), np.arange(3))
+    >>> S[:, 0, 1].tolist()                            # ∂z/∂θ1 = z(k-1) + θ1 ∂z(k-1)/∂θ1
+    [0.0, 1.0, 2.0]
+    """
+    N, m = w.shape
+    n_terms, l = Theta.shape
+    d = max(nk + nb - 1, 0)
+    n_reg = l * na + m * nb
+    n_out = l * na
+    n_free = free.shape[0]
+    zp = x0[:n_out].copy()                   # z(k-1), ..., z(k-na)
+    wp = x0[n_out: n_out + m * d].copy()     # w(k-1), ..., w(k-d)
+    Sp = np.zeros((n_out, n_free))           # ∂[z(k-1), ..., z(k-na)]/∂θ
+    Z = np.full((N, l), np.nan)
+    S = np.zeros((N, l, n_free))
+    rho = np.empty(n_reg)
+    phi = np.empty(n_terms)
+    dphi = np.empty((n_terms, n_out))        # ∂φ_t/∂ρ_j, output regressors only
+    G = np.empty((l, n_out))
+    stop = -1
+    n_head = z_head.shape[0]
+    for k in range(N):
+        rho[:n_out] = zp
+        for j in range(nb):
+            lag = nk + j
+            for c in range(m):
+                rho[n_out + j * m + c] = w[k, c] if lag == 0 else wp[(lag - 1) * m + c]
+        if k < n_head:
+            for c in range(l):
+                Z[k, c] = z_head[k, c]
+            # a measured sample: its sensitivity is zero (S[k] stays 0)
+        else:
+            narx_terms(rho, P, Q, phi)
+            bad = False
+            for c in range(l):
+                acc = 0.0
+                for t in range(n_terms):
+                    acc += Theta[t, c] * phi[t]
+                if not np.isfinite(acc) or abs(acc) > limit[c]:
+                    bad = True
+                Z[k, c] = acc
+            if bad:
+                for c in range(l):
+                    Z[k, c] = np.nan
+                stop = k
+                break
+            # ∂φ_t/∂ρ_j: the j-th factor differentiated, the others kept
+            for t in range(n_terms):
+                for j in range(n_out):
+                    p = P[t, j]
+                    q = Q[t, j]
+                    if p == 0 and q == 0:
+                        dphi[t, j] = 0.0
+                        continue
+                    x = rho[j]
+                    if p > 0:   # d/dx x^p |x|^q = (p + q) x^(p-1) |x|^q
+                        v = (p + q) * x ** (p - 1) * abs(x) ** q
+                    else:       # d/dx |x|^q = q |x|^(q-1) sign(x)
+                        v = q * abs(x) ** (q - 1) * np.sign(x)
+                    for i in range(n_reg):
+                        if i != j:
+                            if P[t, i]:
+                                v *= rho[i] ** P[t, i]
+                            if Q[t, i]:
+                                v *= abs(rho[i]) ** Q[t, i]
+                    dphi[t, j] = v
+            # G = Θᵀ ∂φ/∂ρ (l, n_out)
+            for c in range(l):
+                for j in range(n_out):
+                    acc = 0.0
+                    for t in range(n_terms):
+                        acc += Theta[t, c] * dphi[t, j]
+                    G[c, j] = acc
+            # S(k) = G Sρ(k) + the direct term φ_t at (t, c)
+            for c in range(l):
+                for i in range(n_free):
+                    acc = 0.0
+                    for j in range(n_out):
+                        acc += G[c, j] * Sp[j, i]
+                    S[k, c, i] = acc
+            for i in range(n_free):
+                t = free[i] // l
+                c = free[i] - t * l
+                S[k, c, i] += phi[t]
+        # shift the past and its sensitivity: x(k+1) = [z(k), z(k-1), ...]
+        for i in range(l * (na - 1) - 1, -1, -1):
+            zp[i + l] = zp[i]
+            for f in range(n_free):
+                Sp[i + l, f] = Sp[i, f]
+        for c in range(l):
+            zp[c] = Z[k, c]
+            for f in range(n_free):
+                Sp[c, f] = S[k, c, f]
+        if d > 0:
+            for i in range(m * (d - 1) - 1, -1, -1):
+                wp[i + m] = wp[i]
+            for c in range(m):
+                wp[c] = w[k, c]
+    return Z, stop, S
