@@ -21,18 +21,21 @@ Method. Each stage evaluates the right-hand side with :func:`auvsid.sim.dynamics
 (the value) and, from the intermediate values it leaves in its scratch memory (the relative
 velocity nu_r and the generalized force sum f), the hand-derived local Jacobian of every term
 of :func:`auvsid.sim.dynamics.rhs_nu_w`: a small dense matrix A = df/dz with
-z = [nu_r (6), U, phi, theta, sat(act) (n_act)], and the lanes of the active parameters
-(df/dp dp, only the rows of dp that are nonzero in some direction). The state Jacobian of
-nu_dot is then M^-1 A composed with dz/dx (scalar work, independent of k), and the k lanes
-advance by one small dense product per stage: the cost per direction is a few multiply-adds
-per nonzero Jacobian entry in contiguous, vectorisable lane loops, while every transcendental
-function and every branch of the model is evaluated once per stage for all directions. The
-alternative, multi-lane dual numbers through the term kernels, carries k lanes through every
-elementary operation (the cross-flow strips alone are ~100 of them per evaluation) and was
-measured slower than the finite-difference Jacobian it replaces for k of a few tens; the
-measurement of this module against the forward-difference Jacobian (k + 1 runs of
-:func:`auvsid.sim.integrate.simulate`) is ``bench/sensitivity.py``
-(``bench/results/sensitivity.json``).
+z = [nu_r (6), U, phi, theta, sat(act) (n_act)], and the force lanes of the parameters that
+have a direction (df/dp dp, through M^-1 straight into the nu_dot lanes; dp is stored by its
+nonzero entries, since a coefficient's direction is usually nonzero in one lane). The state
+Jacobian of nu_dot is then M^-1 A composed with dz/dx (scalar work, independent of k), and
+the k lanes advance by one small dense product per stage, in contiguous lane loops: every
+transcendental function and every branch of the model is evaluated once per stage for all
+directions. Multi-lane dual numbers through the term kernels were not chosen: they carry k
+lanes through every elementary operation of the right-hand side (the cross-flow strips alone
+are about a hundred per evaluation), about as many lane operations per direction as one more
+run of the simulator costs, where the Jacobian route's lane work is the nonzero entries of
+the stage Jacobian. The measurement is ``bench/sensitivity.py``
+(``bench/results/sensitivity.json``): the time of these sensitivities against the
+forward-difference Jacobian (k + 1 runs of :func:`auvsid.sim.integrate.simulate`) of the
+same log, and the time with a single direction, which separates the per-stage Jacobian
+(fixed) cost from the per-direction cost.
 
 Directions. ``dp`` (len(p), k) is in the space of the flat kernel parameter vector
 (:mod:`auvsid.sim.layout`): a direction along a vehicle-file coefficient is the derivative of
@@ -88,12 +91,33 @@ _C_ACT = 9  # applied (saturated) actuator values follow
 
 
 @njit(inline="always")
-def _acc(G, i, c, amap, idx, dpr):
-    """G[i, :] += c * dp[idx, :] when parameter entry ``idx`` has a nonzero direction."""
+def _acc(p, G, i, c, amap, idx, dpr):
+    """Add the force lanes f_i += c dp[idx, :] as nu_dot lanes: G[6:12, :] += M^-1[:, i] c
+    dp[idx, :] (G the stage's dxdot (nx, k)), when parameter entry ``idx`` has a direction.
+
+    ``dpr`` = (ptr, lane, val): the nonzero entries of dp's active rows by row (compressed
+    rows; a coefficient's direction is usually nonzero in one lane only), ``amap[idx]`` the
+    row of entry ``idx`` or -1."""
     r = amap[idx]
     if r >= 0 and c != 0.0:
-        for l in range(G.shape[1]):
-            G[i, l] += c * dpr[r, l]
+        ptr, lane, val = dpr
+        m = Ix.MINV + i
+        for q in range(ptr[r], ptr[r + 1]):
+            l = lane[q]
+            cv = c * val[q]
+            for i2 in range(6):
+                G[6 + i2, l] += p[m + 6 * i2] * cv
+
+
+@njit(inline="always")
+def _acc_dense(p, G, i, c, L):
+    """G[6:12, :] += M^-1[:, i] c L (a dense lane row L (k,), e.g. of a thrust)."""
+    m = Ix.MINV + i
+    for l in range(L.shape[0]):
+        cv = c * L[l]
+        if cv != 0.0:
+            for i2 in range(6):
+                G[6 + i2, l] += p[m + 6 * i2] * cv
 
 
 @njit(inline="always")
@@ -101,8 +125,9 @@ def _lane(L, c, amap, idx, dpr):
     """L[:] += c * dp[idx, :] (a scalar lane row, e.g. of a thrust); returns whether added."""
     r = amap[idx]
     if r >= 0 and c != 0.0:
-        for l in range(L.shape[0]):
-            L[l] += c * dpr[r, l]
+        ptr, lane, val = dpr
+        for q in range(ptr[r], ptr[r + 1]):
+            L[lane[q]] += c * val[q]
         return True
     return False
 
@@ -245,17 +270,15 @@ def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
                 if p[e] == TERM_THRUST:  # f_i += T c
                     gv[i] += c * th_v
                     A[i, _C_U] += c * th_U
-                    _acc(G, i, thrust, amap, e + 2, dpr)
+                    _acc(p, G, i, thrust, amap, e + 2, dpr)
                     if anyl:
-                        for l in range(G.shape[1]):
-                            G[i, l] += c * LT[l]
+                        _acc_dense(p, G, i, c, LT)
                 else:  # f_i += Q c
                     gv[i] += c * tq_v
                     A[i, _C_U] += c * tq_U
-                    _acc(G, i, torque, amap, e + 2, dpr)
+                    _acc(p, G, i, torque, amap, e + 2, dpr)
                     if anyl:
-                        for l in range(G.shape[1]):
-                            G[i, l] += c * LQ[l]
+                        _acc_dense(p, G, i, c, LQ)
         else:
             # fin: q = u_r^2 (+ (n_y v_r)^2 + (n_z w_r)^2); f_i += c q d (lift), c q d^2 (drag)
             q_ur = 2.0 * ur
@@ -282,24 +305,24 @@ def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
                 if p[e] == TERM_DRAG:
                     f_q = c * v * v  # d(c q d^2)/dq
                     gv[i] += 2.0 * c * qd * v  # d(c q d^2)/dd
-                    _acc(G, i, qd * v * v, amap, e + 2, dpr)  # d/dc
+                    _acc(p, G, i, qd * v * v, amap, e + 2, dpr)  # d/dc
                 else:
                     f_q = c * v  # d(c q d)/dq
                     gv[i] += c * qd  # d(c q d)/dd
-                    _acc(G, i, qd * v, amap, e + 2, dpr)
+                    _acc(p, G, i, qd * v, amap, e + 2, dpr)
                 A[i, 0] += f_q * q_ur
                 A[i, 1] += f_q * q_vr
                 A[i, 2] += f_q * q_wr
                 if q_ny != 0.0:
-                    _acc(G, i, f_q * q_ny, amap, o + A_H + 1, dpr)
+                    _acc(p, G, i, f_q * q_ny, amap, o + A_H + 1, dpr)
                 if q_nz != 0.0:
-                    _acc(G, i, f_q * q_nz, amap, o + A_H + 2, dpr)
+                    _acc(p, G, i, f_q * q_nz, amap, o + A_H + 2, dpr)
         if lim < 0:
             for i in range(6):
                 A[i, _C_ACT + a] += gv[i]
         else:  # clipped: the applied value moves with its limit only
             for i in range(6):
-                _acc(G, i, gv[i], amap, lim, dpr)
+                _acc(p, G, i, gv[i], amap, lim, dpr)
 
 
 @njit(inline="always")
@@ -438,7 +461,7 @@ def _jac_m2c(p, off, nr, use_mask, active, A, G, amap, dpr, P):
             idx = off + 6 * r + j
             if amap[idx] >= 0:
                 for i in range(6):
-                    _acc(G, i, -P[i, r] * nr[j], amap, idx, dpr)
+                    _acc(p, G, i, -P[i, r] * nr[j], amap, idx, dpr)
 
 
 @njit(inline="always")
@@ -455,8 +478,8 @@ def _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr):
             dd = d * ex
             A[i, i] -= dd  # df_i/dnu_r,i = -D_i e^{-k U_r}
             gUr[i] += kf * dd * nr[i]  # df_i/dU_r = k D_i e^{-k U_r} nu_r,i
-            _acc(G, i, -ex * nr[i], amap, Ix.D_LIN + i, dpr)  # df_i/dD_i
-            _acc(G, i, Ur * dd * nr[i], amap, Ix.D_FADE + i, dpr)  # df_i/dk_i
+            _acc(p, G, i, -ex * nr[i], amap, Ix.D_LIN + i, dpr)  # df_i/dD_i
+            _acc(p, G, i, Ur * dd * nr[i], amap, Ix.D_FADE + i, dpr)  # df_i/dk_i
     # quadratic f_i += F nu_a nu_b, F nu_a |nu_a| (Prestero 2001, §4.8)
     o = int(p[Ix.Q_LIST])
     e = o + 6
@@ -468,10 +491,10 @@ def _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr):
                 b = int(p[e + 2])
                 A[i, j] += c * nr[b]  # d(F nu_j nu_b)/dnu_j
                 A[i, b] += c * nr[j]  # ... /dnu_b (j == b: 2 F nu_j)
-                _acc(G, i, nr[j] * nr[b], amap, e + 3, dpr)
+                _acc(p, G, i, nr[j] * nr[b], amap, e + 3, dpr)
             else:
                 A[i, j] += 2.0 * c * abs(nr[j])  # d(F nu|nu|)/dnu = 2 F |nu|
-                _acc(G, i, nr[j] * abs(nr[j]), amap, e + 3, dpr)
+                _acc(p, G, i, nr[j] * abs(nr[j]), amap, e + 3, dpr)
             e += 4
     # hull lift and drag (Beard and McLain 2012): alpha = atan2(w_r, u_r), C_L = C_La alpha,
     # C_D = C_D0 + K C_L^2, F_D = hs U_r^2 C_D, F_L = hs U_r^2 C_L,
@@ -506,16 +529,16 @@ def _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr):
         gUr[0] += -ca * fd_u + sa * fl_u
         gUr[2] += -sa * fd_u - ca * fl_u
         # parameters: hs (F_D/hs, F_L/hs), C_D0 (hs U^2), K (hs U^2 C_L^2), C_La (alpha)
-        _acc(G, 0, -ca * q2 * cd + sa * q2 * cl, amap, Ix.LIFT_HALF_RHO_S, dpr)
-        _acc(G, 2, -sa * q2 * cd - ca * q2 * cl, amap, Ix.LIFT_HALF_RHO_S, dpr)
-        _acc(G, 0, -ca * hs * q2, amap, Ix.LIFT_CD0, dpr)
-        _acc(G, 2, -sa * hs * q2, amap, Ix.LIFT_CD0, dpr)
-        _acc(G, 0, -ca * hs * q2 * cl * cl, amap, Ix.LIFT_K_INDUCED, dpr)
-        _acc(G, 2, -sa * hs * q2 * cl * cl, amap, Ix.LIFT_K_INDUCED, dpr)
+        _acc(p, G, 0, -ca * q2 * cd + sa * q2 * cl, amap, Ix.LIFT_HALF_RHO_S, dpr)
+        _acc(p, G, 2, -sa * q2 * cd - ca * q2 * cl, amap, Ix.LIFT_HALF_RHO_S, dpr)
+        _acc(p, G, 0, -ca * hs * q2, amap, Ix.LIFT_CD0, dpr)
+        _acc(p, G, 2, -sa * hs * q2, amap, Ix.LIFT_CD0, dpr)
+        _acc(p, G, 0, -ca * hs * q2 * cl * cl, amap, Ix.LIFT_K_INDUCED, dpr)
+        _acc(p, G, 2, -sa * hs * q2 * cl * cl, amap, Ix.LIFT_K_INDUCED, dpr)
         fd_c = hs * q2 * 2.0 * kin * cl * alpha  # dF_D/dC_La
         fl_c = hs * q2 * alpha  # dF_L/dC_La
-        _acc(G, 0, -ca * fd_c + sa * fl_c, amap, Ix.LIFT_CL_ALPHA, dpr)
-        _acc(G, 2, -sa * fd_c - ca * fl_c, amap, Ix.LIFT_CL_ALPHA, dpr)
+        _acc(p, G, 0, -ca * fd_c + sa * fl_c, amap, Ix.LIFT_CL_ALPHA, dpr)
+        _acc(p, G, 2, -sa * fd_c - ca * fl_c, amap, Ix.LIFT_CL_ALPHA, dpr)
     # cross-flow (strip theory): Y = -c sum (v_r + x r)|v_r + x r|, N = -c sum x (...)|...|,
     # x_i = x_0 + i dx
     cf = p[Ix.CF_COEF]
@@ -552,16 +575,16 @@ def _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr):
                 sxi += s * 2.0 * abs(vx) * x
                 ui += s * abs(vx) * vx
                 x += step
-            _acc(G, 1, -cf * r * si, amap, Ix.CF_DX, dpr)
-            _acc(G, 5, -cf * (ui + r * sxi), amap, Ix.CF_DX, dpr)
+            _acc(p, G, 1, -cf * r * si, amap, Ix.CF_DX, dpr)
+            _acc(p, G, 5, -cf * (ui + r * sxi), amap, Ix.CF_DX, dpr)
         A[1, 1] -= cf * s1
         A[1, 5] -= cf * sx
         A[5, 1] -= cf * sx
         A[5, 5] -= cf * sxx
-        _acc(G, 1, -u0, amap, Ix.CF_COEF, dpr)
-        _acc(G, 5, -ux, amap, Ix.CF_COEF, dpr)
-        _acc(G, 1, -cf * r * s1, amap, Ix.CF_X0, dpr)  # dvx_i/dx_0 = r
-        _acc(G, 5, -cf * (u0 + r * sx), amap, Ix.CF_X0, dpr)
+        _acc(p, G, 1, -u0, amap, Ix.CF_COEF, dpr)
+        _acc(p, G, 5, -ux, amap, Ix.CF_COEF, dpr)
+        _acc(p, G, 1, -cf * r * s1, amap, Ix.CF_X0, dpr)  # dvx_i/dx_0 = r
+        _acc(p, G, 5, -cf * (u0 + r * sx), amap, Ix.CF_X0, dpr)
 
 
 @njit(inline="always")
@@ -609,23 +632,18 @@ def _jac_restoring(p, sph, cph, sth, cth, A, G, amap, dpr):
             dwb, dxw, dyw, dzw = 0.0, 0.0, -B, 0.0
         else:
             dwb, dxw, dyw, dzw = 0.0, 0.0, 0.0, -B
-        _acc(G, 0, -dwb * sth, amap, idx, dpr)
-        _acc(G, 1, dwb * cth * sph, amap, idx, dpr)
-        _acc(G, 2, dwb * cth * cph, amap, idx, dpr)
-        _acc(G, 3, dyw * cth * cph - dzw * cth * sph, amap, idx, dpr)
-        _acc(G, 4, -dzw * sth - dxw * cth * cph, amap, idx, dpr)
-        _acc(G, 5, dxw * cth * sph + dyw * sth, amap, idx, dpr)
+        _acc(p, G, 0, -dwb * sth, amap, idx, dpr)
+        _acc(p, G, 1, dwb * cth * sph, amap, idx, dpr)
+        _acc(p, G, 2, dwb * cth * cph, amap, idx, dpr)
+        _acc(p, G, 3, dyw * cth * cph - dzw * cth * sph, amap, idx, dpr)
+        _acc(p, G, 4, -dzw * sth - dxw * cth * cph, amap, idx, dpr)
+        _acc(p, G, 5, dxw * cth * sph + dyw * sth, amap, idx, dpr)
 
 
 @njit(inline="always")
-def _kin_jacobian(eta, nu, K):
-    """d eta_dot / d[phi, theta, psi, nu (6)] into K (6, 9) (Fossen 2021 eq. 2.40, zyx)."""
-    cph = math.cos(eta[3])
-    sph = math.sin(eta[3])
-    cth = math.cos(eta[4])
-    sth = math.sin(eta[4])
-    cps = math.cos(eta[5])
-    sps = math.sin(eta[5])
+def _kin_jacobian(sph, cph, sth, cth, sps, cps, nu, K):
+    """d eta_dot / d[phi, theta, psi, nu (6)] into K (6, 9) (Fossen 2021 eq. 2.40, zyx), from
+    the sines and cosines of the Euler angles."""
     u = nu[0]
     v = nu[1]
     w = nu[2]
@@ -718,8 +736,8 @@ def _kin_lanes(K, deta, dnu, out):
 
 
 @njit
-def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
-           xdot, dxdot, work, A, Jn, G, P, K, gv, gUr, LT, LQ):
+def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
+           xdot, dxdot, work, A, Jn, P, K, gv, gUr, LT, LQ):
     """Right-hand side xdot = f(x) (bitwise :func:`auvsid.sim.dynamics.deriv_w`) and its
     derivative dxdot (nx, k) = f_x dx + f_p dp + f_c dcurrent for the lanes dx (nx, k)."""
     nx = x.shape[0]
@@ -739,12 +757,16 @@ def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
         gUr[i] = 0.0
         for c in range(A.shape[1]):
             A[i, c] = 0.0
+    for i in range(6, 12):
         for l in range(nl):
-            G[i, l] = 0.0
+            dxdot[i, l] = 0.0  # the nu_dot lanes, accumulated from here on
+    G = dxdot
     sph = math.sin(x[3])
     cph = math.cos(x[3])
     sth = math.sin(x[4])
     cth = math.cos(x[4])
+    sps = math.sin(x[5])
+    cps = math.cos(x[5])
     # ---- df/dz and the parameter lanes, term by term (rhs_nu_w's order)
     _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ)
     _jac_m2c(p, Ix.MRB, nr, False, flags[0] != 0, A, G, amap, dpr, P)
@@ -762,15 +784,17 @@ def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
     # v_c = -c_N sin psi + c_E cos psi: du_c/dpsi = v_c, dv_c/dpsi = -u_c
     r_ = x[11]
     if hascur:
-        cps = math.cos(x[5])
-        sps = math.sin(x[5])
         for i in range(6):
             # df/dc_N = -A[:, 0] cos psi + A[:, 1] sin psi; df/dc_E = -A[:, 0] sin psi
-            # - A[:, 1] cos psi
+            # - A[:, 1] cos psi (through M^-1 into the lanes that move the current)
             gN = -A[i, 0] * cps + A[i, 1] * sps
             gE = -A[i, 0] * sps - A[i, 1] * cps
-            for l in range(nl):
-                G[i, l] += gN * dcur[0, l] + gE * dcur[1, l]
+            m = Ix.MINV + i
+            for q in range(clanes.shape[0]):
+                l = clanes[q]
+                fc = gN * dcur[0, l] + gE * dcur[1, l]
+                for i2 in range(6):
+                    dxdot[6 + i2, l] += p[m + 6 * i2] * fc
     # ---- nu_dot = M^-1 f + [r v_c, -r u_c, 0, 0, 0, 0]: state Jacobian Jn (6, nx) of the
     # columns 3.. (positions feed nothing), from df/dx = A dz/dx
     minv = Ix.MINV
@@ -802,34 +826,17 @@ def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
     Jn[0, 5] += -r_ * uc  # r dv_c/dpsi
     Jn[1, 11] -= uc  # d(-r u_c)/dr
     Jn[1, 5] -= r_ * vcb
-    # ---- lanes of nu_dot: M^-1 G + dM^-1 f + (turn of the current) + Jn dx, six rows per
-    # pass over a lane row (no row views: each view costs a reference count)
-    for l in range(nl):
-        for i in range(6):
-            dxdot[6 + i, l] = 0.0
-    for j in range(6):
-        m0 = p[minv + j]
-        m1 = p[minv + 6 + j]
-        m2 = p[minv + 12 + j]
-        m3 = p[minv + 18 + j]
-        m4 = p[minv + 24 + j]
-        m5 = p[minv + 30 + j]
-        for l in range(nl):
-            g = G[j, l]
-            dxdot[6, l] += m0 * g
-            dxdot[7, l] += m1 * g
-            dxdot[8, l] += m2 * g
-            dxdot[9, l] += m3 * g
-            dxdot[10, l] += m4 * g
-            dxdot[11, l] += m5 * g
+    # ---- lanes of nu_dot: (M^-1 df/dp dp, added above) + dM^-1 f + (turn of the current)
+    # + Jn dx, six rows per pass over a lane row (no row views: each costs a reference count)
     if flags[2] != 0:  # d(M^-1)_ij f_j
         for i in range(6):
             for j in range(6):
                 rr = amap[minv + 6 * i + j]
                 if rr >= 0:
                     fj = F[j]
-                    for l in range(nl):
-                        dxdot[6 + i, l] += fj * dpr[rr, l]
+                    ptr, lane, val = dpr
+                    for q in range(ptr[rr], ptr[rr + 1]):
+                        dxdot[6 + i, lane[q]] += fj * val[q]
     for c in range(3, nx):
         j0 = Jn[0, c]
         j1 = Jn[1, c]
@@ -848,14 +855,13 @@ def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
             dxdot[10, l] += j4 * d
             dxdot[11, l] += j5 * d
     if hascur:
-        cps = math.cos(x[5])
-        sps = math.sin(x[5])
         # r v_c: dv_c/dc_N = -sin psi, dv_c/dc_E = cos psi; -r u_c: du_c/dc_N = cos psi, ...
-        for l in range(nl):
+        for q in range(clanes.shape[0]):
+            l = clanes[q]
             dxdot[6, l] += r_ * (-sps * dcur[0, l] + cps * dcur[1, l])
             dxdot[7, l] -= r_ * (cps * dcur[0, l] + sps * dcur[1, l])
     # ---- kinematics
-    _kin_jacobian(x[0:6], x[6:12], K)
+    _kin_jacobian(sph, cph, sth, cth, sps, cps, x[6:12], K)
     _kin_lanes(K, dx[0:6], dx[6:12], dxdot[0:6])
     # ---- actuator lags act_dot = (cmd - act) / T: d = -d act / T - (cmd - act) / T^2 dT
     for a in range(na):
@@ -867,8 +873,9 @@ def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
         r = amap[o + A_T]
         if r >= 0:
             cT = -(cmd[a] - x[12 + a]) / (T * T)
-            for l in range(nl):
-                dxdot[12 + a, l] += cT * dpr[r, l]
+            ptr, lane, val = dpr
+            for q in range(ptr[r], ptr[r + 1]):
+                dxdot[12 + a, lane[q]] += cT * val[q]
 
 
 @njit(inline="always")
@@ -889,13 +896,17 @@ def _saturate(p, x, dx, amap, dpr):
             x[12 + a] = lo
         else:
             continue
-        r = amap[lim]
         for l in range(nl):
-            dx[12 + a, l] = dpr[r, l] if r >= 0 else 0.0
+            dx[12 + a, l] = 0.0
+        r = amap[lim]
+        if r >= 0:
+            ptr, lane, val = dpr
+            for q in range(ptr[r], ptr[r + 1]):
+                dx[12 + a, lane[q]] = val[q]
 
 
 @njit
-def _run(p, method, h, substeps, x0, dx0, cmds, vc, bc, cN, cE, dcur, hascur, taud,
+def _run(p, method, h, substeps, x0, dx0, cmds, vc, bc, cN, cE, dcur, clanes, hascur, taud,
          amap, dpr, flags, x_out, s_out):
     """The whole run: values into x_out (n, nx), lanes into s_out (n, nx, k)."""
     nx = x0.shape[0]
@@ -918,7 +929,6 @@ def _run(p, method, h, substeps, x0, dx0, cmds, vc, bc, cN, cE, dcur, hascur, ta
     work = np.empty(18)
     A = np.empty((6, _C_ACT + max(na, 1)))
     Jn = np.empty((6, nx))
-    G = np.empty((6, nl))
     P = np.empty((6, 6))
     K = np.empty((6, 9))
     gv = np.empty(6)
@@ -940,13 +950,14 @@ def _run(p, method, h, substeps, x0, dx0, cmds, vc, bc, cN, cE, dcur, hascur, ta
             if method == EULER:
                 # Fossen's PVS step: nu, act by Euler; eta by Euler with R, T at eta_k on
                 # nu_{k+1} (integrate._euler)
-                _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
-                       k1, d1, work, A, Jn, G, P, K, gv, gUr, LT, LQ)
+                _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
+                       k1, d1, work, A, Jn, P, K, gv, gUr, LT, LQ)
                 for i in range(6, nx):
                     x[i] += h * k1[i]
                     for l in range(nl):
                         dx[i, l] += h * d1[i, l]
-                _kin_jacobian(x[0:6], x[6:12], K)
+                _kin_jacobian(math.sin(x[3]), math.cos(x[3]), math.sin(x[4]), math.cos(x[4]),
+                              math.sin(x[5]), math.cos(x[5]), x[6:12], K)
                 _kin_lanes(K, dx[0:6], dx[6:12], dkin)
                 kinematics(x[0:6], x[6:12], kin)
                 for i in range(6):
@@ -956,29 +967,29 @@ def _run(p, method, h, substeps, x0, dx0, cmds, vc, bc, cN, cE, dcur, hascur, ta
                 continue
             # RK4 (integrate._rk4), the same expressions for the values; lanes rows 0-2
             # of the stage states are not needed (positions feed nothing)
-            _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
-                   k1, d1, work, A, Jn, G, P, K, gv, gUr, LT, LQ)
+            _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
+                   k1, d1, work, A, Jn, P, K, gv, gUr, LT, LQ)
             for i in range(nx):
                 xt[i] = x[i] + 0.5 * h * k1[i]
             for i in range(3, nx):
                 for l in range(nl):
                     dxt[i, l] = dx[i, l] + h2 * d1[i, l]
-            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
-                   k2, d2, work, A, Jn, G, P, K, gv, gUr, LT, LQ)
+            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
+                   k2, d2, work, A, Jn, P, K, gv, gUr, LT, LQ)
             for i in range(nx):
                 xt[i] = x[i] + 0.5 * h * k2[i]
             for i in range(3, nx):
                 for l in range(nl):
                     dxt[i, l] = dx[i, l] + h2 * d2[i, l]
-            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
-                   k3, d3, work, A, Jn, G, P, K, gv, gUr, LT, LQ)
+            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
+                   k3, d3, work, A, Jn, P, K, gv, gUr, LT, LQ)
             for i in range(nx):
                 xt[i] = x[i] + h * k3[i]
             for i in range(3, nx):
                 for l in range(nl):
                     dxt[i, l] = dx[i, l] + h * d3[i, l]
-            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, hascur, td, amap, dpr, flags,
-                   k4, d4, work, A, Jn, G, P, K, gv, gUr, LT, LQ)
+            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
+                   k4, d4, work, A, Jn, P, K, gv, gUr, LT, LQ)
             for i in range(nx):
                 x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
                 for l in range(nl):
@@ -1094,6 +1105,7 @@ def simulate_sensitivity(p, dp, x0, dx0, cmds, h, *, current=None, dcurrent=None
     hascur = dcurrent is not None and np.any(np.asarray(dcurrent) != 0.0)
     dcur = np.zeros((2, k)) if dcurrent is None else _as2("dcurrent", dcurrent, (2, k))
     cur = np.zeros(2) if current is None else _as2("current", current, (2,))
+    clanes = np.flatnonzero(np.any(dcur != 0.0, axis=0)).astype(np.int64)
     if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
         raise InputError(f"substeps must be a positive integer, got {substeps!r}")
     if not (np.isfinite(h) and h > 0):
@@ -1111,7 +1123,12 @@ def simulate_sensitivity(p, dp, x0, dx0, cmds, h, *, current=None, dcurrent=None
     rows = np.flatnonzero(np.any(dp != 0.0, axis=1))
     amap = np.full(p.shape[0], -1, dtype=np.int64)
     amap[rows] = np.arange(rows.size)
-    dpr = np.ascontiguousarray(dp[rows]) if rows.size else np.zeros((1, k))
+    sub = dp[rows]
+    nz = sub != 0.0
+    ptr = np.zeros(rows.size + 1, dtype=np.int64)
+    ptr[1:] = np.cumsum(nz.sum(axis=1))
+    lane = np.nonzero(nz)[1].astype(np.int64)  # row-major: grouped by row, lanes ascending
+    dpr = (ptr, np.ascontiguousarray(lane), np.ascontiguousarray(sub[nz]))
     act = amap >= 0
     flags = np.array([act[Ix.MRB:Ix.MRB + 36].any(), act[Ix.MA:Ix.MA + 36].any(),
                       act[Ix.MINV:Ix.MINV + 36].any()], dtype=np.int64)
@@ -1121,7 +1138,7 @@ def simulate_sensitivity(p, dp, x0, dx0, cmds, h, *, current=None, dcurrent=None
     x_out = np.empty((n, nx))
     s_out = np.empty((n, nx, k))
     _run(p, int(method), float(h) / int(substeps), int(substeps), x0, dx0, cmds, vc, bc,
-         cN, cE, dcur, bool(hascur), taud, amap, dpr, flags, x_out, s_out)
+         cN, cE, dcur, clanes, bool(hascur), taud, amap, dpr, flags, x_out, s_out)
     return x_out, s_out
 
 
