@@ -150,6 +150,23 @@ def test_iodata_route_equals_log_route():
     assert b.nuisance["log0"]["estimated_x0"][-3:] == ["act.n", "act.delta_r", "act.delta_s"]
 
 
+def test_constant_current_is_estimated_per_log():
+    free = ["damping.linear[5]", "actuators.delta_r.C_L_delta"]
+    tr = _truth({free[0]: 1.3, free[1]: 0.8})
+    veh = with_coefficients(PRIOR, tr)
+    speed, towards = 0.3, 0.6
+    logs = [Simulator(veh, dt=0.05, current=(speed, towards)).run(manoeuvre(s, 20.0),
+                                                                   nu0=NU0, eta0=ETA0)
+            for s in (5, 6)]
+    cal = calibrate(logs, PRIOR, free, current=True)
+    for n in free:
+        assert cal.estimates[n] == pytest.approx(tr[n], rel=1e-5)
+    for lg in ("log0", "log1"):
+        c_n, c_e = cal.nuisance[lg]["current_north_east"]
+        assert (c_n, c_e) == pytest.approx((speed * np.cos(towards), speed * np.sin(towards)),
+                                           abs=1e-6)
+
+
 def test_toml_and_json_outputs(cal_fd, tmp_path):
     path = cal_fd.to_toml(tmp_path / "my_auv.toml")
     back = load_vehicle(path)

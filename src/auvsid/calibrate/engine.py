@@ -193,6 +193,11 @@ class CalibrationProblem:
             cur[:] = math.hypot(cn, ce), math.atan2(ce, cn)
         return x, cur
 
+    def current_north_east(self, z, i) -> np.ndarray:
+        """The current (c_N, c_E) of log i, m/s (zero without ``current``)."""
+        _, b, c = self.offsets[i]
+        return _CUR_SCALE * np.asarray(z[b:c]) if self.current else np.zeros(2)
+
     # ------------------------------------------------------------------ simulation
     def simulate_log(self, params, x0, cur, i):
         """Simulated measured channels (N, l) of log i (NaN rows if the run diverges)."""

@@ -259,7 +259,6 @@ class Calibration:
             f = fit_percent(lg.y, ys)
             fit[lg.name] = {c: float(v) for c, v in zip(lg.channels, np.atleast_1d(f),
                                                          strict=True)}
-            a, b, c = problem.offsets[i]
             nuis[lg.name] = {
                 "x0": {n: float(x0[j]) for j, n in enumerate(
                     ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"))},
@@ -267,8 +266,8 @@ class Calibration:
                 "estimated_x0": [problem.state_names[j] for j in problem.x0_idx[i]],
             }
             if problem.current:
-                cn, ce = 0.1 * zhat[b:c]
-                nuis[lg.name]["current_north_east"] = [float(cn), float(ce)]
+                nuis[lg.name]["current_north_east"] = problem.current_north_east(
+                    zhat, i).tolist()
         w = problem.prior_weight
         rel_sd = f"{1 / w:g}" if w > 0 else "inf"
         prov = {
