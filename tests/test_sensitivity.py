@@ -262,3 +262,61 @@ def test_bad_input_one_line_errors():
     with pytest.raises(InputError, match="structural"):
         simulate_sensitivity(v.params, dp, x0, dx0, cmds, H)
 
+
+
+def _quadratic_thruster_vehicle(tmp_path):
+    """The BlueROV2 Heavy with its T200 tables replaced by quadratic maps with a dead zone
+    (the quadratic map of docs/theory/vehicle-file.md; no shipped vehicle uses it)."""
+    import re
+    from pathlib import Path
+
+    import auvsid.sim.params as params_module
+
+    src = (Path(params_module.__file__).with_name("vehicles")
+           / "bluerov2-heavy.toml").read_text(encoding="utf-8")
+    block = re.compile(r"\[actuators\.map\]\n(?:[^\[\n].*\n|\n)*")
+    new = ('torque_ratio = 0.03\n[actuators.map]\nmodel = "quadratic"\nk_forward = 1.6e-4\n'
+           'k_reverse = 1.2e-4\ndead_zone = [1490.0, 1510.0]\n\n')
+    text, n = block.subn(new, src)
+    assert n == 8
+    path = tmp_path / "bluerov2-quadratic.toml"
+    path.write_text(text, encoding="utf-8")
+    return load_vehicle(path)
+
+
+@requires_numba
+def test_quadratic_thrust_map_and_reverse_shaft(tmp_path):
+    from auvsid.sim.layout import A_NEUTRAL, A_PAR, MAP_QUADRATIC
+
+    v = _quadratic_thruster_vehicle(tmp_path)
+    p = v.params
+    o = int(p[NP + 0])
+    assert p[o + 1] == MAP_QUADRATIC
+    cmds, x0 = _manoeuvre("bluerov2-heavy", n=150)  # crosses neutral and the dead zone
+    q = o + A_PAR
+    idx = [q, q + 1, q + 4, o + A_NEUTRAL, int(p[NP + 4]) + A_PAR]  # k_f, k_r, ratio, neutral
+    dp = np.zeros((p.size, len(idx)))
+    for j, i in enumerate(idx):
+        dp[i, j] = max(abs(p[i]), 1.0) if i == o + A_NEUTRAL else p[i]
+    DX = np.zeros((x0.size, len(idx)))
+    DC = np.zeros((2, len(idx)))
+    X, S = simulate_sensitivity(p, dp, x0, DX, cmds, H, current=CURRENT, substeps=SUB)
+    np.testing.assert_array_equal(X, _simulate(p, x0, cmds, CURRENT))
+    fd = _fd(p, dp, x0, DX, cmds, CURRENT, DC)
+    err = _rel_err(S, fd, X)
+    assert np.all(err < 2e-6), err
+    assert np.all(np.max(np.abs(S), axis=(0, 1)) > 1e-8)
+    # the REMUS propeller in reverse (the bollard branch of the shaft map, n <= 0)
+    r = _vehicle("remus100-fossen")
+    cmds, x0 = _manoeuvre("remus100-fossen", n=150)
+    cmds[60:100, 0] = -600.0
+    names = ["actuators.n.map.K_T0", "actuators.n.map.K_Q0", "damping.linear[0]"]
+    from auvsid.sim.coefficients import coefficient_values
+
+    dp = parameter_directions(r, names) * coefficient_values(r, names)
+    DX = np.zeros((x0.size, 3))
+    X, S = simulate_sensitivity(r.params, dp, x0, DX, cmds, H, substeps=SUB)
+    assert X[:, 12].min() < -300.0
+    fd = _fd(r.params, dp, x0, DX, cmds, np.zeros(2), np.zeros((2, 3)))
+    err = _rel_err(S, fd, X)
+    assert np.all(err < 2e-6), err
