@@ -41,7 +41,9 @@ data sets"):
   AUV-aware model ``identify(..., vehicle="kvlcc2-mmg")`` (commands δ and the propeller rate
   n = rpm / 60, the same folds and start); per fold also unrefined against refined
   (``refinement``): the defaults' NARX structure by least squares only
-  (``focus="prediction"``) against its output-error refinement, and the fold's best subspace
+  (``focus="prediction"``) against its output-error refinement (the defaults: analytic
+  forward-sensitivity Jacobian, outputs weighted by their start errors, ``balance``; its
+  fit time beside the same fit with a finite-difference Jacobian), and the fold's best subspace
   candidate (inner score) against ``auvsid.refine`` of it (simulation focus, training runs
   scored after their first 50 samples), held-out fits and training criterion start / end;
   ``refinement_summary`` names the folds where the held-out r rises, falls or stays. A
@@ -415,6 +417,33 @@ def _best_subspace(model):
     return max(cands, key=lambda c: c["score"]) if cands else None
 
 
+def narx_structures_refined(train, held):
+    """Every mirror-symmetric NARX structure the search tries, on one fold: held-out fits of
+    its least-squares model, its refinement with the outputs weighted by their start errors
+    (``balance=True``, the defaults) and with them weighted equally (``balance=False``)."""
+    from auvsid.identify.auto import NARX_DEFAULTS, mirror_parities, narx_candidates
+    from auvsid.identify.narx import NARX
+
+    parities = mirror_parities(train[0].u_names, train[0].y_names)
+    rows = []
+    for c in narx_candidates(len(train[0].y_names), len(train[0].u_names), parities):
+        if "output_parity" not in c:
+            continue
+        p = {**NARX_DEFAULTS, **c}
+        row = {"structure": {k: p.get(k) for k in ("degree", "input_degree", "cross")}}
+        for key, opts in (("least_squares", {"focus": "prediction"}),
+                          ("balanced", {"balance": True}), ("equal_weights", {"balance": False})):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                m = NARX(**{**p, **opts}).fit(train).model_
+            row[key] = _fits(held, _free_run(m, held, WINDOW), WINDOW)
+        for key in ("balanced", "equal_weights"):
+            a, b = row["least_squares"]["r"], row[key]["r"]
+            row[f"{key}_r_gain"] = None if a is None or b is None else _num(b - a, 2)
+        rows.append(row)
+    return rows
+
+
 def kvlcc2_refinement(model, train, held):
     """Unrefined against refined on one fold, the held-out run free from its first WINDOW
     samples: (a) the chosen NARX structure by least squares only (``focus="prediction"``)
@@ -432,15 +461,24 @@ def kvlcc2_refinement(model, train, held):
         ref = model.provenance["refinement"]
         out["narx"] = {
             "structure": {k: params.get(k) for k in ("na", "nb", "nk", "degree", "input_degree",
-                                                     "cross", "abs_terms", "max_nfev")},
+                                                     "cross", "abs_terms", "max_nfev",
+                                                     "balance")},
             "unrefined": "least squares (focus='prediction')",
             "refined": "output error (the defaults' model)",
             "unrefined_fit_percent": _fits(held, _free_run(ls, held, WINDOW), WINDOW),
             "refined_fit_percent": _fits(held, _free_run(model, held, WINDOW), WINDOW),
             "criterion_start": _num(ref.get("criterion_start"), 6),
             "criterion_end": _num(ref.get("criterion"), 6),
-            "nfev": ref.get("nfev"), "stop": ref.get("message"), "kept": ref.get("kept"),
+            "nfev": ref.get("nfev"), "njev": ref.get("njev"),
+            "sensitivity_runs": ref.get("sensitivity_runs"),
+            "jacobian": ref.get("jacobian"), "balanced": ref.get("balanced"),
+            "stop": ref.get("message"), "kept": ref.get("kept"),
             "least_squares_s": round(t_ls, 3)}
+        for jac in ("analytic", "fd"):  # the same refinement, the Jacobian two ways
+            t0 = time.perf_counter()
+            fd = NARX(**{**params, "jacobian": jac}).fit(train)
+            out["narx"][f"refined_fit_s_{jac}"] = round(time.perf_counter() - t0, 3)
+        out["narx"]["fd_criterion_end"] = _num(fd.model_.provenance["refinement"]["criterion"], 6)
     best = _best_subspace(model)
     if best is not None:
         kw = {"method": best["method"], "order": best["order"]}
@@ -500,7 +538,8 @@ def kvlcc2(root, quick):
                        "selection": _selection_scores(model),
                        "defaults_fit_percent": _fits(zz[i], y_sim, WINDOW),
                        "ls5_fit_percent": _fits(zz[i], y_ls, WINDOW),
-                       "refinement": kvlcc2_refinement(model, train, zz[i])}
+                       "refinement": kvlcc2_refinement(model, train, zz[i]),
+                       "narx_by_structure": narx_structures_refined(train, zz[i])}
         if not quick:
             v_model, tv = _identify([z for j, z in enumerate(zz_n) if j != i],
                                     vehicle="kvlcc2-mmg")
@@ -529,6 +568,15 @@ def kvlcc2(root, quick):
                                     if f["refinement"].get(key, {}).get("r_gain") == 0],
               "r_gain": {n: f["refinement"].get(key, {}).get("r_gain") for n, f in folds.items()}}
         for key in ("narx", "state_space")}
+    # every mirror-symmetric structure on every fold: how often each weighting raises r
+    rows = [r for f in folds.values() for r in f.get("narx_by_structure", [])]
+    out["refinement_summary"]["narx_by_structure"] = {
+        key: {"r_rises": sum(1 for r in rows if (r[f"{key}_r_gain"] or 0) > 0),
+              "r_falls_or_diverges": sum(1 for r in rows if not (r[f"{key}_r_gain"] or 0) > 0),
+              "median_r_gain": _num(float(np.median([r[f"{key}_r_gain"] if r[f"{key}_r_gain"]
+                                                     is not None else -100.0 for r in rows])),
+                                    2) if rows else None}
+        for key in ("balanced", "equal_weights")}
 
     model, t = _identify(list(zz))
     theta = ls_manoeuvring_fit(zz)

@@ -942,7 +942,9 @@ def _arx_stage(val, base, evaluate, reasons, best, always=False):
 
 
 #: the NARX parameters of a candidate not set by it
-NARX_DEFAULTS = {"na": 2, "nb": 2, "nk": 0, "degree": 3, "max_nfev": 40}
+#: (``balance``: several outputs are refined with each weighted by its start error, so the
+#: refinement does not trade the yaw rate for the surge speed; see :class:`NARX`)
+NARX_DEFAULTS = {"na": 2, "nb": 2, "nk": 0, "degree": 3, "max_nfev": 40, "balance": True}
 
 
 def _n_inputs(u) -> int:
