@@ -2,8 +2,8 @@
 
 Round trips: logs of REMUS 100 (Fossen's file) with perturbed coefficients are calibrated
 from the unperturbed file; noise-free, the identifiable coefficients come back to 1e-3
-(the optimum is ~1e-8: the data residuals vanish at the truth, the prior block moves the
-estimate by (w / s_i)^2 of its deviation); the exact and the finite-difference Jacobians
+(the optimum is ~1e-8: the data residuals vanish at the truth, and the second fit refits the
+determined directions without the prior); the exact and the finite-difference Jacobians
 give the same estimate; bad input is one line and nothing is written.
 """
 

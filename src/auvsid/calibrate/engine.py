@@ -13,10 +13,11 @@ minimised by :func:`scipy.optimize.least_squares` (trust-region reflective) over
   and the actuator states unless the log holds them exactly) and, optionally, a constant
   horizontal current (c_N, c_E) (nuisance).
 
-A prior block prior_weight * z is appended (a Gaussian prior of relative standard deviation
-1 / prior_weight on every free coefficient): it holds the directions the data do not
-determine at the prior and moves a determined one by at most (prior_weight / s_i)^2 of its
-deviation (``docs/theory/calibration.md``).
+A prior block prior_weight * z is appended in a first fit (a Gaussian prior of relative
+standard deviation 1 / prior_weight on every free coefficient, which keeps the problem well
+posed); the directions the data do not determine at its optimum are then held at the prior
+exactly and the determined ones refitted on the data alone, without the prior
+(``docs/theory/calibration.md``).
 """
 
 from __future__ import annotations
@@ -357,6 +358,37 @@ def _solve(problem, z0, jac, loss, max_nfev, ftol):
                          ftol=ftol, xtol=ftol, gtol=ftol)
 
 
+def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol):
+    """Second stage: the undetermined directions V_0 of the first optimum held at the prior
+    exactly, z = V_d a + (nuisance), a and the nuisance refitted on the data alone.
+
+    Returns (z, result, V_d); with every direction determined V_d = I (the data fit without
+    the prior)."""
+    from scipy.optimize import least_squares
+
+    Jd = jac(zhat)[: problem.n_data]
+    Jc, Jn = problem.coefficient_block(Jd)
+    ana = identifiability(project_out(Jc, Jn), problem.names)
+    Vd = (np.eye(problem.p) if ana["determined"].all()
+          else ana["V"][:, ana["determined"]])
+    p, d = problem.p, Vd.shape[1]
+
+    def full(a):
+        return np.r_[Vd @ a[:d], a[d:]]
+
+    def fun(a):
+        return problem.data_residuals(full(a))
+
+    def jac_a(a):
+        J = jac(full(a))[: problem.n_data]
+        return np.hstack([J[:, :p] @ Vd, J[:, p:]])
+
+    a0 = np.r_[Vd.T @ zhat[:p], zhat[p:]]
+    res = least_squares(fun, a0, jac=jac_a, method="trf", x_scale=1.0, loss=loss, f_scale=1.0,
+                        max_nfev=max_nfev, ftol=ftol, xtol=ftol, gtol=ftol)
+    return full(res.x), res, Vd
+
+
 _LOSSES = ("linear", "soft_l1", "huber")
 
 
@@ -394,8 +426,10 @@ def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
         Robust loss of :func:`scipy.optimize.least_squares` on the noise-scaled residuals
         (outliers beyond about one noise level are down-weighted).
     prior_weight : float
-        Weight w >= 0 of the prior block w z: a prior of relative standard deviation 1/w on
-        every free coefficient, which holds the undetermined directions at the prior.
+        Weight w >= 0 of the prior block w z of the first fit: a prior of relative standard
+        deviation 1/w on every free coefficient. The directions the logs do not determine
+        are then held at the prior exactly (and reported with that prior's sigma); the
+        determined ones are refitted without it.
     jacobian : {"exact", "fd"}
         Forward sensitivities of the simulator (:mod:`auvsid.sim.sensitivity`) or forward
         differences through it.
@@ -514,9 +548,17 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
                          f"largest scaled singular value {ana0['singular_values'][0]:.3g} < 10; "
                          f"suggested: {suggest_manoeuvre(names[0], _fin_dofs(vehicle))}")
     # (a copy: with a robust loss the optimiser scales its Jacobian in place)
-    res = _solve(problem, z0, lambda z: _jac(problem, z, jac_used).copy(), loss,
-                 int(max_nfev), float(ftol))
+    def jac(z):
+        return _jac(problem, z, jac_used).copy()
+
+    res = _solve(problem, z0, jac, loss, int(max_nfev), float(ftol))
     zhat = res.x
+    stages = [{"stage": "all free coefficients, prior block on every one",
+               "nfev": int(res.nfev), "cost": float(res.cost)}]
+    zhat, res, Vd = _solve_determined(problem, zhat, jac, loss, int(max_nfev), float(ftol))
+    stages.append({"stage": f"the {Vd.shape[1]} determined directions of the first optimum "
+                            f"refitted on the data, the {problem.p - Vd.shape[1]} others held "
+                            "at the prior", "nfev": int(res.nfev), "cost": float(res.cost)})
     Jfull = _jac(problem, zhat, jac_used)
     r_data = problem.data_residuals(zhat)
     return Calibration._from_problem(problem, zhat, Jfull[: problem.n_data], r_data, res,
@@ -528,7 +570,8 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
                                               "jacobian_requested": jacobian,
                                               "max_nfev": int(max_nfev),
                                               "substeps": problem.substeps,
-                                              "integrator": integrator, "ftol": float(ftol)},
+                                              "integrator": integrator, "ftol": float(ftol),
+                                              "stages": stages},
                                      selection=selection, fin_dofs=_fin_dofs(vehicle),
                                      seconds=time.perf_counter() - t_start)
 

@@ -281,8 +281,10 @@ class Calibration:
                                               strict=True))}
                      for i, lg in enumerate(problem.logs)],
             "options": options,
-            "prior_block": (f"weight {w:g} on every free coefficient's relative change (a "
-                            f"prior of relative standard deviation {rel_sd})"),
+            "prior_block": (f"first fit: weight {w:g} on every free coefficient's relative "
+                            f"change (a prior of relative standard deviation {rel_sd}); "
+                            "then the directions not determined at its optimum held at the "
+                            "prior exactly and the determined ones refitted without it"),
             "identifiability_rule": "SVD of the noise- and parameter-scaled Jacobian, nuisance "
                                     "projected out: a direction is determined when its "
                                     "singular value is >= 10; a coefficient is identifiable "
