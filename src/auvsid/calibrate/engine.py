@@ -551,7 +551,9 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
     def jac(z):
         return _jac(problem, z, jac_used).copy()
 
-    res = _solve(problem, z0, jac, loss, int(max_nfev), float(ftol))
+    # the first fit only has to find the basin and the determined directions: tolerances
+    # no tighter than 1e-6; the second fit converges to ftol
+    res = _solve(problem, z0, jac, loss, int(max_nfev), max(float(ftol), 1e-6))
     zhat = res.x
     stages = [{"stage": "all free coefficients, prior block on every one",
                "nfev": int(res.nfev), "cost": float(res.cost)}]

@@ -341,8 +341,9 @@ class Calibration:
                 out[n] = (f"calibrated by auvsid {__version__} on {date} from {logs}; prior "
                           f"{self.prior_values[n]:.6g} ({self.prior.name})")
             else:
-                out[n] = (f"held at the prior {self.prior_values[n]:.6g} ({self.prior.name}): "
-                          f"not determined by {logs}")
+                out[n] = (f"not determined by {logs} on its own (its part in the undetermined "
+                          f"combinations held at the prior {self.prior_values[n]:.6g}, "
+                          f"{self.prior.name}); auvsid {__version__}, {date}")
         return out
 
     def to_toml(self, path, *, name: str | None = None, overwrite: bool = False) -> Path:
