@@ -43,6 +43,8 @@ BASE = {
     "montecarlo": ["STUDY", "--scheduler", "synchronous", "--out", "OUT"],
     "identify-many": ["LOG", *IO, "--scheduler", "synchronous", "--out", "OUT"],
     "platform serve": ["--dry-run"],
+    "calibrate": ["LOG", "--vehicle", "remus100-fossen", "--free", "damping.linear[5]",
+                  "--out", "OUT"],
 }
 #: (command, option) pairs where a value is a legitimate choice, not an error
 LEGIT = {("*", "--out", "@@bogus@@")}  # a new directory of that name is a valid --out

@@ -54,6 +54,11 @@ _NOT_CANDIDATE = ("environment.", "rigid_body.", ".position[", ".area", ".diamet
                   ".length", ".draft", ".planform_factor", ".J_max", ".torque_scale",
                   "speed_fade", ".map.thrust_N[")
 _FD_STEP = 1e-6
+#: bounds of the options (a prior weight beyond it freezes every coefficient at the prior;
+#: more evaluations or substeps than these are a mistyped number, not a calibration)
+_MAX_PRIOR_WEIGHT = 1e6
+_MAX_NFEV = 100_000
+_MAX_SUBSTEPS = 1000
 #: sensor group of each state channel (one noise floor per group)
 _GROUP = {"x": "position", "y": "position", "z": "position", "phi": "angle", "theta": "angle",
           "psi": "angle", "u": "linear", "v": "linear", "w": "linear", "p": "angular",
@@ -497,10 +502,17 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
         prior_weight = float(prior_weight)
     except (TypeError, ValueError):
         raise InputError(f"prior_weight must be a number >= 0, got {prior_weight!r}") from None
-    if not (math.isfinite(prior_weight) and prior_weight >= 0):
-        raise InputError(f"prior_weight must be a finite number >= 0, got {prior_weight}")
-    if isinstance(max_nfev, bool) or not isinstance(max_nfev, int | np.integer) or max_nfev < 1:
-        raise InputError(f"max_nfev must be a positive integer, got {max_nfev!r}")
+    if not (math.isfinite(prior_weight) and 0 <= prior_weight <= _MAX_PRIOR_WEIGHT):
+        raise InputError(f"prior_weight must be a number in [0, {_MAX_PRIOR_WEIGHT:g}], got "
+                         f"{prior_weight}")
+    if isinstance(max_nfev, bool) or not isinstance(max_nfev, int | np.integer) \
+            or not 1 <= max_nfev <= _MAX_NFEV:
+        raise InputError(f"max_nfev must be an integer in [1, {_MAX_NFEV}], got {max_nfev!r}")
+    if substeps is not None and (isinstance(substeps, bool)
+                                 or not isinstance(substeps, int | np.integer)
+                                 or not 1 <= substeps <= _MAX_SUBSTEPS):
+        raise InputError(f"substeps must be an integer in [1, {_MAX_SUBSTEPS}], got "
+                         f"{substeps!r}")
     if isinstance(current, np.bool_):
         current = bool(current)
     if not isinstance(current, bool):
