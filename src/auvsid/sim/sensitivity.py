@@ -796,32 +796,39 @@ def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, f
                 for i2 in range(6):
                     dxdot[6 + i2, l] += p[m + 6 * i2] * fc
     # ---- nu_dot = M^-1 f + [r v_c, -r u_c, 0, 0, 0, 0]: state Jacobian Jn (6, nx) of the
-    # columns 3.. (positions feed nothing), from df/dx = A dz/dx
+    # columns 3.. (positions feed nothing). First df/dx = A dz/dx in place of A, its columns
+    # becoming the state's 3.. (phi, theta, psi, nu (6), act: the same count, 9 + n_act)
     minv = Ix.MINV
-    for i in range(6):
-        for c in range(nx):
-            Jn[i, c] = 0.0
     for j in range(6):
-        aphi = A[j, _C_PHI]
-        ath = A[j, _C_TH]
-        apsi = -vcb * A[j, 0] + uc * A[j, 1]  # dnu_r,0/dpsi = -v_c, dnu_r,1/dpsi = u_c
-        for i in range(6):
-            mij = p[minv + 6 * i + j]
-            if mij == 0.0:
-                continue
-            Jn[i, 3] += mij * aphi
-            Jn[i, 4] += mij * ath
-            Jn[i, 5] += mij * apsi
-            for c in range(6):
-                Jn[i, 6 + c] += mij * A[j, c]
-            if U > 0.0:  # dU/dnu_c = nu_c / U, c < 3
-                au = A[j, _C_U] / U
-                if au != 0.0:
-                    Jn[i, 6] += mij * au * x[6]
-                    Jn[i, 7] += mij * au * x[7]
-                    Jn[i, 8] += mij * au * x[8]
-            for a in range(na):
-                Jn[i, 12 + a] += mij * A[j, _C_ACT + a]
+        n0 = A[j, 0]
+        n1 = A[j, 1]
+        n2 = A[j, 2]
+        aU = A[j, _C_U]
+        A[j, 0] = A[j, _C_PHI]
+        A[j, 1] = A[j, _C_TH]
+        A[j, 2] = -vcb * n0 + uc * n1  # dnu_r,0/dpsi = -v_c, dnu_r,1/dpsi = u_c
+        A[j, 6] = A[j, 3]
+        A[j, 7] = A[j, 4]
+        A[j, 8] = A[j, 5]
+        A[j, 3] = n0
+        A[j, 4] = n1
+        A[j, 5] = n2
+        if U > 0.0 and aU != 0.0:  # dU/dnu_c = nu_c / U, c < 3
+            au = aU / U
+            A[j, 3] += au * x[6]
+            A[j, 4] += au * x[7]
+            A[j, 5] += au * x[8]
+    # then Jn = M^-1 df/dx
+    for i in range(6):
+        m0 = p[minv + 6 * i]
+        m1 = p[minv + 6 * i + 1]
+        m2 = p[minv + 6 * i + 2]
+        m3 = p[minv + 6 * i + 3]
+        m4 = p[minv + 6 * i + 4]
+        m5 = p[minv + 6 * i + 5]
+        for c in range(nx - 3):
+            Jn[i, 3 + c] = (m0 * A[0, c] + m1 * A[1, c] + m2 * A[2, c] + m3 * A[3, c]
+                            + m4 * A[4, c] + m5 * A[5, c])
     Jn[0, 11] += vcb  # d(r v_c)/dr
     Jn[0, 5] += -r_ * uc  # r dv_c/dpsi
     Jn[1, 11] -= uc  # d(-r u_c)/dr
