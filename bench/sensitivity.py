@@ -18,7 +18,7 @@ Both are timed in the same process, alternating, best of ``--repeat`` (the machi
 shared); the ratio is of those times. The JSON also keeps the largest difference between the
 two Jacobians relative to the largest entry (forward differences are first-order accurate,
 so this is their error, not the exact route's: the tests check the exact sensitivities
-against central differences to 1e-6).
+against central differences, to 2e-6 of the largest entry).
 
 Run: ``.venv/bin/python bench/sensitivity.py [--repeat 3] [--minutes 30]``; prints a table
 and writes ``bench/results/sensitivity.json``.
