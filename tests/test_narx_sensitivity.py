@@ -12,6 +12,7 @@ import pytest
 from auvsid._numba import python_version
 from auvsid.identify.narx import (
     NARX,
+    _Criterion,
     _refine,
     output_error_jacobian,
     output_error_residuals,
@@ -62,6 +63,21 @@ def test_jacobian_matches_central_differences(case):
         Jfd[:, i] = (output_error_residuals(theta + e, *args)
                      - output_error_residuals(theta - e, *args)) / (2 * h)
     assert np.abs(J - Jfd).max() <= 1e-6 * np.abs(J).max()
+
+
+def test_compressed_problem_has_the_full_problems_cost_gradient_and_curvature():
+    """The optimiser sees [Qᵀ r, ‖r - Q Qᵀ r‖] and [R; 0] from the QR of [J r]: the same
+    cost, gradient Jᵀ r and Gauss-Newton matrix JᵀJ as the full residuals (to rounding),
+    in n + 1 rows instead of Σ_e (N_e - k0) l."""
+    theta, args = _problem(CASES[0])
+    r, J = output_error_jacobian(theta, *args)
+    crit = _Criterion(args)
+    rc, Jc = crit.residuals(theta), crit.jacobian(theta)
+    assert rc.shape == (theta.size + 1,) and Jc.shape == (theta.size + 1, theta.size)
+    assert crit.n_runs == 1                               # one run for both
+    np.testing.assert_allclose(rc @ rc, r @ r, rtol=1e-12)
+    np.testing.assert_allclose(Jc.T @ rc, J.T @ r, rtol=1e-9, atol=1e-12 * np.abs(J.T @ r).max())
+    np.testing.assert_allclose(Jc.T @ Jc, J.T @ J, rtol=1e-9, atol=1e-12 * np.abs(J.T @ J).max())
 
 
 def test_compiled_kernel_equals_python_kernel():

@@ -427,7 +427,16 @@ def _balanced_weights(r0, weights, l):
 class _Criterion:
     """Residuals and analytic Jacobian of the output-error criterion from one sensitivity
     run per point: the optimiser asks for the Jacobian at the point whose residuals it
-    has just accepted, and gets it without a second run."""
+    has just accepted, and gets it without a second run.
+
+    The optimiser is handed the problem compressed by a QR factorisation at each point,
+    [J r] = Q [[R, Qᵀ r], [0, ±‖r - Q Qᵀ r‖]]: residuals [Qᵀ r, ‖r - Q Qᵀ r‖] (n + 1 entries)
+    and Jacobian [R; 0].
+    They have the same cost ½‖r‖², gradient Jᵀ r, Gauss-Newton matrix JᵀJ = RᵀR, column
+    norms and singular values, and the same projections of the residual on the left
+    singular vectors, so the trust-region steps are those of the full problem; its SVD is
+    of an (n + 1) × n matrix instead of an (N l) × n one (Björck 1996, §2.4 on least
+    squares through QR)."""
 
     def __init__(self, resid_args):
         self.args = resid_args
@@ -436,7 +445,15 @@ class _Criterion:
 
     def _at(self, x):
         if self.x is None or not np.array_equal(x, self.x):
-            self.r, self.J = output_error_jacobian(x, *self.args)
+            r, J = output_error_jacobian(x, *self.args)
+            n = J.shape[1]
+            if J.shape[0] > n + 1 and np.all(np.isfinite(J)) and np.all(np.isfinite(r)):
+                # R of [J r] = Q [[R, Qᵀ r], [0, ±‖r - Q Qᵀ r‖]] (no Q formed)
+                Ra = np.linalg.qr(np.column_stack([J, r]), mode="r")
+                self.r = np.concatenate([Ra[:n, n], [abs(Ra[n, n])]])
+                self.J = np.vstack([Ra[:n, :n], np.zeros((1, n))])
+            else:
+                self.r, self.J = r, J
             self.x = np.array(x, copy=True)
             self.n_runs += 1
 
@@ -461,9 +478,10 @@ def _refine(free, resid_args, cost0, n_exp, max_nfev, jacobian="analytic"):
         if jacobian == "fd":  # the baseline: one free run per coefficient and point
             res = least_squares(output_error_residuals, free, args=resid_args,
                                 method="trf", x_scale="jac", max_nfev=max_nfev)
-        else:                 # one sensitivity run per point
+        else:                 # one sensitivity run per point, the problem compressed
             res = least_squares(crit.residuals, free, jac=crit.jacobian, method="trf",
                                 x_scale="jac", max_nfev=max_nfev)
+            res.fun, res.jac = output_error_jacobian(res.x, *resid_args)
     cost = float(np.sum(res.fun ** 2) / n_exp)
     info = {"focus": "simulation", "method": "trust-region reflective (scipy)",
             "nfev": int(res.nfev), "njev": int(res.njev or 0),
