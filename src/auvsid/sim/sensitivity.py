@@ -735,15 +735,14 @@ def _kin_lanes(K, deta, dnu, out):
 # --------------------------------------------------------------------------- one stage
 
 
-@njit(fastmath=True)
+@njit
 def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
            xdot, dxdot, work, A, Jn, P, K, gv, gUr, LT, LQ):
     """Right-hand side xdot = f(x) (bitwise :func:`auvsid.sim.dynamics.deriv_w`) and its
     derivative dxdot (nx, k) = f_x dx + f_p dp + f_c dcurrent for the lanes dx (nx, k).
 
-    Compiled with fast-math (reassociation, contraction): only the derivative arithmetic is
-    this function's own; the values come from the separately compiled ``deriv_w`` and the
-    stage sums of :func:`_run`, so they stay bitwise the simulator's (the tests check it)."""
+    Compiled without fast-math: with it the values (``deriv_w``, called from here) were once
+    not bitwise the simulator's, the compiler being free to fuse the inlined arithmetic."""
     nx = x.shape[0]
     na = nx - 12
     nl = dx.shape[1]
