@@ -364,11 +364,15 @@ def _solve(problem, z0, jac, loss, max_nfev, ftol):
 
 
 def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol):
-    """Second stage: the undetermined directions V_0 of the first optimum held at the prior
-    exactly, z = V_d a + (nuisance), a and the nuisance refitted on the data alone.
+    """Second stage: the undetermined directions V_0 of the first optimum held at the prior,
+    z = V_d a + h (+ nuisance), a and the nuisance refitted on the data alone.
 
-    Returns (z, result, V_d); with every direction determined V_d = I (the data fit without
-    the prior)."""
+    h = (1 - t) V_0 V_0^T z_1 with t = 1 (held exactly at the prior) unless the loader
+    refuses that vehicle (a mass matrix that would not be positive definite, ...): then the
+    largest of t = 1/2, 1/4, ..., 0 it accepts.
+
+    Returns (z, result, V_d, t); with every direction determined V_d = I (the data fit
+    without the prior)."""
     from scipy.optimize import least_squares
 
     Jd = jac(zhat)[: problem.n_data]
@@ -377,9 +381,21 @@ def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol):
     Vd = (np.eye(problem.p) if ana["determined"].all()
           else ana["V"][:, ana["determined"]])
     p, d = problem.p, Vd.shape[1]
+    held = zhat[:p] - Vd @ (Vd.T @ zhat[:p])
+    t_used = 0.0
+    for t in (1.0, 0.5, 0.25, 0.125, 0.0625, 0.0):
+        z_try = zhat.copy()
+        z_try[:p] -= t * held
+        try:
+            problem.vehicle(z_try)
+        except InputError:
+            continue
+        t_used = t
+        break
+    h = (1.0 - t_used) * held
 
     def full(a):
-        return np.r_[Vd @ a[:d], a[d:]]
+        return np.r_[Vd @ a[:d] + h, a[d:]]
 
     def fun(a):
         return problem.data_residuals(full(a))
@@ -391,7 +407,7 @@ def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol):
     a0 = np.r_[Vd.T @ zhat[:p], zhat[p:]]
     res = least_squares(fun, a0, jac=jac_a, method="trf", x_scale=1.0, loss=loss, f_scale=1.0,
                         max_nfev=max_nfev, ftol=ftol, xtol=ftol, gtol=ftol)
-    return full(res.x), res, Vd
+    return full(res.x), res, Vd, t_used
 
 
 _LOSSES = ("linear", "soft_l1", "huber")
@@ -569,10 +585,15 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
     zhat = res.x
     stages = [{"stage": "all free coefficients, prior block on every one",
                "nfev": int(res.nfev), "cost": float(res.cost)}]
-    zhat, res, Vd = _solve_determined(problem, zhat, jac, loss, int(max_nfev), float(ftol))
+    zhat, res, Vd, t_held = _solve_determined(problem, zhat, jac, loss, int(max_nfev),
+                                              float(ftol))
+    held = ("at the prior" if t_held == 1.0 else
+            f"{1 - t_held:g} of the way from the prior to the first optimum (the nearest to "
+            "the prior the loader accepts)")
     stages.append({"stage": f"the {Vd.shape[1]} determined directions of the first optimum "
                             f"refitted on the data, the {problem.p - Vd.shape[1]} others held "
-                            "at the prior", "nfev": int(res.nfev), "cost": float(res.cost)})
+                            f"{held}", "nfev": int(res.nfev), "cost": float(res.cost),
+                   "held_fraction_to_prior": float(t_held)})
     Jfull = _jac(problem, zhat, jac_used)
     r_data = problem.data_residuals(zhat)
     return Calibration._from_problem(problem, zhat, Jfull[: problem.n_data], r_data, res,
