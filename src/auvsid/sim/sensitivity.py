@@ -14,8 +14,9 @@ the integrator's own stages, rather than integrating the continuous sensitivity 
 makes S the exact Jacobian of the logged sequence (to rounding), which is what a
 Gauss-Newton or Levenberg-Marquardt step on an output-error criterion needs (forward
 sensitivity of a discretised ODE: Hairer, Norsett and Wanner, *Solving Ordinary Differential
-Equations I*, §I.14 and §II.3 on the derivative of a Runge-Kutta step; Walther's "discrete
-adjoint/tangent" view, Griewank and Walther 2008, *Evaluating Derivatives*, ch. 3).
+Equations I*, §I.14 on the variational equation and the derivative of a Runge-Kutta step; the
+tangent (forward) mode of the discrete computation, Griewank and Walther 2008, *Evaluating
+Derivatives*, 2nd ed., ch. 3).
 
 Method. Each stage evaluates the right-hand side with :func:`auvsid.sim.dynamics.deriv_w`
 (the value) and, from the intermediate values it leaves in its scratch memory (the relative
