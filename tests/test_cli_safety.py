@@ -313,7 +313,8 @@ def test_sigkill_at_any_point_leaves_old_or_new_outputs(tmp_path, in_place):
     assert seen == {"old", "new"}  # the kills landed both before and after the commit
 
 
-@pytest.mark.slow  # six real processes (~20 s); the parametrised kills above cover every point in-suite
+# six real processes (~20 s): slow; the in-process kills above cover every point in-suite
+@pytest.mark.slow
 def test_sigkill_of_a_real_command_leaves_old_or_new_outputs(tmp_path):
     """``auvsid simulate --force`` killed at several points over its earlier outputs (the
     points are fractions of a complete run's time, so most land in the writing phase)."""
