@@ -609,3 +609,51 @@ def refine_silverbox_sentence(d: dict) -> str:
 def test_refine_silverbox_sentence_follows_the_file():
     phrase = refine_silverbox_sentence(_load("bench/results/refine.json"))
     assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/refine.json)"
+
+
+# ------------------------------------------------------------------ calibration (auvsid.calibrate)
+def calibrate_sentence(cal: dict, sens: dict) -> str:
+    """The README sentences on calibrating REMUS 100 (bench/calibrate.py, bench/sensitivity.py)."""
+    rt, no, cv, lg = cal["round_trip"], cal["noisy"], cal["coverage"], cal["long_log"]
+    assert not cal["config"]["quick"] and rt["exact"]["all_identifiable"]
+    prior = no["prior_unseen_fit_percent"]
+    return (f"noise-free, the six come back to {rt['exact']['max_relative_error']:.0e} of "
+            f"their values; with 30 dB errors-in-variables noise on inputs and outputs and "
+            f"process noise on two 60 s logs (seven coefficients), to "
+            f"{100 * no['max_relative_error']:.1f} %, and the calibrated simulator free-runs an "
+            f"unseen log at {no['unseen_fit_excited_min']:.1f} % or better on u, v, w, q and r "
+            f"(the prior: u {prior['u']:.1f} %, q {prior['q']:.1f} %). Over {cv['runs']} logs of "
+            f"{cv['log_s']:.0f} s with the same noise ({len(cv['free'])} coefficients), the "
+            f"95 % intervals cover the true coefficients in {100 * cv['coverage']:.1f} % of the "
+            f"{cv['runs'] * len(cv['free'])} cases. A {lg['minutes']:.0f}-minute 10 Hz log "
+            f"with {lg['n_free']} free coefficients calibrates in {lg['seconds']:.0f} s; "
+            f"{lg['n_identifiable']} of them are determined, to "
+            f"{100 * lg['max_relative_error_identifiable']:.1f} %, the others held at the "
+            f"prior and named. The exact Jacobian is {sens['ratio_fd_over_exact']:.1f}× "
+            f"faster than forward differences at {sens['config']['k']} directions on a "
+            f"{sens['config']['minutes']:.0f}-minute log")
+
+
+def test_calibrate_sentence_follows_the_files():
+    cal, sens = _load("bench/results/calibrate.json"), _load("bench/results/sensitivity.json")
+    assert sens["values_bitwise_simulate"]
+    phrase = calibrate_sentence(cal, sens)
+    assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/calibrate.json)"
+
+
+def glider_sentence(d: dict) -> str:
+    """The README sentence on the Slocum glider (bench/glider.py)."""
+    a = d["acceptance"]
+    fold = d["splits"]["chronological"]["folds"][0]
+    assert a["met"]
+    return (f"calibrating the steady flight model's parasitic drag and mass on dive cycles "
+            f"{fold['train_cycles'][0]}–{fold['train_cycles'][-1]} predicts the vertical speed "
+            f"of cycles {fold['test_cycles'][0]}–{fold['test_cycles'][-1]} at "
+            f"{100 * a['auvsid_test_rms_w']:.2f} cm/s RMS, as `gliderflight` "
+            f"{d['config']['gliderflight']} does on the same split "
+            f"({100 * a['gliderflight_test_rms_w']:.2f} cm/s)")
+
+
+def test_glider_sentence_follows_the_file():
+    phrase = glider_sentence(_load("bench/results/glider.json"))
+    assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/glider.json)"
