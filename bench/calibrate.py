@@ -35,7 +35,6 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 from _provenance import git_state  # noqa: E402
-
 from auvsid.calibrate import calibrate  # noqa: E402
 from auvsid.metrics import fit_percent  # noqa: E402
 from auvsid.sim import NoiseSpec, Simulator, load_vehicle  # noqa: E402
@@ -105,9 +104,9 @@ def noisy() -> dict:
             "relative_error": cal.relative_error(tr),
             "max_relative_error": max(cal.relative_error(tr).values()),
             "all_identifiable": bool(all(cal.identifiable.values())),
-            "unseen_fit_percent": dict(zip("u v w p q r".split(), map(float, fit))),
+            "unseen_fit_percent": dict(zip("u v w p q r".split(), map(float, fit), strict=True)),
             "unseen_fit_excited_min": float(fit[EXCITED].min()),
-            "prior_unseen_fit_percent": dict(zip("u v w p q r".split(), map(float, fit0)))}
+            "prior_unseen_fit_percent": dict(zip("u v w p q r".split(), map(float, fit0), strict=True))}
 
 
 def coverage(m_runs: int) -> dict:
@@ -129,7 +128,7 @@ def coverage(m_runs: int) -> dict:
     inside = np.abs(z) < 1.96
     return {"runs": m_runs, "free": list(tr), "log_s": n * dt,
             "coverage": float(inside.mean()),
-            "coverage_per_coefficient": dict(zip(tr, map(float, inside.mean(axis=0)))),
+            "coverage_per_coefficient": dict(zip(tr, map(float, inside.mean(axis=0)), strict=True)),
             "std_normalised_error": float(z.std())}
 
 
