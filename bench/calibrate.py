@@ -106,7 +106,8 @@ def noisy() -> dict:
             "all_identifiable": bool(all(cal.identifiable.values())),
             "unseen_fit_percent": dict(zip("u v w p q r".split(), map(float, fit), strict=True)),
             "unseen_fit_excited_min": float(fit[EXCITED].min()),
-            "prior_unseen_fit_percent": dict(zip("u v w p q r".split(), map(float, fit0), strict=True))}
+            "prior_unseen_fit_percent": dict(zip("u v w p q r".split(), map(float, fit0),
+                                                 strict=True))}
 
 
 def coverage(m_runs: int) -> dict:
