@@ -237,6 +237,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--pnlss-only", action="store_true")
     ap.add_argument("--sampled-feedback-only", action="store_true")
+    ap.add_argument("--cd-player-only", action="store_true",
+                    help="rerun only the DaISy CD player identify(refine=...) block")
     ap.add_argument("--root", default=os.environ.get("AUVSID_DATASETS",
                                                      "/work/shared/datasets"))
     args = ap.parse_args(argv)
@@ -249,6 +251,17 @@ def main(argv=None):
         p = res["silverbox"]["sampled_feedback"]
         print(f"Silverbox sampled-cubic feedback ({p['refine_s']:.1f} s) RMS mV: "
               + ", ".join(f"{t} {v}" for t, v in p["rms_mv"].items()))
+        print(f"wrote {OUT}")
+        return
+    if args.cd_player_only:
+        res = json.loads(OUT.read_text())
+        res["identify_cd_player"] = {**cd_player(args.root), "config": git_state(HERE.parent)}
+        OUT.write_text(json.dumps(res, indent=1) + "\n")
+        for k in ("defaults", "refine"):
+            r = res["identify_cd_player"][k]
+            print(f"CD player identify {k:8s}: {r['seconds']:7.1f} s, {r['method']} "
+                  f"n={r['order']}, refined {r['refined']}, validation fit "
+                  f"{r['validation_fit_percent']:.2f} %")
         print(f"wrote {OUT}")
         return
     if args.pnlss_only:
