@@ -24,9 +24,12 @@ $(STAMP): pyproject.toml
 # The browser end-to-end tests run in a process of their own: their wall-clock waits on the
 # platform's simulation timed out at the end of a single 2 000-test process (twice) but
 # never in a fresh one.
+# The fast suite runs on TEST_WORKERS processes (pytest-xdist; a test file stays on one
+# worker, so its module fixtures are built once): two, the cores CI has.
 BROWSER_TESTS := tests/test_platform_browser.py
+TEST_WORKERS ?= 2
 test: install
-	$(PY) -m pytest -q -m "not slow" --ignore=$(BROWSER_TESTS)
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not slow" --ignore=$(BROWSER_TESTS)
 	$(PY) -m pytest -q -m "not slow" $(BROWSER_TESTS)
 
 # The numerically sensitive tests again under two OpenBLAS kernels other than the one the
