@@ -187,6 +187,48 @@ def narx_regressors(z, w, na, nb, nk):
     return R.reshape(N - k0, l * na + m * nb), k0
 
 
+@njit(inline="always")
+def _regressors(rho, zp, wp, w, k, n_out, nb, nk):
+    """ρ(k) = [z(k-1), ..., z(k-na), w(k-nk), ..., w(k-nk-nb+1)] from the past zp, wp."""
+    m = w.shape[1]
+    rho[:n_out] = zp
+    for j in range(nb):
+        lag = nk + j          # w(k - lag)
+        for c in range(m):
+            rho[n_out + j * m + c] = w[k, c] if lag == 0 else wp[(lag - 1) * m + c]
+
+
+@njit(inline="always")
+def _output_step(Theta, P, Q, rho, phi, limit, Z, k):
+    """Z[k] = Θᵀ φ(ρ(k)); on a non-finite output or |z| > limit the row is NaN and the
+    step returns True (the run's guard stop)."""
+    n_terms, l = Theta.shape
+    narx_terms(rho, P, Q, phi)
+    bad = False
+    for c in range(l):
+        acc = 0.0
+        for t in range(n_terms):
+            acc += Theta[t, c] * phi[t]
+        if not np.isfinite(acc) or abs(acc) > limit[c]:
+            bad = True
+        Z[k, c] = acc
+    if bad:
+        for c in range(l):
+            Z[k, c] = np.nan
+    return bad
+
+
+@njit(inline="always")
+def _shift_inputs(wp, w, k, d):
+    """Shift the input past: wp = [w(k), w(k-1), ..., w(k-d+1)]."""
+    m = w.shape[1]
+    if d > 0:
+        for i in range(m * (d - 1) - 1, -1, -1):
+            wp[i + m] = wp[i]
+        for c in range(m):
+            wp[c] = w[k, c]
+
+
 @njit
 def narx_free_run(Theta, P, Q, na, nb, nk, w, x0, z_head, limit):
     """Free run z(k) = Θᵀ φ(ρ(k)) from the past x0, the first samples forced to z_head.
@@ -236,39 +278,19 @@ def narx_free_run(Theta, P, Q, na, nb, nk, w, x0, z_head, limit):
     stop = -1
     n_head = z_head.shape[0]
     for k in range(N):
-        rho[: l * na] = zp
-        for j in range(nb):
-            lag = nk + j          # w(k - lag)
-            for c in range(m):
-                rho[l * na + j * m + c] = w[k, c] if lag == 0 else wp[(lag - 1) * m + c]
+        _regressors(rho, zp, wp, w, k, l * na, nb, nk)
         if k < n_head:
             for c in range(l):
                 Z[k, c] = z_head[k, c]
-        else:
-            narx_terms(rho, P, Q, phi)
-            bad = False
-            for c in range(l):
-                acc = 0.0
-                for t in range(n_terms):
-                    acc += Theta[t, c] * phi[t]
-                if not np.isfinite(acc) or abs(acc) > limit[c]:
-                    bad = True
-                Z[k, c] = acc
-            if bad:
-                for c in range(l):
-                    Z[k, c] = np.nan
-                stop = k
-                break
+        elif _output_step(Theta, P, Q, rho, phi, limit, Z, k):
+            stop = k
+            break
         # shift the past: x(k+1) = [z(k), z(k-1), ..., w(k), w(k-1), ...]
         for i in range(l * (na - 1) - 1, -1, -1):
             zp[i + l] = zp[i]
         for c in range(l):
             zp[c] = Z[k, c]
-        if d > 0:
-            for i in range(m * (d - 1) - 1, -1, -1):
-                wp[i + m] = wp[i]
-            for c in range(m):
-                wp[c] = w[k, c]
+        _shift_inputs(wp, w, k, d)
     x_end = np.concatenate((zp, wp))
     return Z, stop, x_end
 
@@ -331,28 +353,13 @@ def narx_free_run_sensitivity(Theta, P, Q, na, nb, nk, w, x0, z_head, limit, fre
     stop = -1
     n_head = z_head.shape[0]
     for k in range(N):
-        rho[:n_out] = zp
-        for j in range(nb):
-            lag = nk + j
-            for c in range(m):
-                rho[n_out + j * m + c] = w[k, c] if lag == 0 else wp[(lag - 1) * m + c]
+        _regressors(rho, zp, wp, w, k, n_out, nb, nk)
         if k < n_head:
             for c in range(l):
                 Z[k, c] = z_head[k, c]
             # a measured sample: its sensitivity is zero (S[k] stays 0)
         else:
-            narx_terms(rho, P, Q, phi)
-            bad = False
-            for c in range(l):
-                acc = 0.0
-                for t in range(n_terms):
-                    acc += Theta[t, c] * phi[t]
-                if not np.isfinite(acc) or abs(acc) > limit[c]:
-                    bad = True
-                Z[k, c] = acc
-            if bad:
-                for c in range(l):
-                    Z[k, c] = np.nan
+            if _output_step(Theta, P, Q, rho, phi, limit, Z, k):
                 stop = k
                 break
             # ∂φ_t/∂ρ_j: the j-th factor differentiated, the others kept
@@ -402,9 +409,5 @@ def narx_free_run_sensitivity(Theta, P, Q, na, nb, nk, w, x0, z_head, limit, fre
             zp[c] = Z[k, c]
             for f in range(n_free):
                 Sp[c, f] = S[k, c, f]
-        if d > 0:
-            for i in range(m * (d - 1) - 1, -1, -1):
-                wp[i + m] = wp[i]
-            for c in range(m):
-                wp[c] = w[k, c]
+        _shift_inputs(wp, w, k, d)
     return Z, stop, S
