@@ -100,6 +100,35 @@ def test_free_run_band_of_a_noise_free_calibration_is_tight(cal_fd):
         cal_fd.free_run_band(cmd, 0.05, level=1.5)
 
 
+def test_linearised_band_agrees_with_sampled_band():
+    """Two routes to a free run's spread from the coefficients' covariance: the delta method
+    on the calibration's own sensitivities (``runs[...]["std"]``) and the sample standard
+    deviation of vehicles drawn from the covariance and rerun (``free_run_band``)."""
+    names = ["damping.linear[5]", "actuators.delta_r.C_L_delta"]
+    tr = _truth({names[0]: 1.3, names[1]: 1.2})
+    n, dt = 400, 0.05
+    t = np.arange(n) * dt
+    cmd = np.c_[np.full(n, 1200.0), 0.15 * np.sign(np.sin(2 * np.pi * t / 10)), np.zeros(n)]
+    noise = NoiseSpec(process_std=[0.2, 0.2, 0.2, 0.002, 0.02, 0.02], output_snr_db=30.0)
+    log = Simulator(with_coefficients(PRIOR, tr), dt=dt, seed=3).run(
+        cmd, noise=noise, nu0=NU0, eta0=ETA0)
+    cal = calibrate(log, PRIOR, names)
+    run = cal.runs["log0"]
+    assert run["y"].shape == run["y_hat"].shape == run["std"].shape == (n, 6)
+    assert run["channels"] == ("u", "v", "w", "p", "q", "r")
+    assert fit_percent(run["y"], run["y_hat"]) == pytest.approx(
+        [cal.fit["log0"][c] for c in run["channels"]], abs=1e-9)
+    x0 = cal.nuisance["log0"]["x0"]
+    band = cal.free_run_band(cmd, dt, nu0=[x0[c] for c in "u v w p q r".split()],
+                             eta0=[x0[c] for c in "x y z phi theta psi".split()],
+                             act0=cal.nuisance["log0"]["act0"], n_samples=400, rng=5)
+    lin, smp = run["std"][50:, [1, 5]], band["std"][50:, [1, 5]]  # v and r: the rudder's
+    assert np.all(lin.mean(axis=0) > 0)
+    # 400 draws: the sample std is within ~7 % (2 sigma) of the delta method's
+    assert smp.mean(axis=0) == pytest.approx(lin.mean(axis=0), rel=0.15)
+    assert np.corrcoef(lin[:, 1], smp[:, 1])[0, 1] > 0.9
+
+
 def test_uncertainty_views_are_consistent(cal_fd):
     names = cal_fd.names
     C = cal_fd.covariance_matrix

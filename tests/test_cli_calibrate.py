@@ -58,6 +58,13 @@ def test_calibrate_cli_writes_json_and_vehicle_file(logs, capsys):
     assert coefficient_values(veh, FREE) == pytest.approx([truth[n] for n in FREE], rel=1e-3)
     assert set(veh.source_dict["calibration"]["sigma"]) == set(FREE)
     assert "identifiable" in res.out and "wrote" in res.out
+    # the report: every section, the numbers of calibration.json
+    html = (out / "report.html").read_text()
+    for anchor in ("coefficients", "identifiability", "fits", "residual-tests", "provenance"):
+        assert f'id="{anchor}"' in html, anchor
+    for n in FREE:
+        assert f"{d['estimates'][n]:.6g}" in html
+    assert html.count("<svg") >= 4  # singular values, correlation, 2 logs' free runs, ACF
     # a second run into the same directory needs --force; the files are kept
     before = (out / "calibration.json").read_text()
     code = main(["calibrate", str(sim_csv), "--vehicle", "remus100-fossen", "--out", str(out),

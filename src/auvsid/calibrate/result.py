@@ -15,7 +15,7 @@ from auvsid._validation import InputError
 from auvsid.calibrate.identifiability import identifiability, project_out, suggest_manoeuvre
 from auvsid.kernels.jsonable import jsonable
 
-__all__ = ["Calibration", "covariance_from_jacobian"]
+__all__ = ["Calibration", "covariance_from_jacobian", "free_run_std"]
 
 #: file names :meth:`Calibration.save` writes
 JSON_NAME = "calibration.json"
@@ -71,6 +71,34 @@ def covariance_from_jacobian(Jc, Jn, r, n_outputs, analysis, prior_weight, lags=
     return cov, keep
 
 
+def free_run_std(Jz, cov_z, noise_level):
+    """Standard deviation of a free run from its coefficients' uncertainty (delta method).
+
+    The free run y(theta) is linearised at the estimate, dy = (dy/dz) dz, with dy/dz the
+    forward sensitivities of the simulator (the calibration's Jacobian, noise-scaled: row
+    (t, c) divided by the noise level sigma_c of channel c), so
+
+        var y_c(t) = sigma_c^2 (J_(t,c) C_z J_(t,c)^T)
+
+    for C_z the covariance of the scaled coefficients on the directions the data determine.
+
+    Parameters
+    ----------
+    Jz : ndarray (N * l, p)
+        Noise-scaled coefficient columns of the Jacobian of one log, sample-major.
+    cov_z : ndarray (p, p)
+    noise_level : ndarray (l,)
+
+    Returns
+    -------
+    ndarray (N, l)
+    """
+    sig = np.asarray(noise_level, dtype=float)
+    l = sig.size
+    var = np.sum((Jz @ cov_z) * Jz, axis=1)  # diag(J C J^T), row by row
+    return np.sqrt(np.clip(var, 0.0, None)).reshape(-1, l) * sig[None, :]
+
+
 class Calibration:
     """A calibrated vehicle with the uncertainty and identifiability of its coefficients.
 
@@ -109,11 +137,17 @@ class Calibration:
     determined_covariance : ndarray (p, p)
         The data's part of ``covariance_matrix``: the covariance on the determined
         directions alone (what :meth:`free_run_band` samples).
+    runs : dict log -> dict
+        Per log, what a report draws: ``t`` (N,), ``channels``, ``commands`` (N, n_act) and
+        ``command_names``, the measured ``y`` (N, l), the calibrated free run ``y_hat`` and
+        the prior's ``y_prior`` (N, l) from the same estimated initial state and current,
+        ``std`` (N, l) the free run's standard deviation from the coefficients' uncertainty
+        (:func:`free_run_std`), ``noise_level`` (l,) the channels' noise levels.
     """
 
     def __init__(self, vehicle, prior, names, estimates, prior_values, sigma, cov,
                  identifiable, loading, combinations, suggestions, singular_values, fit,
-                 nuisance, provenance, determined_covariance=None):
+                 nuisance, provenance, determined_covariance=None, runs=None):
         self.vehicle = vehicle
         self.prior = prior
         self.names = list(names)
@@ -131,6 +165,7 @@ class Calibration:
         self.provenance = provenance
         self.determined_covariance = (np.zeros_like(cov) if determined_covariance is None
                                       else determined_covariance)
+        self.runs = {} if runs is None else runs
 
     def __repr__(self) -> str:
         n_id = sum(bool(v) for v in self.identifiable.values())
@@ -242,7 +277,8 @@ class Calibration:
         covz, cinfo = covariance_from_jacobian(Jc, Jn, r_data, l, ana, problem.prior_weight)
         S = np.diag(problem.scale)
         cov = S @ covz @ S
-        cov_det = S @ cinfo.pop("determined_covariance") @ S
+        covz_det_z = cinfo.pop("determined_covariance")
+        cov_det = S @ covz_det_z @ S
         theta = problem.theta(zhat)
         vehicle = problem.vehicle(zhat)
         sig = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -252,11 +288,24 @@ class Calibration:
         for c in ana["combinations"]:
             lead = next(iter(c["weights"]))
             combos.append({**c, "suggestion": suggest_manoeuvre(lead, fin_dofs)})
-        fit, nuis = {}, {}
+        fit, nuis, runs = {}, {}, {}
+        starts = np.r_[0, np.cumsum(problem.rows)]
         for i, lg in enumerate(problem.logs):
             x0, cur = problem.x0_and_current(zhat, i)
             ys = problem.simulate_log(vehicle.params, x0, cur, i)
             f = fit_percent(lg.y, ys)
+            try:  # the prior's free run from the same estimated initial state and current
+                y_prior = problem.simulate_log(problem.prior.params, x0, cur, i)
+            except InputError:
+                y_prior = np.full_like(ys, np.nan)
+            runs[lg.name] = {
+                "t": np.arange(len(lg)) * lg.dt, "dt": lg.dt, "channels": tuple(lg.channels),
+                "commands": lg.cmds, "command_names": tuple(a.name for a in
+                                                            problem.prior.actuators),
+                "y": lg.y, "y_hat": ys, "y_prior": y_prior,
+                "std": free_run_std(Jc[starts[i]:starts[i + 1]], covz_det_z,
+                                    problem.sigma[i]),
+                "noise_level": np.asarray(problem.sigma[i], dtype=float)}
             fit[lg.name] = {c: float(v) for c, v in zip(lg.channels, np.atleast_1d(f),
                                                          strict=True)}
             nuis[lg.name] = {
@@ -307,7 +356,8 @@ class Calibration:
                    {n: float(v) for n, v in zip(names, problem.theta0, strict=True)},
                    {n: float(v) for n, v in zip(names, sig, strict=True)}, cov, ident,
                    {n: float(v) for n, v in zip(names, ana["loading"], strict=True)},
-                   combos, suggestions, ana["singular_values"], fit, nuis, prov, cov_det)
+                   combos, suggestions, ana["singular_values"], fit, nuis, prov, cov_det,
+                   runs)
 
     # ------------------------------------------------------------------ output
     def to_dict(self) -> dict:
@@ -372,10 +422,15 @@ class Calibration:
                                   overwrite=overwrite, note=note)
 
     def save(self, out, *, force: bool = False, name: str | None = None,
-             inputs=()) -> Path:
+             inputs=(), extra=None) -> Path:
         """Write ``calibration.json`` and the calibrated ``<name>.toml`` into directory
         ``out``; an existing directory's outputs are replaced only with ``force`` (and a
         directory holding other files is refused either way).
+
+        ``extra`` maps further file names to writers ``f(path)`` run in the same atomic
+        step (the command line passes the report:
+        :func:`auvsid.report.calibration.write_calibration_report`), so either every file
+        is written or none is.
 
         Returns
         -------
@@ -393,5 +448,7 @@ class Calibration:
             d["vehicle_file"] = toml.name
             (Path(tmp) / JSON_NAME).write_text(json.dumps(d, indent=1) + "\n",
                                                encoding="utf-8")
+            for fname, writer in (extra or {}).items():
+                writer(Path(tmp) / fname)
         return out
 

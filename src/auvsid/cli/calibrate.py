@@ -1,6 +1,7 @@
 """``auvsid calibrate LOG... --vehicle PRIOR --out DIR``: a vehicle file's coefficients from
-logs (:func:`auvsid.calibrate.calibrate`), written as ``calibration.json`` and the calibrated
-vehicle file ``<PRIOR>-calibrated.toml`` (which ``auvsid simulate --vehicle`` and
+logs (:func:`auvsid.calibrate.calibrate`), written as ``calibration.json``, ``report.html``
+(:mod:`auvsid.report.calibration`) and the calibrated vehicle file
+``<PRIOR>-calibrated.toml`` (which ``auvsid simulate --vehicle`` and
 :func:`auvsid.sim.load_vehicle` read).
 
 A LOG is a simulator log (``auvsid simulate``'s CSV or Parquet) or any log
@@ -134,7 +135,10 @@ def calibrate_cmd(
                     initial_state=initial_state, current=current, loss=loss,
                     prior_weight=prior_weight, jacobian=jacobian, max_nfev=max_nfev,
                     substeps=substeps, log_names=_names(logs))
-    cal.save(out, force=force, inputs=logs)
+    from auvsid.report.calibration import write_calibration_report
+
+    cal.save(out, force=force, inputs=logs,
+             extra={"report.html": lambda path: write_calibration_report(cal, path)})
     toml = next(Path(out).glob("*.toml"))
     summary = {"out": str(out), "vehicle_file": str(toml), "free": cal.names,
                "estimates": cal.estimates, "sigma": cal.sigma,
@@ -153,7 +157,7 @@ def calibrate_cmd(
                    f"suggested: {c['suggestion']}")
     for lg, f in cal.fit.items():
         typer.echo(f"fit {lg}: " + ", ".join(f"{k} {v:.1f} %" for k, v in f.items()))
-    typer.echo(f"wrote {out / 'calibration.json'} and {toml}")
+    typer.echo(f"wrote {out / 'calibration.json'}, {out / 'report.html'} and {toml}")
 
 
 def register(app: typer.Typer) -> None:
