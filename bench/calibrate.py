@@ -13,12 +13,15 @@ Four measurements on REMUS 100 (Fossen's file as the prior), written to
    largest relative error, and the calibrated simulator's free run on an unseen log (fit % on
    u, v, w, q, r) against the prior's.
 3. **Monte Carlo coverage** of the 95 % intervals (estimate +- 1.96 sigma, Gauss-Newton with
-   the residuals' colour) over M logs of 30 s with the same noise, five coefficients.
+   the residuals' colour) over M = 100 logs of 30 s with the same noise, five coefficients,
+   one log per task on a 2-worker Dask cluster
+   (:func:`auvsid.parallel.calibration.calibration_coverage`; ``--scheduler`` another).
 4. **A 30-minute log at 10 Hz** with the same noise and 30 free coefficients (every default
    candidate of the file and the two speed fades, all perturbed): time of the exact route, how
    many it finds identifiable and their largest error.
 
-Run: ``python bench/calibrate.py [--quick]`` (``--quick``: M = 10 and a 5-minute log).
+Run: ``python bench/calibrate.py [--quick] [--scheduler local|synchronous|ADDRESS]``
+(``--quick``: M = 10 and a 5-minute log).
 """
 
 from __future__ import annotations
@@ -110,7 +113,11 @@ def noisy() -> dict:
                                                  strict=True))}
 
 
-def coverage(m_runs: int) -> dict:
+def coverage(m_runs: int, scheduler: str, n_workers: int) -> dict:
+    """The Monte Carlo coverage study (:func:`auvsid.parallel.calibration.calibration_coverage`)
+    on ``scheduler``: one 30 s noisy log per task, five coefficients."""
+    from auvsid.parallel.calibration import calibration_coverage
+
     factors = {"damping.linear[5]": 1.3, "added_mass.diagonal[5]": 0.75,
                "actuators.delta_r.C_L_delta": 1.25, "actuators.n.map.K_T0": 0.8,
                "actuators.n.time_constant_s": 2.0}
@@ -120,17 +127,16 @@ def coverage(m_runs: int) -> dict:
     t = np.arange(n) * dt
     cmd = np.c_[np.where(t < 15, 1000.0, 1400.0), 0.15 * np.sign(np.sin(2 * np.pi * t / 10)),
                 0.05 * np.sign(np.sin(2 * np.pi * t / 7))]
-    z = []
-    for m in range(m_runs):
-        log = Simulator(veh, dt=dt, seed=1000 + m).run(cmd, noise=NOISE, nu0=NU0, eta0=ETA0)
-        cal = calibrate(log, PRIOR, list(tr))
-        z.append([(cal.estimates[k] - tr[k]) / cal.sigma[k] for k in tr])
-    z = np.asarray(z)
-    inside = np.abs(z) < 1.96
+    t0 = time.perf_counter()
+    res = calibration_coverage(veh, PRIOR, tr, cmd, dt, noise=NOISE, n_runs=m_runs, seed=1000,
+                               nu0=NU0, eta0=ETA0, scheduler=scheduler, n_workers=n_workers)
+    sec = time.perf_counter() - t0
     return {"runs": m_runs, "free": list(tr), "log_s": n * dt,
-            "coverage": float(inside.mean()),
-            "coverage_per_coefficient": dict(zip(tr, map(float, inside.mean(axis=0)), strict=True)),
-            "std_normalised_error": float(z.std())}
+            "coverage": res["coverage"], "coverage_interval": list(res["coverage_interval"]),
+            "coverage_per_coefficient": res["coverage_per_coefficient"],
+            "std_normalised_error": res["std_normalised_error"], "n_ok": res["n_ok"],
+            "failed": res["failed"], "scheduler": res["scheduler"],
+            "n_workers": res["n_workers"], "seconds": sec}
 
 
 def long_log(minutes: float) -> dict:
@@ -168,6 +174,10 @@ def long_log(minutes: float) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="M = 10 and a 5-minute log")
+    ap.add_argument("--scheduler", default="local",
+                    help="scheduler of the coverage study: local (a 2-worker Dask cluster), "
+                         "synchronous or an address")
+    ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     res = {"config": {**git_state(ROOT), "python": platform.python_version(),
                       "machine": platform.machine(), "quick": args.quick,
@@ -176,7 +186,7 @@ def main() -> None:
                                "and outputs"}}
     res["round_trip"] = round_trip()
     res["noisy"] = noisy()
-    res["coverage"] = coverage(10 if args.quick else 40)
+    res["coverage"] = coverage(10 if args.quick else 100, args.scheduler, args.workers)
     res["long_log"] = long_log(5.0 if args.quick else 30.0)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(res, indent=1))
@@ -188,7 +198,8 @@ def main() -> None:
     print(f"{'30 dB EIV, max rel. error':52s} {no['max_relative_error']:14.4f}")
     print(f"{'30 dB EIV, unseen free run min fit % (u v w q r)':52s} "
           f"{no['unseen_fit_excited_min']:14.2f}")
-    print(f"{'coverage of 95 %% intervals (M = %d)' % cv['runs']:52s} {cv['coverage']:14.3f}")
+    print(f"{'coverage of 95 %% intervals (M = %d, %s)' % (cv['runs'], cv['scheduler']):52s} "
+          f"{cv['coverage']:14.3f}")
     print(f"{'%g-min 10 Hz log, %d free: seconds' % (lg['minutes'], lg['n_free']):52s} "
           f"{lg['seconds']:14.1f}")
     print(f"wrote {OUT.relative_to(ROOT)}")

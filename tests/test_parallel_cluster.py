@@ -127,3 +127,28 @@ def test_identify_many_on_the_cluster(cluster, tmp_path, monkeypatch):
         a = load_model(tmp_path / "dask" / e["name"] / "model.json").A
         b = load_model(tmp_path / "sync" / e["name"] / "model.json").A
         assert np.array_equal(a, b)
+
+
+def test_calibration_coverage_on_the_cluster_equals_synchronous(cluster):
+    """The calibration's Monte Carlo coverage (auvsid.parallel.calibration) on the cluster:
+    each run's normalised errors bit-identical to the synchronous study's."""
+    from auvsid.parallel.calibration import calibration_coverage
+    from auvsid.sim import NoiseSpec, load_vehicle
+    from auvsid.sim.coefficients import coefficient_values, with_coefficients
+
+    prior = load_vehicle("remus100-fossen")
+    names = ["damping.linear[5]", "actuators.delta_r.C_L_delta"]
+    truth = dict(zip(names, map(float, coefficient_values(prior, names) * [1.3, 1.25]),
+                     strict=True))
+    t = np.arange(300) * 0.05
+    cmd = np.c_[np.full(300, 1200.0), 0.15 * np.sign(np.sin(2 * np.pi * t / 8)), 0 * t]
+    args = (with_coefficients(prior, truth), prior, truth, cmd, 0.05)
+    kw = {"noise": NoiseSpec(process_std=[0.2, 0.2, 0.2, 0.002, 0.02, 0.02],
+                             output_snr_db=30.0), "n_runs": 4, "seed": 3,
+          "nu0": [1.5, 0, 0, 0, 0, 0], "eta0": [0, 0, 30.0, 0, 0, 0]}
+    ref = calibration_coverage(*args, **kw)
+    res = calibration_coverage(*args, **kw, scheduler=cluster.scheduler_address)
+    assert res["scheduler"] == "dask" and res["n_workers"] == 2
+    assert ref["scheduler"] == "synchronous"
+    assert res["n_ok"] == 4 and res["failed"] == {}
+    assert np.array_equal(res["z"], ref["z"])

@@ -7,6 +7,8 @@
   resumable;
 * :func:`identify_many` -- the same identification over many logs, each worker reading
   its own log and writing its own outputs;
+* :func:`calibration_coverage` -- Monte Carlo coverage of a calibration's intervals
+  (:mod:`auvsid.parallel.calibration`), one noisy log per task;
 * :func:`bootstrap` -- residual or moving-block bootstrap of any estimator's fit, one
   replicate per task (docs/theory/uncertainty.md).
 
@@ -21,11 +23,12 @@ NumPy (and pyarrow for the Parquet store).
 from __future__ import annotations
 
 from auvsid.parallel.bootstrap import BootstrapResult, bootstrap
+from auvsid.parallel.calibration import calibration_coverage
 from auvsid.parallel.executor import open_executor, resolve_scheduler
 from auvsid.parallel.fleet import identify_many
 from auvsid.parallel.runner import run_study
 from auvsid.parallel.store import ResultStore
 from auvsid.parallel.study import Study, example_path, load_study
 
-__all__ = ["BootstrapResult", "ResultStore", "Study", "bootstrap", "example_path",
-           "identify_many", "load_study", "open_executor", "resolve_scheduler", "run_study"]
+__all__ = ["BootstrapResult", "ResultStore", "Study", "bootstrap", "calibration_coverage",
+           "example_path", "identify_many", "load_study", "open_executor", "resolve_scheduler", "run_study"]
