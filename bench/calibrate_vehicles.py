@@ -1,0 +1,427 @@
+"""Calibration round trip of the shipped vehicles other than REMUS 100 (``auvsid.calibrate``).
+
+The protocol of ``bench/calibrate.py`` (REMUS 100), per vehicle: logs of the vehicle file
+with 6-8 coefficients perturbed by 20-40 % (damping, added mass, fin or rudder lift, the
+thrust map; actuator lags x2, where the vehicle has them) are calibrated from the
+unperturbed file as the prior, with the perturbed set free:
+
+1. **Noise-free round trip**: one log (seed 1), ``jacobian="exact"``: largest relative error
+   of the identifiable coefficients, whether all are identifiable, and the agreement of the
+   exact and the forward-difference Jacobians at the prior on that log (largest relative
+   column difference), as a check of the sensitivities for the vehicle's layout.
+2. **30 dB errors-in-variables noise and process noise** on two logs (seeds 1, 2): 30 dB on
+   the measured actuator values and the body velocities, and a white generalized-force
+   process noise scaled to the vehicle (its size relative to the signal is measured and
+   written: the RMS difference the process noise alone makes to the body velocities over
+   their standard deviation). Largest relative error of the identifiable coefficients.
+3. **Unseen log**: fresh commands (seed 9), the calibrated vehicle's free run against the
+   noise-free truth: fit % per body velocity, and its minimum over the velocities the
+   vehicle's actuators excite; the prior's free run beside it.
+
+The vehicles and their excitations (commands within each actuator's limits):
+
+- ``torpedo-fossen`` (one propeller, four fins): the identification design of
+  :func:`auvsid.experiments.vehicles.vehicle_log` (rpm multisine, roll, pitch and yaw
+  demands mixed onto the fins, a weak depth hold about 30 m), run on the true vehicle at
+  0.05 s. Perturbed: roll and yaw damping, yaw added mass, the top rudder's and the port
+  stern plane's lift slopes, the propeller's K_T0 and lag, cross-flow drag. Excited: u v w p
+  q r (differential fin deflection rolls it).
+- ``bluerov2-heavy`` (eight thrusters, tabulated T200 map): multisine surge, sway, heave
+  force and yaw moment demands allocated onto the thrusters
+  (:func:`auvsid.control.rov.excitation_commands`), from 20 m depth, at 0.02 s (a sample
+  step shorter than the thrusters' lag). The thrust
+  map is a table without a single thrust coefficient: two of thruster t1's points inside the
+  range the commands visit are perturbed (1440 and 1560 us) with surge and heave linear
+  damping, yaw quadratic damping, surge and yaw added mass and t1's lag. Excited: all six
+  (the eight vectored thrusters drive every DOF; roll and pitch through the Munk moments of
+  the demanded motion and the thrusters' offsets).
+- ``kvlcc2-mmg`` (3-DOF MMG ship, rudder and propeller rate): the design of
+  :func:`~auvsid.experiments.vehicles.vehicle_log` (rudder multisine +- 2/3 of 35 deg,
+  propeller rate at its self-propulsion value +- 15 %) at 0.1 s from straight running at
+  1.18 m/s. ``auvsid.calibrate`` takes 6-DOF vehicles only and refuses an MMG ship; the
+  ship's round trip is the same output-error criterion through
+  :class:`auvsid.sim.ship.ShipSimulator` (per-log initial u, v, r as nuisance, channels
+  weighted by :func:`auvsid.calibrate.identifiability.noise_levels`, the coefficients
+  scaled by their prior, ``scipy.optimize.least_squares`` trust-region with a
+  forward-difference Jacobian) and the same identifiability analysis
+  (:func:`~auvsid.calibrate.identifiability.identifiability` of the scaled Jacobian with the
+  nuisance projected out). The ship has no actuator lag among its coefficients (the steering
+  gear is a rate limit, not a vehicle-file coefficient). Its process noise is a white
+  acceleration on u, v, r held over each step (the ship simulator has no disturbance input).
+  Perturbed: sway and yaw linear hull derivatives, sway and yaw added mass, the rudder lift
+  slope f_alpha, the propeller thrust coefficient k_0. Excited: u v r.
+
+Run: ``python bench/calibrate_vehicles.py [--vehicles torpedo-fossen,bluerov2-heavy,...]``;
+writes ``bench/results/calibrate_vehicles.json`` (the vehicles run are replaced, the others
+kept) and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
+from _provenance import git_state  # noqa: E402
+from auvsid.metrics import fit_percent  # noqa: E402
+from auvsid.sim import NoiseSpec  # noqa: E402
+from auvsid.sim.coefficients import coefficient_values, with_coefficients  # noqa: E402
+
+OUT = ROOT / "bench" / "results" / "calibrate_vehicles.json"
+VEL = ("u", "v", "w", "p", "q", "r")
+SNR_DB = 30.0
+SEEDS_NOISY = (1, 2)
+SEED_UNSEEN = 9
+
+#: per vehicle: perturbation factors, sample step, log durations (s), process noise, the
+#: excited velocities
+SPECS = {
+    "torpedo-fossen": {
+        "factors": {"damping.linear[3]": 1.4, "damping.linear[5]": 1.3,
+                    "added_mass.diagonal[5]": 0.75, "actuators.delta_top.C_L_delta": 1.25,
+                    "actuators.delta_port.C_L_delta": 0.7, "actuators.n.map.K_T0": 0.8,
+                    "actuators.n.time_constant_s": 2.0, "cross_flow.C_d2D": 1.3},
+        "dt": 0.05, "round_trip_s": 40.0, "noisy_s": 60.0, "unseen_s": 60.0,
+        # N, N, N, N m, N m, N m: REMUS 100's (a vehicle of the same mass and size)
+        "process_std": [0.2, 0.2, 0.2, 0.002, 0.02, 0.02],
+        "excited": ["u", "v", "w", "p", "q", "r"]},
+    "bluerov2-heavy": {
+        "factors": {"damping.linear[0]": 1.3, "damping.linear[2]": 0.7,
+                    "hydrodynamics.N_r|r|": 1.4, "added_mass.diagonal[0]": 0.75,
+                    "added_mass.diagonal[5]": 1.3, "actuators.t1.time_constant_s": 2.0,
+                    "actuators.t1.map.thrust_N[17]": 0.8,
+                    "actuators.t1.map.thrust_N[24]": 0.75},
+        # sampled at the simulator's 0.02 s: at 0.05 s, longer than the thrusters' lag
+        # (0.029 s, 0.057 s doubled), the noisy logs fixed t1's lag to 3.3 % (1 sigma) and
+        # it came back 9 % off; at 0.02 s to 1.7 %
+        "dt": 0.02, "round_trip_s": 40.0, "noisy_s": 60.0, "unseen_s": 60.0,
+        # 2.5 % of the 8 N force and 1.8 N m yaw demands; roll and pitch 0.01 N m
+        "process_std": [0.2, 0.2, 0.2, 0.01, 0.01, 0.045],
+        "excited": ["u", "v", "w", "p", "q", "r"]},
+    "kvlcc2-mmg": {
+        "factors": {"hull_forces.Y_v_dash": 1.3, "hull_forces.N_r_dash": 0.7,
+                    "added_mass.m_y_dash": 1.25, "added_mass.J_z_dash": 0.75,
+                    "rudder.f_alpha": 1.3, "propeller.k_0": 0.8},
+        "dt": 0.1, "round_trip_s": 300.0, "noisy_s": 400.0, "unseen_s": 400.0,
+        # m/s^2, m/s^2, rad/s^2 on u, v, r
+        "process_std": [2e-4, 2e-4, 2e-5],
+        "excited": ["u", "v", "r"]},
+}
+SHIP_SPEED = 1.18
+TORPEDO_ETA0 = [0.0, 0.0, 30.0, 0.0, 0.0, 0.0]
+ROV_ETA0 = [0.0, 0.0, 20.0, 0.0, 0.0, 0.0]
+
+
+def _load(name):
+    from auvsid.experiments.vehicles import load_any
+
+    return load_any(name)
+
+
+def truth_of(prior, factors: dict) -> dict:
+    vals = coefficient_values(prior, list(factors))
+    return {n: float(v) * f for (n, f), v in zip(factors.items(), vals, strict=True)}
+
+
+# ----------------------------------------------------------------------------- commands
+def commands(name: str, vehicle, seed: int, duration: float, dt: float) -> np.ndarray:
+    """The excitation commands (N, n_act) of ``vehicle`` (module docstring)."""
+    if name == "bluerov2-heavy":
+        import tomllib
+
+        from auvsid.control.allocation import ThrustAllocator
+        from auvsid.control.rov import excitation_commands
+        from auvsid.experiments.vehicles import ROV_DEMAND
+
+        data = tomllib.loads(Path(vehicle.path).read_text(encoding="utf-8"))
+        alloc = ThrustAllocator.from_actuators(data["actuators"])
+        rb = data["rigid_body"]
+        cmd, _ = excitation_commands(alloc, duration, dt, amplitude=ROV_DEMAND,
+                                     net_weight=float(rb["weight"]) - float(rb["buoyancy"]),
+                                     seed=seed)
+        return cmd
+    from auvsid.experiments.vehicles import vehicle_log
+
+    return np.asarray(vehicle_log(vehicle, duration=duration, dt=dt, dt_sim=dt,
+                                  seed=seed).commands)
+
+
+# ----------------------------------------------------------------------------- 6-DOF route
+def _run6(vehicle, name, cmd, dt, noise=None, seed=0):
+    from auvsid.sim import Simulator
+
+    eta0 = TORPEDO_ETA0 if name == "torpedo-fossen" else ROV_ETA0
+    return Simulator(vehicle, dt=dt, seed=seed).run(cmd, noise=noise, eta0=eta0)
+
+
+def jacobian_check(log, prior, free, h=1e-5) -> dict:
+    """The exact Jacobian at the prior against differences of the residuals: largest
+    relative column difference ||J_exact - J_diff|| / ||J_exact|| over the coefficients'
+    columns (the engine's forward differences, ``jacobian="fd"``) and over every column,
+    nuisance included (central differences, step ``h`` in the scaled variables; forward
+    differences are off by their truncation error on the weakly seen nuisance columns)."""
+    from auvsid.calibrate.engine import CalibrationProblem
+    from auvsid.calibrate.logs import as_cal_logs
+
+    pb = CalibrationProblem(prior, free, as_cal_logs(log, prior))
+    z = np.zeros(pb.n_params)
+    je, jf = pb.jacobian_exact(z)[: pb.n_data], pb.jacobian_fd(z)[: pb.n_data]
+    jc = np.empty_like(je)
+    for j in range(pb.n_params):
+        zp, zm = z.copy(), z.copy()
+        zp[j] += h
+        zm[j] -= h
+        jc[:, j] = (pb.data_residuals(zp) - pb.data_residuals(zm)) / (2 * h)
+    nrm = np.linalg.norm(je, axis=0)
+    p = pb.p
+    return {"coefficients_vs_forward": float(np.max(np.linalg.norm(je - jf, axis=0)[:p]
+                                                    / nrm[:p])),
+            "all_columns_vs_central": float(np.max(np.linalg.norm(je - jc, axis=0) / nrm)),
+            "columns": int(pb.n_params)}
+
+
+def six_dof(name: str) -> dict:
+    from auvsid.calibrate import calibrate
+
+    sp = SPECS[name]
+    prior = _load(name)
+    tr = truth_of(prior, sp["factors"])
+    free = list(tr)
+    truth = with_coefficients(prior, tr)
+    dt = sp["dt"]
+    exc = [VEL.index(c) for c in sp["excited"]]
+    out = {"route": "auvsid.calibrate", "free": free, "factors": sp["factors"],
+           "truth": tr, "dt": dt, "excited": sp["excited"]}
+    # 1. noise-free
+    log = _run6(truth, name, commands(name, truth, 1, sp["round_trip_s"], dt), dt)
+    calibrate(log, prior, free, max_nfev=2)  # compile and warm the caches
+    t0 = time.perf_counter()
+    cal = calibrate(log, prior, free, jacobian="exact")
+    sec = time.perf_counter() - t0
+    out["noise_free"] = _summary(cal.relative_error(tr), cal.identifiable, sec,
+                                 sp["round_trip_s"], 1)
+    out["noise_free"]["jacobian_exact_vs_fd"] = jacobian_check(log, prior, free)
+    # 2. noisy
+    noise = NoiseSpec(process_std=sp["process_std"], input_snr_db=SNR_DB,
+                      output_snr_db=SNR_DB)
+    cmds = [commands(name, truth, s, sp["noisy_s"], dt) for s in SEEDS_NOISY]
+    logs = [_run6(truth, name, c, dt, noise, s) for c, s in zip(cmds, SEEDS_NOISY, strict=True)]
+    proc = [_run6(truth, name, c, dt, NoiseSpec(process_std=sp["process_std"]), s)
+            for c, s in zip(cmds, SEEDS_NOISY, strict=True)]
+    clean = [_run6(truth, name, c, dt) for c in cmds]
+    t0 = time.perf_counter()
+    cal = calibrate(logs, prior, free, jacobian="exact")
+    sec = time.perf_counter() - t0
+    out["noisy"] = _summary(cal.relative_error(tr), cal.identifiable, sec, sp["noisy_s"],
+                            len(logs))
+    out["noisy"]["sigma"] = {k: float(v) for k, v in cal.sigma.items()}
+    out["noisy"]["process_noise_rms_over_std"] = _proc_ratio(
+        [p.nu for p in proc], [c.nu for c in clean])
+    # 3. unseen
+    cmd = commands(name, truth, SEED_UNSEEN, sp["unseen_s"], dt)
+    ref = _run6(truth, name, cmd, dt).nu
+    fit = fit_percent(ref, _run6(cal.vehicle, name, cmd, dt).nu)
+    fit0 = fit_percent(ref, _run6(prior, name, cmd, dt).nu)
+    out["unseen"] = _unseen(fit, fit0, exc, VEL, sp["unseen_s"])
+    return out
+
+
+# ----------------------------------------------------------------------------- ship route
+def _ship_run(ship, cmd, dt, nu0=None, process_std=None, seed=0):
+    """(N, 3) [u, v, r] of a ship run; with ``process_std`` a white acceleration (u, v, r)
+    held over each step, drawn from ``default_rng([seed, 7])``."""
+    from auvsid.sim.ship import ShipSimulator, ShipState
+
+    sim = ShipSimulator(ship, dt=dt)
+    kw = {"speed": SHIP_SPEED} if nu0 is None else {"nu0": nu0}
+    if process_std is None:
+        log = sim.run(cmd, **kw)
+        return np.asarray(log.nu)[:, [0, 1, 5]]
+    rng = np.random.default_rng([seed, 7])
+    s = sim.initial_state(**kw)
+    out = np.empty((cmd.shape[0], 3))
+    std = np.asarray(process_std, dtype=float)
+    for k in range(cmd.shape[0]):
+        out[k] = s.x[3:6]
+        s = sim.step(s, cmd[k])
+        x = np.array(s.x)
+        x[3:6] += dt * std * rng.standard_normal(3)
+        s = ShipState(s.t, s.k, x)
+    return out
+
+
+def ship_calibrate(logs, prior, free, dt):
+    """Output-error calibration of an MMG ship's coefficients (module docstring).
+
+    logs : list of (commands (N, 2), measured [u, v, r] (N, 3)). Returns (estimates dict,
+    identifiable dict, loading dict, nuisance initial states)."""
+    from scipy.optimize import least_squares
+
+    from auvsid._validation import InputError
+    from auvsid.calibrate.identifiability import identifiability, noise_levels, project_out
+
+    th0 = coefficient_values(prior, free)
+    s = np.abs(th0)
+    p = len(free)
+    sig = [noise_levels(y, ["linear", "linear", "angular"]) for _, y in logs]
+    x0s = np.concatenate([y[0] for _, y in logs])
+    x0_scale = np.tile([0.01, 0.01, 0.001], len(logs))
+
+    def unpack(z):
+        th = th0 + s * z[:p]
+        x0 = x0s + x0_scale * z[p:]
+        return th, x0
+
+    def resid(z):
+        th, x0 = unpack(z)
+        try:
+            ship = with_coefficients(prior, dict(zip(free, th.tolist(), strict=True)))
+            r = [(_ship_run(ship, c, dt, nu0=x0[3 * i:3 * i + 3]) - y) / sig[i]
+                 for i, (c, y) in enumerate(logs)]
+        except InputError:
+            return np.full(sum(y.size for _, y in logs), 1e6)
+        r = np.concatenate([a.reshape(-1) for a in r])
+        return r if np.all(np.isfinite(r)) else np.full(r.size, 1e6)
+
+    n = p + x0s.size
+    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    lo[:p][th0 > 0], hi[:p][th0 < 0] = -0.99, 0.99
+    res = least_squares(resid, np.zeros(n), jac="2-point", bounds=(lo, hi), method="trf",
+                        x_scale=1.0, ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=200)
+    ana = identifiability(project_out(res.jac[:, :p], res.jac[:, p:]), free)
+    th, x0 = unpack(res.x)
+    return (dict(zip(free, th.tolist(), strict=True)),
+            dict(zip(free, map(bool, ana["identifiable"]), strict=True)),
+            dict(zip(free, map(float, ana["loading"]), strict=True)), x0)
+
+
+def ship(name: str) -> dict:
+    from auvsid.sim.ship import ShipSimulator
+
+    sp = SPECS[name]
+    prior = _load(name)
+    tr = truth_of(prior, sp["factors"])
+    free = list(tr)
+    truth = with_coefficients(prior, tr)
+    dt = sp["dt"]
+    ch = ("u", "v", "r")
+    exc = [ch.index(c) for c in sp["excited"]]
+    out = {"route": "bench-local output error through ShipSimulator (auvsid.calibrate refuses "
+                    "an MMG ship)", "free": free, "factors": sp["factors"], "truth": tr,
+           "dt": dt, "excited": sp["excited"]}
+    try:
+        from auvsid.calibrate import calibrate
+
+        calibrate(ShipSimulator(truth, dt=dt).run(np.tile([0.0, 10.0], (20, 1)),
+                                                  speed=SHIP_SPEED), prior, free)
+        out["calibrate_refusal"] = None
+    except Exception as e:  # noqa: BLE001 -- recorded: the engine's answer for a ship
+        out["calibrate_refusal"] = f"{type(e).__name__}: {e}"
+
+    def rel(est):
+        return {k: abs(est[k] / tr[k] - 1.0) for k in tr}
+
+    # 1. noise-free
+    cmd = commands(name, truth, 1, sp["round_trip_s"], dt)
+    t0 = time.perf_counter()
+    est, ident, loading, _ = ship_calibrate([(cmd, _ship_run(truth, cmd, dt))], prior, free, dt)
+    out["noise_free"] = _summary(rel(est), ident, time.perf_counter() - t0,
+                                 sp["round_trip_s"], 1)
+    out["noise_free"]["loading"] = loading
+    # 2. noisy: process noise in the run, 30 dB on the measured u, v, r
+    logs, ratio_p, ratio_c = [], [], []
+    for sd in SEEDS_NOISY:
+        c = commands(name, truth, sd, sp["noisy_s"], dt)
+        y = _ship_run(truth, c, dt, process_std=sp["process_std"], seed=sd)
+        y0 = _ship_run(truth, c, dt)
+        rng = np.random.default_rng([sd, 30])
+        y = y + y0.std(axis=0) * 10 ** (-SNR_DB / 20) * rng.standard_normal(y.shape)
+        logs.append((c, y))
+        ratio_p.append(_ship_run(truth, c, dt, process_std=sp["process_std"], seed=sd))
+        ratio_c.append(y0)
+    t0 = time.perf_counter()
+    est, ident, loading, _ = ship_calibrate(logs, prior, free, dt)
+    out["noisy"] = _summary(rel(est), ident, time.perf_counter() - t0, sp["noisy_s"],
+                            len(logs))
+    out["noisy"]["loading"] = loading
+    out["noisy"]["input_noise"] = ("none on the commands the fit uses (as a simulator log's "
+                                   "command channels); 30 dB on the measured u, v, r")
+    out["noisy"]["process_noise_rms_over_std"] = _proc_ratio(ratio_p, ratio_c, ch)
+    # 3. unseen
+    cmd = commands(name, truth, SEED_UNSEEN, sp["unseen_s"], dt)
+    ref = _ship_run(truth, cmd, dt)
+    cal = with_coefficients(prior, est)
+    fit = fit_percent(ref, _ship_run(cal, cmd, dt))
+    fit0 = fit_percent(ref, _ship_run(prior, cmd, dt))
+    out["unseen"] = _unseen(fit, fit0, exc, ch, sp["unseen_s"])
+    return out
+
+
+# ----------------------------------------------------------------------------- summaries
+def _summary(err: dict, ident: dict, sec: float, log_s: float, n_logs: int) -> dict:
+    idn = [k for k in err if ident[k]]
+    return {"logs": n_logs, "log_s": log_s, "seconds": sec,
+            "relative_error": {k: float(v) for k, v in err.items()},
+            "identifiable": {k: bool(v) for k, v in ident.items()},
+            "all_identifiable": bool(all(ident.values())),
+            "not_identifiable": [k for k in err if not ident[k]],
+            "max_relative_error": max(float(err[k]) for k in idn) if idn else None}
+
+
+def _proc_ratio(with_proc, clean, names=VEL) -> dict:
+    a, b = np.vstack(with_proc), np.vstack(clean)
+    sd = b.std(axis=0)
+    r = np.sqrt(np.mean((a - b) ** 2, axis=0)) / np.where(sd > 0, sd, np.nan)
+    return {c: (None if not np.isfinite(x) else float(x)) for c, x in zip(names, r, strict=True)}
+
+
+def _unseen(fit, fit0, exc, names, log_s) -> dict:
+    return {"log_s": log_s, "seed": SEED_UNSEEN,
+            "fit_percent": dict(zip(names, map(float, fit), strict=True)),
+            "fit_excited_min": float(np.min(fit[exc])),
+            "prior_fit_percent": dict(zip(names, map(float, fit0), strict=True)),
+            "prior_fit_excited_min": float(np.min(fit0[exc]))}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--vehicles", default=",".join(SPECS),
+                    help="comma-separated vehicles (default all three)")
+    args = ap.parse_args()
+    names = [v.strip() for v in args.vehicles.split(",") if v.strip()]
+    bad = [v for v in names if v not in SPECS]
+    if bad:
+        ap.error(f"unknown vehicle(s) {', '.join(bad)}; choose from {', '.join(SPECS)}")
+    res = json.loads(OUT.read_text()) if OUT.exists() else {"vehicles": {}}
+    res["config"] = {**git_state(ROOT), "python": platform.python_version(),
+                     "machine": platform.machine(), "snr_db": SNR_DB,
+                     "seeds_noisy": list(SEEDS_NOISY), "seed_unseen": SEED_UNSEEN,
+                     "process_std": {k: v["process_std"] for k, v in SPECS.items()}}
+    for v in names:
+        t0 = time.perf_counter()
+        res["vehicles"][v] = ship(v) if v == "kvlcc2-mmg" else six_dof(v)
+        res["vehicles"][v]["seconds_total"] = time.perf_counter() - t0
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(res, indent=1))
+    hdr = (f"{'vehicle':16s} {'free':>4s} {'nf max err':>11s} {'nf ident':>8s} "
+           f"{'noisy max err':>13s} {'n ident':>7s} {'unseen min':>10s} {'prior min':>9s} "
+           f"{'s':>6s}")
+    print(hdr)
+    for v, r in res["vehicles"].items():
+        nf, no, un = r["noise_free"], r["noisy"], r["unseen"]
+        print(f"{v:16s} {len(r['free']):4d} {nf['max_relative_error']:11.2e} "
+              f"{str(nf['all_identifiable']):>8s} {no['max_relative_error']:13.4f} "
+              f"{str(no['all_identifiable']):>7s} {un['fit_excited_min']:10.2f} "
+              f"{un['prior_fit_excited_min']:9.2f} {r['seconds_total']:6.1f}")
+    print(f"wrote {OUT.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()

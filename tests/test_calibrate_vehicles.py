@@ -1,0 +1,123 @@
+"""Calibration round trip of the shipped vehicles other than REMUS 100.
+
+Noise-free: a short log of each vehicle file with three coefficients perturbed by 20-40 %
+(damping, fin or rudder lift or a thrust-map point, the thrust coefficient) comes back from
+the unperturbed file to 1e-3 relative -- the four-fin torpedo and the eight-thruster ROV
+through :func:`auvsid.calibrate.calibrate` with the exact Jacobian, the MMG ship through
+the output-error route of ``bench/calibrate_vehicles.py`` (``calibrate`` takes 6-DOF
+vehicles only). The last test reads the bench's ``bench/results/calibrate_vehicles.json``
+and asserts the acceptance bounds it records per vehicle (noise-free <= 1e-3, 30 dB
+errors-in-variables and process noise <= 5 %, the unseen free run >= 97 % on every excited
+velocity) and that its summaries are its own per-coefficient numbers.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auvsid.calibrate import calibrate
+from auvsid.sim import Simulator
+from auvsid.sim.coefficients import coefficient_values, with_coefficients
+
+REPO = Path(__file__).resolve().parents[1]
+BENCH = REPO / "bench" / "results" / "calibrate_vehicles.json"
+VEHICLES = ("torpedo-fossen", "bluerov2-heavy", "kvlcc2-mmg")
+
+
+def _truth(prior, factors):
+    vals = coefficient_values(prior, list(factors))
+    return {n: float(v) * f for (n, f), v in zip(factors.items(), vals, strict=True)}
+
+
+def _bench_module():
+    spec = importlib.util.spec_from_file_location("calibrate_vehicles_bench",
+                                                  REPO / "bench" / "calibrate_vehicles.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault(spec.name, mod)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_torpedo_round_trip_noise_free():
+    from auvsid.experiments.vehicles import vehicle_log
+    from auvsid.sim import load_vehicle
+
+    prior = load_vehicle("torpedo-fossen")
+    tr = _truth(prior, {"damping.linear[5]": 1.3, "actuators.delta_port.C_L_delta": 0.7,
+                        "actuators.n.map.K_T0": 0.8})
+    truth = with_coefficients(prior, tr)
+    cmd = vehicle_log(truth, duration=20.0, dt=0.05, dt_sim=0.05, seed=3).commands
+    log = Simulator(truth, dt=0.05).run(cmd, eta0=[0, 0, 30.0, 0, 0, 0])
+    cal = calibrate(log, prior, list(tr), jacobian="exact")
+    assert all(cal.identifiable.values())
+    assert max(cal.relative_error(tr).values()) < 1e-3
+
+
+def test_bluerov2_round_trip_noise_free():
+    import tomllib
+
+    from auvsid.control.allocation import ThrustAllocator
+    from auvsid.control.rov import excitation_commands
+    from auvsid.sim import load_vehicle
+
+    prior = load_vehicle("bluerov2-heavy")
+    # linear surge damping, quadratic yaw damping, a point of thruster t1's table
+    tr = _truth(prior, {"damping.linear[0]": 1.3, "hydrodynamics.N_r|r|": 1.4,
+                        "actuators.t1.map.thrust_N[24]": 0.75})
+    data = tomllib.loads(Path(prior.path).read_text(encoding="utf-8"))
+    alloc = ThrustAllocator.from_actuators(data["actuators"])
+    cmd, _ = excitation_commands(alloc, 20.0, 0.05, amplitude=(8.0, 8.0, 8.0, 1.8),
+                                 net_weight=132.57 - 131.588, seed=3)
+    assert np.all((cmd >= 1100.0) & (cmd <= 1900.0))
+    log = Simulator(with_coefficients(prior, tr), dt=0.05).run(cmd, eta0=[0, 0, 20.0, 0, 0, 0])
+    cal = calibrate(log, prior, list(tr), jacobian="exact")
+    assert all(cal.identifiable.values())
+    assert max(cal.relative_error(tr).values()) < 1e-3
+
+
+def test_kvlcc2_round_trip_noise_free():
+    from auvsid.experiments.vehicles import load_any, vehicle_log
+
+    bench = _bench_module()
+    prior = load_any("kvlcc2-mmg")
+    tr = _truth(prior, {"hull_forces.N_r_dash": 0.7, "rudder.f_alpha": 1.3,
+                        "propeller.k_0": 0.8})
+    truth = with_coefficients(prior, tr)
+    cmd = np.asarray(vehicle_log(truth, duration=150.0, dt=0.1, dt_sim=0.1, seed=3).commands)
+    y = bench._ship_run(truth, cmd, 0.1)
+    est, ident, _, _ = bench.ship_calibrate([(cmd, y)], prior, list(tr), 0.1)
+    assert all(ident.values())
+    assert max(abs(est[k] / tr[k] - 1.0) for k in tr) < 1e-3
+
+
+def test_bench_json_meets_the_acceptance_bounds():
+    """The recorded bench run: every vehicle, every bound, and the summaries its own."""
+    if not BENCH.is_file():
+        pytest.skip("bench/results/calibrate_vehicles.json not written yet "
+                    "(python bench/calibrate_vehicles.py)")
+    res = json.loads(BENCH.read_text(encoding="utf-8"))["vehicles"]
+    assert set(VEHICLES) <= set(res)
+    for v in VEHICLES:
+        r = res[v]
+        assert 6 <= len(r["free"]) <= 8, v
+        for stage, bound in (("noise_free", 1e-3), ("noisy", 0.05)):
+            s = r[stage]
+            ident = [k for k in r["free"] if s["identifiable"][k]]
+            assert s["not_identifiable"] == [k for k in r["free"] if k not in ident], (v, stage)
+            assert s["all_identifiable"], (v, stage, s["not_identifiable"])
+            assert s["max_relative_error"] == max(s["relative_error"][k] for k in ident)
+            assert s["max_relative_error"] <= bound, (v, stage, s["relative_error"])
+        un = r["unseen"]
+        fits = [un["fit_percent"][c] for c in r["excited"]]
+        assert un["fit_excited_min"] == min(fits), v
+        assert un["fit_excited_min"] >= 97.0, (v, un["fit_percent"])
+        if "jacobian_exact_vs_fd" in r["noise_free"]:  # the 6-DOF route's sensitivities
+            jc = r["noise_free"]["jacobian_exact_vs_fd"]
+            assert jc["coefficients_vs_forward"] < 1e-4, (v, jc)
+            assert jc["all_columns_vs_central"] < 1e-5, (v, jc)
