@@ -405,8 +405,14 @@ def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol):
         return np.hstack([J[:, :p] @ Vd, J[:, p:]])
 
     a0 = np.r_[Vd.T @ zhat[:p], zhat[p:]]
-    res = least_squares(fun, a0, jac=jac_a, method="trf", x_scale=1.0, loss=loss, f_scale=1.0,
-                        max_nfev=max_nfev, ftol=ftol, xtol=ftol, gtol=ftol)
+    bounds = (-np.inf, np.inf)
+    if d == p:  # every direction determined: a = z, and z keeps the first fit's sign bounds
+        lo, hi = problem.bounds()
+        a0 = np.clip(a0, lo + 1e-12, hi - 1e-12)
+        bounds = (lo, hi)
+    res = least_squares(fun, a0, jac=jac_a, bounds=bounds, method="trf", x_scale=1.0,
+                        loss=loss, f_scale=1.0, max_nfev=max_nfev, ftol=ftol, xtol=ftol,
+                        gtol=ftol)
     return full(res.x), res, Vd, t_used
 
 

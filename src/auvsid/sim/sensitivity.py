@@ -1159,7 +1159,8 @@ def parameter_directions(vehicle, names, rel_step=1e-5):
     Central differences of :func:`auvsid.sim.coefficients.with_coefficients` (the loader is
     algebraic: most entries are linear in a coefficient, the rest -- M^-1, derived damping --
     smooth), step ``rel_step * max(|theta|, 1e-3)`` (absolute ``rel_step`` at theta = 0 scaled
-    the same way).
+    the same way); one-sided where the loader refuses one side (a coefficient at the edge of
+    its range, e.g. a drag coefficient at 0).
 
     Parameters
     ----------
@@ -1187,12 +1188,23 @@ def parameter_directions(vehicle, names, rel_step=1e-5):
     dp = np.zeros((p.shape[0], len(names)))
     for j, (name, th) in enumerate(zip(names, theta, strict=True)):
         step = rel_step * max(abs(th), 1e-3)
-        pp = np.asarray(with_coefficients(vehicle, {name: th + step}).params, dtype=float)
-        pm = np.asarray(with_coefficients(vehicle, {name: th - step}).params, dtype=float)
-        if (pp.shape != p.shape or pm.shape != p.shape or np.any(pp[struct] != p[struct])
-                or np.any(pm[struct] != p[struct])):
-            raise InputError(f"coefficient {name!r} changes the kernel's structure when "
-                             f"perturbed (a zero term becomes nonzero): it has no direction "
-                             f"at this value; start it away from zero")
-        dp[:, j] = (pp - pm) / (2.0 * step)
+        sides = []
+        for sgn in (1.0, -1.0):
+            try:
+                sides.append(np.asarray(with_coefficients(vehicle, {name: th + sgn * step})
+                                        .params, dtype=float))
+            except InputError:  # the loader's range (a drag >= 0 at its bound): one-sided
+                sides.append(None)
+        if sides[0] is None and sides[1] is None:
+            raise InputError(f"coefficient {name!r}: the loader refuses both {th + step:g} "
+                             f"and {th - step:g}; it has no direction at {th:g}")
+        for q in sides:
+            if q is not None and (q.shape != p.shape or np.any(q[struct] != p[struct])):
+                raise InputError(f"coefficient {name!r} changes the kernel's structure when "
+                                 f"perturbed (a zero term becomes nonzero): it has no "
+                                 f"direction at this value; start it away from zero")
+        pp = p if sides[0] is None else sides[0]
+        pm = p if sides[1] is None else sides[1]
+        width = (1.0 if sides[0] is not None else 0.0) + (1.0 if sides[1] is not None else 0.0)
+        dp[:, j] = (pp - pm) / (width * step)  # central, else one-sided from p itself
     return dp
