@@ -21,7 +21,7 @@ from auvsid.control.kernels import weak_pitch_depth_hold
 from auvsid.sim.noise import NoiseSpec
 from auvsid.sim.record import simulated_record
 
-__all__ = ["add_eiv_noise", "remus_record"]
+__all__ = ["add_eiv_noise", "autopilot_flight", "autopilot_references", "remus_record"]
 
 _DEG = np.pi / 180.0
 
@@ -133,3 +133,93 @@ def _run_hold(sim, rpm, dr, ds, k_theta, k_depth, depth, sim2=None, k_change=Non
         cmds[k] = c
         s = (sim2 if sim2 is not None and k >= k_change else sim).step(s, c)
     return cmds, nu, eta
+
+
+def autopilot_references(vehicle, duration: float, rng, *, h: float = 0.02) -> dict:
+    """Sea-trial-like set points (each array (n,), n = duration / h): rpm levels 93-100 % of
+    the vehicle's cruise rpm held 20-60 s, heading steps within ±45° held 30-80 s, depth
+    steps of 9-11 m held 40-90 s; drawn from ``rng`` in that order."""
+    import math
+
+    from auvsid.control.gains import load_gains
+
+    cruise = load_gains(vehicle.name).speed.rpm
+    n = int(round(duration / h))
+
+    def levels(lo, hi, t_min, t_max):
+        out, k = np.empty(n), 0
+        while k < n:
+            m = int(rng.uniform(t_min, t_max) / h)
+            out[k:k + m] = rng.uniform(lo, hi)
+            k += m
+        return out
+
+    rpm = levels(0.93 * cruise, min(cruise, vehicle.limits.n_max_rpm), 20, 60)
+    psi = levels(-math.radians(45), math.radians(45), 30, 80)
+    z = levels(9.0, 11.0, 40, 90)
+    return {"rpm": rpm, "psi": psi, "z": z, "h": float(h)}
+
+
+def autopilot_flight(vehicle, refs: dict, *, seed=None, noise=None, dither_deg: float = 3.0,
+                     decimate: int = 5, eta0=(0.0, 0.0, 10.0, 0.0, 0.0, 0.0),
+                     autopilot_vehicle=None) -> dict:
+    """Fly ``vehicle`` under the speed, heading and depth autopilots on the set points
+    ``refs`` (:func:`autopilot_references`), with a two-sine dither of ``dither_deg`` on both
+    fins, the autopilots at the log rate (every ``decimate`` steps), commands held between.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle that flies.
+    refs : dict
+        ``rpm``, ``psi``, ``z`` (n,) and the step ``h``.
+    seed : int, optional
+        The simulator's process-noise seed.
+    noise : NoiseSpec, optional
+        Process noise (None: none).
+    autopilot_vehicle : Vehicle, optional
+        Whose gains and limits the autopilot has (default ``vehicle``): a calibrated model
+        re-flies a mission with the controller the log was flown with.
+
+    Returns
+    -------
+    dict
+        ``commands`` (n, 3), ``nu`` (n, 6), ``eta`` (n, 6) at every step (row k: the state
+        before command k), ``h``, ``eta0``, ``surfaced`` (whether the vehicle broke the
+        surface).
+    """
+    import math
+    import warnings
+
+    from auvsid.control.autopilot import Autopilot
+    from auvsid.signals import sum_of_sines
+    from auvsid.sim import Simulator, SurfaceWarning
+
+    h = float(refs["h"])
+    n = refs["rpm"].shape[0]
+    ap_v = vehicle if autopilot_vehicle is None else autopilot_vehicle
+    t = np.arange(n) * h
+    a = math.radians(dither_deg)
+    dith = np.column_stack([sum_of_sines(t, [a, 0.6 * a], [13.0, 5.3]),
+                            sum_of_sines(t, [a, 0.6 * a], [11.0, 4.7])])
+    sim = Simulator(vehicle, dt=h, seed=seed)
+    ap = Autopilot.for_vehicle(ap_v)
+    surfaced = False
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SurfaceWarning)
+        s = sim.initial_state(eta0=list(eta0), noise=noise)
+        ap.reset(float(eta0[5]), float(eta0[2]))
+        dr_max, ds_max = ap_v.limits.delta_r_max_rad, ap_v.limits.delta_s_max_rad
+        cmds, nus, etas, c = np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 6)), np.zeros(3)
+        for k in range(n):
+            nus[k], etas[k] = s.nu, s.eta
+            if k % decimate == 0:
+                n_c, dr, ds = ap.step(s.eta, s.nu, refs["psi"][k], refs["z"][k], h * decimate,
+                                      rpm_ref=refs["rpm"][k])
+                c = np.array([n_c, min(max(dr + dith[k, 0], -dr_max), dr_max),
+                              min(max(ds + dith[k, 1], -ds_max), ds_max)])
+            cmds[k] = c
+            s = sim.step(s, c)
+        surfaced = any(issubclass(w.category, SurfaceWarning) for w in caught)
+    return {"commands": cmds, "nu": nus, "eta": etas, "h": h, "eta0": np.asarray(eta0),
+            "surfaced": surfaced}
