@@ -13,7 +13,9 @@ unperturbed file as the prior, with the perturbed set free:
    the measured actuator values and the body velocities, and a white generalized-force
    process noise scaled to the vehicle (its size relative to the signal is measured and
    written: the RMS difference the process noise alone makes to the body velocities over
-   their standard deviation). Largest relative error of the identifiable coefficients.
+   their standard deviation). Largest relative error of the identifiable coefficients, and
+   (6-DOF route) each coefficient's sigma over its true value. A vehicle may also run this
+   stage at other sample steps (``noisy_at_dt``, a study: the bounds are on ``noisy``).
 3. **Unseen log**: fresh commands (seed 9), the calibrated vehicle's free run against the
    noise-free truth: fit % per body velocity, and its minimum over the velocities the
    vehicle's actuators excite; the prior's free run beside it.
@@ -88,6 +90,13 @@ SPECS = {
                     "added_mass.diagonal[5]": 0.75, "actuators.delta_top.C_L_delta": 1.25,
                     "actuators.delta_port.C_L_delta": 0.7, "actuators.n.map.K_T0": 0.8,
                     "actuators.n.time_constant_s": 2.0, "cross_flow.C_d2D": 1.3},
+        "categories": {"damping": ["damping.linear[3]", "damping.linear[5]",
+                                   "cross_flow.C_d2D"],
+                       "added_mass": ["added_mass.diagonal[5]"],
+                       "fin_lift": ["actuators.delta_top.C_L_delta",
+                                    "actuators.delta_port.C_L_delta"],
+                       "thrust": ["actuators.n.map.K_T0"],
+                       "lag": ["actuators.n.time_constant_s"]},
         "dt": 0.05, "round_trip_s": 40.0, "noisy_s": 60.0, "unseen_s": 60.0,
         # N, N, N, N m, N m, N m: REMUS 100's (a vehicle of the same mass and size)
         "process_std": [0.2, 0.2, 0.2, 0.002, 0.02, 0.02],
@@ -98,10 +107,16 @@ SPECS = {
                     "added_mass.diagonal[5]": 1.3, "actuators.t1.time_constant_s": 2.0,
                     "actuators.t1.map.thrust_N[17]": 0.8,
                     "actuators.t1.map.thrust_N[24]": 0.75},
-        # sampled at the simulator's 0.02 s: at 0.05 s, longer than the thrusters' lag
-        # (0.029 s, 0.057 s doubled), the noisy logs fixed t1's lag to 3.3 % (1 sigma) and
-        # it came back 9 % off; at 0.02 s to 1.7 %
-        "dt": 0.02, "round_trip_s": 40.0, "noisy_s": 60.0, "unseen_s": 60.0,
+        "categories": {"damping": ["damping.linear[0]", "damping.linear[2]",
+                                   "hydrodynamics.N_r|r|"],
+                       "added_mass": ["added_mass.diagonal[0]", "added_mass.diagonal[5]"],
+                       "thrust": ["actuators.t1.map.thrust_N[17]",
+                                  "actuators.t1.map.thrust_N[24]"],
+                       "lag": ["actuators.t1.time_constant_s"]},
+        # sampled at the simulator's 0.02 s, shorter than the thrusters' lag (0.029 s,
+        # doubled 0.057 s); the noisy stage is also run at 0.05 s ("noisy_at_dt"), where the
+        # logs determine t1's lag less well (its sigma and error are written)
+        "dt": 0.02, "also_dt": [0.05], "round_trip_s": 40.0, "noisy_s": 60.0, "unseen_s": 60.0,
         # 2.5 % of the 8 N force and 1.8 N m yaw demands; roll and pitch 0.01 N m
         "process_std": [0.2, 0.2, 0.2, 0.01, 0.01, 0.045],
         "excited": ["u", "v", "w", "p", "q", "r"]},
@@ -109,6 +124,10 @@ SPECS = {
         "factors": {"hull_forces.Y_v_dash": 1.3, "hull_forces.N_r_dash": 0.7,
                     "added_mass.m_y_dash": 1.25, "added_mass.J_z_dash": 0.75,
                     "rudder.f_alpha": 1.3, "propeller.k_0": 0.8},
+        "categories": {"damping": ["hull_forces.Y_v_dash", "hull_forces.N_r_dash"],
+                       "added_mass": ["added_mass.m_y_dash", "added_mass.J_z_dash"],
+                       "rudder_lift": ["rudder.f_alpha"], "thrust": ["propeller.k_0"],
+                       "lag": []},
         "dt": 0.1, "round_trip_s": 300.0, "noisy_s": 400.0, "unseen_s": 400.0,
         # m/s^2, m/s^2, rad/s^2 on u, v, r
         "process_std": [2e-4, 2e-4, 2e-5],
@@ -198,7 +217,7 @@ def six_dof(name: str) -> dict:
     dt = sp["dt"]
     exc = [VEL.index(c) for c in sp["excited"]]
     out = {"route": "auvsid.calibrate", "free": free, "factors": sp["factors"],
-           "truth": tr, "dt": dt, "excited": sp["excited"]}
+           "categories": sp["categories"], "truth": tr, "dt": dt, "excited": sp["excited"]}
     # 1. noise-free
     log = _run6(truth, name, commands(name, truth, 1, sp["round_trip_s"], dt), dt)
     calibrate(log, prior, free, max_nfev=2)  # compile and warm the caches
@@ -209,6 +228,22 @@ def six_dof(name: str) -> dict:
                                  sp["round_trip_s"], 1)
     out["noise_free"]["jacobian_exact_vs_fd"] = jacobian_check(log, prior, free)
     # 2. noisy
+    cal, out["noisy"] = _noisy6(name, prior, truth, tr, sp, dt)
+    out["noisy_at_dt"] = {f"{d:g}": _noisy6(name, prior, truth, tr, sp, d)[1]
+                          for d in sp.get("also_dt", ())}
+    # 3. unseen
+    cmd = commands(name, truth, SEED_UNSEEN, sp["unseen_s"], dt)
+    ref = _run6(truth, name, cmd, dt).nu
+    fit = fit_percent(ref, _run6(cal.vehicle, name, cmd, dt).nu)
+    fit0 = fit_percent(ref, _run6(prior, name, cmd, dt).nu)
+    out["unseen"] = _unseen(fit, fit0, exc, VEL, sp["unseen_s"])
+    return out
+
+
+def _noisy6(name, prior, truth, tr, sp, dt):
+    """The noisy stage at sample step ``dt``: (Calibration, summary)."""
+    from auvsid.calibrate import calibrate
+
     noise = NoiseSpec(process_std=sp["process_std"], input_snr_db=SNR_DB,
                       output_snr_db=SNR_DB)
     cmds = [commands(name, truth, s, sp["noisy_s"], dt) for s in SEEDS_NOISY]
@@ -217,20 +252,14 @@ def six_dof(name: str) -> dict:
             for c, s in zip(cmds, SEEDS_NOISY, strict=True)]
     clean = [_run6(truth, name, c, dt) for c in cmds]
     t0 = time.perf_counter()
-    cal = calibrate(logs, prior, free, jacobian="exact")
+    cal = calibrate(logs, prior, list(tr), jacobian="exact")
     sec = time.perf_counter() - t0
-    out["noisy"] = _summary(cal.relative_error(tr), cal.identifiable, sec, sp["noisy_s"],
-                            len(logs))
-    out["noisy"]["sigma"] = {k: float(v) for k, v in cal.sigma.items()}
-    out["noisy"]["process_noise_rms_over_std"] = _proc_ratio(
-        [p.nu for p in proc], [c.nu for c in clean])
-    # 3. unseen
-    cmd = commands(name, truth, SEED_UNSEEN, sp["unseen_s"], dt)
-    ref = _run6(truth, name, cmd, dt).nu
-    fit = fit_percent(ref, _run6(cal.vehicle, name, cmd, dt).nu)
-    fit0 = fit_percent(ref, _run6(prior, name, cmd, dt).nu)
-    out["unseen"] = _unseen(fit, fit0, exc, VEL, sp["unseen_s"])
-    return out
+    out = _summary(cal.relative_error(tr), cal.identifiable, sec, sp["noisy_s"], len(logs))
+    out["dt"] = dt
+    out["sigma_relative"] = {k: float(cal.sigma[k] / abs(tr[k])) for k in tr}
+    out["process_noise_rms_over_std"] = _proc_ratio([p.nu for p in proc],
+                                                    [c.nu for c in clean])
+    return cal, out
 
 
 # ----------------------------------------------------------------------------- ship route
@@ -261,7 +290,8 @@ def ship_calibrate(logs, prior, free, dt):
     """Output-error calibration of an MMG ship's coefficients (module docstring).
 
     logs : list of (commands (N, 2), measured [u, v, r] (N, 3)). Returns (estimates dict,
-    identifiable dict, loading dict, nuisance initial states)."""
+    identifiable dict, loading dict, nuisance initial states, sigma over estimate dict: the
+    Gauss-Newton sigma under white noise at the channels' noise levels)."""
     from scipy.optimize import least_squares
 
     from auvsid._validation import InputError
@@ -295,11 +325,15 @@ def ship_calibrate(logs, prior, free, dt):
     lo[:p][th0 > 0], hi[:p][th0 < 0] = -0.99, 0.99
     res = least_squares(resid, np.zeros(n), jac="2-point", bounds=(lo, hi), method="trf",
                         x_scale=1.0, ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=200)
-    ana = identifiability(project_out(res.jac[:, :p], res.jac[:, p:]), free)
+    jc = project_out(res.jac[:, :p], res.jac[:, p:])
+    ana = identifiability(jc, free)
     th, x0 = unpack(res.x)
+    # Gauss-Newton sigma of the relative changes under white noise at the stated levels
+    sig_rel = np.sqrt(np.diag(np.linalg.pinv(jc.T @ jc)))
     return (dict(zip(free, th.tolist(), strict=True)),
             dict(zip(free, map(bool, ana["identifiable"]), strict=True)),
-            dict(zip(free, map(float, ana["loading"]), strict=True)), x0)
+            dict(zip(free, map(float, ana["loading"]), strict=True)), x0,
+            dict(zip(free, map(float, sig_rel * s / np.abs(th)), strict=True)))
 
 
 def ship(name: str) -> dict:
@@ -314,8 +348,8 @@ def ship(name: str) -> dict:
     ch = ("u", "v", "r")
     exc = [ch.index(c) for c in sp["excited"]]
     out = {"route": "bench-local output error through ShipSimulator (auvsid.calibrate refuses "
-                    "an MMG ship)", "free": free, "factors": sp["factors"], "truth": tr,
-           "dt": dt, "excited": sp["excited"]}
+                    "an MMG ship)", "free": free, "factors": sp["factors"],
+           "categories": sp["categories"], "truth": tr, "dt": dt, "excited": sp["excited"]}
     try:
         from auvsid.calibrate import calibrate
 
@@ -331,7 +365,8 @@ def ship(name: str) -> dict:
     # 1. noise-free
     cmd = commands(name, truth, 1, sp["round_trip_s"], dt)
     t0 = time.perf_counter()
-    est, ident, loading, _ = ship_calibrate([(cmd, _ship_run(truth, cmd, dt))], prior, free, dt)
+    est, ident, loading, _, _ = ship_calibrate([(cmd, _ship_run(truth, cmd, dt))], prior, free,
+                                               dt)
     out["noise_free"] = _summary(rel(est), ident, time.perf_counter() - t0,
                                  sp["round_trip_s"], 1)
     out["noise_free"]["loading"] = loading
@@ -347,10 +382,11 @@ def ship(name: str) -> dict:
         ratio_p.append(_ship_run(truth, c, dt, process_std=sp["process_std"], seed=sd))
         ratio_c.append(y0)
     t0 = time.perf_counter()
-    est, ident, loading, _ = ship_calibrate(logs, prior, free, dt)
+    est, ident, loading, _, sig = ship_calibrate(logs, prior, free, dt)
     out["noisy"] = _summary(rel(est), ident, time.perf_counter() - t0, sp["noisy_s"],
                             len(logs))
     out["noisy"]["loading"] = loading
+    out["noisy"]["sigma_relative_white"] = sig
     out["noisy"]["input_noise"] = ("none on the commands the fit uses (as a simulator log's "
                                    "command channels); 30 dB on the measured u, v, r")
     out["noisy"]["process_noise_rms_over_std"] = _proc_ratio(ratio_p, ratio_c, ch)

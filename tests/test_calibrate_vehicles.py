@@ -91,7 +91,7 @@ def test_kvlcc2_round_trip_noise_free():
     truth = with_coefficients(prior, tr)
     cmd = np.asarray(vehicle_log(truth, duration=150.0, dt=0.1, dt_sim=0.1, seed=3).commands)
     y = bench._ship_run(truth, cmd, 0.1)
-    est, ident, _, _ = bench.ship_calibrate([(cmd, y)], prior, list(tr), 0.1)
+    est, ident, _, _, _ = bench.ship_calibrate([(cmd, y)], prior, list(tr), 0.1)
     assert all(ident.values())
     assert max(abs(est[k] / tr[k] - 1.0) for k in tr) < 1e-3
 
