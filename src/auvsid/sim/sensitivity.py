@@ -92,53 +92,34 @@ _C_ACT = 9  # applied (saturated) actuator values follow
 
 
 @njit(inline="always")
-def _acc(p, G, i, c, amap, idx, dpr):
-    """Add the force lanes f_i += c dp[idx, :] as nu_dot lanes: G[6:12, :] += M^-1[:, i] c
-    dp[idx, :] (G the stage's dxdot (nx, k)), when parameter entry ``idx`` has a direction.
-
-    ``dpr`` = (ptr, lane, val): the nonzero entries of dp's active rows by row (compressed
-    rows; a coefficient's direction is usually nonzero in one lane only), ``amap[idx]`` the
-    row of entry ``idx`` or -1."""
+def _fp(Fp, i, c, amap, idx):
+    """df_i/dp[idx] += c into the force-parameter Jacobian Fp (6, n_rows) of the stage, when
+    parameter entry ``idx`` has a direction (``amap[idx]`` its row among the active rows, or
+    -1). The lanes G_f = Fp dp of the generalized force are formed once per stage from it."""
     r = amap[idx]
-    if r >= 0 and c != 0.0:
-        ptr, lane, val = dpr
-        m = Ix.MINV + i
-        for q in range(ptr[r], ptr[r + 1]):
-            l = lane[q]
-            cv = c * val[q]
-            for i2 in range(6):
-                G[6 + i2, l] += p[m + 6 * i2] * cv
+    if r >= 0:
+        Fp[i, r] += c
 
 
 @njit(inline="always")
-def _acc_dense(p, G, i, c, L):
-    """G[6:12, :] += M^-1[:, i] c L (a dense lane row L (k,), e.g. of a thrust)."""
-    m = Ix.MINV + i
-    for l in range(L.shape[0]):
-        cv = c * L[l]
-        if cv != 0.0:
-            for i2 in range(6):
-                G[6 + i2, l] += p[m + 6 * i2] * cv
-
-
-@njit(inline="always")
-def _lane(L, c, amap, idx, dpr):
-    """L[:] += c * dp[idx, :] (a scalar lane row, e.g. of a thrust); returns whether added."""
+def _tpar(tix, tdT, tdQ, nt, amap, idx, dT, dQ):
+    """Record (row of ``idx``, dT/dp, dQ/dp) of a thrust-map parameter with a direction in
+    the scratch (tix, tdT, tdQ) at position nt; returns the new count."""
     r = amap[idx]
-    if r >= 0 and c != 0.0:
-        ptr, lane, val = dpr
-        for q in range(ptr[r], ptr[r + 1]):
-            L[lane[q]] += c * val[q]
-        return True
-    return False
+    if r >= 0:
+        tix[nt] = r
+        tdT[nt] = dT
+        tdQ[nt] = dQ
+        return nt + 1
+    return nt
 
 
 # --------------------------------------------------------------------------- force Jacobian
 
 
 @njit(inline="always")
-def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
-    """Actuator forces (``forces_actuator``): A[:, U], A[:, nu_r], A[:, act] and lanes G."""
+def _jac_actuators(p, x, nr, U, A, Fp, amap, gv, tix, tdT, tdQ):
+    """Actuator forces (``forces_actuator``): A[:, U], A[:, nu_r], A[:, act] and Fp."""
     n_act = int(p[Ix.N_ACT])
     ur = nr[0]
     vr = nr[1]
@@ -164,10 +145,7 @@ def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
         for i in range(6):
             gv[i] = 0.0  # df_i/dv of this actuator
         if p[o + A_KIND] == KIND_THRUST:
-            for l in range(LT.shape[0]):
-                LT[l] = 0.0
-                LQ[l] = 0.0
-            anyl = False
+            nt = 0  # thrust-map parameters with a direction: (row, dT/dp, dQ/dp)
             q = o + A_PAR
             mode = p[o + A_MODE]
             th_U = 0.0
@@ -192,10 +170,10 @@ def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
                     dq_n = 2.0 * c2 * an + c3 * va
                     th_U = ft * c1 * an * fw  # dT/dU = ft c1 |n| fw
                     tq_U = fq * c3 * an * fw
-                    anyl |= _lane(LT, ft * va * an, amap, q + 1, dpr)  # dT/dc1
-                    anyl |= _lane(LQ, fq * va * an, amap, q + 3, dpr)  # dQ/dc3
-                    anyl |= _lane(LT, ft * c1 * an * U, amap, q + 6, dpr)  # dT/dfw
-                    anyl |= _lane(LQ, fq * c3 * an * U, amap, q + 6, dpr)  # dQ/dfw
+                    nt = _tpar(tix, tdT, tdQ, nt, amap, q + 1, ft * va * an, 0.0)  # dT/dc1
+                    nt = _tpar(tix, tdT, tdQ, nt, amap, q + 3, 0.0, fq * va * an)  # dQ/dc3
+                    nt = _tpar(tix, tdT, tdQ, nt, amap, q + 6, ft * c1 * an * U,
+                               fq * c3 * an * U)  # dT/dfw, dQ/dfw
                 else:
                     t0 = c0 * an * n
                     q0 = c2 * an * n
@@ -205,13 +183,13 @@ def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
                 torque = fq * q0
                 th_v = ft * dt_n / 60.0
                 tq_v = fq * dq_n / 60.0
-                anyl |= _lane(LT, ft * an * n, amap, q, dpr)  # dT/dc0 = ft n|n|
-                anyl |= _lane(LQ, fq * an * n, amap, q + 2, dpr)  # dQ/dc2
-                anyl |= _lane(LT, t0, amap, q + 4, dpr)  # dT/dft
-                anyl |= _lane(LQ, q0, amap, q + 5, dpr)  # dQ/dfq
+                nt = _tpar(tix, tdT, tdQ, nt, amap, q, ft * an * n, 0.0)  # dT/dc0 = ft n|n|
+                nt = _tpar(tix, tdT, tdQ, nt, amap, q + 2, 0.0, fq * an * n)  # dQ/dc2
+                nt = _tpar(tix, tdT, tdQ, nt, amap, q + 4, t0, 0.0)  # dT/dft
+                nt = _tpar(tix, tdT, tdQ, nt, amap, q + 5, 0.0, q0)  # dQ/dfq
             elif mode == MAP_QUADRATIC:
                 # T = k m|m|, m = v - neutral, k = k_fwd (m >= 0) or k_rev; 0 in the dead zone;
-                # Q = ratio T (actuators._other_map)
+                # Q = ratio T (actuators._other_map): dQ = ratio dT + T dratio
                 ratio = p[q + 4]
                 if p[q + 2] <= v <= p[q + 3]:
                     thrust = 0.0
@@ -222,14 +200,13 @@ def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
                     kk = p[kq]
                     thrust = kk * mm * abs(mm)
                     th_v = 2.0 * kk * abs(mm)  # d(m|m|)/dm = 2|m|
-                    anyl |= _lane(LT, mm * abs(mm), amap, kq, dpr)  # dT/dk
-                    anyl |= _lane(LT, -th_v, amap, o + A_NEUTRAL, dpr)  # dT/dneutral
+                    dk = mm * abs(mm)  # dT/dk
+                    nt = _tpar(tix, tdT, tdQ, nt, amap, kq, dk, ratio * dk)
+                    nt = _tpar(tix, tdT, tdQ, nt, amap, o + A_NEUTRAL, -th_v,
+                               -ratio * th_v)  # dT/dneutral
                 torque = ratio * thrust
                 tq_v = ratio * th_v
-                if anyl:
-                    for l in range(LT.shape[0]):
-                        LQ[l] = ratio * LT[l]  # dQ = ratio dT + T dratio
-                anyl |= _lane(LQ, thrust, amap, q + 4, dpr)
+                nt = _tpar(tix, tdT, tdQ, nt, amap, q + 4, 0.0, thrust)
             else:
                 # table: T = numpy.interp(v, command, thrust) (actuators.table_thrust),
                 # Q = ratio T
@@ -242,11 +219,11 @@ def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
                 if v < p[xp]:
                     thrust = p[fp]
                     th_v = 0.0
-                    anyl |= _lane(LT, 1.0, amap, fp, dpr)
+                    nt = _tpar(tix, tdT, tdQ, nt, amap, fp, 1.0, ratio)
                 elif v >= p[xp + mt - 1]:
                     thrust = p[fp + mt - 1]
                     th_v = 0.0
-                    anyl |= _lane(LT, 1.0, amap, fp + mt - 1, dpr)
+                    nt = _tpar(tix, tdT, tdQ, nt, amap, fp + mt - 1, 1.0, ratio)
                 else:
                     j = 0
                     while p[xp + j + 1] <= v:
@@ -255,15 +232,13 @@ def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
                     dv_ = v - p[xp + j]
                     thrust = p[sl + j] * dv_ + p[fp + j]
                     th_v = p[sl + j]
-                    anyl |= _lane(LT, dv_, amap, sl + j, dpr)  # dT/ds_j
-                    anyl |= _lane(LT, -p[sl + j], amap, xp + j, dpr)  # dT/dc_j
-                    anyl |= _lane(LT, 1.0, amap, fp + j, dpr)  # dT/dT_j
+                    nt = _tpar(tix, tdT, tdQ, nt, amap, sl + j, dv_, ratio * dv_)  # dT/ds_j
+                    nt = _tpar(tix, tdT, tdQ, nt, amap, xp + j, -p[sl + j],
+                               -ratio * p[sl + j])  # dT/dc_j
+                    nt = _tpar(tix, tdT, tdQ, nt, amap, fp + j, 1.0, ratio)  # dT/dT_j
                 torque = ratio * thrust
                 tq_v = ratio * th_v
-                if anyl:
-                    for l in range(LT.shape[0]):
-                        LQ[l] = ratio * LT[l]
-                anyl |= _lane(LQ, thrust, amap, q, dpr)
+                nt = _tpar(tix, tdT, tdQ, nt, amap, q, 0.0, thrust)
             for j in range(m):
                 e = t + 1 + 3 * j
                 i = int(p[e + 1])
@@ -271,15 +246,15 @@ def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
                 if p[e] == TERM_THRUST:  # f_i += T c
                     gv[i] += c * th_v
                     A[i, _C_U] += c * th_U
-                    _acc(p, G, i, thrust, amap, e + 2, dpr)
-                    if anyl:
-                        _acc_dense(p, G, i, c, LT)
+                    _fp(Fp, i, thrust, amap, e + 2)
+                    for s_ in range(nt):
+                        Fp[i, tix[s_]] += c * tdT[s_]
                 else:  # f_i += Q c
                     gv[i] += c * tq_v
                     A[i, _C_U] += c * tq_U
-                    _acc(p, G, i, torque, amap, e + 2, dpr)
-                    if anyl:
-                        _acc_dense(p, G, i, c, LQ)
+                    _fp(Fp, i, torque, amap, e + 2)
+                    for s_ in range(nt):
+                        Fp[i, tix[s_]] += c * tdQ[s_]
         else:
             # fin: q = u_r^2 (+ (n_y v_r)^2 + (n_z w_r)^2); f_i += c q d (lift), c q d^2 (drag)
             q_ur = 2.0 * ur
@@ -306,28 +281,28 @@ def _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ):
                 if p[e] == TERM_DRAG:
                     f_q = c * v * v  # d(c q d^2)/dq
                     gv[i] += 2.0 * c * qd * v  # d(c q d^2)/dd
-                    _acc(p, G, i, qd * v * v, amap, e + 2, dpr)  # d/dc
+                    _fp(Fp, i, qd * v * v, amap, e + 2)  # d/dc
                 else:
                     f_q = c * v  # d(c q d)/dq
                     gv[i] += c * qd  # d(c q d)/dd
-                    _acc(p, G, i, qd * v, amap, e + 2, dpr)
+                    _fp(Fp, i, qd * v, amap, e + 2)
                 A[i, 0] += f_q * q_ur
                 A[i, 1] += f_q * q_vr
                 A[i, 2] += f_q * q_wr
                 if q_ny != 0.0:
-                    _acc(p, G, i, f_q * q_ny, amap, o + A_H + 1, dpr)
+                    _fp(Fp, i, f_q * q_ny, amap, o + A_H + 1)
                 if q_nz != 0.0:
-                    _acc(p, G, i, f_q * q_nz, amap, o + A_H + 2, dpr)
+                    _fp(Fp, i, f_q * q_nz, amap, o + A_H + 2)
         if lim < 0:
             for i in range(6):
                 A[i, _C_ACT + a] += gv[i]
         else:  # clipped: the applied value moves with its limit only
             for i in range(6):
-                _acc(p, G, i, gv[i], amap, lim, dpr)
+                _fp(Fp, i, gv[i], amap, lim)
 
 
 @njit(inline="always")
-def _jac_m2c(p, off, nr, use_mask, active, A, G, amap, dpr, P):
+def _jac_m2c(p, off, nr, use_mask, active, A, Fp, amap, P):
     """C(nu_r) nu_r of the Kirchhoff form (``dynamics._m2c_times``, Fossen 2021 eqs. 3.46
     and 6.43), subtracted from f: A[:, nu_r] -= dE/dnu_r, lanes of the matrix entries.
 
@@ -462,11 +437,11 @@ def _jac_m2c(p, off, nr, use_mask, active, A, G, amap, dpr, P):
             idx = off + 6 * r + j
             if amap[idx] >= 0:
                 for i in range(6):
-                    _acc(p, G, i, -P[i, r] * nr[j], amap, idx, dpr)
+                    _fp(Fp, i, -P[i, r] * nr[j], amap, idx)
 
 
 @njit(inline="always")
-def _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr):
+def _jac_hydro(p, nr, Ur, A, Fp, amap, gUr):
     """Linear damping, quadratic terms, hull lift/drag and cross-flow drag (the kernels of
     :mod:`auvsid.sim.dynamics`): A[:, nu_r], df/dU_r into ``gUr`` (6,), lanes G."""
     # linear damping f_i -= D_i exp(-k_i U_r) nu_r,i
@@ -479,8 +454,8 @@ def _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr):
             dd = d * ex
             A[i, i] -= dd  # df_i/dnu_r,i = -D_i e^{-k U_r}
             gUr[i] += kf * dd * nr[i]  # df_i/dU_r = k D_i e^{-k U_r} nu_r,i
-            _acc(p, G, i, -ex * nr[i], amap, Ix.D_LIN + i, dpr)  # df_i/dD_i
-            _acc(p, G, i, Ur * dd * nr[i], amap, Ix.D_FADE + i, dpr)  # df_i/dk_i
+            _fp(Fp, i, -ex * nr[i], amap, Ix.D_LIN + i)  # df_i/dD_i
+            _fp(Fp, i, Ur * dd * nr[i], amap, Ix.D_FADE + i)  # df_i/dk_i
     # quadratic f_i += F nu_a nu_b, F nu_a |nu_a| (Prestero 2001, §4.8)
     o = int(p[Ix.Q_LIST])
     e = o + 6
@@ -492,10 +467,10 @@ def _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr):
                 b = int(p[e + 2])
                 A[i, j] += c * nr[b]  # d(F nu_j nu_b)/dnu_j
                 A[i, b] += c * nr[j]  # ... /dnu_b (j == b: 2 F nu_j)
-                _acc(p, G, i, nr[j] * nr[b], amap, e + 3, dpr)
+                _fp(Fp, i, nr[j] * nr[b], amap, e + 3)
             else:
                 A[i, j] += 2.0 * c * abs(nr[j])  # d(F nu|nu|)/dnu = 2 F |nu|
-                _acc(p, G, i, nr[j] * abs(nr[j]), amap, e + 3, dpr)
+                _fp(Fp, i, nr[j] * abs(nr[j]), amap, e + 3)
             e += 4
     # hull lift and drag (Beard and McLain 2012): alpha = atan2(w_r, u_r), C_L = C_La alpha,
     # C_D = C_D0 + K C_L^2, F_D = hs U_r^2 C_D, F_L = hs U_r^2 C_L,
@@ -530,16 +505,16 @@ def _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr):
         gUr[0] += -ca * fd_u + sa * fl_u
         gUr[2] += -sa * fd_u - ca * fl_u
         # parameters: hs (F_D/hs, F_L/hs), C_D0 (hs U^2), K (hs U^2 C_L^2), C_La (alpha)
-        _acc(p, G, 0, -ca * q2 * cd + sa * q2 * cl, amap, Ix.LIFT_HALF_RHO_S, dpr)
-        _acc(p, G, 2, -sa * q2 * cd - ca * q2 * cl, amap, Ix.LIFT_HALF_RHO_S, dpr)
-        _acc(p, G, 0, -ca * hs * q2, amap, Ix.LIFT_CD0, dpr)
-        _acc(p, G, 2, -sa * hs * q2, amap, Ix.LIFT_CD0, dpr)
-        _acc(p, G, 0, -ca * hs * q2 * cl * cl, amap, Ix.LIFT_K_INDUCED, dpr)
-        _acc(p, G, 2, -sa * hs * q2 * cl * cl, amap, Ix.LIFT_K_INDUCED, dpr)
+        _fp(Fp, 0, -ca * q2 * cd + sa * q2 * cl, amap, Ix.LIFT_HALF_RHO_S)
+        _fp(Fp, 2, -sa * q2 * cd - ca * q2 * cl, amap, Ix.LIFT_HALF_RHO_S)
+        _fp(Fp, 0, -ca * hs * q2, amap, Ix.LIFT_CD0)
+        _fp(Fp, 2, -sa * hs * q2, amap, Ix.LIFT_CD0)
+        _fp(Fp, 0, -ca * hs * q2 * cl * cl, amap, Ix.LIFT_K_INDUCED)
+        _fp(Fp, 2, -sa * hs * q2 * cl * cl, amap, Ix.LIFT_K_INDUCED)
         fd_c = hs * q2 * 2.0 * kin * cl * alpha  # dF_D/dC_La
         fl_c = hs * q2 * alpha  # dF_L/dC_La
-        _acc(p, G, 0, -ca * fd_c + sa * fl_c, amap, Ix.LIFT_CL_ALPHA, dpr)
-        _acc(p, G, 2, -sa * fd_c - ca * fl_c, amap, Ix.LIFT_CL_ALPHA, dpr)
+        _fp(Fp, 0, -ca * fd_c + sa * fl_c, amap, Ix.LIFT_CL_ALPHA)
+        _fp(Fp, 2, -sa * fd_c - ca * fl_c, amap, Ix.LIFT_CL_ALPHA)
     # cross-flow (strip theory): Y = -c sum (v_r + x r)|v_r + x r|, N = -c sum x (...)|...|,
     # x_i = x_0 + i dx
     cf = p[Ix.CF_COEF]
@@ -576,20 +551,20 @@ def _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr):
                 sxi += s * 2.0 * abs(vx) * x
                 ui += s * abs(vx) * vx
                 x += step
-            _acc(p, G, 1, -cf * r * si, amap, Ix.CF_DX, dpr)
-            _acc(p, G, 5, -cf * (ui + r * sxi), amap, Ix.CF_DX, dpr)
+            _fp(Fp, 1, -cf * r * si, amap, Ix.CF_DX)
+            _fp(Fp, 5, -cf * (ui + r * sxi), amap, Ix.CF_DX)
         A[1, 1] -= cf * s1
         A[1, 5] -= cf * sx
         A[5, 1] -= cf * sx
         A[5, 5] -= cf * sxx
-        _acc(p, G, 1, -u0, amap, Ix.CF_COEF, dpr)
-        _acc(p, G, 5, -ux, amap, Ix.CF_COEF, dpr)
-        _acc(p, G, 1, -cf * r * s1, amap, Ix.CF_X0, dpr)  # dvx_i/dx_0 = r
-        _acc(p, G, 5, -cf * (u0 + r * sx), amap, Ix.CF_X0, dpr)
+        _fp(Fp, 1, -u0, amap, Ix.CF_COEF)
+        _fp(Fp, 5, -ux, amap, Ix.CF_COEF)
+        _fp(Fp, 1, -cf * r * s1, amap, Ix.CF_X0)  # dvx_i/dx_0 = r
+        _fp(Fp, 5, -cf * (u0 + r * sx), amap, Ix.CF_X0)
 
 
 @njit(inline="always")
-def _jac_restoring(p, sph, cph, sth, cth, A, G, amap, dpr):
+def _jac_restoring(p, sph, cph, sth, cth, A, Fp, amap):
     """g(eta) (Fossen 2021 eq. 4.6), subtracted from f: A[:, phi], A[:, theta], lanes of
     W, B and the centres."""
     W = p[Ix.W]
@@ -633,21 +608,21 @@ def _jac_restoring(p, sph, cph, sth, cth, A, G, amap, dpr):
             dwb, dxw, dyw, dzw = 0.0, 0.0, -B, 0.0
         else:
             dwb, dxw, dyw, dzw = 0.0, 0.0, 0.0, -B
-        _acc(p, G, 0, -dwb * sth, amap, idx, dpr)
-        _acc(p, G, 1, dwb * cth * sph, amap, idx, dpr)
-        _acc(p, G, 2, dwb * cth * cph, amap, idx, dpr)
-        _acc(p, G, 3, dyw * cth * cph - dzw * cth * sph, amap, idx, dpr)
-        _acc(p, G, 4, -dzw * sth - dxw * cth * cph, amap, idx, dpr)
-        _acc(p, G, 5, dxw * cth * sph + dyw * sth, amap, idx, dpr)
+        _fp(Fp, 0, -dwb * sth, amap, idx)
+        _fp(Fp, 1, dwb * cth * sph, amap, idx)
+        _fp(Fp, 2, dwb * cth * cph, amap, idx)
+        _fp(Fp, 3, dyw * cth * cph - dzw * cth * sph, amap, idx)
+        _fp(Fp, 4, -dzw * sth - dxw * cth * cph, amap, idx)
+        _fp(Fp, 5, dxw * cth * sph + dyw * sth, amap, idx)
 
 
 @njit(inline="always")
-def _kin_jacobian(sph, cph, sth, cth, sps, cps, nu, K):
+def _kin_jacobian(sph, cph, sth, cth, sps, cps, x, K):
     """d eta_dot / d[phi, theta, psi, nu (6)] into K (6, 9) (Fossen 2021 eq. 2.40, zyx), from
-    the sines and cosines of the Euler angles."""
-    u = nu[0]
-    v = nu[1]
-    w = nu[2]
+    the sines and cosines of the Euler angles and the velocities nu = x[6:12]."""
+    u = x[6]
+    v = x[7]
+    w = x[8]
     # R(Theta) entries and their angle derivatives
     r00 = cps * cth
     r01 = -sps * cph + cps * sth * sph
@@ -684,8 +659,8 @@ def _kin_jacobian(sph, cph, sth, cth, sps, cps, nu, K):
             K[i, j] = 0.0
     # T(Theta): phi_dot = p + sph tth q + cph tth r, theta_dot = cph q - sph r,
     # psi_dot = (sph q + cph r) / cth
-    q = nu[4]
-    r = nu[5]
+    q = x[10]
+    r = x[11]
     tth = sth / cth
     K[3, 0] = cph * tth * q - sph * tth * r
     K[3, 1] = (sph * q + cph * r) / (cth * cth)
@@ -709,8 +684,8 @@ def _kin_jacobian(sph, cph, sth, cth, sps, cps, nu, K):
 
 
 @njit(inline="always")
-def _kin_lanes(K, deta, dnu, out):
-    """out (6, k) = K [d phi, d theta, d psi, d nu] for the lanes deta (6, k), dnu (6, k)."""
+def _kin_lanes(K, dx, out):
+    """out[0:6] (6, k) = K [d phi, d theta, d psi, d nu] for the lanes dx (nx, k)."""
     nl = out.shape[1]
     for i in range(3):
         k0 = K[i, 0]
@@ -720,8 +695,8 @@ def _kin_lanes(K, deta, dnu, out):
         k4 = K[i, 4]
         k5 = K[i, 5]
         for l in range(nl):
-            out[i, l] = (k0 * deta[3, l] + k1 * deta[4, l] + k2 * deta[5, l]
-                         + k3 * dnu[0, l] + k4 * dnu[1, l] + k5 * dnu[2, l])
+            out[i, l] = (k0 * dx[3, l] + k1 * dx[4, l] + k2 * dx[5, l]
+                         + k3 * dx[6, l] + k4 * dx[7, l] + k5 * dx[8, l])
     for i in range(3, 6):
         k0 = K[i, 0]
         k1 = K[i, 1]
@@ -729,54 +704,65 @@ def _kin_lanes(K, deta, dnu, out):
         k7 = K[i, 7]
         k8 = K[i, 8]
         for l in range(nl):
-            out[i, l] = (k0 * deta[3, l] + k1 * deta[4, l]
-                         + k6 * dnu[3, l] + k7 * dnu[4, l] + k8 * dnu[5, l])
+            out[i, l] = (k0 * dx[3, l] + k1 * dx[4, l]
+                         + k6 * dx[9, l] + k7 * dx[10, l] + k8 * dx[11, l])
 
 
 # --------------------------------------------------------------------------- one stage
 
 
-@njit
-def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
-           xdot, dxdot, work, A, Jn, P, K, gv, gUr, LT, LQ):
-    """Right-hand side xdot = f(x) (bitwise :func:`auvsid.sim.dynamics.deriv_w`) and its
-    derivative dxdot (nx, k) = f_x dx + f_p dp + f_c dcurrent for the lanes dx (nx, k).
+@njit(inline="always")
+def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
+    """Right-hand side xdot = f(x) (bitwise :func:`auvsid.sim.dynamics.deriv_w`, which
+    computes it) and its derivative D (nx, k) = f_x dx + f_p dp + f_c dcurrent for the
+    lanes dx (nx, k).
 
-    Compiled without fast-math: with it the values (``deriv_w``, called from here) were once
-    not bitwise the simulator's, the compiler being free to fuse the inlined arithmetic."""
+    The scalar part (independent of k): the local force Jacobian A = df/dz, the force
+    Jacobian of the parameters with a direction Fp = df/dp (6, n_rows), the state Jacobian
+    Jn = M^-1 df/dx of nu_dot and the kinematics' K. The lane part: one pass per output row
+    over the contiguous lanes, nu_dot's rows from the nonzero columns of Jn four at a time,
+    plus M^-1 G_f on the lanes that move a force parameter or the current (G_f = Fp dp +
+    df/dc dcurrent, accumulated from the nonzero entries of dp). Compiled without fast-math:
+    the values must stay bitwise the simulator's, and the compiler could otherwise fuse the
+    inlined arithmetic of ``deriv_w``'s callers differently.
+
+    ``csr`` = (amap, ptr, lane, val, frows, glanes, flags): the directions' compressed rows
+    (:func:`simulate_sensitivity`); ``scr`` the scratch arrays (work, A, Jn, P, K, gv, gUr,
+    Fp, Gf, tix, tdT, tdQ, cols)."""
+    amap, ptr, lane, val, frows, glanes, flags = csr
+    work, A, Jn, P, K, gv, gUr, Fp, Gf, tix, tdT, tdQ, cols = scr
     nx = x.shape[0]
     na = nx - 12
     nl = dx.shape[1]
     deriv_w(p, x, cmd, vc, bc, td, xdot, work)
-    nr = work[0:6]  # relative velocity nu_r, as the kernel computed it
-    F = work[6:12]  # the generalized force sum f (before M^-1)
-    uc = x[6] - nr[0]
-    vcb = x[7] - nr[1]
-    ur = nr[0]
-    vr = nr[1]
-    wr = nr[2]
+    # work[0:6] is the relative velocity nu_r and work[6:12] the generalized force sum f
+    # (before M^-1) as the kernel computed them; ``work`` is passed as nu_r (indices 0-5)
+    ur = work[0]
+    vr = work[1]
+    wr = work[2]
+    uc = x[6] - ur
+    vcb = x[7] - vr
     Ur = math.sqrt(ur * ur + vr * vr + wr * wr)
     U = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8])
+    nf = frows.shape[0]
     for i in range(6):
         gUr[i] = 0.0
         for c in range(A.shape[1]):
             A[i, c] = 0.0
-    for i in range(6, 12):
-        for l in range(nl):
-            dxdot[i, l] = 0.0  # the nu_dot lanes, accumulated from here on
-    G = dxdot
+        for q in range(nf):
+            Fp[i, frows[q]] = 0.0
     sph = math.sin(x[3])
     cph = math.cos(x[3])
     sth = math.sin(x[4])
     cth = math.cos(x[4])
     sps = math.sin(x[5])
     cps = math.cos(x[5])
-    # ---- df/dz and the parameter lanes, term by term (rhs_nu_w's order)
-    _jac_actuators(p, x, nr, U, A, G, amap, dpr, gv, LT, LQ)
-    _jac_m2c(p, Ix.MRB, nr, False, flags[0] != 0, A, G, amap, dpr, P)
-    _jac_m2c(p, Ix.MA, nr, True, flags[1] != 0, A, G, amap, dpr, P)
-    _jac_hydro(p, nr, Ur, A, G, amap, dpr, gUr)
-    _jac_restoring(p, sph, cph, sth, cth, A, G, amap, dpr)
+    # ---- df/dz and df/dp, term by term (rhs_nu_w's order)
+    _jac_actuators(p, x, work, U, A, Fp, amap, gv, tix, tdT, tdQ)
+    _jac_m2c(p, Ix.MRB, work, False, flags[0] != 0, A, Fp, amap, P)
+    _jac_m2c(p, Ix.MA, work, True, flags[1] != 0, A, Fp, amap, P)
+    _jac_hydro(p, work, Ur, A, Fp, amap, gUr)
+    _jac_restoring(p, sph, cph, sth, cth, A, Fp, amap)
     if Ur > 0.0:  # dU_r/dnu_r,j = nu_r,j / U_r
         for i in range(6):
             g = gUr[i]
@@ -784,25 +770,44 @@ def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, f
                 A[i, 0] += g * ur / Ur
                 A[i, 1] += g * vr / Ur
                 A[i, 2] += g * wr / Ur
-    # ---- the current: nu_r = nu - [u_c, v_c, 0...], u_c = c_N cos psi + c_E sin psi,
-    # v_c = -c_N sin psi + c_E cos psi: du_c/dpsi = v_c, dv_c/dpsi = -u_c
-    r_ = x[11]
+    # ---- force lanes G_f (6, k) on the lanes ``glanes``: Fp dp (the nonzero entries of the
+    # force rows of dp) + df/dc dcurrent. The current: nu_r = nu - [u_c, v_c, 0...],
+    # u_c = c_N cos psi + c_E sin psi, v_c = -c_N sin psi + c_E cos psi, so
+    # df/dc_N = -A[:, 0] cos psi + A[:, 1] sin psi, df/dc_E = -A[:, 0] sin psi - A[:, 1] cos psi
+    ng = glanes.shape[0]
+    for q in range(ng):
+        l = glanes[q]
+        for i in range(6):
+            Gf[i, l] = 0.0
+    for q in range(nf):
+        r = frows[q]
+        f0 = Fp[0, r]
+        f1 = Fp[1, r]
+        f2 = Fp[2, r]
+        f3 = Fp[3, r]
+        f4 = Fp[4, r]
+        f5 = Fp[5, r]
+        for t in range(ptr[r], ptr[r + 1]):
+            l = lane[t]
+            v = val[t]
+            Gf[0, l] += f0 * v
+            Gf[1, l] += f1 * v
+            Gf[2, l] += f2 * v
+            Gf[3, l] += f3 * v
+            Gf[4, l] += f4 * v
+            Gf[5, l] += f5 * v
     if hascur:
         for i in range(6):
-            # df/dc_N = -A[:, 0] cos psi + A[:, 1] sin psi; df/dc_E = -A[:, 0] sin psi
-            # - A[:, 1] cos psi (through M^-1 into the lanes that move the current)
             gN = -A[i, 0] * cps + A[i, 1] * sps
             gE = -A[i, 0] * sps - A[i, 1] * cps
-            m = Ix.MINV + i
             for q in range(clanes.shape[0]):
                 l = clanes[q]
-                fc = gN * dcur[0, l] + gE * dcur[1, l]
-                for i2 in range(6):
-                    dxdot[6 + i2, l] += p[m + 6 * i2] * fc
+                Gf[i, l] += gN * dcur[0, l] + gE * dcur[1, l]
     # ---- nu_dot = M^-1 f + [r v_c, -r u_c, 0, 0, 0, 0]: state Jacobian Jn (6, nx) of the
     # columns 3.. (positions feed nothing). First df/dx = A dz/dx in place of A, its columns
     # becoming the state's 3.. (phi, theta, psi, nu (6), act: the same count, 9 + n_act)
     minv = Ix.MINV
+    r_ = x[11]
     for j in range(6):
         n0 = A[j, 0]
         n1 = A[j, 1]
@@ -837,60 +842,83 @@ def _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, f
     Jn[0, 5] += -r_ * uc  # r dv_c/dpsi
     Jn[1, 11] -= uc  # d(-r u_c)/dr
     Jn[1, 5] -= r_ * vcb
-    # ---- lanes of nu_dot: (M^-1 df/dp dp, added above) + dM^-1 f + (turn of the current)
-    # + Jn dx, six rows per pass over a lane row (no row views: each costs a reference count)
+    # ---- lanes of nu_dot: D[6:12] = Jn dx + M^-1 G_f + dM^-1 f. The nonzero columns of Jn
+    # (structural zeros skipped), padded to a multiple of four with zero coefficients
+    nc = 0
+    for c in range(3, nx):
+        if (Jn[0, c] != 0.0 or Jn[1, c] != 0.0 or Jn[2, c] != 0.0 or Jn[3, c] != 0.0
+                or Jn[4, c] != 0.0 or Jn[5, c] != 0.0):
+            cols[nc] = c
+            nc += 1
+    while nc == 0 or nc % 4 != 0:
+        cols[nc] = -1
+        nc += 1
+    for i in range(6):
+        for g in range(0, nc, 4):
+            ca = cols[g]
+            cb = cols[g + 1]
+            cc = cols[g + 2]
+            cd = cols[g + 3]
+            ja = Jn[i, ca] if ca >= 0 else 0.0
+            jb = Jn[i, cb] if cb >= 0 else 0.0
+            jc = Jn[i, cc] if cc >= 0 else 0.0
+            jd = Jn[i, cd] if cd >= 0 else 0.0
+            ca = max(ca, 3)
+            cb = max(cb, 3)
+            cc = max(cc, 3)
+            cd = max(cd, 3)
+            if g == 0:
+                for l in range(nl):
+                    D[6 + i, l] = (ja * dx[ca, l] + jb * dx[cb, l]
+                                   + jc * dx[cc, l] + jd * dx[cd, l])
+            else:
+                for l in range(nl):
+                    D[6 + i, l] += (ja * dx[ca, l] + jb * dx[cb, l]
+                                    + jc * dx[cc, l] + jd * dx[cd, l])
+        m0 = p[minv + 6 * i]
+        m1 = p[minv + 6 * i + 1]
+        m2 = p[minv + 6 * i + 2]
+        m3 = p[minv + 6 * i + 3]
+        m4 = p[minv + 6 * i + 4]
+        m5 = p[minv + 6 * i + 5]
+        for q in range(ng):
+            l = glanes[q]
+            D[6 + i, l] += (m0 * Gf[0, l] + m1 * Gf[1, l] + m2 * Gf[2, l] + m3 * Gf[3, l]
+                            + m4 * Gf[4, l] + m5 * Gf[5, l])
     if flags[2] != 0:  # d(M^-1)_ij f_j
         for i in range(6):
             for j in range(6):
                 rr = amap[minv + 6 * i + j]
                 if rr >= 0:
-                    fj = F[j]
-                    ptr, lane, val = dpr
-                    for q in range(ptr[rr], ptr[rr + 1]):
-                        dxdot[6 + i, lane[q]] += fj * val[q]
-    for c in range(3, nx):
-        j0 = Jn[0, c]
-        j1 = Jn[1, c]
-        j2 = Jn[2, c]
-        j3 = Jn[3, c]
-        j4 = Jn[4, c]
-        j5 = Jn[5, c]
-        if j0 == 0.0 and j1 == 0.0 and j2 == 0.0 and j3 == 0.0 and j4 == 0.0 and j5 == 0.0:
-            continue
-        for l in range(nl):
-            d = dx[c, l]
-            dxdot[6, l] += j0 * d
-            dxdot[7, l] += j1 * d
-            dxdot[8, l] += j2 * d
-            dxdot[9, l] += j3 * d
-            dxdot[10, l] += j4 * d
-            dxdot[11, l] += j5 * d
+                    fj = work[6 + j]
+                    for t in range(ptr[rr], ptr[rr + 1]):
+                        D[6 + i, lane[t]] += fj * val[t]
     if hascur:
-        # r v_c: dv_c/dc_N = -sin psi, dv_c/dc_E = cos psi; -r u_c: du_c/dc_N = cos psi, ...
+        # the turn of the current: r v_c: dv_c/dc_N = -sin psi, dv_c/dc_E = cos psi;
+        # -r u_c: du_c/dc_N = cos psi, du_c/dc_E = sin psi
         for q in range(clanes.shape[0]):
             l = clanes[q]
-            dxdot[6, l] += r_ * (-sps * dcur[0, l] + cps * dcur[1, l])
-            dxdot[7, l] -= r_ * (cps * dcur[0, l] + sps * dcur[1, l])
+            D[6, l] += r_ * (-sps * dcur[0, l] + cps * dcur[1, l])
+            D[7, l] -= r_ * (cps * dcur[0, l] + sps * dcur[1, l])
     # ---- kinematics
-    _kin_jacobian(sph, cph, sth, cth, sps, cps, x[6:12], K)
-    _kin_lanes(K, dx[0:6], dx[6:12], dxdot[0:6])
+    _kin_jacobian(sph, cph, sth, cth, sps, cps, x, K)
+    _kin_lanes(K, dx, D)
     # ---- actuator lags act_dot = (cmd - act) / T: d = -d act / T - (cmd - act) / T^2 dT
     for a in range(na):
         o = int(p[NP + a])
         T = p[o + A_T]
         inv = -1.0 / T
         for l in range(nl):
-            dxdot[12 + a, l] = inv * dx[12 + a, l]
+            D[12 + a, l] = inv * dx[12 + a, l]
         r = amap[o + A_T]
         if r >= 0:
             cT = -(cmd[a] - x[12 + a]) / (T * T)
-            ptr, lane, val = dpr
-            for q in range(ptr[r], ptr[r + 1]):
-                dxdot[12 + a, lane[q]] += cT * val[q]
+            for t in range(ptr[r], ptr[r + 1]):
+                D[12 + a, lane[t]] += cT * val[t]
 
 
 @njit(inline="always")
-def _saturate(p, x, dx, amap, dpr):
+def _saturate(p, x, dx, amap, ptr, lane, val):
     """Clip the actuator states to their limits (integrate's saturate_actuators) and their
     lanes: 0 on a clipped actuator, or the lanes of the limit it sits on."""
     nl = dx.shape[1]
@@ -911,101 +939,86 @@ def _saturate(p, x, dx, amap, dpr):
             dx[12 + a, l] = 0.0
         r = amap[lim]
         if r >= 0:
-            ptr, lane, val = dpr
-            for q in range(ptr[r], ptr[r + 1]):
-                dx[12 + a, lane[q]] = val[q]
+            for t in range(ptr[r], ptr[r + 1]):
+                dx[12 + a, lane[t]] = val[t]
 
 
-@njit
-def _run(p, method, h, substeps, x0, dx0, cmds, vc, bc, cN, cE, dcur, clanes, hascur, taud,
-         amap, dpr, flags, x_out, s_out):
-    """The whole run: values into x_out (n, nx), lanes into s_out (n, nx, k)."""
-    nx = x0.shape[0]
-    na = nx - 12
-    nl = dx0.shape[1]
-    x = x0.copy()
-    dx = dx0.copy()
-    xt = np.empty(nx)
-    dxt = np.empty((nx, nl))
-    k1 = np.empty(nx)
-    k2 = np.empty(nx)
-    k3 = np.empty(nx)
-    k4 = np.empty(nx)
-    d1 = np.empty((nx, nl))
-    d2 = np.empty((nx, nl))
-    d3 = np.empty((nx, nl))
-    d4 = np.empty((nx, nl))
-    kin = np.empty(6)
-    dkin = np.empty((6, nl))
-    work = np.empty(18)
-    A = np.empty((6, _C_ACT + max(na, 1)))
-    Jn = np.empty((6, nx))
-    P = np.empty((6, 6))
-    K = np.empty((6, 9))
-    gv = np.empty(6)
-    gUr = np.empty(6)
-    LT = np.empty(nl)
-    LQ = np.empty(nl)
+@njit(_nrt=False)
+def _run(p, method, h, substeps, x, dx, cmds, vc, bc, cN, cE, dcur, clanes, hascur, taud,
+         amap, ptr, lane, val, frows, glanes, flags, x_out, s_out, xt, dxt, KV, D, Dacc,
+         dkin, kin, work, A, Jn, P, K, gv, gUr, Fp, Gf, tix, tdT, tdQ, cols):
+    """The whole run from x, dx (advanced in place): values into x_out (n, nx), lanes into
+    s_out (n, nx, k). Every array is allocated by the caller (scratch included: KV (4, nx)
+    the stage derivatives, D (nx, k) the stage's lanes, Dacc (nx, k) their RK4 sum), so the
+    kernel is compiled without reference counting (``_nrt=False``: no array is created or
+    released inside, and views cost nothing); the one stage call site is inlined."""
+    nx = x.shape[0]
+    nl = dx.shape[1]
+    csr = (amap, ptr, lane, val, frows, glanes, flags)
+    scr = (work, A, Jn, P, K, gv, gUr, Fp, Gf, tix, tdT, tdQ, cols)
     h2 = 0.5 * h
     h6 = h / 6.0
+    nst = 1 if method == EULER else 4
     for kk in range(cmds.shape[0]):
         cmd = cmds[kk]
         td = taud[kk]
         for sub in range(substeps):
-            _saturate(p, x, dx, amap, dpr)
+            _saturate(p, x, dx, amap, ptr, lane, val)
             if sub == 0:
                 for i in range(nx):
                     x_out[kk, i] = x[i]
                     for l in range(nl):
                         s_out[kk, i, l] = dx[i, l]
-            if method == EULER:
-                # Fossen's PVS step: nu, act by Euler; eta by Euler with R, T at eta_k on
-                # nu_{k+1} (integrate._euler)
-                _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
-                       k1, d1, work, A, Jn, P, K, gv, gUr, LT, LQ)
-                for i in range(6, nx):
-                    x[i] += h * k1[i]
-                    for l in range(nl):
-                        dx[i, l] += h * d1[i, l]
-                _kin_jacobian(math.sin(x[3]), math.cos(x[3]), math.sin(x[4]), math.cos(x[4]),
-                              math.sin(x[5]), math.cos(x[5]), x[6:12], K)
-                _kin_lanes(K, dx[0:6], dx[6:12], dkin)
-                kinematics(x[0:6], x[6:12], kin)
-                for i in range(6):
-                    x[i] += h * kin[i]
-                    for l in range(nl):
-                        dx[i, l] += h * dkin[i, l]
-                continue
-            # RK4 (integrate._rk4), the same expressions for the values; lanes rows 0-2
-            # of the stage states are not needed (positions feed nothing)
-            _stage(p, x, dx, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
-                   k1, d1, work, A, Jn, P, K, gv, gUr, LT, LQ)
-            for i in range(nx):
-                xt[i] = x[i] + 0.5 * h * k1[i]
-            for i in range(3, nx):
-                for l in range(nl):
-                    dxt[i, l] = dx[i, l] + h2 * d1[i, l]
-            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
-                   k2, d2, work, A, Jn, P, K, gv, gUr, LT, LQ)
-            for i in range(nx):
-                xt[i] = x[i] + 0.5 * h * k2[i]
-            for i in range(3, nx):
-                for l in range(nl):
-                    dxt[i, l] = dx[i, l] + h2 * d2[i, l]
-            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
-                   k3, d3, work, A, Jn, P, K, gv, gUr, LT, LQ)
-            for i in range(nx):
-                xt[i] = x[i] + h * k3[i]
-            for i in range(3, nx):
-                for l in range(nl):
-                    dxt[i, l] = dx[i, l] + h * d3[i, l]
-            _stage(p, xt, dxt, cmd, vc, bc, cN, cE, dcur, clanes, hascur, td, amap, dpr, flags,
-                   k4, d4, work, A, Jn, P, K, gv, gUr, LT, LQ)
-            for i in range(nx):
-                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-                for l in range(nl):
-                    dx[i, l] += h6 * (d1[i, l] + 2.0 * d2[i, l] + 2.0 * d3[i, l] + d4[i, l])
-    return x
+            for s in range(nst):
+                xs = x if s == 0 else xt
+                dxs = dx if s == 0 else dxt
+                _stage(p, xs, dxs, cmd, vc, bc, dcur, clanes, hascur, td, csr, KV[s], D, scr)
+                if method == EULER:
+                    # Fossen's PVS step: nu, act by Euler; eta by Euler with R, T at eta_k on
+                    # nu_{k+1} (integrate._euler)
+                    for i in range(6, nx):
+                        x[i] += h * KV[0, i]
+                        for l in range(nl):
+                            dx[i, l] += h * D[i, l]
+                    _kin_jacobian(math.sin(x[3]), math.cos(x[3]), math.sin(x[4]),
+                                  math.cos(x[4]), math.sin(x[5]), math.cos(x[5]), x, K)
+                    _kin_lanes(K, dx, dkin)
+                    kinematics(x[0:6], x[6:12], kin)
+                    for i in range(6):
+                        x[i] += h * kin[i]
+                        for l in range(nl):
+                            dx[i, l] += h * dkin[i, l]
+                elif s == 0:
+                    # RK4 (integrate._rk4), the same expressions for the values; lane rows
+                    # 0-2 of the stage states are not needed (positions feed nothing)
+                    for i in range(nx):
+                        xt[i] = x[i] + 0.5 * h * KV[0, i]
+                    for i in range(nx):
+                        for l in range(nl):
+                            Dacc[i, l] = D[i, l]
+                    for i in range(3, nx):
+                        for l in range(nl):
+                            dxt[i, l] = dx[i, l] + h2 * D[i, l]
+                elif s < 3:
+                    if s == 1:
+                        for i in range(nx):
+                            xt[i] = x[i] + 0.5 * h * KV[1, i]
+                    else:
+                        for i in range(nx):
+                            xt[i] = x[i] + h * KV[2, i]
+                    c = h2 if s == 1 else h
+                    for i in range(nx):
+                        for l in range(nl):
+                            Dacc[i, l] += 2.0 * D[i, l]
+                    for i in range(3, nx):
+                        for l in range(nl):
+                            dxt[i, l] = dx[i, l] + c * D[i, l]
+                else:
+                    for i in range(nx):
+                        x[i] += h / 6.0 * (KV[0, i] + 2.0 * KV[1, i] + 2.0 * KV[2, i]
+                                           + KV[3, i])
+                        for l in range(nl):
+                            dx[i, l] += h6 * (Dacc[i, l] + D[i, l])
 
 
 # --------------------------------------------------------------------------- Python API
@@ -1138,8 +1151,13 @@ def simulate_sensitivity(p, dp, x0, dx0, cmds, h, *, current=None, dcurrent=None
     nz = sub != 0.0
     ptr = np.zeros(rows.size + 1, dtype=np.int64)
     ptr[1:] = np.cumsum(nz.sum(axis=1))
-    lane = np.nonzero(nz)[1].astype(np.int64)  # row-major: grouped by row, lanes ascending
-    dpr = (ptr, np.ascontiguousarray(lane), np.ascontiguousarray(sub[nz]))
+    lane = np.ascontiguousarray(np.nonzero(nz)[1].astype(np.int64))  # by row, lanes ascending
+    val = np.ascontiguousarray(sub[nz])
+    # the rows that can enter the generalized force (all but M^-1's: dM^-1 f is added in
+    # nu_dot directly) and the lanes they or the current move
+    force = (rows < Ix.MINV) | (rows >= Ix.MINV + 36)
+    frows = np.flatnonzero(force).astype(np.int64)
+    glanes = np.flatnonzero(np.any(nz[force], axis=0) | (hascur & np.any(dcur != 0.0, axis=0)))
     act = amap >= 0
     flags = np.array([act[Ix.MRB:Ix.MRB + 36].any(), act[Ix.MA:Ix.MA + 36].any(),
                       act[Ix.MINV:Ix.MINV + 36].any()], dtype=np.int64)
@@ -1148,8 +1166,15 @@ def simulate_sensitivity(p, dp, x0, dx0, cmds, h, *, current=None, dcurrent=None
     bc = math.atan2(cE, cN)
     x_out = np.empty((n, nx))
     s_out = np.empty((n, nx, k))
-    _run(p, int(method), float(h) / int(substeps), int(substeps), x0, dx0, cmds, vc, bc,
-         cN, cE, dcur, clanes, bool(hascur), taud, amap, dpr, flags, x_out, s_out)
+    e = np.empty
+    _run(p, int(method), float(h) / int(substeps), int(substeps), x0.copy(), dx0.copy(), cmds,
+         vc, bc, cN, cE, dcur, clanes, bool(hascur), taud, amap, ptr, lane, val, frows,
+         glanes.astype(np.int64), flags, x_out, s_out,
+         e(nx), np.zeros((nx, k)), e((4, nx)), e((nx, k)), e((nx, k)),  # xt dxt KV D Dacc
+         e((6, k)), e(6), e(18), e((6, _C_ACT + max(na, 1))), np.zeros((6, nx)),  # dkin kin work A
+         e((6, 6)), e((6, 9)), e(6), e(6), np.zeros((6, max(rows.size, 1))),  # P K gv gUr Fp
+         e((6, k)), np.zeros(16, dtype=np.int64), e(16), e(16),  # Gf tix tdT tdQ
+         np.zeros(nx + 4, dtype=np.int64))  # cols
     return x_out, s_out
 
 
