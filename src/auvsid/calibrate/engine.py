@@ -363,13 +363,14 @@ def _solve(problem, z0, jac, loss, max_nfev, ftol):
                          ftol=ftol, xtol=ftol, gtol=ftol)
 
 
-def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol):
+def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol, t_hold=None):
     """Second stage: the undetermined directions V_0 of the first optimum held at the prior,
     z = V_d a + h (+ nuisance), a and the nuisance refitted on the data alone.
 
     h = (1 - t) V_0 V_0^T z_1 with t = 1 (held exactly at the prior) unless the loader
     refuses that vehicle (a mass matrix that would not be positive definite, ...): then the
-    largest of t = 1/2, 1/4, ..., 0 it accepts.
+    largest of t = 1/2, 1/4, ..., 0 it accepts (at most ``t_hold`` when given). A step that
+    takes a coefficient across its sign bound is refused like a vehicle the loader refuses.
 
     Returns (z, result, V_d, t); with every direction determined V_d = I (the data fit
     without the prior)."""
@@ -392,13 +393,21 @@ def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol):
             continue
         t_used = t
         break
+    if t_hold is not None:
+        t_used = min(t_used, float(t_hold))
     h = (1.0 - t_used) * held
+    lo, hi = problem.bounds()
 
     def full(a):
         return np.r_[Vd @ a[:d] + h, a[d:]]
 
     def fun(a):
-        return problem.data_residuals(full(a))
+        z = full(a)
+        if np.any(z[:p] < lo[:p] - 1e-9) or np.any(z[:p] > hi[:p] + 1e-9):
+            # a coefficient across its sign bound (a negative damping or thrust
+            # coefficient): refused like a vehicle the loader refuses
+            return np.full(problem.n_data, 1e6)
+        return problem.data_residuals(z)
 
     def jac_a(a):
         J = jac(full(a))[: problem.n_data]
@@ -407,7 +416,6 @@ def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol):
     a0 = np.r_[Vd.T @ zhat[:p], zhat[p:]]
     bounds = (-np.inf, np.inf)
     if d == p:  # every direction determined: a = z, and z keeps the first fit's sign bounds
-        lo, hi = problem.bounds()
         a0 = np.clip(a0, lo + 1e-12, hi - 1e-12)
         bounds = (lo, hi)
     res = least_squares(fun, a0, jac=jac_a, bounds=bounds, method="trf", x_scale=1.0,
@@ -591,15 +599,32 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
     zhat = res.x
     stages = [{"stage": "all free coefficients, prior block on every one",
                "nfev": int(res.nfev), "cost": float(res.cost)}]
-    zhat, res, Vd, t_held = _solve_determined(problem, zhat, jac, loss, int(max_nfev),
+    z1 = zhat
+    cost1 = 0.5 * float(np.sum(problem.data_residuals(z1) ** 2))
+    zhat, res, Vd, t_held = _solve_determined(problem, z1, jac, loss, int(max_nfev),
                                               float(ftol))
+    cost2 = 0.5 * float(np.sum(problem.data_residuals(zhat) ** 2))
+    held_note = None
+    if t_held > 0 and Vd.shape[1] < problem.p and cost2 > cost1 + max(
+            10.0 * (problem.p - Vd.shape[1]), 1e-3 * cost1):
+        # holding the weak directions at the prior costs the data far more than their
+        # chi-square share (a structure the file lacks, which the weak directions
+        # were absorbing): they stay where the first fit's prior block put them
+        held_note = (f"holding the {problem.p - Vd.shape[1]} undetermined directions at the "
+                     f"prior raised the data cost from {cost1:.6g} to {cost2:.6g}; they are "
+                     "kept at the first fit's regularised values instead")
+        zhat, res, Vd, t_held = _solve_determined(problem, z1, jac, loss, int(max_nfev),
+                                                  float(ftol), t_hold=0.0)
     held = ("at the prior" if t_held == 1.0 else
+            "at the first fit's regularised values (the prior block's, see the note)"
+            if held_note else
             f"{1 - t_held:g} of the way from the prior to the first optimum (the nearest to "
             "the prior the loader accepts)")
     stages.append({"stage": f"the {Vd.shape[1]} determined directions of the first optimum "
                             f"refitted on the data, the {problem.p - Vd.shape[1]} others held "
                             f"{held}", "nfev": int(res.nfev), "cost": float(res.cost),
-                   "held_fraction_to_prior": float(t_held)})
+                   "held_fraction_to_prior": float(t_held),
+                   **({"note": held_note} if held_note else {})})
     Jfull = _jac(problem, zhat, jac_used)
     r_data = problem.data_residuals(zhat)
     return Calibration._from_problem(problem, zhat, Jfull[: problem.n_data], r_data, res,

@@ -391,8 +391,12 @@ class Calibration:
                 out[n] = (f"calibrated by auvsid {__version__} on {date} from {logs}; prior "
                           f"{self.prior_values[n]:.6g} ({self.prior.name})")
             else:
+                stages = self.provenance.get("options", {}).get("stages", [{}])
+                where = ("held at the prior" if stages[-1].get("held_fraction_to_prior", 1.0)
+                         == 1.0 else "kept at the prior-regularised first fit, weight "
+                         f"{self.provenance['options'].get('prior_weight')}, around the prior")
                 out[n] = (f"not determined by {logs} on its own (its part in the undetermined "
-                          f"combinations held at the prior {self.prior_values[n]:.6g}, "
+                          f"combinations {where} {self.prior_values[n]:.6g}, "
                           f"{self.prior.name}); auvsid {__version__}, {date}")
         return out
 
