@@ -14,11 +14,16 @@ unperturbed file as the prior, with the perturbed set free:
    process noise scaled to the vehicle (its size relative to the signal is measured and
    written: the RMS difference the process noise alone makes to the body velocities over
    their standard deviation). Largest relative error of the identifiable coefficients, and
-   (6-DOF route) each coefficient's sigma over its true value. A vehicle may also run this
-   stage at other sample steps (``noisy_at_dt``, a study: the bounds are on ``noisy``).
+   each coefficient's sigma over its true value (6-DOF route: the calibration's; ship: the
+   Gauss-Newton sigma under white noise).
 3. **Unseen log**: fresh commands (seed 9), the calibrated vehicle's free run against the
    noise-free truth: fit % per body velocity, and its minimum over the velocities the
    vehicle's actuators excite; the prior's free run beside it.
+4. **Seed study** (``--mc M``, default 4): stage 2 repeated on M more pairs of logs (seeds
+   100 + 2m, 101 + 2m): per coefficient the largest error over the pairs, the standard
+   deviation of the relative errors and the mean sigma (so that one pair's result is not a
+   lucky draw, and the stated sigma is set against the spread). For the ROV also without
+   the lag dither (below), the design that does not determine t1's lag.
 
 The vehicles and their excitations (commands within each actuator's limits):
 
@@ -31,7 +36,9 @@ The vehicles and their excitations (commands within each actuator's limits):
 - ``bluerov2-heavy`` (eight thrusters, tabulated T200 map): multisine surge, sway, heave
   force and yaw moment demands allocated onto the thrusters
   (:func:`auvsid.control.rov.excitation_commands`), from 20 m depth, at 0.02 s (a sample
-  step shorter than the thrusters' lag). The thrust
+  step shorter than the thrusters' lag), plus on t1's command a random +-20 us step dither
+  held 0.5 s (fast command steps for its lag; small enough that t1 stays about the table
+  points it is calibrated on, 20 us apart). The thrust
   map is a table without a single thrust coefficient: two of thruster t1's points inside the
   range the commands visit are perturbed (1440 and 1560 us) with surge and heave linear
   damping, yaw quadratic damping, surge and yaw added mass and t1's lag. Excited: all six
@@ -114,9 +121,10 @@ SPECS = {
                                   "actuators.t1.map.thrust_N[24]"],
                        "lag": ["actuators.t1.time_constant_s"]},
         # sampled at the simulator's 0.02 s, shorter than the thrusters' lag (0.029 s,
-        # doubled 0.057 s); the noisy stage is also run at 0.05 s ("noisy_at_dt"), where the
-        # logs determine t1's lag less well (its sigma and error are written)
-        "dt": 0.02, "also_dt": [0.05], "round_trip_s": 40.0, "noisy_s": 60.0, "unseen_s": 60.0,
+        # doubled 0.057 s); a +-20 us dither held 0.5 s on t1 (the seed study runs without it
+        # too: the spread of t1's lag there)
+        "dt": 0.02, "dither": {"thruster": 0, "amplitude_us": 20.0, "hold_s": 0.5},
+        "round_trip_s": 40.0, "noisy_s": 60.0, "unseen_s": 60.0,
         # 2.5 % of the 8 N force and 1.8 N m yaw demands; roll and pitch 0.01 N m
         "process_std": [0.2, 0.2, 0.2, 0.01, 0.01, 0.045],
         "excited": ["u", "v", "w", "p", "q", "r"]},
@@ -150,8 +158,10 @@ def truth_of(prior, factors: dict) -> dict:
 
 
 # ----------------------------------------------------------------------------- commands
-def commands(name: str, vehicle, seed: int, duration: float, dt: float) -> np.ndarray:
-    """The excitation commands (N, n_act) of ``vehicle`` (module docstring)."""
+def commands(name: str, vehicle, seed: int, duration: float, dt: float,
+             dither: bool = True) -> np.ndarray:
+    """The excitation commands (N, n_act) of ``vehicle`` (module docstring); ``dither``:
+    the ROV's lag dither (random +-amplitude steps, ``default_rng([seed, 11])``)."""
     if name == "bluerov2-heavy":
         import tomllib
 
@@ -165,6 +175,14 @@ def commands(name: str, vehicle, seed: int, duration: float, dt: float) -> np.nd
         cmd, _ = excitation_commands(alloc, duration, dt, amplitude=ROV_DEMAND,
                                      net_weight=float(rb["weight"]) - float(rb["buoyancy"]),
                                      seed=seed)
+        d = SPECS[name].get("dither")
+        if dither and d:
+            j, n = d["thruster"], cmd.shape[0]
+            k = max(1, int(round(d["hold_s"] / dt)))
+            steps = np.random.default_rng([seed, 11]).choice([-1.0, 1.0], n // k + 1)
+            a = vehicle.actuators[j]
+            cmd[:, j] = np.clip(cmd[:, j] + d["amplitude_us"] * np.repeat(steps, k)[:n],
+                                a.lower, a.upper)
         return cmd
     from auvsid.experiments.vehicles import vehicle_log
 
@@ -206,7 +224,7 @@ def jacobian_check(log, prior, free, h=1e-5) -> dict:
             "columns": int(pb.n_params)}
 
 
-def six_dof(name: str) -> dict:
+def six_dof(name: str, mc: int) -> dict:
     from auvsid.calibrate import calibrate
 
     sp = SPECS[name]
@@ -228,34 +246,63 @@ def six_dof(name: str) -> dict:
                                  sp["round_trip_s"], 1)
     out["noise_free"]["jacobian_exact_vs_fd"] = jacobian_check(log, prior, free)
     # 2. noisy
-    cal, out["noisy"] = _noisy6(name, prior, truth, tr, sp, dt)
-    out["noisy_at_dt"] = {f"{d:g}": _noisy6(name, prior, truth, tr, sp, d)[1]
-                          for d in sp.get("also_dt", ())}
+    cal, out["noisy"] = _noisy6(name, prior, truth, tr, sp, dt, SEEDS_NOISY)
     # 3. unseen
     cmd = commands(name, truth, SEED_UNSEEN, sp["unseen_s"], dt)
     ref = _run6(truth, name, cmd, dt).nu
     fit = fit_percent(ref, _run6(cal.vehicle, name, cmd, dt).nu)
     fit0 = fit_percent(ref, _run6(prior, name, cmd, dt).nu)
     out["unseen"] = _unseen(fit, fit0, exc, VEL, sp["unseen_s"])
+    # 4. seed study
+    runs = [_noisy6(name, prior, truth, tr, sp, dt, _mc_seeds(m))[1] for m in range(mc)]
+    out["seed_study"] = _study(runs, tr)
+    if sp.get("dither") and mc:
+        runs = [_noisy6(name, prior, truth, tr, sp, dt, _mc_seeds(m), dither=False)[1]
+                for m in range(mc)]
+        out["seed_study_without_dither"] = _study(runs, tr)
     return out
 
 
-def _noisy6(name, prior, truth, tr, sp, dt):
-    """The noisy stage at sample step ``dt``: (Calibration, summary)."""
+def _mc_seeds(m: int) -> tuple:
+    return (100 + 2 * m, 101 + 2 * m)
+
+
+def _study(runs: list, tr: dict) -> dict:
+    """Per coefficient over the runs: largest relative error, standard deviation of the
+    signed relative errors, mean sigma over the true value."""
+    if not runs:
+        return {"pairs": 0}
+    sig_key = "sigma_relative" if "sigma_relative" in runs[0] else "sigma_relative_white"
+    signed = {k: [r["signed_relative_error"][k] for r in runs] for k in tr}
+    return {"pairs": len(runs), "seeds": [r["seeds"] for r in runs],
+            "max_relative_error": {k: float(max(abs(x) for x in v)) for k, v in signed.items()},
+            "max_relative_error_all": float(max(max(abs(x) for x in v)
+                                                for v in signed.values())),
+            "sd_relative_error": ({k: float(np.std(v, ddof=1)) for k, v in signed.items()}
+                                  if len(runs) > 1 else None),
+            "mean_sigma_relative": {k: float(np.mean([r[sig_key][k] for r in runs]))
+                                    for k in tr},
+            "all_identifiable": bool(all(r["all_identifiable"] for r in runs))}
+
+
+def _noisy6(name, prior, truth, tr, sp, dt, seeds, dither=True):
+    """The noisy stage on the logs of ``seeds``: (Calibration, summary)."""
     from auvsid.calibrate import calibrate
 
     noise = NoiseSpec(process_std=sp["process_std"], input_snr_db=SNR_DB,
                       output_snr_db=SNR_DB)
-    cmds = [commands(name, truth, s, sp["noisy_s"], dt) for s in SEEDS_NOISY]
-    logs = [_run6(truth, name, c, dt, noise, s) for c, s in zip(cmds, SEEDS_NOISY, strict=True)]
+    cmds = [commands(name, truth, s, sp["noisy_s"], dt, dither) for s in seeds]
+    logs = [_run6(truth, name, c, dt, noise, s) for c, s in zip(cmds, seeds, strict=True)]
     proc = [_run6(truth, name, c, dt, NoiseSpec(process_std=sp["process_std"]), s)
-            for c, s in zip(cmds, SEEDS_NOISY, strict=True)]
+            for c, s in zip(cmds, seeds, strict=True)]
     clean = [_run6(truth, name, c, dt) for c in cmds]
     t0 = time.perf_counter()
     cal = calibrate(logs, prior, list(tr), jacobian="exact")
     sec = time.perf_counter() - t0
     out = _summary(cal.relative_error(tr), cal.identifiable, sec, sp["noisy_s"], len(logs))
     out["dt"] = dt
+    out["seeds"] = list(seeds)
+    out["signed_relative_error"] = {k: float(cal.estimates[k] / tr[k] - 1.0) for k in tr}
     out["sigma_relative"] = {k: float(cal.sigma[k] / abs(tr[k])) for k in tr}
     out["process_noise_rms_over_std"] = _proc_ratio([p.nu for p in proc],
                                                     [c.nu for c in clean])
@@ -336,7 +383,7 @@ def ship_calibrate(logs, prior, free, dt):
             dict(zip(free, map(float, sig_rel * s / np.abs(th)), strict=True)))
 
 
-def ship(name: str) -> dict:
+def ship(name: str, mc: int) -> dict:
     from auvsid.sim.ship import ShipSimulator
 
     sp = SPECS[name]
@@ -371,25 +418,7 @@ def ship(name: str) -> dict:
                                  sp["round_trip_s"], 1)
     out["noise_free"]["loading"] = loading
     # 2. noisy: process noise in the run, 30 dB on the measured u, v, r
-    logs, ratio_p, ratio_c = [], [], []
-    for sd in SEEDS_NOISY:
-        c = commands(name, truth, sd, sp["noisy_s"], dt)
-        y = _ship_run(truth, c, dt, process_std=sp["process_std"], seed=sd)
-        y0 = _ship_run(truth, c, dt)
-        rng = np.random.default_rng([sd, 30])
-        y = y + y0.std(axis=0) * 10 ** (-SNR_DB / 20) * rng.standard_normal(y.shape)
-        logs.append((c, y))
-        ratio_p.append(_ship_run(truth, c, dt, process_std=sp["process_std"], seed=sd))
-        ratio_c.append(y0)
-    t0 = time.perf_counter()
-    est, ident, loading, _, sig = ship_calibrate(logs, prior, free, dt)
-    out["noisy"] = _summary(rel(est), ident, time.perf_counter() - t0, sp["noisy_s"],
-                            len(logs))
-    out["noisy"]["loading"] = loading
-    out["noisy"]["sigma_relative_white"] = sig
-    out["noisy"]["input_noise"] = ("none on the commands the fit uses (as a simulator log's "
-                                   "command channels); 30 dB on the measured u, v, r")
-    out["noisy"]["process_noise_rms_over_std"] = _proc_ratio(ratio_p, ratio_c, ch)
+    est, out["noisy"] = _noisy_ship(name, prior, truth, tr, sp, SEEDS_NOISY)
     # 3. unseen
     cmd = commands(name, truth, SEED_UNSEEN, sp["unseen_s"], dt)
     ref = _ship_run(truth, cmd, dt)
@@ -397,7 +426,37 @@ def ship(name: str) -> dict:
     fit = fit_percent(ref, _ship_run(cal, cmd, dt))
     fit0 = fit_percent(ref, _ship_run(prior, cmd, dt))
     out["unseen"] = _unseen(fit, fit0, exc, ch, sp["unseen_s"])
+    # 4. seed study
+    out["seed_study"] = _study([_noisy_ship(name, prior, truth, tr, sp, _mc_seeds(m))[1]
+                                for m in range(mc)], tr)
     return out
+
+
+def _noisy_ship(name, prior, truth, tr, sp, seeds):
+    """The ship's noisy stage on the logs of ``seeds``: (estimates, summary)."""
+    dt, free = sp["dt"], list(tr)
+    logs, ratio_p, ratio_c = [], [], []
+    for sd in seeds:
+        c = commands(name, truth, sd, sp["noisy_s"], dt)
+        y = _ship_run(truth, c, dt, process_std=sp["process_std"], seed=sd)
+        y0 = _ship_run(truth, c, dt)
+        ratio_p.append(y)
+        ratio_c.append(y0)
+        rng = np.random.default_rng([sd, 30])
+        logs.append((c, y + y0.std(axis=0) * 10 ** (-SNR_DB / 20)
+                     * rng.standard_normal(y.shape)))
+    t0 = time.perf_counter()
+    est, ident, loading, _, sig = ship_calibrate(logs, prior, free, dt)
+    out = _summary({k: abs(est[k] / tr[k] - 1.0) for k in tr}, ident,
+                   time.perf_counter() - t0, sp["noisy_s"], len(logs))
+    out["seeds"] = list(seeds)
+    out["signed_relative_error"] = {k: float(est[k] / tr[k] - 1.0) for k in tr}
+    out["loading"] = loading
+    out["sigma_relative_white"] = sig
+    out["input_noise"] = ("none on the commands the fit uses (as a simulator log's command "
+                          "channels); 30 dB on the measured u, v, r")
+    out["process_noise_rms_over_std"] = _proc_ratio(ratio_p, ratio_c, ("u", "v", "r"))
+    return est, out
 
 
 # ----------------------------------------------------------------------------- summaries
@@ -430,6 +489,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vehicles", default=",".join(SPECS),
                     help="comma-separated vehicles (default all three)")
+    ap.add_argument("--mc", type=int, default=4,
+                    help="pairs of noisy logs of the seed study (default 4; 0: none)")
     args = ap.parse_args()
     names = [v.strip() for v in args.vehicles.split(",") if v.strip()]
     bad = [v for v in names if v not in SPECS]
@@ -439,23 +500,25 @@ def main() -> None:
     res["config"] = {**git_state(ROOT), "python": platform.python_version(),
                      "machine": platform.machine(), "snr_db": SNR_DB,
                      "seeds_noisy": list(SEEDS_NOISY), "seed_unseen": SEED_UNSEEN,
+                     "seed_study_pairs": args.mc,
                      "process_std": {k: v["process_std"] for k, v in SPECS.items()}}
     for v in names:
         t0 = time.perf_counter()
-        res["vehicles"][v] = ship(v) if v == "kvlcc2-mmg" else six_dof(v)
+        res["vehicles"][v] = ship(v, args.mc) if v == "kvlcc2-mmg" else six_dof(v, args.mc)
         res["vehicles"][v]["seconds_total"] = time.perf_counter() - t0
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(res, indent=1))
     hdr = (f"{'vehicle':16s} {'free':>4s} {'nf max err':>11s} {'nf ident':>8s} "
            f"{'noisy max err':>13s} {'n ident':>7s} {'unseen min':>10s} {'prior min':>9s} "
-           f"{'s':>6s}")
+           f"{'seeds max err':>13s} {'s':>6s}")
     print(hdr)
     for v, r in res["vehicles"].items():
         nf, no, un = r["noise_free"], r["noisy"], r["unseen"]
+        mc = r.get("seed_study", {}).get("max_relative_error_all", float("nan"))
         print(f"{v:16s} {len(r['free']):4d} {nf['max_relative_error']:11.2e} "
               f"{str(nf['all_identifiable']):>8s} {no['max_relative_error']:13.4f} "
               f"{str(no['all_identifiable']):>7s} {un['fit_excited_min']:10.2f} "
-              f"{un['prior_fit_excited_min']:9.2f} {r['seconds_total']:6.1f}")
+              f"{un['prior_fit_excited_min']:9.2f} {mc:13.4f} {r['seconds_total']:6.1f}")
     print(f"wrote {OUT.relative_to(ROOT)}")
 
 

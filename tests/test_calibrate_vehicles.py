@@ -8,7 +8,8 @@ the output-error route of ``bench/calibrate_vehicles.py`` (``calibrate`` takes 6
 vehicles only). The last test reads the bench's ``bench/results/calibrate_vehicles.json``
 and asserts the acceptance bounds it records per vehicle (noise-free <= 1e-3, 30 dB
 errors-in-variables and process noise <= 5 %, the unseen free run >= 97 % on every excited
-velocity) and that its summaries are its own per-coefficient numbers.
+velocity, the noisy bound also on each pair of logs of its seed study) and that its
+summaries are its own per-coefficient numbers.
 """
 
 from __future__ import annotations
@@ -117,6 +118,10 @@ def test_bench_json_meets_the_acceptance_bounds():
         fits = [un["fit_percent"][c] for c in r["excited"]]
         assert un["fit_excited_min"] == min(fits), v
         assert un["fit_excited_min"] >= 97.0, (v, un["fit_percent"])
+        mc = r["seed_study"]  # the noisy stage on more pairs of logs: not one lucky draw
+        assert mc["pairs"] >= 2 and mc["all_identifiable"], (v, mc)
+        assert mc["max_relative_error_all"] == max(mc["max_relative_error"].values())
+        assert mc["max_relative_error_all"] <= 0.05, (v, mc["max_relative_error"])
         if "jacobian_exact_vs_fd" in r["noise_free"]:  # the 6-DOF route's sensitivities
             jc = r["noise_free"]["jacobian_exact_vs_fd"]
             assert jc["coefficients_vs_forward"] < 1e-4, (v, jc)
