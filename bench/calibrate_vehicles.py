@@ -7,8 +7,10 @@ unperturbed file as the prior, with the perturbed set free:
 
 1. **Noise-free round trip**: one log (seed 1), ``jacobian="exact"``: largest relative error
    of the identifiable coefficients, whether all are identifiable, and the agreement of the
-   exact and the forward-difference Jacobians at the prior on that log (largest relative
-   column difference), as a check of the sensitivities for the vehicle's layout.
+   exact Jacobian at the prior on that log with the engine's forward differences (the
+   coefficients' columns) and with central differences (every column, nuisance included):
+   largest relative column difference, a check of the sensitivities for the vehicle's
+   layout.
 2. **30 dB errors-in-variables noise and process noise** on two logs (seeds 1, 2): 30 dB on
    the measured actuator values and the body velocities, and a white generalized-force
    process noise scaled to the vehicle (its size relative to the signal is measured and
@@ -60,7 +62,8 @@ The vehicles and their excitations (commands within each actuator's limits):
   Perturbed: sway and yaw linear hull derivatives, sway and yaw added mass, the rudder lift
   slope f_alpha, the propeller thrust coefficient k_0. Excited: u v r.
 
-Run: ``python bench/calibrate_vehicles.py [--vehicles torpedo-fossen,bluerov2-heavy,...]``;
+Run: ``python bench/calibrate_vehicles.py [--vehicles torpedo-fossen,bluerov2-heavy,...]
+[--mc M]``;
 writes ``bench/results/calibrate_vehicles.json`` (the vehicles run are replaced, the others
 kept) and prints a table.
 """
