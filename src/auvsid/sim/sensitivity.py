@@ -726,11 +726,12 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
     the values must stay bitwise the simulator's, and the compiler could otherwise fuse the
     inlined arithmetic of ``deriv_w``'s callers differently.
 
-    ``csr`` = (amap, ptr, lane, val, frows, glanes, flags): the directions' compressed rows
-    (:func:`simulate_sensitivity`); ``scr`` the scratch arrays (work, A, Jn, P, K, gv, gUr,
-    Fp, Gf, tix, tdT, tdQ, cols)."""
-    amap, ptr, lane, val, frows, glanes, flags = csr
-    work, A, Jn, P, K, gv, gUr, Fp, Gf, tix, tdT, tdQ, cols = scr
+    ``csr`` = (amap, ptr, lane, val, frows, glanes, flags, mnz, mcnt): the directions'
+    compressed rows and the nonzero columns of each row of M^-1 (:func:`simulate_sensitivity`);
+    ``scr`` the scratch arrays (work, A, Jn, P, K, gv, gUr, Fp, tix, tdT, tdQ, rc, rw). The
+    lane array dx has six rows more than the state, the scratch of G_f."""
+    amap, ptr, lane, val, frows, glanes, flags, mnz, mcnt = csr
+    work, A, Jn, P, K, gv, gUr, Fp, tix, tdT, tdQ, rc, rw = scr
     nx = x.shape[0]
     na = nx - 12
     nl = dx.shape[1]
@@ -775,10 +776,10 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
     # u_c = c_N cos psi + c_E sin psi, v_c = -c_N sin psi + c_E cos psi, so
     # df/dc_N = -A[:, 0] cos psi + A[:, 1] sin psi, df/dc_E = -A[:, 0] sin psi - A[:, 1] cos psi
     ng = glanes.shape[0]
-    for q in range(ng):
-        l = glanes[q]
+    if ng > 0:
         for i in range(6):
-            Gf[i, l] = 0.0
+            for l in range(nl):
+                dx[nx + i, l] = 0.0  # G_f, dense over the lanes (rows nx..nx+5 of dx)
     for q in range(nf):
         r = frows[q]
         f0 = Fp[0, r]
@@ -790,19 +791,19 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
         for t in range(ptr[r], ptr[r + 1]):
             l = lane[t]
             v = val[t]
-            Gf[0, l] += f0 * v
-            Gf[1, l] += f1 * v
-            Gf[2, l] += f2 * v
-            Gf[3, l] += f3 * v
-            Gf[4, l] += f4 * v
-            Gf[5, l] += f5 * v
+            dx[nx, l] += f0 * v
+            dx[nx + 1, l] += f1 * v
+            dx[nx + 2, l] += f2 * v
+            dx[nx + 3, l] += f3 * v
+            dx[nx + 4, l] += f4 * v
+            dx[nx + 5, l] += f5 * v
     if hascur:
         for i in range(6):
             gN = -A[i, 0] * cps + A[i, 1] * sps
             gE = -A[i, 0] * sps - A[i, 1] * cps
             for q in range(clanes.shape[0]):
                 l = clanes[q]
-                Gf[i, l] += gN * dcur[0, l] + gE * dcur[1, l]
+                dx[nx + i, l] += gN * dcur[0, l] + gE * dcur[1, l]
     # ---- nu_dot = M^-1 f + [r v_c, -r u_c, 0, 0, 0, 0]: state Jacobian Jn (6, nx) of the
     # columns 3.. (positions feed nothing). First df/dx = A dz/dx in place of A, its columns
     # becoming the state's 3.. (phi, theta, psi, nu (6), act: the same count, 9 + n_act)
@@ -827,46 +828,50 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
             A[j, 3] += au * x[6]
             A[j, 4] += au * x[7]
             A[j, 5] += au * x[8]
-    # then Jn = M^-1 df/dx
+    # then Jn = M^-1 df/dx, over the nonzeros of M^-1 (mostly block-sparse: a vehicle
+    # symmetric about its x-z plane couples only surge-heave-pitch and sway-roll-yaw)
     for i in range(6):
-        m0 = p[minv + 6 * i]
-        m1 = p[minv + 6 * i + 1]
-        m2 = p[minv + 6 * i + 2]
-        m3 = p[minv + 6 * i + 3]
-        m4 = p[minv + 6 * i + 4]
-        m5 = p[minv + 6 * i + 5]
         for c in range(nx - 3):
-            Jn[i, 3 + c] = (m0 * A[0, c] + m1 * A[1, c] + m2 * A[2, c] + m3 * A[3, c]
-                            + m4 * A[4, c] + m5 * A[5, c])
+            acc = 0.0
+            for t in range(mcnt[i]):
+                j = mnz[i, t]
+                acc += p[minv + 6 * i + j] * A[j, c]
+            Jn[i, 3 + c] = acc
     Jn[0, 11] += vcb  # d(r v_c)/dr
     Jn[0, 5] += -r_ * uc  # r dv_c/dpsi
     Jn[1, 11] -= uc  # d(-r u_c)/dr
     Jn[1, 5] -= r_ * vcb
-    # ---- lanes of nu_dot: D[6:12] = Jn dx + M^-1 G_f + dM^-1 f. The nonzero columns of Jn
-    # (structural zeros skipped), padded to a multiple of four with zero coefficients
-    nc = 0
-    for c in range(3, nx):
-        if (Jn[0, c] != 0.0 or Jn[1, c] != 0.0 or Jn[2, c] != 0.0 or Jn[3, c] != 0.0
-                or Jn[4, c] != 0.0 or Jn[5, c] != 0.0):
-            cols[nc] = c
-            nc += 1
-    while nc == 0 or nc % 4 != 0:
-        cols[nc] = -1
-        nc += 1
+    # ---- lanes of nu_dot: D[6:12] = Jn dx + M^-1 G_f + dM^-1 f. G_f sits in the rows
+    # nx..nx+5 of the lane array dx, so each row of nu_dot is one list of (source row,
+    # coefficient): the nonzero columns of its row of Jn (structural zeros skipped) and of
+    # M^-1, padded to a multiple of four with zero coefficients; four per pass over the lanes
     for i in range(6):
-        for g in range(0, nc, 4):
-            ca = cols[g]
-            cb = cols[g + 1]
-            cc = cols[g + 2]
-            cd = cols[g + 3]
-            ja = Jn[i, ca] if ca >= 0 else 0.0
-            jb = Jn[i, cb] if cb >= 0 else 0.0
-            jc = Jn[i, cc] if cc >= 0 else 0.0
-            jd = Jn[i, cd] if cd >= 0 else 0.0
-            ca = max(ca, 3)
-            cb = max(cb, 3)
-            cc = max(cc, 3)
-            cd = max(cd, 3)
+        n_ = 0
+        for c in range(3, nx):
+            v = Jn[i, c]
+            if v != 0.0:
+                rc[i, n_] = c
+                rw[i, n_] = v
+                n_ += 1
+        if ng > 0:
+            for t in range(mcnt[i]):
+                j = mnz[i, t]
+                rc[i, n_] = nx + j
+                rw[i, n_] = p[minv + 6 * i + j]
+                n_ += 1
+        while n_ == 0 or n_ % 4 != 0:
+            rc[i, n_] = 3
+            rw[i, n_] = 0.0
+            n_ += 1
+        for g in range(0, n_, 4):
+            ca = rc[i, g]
+            cb = rc[i, g + 1]
+            cc = rc[i, g + 2]
+            cd = rc[i, g + 3]
+            ja = rw[i, g]
+            jb = rw[i, g + 1]
+            jc = rw[i, g + 2]
+            jd = rw[i, g + 3]
             if g == 0:
                 for l in range(nl):
                     D[6 + i, l] = (ja * dx[ca, l] + jb * dx[cb, l]
@@ -875,16 +880,6 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
                 for l in range(nl):
                     D[6 + i, l] += (ja * dx[ca, l] + jb * dx[cb, l]
                                     + jc * dx[cc, l] + jd * dx[cd, l])
-        m0 = p[minv + 6 * i]
-        m1 = p[minv + 6 * i + 1]
-        m2 = p[minv + 6 * i + 2]
-        m3 = p[minv + 6 * i + 3]
-        m4 = p[minv + 6 * i + 4]
-        m5 = p[minv + 6 * i + 5]
-        for q in range(ng):
-            l = glanes[q]
-            D[6 + i, l] += (m0 * Gf[0, l] + m1 * Gf[1, l] + m2 * Gf[2, l] + m3 * Gf[3, l]
-                            + m4 * Gf[4, l] + m5 * Gf[5, l])
     if flags[2] != 0:  # d(M^-1)_ij f_j
         for i in range(6):
             for j in range(6):
@@ -945,8 +940,8 @@ def _saturate(p, x, dx, amap, ptr, lane, val):
 
 @njit(_nrt=False)
 def _run(p, method, h, substeps, x, dx, cmds, vc, bc, cN, cE, dcur, clanes, hascur, taud,
-         amap, ptr, lane, val, frows, glanes, flags, x_out, s_out, xt, dxt, KV, D, Dacc,
-         dkin, kin, work, A, Jn, P, K, gv, gUr, Fp, Gf, tix, tdT, tdQ, cols):
+         amap, ptr, lane, val, frows, glanes, flags, mnz, mcnt, x_out, s_out, xt, dxt, KV, D,
+         Dacc, dkin, kin, work, A, Jn, P, K, gv, gUr, Fp, tix, tdT, tdQ, rc, rw):
     """The whole run from x, dx (advanced in place): values into x_out (n, nx), lanes into
     s_out (n, nx, k). Every array is allocated by the caller (scratch included: KV (4, nx)
     the stage derivatives, D (nx, k) the stage's lanes, Dacc (nx, k) their RK4 sum), so the
@@ -954,8 +949,9 @@ def _run(p, method, h, substeps, x, dx, cmds, vc, bc, cN, cE, dcur, clanes, hasc
     released inside, and views cost nothing); the one stage call site is inlined."""
     nx = x.shape[0]
     nl = dx.shape[1]
-    csr = (amap, ptr, lane, val, frows, glanes, flags)
-    scr = (work, A, Jn, P, K, gv, gUr, Fp, Gf, tix, tdT, tdQ, cols)
+    k = s_out.shape[2]
+    csr = (amap, ptr, lane, val, frows, glanes, flags, mnz, mcnt)
+    scr = (work, A, Jn, P, K, gv, gUr, Fp, tix, tdT, tdQ, rc, rw)
     h2 = 0.5 * h
     h6 = h / 6.0
     nst = 1 if method == EULER else 4
@@ -967,7 +963,7 @@ def _run(p, method, h, substeps, x, dx, cmds, vc, bc, cN, cE, dcur, clanes, hasc
             if sub == 0:
                 for i in range(nx):
                     x_out[kk, i] = x[i]
-                    for l in range(nl):
+                    for l in range(k):
                         s_out[kk, i, l] = dx[i, l]
             for s in range(nst):
                 xs = x if s == 0 else xt
@@ -995,10 +991,9 @@ def _run(p, method, h, substeps, x, dx, cmds, vc, bc, cN, cE, dcur, clanes, hasc
                         xt[i] = x[i] + 0.5 * h * KV[0, i]
                     for i in range(nx):
                         for l in range(nl):
-                            Dacc[i, l] = D[i, l]
-                    for i in range(3, nx):
-                        for l in range(nl):
-                            dxt[i, l] = dx[i, l] + h2 * D[i, l]
+                            d = D[i, l]
+                            Dacc[i, l] = d
+                            dxt[i, l] = dx[i, l] + h2 * d
                 elif s < 3:
                     if s == 1:
                         for i in range(nx):
@@ -1009,10 +1004,9 @@ def _run(p, method, h, substeps, x, dx, cmds, vc, bc, cN, cE, dcur, clanes, hasc
                     c = h2 if s == 1 else h
                     for i in range(nx):
                         for l in range(nl):
-                            Dacc[i, l] += 2.0 * D[i, l]
-                    for i in range(3, nx):
-                        for l in range(nl):
-                            dxt[i, l] = dx[i, l] + c * D[i, l]
+                            d = D[i, l]
+                            Dacc[i, l] += 2.0 * d
+                            dxt[i, l] = dx[i, l] + c * d
                 else:
                     for i in range(nx):
                         x[i] += h / 6.0 * (KV[0, i] + 2.0 * KV[1, i] + 2.0 * KV[2, i]
@@ -1161,20 +1155,33 @@ def simulate_sensitivity(p, dp, x0, dx0, cmds, h, *, current=None, dcurrent=None
     act = amap >= 0
     flags = np.array([act[Ix.MRB:Ix.MRB + 36].any(), act[Ix.MA:Ix.MA + 36].any(),
                       act[Ix.MINV:Ix.MINV + 36].any()], dtype=np.int64)
+    minv = p[Ix.MINV:Ix.MINV + 36].reshape(6, 6)
+    mcnt = np.count_nonzero(minv, axis=1).astype(np.int64)
+    mnz = np.zeros((6, 6), dtype=np.int64)
+    for i in range(6):
+        mnz[i, :mcnt[i]] = np.flatnonzero(minv[i])
     cN, cE = float(cur[0]), float(cur[1])
     vc = math.hypot(cN, cE)
     bc = math.atan2(cE, cN)
     x_out = np.empty((n, nx))
     s_out = np.empty((n, nx, k))
     e = np.empty
-    _run(p, int(method), float(h) / int(substeps), int(substeps), x0.copy(), dx0.copy(), cmds,
-         vc, bc, cN, cE, dcur, clanes, bool(hascur), taud, amap, ptr, lane, val, frows,
-         glanes.astype(np.int64), flags, x_out, s_out,
-         e(nx), np.zeros((nx, k)), e((4, nx)), e((nx, k)), e((nx, k)),  # xt dxt KV D Dacc
-         e((6, k)), e(6), e(18), e((6, _C_ACT + max(na, 1))), np.zeros((6, nx)),  # dkin kin work A
+    # the lanes padded to a multiple of four (zero lanes stay zero: every lane operation is
+    # linear), with six rows below the state's for the stage's force lanes G_f
+    nlp = -(-k // 4) * 4
+    dxl = np.zeros((nx + 6, nlp))
+    dxl[:nx, :k] = dx0
+    dcl = np.zeros((2, nlp))
+    dcl[:, :k] = dcur
+    _run(p, int(method), float(h) / int(substeps), int(substeps), x0.copy(), dxl, cmds,
+         vc, bc, cN, cE, dcl, clanes, bool(hascur), taud, amap, ptr, lane, val, frows,
+         glanes.astype(np.int64), flags, mnz, mcnt, x_out, s_out,
+         e(nx), np.zeros((nx + 6, nlp)), e((4, nx)), e((nx, nlp)),  # xt dxt KV D
+         e((nx, nlp)),  # Dacc
+         e((6, nlp)), e(6), e(18), e((6, _C_ACT + max(na, 1))), np.zeros((6, nx)),  # dkin kin work A Jn
          e((6, 6)), e((6, 9)), e(6), e(6), np.zeros((6, max(rows.size, 1))),  # P K gv gUr Fp
-         e((6, k)), np.zeros(16, dtype=np.int64), e(16), e(16),  # Gf tix tdT tdQ
-         np.zeros(nx + 4, dtype=np.int64))  # cols
+         np.zeros(16, dtype=np.int64), e(16), e(16),  # tix tdT tdQ
+         np.zeros((6, nx + 12), dtype=np.int64), np.zeros((6, nx + 12)))  # rc rw
     return x_out, s_out
 
 
