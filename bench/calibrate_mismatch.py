@@ -137,7 +137,7 @@ def main() -> dict:
     logs = windows(train, 30)
     free = default_candidates(PRIOR) + EXTRA_FREE
     t0 = time.perf_counter()
-    cal = calibrate(logs, PRIOR, free, outputs=CHANNELS, initial_state="measured", max_nfev=40)
+    cal = calibrate(logs, PRIOR, free, outputs=CHANNELS, initial_state="measured", max_nfev=300)
     sec = time.perf_counter() - t0
     res["calibrated"] = {
         "free": free, "n_free": len(free), "n_windows": len(logs), "seconds": sec,

@@ -641,6 +641,30 @@ def test_calibrate_sentence_follows_the_files():
     assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/calibrate.json)"
 
 
+def mismatch_sentence(d: dict) -> str:
+    """The README sentences on calibrating Fossen's REMUS file on Prestero's logs
+    (bench/calibrate_mismatch.py)."""
+    t, p, c = d["true"], d["prior"], d["calibrated"]
+    sp = d["steady_speed_1500rpm"]
+    assert not d["acceptance"]["met_reflight"] and not d["acceptance"]["true_met_replay"]
+    return (f"Prestero's file flies at {sp['true']:.2f} m/s at 1500 rpm where Fossen's flies at "
+            f"{sp['prior']:.2f} m/s, and it is unstable in pitch, so its logs are flown under "
+            f"the autopilots. Replaying an unseen log open loop in 15 s windows, even the true "
+            f"file reaches only u / q / r {_fits(t['replay_15s'])} %; re-flying the mission "
+            f"under the same autopilot it reaches {_fits(t['reflight'])} %, Fossen's file "
+            f"{_fits(p['reflight'])} %. Calibrated from Fossen's file by multiple shooting "
+            f"({c['n_free']} free coefficients, {c['n_windows']} windows of 3 s with their "
+            f"measured initial states), the data residual falls from "
+            f"{p['scaled_rms_train']:.0f} to {c['scaled_rms_train']:.1f} noise levels "
+            f"(the true file: {t['scaled_rms_train']:.1f}), but the re-flight reaches only "
+            f"{_fits(c['reflight'])} %")
+
+
+def test_mismatch_sentence_follows_the_file():
+    phrase = mismatch_sentence(_load("bench/results/calibrate_mismatch.json"))
+    assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/calibrate_mismatch.json)"
+
+
 def glider_sentence(d: dict) -> str:
     """The README sentence on the Slocum glider (bench/glider.py)."""
     a = d["acceptance"]
