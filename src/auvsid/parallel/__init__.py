@@ -31,4 +31,5 @@ from auvsid.parallel.store import ResultStore
 from auvsid.parallel.study import Study, example_path, load_study
 
 __all__ = ["BootstrapResult", "ResultStore", "Study", "bootstrap", "calibration_coverage",
-           "example_path", "identify_many", "load_study", "open_executor", "resolve_scheduler", "run_study"]
+           "example_path", "identify_many", "load_study", "open_executor", "resolve_scheduler",
+           "run_study"]
