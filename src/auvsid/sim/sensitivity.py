@@ -57,7 +57,18 @@ import numpy as np
 
 from auvsid._numba import njit
 from auvsid._validation import InputError
-from auvsid.sim.dynamics import deriv_w, kinematics
+from auvsid.sim.actuators import actuator_rates
+from auvsid.sim.dynamics import (
+    coriolis_centripetal,
+    cross_flow_drag,
+    current_in_body,
+    forces_actuator,
+    hull_lift_drag,
+    kinematics,
+    linear_damping,
+    quadratic_hydrodynamics,
+    restoring_forces,
+)
 from auvsid.sim.integrate import EULER, RK4
 from auvsid.sim.layout import (
     A_H,
@@ -302,13 +313,14 @@ def _jac_actuators(p, x, nr, U, A, Fp, amap, gv, tix, tdT, tdQ):
 
 
 @njit(inline="always")
-def _jac_m2c(p, off, nr, use_mask, active, A, Fp, amap, P):
+def _jac_m2c(p, off, nr, use_mask, elist, A, Fp, P):
     """C(nu_r) nu_r of the Kirchhoff form (``dynamics._m2c_times``, Fossen 2021 eqs. 3.46
     and 6.43), subtracted from f: A[:, nu_r] -= dE/dnu_r, lanes of the matrix entries.
 
     E = C nu_r is bilinear in (a, b) = (M[0:3] nu_r, M[3:6] nu_r) and nu_r, so
-    dE/dnu_r = dE/dnu_r|_(a, b) + dE/d(a, b) M; ``active``: some entry of this M has a
-    direction (its lanes are added, with the scratch P (6, 6)).
+    dE/dnu_r = dE/dnu_r|_(a, b) + dE/d(a, b) M; ``elist`` (n, 3): the entries (r, j, row of
+    the direction) of this M that have a direction (their force columns are added, with the
+    scratch P (6, 6)).
     """
     a0 = 0.0
     a1 = 0.0
@@ -408,7 +420,7 @@ def _jac_m2c(p, off, nr, use_mask, active, A, Fp, amap, P):
     A[5, 1] -= -c31 * a0
     A[5, 3] -= c33 * b1
     A[5, 4] -= -c34 * b0
-    if not active:
+    if elist.shape[0] == 0:
         return
     # df/dM[r, j] = -dE/d(a, b)[:, r] nu_r[j]: the columns of dE/d(a, b) into P (6, 6)
     for i in range(6):
@@ -432,12 +444,12 @@ def _jac_m2c(p, off, nr, use_mask, active, A, Fp, amap, P):
     P[5, 0] = e50
     P[5, 4] = e54
     P[5, 3] = e53
-    for r in range(6):
-        for j in range(6):
-            idx = off + 6 * r + j
-            if amap[idx] >= 0:
-                for i in range(6):
-                    _fp(Fp, i, -P[i, r] * nr[j], amap, idx)
+    for q in range(elist.shape[0]):
+        r = elist[q, 0]
+        j = elist[q, 1]
+        rr = elist[q, 2]
+        for i in range(6):
+            Fp[i, rr] -= P[i, r] * nr[j]
 
 
 @njit(inline="always")
@@ -712,6 +724,62 @@ def _kin_lanes(K, dx, out):
 
 
 @njit(inline="always")
+def _deriv_values(p, x, cmd, vc, bc, td, xdot, work, sph, cph, sth, cth, sps, cps):
+    """xdot = f(x), bitwise :func:`auvsid.sim.dynamics.deriv_w`: the body of
+    :func:`auvsid.sim.dynamics.rhs_nu_w` with the same term kernels (inlined), expressions
+    and order, then :func:`auvsid.sim.dynamics.kinematics`'s expressions on the sines and
+    cosines of the Euler angles (computed once per stage for the values and the Jacobian)
+    and the actuator lags. Inlined here, in a kernel compiled without reference counting,
+    its views of ``x`` and ``work`` cost nothing (the called ``deriv_w`` spent about a quarter
+    of its time counting references of its views)."""
+    uc, vcb = current_in_body(vc, bc, x[5])
+    nr = work[0:6]
+    nr[0] = x[6] - uc
+    nr[1] = x[7] - vcb
+    for i in range(2, 6):
+        nr[i] = x[6 + i]
+    ur = nr[0]
+    vr = nr[1]
+    wr = nr[2]
+    Ur = math.sqrt(ur * ur + vr * vr + wr * wr)  # 3-D relative speed
+    U = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8])  # over ground (propeller)
+    f = work[6:12]
+    for i in range(6):
+        f[i] = td[i]
+    forces_actuator(p, x[12:], ur, vr, wr, U, f, work[12:18])
+    coriolis_centripetal(p, nr, f)
+    linear_damping(p, nr, Ur, f)
+    quadratic_hydrodynamics(p, nr, f)
+    hull_lift_drag(p, ur, wr, Ur, f)
+    cross_flow_drag(p, vr, nr[5], f)
+    restoring_forces(p, x[3], x[4], f)
+    for i in range(6):
+        acc = 0.0
+        for j in range(6):
+            acc += p[Ix.MINV + i * 6 + j] * f[j]
+        xdot[6 + i] = acc
+    xdot[6] += x[11] * vcb
+    xdot[7] -= x[11] * uc
+    # kinematics (Fossen 2021 eq. 2.40, zyx)
+    u = x[6]
+    v = x[7]
+    w = x[8]
+    xdot[0] = (cps * cth * u + (-sps * cph + cps * sth * sph) * v
+               + (sps * sph + cps * cph * sth) * w)
+    xdot[1] = (sps * cth * u + (cps * cph + sph * sth * sps) * v
+               + (-cps * sph + sth * sps * cph) * w)
+    xdot[2] = -sth * u + cth * sph * v + cth * cph * w
+    pp = x[9]
+    q = x[10]
+    r = x[11]
+    xdot[3] = pp + sph * sth / cth * q + cph * sth / cth * r
+    xdot[4] = cph * q - sph * r
+    xdot[5] = sph / cth * q + cph / cth * r
+    actuator_rates(p, x, cmd, xdot)
+    return uc, vcb, Ur, U
+
+
+@njit(inline="always")
 def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
     """Right-hand side xdot = f(x) (bitwise :func:`auvsid.sim.dynamics.deriv_w`, which
     computes it) and its derivative D (nx, k) = f_x dx + f_p dp + f_c dcurrent for the
@@ -726,25 +794,29 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
     the values must stay bitwise the simulator's, and the compiler could otherwise fuse the
     inlined arithmetic of ``deriv_w``'s callers differently.
 
-    ``csr`` = (amap, ptr, lane, val, frows, glanes, flags, mnz, mcnt): the directions'
-    compressed rows and the nonzero columns of each row of M^-1 (:func:`simulate_sensitivity`);
+    ``csr`` = (amap, ptr, lane, val, frows, glanes, erb, ema, eminv, mnz, mcnt): the
+    directions' compressed rows, the entries (r, j, row) of M_RB, M_A and M^-1 with a
+    direction and the nonzero columns of each row of M^-1 (:func:`simulate_sensitivity`);
     ``scr`` the scratch arrays (work, A, Jn, P, K, gv, gUr, Fp, tix, tdT, tdQ, rc, rw). The
     lane array dx has six rows more than the state, the scratch of G_f."""
-    amap, ptr, lane, val, frows, glanes, flags, mnz, mcnt = csr
+    amap, ptr, lane, val, frows, glanes, erb, ema, eminv, mnz, mcnt = csr
     work, A, Jn, P, K, gv, gUr, Fp, tix, tdT, tdQ, rc, rw = scr
     nx = x.shape[0]
     na = nx - 12
     nl = dx.shape[1]
-    deriv_w(p, x, cmd, vc, bc, td, xdot, work)
+    sph = math.sin(x[3])
+    cph = math.cos(x[3])
+    sth = math.sin(x[4])
+    cth = math.cos(x[4])
+    sps = math.sin(x[5])
+    cps = math.cos(x[5])
+    uc, vcb, Ur, U = _deriv_values(p, x, cmd, vc, bc, td, xdot, work, sph, cph, sth, cth, sps,
+                                   cps)
     # work[0:6] is the relative velocity nu_r and work[6:12] the generalized force sum f
     # (before M^-1) as the kernel computed them; ``work`` is passed as nu_r (indices 0-5)
     ur = work[0]
     vr = work[1]
     wr = work[2]
-    uc = x[6] - ur
-    vcb = x[7] - vr
-    Ur = math.sqrt(ur * ur + vr * vr + wr * wr)
-    U = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8])
     nf = frows.shape[0]
     for i in range(6):
         gUr[i] = 0.0
@@ -752,16 +824,10 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
             A[i, c] = 0.0
         for q in range(nf):
             Fp[i, frows[q]] = 0.0
-    sph = math.sin(x[3])
-    cph = math.cos(x[3])
-    sth = math.sin(x[4])
-    cth = math.cos(x[4])
-    sps = math.sin(x[5])
-    cps = math.cos(x[5])
     # ---- df/dz and df/dp, term by term (rhs_nu_w's order)
     _jac_actuators(p, x, work, U, A, Fp, amap, gv, tix, tdT, tdQ)
-    _jac_m2c(p, Ix.MRB, work, False, flags[0] != 0, A, Fp, amap, P)
-    _jac_m2c(p, Ix.MA, work, True, flags[1] != 0, A, Fp, amap, P)
+    _jac_m2c(p, Ix.MRB, work, False, erb, A, Fp, P)
+    _jac_m2c(p, Ix.MA, work, True, ema, A, Fp, P)
     _jac_hydro(p, work, Ur, A, Fp, amap, gUr)
     _jac_restoring(p, sph, cph, sth, cth, A, Fp, amap)
     if Ur > 0.0:  # dU_r/dnu_r,j = nu_r,j / U_r
@@ -880,14 +946,12 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
                 for l in range(nl):
                     D[6 + i, l] += (ja * dx[ca, l] + jb * dx[cb, l]
                                     + jc * dx[cc, l] + jd * dx[cd, l])
-    if flags[2] != 0:  # d(M^-1)_ij f_j
-        for i in range(6):
-            for j in range(6):
-                rr = amap[minv + 6 * i + j]
-                if rr >= 0:
-                    fj = work[6 + j]
-                    for t in range(ptr[rr], ptr[rr + 1]):
-                        D[6 + i, lane[t]] += fj * val[t]
+    for q in range(eminv.shape[0]):  # d(M^-1)_ij f_j on the entries of M^-1 with a direction
+        i = eminv[q, 0]
+        fj = work[6 + eminv[q, 1]]
+        rr = eminv[q, 2]
+        for t in range(ptr[rr], ptr[rr + 1]):
+            D[6 + i, lane[t]] += fj * val[t]
     if hascur:
         # the turn of the current: r v_c: dv_c/dc_N = -sin psi, dv_c/dc_E = cos psi;
         # -r u_c: du_c/dc_N = cos psi, du_c/dc_E = sin psi
@@ -940,8 +1004,8 @@ def _saturate(p, x, dx, amap, ptr, lane, val):
 
 @njit(_nrt=False)
 def _run(p, method, h, substeps, x, dx, cmds, vc, bc, cN, cE, dcur, clanes, hascur, taud,
-         amap, ptr, lane, val, frows, glanes, flags, mnz, mcnt, x_out, s_out, xt, dxt, KV, D,
-         Dacc, dkin, kin, work, A, Jn, P, K, gv, gUr, Fp, tix, tdT, tdQ, rc, rw):
+         amap, ptr, lane, val, frows, glanes, erb, ema, eminv, mnz, mcnt, x_out, s_out, xt, dxt,
+         KV, D, Dacc, dkin, kin, work, A, Jn, P, K, gv, gUr, Fp, tix, tdT, tdQ, rc, rw):
     """The whole run from x, dx (advanced in place): values into x_out (n, nx), lanes into
     s_out (n, nx, k). Every array is allocated by the caller (scratch included: KV (4, nx)
     the stage derivatives, D (nx, k) the stage's lanes, Dacc (nx, k) their RK4 sum), so the
@@ -950,7 +1014,7 @@ def _run(p, method, h, substeps, x, dx, cmds, vc, bc, cN, cE, dcur, clanes, hasc
     nx = x.shape[0]
     nl = dx.shape[1]
     k = s_out.shape[2]
-    csr = (amap, ptr, lane, val, frows, glanes, flags, mnz, mcnt)
+    csr = (amap, ptr, lane, val, frows, glanes, erb, ema, eminv, mnz, mcnt)
     scr = (work, A, Jn, P, K, gv, gUr, Fp, tix, tdT, tdQ, rc, rw)
     h2 = 0.5 * h
     h6 = h / 6.0
@@ -1063,6 +1127,14 @@ def _as2(name, a, shape):
     return np.ascontiguousarray(a)
 
 
+def _entries(amap, off):
+    """(r, j, row of the direction) of the entries of the 6 x 6 matrix at p[off:off + 36]
+    that have a direction: (n, 3) int64."""
+    idx = np.flatnonzero(amap[off:off + 36] >= 0)
+    return np.ascontiguousarray(np.stack([idx // 6, idx % 6, amap[off + idx]], axis=1),
+                                dtype=np.int64)
+
+
 def simulate_sensitivity(p, dp, x0, dx0, cmds, h, *, current=None, dcurrent=None,
                          substeps=1, method=RK4, taud=None):
     """The simulator's logged states and their exact derivatives along k directions.
@@ -1152,9 +1224,7 @@ def simulate_sensitivity(p, dp, x0, dx0, cmds, h, *, current=None, dcurrent=None
     force = (rows < Ix.MINV) | (rows >= Ix.MINV + 36)
     frows = np.flatnonzero(force).astype(np.int64)
     glanes = np.flatnonzero(np.any(nz[force], axis=0) | (hascur & np.any(dcur != 0.0, axis=0)))
-    act = amap >= 0
-    flags = np.array([act[Ix.MRB:Ix.MRB + 36].any(), act[Ix.MA:Ix.MA + 36].any(),
-                      act[Ix.MINV:Ix.MINV + 36].any()], dtype=np.int64)
+    erb, ema, eminv = (_entries(amap, off) for off in (Ix.MRB, Ix.MA, Ix.MINV))
     minv = p[Ix.MINV:Ix.MINV + 36].reshape(6, 6)
     mcnt = np.count_nonzero(minv, axis=1).astype(np.int64)
     mnz = np.zeros((6, 6), dtype=np.int64)
@@ -1175,10 +1245,10 @@ def simulate_sensitivity(p, dp, x0, dx0, cmds, h, *, current=None, dcurrent=None
     dcl[:, :k] = dcur
     _run(p, int(method), float(h) / int(substeps), int(substeps), x0.copy(), dxl, cmds,
          vc, bc, cN, cE, dcl, clanes, bool(hascur), taud, amap, ptr, lane, val, frows,
-         glanes.astype(np.int64), flags, mnz, mcnt, x_out, s_out,
+         glanes.astype(np.int64), erb, ema, eminv, mnz, mcnt, x_out, s_out,
          e(nx), np.zeros((nx + 6, nlp)), e((4, nx)), e((nx, nlp)),  # xt dxt KV D
          e((nx, nlp)),  # Dacc
-         e((6, nlp)), e(6), e(18), e((6, _C_ACT + max(na, 1))), np.zeros((6, nx)),  # dkin kin work A Jn
+         e((6, nlp)), e(6), e(18), e((6, _C_ACT + max(na, 1))), np.zeros((6, nx)),  # dkin kin work
          e((6, 6)), e((6, 9)), e(6), e(6), np.zeros((6, max(rows.size, 1))),  # P K gv gUr Fp
          np.zeros(16, dtype=np.int64), e(16), e(16),  # tix tdT tdQ
          np.zeros((6, nx + 12), dtype=np.int64), np.zeros((6, nx + 12)))  # rc rw
