@@ -139,9 +139,13 @@ SPECS = {
                        "added_mass": ["added_mass.m_y_dash", "added_mass.J_z_dash"],
                        "rudder_lift": ["rudder.f_alpha"], "thrust": ["propeller.k_0"],
                        "lag": []},
-        "dt": 0.1, "round_trip_s": 300.0, "noisy_s": 400.0, "unseen_s": 400.0,
-        # m/s^2, m/s^2, rad/s^2 on u, v, r
-        "process_std": [2e-4, 2e-4, 2e-5],
+        # 800 s noisy logs: the yaw added mass J_z' enters with the rigid-body yaw inertia as
+        # one sum (I_zG + x_G^2 m + J_z) of which it is a minor share, so its relative error
+        # is a multiple of the sum's; the seed study's spread of J_z' is its measure
+        "dt": 0.1, "round_trip_s": 300.0, "noisy_s": 800.0, "unseen_s": 400.0,
+        # m/s^2, m/s^2, rad/s^2 on u, v, r: about the 6-DOF vehicles' share of the signal
+        # (process_noise_rms_over_std in the JSON)
+        "process_std": [1e-3, 1e-3, 1e-4],
         "excited": ["u", "v", "r"]},
 }
 SHIP_SPEED = 1.18
