@@ -897,12 +897,13 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
     # then Jn = M^-1 df/dx, over the nonzeros of M^-1 (mostly block-sparse: a vehicle
     # symmetric about its x-z plane couples only surge-heave-pitch and sway-roll-yaw)
     for i in range(6):
-        for c in range(nx - 3):
-            acc = 0.0
-            for t in range(mcnt[i]):
-                j = mnz[i, t]
-                acc += p[minv + 6 * i + j] * A[j, c]
-            Jn[i, 3 + c] = acc
+        for c in range(3, nx):
+            Jn[i, c] = 0.0
+        for t in range(mcnt[i]):
+            j = mnz[i, t]
+            m = p[minv + 6 * i + j]
+            for c in range(nx - 3):
+                Jn[i, 3 + c] += m * A[j, c]
     Jn[0, 11] += vcb  # d(r v_c)/dr
     Jn[0, 5] += -r_ * uc  # r dv_c/dpsi
     Jn[1, 11] -= uc  # d(-r u_c)/dr
