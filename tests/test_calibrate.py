@@ -364,3 +364,33 @@ def test_monte_carlo_coverage_of_the_95_percent_intervals():
     z = np.array(z)
     assert (np.abs(z) < 1.96).mean() >= 0.90, z.round(2)
     assert 0.6 < z.std() < 1.5  # the sigmas are the spread, not merely wide
+
+
+def test_mmg_ship_round_trip_noise_free():
+    """An MMG ship (kvlcc2-mmg, 3-DOF) calibrates like a 6-DOF vehicle: a 600 s zig-zag log
+    of the file with yaw damping, sway damping, sway added mass, the propeller's thrust
+    coefficient and the rudder's lift slope perturbed, calibrated from the unperturbed file
+    (forward differences through the MMG kernel): every coefficient back to 1e-6."""
+    from auvsid.sim.mmg import load_mmg
+    from auvsid.sim.ship import ShipSimulator
+
+    prior = load_mmg("kvlcc2-mmg")
+    factors = {"hull_forces.N_r_dash": 1.3, "hull_forces.Y_v_dash": 0.8,
+               "added_mass.m_y_dash": 1.25, "propeller.k_0": 0.8, "rudder.f_alpha": 1.25}
+    tr = dict(zip(factors, map(float, coefficient_values(prior, list(factors))
+                               * np.array(list(factors.values()))), strict=True))
+    t = np.arange(600) * 1.0
+    cmd = np.c_[np.radians(20) * np.sign(np.sin(2 * np.pi * t / 150)),
+                np.where(t < 300, 10.0, 8.0)]
+    log = ShipSimulator(with_coefficients(prior, tr), dt=0.1).run(
+        np.repeat(cmd, 10, axis=0), speed=1.0).decimate(10)
+    cal = calibrate(log, "kvlcc2-mmg", list(tr))
+    assert cal.provenance["options"]["jacobian"] == "fd"
+    assert all(cal.identifiable.values())
+    assert max(cal.relative_error(tr).values()) < 1e-6
+    assert set(cal.fit["log0"]) == {"u", "v", "r"}  # the ship's states, not the zero columns
+    assert cal.runs["log0"]["command_names"] == ("delta", "n")
+    with pytest.raises(InputError, match="current"):
+        calibrate(log, prior, list(tr), current=True)
+    with pytest.raises(InputError, match="no channel w"):
+        calibrate(log, prior, list(tr), outputs=["u", "w"])

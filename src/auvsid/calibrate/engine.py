@@ -35,9 +35,16 @@ from auvsid.calibrate.identifiability import (
     select_free,
     suggest_manoeuvre,
 )
-from auvsid.calibrate.logs import STATE_NAMES, CalLog, as_cal_logs
+from auvsid.calibrate.logs import (
+    STATE_NAMES,
+    CalLog,
+    actuator_names,
+    as_cal_logs,
+    is_ship,
+    load_prior,
+)
 
-__all__ = ["CalibrationProblem", "calibrate", "default_candidates"]
+__all__ = ["CalibrationProblem", "ShipCalibrationProblem", "calibrate", "default_candidates"]
 
 #: integration step the default number of substeps aims at (s): the shipped vehicles'
 #: simulators run at 0.02 s
@@ -125,24 +132,24 @@ class CalibrationProblem:
         self.method = {"rk4": RK4, "euler": EULER}[integrator]
         self.current = bool(current)
         self.sigma = [noise_levels(lg.y, [_GROUP[c] for c in lg.channels]) for lg in logs]
-        t_min = min((a.time_constant for a in prior.actuators), default=math.inf)
+        t_min, ranges = self._actuator_layout(prior)
         self.substeps = [_substeps(lg, substeps, t_min) for lg in logs]
-        self.n_act = prior.n_act
+        self.n_act = len(ranges)
         # nuisance layout per log: (x0 state indices, has current)
         # scale of each initial-state component: the rigid-body states', then 1 % of each
         # actuator's range
-        self.x0_scale = np.r_[_X0_SCALE, [0.01 * max(abs(a.lower), abs(a.upper), 1e-12)
-                                          for a in prior.actuators]]
-        self.state_names = (*STATE_NAMES, *(f"act.{a.name}" for a in prior.actuators))
+        self.x0_scale = np.r_[_X0_SCALE, [0.01 * max(abs(lo), abs(hi), 1e-12)
+                                          for lo, hi in ranges]]
+        self.state_names = (*STATE_NAMES, *(f"act.{a}" for a in actuator_names(prior)))
         self.x0_idx = []
         for lg in logs:
             if initial_state == "measured":
                 self.x0_idx.append(np.zeros(0, dtype=int))
                 continue
-            want = set(_ALWAYS_X0) | set(lg.channels)
+            want = set(self.always_x0) | set(lg.channels)
             ix = [i for i, c in enumerate(STATE_NAMES) if c in want]
             if not lg.act0_known:  # actuator states measured or guessed: estimated too
-                ix += list(range(12, 12 + self.n_act))
+                ix += [12 + a for a in self.actuator_states]
             self.x0_idx.append(np.array(ix, dtype=int))
         self.offsets = []
         k = self.p
@@ -155,6 +162,19 @@ class CalibrationProblem:
         self.n_data = int(sum(self.rows))
         self._cache_key = None
         self._vehicle_cache = (None, None)
+
+    #: initial-state components always estimated, and the actuators that have a state
+    always_x0 = _ALWAYS_X0
+
+    @property
+    def actuator_states(self) -> range:
+        return range(self.n_act)
+
+    @staticmethod
+    def _actuator_layout(prior):
+        """(fastest actuator time constant, [(lower, upper)] per actuator)."""
+        t_min = min((a.time_constant for a in prior.actuators), default=math.inf)
+        return t_min, [(a.lower, a.upper) for a in prior.actuators]
 
     # ------------------------------------------------------------------ parameters
     def theta(self, z) -> np.ndarray:
@@ -323,6 +343,42 @@ class CalibrationProblem:
         return Jd[:, : self.p], Jd[:, self.p:]
 
 
+class ShipCalibrationProblem(CalibrationProblem):
+    """A calibration problem of a 3-DOF MMG ship (:mod:`auvsid.sim.mmg`): the same
+    criterion, the ship's kernel (:func:`auvsid.sim.mmg.mmg_simulate`, RK4 with the rate-limited
+    rudder) and its states [x, y, psi, u, v_m, r, delta] in the 6-DOF layout's places; the
+    Jacobian by forward differences (the MMG kernel has no forward sensitivities)."""
+
+    always_x0 = ("u", "v", "r")
+
+    @property
+    def actuator_states(self) -> range:
+        return range(1)  # the rudder angle; the propeller rate has no state
+
+    @staticmethod
+    def _actuator_layout(prior):
+        # the steering gear is a rate limit, not a lag: no step bound from it
+        return math.inf, [(-prior.delta_max, prior.delta_max), (0.0, 1.0)]
+
+    def simulate_log(self, params, x0, cur, i):
+        """Simulated measured channels (N, l) of log i (NaN rows if the run diverges)."""
+        from auvsid.sim.mmg import mmg_simulate
+
+        lg = self.logs[i]
+        S = self.substeps[i]
+        cmds = np.ascontiguousarray(np.repeat(lg.cmds, S, axis=0) if S > 1 else lg.cmds)
+        n = cmds.shape[0]
+        states, rudder = np.empty((n, 6)), np.empty(n)
+        x7 = np.array([x0[0], x0[1], x0[5], x0[6], x0[7], x0[11], x0[12]])
+        mmg_simulate(params, lg.dt / S, x7, cmds, states, rudder)
+        st = np.zeros((len(lg), 12))
+        st[:, [0, 1, 5, 6, 7, 11]] = states[::S]
+        return st[:, lg.idx]
+
+    def jacobian_exact(self, z) -> np.ndarray:
+        raise InputError("an MMG ship has no exact sensitivities: use jacobian='fd'")
+
+
 def _check_names(vehicle, free):
     from auvsid.sim.coefficients import coefficient_values
 
@@ -345,7 +401,7 @@ def _check_names(vehicle, free):
 def _fin_dofs(vehicle) -> dict:
     """Actuator name -> the rotational DOF its force mainly drives (for suggestions)."""
     out = {}
-    for a in vehicle.actuators:
+    for a in getattr(vehicle, "actuators", ()):
         ax = getattr(a, "axis", None)
         if a.kind == "fin" and ax is not None:
             k = int(np.argmax(np.abs(ax)))
@@ -516,10 +572,11 @@ def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
 def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prior_weight,
                jacobian, max_nfev, substeps, integrator, ftol, log_names):
     from auvsid.calibrate.result import Calibration
-    from auvsid.sim.params import Vehicle, load_vehicle
 
     t_start = time.perf_counter()
-    vehicle = prior if isinstance(prior, Vehicle) else load_vehicle(prior)
+    vehicle = load_prior(prior)
+    ship = is_ship(vehicle)
+    Problem = ShipCalibrationProblem if ship else CalibrationProblem
     if initial_state not in ("estimate", "measured"):
         raise InputError(f"initial_state must be 'estimate' or 'measured', got {initial_state!r}")
     if loss not in _LOSSES:
@@ -547,8 +604,13 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
         current = bool(current)
     if not isinstance(current, bool):
         raise InputError(f"current must be True or False, got {current!r}")
+    if ship and current:
+        raise InputError("current=True: a constant current is not estimated for an MMG ship "
+                         f"({vehicle.name!r})")
     jac_used = jacobian
-    if jacobian == "exact":
+    if ship:
+        jac_used = "fd"  # the MMG kernel has no forward sensitivities
+    elif jacobian == "exact":
         try:
             import auvsid.sim.sensitivity  # noqa: F401
         except ImportError:
@@ -557,9 +619,9 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
     selection = None
     if free is None:
         cands = default_candidates(vehicle)
-        probe = CalibrationProblem(vehicle, cands, cal_logs, initial_state=initial_state,
-                                   current=current, prior_weight=prior_weight,
-                                   substeps=substeps, integrator=integrator)
+        probe = Problem(vehicle, cands, cal_logs, initial_state=initial_state,
+                        current=current, prior_weight=prior_weight, substeps=substeps,
+                        integrator=integrator)
         Jd = _jac(probe, np.zeros(probe.n_params), jac_used)[: probe.n_data]
         Jc, Jn = probe.coefficient_block(Jd)
         names, sel_info = select_free(project_out(Jc, Jn), cands)
@@ -573,9 +635,9 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
                              "(steps or zig-zags on every actuator at several speeds)")
     else:
         names = _check_names(vehicle, free)
-    problem = CalibrationProblem(vehicle, names, cal_logs, initial_state=initial_state,
-                                 current=current, prior_weight=prior_weight, substeps=substeps,
-                                 integrator=integrator)
+    problem = Problem(vehicle, names, cal_logs, initial_state=initial_state,
+                      current=current, prior_weight=prior_weight, substeps=substeps,
+                      integrator=integrator)
     z0 = np.zeros(problem.n_params)
     if free is None:  # the chosen columns of the probe's Jacobian at the prior
         cols = [cands.index(n) for n in names]

@@ -23,6 +23,8 @@ __all__ = ["STATE_NAMES", "CalLog", "as_cal_logs"]
 #: the simulator's 12 rigid-body states in state-vector order (pose, then body velocity)
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 _VELOCITIES = STATE_NAMES[6:]
+#: the states of a 3-DOF MMG ship
+SHIP_STATES = ("x", "y", "psi", "u", "v", "r")
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,6 +92,37 @@ def _positive(x: float) -> float | None:
     return x if np.isfinite(x) and x > 0 else None
 
 
+def is_ship(vehicle) -> bool:
+    """Whether ``vehicle`` is a 3-DOF MMG ship (:class:`auvsid.sim.mmg.MMGShip`)."""
+    from auvsid.sim.mmg import MMGShip
+
+    return isinstance(vehicle, MMGShip)
+
+
+def actuator_names(vehicle) -> list[str]:
+    """The vehicle's actuator names in its command order (an MMG ship: ``delta``, ``n``)."""
+    if is_ship(vehicle):
+        from auvsid.sim.ship import ACTUATORS
+
+        return [a for a, _ in ACTUATORS]
+    return [a.name for a in vehicle.actuators]
+
+
+def load_prior(prior):
+    """A loaded 6-DOF vehicle or MMG ship, as given, or loaded from its name or path."""
+    from auvsid.sim.mmg import load_mmg
+    from auvsid.sim.params import Vehicle, load_vehicle
+
+    if isinstance(prior, Vehicle) or is_ship(prior):
+        return prior
+    try:
+        return load_vehicle(prior)
+    except InputError as exc:
+        if "MMG ship" not in str(exc):
+            raise
+    return load_mmg(prior)
+
+
 def _is_sim_log(obj) -> bool:
     return all(hasattr(obj, a) for a in ("commands", "nu_meas", "eta", "actuator_names"))
 
@@ -120,7 +153,7 @@ def _outputs(outputs, available, what) -> tuple[str, ...]:
 
 
 def _from_sim_log(log, vehicle, outputs, name) -> CalLog:
-    act = [a.name for a in vehicle.actuators]
+    act = actuator_names(vehicle)
     have = list(log.actuator_names)
     missing = [a for a in act if a not in have]
     if missing:
@@ -133,6 +166,8 @@ def _from_sim_log(log, vehicle, outputs, name) -> CalLog:
         raise InputError(f"{name} has no sample step (fewer than two rows and no meta['dt'])")
     meas = {c: log.nu_meas[:, i] for i, c in enumerate(_VELOCITIES)}
     meas.update({c: log.eta[:, i] for i, c in enumerate(STATE_NAMES[:6])})
+    if is_ship(vehicle):  # the 3-DOF ship's states only (its log's w, p, q, ... are zeros)
+        meas = {c: v for c, v in meas.items() if c in SHIP_STATES}
     chans = _outputs(outputs, meas, name)
     y = np.column_stack([meas[c] for c in chans])
     clean = {c: log.nu[:, i] for i, c in enumerate(_VELOCITIES)}
@@ -152,7 +187,7 @@ def _strip_meas(c: str) -> str:
 
 
 def _from_iodata(d, vehicle, outputs, name) -> CalLog:
-    act = [a.name for a in vehicle.actuators]
+    act = actuator_names(vehicle)
     u_names = list(d.u_names)
     cols, missing, applied = [], [], {}
     for a in act:
@@ -176,6 +211,8 @@ def _from_iodata(d, vehicle, outputs, name) -> CalLog:
         base = _strip_meas(str(c))
         if base in STATE_NAMES and base not in avail:
             avail[base] = j
+    if is_ship(vehicle):
+        avail = {c: j for c, j in avail.items() if c in SHIP_STATES}
     chans = _outputs(outputs, avail, name)
     y = d.y[:, [avail[c] for c in chans]]
     x0 = np.zeros(12)

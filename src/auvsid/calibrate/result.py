@@ -13,6 +13,7 @@ import numpy as np
 from auvsid import __version__
 from auvsid._validation import InputError
 from auvsid.calibrate.identifiability import identifiability, project_out, suggest_manoeuvre
+from auvsid.calibrate.logs import actuator_names, is_ship
 from auvsid.kernels.jsonable import jsonable
 
 __all__ = ["Calibration", "covariance_from_jacobian", "free_run_std"]
@@ -212,7 +213,9 @@ class Calibration:
         dt : float
             Integration step (s).
         nu0, eta0, act0
-            Initial state, as for :meth:`auvsid.sim.Simulator.run`.
+            Initial state, as for :meth:`auvsid.sim.Simulator.run` (an MMG ship:
+            ``nu0`` = [u, v, r], ``eta0`` = [x, y, psi], ``act0`` = [rudder angle], as for
+            :meth:`auvsid.sim.ship.ShipSimulator.run`).
         level : float
             Central probability of the band, in (0, 1).
         n_samples : int
@@ -238,6 +241,12 @@ class Calibration:
         gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
 
         def run(vehicle):
+            if is_ship(vehicle):  # 3-DOF: nu0 = [u, v, r], eta0 = [x, y, psi]
+                from auvsid.sim.ship import ShipSimulator
+
+                return ShipSimulator(vehicle, dt=dt).run(
+                    commands, nu0=nu0, eta0=eta0,
+                    delta0=None if act0 is None else act0[0]).nu
             sim = Simulator(vehicle, dt=dt, integrator=integrator)
             return sim.run(commands, nu0=nu0, eta0=eta0, act0=act0).nu
 
@@ -300,8 +309,7 @@ class Calibration:
                 y_prior = np.full_like(ys, np.nan)
             runs[lg.name] = {
                 "t": np.arange(len(lg)) * lg.dt, "dt": lg.dt, "channels": tuple(lg.channels),
-                "commands": lg.cmds, "command_names": tuple(a.name for a in
-                                                            problem.prior.actuators),
+                "commands": lg.cmds, "command_names": tuple(actuator_names(problem.prior)),
                 "y": lg.y, "y_hat": ys, "y_prior": y_prior,
                 "std": free_run_std(Jc[starts[i]:starts[i + 1]], covz_det_z,
                                     problem.sigma[i]),

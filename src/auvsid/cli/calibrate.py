@@ -67,7 +67,9 @@ def read_calibration_log(path: Path, vehicle, inputs=None, outputs=None, dt=None
     path = Path(path)
     if not path.is_file():
         raise InputError(f"log file {str(path)!r} does not exist")
-    acts = [a.name for a in vehicle.actuators]
+    from auvsid.calibrate.logs import actuator_names
+
+    acts = actuator_names(vehicle)
     if _is_sim_log(path) and inputs is None:
         return Log.read(path)
     chans = list(inspect_log(path)["channels"])
@@ -126,9 +128,9 @@ def calibrate_cmd(
     identifiability, uncertainty; writes calibration.json and the calibrated vehicle file."""
     from auvsid._outputs import check_output_dir
     from auvsid.calibrate import calibrate
-    from auvsid.sim import load_vehicle
+    from auvsid.calibrate.logs import load_prior
 
-    prior = load_vehicle(vehicle)
+    prior = load_prior(vehicle)
     check_output_dir(out, force=force, command="auvsid calibrate", inputs=logs)
     data = [read_calibration_log(p, prior, _split(inputs), None, dt) for p in logs]
     cal = calibrate(data, prior, _split(free), outputs=_split(outputs),
