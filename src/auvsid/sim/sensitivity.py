@@ -18,20 +18,25 @@ Equations I*, §I.14 on the variational equation and the derivative of a Runge-K
 tangent (forward) mode of the discrete computation, Griewank and Walther 2008, *Evaluating
 Derivatives*, 2nd ed., ch. 3).
 
-Method. Each stage evaluates the right-hand side with :func:`auvsid.sim.dynamics.deriv_w`
-(the value) and, from the intermediate values it leaves in its scratch memory (the relative
-velocity nu_r and the generalized force sum f), the hand-derived local Jacobian of every term
-of :func:`auvsid.sim.dynamics.rhs_nu_w`: a small dense matrix A = df/dz with
-z = [nu_r (6), U, phi, theta, sat(act) (n_act)], and the force lanes of the parameters that
-have a direction (df/dp dp, through M^-1 straight into the nu_dot lanes; dp is stored by its
-nonzero entries, since a coefficient's direction is usually nonzero in one lane). The state
-Jacobian of nu_dot is then M^-1 A composed with dz/dx (scalar work, independent of k), and
-the k lanes advance by one small dense product per stage, in contiguous lane loops: every
-transcendental function and every branch of the model is evaluated once per stage for all
-directions. Multi-lane dual numbers through the term kernels were not chosen: they carry k
-lanes through every elementary operation of the right-hand side (the cross-flow strips alone
-are about a hundred per evaluation), about as many lane operations per direction as one more
-run of the simulator costs, where the Jacobian route's lane work is the nonzero entries of
+Method. Each stage evaluates the right-hand side with the term kernels of
+:func:`auvsid.sim.dynamics.rhs_nu_w` (inlined, the same expressions in the same order: the
+values are bitwise :func:`auvsid.sim.dynamics.deriv_w`'s) and, from the intermediate values
+they leave in the scratch memory (the relative velocity nu_r and the generalized force sum
+f), the hand-derived local Jacobian of every term: a small dense matrix A = df/dz with
+z = [nu_r (6), U, phi, theta, sat(act) (n_act)], and the force Jacobian Fp = df/dp of the
+parameter entries that have a direction (dp is stored by its nonzero entries, since a
+coefficient's direction is usually nonzero in one lane; the force lanes G_f = Fp dp are
+formed once per stage). The state Jacobian of nu_dot is then M^-1 A composed with dz/dx
+(scalar work, independent of k, over the nonzeros of M^-1), and the k lanes advance by a few
+passes over contiguous lane rows per stage (the nonzero columns of each row of the stage
+Jacobian, four per pass): every transcendental function and every branch of the model is
+evaluated once per stage for all directions. The run is compiled without reference
+counting (every array, scratch included, is allocated by the caller), which a profile showed
+to take about half the kernel's time when views of the state were counted. Multi-lane dual
+numbers through the term kernels were not chosen: they carry k lanes through every
+elementary operation of the right-hand side (the cross-flow strips alone are about a hundred
+per evaluation), about as many lane operations per direction as one more run of the
+simulator costs, where the Jacobian route's lane work is the nonzero entries of
 the stage Jacobian. The measurement is ``bench/sensitivity.py``
 (``bench/results/sensitivity.json``): the time of these sensitivities against the
 forward-difference Jacobian (k + 1 runs of :func:`auvsid.sim.integrate.simulate`) of the
@@ -854,15 +859,21 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
         f3 = Fp[3, r]
         f4 = Fp[4, r]
         f5 = Fp[5, r]
-        for t in range(ptr[r], ptr[r + 1]):
+        for t in range(ptr[r], ptr[r + 1]):  # a parameter moves one to three dofs' forces
             l = lane[t]
             v = val[t]
-            dx[nx, l] += f0 * v
-            dx[nx + 1, l] += f1 * v
-            dx[nx + 2, l] += f2 * v
-            dx[nx + 3, l] += f3 * v
-            dx[nx + 4, l] += f4 * v
-            dx[nx + 5, l] += f5 * v
+            if f0 != 0.0:
+                dx[nx, l] += f0 * v
+            if f1 != 0.0:
+                dx[nx + 1, l] += f1 * v
+            if f2 != 0.0:
+                dx[nx + 2, l] += f2 * v
+            if f3 != 0.0:
+                dx[nx + 3, l] += f3 * v
+            if f4 != 0.0:
+                dx[nx + 4, l] += f4 * v
+            if f5 != 0.0:
+                dx[nx + 5, l] += f5 * v
     if hascur:
         for i in range(6):
             gN = -A[i, 0] * cps + A[i, 1] * sps
