@@ -16,8 +16,7 @@ unperturbed file as the prior, with the perturbed set free:
    process noise scaled to the vehicle (its size relative to the signal is measured and
    written: the RMS difference the process noise alone makes to the body velocities over
    their standard deviation). Largest relative error of the identifiable coefficients, and
-   each coefficient's sigma over its true value (6-DOF route: the calibration's; ship: the
-   Gauss-Newton sigma under white noise).
+   each coefficient's sigma over its true value (the calibration's).
 3. **Unseen log**: fresh commands (seed 9), the calibrated vehicle's free run against the
    noise-free truth: fit % per body velocity, and its minimum over the velocities the
    vehicle's actuators excite; the prior's free run beside it.
@@ -49,15 +48,10 @@ The vehicles and their excitations (commands within each actuator's limits):
 - ``kvlcc2-mmg`` (3-DOF MMG ship, rudder and propeller rate): the design of
   :func:`~auvsid.experiments.vehicles.vehicle_log` (rudder multisine +- 2/3 of 35 deg,
   propeller rate at its self-propulsion value +- 15 %) at 0.1 s from straight running at
-  1.18 m/s. ``auvsid.calibrate`` takes 6-DOF vehicles only and refuses an MMG ship; the
-  ship's round trip is the same output-error criterion through
-  :class:`auvsid.sim.ship.ShipSimulator` (per-log initial u, v, r as nuisance, channels
-  weighted by :func:`auvsid.calibrate.identifiability.noise_levels`, the coefficients
-  scaled by their prior, ``scipy.optimize.least_squares`` trust-region with a
-  forward-difference Jacobian) and the same identifiability analysis
-  (:func:`~auvsid.calibrate.identifiability.identifiability` of the scaled Jacobian with the
-  nuisance projected out). The ship has no actuator lag among its coefficients (the steering
-  gear is a rate limit, not a vehicle-file coefficient). Its process noise is a white
+  1.18 m/s, calibrated by ``auvsid.calibrate`` like the others (an MMG ship's Jacobian is
+  the engine's forward differences: the MMG kernel has no forward sensitivities, so no
+  exact-versus-difference check). The ship has no actuator lag among its coefficients (the
+  steering gear is a rate limit, not a vehicle-file coefficient). Its process noise is a white
   acceleration on u, v, r held over each step (the ship simulator has no disturbance input).
   Perturbed: sway and yaw linear hull derivatives, sway and yaw added mass, the rudder lift
   slope f_alpha, the propeller thrust coefficient k_0. Excited: u v r.
@@ -82,6 +76,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 from _provenance import git_state  # noqa: E402
+from auvsid.calibrate import calibrate  # noqa: E402
 from auvsid.metrics import fit_percent  # noqa: E402
 from auvsid.sim import NoiseSpec  # noqa: E402
 from auvsid.sim.coefficients import coefficient_values, with_coefficients  # noqa: E402
@@ -279,7 +274,6 @@ def _study(runs: list, tr: dict) -> dict:
     signed relative errors, mean sigma over the true value."""
     if not runs:
         return {"pairs": 0}
-    sig_key = "sigma_relative" if "sigma_relative" in runs[0] else "sigma_relative_white"
     signed = {k: [r["signed_relative_error"][k] for r in runs] for k in tr}
     return {"pairs": len(runs), "seeds": [r["seeds"] for r in runs],
             "max_relative_error": {k: float(max(abs(x) for x in v)) for k, v in signed.items()},
@@ -287,7 +281,7 @@ def _study(runs: list, tr: dict) -> dict:
                                                 for v in signed.values())),
             "sd_relative_error": ({k: float(np.std(v, ddof=1)) for k, v in signed.items()}
                                   if len(runs) > 1 else None),
-            "mean_sigma_relative": {k: float(np.mean([r[sig_key][k] for r in runs]))
+            "mean_sigma_relative": {k: float(np.mean([r["sigma_relative"][k] for r in runs]))
                                     for k in tr},
             "all_identifiable": bool(all(r["all_identifiable"] for r in runs))}
 
@@ -317,82 +311,48 @@ def _noisy6(name, prior, truth, tr, sp, dt, seeds, dither=True):
 
 
 # ----------------------------------------------------------------------------- ship route
-def _ship_run(ship, cmd, dt, nu0=None, process_std=None, seed=0):
-    """(N, 3) [u, v, r] of a ship run; with ``process_std`` a white acceleration (u, v, r)
-    held over each step, drawn from ``default_rng([seed, 7])``."""
-    from auvsid.sim.ship import ShipSimulator, ShipState
+def _ship_run(ship, cmd, dt):
+    """(N, 3) [u, v, r] of a noise-free ship run from straight running."""
+    from auvsid.sim.ship import ShipSimulator
+
+    return np.asarray(ShipSimulator(ship, dt=dt).run(cmd, speed=SHIP_SPEED).nu)[:, [0, 1, 5]]
+
+
+def _ship_log(ship, cmd, dt, process_std=None, seed=0, snr_db=None):
+    """A ship's simulator :class:`~auvsid.sim.Log` of ``cmd`` from straight running: with
+    ``process_std`` a white acceleration (u, v, r) held over each step, drawn from
+    ``default_rng([seed, 7])`` (stepped, logged by ``ShipSimulator.log_of``); with
+    ``snr_db`` white noise on the measured u, v, r at that SNR (``default_rng([seed, 30])``).
+    """
+    from auvsid.sim.log import Log
+    from auvsid.sim.ship import ACTUATORS, ShipSimulator, ShipState
 
     sim = ShipSimulator(ship, dt=dt)
-    kw = {"speed": SHIP_SPEED} if nu0 is None else {"nu0": nu0}
     if process_std is None:
-        log = sim.run(cmd, **kw)
-        return np.asarray(log.nu)[:, [0, 1, 5]]
-    rng = np.random.default_rng([seed, 7])
-    s = sim.initial_state(**kw)
-    out = np.empty((cmd.shape[0], 3))
-    std = np.asarray(process_std, dtype=float)
-    for k in range(cmd.shape[0]):
-        out[k] = s.x[3:6]
-        s = sim.step(s, cmd[k])
-        x = np.array(s.x)
-        x[3:6] += dt * std * rng.standard_normal(3)
-        s = ShipState(s.t, s.k, x)
-    return out
-
-
-def ship_calibrate(logs, prior, free, dt):
-    """Output-error calibration of an MMG ship's coefficients (module docstring).
-
-    logs : list of (commands (N, 2), measured [u, v, r] (N, 3)). Returns (estimates dict,
-    identifiable dict, loading dict, nuisance initial states, sigma over estimate dict: the
-    Gauss-Newton sigma under white noise at the channels' noise levels)."""
-    from scipy.optimize import least_squares
-
-    from auvsid._validation import InputError
-    from auvsid.calibrate.identifiability import identifiability, noise_levels, project_out
-
-    th0 = coefficient_values(prior, free)
-    s = np.abs(th0)
-    p = len(free)
-    sig = [noise_levels(y, ["linear", "linear", "angular"]) for _, y in logs]
-    x0s = np.concatenate([y[0] for _, y in logs])
-    x0_scale = np.tile([0.01, 0.01, 0.001], len(logs))
-
-    def unpack(z):
-        th = th0 + s * z[:p]
-        x0 = x0s + x0_scale * z[p:]
-        return th, x0
-
-    def resid(z):
-        th, x0 = unpack(z)
-        try:
-            ship = with_coefficients(prior, dict(zip(free, th.tolist(), strict=True)))
-            r = [(_ship_run(ship, c, dt, nu0=x0[3 * i:3 * i + 3]) - y) / sig[i]
-                 for i, (c, y) in enumerate(logs)]
-        except InputError:
-            return np.full(sum(y.size for _, y in logs), 1e6)
-        r = np.concatenate([a.reshape(-1) for a in r])
-        return r if np.all(np.isfinite(r)) else np.full(r.size, 1e6)
-
-    n = p + x0s.size
-    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
-    lo[:p][th0 > 0], hi[:p][th0 < 0] = -0.99, 0.99
-    res = least_squares(resid, np.zeros(n), jac="2-point", bounds=(lo, hi), method="trf",
-                        x_scale=1.0, ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=200)
-    jc = project_out(res.jac[:, :p], res.jac[:, p:])
-    ana = identifiability(jc, free)
-    th, x0 = unpack(res.x)
-    # Gauss-Newton sigma of the relative changes under white noise at the stated levels
-    sig_rel = np.sqrt(np.diag(np.linalg.pinv(jc.T @ jc)))
-    return (dict(zip(free, th.tolist(), strict=True)),
-            dict(zip(free, map(bool, ana["identifiable"]), strict=True)),
-            dict(zip(free, map(float, ana["loading"]), strict=True)), x0,
-            dict(zip(free, map(float, sig_rel * s / np.abs(th)), strict=True)))
+        log = sim.run(cmd, speed=SHIP_SPEED)
+    else:
+        rng = np.random.default_rng([seed, 7])
+        std = np.asarray(process_std, dtype=float)
+        states = [sim.initial_state(speed=SHIP_SPEED)]
+        for k in range(cmd.shape[0]):
+            nxt = sim.step(states[-1], cmd[k])
+            x = np.array(nxt.x)
+            x[3:6] += dt * std * rng.standard_normal(3)
+            states.append(ShipState(nxt.t, nxt.k, x))
+        log = sim.log_of(states, cmd)
+    if snr_db is None:
+        return log
+    nu = np.asarray(log.nu)
+    clean = _ship_run(ship, cmd, dt)  # the noise's scale: the noise-free run's std
+    rng = np.random.default_rng([seed, 30])
+    nu_meas = nu.copy()
+    nu_meas[:, [0, 1, 5]] += (clean.std(axis=0) * 10 ** (-snr_db / 20)
+                              * rng.standard_normal((nu.shape[0], 3)))
+    return Log.from_arrays(log.t, log.commands, log.u_applied, nu, log.eta, nu_meas=nu_meas,
+                           meta=dict(log.meta), actuators=ACTUATORS)
 
 
 def ship(name: str, mc: int) -> dict:
-    from auvsid.sim.ship import ShipSimulator
-
     sp = SPECS[name]
     prior = _load(name)
     tr = truth_of(prior, sp["factors"])
@@ -401,36 +361,22 @@ def ship(name: str, mc: int) -> dict:
     dt = sp["dt"]
     ch = ("u", "v", "r")
     exc = [ch.index(c) for c in sp["excited"]]
-    out = {"route": "bench-local output error through ShipSimulator (auvsid.calibrate refuses "
-                    "an MMG ship)", "free": free, "factors": sp["factors"],
-           "categories": sp["categories"], "truth": tr, "dt": dt, "excited": sp["excited"]}
-    try:
-        from auvsid.calibrate import calibrate
-
-        calibrate(ShipSimulator(truth, dt=dt).run(np.tile([0.0, 10.0], (20, 1)),
-                                                  speed=SHIP_SPEED), prior, free)
-        out["calibrate_refusal"] = None
-    except Exception as e:  # noqa: BLE001 -- recorded: the engine's answer for a ship
-        out["calibrate_refusal"] = f"{type(e).__name__}: {e}"
-
-    def rel(est):
-        return {k: abs(est[k] / tr[k] - 1.0) for k in tr}
-
+    out = {"route": "auvsid.calibrate (an MMG ship: forward-difference Jacobian)",
+           "free": free, "factors": sp["factors"], "categories": sp["categories"],
+           "truth": tr, "dt": dt, "excited": sp["excited"]}
     # 1. noise-free
-    cmd = commands(name, truth, 1, sp["round_trip_s"], dt)
+    log = _ship_log(truth, commands(name, truth, 1, sp["round_trip_s"], dt), dt)
     t0 = time.perf_counter()
-    est, ident, loading, _, _ = ship_calibrate([(cmd, _ship_run(truth, cmd, dt))], prior, free,
-                                               dt)
-    out["noise_free"] = _summary(rel(est), ident, time.perf_counter() - t0,
-                                 sp["round_trip_s"], 1)
-    out["noise_free"]["loading"] = loading
+    cal = calibrate(log, prior, free)
+    out["noise_free"] = _summary(cal.relative_error(tr), cal.identifiable,
+                                 time.perf_counter() - t0, sp["round_trip_s"], 1)
+    out["noise_free"]["jacobian"] = cal.provenance["options"]["jacobian"]
     # 2. noisy: process noise in the run, 30 dB on the measured u, v, r
-    est, out["noisy"] = _noisy_ship(name, prior, truth, tr, sp, SEEDS_NOISY)
+    cal, out["noisy"] = _noisy_ship(name, prior, truth, tr, sp, SEEDS_NOISY)
     # 3. unseen
     cmd = commands(name, truth, SEED_UNSEEN, sp["unseen_s"], dt)
     ref = _ship_run(truth, cmd, dt)
-    cal = with_coefficients(prior, est)
-    fit = fit_percent(ref, _ship_run(cal, cmd, dt))
+    fit = fit_percent(ref, _ship_run(cal.vehicle, cmd, dt))
     fit0 = fit_percent(ref, _ship_run(prior, cmd, dt))
     out["unseen"] = _unseen(fit, fit0, exc, ch, sp["unseen_s"])
     # 4. seed study
@@ -440,30 +386,24 @@ def ship(name: str, mc: int) -> dict:
 
 
 def _noisy_ship(name, prior, truth, tr, sp, seeds):
-    """The ship's noisy stage on the logs of ``seeds``: (estimates, summary)."""
-    dt, free = sp["dt"], list(tr)
-    logs, ratio_p, ratio_c = [], [], []
-    for sd in seeds:
-        c = commands(name, truth, sd, sp["noisy_s"], dt)
-        y = _ship_run(truth, c, dt, process_std=sp["process_std"], seed=sd)
-        y0 = _ship_run(truth, c, dt)
-        ratio_p.append(y)
-        ratio_c.append(y0)
-        rng = np.random.default_rng([sd, 30])
-        logs.append((c, y + y0.std(axis=0) * 10 ** (-SNR_DB / 20)
-                     * rng.standard_normal(y.shape)))
+    """The ship's noisy stage on the logs of ``seeds``: (Calibration, summary)."""
+    dt = sp["dt"]
+    cmds = [commands(name, truth, sd, sp["noisy_s"], dt) for sd in seeds]
+    logs = [_ship_log(truth, c, dt, sp["process_std"], sd, SNR_DB)
+            for c, sd in zip(cmds, seeds, strict=True)]
     t0 = time.perf_counter()
-    est, ident, loading, _, sig = ship_calibrate(logs, prior, free, dt)
-    out = _summary({k: abs(est[k] / tr[k] - 1.0) for k in tr}, ident,
-                   time.perf_counter() - t0, sp["noisy_s"], len(logs))
+    cal = calibrate(logs, prior, list(tr))
+    out = _summary(cal.relative_error(tr), cal.identifiable, time.perf_counter() - t0,
+                   sp["noisy_s"], len(logs))
     out["seeds"] = list(seeds)
-    out["signed_relative_error"] = {k: float(est[k] / tr[k] - 1.0) for k in tr}
-    out["loading"] = loading
-    out["sigma_relative_white"] = sig
+    out["signed_relative_error"] = {k: float(cal.estimates[k] / tr[k] - 1.0) for k in tr}
+    out["sigma_relative"] = {k: float(cal.sigma[k] / abs(tr[k])) for k in tr}
     out["input_noise"] = ("none on the commands the fit uses (as a simulator log's command "
                           "channels); 30 dB on the measured u, v, r")
-    out["process_noise_rms_over_std"] = _proc_ratio(ratio_p, ratio_c, ("u", "v", "r"))
-    return est, out
+    out["process_noise_rms_over_std"] = _proc_ratio(
+        [np.asarray(lg.nu)[:, [0, 1, 5]] for lg in logs],
+        [_ship_run(truth, c, dt) for c in cmds], ("u", "v", "r"))
+    return cal, out
 
 
 # ----------------------------------------------------------------------------- summaries

@@ -2,21 +2,18 @@
 
 Noise-free: a short log of each vehicle file with three coefficients perturbed by 20-40 %
 (damping, fin or rudder lift or a thrust-map point, the thrust coefficient) comes back from
-the unperturbed file to 1e-3 relative -- the four-fin torpedo and the eight-thruster ROV
-through :func:`auvsid.calibrate.calibrate` with the exact Jacobian, the MMG ship through
-the output-error route of ``bench/calibrate_vehicles.py`` (``calibrate`` takes 6-DOF
-vehicles only). The last test reads the bench's ``bench/results/calibrate_vehicles.json``
-and asserts the acceptance bounds it records per vehicle (noise-free <= 1e-3, 30 dB
-errors-in-variables and process noise <= 5 %, the unseen free run >= 97 % on every excited
-velocity, the noisy bound also on each pair of logs of its seed study) and that its
-summaries are its own per-coefficient numbers.
+the unperturbed file to 1e-3 relative through :func:`auvsid.calibrate.calibrate` (the
+four-fin torpedo and the eight-thruster ROV with the exact Jacobian, the MMG ship with the
+engine's forward differences). The last test reads the bench's
+``bench/results/calibrate_vehicles.json`` and asserts the acceptance bounds it records per
+vehicle (noise-free <= 1e-3, 30 dB errors-in-variables and process noise <= 5 %, the
+unseen free run >= 97 % on every excited velocity, the noisy bound also on each pair of
+logs of its seed study) and that its summaries are its own per-coefficient numbers.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -34,15 +31,6 @@ VEHICLES = ("torpedo-fossen", "bluerov2-heavy", "kvlcc2-mmg")
 def _truth(prior, factors):
     vals = coefficient_values(prior, list(factors))
     return {n: float(v) * f for (n, f), v in zip(factors.items(), vals, strict=True)}
-
-
-def _bench_module():
-    spec = importlib.util.spec_from_file_location("calibrate_vehicles_bench",
-                                                  REPO / "bench" / "calibrate_vehicles.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(spec.name, mod)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def test_torpedo_round_trip_noise_free():
@@ -84,17 +72,17 @@ def test_bluerov2_round_trip_noise_free():
 
 def test_kvlcc2_round_trip_noise_free():
     from auvsid.experiments.vehicles import load_any, vehicle_log
+    from auvsid.sim.ship import ShipSimulator
 
-    bench = _bench_module()
     prior = load_any("kvlcc2-mmg")
     tr = _truth(prior, {"hull_forces.N_r_dash": 0.7, "rudder.f_alpha": 1.3,
                         "propeller.k_0": 0.8})
     truth = with_coefficients(prior, tr)
     cmd = np.asarray(vehicle_log(truth, duration=150.0, dt=0.1, dt_sim=0.1, seed=3).commands)
-    y = bench._ship_run(truth, cmd, 0.1)
-    est, ident, _, _, _ = bench.ship_calibrate([(cmd, y)], prior, list(tr), 0.1)
-    assert all(ident.values())
-    assert max(abs(est[k] / tr[k] - 1.0) for k in tr) < 1e-3
+    log = ShipSimulator(truth, dt=0.1).run(cmd, speed=1.18)
+    cal = calibrate(log, prior, list(tr))
+    assert all(cal.identifiable.values())
+    assert max(cal.relative_error(tr).values()) < 1e-3
 
 
 def test_bench_json_meets_the_acceptance_bounds():
