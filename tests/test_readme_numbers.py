@@ -641,6 +641,27 @@ def test_calibrate_sentence_follows_the_files():
     assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/calibrate.json)"
 
 
+def vehicles_calibration_sentence(d: dict) -> str:
+    """The README sentence on the other vehicles' calibration round trips
+    (bench/calibrate_vehicles.py)."""
+    names = {"torpedo-fossen": "the four-fin torpedo", "bluerov2-heavy": "the BlueROV2 Heavy",
+             "kvlcc2-mmg": "the KVLCC2 MMG ship"}
+    parts = []
+    for v, r in d["vehicles"].items():
+        assert r["route"].startswith("auvsid.calibrate") and r["noisy"]["all_identifiable"]
+        parts.append(f"{names[v]} ({len(r['free'])} coefficients): noise-free "
+                     f"{r['noise_free']['max_relative_error']:.0e}, noisy "
+                     f"{100 * r['noisy']['max_relative_error']:.1f} %, unseen free run "
+                     f"{r['unseen']['fit_excited_min']:.1f} % or better on "
+                     f"{', '.join(r['excited'])}")
+    return "The same round trip on the other layouts: " + "; ".join(parts)
+
+
+def test_vehicles_calibration_sentence_follows_the_file():
+    phrase = vehicles_calibration_sentence(_load("bench/results/calibrate_vehicles.json"))
+    assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/calibrate_vehicles.json)"
+
+
 def mismatch_sentence(d: dict) -> str:
     """The README sentences on calibrating Fossen's REMUS file on Prestero's logs
     (bench/calibrate_mismatch.py)."""
