@@ -616,6 +616,7 @@ def calibrate_sentence(cal: dict, sens: dict) -> str:
     """The README sentences on calibrating REMUS 100 (bench/calibrate.py, bench/sensitivity.py)."""
     rt, no, cv, lg = cal["round_trip"], cal["noisy"], cal["coverage"], cal["long_log"]
     assert not cal["config"]["quick"] and rt["exact"]["all_identifiable"]
+    assert cv["scheduler"] == "dask" and cv["n_ok"] == cv["runs"] and not cv["failed"]
     prior = no["prior_unseen_fit_percent"]
     return (f"noise-free, the six come back to {rt['exact']['max_relative_error']:.0e} of "
             f"their values; with 30 dB errors-in-variables noise on inputs and outputs and "
@@ -623,9 +624,12 @@ def calibrate_sentence(cal: dict, sens: dict) -> str:
             f"{100 * no['max_relative_error']:.1f} %, and the calibrated simulator free-runs an "
             f"unseen log at {no['unseen_fit_excited_min']:.1f} % or better on u, v, w, q and r "
             f"(the prior: u {prior['u']:.1f} %, q {prior['q']:.1f} %). Over {cv['runs']} logs of "
-            f"{cv['log_s']:.0f} s with the same noise ({len(cv['free'])} coefficients), the "
-            f"95 % intervals cover the true coefficients in {100 * cv['coverage']:.1f} % of the "
-            f"{cv['runs'] * len(cv['free'])} cases. A {lg['minutes']:.0f}-minute 10 Hz log "
+            f"{cv['log_s']:.0f} s with the same noise ({len(cv['free'])} coefficients), run one "
+            f"per task on a {cv['n_workers']}-worker Dask cluster, the 95 % intervals cover the "
+            f"true coefficients in {100 * cv['coverage']:.1f} % of the "
+            f"{cv['runs'] * len(cv['free'])} cases (Wilson 95 % interval "
+            f"{100 * cv['coverage_interval'][0]:.1f}–{100 * cv['coverage_interval'][1]:.1f} %). "
+            f"A {lg['minutes']:.0f}-minute 10 Hz log "
             f"with {lg['n_free']} free coefficients calibrates in {lg['seconds']:.0f} s; "
             f"{lg['n_identifiable']} of them are determined, to "
             f"{100 * lg['max_relative_error_identifiable']:.1f} %, the others held at the "
