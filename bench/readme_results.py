@@ -185,7 +185,7 @@ def prestero_fits(seed: int) -> dict:
     from auvsid.sim import Simulator
 
     tos = _other_simulators_module()
-    t, u, y, _, eta0, _ = tos.autopilot_log("remus100-prestero", 1500.0, seed=seed)
+    t, u, y, _, eta0 = tos.autopilot_log("remus100-prestero", 1500.0, seed=seed)
     i0 = int(0.6 * len(t))
     model = auvsid.identify(u[:i0], y[:i0], dt=0.1)
     pred = fit_percent(y[i0:], model.predict(u, y, steps=10)[i0:])

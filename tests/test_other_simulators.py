@@ -37,9 +37,8 @@ import pytest
 import auvsid
 from auvsid import signals
 from auvsid.cli import main
-from auvsid.control.autopilot import Autopilot
-from auvsid.control.gains import load_gains
 from auvsid.control.kernels import weak_pitch_depth_hold
+from auvsid.experiments.records import autopilot_flight, autopilot_references
 from auvsid.metrics import fit_percent
 from auvsid.sim import NoiseSpec, Simulator, SurfaceWarning, load_vehicle
 from test_sim_pvs import PVSRemus, pvs_step
@@ -85,48 +84,19 @@ def pvs_log(duration, seed):
 
 
 def autopilot_log(vehicle, duration, seed, dither_deg=3.0):
-    """A sea-trial-like record flown under the vehicle's own autopilots: heading steps within
-    ±45°, depth steps 9-11 m, rpm levels 93-100 % of cruise (each held 20-90 s), a 2-sine
-    dither of ``dither_deg`` on both fins, the Case 2 process noise; 10 Hz log with 30 dB EIV
-    noise. Returns (t, u_meas, y_meas, u_clean, eta0, sim)."""
+    """A sea-trial-like record flown under the vehicle's own autopilots
+    (:func:`auvsid.experiments.records.autopilot_references` and ``autopilot_flight``:
+    heading steps within ±45°, depth steps 9-11 m, rpm levels 93-100 % of cruise, each held
+    20-90 s, a 2-sine dither of ``dither_deg`` on both fins), the Case 2 process noise; 10 Hz
+    log with 30 dB EIV noise. Returns (t, u_meas, y_meas, u_clean, eta0)."""
     veh = load_vehicle(vehicle)
-    cruise = load_gains(veh.name).speed.rpm
     rng = np.random.default_rng(seed)
-    n = int(round(duration / H))
-
-    def levels(lo, hi, t_min, t_max):
-        out, k = np.empty(n), 0
-        while k < n:
-            m = int(rng.uniform(t_min, t_max) / H)
-            out[k:k + m] = rng.uniform(lo, hi)
-            k += m
-        return out
-
-    rpm = levels(0.93 * cruise, min(cruise, veh.limits.n_max_rpm), 20, 60)
-    psi_ref = levels(-math.radians(45), math.radians(45), 30, 80)
-    z_ref = levels(9.0, 11.0, 40, 90)
-    t = np.arange(n) * H
-    a = math.radians(dither_deg)
-    dith = np.column_stack([signals.sum_of_sines(t, [a, 0.6 * a], [13.0, 5.3]),
-                            signals.sum_of_sines(t, [a, 0.6 * a], [11.0, 4.7])])
-    sim = Simulator(veh, dt=H, seed=seed)
-    ap = Autopilot.for_vehicle(veh)
-    eta0 = [0, 0, 10.0, 0, 0, 0]
+    refs = autopilot_references(veh, duration, rng, h=H)
     noise = NoiseSpec(process_std=[0.2, 0.2, 0.2, 0.002, 0.02, 0.02])  # Case 2's
-    s = sim.initial_state(eta0=eta0, noise=noise)
-    ap.reset(0.0, 10.0)
-    dr_max, ds_max = veh.limits.delta_r_max_rad, veh.limits.delta_s_max_rad
-    cmds, nus, c = np.empty((n, 3)), np.empty((n, 6)), np.zeros(3)
-    for k in range(n):
-        nus[k] = s.nu
-        if k % DECIMATE == 0:  # the autopilots at 10 Hz, commands held in between
-            n_c, dr, ds = ap.step(s.eta, s.nu, psi_ref[k], z_ref[k], H * DECIMATE, rpm_ref=rpm[k])
-            c = np.array([n_c, min(max(dr + dith[k, 0], -dr_max), dr_max),
-                          min(max(ds + dith[k, 1], -ds_max), ds_max)])
-        cmds[k] = c
-        s = sim.step(s, c)
-    u, y = cmds[::DECIMATE], nus[::DECIMATE]
-    return np.arange(len(u)) * H * DECIMATE, *eiv(rng, u, y), u, eta0, sim
+    fl = autopilot_flight(veh, refs, seed=seed, noise=noise, dither_deg=dither_deg,
+                          decimate=DECIMATE)
+    u, y = fl["commands"][::DECIMATE], fl["nu"][::DECIMATE]
+    return (np.arange(len(u)) * H * DECIMATE, *eiv(rng, u, y), u, list(fl["eta0"]))
 
 
 def replay_fit(sim, u_meas, y_meas, eta0, i0):
@@ -167,14 +137,14 @@ def prestero():
 
 
 def test_prestero_free_run_criterion_is_unattainable_even_for_the_true_simulator(prestero):
-    t, u, y, u_clean, eta0, sim = prestero
+    t, u, y, u_clean, eta0 = prestero
     i0 = int(0.6 * len(t))
     with pytest.warns(SurfaceWarning):  # the replay climbs out of the water
         truth = replay_fit(Simulator("remus100-prestero", dt=H), u, y, eta0, i0)
     assert truth[0] < 0.0 and truth[4] < 0.0 and truth[5] < 0.0, truth  # -1671 / -358 / -204
     # the same protocol on the open-loop stable Fossen/PVS vehicle replays fine: it is the
     # vehicle's instability, not the protocol
-    t2, u2, y2, _, eta02, _ = autopilot_log("remus100-fossen", 600.0, seed=3)
+    t2, u2, y2, _, eta02 = autopilot_log("remus100-fossen", 600.0, seed=3)
     j0 = int(0.6 * len(t2))
     stable = replay_fit(Simulator("remus100-fossen", dt=H), u2, y2, eta02, j0)
     assert min(stable[[0, 4, 5]]) >= 88.0, stable  # measured 91.4 / 93.8 / 96.0
