@@ -72,6 +72,21 @@ def covariance_from_jacobian(Jc, Jn, r, n_outputs, analysis, prior_weight, lags=
     return cov, keep
 
 
+def calibration_lags(r, n_outputs: int) -> int:
+    """The Newey-West lag window of a calibration's output-error residuals r (N * l,):
+    the larger of Andrews' AR(1) rule and the autocorrelation's crossing into the
+    white-noise band (:func:`auvsid.kernels.covariance.acf_crossing_lag`). A free run's
+    error under process noise stays correlated over the vehicle's time constants (a ship's
+    yaw: hundreds of samples) while its lag-1 coefficient, which Andrews' rule reads, is
+    small; with Andrews' lag alone an MMG ship's sigmas fell several times short of the
+    errors' spread over seeds (the seed study of ``bench/calibrate_vehicles.py``)."""
+    from auvsid.kernels.covariance import acf_crossing_lag, andrews_lags
+
+    e = np.asarray(r, dtype=float).reshape(-1, int(n_outputs))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return max(andrews_lags(e), acf_crossing_lag(e))
+
+
 def free_run_std(Jz, cov_z, noise_level):
     """Standard deviation of a free run from its coefficients' uncertainty (delta method).
 
@@ -283,7 +298,8 @@ class Calibration:
         Jc, Jn = problem.coefficient_block(Jd)
         ana = identifiability(project_out(Jc, Jn), names)
         l = problem.logs[0].y.shape[1]
-        covz, cinfo = covariance_from_jacobian(Jc, Jn, r_data, l, ana, problem.prior_weight)
+        covz, cinfo = covariance_from_jacobian(Jc, Jn, r_data, l, ana, problem.prior_weight,
+                                               lags=calibration_lags(r_data, l))
         S = np.diag(problem.scale)
         cov = S @ covz @ S
         covz_det_z = cinfo.pop("determined_covariance")

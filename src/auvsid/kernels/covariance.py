@@ -102,6 +102,49 @@ def andrews_lags(e, *, max_lag=None):
     return int(max(0, min(cap, np.floor(1.1447 * (alpha * N) ** (1.0 / 3.0)))))
 
 
+def acf_crossing_lag(e, *, max_lag=None) -> int:
+    """Lag window L at which every residual channel's autocorrelation has fallen into the
+    white-noise band: the first τ with ρ̂_i(τ) < 2/√N for each channel i, the largest of them.
+
+    Andrews' AR(1) rule (:func:`andrews_lags`) reads the decay from the lag-1 coefficient; a
+    free run's output error under process noise is white measurement noise on top of a slowly
+    varying response, whose lag-1 coefficient is small while the correlation persists over the
+    system's time constants. This rule reads the decay from the autocorrelation itself
+    (the Bartlett window then spans it; Newey & West 1987).
+
+    Parameters
+    ----------
+    e : ndarray, shape (N, l)
+    max_lag : int, optional
+        Upper bound (default N // 4).
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> acf_crossing_lag(rng.standard_normal((4000, 2))) <= 2
+    True
+    """
+    e = np.asarray(e, dtype=float)
+    N = e.shape[0]
+    cap = N // 4 if max_lag is None else int(max_lag)
+    band = 2.0 / np.sqrt(N)
+    L = 0
+    for x in e.T:
+        x = x - x.mean()
+        d = float(x @ x)
+        if d <= 0:
+            continue
+        f = np.fft.rfft(x, 2 * N)  # zero-padded: the linear, not circular, autocovariance
+        acf = np.fft.irfft(f * np.conj(f), 2 * N)[: cap + 1] / d
+        below = np.flatnonzero(acf < band)
+        L = max(L, int(below[0]) if below.size else cap)
+    return int(min(L, cap))
+
+
 def _toeplitz_apply(Gam, G):
     """T G for the block-Toeplitz T[k, j] = w_(k-j) Γ_(k-j) (Γ_(-τ) = Γ_τ^T), Bartlett weights
     w_τ = 1 - |τ|/(L+1); G (N, l, q). Short windows loop over the lags, long ones convolve
