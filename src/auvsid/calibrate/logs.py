@@ -109,18 +109,16 @@ def actuator_names(vehicle) -> list[str]:
 
 
 def load_prior(prior):
-    """A loaded 6-DOF vehicle or MMG ship, as given, or loaded from its name or path."""
-    from auvsid.sim.mmg import load_mmg
-    from auvsid.sim.params import Vehicle, load_vehicle
+    """A loaded 6-DOF vehicle or MMG ship, as given, or loaded from its name or path
+    (:func:`auvsid.sim.mmg.load_vehicle_or_ship`)."""
+    from auvsid.sim.mmg import load_vehicle_or_ship
+    from auvsid.sim.params import Vehicle
 
-    if isinstance(prior, Vehicle) or is_ship(prior):
-        return prior
-    try:
-        return load_vehicle(prior)
-    except InputError as exc:
-        if "MMG ship" not in str(exc):
-            raise
-    return load_mmg(prior)
+    veh = load_vehicle_or_ship(prior)
+    if not (isinstance(veh, Vehicle) or is_ship(veh)):
+        raise InputError(f"prior must be a vehicle name, a vehicle file path, a Vehicle or an "
+                         f"MMG ship, got {type(prior).__name__}")
+    return veh
 
 
 def _is_sim_log(obj) -> bool:

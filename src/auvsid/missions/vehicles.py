@@ -132,17 +132,10 @@ def load_any_vehicle(name_or_path):
     an MMG ship file (a :class:`ShipVehicle`); an object already loaded is returned."""
     if not isinstance(name_or_path, (str, Path)):
         return name_or_path
-    from auvsid.sim import load_vehicle
+    from auvsid.sim.mmg import MMGShip, load_vehicle_or_ship
 
-    try:
-        return load_vehicle(name_or_path)
-    except InputError as first:
-        from auvsid.sim.mmg import load_mmg
-
-        try:
-            return _ship_vehicle(load_mmg(name_or_path))
-        except InputError:
-            raise first from None
+    veh = load_vehicle_or_ship(name_or_path)
+    return _ship_vehicle(veh) if isinstance(veh, MMGShip) else veh
 
 
 def plant_for(vehicle, dt: float = 0.02, seed=None):

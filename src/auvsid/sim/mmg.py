@@ -60,6 +60,7 @@ __all__ = [
     "MMGShip",
     "PARAM_NAMES",
     "load_mmg",
+    "load_vehicle_or_ship",
     "mmg_accelerations",
     "mmg_deriv",
     "mmg_forces",
@@ -416,6 +417,36 @@ def load_mmg(name_or_path) -> MMGShip:
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"vehicle file {str(path)!r} is not valid TOML ({exc})") from None
     return _build(data, str(path))
+
+
+def load_vehicle_or_ship(name_or_path):
+    """A shipped name or a vehicle file path, loaded: a 6-DOF vehicle
+    (:func:`auvsid.sim.load_vehicle`) or, where that refuses it, an MMG ship
+    (:func:`load_mmg`); an object that is neither a name nor a path is returned as it is.
+
+    Raises
+    ------
+    InputError
+        The 6-DOF loader's error, when neither loader accepts the file.
+
+    Examples
+    --------
+    >>> type(load_vehicle_or_ship("kvlcc2-mmg")).__name__
+    'MMGShip'
+    >>> load_vehicle_or_ship("torpedo-fossen").n_act
+    5
+    """
+    if not isinstance(name_or_path, str | Path):
+        return name_or_path
+    from auvsid.sim.params import load_vehicle
+
+    try:
+        return load_vehicle(name_or_path)
+    except InputError as first:
+        try:
+            return load_mmg(name_or_path)
+        except InputError:
+            raise first from None
 
 
 def self_propulsion_rps(ship, speed: float) -> float:
