@@ -662,10 +662,12 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
     stages = [{"stage": "all free coefficients, prior block on every one",
                "nfev": int(res.nfev), "cost": float(res.cost)}]
     z1 = zhat
-    cost1 = 0.5 * float(np.sum(problem.data_residuals(z1) ** 2))
+    # data costs from the optimisers' own residuals at their solutions (least_squares
+    # returns the raw residuals, whatever the loss): no extra runs of the simulator
+    cost1 = 0.5 * float(np.sum(res.fun[: problem.n_data] ** 2))
     zhat, res, Vd, t_held = _solve_determined(problem, z1, jac, loss, int(max_nfev),
                                               float(ftol))
-    cost2 = 0.5 * float(np.sum(problem.data_residuals(zhat) ** 2))
+    cost2 = 0.5 * float(np.sum(res.fun ** 2))
     held_note = None
     if t_held > 0 and Vd.shape[1] < problem.p and cost2 > cost1 + max(
             10.0 * (problem.p - Vd.shape[1]), 1e-3 * cost1):
@@ -688,7 +690,7 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
                    "held_fraction_to_prior": float(t_held),
                    **({"note": held_note} if held_note else {})})
     Jfull = _jac(problem, zhat, jac_used)
-    r_data = problem.data_residuals(zhat)
+    r_data = np.asarray(res.fun, dtype=float)  # the data residuals at zhat (second fit's)
     return Calibration._from_problem(problem, zhat, Jfull[: problem.n_data], r_data, res,
                                      options={"outputs": list(cal_logs[0].channels),
                                               "initial_state": initial_state,

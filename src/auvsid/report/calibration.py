@@ -71,7 +71,6 @@ def fit_rows(cal) -> list[dict]:
 
     rows = []
     for name, run in cal.runs.items():
-        f_hat = np.atleast_1d(fit_percent(run["y"], run["y_hat"]))
         with np.errstate(all="ignore"):
             f_pri = np.atleast_1d(fit_percent(run["y"], run["y_prior"]))
         for j, c in enumerate(run["channels"]):
@@ -80,7 +79,7 @@ def fit_rows(cal) -> list[dict]:
             half = scale * _Z95 * float(run["std"][:, j].mean())
             rows.append({
                 "log": name, "channel": c, "unit": unit,
-                "fit % calibrated": float(f_hat[j]),
+                "fit % calibrated": cal.fit[name][c],  # the calibration's own
                 "fit % prior": fp if math.isfinite(fp) else None,
                 "noise level": f"{scale * float(run['noise_level'][j]):.3g}",
                 "95 % band half-width (mean)": f"{half:.3g}",
