@@ -373,12 +373,14 @@ def rhs_nu_w(p, eta, nu, act, vc, beta_c, tau_d, nu_dot, work):
 @njit
 def kinematics(eta, nu, eta_dot):
     """eta_dot = [R(eta) nu_1 ; T(eta) nu_2], zyx Euler angles (Fossen 2021 eq. 2.40)."""
-    cph = math.cos(eta[3])
-    sph = math.sin(eta[3])
-    cth = math.cos(eta[4])
-    sth = math.sin(eta[4])
-    cps = math.cos(eta[5])
-    sps = math.sin(eta[5])
+    kinematics_trig(math.sin(eta[3]), math.cos(eta[3]), math.sin(eta[4]), math.cos(eta[4]),
+                    math.sin(eta[5]), math.cos(eta[5]), nu, eta_dot)
+
+
+@njit(inline="always")
+def kinematics_trig(sph, cph, sth, cth, sps, cps, nu, eta_dot):
+    """:func:`kinematics` on the sines and cosines of the Euler angles (a caller that has
+    them already, as the sensitivity stage); writes eta_dot[0:6]."""
     u = nu[0]
     v = nu[1]
     w = nu[2]

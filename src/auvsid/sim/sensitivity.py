@@ -70,6 +70,7 @@ from auvsid.sim.dynamics import (
     forces_actuator,
     hull_lift_drag,
     kinematics,
+    kinematics_trig,
     linear_damping,
     quadratic_hydrodynamics,
     restoring_forces,
@@ -765,21 +766,7 @@ def _deriv_values(p, x, cmd, vc, bc, td, xdot, work, sph, cph, sth, cth, sps, cp
         xdot[6 + i] = acc
     xdot[6] += x[11] * vcb
     xdot[7] -= x[11] * uc
-    # kinematics (Fossen 2021 eq. 2.40, zyx)
-    u = x[6]
-    v = x[7]
-    w = x[8]
-    xdot[0] = (cps * cth * u + (-sps * cph + cps * sth * sph) * v
-               + (sps * sph + cps * cph * sth) * w)
-    xdot[1] = (sps * cth * u + (cps * cph + sph * sth * sps) * v
-               + (-cps * sph + sth * sps * cph) * w)
-    xdot[2] = -sth * u + cth * sph * v + cth * cph * w
-    pp = x[9]
-    q = x[10]
-    r = x[11]
-    xdot[3] = pp + sph * sth / cth * q + cph * sth / cth * r
-    xdot[4] = cph * q - sph * r
-    xdot[5] = sph / cth * q + cph / cth * r
+    kinematics_trig(sph, cph, sth, cth, sps, cps, x[6:12], xdot)  # Fossen 2021 eq. 2.40
     actuator_rates(p, x, cmd, xdot)
     return uc, vcb, Ur, U
 
