@@ -339,33 +339,6 @@ def test_robust_loss_resists_outliers():
     assert e_rob < 0.01 and e_rob < 0.3 * e_lin, (e_rob, e_lin)
 
 
-@pytest.mark.slow
-def test_monte_carlo_coverage_of_the_95_percent_intervals():
-    """Twenty 30 s logs with 30 dB errors-in-variables noise on inputs and outputs and
-    process noise: the 95 % intervals
-    (estimate +- 1.96 sigma, Gauss-Newton with the residuals' colour) cover the true
-    coefficients in >= 90 % of the 100 intervals."""
-    factors = {"damping.linear[5]": 1.3, "added_mass.diagonal[5]": 0.75,
-               "actuators.delta_r.C_L_delta": 1.25, "actuators.n.map.K_T0": 0.8,
-               "actuators.n.time_constant_s": 2.0}
-    tr = _truth(factors)
-    veh = with_coefficients(PRIOR, tr)
-    noise = NoiseSpec(process_std=[0.2, 0.2, 0.2, 0.002, 0.02, 0.02], input_snr_db=30.0,
-                      output_snr_db=30.0)
-    n, dt = 600, 0.05
-    t = np.arange(n) * dt
-    cmd = np.c_[np.where(t < 15, 1000.0, 1400.0), 0.15 * np.sign(np.sin(2 * np.pi * t / 10)),
-                0.05 * np.sign(np.sin(2 * np.pi * t / 7))]
-    z = []
-    for m in range(20):
-        log = Simulator(veh, dt=dt, seed=1000 + m).run(cmd, noise=noise, nu0=NU0, eta0=ETA0)
-        cal = calibrate(log, PRIOR, list(tr))
-        z.append([(cal.estimates[k] - tr[k]) / cal.sigma[k] for k in tr])
-    z = np.array(z)
-    assert (np.abs(z) < 1.96).mean() >= 0.90, z.round(2)
-    assert 0.6 < z.std() < 1.5  # the sigmas are the spread, not merely wide
-
-
 def test_mmg_ship_round_trip_noise_free():
     """An MMG ship (kvlcc2-mmg, 3-DOF) calibrates like a 6-DOF vehicle: a 600 s zig-zag log
     of the file with yaw damping, sway damping, sway added mass, the propeller's thrust

@@ -56,6 +56,15 @@ def test_intervals_cover_the_truth_at_about_the_nominal_level(res):
     assert 0.6 < res["std_normalised_error"] < 1.5
 
 
+@pytest.mark.slow
+def test_twenty_logs_cover_at_least_ninety_percent():
+    """Twenty logs (100 intervals): coverage >= 90 %, and the sigmas are the spread, not
+    merely wide."""
+    big = study(20)
+    assert big["n_ok"] == 20 and big["coverage"] >= 0.90, big["z"].round(2)
+    assert 0.6 < big["std_normalised_error"] < 1.5
+
+
 def test_runs_keep_their_seeds_when_the_study_grows(res):
     small = study(3)
     assert np.array_equal(small["z"], res["z"][:3])
