@@ -226,18 +226,24 @@ def jacobian_check(log, prior, free, h=1e-5) -> dict:
             "columns": int(pb.n_params)}
 
 
-def six_dof(name: str, mc: int) -> dict:
-    from auvsid.calibrate import calibrate
-
+def _setup(name: str, route: str, channels) -> tuple:
+    """(spec, prior, truth values, free names, true vehicle, dt, excited channel indices,
+    the vehicle's JSON entry so far) of ``name``."""
     sp = SPECS[name]
     prior = _load(name)
     tr = truth_of(prior, sp["factors"])
     free = list(tr)
-    truth = with_coefficients(prior, tr)
-    dt = sp["dt"]
-    exc = [VEL.index(c) for c in sp["excited"]]
-    out = {"route": "auvsid.calibrate", "free": free, "factors": sp["factors"],
-           "categories": sp["categories"], "truth": tr, "dt": dt, "excited": sp["excited"]}
+    out = {"route": route, "free": free, "factors": sp["factors"],
+           "categories": sp["categories"], "truth": tr, "dt": sp["dt"],
+           "excited": sp["excited"]}
+    return (sp, prior, tr, free, with_coefficients(prior, tr), sp["dt"],
+            [list(channels).index(c) for c in sp["excited"]], out)
+
+
+def six_dof(name: str, mc: int) -> dict:
+    from auvsid.calibrate import calibrate
+
+    sp, prior, tr, free, truth, dt, exc, out = _setup(name, "auvsid.calibrate", VEL)
     # 1. noise-free
     log = _run6(truth, name, commands(name, truth, 1, sp["round_trip_s"], dt), dt)
     calibrate(log, prior, free, max_nfev=2)  # compile and warm the caches
@@ -353,17 +359,9 @@ def _ship_log(ship, cmd, dt, process_std=None, seed=0, snr_db=None):
 
 
 def ship(name: str, mc: int) -> dict:
-    sp = SPECS[name]
-    prior = _load(name)
-    tr = truth_of(prior, sp["factors"])
-    free = list(tr)
-    truth = with_coefficients(prior, tr)
-    dt = sp["dt"]
     ch = ("u", "v", "r")
-    exc = [ch.index(c) for c in sp["excited"]]
-    out = {"route": "auvsid.calibrate (an MMG ship: forward-difference Jacobian)",
-           "free": free, "factors": sp["factors"], "categories": sp["categories"],
-           "truth": tr, "dt": dt, "excited": sp["excited"]}
+    sp, prior, tr, free, truth, dt, exc, out = _setup(
+        name, "auvsid.calibrate (an MMG ship: forward-difference Jacobian)", ch)
     # 1. noise-free
     log = _ship_log(truth, commands(name, truth, 1, sp["round_trip_s"], dt), dt)
     t0 = time.perf_counter()
