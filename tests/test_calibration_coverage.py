@@ -81,3 +81,12 @@ def test_bad_input_is_one_line():
         study(0)
     with pytest.raises(InputError, match="level"):
         study(2, level=1.2)
+    # inputs every run shares are checked once, before any task runs
+    bad = COMMANDS.copy()
+    bad[5, 0] = np.nan
+    for cmds, words in ((COMMANDS[:, :2], "3 columns"), (bad, "NaN")):
+        with pytest.raises(InputError, match=words):
+            calibration_coverage(PRIOR, PRIOR, TRUTH, cmds, DT, noise=NOISE, n_runs=2)
+    with pytest.raises(InputError, match="damping.linear"):
+        calibration_coverage(PRIOR, PRIOR, {"damping.lineer[5]": 1.0}, COMMANDS, DT,
+                             noise=NOISE, n_runs=2)

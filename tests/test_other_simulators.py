@@ -36,6 +36,7 @@ import pytest
 
 import auvsid
 from auvsid import signals
+from auvsid._validation import InputError
 from auvsid.cli import main
 from auvsid.control.kernels import weak_pitch_depth_hold
 from auvsid.experiments.records import autopilot_flight, autopilot_references
@@ -160,3 +161,14 @@ def test_prestero_log_identified_model_predicts_and_never_diverges(prestero):
     fits = fit_percent(y[i0:], pred[i0:])
     for j, name in ((0, "u"), (4, "q"), (5, "r")):
         assert fits[j] >= 75.0, (name, fits)  # measured seed 3: 84.6 / 88.9 / 94.6
+
+
+def test_autopilot_flight_bad_input_is_one_line():
+    veh = load_vehicle("remus100-prestero")
+    with pytest.raises(InputError, match="duration"):
+        autopilot_references(veh, -5.0, np.random.default_rng(0))
+    with pytest.raises(InputError, match="refs lacks psi, z, h"):
+        autopilot_flight(veh, {"rpm": np.zeros(3)})
+    refs = autopilot_references(veh, 2.0, np.random.default_rng(0))
+    with pytest.raises(InputError, match=r"refs\['z'\] has shape"):
+        autopilot_flight(veh, {**refs, "z": refs["z"][:-1]})

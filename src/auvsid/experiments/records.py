@@ -143,6 +143,8 @@ def autopilot_references(vehicle, duration: float, rng, *, h: float = 0.02) -> d
 
     from auvsid.control.gains import load_gains
 
+    duration = check_positive("duration", duration)
+    h = check_positive("h", h)
     cruise = load_gains(vehicle.name).speed.rpm
     n = int(round(duration / h))
 
@@ -195,8 +197,15 @@ def autopilot_flight(vehicle, refs: dict, *, seed=None, noise=None, dither_deg: 
     from auvsid.signals import sum_of_sines
     from auvsid.sim import Simulator, SurfaceWarning
 
-    h = float(refs["h"])
-    n = refs["rpm"].shape[0]
+    missing = [k for k in ("rpm", "psi", "z", "h") if k not in refs]
+    if missing:
+        raise InputError(f"refs lacks {', '.join(missing)} (autopilot_references gives rpm, "
+                         "psi, z and h)")
+    h = check_positive("refs['h']", refs["h"])
+    n = np.shape(refs["rpm"])[0]
+    for k in ("psi", "z"):
+        if np.shape(refs[k]) != (n,):
+            raise InputError(f"refs['{k}'] has shape {np.shape(refs[k])}, refs['rpm'] ({n},)")
     ap_v = vehicle if autopilot_vehicle is None else autopilot_vehicle
     t = np.arange(n) * h
     a = math.radians(dither_deg)

@@ -31,7 +31,7 @@ import math
 import numpy as np
 from scipy import stats
 
-from auvsid._validation import InputError
+from auvsid._validation import InputError, as_matrix, check_positive
 from auvsid.parallel.executor import open_executor
 
 __all__ = ["calibration_coverage", "coverage_run", "wilson_interval"]
@@ -121,7 +121,13 @@ def calibration_coverage(truth_vehicle, prior, truth: dict, commands, dt: float,
         raise InputError(f"n_runs must be an integer >= 1, got {n_runs!r}")
     if not 0.0 < float(level) < 1.0:
         raise InputError(f"level must be in (0, 1), got {level}")
-    cmds = np.asarray(commands, dtype=float)
+    from auvsid.calibrate.logs import actuator_names
+    from auvsid.sim.coefficients import coefficient_values
+
+    # the inputs every run shares, checked once here (a bad one would fail every task)
+    cmds = as_matrix("commands", commands, len(actuator_names(prior)), min_rows=10)
+    dt = check_positive("dt", dt)
+    coefficient_values(prior, names)  # an unknown name: named, with its close matches
     root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     seeds = [int(c.generate_state(1)[0]) for c in root.spawn(int(n_runs))]
     base = {"truth_vehicle": truth_vehicle, "prior": prior, "names": names,
