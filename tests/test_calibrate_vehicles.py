@@ -88,8 +88,8 @@ def test_kvlcc2_round_trip_noise_free():
 def test_bench_json_meets_the_acceptance_bounds():
     """The recorded bench run: every vehicle, every bound, and the summaries its own."""
     if not BENCH.is_file():
-        pytest.skip("bench/results/calibrate_vehicles.json not written yet "
-                    "(python bench/calibrate_vehicles.py)")
+        pytest.fail("bench/results/calibrate_vehicles.json is missing: rerun "
+                    "python bench/calibrate_vehicles.py")
     res = json.loads(BENCH.read_text(encoding="utf-8"))["vehicles"]
     assert set(VEHICLES) <= set(res)
     for v in VEHICLES:
