@@ -76,6 +76,8 @@ def test_calibrate_cli_writes_json_and_vehicle_file(logs, capsys):
 @pytest.mark.parametrize("args, words", [
     (["--free", "damping.lineer[5]"], ["damping.lineer[5]", "damping.linear[5]"]),
     (["--free", "actuators.delta_s.C_L_delta"], ["cannot determine"]),
+    (["--start", "subspace"], ["start must be 'prior', 'shooting'"]),
+    (["--start", "shooting", "--start-window", "-1"], ["start_window must be a positive"]),
 ])
 def test_calibrate_cli_bad_input_is_one_line_and_writes_nothing(logs, args, words, capsys):
     root, sim_csv, _plain, _truth = logs

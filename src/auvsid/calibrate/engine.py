@@ -44,7 +44,8 @@ from auvsid.calibrate.logs import (
     load_prior,
 )
 
-__all__ = ["CalibrationProblem", "ShipCalibrationProblem", "calibrate", "default_candidates"]
+__all__ = ["CalibrationProblem", "ShipCalibrationProblem", "calibrate", "default_candidates",
+           "shooting_windows", "start_targets"]
 
 #: integration step the default number of substeps aims at (s): the shipped vehicles'
 #: simulators run at 0.02 s
@@ -66,6 +67,14 @@ _FD_STEP = 1e-6
 _MAX_PRIOR_WEIGHT = 1e6
 _MAX_NFEV = 100_000
 _MAX_SUBSTEPS = 1000
+#: the start's short windows (``start="shooting"`` or a model's prediction): their length (s)
+#: and the most windows over all logs (evenly spread), which bounds the start's nuisance count
+_START_WINDOW_S = 1.0
+_START_MAX_WINDOWS = 60
+#: most residual evaluations of the start's fit (it only has to find the basin)
+_START_MAX_NFEV = 40
+#: samples of measured data a start model's free run begins from (``y_init``)
+_START_INIT = 50
 #: sensor group of each state channel (one noise floor per group)
 _GROUP = {"x": "position", "y": "position", "z": "position", "phi": "angle", "theta": "angle",
           "psi": "angle", "u": "linear", "v": "linear", "w": "linear", "p": "angular",
@@ -115,10 +124,15 @@ class CalibrationProblem:
     prior_weight : float
     substeps : int or None
     integrator : {"rk4", "euler"}
+    scale : ndarray (p,), optional
+        The coefficients' scale s in theta = theta_prior + s z (default |theta_prior|; a
+        start's estimate |theta_start| when the prior is far off, so that the scaled
+        Jacobian measures each coefficient's information relative to its own magnitude).
     """
 
     def __init__(self, prior, names, logs: list[CalLog], *, initial_state="estimate",
-                 current=False, prior_weight=0.1, substeps=None, integrator="rk4"):
+                 current=False, prior_weight=0.1, substeps=None, integrator="rk4",
+                 scale=None):
         from auvsid.sim.coefficients import coefficient_values
         from auvsid.sim.integrate import EULER, RK4
 
@@ -127,6 +141,9 @@ class CalibrationProblem:
         self.logs = logs
         self.theta0 = coefficient_values(prior, self.names)
         self.scale = np.where(self.theta0 != 0.0, np.abs(self.theta0), 1.0)
+        if scale is not None:
+            sc = np.abs(np.asarray(scale, dtype=float))
+            self.scale = np.where(np.isfinite(sc) & (sc > 0), sc, self.scale)
         self.p = len(self.names)
         self.prior_weight = float(prior_weight)
         self.method = {"rk4": RK4, "euler": EULER}[integrator]
@@ -200,8 +217,9 @@ class CalibrationProblem:
         hi = np.full(self.n_params, np.inf)
         pos = self.theta0 > 0
         neg = self.theta0 < 0
-        lo[: self.p][pos] = -0.99
-        hi[: self.p][neg] = 0.99
+        r = np.abs(self.theta0) / self.scale  # 1 unless a start rescaled z
+        lo[: self.p][pos] = -0.99 * r[pos]
+        hi[: self.p][neg] = 0.99 * r[neg]
         return lo, hi
 
     def x0_and_current(self, z, i):
@@ -480,13 +498,138 @@ def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol, t_hold=None):
     return full(res.x), res, Vd, t_used
 
 
+def start_targets(start, logs: list[CalLog]) -> list[np.ndarray] | None:
+    """The channels the start's windows are fitted to: None (the measured ones) for
+    ``start="shooting"``, else one (N_i, l) array per log: the arrays given, or the free run
+    of the model given (``model.simulate(cmds, y_init=y[:n])``, from the log's first
+    ``n = min(50, N/4)`` measured samples; the model fitted on the logs' commands, in the
+    vehicle's actuator order, and on their measured channels).
+
+    Raises
+    ------
+    InputError
+        Another kind of start, a count or shape that does not match the logs, NaN, or a
+        model whose free run fails (the log named)."""
+    if isinstance(start, str):
+        if start == "shooting":
+            return None
+        raise InputError(f"start must be 'prior', 'shooting', a fitted model or a list of "
+                         f"predicted outputs, got {start!r}")
+    if hasattr(start, "simulate") and callable(start.simulate):
+        out = []
+        for lg in logs:
+            n0 = max(1, min(_START_INIT, len(lg) // 4))
+            try:
+                yp = start.simulate(lg.cmds, y_init=lg.y[:n0])
+            except Exception as exc:  # the model's own error, named with the log
+                raise InputError(f"start: the model's free run of {lg.name} failed "
+                                 f"({type(exc).__name__}: {exc})") from None
+            out.append(yp)
+        what = "the start model's free run"
+    else:
+        try:
+            out = list(start)
+        except TypeError:
+            raise InputError(f"start must be 'prior', 'shooting', a fitted model or a list of "
+                             f"predicted outputs, got {type(start).__name__}") from None
+        what = "start"
+        if len(out) != len(logs):
+            raise InputError(f"start gives {len(out)} predicted output arrays for "
+                             f"{len(logs)} logs")
+    res = []
+    for lg, yp in zip(logs, out, strict=True):
+        a = np.asarray(yp, dtype=float)
+        if a.ndim == 1 and lg.y.shape[1] == 1:
+            a = a[:, None]
+        if a.shape != lg.y.shape:
+            raise InputError(f"{what} of {lg.name} has shape {a.shape}, the log's measured "
+                             f"channels ({', '.join(lg.channels)}) {lg.y.shape}")
+        if not np.all(np.isfinite(a)):
+            raise InputError(f"{what} of {lg.name} contains NaN or inf (a free run that "
+                             "diverged?)")
+        res.append(a)
+    return res
+
+
+def shooting_windows(logs: list[CalLog], targets=None, window_s: float = _START_WINDOW_S,
+                     max_windows: int = _START_MAX_WINDOWS) -> tuple[list[CalLog], list]:
+    """Cut the logs into short windows of ``window_s`` seconds for the start's fit
+    (multiple shooting: Bock & Plitt 1984; Ribeiro, Tiels, Umenberger, Schön & Aguirre 2020,
+    "On the smoothness of nonlinear system identification", Automatica 121, 109158): each
+    window is a log of its own, started at its first target sample, so that a run of a poor
+    prior cannot drift far from the data before the window ends.
+
+    Parameters
+    ----------
+    logs : list of CalLog
+    targets : list of ndarray (N_i, l), optional
+        The channels to fit (a model's prediction); default the measured ones.
+    window_s : float
+        Window length (s); at least 5 samples.
+    max_windows : int
+        The most windows over all logs, taken evenly spread when there are more.
+
+    Returns
+    -------
+    windows : list of CalLog
+        Commands, targets and the first target sample as the start state (the states the
+        log does not measure from its first sample; the actuator states from the window's
+        first command, estimated with the initial state).
+    parents : list of int
+        The log of each window.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from auvsid.sim import Simulator
+    >>> from auvsid.calibrate.logs import as_cal_logs, load_prior
+    >>> log = Simulator("remus100-fossen", dt=0.05).run(np.tile([1200.0, 0.1, 0.0], (100, 1)))
+    >>> logs = as_cal_logs(log, load_prior("remus100-fossen"))
+    >>> wins, parents = shooting_windows(logs, window_s=1.0)
+    >>> len(wins), wins[1].name, len(wins[1])
+    (5, 'log0[20:40]', 20)
+    """
+    cands = []
+    for i, lg in enumerate(logs):
+        w = max(5, int(round(window_s / lg.dt)))
+        n = len(lg)
+        if n < w:
+            cands.append((i, 0, n))
+            continue
+        cands.extend((i, k0, k0 + w) for k0 in range(0, n - w + 1, w))
+    if len(cands) > max_windows:
+        keep = np.unique(np.round(np.linspace(0, len(cands) - 1, max_windows)).astype(int))
+        cands = [cands[j] for j in keep]
+    wins, parents = [], []
+    for i, a, b in cands:
+        lg = logs[i]
+        y = (lg.y if targets is None else targets[i])[a:b]
+        x0 = lg.x0.copy()
+        x0[lg.idx] = y[0]
+        first = a == 0
+        wins.append(CalLog(f"{lg.name}[{a}:{b}]", lg.dt, np.ascontiguousarray(lg.cmds[a:b]),
+                           np.ascontiguousarray(y), lg.channels, lg.idx,
+                           lg.act0.copy() if first else lg.cmds[a].copy(), x0,
+                           lg.act0_known and first, {}, lg.h_sim))
+        parents.append(i)
+    return wins, parents
+
+
+def _start_problem(Problem, vehicle, names, full_problem_sigma, wins, parents, **kw):
+    """The start's problem on the windows, each window's channels scaled by its log's noise
+    levels (a short window's own would not be a noise level)."""
+    sp = Problem(vehicle, names, wins, **kw)
+    sp.sigma = [full_problem_sigma[j] for j in parents]
+    return sp
+
+
 _LOSSES = ("linear", "soft_l1", "huber")
 
 
 def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
               initial_state="estimate", current=False, loss="linear", prior_weight=0.1,
               jacobian="exact", max_nfev=100, substeps=None, integrator="rk4", ftol=1e-10,
-              log_names=None):
+              log_names=None, start="prior", start_window=_START_WINDOW_S):
     """Calibrate a vehicle file's coefficients from logs (output error through the simulator).
 
     Parameters
@@ -536,6 +679,20 @@ def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
         Tolerances (ftol, xtol, gtol) of the optimiser.
     log_names : list of str, optional
         A name per log for the fits and the provenance (default ``log0``, ``log1``, ...).
+    start : "prior", "shooting", a fitted model, or list of ndarray (N_i, l)
+        Where the output-error fit starts. "prior": at the prior. Where the prior is poor
+        (its free run leaves the data or diverges, and the fit cannot move), a first fit on
+        short windows of the logs (multiple shooting, :func:`shooting_windows`), each
+        started at its first sample, gives the start: of the measured channels
+        ("shooting"), or of a model's prediction of them -- a model identified on the same
+        logs (a subspace model from :func:`auvsid.identify` or the AUV-aware model of
+        :mod:`auvsid.auv`, fitted on the logs' commands in the vehicle's actuator order and
+        on the measured channels, run free from each log's first measured samples), or the
+        predicted channels themselves, one array per log. The prediction is smooth where
+        the data are noisy; the final fit is on the measured data either way.
+    start_window : float
+        The start's window length (s; at least 5 samples; at most 60 windows over all logs,
+        evenly spread).
 
     Returns
     -------
@@ -566,11 +723,13 @@ def calibrate(logs, prior="remus100-fossen", free=None, *, outputs=None,
         return _calibrate(logs, prior, free, outputs=outputs, initial_state=initial_state,
                           current=current, loss=loss, prior_weight=prior_weight,
                           jacobian=jacobian, max_nfev=max_nfev, substeps=substeps,
-                          integrator=integrator, ftol=ftol, log_names=log_names)
+                          integrator=integrator, ftol=ftol, log_names=log_names, start=start,
+                          start_window=start_window)
 
 
 def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prior_weight,
-               jacobian, max_nfev, substeps, integrator, ftol, log_names):
+               jacobian, max_nfev, substeps, integrator, ftol, log_names, start="prior",
+               start_window=_START_WINDOW_S):
     from auvsid.calibrate.result import Calibration
 
     t_start = time.perf_counter()
@@ -615,13 +774,32 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
             import auvsid.sim.sensitivity  # noqa: F401
         except ImportError:
             jac_used = "fd"
+    try:
+        start_window = float(start_window)
+    except (TypeError, ValueError):
+        raise InputError(f"start_window must be a duration in s, got {start_window!r}") from None
+    if not (math.isfinite(start_window) and start_window > 0):
+        raise InputError(f"start_window must be a positive duration in s, got {start_window}")
+    if isinstance(start, str) and start not in ("prior", "shooting"):
+        raise InputError(f"start must be 'prior', 'shooting', a fitted model or a list of "
+                         f"predicted outputs, got {start!r}")
+    use_start = not (isinstance(start, str) and start == "prior")
     cal_logs = as_cal_logs(logs, vehicle, outputs, log_names)
+    kw = {"initial_state": "estimate", "current": False, "prior_weight": prior_weight,
+          "substeps": substeps, "integrator": integrator}
+    if use_start:
+        targets = start_targets(start, cal_logs)
+        wins, parents = shooting_windows(cal_logs, targets, start_window)
+        sigma_full = [noise_levels(lg.y, [_GROUP[c] for c in lg.channels]) for lg in cal_logs]
     selection = None
     if free is None:
         cands = default_candidates(vehicle)
-        probe = Problem(vehicle, cands, cal_logs, initial_state=initial_state,
-                        current=current, prior_weight=prior_weight, substeps=substeps,
-                        integrator=integrator)
+        if use_start:  # the prior's free runs may diverge: the probe on the start's windows
+            probe = _start_problem(Problem, vehicle, cands, sigma_full, wins, parents, **kw)
+        else:
+            probe = Problem(vehicle, cands, cal_logs, initial_state=initial_state,
+                            current=current, prior_weight=prior_weight, substeps=substeps,
+                            integrator=integrator)
         Jd = _jac(probe, np.zeros(probe.n_params), jac_used)[: probe.n_data]
         Jc, Jn = probe.coefficient_block(Jd)
         names, sel_info = select_free(project_out(Jc, Jn), cands)
@@ -635,15 +813,35 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
                              "(steps or zig-zags on every actuator at several speeds)")
     else:
         names = _check_names(vehicle, free)
+    stages = []
+    z_start = np.zeros(len(names))
+    if use_start:
+        sp = _start_problem(Problem, vehicle, names, sigma_full, wins, parents, **kw)
+        res_s = _solve(sp, np.zeros(sp.n_params), _copying_jac(sp, jac_used), loss,
+                       min(int(max_nfev), _START_MAX_NFEV),
+                       max(float(ftol), 1e-6))
+        z_start = res_s.x[: len(names)]
+        on = "the measured channels" if targets is None else "the start's prediction"
+        stages.append({"stage": f"start: {len(wins)} windows of {start_window:g} s "
+                                f"(multiple shooting) on {on}, prior block on every "
+                                "coefficient",
+                       "nfev": int(res_s.nfev), "cost": float(res_s.cost),
+                       "windows": len(wins)})
+    scale = None
+    if use_start:  # z scaled by the start's magnitudes (the prior's may be far off)
+        scale = sp.theta(z_start)
     problem = Problem(vehicle, names, cal_logs, initial_state=initial_state,
                       current=current, prior_weight=prior_weight, substeps=substeps,
-                      integrator=integrator)
+                      integrator=integrator, scale=scale)
     z0 = np.zeros(problem.n_params)
-    if free is None:  # the chosen columns of the probe's Jacobian at the prior
+    if use_start:
+        z0[: problem.p] = (sp.theta(z_start) - problem.theta0) / problem.scale
+    if free is None and not use_start:  # the chosen columns of the probe's Jacobian at the prior
         cols = [cands.index(n) for n in names]
         J0 = np.hstack([Jc[:, cols], Jn])
         problem._jac_cache = (z0.tobytes(), np.vstack([J0, problem._prior_rows()]))
-    # identifiability at the prior: a free set the data cannot determine at all is refused
+    # identifiability at the start (the prior, or the start's estimate): a free set the data
+    # cannot determine at all is refused
     Jd0 = _jac(problem, z0, jac_used)[: problem.n_data]
     Jc0, Jn0 = problem.coefficient_block(Jd0)
     ana0 = identifiability(project_out(Jc0, Jn0), names)
@@ -651,17 +849,25 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
         raise InputError(f"the logs cannot determine the free set at all ({', '.join(names)}): "
                          f"largest scaled singular value {ana0['singular_values'][0]:.3g} < 10; "
                          f"suggested: {suggest_manoeuvre(names[0], _fin_dofs(vehicle))}")
-    # (a copy: with a robust loss the optimiser scales its Jacobian in place)
-    def jac(z):
-        return _jac(problem, z, jac_used).copy()
+    jac = _copying_jac(problem, jac_used)
 
     # the first fit only has to find the basin and the determined directions: tolerances
     # no tighter than 1e-6; the second fit converges to ftol
     res = _solve(problem, z0, jac, loss, int(max_nfev), max(float(ftol), 1e-6))
     zhat = res.x
-    stages = [{"stage": "all free coefficients, prior block on every one",
-               "nfev": int(res.nfev), "cost": float(res.cost)}]
+    stages.append({"stage": "all free coefficients, prior block on every one",
+                   "nfev": int(res.nfev), "cost": float(res.cost)})
     z1 = zhat
+    if use_start:
+        # the identifiability analysis and the second fit measure each coefficient relative
+        # to its magnitude at the first optimum (not to the start's, which may be far off)
+        th1 = problem.theta(z1)
+        problem = Problem(vehicle, names, cal_logs, initial_state=initial_state,
+                          current=current, prior_weight=prior_weight, substeps=substeps,
+                          integrator=integrator, scale=th1)
+        z1 = np.r_[(th1 - problem.theta0) / problem.scale, z1[problem.p:]]
+        jac = _copying_jac(problem, jac_used)
+
     # data costs from the optimisers' own residuals at their solutions (least_squares
     # returns the raw residuals, whatever the loss): no extra runs of the simulator
     cost1 = 0.5 * float(np.sum(res.fun[: problem.n_data] ** 2))
@@ -699,11 +905,23 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
                                               "jacobian": jac_used,
                                               "jacobian_requested": jacobian,
                                               "max_nfev": int(max_nfev),
+                                              "start": (start if isinstance(start, str)
+                                                        else "model prediction"),
+                                              **({"start_window_s": start_window}
+                                                 if use_start else {}),
                                               "substeps": problem.substeps,
                                               "integrator": integrator, "ftol": float(ftol),
                                               "stages": stages},
                                      selection=selection, fin_dofs=_fin_dofs(vehicle),
                                      seconds=time.perf_counter() - t_start)
+
+
+def _copying_jac(problem, how):
+    """The optimiser's Jacobian function of ``problem`` (a copy: with a robust loss the
+    optimiser scales its Jacobian in place)."""
+    def jac(z):
+        return _jac(problem, z, how).copy()
+    return jac
 
 
 def _jac(problem, z, how):

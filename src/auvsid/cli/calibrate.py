@@ -120,6 +120,11 @@ def calibrate_cmd(
     jacobian: str = typer.Option("exact", help="exact | fd."),
     max_nfev: int = typer.Option(100, help="Most residual evaluations."),
     substeps: int = typer.Option(None, help="Integration steps per log sample."),
+    start: str = typer.Option("prior", help="prior | shooting: where the fit starts "
+                                            "(shooting: a first fit on short windows of the "
+                                            "logs, for a prior whose free runs leave the "
+                                            "data)."),
+    start_window: float = typer.Option(1.0, help="Window length of --start shooting, s."),
     force: bool = typer.Option(False, "--force", help="Replace the outputs of an earlier run "
                                                       "(only files auvsid wrote)."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary on stdout."),
@@ -136,7 +141,8 @@ def calibrate_cmd(
     cal = calibrate(data, prior, _split(free), outputs=_split(outputs),
                     initial_state=initial_state, current=current, loss=loss,
                     prior_weight=prior_weight, jacobian=jacobian, max_nfev=max_nfev,
-                    substeps=substeps, log_names=_names(logs))
+                    substeps=substeps, log_names=_names(logs), start=start,
+                    start_window=start_window)
     from auvsid.report.calibration import write_calibration_report
 
     cal.save(out, force=force, inputs=logs,
