@@ -690,6 +690,39 @@ def test_mismatch_sentence_follows_the_file():
     assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/calibrate_mismatch.json)"
 
 
+def start_sentence(d: dict) -> str:
+    """The README and docs/theory/calibration.md sentences on the start of a calibration
+    where the prior is poor (bench/calibrate_start.py)."""
+    c3, c10 = d["cases"]["x3"], d["cases"]["x10"]
+    s = c10["starts"]
+    for k in ("shooting", "auv-aware", "subspace"):
+        assert "error" not in s[k]
+
+    def det(r):
+        return (f"{r['unseen_fit_excited_min']:.1f} % and determines {r['n_identifiable']} "
+                f"coefficients to within {100 * r['max_relative_error_identifiable']:.1f} %")
+
+    plain = f"{s['prior']['unseen_fit_excited_min']:.1f}".replace("-", "\u2212")
+    return (f"A prior ten times off on {len(d['config']['free'])} REMUS 100 coefficients (two "
+            f"{d['config']['log_s']:.0f} s logs with 30 dB errors-in-variables and process "
+            f"noise; `bench/calibrate_start.py`): output error from the prior does not get away "
+            f"from it (the calibrated simulator free-runs an unseen log at {plain} % on the "
+            f"worst of u, v, w, q and r). Started by multiple shooting on "
+            f"{d['config']['start_window_s']:g} s windows of the logs it reaches "
+            f"{det(s['shooting'])}; started from the prediction of the AUV-aware model "
+            f"identified on the same logs, {det(s['auv-aware'])}; from a PBSID subspace "
+            f"model's, {det(s['subspace'])}. Three times off, the plain fit already reaches "
+            f"{c3['starts']['prior']['unseen_fit_excited_min']:.1f} %")
+
+
+def test_start_sentence_follows_the_file():
+    d = _load("bench/results/calibrate_start.json")
+    phrase = start_sentence(d)
+    assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/calibrate_start.json)"
+    doc = re.sub(r"\s+", " ", (ROOT / "docs" / "theory" / "calibration.md").read_text())
+    assert phrase in doc, "docs/theory/calibration.md lacks the start sentence"
+
+
 def glider_sentence(d: dict) -> str:
     """The README sentence on the Slocum glider (bench/glider.py)."""
     a = d["acceptance"]
