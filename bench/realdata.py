@@ -52,6 +52,8 @@ data sets"):
   the predicted u, v, r integrated to a track, against the recorded run's and
   against the recorded u, v, r integrated the same way (the integration floor); relative
   errors are of the magnitudes (a steady turning rate's sign is the side of the turn).
+  The same three models (``in_sample``) are also scored on the four zig-zags they were
+  fitted on, with the same window and protocol: the ceiling of each model class on these runs.
 
 Run: ``.venv/bin/python bench/realdata.py [--quick] [--only PART ...]``; prints a table and
 writes ``bench/results/realdata.json`` (``--only`` replaces those parts in an existing file).
@@ -583,6 +585,19 @@ def kvlcc2(root, quick):
     d = _describe(model)
     v_model, tv = (None, 0.0) if quick else _identify(list(zz_n), vehicle="kvlcc2-mmg")
     labels = ("defaults", "ls5") + (() if v_model is None else ("vehicle",))
+    # the ceiling: the same models scored on the very zig-zags they were fitted on (same
+    # window and protocol as the held-out ones)
+    in_sample = {}
+    for z, z_n in zip(zz, zz_n, strict=True):
+        row = {"defaults": _fits(z, _free_run(model, z, WINDOW), WINDOW),
+               "ls5": _fits(z, ls_manoeuvring_run(theta, z, WINDOW), WINDOW)}
+        if v_model is not None:
+            row["vehicle"] = _fits(z_n, _free_run(v_model, z_n, WINDOW), WINDOW)
+        in_sample[z.meta["run"]] = row
+    out["in_sample"] = {"runs": in_sample, "summary": {
+        lab: {c: {"min": min(r[lab][c] for r in in_sample.values()),
+                  "max": max(r[lab][c] for r in in_sample.values())} for c in ("u", "v", "r")}
+        for lab in labels}}
     circles = {}
     for run, run_n in zip(tcs, tcs_n, strict=True):
         y_sim = _free_run(model, run, WINDOW)

@@ -427,6 +427,13 @@ def realdata_doc_phrases(d: dict) -> list[str]:
     for name, f in kv["leave_one_out"].items():
         out.append(f"| {name} | {f['label']} | {_uvr(f['defaults_fit_percent'])} | "
                    f"{_uvr(f['ls5_fit_percent'])} |")
+    for name, r in kv["in_sample"]["runs"].items():   # the ceiling: fitted on all four
+        out.append(f"| {name} | {_uvr(r['defaults'])} | {_uvr(r['ls5'])} | {_uvr(r['vehicle'])} |")
+    ceil = kv["in_sample"]["summary"]
+    # the page's claim, checked against the file
+    assert all(ceil[m]["r"]["min"] < 93 or ceil[m]["v"]["min"] < 88 for m in ceil)
+    out.append("None of them fits every zig-zag to r ≥ 93 % and v ≥ 88 % even on the data "
+               "it was fitted on")
     tc = kv["turning_circles"]
     for name, r in tc["runs"].items():
         for fig, unit, scale, digits in (("tactical_diameter", "m", 1.0, 0),
