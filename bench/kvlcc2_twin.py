@@ -46,7 +46,9 @@ command held over its sample (the calibration's own substeps).
 Run: ``.venv/bin/python bench/kvlcc2_twin.py [--root DIR] [--quick] [--update-doc]``; prints
 the tables and writes ``bench/results/kvlcc2_twin.json`` (``--quick``: one fold, no circles,
 no variant, not written unless ``--out`` is given; ``--update-doc`` rewrites the page's
-tables). ``doc_tables`` renders the tables of ``docs/benchmarks.md`` ("KVLCC2 calibrated
+tables; ``--doc-only`` rewrites them from the recorded file without calibrating, e.g. after
+``bench/realdata.py`` changed the black-box columns, and lists the prose phrases to
+update). ``doc_tables`` renders the tables of ``docs/benchmarks.md`` ("KVLCC2 calibrated
 twin") from that file and ``bench/results/realdata.json`` (the black-box columns), and
 ``doc_phrases`` the numbers of its prose (tests/test_kvlcc2_twin.py checks that the page
 holds both).
@@ -528,7 +530,18 @@ def main(argv=None):
     ap.add_argument("--out", default=None,
                     help=f"result file (default {OUT.relative_to(HERE.parent)}, not written "
                          "by --quick)")
+    ap.add_argument("--doc-only", action="store_true",
+                    help="no calibration: rewrite the page's tables from the recorded JSON "
+                         "(and realdata.json) and list the prose phrases the page lacks")
     args = ap.parse_args(argv)
+    if args.doc_only:
+        res = json.loads((Path(args.out) if args.out else OUT).read_text())
+        update_doc(res)
+        page = " ".join(PAGE.read_text(encoding="utf-8").split())
+        missing = [p for p in doc_phrases(res) if p not in page]
+        print(f"updated {PAGE.relative_to(HERE.parent)}; prose phrases missing: "
+              + ("none" if not missing else "\n  " + "\n  ".join(missing)))
+        return
     out = Path(args.out) if args.out else (None if args.quick else OUT)
     load0 = [round(x, 2) for x in os.getloadavg()]
     t0 = time.perf_counter()
