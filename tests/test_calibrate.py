@@ -367,3 +367,21 @@ def test_mmg_ship_round_trip_noise_free():
         calibrate(log, prior, list(tr), current=True)
     with pytest.raises(InputError, match="no channel w"):
         calibrate(log, prior, list(tr), outputs=["u", "w"])
+
+
+def test_a_coefficient_pushed_across_zero_is_named_at_its_sign_bound():
+    """Logs of a yaw damping 1000 times below the prior's: the fit stops at the sign bound
+    (1 % of the prior) and says so, in the result, its report and its provenance."""
+    from auvsid.report.calibration import calibration_report
+
+    v = float(coefficient_values(PRIOR, ["damping.linear[5]"])[0])
+    truth = with_coefficients(PRIOR, {"damping.linear[5]": 1e-3 * v})
+    n, dt = 200, 0.05
+    t = np.arange(n) * dt
+    cmd = np.c_[np.full(n, 1200.0), 0.15 * np.sign(np.sin(2 * np.pi * t / 6)), np.zeros(n)]
+    log = Simulator(truth, dt=dt).run(cmd, nu0=NU0, eta0=ETA0)
+    cal = calibrate(log, PRIOR, ["damping.linear[5]", "actuators.delta_r.C_L_delta"])
+    assert cal.at_sign_bound == ["damping.linear[5]"]
+    assert cal.estimates["damping.linear[5]"] == pytest.approx(0.01 * v, rel=1e-6)
+    assert "At the sign bound" in calibration_report(cal).render()
+    assert cal.to_dict()["provenance"]["at_sign_bound"] == ["damping.linear[5]"]

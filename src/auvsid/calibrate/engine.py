@@ -457,10 +457,13 @@ def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol, t_hold=None):
           else ana["V"][:, ana["determined"]])
     p, d = problem.p, Vd.shape[1]
     held = zhat[:p] - Vd @ (Vd.T @ zhat[:p])
+    lo, hi = problem.bounds()
     t_used = 0.0
     for t in (1.0, 0.5, 0.25, 0.125, 0.0625, 0.0):
         z_try = zhat.copy()
         z_try[:p] -= t * held
+        if t > 0 and (np.any(z_try[:p] < lo[:p] - 1e-9) or np.any(z_try[:p] > hi[:p] + 1e-9)):
+            continue  # a coefficient across its sign bound: refused like the loader's refusal
         try:
             problem.vehicle(z_try)
         except InputError:
@@ -470,7 +473,6 @@ def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol, t_hold=None):
     if t_hold is not None:
         t_used = min(t_used, float(t_hold))
     h = (1.0 - t_used) * held
-    lo, hi = problem.bounds()
 
     def full(a):
         return np.r_[Vd @ a[:d] + h, a[d:]]
@@ -889,7 +891,7 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
             "at the first fit's regularised values (the prior block's, see the note)"
             if held_note else
             f"{1 - t_held:g} of the way from the prior to the first optimum (the nearest to "
-            "the prior the loader accepts)")
+            "the prior the loader and the sign bounds accept)")
     stages.append({"stage": f"the {Vd.shape[1]} determined directions of the first optimum "
                             f"refitted on the data, the {problem.p - Vd.shape[1]} others held "
                             f"{held}", "nfev": int(res.nfev), "cost": float(res.cost),

@@ -183,6 +183,14 @@ class Calibration:
                                       else determined_covariance)
         self.runs = {} if runs is None else runs
 
+    @property
+    def at_sign_bound(self) -> list:
+        """The coefficients the fit left at their sign bound (1 % of the prior's magnitude,
+        on its side of zero): the logs push them across zero, which a damping, an added mass
+        or a thrust coefficient cannot cross. Their values are the bound, not an estimate;
+        the structure may lack a term the data need (empty when none)."""
+        return list(self.provenance.get("at_sign_bound", []))
+
     def __repr__(self) -> str:
         n_id = sum(bool(v) for v in self.identifiable.values())
         return (f"Calibration({self.prior.name!r}, free={len(self.names)}, identifiable={n_id}, "
@@ -343,6 +351,13 @@ class Calibration:
                     zhat, i).tolist()
         w = problem.prior_weight
         rel_sd = f"{1 / w:g}" if w > 0 else "inf"
+        # coefficients the optimiser left at their sign bound (1 % of the prior's magnitude
+        # on its side of zero): the data push them across zero, which the structure forbids
+        lo, hi = problem.bounds()
+        zc = np.asarray(zhat[: problem.p], dtype=float)
+        tol = 1e-6 * np.maximum(1.0, np.abs(zc))
+        at_bound = [n for j, n in enumerate(names)
+                    if abs(zc[j] - lo[j]) <= tol[j] or abs(zc[j] - hi[j]) <= tol[j]]
         prov = {
             "method": "output error through the simulator (scipy.optimize.least_squares, "
                       "trust-region reflective), noise-scaled residuals, parameters scaled "
@@ -371,6 +386,7 @@ class Calibration:
                                             "lag window), nuisance marginalised; the prior's "
                                             "variance along the undetermined directions"},
             "selection": selection,
+            "at_sign_bound": at_bound,
             "seconds": float(seconds),
             "auvsid_version": __version__,
             "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),

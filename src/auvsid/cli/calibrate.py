@@ -150,7 +150,8 @@ def calibrate_cmd(
     toml = next(Path(out).glob("*.toml"))
     summary = {"out": str(out), "vehicle_file": str(toml), "free": cal.names,
                "estimates": cal.estimates, "sigma": cal.sigma,
-               "identifiable": cal.identifiable, "fit": cal.fit,
+               "identifiable": cal.identifiable, "at_sign_bound": cal.at_sign_bound,
+               "fit": cal.fit,
                "seconds": cal.provenance["seconds"]}
     if json_out:
         emit_json(json.loads(json.dumps(summary, default=str)))
@@ -163,6 +164,9 @@ def calibrate_cmd(
     for c in cal.combinations:
         typer.echo(f"undetermined: {c['text']} (singular value {c['singular_value']:.3g}); "
                    f"suggested: {c['suggestion']}")
+    if cal.at_sign_bound:
+        typer.echo("at the sign bound (the logs push it across zero; the value is the bound, "
+                   "not an estimate): " + ", ".join(cal.at_sign_bound))
     for lg, f in cal.fit.items():
         typer.echo(f"fit {lg}: " + ", ".join(f"{k} {v:.1f} %" for k, v in f.items()))
     typer.echo(f"wrote {out / 'calibration.json'}, {out / 'report.html'} and {toml}")

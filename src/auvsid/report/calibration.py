@@ -236,6 +236,12 @@ def calibration_report(cal, *, max_lag: int = _MAX_LAG) -> Report:
               caption="estimate against prior; σ from the Gauss-Newton covariance with the "
                       "residuals' colour; a coefficient not identifiable is held at the prior "
                       "along its undetermined part, with the prior's σ")
+    if cal.at_sign_bound:
+        rep.paragraph("At the sign bound (1 % of the prior's magnitude on its side of zero): "
+                      + ", ".join(cal.at_sign_bound) + ". The logs push these coefficients "
+                      "across zero, which the vehicle file's structure forbids; their values "
+                      "are the bound, not estimates, and the structure may lack a term the "
+                      "data need.")
     rep.heading("Identifiability", anchor="identifiability")
     rep.paragraph(prov["identifiability_rule"] + ".")
     rep.figure(plot_singular_values(cal), figure_id="singular-values",
