@@ -890,6 +890,8 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
     held = ("at the prior" if t_held == 1.0 else
             "at the first fit's regularised values (the prior block's, see the note)"
             if held_note else
+            "at the first fit's regularised values (every step towards the prior crosses a "
+            "sign bound or leaves the loader's range)" if t_held == 0.0 else
             f"{1 - t_held:g} of the way from the prior to the first optimum (the nearest to "
             "the prior the loader and the sign bounds accept)")
     stages.append({"stage": f"the {Vd.shape[1]} determined directions of the first optimum "
