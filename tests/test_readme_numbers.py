@@ -730,6 +730,20 @@ def test_start_sentence_follows_the_file():
     assert phrase in doc, "docs/theory/calibration.md lacks the start sentence"
 
 
+def test_readme_kvlcc2_twin_follows_the_file():
+    """The README's sentence on the calibrated MMG twin (bench/kvlcc2_twin.py's phrases)."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    import kvlcc2_twin
+
+    ph = kvlcc2_twin.doc_phrases(_load("bench/results/kvlcc2_twin.json"),
+                                 _load("bench/results/realdata.json"))
+    text = _readme()
+    for k in (0, 3, 4, 5):
+        assert ph[k] in text, f"README lacks {ph[k]!r} (bench/results/kvlcc2_twin.json)"
+
+
 def glider_sentence(d: dict) -> str:
     """The README sentence on the Slocum glider (bench/glider.py)."""
     a = d["acceptance"]
