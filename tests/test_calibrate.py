@@ -225,6 +225,8 @@ def test_structural_non_identifiability_is_reported_and_held_at_prior(clean_log)
     assert combo["singular_value"] < 1e-3 * cal.singular_values[0]
     assert "sum" in cal.suggestions["added_mass.diagonal[5]"]
     assert "yaw" in cal.suggestions["added_mass.diagonal[5]"]
+    # two of the three directions determined (the sum, and the damping), one identifiable
+    assert cal.n_determined == 2
 
 
 def test_free_none_selects_an_identifiable_set(clean_log):

@@ -184,6 +184,18 @@ class Calibration:
         self.runs = {} if runs is None else runs
 
     @property
+    def n_determined(self) -> int:
+        """How many directions of the free coefficients' space the logs determine (scaled
+        singular values >= 10). A coefficient counts as identifiable only when it lies in
+        their span to 1e-3, so with many correlated coefficients this count says more than
+        the identifiable ones."""
+        from auvsid.calibrate.identifiability import DETERMINED, RCOND
+
+        s = np.asarray(self.singular_values, dtype=float)
+        smax = s[0] if s.size and s[0] > 0 else 0.0
+        return int(np.sum((s >= DETERMINED) & (s > RCOND * smax)))
+
+    @property
     def at_sign_bound(self) -> list:
         """The coefficients the fit left at their sign bound (1 % of the prior's magnitude,
         on its side of zero): the logs push them across zero, which a damping, an added mass

@@ -150,7 +150,8 @@ def calibrate_cmd(
     toml = next(Path(out).glob("*.toml"))
     summary = {"out": str(out), "vehicle_file": str(toml), "free": cal.names,
                "estimates": cal.estimates, "sigma": cal.sigma,
-               "identifiable": cal.identifiable, "at_sign_bound": cal.at_sign_bound,
+               "identifiable": cal.identifiable, "n_determined": cal.n_determined,
+               "at_sign_bound": cal.at_sign_bound,
                "fit": cal.fit,
                "seconds": cal.provenance["seconds"]}
     if json_out:
@@ -161,6 +162,8 @@ def calibrate_cmd(
     for n in cal.names:
         typer.echo(f"{n:40s} {cal.prior_values[n]:12.6g} {cal.estimates[n]:12.6g} "
                    f"{cal.sigma[n]:10.3g}  {'yes' if cal.identifiable[n] else 'no'}")
+    typer.echo(f"{cal.n_determined} of {len(cal.names)} directions determined, "
+               f"{sum(cal.identifiable.values())} coefficients identifiable on their own")
     for c in cal.combinations:
         typer.echo(f"undetermined: {c['text']} (singular value {c['singular_value']:.3g}); "
                    f"suggested: {c['suggestion']}")

@@ -227,8 +227,9 @@ def calibration_report(cal, *, max_lag: int = _MAX_LAG) -> Report:
     rep = Report(f"auvsid calibrate: {cal.prior.name}")
     opt = prov["optimiser"]
     rep.paragraph(
-        f"Prior {cal.prior.name}; logs {logs}; {len(cal.names)} free coefficients, {n_id} "
-        f"identifiable; output error through the simulator with the "
+        f"Prior {cal.prior.name}; logs {logs}; {len(cal.names)} free coefficients, "
+        f"{cal.n_determined} directions of their space determined, {n_id} coefficients "
+        f"identifiable on their own; output error through the simulator with the "
         f"{prov['options']['jacobian']} Jacobian, {opt['nfev']} evaluations in the last fit "
         f"({opt['message']}); {prov['seconds']:.1f} s.")
     rep.heading("Coefficients", anchor="coefficients")
