@@ -10,7 +10,11 @@ and body velocities, the vehicle's white generalized-force process noise), its i
 one log per run, M runs per vehicle, each with its own seed (the m-th child of the
 vehicle's root seed), synchronous in this process.
 
-Written per vehicle: the coverage of the M x 8 intervals, its Wilson 95 % interval, the
+Beside them, as the reference, REMUS 100's study of ``bench/calibrate.py`` (the same
+M = 100 runs, root seed and five coefficients: its coverage is reproduced, synchronous here
+where that bench runs a cluster), on which the diagnosis's lag rules are also scored.
+
+Written per vehicle: the coverage of the M x p intervals, its Wilson 95 % interval, the
 coverage and the mean and standard deviation of the normalised errors
 z = (estimate - truth) / sigma per coefficient, the failed runs with their errors.
 
@@ -20,7 +24,7 @@ residuals the engine computed it from (captured by a wrapper of
 (``auvsid.calibrate.result.covariance_from_jacobian`` with ``lags=L``): white (L = 0),
 Andrews' rule alone, the autocorrelation crossing alone, the engine's (the larger of the two,
 ``calibration_lags``; its z is checked against ``calibration_coverage``'s to the bit), the
-engine's x2 and x4, and N/10, N/4, N/2, N - 1 of the log's N samples; and a parametric
+engine's x2 and x4, and N/10, N/5, N/4, N/2, N - 1 of the log's N samples; and a parametric
 colour (per channel white noise plus an AR(1) process, fitted to the residuals'
 autocorrelation and extended over every lag). For each rule: the coverage, its Wilson
 interval, per coefficient the coverage and the std of z, and the coverage with the fixed-b
@@ -68,7 +72,11 @@ MANOEUVRE_SEED = 1
 #: per vehicle: log length (s), runs M (each vehicle's study <= 6 min on the shared 2-core
 #: machine: one 30 s run takes about 2 s for the torpedo, 12 s for the ROV), root seed
 STUDY = {"torpedo-fossen": {"log_s": 30.0, "runs": 160, "variant_runs": 40, "seed": 3000},
-         "bluerov2-heavy": {"log_s": 30.0, "runs": 50, "variant_runs": 20, "seed": 3001}}
+         "bluerov2-heavy": {"log_s": 30.0, "runs": 50, "variant_runs": 20, "seed": 3001},
+         # the reference: bench/calibrate.py's REMUS 100 study, its M and root seed (its
+         # coverage reproduced, the lag rules scored where the engine covers)
+         "remus100-fossen": {"log_s": 30.0, "runs": 100, "variant_runs": 0, "seed": 1000}}
+REFERENCE = "remus100-fossen"
 #: the lag rules of the diagnosis: name -> function (engine lag, andrews, acf, N) -> L
 LAG_RULES = {
     "white": lambda e, a, c, n: 0,
@@ -78,6 +86,7 @@ LAG_RULES = {
     "engine_x2": lambda e, a, c, n: 2 * e,
     "engine_x4": lambda e, a, c, n: 4 * e,
     "N/10": lambda e, a, c, n: n // 10,
+    "N/5": lambda e, a, c, n: n // 5,
     "N/4": lambda e, a, c, n: n // 4,
     "N/2": lambda e, a, c, n: n // 2,
     "N": lambda e, a, c, n: n - 1,
@@ -97,8 +106,10 @@ VARIANTS = {
 
 # ----------------------------------------------------------------------------- setup
 def setup(name: str, log_s: float) -> dict:
-    """The study's inputs for ``name``: prior, truth, true vehicle, commands, dt, noise,
-    initial pose."""
+    """The study's inputs for ``name``: prior, truth, true vehicle, commands, dt, the
+    noise's spec (process std), initial state."""
+    if name == REFERENCE:
+        return remus_setup(log_s)
     sp = cv.SPECS[name]
     prior = cv._load(name)
     tr = cv.truth_of(prior, sp["factors"])
@@ -106,8 +117,29 @@ def setup(name: str, log_s: float) -> dict:
     dt = sp["dt"]
     return {"prior": prior, "truth": tr, "truth_vehicle": truth, "dt": dt,
             "commands": cv.commands(name, truth, MANOEUVRE_SEED, log_s, dt),
-            "noise": noise_of(sp),
+            "spec": sp, "nu0": None,
             "eta0": cv.TORPEDO_ETA0 if name == "torpedo-fossen" else cv.ROV_ETA0}
+
+
+def remus_setup(log_s: float) -> dict:
+    """REMUS 100's coverage study of ``bench/calibrate.py`` (``coverage()``: five
+    coefficients, its 30 s propeller step with rudder and stern-plane square waves, its
+    noise and initial state), the reference the lag rules are also scored on."""
+    import calibrate as cb  # bench/calibrate.py
+
+    factors = {"damping.linear[5]": 1.3, "added_mass.diagonal[5]": 0.75,
+               "actuators.delta_r.C_L_delta": 1.25, "actuators.n.map.K_T0": 0.8,
+               "actuators.n.time_constant_s": 2.0}
+    tr = cb.truth_of(factors)
+    dt = 0.05
+    t = np.arange(int(round(log_s / dt))) * dt
+    cmd = np.c_[np.where(t < 15, 1000.0, 1400.0),
+                0.15 * np.sign(np.sin(2 * np.pi * t / 10)),
+                0.05 * np.sign(np.sin(2 * np.pi * t / 7))]
+    return {"prior": cb.PRIOR, "truth": tr, "truth_vehicle": with_coefficients(cb.PRIOR, tr),
+            "dt": dt, "commands": cmd,
+            "spec": {"process_std": [float(x) for x in cb.NOISE.process_std]},
+            "nu0": list(cb.NU0), "eta0": list(cb.ETA0)}
 
 
 def noise_of(sp: dict, process=True, inputs=True) -> NoiseSpec:
@@ -223,7 +255,7 @@ def study(name: str, runs: int, seed: int, log_s: float = 30.0, *, process=True,
     """One coverage study of ``name`` (``calibration_coverage``, synchronous) with its
     diagnosis from the same runs."""
     s = setup(name, log_s)
-    sp = cv.SPECS[name]
+    sp = s["spec"]
     noise = noise_of(sp, process, inputs)
     names = list(s["truth"])
     tv = np.array([s["truth"][k] for k in names])
@@ -232,7 +264,8 @@ def study(name: str, runs: int, seed: int, log_s: float = 30.0, *, process=True,
     with capturing(store):
         res = calibration_coverage(s["truth_vehicle"], s["prior"], s["truth"], s["commands"],
                                    s["dt"], noise=noise, n_runs=runs, level=LEVEL, seed=seed,
-                                   eta0=s["eta0"], calibrate_kwargs=calibrate_kwargs,
+                                   nu0=s["nu0"], eta0=s["eta0"],
+                                   calibrate_kwargs=calibrate_kwargs,
                                    scheduler="synchronous")
     sec = time.perf_counter() - t0
     zq = float(res["z_quantile"])
@@ -367,10 +400,11 @@ def paired(entry: dict, variant: dict) -> dict:
 
 
 def verdict(entry: dict) -> dict:
-    """The diagnosis in numbers. ``cause``: "spread" where removing the spread (z over its
-    empirical std per coefficient) recovers more coverage than removing the bias (z minus
-    its Monte Carlo mean), "bias" otherwise; the coefficients whose mean z lies more than 3
-    standard errors from 0; the best lag rule with the fixed-b critical values."""
+    """The diagnosis in numbers. ``cause`` (of an under-coverage): "spread" where removing
+    the spread (z over its empirical std per coefficient) recovers more coverage than
+    removing the bias (z minus its Monte Carlo mean), "bias" otherwise; the coefficients
+    whose mean z lies more than 3 standard errors from 0; the best lag rule with the
+    fixed-b critical values."""
     bs = entry["diagnosis"]["bias_spread"]
     cov = entry["coverage"]
     gain_bias = bs["coverage_bias_removed"] - cov
@@ -382,7 +416,8 @@ def verdict(entry: dict) -> dict:
            "std_normalised_error": entry["std_normalised_error_all"],
            "coverage_gain_bias_removed": gain_bias,
            "coverage_gain_spread_removed": gain_spread,
-           "cause": "spread" if gain_spread > gain_bias else "bias",
+           "cause": ("spread" if gain_spread > gain_bias else "bias") if under_covers(entry)
+           else "none: the coverage's Wilson interval reaches 0.90",
            "max_abs_mean_z_over_standard_error": float(max(abs(x) for x in t.values())),
            "biased_coefficients_3se": [k for k, x in t.items() if abs(x) > 3.0],
            "lag_rule_closest_to_nominal_with_fixed_b": best,
@@ -426,7 +461,7 @@ def main() -> None:
         t0 = time.perf_counter()
         entry = study(v, runs[v], st["seed"], st["log_s"])
         entry["under_covers"] = under_covers(entry)
-        if not args.no_variants:
+        if not args.no_variants and st["variant_runs"]:
             mv = args.variant_runs or min(st["variant_runs"], runs[v])
             entry["variants"] = {
                 k: study(v, mv, st["seed"], **{"log_s": st["log_s"], **kw})

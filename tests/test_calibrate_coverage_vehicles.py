@@ -24,6 +24,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 BENCH = REPO / "bench" / "results" / "calibrate_coverage_vehicles.json"
 VEHICLES = ("torpedo-fossen", "bluerov2-heavy")
+ALL = (*VEHICLES, "remus100-fossen")  # with the reference, bench/calibrate.py's REMUS study
 
 
 def _bench() -> dict:
@@ -46,17 +47,17 @@ def test_bench_config_and_vehicles():
     cfg = res["config"]
     assert "commit" in cfg and isinstance(cfg["src_changed_since_commit"], list)
     assert cfg["level"] == 0.95 and cfg["scheduler"] == "synchronous"
-    for v in VEHICLES:
+    for v in ALL:
         e = res["vehicles"][v]
         p = len(e["free"])
-        assert p == 8 and set(e["truth"]) == set(e["free"])
+        assert p == (5 if v == "remus100-fossen" else 8) and set(e["truth"]) == set(e["free"])
         assert e["n_ok"] + len(e["failed"]) == e["runs"] >= 20
         assert all(isinstance(msg, str) and msg for msg in e["failed"].values())
         assert 30.0 <= e["log_s"] <= 60.0
         assert np.asarray(e["z"]).shape == (e["n_ok"], p)
 
 
-@pytest.mark.parametrize("vehicle", VEHICLES)
+@pytest.mark.parametrize("vehicle", ALL)
 def test_coverage_is_its_counts(vehicle):
     e = _bench()["vehicles"][vehicle]
     names, n_ok = e["free"], e["n_ok"]
@@ -79,7 +80,7 @@ def test_coverage_is_its_counts(vehicle):
     assert e["under_covers"] == (hi < 0.90)
 
 
-@pytest.mark.parametrize("vehicle", VEHICLES)
+@pytest.mark.parametrize("vehicle", ALL)
 def test_diagnosis_is_consistent(vehicle):
     e = _bench()["vehicles"][vehicle]
     d = e["diagnosis"]
@@ -131,7 +132,7 @@ def test_four_torpedo_runs_are_finite_and_repeatable():
         assert st == b["diagnosis"]["lag_rules"][rule]
 
 
-@pytest.mark.parametrize("vehicle", VEHICLES)
+@pytest.mark.parametrize("vehicle", ALL)
 def test_verdict_is_the_diagnosis(vehicle):
     e = _bench()["vehicles"][vehicle]
     vd, d = e["verdict"], e["diagnosis"]
@@ -141,8 +142,11 @@ def test_verdict_is_the_diagnosis(vehicle):
         bs["coverage_bias_removed"] - e["coverage"], abs=1e-15)
     assert vd["coverage_gain_spread_removed"] == pytest.approx(
         bs["coverage_spread_removed"] - e["coverage"], abs=1e-15)
-    assert vd["cause"] == ("spread" if vd["coverage_gain_spread_removed"]
-                           > vd["coverage_gain_bias_removed"] else "bias")
+    if vd["under_covers"]:
+        assert vd["cause"] == ("spread" if vd["coverage_gain_spread_removed"]
+                               > vd["coverage_gain_bias_removed"] else "bias")
+    else:
+        assert vd["cause"].startswith("none")
     t = bs["mean_z_over_standard_error"]
     assert vd["max_abs_mean_z_over_standard_error"] == pytest.approx(
         max(abs(x) for x in t.values()))
@@ -159,3 +163,16 @@ def test_verdict_is_the_diagnosis(vehicle):
         v = e["variants"][k]
         assert pv["runs"] == v["n_ok"] and pv["coverage_variant"] == v["coverage"]
         assert set(v["run_ids"]) <= set(e["run_ids"])
+
+
+def test_reference_is_bench_calibrate_study():
+    """The REMUS 100 entry is bench/calibrate.py's coverage study (same runs, seeds and
+    coefficients), run synchronously here where that bench runs a 2-worker cluster: the
+    same coverage (the runs' numbers depend on their seeds alone; a margin for a rerun of
+    one bench after an engine change the other has not seen yet)."""
+    ref = _bench()["vehicles"]["remus100-fossen"]
+    other = REPO / "bench" / "results" / "calibrate.json"
+    assert other.is_file(), "missing bench/results/calibrate.json: run `python bench/calibrate.py`"
+    cov = json.loads(other.read_text())["coverage"]
+    assert ref["runs"] == cov["runs"] and ref["free"] == cov["free"]
+    assert ref["coverage"] == pytest.approx(cov["coverage"], abs=0.02)
