@@ -744,6 +744,58 @@ def test_readme_kvlcc2_twin_follows_the_file():
         assert ph[k] in text, f"README lacks {ph[k]!r} (bench/results/kvlcc2_twin.json)"
 
 
+def coverage_vehicles_sentence(d: dict) -> str:
+    """docs/theory/calibration.md's sentence on the Monte Carlo coverage beyond REMUS 100
+    (bench/calibrate_coverage_vehicles.py)."""
+    v = d["vehicles"]
+    t, b, r = v["torpedo-fossen"], v["bluerov2-heavy"], v["remus100-fossen"]
+    assert t["under_covers"] and b["under_covers"] and not r["under_covers"]
+    assert t["verdict"]["cause"] == b["verdict"]["cause"] == "spread"
+
+    def cov(x):
+        lo, hi = x["coverage_interval"]
+        return (f"{100 * x['coverage']:.1f} % of {x['intervals']} intervals (Wilson "
+                f"{100 * lo:.1f}–{100 * hi:.1f} %; {x['runs']} logs of {x['log_s']:.0f} s)")
+
+    def pv(x, k):
+        return f"{100 * x['verdict']['paired_variants'][k]['coverage_variant']:.1f} %"
+
+    def pm(x, k):
+        return f"{100 * x['verdict']['paired_variants'][k]['coverage_main']:.1f} %"
+
+    def fb(x):
+        return (f"{100 * x['verdict']['its_coverage_fixed_b']:.1f} % (window "
+                f"{x['verdict']['lag_rule_closest_to_nominal_with_fixed_b']})")
+
+    worst = max(t["verdict"]["max_abs_mean_z_over_standard_error"],
+                b["verdict"]["max_abs_mean_z_over_standard_error"])
+    return (f"the four-fin torpedo {cov(t)}, the BlueROV2 Heavy {cov(b)}, REMUS 100 on the same "
+            f"runner {cov(r)}. The shortfall is spread, not bias: the normalised errors "
+            f"(estimate − truth) / σ have standard deviations {t['std_normalised_error_all']:.2f}"
+            f" and {b['std_normalised_error_all']:.2f} (REMUS {r['std_normalised_error_all']:.2f})"
+            f" and means within {worst:.1f} standard errors of 0. On the first "
+            f"{t['verdict']['paired_variants']['no_process_noise']['runs']} and "
+            f"{b['verdict']['paired_variants']['no_process_noise']['runs']} seeds (with every "
+            f"noise: {pm(t, 'no_process_noise')} and {pm(b, 'no_process_noise')}), switching the "
+            f"process noise off restores {pv(t, 'no_process_noise')} and "
+            f"{pv(b, 'no_process_noise')}, switching the input noise off gives "
+            f"{pv(t, 'no_input_noise')} and {pv(b, 'no_input_noise')}. σ misses the colour the "
+            f"process noise gives a free run's error, and no lag window alone recovers it at "
+            f"1.96; a Bartlett window of a fixed fraction of N with the fixed-b critical value "
+            f"(Kiefer & Vogelsang 2005, *Econometric Theory* 21, 1130–1164) brings the torpedo "
+            f"to {fb(t)} and the ROV to {fb(b)} on the same runs")
+
+
+def test_coverage_vehicles_sentence_follows_the_file():
+    phrase = coverage_vehicles_sentence(_load("bench/results/calibrate_coverage_vehicles.json"))
+    doc = re.sub(r"\s+", " ", (ROOT / "docs" / "theory" / "calibration.md").read_text())
+    assert phrase in doc, f"docs/theory/calibration.md lacks {phrase!r}"
+    v = _load("bench/results/calibrate_coverage_vehicles.json")["vehicles"]
+    readme = (f"the same study under-covers, {100 * v['torpedo-fossen']['coverage']:.1f} % and "
+              f"{100 * v['bluerov2-heavy']['coverage']:.1f} %")
+    assert readme in _readme(), f"README lacks {readme!r}"
+
+
 def glider_sentence(d: dict) -> str:
     """The README sentence on the Slocum glider (bench/glider.py)."""
     a = d["acceptance"]
