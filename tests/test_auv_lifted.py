@@ -285,14 +285,20 @@ def test_numpy_fallback_equals_numba(clean_models, records, tmp_path):
         "np.save(sys.argv[1] + '/out.npy', np.hstack([m.simulate(u), m.predict(u, y, 3),"
         " f.simulate(u)]))\n"
         "from auvsid._numba import HAVE_NUMBA; print(HAVE_NUMBA)\n")
-    env = {**os.environ, "AUVSID_DISABLE_NUMBA": "1"}
-    res = subprocess.run([sys.executable, "-c", code, str(tmp_path)], env=env,
-                         capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stderr[-2000:]
-    assert res.stdout.strip() == "False"
-    out = np.load(tmp_path / "out.npy")
-    u, y = rec.u[:n], rec.y[:n]
-    f = fit_lifted(u, y, 0.1, LiftingSpec(), siv=True)
-    ref = np.hstack([m.simulate(u), m.predict(u, y, 3), f.simulate(u)])
+    # both routes in a fresh process with the same environment (one BLAS thread), so the
+    # comparison does not depend on the thread count an earlier test left in this process
+    base = {k: v for k, v in os.environ.items() if k != "AUVSID_DISABLE_NUMBA"}
+    base.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    outs = {}
+    for flag, env in (("False", {**base, "AUVSID_DISABLE_NUMBA": "1"}), ("True", base)):
+        res = subprocess.run([sys.executable, "-c", code, str(tmp_path)], env=env,
+                             capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0, res.stderr[-2000:]
+        if flag == "True" and res.stdout.strip() == "False":
+            pytest.skip("numba is not installed: no compiled route to compare with")
+        assert res.stdout.strip() == flag
+        outs[flag] = np.load(tmp_path / "out.npy")
+    out, ref = outs["False"], outs["True"]
+    assert np.isfinite(ref).any()
     assert np.allclose(out, ref, rtol=0, atol=1e-12, equal_nan=True)
     assert json.loads((tmp_path / "m.json").read_text())["type"] == "AUVLiftedModel"

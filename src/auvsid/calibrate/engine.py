@@ -71,6 +71,8 @@ _MAX_SUBSTEPS = 1000
 #: and the most windows over all logs (evenly spread), which bounds the start's nuisance count
 _START_WINDOW_S = 1.0
 _START_MAX_WINDOWS = 60
+#: the longest start window accepted (s): longer is a mistyped number, not a window
+_MAX_START_WINDOW_S = 86400.0
 #: most residual evaluations of the start's fit (it only has to find the basin)
 _START_MAX_NFEV = 40
 #: samples of measured data a start model's free run begins from (``y_init``)
@@ -780,8 +782,9 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
         start_window = float(start_window)
     except (TypeError, ValueError):
         raise InputError(f"start_window must be a duration in s, got {start_window!r}") from None
-    if not (math.isfinite(start_window) and start_window > 0):
-        raise InputError(f"start_window must be a positive duration in s, got {start_window}")
+    if not (math.isfinite(start_window) and 0 < start_window <= _MAX_START_WINDOW_S):
+        raise InputError(f"start_window must be a positive duration in s, at most "
+                         f"{_MAX_START_WINDOW_S:g} (a day), got {start_window}")
     if isinstance(start, str) and start not in ("prior", "shooting"):
         raise InputError(f"start must be 'prior', 'shooting', a fitted model or a list of "
                          f"predicted outputs, got {start!r}")
