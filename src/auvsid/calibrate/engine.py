@@ -83,6 +83,11 @@ _GROUP = {"x": "position", "y": "position", "z": "position", "phi": "angle", "th
           "q": "angular", "r": "angular"}
 
 
+def _log_noise_levels(lg: CalLog) -> np.ndarray:
+    """The noise level of each measured channel of a log (one floor per sensor group)."""
+    return noise_levels(lg.y, [_GROUP[c] for c in lg.channels])
+
+
 def default_candidates(vehicle) -> list[str]:
     """The coefficients ``free=None`` considers: hydrodynamic (added mass, damping,
     hydrodynamic derivatives, hull lift and drag, cross-flow drag) and actuator (fin lift
@@ -150,7 +155,7 @@ class CalibrationProblem:
         self.prior_weight = float(prior_weight)
         self.method = {"rk4": RK4, "euler": EULER}[integrator]
         self.current = bool(current)
-        self.sigma = [noise_levels(lg.y, [_GROUP[c] for c in lg.channels]) for lg in logs]
+        self.sigma = [_log_noise_levels(lg) for lg in logs]
         t_min, ranges = self._actuator_layout(prior)
         self.substeps = [_substeps(lg, substeps, t_min) for lg in logs]
         self.n_act = len(ranges)
@@ -439,6 +444,11 @@ def _solve(problem, z0, jac, loss, max_nfev, ftol):
                          ftol=ftol, xtol=ftol, gtol=ftol)
 
 
+def _across_bounds(z, lo, hi) -> bool:
+    """Whether a coefficient of z lies across its sign bound (beyond rounding)."""
+    return bool(np.any(z < lo - 1e-9) or np.any(z > hi + 1e-9))
+
+
 def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol, t_hold=None):
     """Second stage: the undetermined directions V_0 of the first optimum held at the prior,
     z = V_d a + h (+ nuisance), a and the nuisance refitted on the data alone.
@@ -464,7 +474,7 @@ def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol, t_hold=None):
     for t in (1.0, 0.5, 0.25, 0.125, 0.0625, 0.0):
         z_try = zhat.copy()
         z_try[:p] -= t * held
-        if t > 0 and (np.any(z_try[:p] < lo[:p] - 1e-9) or np.any(z_try[:p] > hi[:p] + 1e-9)):
+        if t > 0 and _across_bounds(z_try[:p], lo[:p], hi[:p]):
             continue  # a coefficient across its sign bound: refused like the loader's refusal
         try:
             problem.vehicle(z_try)
@@ -481,7 +491,7 @@ def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol, t_hold=None):
 
     def fun(a):
         z = full(a)
-        if np.any(z[:p] < lo[:p] - 1e-9) or np.any(z[:p] > hi[:p] + 1e-9):
+        if _across_bounds(z[:p], lo[:p], hi[:p]):
             # a coefficient across its sign bound (a negative damping or thrust
             # coefficient): refused like a vehicle the loader refuses
             return np.full(problem.n_data, 1e6)
@@ -502,6 +512,11 @@ def _solve_determined(problem, zhat, jac, loss, max_nfev, ftol, t_hold=None):
     return full(res.x), res, Vd, t_used
 
 
+def _start_kind_error(got: str) -> str:
+    return ("start must be 'prior', 'shooting', a fitted model or a list of predicted "
+            f"outputs, got {got}")
+
+
 def start_targets(start, logs: list[CalLog]) -> list[np.ndarray] | None:
     """The channels the start's windows are fitted to: None (the measured ones) for
     ``start="shooting"``, else one (N_i, l) array per log: the arrays given, or the free run
@@ -517,8 +532,7 @@ def start_targets(start, logs: list[CalLog]) -> list[np.ndarray] | None:
     if isinstance(start, str):
         if start == "shooting":
             return None
-        raise InputError(f"start must be 'prior', 'shooting', a fitted model or a list of "
-                         f"predicted outputs, got {start!r}")
+        raise InputError(_start_kind_error(repr(start)))
     if hasattr(start, "simulate") and callable(start.simulate):
         out = []
         for lg in logs:
@@ -534,8 +548,7 @@ def start_targets(start, logs: list[CalLog]) -> list[np.ndarray] | None:
         try:
             out = list(start)
         except TypeError:
-            raise InputError(f"start must be 'prior', 'shooting', a fitted model or a list of "
-                             f"predicted outputs, got {type(start).__name__}") from None
+            raise InputError(_start_kind_error(type(start).__name__)) from None
         what = "start"
         if len(out) != len(logs):
             raise InputError(f"start gives {len(out)} predicted output arrays for "
@@ -786,25 +799,23 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
         raise InputError(f"start_window must be a positive duration in s, at most "
                          f"{_MAX_START_WINDOW_S:g} (a day), got {start_window}")
     if isinstance(start, str) and start not in ("prior", "shooting"):
-        raise InputError(f"start must be 'prior', 'shooting', a fitted model or a list of "
-                         f"predicted outputs, got {start!r}")
+        raise InputError(_start_kind_error(repr(start)))
     use_start = not (isinstance(start, str) and start == "prior")
     cal_logs = as_cal_logs(logs, vehicle, outputs, log_names)
-    kw = {"initial_state": "estimate", "current": False, "prior_weight": prior_weight,
-          "substeps": substeps, "integrator": integrator}
+    main_kw = {"initial_state": initial_state, "current": current,
+               "prior_weight": prior_weight, "substeps": substeps, "integrator": integrator}
+    kw = {**main_kw, "initial_state": "estimate", "current": False}  # the start's windows
     if use_start:
         targets = start_targets(start, cal_logs)
         wins, parents = shooting_windows(cal_logs, targets, start_window)
-        sigma_full = [noise_levels(lg.y, [_GROUP[c] for c in lg.channels]) for lg in cal_logs]
+        sigma_full = [_log_noise_levels(lg) for lg in cal_logs]
     selection = None
     if free is None:
         cands = default_candidates(vehicle)
         if use_start:  # the prior's free runs may diverge: the probe on the start's windows
             probe = _start_problem(Problem, vehicle, cands, sigma_full, wins, parents, **kw)
         else:
-            probe = Problem(vehicle, cands, cal_logs, initial_state=initial_state,
-                            current=current, prior_weight=prior_weight, substeps=substeps,
-                            integrator=integrator)
+            probe = Problem(vehicle, cands, cal_logs, **main_kw)
         Jd = _jac(probe, np.zeros(probe.n_params), jac_used)[: probe.n_data]
         Jc, Jn = probe.coefficient_block(Jd)
         names, sel_info = select_free(project_out(Jc, Jn), cands)
@@ -819,28 +830,24 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
     else:
         names = _check_names(vehicle, free)
     stages = []
-    z_start = np.zeros(len(names))
+    th_start = None
     if use_start:
         sp = _start_problem(Problem, vehicle, names, sigma_full, wins, parents, **kw)
         res_s = _solve(sp, np.zeros(sp.n_params), _copying_jac(sp, jac_used), loss,
                        min(int(max_nfev), _START_MAX_NFEV),
                        max(float(ftol), 1e-6))
-        z_start = res_s.x[: len(names)]
+        th_start = sp.theta(res_s.x)
         on = "the measured channels" if targets is None else "the start's prediction"
         stages.append({"stage": f"start: {len(wins)} windows of {start_window:g} s "
                                 f"(multiple shooting) on {on}, prior block on every "
                                 "coefficient",
                        "nfev": int(res_s.nfev), "cost": float(res_s.cost),
                        "windows": len(wins)})
-    scale = None
-    if use_start:  # z scaled by the start's magnitudes (the prior's may be far off)
-        scale = sp.theta(z_start)
-    problem = Problem(vehicle, names, cal_logs, initial_state=initial_state,
-                      current=current, prior_weight=prior_weight, substeps=substeps,
-                      integrator=integrator, scale=scale)
+    # with a start, z is scaled by the start's magnitudes (the prior's may be far off)
+    problem = Problem(vehicle, names, cal_logs, **main_kw, scale=th_start)
     z0 = np.zeros(problem.n_params)
     if use_start:
-        z0[: problem.p] = (sp.theta(z_start) - problem.theta0) / problem.scale
+        z0[: problem.p] = (th_start - problem.theta0) / problem.scale
     if free is None and not use_start:  # the chosen columns of the probe's Jacobian at the prior
         cols = [cands.index(n) for n in names]
         J0 = np.hstack([Jc[:, cols], Jn])
@@ -867,9 +874,7 @@ def _calibrate(logs, prior, free, *, outputs, initial_state, current, loss, prio
         # the identifiability analysis and the second fit measure each coefficient relative
         # to its magnitude at the first optimum (not to the start's, which may be far off)
         th1 = problem.theta(z1)
-        problem = Problem(vehicle, names, cal_logs, initial_state=initial_state,
-                          current=current, prior_weight=prior_weight, substeps=substeps,
-                          integrator=integrator, scale=th1)
+        problem = Problem(vehicle, names, cal_logs, **main_kw, scale=th1)
         z1 = np.r_[(th1 - problem.theta0) / problem.scale, z1[problem.p:]]
         jac = _copying_jac(problem, jac_used)
 

@@ -66,6 +66,13 @@ def residual_autocovariance(e, max_lag):
     return G
 
 
+def _lag_input(e, max_lag):
+    """The residuals (N, l) as floats, N, and the lag rules' upper bound (default N // 4)."""
+    e = np.asarray(e, dtype=float)
+    N = e.shape[0]
+    return e, N, (N // 4 if max_lag is None else int(max_lag))
+
+
 def andrews_lags(e, *, max_lag=None):
     """Bartlett lag window L by Andrews' (1991, eq. 6.4) AR(1) plug-in rule.
 
@@ -83,9 +90,7 @@ def andrews_lags(e, *, max_lag=None):
     -------
     int
     """
-    e = np.asarray(e, dtype=float)
-    N = e.shape[0]
-    cap = N // 4 if max_lag is None else int(max_lag)
+    e, N, cap = _lag_input(e, max_lag)
     num = den = 0.0
     for x in e.T:
         x0, x1 = x[:-1], x[1:]
@@ -128,9 +133,7 @@ def acf_crossing_lag(e, *, max_lag=None) -> int:
     >>> acf_crossing_lag(rng.standard_normal((4000, 2))) <= 2
     True
     """
-    e = np.asarray(e, dtype=float)
-    N = e.shape[0]
-    cap = N // 4 if max_lag is None else int(max_lag)
+    e, N, cap = _lag_input(e, max_lag)
     band = 2.0 / np.sqrt(N)
     L = 0
     for x in e.T:
