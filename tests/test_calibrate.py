@@ -296,6 +296,48 @@ def test_select_free_kernel():
     assert len(chosen) == 2 and "b" in chosen and info["r_diag"][-1] < 1e-9
 
 
+def test_fixed_b_window_and_variance_factor():
+    """The window is the data's lag or b of a log's samples, whichever is wider; the
+    determined part of the covariance is scaled by (cv(L/N) / 1.96)^2, the prior's part not."""
+    from auvsid.calibrate.identifiability import identifiability
+    from auvsid.calibrate.result import (
+        calibration_lags,
+        calibration_window,
+        covariance_from_jacobian,
+    )
+    from auvsid.kernels.covariance import fixed_b_critical_value
+
+    rng = np.random.default_rng(11)
+    r = rng.standard_normal(3 * 2000)  # 2000 samples of 3 channels, white
+    w = calibration_window(r, 3)
+    assert w["lags"] == 300 and w["b_effective"] == pytest.approx(0.15)
+    assert w["critical_value"] == pytest.approx(fixed_b_critical_value(0.15))
+    assert w["variance_factor"] == pytest.approx((w["critical_value"] / 1.959964) ** 2)
+    w2 = calibration_window(r, 3, n_logs=2)  # two logs of 1000: the window is a log's
+    assert w2["lags"] == 150 and w2["b_effective"] == pytest.approx(0.075)
+    w0 = calibration_window(r, 3, b=0.0)
+    assert w0["lags"] == calibration_lags(r, 3) == w0["data_lags"]
+    # strongly coloured residuals: the data's window wins when it is the wider
+    ar = np.zeros(2000)
+    for k in range(1, 2000):
+        ar[k] = 0.995 * ar[k - 1] + rng.standard_normal()
+    wa = calibration_window(ar, 1, b=0.01)
+    assert wa["lags"] == wa["data_lags"] > 20
+    with pytest.raises(InputError, match="fixed-b fraction"):
+        calibration_window(r, 3, b=1.5)
+    J = rng.standard_normal((6000, 3))
+    J[:, 2] *= 1e-9  # an undetermined direction: the prior's variance there
+    ana = identifiability(J, ["a", "b", "c"])
+    assert int(np.sum(ana["determined"])) == 2
+    c1, i1 = covariance_from_jacobian(J, np.zeros((6000, 0)), r, 3, ana, 2.0, lags=300)
+    c2, i2 = covariance_from_jacobian(J, np.zeros((6000, 0)), r, 3, ana, 2.0, lags=300,
+                                      variance_factor=w["variance_factor"])
+    np.testing.assert_allclose(i2["determined_covariance"],
+                               w["variance_factor"] * i1["determined_covariance"], rtol=1e-12)
+    np.testing.assert_allclose(c2 - i2["determined_covariance"],
+                               c1 - i1["determined_covariance"], rtol=1e-12, atol=1e-15)
+
+
 @pytest.mark.slow
 def test_noisy_round_trip_and_free_run_on_an_unseen_log(truth, true_vehicle):
     """30 dB errors-in-variables noise on inputs and outputs and process noise (the seed

@@ -18,6 +18,7 @@ from auvsid._validation import InputError
 from auvsid.identify import StateRegression
 from auvsid.kernels.covariance import (
     andrews_lags,
+    fixed_b_critical_value,
     gauss_newton_covariance,
     least_squares_covariance,
 )
@@ -113,6 +114,30 @@ def test_sandwich_coverage_beats_white_under_ar1_noise():
     assert cov_s >= 0.85, cov_s
     assert cov_s - cov_w > 0.15
     assert min(lags) >= 5  # the plug-in rule sees the colour
+
+
+def test_fixed_b_critical_value_against_a_simulated_t_statistic():
+    """Kiefer & Vogelsang's (2005) polynomial against a direct simulation: the 97.5 %
+    quantile of |t| = |sqrt(N) mean(x)| / sqrt(omega) for white x and the Bartlett
+    Newey-West omega with window L + 1 = b N. At b = 0.2 the normal 1.96 is far too small."""
+    assert fixed_b_critical_value(0.0) == pytest.approx(1.96)
+    b = np.linspace(0.0, 1.0, 11)
+    assert np.all(np.diff(fixed_b_critical_value(b)) > 0)
+    rng = np.random.default_rng(7)
+    reps, N, bb = 20000, 200, 0.2
+    L = int(bb * N) - 1
+    x = rng.standard_normal((reps, N))
+    e = x - x.mean(axis=1, keepdims=True)
+    omega = np.einsum("ij,ij->i", e, e) / N
+    for tau in range(1, L + 1):
+        omega += 2 * (1 - tau / (L + 1)) * np.einsum("ij,ij->i", e[:, tau:], e[:, :-tau]) / N
+    t = np.sqrt(N) * x.mean(axis=1) / np.sqrt(omega)
+    q = float(np.quantile(np.abs(t), 0.95))
+    assert abs(q - fixed_b_critical_value(bb)) < 0.12, q  # MC s.e. of the quantile ~0.03
+    assert q > 1.96 + 0.35
+    for bad in (-0.1, 1.5, np.nan):
+        with pytest.raises(ValueError, match="fixed-b fraction"):
+            fixed_b_critical_value(bad)
 
 
 def test_rank_deficient_jacobian_pseudo_inverse():

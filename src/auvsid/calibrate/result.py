@@ -16,21 +16,23 @@ from auvsid.calibrate.identifiability import identifiability, project_out, sugge
 from auvsid.calibrate.logs import actuator_names, is_ship
 from auvsid.kernels.jsonable import jsonable
 
-__all__ = ["Calibration", "covariance_from_jacobian", "free_run_std"]
+__all__ = ["Calibration", "calibration_window", "covariance_from_jacobian", "free_run_std"]
 
 #: file names :meth:`Calibration.save` writes
 JSON_NAME = "calibration.json"
 
 
-def covariance_from_jacobian(Jc, Jn, r, n_outputs, analysis, prior_weight, lags=None):
+def covariance_from_jacobian(Jc, Jn, r, n_outputs, analysis, prior_weight, lags=None,
+                             variance_factor=1.0):
     """Covariance of the scaled coefficients z (p, p) at the optimum.
 
     On the determined subspace V_d the Gauss-Newton covariance with the residuals' colour
     (:func:`auvsid.kernels.covariance.gauss_newton_covariance`: the Newey-West sandwich,
     Andrews' lag window) of the reduced parameters [V_d^T z, nuisance], the nuisance
-    marginalised; along the undetermined directions V_0 the prior's 1 / prior_weight^2:
+    marginalised, times a variance factor c (the fixed-b one of :func:`calibration_window`);
+    along the undetermined directions V_0 the prior's 1 / prior_weight^2:
 
-        cov z = V_d C_d V_d^T + V_0 V_0^T / w^2.
+        cov z = c V_d C_d V_d^T + V_0 V_0^T / w^2.
 
     Parameters
     ----------
@@ -44,6 +46,8 @@ def covariance_from_jacobian(Jc, Jn, r, n_outputs, analysis, prior_weight, lags=
     prior_weight : float
     lags : int or None
         Lag window (None: Andrews' rule).
+    variance_factor : float
+        c, the factor on the determined part (1: the plain Newey-West covariance).
 
     Returns
     -------
@@ -61,7 +65,7 @@ def covariance_from_jacobian(Jc, Jn, r, n_outputs, analysis, prior_weight, lags=
     with np.errstate(invalid="ignore", divide="ignore"):  # a noise-free fit: r = 0
         cov_r, info = gauss_newton_covariance(Jr, r, lags=lags, n_outputs=n_outputs,
                                               rcond=1e-12)
-    cov = Vd @ cov_r[:d, :d] @ Vd.T
+    cov = float(variance_factor) * (Vd @ cov_r[:d, :d] @ Vd.T)
     keep_det = 0.5 * (cov + cov.T)
     if V0.shape[1]:
         cov = cov + (V0 @ V0.T) / prior_weight**2 if prior_weight > 0 else cov + np.where(
@@ -72,9 +76,13 @@ def covariance_from_jacobian(Jc, Jn, r, n_outputs, analysis, prior_weight, lags=
     return cov, keep
 
 
+#: the Bartlett window's least width, as a fraction of a log's samples (fixed-b rule)
+FIXED_B = 0.15
+
+
 def calibration_lags(r, n_outputs: int) -> int:
-    """The Newey-West lag window of a calibration's output-error residuals r (N * l,):
-    the larger of Andrews' AR(1) rule and the autocorrelation's crossing into the
+    """The data-driven Newey-West lag window of a calibration's output-error residuals
+    r (N * l,): the larger of Andrews' AR(1) rule and the autocorrelation's crossing into the
     white-noise band (:func:`auvsid.kernels.covariance.acf_crossing_lag`). A free run's
     error under process noise stays correlated over the vehicle's time constants (a ship's
     yaw: hundreds of samples) while its lag-1 coefficient, which Andrews' rule reads, is
@@ -85,6 +93,61 @@ def calibration_lags(r, n_outputs: int) -> int:
     e = np.asarray(r, dtype=float).reshape(-1, int(n_outputs))
     with np.errstate(invalid="ignore", divide="ignore"):
         return max(andrews_lags(e), acf_crossing_lag(e))
+
+
+def calibration_window(r, n_outputs: int, n_logs: int = 1, *, b: float = FIXED_B) -> dict:
+    """The lag window and the variance factor of a calibration's covariance (fixed-b rule).
+
+    The window is the data-driven lag (:func:`calibration_lags`) or a fixed fraction b of a
+    log's samples, whichever is wider, L = max(L_data, floor(b N / m)) for N samples in m
+    logs (the correlation does not cross logs); the covariance of the determined directions
+    is then scaled by (cv(b_L) / 1.96)^2 with b_L = L / N and cv the fixed-b critical value
+    (:func:`auvsid.kernels.covariance.fixed_b_critical_value`), so that estimate ± 1.96 σ is
+    the fixed-b 95 % interval (Kiefer & Vogelsang 2005, *Econometric Theory* 21, 1130-1164).
+    A free run's error under process noise stays correlated over many samples; a window
+    chosen from the data alone then leaves the Newey-West σ too small and too random, and
+    the 1.96 intervals under-cover (measured on the four-fin torpedo and the BlueROV2 by
+    ``bench/calibrate_coverage_vehicles.py``). The factor is the two-sided 95 % one: an
+    interval at another level scales σ by the same factor, an approximation.
+
+    Parameters
+    ----------
+    r : ndarray (N * l,)
+        Noise-scaled residuals, sample-major, the logs one after the other.
+    n_outputs : int
+        l.
+    n_logs : int
+        m, the number of logs in r.
+    b : float
+        Least window as a fraction of a log's samples, in [0, 1] (0: the data-driven lag
+        alone, still with its fixed-b factor).
+
+    Returns
+    -------
+    dict
+        ``lags`` L, ``data_lags`` L_data, ``fixed_b`` b, ``b_effective`` b_L = L / N,
+        ``critical_value`` cv(b_L), ``variance_factor`` (cv(b_L) / 1.96)^2.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> w = calibration_window(rng.standard_normal(2 * 1000), 2)
+    >>> w["lags"], round(w["critical_value"], 3)
+    (150, 2.413)
+    """
+    from auvsid.kernels.covariance import fixed_b_critical_value
+
+    l, m = int(n_outputs), int(n_logs)
+    if not 0.0 <= float(b) <= 1.0:
+        raise InputError(f"the fixed-b fraction must lie in [0, 1], got {b}")
+    n = np.asarray(r).size // l
+    data = int(calibration_lags(r, l))
+    L = int(min(max(data, int(np.floor(float(b) * n / max(m, 1)))), max(n - 1, 0)))
+    b_eff = L / n if n else 0.0
+    cv = fixed_b_critical_value(min(b_eff, 1.0))
+    z = 1.959963984540054  # the normal 97.5 % quantile
+    return {"lags": L, "data_lags": data, "fixed_b": float(b), "b_effective": float(b_eff),
+            "critical_value": float(cv), "variance_factor": float((cv / z) ** 2)}
 
 
 def free_run_std(Jz, cov_z, noise_level):
@@ -318,8 +381,11 @@ class Calibration:
         Jc, Jn = problem.coefficient_block(Jd)
         ana = identifiability(project_out(Jc, Jn), names)
         l = problem.logs[0].y.shape[1]
+        win = calibration_window(r_data, l, len(problem.logs))
         covz, cinfo = covariance_from_jacobian(Jc, Jn, r_data, l, ana, problem.prior_weight,
-                                               lags=calibration_lags(r_data, l))
+                                               lags=win["lags"],
+                                               variance_factor=win["variance_factor"])
+        cinfo["window"] = win
         S = np.diag(problem.scale)
         cov = S @ covz @ S
         covz_det_z = cinfo.pop("determined_covariance")
@@ -394,9 +460,14 @@ class Calibration:
                           "njev": int(res.njev) if res.njev is not None else None,
                           "cost": float(res.cost), "optimality": float(res.optimality)},
             "covariance": {**cinfo, "rule": "Gauss-Newton on the determined subspace with the "
-                                            "residuals' colour (Newey-West sandwich, Andrews' "
-                                            "lag window), nuisance marginalised; the prior's "
-                                            "variance along the undetermined directions"},
+                                            "residuals' colour (Newey-West sandwich; Bartlett "
+                                            "window the wider of the data's (Andrews' rule, the "
+                                            "autocorrelation's crossing into the white band) and "
+                                            f"{FIXED_B:g} of a log's samples), scaled by the "
+                                            "fixed-b factor (cv(L/N) / 1.96)^2 of Kiefer & "
+                                            "Vogelsang (2005), nuisance marginalised; the "
+                                            "prior's variance along the undetermined "
+                                            "directions"},
             "selection": selection,
             "at_sign_bound": at_bound,
             "seconds": float(seconds),

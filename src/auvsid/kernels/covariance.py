@@ -32,6 +32,7 @@ import numpy as np
 
 __all__ = [
     "andrews_lags",
+    "fixed_b_critical_value",
     "gauss_newton_covariance",
     "least_squares_covariance",
     "residual_autocovariance",
@@ -146,6 +147,42 @@ def acf_crossing_lag(e, *, max_lag=None) -> int:
         below = np.flatnonzero(acf < band)
         L = max(L, int(below[0]) if below.size else cap)
     return int(min(L, cap))
+
+
+def fixed_b_critical_value(b):
+    """Two-sided 95 % critical value of a t-statistic whose variance is a Bartlett-kernel
+    Newey-West estimate with lag window L = b N, under fixed-b asymptotics.
+
+    A Newey-West variance from one record is itself a random variable, and the more so the
+    wider the window; with L a fixed fraction b of the N samples its limit is a functional of
+    a Brownian bridge, not a constant, and the t-statistic's 97.5 % quantile is (Kiefer &
+    Vogelsang 2005, *Econometric Theory* 21, 1130-1164, the Bartlett kernel's polynomial
+    fitted to their simulated quantiles)
+
+        cv(b) = 1.9600 + 2.9694 b + 0.4160 b^2 - 0.5324 b^3,   0 <= b <= 1,
+
+    which is the normal 1.96 at b = 0.
+
+    Parameters
+    ----------
+    b : float or ndarray
+        Lag window as a fraction of the samples, in [0, 1].
+
+    Returns
+    -------
+    float or ndarray
+        cv(b), the same shape as ``b``.
+
+    Examples
+    --------
+    >>> round(float(fixed_b_critical_value(0.0)), 4), round(float(fixed_b_critical_value(0.2)), 4)
+    (1.96, 2.5663)
+    """
+    b = np.asarray(b, dtype=float)
+    if not np.all(np.isfinite(b)) or np.any((b < 0.0) | (b > 1.0)):
+        _fail(f"the fixed-b fraction must lie in [0, 1], got {b}")
+    cv = 1.9600 + 2.9694 * b + 0.4160 * b**2 - 0.5324 * b**3  # Kiefer & Vogelsang (2005)
+    return float(cv) if cv.ndim == 0 else cv
 
 
 def _toeplitz_apply(Gam, G):

@@ -233,10 +233,14 @@ def calibration_report(cal, *, max_lag: int = _MAX_LAG) -> Report:
         f"{prov['options']['jacobian']} Jacobian, {opt['nfev']} evaluations in the last fit "
         f"({opt['message']}); {prov['seconds']:.1f} s.")
     rep.heading("Coefficients", anchor="coefficients")
+    win = prov.get("covariance", {}).get("window")
+    colour = ("" if not win else
+              f" (Newey-West, Bartlett window of {win['lags']} samples, {win['b_effective']:.3g}"
+              f" of the data, and the fixed-b factor {win['critical_value'] / 1.96:.3g} on σ)")
     rep.table(coefficient_rows(cal), table_id="coefficients",
               caption="estimate against prior; σ from the Gauss-Newton covariance with the "
-                      "residuals' colour; a coefficient not identifiable is held at the prior "
-                      "along its undetermined part, with the prior's σ")
+                      f"residuals' colour{colour}; a coefficient not identifiable is held at "
+                      "the prior along its undetermined part, with the prior's σ")
     if cal.at_sign_bound:
         rep.paragraph("At the sign bound (1 % of the prior's magnitude on its side of zero): "
                       + ", ".join(cal.at_sign_bound) + ". The logs push these coefficients "
