@@ -21,14 +21,17 @@ z = (estimate - truth) / sigma per coefficient, the failed runs with their error
 **Diagnosis, from the same runs.** Each run's covariance is recomputed from the Jacobian and
 residuals the engine computed it from (captured by a wrapper of
 ``Calibration._from_problem`` that calls it unchanged), with other Newey-West lag windows
-(``auvsid.calibrate.result.covariance_from_jacobian`` with ``lags=L``): white (L = 0),
-Andrews' rule alone, the autocorrelation crossing alone, the engine's (the larger of the two,
-``calibration_lags``; its z is checked against ``calibration_coverage``'s to the bit), the
-engine's x2 and x4, and N/10, N/5, N/4, N/2, N - 1 of the log's N samples; and a parametric
-colour (per channel white noise plus an AR(1) process, fitted to the residuals'
-autocorrelation and extended over every lag). For each rule: the coverage, its Wilson
-interval, per coefficient the coverage and the std of z, and the coverage with the fixed-b
-critical value of the Bartlett window L = bN instead of 1.96 (Kiefer & Vogelsang 2005).
+(``auvsid.calibrate.result.covariance_from_jacobian`` with ``lags=L``, no variance factor):
+white (L = 0), Andrews' rule alone, the autocorrelation crossing alone, the data-driven
+window (the larger of the two, ``calibration_lags``) and its x2 and x4, the engine's window
+(``calibration_window``: the data-driven one or ``FIXED_B`` of the log's samples, whichever
+is wider; the engine's sigma, with its fixed-b factor, is checked against
+``calibration_coverage``'s z to the bit), and N/10, N/5, N/4, N/2, N - 1 of the log's N
+samples; and a parametric colour (per channel white noise plus an AR(1) process, fitted to
+the residuals' autocorrelation and extended over every lag). For each rule: the coverage at
+1.96, its Wilson interval, per coefficient the coverage and the std of z, and the coverage
+with the fixed-b critical value of the Bartlett window L = bN instead of 1.96 (Kiefer &
+Vogelsang 2005; for the rule "engine" this is the engine's own coverage).
 Beside it the split of the
 miss into bias and spread: per coefficient the mean of z and its standard error, the
 coverage of the intervals centred on the Monte Carlo mean (bias removed) and of those scaled
@@ -61,6 +64,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 import calibrate_vehicles as cv  # noqa: E402
 from _provenance import git_state  # noqa: E402
+from auvsid.kernels.covariance import fixed_b_critical_value  # noqa: E402
 from auvsid.parallel.calibration import calibration_coverage, wilson_interval  # noqa: E402
 from auvsid.sim import NoiseSpec  # noqa: E402
 from auvsid.sim.coefficients import with_coefficients  # noqa: E402
@@ -82,9 +86,10 @@ LAG_RULES = {
     "white": lambda e, a, c, n: 0,
     "andrews": lambda e, a, c, n: a,
     "acf_crossing": lambda e, a, c, n: c,
+    "data": lambda e, a, c, n: max(a, c),
+    "data_x2": lambda e, a, c, n: 2 * max(a, c),
+    "data_x4": lambda e, a, c, n: 4 * max(a, c),
     "engine": lambda e, a, c, n: e,
-    "engine_x2": lambda e, a, c, n: 2 * e,
-    "engine_x4": lambda e, a, c, n: 4 * e,
     "N/10": lambda e, a, c, n: n // 10,
     "N/5": lambda e, a, c, n: n // 5,
     "N/4": lambda e, a, c, n: n // 4,
@@ -174,22 +179,29 @@ def capturing(store: dict):
         n = e.shape[0]
         with np.errstate(invalid="ignore", divide="ignore"):
             a, c = andrews_lags(e), acf_crossing_lag(e)
-        eng = res_mod.calibration_lags(r_data, l)
+        win = res_mod.calibration_window(r_data, l, len(problem.logs))
+        eng = win["lags"]
         S = np.diag(problem.scale)
         sig, used = {}, {}
         for rule, f in LAG_RULES.items():
             L = used[rule] = int(min(f(eng, a, c, n), n - 1))
             covz, _ = res_mod.covariance_from_jacobian(Jc, Jn, r_data, l, ana,
                                                        problem.prior_weight, lags=L)
-            # as Calibration._from_problem: cov theta = S cov z S
+            # as Calibration._from_problem: cov theta = S cov z S (the plain Newey-West
+            # covariance; the fixed-b factor is applied in the statistics)
             sig[rule] = np.sqrt(np.clip(np.diag(S @ covz @ S), 0.0, None)).tolist()
+        covz, _ = res_mod.covariance_from_jacobian(Jc, Jn, r_data, l, ana, problem.prior_weight,
+                                                   lags=eng,
+                                                   variance_factor=win["variance_factor"])
+        sig["engine_actual"] = np.sqrt(np.clip(np.diag(S @ covz @ S), 0.0, None)).tolist()
         covz, ar = ar1_model_covariance(Jc, Jn, r_data, l, ana, problem.prior_weight)
         sig[AR1_RULE] = np.sqrt(np.clip(np.diag(S @ covz @ S), 0.0, None)).tolist()
         used[AR1_RULE] = n - 1
         store[current["id"]] = {
             "estimates": problem.theta(zhat).tolist(), "sigma": sig,
             "lags": {"engine": int(eng), "andrews": int(a), "acf_crossing": int(c),
-                     "samples": int(n)}, "rule_lags": used,
+                     "data": int(win["data_lags"]), "samples": int(n)}, "rule_lags": used,
+            "critical_value": win["critical_value"],
             "determined": int(np.sum(ana["determined"])), "ar1": ar}
         return orig_from.__func__(cls, problem, zhat, Jd, r_data, res, **kw)
 
@@ -290,12 +302,15 @@ def study(name: str, runs: int, seed: int, log_s: float = 30.0, *, process=True,
         raise RuntimeError(f"{name}: captured {len(ok)} runs, calibration_coverage kept "
                            f"{res['n_ok']}")
     est = np.array([store[i]["estimates"] for i in ok])
-    sig_e = np.array([store[i]["sigma"]["engine"] for i in ok])
+    sig_e = np.array([store[i]["sigma"]["engine_actual"] for i in ok])
     with np.errstate(divide="ignore", invalid="ignore"):
         z_e = (est - tv) / sig_e
     out["engine_recomputed_max_abs_z_difference"] = float(np.max(np.abs(z_e - z)))
-    lags = {k: [store[i]["lags"][k] for i in ok] for k in ("engine", "andrews",
+    lags = {k: [store[i]["lags"][k] for i in ok] for k in ("engine", "data", "andrews",
                                                            "acf_crossing")}
+    cv_e = np.array([store[i]["critical_value"] for i in ok])
+    out["engine_critical_value"] = {"min": float(cv_e.min()), "median": float(np.median(cv_e)),
+                                    "max": float(cv_e.max())}
     diag = {"lags": {k: {"min": int(min(v)), "median": float(np.median(v)),
                          "max": int(max(v))} for k, v in lags.items()},
             "bias_spread": bias_spread(z, est, sig_e, tv, names, zq),
@@ -371,16 +386,6 @@ def ar1_model_covariance(Jc, Jn, r, l, ana, prior_weight):
     if V0.shape[1]:
         covz = covz + (V0 @ V0.T) / prior_weight**2
     return 0.5 * (covz + covz.T), fits
-
-
-def fixed_b_critical_value(b):
-    """97.5 % quantile of the t-statistic under fixed-b asymptotics for the Bartlett kernel
-    with lag window L = b N (Kiefer & Vogelsang 2005, *Econometric Theory* 21, 1130-1164:
-    cv(b) = 1.9600 + 2.9694 b + 0.4160 b^2 - 0.5324 b^3); 1.96 at b = 0. A Newey-West
-    sigma from one short record is itself random and biased low; these are the two-sided
-    95 % critical values that account for it."""
-    b = np.asarray(b, dtype=float)
-    return 1.9600 + 2.9694 * b + 0.4160 * b**2 - 0.5324 * b**3
 
 
 def under_covers(entry: dict, bound: float = 0.90) -> bool:

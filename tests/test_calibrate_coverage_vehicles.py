@@ -78,22 +78,31 @@ def test_coverage_is_its_counts(vehicle):
     lo, hi = _wilson(k, n_ok * len(names))
     assert e["coverage_interval"] == pytest.approx([lo, hi], rel=1e-12)
     assert e["under_covers"] == (hi < 0.90)
+    # the acceptance line: the 95 % intervals cover the truth in >= 90 % of the cases
+    assert e["coverage"] >= 0.90 and not e["under_covers"]
 
 
 @pytest.mark.parametrize("vehicle", ALL)
 def test_diagnosis_is_consistent(vehicle):
     e = _bench()["vehicles"][vehicle]
     d = e["diagnosis"]
-    # the engine's lag, recomputed from the captured Jacobian and residuals, is the study's
+    # the engine's sigma, recomputed from the captured Jacobian and residuals, is the study's
     assert e["engine_recomputed_max_abs_z_difference"] <= 1e-12
     eng = d["lag_rules"]["engine"]
-    assert eng["coverage"] == e["coverage"]
-    assert eng["covered_per_coefficient"] == e["covered_per_coefficient"]
-    assert eng["mean_sigma_over_engine"] == pytest.approx(1.0, abs=1e-12)
+    # the engine's window without its factor at the fixed-b critical value is the engine
+    assert eng["coverage_fixed_b"] == pytest.approx(e["coverage"], abs=1.5 / e["intervals"])
+    cv = e["engine_critical_value"]
+    assert 1.96 < cv["min"] <= cv["median"] <= cv["max"] < 4.82  # cv(0+) .. cv(1)
+    zq = 1.959963984540054
+    assert zq / cv["max"] - 1e-12 <= eng["mean_sigma_over_engine"] <= zq / cv["min"] + 1e-12
     lg = d["lags"]
-    # the engine's lag is the larger of Andrews' and the crossing's, run by run
+    # the data's lag is the larger of Andrews' and the crossing's; the engine's window is at
+    # least 15 % of the samples (one log per run) and at least the data's
+    from auvsid.calibrate.result import FIXED_B
+
     for q in ("min", "max"):
-        assert lg["engine"][q] >= max(lg["andrews"][q], lg["acf_crossing"][q])
+        assert lg["data"][q] >= max(lg["andrews"][q], lg["acf_crossing"][q])
+        assert lg["engine"][q] >= max(lg["data"][q], math.floor(FIXED_B * e["samples"]))
     for rule, st in d["lag_rules"].items():
         k, n = st["covered"], st["intervals"]
         assert sum(st["covered_per_coefficient"].values()) == k, rule

@@ -749,13 +749,19 @@ def coverage_vehicles_sentence(d: dict) -> str:
     (bench/calibrate_coverage_vehicles.py)."""
     v = d["vehicles"]
     t, b, r = v["torpedo-fossen"], v["bluerov2-heavy"], v["remus100-fossen"]
-    assert t["under_covers"] and b["under_covers"] and not r["under_covers"]
-    assert t["verdict"]["cause"] == b["verdict"]["cause"] == "spread"
+    assert not (t["under_covers"] or b["under_covers"] or r["under_covers"])
+    assert min(t["coverage"], b["coverage"], r["coverage"]) >= 0.90
 
     def cov(x):
         lo, hi = x["coverage_interval"]
         return (f"{100 * x['coverage']:.1f} % of {x['intervals']} intervals (Wilson "
                 f"{100 * lo:.1f}–{100 * hi:.1f} %; {x['runs']} logs of {x['log_s']:.0f} s)")
+
+    def data(x):
+        return f"{100 * x['diagnosis']['lag_rules']['data']['coverage']:.1f} %"
+
+    def sd(x):
+        return f"{x['diagnosis']['lag_rules']['data']['std_normalised_error']:.2f}"
 
     def pv(x, k):
         return f"{100 * x['verdict']['paired_variants'][k]['coverage_variant']:.1f} %"
@@ -763,27 +769,21 @@ def coverage_vehicles_sentence(d: dict) -> str:
     def pm(x, k):
         return f"{100 * x['verdict']['paired_variants'][k]['coverage_main']:.1f} %"
 
-    def fb(x):
-        return (f"{100 * x['verdict']['its_coverage_fixed_b']:.1f} % (window "
-                f"{x['verdict']['lag_rule_closest_to_nominal_with_fixed_b']})")
-
     worst = max(t["verdict"]["max_abs_mean_z_over_standard_error"],
                 b["verdict"]["max_abs_mean_z_over_standard_error"])
+    npn = "no_process_noise"
     return (f"the four-fin torpedo {cov(t)}, the BlueROV2 Heavy {cov(b)}, REMUS 100 on the same "
-            f"runner {cov(r)}. The shortfall is spread, not bias: the normalised errors "
-            f"(estimate − truth) / σ have standard deviations {t['std_normalised_error_all']:.2f}"
-            f" and {b['std_normalised_error_all']:.2f} (REMUS {r['std_normalised_error_all']:.2f})"
-            f" and means within {worst:.1f} standard errors of 0. On the first "
-            f"{t['verdict']['paired_variants']['no_process_noise']['runs']} and "
-            f"{b['verdict']['paired_variants']['no_process_noise']['runs']} seeds (with every "
-            f"noise: {pm(t, 'no_process_noise')} and {pm(b, 'no_process_noise')}), switching the "
-            f"process noise off restores {pv(t, 'no_process_noise')} and "
-            f"{pv(b, 'no_process_noise')}, switching the input noise off gives "
-            f"{pv(t, 'no_input_noise')} and {pv(b, 'no_input_noise')}. σ misses the colour the "
-            f"process noise gives a free run's error, and no lag window alone recovers it at "
-            f"1.96; a Bartlett window of a fixed fraction of N with the fixed-b critical value "
-            f"(Kiefer & Vogelsang 2005, *Econometric Theory* 21, 1130–1164) brings the torpedo "
-            f"to {fb(t)} and the ROV to {fb(b)} on the same runs")
+            f"runner {cov(r)}. On the same runs the data's window alone at 1.96, the rule "
+            f"before the fixed-b one, covers {data(t)}, {data(b)} and {data(r)}: the shortfall "
+            f"is spread, not bias — the normalised errors (estimate − truth) / σ then have "
+            f"standard deviations {sd(t)} and {sd(b)} (REMUS {sd(r)}) and means within "
+            f"{worst:.1f} standard errors of 0 — from the colour the process noise gives a free "
+            f"run's error, which the short window misses. Switching the process noise off on "
+            f"the first {t['verdict']['paired_variants'][npn]['runs']} and "
+            f"{b['verdict']['paired_variants'][npn]['runs']} seeds, the fixed-b intervals cover "
+            f"{pv(t, npn)} and {pv(b, npn)} (with it: {pm(t, npn)} and {pm(b, npn)}). REMUS's "
+            f"fixed-b intervals over-cover: they are conservative where the data's window "
+            f"already sufficed")
 
 
 def test_coverage_vehicles_sentence_follows_the_file():
@@ -791,9 +791,20 @@ def test_coverage_vehicles_sentence_follows_the_file():
     doc = re.sub(r"\s+", " ", (ROOT / "docs" / "theory" / "calibration.md").read_text())
     assert phrase in doc, f"docs/theory/calibration.md lacks {phrase!r}"
     v = _load("bench/results/calibrate_coverage_vehicles.json")["vehicles"]
-    readme = (f"the same study under-covers, {100 * v['torpedo-fossen']['coverage']:.1f} % and "
-              f"{100 * v['bluerov2-heavy']['coverage']:.1f} %")
+    dl = {k: 100 * v[k]["diagnosis"]["lag_rules"]["data"]["coverage"]
+          for k in ("torpedo-fossen", "bluerov2-heavy")}
+    readme = (f"the same study covers {100 * v['torpedo-fossen']['coverage']:.1f} % and "
+              f"{100 * v['bluerov2-heavy']['coverage']:.1f} % (with the data's lag window alone "
+              f"at 1.96: {dl['torpedo-fossen']:.1f} % and {dl['bluerov2-heavy']:.1f} %)")
     assert readme in _readme(), f"README lacks {readme!r}"
+    # the fixed-b window's share, as the engine has it
+    from auvsid.calibrate.result import FIXED_B
+
+    share = f"a Bartlett window of at least {100 * FIXED_B:.0f} % of a log"
+    assert share in _readme(), f"README lacks {share!r} (auvsid.calibrate.result.FIXED_B)"
+    for phrase in (f"or {100 * FIXED_B:.0f} % of a log's samples, whichever is wider",
+                   f"L = max(L_data, ⌊{FIXED_B:g} N/m⌋)"):
+        assert phrase in doc, f"docs/theory/calibration.md lacks {phrase!r} (FIXED_B)"
 
 
 def glider_sentence(d: dict) -> str:
