@@ -58,6 +58,11 @@ def test_calibrate_cli_writes_json_and_vehicle_file(logs, capsys):
     assert coefficient_values(veh, FREE) == pytest.approx([truth[n] for n in FREE], rel=1e-3)
     assert set(veh.source_dict["calibration"]["sigma"]) == set(FREE)
     assert "identifiable" in res.out and "wrote" in res.out
+    # the covariance's window and fixed-b factor, as calibration.json records them
+    win = d["provenance"]["covariance"]["window"]
+    assert win["lags"] >= win["data_lags"] and win["critical_value"] > 1.96
+    assert f"Bartlett window of {win['lags']} samples" in res.out
+    assert f"Bartlett window of {win['lags']} samples" in (out / "report.html").read_text()
     # the report: every section, the numbers of calibration.json
     html = (out / "report.html").read_text()
     for anchor in ("coefficients", "identifiability", "fits", "residual-tests", "provenance"):

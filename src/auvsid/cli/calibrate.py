@@ -164,6 +164,11 @@ def calibrate_cmd(
                    f"{cal.sigma[n]:10.3g}  {'yes' if cal.identifiable[n] else 'no'}")
     typer.echo(f"{cal.n_determined} of {len(cal.names)} directions determined, "
                f"{sum(cal.identifiable.values())} coefficients identifiable on their own")
+    win = cal.provenance["covariance"].get("window")
+    if win:
+        typer.echo(f"sigma: Newey-West with a Bartlett window of {win['lags']} samples "
+                   f"({win['b_effective']:.3g} of the data), fixed-b factor "
+                   f"{win['critical_value'] / 1.96:.3g} (Kiefer & Vogelsang 2005)")
     for c in cal.combinations:
         typer.echo(f"undetermined: {c['text']} (singular value {c['singular_value']:.3g}); "
                    f"suggested: {c['suggestion']}")
