@@ -29,7 +29,8 @@ coefficient's direction is usually nonzero in one lane; the force lanes G_f = Fp
 formed once per stage). The state Jacobian of nu_dot is then M^-1 A composed with dz/dx
 (scalar work, independent of k, over the nonzeros of M^-1), and the k lanes advance by a few
 passes over contiguous lane rows per stage (the nonzero columns of each row of the stage
-Jacobian, four per pass): every transcendental function and every branch of the model is
+Jacobian, eight per pass while eight remain, else four: each pass loads and stores its
+output row once): every transcendental function and every branch of the model is
 evaluated once per stage for all directions. The run is compiled without reference
 counting (every array, scratch included, is allocated by the caller), which a profile showed
 to take about half the kernel's time when views of the state were counted. Multi-lane dual
@@ -702,6 +703,54 @@ def _kin_jacobian(sph, cph, sth, cth, sps, cps, x, K):
 
 
 @njit(inline="always")
+def _row_lanes(dx, rc, rw, n, out):
+    """out (k,) = sum_t rw[t] dx[rc[t]] over the contiguous lanes, for the n terms (source
+    row rc[t], coefficient rw[t]; n a multiple of four) of one row of the stage Jacobian:
+    eight source rows per pass over the lanes while eight remain, then four. Each pass loads
+    and stores ``out`` once, so fewer, wider passes cost less per direction."""
+    nl = out.shape[0]
+    g = 0
+    while g < n:
+        ca = rc[g]
+        cb = rc[g + 1]
+        cc = rc[g + 2]
+        cd = rc[g + 3]
+        ja = rw[g]
+        jb = rw[g + 1]
+        jc = rw[g + 2]
+        jd = rw[g + 3]
+        if n - g >= 8:
+            ce = rc[g + 4]
+            cf = rc[g + 5]
+            cg = rc[g + 6]
+            ch = rc[g + 7]
+            je = rw[g + 4]
+            jf = rw[g + 5]
+            jg = rw[g + 6]
+            jh = rw[g + 7]
+            if g == 0:
+                for l in range(nl):
+                    out[l] = ((ja * dx[ca, l] + jb * dx[cb, l]) + (jc * dx[cc, l] + jd * dx[cd, l])
+                              + ((je * dx[ce, l] + jf * dx[cf, l])
+                                 + (jg * dx[cg, l] + jh * dx[ch, l])))
+            else:
+                for l in range(nl):
+                    out[l] += ((ja * dx[ca, l] + jb * dx[cb, l]) + (jc * dx[cc, l] + jd * dx[cd, l])
+                               + ((je * dx[ce, l] + jf * dx[cf, l])
+                                  + (jg * dx[cg, l] + jh * dx[ch, l])))
+            g += 8
+        else:
+            if g == 0:
+                for l in range(nl):
+                    out[l] = (ja * dx[ca, l] + jb * dx[cb, l]) + (jc * dx[cc, l] + jd * dx[cd, l])
+            else:
+                for l in range(nl):
+                    out[l] += ((ja * dx[ca, l] + jb * dx[cb, l])
+                               + (jc * dx[cc, l] + jd * dx[cd, l]))
+            g += 4
+
+
+@njit(inline="always")
 def _kin_lanes(K, dx, out):
     """out[0:6] (6, k) = K [d phi, d theta, d psi, d nu] for the lanes dx (nx, k)."""
     nl = out.shape[1]
@@ -909,7 +958,8 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
     # ---- lanes of nu_dot: D[6:12] = Jn dx + M^-1 G_f + dM^-1 f. G_f sits in the rows
     # nx..nx+5 of the lane array dx, so each row of nu_dot is one list of (source row,
     # coefficient): the nonzero columns of its row of Jn (structural zeros skipped) and of
-    # M^-1, padded to a multiple of four with zero coefficients; four per pass over the lanes
+    # M^-1, padded to a multiple of four with zero coefficients (_row_lanes: eight or four per
+    # pass over the lanes)
     for i in range(6):
         n_ = 0
         for c in range(3, nx):
@@ -928,23 +978,7 @@ def _stage(p, x, dx, cmd, vc, bc, dcur, clanes, hascur, td, csr, xdot, D, scr):
             rc[i, n_] = 3
             rw[i, n_] = 0.0
             n_ += 1
-        for g in range(0, n_, 4):
-            ca = rc[i, g]
-            cb = rc[i, g + 1]
-            cc = rc[i, g + 2]
-            cd = rc[i, g + 3]
-            ja = rw[i, g]
-            jb = rw[i, g + 1]
-            jc = rw[i, g + 2]
-            jd = rw[i, g + 3]
-            if g == 0:
-                for l in range(nl):
-                    D[6 + i, l] = (ja * dx[ca, l] + jb * dx[cb, l]
-                                   + jc * dx[cc, l] + jd * dx[cd, l])
-            else:
-                for l in range(nl):
-                    D[6 + i, l] += (ja * dx[ca, l] + jb * dx[cb, l]
-                                    + jc * dx[cc, l] + jd * dx[cd, l])
+        _row_lanes(dx, rc[i], rw[i], n_, D[6 + i])
     for q in range(eminv.shape[0]):  # d(M^-1)_ij f_j on the entries of M^-1 with a direction
         i = eminv[q, 0]
         fj = work[6 + eminv[q, 1]]
