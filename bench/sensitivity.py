@@ -20,6 +20,16 @@ two Jacobians relative to the largest entry (forward differences are first-order
 so this is their error, not the exact route's: the tests check the exact sensitivities
 against central differences, to 2e-6 of the largest entry).
 
+Where the exact route's time goes, per RK4 stage (``stage_ns``: the three runs' times over
+their 4 n_steps stages) and per piece of the stage's local Jacobian (``piece_ns``: each
+term's Jacobian kernel of :mod:`auvsid.sim.sensitivity` called in a compiled loop on one state
+of the log, with the right-hand side's values for scale, ``piece_over_rhs`` each over one
+simulator stage); ``framework_k1_ns`` is the rest of a one-direction stage (the composition
+with M^-1 and dz/dx, the lane lists and passes, the RK4 lane updates). With the stage's
+fixed cost c_1 (``exact_k1``) and its cost per further direction c_d, the ratio at k
+directions is (k + 1) c_run / (c_1 + (k - 1) c_d); ``k_for_target_ratio`` is the smallest k
+at which that model reaches ``target_ratio`` (None where c_run <= target c_d).
+
 Run: ``.venv/bin/python bench/sensitivity.py [--repeat 3] [--minutes 30]``; prints a table
 and writes ``bench/results/sensitivity.json``.
 """
@@ -28,6 +38,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import sys
@@ -40,8 +51,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 
 from _provenance import git_state  # noqa: E402
+from auvsid import _numba  # noqa: E402
+from auvsid.sim import sensitivity as sens  # noqa: E402
 from auvsid.sim.coefficients import coefficient_values  # noqa: E402
 from auvsid.sim.integrate import RK4, simulate  # noqa: E402
+from auvsid.sim.layout import Ix  # noqa: E402
 from auvsid.sim.params import load_vehicle  # noqa: E402
 from auvsid.sim.sensitivity import parameter_directions, simulate_sensitivity  # noqa: E402
 
@@ -112,6 +126,117 @@ def fd_jacobian(p, dp, x0, dx0, dcur, cmds_rep, cur_of, sub, h, step=FD_STEP):
     return base, J
 
 
+# ------------------------------------------------------------------ per-piece stage costs
+# Each loop calls one inlined kernel of auvsid.sim.sensitivity R times on the same inputs,
+# nudging one input by 1e-15 per call so the compiler cannot hoist the call out of the loop.
+
+
+@_numba.njit(cache=False)
+def _loop_values(R, p, x, cmd, vc, bc, td, xdot, work):
+    s = 0.0
+    for _ in range(R):
+        x[6] += 1e-15
+        sph, cph = math.sin(x[3]), math.cos(x[3])
+        sth, cth = math.sin(x[4]), math.cos(x[4])
+        sps, cps = math.sin(x[5]), math.cos(x[5])
+        sens._deriv_values(p, x, cmd, vc, bc, td, xdot, work, sph, cph, sth, cth, sps, cps)
+        s += xdot[7]
+    return s
+
+
+@_numba.njit(cache=False)
+def _loop_actuators(R, p, x, nr, U, A, Fp, amap, gv, tix, tdT, tdQ):
+    s = 0.0
+    for _ in range(R):
+        nr[0] += 1e-15
+        sens._jac_actuators(p, x, nr, U, A, Fp, amap, gv, tix, tdT, tdQ)
+        s += A[0, 0]
+    return s
+
+
+@_numba.njit(cache=False)
+def _loop_coriolis(R, p, nr, erb, ema, A, Fp, P):
+    s = 0.0
+    for _ in range(R):
+        nr[0] += 1e-15
+        sens._jac_m2c(p, Ix.MRB, nr, False, erb, A, Fp, P)
+        sens._jac_m2c(p, Ix.MA, nr, True, ema, A, Fp, P)
+        s += A[0, 0]
+    return s
+
+
+@_numba.njit(cache=False)
+def _loop_hydro(R, p, nr, Ur, A, Fp, amap, gUr):
+    s = 0.0
+    for _ in range(R):
+        nr[0] += 1e-15
+        sens._jac_hydro(p, nr, Ur, A, Fp, amap, gUr)
+        s += A[0, 0]
+    return s
+
+
+@_numba.njit(cache=False)
+def _loop_restoring(R, p, x, A, Fp, amap):
+    s = 0.0
+    for _ in range(R):
+        x[3] += 1e-15
+        sens._jac_restoring(p, math.sin(x[3]), math.cos(x[3]), math.sin(x[4]),
+                            math.cos(x[4]), A, Fp, amap)
+        s += A[0, 7]
+    return s
+
+
+@_numba.njit(cache=False)
+def _loop_kinematics(R, x, K):
+    s = 0.0
+    for _ in range(R):
+        x[3] += 1e-15
+        sens._kin_jacobian(math.sin(x[3]), math.cos(x[3]), math.sin(x[4]), math.cos(x[4]),
+                           math.sin(x[5]), math.cos(x[5]), x, K)
+        s += K[0, 0]
+    return s
+
+
+def stage_pieces(p, dp, x, cmd, current, repeat, R=200_000) -> dict:
+    """ns per call of the right-hand side's values and of each term's local Jacobian at the
+    state x (nx,) with the command cmd and the bench's directions dp (best of ``repeat``)."""
+    rows = np.flatnonzero(np.any(dp != 0.0, axis=1))
+    amap = np.full(p.shape[0], -1, dtype=np.int64)
+    amap[rows] = np.arange(rows.size)
+    erb, ema = (sens._entries(amap, off) for off in (Ix.MRB, Ix.MA))
+    nx = x.shape[0]
+    vc, bc = float(np.hypot(current[0], current[1])), float(np.arctan2(current[1], current[0]))
+    work = np.zeros(18)
+    xdot = np.zeros(nx)
+    td = np.zeros(6)
+    _loop_values(1, p, x.copy(), cmd, vc, bc, td, xdot, work)  # work[0:6]: nu_r at x
+    nr = work.copy()
+    Ur = float(np.sqrt(nr[0] ** 2 + nr[1] ** 2 + nr[2] ** 2))
+    U = float(np.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2))
+    A = np.zeros((6, 9 + nx - 12))
+    Fp = np.zeros((6, max(rows.size, 1)))
+    e = np.zeros
+    loops = {
+        "rhs_values": lambda n: _loop_values(n, p, x.copy(), cmd, vc, bc, td, xdot, e(18)),
+        "actuators": lambda n: _loop_actuators(n, p, x, nr.copy(), U, A, Fp, amap, e(6),
+                                               e(16, dtype=np.int64), e(16), e(16)),
+        "coriolis_rigid_and_added": lambda n: _loop_coriolis(n, p, nr.copy(), erb, ema, A, Fp,
+                                                             e((6, 6))),
+        "damping_lift_crossflow": lambda n: _loop_hydro(n, p, nr.copy(), Ur, A, Fp, amap, e(6)),
+        "restoring": lambda n: _loop_restoring(n, p, x.copy(), A, Fp, amap),
+        "kinematics": lambda n: _loop_kinematics(n, x.copy(), e((6, 9))),
+    }
+    out = {}
+    for name, f in loops.items():
+        f(10)
+        best = np.inf
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            f(R)
+            best = min(best, time.perf_counter() - t0)
+        out[name] = best / R * 1e9
+    return out
+
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -171,6 +296,17 @@ def main(argv=None) -> dict:
                  eta, nu, ua)
         t_one.append(time.perf_counter() - t0)
     te, tf, t1 = min(t_exact), min(t_fd), min(t_one)
+    n_stages = 4 * N
+    mid = n // 2
+    pieces = (stage_pieces(p, dp, np.ascontiguousarray(X[mid]), np.ascontiguousarray(cmds[mid]),
+                           CURRENT, args.repeat) if _numba.HAVE_NUMBA else None)
+    rhs_ns = t1 / n_stages * 1e9
+    stage_ns = {"one_run": rhs_ns, "exact_k1": min(t_one_dir) / n_stages * 1e9,
+                "exact_per_direction": (te - min(t_one_dir)) / (k - 1) / n_stages * 1e9,
+                "exact": te / n_stages * 1e9}
+    c1, cd = stage_ns["exact_k1"], stage_ns["exact_per_direction"]
+    k_target = (int(math.ceil((TARGET_RATIO * (c1 - cd) - rhs_ns) / (rhs_ns - TARGET_RATIO * cd)))
+                if rhs_ns > TARGET_RATIO * cd else None)
     result = {
         "config": {
             "vehicle": VEHICLE, "minutes": args.minutes, "rate_hz": RATE_HZ,
@@ -194,6 +330,14 @@ def main(argv=None) -> dict:
         "fd_minus_exact_rel": fd_diff,
         "all_exact_s": t_exact,
         "all_fd_s": t_fd,
+        "stage_ns": stage_ns,
+        "piece_ns": pieces,
+        "piece_over_rhs": (None if pieces is None
+                           else {key: val / rhs_ns for key, val in pieces.items()}),
+        "k_for_target_ratio": k_target,
+        "framework_k1_ns": (None if pieces is None else
+                            stage_ns["exact_k1"] - rhs_ns
+                            - sum(val for key, val in pieces.items() if key != "rhs_values")),
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -207,6 +351,12 @@ def main(argv=None) -> dict:
     print(f"{'forward differences (k+1 runs)':<34}{tf:>10.3f}")
     print(f"{'ratio fd / exact':<34}{tf / te:>10.2f}   (target >= {TARGET_RATIO:g})")
     print(f"values bitwise simulate: {same_values}; |fd - exact| / max|exact| = {fd_diff:.2e}")
+    print("per RK4 stage (ns): " + ", ".join(f"{key} {val:.0f}" for key, val in stage_ns.items()))
+    if pieces is not None:
+        print("per piece (ns; / one simulator stage): " + ", ".join(
+            f"{key} {val:.0f} ({val / rhs_ns:.2f})" for key, val in pieces.items())
+            + f"; framework at k = 1: {result['framework_k1_ns']:.0f}")
+    print(f"the ratio reaches {TARGET_RATIO:g} at k >= {k_target} directions (stage cost model)")
     return result
 
 
