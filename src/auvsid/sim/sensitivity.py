@@ -42,7 +42,11 @@ the stage Jacobian. The measurement is ``bench/sensitivity.py``
 (``bench/results/sensitivity.json``): the time of these sensitivities against the
 forward-difference Jacobian (k + 1 runs of :func:`auvsid.sim.integrate.simulate`) of the
 same log, and the time with a single direction, which separates the per-stage Jacobian
-(fixed) cost from the per-direction cost.
+(fixed) cost from the per-direction cost; each term's local Jacobian is also timed alone
+against the right-hand side's values. The per-direction cost is a small fraction of a
+simulator run; the fixed cost, spread over the term Jacobians and the scalar composition
+and lane bookkeeping of every stage (no single piece dominates), is several runs, and it
+sets the ratio to forward differences at a few tens of directions.
 
 Directions. ``dp`` (len(p), k) is in the space of the flat kernel parameter vector
 (:mod:`auvsid.sim.layout`): a direction along a vehicle-file coefficient is the derivative of
