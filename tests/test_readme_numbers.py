@@ -652,6 +652,51 @@ def test_calibrate_sentence_follows_the_files():
     assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/calibrate.json)"
 
 
+def sensitivity_cost_sentence(sens: dict) -> str:
+    """docs/theory/calibration.md's paragraph on what the exact Jacobian costs
+    (bench/sensitivity.py)."""
+    st, pc, cfg = sens["stage_ns"], sens["piece_ns"], sens["config"]
+    k, F, c1, cd = cfg["k"], st["one_run"], st["exact_k1"], st["exact_per_direction"]
+    target = sens["target_ratio"]
+    assert sens["values_bitwise_simulate"] and not sens["meets_target"]
+    # the cost model of the bench, and the fixed cost 10x would need at k directions
+    assert abs((k + 1) * F / (c1 + (k - 1) * cd) - sens["ratio_fd_over_exact"]) < 0.25 * sens[
+        "ratio_fd_over_exact"]
+    need = (k + 1) * F / target - (k - 1) * cd
+    terms = {x: pc[x] for x in ("actuators", "coriolis_rigid_and_added",
+                                "damping_lift_crossflow", "kinematics", "restoring")}
+    tsum = sum(terms.values())
+    return (f"On the {cfg['minutes']:.0f}-minute log of `bench/sensitivity.py` ({cfg['n_steps']} "
+            f"RK4 steps, k = {k} directions) the exact Jacobian takes {sens['exact_s']:.2f} s "
+            f"and forward differences {sens['fd_s']:.2f} s (k + 1 runs of "
+            f"{sens['one_run_s']:.3f} s): {sens['ratio_fd_over_exact']:.1f}× faster. Per RK4 "
+            f"stage, one simulator stage costs {F:.0f} ns; the exact route {c1:.0f} ns with one "
+            f"direction ({c1 / F:.1f} simulator stages: the values, the term Jacobians — "
+            f"actuators {terms['actuators']:.0f}, Coriolis and centripetal "
+            f"{terms['coriolis_rigid_and_added']:.0f}, damping, lift and cross-flow "
+            f"{terms['damping_lift_crossflow']:.0f}, kinematics {terms['kinematics']:.0f}, "
+            f"restoring {terms['restoring']:.0f} ns — and the composition with M⁻¹ and the "
+            f"lane passes, {sens['framework_k1_ns']:.0f} ns) and {cd:.0f} ns for each further "
+            f"direction ({cd / F:.3f} of a stage). The ratio at k directions is about "
+            f"(k + 1) · {F:.0f} / ({c1:.0f} + (k − 1) · {cd:.0f}), {target:g}× from k ≈ "
+            f"{sens['k_for_target_ratio']}. At k = {k}, {target:g}× would need the fixed cost "
+            f"at {need:.0f} ns ({need / F:.1f} simulator stages): all the Jacobian adds to the "
+            f"values within {need - F:.0f} ns, where the term Jacobians alone take "
+            f"{tsum:.0f} ns ({tsum / F:.1f} right-hand-side evaluations) and no piece more than "
+            f"{max(terms.values()) / F:.1f}. A {target:g}× ratio at {k} directions is not "
+            f"reached")
+
+
+def test_sensitivity_cost_sentence_follows_the_file():
+    phrase = sensitivity_cost_sentence(_load("bench/results/sensitivity.json"))
+    doc = re.sub(r"\s+", " ", (ROOT / "docs" / "theory" / "calibration.md").read_text())
+    assert phrase in doc, f"docs/theory/calibration.md lacks {phrase!r}"
+    sens = _load("bench/results/sensitivity.json")
+    short = (f"{sens['target_ratio']:g}× only from about {sens['k_for_target_ratio']} "
+             "directions")
+    assert short in _readme(), f"README lacks {short!r} (bench/results/sensitivity.json)"
+
+
 def vehicles_calibration_sentence(d: dict) -> str:
     """The README sentence on the other vehicles' calibration round trips
     (bench/calibrate_vehicles.py)."""
