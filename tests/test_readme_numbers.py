@@ -23,6 +23,11 @@ def _readme() -> str:
     return re.sub(r"\s+", " ", (ROOT / "README.md").read_text())
 
 
+def _calibration_doc() -> str:
+    """docs/theory/calibration.md with its whitespace runs collapsed, as _readme()."""
+    return re.sub(r"\s+", " ", (ROOT / "docs" / "theory" / "calibration.md").read_text())
+
+
 def _load(rel: str) -> dict:
     path = ROOT / rel
     if not path.is_file():
@@ -689,7 +694,7 @@ def sensitivity_cost_sentence(sens: dict) -> str:
 
 def test_sensitivity_cost_sentence_follows_the_file():
     phrase = sensitivity_cost_sentence(_load("bench/results/sensitivity.json"))
-    doc = re.sub(r"\s+", " ", (ROOT / "docs" / "theory" / "calibration.md").read_text())
+    doc = _calibration_doc()
     assert phrase in doc, f"docs/theory/calibration.md lacks {phrase!r}"
     sens = _load("bench/results/sensitivity.json")
     short = (f"{sens['target_ratio']:g}× only from about {sens['k_for_target_ratio']} "
@@ -771,7 +776,7 @@ def test_start_sentence_follows_the_file():
     d = _load("bench/results/calibrate_start.json")
     phrase = start_sentence(d)
     assert phrase in _readme(), f"README lacks {phrase!r} (bench/results/calibrate_start.json)"
-    doc = re.sub(r"\s+", " ", (ROOT / "docs" / "theory" / "calibration.md").read_text())
+    doc = _calibration_doc()
     assert phrase in doc, "docs/theory/calibration.md lacks the start sentence"
 
 
@@ -833,7 +838,7 @@ def coverage_vehicles_sentence(d: dict) -> str:
 
 def test_coverage_vehicles_sentence_follows_the_file():
     phrase = coverage_vehicles_sentence(_load("bench/results/calibrate_coverage_vehicles.json"))
-    doc = re.sub(r"\s+", " ", (ROOT / "docs" / "theory" / "calibration.md").read_text())
+    doc = _calibration_doc()
     assert phrase in doc, f"docs/theory/calibration.md lacks {phrase!r}"
     v = _load("bench/results/calibrate_coverage_vehicles.json")["vehicles"]
     dl = {k: 100 * v[k]["diagnosis"]["lag_rules"]["data"]["coverage"]
