@@ -70,6 +70,33 @@ def test_bluerov2_round_trip_noise_free():
     assert max(cal.relative_error(tr).values()) < 1e-3
 
 
+def test_thruster_dead_zone_round_trip_noise_free(tmp_path):
+    """The dead zone's edges of a quadratic thrust map are coefficients (the thrust is
+    measured from them): the BlueROV2 with quadratic thrusters, t1's dead zone moved from
+    [1490, 1510] to [1475, 1522] us and its forward coefficient x0.8, comes back from the
+    unperturbed file to 1e-3 with the exact Jacobian."""
+    import tomllib
+
+    from auvsid.control.allocation import ThrustAllocator
+    from auvsid.control.rov import excitation_commands
+    from vehicle_variants import quadratic_thruster_vehicle
+
+    prior = quadratic_thruster_vehicle(tmp_path)
+    tr = {"actuators.t1.map.dead_zone[0]": 1475.0, "actuators.t1.map.dead_zone[1]": 1522.0,
+          "actuators.t1.map.k_forward": 0.8 * 1.6e-4}
+    src = tomllib.loads((REPO / "src" / "auvsid" / "sim" / "vehicles"
+                         / "bluerov2-heavy.toml").read_text(encoding="utf-8"))
+    alloc = ThrustAllocator.from_actuators(src["actuators"])  # the T200 tables: PWM commands
+    cmd, _ = excitation_commands(alloc, 20.0, 0.05, amplitude=(8.0, 8.0, 8.0, 1.8),
+                                 net_weight=132.57 - 131.588, seed=3)
+    # t1 runs both ways: each edge sets the thrust on its side
+    assert np.mean(cmd[:, 0] > 1522.0) > 0.2 and np.mean(cmd[:, 0] < 1475.0) > 0.2
+    log = Simulator(with_coefficients(prior, tr), dt=0.05).run(cmd, eta0=[0, 0, 20.0, 0, 0, 0])
+    cal = calibrate(log, prior, list(tr), jacobian="exact")
+    assert all(cal.identifiable.values())
+    assert max(cal.relative_error(tr).values()) < 1e-3
+
+
 def test_kvlcc2_round_trip_noise_free():
     from auvsid.experiments.vehicles import load_any, vehicle_log
     from auvsid.sim.ship import ShipSimulator

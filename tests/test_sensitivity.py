@@ -23,6 +23,7 @@ from auvsid.sim.sensitivity import (
     simulate_sensitivity,
     structure_mask,
 )
+from vehicle_variants import quadratic_thruster_vehicle
 
 H = 0.1  # command interval (s)
 SUB = 4  # integrator steps per command (h = 0.025 s)
@@ -264,37 +265,19 @@ def test_bad_input_one_line_errors():
 
 
 
-def _quadratic_thruster_vehicle(tmp_path):
-    """The BlueROV2 Heavy with its T200 tables replaced by quadratic maps with a dead zone
-    (the quadratic map of docs/theory/vehicle-file.md; no shipped vehicle uses it)."""
-    import re
-    from pathlib import Path
-
-    import auvsid.sim.params as params_module
-
-    src = (Path(params_module.__file__).with_name("vehicles")
-           / "bluerov2-heavy.toml").read_text(encoding="utf-8")
-    block = re.compile(r"\[actuators\.map\]\n(?:[^\[\n].*\n|\n)*")
-    new = ('torque_ratio = 0.03\n[actuators.map]\nmodel = "quadratic"\nk_forward = 1.6e-4\n'
-           'k_reverse = 1.2e-4\ndead_zone = [1490.0, 1510.0]\n\n')
-    text, n = block.subn(new, src)
-    assert n == 8
-    path = tmp_path / "bluerov2-quadratic.toml"
-    path.write_text(text, encoding="utf-8")
-    return load_vehicle(path)
-
-
 @requires_numba
 def test_quadratic_thrust_map_and_reverse_shaft(tmp_path):
     from auvsid.sim.layout import A_NEUTRAL, A_PAR, MAP_QUADRATIC
 
-    v = _quadratic_thruster_vehicle(tmp_path)
+    v = quadratic_thruster_vehicle(tmp_path)
     p = v.params
     o = int(p[NP + 0])
     assert p[o + 1] == MAP_QUADRATIC
     cmds, x0 = _manoeuvre("bluerov2-heavy", n=150)  # crosses neutral and the dead zone
     q = o + A_PAR
-    idx = [q, q + 1, q + 4, o + A_NEUTRAL, int(p[NP + 4]) + A_PAR]  # k_f, k_r, ratio, neutral
+    # k_f, k_r, ratio, the dead zone's edges (the thrust is measured from them), neutral (no
+    # effect with a dead zone), the next thruster's k_f
+    idx = [q, q + 1, q + 4, q + 2, q + 3, o + A_NEUTRAL, int(p[NP + 4]) + A_PAR]
     dp = np.zeros((p.size, len(idx)))
     for j, i in enumerate(idx):
         dp[i, j] = max(abs(p[i]), 1.0) if i == o + A_NEUTRAL else p[i]
@@ -303,7 +286,20 @@ def test_quadratic_thrust_map_and_reverse_shaft(tmp_path):
     X, S = simulate_sensitivity(p, dp, x0, DX, cmds, H, current=CURRENT, substeps=SUB)
     np.testing.assert_array_equal(X, _simulate(p, x0, cmds, CURRENT))
     fd = _fd(p, dp, x0, DX, cmds, CURRENT, DC)
-    err = _rel_err(S, fd, X)
+    big = np.max(np.abs(S), axis=(0, 1))
+    assert np.all(np.delete(big, 5) > 1e-8) and big[5] == 0.0 == np.abs(fd[:, :, 5]).max()
+    err = _rel_err(np.delete(S, 5, axis=2), np.delete(fd, 5, axis=2), X)
+    assert np.all(err < 2e-6), err
+    # without a dead zone the thrust is measured from the neutral command
+    w = quadratic_thruster_vehicle(tmp_path, dead_zone=False).params
+    assert np.isinf(w[q + 2]) and np.isinf(w[q + 3])
+    idx = [q, o + A_NEUTRAL]
+    dp = np.zeros((w.size, 2))
+    dp[q, 0], dp[o + A_NEUTRAL, 1] = w[q], max(abs(w[o + A_NEUTRAL]), 1.0)
+    DX = np.zeros((x0.size, 2))
+    X, S = simulate_sensitivity(w, dp, x0, DX, cmds, H, current=CURRENT, substeps=SUB)
+    np.testing.assert_array_equal(X, _simulate(w, x0, cmds, CURRENT))
+    err = _rel_err(S, _fd(w, dp, x0, DX, cmds, CURRENT, np.zeros((2, 2))), X)
     assert np.all(err < 2e-6), err
     assert np.all(np.max(np.abs(S), axis=(0, 1)) > 1e-8)
     # the REMUS propeller in reverse (the bollard branch of the shaft map, n <= 0)

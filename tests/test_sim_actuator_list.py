@@ -184,18 +184,19 @@ def _twin_quad(tmp_path):
 
 def test_twin_thrusters_reach_the_analytic_steady_speed(tmp_path):
     # two quadratic thrusters at y = +-0.1 m pushing along +x: 2 k n|n| = d |u| u, so
-    # u = sqrt(2 k n^2 / d) = sqrt(2 * 2e-6 * 2500^2 / 20) = 1.118 m/s; their yaw moments
+    # u = sqrt(2 k m^2 / d), m = n - 100 measured from the dead zone's edge (Tao & Kokotovic
+    # 1994) = sqrt(2 * 2e-6 * 2400^2 / 20) = 1.073 m/s; their yaw moments
     # cancel exactly, so the vehicle stays on its course
     veh = _twin_quad(tmp_path)
     assert veh.command_names == ("n_port", "n_stbd") and veh.n_act == 2
     sim = Simulator(veh, dt=0.05)
     log = sim.run(np.tile([2500.0, 2500.0], (2400, 1)))
-    u_ss = math.sqrt(2 * 2.0e-6 * 2500.0**2 / 20.0)
+    u_ss = math.sqrt(2 * 2.0e-6 * 2400.0**2 / 20.0)
     assert log.nu[-1, 0] == pytest.approx(u_ss, rel=1e-9)
     assert np.abs(log.nu[:, 1:]).max() == 0.0 and np.abs(log.eta[:, 3:]).max() == 0.0
-    # in reverse the other coefficient: 2 k_r n|n| = d |u| u
+    # in reverse the other coefficient, from the lower edge: 2 k_r m|m| = d |u| u, m = n + 100
     back = sim.run(np.tile([-2500.0, -2500.0], (2400, 1)))
-    assert back.nu[-1, 0] == pytest.approx(-math.sqrt(2 * 1.0e-6 * 2500.0**2 / 20.0), rel=1e-9)
+    assert back.nu[-1, 0] == pytest.approx(-math.sqrt(2 * 1.0e-6 * 2400.0**2 / 20.0), rel=1e-9)
     # inside the dead zone no thrust at all
     still = sim.run(np.tile([90.0, -90.0], (200, 1)))
     assert np.abs(still.nu).max() == 0.0

@@ -11,8 +11,11 @@ Thrust maps (T the thrust along the actuator's direction, Q the torque about it)
 - shaft (``wageningen_linear``, ``nn_scaled``): T = (1 - t) (c_T0 n|n| + c_TJ V_a |n|),
   Q = s (c_Q0 n|n| + c_QJ V_a |n|) with n in rev/s and V_a = (1 - w) U, only the bollard
   terms in reverse (n <= 0) (Fossen's REMUS 100, Fossen 2021 §8.4.2; PVS ``remus100.py``);
-- ``quadratic``: T = k_forward m|m| (m >= 0) or k_reverse m|m| (m < 0), m = cmd - neutral,
-  zero inside the dead zone [lo, hi] of the command; Q = torque_ratio T;
+- ``quadratic``: T = k_forward m|m| (m >= 0) or k_reverse m|m| (m < 0), m = cmd - neutral;
+  with a dead zone [lo, hi] of the command, zero inside it and m measured from its edge
+  outside (m = cmd - hi above, cmd - lo below: the dead-zone nonlinearity of Tao &
+  Kokotovic 1994, *IEEE Trans. Automatic Control* 39, 59-68), so the thrust is continuous
+  and the edges are coefficients; Q = torque_ratio T;
 - ``table``: T piecewise linear in the command (``numpy.interp``: clamped to the end values
   outside the table); Q = torque_ratio T.
 """
@@ -111,7 +114,10 @@ def _other_map(p, o, v):
     if p[o + A_MODE] == MAP_QUADRATIC:
         if p[q + 2] <= v <= p[q + 3]:
             return 0.0, 0.0
-        m = v - p[o + A_NEUTRAL]
+        if p[q + 2] <= p[q + 3]:  # a dead zone: m from its edge (Tao & Kokotovic 1994)
+            m = v - p[q + 3] if v > p[q + 3] else v - p[q + 2]
+        else:  # none (stored as lo = +inf, hi = -inf)
+            m = v - p[o + A_NEUTRAL]
         k = p[q] if m >= 0.0 else p[q + 1]
         t = k * m * abs(m)
         return t, p[q + 4] * t

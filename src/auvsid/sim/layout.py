@@ -133,6 +133,7 @@ TERM_THRUST, TERM_TORQUE, TERM_LIFT, TERM_DRAG = 0, 1, 2, 3
 #: 1 - t, torque scale, 1 - w], n in rev/s from rpm
 MAP_SHAFT = 0
 #: quadratic: PAR = [k_forward, k_reverse, dead_lo, dead_hi, torque_ratio], on cmd - neutral
+#: (no dead zone: dead_lo = +inf, dead_hi = -inf) or on cmd - dead_hi / cmd - dead_lo outside it
 MAP_QUADRATIC = 1
 #: table: PAR = [torque_ratio, m, command (m), thrust (m), slope (m - 1)]
 MAP_TABLE = 2

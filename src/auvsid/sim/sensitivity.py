@@ -210,22 +210,27 @@ def _jac_actuators(p, x, nr, U, A, Fp, amap, gv, tix, tdT, tdQ):
                 nt = _tpar(tix, tdT, tdQ, nt, amap, q + 4, t0, 0.0)  # dT/dft
                 nt = _tpar(tix, tdT, tdQ, nt, amap, q + 5, 0.0, q0)  # dQ/dfq
             elif mode == MAP_QUADRATIC:
-                # T = k m|m|, m = v - neutral, k = k_fwd (m >= 0) or k_rev; 0 in the dead zone;
+                # T = k m|m|, k = k_fwd (m >= 0) or k_rev; m = v - neutral, or with a dead
+                # zone 0 inside it and m = v - hi above, v - lo below (Tao & Kokotovic 1994);
                 # Q = ratio T (actuators._other_map): dQ = ratio dT + T dratio
                 ratio = p[q + 4]
                 if p[q + 2] <= v <= p[q + 3]:
                     thrust = 0.0
                     th_v = 0.0
                 else:
-                    mm = v - p[o + A_NEUTRAL]
+                    if p[q + 2] <= p[q + 3]:  # a dead zone: dm/d(edge) = -1
+                        ref = q + 3 if v > p[q + 3] else q + 2
+                    else:  # none: dm/d(neutral) = -1
+                        ref = o + A_NEUTRAL
+                    mm = v - p[ref]
                     kq = q if mm >= 0.0 else q + 1
                     kk = p[kq]
                     thrust = kk * mm * abs(mm)
                     th_v = 2.0 * kk * abs(mm)  # d(m|m|)/dm = 2|m|
                     dk = mm * abs(mm)  # dT/dk
                     nt = _tpar(tix, tdT, tdQ, nt, amap, kq, dk, ratio * dk)
-                    nt = _tpar(tix, tdT, tdQ, nt, amap, o + A_NEUTRAL, -th_v,
-                               -ratio * th_v)  # dT/dneutral
+                    nt = _tpar(tix, tdT, tdQ, nt, amap, ref, -th_v,
+                               -ratio * th_v)  # dT/d(neutral or the dead zone's edge)
                 torque = ratio * thrust
                 tq_v = ratio * th_v
                 nt = _tpar(tix, tdT, tdQ, nt, amap, q + 4, 0.0, thrust)
