@@ -97,6 +97,35 @@ def test_thruster_dead_zone_round_trip_noise_free(tmp_path):
     assert max(cal.relative_error(tr).values()) < 1e-3
 
 
+def test_table_dead_zone_edges_round_trip_noise_free():
+    """A thrust table's breakpoints are coefficients: the shipped BlueROV2's T200 table of
+    thruster t1, its dead zone's edges (breakpoints 20 and 21, 1472 and 1528 us) moved to 1470
+    and 1531 us, comes back from the shipped file to 0.01 us with the exact Jacobian; a
+    breakpoint past its neighbour is refused by the loader in one line."""
+    import tomllib
+
+    from auvsid._validation import InputError
+    from auvsid.control.allocation import ThrustAllocator
+    from auvsid.control.rov import excitation_commands
+    from auvsid.sim import load_vehicle
+
+    prior = load_vehicle("bluerov2-heavy")
+    names = ["actuators.t1.map.command[20]", "actuators.t1.map.command[21]"]
+    assert coefficient_values(prior, names).tolist() == [1472.0, 1528.0]
+    tr = {names[0]: 1470.0, names[1]: 1531.0}
+    data = tomllib.loads(Path(prior.path).read_text(encoding="utf-8"))
+    alloc = ThrustAllocator.from_actuators(data["actuators"])
+    cmd, _ = excitation_commands(alloc, 20.0, 0.05, amplitude=(8.0, 8.0, 8.0, 1.8),
+                                 net_weight=132.57 - 131.588, seed=3)
+    log = Simulator(with_coefficients(prior, tr), dt=0.05).run(cmd, eta0=[0, 0, 20.0, 0, 0, 0])
+    cal = calibrate(log, prior, names, jacobian="exact")
+    assert all(cal.identifiable.values())
+    for n in names:
+        assert abs(cal.estimates[n] - tr[n]) < 0.01, (n, cal.estimates[n])
+    with pytest.raises(InputError, match="strictly increasing"):
+        with_coefficients(prior, {names[0]: 1530.0})
+
+
 def test_kvlcc2_round_trip_noise_free():
     from auvsid.experiments.vehicles import load_any, vehicle_log
     from auvsid.sim.ship import ShipSimulator

@@ -56,7 +56,7 @@ def test_names_of_each_shipped_file(name):
     for n in names:  # no label, limit, sign, unit vector or structural integer
         assert not n.startswith(("vehicle.", "hull.", "limits.", "conventions."))
         assert not re.search(r"\.(limit|limit_deg|neutral|axis|direction|native_sign)(\[|$)", n)
-        assert "coriolis_zero" not in n and "n_intervals" not in n and "map.command" not in n
+        assert "coriolis_zero" not in n and "n_intervals" not in n
     for act in veh.actuators:
         assert f"actuators.{act.name}.time_constant_s" in names
 

@@ -60,7 +60,7 @@ _ALWAYS_X0 = ("phi", "theta", "u", "v", "w", "p", "q", "r")
 #: candidates of ``free=None``
 _NOT_CANDIDATE = ("environment.", "rigid_body.", ".position[", ".area", ".diameter",
                   ".length", ".draft", ".planform_factor", ".J_max", ".torque_scale",
-                  "speed_fade", ".map.thrust_N[")
+                  "speed_fade", ".map.thrust_N[", ".map.command[")
 _FD_STEP = 1e-6
 #: bounds of the options (a prior weight beyond it freezes every coefficient at the prior;
 #: more evaluations or substeps than these are a mistyped number, not a calibration)
@@ -93,8 +93,8 @@ def default_candidates(vehicle) -> list[str]:
     hydrodynamic derivatives, hull lift and drag, cross-flow drag) and actuator (fin lift
     and drag, thrust and torque map constants, lags) coefficients with a nonzero prior
     value; geometry, environment and rigid-body numbers, and the points of a tabulated
-    thrust map (dozens per thruster; name them in ``free`` to estimate them), are left at
-    the prior."""
+    thrust map (its commands and thrusts, dozens per thruster; name them in ``free`` to
+    estimate them), are left at the prior."""
     from auvsid.sim.coefficients import coefficient_names, coefficient_values
 
     names = coefficient_names(vehicle)

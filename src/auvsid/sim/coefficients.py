@@ -35,9 +35,12 @@ Numbers of a file that are *not* coefficients, and why (asking for one names the
   changing one component alone would break it.
 * ``added_mass.coriolis_zero`` and ``cross_flow.n_intervals``: integers of the model's
   structure (which C_A entries vanish, how many strips).
-* a table map's ``command`` grid (``actuators.NAME.map.command[i]``): the breakpoints, which
-  must stay strictly increasing; the thrusts ``map.thrust_N[i]`` at them are coefficients.
 * ``[calibration]``: the sigma and provenance themselves.
+
+A table map's breakpoints ``actuators.NAME.map.command[i]`` are coefficients beside the
+thrusts ``map.thrust_N[i]`` at them (the edges of a thruster's dead zone are two of them);
+the loader refuses a grid that is not strictly increasing, which a calibration meets as a
+refused step.
 """
 
 from __future__ import annotations
@@ -85,9 +88,6 @@ _EXCLUDED_6DOF = {
     ("actuators", "*", "direction"): _UNIT,
     ("actuators", "*", "axis"): _UNIT,
     ("actuators", "*", "native_sign"): _SIGN,
-    ("actuators", "*", "map", "command"): "the table map's command grid, which must stay "
-                                          "strictly increasing (its thrust_N values are "
-                                          "coefficients)",
     # the earlier fixed format: [actuators] is a table of limits and lags
     ("actuators", "n_max_rpm"): _LIMIT,
     ("actuators", "delta_r_max_deg"): _LIMIT,
