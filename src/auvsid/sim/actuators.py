@@ -36,8 +36,8 @@ from auvsid.sim.layout import (
     Ix,
 )
 
-__all__ = ["actuator_rates", "applied_values", "block", "n_actuators", "sat",
-           "saturate_actuators", "table_thrust", "thrust_torque"]
+__all__ = ["actuator_rates", "applied_values", "block", "n_actuators", "quadratic_reference",
+           "sat", "saturate_actuators", "table_thrust", "thrust_torque"]
 
 
 @njit(inline="always")
@@ -106,6 +106,17 @@ def table_thrust(p, q, v):
     return p[sl + j] * (v - p[xp + j]) + p[fp + j]
 
 
+@njit(inline="always")
+def quadratic_reference(p, o, v):
+    """Index in p of the command the quadratic map measures m from, for a command v outside
+    its dead zone: the upper edge above it, the lower edge below it (Tao & Kokotovic 1994),
+    or the neutral command when the map has no dead zone (stored as lo = +inf, hi = -inf)."""
+    q = o + A_PAR
+    if p[q + 2] <= p[q + 3]:
+        return q + 3 if v > p[q + 3] else q + 2
+    return o + A_NEUTRAL
+
+
 @njit
 def _other_map(p, o, v):
     """Thrust and torque of the quadratic and table maps (kept out of the shaft map's
@@ -114,10 +125,7 @@ def _other_map(p, o, v):
     if p[o + A_MODE] == MAP_QUADRATIC:
         if p[q + 2] <= v <= p[q + 3]:
             return 0.0, 0.0
-        if p[q + 2] <= p[q + 3]:  # a dead zone: m from its edge (Tao & Kokotovic 1994)
-            m = v - p[q + 3] if v > p[q + 3] else v - p[q + 2]
-        else:  # none (stored as lo = +inf, hi = -inf)
-            m = v - p[o + A_NEUTRAL]
+        m = v - p[quadratic_reference(p, o, v)]
         k = p[q] if m >= 0.0 else p[q + 1]
         t = k * m * abs(m)
         return t, p[q + 4] * t

@@ -67,7 +67,7 @@ import numpy as np
 
 from auvsid._numba import njit
 from auvsid._validation import InputError
-from auvsid.sim.actuators import actuator_rates
+from auvsid.sim.actuators import actuator_rates, quadratic_reference
 from auvsid.sim.dynamics import (
     coriolis_centripetal,
     cross_flow_drag,
@@ -87,7 +87,6 @@ from auvsid.sim.layout import (
     A_KIND,
     A_LO,
     A_MODE,
-    A_NEUTRAL,
     A_PAR,
     A_T,
     A_TERMS,
@@ -218,10 +217,7 @@ def _jac_actuators(p, x, nr, U, A, Fp, amap, gv, tix, tdT, tdQ):
                     thrust = 0.0
                     th_v = 0.0
                 else:
-                    if p[q + 2] <= p[q + 3]:  # a dead zone: dm/d(edge) = -1
-                        ref = q + 3 if v > p[q + 3] else q + 2
-                    else:  # none: dm/d(neutral) = -1
-                        ref = o + A_NEUTRAL
+                    ref = quadratic_reference(p, o, v)  # dm/dp[ref] = -1
                     mm = v - p[ref]
                     kq = q if mm >= 0.0 else q + 1
                     kk = p[kq]
