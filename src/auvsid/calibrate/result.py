@@ -150,6 +150,15 @@ def calibration_window(r, n_outputs: int, n_logs: int = 1, *, b: float = FIXED_B
             "critical_value": float(cv), "variance_factor": float((cv / z) ** 2)}
 
 
+def window_text(win: dict) -> str:
+    """One phrase for the covariance's window of :func:`calibration_window` (the report's
+    caption and the command line say the same), e.g. "Newey-West, Bartlett window of 90
+    samples (0.15 of the data), fixed-b factor 1.23 on σ (Kiefer & Vogelsang 2005)"."""
+    return (f"Newey-West, Bartlett window of {win['lags']} samples ({win['b_effective']:.3g} "
+            f"of the data), fixed-b factor {np.sqrt(win['variance_factor']):.3g} on σ "
+            "(Kiefer & Vogelsang 2005)")
+
+
 def free_run_std(Jz, cov_z, noise_level):
     """Standard deviation of a free run from its coefficients' uncertainty (delta method).
 

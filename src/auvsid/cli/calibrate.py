@@ -134,6 +134,7 @@ def calibrate_cmd(
     from auvsid._outputs import check_output_dir
     from auvsid.calibrate import calibrate
     from auvsid.calibrate.logs import load_prior
+    from auvsid.calibrate.result import window_text
 
     prior = load_prior(vehicle)
     check_output_dir(out, force=force, command="auvsid calibrate", inputs=logs)
@@ -166,9 +167,7 @@ def calibrate_cmd(
                f"{sum(cal.identifiable.values())} coefficients identifiable on their own")
     win = cal.provenance["covariance"].get("window")
     if win:
-        typer.echo(f"sigma: Newey-West with a Bartlett window of {win['lags']} samples "
-                   f"({win['b_effective']:.3g} of the data), fixed-b factor "
-                   f"{win['critical_value'] / 1.96:.3g} (Kiefer & Vogelsang 2005)")
+        typer.echo(f"sigma: {window_text(win)}")
     for c in cal.combinations:
         typer.echo(f"undetermined: {c['text']} (singular value {c['singular_value']:.3g}); "
                    f"suggested: {c['suggestion']}")

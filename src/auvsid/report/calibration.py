@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from auvsid.calibrate.result import window_text
 from auvsid.metrics import cross_correlation_test, whiteness_test
 from auvsid.report.figures import channel_label
 from auvsid.report.html import Report
@@ -234,9 +235,7 @@ def calibration_report(cal, *, max_lag: int = _MAX_LAG) -> Report:
         f"({opt['message']}); {prov['seconds']:.1f} s.")
     rep.heading("Coefficients", anchor="coefficients")
     win = prov.get("covariance", {}).get("window")
-    colour = ("" if not win else
-              f" (Newey-West, Bartlett window of {win['lags']} samples, {win['b_effective']:.3g}"
-              f" of the data, and the fixed-b factor {win['critical_value'] / 1.96:.3g} on σ)")
+    colour = "" if not win else f" ({window_text(win)})"
     rep.table(coefficient_rows(cal), table_id="coefficients",
               caption="estimate against prior; σ from the Gauss-Newton covariance with the "
                       f"residuals' colour{colour}; a coefficient not identifiable is held at "
